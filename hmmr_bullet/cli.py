@@ -1,0 +1,142 @@
+"""``hmmr-bullet``: the command line. Makefile targets call it.
+
+Bad input (scenario files, arguments, data) ends with one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from .errors import HmmrError
+
+EXIT_BAD_INPUT = 2
+
+
+def _methods():
+    from .experiments import METHODS
+    return METHODS
+
+
+def format_table(rows: list[dict], columns: Sequence[tuple[str, str, str]]) -> str:
+    """A plain-text table; ``columns`` are (key, header, format) triples."""
+    def cell(v, fmt):
+        if v is None:
+            return "-"
+        if isinstance(v, bool):
+            return "yes" if v else "no"
+        return format(v, fmt) if fmt else str(v)
+    body = [[cell(r.get(k), f) for k, _, f in columns] for r in rows]
+    heads = [h for _, h, _ in columns]
+    widths = [max(len(h), *(len(b[i]) for b in body)) if body else len(h) for i, h in enumerate(heads)]
+    line = lambda cells: "  ".join(c.rjust(w) if i > 1 else c.ljust(w) for i, (c, w) in enumerate(zip(cells, widths)))
+    return "\n".join([line(heads), line(["-" * w for w in widths])] + [line(b) for b in body])
+
+
+REPRODUCE_TABLE = (("start", "start", ""), ("method", "method", ""), ("intended", "intended", ""),
+                   ("followed", "followed", ""), ("switched", "switched", ""), ("decision_time", "decide", "d"),
+                   ("m1", "M1", ".3f"), ("m2", "M2", ".3f"), ("completion", "end err", ".3f"),
+                   ("fallback_steps", "fallback", "d"), ("success", "success", ""))
+
+
+def _load(name: str):
+    from .scenario import Scenario, find_scenario
+    return Scenario.load(find_scenario(name))
+
+
+def cmd_reproduce(args) -> int:
+    from .experiments import REPRODUCE_COLUMNS, run_reproduce
+    from .plots import reproduce_figure
+    from .results import provenance, write_csv, write_json
+
+    sc = _load(args.scenario)
+    out = Path(args.out) if args.out else Path("results") / sc.name
+    methods = args.method or list(_methods())
+    res = run_reproduce(sc, methods, seed=args.seed)
+    csv_path = write_csv(out / "reproduce.csv", res.rows, REPRODUCE_COLUMNS)
+    write_json(out / "reproduce.json", {
+        "scenario": sc.raw, "scenario_file": sc.source, "seed": res.seed, "methods": methods,
+        "rows": res.rows, "fit": res.model.fit_report_.as_dict(), "timings": res.timings, **provenance()})
+    png = reproduce_figure(res, out / "reproduce.png")
+    rep = res.model.fit_report_
+    print(f"{sc.name}: seed {res.seed}, {len(res.demos.positions)} demonstrations, "
+          f"{rep.n_states_kept}/{rep.n_states_fitted} states, EM {rep.n_iter} iterations "
+          f"({'converged' if rep.converged else 'NOT converged'}), fit {res.timings['m4_fit_s']:.2f} s")
+    print(format_table(res.rows, REPRODUCE_TABLE))
+    print(f"wrote {csv_path}, {out / 'reproduce.json'}, {png}")
+    return 0
+
+
+def cmd_sim(args) -> int:
+    from .sim import run_sim
+    return run_sim(args)
+
+
+def cmd_list(args) -> int:
+    from .scenario import Scenario
+    root = Path(__file__).resolve().parent.parent / "scenarios"
+    for p in sorted(root.glob("*.toml")):
+        sc = Scenario.load(p)
+        print(f"{p.stem:10s} {sc.dim}-D, {len(sc.types)} types, {len(sc.starts)} starts: {sc.description}")
+    return 0
+
+
+class _Parser(argparse.ArgumentParser):
+    """Argument errors as one line (not the usage block) and exit code 2."""
+
+    def error(self, message: str):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    methods = _methods()
+    p = _Parser(prog="hmmr-bullet", description=(
+        "Learn several kinds of trajectory from a few demonstrations (one Gaussian HMM on "
+        "[position, velocity]) and reproduce the right kind from its start point with "
+        "GMM-GMR, Calinon et al. 2010, HMMR (the paper) and variants; execute on a simulated Baxter."))
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
+
+    def common(sp):
+        sp.add_argument("scenario", help="scenario name (s_shape, m_shape, v_shape, ...) or path to a .toml file")
+        sp.add_argument("--method", action="append", choices=methods, metavar="METHOD",
+                        help=f"reproduction method, repeatable (default: all of {', '.join(methods)})")
+        sp.add_argument("--seed", type=int, default=None, help="seed for demonstrations and EM (default: the scenario's)")
+        sp.add_argument("--out", default=None, help="output directory (default: results/<scenario>)")
+
+    r = sub.add_parser("reproduce", help="fit the HMM and reproduce from each start point with each method",
+                       description="Writes reproduce.csv, reproduce.json and reproduce.png.")
+    common(r)
+    r.set_defaults(func=cmd_reproduce)
+    s = sub.add_parser("sim", help="reproduce, then execute each path on the simulated Baxter arm",
+                       description="Writes sim.csv, sim.json and sim.png (plus reproduce.* of the same run).")
+    common(s)
+    s.add_argument("--gui", action="store_true", help="open the PyBullet window (needs a display)")
+    s.add_argument("--video", default=None, metavar="FILE", help="record the run to FILE.gif or FILE.mp4 (TinyRenderer)")
+    s.add_argument("--kinematic", action="store_true", help="reset joints to the IK answer instead of simulating physics")
+    s.set_defaults(func=cmd_sim)
+    ls = sub.add_parser("list", help="list the shipped scenarios")
+    ls.set_defaults(func=cmd_list)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    # hmmlearn logs tiny numerical likelihood decreases as warnings; the fit report already
+    # states convergence honestly, so keep the terminal readable.
+    logging.getLogger("hmmlearn").setLevel(logging.ERROR)
+    try:
+        return args.func(args)
+    except HmmrError as e:
+        print(f"hmmr-bullet: error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("hmmr-bullet: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,17 @@
+"""Exceptions with one-line messages; the CLI prints them without a traceback."""
+
+
+class HmmrError(ValueError):
+    """Base class: bad input, reported to the user as one line."""
+
+
+class ScenarioError(HmmrError):
+    """A scenario file is missing, malformed or out of range."""
+
+
+class DataError(HmmrError):
+    """Demonstrations or start points are unusable (NaN, too short, wrong shape)."""
+
+
+class ModelError(HmmrError):
+    """The model cannot be fitted or used (degenerate covariance, unfitted, unknown method)."""

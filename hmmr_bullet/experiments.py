@@ -1,0 +1,111 @@
+"""Experiments that combine scenario, learning, rollout and metrics into result rows."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import metrics
+from .activation import RULES
+from .learning import TrajectoryModel
+from .rollout import Rollout
+from .scenario import Demonstrations, Scenario
+
+METHODS: tuple[str, ...] = tuple(RULES)
+
+REPRODUCE_COLUMNS = ("start", "method", "intended", "followed", "switched", "n_switches", "decision_time",
+                     "m1", "m2", "m3", "completion", "fallback_steps", "overcommit", "success")
+
+
+def build_model(sc: Scenario, seed: int) -> TrajectoryModel:
+    """An unfitted model with the scenario's ``[model]`` settings."""
+    m = sc.model
+    return TrajectoryModel(m["n_states"], n_iter=m["n_iter"], tol=m["tol"], covars_prior=m["covars_prior"],
+                           prune_threshold=m["prune_threshold"], phase_weight=m["phase_weight"],
+                           velocity_window=m["velocity_window"], random_state=seed)
+
+
+def fit_scenario(sc: Scenario, seed: int | None = None) -> tuple[Demonstrations, TrajectoryModel]:
+    """Synthesise the scenario's demonstrations with ``seed`` and fit a model on ``[x, xdot]``."""
+    seed = sc.seed if seed is None else seed
+    demos = sc.demonstrations(seed)
+    model = build_model(sc, seed).fit(demos.positions, dt=demos.dt, velocities=demos.velocities,
+                                      labels=demos.labels)
+    return demos, model
+
+
+def rollout_options(sc: Scenario) -> dict:
+    """Keyword arguments of :meth:`TrajectoryModel.reproduce` from ``[reproduction]``."""
+    r = sc.reproduction
+    return {k: r[k] for k in ("gain", "kp", "kp_min", "kp_max", "position_given", "bcf_gamma", "bcf_threshold")}
+
+
+def reproduce(sc: Scenario, model: TrajectoryModel, method: str, starts: np.ndarray | None = None) -> Rollout:
+    """Roll out ``method`` from the scenario's start points (or ``starts``, (N, D))."""
+    pts = np.array([s.point for s in sc.starts]) if starts is None else starts
+    return model.reproduce(pts, method=method, n_steps=sc.reproduction["n_steps"], tau=sc.tau,
+                           **rollout_options(sc))
+
+
+def mean_demo_speed(demos: Demonstrations) -> float:
+    return float(np.mean([np.linalg.norm(v, axis=1).mean() for v in demos.velocities]))
+
+
+def evaluate(sc: Scenario, model: TrajectoryModel, roll: Rollout, demo_speed: float) -> list[dict]:
+    """One row per start point of the scenario: M1-M3 and the mode metrics."""
+    T = roll.x.shape[1]
+    paths = [t.dense() for t in sc.types]
+    expected = [sc.expected(k, T) for k in range(len(sc.types))]
+    goals = [e[-1] for e in expected]
+    met = sc.metrics
+    rows = []
+    for n, start in enumerate(sc.starts):
+        x, xd = roll.x[n], roll.xdot[n]
+        followed = metrics.type_followed(x, paths)
+        target = sc.type_index(start.expect) if start.biased else followed
+        sw = metrics.n_switches(x, paths, met["switch_margin"], met["switch_min_run"])
+        dt_ = (metrics.decision_time(roll.h[n], model.state_types_, met["decision_mass"])
+               if model.state_types_ is not None else None)
+        comp = metrics.completion(x, goals[target])
+        ok = sw == 0 and comp <= met["completion_tol"] and (not start.biased or followed == target)
+        rows.append({
+            "start": start.name, "method": roll.method, "intended": start.expect or "any",
+            "followed": sc.types[followed].name, "switched": sw > 0, "n_switches": sw,
+            "decision_time": dt_, "m1": metrics.rms(x, expected[target]),
+            "m2": metrics.dtw_rms(x, expected[target]), "m3": metrics.mean_jerk(x, roll.tau),
+            "completion": comp, "fallback_steps": int(roll.fallback_steps[n]),
+            "overcommit": metrics.overcommit(xd, demo_speed), "success": bool(ok),
+        })
+    return rows
+
+
+@dataclass
+class ReproduceResult:
+    scenario: Scenario
+    seed: int
+    demos: Demonstrations
+    model: TrajectoryModel
+    rollouts: dict[str, Rollout]
+    rows: list[dict]
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def run_reproduce(sc: Scenario, methods: tuple[str, ...] | list[str] = METHODS,
+                  seed: int | None = None) -> ReproduceResult:
+    """Fit on the scenario's demonstrations and reproduce from every start with each method."""
+    seed = sc.seed if seed is None else seed
+    t0 = time.perf_counter()
+    demos, model = fit_scenario(sc, seed)
+    timings = {"m4_fit_s": time.perf_counter() - t0}
+    speed = mean_demo_speed(demos)
+    rollouts, rows = {}, []
+    for method in methods:
+        t0 = time.perf_counter()
+        roll = reproduce(sc, model, method)
+        elapsed = time.perf_counter() - t0
+        timings[f"m5_{method}_s_per_step"] = elapsed / roll.x.shape[1]
+        rollouts[method] = roll
+        rows.extend(evaluate(sc, model, roll, speed))
+    return ReproduceResult(sc, seed, demos, model, rollouts, rows, timings)

@@ -1,0 +1,340 @@
+"""Fit one Gaussian HMM on ``[position, velocity]`` with hmmlearn -> :class:`TrajectoryModel`.
+
+What we add around hmmlearn's EM (ALGORITHM.md section 2):
+
+* features are z-scored before EM and the parameters mapped back afterwards;
+* our own initialisation: k-means on features plus a phase feature, states ordered by mean
+  phase, transitions and start probabilities counted from the k-means label sequences
+  (hmmlearn's left-right/k-means init can fail with non-PD covariances);
+* a diagonal covariance prior ``lam * I`` with ``covars_weight = 2D + 2``, because
+  hmmlearn's ``min_covar`` only acts at initialisation and a rarely visited state would
+  otherwise collapse to a singular covariance;
+* pruning of states whose occupancy is below ``prune_threshold / K``;
+* BLAS/OpenMP threads limited to one inside the fit: multithreaded OpenBLAS made this
+  small-matrix EM 12x slower on a 2-core machine;
+* an honest fit report (hmmlearn's ``monitor_.converged`` is True whenever ``n_iter`` is hit).
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+from scipy.signal import savgol_filter
+from threadpoolctl import threadpool_limits
+
+from .errors import DataError, ModelError
+
+MIN_LENGTH = 5  # samples per demonstration: below this no velocity estimate is meaningful
+
+
+@dataclass
+class FitReport:
+    """What EM did: iterations, log-likelihood per sample (original units), convergence."""
+
+    n_iter: int
+    max_iter: int
+    converged: bool
+    log_likelihood: float
+    history: list[float]
+    n_states_fitted: int
+    n_states_kept: int
+    pruned: list[int]
+    fit_time: float
+    velocities: str  # "given" or "savgol(window=..)"
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+@dataclass
+class _Features:
+    X: np.ndarray  # (n_samples, 2D)
+    lengths: np.ndarray
+    phase: np.ndarray  # (n_samples,) normalised time in [0, 1] within its demonstration
+    labels: np.ndarray | None  # (n_samples,) type index per sample
+    velocities: str
+
+
+def _as_list(X, lengths, what: str) -> list[np.ndarray]:
+    if isinstance(X, np.ndarray) and X.ndim == 2 and lengths is not None:
+        lengths = np.asarray(lengths, int)
+        if lengths.sum() != len(X) or np.any(lengths <= 0):
+            raise DataError(f"{what}: lengths sum to {lengths.sum()}, but there are {len(X)} samples")
+        return np.split(X, np.cumsum(lengths)[:-1])
+    if isinstance(X, np.ndarray) and X.ndim == 2:
+        return [X]
+    if isinstance(X, np.ndarray) and X.ndim == 3:
+        return list(X)
+    return [np.asarray(x) for x in X]
+
+
+def savgol_velocity(x: np.ndarray, dt: float, window: int = 0) -> np.ndarray:
+    """Velocity of a ``(T, D)`` position record by a Savitzky-Golay differentiator.
+
+    A cubic is fitted in a sliding window (default: the odd number nearest T/10, at least 5)
+    and differentiated, so measurement noise is not amplified as raw finite differences do.
+    """
+    T = len(x)
+    w = window or max(5, int(round(T / 10)) | 1)
+    w = min(w if w % 2 else w + 1, T if T % 2 else T - 1)
+    return savgol_filter(x, w, polyorder=min(3, w - 1), deriv=1, delta=dt, axis=0, mode="interp")
+
+
+def _prepare(X, dt, velocities, labels, lengths, window) -> _Features:
+    pos = _as_list(X, lengths, "positions")
+    if not pos:
+        raise DataError("no demonstrations given")
+    if not (np.isscalar(dt) and np.isfinite(dt) and dt > 0):
+        raise DataError(f"dt must be a positive number of seconds, got {dt!r}")
+    D = pos[0].shape[1] if pos[0].ndim == 2 else -1
+    for n, x in enumerate(pos):
+        if x.ndim != 2 or x.shape[1] != D:
+            raise DataError(f"demonstration {n}: expected shape (T, {D}), got {x.shape}")
+        if len(x) < MIN_LENGTH:
+            raise DataError(f"demonstration {n}: {len(x)} samples, at least {MIN_LENGTH} needed")
+        if not np.all(np.isfinite(x)):
+            raise DataError(f"demonstration {n}: positions contain NaN or inf")
+    if velocities is None:
+        vel = [savgol_velocity(x, dt, window) for x in pos]
+        how = f"savgol(window={window or 'auto'})"
+    else:
+        vel = _as_list(velocities, lengths, "velocities")
+        if len(vel) != len(pos):
+            raise DataError(f"{len(vel)} velocity arrays for {len(pos)} demonstrations")
+        for n, (x, v) in enumerate(zip(pos, vel)):
+            if v.shape != x.shape:
+                raise DataError(f"demonstration {n}: velocities have shape {v.shape}, positions {x.shape}")
+            if not np.all(np.isfinite(v)):
+                raise DataError(f"demonstration {n}: velocities contain NaN or inf")
+        how = "given"
+    lens = np.array([len(x) for x in pos])
+    phase = np.concatenate([np.linspace(0.0, 1.0, n) for n in lens])
+    lab = None
+    if labels is not None:
+        labels = np.asarray(labels, int)
+        if labels.shape != (len(pos),):
+            raise DataError(f"labels: expected one per demonstration ({len(pos)}), got shape {labels.shape}")
+        lab = np.repeat(labels, lens)
+    X = np.vstack([np.hstack([x, v]) for x, v in zip(pos, vel)]).astype(float)
+    return _Features(X, lens, phase, lab, how)
+
+
+def _gaussian_hmm(**kwargs):
+    """hmmlearn's ``GaussianHMM`` with the full-covariance emission density computed for
+    all states in one batched solve (hmmlearn loops over states with scipy calls, which is
+    most of the EM time for these small models). Same numbers, same errors."""
+    from hmmlearn.hmm import GaussianHMM
+
+    class _BatchedGaussianHMM(GaussianHMM):
+        def _compute_log_likelihood(self, X):
+            if self.covariance_type != "full":  # pragma: no cover - we only fit full
+                return super()._compute_log_likelihood(X)
+            try:
+                L = np.linalg.cholesky(self._covars_)
+            except np.linalg.LinAlgError:
+                raise ValueError("'covars' must be symmetric, positive-definite") from None
+            diff = (X[None, :, :] - self.means_[:, None, :]).transpose(0, 2, 1)  # (K, F, n)
+            z = np.linalg.solve(L, diff)
+            logdet = 2.0 * np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1)
+            F = X.shape[1]
+            return -0.5 * (F * np.log(2 * np.pi) + logdet[None, :] + np.square(z).sum(1).T)
+
+    return _BatchedGaussianHMM(**kwargs)
+
+
+def _kmeans_init(Z: np.ndarray, phase: np.ndarray, lengths: np.ndarray, K: int, lam: float,
+                 phase_weight: float, seed: int | None):
+    """Means, covariances, start and transition probabilities from k-means label sequences."""
+    from sklearn.cluster import KMeans
+
+    pz = (phase - phase.mean()) / (phase.std() + 1e-12) * phase_weight
+    km = KMeans(n_clusters=K, n_init=4, random_state=seed).fit(np.column_stack([Z, pz]))
+    lab = km.labels_
+    order = np.argsort([phase[lab == k].mean() if np.any(lab == k) else 2.0 for k in range(K)])
+    rank = np.empty(K, int)
+    rank[order] = np.arange(K)  # relabel so that states are ordered by mean phase
+    lab = rank[lab]
+    F = Z.shape[1]
+    means = np.zeros((K, F))
+    covars = np.zeros((K, F, F))
+    for k in range(K):
+        pts = Z[lab == k]
+        means[k] = pts.mean(0) if len(pts) else Z.mean(0)
+        c = np.cov(pts.T) if len(pts) > 1 else np.eye(F)
+        covars[k] = c + lam * np.eye(F)
+    starts = np.cumsum(lengths) - lengths
+    counts = np.full((K, K), 1e-3)
+    first = np.full(K, 1e-3)
+    for s, n in zip(starts, lengths):
+        seq = lab[s:s + n]
+        first[seq[0]] += 1
+        np.add.at(counts, (seq[:-1], seq[1:]), 1.0)
+    return means, covars, first / first.sum(), counts / counts.sum(1, keepdims=True)
+
+
+class TrajectoryModel:
+    """An HMM over ``[x, xdot]`` that reproduces trajectories from a start point.
+
+    Parameters follow ALGORITHM.md section 2; learned attributes end in ``_``
+    (positions/velocities in the user's units):
+
+    ``means_`` (K, 2D), ``covars_`` (K, 2D, 2D), ``startprob_`` (K,), ``transmat_`` (K, K),
+    ``weights_`` (K,) occupancy share, ``phase_`` (K,) mean normalised time of each state,
+    ``state_types_`` (K, n_types) share of each state's occupancy per type (if ``labels``
+    were given), ``fit_report_``, ``hmm_`` (the pruned ``hmmlearn.hmm.GaussianHMM`` in
+    standardised units), ``dt_``.
+    """
+
+    def __init__(self, n_states: int = 10, *, n_iter: int = 100, tol: float = 1e-2,
+                 covars_prior: float = 1e-3, prune_threshold: float = 1e-3, phase_weight: float = 1.0,
+                 velocity_window: int = 0, random_state: int | None = None):
+        self.n_states = n_states
+        self.n_iter = n_iter
+        self.tol = tol
+        self.covars_prior = covars_prior
+        self.prune_threshold = prune_threshold
+        self.phase_weight = phase_weight
+        self.velocity_window = velocity_window
+        self.random_state = random_state
+
+    # ------------------------------------------------------------------ fit
+    def fit(self, X: Sequence[np.ndarray] | np.ndarray, dt: float, *, velocities=None,
+            labels: Sequence[int] | None = None, lengths: Sequence[int] | None = None) -> "TrajectoryModel":
+        """Fit on demonstrations.
+
+        ``X``: a list of ``(T_n, D)`` position arrays (or one ``(sum T_n, D)`` array with
+        ``lengths``, hmmlearn style). ``velocities``: matching ``(T_n, D)`` arrays used as
+        they are; if omitted they are estimated from the positions with a Savitzky-Golay
+        differentiator (:func:`savgol_velocity`). ``labels``: the type index of each
+        demonstration, used only to map states to types for the mode metrics.
+        """
+        K = int(self.n_states)
+        if K < 1:
+            raise ModelError(f"n_states must be >= 1, got {self.n_states}")
+        feats = _prepare(X, dt, velocities, labels, lengths, self.velocity_window)
+        n, F = feats.X.shape
+        D = F // 2
+        if n < 2 * K:
+            raise DataError(f"{n} samples in all for {K} states: give at least {2 * K}")
+        t0 = time.perf_counter()
+        mean = feats.X.mean(0)
+        std = feats.X.std(0)
+        std[std == 0] = 1.0  # a constant feature stays constant; avoid 0/0
+        Z = (feats.X - mean) / std
+        lam = self.covars_prior
+        with threadpool_limits(limits=1), warnings.catch_warnings():
+            # KMeans' memory-leak warning on some platforms is about threads we just limited.
+            warnings.simplefilter("ignore", UserWarning)
+            means, covars, start, trans = _kmeans_init(Z, feats.phase, feats.lengths, K, lam,
+                                                       self.phase_weight, self.random_state)
+            hmm = _gaussian_hmm(n_components=K, covariance_type="full", n_iter=self.n_iter, tol=self.tol,
+                              random_state=self.random_state, init_params="", params="stmc",
+                              covars_prior=np.broadcast_to(lam * np.eye(F), (K, F, F)).copy(),
+                              covars_weight=2 * D + 2,
+                              # a negligible pull to the initial means keeps a state that
+                              # EM empties finite (0/0 otherwise), so it can be pruned
+                              means_prior=means, means_weight=1e-6)
+            hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = start, trans, means, covars
+            try:
+                hmm.fit(Z, feats.lengths)
+                dead = hmm.transmat_.sum(1) == 0  # never left, never visited: make it stay put
+                if dead.any():
+                    hmm.transmat_ = np.where(dead[:, None], np.eye(K), hmm.transmat_)
+                post = hmm.predict_proba(Z, feats.lengths)
+            except (ValueError, np.linalg.LinAlgError) as e:
+                raise ModelError(f"HMM fit failed ({str(e).splitlines()[0]}); "
+                                 f"try a larger covars_prior or fewer states") from None
+        hist = [float(h) for h in hmm.monitor_.history]
+        converged = len(hist) >= 2 and (hist[-1] - hist[-2]) < self.tol
+        occupancy = post.sum(0) / n
+        keep = occupancy >= self.prune_threshold / K
+        if not keep.any():
+            raise ModelError("every state has near-zero occupancy; the data may be degenerate")
+        self._set_params(hmm, keep, occupancy, post, feats, mean, std)
+        self.dt_ = float(dt)
+        log_jac = np.log(std).sum()  # per sample, for the likelihood in original units
+        ll = float(self.hmm_.score(Z, feats.lengths)) / n - log_jac
+        self.fit_report_ = FitReport(
+            n_iter=len(hist), max_iter=self.n_iter, converged=bool(converged), log_likelihood=ll,
+            history=[h / n - log_jac for h in hist], n_states_fitted=K, n_states_kept=int(keep.sum()),
+            pruned=[int(i) for i in np.flatnonzero(~keep)], fit_time=time.perf_counter() - t0,
+            velocities=feats.velocities)
+        return self
+
+    def _set_params(self, hmm, keep, occupancy, post, feats, mean, std) -> None:
+        from hmmlearn.hmm import GaussianHMM
+
+        idx = np.flatnonzero(keep)
+        K = idx.size
+        start = hmm.startprob_[idx]
+        start = start / start.sum() if start.sum() > 0 else np.full(K, 1.0 / K)
+        trans = hmm.transmat_[np.ix_(idx, idx)]
+        rows = trans.sum(1)
+        trans[rows == 0] = np.eye(K)[rows == 0]  # a state that only led to pruned ones stays put
+        trans = trans / trans.sum(1, keepdims=True)
+        means_z, covars_z = hmm.means_[idx], hmm.covars_[idx]
+        self.means_ = means_z * std + mean
+        self.covars_ = covars_z * np.outer(std, std)
+        for k, c in enumerate(self.covars_):
+            ev = np.linalg.eigvalsh(c)
+            if not np.all(np.isfinite(ev)) or ev[0] <= 0:
+                raise ModelError(f"state {k}: degenerate covariance (smallest eigenvalue {ev[0]:.3g}); "
+                                 f"raise covars_prior or reduce n_states")
+        self.startprob_, self.transmat_ = start, trans
+        w = occupancy[idx]
+        self.weights_ = w / w.sum()
+        p = post[:, idx]
+        self.phase_ = (p * feats.phase[:, None]).sum(0) / p.sum(0)
+        self.state_types_ = None
+        if feats.labels is not None:
+            onehot = np.eye(feats.labels.max() + 1)[feats.labels]
+            st = p.T @ onehot
+            self.state_types_ = st / st.sum(1, keepdims=True)
+        self.n_dim_ = feats.X.shape[1] // 2
+        pruned = GaussianHMM(n_components=K, covariance_type="full", init_params="", params="")
+        pruned.startprob_, pruned.transmat_, pruned.means_, pruned.covars_ = start, trans, means_z, covars_z
+        pruned.n_features = feats.X.shape[1]
+        self.hmm_ = pruned
+        self._scaler = (mean, std)
+        self._gmr = None  # precomputed regression matrices, built on first use
+
+    # ------------------------------------------------------------------ use
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "means_"):
+            raise ModelError("this TrajectoryModel is not fitted yet; call fit() first")
+
+    def score(self, X: np.ndarray, lengths: Sequence[int] | None = None) -> float:
+        """Log-likelihood of ``[x, xdot]`` samples ``(n_samples, 2D)`` (original units)."""
+        self._check_fitted()
+        mean, std = self._scaler
+        X = np.asarray(X, float)
+        return float(self.hmm_.score((X - mean) / std, lengths)) - len(X) * np.log(std).sum()
+
+    def predict(self, X: np.ndarray, lengths: Sequence[int] | None = None) -> np.ndarray:
+        """Most likely state sequence (Viterbi) of ``[x, xdot]`` samples ``(n_samples, 2D)``."""
+        self._check_fitted()
+        mean, std = self._scaler
+        return self.hmm_.predict((np.asarray(X, float) - mean) / std, lengths)
+
+    @property
+    def n_states_(self) -> int:
+        self._check_fitted()
+        return len(self.weights_)
+
+    def reproduce(self, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, *,
+                  tau: float | None = None, **options):
+        """Reproduce from start point(s): ``(D,)`` or ``(N, D)`` -> :class:`~hmmr_bullet.rollout.Rollout`.
+
+        ``method`` is an activation rule (``gmm``, ``calinon``, ``hmmr``, ``hmmr_maxproduct``,
+        ``bcf``); ``tau`` defaults to the demonstrations' ``dt``. ``options`` go to
+        :func:`hmmr_bullet.rollout.rollout` (gains, ``position_given``, ``bcf_gamma`` ...).
+        """
+        from .rollout import rollout
+
+        self._check_fitted()
+        return rollout(self, start, method=method, n_steps=n_steps,
+                       tau=self.dt_ if tau is None else tau, **options)

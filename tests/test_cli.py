@@ -1,0 +1,54 @@
+"""End to end: `hmmr-bullet reproduce` writes its files, deterministically."""
+
+import csv
+import json
+
+import pytest
+
+from hmmr_bullet.cli import main
+from hmmr_bullet.experiments import REPRODUCE_COLUMNS
+
+
+@pytest.fixture(scope="module")
+def v_out(tmp_path_factory):
+    out = tmp_path_factory.mktemp("v")
+    assert main(["reproduce", "v_shape", "--out", str(out / "a")]) == 0
+    return out
+
+
+def test_reproduce_writes_csv_json_png(v_out, scenario_dir):
+    a = v_out / "a"
+    rows = list(csv.DictReader((a / "reproduce.csv").open()))
+    assert tuple(rows[0]) == REPRODUCE_COLUMNS
+    assert len(rows) == 5 * 5  # five starts x five methods
+    assert {r["method"] for r in rows} == {"gmm", "calinon", "hmmr", "hmmr_maxproduct", "bcf"}
+    for r in rows:
+        assert float(r["m1"]) >= 0 and float(r["m2"]) <= float(r["m1"]) + 1e-9  # DTW can only help
+    meta = json.loads((a / "reproduce.json").read_text())
+    assert meta["seed"] == 0 and meta["scenario"]["scenario"]["name"] == "v_shape"
+    assert meta["versions"]["hmmlearn"] and "git_revision" in meta
+    assert meta["fit"]["n_iter"] >= 1 and meta["timings"]["m4_fit_s"] > 0
+    assert len(meta["rows"]) == 25
+    png = (a / "reproduce.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
+
+
+def test_same_seed_gives_an_identical_csv(v_out):
+    assert main(["reproduce", "v_shape", "--out", str(v_out / "b")]) == 0
+    assert (v_out / "a" / "reproduce.csv").read_bytes() == (v_out / "b" / "reproduce.csv").read_bytes()
+
+
+def test_other_seed_and_method_selection(v_out):
+    assert main(["reproduce", "v_shape", "--seed", "3", "--method", "hmmr", "--method", "bcf",
+                 "--out", str(v_out / "c")]) == 0
+    rows = list(csv.DictReader((v_out / "c" / "reproduce.csv").open()))
+    assert {r["method"] for r in rows} == {"hmmr", "bcf"} and len(rows) == 10
+    assert (v_out / "c" / "reproduce.csv").read_bytes() != (v_out / "a" / "reproduce.csv").read_bytes()
+
+
+def test_help_lists_commands(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    assert "reproduce" in out and "sim" in out
