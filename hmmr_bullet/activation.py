@@ -1,8 +1,10 @@
 """State activation rules ``h_t`` -- the only thing the reproduction methods differ in.
 
 Every rule works on a batch in log space: ``log_n`` is ``(N, K)``, the log density of each
-of N current positions under each state's position block; ``log_h`` is ``(N, K)``, the
-previous step's normalised log activations. A rule returns *unnormalised* log weights; the
+of N current positions under each state's position block; ``h`` and ``log_h`` are
+``(N, K)``, the previous step's normalised activations and their exact logarithms (``h``
+may underflow to 0 where ``log_h`` is merely very negative). A rule returns *unnormalised*
+log weights; the
 rollout normalises them with log-sum-exp and falls back to ``gmm`` weights where a whole row
 is ``-inf`` (ALGORITHM.md section 3).
 
@@ -20,14 +22,14 @@ def _log(a: np.ndarray) -> np.ndarray:
         return np.log(a)
 
 
-def _predict(log_h: np.ndarray, transmat: np.ndarray) -> np.ndarray:
+def _predict(h: np.ndarray, transmat: np.ndarray) -> np.ndarray:
     """``log sum_j h_j a_ji`` for each row: the HMM forward prediction.
 
-    ``log_h`` rows are normalised (max >= log 1/K), so ``exp(log_h - max)`` cannot
-    underflow as a whole; the matmul is the log-sum-exp over j without an (N, K, K) array.
+    Rows of ``h`` are normalised (max >= 1/K), so the states that underflowed to 0 carry
+    less than 1e-300 of the mass: the matmul is the log-sum-exp over j to double precision,
+    without an (N, K, K) array.
     """
-    m = log_h.max(axis=1, keepdims=True)
-    return _log(np.exp(log_h - m) @ transmat) + m
+    return _log(h @ transmat)
 
 
 class ActivationRule:
@@ -44,7 +46,7 @@ class ActivationRule:
     def first(self, log_n: np.ndarray) -> np.ndarray:
         return self.log_startprob + log_n
 
-    def step(self, log_h: np.ndarray, log_n: np.ndarray) -> np.ndarray:  # pragma: no cover
+    def step(self, h: np.ndarray, log_h: np.ndarray, log_n: np.ndarray) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError
 
 
@@ -56,7 +58,7 @@ class GMM(ActivationRule):
     def first(self, log_n):
         return self.log_weights + log_n
 
-    def step(self, log_h, log_n):
+    def step(self, h, log_h, log_n):
         return self.log_weights + log_n
 
 
@@ -65,8 +67,8 @@ class Calinon(ActivationRule):
 
     name = "calinon"
 
-    def step(self, log_h, log_n):
-        return _predict(log_h, self.transmat) + log_n
+    def step(self, h, log_h, log_n):
+        return _predict(h, self.transmat) + log_n
 
 
 class HMMR(ActivationRule):
@@ -77,7 +79,7 @@ class HMMR(ActivationRule):
 
     name = "hmmr"
 
-    def step(self, log_h, log_n):
+    def step(self, h, log_h, log_n):
         return self.log_transmat[log_h.argmax(axis=1)] + log_n
 
 
@@ -86,7 +88,8 @@ class HMMRMaxProduct(ActivationRule):
 
     name = "hmmr_maxproduct"
 
-    def step(self, log_h, log_n):
+    def step(self, h, log_h, log_n):
+        # exact logs here: a state reachable only from near-zero states must stay finite
         return (log_h[:, :, None] + self.log_transmat[None]).max(axis=1) + log_n
 
 
@@ -114,8 +117,8 @@ class BCF(Calinon):
         super().__init__(log_weights, startprob, transmat)
         self.log_penalty = np.where(branches(transmat, bcf_threshold), 0.0, np.log(bcf_gamma))
 
-    def step(self, log_h, log_n):
-        return super().step(log_h, log_n) + self.log_penalty[log_h.argmax(axis=1)]
+    def step(self, h, log_h, log_n):
+        return super().step(h, log_h, log_n) + self.log_penalty[log_h.argmax(axis=1)]
 
 
 RULES: dict[str, type[ActivationRule]] = {r.name: r for r in (GMM, Calinon, HMMR, HMMRMaxProduct, BCF)}

@@ -40,23 +40,34 @@ def gaussian_condition(mean: np.ndarray, cov: np.ndarray, given: np.ndarray, val
 @dataclass(frozen=True)
 class GMR:
     """Per-state matrices of the regression, precomputed from ``means`` (K, 2D) and
-    ``covars`` (K, 2D, 2D). Matrices are stored transposed for row-vector batches."""
+    ``covars`` (K, 2D, 2D), laid out so that one step is a few GEMMs over all states.
 
-    mu_x: np.ndarray  # (K, D)
-    mu_v: np.ndarray  # (K, D)
-    M: np.ndarray  # (K, D, 2D): x @ M[k] = [whitened x | velocity regression part]
-    c: np.ndarray  # (K, 1, 2D): offsets for the same
-    log_norm: np.ndarray  # (K,) log normalising constant of N(x; mu_x, S_x)
-    Ax: np.ndarray  # (K, D, D): v @ Ax[k] = S^{xv} (S^v)^-1 v, transposed
-    bx: np.ndarray  # (K, 1, D): mu_x - mu_v @ Ax[k]
-    W: np.ndarray  # (K, D, D): adaptive stiffness per state (ALGORITHM.md 4)
+    Positions are shifted by ``origin`` (the mean state centre) and written homogeneously,
+    ``x1 = [x - origin, 1]``. Every per-state quantity is then a GEMM of ``x1`` (or of its
+    outer product) with the states' matrices side by side, and the activation-weighted sum
+    over states is one batched ``(1, K) @ (K, D)`` product per point:
+
+    * ``log N_k(x) = vec(x1 x1^T) . Q[:, k]`` (a quadratic form);
+    * ``v_k(x) = x1 @ B_k``: velocity regression ``mu_v + S_vx S_x^-1 (x - mu_x)``;
+    * ``x_k(v) = v @ A_k + b_k``: position regression ``mu_x + S_xv S_v^-1 (v - mu_v)``;
+    * ``W_k`` the adaptive stiffness (symmetric, so ``d @ W_k = W_k d``).
+    """
+
+    origin: np.ndarray  # (D,)
+    Q: np.ndarray  # ((D+1)^2, K)
+    B: np.ndarray  # (D+1, K D): [B_1 | ... | B_K]
+    A: np.ndarray  # (D, K D)
+    b: np.ndarray  # (K D,), in shifted coordinates
+    W: np.ndarray  # (K, D, D)
+    Wcat: np.ndarray  # (D, K D)
 
     @classmethod
     def from_params(cls, means: np.ndarray, covars: np.ndarray, kp_min: float = 50.0,
                     kp_max: float = 200.0) -> "GMR":
         K, F = means.shape
         D = F // 2
-        mu_x, mu_v = means[:, :D], means[:, D:]
+        origin = means[:, :D].mean(0)
+        mu_x, mu_v = means[:, :D] - origin, means[:, D:]
         Sx, Sv = covars[:, :D, :D], covars[:, D:, D:]
         Sxv = covars[:, :D, D:]
         try:
@@ -64,62 +75,78 @@ class GMR:
             np.linalg.cholesky(Sv)
         except np.linalg.LinAlgError:
             raise ModelError("a state covariance is not positive definite; refit with a larger covars_prior") from None
-        Linv = np.linalg.inv(L)  # whitening: |Linv (x - mu)|^2 is the Mahalanobis distance
-        Av = np.linalg.solve(Sx, Sxv).transpose(0, 2, 1)  # S^{vx} S_x^-1, (K, D, D)
-        M = np.concatenate([Linv.transpose(0, 2, 1), Av.transpose(0, 2, 1)], axis=2)
-        c = np.concatenate([-np.einsum("kd,kde->ke", mu_x, Linv.transpose(0, 2, 1)),
-                            mu_v - np.einsum("kd,kde->ke", mu_x, Av.transpose(0, 2, 1))], axis=1)[:, None, :]
+        P = np.linalg.inv(Sx)
         log_norm = -np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1) - 0.5 * D * math.log(2 * math.pi)
-        Ax = np.linalg.solve(Sv, Sxv.transpose(0, 2, 1))  # (S^v)^-1 S^{vx} = (S^{xv} S_v^-1)^T
-        bx = (mu_x - np.einsum("kd,kde->ke", mu_v, Ax))[:, None, :]
+        Pm = np.einsum("kij,kj->ki", P, mu_x)
+        G = np.zeros((K, D + 1, D + 1))
+        G[:, :D, :D] = -0.5 * P
+        G[:, :D, D] = G[:, D, :D] = 0.5 * Pm
+        G[:, D, D] = -0.5 * np.einsum("ki,ki->k", mu_x, Pm) + log_norm
+        Q = G.reshape(K, -1).T
+        Av = np.linalg.solve(Sx, Sxv)  # (S_vx S_x^-1)^T, (K, D, D): row-vector form
+        B = np.concatenate([Av, (mu_v - np.einsum("kd,kde->ke", mu_x, Av))[:, None, :]], axis=1)
+        Ax = np.linalg.solve(Sv, Sxv.transpose(0, 2, 1))  # (S_xv S_v^-1)^T
+        b = mu_x - np.einsum("kd,kde->ke", mu_v, Ax)
         # Stiff where demonstrations agree, soft where they vary: eigen-pairs of S_x^-1
         # rescaled linearly from [lambda_min, lambda_max] over all states to [kp_min, kp_max].
         lam, V = np.linalg.eigh(np.linalg.inv(Sx + 1e-6 * np.eye(D)))
         span = lam.max() - lam.min()
         k = kp_min + (kp_max - kp_min) * ((lam - lam.min()) / span if span > 0 else np.ones_like(lam))
         W = np.einsum("kij,kj,klj->kil", V, k, V)
-        return cls(mu_x, mu_v, M, c, log_norm, Ax, bx, W)
+        side = lambda M: np.ascontiguousarray(M.transpose(1, 0, 2).reshape(M.shape[1], -1))
+        return cls(origin, Q, side(B), side(Ax), b.reshape(-1), W, side(W))
 
     @property
     def n_dim(self) -> int:
-        return self.mu_x.shape[1]
+        return self.origin.size
 
-    def whitened_and_velocity(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """For ``x`` (N, D): log N_i(x) as (N, K) and each state's velocity estimate (K, N, D)."""
-        D = self.n_dim
-        y = np.matmul(x, self.M) + self.c  # (K, N, 2D)
-        log_n = self.log_norm - 0.5 * np.square(y[..., :D]).sum(-1).T
-        return log_n, y[..., D:]
+    def homogeneous(self, x: np.ndarray) -> np.ndarray:
+        """``[x - origin, 1]`` for ``x`` (N, D): (N, D+1)."""
+        return np.hstack([x - self.origin, np.ones((len(x), 1))])
+
+    def mix(self, h: np.ndarray, Y: np.ndarray) -> np.ndarray:
+        """``sum_k h_k Y[:, k]`` for activations ``h`` (N, K) and per-state values
+        ``Y`` (N, K D) laid side by side: (N, D)."""
+        return np.matmul(h[:, None, :], Y.reshape(len(h), h.shape[1], -1))[:, 0]
+
+    def log_density_h(self, x1: np.ndarray) -> np.ndarray:
+        """``log N(x; mu_k^x, S_k^x)`` from homogeneous ``x1`` (N, D+1): (N, K)."""
+        return (x1[:, :, None] * x1[:, None, :]).reshape(len(x1), -1) @ self.Q
 
     def log_density(self, x: np.ndarray) -> np.ndarray:
-        """``log N(x; mu_i^x, S_i^x)`` for ``x`` (N, D): ``(N, K)``."""
-        return self.whitened_and_velocity(x)[0]
+        """``log N(x; mu_k^x, S_k^x)`` for ``x`` (N, D): (N, K)."""
+        return self.log_density_h(self.homogeneous(x))
+
+    def velocity_h(self, h: np.ndarray, x1: np.ndarray) -> np.ndarray:
+        """Desired velocity ``v_hat`` (N, D): activations ``h`` (N, K), homogeneous ``x1``."""
+        return self.mix(h, x1 @ self.B)
+
+    def position(self, h: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Desired position (shifted by ``origin``) given velocity ``v`` (N, D)."""
+        return self.mix(h, v @ self.A + self.b)
+
+    def stiffness_pull(self, h: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """``K^P d`` with the adaptive ``K^P = sum_k h_k W_k``, for errors ``d`` (N, D)."""
+        return self.mix(h, d @ self.Wcat)
 
     def predict(self, x: np.ndarray, h: np.ndarray, velocity: np.ndarray | None = None):
         """GMR: desired velocity ``v_hat`` (N, D) at positions ``x`` with activations ``h``
         (N, K), and desired position ``x_hat`` given ``velocity`` (default: ``v_hat``)."""
-        return self.blend(h, self.whitened_and_velocity(x)[1], velocity)
-
-    def blend(self, h: np.ndarray, v_k: np.ndarray, velocity: np.ndarray | None = None):
-        """Activation-weighted sums: ``v_hat`` from per-state velocities ``v_k`` (K, N, D),
-        then ``x_hat`` conditioned on ``velocity`` (default ``v_hat``)."""
-        hT = h.T[:, :, None]
-        v_hat = (hT * v_k).sum(0)
-        v_in = v_hat if velocity is None else velocity
-        x_hat = (hT * (np.matmul(v_in, self.Ax) + self.bx)).sum(0)
-        return v_hat, x_hat
+        v_hat = self.velocity_h(h, self.homogeneous(x))
+        return v_hat, self.position(h, v_hat if velocity is None else velocity) + self.origin
 
 
 @dataclass
 class Rollout:
     """A batch of reproductions: ``x`` and ``xdot`` (N, T, D), activations ``h`` (N, T, K),
-    ``fallback_steps`` (N,) steps where every weight underflowed and ``gmm`` weights were used."""
+    ``fallback_steps`` (N,) steps where every weight underflowed and ``gmm`` weights were used
+    (``h`` is None when the rollout was run with ``record_h=False``)."""
 
     method: str
     tau: float
     x: np.ndarray
     xdot: np.ndarray
-    h: np.ndarray
+    h: np.ndarray | None
     fallback_steps: np.ndarray
 
     @property
@@ -164,39 +191,45 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, 
     rule = RULES[method](np.log(model.weights_), model.startprob_, model.transmat_,
                          bcf_gamma=bcf_gamma, bcf_threshold=bcf_threshold)
     N, K, T = len(x), len(model.weights_), int(n_steps)
-    X = np.empty((N, T, D))
-    Xd = np.empty((N, T, D))
-    H = np.empty((N, T, K)) if record_h else None
+    X = np.empty((T, N, D))
+    Xd = np.empty((T, N, D))
+    H = np.empty((T, N, K)) if record_h else None
     fallback = np.zeros(N, dtype=int)
-    xdot = np.zeros_like(x)
+    kv = 1.0 / tau  # K^V = 1 / tau (Eq. 7)
     KP = np.eye(D) * kp
+    adaptive = gain == "adaptive"
     log_w = rule.log_weights
     current = position_given == "current_velocity"
-    log_h = None
+    x1 = gmr.homogeneous(x)  # the state, shifted and homogeneous; x1[:, D] stays 1
+    xs = x1[:, :D]  # a view: updating xs updates x1
+    xdot = np.zeros((N, D))
+    log_h = h = None
     with threadpool_limits(limits=1, user_api="blas"):
         for t in range(T):
-            X[:, t] = x
-            Xd[:, t] = xdot
-            log_n, v_k = gmr.whitened_and_velocity(x)
-            a = rule.first(log_n) if log_h is None else rule.step(log_h, log_n)
+            X[t] = xs
+            Xd[t] = xdot
+            log_n = gmr.log_density_h(x1)
+            a = rule.first(log_n) if h is None else rule.step(h, log_h, log_n)
             m = a.max(axis=1, keepdims=True)
-            bad = ~np.isfinite(m[:, 0])
-            if bad.any():  # every weight underflowed: use the gmm weights this step, and count it
+            if not np.isfinite(m).all():  # every weight underflowed: gmm weights this step, counted
+                bad = ~np.isfinite(m[:, 0])
                 a[bad] = log_w + log_n[bad]
                 m[bad] = a[bad].max(axis=1, keepdims=True)
                 fallback += bad
-            e = np.exp(a - m)
+            a -= m
+            e = np.exp(a)
             s = e.sum(axis=1, keepdims=True)
             h = e / s
-            log_h = a - m - np.log(s)
+            log_h = a - np.log(s)
             if H is not None:
-                H[:, t] = h
-            v_hat, x_hat = gmr.blend(h, v_k, xdot if current else None)
-            if gain == "adaptive":
-                KP = np.tensordot(h, gmr.W, axes=1)  # (N, D, D)
-                pull = np.matmul(KP, (x_hat - x)[:, :, None])[:, :, 0]
-            else:
-                pull = (x_hat - x) @ KP.T
-            xdot = xdot + tau * ((v_hat - xdot) / tau + pull)
-            x = x + tau * xdot
+                H[t] = h
+            v_hat = gmr.velocity_h(h, x1)
+            d = gmr.position(h, xdot if current else v_hat) - xs
+            pull = gmr.stiffness_pull(h, d) if adaptive else d @ KP
+            xdot = xdot + tau * ((v_hat - xdot) * kv + pull)
+            xs += tau * xdot
+    # recorded time-major (contiguous writes); hand out (N, T, ...) like every other array
+    X = np.ascontiguousarray(X.transpose(1, 0, 2)) + gmr.origin
+    Xd = np.ascontiguousarray(Xd.transpose(1, 0, 2))
+    H = np.ascontiguousarray(H.transpose(1, 0, 2)) if H is not None else None
     return Rollout(method, tau, X, Xd, H, fallback)

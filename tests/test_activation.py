@@ -19,7 +19,7 @@ def _run(rule, log_n_seq):
     log_h = None
     out = []
     for log_n in log_n_seq:
-        a = rule.first(log_n) if log_h is None else rule.step(log_h, log_n)
+        a = rule.first(log_n) if log_h is None else rule.step(np.exp(log_h), log_h, log_n)
         log_h = a - np.logaddexp.reduce(a, axis=1, keepdims=True)
         out.append(np.exp(log_h))
     return out
@@ -65,7 +65,7 @@ def test_hmmr_uses_only_the_most_probable_previous_state():
     log_h = np.log(np.array([[0.2, 0.5, 0.3]]))
     log_n = np.array([[-1.0, -2.0, -0.5]])
     want = A[1] * np.exp(log_n[0])
-    got = rule.step(log_h, log_n)
+    got = rule.step(np.exp(log_h), log_h, log_n)
     np.testing.assert_allclose(np.exp(got - np.logaddexp.reduce(got, axis=1)), [want / want.sum()], rtol=1e-12)
 
 
@@ -74,8 +74,9 @@ def test_gmm_ignores_the_past():
     w = np.array([0.5, 0.3, 0.2])
     rule = RULES["gmm"](np.log(w), pi, A)
     log_n = np.array([[-1.0, -2.0, -0.5]])
-    a1 = rule.step(np.log([[1.0, 1e-300, 1e-300]]), log_n)
-    a2 = rule.step(np.log([[1e-300, 1e-300, 1.0]]), log_n)
+    h1, h2 = np.array([[1.0, 1e-300, 1e-300]]), np.array([[1e-300, 1e-300, 1.0]])
+    a1 = rule.step(h1, np.log(h1), log_n)
+    a2 = rule.step(h2, np.log(h2), log_n)
     np.testing.assert_allclose(a1, a2)
 
 
@@ -99,5 +100,5 @@ def test_bcf_downweights_states_off_the_branch():
     bcf = RULES["bcf"](np.zeros(3), pi, A, bcf_gamma=0.5)
     log_h = np.log(np.array([[0.05, 0.9, 0.05]]))  # committed to branch {0, 1}
     log_n = np.zeros((1, 3))
-    diff = bcf.step(log_h, log_n) - cal.step(log_h, log_n)
+    diff = bcf.step(np.exp(log_h), log_h, log_n) - cal.step(np.exp(log_h), log_h, log_n)
     np.testing.assert_allclose(diff, [[0.0, 0.0, np.log(0.5)]])

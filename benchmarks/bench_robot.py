@@ -1,0 +1,69 @@
+"""Benchmark of the Baxter inverse kinematics (PyBullet DLS, iterated to ``ik_tol``).
+
+Run: ``python benchmarks/bench_robot.py [n] [repeats]``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+
+def _ellipse_path(n: int) -> np.ndarray:
+    """(n, 3) m: a closed 3-D curve (figure-eight) inside the left-arm workspace box."""
+    s = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    centre = np.array([0.60, 0.30, -0.05])
+    return np.stack(
+        [centre[0] + 0.08 * np.sin(2 * s), centre[1] + 0.20 * np.sin(s), centre[2] + 0.15 * np.cos(s)], axis=1
+    )
+
+
+def bench_ik(n: int = 200, repeats: int = 5, arm: str = "left") -> dict:
+    """Measure IK solves per second for warm-started targets along a path.
+
+    Each run resets the arm to its home pose, then solves the ``n`` path points in order, each
+    warm-started from the previous answer (``Baxter.ik(target, q0=previous)``, the public API,
+    including its state save/restore). Returns a dict with the median over ``repeats`` runs of
+    solves/s and µs per solve, plus the residuals (m) and IK failure count of the last run;
+    prints one line.
+    """
+    from hmmr_bullet.robot import Baxter
+
+    if n < 1 or repeats < 1:
+        raise ValueError(f"bench_ik: n and repeats must be >= 1, got n={n}, repeats={repeats}")
+    path = _ellipse_path(n)
+    rates = []
+    residuals = np.empty(n)
+    with Baxter(arm, kinematic=True) as robot:
+        ik_tol = robot.ik_tol
+        for _ in range(repeats):
+            robot.reset_home()
+            q = robot.joint_positions()
+            t0 = time.perf_counter()
+            for k, target in enumerate(path):
+                q, residuals[k] = robot.ik(target, q0=q)
+            rates.append(n / (time.perf_counter() - t0))
+    rate = float(np.median(rates))
+    result = {
+        "n": n,
+        "repeats": repeats,
+        "solves_per_s": rate,
+        "us_per_solve": 1e6 / rate,
+        "rates": rates,
+        "median_residual_m": float(np.median(residuals)),
+        "max_residual_m": float(residuals.max()),
+        "ik_failures": int(np.sum(residuals >= ik_tol)),
+    }
+    print(
+        f"bench_ik: {rate:.0f} IK solves/s ({1e6 / rate:.0f} us/solve, median of {repeats} runs x {n} "
+        f"warm-started targets); residual median {result['median_residual_m'] * 1e3:.5f} mm, "
+        f"max {result['max_residual_m'] * 1e3:.5f} mm, failures {result['ik_failures']}"
+    )
+    return result
+
+
+if __name__ == "__main__":
+    args = [int(a) for a in sys.argv[1:3]]
+    bench_ik(*args)

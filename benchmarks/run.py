@@ -1,0 +1,126 @@
+"""`make bench`: speed figures, each the median of several runs, with ratios against a
+baseline measured in the same run on the same fitted parameters. BLAS threads are pinned
+to one (threadpoolctl) for the whole run.
+
+Targets (2-core machine): fit <= 1 s for v_shape; <= 50 us per step for one rollout;
+>= 1,000,000 start-steps/s for a batch of 10,000 starts (S, K = 12); >= 20x faster per step
+than gmr's GMM.predict used as a rollout; IK >= 1,000 solves/s; `make sim SCENARIO=s_shape`
+<= 20 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from threadpoolctl import threadpool_info, threadpool_limits
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+logging.getLogger("hmmlearn").setLevel(logging.ERROR)
+
+from hmmr_bullet import METHODS, Scenario  # noqa: E402
+from hmmr_bullet.experiments import fit_scenario  # noqa: E402
+
+
+def median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def line(name: str, value: str, target: str = "", ok: bool | None = None) -> None:
+    flag = "" if ok is None else ("  ok" if ok else "  MISSED")
+    print(f"{name:58s} {value:>22s}  {target}{flag}")
+
+
+def gmr_rollout(gmm, x0: np.ndarray, n_steps: int, tau: float) -> np.ndarray:
+    """The baseline: a GMM-GMR rollout that calls gmr's GMM.predict every step."""
+    D = x0.shape[1]
+    x = x0.copy()
+    idx = np.arange(D)
+    for _ in range(n_steps):
+        x = x + tau * gmm.predict(idx, x)
+    return x
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--quick", action="store_true", help="fewer repeats, smaller batch (for a smoke run)")
+    args = ap.parse_args()
+    reps = 2 if args.quick else args.repeats
+    batch = 1000 if args.quick else 10_000
+    blas = ", ".join(f"{i['internal_api']}:{i['num_threads']}" for i in threadpool_info())
+    print(f"hmmr_bullet benchmarks: median of {reps} runs; BLAS/OpenMP pinned to 1 thread (was {blas})")
+    with threadpool_limits(limits=1):
+        scen = {n: Scenario.load(ROOT / "scenarios" / f"{n}.toml") for n in ("v_shape", "m_shape", "s_shape")}
+        print("\n# learning (M4)")
+        for name, sc in scen.items():
+            t = median_time(lambda: fit_scenario(sc, 0), reps)
+            target = "<= 1 s" if name == "v_shape" else ""
+            line(f"fit {name} (K={sc.model['n_states']}, {sc.demo['per_type'] * len(sc.types)} demos)",
+                 f"{t:.3f} s", target, t <= 1.0 if name == "v_shape" else None)
+
+        sc = scen["s_shape"]
+        _, model = fit_scenario(sc, 0)
+        T = sc.n_steps
+        start = np.array([s.point for s in sc.starts[:1]])
+        print(f"\n# reproduction (M5), s_shape, K={model.n_states_}, {T} steps")
+        per_step = {}
+        for method in METHODS:
+            t = median_time(lambda: model.reproduce(start, method=method, n_steps=T), reps * 4) / T
+            per_step[method] = t
+            line(f"one start, {method}", f"{t * 1e6:.1f} us/step", "<= 50 us", t <= 50e-6)
+
+        from gmr import GMM
+        gmm = GMM(n_components=model.n_states_, priors=model.weights_, means=model.means_,
+                  covariances=model.covars_)
+        t_gmr = median_time(lambda: gmr_rollout(gmm, start, T, sc.tau), reps) / T
+        line("baseline: gmr GMM.predict as a rollout, one start", f"{t_gmr * 1e6:.1f} us/step")
+        ratio = t_gmr / per_step["gmm"]
+        line("  ratio gmr / ours (gmm rule, same parameters)", f"{ratio:.1f}x", ">= 20x", ratio >= 20)
+        ratio_h = t_gmr / per_step["hmmr"]
+        line("  ratio gmr / ours (hmmr rule)", f"{ratio_h:.1f}x")
+
+        rng = np.random.default_rng(0)
+        starts = rng.normal(0.0, 0.2, (batch, sc.dim))
+        print(f"\n# batch of {batch:,} starts, s_shape, K={model.n_states_}")
+        for method in METHODS:
+            t = median_time(lambda: model.reproduce(starts, method=method, n_steps=T, record_h=False), max(2, reps // 2))
+            rate = batch * T / t
+            line(f"batch, {method}", f"{rate / 1e6:.2f} M start-steps/s", ">= 1 M/s", rate >= 1e6)
+            if method == "hmmr":
+                t_one = per_step["hmmr"] * batch * T
+                line("  ratio against one start at a time (same run)", f"{t_one / t:.0f}x")
+
+        try:
+            sys.path.insert(0, str(ROOT / "benchmarks"))
+            from bench_robot import bench_ik
+        except ImportError:
+            bench_ik = None
+        if bench_ik is not None:
+            print("\n# robot")
+            r = bench_ik(repeats=reps)
+            line("IK solves per second (warm-started, along a path)", f"{r['solves_per_s']:.0f} /s", ">= 1,000",
+                 r["solves_per_s"] >= 1000)
+
+    if not args.quick and (ROOT / "hmmr_bullet" / "sim.py").exists():
+        with tempfile.TemporaryDirectory() as out:
+            cmd = [sys.executable, "-m", "hmmr_bullet", "sim", "s_shape", "--out", out]
+            t = median_time(lambda: subprocess.run(cmd, check=True, capture_output=True), max(1, reps // 2))
+        line("make sim SCENARIO=s_shape, all methods (wall)", f"{t:.1f} s", "<= 20 s", t <= 20)
+
+
+if __name__ == "__main__":
+    main()
