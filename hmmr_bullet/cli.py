@@ -70,6 +70,37 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
+SUMMARY_TABLE = (("start", "start", ""), ("method", "method", ""), ("intended", "intended", ""),
+                 ("success_rate", "success", ".2f"), ("switch_rate", "switched", ".2f"), ("followed", "followed", ""),
+                 ("decision_median", "decide (median)", ".1f"), ("m1_mean", "M1", ".3f"), ("m2_mean", "M2", ".3f"),
+                 ("completion_mean", "end err", ".3f"))
+
+
+def cmd_compare(args) -> int:
+    from .experiments import REPRODUCE_COLUMNS, SUMMARY_COLUMNS, run_reproduce, summarise
+    from .results import provenance, write_csv, write_json
+
+    sc = _load(args.scenario)
+    out = Path(args.out) if args.out else Path("results") / sc.name
+    methods = args.method or list(_methods())
+    first = sc.seed if args.seed is None else args.seed
+    seeds = list(range(first, first + args.seeds))
+    rows, fits = [], []
+    for seed in seeds:
+        res = run_reproduce(sc, methods, seed=seed)
+        rows.extend({**r, "seed": seed} for r in res.rows)
+        fits.append({"seed": seed, **res.model.fit_report_.as_dict()})
+    summary = summarise(rows)
+    write_csv(out / "compare.csv", rows, ("seed",) + REPRODUCE_COLUMNS)
+    write_csv(out / "compare_summary.csv", summary, SUMMARY_COLUMNS)
+    write_json(out / "compare.json", {"scenario": sc.raw, "scenario_file": sc.source, "seeds": seeds,
+                                      "methods": methods, "summary": summary, "fits": fits, **provenance()})
+    print(f"{sc.name}: {len(seeds)} seeds ({seeds[0]}..{seeds[-1]}), demonstrations and EM re-drawn per seed")
+    print(format_table(summary, SUMMARY_TABLE))
+    print(f"wrote {out / 'compare.csv'}, {out / 'compare_summary.csv'}, {out / 'compare.json'}")
+    return 0
+
+
 def cmd_sim(args) -> int:
     from .sim import run_sim
     return run_sim(args)
@@ -110,6 +141,11 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Writes reproduce.csv, reproduce.json and reproduce.png.")
     common(r)
     r.set_defaults(func=cmd_reproduce)
+    c = sub.add_parser("compare", help="reproduce over several seeds and summarise rates per start and method",
+                       description="Writes compare.csv (every seed), compare_summary.csv and compare.json.")
+    common(c)
+    c.add_argument("--seeds", type=int, default=10, help="number of seeds, starting at --seed (default 10)")
+    c.set_defaults(func=cmd_compare)
     s = sub.add_parser("sim", help="reproduce, then execute each path on the simulated Baxter arm",
                        description="Writes sim.csv, sim.json and sim.png (plus reproduce.* of the same run).")
     common(s)

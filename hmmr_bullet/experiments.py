@@ -109,3 +109,29 @@ def run_reproduce(sc: Scenario, methods: tuple[str, ...] | list[str] = METHODS,
         rollouts[method] = roll
         rows.extend(evaluate(sc, model, roll, speed))
     return ReproduceResult(sc, seed, demos, model, rollouts, rows, timings)
+
+
+SUMMARY_COLUMNS = ("start", "method", "intended", "n_seeds", "success_rate", "switch_rate", "followed",
+                   "decision_median", "m1_mean", "m2_mean", "completion_mean", "fallback_steps")
+
+
+def summarise(rows: list[dict]) -> list[dict]:
+    """Aggregate per (start, method) over seeds: rates, medians and means."""
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["start"], r["method"]), []).append(r)
+    out = []
+    for (start, method), rs in groups.items():
+        dec = [r["decision_time"] for r in rs if r["decision_time"] is not None]
+        followed = [r["followed"] for r in rs]
+        out.append({
+            "start": start, "method": method, "intended": rs[0]["intended"], "n_seeds": len(rs),
+            "success_rate": float(np.mean([r["success"] for r in rs])),
+            "switch_rate": float(np.mean([r["switched"] for r in rs])),
+            "followed": " ".join(f"{t}:{followed.count(t)}" for t in sorted(set(followed))),
+            "decision_median": float(np.median(dec)) if dec else None,
+            "m1_mean": float(np.mean([r["m1"] for r in rs])), "m2_mean": float(np.mean([r["m2"] for r in rs])),
+            "completion_mean": float(np.mean([r["completion"] for r in rs])),
+            "fallback_steps": int(sum(r["fallback_steps"] for r in rs)),
+        })
+    return out

@@ -40,6 +40,7 @@ __all__ = [
     "Baxter",
     "ExecutionResult",
     "RobotError",
+    "VideoRecorder",
     "urdf_path",
     "validate_urdf",
     "yourdfpy_fk",
@@ -482,13 +483,15 @@ class Baxter:
         return q, r
 
     # ------------------------------------------------------------------ execution
-    def execute(self, path: np.ndarray, dt: float, *, video: str | os.PathLike | None = None) -> ExecutionResult:
+    def execute(self, path: np.ndarray, dt: float, *,
+                video: "str | os.PathLike | VideoRecorder | None" = None) -> ExecutionResult:
         """Follow a Cartesian path with the end effector.
 
         Args:
             path: (T, 3) m, targets in the base frame, one every ``dt`` seconds.
             dt: s between path points.
-            video: optional ``.gif`` or ``.mp4`` path; frames are rendered with TinyRenderer
+            video: optional ``.gif`` or ``.mp4`` path, or an open :class:`VideoRecorder` to
+                append to (several runs in one file); frames are rendered with TinyRenderer
                 (~20 frames per second of path time). ``.mp4`` needs ``imageio-ffmpeg``.
         Returns:
             :class:`ExecutionResult`.
@@ -523,7 +526,8 @@ class Baxter:
             row = int(np.argwhere(bad)[0][0])
             raise RobotError(f"path: point {row} is not finite: {path[row].tolist()}")
         dt = _positive(dt, "dt", "s")
-        writer = _VideoWriter(video, dt) if video is not None else None
+        own_writer = video is not None and not isinstance(video, VideoRecorder)
+        writer = VideoRecorder(video) if own_writer else video
 
         n_pts = len(path)
         c = self._cid
@@ -553,7 +557,7 @@ class Baxter:
         achieved = np.empty((n_pts, 3))
         q_reached = np.empty((n_pts, 7))
         steps_done = 0
-        frame_every = max(1, int(round(1.0 / (_VideoWriter.FPS * dt))))
+        frame_every = max(1, int(round(1.0 / (writer.fps * dt)))) if writer is not None else 1
         kp, kd = [self.position_gain] * 7, [self.velocity_gain] * 7
         for k in range(n_pts):
             if self.kinematic:
@@ -584,7 +588,7 @@ class Baxter:
                 targetVelocities=[0.0] * 7, positionGains=kp, velocityGains=kd,
                 forces=self.max_force, physicsClientId=c,
             )
-        if writer is not None:
+        if own_writer:
             writer.close()
         return ExecutionResult(
             commanded=path, achieved=achieved, q=q_reached, ik_residual=res,
@@ -604,12 +608,16 @@ class Baxter:
         return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
 
 
-class _VideoWriter:
-    """Collect frames and write them as .gif (imageio) or .mp4 (imageio-ffmpeg)."""
+class VideoRecorder:
+    """Collect frames and write them as .gif (imageio) or .mp4 (imageio-ffmpeg) on :meth:`close`.
+
+    Pass one to several :meth:`Baxter.execute` calls to record them into one file.
+    """
 
     FPS = 20.0
 
-    def __init__(self, path: str | os.PathLike, dt: float) -> None:
+    def __init__(self, path: str | os.PathLike, fps: float = FPS) -> None:
+        self.fps = float(fps)
         self.path = pathlib.Path(path)
         suffix = self.path.suffix.lower()
         if suffix not in (".gif", ".mp4"):
@@ -637,8 +645,8 @@ class _VideoWriter:
             return
         try:
             if self.suffix == ".gif":
-                iio3.imwrite(self.path, np.stack(self.frames), duration=1000.0 / self.FPS, loop=0)
+                iio3.imwrite(self.path, np.stack(self.frames), duration=1000.0 / self.fps, loop=0)
             else:
-                iio2.mimwrite(self.path, self.frames, fps=self.FPS, macro_block_size=1)
+                iio2.mimwrite(self.path, self.frames, fps=self.fps, macro_block_size=1)
         except OSError as exc:
             raise RobotError(f"video: {self.path}: cannot write ({exc})") from None

@@ -113,7 +113,7 @@ SCHEMA: dict[str, Field] = {
         "time_scale": Field("float", default=4.0, low=0.0, strict_low=True),
         "position_gain": Field("float", default=0.3, low=0.0, strict_low=True, high=1.0),
         "velocity_gain": Field("float", default=1.0, low=0.0, high=1.0),
-        "max_force": Field("float", default=200.0, low=0.0, strict_low=True),
+        "max_force": Field("float", default=None, low=0.0, strict_low=True),  # None: 10x URDF effort
         "kinematic": Field("bool", default=False),
     }),
 }

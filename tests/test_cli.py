@@ -52,3 +52,15 @@ def test_help_lists_commands(capsys):
     assert e.value.code == 0
     out = capsys.readouterr().out
     assert "reproduce" in out and "sim" in out
+
+
+def test_compare_summarises_over_seeds(tmp_path):
+    assert main(["compare", "v_shape", "--seeds", "2", "--method", "hmmr", "--out", str(tmp_path)]) == 0
+    rows = list(csv.DictReader((tmp_path / "compare.csv").open()))
+    assert {r["seed"] for r in rows} == {"0", "1"} and len(rows) == 10
+    summary = list(csv.DictReader((tmp_path / "compare_summary.csv").open()))
+    assert len(summary) == 5 and all(r["n_seeds"] == "2" for r in summary)
+    for s in summary:
+        mine = [r for r in rows if r["start"] == s["start"]]
+        want = sum(r["success"] == "true" for r in mine) / 2
+        assert float(s["success_rate"]) == want

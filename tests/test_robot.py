@@ -9,8 +9,8 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-pybullet = pytest.importorskip("pybullet")
-pytest.importorskip("yourdfpy")
+import pybullet  # noqa: F401  (a hard dependency: a broken install must fail here, not skip)
+import yourdfpy  # noqa: F401
 
 from hmmr_bullet.robot import (  # noqa: E402
     ARM_JOINTS,
@@ -401,8 +401,7 @@ def test_urdf_path_from_any_cwd(tmp_path, monkeypatch):
 def test_gui_without_display_is_a_clear_error(monkeypatch):
     import sys
 
-    if not sys.platform.startswith("linux"):
-        pytest.skip("DISPLAY check is Linux-only")
+    monkeypatch.setattr(sys, "platform", "linux")  # the DISPLAY check is the X11/Wayland one
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     with pytest.raises(RobotError, match="display"):
