@@ -117,7 +117,7 @@ def main() -> None:
 
     if not args.quick and (ROOT / "hmmr_bullet" / "sim.py").exists():
         with tempfile.TemporaryDirectory() as out:
-            cmd = [sys.executable, "-m", "hmmr_bullet", "sim", "s_shape", "--out", out]
+            cmd = ["make", "-s", "-C", str(ROOT), "sim", "SCENARIO=s_shape", f"ARGS=--out {out}"]
             t = median_time(lambda: subprocess.run(cmd, check=True, capture_output=True), max(1, reps // 2))
         line("make sim SCENARIO=s_shape, all methods (wall)", f"{t:.1f} s", "<= 20 s", t <= 20)
 

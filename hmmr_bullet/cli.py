@@ -107,9 +107,8 @@ def cmd_sim(args) -> int:
 
 
 def cmd_list(args) -> int:
-    from .scenario import Scenario
-    root = Path(__file__).resolve().parent.parent / "scenarios"
-    for p in sorted(root.glob("*.toml")):
+    from .scenario import Scenario, shipped_scenarios
+    for p in shipped_scenarios():
         sc = Scenario.load(p)
         print(f"{p.stem:10s} {sc.dim}-D, {len(sc.types)} types, {len(sc.starts)} starts: {sc.description}")
     return 0

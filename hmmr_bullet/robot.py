@@ -558,6 +558,7 @@ class Baxter:
         q_reached = np.empty((n_pts, 7))
         steps_done = 0
         frame_every = max(1, int(round(1.0 / (writer.fps * dt)))) if writer is not None else 1
+        markers = self._path_markers(path) if writer is not None else []
         kp, kd = [self.position_gain] * 7, [self.velocity_gain] * 7
         for k in range(n_pts):
             if self.kinematic:
@@ -588,6 +589,8 @@ class Baxter:
                 targetVelocities=[0.0] * 7, positionGains=kp, velocityGains=kd,
                 forces=self.max_force, physicsClientId=c,
             )
+        for m in markers:  # park them out of view until the next recorded run
+            p.resetBasePositionAndOrientation(m, [0.0, 0.0, -50.0], [0, 0, 0, 1], physicsClientId=c)
         if own_writer:
             writer.close()
         return ExecutionResult(
@@ -595,10 +598,31 @@ class Baxter:
             ik_failures=failures, wall_time=time.perf_counter() - t_start,
         )
 
+    def _path_markers(self, path: np.ndarray, every: int = 2) -> list[int]:
+        """Place small green spheres along the commanded path, so it shows in TinyRenderer
+        frames (debug lines only draw in the GUI). Visual only: no collision, no mass.
+
+        The spheres are a pool reused across runs and parked out of view afterwards:
+        PyBullet's removeBody of batch-created bodies corrupts later joint indexing.
+        """
+        c = self._cid
+        pts = path[::every]
+        pool = getattr(self, "_marker_pool", [])
+        if len(pool) < len(pts):
+            shape = p.createVisualShape(p.GEOM_SPHERE, radius=0.004, rgbaColor=[0.1, 0.8, 0.2, 1.0],
+                                        physicsClientId=c)
+            for _ in range(len(pts) - len(pool)):
+                pool.append(p.createMultiBody(baseMass=0.0, baseVisualShapeIndex=shape,
+                                              baseCollisionShapeIndex=-1, physicsClientId=c))
+            self._marker_pool = pool
+        for m, q in zip(pool, pts):
+            p.resetBasePositionAndOrientation(m, q.tolist(), [0, 0, 0, 1], physicsClientId=c)
+        return pool[:len(pts)]
+
     def _render(self, width: int = 320, height: int = 240) -> np.ndarray:
         """(H, W, 3) uint8 RGB frame of the scene (TinyRenderer, works headless)."""
         view = p.computeViewMatrixFromYawPitchRoll(
-            cameraTargetPosition=[0.4, 0.15, 0.0], distance=2.2, yaw=120.0, pitch=-20.0, roll=0.0,
+            cameraTargetPosition=[0.55, 0.25, -0.05], distance=1.5, yaw=150.0, pitch=-20.0, roll=0.0,
             upAxisIndex=2, physicsClientId=self._cid,
         )
         proj = p.computeProjectionMatrixFOV(fov=50.0, aspect=width / height, nearVal=0.05, farVal=6.0,

@@ -391,6 +391,15 @@ class Scenario:
         return Demonstrations(pos, vel, np.asarray(labels), self.type_names, dt)
 
 
+def shipped_scenarios() -> list[Path]:
+    """The scenario files shipped with the package (repository checkout or installed wheel)."""
+    here = Path(__file__).resolve().parent
+    for base in (here.parent / "scenarios", here / "scenarios"):
+        if base.is_dir():
+            return sorted(base.glob("*.toml"))
+    return []
+
+
 def find_scenario(name_or_path: str) -> Path:
     """Resolve ``v_shape``, ``v_shape.toml`` or a path to a scenario file.
 
@@ -403,9 +412,11 @@ def find_scenario(name_or_path: str) -> Path:
             raise ScenarioError(f"{p}: scenario file not found")
         return p
     stem = p.name if p.suffix == ".toml" else p.name + ".toml"
-    for base in (Path("scenarios"), Path(__file__).resolve().parent.parent / "scenarios",
-                 Path(__file__).resolve().parent / "scenarios"):
-        if (base / stem).exists():
-            return base / stem
-    available = sorted(q.stem for q in (Path(__file__).resolve().parent.parent / "scenarios").glob("*.toml"))
+    local = Path("scenarios") / stem
+    if local.exists():
+        return local
+    for q in shipped_scenarios():
+        if q.name == stem:
+            return q
+    available = [q.stem for q in shipped_scenarios()]
     raise ScenarioError(f"{name_or_path}: no such scenario (available: {', '.join(available) or 'none'})")
