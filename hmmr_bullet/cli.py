@@ -101,6 +101,37 @@ def cmd_compare(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    import numpy as np
+
+    from .experiments import SWEEP_COLUMNS, sweep_switch_points
+    from .results import provenance, write_csv, write_json
+
+    sc = _load(args.scenario)
+    out = Path(args.out) if args.out else Path("results") / sc.name
+    methods = args.method or list(_methods())
+    first = sc.seed if args.seed is None else args.seed
+    seeds = list(range(first, first + args.seeds))
+    rows = sweep_switch_points(sc, methods, seeds)
+    summary = []
+    for m in methods:
+        at = [r["switch_at"] for r in rows if r["method"] == m and r["switch_at"] is not None]
+        q = np.percentile(at, [25, 50, 75]) if at else [None] * 3
+        summary.append({"method": m, "median": q[1], "q25": q[0], "q75": q[2], "n_split": len(at),
+                        "clean": sum(r["n_changes"] == 1 for r in rows if r["method"] == m)})
+    write_csv(out / "sweep.csv", rows, SWEEP_COLUMNS)
+    write_json(out / "sweep.json", {"scenario": sc.raw, "scenario_file": sc.source, "seeds": seeds,
+                                    "sweep": sc.sweep, "rows": rows, "summary": summary, **provenance()})
+    sw = sc.sweep
+    print(f"{sc.name}: start coordinate {'xyz'[sw['axis']]} swept {sw['from']}..{sw['to']} step {sw['step']} "
+          f"from '{sw['base']}', {len(seeds)} seeds")
+    print(format_table(summary, (("method", "method", ""), ("median", "switch at (median)", ".3f"),
+                                 ("q25", "25 %", ".3f"), ("q75", "75 %", ".3f"),
+                                 ("n_split", "seeds with a switch", "d"), ("clean", "single change", "d"))))
+    print(f"wrote {out / 'sweep.csv'}, {out / 'sweep.json'}")
+    return 0
+
+
 def cmd_sim(args) -> int:
     from .sim import run_sim
     return run_sim(args)
@@ -145,6 +176,11 @@ def build_parser() -> argparse.ArgumentParser:
     common(c)
     c.add_argument("--seeds", type=int, default=10, help="number of seeds, starting at --seed (default 10)")
     c.set_defaults(func=cmd_compare)
+    w = sub.add_parser("sweep", help="sweep start points along the scenario's [sweep] line; where does the type change?",
+                       description="Writes sweep.csv (every seed and method) and sweep.json (with the summary).")
+    common(w)
+    w.add_argument("--seeds", type=int, default=10, help="number of seeds, starting at --seed (default 10)")
+    w.set_defaults(func=cmd_sweep)
     s = sub.add_parser("sim", help="reproduce, then execute each path on the simulated Baxter arm",
                        description="Writes sim.csv, sim.json and sim.png (plus reproduce.* of the same run).")
     common(s)

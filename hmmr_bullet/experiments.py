@@ -135,3 +135,31 @@ def summarise(rows: list[dict]) -> list[dict]:
             "fallback_steps": int(sum(r["fallback_steps"] for r in rs)),
         })
     return out
+
+
+SWEEP_COLUMNS = ("seed", "method", "switch_at", "n_changes", "low_type", "high_type")
+
+
+def sweep_switch_points(sc: Scenario, methods, seeds) -> list[dict]:
+    """For each seed and method: reproduce from every start of the scenario's ``[sweep]``
+    line (one batch) and find where the produced type changes along it.
+
+    ``switch_at`` is the midpoint between the last start of the low-end type and the first
+    of another; ``n_changes`` counts every change along the line (1 for a clean split).
+    """
+    values, pts = sc.sweep_starts()
+    paths = [t.dense() for t in sc.types]
+    rows = []
+    for seed in seeds:
+        _, model = fit_scenario(sc, seed)
+        for method in methods:
+            roll = reproduce(sc, model, method, starts=pts)
+            types = np.array([metrics.type_followed(x, paths) for x in roll.x])
+            change = np.flatnonzero(types[1:] != types[:-1])
+            rows.append({
+                "seed": seed, "method": method,
+                "switch_at": float((values[change[0]] + values[change[0] + 1]) / 2) if change.size else None,
+                "n_changes": int(change.size), "low_type": sc.types[types[0]].name,
+                "high_type": sc.types[types[-1]].name,
+            })
+    return rows

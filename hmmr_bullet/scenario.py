@@ -102,6 +102,14 @@ SCHEMA: dict[str, Field] = {
         "completion_tol": Field("float", default=None, low=0.0, strict_low=True),
     }),
     "starts": Field("tables", min_len=1, fields=_START),
+    # start points along a line, to find where the produced type changes (ALGORITHM.md 5)
+    "sweep": Field("table", default=None, fields={
+        "base": Field("str"),  # the start point whose other coordinates are kept
+        "axis": Field("int", default=0, low=0, high=2),
+        "from": Field("float"),
+        "to": Field("float"),
+        "step": Field("float", low=0.0, strict_low=True),
+    }),
     "robot": Field("table", default=None, fields={
         "arm": Field("str", default="left", choices=("left", "right")),
         "workspace_centre": Field("vector", default=[0.60, 0.30, -0.05], length=3),
@@ -269,6 +277,7 @@ class Scenario:
     reproduction: dict[str, Any]
     metrics: dict[str, Any]
     robot: dict[str, Any]
+    sweep: dict[str, Any] | None = None
     description: str = ""
     _extent: float = field(default=0.0, repr=False)
 
@@ -319,10 +328,18 @@ class Scenario:
             rep["n_steps"] = sc["n_steps"]
         if rep["kp_min"] > rep["kp_max"]:
             raise ScenarioError(f"{source}: [reproduction] kp_min = {rep['kp_min']} exceeds kp_max = {rep['kp_max']}")
+        sweep = v["sweep"]
+        if sweep is not None:
+            if sweep["base"] not in [s.name for s in starts]:
+                raise ScenarioError(f"{source}: [sweep] base: '{sweep['base']}' is not a start point name")
+            if sweep["axis"] >= dim:
+                raise ScenarioError(f"{source}: [sweep] axis: {sweep['axis']} is not below dim = {dim}")
+            if sweep["to"] <= sweep["from"]:
+                raise ScenarioError(f"{source}: [sweep] to: {sweep['to']} must exceed from = {sweep['from']}")
         out = cls(name=sc["name"], source=source, raw=raw, dim=dim, tau=sc["tau"], n_steps=sc["n_steps"],
                   seed=sc["seed"], types=types, starts=starts, demo=v["demonstrations"], model=model,
                   reproduction=rep, metrics=v["metrics"] or _table_defaults("metrics"),
-                  robot=v["robot"] or _table_defaults("robot"), description=sc["description"])
+                  robot=v["robot"] or _table_defaults("robot"), sweep=sweep, description=sc["description"])
         allpts = np.vstack([t.dense(200) for t in types])
         out._extent = float(np.linalg.norm(allpts.max(0) - allpts.min(0)))
         if out.metrics["switch_margin"] is None:
@@ -353,6 +370,17 @@ class Scenario:
         u = np.arange(n) / (self.n_steps - 1)
         t = self.types[k]
         return t.at(t.timing(u))
+
+    def sweep_starts(self) -> tuple[np.ndarray, np.ndarray]:
+        """The ``[sweep]`` line of start points: the swept values ``(G,)`` and points ``(G, D)``."""
+        if self.sweep is None:
+            raise ScenarioError(f"{self.source}: no [sweep] table: add one to sweep start points")
+        sw = self.sweep
+        values = np.round(np.arange(sw["from"], sw["to"] + sw["step"] / 2, sw["step"]), 12)
+        base = next(s.point for s in self.starts if s.name == sw["base"])
+        pts = np.repeat(base[None], len(values), axis=0)
+        pts[:, sw["axis"]] = values
+        return values, pts
 
     def demonstrations(self, seed: int | None = None) -> Demonstrations:
         """Seeded synthetic demonstrations (ALGORITHM.md section 1).

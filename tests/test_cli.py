@@ -64,3 +64,23 @@ def test_compare_summarises_over_seeds(tmp_path):
         mine = [r for r in rows if r["start"] == s["start"]]
         want = sum(r["success"] == "true" for r in mine) / 2
         assert float(s["success_rate"]) == want
+
+
+def test_sweep_finds_where_the_type_changes(tmp_path, scenario_dir):
+    text = (scenario_dir / "v_shape.toml").read_text().replace("step = 0.01", "step = 0.05")
+    path = tmp_path / "v_coarse.toml"
+    path.write_text(text)
+    assert main(["sweep", str(path), "--seeds", "2", "--method", "calinon", "--out", str(tmp_path / "o")]) == 0
+    rows = list(csv.DictReader((tmp_path / "o" / "sweep.csv").open()))
+    assert len(rows) == 2 and {r["method"] for r in rows} == {"calinon"}
+    for r in rows:
+        # left arm from the far left, right arm from the far right (measured on every seed)
+        assert r["low_type"] == "left" and r["high_type"] == "right"
+        assert 1.5 < float(r["switch_at"]) < 2.5 and int(r["n_changes"]) >= 1
+    meta = json.loads((tmp_path / "o" / "sweep.json").read_text())
+    assert meta["summary"][0]["n_split"] == 2
+
+
+def test_sweep_needs_a_sweep_table(capsys):
+    assert main(["sweep", "s_shape", "--seeds", "1"]) == 2
+    assert "no [sweep] table" in capsys.readouterr().err
