@@ -22,14 +22,26 @@ def _log(a: np.ndarray) -> np.ndarray:
         return np.log(a)
 
 
-def _predict(h: np.ndarray, transmat: np.ndarray) -> np.ndarray:
+def _predict(h: np.ndarray, log_h: np.ndarray, transmat: np.ndarray, log_transmat: np.ndarray) -> np.ndarray:
     """``log sum_j h_j a_ji`` for each row: the HMM forward prediction.
 
-    Rows of ``h`` are normalised (max >= 1/K), so the states that underflowed to 0 carry
-    less than 1e-300 of the mass: the matmul is the log-sum-exp over j to double precision,
-    without an (N, K, K) array.
+    Rows of ``h`` are normalised (max >= 1/K), so a plain matmul is the log-sum-exp over j
+    to double precision, without an (N, K, K) array, wherever the sum is representable.
+    Where it underflows to 0 (every predecessor of i has h below ~1e-308) the exact
+    log-sum-exp over ``log_h`` is used for those rows.
     """
-    return _log(h @ transmat)
+    pred = h @ transmat
+    out = _log(pred)
+    zero = pred == 0.0
+    if zero.any():
+        rows = zero.any(axis=1)
+        a = log_h[rows, :, None] + log_transmat[None]
+        m = a.max(axis=1)
+        fin = np.isfinite(m)
+        with np.errstate(divide="ignore", invalid="ignore", under="ignore"):
+            exact = np.where(fin, m + np.log(np.exp(a - np.where(fin, m, 0.0)[:, None, :]).sum(axis=1)), -np.inf)
+        out[rows] = exact
+    return out
 
 
 class ActivationRule:
@@ -68,7 +80,7 @@ class Calinon(ActivationRule):
     name = "calinon"
 
     def step(self, h, log_h, log_n):
-        return _predict(h, self.transmat) + log_n
+        return _predict(h, log_h, self.transmat, self.log_transmat) + log_n
 
 
 class HMMR(ActivationRule):

@@ -64,7 +64,7 @@ def cmd_reproduce(args) -> int:
     rep = res.model.fit_report_
     print(f"{sc.name}: seed {res.seed}, {len(res.demos.positions)} demonstrations, "
           f"{rep.n_states_kept}/{rep.n_states_fitted} states, EM {rep.n_iter} iterations "
-          f"({'converged' if rep.converged else 'NOT converged'}), fit {res.timings['m4_fit_s']:.2f} s")
+          f"({rep.stopped}), fit {res.timings['m4_fit_s']:.2f} s")
     print(format_table(res.rows, REPRODUCE_TABLE))
     print(f"wrote {csv_path}, {out / 'reproduce.json'}, {png}")
     return 0

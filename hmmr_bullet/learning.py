@@ -38,6 +38,7 @@ class FitReport:
     n_iter: int
     max_iter: int
     converged: bool
+    stopped: str  # "converged", "reached n_iter" or "likelihood decreased"
     log_likelihood: float
     history: list[float]
     n_states_fitted: int
@@ -62,7 +63,9 @@ class _Features:
 def _as_list(X, lengths, what: str) -> list[np.ndarray]:
     if isinstance(X, np.ndarray) and X.ndim == 2 and lengths is not None:
         lengths = np.asarray(lengths, int)
-        if lengths.sum() != len(X) or np.any(lengths <= 0):
+        if np.any(lengths <= 0):
+            raise DataError(f"{what}: lengths must be positive, got {lengths.tolist()}")
+        if lengths.sum() != len(X):
             raise DataError(f"{what}: lengths sum to {lengths.sum()}, but there are {len(X)} samples")
         return np.split(X, np.cumsum(lengths)[:-1])
     if isinstance(X, np.ndarray) and X.ndim == 2:
@@ -85,10 +88,14 @@ def savgol_velocity(x: np.ndarray, dt: float, window: int = 0) -> np.ndarray:
 
 
 def _prepare(X, dt, velocities, labels, lengths, window) -> _Features:
-    pos = _as_list(X, lengths, "positions")
+    listed = _as_list(X, lengths, "positions")
+    try:
+        pos = [np.asarray(x, dtype=float) for x in listed]
+    except (TypeError, ValueError):
+        raise DataError("positions: expected arrays of numbers, shape (T, D)") from None
     if not pos:
         raise DataError("no demonstrations given")
-    if not (np.isscalar(dt) and np.isfinite(dt) and dt > 0):
+    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.number)) or not (np.isfinite(dt) and dt > 0):
         raise DataError(f"dt must be a positive number of seconds, got {dt!r}")
     D = pos[0].shape[1] if pos[0].ndim == 2 else -1
     for n, x in enumerate(pos):
@@ -102,7 +109,11 @@ def _prepare(X, dt, velocities, labels, lengths, window) -> _Features:
         vel = [savgol_velocity(x, dt, window) for x in pos]
         how = f"savgol(window={window or 'auto'})"
     else:
-        vel = _as_list(velocities, lengths, "velocities")
+        listed = _as_list(velocities, lengths, "velocities")
+        try:
+            vel = [np.asarray(v, dtype=float) for v in listed]
+        except (TypeError, ValueError):
+            raise DataError("velocities: expected arrays of numbers, shape (T, D)") from None
         if len(vel) != len(pos):
             raise DataError(f"{len(vel)} velocity arrays for {len(pos)} demonstrations")
         for n, (x, v) in enumerate(zip(pos, vel)):
@@ -115,9 +126,9 @@ def _prepare(X, dt, velocities, labels, lengths, window) -> _Features:
     phase = np.concatenate([np.linspace(0.0, 1.0, n) for n in lens])
     lab = None
     if labels is not None:
-        labels = np.asarray(labels, int)
-        if labels.shape != (len(pos),):
-            raise DataError(f"labels: expected one per demonstration ({len(pos)}), got shape {labels.shape}")
+        labels = np.asarray(labels)
+        if labels.shape != (len(pos),) or not np.issubdtype(labels.dtype, np.integer) or labels.min() < 0:
+            raise DataError(f"labels: expected one integer >= 0 per demonstration ({len(pos)}), got {labels.tolist()}")
         lab = np.repeat(labels, lens)
     X = np.vstack([np.hstack([x, v]) for x, v in zip(pos, vel)]).astype(float)
     return _Features(X, lens, phase, lab, how)
@@ -135,8 +146,11 @@ def _gaussian_hmm(**kwargs):
                 return super()._compute_log_likelihood(X)
             try:
                 L = np.linalg.cholesky(self._covars_)
-            except np.linalg.LinAlgError:
-                raise ValueError("'covars' must be symmetric, positive-definite") from None
+            except np.linalg.LinAlgError:  # as hmmlearn does: retry with min_covar added once
+                try:
+                    L = np.linalg.cholesky(self._covars_ + self.min_covar * np.eye(X.shape[1]))
+                except np.linalg.LinAlgError:
+                    raise ValueError("'covars' must be symmetric, positive-definite") from None
             diff = (X[None, :, :] - self.means_[:, None, :]).transpose(0, 2, 1)  # (K, F, n)
             z = np.linalg.solve(L, diff)
             logdet = 2.0 * np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1)
@@ -212,9 +226,10 @@ class TrajectoryModel:
         differentiator (:func:`savgol_velocity`). ``labels``: the type index of each
         demonstration, used only to map states to types for the mode metrics.
         """
-        K = int(self.n_states)
-        if K < 1:
-            raise ModelError(f"n_states must be >= 1, got {self.n_states}")
+        K = self.n_states
+        if isinstance(K, bool) or not isinstance(K, (int, np.integer)) or K < 1:
+            raise ModelError(f"n_states must be an integer >= 1, got {self.n_states!r}")
+        K = int(K)
         feats = _prepare(X, dt, velocities, labels, lengths, self.velocity_window)
         n, F = feats.X.shape
         D = F // 2
@@ -223,7 +238,9 @@ class TrajectoryModel:
         t0 = time.perf_counter()
         mean = feats.X.mean(0)
         std = feats.X.std(0)
-        std[std == 0] = 1.0  # a constant feature stays constant; avoid 0/0
+        # a (numerically) constant feature is left unscaled: dividing by a rounding-level std
+        # would blow its noise up to unit variance and make the mapped-back covariance singular
+        std[std <= 1e-9 * np.maximum(1.0, np.abs(mean))] = 1.0
         Z = (feats.X - mean) / std
         lam = self.covars_prior
         with threadpool_limits(limits=1), warnings.catch_warnings():
@@ -249,17 +266,23 @@ class TrajectoryModel:
                 raise ModelError(f"HMM fit failed ({str(e).splitlines()[0]}); "
                                  f"try a larger covars_prior or fewer states") from None
         hist = [float(h) for h in hmm.monitor_.history]
-        converged = len(hist) >= 2 and (hist[-1] - hist[-2]) < self.tol
+        # hmmlearn stops when the gain is below tol, a drop included; a drop larger than tol
+        # is not convergence, and hitting n_iter is not either
+        delta = hist[-1] - hist[-2] if len(hist) >= 2 else np.inf
+        converged = bool(abs(delta) < self.tol)
+        stopped = ("converged" if converged else "likelihood decreased" if delta < 0
+                   else "reached n_iter")
         occupancy = post.sum(0) / n
         keep = occupancy >= self.prune_threshold / K
         if not keep.any():
             raise ModelError("every state has near-zero occupancy; the data may be degenerate")
         self._set_params(hmm, keep, occupancy, post, feats, mean, std)
         self.dt_ = float(dt)
+        self.n_steps_ = int(np.median(feats.lengths))  # the default reproduction length
         log_jac = np.log(std).sum()  # per sample, for the likelihood in original units
         ll = float(self.hmm_.score(Z, feats.lengths)) / n - log_jac
         self.fit_report_ = FitReport(
-            n_iter=len(hist), max_iter=self.n_iter, converged=bool(converged), log_likelihood=ll,
+            n_iter=len(hist), max_iter=self.n_iter, converged=converged, stopped=stopped, log_likelihood=ll,
             history=[h / n - log_jac for h in hist], n_states_fitted=K, n_states_kept=int(keep.sum()),
             pruned=[int(i) for i in np.flatnonzero(~keep)], fit_time=time.perf_counter() - t0,
             velocities=feats.velocities)
@@ -325,16 +348,17 @@ class TrajectoryModel:
         self._check_fitted()
         return len(self.weights_)
 
-    def reproduce(self, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, *,
+    def reproduce(self, start: np.ndarray, method: str = "hmmr", n_steps: int | None = None, *,
                   tau: float | None = None, **options):
         """Reproduce from start point(s): ``(D,)`` or ``(N, D)`` -> :class:`~hmmr_bullet.rollout.Rollout`.
 
         ``method`` is an activation rule (``gmm``, ``calinon``, ``hmmr``, ``hmmr_maxproduct``,
-        ``bcf``); ``tau`` defaults to the demonstrations' ``dt``. ``options`` go to
+        ``bcf``); ``n_steps`` to the (median) demonstration length and ``tau`` to the
+        demonstrations' ``dt``. ``options`` go to
         :func:`hmmr_bullet.rollout.rollout` (gains, ``position_given``, ``bcf_gamma`` ...).
         """
         from .rollout import rollout
 
         self._check_fitted()
-        return rollout(self, start, method=method, n_steps=n_steps,
+        return rollout(self, start, method=method, n_steps=self.n_steps_ if n_steps is None else n_steps,
                        tau=self.dt_ if tau is None else tau, **options)

@@ -69,20 +69,28 @@ def type_followed(x: np.ndarray, paths: list[np.ndarray]) -> int:
 
 def closer_runs(x: np.ndarray, paths: list[np.ndarray], margin: float, min_run: int = 5) -> list[int]:
     """The sequence of types that ``x`` stays closer to, by at least ``margin``, for runs of
-    at least ``min_run`` steps (consecutive duplicates merged)."""
+    at least ``min_run`` steps.
+
+    Steps within the margin (undecided) are skipped, and blips shorter than ``min_run`` are
+    dropped shortest first, merging their neighbours: a long run with a one-step flicker in
+    it stays one run, and a short excursion near a crossing does not count as a type.
+    """
     d = type_distances(x, paths)
     order = np.sort(d, axis=1)
-    best = d.argmin(axis=1)
     decided = (order[:, 1] - order[:, 0]) >= margin if d.shape[1] > 1 else np.ones(len(d), bool)
-    label = np.where(decided, best, -1)
-    runs: list[int] = []
-    start = 0
-    for t in range(1, len(label) + 1):
-        if t == len(label) or label[t] != label[start]:
-            if label[start] >= 0 and t - start >= min_run and (not runs or runs[-1] != label[start]):
-                runs.append(int(label[start]))
-            start = t
-    return runs
+    labels = d.argmin(axis=1)[decided]
+    if labels.size == 0:
+        return []
+    cut = np.flatnonzero(np.diff(labels)) + 1
+    runs = [[int(seg[0]), len(seg)] for seg in np.split(labels, cut)]  # [type, length]
+    while runs:
+        k = min(range(len(runs)), key=lambda i: runs[i][1])
+        if runs[k][1] >= min_run:
+            break
+        del runs[k]
+        if 0 < k < len(runs) and runs[k - 1][0] == runs[k][0]:  # neighbours of the blip merge
+            runs[k - 1][1] += runs.pop(k)[1]
+    return [t for t, _ in runs]
 
 
 def n_switches(x: np.ndarray, paths: list[np.ndarray], margin: float, min_run: int = 5) -> int:

@@ -155,7 +155,8 @@ class Rollout:
         return np.arange(self.x.shape[1]) * self.tau
 
 
-def _gmr_for(model, kp_min: float, kp_max: float) -> GMR:
+def gmr_for(model, kp_min: float = 50.0, kp_max: float = 200.0) -> GMR:
+    """The fitted model's regression matrices for these gains, built once and cached."""
     cache = getattr(model, "_gmr", None)
     key = (kp_min, kp_max)
     if cache is None or cache[0] != key:
@@ -179,15 +180,30 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, 
         raise ModelError(f"unknown gain '{gain}' (known: adaptive, constant)")
     if position_given not in ("estimated_velocity", "current_velocity"):
         raise ModelError(f"unknown position_given '{position_given}' (known: estimated_velocity, current_velocity)")
-    if int(n_steps) < 1:
-        raise DataError(f"n_steps must be >= 1, got {n_steps}")
-    x = np.array(start, dtype=float, ndmin=2)
+    if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
+        raise DataError(f"n_steps must be an integer >= 1, got {n_steps!r}")
+    for name, v in (("tau", tau), ("kp", kp), ("kp_min", kp_min), ("kp_max", kp_max)):
+        if not (isinstance(v, (int, float, np.number)) and np.isfinite(v) and v >= 0) or (name == "tau" and v == 0):
+            raise ModelError(f"{name} must be a finite number {'> 0' if name == 'tau' else '>= 0'}, got {v!r}")
+    if kp_min > kp_max:
+        raise ModelError(f"kp_min = {kp_min} exceeds kp_max = {kp_max}")
+    k_top = kp_max if gain == "adaptive" else kp
+    if tau**2 * k_top >= 2.0:
+        # x_{t+1} - x_hat ~ (1 - tau^2 K^P)(x_t - x_hat): semi-implicit Euler diverges past 2
+        raise ModelError(f"unstable gains: tau^2 * K^P = {tau**2 * k_top:.3g} >= 2 "
+                         f"(tau = {tau}, K^P up to {k_top}); lower the gain or the time step")
+    if not hasattr(model, "means_"):
+        raise ModelError("this TrajectoryModel is not fitted yet; call fit() first")
+    try:
+        x = np.array(start, dtype=float, ndmin=2)
+    except (TypeError, ValueError):
+        raise DataError(f"start points: expected numbers, got {start!r}") from None
     D = model.n_dim_
     if x.ndim != 2 or x.shape[1] != D:
         raise DataError(f"start points: expected shape ({D},) or (N, {D}), got {np.shape(start)}")
     if not np.all(np.isfinite(x)):
         raise DataError("start points contain NaN or inf")
-    gmr = _gmr_for(model, kp_min, kp_max)
+    gmr = gmr_for(model, kp_min, kp_max)
     rule = RULES[method](np.log(model.weights_), model.startprob_, model.transmat_,
                          bcf_gamma=bcf_gamma, bcf_threshold=bcf_threshold)
     N, K, T = len(x), len(model.weights_), int(n_steps)
@@ -204,7 +220,8 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, 
     xs = x1[:, :D]  # a view: updating xs updates x1
     xdot = np.zeros((N, D))
     log_h = h = None
-    with threadpool_limits(limits=1, user_api="blas"):
+    # overflow far from the data is detected below and reported as an error, not a warning
+    with threadpool_limits(limits=1, user_api="blas"), np.errstate(over="ignore", invalid="ignore"):
         for t in range(T):
             X[t] = xs
             Xd[t] = xdot
@@ -228,6 +245,10 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, 
             pull = gmr.stiffness_pull(h, d) if adaptive else d @ KP
             xdot = xdot + tau * ((v_hat - xdot) * kv + pull)
             xs += tau * xdot
+    if not np.isfinite(X).all():
+        t, n = np.argwhere(~np.isfinite(X).all(axis=2))[0]
+        raise ModelError(f"rollout diverged: start {n} {x[n].tolist()} became non-finite at step {t}; "
+                         f"it may be too far from the data for float64, or the gains too high")
     # recorded time-major (contiguous writes); hand out (N, T, ...) like every other array
     X = np.ascontiguousarray(X.transpose(1, 0, 2)) + gmr.origin
     Xd = np.ascontiguousarray(Xd.transpose(1, 0, 2))

@@ -310,6 +310,9 @@ class Scenario:
         names = [t.name for t in types]
         if len(set(names)) != len(names):
             raise ScenarioError(f"{source}: [[types]] name: type names must be unique, got {names}")
+        start_names = [s["name"] for s in v["starts"]]
+        if len(set(start_names)) != len(start_names):
+            raise ScenarioError(f"{source}: [[starts]] name: start names must be unique, got {start_names}")
         starts = []
         for i, s in enumerate(v["starts"]):
             where = f"{source}: [[starts]] #{i + 1} ({s['name']})"

@@ -102,3 +102,12 @@ def test_bcf_downweights_states_off_the_branch():
     log_n = np.zeros((1, 3))
     diff = bcf.step(np.exp(log_h), log_h, log_n) - cal.step(np.exp(log_h), log_h, log_n)
     np.testing.assert_allclose(diff, [[0.0, 0.0, np.log(0.5)]])
+
+
+def test_calinon_stays_exact_where_the_prediction_underflows():
+    # state 2 is reachable only from state 1, whose activation is e^-800 (0.0 as a float)
+    A = np.array([[1.0, 0.0, 0.0], [0.0, 0.5, 0.5], [0.0, 0.0, 1.0]])
+    rule = RULES["calinon"](np.zeros(3), np.ones(3) / 3, A)
+    log_h = np.array([[0.0, -800.0, -np.inf]])
+    got = rule.step(np.exp(log_h), log_h, np.zeros((1, 3)))
+    np.testing.assert_allclose(got, [[0.0, -800.0 + np.log(0.5), -800.0 + np.log(0.5)]])

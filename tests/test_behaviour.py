@@ -23,7 +23,7 @@ def _rows(sc, methods):
     rows = []
     for seed in SEEDS:
         demos, model = fit_scenario(sc, seed)
-        speed = mean_demo_speed(demos)
+        speed = mean_demo_speed(sc)
         for method in methods:
             for r in evaluate(sc, model, reproduce(sc, model, method), speed):
                 rows.append({**r, "seed": seed})

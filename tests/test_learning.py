@@ -130,3 +130,49 @@ def test_mismatched_velocities_and_bad_dt(scenario_dir):
         TrajectoryModel(4).fit(demos.positions, dt=float("nan"))
     with pytest.raises(DataError, match="at least"):
         TrajectoryModel(500).fit(demos.positions, dt=0.01)
+
+
+def test_near_constant_features_do_not_break_the_fit(scenario_dir):
+    # noise-free V: the y velocity is constant up to rounding (std ~1e-13)
+    sc = Scenario.load(scenario_dir / "v_shape.toml")
+    sc.demo["variance"] = 0.0
+    d = sc.demonstrations(seed=0)
+    m = TrajectoryModel(6, random_state=0).fit(d.positions, dt=d.dt, velocities=d.velocities)
+    assert np.all(np.isfinite(m.means_)) and np.all(np.linalg.eigvalsh(m.covars_) > 0)
+    # planar data recorded in 3-D: z constant
+    rng = np.random.default_rng(0)
+    t = np.linspace(0, 1, 80)[:, None]
+    demos = [np.hstack([t, np.sin(3 * t), np.full_like(t, 0.3)]) + np.hstack([rng.normal(0, 0.01, (80, 2)), np.zeros((80, 1))])
+             for _ in range(3)]
+    m3 = TrajectoryModel(5, random_state=0).fit(demos, dt=0.01)
+    assert np.all(np.isfinite(m3.reproduce(demos[0][0], method="calinon").x))
+
+
+def test_stopped_reason_matches_the_flag(v_fit):
+    r = v_fit[2].fit_report_
+    assert (r.stopped == "converged") == r.converged
+    assert r.stopped in ("converged", "reached n_iter", "likelihood decreased")
+
+
+def test_reproduce_defaults_to_the_demonstration_length(v_fit):
+    _, demos, m = v_fit
+    assert m.reproduce(np.array([2.0, 1.0])).x.shape[1] == len(demos.positions[0])
+
+
+@pytest.mark.parametrize("kwargs, err, match", [
+    ({"dt": "0.01"}, DataError, "dt must be a positive number"),
+    ({"dt": 0.01, "labels": [-1] + [0] * 7}, DataError, "labels: expected one integer >= 0"),
+    ({"dt": 0.01, "lengths": [800, 0]}, DataError, "lengths must be positive"),
+])
+def test_bad_fit_arguments(v_fit, kwargs, err, match):
+    _, demos, _ = v_fit
+    X = np.vstack(demos.positions) if "lengths" in kwargs else demos.positions
+    with pytest.raises(err, match=match):
+        TrajectoryModel(4).fit(X, **kwargs)
+
+
+def test_non_integer_number_of_states(v_fit):
+    from hmmr_bullet import ModelError
+    _, demos, _ = v_fit
+    with pytest.raises(ModelError, match="n_states must be an integer"):
+        TrajectoryModel(2.5).fit(demos.positions, dt=0.01)

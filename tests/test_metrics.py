@@ -61,3 +61,24 @@ def test_jerk_and_overcommit():
     v = np.ones((100, 2))
     v[50:] *= 3.0
     assert metrics.overcommit(v, mean_speed=np.sqrt(2)) == pytest.approx(2.0)
+
+
+def _labelled(seq):
+    """Points whose nearest of two vertical lines x = -1 (type 0) / x = 1 (type 1) follow ``seq``."""
+    pts = {"A": [-1.0, 0.0], "B": [1.0, 0.0], "?": [0.0, 0.0]}
+    return np.array([pts[c] for c in seq])
+
+
+LINES = [np.array([[-1.0, y] for y in np.linspace(-1, 1, 21)]), np.array([[1.0, y] for y in np.linspace(-1, 1, 21)])]
+
+
+@pytest.mark.parametrize("seq, runs", [
+    ("AAAABAAAA" + "B" * 20, [0, 1]),        # a one-step flicker does not hide the A run
+    ("A" * 10 + "?" * 3 + "A" * 10, [0]),    # undecided steps do not split a run
+    ("A" * 20 + "BBB" + "A" * 20, [0]),      # a short excursion is not a type change
+    ("A" * 10 + "B" * 10 + "A" * 10, [0, 1, 0]),
+    ("???", []),
+])
+def test_closer_runs(seq, runs):
+    assert metrics.closer_runs(_labelled(seq), LINES, margin=0.5, min_run=5) == runs
+    assert metrics.n_switches(_labelled(seq), LINES, margin=0.5, min_run=5) == max(len(runs) - 1, 0)

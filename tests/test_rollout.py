@@ -66,3 +66,16 @@ def test_constant_gain_and_current_velocity_options_run(model):
     c = model.reproduce(np.array([1.5, 1.0]), method="calinon")
     assert np.all(np.isfinite(a.x)) and np.all(np.isfinite(b.x))
     assert not np.allclose(a.x, c.x) and not np.allclose(b.x, c.x)
+
+
+def test_unstable_gains_and_divergence_are_errors_not_nan(model):
+    with pytest.raises(ModelError, match="unstable gains"):
+        model.reproduce(np.array([2.0, 1.0]), gain="constant", kp=1e6)
+    with pytest.raises(ModelError, match="kp_min = 300.0 exceeds kp_max"):
+        model.reproduce(np.array([2.0, 1.0]), kp_min=300.0)
+    with pytest.raises(ModelError, match="tau must be a finite number > 0"):
+        model.reproduce(np.array([2.0, 1.0]), tau=0.0)
+    with pytest.raises(ModelError, match="rollout diverged: start 1"):
+        model.reproduce(np.array([[2.0, 1.0], [1e160, 1e160]]))
+    with pytest.raises(DataError, match="start points: expected numbers"):
+        model.reproduce(np.array(["a", "b"]))

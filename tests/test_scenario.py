@@ -83,6 +83,7 @@ BAD = [
     ("unknown type", lambda t: t.replace('expect = "left"', 'expect = "up"', 1), "expect: 'up' is not a type"),
     ("not toml", lambda t: t.replace("[model]", "[model"), "not valid TOML"),
     ("inf point", lambda t: t.replace("[-1.5, 8.0]", "[-1.5, inf]"), "points: expected"),
+    ("duplicate start", lambda t: t.replace('name = "left_mild"', 'name = "unbiased"'), "start names must be unique"),
 ]
 
 
