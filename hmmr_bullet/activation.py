@@ -22,26 +22,17 @@ def _log(a: np.ndarray) -> np.ndarray:
         return np.log(a)
 
 
-def _predict(h: np.ndarray, log_h: np.ndarray, transmat: np.ndarray, log_transmat: np.ndarray) -> np.ndarray:
+def _predict(h: np.ndarray, transmat: np.ndarray) -> np.ndarray:
     """``log sum_j h_j a_ji`` for each row: the HMM forward prediction.
 
-    Rows of ``h`` are normalised (max >= 1/K), so a plain matmul is the log-sum-exp over j
-    to double precision, without an (N, K, K) array, wherever the sum is representable.
-    Where it underflows to 0 (every predecessor of i has h below ~1e-308) the exact
-    log-sum-exp over ``log_h`` is used for those rows.
+    Rows of ``h`` are normalised (max >= 1/K), so the matmul is the log-sum-exp over j to
+    double precision, without an (N, K, K) array, wherever the prediction is representable.
+    Where it underflows (every term below ~1e-308 of the row's mass) the state gets weight 0
+    this step and recovers through its predecessors; an exact (N, K, K) log-sum-exp there
+    made ``calinon`` 2-3x slower for contributions that cannot change a double-precision sum.
     """
-    pred = h @ transmat
-    out = _log(pred)
-    zero = pred == 0.0
-    if zero.any():
-        rows = zero.any(axis=1)
-        a = log_h[rows, :, None] + log_transmat[None]
-        m = a.max(axis=1)
-        fin = np.isfinite(m)
-        with np.errstate(divide="ignore", invalid="ignore", under="ignore"):
-            exact = np.where(fin, m + np.log(np.exp(a - np.where(fin, m, 0.0)[:, None, :]).sum(axis=1)), -np.inf)
-        out[rows] = exact
-    return out
+    # no errstate here (it costs more than the log): the rollout loop silences divide-by-zero
+    return np.log(h @ transmat)
 
 
 class ActivationRule:
@@ -80,7 +71,7 @@ class Calinon(ActivationRule):
     name = "calinon"
 
     def step(self, h, log_h, log_n):
-        return _predict(h, log_h, self.transmat, self.log_transmat) + log_n
+        return _predict(h, self.transmat) + log_n
 
 
 class HMMR(ActivationRule):
@@ -100,9 +91,24 @@ class HMMRMaxProduct(ActivationRule):
 
     name = "hmmr_maxproduct"
 
+    def __init__(self, log_weights, startprob, transmat, **options):
+        super().__init__(log_weights, startprob, transmat)
+        # Only transitions with a_ji > 0 can win the max; fitted HMMs keep ~1/4 of them, so
+        # the max runs over that list (grouped by target state) instead of an (N, K, K) array.
+        dst, src = np.nonzero(transmat.T)  # sorted by target i
+        self._src = src
+        self._log_a = self.log_transmat[src, dst]
+        self._targets, self._first = np.unique(dst, return_index=True)
+        self._dense = self._targets.size == len(transmat)
+
     def step(self, h, log_h, log_n):
-        # exact logs here: a state reachable only from near-zero states must stay finite
-        return (log_h[:, :, None] + self.log_transmat[None]).max(axis=1) + log_n
+        # exact logs here (not h): a state reachable only from near-zero states stays finite
+        best = np.maximum.reduceat(log_h[:, self._src] + self._log_a, self._first, axis=1)
+        if not self._dense:  # states that no state leads to
+            full = np.full(log_n.shape, -np.inf)
+            full[:, self._targets] = best
+            best = full
+        return best + log_n
 
 
 def branches(transmat: np.ndarray, threshold: float) -> np.ndarray:

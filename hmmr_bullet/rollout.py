@@ -220,8 +220,10 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, 
     xs = x1[:, :D]  # a view: updating xs updates x1
     xdot = np.zeros((N, D))
     log_h = h = None
-    # overflow far from the data is detected below and reported as an error, not a warning
-    with threadpool_limits(limits=1, user_api="blas"), np.errstate(over="ignore", invalid="ignore"):
+    # log(0) = -inf is a legitimate weight; overflow far from the data is detected below and
+    # reported as an error, not a warning
+    with threadpool_limits(limits=1, user_api="blas"), np.errstate(divide="ignore", over="ignore",
+                                                                    invalid="ignore"):
         for t in range(T):
             X[t] = xs
             Xd[t] = xdot

@@ -104,10 +104,33 @@ def test_bcf_downweights_states_off_the_branch():
     np.testing.assert_allclose(diff, [[0.0, 0.0, np.log(0.5)]])
 
 
-def test_calinon_stays_exact_where_the_prediction_underflows():
-    # state 2 is reachable only from state 1, whose activation is e^-800 (0.0 as a float)
+def test_calinon_prediction_below_double_precision_is_zero_not_nan():
+    # state 2 is reachable only from state 1, whose activation is e^-800 (0.0 as a float):
+    # documented behaviour: weight 0 (log -inf) this step, the others exact, nothing NaN
     A = np.array([[1.0, 0.0, 0.0], [0.0, 0.5, 0.5], [0.0, 0.0, 1.0]])
     rule = RULES["calinon"](np.zeros(3), np.ones(3) / 3, A)
     log_h = np.array([[0.0, -800.0, -np.inf]])
-    got = rule.step(np.exp(log_h), log_h, np.zeros((1, 3)))
-    np.testing.assert_allclose(got, [[0.0, -800.0 + np.log(0.5), -800.0 + np.log(0.5)]])
+    with np.errstate(divide="ignore"):  # as inside the rollout loop
+        got = rule.step(np.exp(log_h), log_h, np.zeros((1, 3)))
+    assert got[0, 0] == 0.0 and np.isneginf(got[0, 1]) and np.isneginf(got[0, 2])
+    assert not np.isnan(got).any()
+    # while the max-product reading, which works on log_h itself, keeps it exactly
+    mp = RULES["hmmr_maxproduct"](np.zeros(3), np.ones(3) / 3, A)
+    np.testing.assert_allclose(mp.step(np.exp(log_h), log_h, np.zeros((1, 3))),
+                               [[0.0, -800.0 + np.log(0.5), -800.0 + np.log(0.5)]])
+
+
+def test_maxproduct_over_sparse_transitions_equals_the_dense_max():
+    rng = np.random.default_rng(11)
+    K = 6
+    A = rng.dirichlet(np.ones(K), size=K) * (rng.random((K, K)) < 0.4)
+    A[:, 2] = 0.0  # a state nothing leads to
+    A[np.arange(K), np.arange(K)] += 0.1
+    A /= A.sum(1, keepdims=True)
+    rule = RULES["hmmr_maxproduct"](np.zeros(K), np.ones(K) / K, A)
+    log_h = np.log(rng.dirichlet(np.ones(K), size=9))
+    log_h[0, :3] = -np.inf
+    log_n = rng.normal(size=(9, K))
+    with np.errstate(divide="ignore"):
+        dense = (log_h[:, :, None] + np.log(A)[None]).max(axis=1) + log_n
+    np.testing.assert_array_equal(rule.step(np.exp(log_h), log_h, log_n), dense)
