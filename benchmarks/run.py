@@ -97,7 +97,7 @@ def main() -> None:
         starts = rng.normal(0.0, 0.2, (batch, sc.dim))
         print(f"\n# batch of {batch:,} starts, s_shape, K={model.n_states_}")
         for method in METHODS:
-            t = median_time(lambda: model.reproduce(starts, method=method, n_steps=T, record_h=False), max(2, reps // 2))
+            t = median_time(lambda: model.reproduce(starts, method=method, n_steps=T, record_h=False), reps)
             rate = batch * T / t
             line(f"batch, {method}", f"{rate / 1e6:.2f} M start-steps/s", ">= 1 M/s", rate >= 1e6)
             if method == "hmmr":

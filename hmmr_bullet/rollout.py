@@ -164,6 +164,45 @@ def gmr_for(model, kp_min: float = 50.0, kp_max: float = 200.0) -> GMR:
     return model._gmr[1]
 
 
+_BLOCK = 512
+
+
+def _integrate(x, X, Xd, H, fallback, *, gmr: GMR, rule, tau: float, KP: np.ndarray | None,
+               current: bool) -> None:
+    """The shared loop: integrate from rest at ``x`` (n, D), writing the (T, n, ...) views
+    ``X``, ``Xd``, ``H`` and counting fallback steps in ``fallback`` (n,)."""
+    D = x.shape[1]
+    kv = 1.0 / tau  # K^V = 1 / tau (Eq. 7)
+    log_w = rule.log_weights
+    x1 = gmr.homogeneous(x)  # the state, shifted and homogeneous; x1[:, D] stays 1
+    xs = x1[:, :D]  # a view: updating xs updates x1
+    xdot = np.zeros_like(xs)
+    log_h = h = None
+    for t in range(len(X)):
+        X[t] = xs
+        Xd[t] = xdot
+        log_n = gmr.log_density_h(x1)
+        a = rule.first(log_n) if h is None else rule.step(h, log_h, log_n)
+        m = a.max(axis=1, keepdims=True)
+        if not np.isfinite(m).all():  # every weight underflowed: gmm weights this step, counted
+            bad = ~np.isfinite(m[:, 0])
+            a[bad] = log_w + log_n[bad]
+            m[bad] = a[bad].max(axis=1, keepdims=True)
+            fallback += bad
+        a -= m
+        e = np.exp(a)
+        s = e.sum(axis=1, keepdims=True)
+        h = e / s
+        log_h = a - np.log(s)
+        if H is not None:
+            H[t] = h
+        v_hat = gmr.velocity_h(h, x1)
+        d = gmr.position(h, xdot if current else v_hat) - xs
+        pull = gmr.stiffness_pull(h, d) if KP is None else d @ KP
+        xdot = xdot + tau * ((v_hat - xdot) * kv + pull)
+        xs += tau * xdot
+
+
 def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, *, tau: float,
             gain: str = "adaptive", kp: float = 100.0, kp_min: float = 50.0, kp_max: float = 200.0,
             position_given: str = "estimated_velocity", bcf_gamma: float = 0.5,
@@ -211,42 +250,17 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, 
     Xd = np.empty((T, N, D))
     H = np.empty((T, N, K)) if record_h else None
     fallback = np.zeros(N, dtype=int)
-    kv = 1.0 / tau  # K^V = 1 / tau (Eq. 7)
-    KP = np.eye(D) * kp
-    adaptive = gain == "adaptive"
-    log_w = rule.log_weights
-    current = position_given == "current_velocity"
-    x1 = gmr.homogeneous(x)  # the state, shifted and homogeneous; x1[:, D] stays 1
-    xs = x1[:, :D]  # a view: updating xs updates x1
-    xdot = np.zeros((N, D))
-    log_h = h = None
+    step = dict(gmr=gmr, rule=rule, tau=tau, KP=None if gain == "adaptive" else np.eye(D) * kp,
+                current=position_given == "current_velocity")
     # log(0) = -inf is a legitimate weight; overflow far from the data is detected below and
     # reported as an error, not a warning
     with threadpool_limits(limits=1, user_api="blas"), np.errstate(divide="ignore", over="ignore",
                                                                     invalid="ignore"):
-        for t in range(T):
-            X[t] = xs
-            Xd[t] = xdot
-            log_n = gmr.log_density_h(x1)
-            a = rule.first(log_n) if h is None else rule.step(h, log_h, log_n)
-            m = a.max(axis=1, keepdims=True)
-            if not np.isfinite(m).all():  # every weight underflowed: gmm weights this step, counted
-                bad = ~np.isfinite(m[:, 0])
-                a[bad] = log_w + log_n[bad]
-                m[bad] = a[bad].max(axis=1, keepdims=True)
-                fallback += bad
-            a -= m
-            e = np.exp(a)
-            s = e.sum(axis=1, keepdims=True)
-            h = e / s
-            log_h = a - np.log(s)
-            if H is not None:
-                H[t] = h
-            v_hat = gmr.velocity_h(h, x1)
-            d = gmr.position(h, xdot if current else v_hat) - xs
-            pull = gmr.stiffness_pull(h, d) if adaptive else d @ KP
-            xdot = xdot + tau * ((v_hat - xdot) * kv + pull)
-            xs += tau * xdot
+        # Blocks of starts keep each step's working set in cache: 10,000 S starts at once ran
+        # at 1.0-1.4 M start-steps/s, in blocks of 512 at 1.4-1.9 M (gmm, calinon, hmmr).
+        for b in range(0, N, _BLOCK):
+            sl = slice(b, min(b + _BLOCK, N))
+            _integrate(x[sl], X[:, sl], Xd[:, sl], None if H is None else H[:, sl], fallback[sl], **step)
     if not np.isfinite(X).all():
         t, n = np.argwhere(~np.isfinite(X).all(axis=2))[0]
         raise ModelError(f"rollout diverged: start {n} {x[n].tolist()} became non-finite at step {t}; "
