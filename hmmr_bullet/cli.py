@@ -47,19 +47,25 @@ def _load(name: str):
     return Scenario.load(find_scenario(name))
 
 
-def cmd_reproduce(args) -> int:
-    from .experiments import REPRODUCE_COLUMNS, run_reproduce
-    from .plots import reproduce_figure
-    from .results import provenance, write_csv, write_json
-
+def setup(args):
+    """The scenario, output directory and methods every command starts from."""
     sc = _load(args.scenario)
     out = Path(args.out) if args.out else Path("results") / sc.name
-    methods = args.method or list(_methods())
+    return sc, out, args.method or list(_methods())
+
+
+def _seeds(args, sc) -> list[int]:
+    first = sc.seed if args.seed is None else args.seed
+    return list(range(first, first + args.seeds))
+
+
+def cmd_reproduce(args) -> int:
+    from .experiments import run_reproduce, write_reproduce
+    from .plots import reproduce_figure
+
+    sc, out, methods = setup(args)
     res = run_reproduce(sc, methods, seed=args.seed)
-    csv_path = write_csv(out / "reproduce.csv", res.rows, REPRODUCE_COLUMNS)
-    write_json(out / "reproduce.json", {
-        "scenario": sc.raw, "scenario_file": sc.source, "seed": res.seed, "methods": methods,
-        "rows": res.rows, "fit": res.model.fit_report_.as_dict(), "timings": res.timings, **provenance()})
+    csv_path = write_reproduce(res, out)
     png = reproduce_figure(res, out / "reproduce.png")
     rep = res.model.fit_report_
     print(f"{sc.name}: seed {res.seed}, {len(res.demos.positions)} demonstrations, "
@@ -77,14 +83,11 @@ SUMMARY_TABLE = (("start", "start", ""), ("method", "method", ""), ("intended", 
 
 
 def cmd_compare(args) -> int:
-    from .experiments import REPRODUCE_COLUMNS, SUMMARY_COLUMNS, run_reproduce, summarise
-    from .results import provenance, write_csv, write_json
+    from .experiments import REPRODUCE_COLUMNS, SUMMARY_COLUMNS, header, run_reproduce, summarise
+    from .results import write_csv, write_json
 
-    sc = _load(args.scenario)
-    out = Path(args.out) if args.out else Path("results") / sc.name
-    methods = args.method or list(_methods())
-    first = sc.seed if args.seed is None else args.seed
-    seeds = list(range(first, first + args.seeds))
+    sc, out, methods = setup(args)
+    seeds = _seeds(args, sc)
     rows, fits = [], []
     for seed in seeds:
         res = run_reproduce(sc, methods, seed=seed)
@@ -93,8 +96,7 @@ def cmd_compare(args) -> int:
     summary = summarise(rows)
     write_csv(out / "compare.csv", rows, ("seed",) + REPRODUCE_COLUMNS)
     write_csv(out / "compare_summary.csv", summary, SUMMARY_COLUMNS)
-    write_json(out / "compare.json", {"scenario": sc.raw, "scenario_file": sc.source, "seeds": seeds,
-                                      "methods": methods, "summary": summary, "fits": fits, **provenance()})
+    write_json(out / "compare.json", header(sc, methods, seeds=seeds, summary=summary, fits=fits))
     print(f"{sc.name}: {len(seeds)} seeds ({seeds[0]}..{seeds[-1]}), demonstrations and EM re-drawn per seed")
     print(format_table(summary, SUMMARY_TABLE))
     print(f"wrote {out / 'compare.csv'}, {out / 'compare_summary.csv'}, {out / 'compare.json'}")
@@ -102,26 +104,15 @@ def cmd_compare(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    import numpy as np
+    from .experiments import SWEEP_COLUMNS, header, summarise_sweep, sweep_switch_points
+    from .results import write_csv, write_json
 
-    from .experiments import SWEEP_COLUMNS, sweep_switch_points
-    from .results import provenance, write_csv, write_json
-
-    sc = _load(args.scenario)
-    out = Path(args.out) if args.out else Path("results") / sc.name
-    methods = args.method or list(_methods())
-    first = sc.seed if args.seed is None else args.seed
-    seeds = list(range(first, first + args.seeds))
+    sc, out, methods = setup(args)
+    seeds = _seeds(args, sc)
     rows = sweep_switch_points(sc, methods, seeds)
-    summary = []
-    for m in methods:
-        at = [r["switch_at"] for r in rows if r["method"] == m and r["switch_at"] is not None]
-        q = np.percentile(at, [25, 50, 75]) if at else [None] * 3
-        summary.append({"method": m, "median": q[1], "q25": q[0], "q75": q[2], "n_split": len(at),
-                        "clean": sum(r["n_changes"] == 1 for r in rows if r["method"] == m)})
+    summary = summarise_sweep(rows, methods)
     write_csv(out / "sweep.csv", rows, SWEEP_COLUMNS)
-    write_json(out / "sweep.json", {"scenario": sc.raw, "scenario_file": sc.source, "seeds": seeds,
-                                    "sweep": sc.sweep, "rows": rows, "summary": summary, **provenance()})
+    write_json(out / "sweep.json", header(sc, methods, seeds=seeds, sweep=sc.sweep, rows=rows, summary=summary))
     sw = sc.sweep
     print(f"{sc.name}: start coordinate {'xyz'[sw['axis']]} swept {sw['from']}..{sw['to']} step {sw['step']} "
           f"from '{sw['base']}', {len(seeds)} seeds")

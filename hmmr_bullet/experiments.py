@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from . import metrics
 from .activation import RULES
 from .learning import TrajectoryModel
+from .results import provenance, write_csv, write_json
 from .rollout import Rollout, gmr_for
 from .scenario import Demonstrations, Scenario
 
@@ -170,3 +172,27 @@ def sweep_switch_points(sc: Scenario, methods, seeds) -> list[dict]:
                 "high_type": sc.types[types[-1]].name,
             })
     return rows
+
+
+def summarise_sweep(rows: list[dict], methods) -> list[dict]:
+    """Per method: median and quartiles of the switch point over seeds."""
+    out = []
+    for m in methods:
+        at = [r["switch_at"] for r in rows if r["method"] == m and r["switch_at"] is not None]
+        q = np.percentile(at, [25, 50, 75]) if at else [None] * 3
+        out.append({"method": m, "median": q[1], "q25": q[0], "q75": q[2], "n_split": len(at),
+                    "clean": sum(r["n_changes"] == 1 for r in rows if r["method"] == m)})
+    return out
+
+
+def header(sc: Scenario, methods, **extra) -> dict:
+    """What every results JSON starts with: the scenario, methods, versions and git revision."""
+    return {"scenario": sc.raw, "scenario_file": sc.source, "methods": list(methods), **extra, **provenance()}
+
+
+def write_reproduce(res: ReproduceResult, out: Path) -> Path:
+    """``reproduce.csv`` and ``reproduce.json`` of one run; returns the CSV path."""
+    path = write_csv(out / "reproduce.csv", res.rows, REPRODUCE_COLUMNS)
+    write_json(out / "reproduce.json", header(res.scenario, res.rollouts, seed=res.seed, rows=res.rows,
+                                              fit=res.model.fit_report_.as_dict(), timings=res.timings))
+    return path

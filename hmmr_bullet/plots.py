@@ -50,7 +50,7 @@ def reproduce_figure(result, path: str | Path) -> Path:
     spatial.plot(*model.means_[:, :D].T, "o", color="red", ms=4, zorder=5)
     for method, roll in result.rollouts.items():
         col = METHOD_COLOURS.get(method, "k")
-        for n, start in enumerate(sc.starts):
+        for n in range(len(sc.starts)):
             ls = START_STYLES[n % len(START_STYLES)]
             label = method if n == 0 else None
             for d in range(D):

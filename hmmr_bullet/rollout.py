@@ -88,7 +88,8 @@ class GMR:
         Ax = np.linalg.solve(Sv, Sxv.transpose(0, 2, 1))  # (S_xv S_v^-1)^T
         b = mu_x - np.einsum("kd,kde->ke", mu_v, Ax)
         # Stiff where demonstrations agree, soft where they vary: eigen-pairs of S_x^-1
-        # rescaled linearly from [lambda_min, lambda_max] over all states to [kp_min, kp_max].
+        # rescaled linearly from [lambda_min, lambda_max] over all states to [kp_min, kp_max]
+        # (all equal eigenvalues leave the map undefined: every direction then gets kp_max).
         lam, V = np.linalg.eigh(np.linalg.inv(Sx + 1e-6 * np.eye(D)))
         span = lam.max() - lam.min()
         k = kp_min + (kp_max - kp_min) * ((lam - lam.min()) / span if span > 0 else np.ones_like(lam))

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import numpy as np
 
 from . import metrics
-from .experiments import REPRODUCE_COLUMNS, METHODS, ReproduceResult, run_reproduce
+from .experiments import ReproduceResult, header, run_reproduce, write_reproduce
 from .workspace import WorkspaceMap
 
 SIM_COLUMNS = ("start", "method", "intended", "followed", "rms_expected_m", "rms_commanded_m",
@@ -80,32 +79,24 @@ TABLE1 = (("method", "technique", ""), ("n", "starts", "d"), ("rms_expected_m", 
 
 def run_sim(args) -> int:
     """The CLI's ``sim`` command."""
-    from .cli import REPRODUCE_TABLE, _load, format_table
+    from .cli import format_table, setup
     from .plots import reproduce_figure, sim_figure
-    from .results import provenance, write_csv, write_json
+    from .results import write_csv, write_json
 
     t_start = time.perf_counter()
-    sc = _load(args.scenario)
-    out = Path(args.out) if args.out else Path("results") / sc.name
-    methods = args.method or list(METHODS)
+    sc, out, methods = setup(args)
     wmap = WorkspaceMap.from_scenario(sc)
     res = run_reproduce(sc, methods, seed=args.seed)
-    prov = provenance()
-    # the reproduction this run executed, so the robot figures can be traced to it
-    write_csv(out / "reproduce.csv", res.rows, REPRODUCE_COLUMNS)
-    write_json(out / "reproduce.json", {"scenario": sc.raw, "scenario_file": sc.source, "seed": res.seed,
-                                        "methods": methods, "rows": res.rows,
-                                        "fit": res.model.fit_report_.as_dict(), "timings": res.timings, **prov})
+    write_reproduce(res, out)  # the reproduction this run executed, so the robot figures trace to it
     kinematic = True if args.kinematic else None
     rows, runs = execute_all(res, wmap, gui=args.gui, kinematic=kinematic, video=args.video)
     csv_path = write_csv(out / "sim.csv", rows, SIM_COLUMNS)
     summary = table1(rows)
-    write_json(out / "sim.json", {
-        "scenario": sc.raw, "scenario_file": sc.source, "seed": res.seed, "methods": methods,
-        "mode": "kinematic" if (kinematic or sc.robot["kinematic"]) else "physics",
-        "workspace": {"centre_m": wmap.centre, "size_m": wmap.size, "scale_m_per_unit": wmap.scale,
-                      "axes": list(wmap.axes), "scenario_origin": wmap.origin},
-        "rows": rows, "table1": summary, "wall_time_s": time.perf_counter() - t_start, **prov})
+    write_json(out / "sim.json", header(
+        sc, methods, seed=res.seed, mode="kinematic" if (kinematic or sc.robot["kinematic"]) else "physics",
+        workspace={"centre_m": wmap.centre, "size_m": wmap.size, "scale_m_per_unit": wmap.scale,
+                   "axes": list(wmap.axes), "scenario_origin": wmap.origin},
+        rows=rows, table1=summary, wall_time_s=time.perf_counter() - t_start))
     png = sim_figure(sc, runs, out / "sim.png")
     reproduce_figure(res, out / "reproduce.png")
     print(f"{sc.name}: seed {res.seed}, {sc.robot['arm']} arm, {wmap.scale:.4f} m per unit, "
