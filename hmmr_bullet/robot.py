@@ -560,7 +560,10 @@ class Baxter:
         frame_every = max(1, int(round(1.0 / (writer.fps * dt)))) if writer is not None else 1
         markers = self._path_markers(path) if writer is not None else []
         kp, kd = [self.position_gain] * 7, [self.velocity_gain] * 7
+        t_wall = time.perf_counter()
         for k in range(n_pts):
+            if self.gui:  # in the window, play at path speed; headless runs go flat out
+                time.sleep(max(0.0, t_wall + k * dt - time.perf_counter()))
             if self.kinematic:
                 self._set_arm(q_ik[k])
             else:

@@ -8,8 +8,13 @@ import pytest
 
 from hmmr_bullet import Scenario, ScenarioError
 from hmmr_bullet.cli import main
+from hmmr_bullet.scenario import shipped_scenarios
 
-NAMES = ("s_shape", "m_shape", "v_shape")
+NAMES = tuple(p.stem for p in shipped_scenarios())
+
+
+def test_the_paper_scenarios_are_shipped():
+    assert {"s_shape", "m_shape", "v_shape"} <= set(NAMES)
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -9,11 +9,12 @@ import pytest
 
 from hmmr_bullet import Scenario
 from hmmr_bullet.cli import main
+from hmmr_bullet.scenario import shipped_scenarios
 from hmmr_bullet.sim import SIM_COLUMNS
 from hmmr_bullet.workspace import WorkspaceMap
 
 
-@pytest.mark.parametrize("name", ["s_shape", "m_shape", "v_shape"])
+@pytest.mark.parametrize("name", [p.stem for p in shipped_scenarios()])
 def test_workspace_map_keeps_aspect_ratio_and_fits_the_box(scenario_dir, name):
     sc = Scenario.load(scenario_dir / f"{name}.toml")
     w = WorkspaceMap.from_scenario(sc)
