@@ -100,11 +100,8 @@ def run_reproduce(sc: Scenario, methods: tuple[str, ...] | list[str] = METHODS,
                   seed: int | None = None) -> ReproduceResult:
     """Fit on the scenario's demonstrations and reproduce from every start with each method."""
     seed = sc.seed if seed is None else seed
-    demos = sc.demonstrations(seed)
-    t0 = time.perf_counter()
-    model = build_model(sc, seed).fit(demos.positions, dt=demos.dt, velocities=demos.velocities,
-                                      labels=demos.labels)
-    timings = {"m4_fit_s": time.perf_counter() - t0}
+    demos, model = fit_scenario(sc, seed)
+    timings = {"m4_fit_s": model.fit_report_.fit_time}  # EM and its initialisation only
     speed = mean_demo_speed(sc)
     rollouts, rows = {}, []
     gmr_for(model, sc.reproduction["kp_min"], sc.reproduction["kp_max"])  # precompute, untimed

@@ -193,7 +193,7 @@ class TrajectoryType:
             self._pts, self._s = _dense_polyline(pts)
             if not np.all(np.diff(self._s) > 0):
                 raise ScenarioError(f"{label} path: repeated consecutive points")
-        timing = spec["timing"] or _table_defaults_timing()
+        timing = spec["timing"] or validate({}, _TIMING, "[timing]", "<defaults>")
         self._timing_kind = timing["kind"]
         self._timing_amp = timing["amplitude"]
 
@@ -217,10 +217,6 @@ class TrajectoryType:
     def dense(self, n: int = 1000) -> np.ndarray:
         """The whole path, ``(n, D)``, for timing-free nearest-point distances."""
         return self.at(np.linspace(0.0, 1.0, n))
-
-
-def _table_defaults_timing() -> dict[str, Any]:
-    return validate({}, _TIMING, "[timing]", "<defaults>")
 
 
 # ---------------------------------------------------------------------------- demonstrations
