@@ -8,8 +8,8 @@ rule (:mod:`hmmr_bullet.activation`). Per step, for N points and K states:
     xddot = (v_hat - xdot) / tau + K^P (x_hat - x)
     xdot += tau xddot;  x += tau xdot            (semi-implicit Euler)
 
-Every per-state matrix is precomputed once (:class:`GMR`); a step is a handful of batched
-matmuls over arrays shaped (K, N, D) with no Python loop over states or points.
+Every per-state matrix is precomputed once (:class:`GMR`, states side by side); a step is a
+handful of GEMMs over all states and points at once, with no Python loop over either.
 """
 
 from __future__ import annotations
