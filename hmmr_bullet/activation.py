@@ -4,9 +4,8 @@ Every rule works on a batch in log space: ``log_n`` is ``(N, K)``, the log densi
 of N current positions under each state's position block; ``h`` and ``log_h`` are
 ``(N, K)``, the previous step's normalised activations and their exact logarithms (``h``
 may underflow to 0 where ``log_h`` is merely very negative). A rule returns *unnormalised*
-log weights; the
-rollout normalises them with log-sum-exp and falls back to ``gmm`` weights where a whole row
-is ``-inf`` (ALGORITHM.md section 3).
+log weights; the rollout normalises them with log-sum-exp and falls back to ``gmm`` weights
+where a whole row is ``-inf`` (ALGORITHM.md section 3).
 
 A new method is a subclass with a ``step`` (and ``first`` if it starts differently),
 registered in :data:`RULES`.

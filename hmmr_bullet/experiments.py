@@ -67,9 +67,10 @@ def evaluate(sc: Scenario, model: TrajectoryModel, roll: Rollout, demo_speed: fl
     rows = []
     for n, start in enumerate(sc.starts):
         x, xd = roll.x[n], roll.xdot[n]
-        followed = metrics.type_followed(x, paths)
+        dist = metrics.type_distances(x, paths)  # shared by the type and switch metrics
+        followed = metrics.type_followed(x, paths, distances=dist)
         target = sc.type_index(start.expect) if start.biased else followed
-        sw = metrics.n_switches(x, paths, met["switch_margin"], met["switch_min_run"])
+        sw = metrics.n_switches(x, paths, met["switch_margin"], met["switch_min_run"], distances=dist)
         dt_ = (metrics.decision_time(roll.h[n], model.state_types_, met["decision_mass"])
                if model.state_types_ is not None else None)
         comp = metrics.completion(x, goals[target])

@@ -62,12 +62,16 @@ def type_distances(x: np.ndarray, paths: list[np.ndarray]) -> np.ndarray:
     return np.stack([nearest_distance(x, p) for p in paths], axis=1)
 
 
-def type_followed(x: np.ndarray, paths: list[np.ndarray]) -> int:
-    """Index of the type whose path has the smallest mean nearest-point distance (timing-free)."""
-    return int(type_distances(x, paths).mean(axis=0).argmin())
+def type_followed(x: np.ndarray, paths: list[np.ndarray], *, distances: np.ndarray | None = None) -> int:
+    """Index of the type whose path has the smallest mean nearest-point distance (timing-free).
+
+    ``distances``: :func:`type_distances` of ``x``, if already computed."""
+    d = type_distances(x, paths) if distances is None else distances
+    return int(d.mean(axis=0).argmin())
 
 
-def closer_runs(x: np.ndarray, paths: list[np.ndarray], margin: float, min_run: int = 5) -> list[int]:
+def closer_runs(x: np.ndarray, paths: list[np.ndarray], margin: float, min_run: int = 5, *,
+                distances: np.ndarray | None = None) -> list[int]:
     """The sequence of types that ``x`` stays closer to, by at least ``margin``, for runs of
     at least ``min_run`` steps.
 
@@ -75,7 +79,7 @@ def closer_runs(x: np.ndarray, paths: list[np.ndarray], margin: float, min_run: 
     dropped shortest first, merging their neighbours: a long run with a one-step flicker in
     it stays one run, and a short excursion near a crossing does not count as a type.
     """
-    d = type_distances(x, paths)
+    d = type_distances(x, paths) if distances is None else distances
     order = np.sort(d, axis=1)
     decided = (order[:, 1] - order[:, 0]) >= margin if d.shape[1] > 1 else np.ones(len(d), bool)
     labels = d.argmin(axis=1)[decided]
@@ -93,9 +97,10 @@ def closer_runs(x: np.ndarray, paths: list[np.ndarray], margin: float, min_run: 
     return [t for t, _ in runs]
 
 
-def n_switches(x: np.ndarray, paths: list[np.ndarray], margin: float, min_run: int = 5) -> int:
+def n_switches(x: np.ndarray, paths: list[np.ndarray], margin: float, min_run: int = 5, *,
+               distances: np.ndarray | None = None) -> int:
     """Number of changes of type: runs of ``min_run`` steps closer to one type, then another."""
-    return max(len(closer_runs(x, paths, margin, min_run)) - 1, 0)
+    return max(len(closer_runs(x, paths, margin, min_run, distances=distances)) - 1, 0)
 
 
 def type_mass(h: np.ndarray, state_types: np.ndarray) -> np.ndarray:

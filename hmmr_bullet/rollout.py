@@ -97,10 +97,6 @@ class GMR:
         side = lambda M: np.ascontiguousarray(M.transpose(1, 0, 2).reshape(M.shape[1], -1))
         return cls(origin, Q, side(B), side(Ax), b.reshape(-1), W, side(W))
 
-    @property
-    def n_dim(self) -> int:
-        return self.origin.size
-
     def homogeneous(self, x: np.ndarray) -> np.ndarray:
         """``[x - origin, 1]`` for ``x`` (N, D): (N, D+1)."""
         return np.hstack([x - self.origin, np.ones((len(x), 1))])

@@ -1,10 +1,10 @@
 """The paper's claims, checked over several seeds (not one lucky one).
 
 Rates measured with this code (seeds 0-9, see the closing notes of issue 2):
-- V, unbiased start: hmmr decides (>= 90 % of the activation mass on one type) at step 1 on
-  every seed; calinon needs 1-15 steps (median 6).
+- V, unbiased start: hmmr decides (>= 90 % of the activation mass on one type) within one
+  step on every seed; calinon needs 0-15 steps (median 5.5).
 - V, clearly biased starts (x = 1.5 / 2.5): calinon gives its side's type on 10/10 seeds,
-  bcf on 10/10 (left) and 8/10 (right).
+  bcf on 9/10 (left) and 8/10 (right).
 - S: gmm changes type after the crossing in 27 of 30 (seed, start) runs; calinon and bcf in 0/30.
 The bounds below leave room for the noise of 8 seeds while still failing if a method lost
 the behaviour (e.g. gmm switching in under half the runs, or calinon/bcf in a fifth).
