@@ -28,6 +28,7 @@ else:  # pragma: no cover
 NOISE_MODELS = ("iid_xv", "iid_x", "smooth")
 PATH_KINDS = ("polyline", "segments", "sine")
 TIMING_KINDS = ("constant", "sine", "minimum_jerk")
+DATA_SOURCES = ("lasa",)
 METHODS = ("gmm", "calinon", "hmmr", "hmmr_maxproduct", "bcf")
 
 _SEGMENT = {
@@ -51,7 +52,8 @@ _TIMING = {
 }
 _TYPE = {
     "name": Field("str"),
-    "path": Field("table", fields=_PATH),
+    "path": Field("table", default=None, fields=_PATH),  # synthetic types
+    "demos": Field("vector", default=None, min_len=1, low=0.0),  # [data] types: demonstration indices
     "timing": Field("table", default=None, fields=_TIMING),
 }
 _START = {
@@ -68,7 +70,12 @@ SCHEMA: dict[str, Field] = {
         "n_steps": Field("int", low=2),
         "seed": Field("int", default=0, low=0),
     }),
-    "demonstrations": Field("table", fields={
+    # recorded demonstrations instead of synthetic ones: types then list their demos
+    "data": Field("table", default=None, fields={
+        "source": Field("str", choices=DATA_SOURCES),
+        "shape": Field("str"),
+    }),
+    "demonstrations": Field("table", default=None, fields={
         "per_type": Field("int", low=2),
         "noise": Field("str", default="iid_xv", choices=NOISE_MODELS),
         "variance": Field("float", low=0.0),
@@ -219,6 +226,69 @@ class TrajectoryType:
         return self.at(np.linspace(0.0, 1.0, n))
 
 
+class DemonstratedType:
+    """A type defined by recorded demonstrations: its path is their mean in normalised time.
+
+    Same interface as :class:`TrajectoryType` (``at``, ``timing``, ``dense``), so metrics
+    and plots treat recorded and synthetic types alike. ``demos`` is ``(n, T, D)``.
+    """
+
+    def __init__(self, name: str, demos: np.ndarray):
+        self.name = name
+        self.demos = demos
+        self._mean = demos.mean(0)
+
+    def at(self, s: np.ndarray) -> np.ndarray:
+        s = np.clip(np.asarray(s, float), 0.0, 1.0)
+        u = np.linspace(0.0, 1.0, len(self._mean))
+        return np.stack([np.interp(s, u, self._mean[:, d]) for d in range(self._mean.shape[1])], axis=1)
+
+    def timing(self, u: np.ndarray) -> np.ndarray:
+        return np.clip(np.asarray(u, float), 0.0, 1.0)
+
+    def dense(self, n: int = 1000) -> np.ndarray:
+        return self.at(np.linspace(0.0, 1.0, n))
+
+
+def _types(v: dict, sc: dict, source: str) -> list:
+    """The ``[[types]]``: synthetic paths, or groups of recorded demonstrations (``[data]``)."""
+    specs, dim = v["types"], sc["dim"]
+    label = lambda i, t: f"{source}: [[types]] #{i + 1} ({t['name']})"  # noqa: E731
+    if v["data"] is None:
+        if v["demonstrations"] is None:
+            raise ScenarioError(f"{source}: missing table [demonstrations] (or a [data] table naming recorded ones)")
+        for i, t in enumerate(specs):
+            if t["path"] is None or t["demos"] is not None:
+                raise ScenarioError(f"{label(i, t)}: give a path (demos = [...] needs a [data] table)")
+        return [TrajectoryType(t, dim, label(i, t)) for i, t in enumerate(specs)]
+    data = v["data"]
+    if v["demonstrations"] is not None:
+        raise ScenarioError(f"{source}: [demonstrations] synthesises data; it cannot be combined with [data]")
+    if dim != 2:
+        raise ScenarioError(f"{source}: [scenario] dim: LASA demonstrations are 2-D, got dim = {dim}")
+    from . import lasa
+
+    try:
+        recorded = lasa.load_shape(data["shape"])
+    except ScenarioError as e:
+        raise ScenarioError(f"{source}: [data] shape: {e}") from None
+    used: set[int] = set()
+    types = []
+    for i, t in enumerate(specs):
+        idx = t["demos"]
+        if t["path"] is not None or idx is None:
+            raise ScenarioError(f"{label(i, t)}: with [data], a type lists its demonstrations (demos = [0, 1]), not a path")
+        if any(k != int(k) or k >= len(recorded) for k in idx):
+            raise ScenarioError(f"{label(i, t)} demos: expected indices 0..{len(recorded) - 1}, got {idx}")
+        idx = [int(k) for k in idx]
+        if used & set(idx) or len(set(idx)) != len(idx):
+            raise ScenarioError(f"{label(i, t)} demos: a demonstration belongs to one type only, got {idx}")
+        used |= set(idx)
+        demos = np.stack([lasa.time_normalise(recorded[k], sc["n_steps"]) for k in idx])
+        types.append(DemonstratedType(t["name"], demos))
+    return types
+
+
 # ---------------------------------------------------------------------------- demonstrations
 
 
@@ -301,8 +371,7 @@ class Scenario:
         raw = copy.deepcopy(data)
         v = validate(data, SCHEMA, "", source)
         sc, dim = v["scenario"], v["scenario"]["dim"]
-        types = [TrajectoryType(t, dim, f"{source}: [[types]] #{i + 1} ({t['name']})")
-                 for i, t in enumerate(v["types"])]
+        types = _types(v, sc, source)
         names = [t.name for t in types]
         if len(set(names)) != len(names):
             raise ScenarioError(f"{source}: [[types]] name: type names must be unique, got {names}")
@@ -389,6 +458,8 @@ class Scenario:
         and velocity sample, ``iid_x`` on positions with velocities by finite differences of
         the noisy positions, ``smooth`` a random low-frequency deformation of the same variance.
         """
+        if isinstance(self.types[0], DemonstratedType):
+            return self._recorded()
         rng = np.random.default_rng(self.seed if seed is None else seed)
         T, dt, var = self.n_steps, self.tau, self.demo["variance"]
         sd = math.sqrt(var)
@@ -416,6 +487,18 @@ class Scenario:
                 vel.append(v)
                 labels.append(k)
         return Demonstrations(pos, vel, np.asarray(labels), self.type_names, dt)
+
+
+    def _recorded(self) -> Demonstrations:
+        # velocities by the same Savitzky-Golay differentiator `fit` uses on positions alone
+        from .learning import savgol_velocity
+
+        pos, labels = [], []
+        for k, t in enumerate(self.types):
+            pos.extend(x.copy() for x in t.demos)
+            labels.extend([k] * len(t.demos))
+        vel = [savgol_velocity(x, self.tau, self.model["velocity_window"]) for x in pos]
+        return Demonstrations(pos, vel, np.asarray(labels), self.type_names, self.tau)
 
 
 def shipped_scenarios() -> list[Path]:

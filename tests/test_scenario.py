@@ -11,13 +11,14 @@ from hmmr_bullet.cli import main
 from hmmr_bullet.scenario import shipped_scenarios
 
 NAMES = tuple(p.stem for p in shipped_scenarios())
+SYNTHETIC = tuple(n for n in NAMES if not n.startswith("lasa_"))  # recorded data: tests/test_lasa.py
 
 
 def test_the_paper_scenarios_are_shipped():
     assert {"s_shape", "m_shape", "v_shape"} <= set(NAMES)
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", SYNTHETIC)
 def test_shipped_scenarios_load_and_synthesise(scenario_dir, name):
     sc = Scenario.load(scenario_dir / f"{name}.toml")
     d = sc.demonstrations()
