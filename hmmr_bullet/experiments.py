@@ -10,7 +10,7 @@ import numpy as np
 
 from . import metrics
 from .activation import RULES
-from .learning import TrajectoryModel
+from .learning import TrajectoryModel, savgol_velocity
 from .results import provenance, write_csv, write_json
 from .rollout import Rollout, gmr_for
 from .scenario import Demonstrations, Scenario
@@ -38,17 +38,28 @@ def fit_scenario(sc: Scenario, seed: int | None = None) -> tuple[Demonstrations,
     return demos, model
 
 
+def fit_acceleration_model(sc: Scenario, demos: Demonstrations, seed: int) -> TrajectoryModel:
+    """The paper's second HMM (section 4.2), on ``[xdot, xddot]``: a model whose "positions"
+    are the demonstrations' velocities and whose "velocities" are their accelerations,
+    estimated with the Savitzky-Golay differentiator. Pass it to ``reproduce`` as
+    ``acceleration_model``."""
+    acc = [savgol_velocity(v, demos.dt, sc.model["velocity_window"]) for v in demos.velocities]
+    return build_model(sc, seed).fit(demos.velocities, dt=demos.dt, velocities=acc, labels=demos.labels)
+
+
 def rollout_options(sc: Scenario) -> dict:
     """Keyword arguments of :meth:`TrajectoryModel.reproduce` from ``[reproduction]``."""
     r = sc.reproduction
     return {k: r[k] for k in ("gain", "kp", "kp_min", "kp_max", "position_given", "bcf_gamma", "bcf_threshold")}
 
 
-def reproduce(sc: Scenario, model: TrajectoryModel, method: str, starts: np.ndarray | None = None) -> Rollout:
-    """Roll out ``method`` from the scenario's start points (or ``starts``, (N, D))."""
+def reproduce(sc: Scenario, model: TrajectoryModel, method: str, starts: np.ndarray | None = None,
+              **options) -> Rollout:
+    """Roll out ``method`` from the scenario's start points (or ``starts``, (N, D));
+    ``options`` go to :func:`~hmmr_bullet.rollout.rollout` (e.g. ``acceleration_model``)."""
     pts = np.array([s.point for s in sc.starts]) if starts is None else starts
     return model.reproduce(pts, method=method, n_steps=sc.reproduction["n_steps"], tau=sc.tau,
-                           **rollout_options(sc))
+                           **rollout_options(sc), **options)
 
 
 def mean_demo_speed(sc: Scenario) -> float:
@@ -147,28 +158,31 @@ def summarise(rows: list[dict]) -> list[dict]:
 SWEEP_COLUMNS = ("seed", "method", "switch_at", "n_changes", "low_type", "high_type")
 
 
-def sweep_switch_points(sc: Scenario, methods, seeds) -> list[dict]:
-    """For each seed and method: reproduce from every start of the scenario's ``[sweep]``
-    line (one batch) and find where the produced type changes along it.
+def switch_point(sc: Scenario, model: TrajectoryModel, method: str) -> tuple[dict, np.ndarray]:
+    """Reproduce ``method`` from every start of the scenario's ``[sweep]`` line (one batch)
+    and find where the produced type changes along it.
 
-    ``switch_at`` is the midpoint between the last start of the low-end type and the first
-    of another; ``n_changes`` counts every change along the line (1 for a clean split).
+    Returns a row (``switch_at``: the midpoint between the last start of the low-end type
+    and the first of another; ``n_changes``: every change along the line, 1 for a clean
+    split) and the type index produced from each start, (G,).
     """
     values, pts = sc.sweep_starts()
-    paths = [t.dense() for t in sc.types]
+    roll = reproduce(sc, model, method, starts=pts, record_h=False)
+    types = metrics.types_followed(roll.x, [t.dense() for t in sc.types])
+    change = np.flatnonzero(types[1:] != types[:-1])
+    row = {"method": method,
+           "switch_at": float((values[change[0]] + values[change[0] + 1]) / 2) if change.size else None,
+           "n_changes": int(change.size), "low_type": sc.types[types[0]].name,
+           "high_type": sc.types[types[-1]].name}
+    return row, types
+
+
+def sweep_switch_points(sc: Scenario, methods, seeds) -> list[dict]:
+    """:func:`switch_point` for each seed (one fit, reused across methods) and method."""
     rows = []
     for seed in seeds:
         _, model = fit_scenario(sc, seed)
-        for method in methods:
-            roll = reproduce(sc, model, method, starts=pts)
-            types = np.array([metrics.type_followed(x, paths) for x in roll.x])
-            change = np.flatnonzero(types[1:] != types[:-1])
-            rows.append({
-                "seed": seed, "method": method,
-                "switch_at": float((values[change[0]] + values[change[0] + 1]) / 2) if change.size else None,
-                "n_changes": int(change.size), "low_type": sc.types[types[0]].name,
-                "high_type": sc.types[types[-1]].name,
-            })
+        rows.extend({"seed": seed, **switch_point(sc, model, m)[0]} for m in methods)
     return rows
 
 

@@ -8,6 +8,7 @@ overcommitting. Trajectories are ``(T, D)`` arrays; noise-free paths ``(M, D)``.
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 
 def rms(a: np.ndarray, b: np.ndarray) -> float:
@@ -52,14 +53,24 @@ def mean_jerk(x: np.ndarray, dt: float) -> float:
 
 
 def nearest_distance(x: np.ndarray, path: np.ndarray) -> np.ndarray:
-    """Distance from each point of ``x`` (T, D) to the nearest point of ``path`` (M, D): (T,)."""
-    d2 = ((np.asarray(x)[:, None, :] - np.asarray(path)[None, :, :]) ** 2).sum(-1)
-    return np.sqrt(d2.min(axis=1))
+    """Distance from each point of ``x`` (..., D) to the nearest point of ``path`` (M, D): (...,).
+
+    A k-d tree (scipy) instead of all pairwise distances: a decision map queries
+    ~10^5-10^6 points against 1000-point paths.
+    """
+    x = np.asarray(x, float)
+    return cKDTree(np.asarray(path, float)).query(x.reshape(-1, x.shape[-1]))[0].reshape(x.shape[:-1])
 
 
 def type_distances(x: np.ndarray, paths: list[np.ndarray]) -> np.ndarray:
     """Per-step nearest-point distance to each type's noise-free path: ``(T, n_types)``."""
     return np.stack([nearest_distance(x, p) for p in paths], axis=1)
+
+
+def types_followed(X: np.ndarray, paths: list[np.ndarray]) -> np.ndarray:
+    """:func:`type_followed` for a batch of reproductions ``X`` (N, T, D): (N,) type indices."""
+    d = np.stack([nearest_distance(X, p).mean(axis=1) for p in paths], axis=1)
+    return d.argmin(axis=1)
 
 
 def type_followed(x: np.ndarray, paths: list[np.ndarray], *, distances: np.ndarray | None = None) -> int:
@@ -120,7 +131,14 @@ def completion(x: np.ndarray, goal: np.ndarray) -> float:
     return float(np.linalg.norm(np.asarray(x)[-1] - np.asarray(goal)))
 
 
+def velocity_jumps(xdot: np.ndarray, mean_speed: float) -> np.ndarray:
+    """Per-step velocity change ``|xdot_{t+1} - xdot_t|`` over the mean demo speed: (T-1,)."""
+    return np.linalg.norm(np.diff(np.asarray(xdot), axis=0), axis=1) / mean_speed
+
+
 def overcommit(xdot: np.ndarray, mean_speed: float, skip: int = 5) -> float:
     """Peak per-step velocity jump after the first ``skip`` steps, over the mean demo speed."""
-    jumps = np.linalg.norm(np.diff(np.asarray(xdot)[skip:], axis=0), axis=1)
-    return float(jumps.max() / mean_speed) if jumps.size and mean_speed > 0 else 0.0
+    if mean_speed <= 0:
+        return 0.0
+    jumps = velocity_jumps(xdot, mean_speed)[skip:]
+    return float(jumps.max()) if jumps.size else 0.0

@@ -43,6 +43,14 @@ def reproduce_figure(result, path: str | Path) -> Path:
             axes[0][d].plot(t_demo, x[:, d], color=c, lw=0.6, alpha=0.8)
             axes[1][d].plot(t_demo, v[:, d], color=c, lw=0.6, alpha=0.8)
         spatial.plot(*x.T, color=c, lw=0.6, alpha=0.8)
+    for k in range(len(sc.types)):  # the expected (noise-free) trajectory of each type
+        e = sc.expected(k)
+        label = "expected" if k == 0 else None
+        for d in range(D):
+            axes[0][d].plot(t_demo, e[:, d], color="k", lw=1.0, ls="--", label=label, zorder=4)
+            axes[1][d].plot(t_demo[1:-1], np.gradient(e, sc.tau, axis=0)[1:-1, d], color="k", lw=1.0, ls="--",
+                            zorder=4)
+        spatial.plot(*e.T, color="k", lw=1.0, ls="--", zorder=4)
     t_state = model.phase_ * (sc.n_steps - 1) * sc.tau
     for d in range(D):
         axes[0][d].plot(t_state, model.means_[:, d], "o", color="red", ms=4, zorder=5)
@@ -67,8 +75,8 @@ def reproduce_figure(result, path: str | Path) -> Path:
     spatial.set_title(f"{sc.name}: paths (line style = start)\n{starts}", fontsize=9)
     if D == 2:
         spatial.set_aspect("equal", adjustable="datalim")
-    fig.suptitle(f"{sc.name}, seed {result.seed}: demonstrations (thin), reproductions (thick), "
-                 f"HMM state centres (red)")
+    fig.suptitle(f"{sc.name}, seed {result.seed}: demonstrations (thin), expected (black dashed), "
+                 f"reproductions (thick), HMM state centres (red)")
     return _save(fig, path)
 
 
@@ -99,4 +107,120 @@ def sim_figure(sc, runs: list[dict], path: str | Path) -> Path:
     ax.set_title("end-effector error over time")
     ax.legend(fontsize=7, ncol=2)
     fig.suptitle(f"{sc.name}: Baxter {sc.robot['arm']} arm in PyBullet")
+    return _save(fig, path)
+
+
+def _type_cmap(n: int):
+    from matplotlib.colors import ListedColormap
+
+    return ListedColormap([TYPE_COLOURS[k % len(TYPE_COLOURS)] for k in range(n)])
+
+
+def _type_legend(ax, sc) -> None:
+    from matplotlib.patches import Patch
+
+    ax.legend(handles=[Patch(color=TYPE_COLOURS[k % len(TYPE_COLOURS)], label=t.name) for k, t in enumerate(sc.types)],
+              fontsize=7, loc="upper right", title="type produced", title_fontsize=7)
+
+
+def decision_map_figure(sc, demos, xs: np.ndarray, ys: np.ndarray, types: dict, path: str | Path) -> Path:
+    """Per method, the type reproduced from each start of a grid (``types[m]``: (len(ys), len(xs))
+    type indices), with the demonstrations (black) and the scenario's start points (crosses)."""
+    M = len(types)
+    fig, axs = plt.subplots(1, M, figsize=(3.3 * M, 3.6), layout="constrained", squeeze=False)
+    cmap = _type_cmap(len(sc.types))
+    step = (xs[1] - xs[0]) / 2, (ys[1] - ys[0]) / 2
+    extent = (xs[0] - step[0], xs[-1] + step[0], ys[0] - step[1], ys[-1] + step[1])
+    for ax, (m, t) in zip(axs[0], types.items()):
+        ax.imshow(t, origin="lower", extent=extent, cmap=cmap, vmin=-0.5, vmax=len(sc.types) - 0.5,
+                  interpolation="nearest", aspect="auto")
+        for x in demos.positions:
+            ax.plot(*x.T, color="k", lw=0.5, alpha=0.6)
+        for s in sc.starts:
+            ax.plot(*s.point, "x", color="red", ms=6, mew=1.5)
+        ax.set_title(m, fontsize=9)
+        ax.set_xlim(extent[:2])
+        ax.set_ylim(extent[2:])
+    _type_legend(axs[0][-1], sc)
+    fig.suptitle(f"{sc.name}: which type each method reproduces from each start point "
+                 f"({len(xs)} x {len(ys)} grid; demonstrations black, scenario starts red)", fontsize=10)
+    return _save(fig, path)
+
+
+def switch_point_figure(sc, values: np.ndarray, types: dict, seeds: list[int], paper: dict,
+                        path: str | Path) -> Path:
+    """Per method, the type produced (colour) against the swept start coordinate (x axis)
+    for each seed (rows); the paper's switch points as lines."""
+    M = len(types)
+    fig, axs = plt.subplots(M, 1, figsize=(9.0, 1.0 + 0.9 * M * max(1.0, len(seeds) / 8)), layout="constrained",
+                            squeeze=False, sharex=True)
+    cmap = _type_cmap(len(sc.types))
+    step = (values[1] - values[0]) / 2 if len(values) > 1 else 0.5
+    axis = "xyz"[sc.sweep["axis"]]
+    for ax, (m, t) in zip(axs[:, 0], types.items()):
+        ax.imshow(t, origin="lower", aspect="auto", cmap=cmap, vmin=-0.5, vmax=len(sc.types) - 0.5,
+                  extent=(values[0] - step, values[-1] + step, -0.5, len(seeds) - 0.5), interpolation="nearest")
+        if m in paper:
+            ax.axvline(paper[m], color="red", lw=1.5, ls="--", label=f"paper: {paper[m]}")
+            ax.legend(fontsize=7, loc="upper right")
+        ax.set_yticks(range(len(seeds)), [str(s) for s in seeds], fontsize=6)
+        ax.set_ylabel(f"{m}\nseed", fontsize=8)
+    axs[-1, 0].set_xlabel(f"start {axis} (other coordinates of '{sc.sweep['base']}')")
+    _type_legend(axs[0, 0], sc)
+    fig.suptitle(f"{sc.name}: type produced against the start point, per seed", fontsize=10)
+    return _save(fig, path)
+
+
+def crossing_figure(sc, x: np.ndarray, label: str, path: str | Path) -> Path:
+    """A reproduction that changes type after a crossing: the path against the types'
+    paths, and its distance to each type over time (the paper's Fig. 3)."""
+    from .metrics import type_distances
+
+    paths = [t.dense() for t in sc.types]
+    d = type_distances(x, paths)
+    D = x.shape[1]
+    fig = plt.figure(figsize=(11.0, 4.5), layout="constrained")
+    ax3 = fig.add_subplot(1, 2, 1, projection="3d" if D == 3 else None)
+    ax = fig.add_subplot(1, 2, 2)
+    for k, (t, p) in enumerate(zip(sc.types, paths)):
+        c = TYPE_COLOURS[k % len(TYPE_COLOURS)]
+        ax3.plot(*p.T, color=c, lw=2.5, alpha=0.8, label=f"type {t.name}")
+        ax.plot(np.arange(len(x)) * sc.tau, d[:, k], color=c, lw=2.0, label=f"distance to {t.name}")
+    ax3.plot(*x.T, color=METHOD_COLOURS["gmm"], lw=1.8, label=label)
+    ax3.plot(*x[0], "o", color="red")
+    ax3.legend(fontsize=7)
+    ax3.set_title("reproduction against the types' paths")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("nearest distance (scenario units)")
+    ax.set_title("closer to one type, then the other: a switch")
+    ax.legend(fontsize=7)
+    fig.suptitle(f"{sc.name}: {label} changes type after the crossing (the paper's Fig. 3)", fontsize=10)
+    return _save(fig, path)
+
+
+def overcommit_figure(sc, rollouts: dict, n: int, mean_speed: float, path: str | Path) -> Path:
+    """Velocity profiles from start ``n`` per method (hmmr thick), with ``hmmr``'s velocity
+    jumps marked: steps whose jump is at least half of its largest (the paper's Fig. 5)."""
+    from .metrics import velocity_jumps
+
+    D = sc.dim
+    fig, axs = plt.subplots(1, D + 1, figsize=(4.0 * (D + 1), 3.8), layout="constrained")
+    for m, roll in rollouts.items():
+        lw, alpha = (2.2, 1.0) if m == "hmmr" else (1.0, 0.7)
+        for d in range(D):
+            axs[d].plot(roll.t, roll.xdot[n, :, d], color=METHOD_COLOURS.get(m, "k"), lw=lw, alpha=alpha, label=m)
+        j = velocity_jumps(roll.xdot[n], mean_speed)
+        axs[D].plot(roll.t[1:], j, color=METHOD_COLOURS.get(m, "k"), lw=lw, alpha=alpha, label=m)
+    h = rollouts["hmmr"]
+    j = velocity_jumps(h.xdot[n], mean_speed)
+    marked = np.flatnonzero(j[5:] >= 0.5 * j[5:].max()) + 5 if j.size > 5 else np.array([], int)
+    for d in range(D):
+        axs[d].plot(h.t[marked + 1], h.xdot[n, marked + 1, d], "v", color="red", ms=7, label="hmmr jump")
+        axs[d].set_title(f"velocity {'xyz'[d]}")
+        axs[d].set_xlabel("t (s)")
+    axs[D].plot(h.t[marked + 1], j[marked], "v", color="red", ms=7)
+    axs[D].set_title("velocity jump per step / mean demo speed")
+    axs[D].set_xlabel("t (s)")
+    axs[0].legend(fontsize=7)
+    fig.suptitle(f"{sc.name}, start '{sc.starts[n].name}': overcommitting (the paper's Fig. 5)", fontsize=10)
     return _save(fig, path)

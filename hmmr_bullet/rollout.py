@@ -164,51 +164,66 @@ def gmr_for(model, kp_min: float = 50.0, kp_max: float = 200.0) -> GMR:
 _BLOCK = 512
 
 
+def _activate(rule, h, log_h, log_n, fallback):
+    """One step of an activation rule, normalised in log space: returns ``(h, log h)``."""
+    a = rule.first(log_n) if h is None else rule.step(h, log_h, log_n)
+    m = a.max(axis=1, keepdims=True)
+    if not np.isfinite(m).all():  # every weight underflowed: gmm weights this step, counted
+        bad = ~np.isfinite(m[:, 0])
+        a[bad] = rule.log_weights + log_n[bad]
+        m[bad] = a[bad].max(axis=1, keepdims=True)
+        fallback += bad
+    a -= m
+    e = np.exp(a)
+    s = e.sum(axis=1, keepdims=True)
+    return e / s, a - np.log(s)
+
+
 def _integrate(x, X, Xd, H, fallback, *, gmr: GMR, rule, tau: float, KP: np.ndarray | None,
-               current: bool) -> None:
+               current: bool, acc: tuple | None = None) -> None:
     """The shared loop: integrate from rest at ``x`` (n, D), writing the (T, n, ...) views
-    ``X``, ``Xd``, ``H`` and counting fallback steps in ``fallback`` (n,)."""
+    ``X``, ``Xd``, ``H`` and counting fallback steps in ``fallback`` (n,).
+
+    ``acc``: ``(GMR, rule)`` of a second HMM on ``[xdot, xddot]`` whose regressed
+    acceleration is added as a feedforward term (the paper's two-HMM variant).
+    """
     D = x.shape[1]
     kv = 1.0 / tau  # K^V = 1 / tau (Eq. 7)
-    log_w = rule.log_weights
     x1 = gmr.homogeneous(x)  # the state, shifted and homogeneous; x1[:, D] stays 1
     xs = x1[:, :D]  # a view: updating xs updates x1
     xdot = np.zeros_like(xs)
-    log_h = h = None
+    log_h = h = h2 = log_h2 = None
     for t in range(len(X)):
         X[t] = xs
         Xd[t] = xdot
-        log_n = gmr.log_density_h(x1)
-        a = rule.first(log_n) if h is None else rule.step(h, log_h, log_n)
-        m = a.max(axis=1, keepdims=True)
-        if not np.isfinite(m).all():  # every weight underflowed: gmm weights this step, counted
-            bad = ~np.isfinite(m[:, 0])
-            a[bad] = log_w + log_n[bad]
-            m[bad] = a[bad].max(axis=1, keepdims=True)
-            fallback += bad
-        a -= m
-        e = np.exp(a)
-        s = e.sum(axis=1, keepdims=True)
-        h = e / s
-        log_h = a - np.log(s)
+        h, log_h = _activate(rule, h, log_h, gmr.log_density_h(x1), fallback)
         if H is not None:
             H[t] = h
         v_hat = gmr.velocity_h(h, x1)
         d = gmr.position(h, xdot if current else v_hat) - xs
         pull = gmr.stiffness_pull(h, d) if KP is None else d @ KP
-        xdot = xdot + tau * ((v_hat - xdot) * kv + pull)
+        xddot = (v_hat - xdot) * kv + pull
+        if acc is not None:
+            v1 = acc[0].homogeneous(xdot)
+            h2, log_h2 = _activate(acc[1], h2, log_h2, acc[0].log_density_h(v1), fallback)
+            xddot += acc[0].velocity_h(h2, v1)
+        xdot = xdot + tau * xddot
         xs += tau * xdot
 
 
 def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, *, tau: float,
             gain: str = "adaptive", kp: float = 100.0, kp_min: float = 50.0, kp_max: float = 200.0,
             position_given: str = "estimated_velocity", bcf_gamma: float = 0.5,
-            bcf_threshold: float = 0.01, record_h: bool = True) -> Rollout:
+            bcf_threshold: float = 0.01, record_h: bool = True, acceleration_model=None) -> Rollout:
     """Integrate the dynamical system from rest at ``start`` ((D,) or (N, D)) for ``n_steps``.
 
     ``gain``: ``"adaptive"`` (K^P from the state covariances, in [kp_min, kp_max]) or
     ``"constant"`` (``kp``). ``position_given``: condition the desired position on the
     estimated velocity (this paper) or on the current velocity (Calinon 2010).
+    ``acceleration_model``: a second model fitted on ``[xdot, xddot]`` (positions :=
+    velocities, see :func:`hmmr_bullet.experiments.fit_acceleration_model`); its regressed
+    acceleration, activated by the same rule on the current velocity, is added to the
+    controller: ``xddot = a_hat(xdot) + (v_hat - xdot) / tau + K^P (x_hat - x)``.
     """
     if method not in RULES:
         raise ModelError(f"unknown method '{method}' (known: {', '.join(RULES)})")
@@ -247,8 +262,15 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, 
     Xd = np.empty((T, N, D))
     H = np.empty((T, N, K)) if record_h else None
     fallback = np.zeros(N, dtype=int)
+    acc = None
+    if acceleration_model is not None:
+        if getattr(acceleration_model, "n_dim_", None) != D:
+            raise ModelError(f"acceleration_model: expected a fitted {D}-D model on [xdot, xddot]")
+        acc = (gmr_for(acceleration_model, kp_min, kp_max),
+               RULES[method](np.log(acceleration_model.weights_), acceleration_model.startprob_,
+                             acceleration_model.transmat_, bcf_gamma=bcf_gamma, bcf_threshold=bcf_threshold))
     step = dict(gmr=gmr, rule=rule, tau=tau, KP=None if gain == "adaptive" else np.eye(D) * kp,
-                current=position_given == "current_velocity")
+                current=position_given == "current_velocity", acc=acc)
     # log(0) = -inf is a legitimate weight; overflow far from the data is detected below and
     # reported as an error, not a warning
     with threadpool_limits(limits=1, user_api="blas"), np.errstate(divide="ignore", over="ignore",
