@@ -8,13 +8,15 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 ARGS ?=
 
-.PHONY: install test sim reproduce bench clean help
+.PHONY: install test sim reproduce table bench bench-table clean help
 
 help:
 	@echo "make sim SCENARIO=s_shape   train, reproduce with every method, execute on the simulated Baxter"
 	@echo "make reproduce SCENARIO=v_shape   train and reproduce only (no robot)"
+	@echo "make table                  every scenario x method over 10 seeds -> results/REPORT.md (+ CSV, figures)"
 	@echo "make test                   run the tests"
 	@echo "make bench                  speed figures (medians, ratios against baselines)"
+	@echo "make bench-table            wall time of make table, and the speed-up of its workers"
 	@echo "Pass extra CLI flags with ARGS='--method hmmr --seed 3'"
 
 $(STAMP): pyproject.toml
@@ -33,8 +35,14 @@ reproduce: $(STAMP)
 sim: $(STAMP)
 	$(VENV)/bin/hmmr-bullet sim $(SCENARIO) $(ARGS)
 
+table: $(STAMP)
+	$(VENV)/bin/hmmr-bullet table $(ARGS)
+
 bench: $(STAMP)
 	$(PY) benchmarks/run.py
+
+bench-table: $(STAMP)
+	$(PY) benchmarks/bench_table.py
 
 clean:
 	rm -rf results .pytest_cache

@@ -7,6 +7,7 @@ nor matplotlib.
 """
 
 from .activation import RULES
+from .dataio import load_demonstrations
 from .errors import DataError, HmmrError, ModelError, ScenarioError
 from .learning import FitReport, TrajectoryModel, savgol_velocity
 from .rollout import GMR, Rollout, gaussian_condition
@@ -15,4 +16,5 @@ from .scenario import Demonstrations, Scenario
 METHODS = tuple(RULES)
 __version__ = "0.1.0"
 __all__ = ["Scenario", "Demonstrations", "TrajectoryModel", "FitReport", "Rollout", "GMR", "RULES", "METHODS",
-           "gaussian_condition", "savgol_velocity", "HmmrError", "ScenarioError", "DataError", "ModelError"]
+           "gaussian_condition", "savgol_velocity", "load_demonstrations", "HmmrError", "ScenarioError", "DataError",
+           "ModelError"]

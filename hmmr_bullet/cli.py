@@ -63,6 +63,12 @@ def cmd_reproduce(args) -> int:
     from .experiments import run_reproduce, write_reproduce
     from .plots import reproduce_figure
 
+    if (args.scenario is None) == (args.model is None):
+        raise HmmrError("reproduce needs exactly one of a scenario or --model FILE")
+    if args.model is not None:
+        return _reproduce_model(args)
+    if args.start is not None or args.steps is not None:
+        raise HmmrError("--start and --steps go with --model; a scenario brings its own start points")
     sc, out, methods = setup(args)
     res = run_reproduce(sc, methods, seed=args.seed)
     csv_path = write_reproduce(res, out)
@@ -73,6 +79,64 @@ def cmd_reproduce(args) -> int:
           f"({rep.stopped}), fit {res.timings['m4_fit_s']:.2f} s")
     print(format_table(res.rows, REPRODUCE_TABLE))
     print(f"wrote {csv_path}, {out / 'reproduce.json'}, {png}")
+    return 0
+
+
+MODEL_TABLE = (("method", "method", ""), ("final", "final point", ""), ("steps", "steps", "d"),
+               ("fallback_steps", "fallback", "d"))
+
+
+def _reproduce_model(args) -> int:
+    """``reproduce --model``: roll a saved model out from one start point with each method."""
+    import numpy as np
+
+    from .errors import DataError
+    from .learning import TrajectoryModel
+    from .results import write_csv
+
+    if args.seed is not None:
+        raise HmmrError("--seed has no effect with --model (the model is already fitted)")
+    if args.start is None:
+        raise HmmrError("--model needs --start X Y [Z], the start point")
+    model = TrajectoryModel.load(args.model)
+    D = model.n_dim_
+    if len(args.start) != D:
+        raise DataError(f"--start: {len(args.start)} coordinates, but {args.model} is a {D}-D model")
+    out = Path(args.out) if args.out else Path("results") / "model"
+    start = np.array(args.start, dtype=float)
+    xs, vs = [f"x{j}" for j in range(D)], [f"v{j}" for j in range(D)]
+    rows, table = [], []
+    for method in args.method or list(_methods()):
+        roll = model.reproduce(start, method=method, n_steps=args.steps)
+        x, v = roll.x[0], roll.xdot[0]  # (T, D): one start point
+        for k, t in enumerate(roll.t):
+            rows.append({"method": method, "step": k, "t": float(t), **dict(zip(xs, x[k])), **dict(zip(vs, v[k]))})
+        table.append({"method": method, "final": _point(x[-1]), "steps": len(x),
+                      "fallback_steps": int(roll.fallback_steps[0])})
+    path = write_csv(out / "trajectory.csv", rows, ["method", "step", "t", *xs, *vs])
+    print(f"{args.model}: {D}-D, {model.n_states_} states, dt {model.dt_:.4g} s; start {_point(start)}")
+    print(format_table(table, MODEL_TABLE))
+    print(f"wrote {path}")
+    return 0
+
+
+def _point(x) -> str:
+    return "(" + ", ".join(f"{c:.3f}" for c in x) + ")"
+
+
+def cmd_fit(args) -> int:
+    from .dataio import load_demonstrations
+    from .learning import TrajectoryModel
+
+    demos = load_demonstrations(args.demos, dt=args.dt, columns=args.columns, resample=not args.no_resample)
+    model = TrajectoryModel(args.n_states, random_state=args.seed).fit(
+        demos.positions, demos.dt, velocities=demos.velocities, labels=demos.labels)
+    path = model.save(args.out)
+    rep = model.fit_report_
+    print(f"{args.demos}: {len(demos.positions)} demonstrations, {len(demos.type_names)} types "
+          f"({', '.join(demos.type_names)}), {sum(len(x) for x in demos.positions)} samples at dt {demos.dt:.4g} s; "
+          f"{rep.n_states_kept}/{rep.n_states_fitted} states kept, EM {rep.n_iter} iterations ({rep.stopped}); "
+          f"wrote {path}")
     return 0
 
 
@@ -128,6 +192,12 @@ def cmd_sim(args) -> int:
     return run_sim(args)
 
 
+def cmd_table(args) -> int:
+    from .report import cmd_table as run
+
+    return run(args)
+
+
 def cmd_list(args) -> int:
     from .scenario import Scenario, shipped_scenarios
     for p in shipped_scenarios():
@@ -151,17 +221,40 @@ def build_parser() -> argparse.ArgumentParser:
         "GMM-GMR, Calinon et al. 2010, HMMR (the paper) and variants; execute on a simulated Baxter."))
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
 
-    def common(sp):
-        sp.add_argument("scenario", help="scenario name (s_shape, m_shape, v_shape, ...) or path to a .toml file")
+    def common(sp, scenario_optional: bool = False):
+        sp.add_argument("scenario", nargs="?" if scenario_optional else None,
+                        help="scenario name (s_shape, m_shape, v_shape, ...) or path to a .toml file"
+                        + (" (or --model instead)" if scenario_optional else ""))
         sp.add_argument("--method", action="append", choices=methods, metavar="METHOD",
                         help=f"reproduction method, repeatable (default: all of {', '.join(methods)})")
         sp.add_argument("--seed", type=int, default=None, help="seed for demonstrations and EM (default: the scenario's)")
         sp.add_argument("--out", default=None, help="output directory (default: results/<scenario>)")
 
     r = sub.add_parser("reproduce", help="fit the HMM and reproduce from each start point with each method",
-                       description="Writes reproduce.csv, reproduce.json and reproduce.png.")
-    common(r)
+                       description="Writes reproduce.csv, reproduce.json and reproduce.png. With --model FILE "
+                                   "(from `hmmr-bullet fit`) instead of a scenario: reproduce from --start "
+                                   "and write trajectory.csv (default directory results/model).")
+    common(r, scenario_optional=True)
+    r.add_argument("--model", default=None, metavar="FILE", help="a model saved by `hmmr-bullet fit` (.npz)")
+    r.add_argument("--start", nargs="+", type=float, default=None, metavar="X",
+                   help="with --model: the start point, one number per coordinate (X Y [Z])")
+    r.add_argument("--steps", type=int, default=None, metavar="N",
+                   help="with --model: number of steps (default: the median demonstration length)")
     r.set_defaults(func=cmd_reproduce)
+    f = sub.add_parser("fit", help="fit the HMM on your own demonstrations (CSV/NPY/NPZ files) and save it",
+                       description="Reads one demonstration per file (a file or a folder of .csv/.npy/.npz; "
+                                   "see hmmr_bullet.dataio), fits the HMM and writes the model (.npz).")
+    f.add_argument("--demos", required=True, metavar="PATH", help="a demonstration file or a folder of them")
+    f.add_argument("--out", required=True, metavar="FILE", help="where to write the model, e.g. model.npz")
+    f.add_argument("--n-states", type=int, default=10, metavar="K", help="number of HMM states (default 10)")
+    f.add_argument("--seed", type=int, default=0, help="seed of the k-means initialisation and EM (default 0)")
+    f.add_argument("--dt", type=float, default=None,
+                   help="time step (s) to resample to (default: the median step over all files)")
+    f.add_argument("--columns", default=None, metavar="x,y",
+                   help="position columns by name, comma-separated (default: all but t and type)")
+    f.add_argument("--no-resample", action="store_true",
+                   help="use the samples as they are (their time steps must be uniform)")
+    f.set_defaults(func=cmd_fit)
     c = sub.add_parser("compare", help="reproduce over several seeds and summarise rates per start and method",
                        description="Writes compare.csv (every seed), compare_summary.csv and compare.json.")
     common(c)
@@ -179,6 +272,24 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--video", default=None, metavar="FILE", help="record the run to FILE.gif or FILE.mp4 (TinyRenderer)")
     s.add_argument("--kinematic", action="store_true", help="reset joints to the IK answer instead of simulating physics")
     s.set_defaults(func=cmd_sim)
+    t = sub.add_parser("table", help="every scenario x method over seeds: results/REPORT.md, CSVs and figures",
+                       description="Runs the paper's experiments (comparison tables, Baxter Table 1, the V "
+                                   "switch point, the crossing failure, overcommitting, m-shape with two HMMs, "
+                                   "decision maps) and writes REPORT.md with CSV beside it and figures/.")
+    t.add_argument("--scenario", action="append", metavar="NAME",
+                   help="scenario name or .toml path, repeatable (default: every shipped scenario)")
+    t.add_argument("--method", action="append", choices=methods, metavar="METHOD",
+                   help=f"reproduction method, repeatable (default: all of {', '.join(methods)})")
+    t.add_argument("--seeds", type=int, default=10, help="number of seeds (default 10)")
+    t.add_argument("--seed", type=int, default=None, help="first seed (default 0)")
+    t.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
+    t.add_argument("--grid", type=int, default=41, help="decision-map starts per axis; 0: no maps (default 41)")
+    t.add_argument("--sweep-step", type=float, default=None, help="step of the [sweep] lines (default: the scenario's)")
+    t.add_argument("--sim", choices=("physics", "kinematic", "off"), default="physics",
+                   help="how the S-shape runs on Baxter for Table 1 (default physics)")
+    t.add_argument("--out", default=None, help="output directory (default: results)")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.set_defaults(func=cmd_table)
     ls = sub.add_parser("list", help="list the shipped scenarios")
     ls.set_defaults(func=cmd_list)
     return p

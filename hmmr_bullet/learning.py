@@ -17,9 +17,14 @@ What we add around hmmlearn's EM (ALGORITHM.md section 2):
 
 from __future__ import annotations
 
+import io
+import json
 import time
 import warnings
-from dataclasses import dataclass
+import zipfile
+import zlib
+from dataclasses import dataclass, fields
+from pathlib import Path
 from typing import Sequence
 
 import numpy as np
@@ -29,6 +34,10 @@ from threadpoolctl import threadpool_limits
 from .errors import DataError, ModelError
 
 MIN_LENGTH = 5  # samples per demonstration: below this no velocity estimate is meaningful
+FORMAT_NAME = "hmmr_bullet.TrajectoryModel"  # the "format" of a saved model's metadata
+FORMAT_VERSION = 1  # bumped whenever a saved model changes in a way older readers cannot read
+HYPER_PARAMETERS = ("n_states", "n_iter", "tol", "covars_prior", "prune_threshold", "phase_weight",
+                    "velocity_window", "random_state")
 
 
 @dataclass
@@ -200,7 +209,7 @@ class TrajectoryModel:
     ``weights_`` (K,) occupancy share, ``phase_`` (K,) mean normalised time of each state,
     ``state_types_`` (K, n_types) share of each state's occupancy per type (if ``labels``
     were given), ``fit_report_``, ``hmm_`` (the pruned ``hmmlearn.hmm.GaussianHMM`` in
-    standardised units), ``dt_``.
+    standardised units), ``dt_``. :meth:`save` / :meth:`load` keep a fitted model in an ``.npz``.
     """
 
     def __init__(self, n_states: int = 10, *, n_iter: int = 100, tol: float = 1e-2,
@@ -289,8 +298,6 @@ class TrajectoryModel:
         return self
 
     def _set_params(self, hmm, keep, occupancy, post, feats, mean, std) -> None:
-        from hmmlearn.hmm import GaussianHMM
-
         idx = np.flatnonzero(keep)
         K = idx.size
         start = hmm.startprob_[idx]
@@ -299,15 +306,7 @@ class TrajectoryModel:
         rows = trans.sum(1)
         trans[rows == 0] = np.eye(K)[rows == 0]  # a state that only led to pruned ones stays put
         trans = trans / trans.sum(1, keepdims=True)
-        means_z, covars_z = hmm.means_[idx], hmm.covars_[idx]
-        self.means_ = means_z * std + mean
-        self.covars_ = covars_z * np.outer(std, std)
-        for k, c in enumerate(self.covars_):
-            ev = np.linalg.eigvalsh(c)
-            if not np.all(np.isfinite(ev)) or ev[0] <= 0:
-                raise ModelError(f"state {k}: degenerate covariance (smallest eigenvalue {ev[0]:.3g}); "
-                                 f"raise covars_prior or reduce n_states")
-        self.startprob_, self.transmat_ = start, trans
+        self._set_hmm(start, trans, hmm.means_[idx], hmm.covars_[idx], mean, std)
         w = occupancy[idx]
         self.weights_ = w / w.sum()
         p = post[:, idx]
@@ -318,9 +317,24 @@ class TrajectoryModel:
             st = p.T @ onehot
             self.state_types_ = st / st.sum(1, keepdims=True)
         self.n_dim_ = feats.X.shape[1] // 2
-        pruned = GaussianHMM(n_components=K, covariance_type="full", init_params="", params="")
+
+    def _set_hmm(self, start: np.ndarray, trans: np.ndarray, means_z: np.ndarray, covars_z: np.ndarray,
+                 mean: np.ndarray, std: np.ndarray, advice: str = "raise covars_prior or reduce n_states") -> None:
+        """``means_``/``covars_`` (user units), ``startprob_``, ``transmat_``, ``hmm_`` and the
+        scaler from the standardised parameters: (K,), (K, K), (K, 2D), (K, 2D, 2D), (2D,), (2D,).
+        Shared by :meth:`fit` and :meth:`load`, so a loaded model computes the same bits."""
+        from hmmlearn.hmm import GaussianHMM
+
+        self.means_ = means_z * std + mean
+        self.covars_ = covars_z * np.outer(std, std)
+        for k, c in enumerate(self.covars_):
+            ev = np.linalg.eigvalsh(c)
+            if not np.all(np.isfinite(ev)) or ev[0] <= 0:
+                raise ModelError(f"state {k}: degenerate covariance (smallest eigenvalue {ev[0]:.3g}); {advice}")
+        self.startprob_, self.transmat_ = start, trans
+        pruned = GaussianHMM(n_components=len(start), covariance_type="full", init_params="", params="")
         pruned.startprob_, pruned.transmat_, pruned.means_, pruned.covars_ = start, trans, means_z, covars_z
-        pruned.n_features = feats.X.shape[1]
+        pruned.n_features = means_z.shape[1]
         self.hmm_ = pruned
         self._scaler = (mean, std)
         self._gmr = None  # precomputed regression matrices, built on first use
@@ -362,3 +376,158 @@ class TrajectoryModel:
         self._check_fitted()
         return rollout(self, start, method=method, n_steps=self.n_steps_ if n_steps is None else n_steps,
                        tau=self.dt_ if tau is None else tau, **options)
+
+    # ------------------------------------------------------------------ persistence
+    def save(self, path: str | Path) -> Path:
+        """Write the fitted model to ``path`` (an ``.npz``, atomically; no suffix is added).
+
+        Arrays: ``means_``, ``covars_``, ``startprob_``, ``transmat_``, ``weights_``, ``phase_``,
+        ``state_types_`` (if fitted with labels), ``hmm_means``/``hmm_covars`` (the same
+        parameters in standardised units, which ``predict``/``score`` use), ``scaler_mean``/
+        ``scaler_std`` (2D,); ``metadata``: a JSON string (format, version, hyper-parameters,
+        ``dt``, ``n_steps``, ``n_dim``, ``fit_report``, package version).
+        """
+        from . import __version__
+        from .results import atomic_write
+
+        self._check_fitted()
+        mean, std = self._scaler
+        arrays = {"means_": self.means_, "covars_": self.covars_, "startprob_": self.startprob_,
+                  "transmat_": self.transmat_, "weights_": self.weights_, "phase_": self.phase_,
+                  "hmm_means": self.hmm_.means_, "hmm_covars": self.hmm_.covars_,
+                  "scaler_mean": mean, "scaler_std": std}
+        if self.state_types_ is not None:
+            arrays["state_types_"] = self.state_types_
+        meta = {"format": FORMAT_NAME, "format_version": FORMAT_VERSION, "package_version": __version__,
+                "params": {k: getattr(self, k) for k in HYPER_PARAMETERS}, "dt": self.dt_,
+                "n_steps": self.n_steps_, "n_dim": self.n_dim_, "fit_report": self.fit_report_.as_dict()}
+        buf = io.BytesIO()
+        np.savez(buf, metadata=np.array(json.dumps(meta, default=_json_scalar)), **arrays)
+        return atomic_write(path, buf.getvalue())
+
+    @classmethod
+    def load(cls, path: str | Path) -> TrajectoryModel:
+        """Read a model written by :meth:`save`; it predicts and reproduces bit for bit as the
+        saved one. Every problem with the file is one :class:`ModelError` line naming it."""
+        path = Path(path)
+        arrays, meta = _read_model_file(path)
+        try:
+            return cls._from_saved(arrays, meta)
+        except ModelError as e:
+            raise ModelError(f"{path}: {e}") from None
+
+    @classmethod
+    def _from_saved(cls, a: dict[str, np.ndarray], meta: dict) -> TrajectoryModel:
+        params = meta.get("params")
+        if not isinstance(params, dict) or set(params) != set(HYPER_PARAMETERS):
+            raise ModelError(f"metadata 'params' must hold {', '.join(HYPER_PARAMETERS)}")
+        report = meta.get("fit_report")
+        if not isinstance(report, dict) or set(report) != {f.name for f in fields(FitReport)}:
+            raise ModelError("metadata 'fit_report' is missing or incomplete")
+        D = meta.get("n_dim")
+        if isinstance(D, bool) or not isinstance(D, int) or D < 1:
+            raise ModelError(f"metadata 'n_dim' must be an integer >= 1, got {D!r}")
+        _check_saved_arrays(a, D)
+        dt, n_steps = meta.get("dt"), meta.get("n_steps")
+        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (np.isfinite(dt) and dt > 0):
+            raise ModelError(f"metadata 'dt' must be a positive number, got {dt!r}")
+        if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
+            raise ModelError(f"metadata 'n_steps' must be an integer >= 1, got {n_steps!r}")
+        model = cls(**params)
+        model._set_hmm(a["startprob_"], a["transmat_"], a["hmm_means"], a["hmm_covars"],
+                       a["scaler_mean"], a["scaler_std"], advice="the file is damaged")
+        # the user-unit copies are for readers of the file; they must be what the
+        # standardised parameters give, or the file was edited inconsistently
+        for key, rebuilt in (("means_", model.means_), ("covars_", model.covars_)):
+            if not np.allclose(a[key], rebuilt, rtol=1e-9, atol=1e-12):
+                raise ModelError(f"{key} do not match hmm_{key[:-1]} and the scaler")
+        model.weights_, model.phase_ = a["weights_"], a["phase_"]
+        model.state_types_ = a.get("state_types_")
+        model.n_dim_, model.dt_, model.n_steps_ = D, float(dt), n_steps
+        model.fit_report_ = FitReport(**report)
+        return model
+
+
+def _json_scalar(v):
+    """numpy scalars among the hyper-parameters (``TrajectoryModel(np.int64(6))``) as Python's."""
+    if isinstance(v, np.generic):
+        return v.item()
+    raise ModelError(f"cannot save a {type(v).__name__} in the model metadata; hyper-parameters must be numbers")
+
+
+_REQUIRED = ("means_", "covars_", "startprob_", "transmat_", "weights_", "phase_", "hmm_means", "hmm_covars",
+             "scaler_mean", "scaler_std")
+
+
+def _read_model_file(path: Path) -> tuple[dict[str, np.ndarray], dict]:
+    """The arrays and the parsed metadata of a saved model, or a one-line ModelError."""
+    if not path.exists():
+        raise ModelError(f"{path}: no such model file")
+    if not path.is_file():
+        raise ModelError(f"{path}: not a file")
+    unreadable = (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error)
+    try:
+        z = np.load(path, allow_pickle=False)  # never unpickle: a model file is data
+    except unreadable as e:
+        raise _not_npz(path, e) from None
+    if isinstance(z, np.ndarray):
+        raise ModelError(f"{path}: not a model file (an .npy array, not an .npz archive)")
+    try:
+        with z:
+            arrays = {k: z[k] for k in z.files}
+    except unreadable as e:  # a damaged member: bad CRC, truncated data, object arrays
+        raise _not_npz(path, e) from None
+    raw = arrays.pop("metadata", None)
+    if raw is None or raw.shape != () or raw.dtype.kind != "U":
+        raise ModelError(f"{path}: not a model file (no metadata entry)")
+    try:
+        meta = json.loads(raw.item())
+    except ValueError:
+        raise ModelError(f"{path}: the metadata is not valid JSON") from None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
+        got = meta.get("format") if isinstance(meta, dict) else None
+        raise ModelError(f"{path}: not a model file (format {got!r}, expected {FORMAT_NAME!r})")
+    version = meta.get("format_version")
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        raise ModelError(f"{path}: format_version must be an integer >= 1, got {version!r}")
+    if version > FORMAT_VERSION:
+        raise ModelError(f"{path}: written by a newer hmmr_bullet (format {version}); "
+                         f"this version reads format {FORMAT_VERSION}")
+    missing = [k for k in _REQUIRED if k not in arrays]
+    if missing:
+        raise ModelError(f"{path}: missing array{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
+    return arrays, meta
+
+
+def _not_npz(path: Path, e: Exception) -> ModelError:
+    # numpy calls bytes it cannot place "pickled data"; say what the user needs to know
+    why = "unknown format" if "pickle" in str(e) else (str(e).splitlines() or [type(e).__name__])[0]
+    return ModelError(f"{path}: not a model file (not a readable .npz archive: {why})")
+
+
+def _check_saved_arrays(a: dict[str, np.ndarray], D: int) -> None:
+    """Shapes consistent with K states in 2D features, floats, finite, probabilities."""
+    w = a["weights_"]
+    if w.ndim != 1 or len(w) < 1:
+        raise ModelError(f"array 'weights_' has shape {w.shape}, expected (K,) with K >= 1 states")
+    K, F = len(w), 2 * D
+    st = a.get("state_types_")
+    n_types = st.shape[1] if st is not None and st.ndim == 2 and st.shape[1] >= 1 else "n_types >= 1"
+    want = {"means_": (K, F), "covars_": (K, F, F), "startprob_": (K,), "transmat_": (K, K), "weights_": (K,),
+            "phase_": (K,), "hmm_means": (K, F), "hmm_covars": (K, F, F), "scaler_mean": (F,), "scaler_std": (F,),
+            "state_types_": (K, n_types)}
+    for key, arr in a.items():
+        if key not in want:
+            raise ModelError(f"unexpected array '{key}'")
+        if arr.shape != want[key]:
+            raise ModelError(f"array '{key}' has shape {arr.shape}, expected {want[key]} "
+                             f"(K = {K} states from weights_, D = {D} from n_dim)")
+        if arr.dtype.kind != "f":
+            raise ModelError(f"array '{key}' holds {arr.dtype} values, expected floats")
+        if not np.all(np.isfinite(arr)):
+            raise ModelError(f"array '{key}' contains NaN or inf")
+    if np.any(a["scaler_std"] <= 0):
+        raise ModelError("array 'scaler_std' must be positive")
+    for key, arr in (("startprob_", a["startprob_"]), ("transmat_", a["transmat_"]), ("weights_", a["weights_"])):
+        if np.any(arr < 0) or not np.allclose(arr.sum(-1), 1.0, atol=1e-6):
+            raise ModelError(f"array '{key}' is not a probability distribution (rows must sum to 1)")

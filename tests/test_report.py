@@ -117,3 +117,20 @@ def test_verdicts_follow_the_numbers():
              for m, at in (("hmmr", h), ("calinon", c))]
     text = verdict_switch(sweep_summary(sweep, "v", ["hmmr", "calinon"]))
     assert text.count("**agrees**") == 2 and "narrower than the paper's gap" in text
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["table", "--seeds", "0"], "--seeds and --workers must be >= 1"),
+    (["table", "--scenario", "nope"], "nope: no such scenario"),
+    (["table", "--sim", "gui"], "invalid choice: 'gui'"),
+])
+def test_table_bad_arguments_give_one_line(capsys, argv, message):
+    from hmmr_bullet.cli import main
+
+    try:
+        code = main(argv)
+    except SystemExit as e:  # argparse errors exit from the parser
+        code = e.code
+    assert code == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1

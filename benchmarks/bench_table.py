@@ -1,0 +1,56 @@
+"""`make bench-table`: wall time of `make table` with its defaults (target <= 5 minutes on a
+2-core machine), and the speed-up of worker processes on a reduced table (2 seeds), the
+median of 3 runs with 1 worker against 3 with every core, measured in the same run.
+
+Run: ``python benchmarks/bench_table.py [--skip-full]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+logging.getLogger("hmmlearn").setLevel(logging.ERROR)
+
+from hmmr_bullet.report import TableConfig, default_workers, run_table  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--skip-full", action="store_true", help="only the reduced table")
+    args = ap.parse_args()
+    workers = default_workers()
+    small = TableConfig(seeds=(0, 1))
+    print(f"# table speed, {workers} core(s)")
+    times = {}
+    for w in (1, workers):
+        runs = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            run_table(small, workers=w, progress=False)
+            runs.append(time.perf_counter() - t0)
+        times[w] = statistics.median(runs)
+        print(f"reduced table (2 seeds, every scenario), {w} worker(s): median {times[w]:.1f} s "
+              f"(runs {', '.join(f'{r:.1f}' for r in runs)})")
+    if workers > 1:
+        print(f"  speed-up of {workers} workers against 1 (same run): {times[1] / times[workers]:.2f}x")
+    if not args.skip_full:
+        with tempfile.TemporaryDirectory() as out:
+            t0 = time.perf_counter()
+            subprocess.run(["make", "-s", "-C", str(ROOT), "table", f"ARGS=--out {out} --no-progress"], check=True,
+                           capture_output=True)
+            t = time.perf_counter() - t0
+        print(f"make table (defaults: 10 seeds, every scenario, physics on S, 41 x 41 maps, figures): {t:.0f} s "
+              f"[target <= 300 s: {'ok' if t <= 300 else 'MISSED'}]")
+
+
+if __name__ == "__main__":
+    main()
