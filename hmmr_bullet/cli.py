@@ -92,6 +92,7 @@ def _reproduce_model(args) -> int:
 
     from .errors import DataError
     from .learning import TrajectoryModel
+    from .plots import model_figure
     from .results import write_csv
 
     if args.seed is not None:
@@ -106,17 +107,19 @@ def _reproduce_model(args) -> int:
     start = np.array(args.start, dtype=float)
     xs, vs = [f"x{j}" for j in range(D)], [f"v{j}" for j in range(D)]
     rows, table = [], []
-    for method in args.method or list(_methods()):
-        roll = model.reproduce(start, method=method, n_steps=args.steps)
+    rollouts = {}
+    for method in dict.fromkeys(args.method or _methods()):
+        roll = rollouts[method] = model.reproduce(start, method=method, n_steps=args.steps)
         x, v = roll.x[0], roll.xdot[0]  # (T, D): one start point
         for k, t in enumerate(roll.t):
             rows.append({"method": method, "step": k, "t": float(t), **dict(zip(xs, x[k])), **dict(zip(vs, v[k]))})
         table.append({"method": method, "final": _point(x[-1]), "steps": len(x),
                       "fallback_steps": int(roll.fallback_steps[0])})
     path = write_csv(out / "trajectory.csv", rows, ["method", "step", "t", *xs, *vs])
+    png = model_figure(model, rollouts, out / "trajectory.png", f"{args.model}: reproductions from {_point(start)}")
     print(f"{args.model}: {D}-D, {model.n_states_} states, dt {model.dt_:.4g} s; start {_point(start)}")
     print(format_table(table, MODEL_TABLE))
-    print(f"wrote {path}")
+    print(f"wrote {path}, {png}")
     return 0
 
 
@@ -126,11 +129,18 @@ def _point(x) -> str:
 
 def cmd_fit(args) -> int:
     from .dataio import load_demonstrations
+    from .errors import DataError
     from .learning import TrajectoryModel
 
     demos = load_demonstrations(args.demos, dt=args.dt, columns=args.columns, resample=not args.no_resample)
-    model = TrajectoryModel(args.n_states, random_state=args.seed).fit(
-        demos.positions, demos.dt, velocities=demos.velocities, labels=demos.labels)
+    limit = (2.0 / 200.0) ** 0.5  # tau^2 K^P < 2 with the default kp_max = 200 (rollout.py)
+    if demos.dt >= limit:
+        raise DataError(f"{args.demos}: time step {demos.dt:.4g} s is too coarse to reproduce with the default "
+                        f"gains (needs < {limit:.2g} s); resample finer, e.g. --dt {limit / 2:.2g}")
+    # velocities from the resampled positions by the model's own Savitzky-Golay differentiator
+    # (the same numbers load_demonstrations gives), so the fit report says how they were made
+    model = TrajectoryModel(args.n_states, random_state=args.seed, velocity_window=args.velocity_window).fit(
+        demos.positions, demos.dt, labels=demos.labels)
     path = model.save(args.out)
     rep = model.fit_report_
     print(f"{args.demos}: {len(demos.positions)} demonstrations, {len(demos.type_names)} types "
@@ -199,10 +209,16 @@ def cmd_table(args) -> int:
 
 
 def cmd_list(args) -> int:
+    from .errors import MissingExtraError
     from .scenario import Scenario, shipped_scenarios
+
     for p in shipped_scenarios():
-        sc = Scenario.load(p)
-        print(f"{p.stem:10s} {sc.dim}-D, {len(sc.types)} types, {len(sc.starts)} starts: {sc.description}")
+        try:
+            sc = Scenario.load(p)
+        except MissingExtraError as e:  # list the others all the same
+            print(f"{p.stem:20s} unavailable: {e}")
+            continue
+        print(f"{p.stem:20s} {sc.dim}-D, {len(sc.types)} types, {len(sc.starts)} starts: {sc.description}")
     return 0
 
 
@@ -252,6 +268,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="time step (s) to resample to (default: the median step over all files)")
     f.add_argument("--columns", default=None, metavar="x,y",
                    help="position columns by name, comma-separated (default: all but t and type)")
+    f.add_argument("--velocity-window", type=int, default=0, metavar="N",
+                   help="Savitzky-Golay window in samples for the velocities (default 0: about T/10)")
     f.add_argument("--no-resample", action="store_true",
                    help="use the samples as they are (their time steps must be uniform)")
     f.set_defaults(func=cmd_fit)

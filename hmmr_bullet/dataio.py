@@ -43,15 +43,13 @@ row and column where there is one.
 from __future__ import annotations
 
 import csv
-import zipfile
-import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .errors import DataError
+from .errors import NUMPY_UNREADABLE, DataError, numpy_load_reason
 from .learning import MIN_LENGTH, savgol_velocity
 from .scenario import Demonstrations
 
@@ -214,15 +212,13 @@ def _numeric(path: Path, what: str, a: np.ndarray, ndim: int) -> np.ndarray:
 
 
 def _unreadable(path: Path, e: Exception) -> DataError:
-    # numpy reports bytes that are neither .npy nor .npz as "pickled data": say what it is
-    why = "unknown format" if "pickle" in str(e) else str(e).splitlines()[0]
-    return DataError(f"{path}: not a readable {path.suffix} file ({why})")
+    return DataError(f"{path}: not a readable {path.suffix} file ({numpy_load_reason(e)})")
 
 
 def _load_npy_like(path: Path):
     try:
         return np.load(path, allow_pickle=False)  # object arrays are refused, not unpickled
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as e:
+    except NUMPY_UNREADABLE as e:
         raise _unreadable(path, e) from None
 
 
@@ -247,7 +243,7 @@ def _read_npz(path: Path, cols: tuple[str, ...] | None) -> _Record:
     try:
         with z:
             arrays = {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as e:  # a truncated or corrupted member
+    except NUMPY_UNREADABLE as e:  # a truncated or corrupted member
         raise _unreadable(path, e) from None
     extra = sorted(set(arrays) - set(_NPZ_KEYS))
     if extra:
@@ -290,6 +286,8 @@ def _check_samples(r: _Record) -> None:
     """Finite values, enough samples, strictly increasing time stamps."""
     if len(r.t) == 0:
         raise DataError(f"{r.path}: no samples (a header or empty arrays only)")
+    if r.x.ndim != 2 or r.x.shape[1] == 0:
+        raise DataError(f"{r.path}: no position columns (besides t and type)")
     tx = np.column_stack([r.t, r.x])
     bad = ~np.isfinite(tx)
     if bad.any():

@@ -21,8 +21,6 @@ import io
 import json
 import time
 import warnings
-import zipfile
-import zlib
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Sequence
@@ -31,7 +29,7 @@ import numpy as np
 from scipy.signal import savgol_filter
 from threadpoolctl import threadpool_limits
 
-from .errors import DataError, ModelError
+from .errors import NUMPY_UNREADABLE, DataError, ModelError, numpy_load_reason
 
 MIN_LENGTH = 5  # samples per demonstration: below this no velocity estimate is meaningful
 FORMAT_NAME = "hmmr_bullet.TrajectoryModel"  # the "format" of a saved model's metadata
@@ -90,6 +88,8 @@ def savgol_velocity(x: np.ndarray, dt: float, window: int = 0) -> np.ndarray:
     A cubic is fitted in a sliding window (default: the odd number nearest T/10, at least 5)
     and differentiated, so measurement noise is not amplified as raw finite differences do.
     """
+    if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < 0:
+        raise DataError(f"velocity window must be an integer >= 0 (0: about T/10), got {window!r}")
     T = len(x)
     w = window or max(5, int(round(T / 10)) | 1)
     w = min(w if w % 2 else w + 1, T if T % 2 else T - 1)
@@ -239,6 +239,9 @@ class TrajectoryModel:
         if isinstance(K, bool) or not isinstance(K, (int, np.integer)) or K < 1:
             raise ModelError(f"n_states must be an integer >= 1, got {self.n_states!r}")
         K = int(K)
+        rs = self.random_state
+        if rs is not None and (isinstance(rs, bool) or not isinstance(rs, (int, np.integer)) or rs < 0):
+            raise ModelError(f"random_state must be None or an integer >= 0, got {rs!r}")
         feats = _prepare(X, dt, velocities, labels, lengths, self.velocity_window)
         n, F = feats.X.shape
         D = F // 2
@@ -465,7 +468,7 @@ def _read_model_file(path: Path) -> tuple[dict[str, np.ndarray], dict]:
         raise ModelError(f"{path}: no such model file")
     if not path.is_file():
         raise ModelError(f"{path}: not a file")
-    unreadable = (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error)
+    unreadable = NUMPY_UNREADABLE
     try:
         z = np.load(path, allow_pickle=False)  # never unpickle: a model file is data
     except unreadable as e:
@@ -500,9 +503,7 @@ def _read_model_file(path: Path) -> tuple[dict[str, np.ndarray], dict]:
 
 
 def _not_npz(path: Path, e: Exception) -> ModelError:
-    # numpy calls bytes it cannot place "pickled data"; say what the user needs to know
-    why = "unknown format" if "pickle" in str(e) else (str(e).splitlines() or [type(e).__name__])[0]
-    return ModelError(f"{path}: not a model file (not a readable .npz archive: {why})")
+    return ModelError(f"{path}: not a model file (not a readable .npz archive: {numpy_load_reason(e)})")
 
 
 def _check_saved_arrays(a: dict[str, np.ndarray], D: int) -> None:

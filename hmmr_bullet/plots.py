@@ -224,3 +224,35 @@ def overcommit_figure(sc, rollouts: dict, n: int, mean_speed: float, path: str |
     axs[0].legend(fontsize=7)
     fig.suptitle(f"{sc.name}, start '{sc.starts[n].name}': overcommitting (the paper's Fig. 5)", fontsize=10)
     return _save(fig, path)
+
+
+def model_figure(model, rollouts: dict, path: str | Path, title: str = "") -> Path:
+    """Reproductions of a saved model from one start (``reproduce --model``): positions and
+    velocities over time, the path, and the HMM state centres (red)."""
+    D = model.n_dim_
+    fig = plt.figure(figsize=(4.0 * D + 4.5, 6.5), layout="constrained")
+    grid = fig.add_gridspec(2, D + 1, width_ratios=[1.0] * D + [1.3])
+    axes = [[fig.add_subplot(grid[r, d]) for d in range(D)] for r in range(2)]
+    spatial = fig.add_subplot(grid[:, D], projection="3d" if D == 3 else None)
+    t_state = model.phase_ * (model.n_steps_ - 1) * model.dt_
+    for d in range(D):
+        axes[0][d].plot(t_state, model.means_[:, d], "o", color="red", ms=4, zorder=5)
+        axes[1][d].plot(t_state, model.means_[:, D + d], "o", color="red", ms=4, zorder=5)
+        axes[0][d].set_title(f"position {'xyz'[d]}")
+        axes[1][d].set_title(f"velocity {'xyz'[d]}")
+        axes[1][d].set_xlabel("t (s)")
+    spatial.plot(*model.means_[:, :D].T, "o", color="red", ms=4, zorder=5, label="state centres")
+    for m, roll in rollouts.items():
+        c = METHOD_COLOURS.get(m, "k")
+        for d in range(D):
+            axes[0][d].plot(roll.t, roll.x[0, :, d], color=c, lw=2.0, label=m)
+            axes[1][d].plot(roll.t, roll.xdot[0, :, d], color=c, lw=2.0)
+        spatial.plot(*roll.x[0].T, color=c, lw=2.0)
+    first = next(iter(rollouts.values()))
+    spatial.plot(*first.x[0, 0], "x", color="k", ms=8, mew=2, label="start")
+    spatial.legend(fontsize=8)
+    if D == 2:
+        spatial.set_aspect("equal", adjustable="datalim")
+    axes[0][0].legend(fontsize=8)
+    fig.suptitle(title or "reproductions from a saved model")
+    return _save(fig, path)

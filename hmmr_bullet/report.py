@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from . import metrics
-from .errors import DataError
+from .errors import DataError, MissingExtraError
 from .experiments import (METHODS, evaluate, fit_acceleration_model, mean_demo_speed,
                           reproduce, run_reproduce, switch_point)
 from .results import atomic_write, provenance, write_csv, write_json
@@ -61,17 +61,63 @@ class TableResult:
     fits: list[dict]
     wall_time_s: float = 0.0
     figures: dict[str, Path] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)  # scenarios left out, and why
 
 
-def scenario_paths(cfg: TableConfig) -> list[Path]:
-    return [find_scenario(n) for n in cfg.scenarios] if cfg.scenarios else shipped_scenarios()
+MAX_SWEEP_POINTS = 100_000
+
+
+def check_config(cfg: TableConfig) -> None:
+    """One-line :class:`DataError` for settings that cannot make a table."""
+    from .scenario import METHODS as KNOWN
+
+    if not cfg.seeds or any(isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in cfg.seeds):
+        raise DataError(f"seeds: expected one or more integers >= 0, got {list(cfg.seeds)}")
+    if len(set(cfg.seeds)) != len(cfg.seeds):
+        raise DataError(f"seeds: repeated seeds {list(cfg.seeds)}")
+    if not cfg.methods or any(m not in KNOWN for m in cfg.methods) or len(set(cfg.methods)) != len(cfg.methods):
+        raise DataError(f"methods: expected distinct methods from {', '.join(KNOWN)}, got {list(cfg.methods)}")
+    if cfg.grid < 0 or cfg.grid == 1:
+        raise DataError(f"grid: expected 0 (no decision maps) or at least 2 starts per axis, got {cfg.grid}")
+    if cfg.sweep_step is not None and not (math.isfinite(cfg.sweep_step) and cfg.sweep_step > 0):
+        raise DataError(f"sweep step: expected a number > 0, got {cfg.sweep_step}")
+    if cfg.sim not in ("physics", "kinematic", "off"):
+        raise DataError(f"sim: expected physics, kinematic or off, got {cfg.sim!r}")
 
 
 def _load(path: str, cfg: TableConfig) -> Scenario:
     sc = Scenario.load(path)
-    if cfg.sweep_step and sc.sweep is not None:
+    if cfg.sweep_step is not None and sc.sweep is not None:
         sc.sweep = {**sc.sweep, "step": cfg.sweep_step}
+        n = (sc.sweep["to"] - sc.sweep["from"]) / cfg.sweep_step
+        if n > MAX_SWEEP_POINTS:
+            raise DataError(f"sweep step {cfg.sweep_step}: {n:.3g} start points on the [sweep] line of "
+                            f"{sc.source}; at most {MAX_SWEEP_POINTS:,}")
     return sc
+
+
+def load_scenarios(cfg: TableConfig) -> tuple[list[Path], list[Scenario], list[str]]:
+    """The table's scenario files, loaded and validated before any work, and notes on the
+    shipped ones left out (recorded data whose optional extra is not installed)."""
+    notes, paths, scenarios = [], [], []
+    for p in [find_scenario(n) for n in cfg.scenarios] if cfg.scenarios else shipped_scenarios():
+        try:
+            sc = _load(str(p), cfg)
+        except MissingExtraError as e:
+            if cfg.scenarios:  # asked for by name: an error, not a note
+                raise
+            notes.append(f"{p.stem} left out: {e}")
+            continue
+        paths.append(p)
+        scenarios.append(sc)
+    names = [sc.name for sc in scenarios]
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise DataError(f"scenarios: each scenario once, but {', '.join(repeated)} is given more than once "
+                        f"(check [scenario] name in {', '.join(str(p) for p in paths)})")
+    if not scenarios:
+        raise DataError("no scenarios to run")
+    return paths, scenarios, notes
 
 
 def decision_grid(sc: Scenario, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -129,37 +175,40 @@ def _quiet_worker(level: int) -> None:
     logging.getLogger("hmmlearn").setLevel(level)
 
 
-def _cost(path: Path, cfg: TableConfig) -> float:
+def _cost(sc: Scenario, cfg: TableConfig) -> float:
     """Rough relative cost of a job, to start the longest first (better packing on workers)."""
-    return 10.0 if path.stem == cfg.sim_scenario and cfg.sim == "physics" else 1.0
+    return 10.0 if sc.name == cfg.sim_scenario and cfg.sim == "physics" else 1.0
 
 
 def run_table(cfg: TableConfig, workers: int = 1, progress: bool = True) -> TableResult:
     """Run every job (``workers`` processes; 1 runs in this process) and assemble the result."""
     from tqdm import tqdm
 
+    check_config(cfg)
     t0 = time.perf_counter()
-    paths = scenario_paths(cfg)
-    scenarios = [_load(str(p), cfg) for p in paths]  # validates every file before any work
+    paths, scenarios, notes = load_scenarios(cfg)
     jobs = sorted(((i, s) for i in range(len(paths)) for s in cfg.seeds),
-                  key=lambda j: (-_cost(paths[j[0]], cfg), j))
+                  key=lambda j: (-_cost(scenarios[j[0]], cfg), j))
     done: dict[tuple[int, int], dict] = {}
-    bar = tqdm(total=len(jobs), desc="table", unit="job", disable=not progress, leave=False)
-    if workers <= 1:
-        for i, s in jobs:
-            done[(i, s)] = run_job(str(paths[i]), s, cfg)
-            bar.update()
-    else:
-        # spawn: a fresh interpreter per worker (no forked PyBullet or BLAS thread state)
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                                 initializer=_quiet_worker,
-                                 initargs=(logging.getLogger("hmmlearn").getEffectiveLevel(),)) as pool:
-            futures = {pool.submit(run_job, str(paths[i]), s, cfg): (i, s) for i, s in jobs}
-            for f in as_completed(futures):
-                done[futures[f]] = f.result()
+    with tqdm(total=len(jobs), desc="table", unit="job", disable=not progress, leave=False) as bar:
+        if workers <= 1:
+            for i, s in jobs:
+                done[(i, s)] = run_job(str(paths[i]), s, cfg)
                 bar.update()
-    bar.close()
-    res = TableResult(cfg, scenarios, [], [], {}, [], {}, {}, [], [])
+        else:
+            # spawn: a fresh interpreter per worker (no forked PyBullet or BLAS thread state)
+            pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                       initializer=_quiet_worker,
+                                       initargs=(logging.getLogger("hmmlearn").getEffectiveLevel(),))
+            try:
+                futures = {pool.submit(run_job, str(paths[i]), s, cfg): (i, s) for i, s in jobs}
+                for f in as_completed(futures):
+                    done[futures[f]] = f.result()
+                    bar.update()
+            finally:
+                # on an error (or Ctrl-C) do not run the queued jobs before reporting it
+                pool.shutdown(wait=True, cancel_futures=True)
+    res = TableResult(cfg, scenarios, [], [], {}, [], {}, {}, [], [], notes=notes)
     for key in sorted(done):  # job order, whatever order they finished in
         j, sc = done[key], scenarios[key[0]]
         res.rows += j["rows"]
@@ -196,7 +245,7 @@ def _per_seed(rows: list[dict], key: str) -> list[float | None]:
 
 
 COMPARISON_KEYS = ("m1", "m2", "m3", "decision_time", "completion", "overcommit")
-COMPARISON_COLUMNS = (("scenario", "hmms", "method", "n_runs", "success_rate", "switch_rate")
+COMPARISON_COLUMNS = (("scenario", "hmms", "method", "n_runs", "success_rate", "switch_rate", "decided_rate")
                       + tuple(f"{k}_{s}" for k in COMPARISON_KEYS for s in ("mean", "std")))
 
 
@@ -210,7 +259,8 @@ def comparison(rows: list[dict], scenario: str, methods, hmms: int = 1) -> list[
             continue
         row = {"scenario": scenario, "hmms": hmms, "method": m, "n_runs": len(rs),
                "success_rate": float(np.mean([r["success"] for r in rs])),
-               "switch_rate": float(np.mean([r["switched"] for r in rs]))}
+               "switch_rate": float(np.mean([r["switched"] for r in rs])),
+               "decided_rate": float(np.mean([r["decision_time"] is not None for r in rs]))}
         for k in COMPARISON_KEYS:
             ms = _mean_std(_per_seed(rs, k))
             row[f"{k}_mean"], row[f"{k}_std"] = ms if ms else (None, None)
@@ -257,28 +307,60 @@ def sweep_summary(sweep_rows: list[dict], scenario: str, methods) -> list[dict]:
     return out
 
 
-def two_hmm_comparison(rows: list[dict], scenario: str, methods) -> list[dict]:
-    """One HMM against two (position/velocity + velocity/acceleration), paired by seed and start."""
+def seed_means(rows: list[dict], scenario: str, method: str, key: str, hmms: int = 1) -> dict[int, float]:
+    """Per seed, the mean over start points of ``key`` for one scenario, method and variant.
+
+    Runs of one seed share their demonstrations and fit, so they are not independent:
+    paired tests below compare methods seed by seed (n = number of seeds), not run by run.
+    """
+    by: dict[int, list[float]] = {}
+    for r in rows:
+        if r.get("scenario") == scenario and r["method"] == method and r.get("hmms", 1) == hmms:
+            by.setdefault(r["seed"], []).append(float(r[key]))
+    return {s: float(np.mean(v)) for s, v in sorted(by.items())}
+
+
+def paired_test(a: dict[int, float], b: dict[int, float], alternative: str = "two-sided") -> dict:
+    """Wilcoxon signed-rank test of ``b - a`` over the seeds both have (p = None below 6 seeds,
+    where no p-value under 0.05 is possible; 1 when every difference is zero)."""
     from scipy.stats import wilcoxon
 
+    seeds = sorted(a.keys() & b.keys())
+    d = np.array([b[s] - a[s] for s in seeds])
+    p = None if len(d) < 6 else float(wilcoxon(d, alternative=alternative).pvalue) if np.any(d != 0) else 1.0
+    return {"n": len(d), "median_diff": float(np.median(d)) if len(d) else None,
+            "n_positive": int((d > 0).sum()), "p": p}
+
+
+def holm(pvalues: list[float | None]) -> list[float | None]:
+    """Holm-Bonferroni adjusted p-values (None stays None)."""
+    idx = [i for i, p in enumerate(pvalues) if p is not None]
+    order = sorted(idx, key=lambda i: pvalues[i])
+    out: list[float | None] = list(pvalues)
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (len(order) - rank) * pvalues[i]))
+        out[i] = running
+    return out
+
+
+def two_hmm_comparison(rows: list[dict], scenario: str, methods) -> list[dict]:
+    """One HMM against two (position/velocity + velocity/acceleration): rates over runs, and
+    M1 paired by seed (Wilcoxon, Holm-adjusted over the methods)."""
     out = []
     for m in methods:
-        pick = lambda h: {(r["seed"], r["start"]): r for r in rows  # noqa: E731
-                          if r["scenario"] == scenario and r["method"] == m and r["hmms"] == h}
-        one, two = pick(1), pick(2)
-        keys = sorted(one.keys() & two.keys())
-        if not keys:
+        one, two = seed_means(rows, scenario, m, "m1", 1), seed_means(rows, scenario, m, "m1", 2)
+        if not (one.keys() & two.keys()):
             continue
-        d = np.array([two[k]["m1"] - one[k]["m1"] for k in keys])
-        p = float(wilcoxon(d).pvalue) if len(d) >= 6 and np.any(d != 0) else None
-        out.append({"method": m, "n_pairs": len(keys),
-                    "success_1": float(np.mean([one[k]["success"] for k in keys])),
-                    "success_2": float(np.mean([two[k]["success"] for k in keys])),
-                    "m1_1": float(np.mean([one[k]["m1"] for k in keys])),
-                    "m1_2": float(np.mean([two[k]["m1"] for k in keys])),
-                    "switch_1": float(np.mean([one[k]["switched"] for k in keys])),
-                    "switch_2": float(np.mean([two[k]["switched"] for k in keys])),
-                    "m1_diff_median": float(np.median(d)), "p_wilcoxon": p})
+        rate = lambda key, h: float(np.mean([r[key] for r in rows if r["scenario"] == scenario  # noqa: E731
+                                             and r["method"] == m and r["hmms"] == h]))
+        t = paired_test(one, two)
+        out.append({"method": m, "n_seeds": t["n"], "success_1": rate("success", 1), "success_2": rate("success", 2),
+                    "switch_1": rate("switched", 1), "switch_2": rate("switched", 2),
+                    "m1_1": float(np.mean(list(one.values()))), "m1_2": float(np.mean(list(two.values()))),
+                    "m1_diff_median": t["median_diff"], "p_wilcoxon": t["p"]})
+    for r, p in zip(out, holm([r["p_wilcoxon"] for r in out])):
+        r["p_holm"] = p
     return out
 
 
@@ -365,12 +447,15 @@ def cmd_table(args) -> int:
     """The CLI's ``table`` command."""
     from .report_md import render_verdicts
 
-    methods = tuple(args.method) if args.method else METHODS
+    methods = tuple(dict.fromkeys(args.method)) if args.method else METHODS
     first = 0 if args.seed is None else args.seed
-    if args.seeds < 1 or args.workers is not None and args.workers < 1 or args.grid < 0:
-        raise DataError(f"--seeds and --workers must be >= 1 and --grid >= 0, got {args.seeds}, {args.workers}, "
-                        f"{args.grid}")
-    cfg = TableConfig(scenarios=tuple(args.scenario or ()), methods=methods,
+    if args.seeds < 1:
+        raise DataError(f"--seeds: expected at least 1, got {args.seeds}")
+    if args.workers is not None and args.workers < 1:
+        raise DataError(f"--workers: expected at least 1, got {args.workers}")
+    if first < 0:
+        raise DataError(f"--seed: expected an integer >= 0, got {first}")
+    cfg = TableConfig(scenarios=tuple(dict.fromkeys(args.scenario or ())), methods=methods,
                       seeds=tuple(range(first, first + args.seeds)), grid=args.grid, sweep_step=args.sweep_step,
                       sim=args.sim)
     workers = args.workers or default_workers()
@@ -379,6 +464,8 @@ def cmd_table(args) -> int:
     path = write_table(res, out)
     print(f"{len(res.scenarios)} scenarios x {len(methods)} methods x {len(cfg.seeds)} seeds, "
           f"{workers} worker(s), {res.wall_time_s:.1f} s")
+    for note in res.notes:
+        print(f"note: {note}")
     for v in render_verdicts(res):
         print(f"- {v.replace('**', '')}")
     print(f"wrote {path}, CSVs and report.json beside it, {len(res.figures)} figures in {out / 'figures'}")

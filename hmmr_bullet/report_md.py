@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .report import (PAPER_SWEEP_SCENARIO, PAPER_SWITCH_AT, PAPER_TABLE1_M, TableResult, comparison, success_by_start, sweep_summary,
-                     table1, two_hmm_comparison)
+from .report import (PAPER_SWEEP_SCENARIO, PAPER_SWITCH_AT, PAPER_TABLE1_M, TableResult, comparison, holm,
+                     paired_test, seed_means, success_by_start, sweep_summary, table1, two_hmm_comparison)
 
 
 def _pm(mean, std, fmt=".3f") -> str:
@@ -42,21 +42,28 @@ def _img(res: TableResult, key: str, out: Path, alt: str) -> str:
 
 
 # ------------------------------------------------------------------------- verdicts
-def verdict_table1(t1: list[dict]) -> str:
-    by = {r["method"]: r for r in t1}
-    if not {"calinon", "hmmr"} <= by.keys():
-        return "Table 1: not run (needs the calinon and hmmr methods and the robot)."
-    c, h = by["calinon"], by["hmmr"]
-    spread = max(c["rms_std"], h["rms_std"])
-    comparable = abs(c["rms_mean"] - h["rms_mean"]) <= spread
-    level = np.mean([c["rms_mean"] / PAPER_TABLE1_M["calinon"], h["rms_mean"] / PAPER_TABLE1_M["hmmr"]])
-    return (f"**Table 1 (Baxter, S):** the paper has Calinon et al. and HMMR comparable (0.01371 vs 0.01368 m). "
-            f"Ours: calinon {c['rms_mean']:.4f} ± {c['rms_std']:.4f} m, hmmr {h['rms_mean']:.4f} ± "
-            f"{h['rms_std']:.4f} m, "
-            + ("comparable within the spread over seeds: **agrees**. " if comparable else
-               f"{h['rms_mean'] / c['rms_mean']:.2f}x apart, more than the spread over seeds: **differs**. ")
-            + f"Our errors are {level:.1f}x the paper's on average "
-              "(our same-step RMS includes the reproduction's lag behind the expected timing).")
+def _p(t: dict) -> str:
+    return f"Wilcoxon p = {t['p']:.3g}, {t['n']} seeds" if t["p"] is not None else f"{t['n']} seeds: too few to test"
+
+
+def verdict_table1(sim_rows: list[dict], scenario: str) -> str:
+    c = seed_means(sim_rows, scenario, "calinon", "rms_expected_m")
+    h = seed_means(sim_rows, scenario, "hmmr", "rms_expected_m")
+    if not c or not h:
+        return "**Table 1 (Baxter):** not run (needs the calinon and hmmr methods and the robot): **not testable**."
+    t = paired_test(c, h)
+    cm, hm = np.mean(list(c.values())), np.mean(list(h.values()))
+    level = np.mean([cm / PAPER_TABLE1_M["calinon"], hm / PAPER_TABLE1_M["hmmr"]])
+    if t["p"] is None:
+        outcome = "**not testable**."
+    elif t["p"] >= 0.05:
+        outcome = f"no significant difference ({_p(t)}): comparable, **agrees**."
+    else:
+        outcome = f"hmmr is {hm / cm:.2f}x calinon, larger on {t['n_positive']} of {t['n']} seeds ({_p(t)}): **differs**."
+    return (f"**Table 1 (Baxter, {scenario}):** the paper has Calinon et al. and HMMR comparable (0.01371 vs "
+            f"0.01368 m). Ours, mean over seeds: calinon {cm:.4f} m, hmmr {hm:.4f} m; {outcome} Our errors are "
+            f"{level:.1f}x the paper's (our same-step RMS includes the reproduction's lag behind the expected "
+            "timing).")
 
 
 def verdict_switch(summary: list[dict]) -> str:
@@ -64,84 +71,103 @@ def verdict_switch(summary: list[dict]) -> str:
     parts = []
     for m, paper in PAPER_SWITCH_AT.items():
         r = by.get(m)
-        if r is None or r["median"] is None:
-            parts.append(f"{m}: no seed split the line into two types (paper {paper})")
+        if r is None or r["n_split"] < 3:
+            k = 0 if r is None else r["n_split"]
+            parts.append(f"{m}: only {k} seed(s) split the line into two types, too few to compare with the "
+                         f"paper's {paper}: **not testable**")
             continue
         inside = r["q25"] <= paper <= r["q75"]
-        parts.append(f"{m} median {r['median']:.3f} (IQR {r['q25']:.3f}–{r['q75']:.3f}, {r['n_split']}/"
-                     f"{r['n_seeds']} seeds split) against the paper's {paper}: "
+        parts.append(f"{m} median {r['median']:.3f} (IQR {r['q25']:.3f}–{r['q75']:.3f} over the {r['n_split']} of "
+                     f"{r['n_seeds']} seeds that split) against the paper's {paper}: "
                      + ("inside our IQR, **agrees**" if inside else "outside our IQR, **differs**"))
     text = "**V switch point:** " + "; ".join(parts) + "."
-    if all(by.get(m) and by[m]["median"] is not None for m in PAPER_SWITCH_AT):
-        h, c = by["hmmr"], by["calinon"]
-        widest = max(h["q75"] - h["q25"], c["q75"] - c["q25"])
+    if "hmmr" in by and "calinon" in by:
+        pairs = [(h, c) for h, c in zip(by["hmmr"]["per_seed"], by["calinon"]["per_seed"])
+                 if h is not None and c is not None]
         paper_gap = PAPER_SWITCH_AT["hmmr"] - PAPER_SWITCH_AT["calinon"]
-        text += (f" The paper's hmmr − calinon gap is {paper_gap:.2f}; ours is {h['median'] - c['median']:+.3f}, "
-                 f"and the spread over seeds (IQR up to {widest:.3f}) is "
-                 + ("wider than the paper's gap: one run per method, as in the paper, cannot separate them."
-                    if widest > abs(paper_gap) else "narrower than the paper's gap."))
+        if pairs:
+            d = np.array([h - c for h, c in pairs])
+            text += (f" Seed by seed (the {len(d)} seeds where both split), hmmr − calinon has median "
+                     f"{np.median(d):+.3f} (range {d.min():+.3f} to {d.max():+.3f}) against the paper's "
+                     f"{paper_gap:+.2f}; hmmr switches right of calinon, the paper's order, on "
+                     f"{int((d > 0).sum())} of {len(d)}"
+                     + (": a single run per method, as in the paper, can give either order." if d.min() < 0 < d.max()
+                        else "."))
     return text
 
 
-def verdict_crossing(comp: list[dict], scenario: str) -> str:
+def verdict_crossing(rows: list[dict], comp: list[dict], scenario: str) -> str:
     by = {r["method"]: r for r in comp}
-    if "gmm" not in by:
-        return "Crossing: not run (needs gmm)."
-    hmm = {m: r["switch_rate"] for m, r in by.items() if m != "gmm"}
-    agrees = all(by["gmm"]["switch_rate"] > v for v in hmm.values())
-    others = ", ".join(f"{m} {_pct(v)}" for m, v in hmm.items())
-    return (f"**Crossing (Fig. 3, {scenario}):** the paper shows GMM-GMR changing type after the crossing and the "
-            f"HMM methods keeping it. Ours: gmm switches in {_pct(by['gmm']['switch_rate'])} of runs; {others}: "
-            + ("**agrees**." if agrees else "**differs** (an HMM method switches at least as often as gmm)."))
+    hmm = [m for m in by if m != "gmm"]
+    if "gmm" not in by or not hmm:
+        return f"**Crossing (Fig. 3, {scenario}):** needs gmm and at least one HMM method: **not testable**."
+    others = ", ".join(f"{m} {_pct(by[m]['switch_rate'])}" for m in hmm)
+    head = (f"**Crossing (Fig. 3, {scenario}):** the paper shows GMM-GMR changing type after the crossing and the "
+            f"HMM methods keeping it. Ours: gmm switches in {_pct(by['gmm']['switch_rate'])} of runs; {others}")
+    if by["gmm"]["switch_rate"] == 0:
+        return head + ": gmm never switched, the failure is not reproduced: **differs**."
+    g = seed_means(rows, scenario, "gmm", "switched")
+    tests = [paired_test(seed_means(rows, scenario, m, "switched"), g, alternative="greater") for m in hmm]
+    adj = holm([t["p"] for t in tests])
+    if any(p is None for p in adj):
+        return head + f" ({tests[0]['n']} seeds: too few to test): **not testable**."
+    worst = max(adj)
+    return head + (f"; gmm switches more than each of them (per-seed rates, one-sided Wilcoxon, Holm-adjusted "
+                   f"p ≤ {worst:.3g}): **agrees**." if worst < 0.05 else
+                   f"; not more than every HMM method beyond chance (Holm-adjusted p up to {worst:.3g}): "
+                   "**does not confirm**.")
 
 
 def verdict_overcommit(comp: list[dict], rows: list[dict], scenario: str) -> str:
     by = {r["method"]: r for r in comp}
     if not {"calinon", "hmmr"} <= by.keys():
-        return "Overcommitting: not run (needs calinon and hmmr)."
-    from scipy.stats import wilcoxon
-
+        return f"**Overcommitting (Fig. 5, {scenario}):** needs calinon and hmmr: **not testable**."
     h, c = by["hmmr"], by["calinon"]
-    pair = lambda m: {(r["seed"], r["start"]): r["overcommit"] for r in rows  # noqa: E731
-                      if r["scenario"] == scenario and r["method"] == m and r["hmms"] == 1}
-    ph, pc = pair("hmmr"), pair("calinon")
-    keys = sorted(ph.keys() & pc.keys())
-    d = np.array([ph[k] - pc[k] for k in keys])
-    p = float(wilcoxon(d, alternative="greater").pvalue) if len(d) >= 6 and np.any(d != 0) else None
-    more = p is not None and p < 0.05
+    t = paired_test(seed_means(rows, scenario, "calinon", "overcommit"), seed_means(rows, scenario, "hmmr", "overcommit"),
+                    alternative="greater")
     return (f"**Overcommitting (Fig. 5, {scenario}):** the paper reports sudden velocity jumps for HMMR. Ours: peak "
             f"velocity jump / mean demo speed hmmr {_pm(h['overcommit_mean'], h['overcommit_std'], '.2f')}, calinon "
-            f"{_pm(c['overcommit_mean'], c['overcommit_std'], '.2f')}; hmmr's is larger in {int((d > 0).sum())} of "
-            f"{len(d)} paired runs (one-sided Wilcoxon p = {_f(p, '.3g')}); M3 (jerk) hmmr "
-            f"{_pm(h['m3_mean'], h['m3_std'], '.3g')}, calinon {_pm(c['m3_mean'], c['m3_std'], '.3g')}: "
-            + ("hmmr jumps more: **agrees**." if more else "not significantly larger: **does not confirm**."))
+            f"{_pm(c['overcommit_mean'], c['overcommit_std'], '.2f')}, hmmr's larger on {t['n_positive']} of "
+            f"{t['n']} seeds (one-sided {_p(t)}); M3 (jerk) hmmr {_pm(h['m3_mean'], h['m3_std'], '.3g')}, calinon "
+            f"{_pm(c['m3_mean'], c['m3_std'], '.3g')}: "
+            + ("**not testable**." if t["p"] is None else "hmmr jumps more: **agrees**." if t["p"] < 0.05
+               else "not significantly larger: **does not confirm**."))
 
 
-def verdict_m(comp: list[dict], two: list[dict], scenario: str) -> str:
+def verdict_m(comp: list[dict], two: list[dict], scenario: str) -> list[str]:
     by = {r["method"]: r for r in comp}
-    text = (f"**m-shape ({scenario}):** the paper reports both Calinon et al. and HMMR succeeding. Ours: success "
-            + ", ".join(f"{m} {_pct(by[m]['success_rate'])}" for m in ("calinon", "hmmr") if m in by) + ". ")
-    ps = [r["p_wilcoxon"] for r in two if r["p_wilcoxon"] is not None]
+    out = []
+    if {"calinon", "hmmr"} <= by.keys():
+        ok = all(by[m]["success_rate"] >= 0.5 for m in ("calinon", "hmmr"))
+        out.append(f"**m-shape ({scenario}):** the paper reports both Calinon et al. and HMMR succeeding. Ours: "
+                   f"success calinon {_pct(by['calinon']['success_rate'])}, hmmr {_pct(by['hmmr']['success_rate'])} "
+                   "(rule: both at least 50 %): " + ("**agrees**." if ok else "**differs**."))
     if two:
-        sig = [r["method"] for r in two if r["p_wilcoxon"] is not None and r["p_wilcoxon"] < 0.05]
-        text += ("With a second HMM on velocity/acceleration the paper saw no significant effect; ours: "
-                 + ("no method's M1 changes significantly (Wilcoxon signed-rank, p ≥ 0.05): **agrees**."
-                    if not sig and ps else
-                    f"M1 changes significantly (p < 0.05) for {', '.join(sig)}: **differs**." if sig else
-                    "too few pairs to test."))
-    return text
+        ps = [r["p_holm"] for r in two]
+        sig = [r["method"] for r in two if r["p_holm"] is not None and r["p_holm"] < 0.05]
+        lead = (f"**Two HMMs ({scenario}):** the paper saw no significant effect of a second HMM on "
+                "velocity/acceleration. Ours (M1 per seed, Wilcoxon, Holm-adjusted over methods): ")
+        if any(p is None for p in ps):
+            out.append(lead + "too few seeds to test: **not testable**.")
+        elif sig:
+            gain = ", ".join(f"{r['method']} {r['m1_diff_median']:+.3f}" for r in two if r["method"] in sig)
+            out.append(lead + f"M1 changes significantly for {', '.join(sig)} (median change {gain}): **differs**.")
+        else:
+            out.append(lead + "no significant effect detected for any method: **agrees**.")
+    return out
 
 
 def verdict_biased_v(rows: list[dict], sc) -> str:
     left = [s.name for s in sc.starts if s.expect == "left"]
-    rate = lambda m: np.mean([r["success"] for r in rows if r["scenario"] == sc.name and r["method"] == m  # noqa: E731
-                              and r["start"] in left and r["hmms"] == 1] or [np.nan])
+    rate = lambda m: np.mean([r["followed"] == r["intended"] for r in rows  # noqa: E731
+                              if r["scenario"] == sc.name and r["method"] == m and r["start"] in left
+                              and r["hmms"] == 1] or [np.nan])
     h, c = rate("hmmr"), rate("calinon")
     if np.isnan(h) or np.isnan(c):
         return ""
-    return (f"**V, biased starts (Fig. 10):** the paper shows HMMR following the biased side where Calinon et al. "
-            f"fails. Ours, over the left-biased starts ({', '.join(left)}): hmmr succeeds in {_pct(h)}, calinon in "
-            f"{_pct(c)}: " + ("**agrees**." if h > c else "**differs** (calinon does at least as well)."))
+    return (f"**V, left-biased starts (Fig. 10):** the paper shows HMMR going left where Calinon et al. goes "
+            f"right. Ours, from {', '.join(left)}: hmmr follows the left type in {_pct(h)} of runs, calinon in "
+            f"{_pct(c)}: " + ("**agrees**." if h > c else "**differs** (calinon goes left at least as often)."))
 
 
 def render_verdicts(res: TableResult) -> list[str]:
@@ -151,17 +177,17 @@ def render_verdicts(res: TableResult) -> list[str]:
     comp = {sc.name: comparison(res.rows, sc.name, methods) for sc in res.scenarios}
     verdicts = []
     if res.sim:
-        verdicts.append(verdict_table1(table1(res.sim, methods)))
+        verdicts.append(verdict_table1(res.sim, cfg.sim_scenario))
     if PAPER_SWEEP_SCENARIO in res.sweep_types:
         verdicts.append(verdict_switch(sweep_summary(res.sweep, PAPER_SWEEP_SCENARIO, methods)))
     if PAPER_SWEEP_SCENARIO in by_name:
         verdicts.append(verdict_biased_v(res.rows, by_name[PAPER_SWEEP_SCENARIO]))
     if cfg.crossing_scenario in comp:
-        verdicts.append(verdict_crossing(comp[cfg.crossing_scenario], cfg.crossing_scenario))
+        verdicts.append(verdict_crossing(res.rows, comp[cfg.crossing_scenario], cfg.crossing_scenario))
         verdicts.append(verdict_overcommit(comp[cfg.crossing_scenario], res.rows, cfg.crossing_scenario))
     if cfg.two_hmm_scenario in comp:
-        verdicts.append(verdict_m(comp[cfg.two_hmm_scenario], two_hmm_comparison(res.rows, cfg.two_hmm_scenario,
-                                                                                  methods), cfg.two_hmm_scenario))
+        verdicts += verdict_m(comp[cfg.two_hmm_scenario], two_hmm_comparison(res.rows, cfg.two_hmm_scenario, methods),
+                              cfg.two_hmm_scenario)
     return [v for v in verdicts if v]
 
 
@@ -176,10 +202,15 @@ def render_report(res: TableResult, out: Path) -> str:
     L.append(f"Made by `hmmr-bullet table` over **{len(seeds)} seeds** ({seeds[0]}..{seeds[-1]}); a seed re-draws "
              "the demonstration noise and the HMM initialisation (recorded LASA data: the initialisation only). "
              f"Methods: {', '.join(f'`{m}`' for m in methods)}. Scenarios: "
-             f"{', '.join(f'`{s.name}`' for s in res.scenarios)}. Robot: {cfg.sim} "
-             f"({cfg.sim_scenario}); decision maps on a {cfg.grid} x {cfg.grid} grid. "
+             f"{', '.join(f'`{s.name}`' for s in res.scenarios)}. "
+             + (f"Robot: `{cfg.sim_scenario}` on Baxter ({cfg.sim}), every seed. " if cfg.sim != "off"
+                else "Robot: not run. ")
+             + (f"Decision maps: a {cfg.grid} x {cfg.grid} grid of starts, first seed. " if cfg.grid
+                else "No decision maps. ")
+             + "Statistical tests pair methods seed by seed (runs of one seed share their fit). "
              "Every number below is in `runs.csv`, `comparison.csv`, `sweep.csv`, `sim.csv` and "
              "`decision_maps.csv` beside this file; versions and git revision in `report.json`.\n")
+    L += [f"> Note: {n}\n" for n in res.notes]
     L.append("## Where we agree with the paper, and where we do not\n")
     verdicts = render_verdicts(res)
     L += [f"- {v}" for v in verdicts]
@@ -190,11 +221,13 @@ def render_report(res: TableResult, out: Path) -> str:
              "single type from an unbiased start), no switch, and the end within the completion tolerance of the "
              "goal; **switched**: changed type along the way; M1: same-step RMS against the expected trajectory; "
              "M2: the same after DTW alignment; M3: mean jerk; **decide**: steps until one type holds 90 % of the "
-             "activation; **end err**: distance from the last point to the goal (scenario units).\n")
+             "activation, over the runs that ever reach it (**decided**: their share); **end err**: distance from the last "
+             "point to the goal (scenario units).\n")
     for sc in res.scenarios:
         L.append(f"### {sc.name}\n\n{sc.description}\n")
-        L.append(md_table(["method", "success", "switched", "M1", "M2", "M3", "decide (steps)", "end err"], [
-            [f"`{r['method']}`", _pct(r["success_rate"]), _pct(r["switch_rate"]), _pm(r["m1_mean"], r["m1_std"]),
+        L.append(md_table(["method", "success", "switched", "decided", "M1", "M2", "M3", "decide (steps)", "end err"], [
+            [f"`{r['method']}`", _pct(r["success_rate"]), _pct(r["switch_rate"]), _pct(r["decided_rate"]),
+             _pm(r["m1_mean"], r["m1_std"]),
              _pm(r["m2_mean"], r["m2_std"]), _pm(r["m3_mean"], r["m3_std"], ".3g"),
              _pm(r["decision_time_mean"], r["decision_time_std"], ".1f"),
              _pm(r["completion_mean"], r["completion_std"])] for r in comp[sc.name]]))
@@ -254,11 +287,12 @@ def render_report(res: TableResult, out: Path) -> str:
         L.append(f"## 6. {cfg.two_hmm_scenario} with two HMMs (the paper's section 4.2)\n")
         L.append("The second HMM is fitted on [velocity, acceleration] (accelerations by Savitzky-Golay); its "
                  "regressed acceleration, activated by the same rule on the current velocity, is added to the "
-                 "controller as a feedforward term. Pairs: the same seed and start with one and with two HMMs; "
-                 "p: Wilcoxon signed-rank test on the paired M1.\n")
-        L.append(md_table(["method", "success (1 HMM)", "success (2 HMMs)", "M1 (1)", "M1 (2)", "median ΔM1", "p"], [
+                 "controller as a feedforward term. M1 is averaged over the start points of each seed and "
+                 "compared seed by seed (Wilcoxon signed-rank; Holm-adjusted over the methods).\n")
+        L.append(md_table(["method", "success (1 HMM)", "success (2 HMMs)", "M1 (1)", "M1 (2)", "median ΔM1",
+                           "p", "p (Holm)"], [
             [f"`{r['method']}`", _pct(r["success_1"]), _pct(r["success_2"]), _f(r["m1_1"]), _f(r["m1_2"]),
-             f"{r['m1_diff_median']:+.3f}", _f(r["p_wilcoxon"], ".3g")] for r in two]))
+             f"{r['m1_diff_median']:+.3f}", _f(r["p_wilcoxon"], ".3g"), _f(r["p_holm"], ".3g")] for r in two]))
         L.append("")
 
     L.append("## 7. Fits\n")

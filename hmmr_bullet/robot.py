@@ -27,7 +27,26 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-import pybullet as p
+
+
+def _import_pybullet():
+    """Import pybullet without its C-level "pybullet build time" banner on stdout, which
+    would otherwise interleave with our tables (once per worker process in `table`)."""
+    if "pybullet" in sys.modules:
+        return sys.modules["pybullet"]
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            import pybullet
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+    return pybullet
+
+
+p = _import_pybullet()
 
 try:  # one-line errors that the CLI prints without a traceback
     from .errors import HmmrError as _ErrorBase

@@ -137,7 +137,8 @@ class GMR:
 class Rollout:
     """A batch of reproductions: ``x`` and ``xdot`` (N, T, D), activations ``h`` (N, T, K),
     ``fallback_steps`` (N,) steps where every weight underflowed and ``gmm`` weights were used
-    (``h`` is None when the rollout was run with ``record_h=False``)."""
+    (``h`` is None when the rollout was run with ``record_h=False``); ``fallback_steps_acc``
+    the same for the second HMM of an ``acceleration_model`` rollout (else None)."""
 
     method: str
     tau: float
@@ -145,6 +146,7 @@ class Rollout:
     xdot: np.ndarray
     h: np.ndarray | None
     fallback_steps: np.ndarray
+    fallback_steps_acc: np.ndarray | None = None
 
     @property
     def t(self) -> np.ndarray:
@@ -179,7 +181,7 @@ def _activate(rule, h, log_h, log_n, fallback):
     return e / s, a - np.log(s)
 
 
-def _integrate(x, X, Xd, H, fallback, *, gmr: GMR, rule, tau: float, KP: np.ndarray | None,
+def _integrate(x, X, Xd, H, fallback, fallback_acc, *, gmr: GMR, rule, tau: float, KP: np.ndarray | None,
                current: bool, acc: tuple | None = None) -> None:
     """The shared loop: integrate from rest at ``x`` (n, D), writing the (T, n, ...) views
     ``X``, ``Xd``, ``H`` and counting fallback steps in ``fallback`` (n,).
@@ -205,7 +207,7 @@ def _integrate(x, X, Xd, H, fallback, *, gmr: GMR, rule, tau: float, KP: np.ndar
         xddot = (v_hat - xdot) * kv + pull
         if acc is not None:
             v1 = acc[0].homogeneous(xdot)
-            h2, log_h2 = _activate(acc[1], h2, log_h2, acc[0].log_density_h(v1), fallback)
+            h2, log_h2 = _activate(acc[1], h2, log_h2, acc[0].log_density_h(v1), fallback_acc)
             xddot += acc[0].velocity_h(h2, v1)
         xdot = xdot + tau * xddot
         xs += tau * xdot
@@ -262,6 +264,7 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, 
     Xd = np.empty((T, N, D))
     H = np.empty((T, N, K)) if record_h else None
     fallback = np.zeros(N, dtype=int)
+    fallback_acc = np.zeros(N, dtype=int)
     acc = None
     if acceleration_model is not None:
         if getattr(acceleration_model, "n_dim_", None) != D:
@@ -279,7 +282,8 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, 
         # at 1.0-1.4 M start-steps/s, in blocks of 512 at 1.4-1.9 M (gmm, calinon, hmmr).
         for b in range(0, N, _BLOCK):
             sl = slice(b, min(b + _BLOCK, N))
-            _integrate(x[sl], X[:, sl], Xd[:, sl], None if H is None else H[:, sl], fallback[sl], **step)
+            _integrate(x[sl], X[:, sl], Xd[:, sl], None if H is None else H[:, sl], fallback[sl], fallback_acc[sl],
+                       **step)
     if not np.isfinite(X).all():
         t, n = np.argwhere(~np.isfinite(X).all(axis=2))[0]
         raise ModelError(f"rollout diverged: start {n} {x[n].tolist()} became non-finite at step {t}; "
@@ -288,4 +292,4 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, 
     X = np.ascontiguousarray(X.transpose(1, 0, 2)) + gmr.origin
     Xd = np.ascontiguousarray(Xd.transpose(1, 0, 2))
     H = np.ascontiguousarray(H.transpose(1, 0, 2)) if H is not None else None
-    return Rollout(method, tau, X, Xd, H, fallback)
+    return Rollout(method, tau, X, Xd, H, fallback, fallback_acc if acc is not None else None)

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ScenarioError
+from .errors import MissingExtraError, ScenarioError
 from .schema import Field, validate
 
 if sys.version_info >= (3, 11):
@@ -270,6 +270,8 @@ def _types(v: dict, sc: dict, source: str) -> list:
 
     try:
         recorded = lasa.load_shape(data["shape"])
+    except MissingExtraError as e:
+        raise MissingExtraError(f"{source}: [data] source = 'lasa': {e}") from None
     except ScenarioError as e:
         raise ScenarioError(f"{source}: [data] shape: {e}") from None
     used: set[int] = set()
@@ -279,7 +281,8 @@ def _types(v: dict, sc: dict, source: str) -> list:
         if t["path"] is not None or idx is None:
             raise ScenarioError(f"{label(i, t)}: with [data], a type lists its demonstrations (demos = [0, 1]), not a path")
         if any(k != int(k) or k >= len(recorded) for k in idx):
-            raise ScenarioError(f"{label(i, t)} demos: expected indices 0..{len(recorded) - 1}, got {idx}")
+            shown = ", ".join(f"{k:g}" for k in idx)
+            raise ScenarioError(f"{label(i, t)} demos: expected indices 0..{len(recorded) - 1}, got [{shown}]")
         idx = [int(k) for k in idx]
         if used & set(idx) or len(set(idx)) != len(idx):
             raise ScenarioError(f"{label(i, t)} demos: a demonstration belongs to one type only, got {idx}")

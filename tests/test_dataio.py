@@ -237,6 +237,9 @@ BAD = {
     "npz lengths": ({"a.npz": _npz(t=T6[:5], x=X6)}, {}, r"a\.npz: t has 5 samples, x has 6"),
     "npz 2-d type": ({"a.npz": _npz(t=T6, x=X6, type=np.array(["a", "b"]))}, {}, r"a\.npz: type must be one string"),
     "npz truncated": ({"a.npz": _truncated_npz}, {}, r"a\.npz: not a readable \.npz file"),
+    "no positions": ({"a.csv": "t,type\n" + "".join(f"{0.1 * k:.1f},up\n" for k in range(6))}, {},
+                     r"a\.csv: no position columns"),
+    "npz no positions": ({"a.npz": _npz(t=T6, x=np.zeros((6, 0)))}, {}, r"a\.npz: no position columns"),
 }
 
 
@@ -314,6 +317,10 @@ def test_cli_fit_then_reproduce(fitted, demos, capsys):
     (["reproduce", "--model", "{csv}/1.csv", "--start", "0", "0"], "not a model file"),
     (["reproduce", "--model", "{model}", "--start", "0", "nan"], "start points contain NaN"),
     (["reproduce", "--model", "{model}", "--start", "0", "x"], "invalid float value: 'x'"),
+    (["fit", "--demos", "{csv}", "--out", "{dir}/m2.npz", "--seed", "-1"], "random_state must be None or an integer >= 0"),
+    (["fit", "--demos", "{csv}", "--out", "{dir}"], "cannot write \\(is a directory\\)"),
+    (["fit", "--demos", "{csv}", "--out", "{dir}/m3.npz", "--velocity-window", "-3"], "velocity window must be"),
+    (["fit", "--demos", "{csv}", "--out", "{dir}/m4.npz", "--dt", "0.12"], "time step 0.12 s is too coarse"),
 ])
 def test_cli_bad_input_is_one_line_and_exit_2(fitted, csv_dir, capsys, args, match):
     _, _, out = fitted
