@@ -30,18 +30,18 @@ import numpy as np
 
 
 def _import_pybullet():
-    """Import pybullet without its C-level "pybullet build time" banner on stdout, which
-    would otherwise interleave with our tables (once per worker process in `table`)."""
+    """Import pybullet without the "pybullet build time" banner its C code writes to stderr,
+    where only our one-line errors belong (it appeared once per worker in `table`)."""
     if "pybullet" in sys.modules:
         return sys.modules["pybullet"]
-    sys.stdout.flush()
-    saved = os.dup(1)
+    sys.stderr.flush()
+    saved = os.dup(2)
     try:
         with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
+            os.dup2(null.fileno(), 2)
             import pybullet
     finally:
-        os.dup2(saved, 1)
+        os.dup2(saved, 2)
         os.close(saved)
     return pybullet
 
