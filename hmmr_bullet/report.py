@@ -228,20 +228,12 @@ def run_table(cfg: TableConfig, workers: int = 1, progress: bool = True) -> Tabl
 
 
 # ------------------------------------------------------------------------- aggregation
-def _mean_std(values) -> tuple[float, float] | None:
-    v = np.asarray([x for x in values if x is not None and not (isinstance(x, float) and math.isnan(x))], float)
+def _mean_std(per_seed: dict[int, float]) -> tuple[float | None, float | None]:
+    """Mean and (sample) standard deviation over seeds; (None, None) without values."""
+    v = np.asarray(list(per_seed.values()), float)
     if v.size == 0:
-        return None
+        return None, None
     return float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else 0.0
-
-
-def _per_seed(rows: list[dict], key: str) -> list[float | None]:
-    """Per seed, the mean over start points of ``key`` (runs without a value left out)."""
-    out = []
-    for s in dict.fromkeys(r["seed"] for r in rows):
-        v = [r[key] for r in rows if r["seed"] == s and r[key] is not None]
-        out.append(float(np.mean(v)) if v else None)
-    return out
 
 
 COMPARISON_KEYS = ("m1", "m2", "m3", "decision_time", "completion", "overcommit")
@@ -262,8 +254,7 @@ def comparison(rows: list[dict], scenario: str, methods, hmms: int = 1) -> list[
                "switch_rate": float(np.mean([r["switched"] for r in rs])),
                "decided_rate": float(np.mean([r["decision_time"] is not None for r in rs]))}
         for k in COMPARISON_KEYS:
-            ms = _mean_std(_per_seed(rs, k))
-            row[f"{k}_mean"], row[f"{k}_std"] = ms if ms else (None, None)
+            row[f"{k}_mean"], row[f"{k}_std"] = _mean_std(seed_means(rs, scenario, m, k, hmms))
         out.append(row)
     return out
 
@@ -280,15 +271,16 @@ def success_by_start(rows: list[dict], sc: Scenario, methods) -> list[dict]:
     return out
 
 
-def table1(sim_rows: list[dict], methods) -> list[dict]:
-    """Baxter end-effector RMS per method: mean +- std over seeds of the mean over starts."""
+def table1_over_seeds(sim_rows: list[dict], scenario: str, methods) -> list[dict]:
+    """Baxter end-effector RMS per method: mean +- std over seeds of the mean over starts
+    (:func:`hmmr_bullet.sim.table1` is the same for one run)."""
     out = []
     for m in methods:
-        rs = [r for r in sim_rows if r["method"] == m]
+        rs = [r for r in sim_rows if r["scenario"] == scenario and r["method"] == m]
         if not rs:
             continue
-        rms = _mean_std(_per_seed(rs, "rms_expected_m"))
-        trk = _mean_std(_per_seed(rs, "rms_commanded_m"))
+        rms = _mean_std(seed_means(rs, scenario, m, "rms_expected_m"))
+        trk = _mean_std(seed_means(rs, scenario, m, "rms_commanded_m"))
         out.append({"method": m, "n_runs": len(rs), "rms_mean": rms[0], "rms_std": rms[1],
                     "tracking_mean": trk[0], "max_error_m": max(r["max_error_m"] for r in rs),
                     "ik_failures": sum(r["ik_failures"] for r in rs), "paper_m": PAPER_TABLE1_M.get(m)})
@@ -308,14 +300,16 @@ def sweep_summary(sweep_rows: list[dict], scenario: str, methods) -> list[dict]:
 
 
 def seed_means(rows: list[dict], scenario: str, method: str, key: str, hmms: int = 1) -> dict[int, float]:
-    """Per seed, the mean over start points of ``key`` for one scenario, method and variant.
+    """Per seed, the mean over start points of ``key`` for one scenario, method and variant
+    (runs without a value, e.g. a decision never reached, are left out; so is a seed with none).
 
     Runs of one seed share their demonstrations and fit, so they are not independent:
     paired tests below compare methods seed by seed (n = number of seeds), not run by run.
     """
     by: dict[int, list[float]] = {}
     for r in rows:
-        if r.get("scenario") == scenario and r["method"] == method and r.get("hmms", 1) == hmms:
+        if (r.get("scenario") == scenario and r["method"] == method and r.get("hmms", 1) == hmms
+                and r[key] is not None):
             by.setdefault(r["seed"], []).append(float(r[key]))
     return {s: float(np.mean(v)) for s, v in sorted(by.items())}
 

@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from .report import (PAPER_SWEEP_SCENARIO, PAPER_SWITCH_AT, PAPER_TABLE1_M, TableResult, comparison, holm,
-                     paired_test, seed_means, success_by_start, sweep_summary, table1, two_hmm_comparison)
+                     paired_test, seed_means, success_by_start, sweep_summary, table1_over_seeds,
+                     two_hmm_comparison)
 
 
 def _pm(mean, std, fmt=".3f") -> str:
@@ -249,7 +250,7 @@ def render_report(res: TableResult, out: Path) -> str:
         L.append(md_table(["technique", "paper (m)", "ours (m)", "tracking (m)", "max err (m)", "IK failures"], [
             [f"`{r['method']}`", _f(r["paper_m"], ".5f"), _pm(r["rms_mean"], r["rms_std"], ".5f"),
              _f(r["tracking_mean"], ".2e"), _f(r["max_error_m"], ".4f"), str(r["ik_failures"])]
-            for r in table1(res.sim, methods)]))
+            for r in table1_over_seeds(res.sim, cfg.sim_scenario, methods)]))
         L.append("")
 
     for name in res.sweep_types:
