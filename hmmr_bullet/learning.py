@@ -468,17 +468,16 @@ def _read_model_file(path: Path) -> tuple[dict[str, np.ndarray], dict]:
         raise ModelError(f"{path}: no such model file")
     if not path.is_file():
         raise ModelError(f"{path}: not a file")
-    unreadable = NUMPY_UNREADABLE
     try:
         z = np.load(path, allow_pickle=False)  # never unpickle: a model file is data
-    except unreadable as e:
+    except NUMPY_UNREADABLE as e:
         raise _not_npz(path, e) from None
     if isinstance(z, np.ndarray):
         raise ModelError(f"{path}: not a model file (an .npy array, not an .npz archive)")
     try:
         with z:
             arrays = {k: z[k] for k in z.files}
-    except unreadable as e:  # a damaged member: bad CRC, truncated data, object arrays
+    except NUMPY_UNREADABLE as e:  # a damaged member: bad CRC, truncated data, object arrays
         raise _not_npz(path, e) from None
     raw = arrays.pop("metadata", None)
     if raw is None or raw.shape != () or raw.dtype.kind != "U":
