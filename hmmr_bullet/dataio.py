@@ -50,7 +50,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import NUMPY_UNREADABLE, DataError, numpy_load_reason
-from .learning import MIN_LENGTH, savgol_velocity
+from .learning import MIN_LENGTH, check_time_step, savgol_velocity
 from .scenario import Demonstrations
 
 EXTENSIONS = (".csv", ".npy", ".npz")
@@ -102,23 +102,20 @@ def load_demonstrations(path: str | Path, *, dt: float | None = None, columns: S
     of step ``dt``, ``labels`` (n,) int indices into ``type_names``.
     """
     cols = _parse_columns(columns)
-    if dt is not None and (isinstance(dt, bool) or not isinstance(dt, (int, float, np.number))
-                           or not (np.isfinite(dt) and dt > 0)):
-        raise DataError(f"dt must be a positive number of seconds, got {dt!r}")
-    if isinstance(velocity_window, bool) or not isinstance(velocity_window, (int, np.integer)) or velocity_window < 0:
-        raise DataError(f"velocity_window must be an integer >= 0 (0: automatic), got {velocity_window!r}")
+    if dt is not None:
+        check_time_step(dt)
     records = [_read(f, cols) for f in demonstration_files(path)]
     for r in records:
         _check_samples(r)
     _check_consistent(records)
     labels, type_names = _labels(records)
     if resample:
-        step = float(dt) if dt is not None else float(np.median(np.concatenate([np.diff(r.t) for r in records])))
+        step = float(dt) if dt is not None else _median_step(records)
         positions = [_resample(r, step) for r in records]
     else:
         step = _uniform_step(records, dt)
         positions = [r.x for r in records]
-    velocities = [savgol_velocity(x, step, int(velocity_window)) for x in positions]
+    velocities = [savgol_velocity(x, step, velocity_window) for x in positions]  # checks the window
     return Demonstrations(positions, velocities, labels, type_names, step)
 
 
@@ -342,9 +339,13 @@ def _resample(r: _Record, dt: float) -> np.ndarray:
     return make_interp_spline(r.t, r.x, k=3, axis=0)(grid)
 
 
+def _median_step(records: list[_Record]) -> float:
+    return float(np.median(np.concatenate([np.diff(r.t) for r in records])))
+
+
 def _uniform_step(records: list[_Record], dt: float | None) -> float:
     """The common time step of already uniform files; an error naming the first odd row."""
-    step = float(dt) if dt is not None else float(np.median(np.concatenate([np.diff(r.t) for r in records])))
+    step = float(dt) if dt is not None else _median_step(records)
     for r in records:
         off = np.flatnonzero(np.abs(np.diff(r.t) - step) > UNIFORM_TOL * step)
         if off.size:

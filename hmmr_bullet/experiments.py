@@ -187,13 +187,16 @@ def sweep_switch_points(sc: Scenario, methods, seeds) -> list[dict]:
 
 
 def summarise_sweep(rows: list[dict], methods) -> list[dict]:
-    """Per method: median and quartiles of the switch point over seeds."""
+    """Per method: the switch point of each seed (``per_seed``, None: one type along the
+    line) and their median and quartiles over the seeds that split the line."""
     out = []
     for m in methods:
-        at = [r["switch_at"] for r in rows if r["method"] == m and r["switch_at"] is not None]
+        rs = [r for r in rows if r["method"] == m]
+        at = [r["switch_at"] for r in rs if r["switch_at"] is not None]
         q = np.percentile(at, [25, 50, 75]) if at else [None] * 3
-        out.append({"method": m, "median": q[1], "q25": q[0], "q75": q[2], "n_split": len(at),
-                    "clean": sum(r["n_changes"] == 1 for r in rows if r["method"] == m)})
+        out.append({"method": m, "per_seed": [r["switch_at"] for r in rs], "median": q[1], "q25": q[0],
+                    "q75": q[2], "n_split": len(at), "n_seeds": len(rs),
+                    "clean": sum(r["n_changes"] == 1 for r in rs)})
     return out
 
 

@@ -82,6 +82,12 @@ def _as_list(X, lengths, what: str) -> list[np.ndarray]:
     return [np.asarray(x) for x in X]
 
 
+def check_time_step(dt) -> None:
+    """A time step must be a positive, finite number of seconds (one-line DataError)."""
+    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.number)) or not (np.isfinite(dt) and dt > 0):
+        raise DataError(f"dt must be a positive number of seconds, got {dt!r}")
+
+
 def savgol_velocity(x: np.ndarray, dt: float, window: int = 0) -> np.ndarray:
     """Velocity of a ``(T, D)`` position record by a Savitzky-Golay differentiator.
 
@@ -104,8 +110,7 @@ def _prepare(X, dt, velocities, labels, lengths, window) -> _Features:
         raise DataError("positions: expected arrays of numbers, shape (T, D)") from None
     if not pos:
         raise DataError("no demonstrations given")
-    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.number)) or not (np.isfinite(dt) and dt > 0):
-        raise DataError(f"dt must be a positive number of seconds, got {dt!r}")
+    check_time_step(dt)
     D = pos[0].shape[1] if pos[0].ndim == 2 else -1
     for n, x in enumerate(pos):
         if x.ndim != 2 or x.shape[1] != D:

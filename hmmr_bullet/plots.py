@@ -26,49 +26,55 @@ def _save(fig, path: str | Path) -> Path:
     return atomic_write(path, buf.getvalue())
 
 
+def _time_axes(D: int, width: float):
+    """Positions (upper row) and velocities (lower row) over time, one column per
+    dimension, and a spatial view on the right: (fig, axes[2][D], spatial)."""
+    fig = plt.figure(figsize=(width, 7.0), layout="constrained")
+    grid = fig.add_gridspec(2, D + 1, width_ratios=[1.0] * D + [1.3])
+    axes = [[fig.add_subplot(grid[r, d]) for d in range(D)] for r in range(2)]
+    spatial = fig.add_subplot(grid[:, D], projection="3d" if D == 3 else None)
+    for d in range(D):
+        axes[0][d].set_title(f"position {'xyz'[d]}")
+        axes[1][d].set_title(f"velocity {'xyz'[d]}")
+        axes[1][d].set_xlabel("t (s)")
+    return fig, axes, spatial
+
+
+def _draw(axes, spatial, t, x, xdot, **style) -> None:
+    """One trajectory, ``x`` and ``xdot`` (T, D) at times ``t``, on every panel."""
+    label = style.pop("label", None)
+    for d in range(x.shape[1]):
+        axes[0][d].plot(t, x[:, d], label=label, **style)
+        axes[1][d].plot(t, xdot[:, d], **style)
+    spatial.plot(*x.T, **style)
+
+
+def _state_centres(axes, spatial, model, n_steps: int, tau: float, **style) -> None:
+    """HMM state centres (red), placed in time at their mean phase."""
+    D = model.n_dim_
+    t_state = model.phase_ * (n_steps - 1) * tau
+    _draw(axes, spatial, t_state, model.means_[:, :D], model.means_[:, D:], ls="none", marker="o", color="red",
+          ms=4, zorder=5, **style)
+
+
 def reproduce_figure(result, path: str | Path) -> Path:
     """Upper row positions, lower row velocities over time (one column per dimension), and a
     spatial view: demonstrations thin, reproductions thick, HMM state centres red dots."""
     sc, demos, model = result.scenario, result.demos, result.model
     D = sc.dim
-    fig = plt.figure(figsize=(4.2 * D + 5.0, 7.0), layout="constrained")
-    grid = fig.add_gridspec(2, D + 1, width_ratios=[1.0] * D + [1.3])
+    fig, axes, spatial = _time_axes(D, 4.2 * D + 5.0)
     t_demo = np.arange(sc.n_steps) * sc.tau
-    axes = [[fig.add_subplot(grid[r, d]) for d in range(D)] for r in range(2)]
-    spatial = fig.add_subplot(grid[:, D], projection="3d" if D == 3 else None)
-    names = "xyz"
     for x, v, lab in zip(demos.positions, demos.velocities, demos.labels):
-        c = TYPE_COLOURS[lab % len(TYPE_COLOURS)]
-        for d in range(D):
-            axes[0][d].plot(t_demo, x[:, d], color=c, lw=0.6, alpha=0.8)
-            axes[1][d].plot(t_demo, v[:, d], color=c, lw=0.6, alpha=0.8)
-        spatial.plot(*x.T, color=c, lw=0.6, alpha=0.8)
+        _draw(axes, spatial, t_demo, x, v, color=TYPE_COLOURS[lab % len(TYPE_COLOURS)], lw=0.6, alpha=0.8)
     for k in range(len(sc.types)):  # the expected (noise-free) trajectory of each type
         e = sc.expected(k)
-        label = "expected" if k == 0 else None
-        for d in range(D):
-            axes[0][d].plot(t_demo, e[:, d], color="k", lw=1.0, ls="--", label=label, zorder=4)
-            axes[1][d].plot(t_demo[1:-1], np.gradient(e, sc.tau, axis=0)[1:-1, d], color="k", lw=1.0, ls="--",
-                            zorder=4)
-        spatial.plot(*e.T, color="k", lw=1.0, ls="--", zorder=4)
-    t_state = model.phase_ * (sc.n_steps - 1) * sc.tau
-    for d in range(D):
-        axes[0][d].plot(t_state, model.means_[:, d], "o", color="red", ms=4, zorder=5)
-        axes[1][d].plot(t_state, model.means_[:, D + d], "o", color="red", ms=4, zorder=5)
-    spatial.plot(*model.means_[:, :D].T, "o", color="red", ms=4, zorder=5)
+        _draw(axes, spatial, t_demo[1:-1], e[1:-1], np.gradient(e, sc.tau, axis=0)[1:-1], color="k", lw=1.0,
+              ls="--", zorder=4, label="expected" if k == 0 else None)
+    _state_centres(axes, spatial, model, sc.n_steps, sc.tau)
     for method, roll in result.rollouts.items():
-        col = METHOD_COLOURS.get(method, "k")
         for n in range(len(sc.starts)):
-            ls = START_STYLES[n % len(START_STYLES)]
-            label = method if n == 0 else None
-            for d in range(D):
-                axes[0][d].plot(roll.t, roll.x[n, :, d], color=col, lw=2.0, ls=ls, label=label)
-                axes[1][d].plot(roll.t, roll.xdot[n, :, d], color=col, lw=2.0, ls=ls)
-            spatial.plot(*roll.x[n].T, color=col, lw=2.0, ls=ls)
-    for d in range(D):
-        axes[0][d].set_title(f"position {names[d]}")
-        axes[1][d].set_title(f"velocity {names[d]}")
-        axes[1][d].set_xlabel("t (s)")
+            _draw(axes, spatial, roll.t, roll.x[n], roll.xdot[n], color=METHOD_COLOURS.get(method, "k"), lw=2.0,
+                  ls=START_STYLES[n % len(START_STYLES)], label=method if n == 0 else None)
     axes[0][0].legend(fontsize=8, loc="best")
     starts = ", ".join(f"{s.name}: {START_STYLES[i % len(START_STYLES)]!s}" for i, s in enumerate(sc.starts)
                        if isinstance(START_STYLES[i % len(START_STYLES)], str))
@@ -230,24 +236,10 @@ def model_figure(model, rollouts: dict, path: str | Path, title: str = "") -> Pa
     """Reproductions of a saved model from one start (``reproduce --model``): positions and
     velocities over time, the path, and the HMM state centres (red)."""
     D = model.n_dim_
-    fig = plt.figure(figsize=(4.0 * D + 4.5, 6.5), layout="constrained")
-    grid = fig.add_gridspec(2, D + 1, width_ratios=[1.0] * D + [1.3])
-    axes = [[fig.add_subplot(grid[r, d]) for d in range(D)] for r in range(2)]
-    spatial = fig.add_subplot(grid[:, D], projection="3d" if D == 3 else None)
-    t_state = model.phase_ * (model.n_steps_ - 1) * model.dt_
-    for d in range(D):
-        axes[0][d].plot(t_state, model.means_[:, d], "o", color="red", ms=4, zorder=5)
-        axes[1][d].plot(t_state, model.means_[:, D + d], "o", color="red", ms=4, zorder=5)
-        axes[0][d].set_title(f"position {'xyz'[d]}")
-        axes[1][d].set_title(f"velocity {'xyz'[d]}")
-        axes[1][d].set_xlabel("t (s)")
-    spatial.plot(*model.means_[:, :D].T, "o", color="red", ms=4, zorder=5, label="state centres")
+    fig, axes, spatial = _time_axes(D, 4.0 * D + 4.5)
+    _state_centres(axes, spatial, model, model.n_steps_, model.dt_, label="state centres")
     for m, roll in rollouts.items():
-        c = METHOD_COLOURS.get(m, "k")
-        for d in range(D):
-            axes[0][d].plot(roll.t, roll.x[0, :, d], color=c, lw=2.0, label=m)
-            axes[1][d].plot(roll.t, roll.xdot[0, :, d], color=c, lw=2.0)
-        spatial.plot(*roll.x[0].T, color=c, lw=2.0)
+        _draw(axes, spatial, roll.t, roll.x[0], roll.xdot[0], color=METHOD_COLOURS.get(m, "k"), lw=2.0, label=m)
     first = next(iter(rollouts.values()))
     spatial.plot(*first.x[0, 0], "x", color="k", ms=8, mew=2, label="start")
     spatial.legend(fontsize=8)

@@ -22,7 +22,7 @@ import numpy as np
 from . import metrics
 from .errors import DataError, MissingExtraError
 from .experiments import (METHODS, evaluate, fit_acceleration_model, mean_demo_speed,
-                          reproduce, run_reproduce, switch_point)
+                          reproduce, run_reproduce, summarise_sweep, switch_point)
 from .results import atomic_write, provenance, write_csv, write_json
 from .scenario import Scenario, find_scenario, shipped_scenarios
 
@@ -288,15 +288,9 @@ def table1_over_seeds(sim_rows: list[dict], scenario: str, methods) -> list[dict
 
 
 def sweep_summary(sweep_rows: list[dict], scenario: str, methods) -> list[dict]:
-    out = []
-    for m in methods:
-        rs = [r for r in sweep_rows if r["scenario"] == scenario and r["method"] == m]
-        at = [r["switch_at"] for r in rs if r["switch_at"] is not None]
-        q = np.percentile(at, [25, 50, 75]) if at else [None] * 3
-        out.append({"method": m, "per_seed": [r["switch_at"] for r in rs], "median": q[1], "q25": q[0],
-                    "q75": q[2], "n_split": len(at), "n_seeds": len(rs),
-                    "clean": sum(r["n_changes"] == 1 for r in rs), "paper": PAPER_SWITCH_AT.get(m)})
-    return out
+    """:func:`~hmmr_bullet.experiments.summarise_sweep` for one scenario, with the paper's value."""
+    rows = [r for r in sweep_rows if r["scenario"] == scenario]
+    return [{**r, "paper": PAPER_SWITCH_AT.get(r["method"])} for r in summarise_sweep(rows, methods)]
 
 
 def seed_means(rows: list[dict], scenario: str, method: str, key: str, hmms: int = 1) -> dict[int, float]:
