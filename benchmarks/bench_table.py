@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 logging.getLogger("hmmlearn").setLevel(logging.ERROR)
 
-from hmmr_bullet.report import TableConfig, default_workers, run_table  # noqa: E402
+from hmmr_bullet.experiments.table import TableConfig, default_workers, run_table  # noqa: E402
 
 
 def main() -> None:

@@ -27,7 +27,7 @@ sys.path.insert(0, str(ROOT))
 logging.getLogger("hmmlearn").setLevel(logging.ERROR)
 
 from hmmr_bullet import METHODS, Scenario  # noqa: E402
-from hmmr_bullet.experiments import fit_scenario  # noqa: E402
+from hmmr_bullet.experiments.reproduce import fit_scenario  # noqa: E402
 
 
 def median_time(fn, repeats: int) -> float:
@@ -69,7 +69,7 @@ def main() -> None:
         for name, sc in scen.items():
             t = median_time(lambda: fit_scenario(sc, 0), reps)
             target = "<= 1 s" if name == "v_shape" else ""
-            line(f"fit {name} (K={sc.model['n_states']}, {sc.demo['per_type'] * len(sc.types)} demos)",
+            line(f"fit {name} (K={sc.model.n_states}, {sc.demonstration.per_type * len(sc.types)} demos)",
                  f"{t:.3f} s", target, t <= 1.0 if name == "v_shape" else None)
 
         sc = scen["s_shape"]
@@ -115,7 +115,7 @@ def main() -> None:
             line("IK solves per second (warm-started, along a path)", f"{r['solves_per_s']:.0f} /s", ">= 1,000",
                  r["solves_per_s"] >= 1000)
 
-    if not args.quick and (ROOT / "hmmr_bullet" / "sim.py").exists():
+    if not args.quick:
         with tempfile.TemporaryDirectory() as out:
             cmd = ["make", "-s", "-C", str(ROOT), "sim", "SCENARIO=s_shape", f"ARGS=--out {out}"]
             t = median_time(lambda: subprocess.run(cmd, check=True, capture_output=True), max(1, reps // 2))

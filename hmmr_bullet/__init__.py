@@ -1,20 +1,18 @@
 """hmmr_bullet: learn several kinds of trajectory from a few demonstrations and reproduce the
 right kind, chosen by where it starts (HMM + modified GMR, Calinon et al. 2010, GMM-GMR),
-then execute it on a simulated Baxter arm in PyBullet.
+then execute it on a simulated arm in PyBullet.
 
-The math core (scenario, learning, activation, rollout, metrics) imports neither PyBullet
-nor matplotlib.
+Layout (imports run one way: cli -> output -> experiments -> scenario/data -> core; robot
+beside core): ``core`` (model, activation rules, GMR, rollout, metrics; no PyBullet, no
+matplotlib), ``data``, ``scenario``, ``robot``, ``experiments``, ``output``, ``cli``.
 """
 
-from .activation import RULES
-from .dataio import load_demonstrations
+from ._version import __version__
+from .core import GMR, METHODS, RULES, FitReport, Rollout, TrajectoryModel, gaussian_condition, savgol_velocity
+from .data import Demonstrations, load_demonstrations
 from .errors import DataError, HmmrError, ModelError, ScenarioError
-from .learning import FitReport, TrajectoryModel, savgol_velocity
-from .rollout import GMR, Rollout, gaussian_condition
-from .scenario import Demonstrations, Scenario
+from .scenario import Scenario
 
-METHODS = tuple(RULES)
-__version__ = "0.1.0"
 __all__ = ["Scenario", "Demonstrations", "TrajectoryModel", "FitReport", "Rollout", "GMR", "RULES", "METHODS",
            "gaussian_condition", "savgol_velocity", "load_demonstrations", "HmmrError", "ScenarioError", "DataError",
-           "ModelError"]
+           "ModelError", "__version__"]

@@ -34,3 +34,7 @@ class MissingExtraError(ScenarioError):
 
 class OutputError(HmmrError):
     """A result file cannot be written (a directory in the way, no permission, disk full)."""
+
+
+class RobotError(HmmrError):
+    """The robot model or a robot command is unusable; the message is one line naming the file/value."""

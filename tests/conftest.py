@@ -3,6 +3,8 @@ from pathlib import Path
 
 import pytest
 
+from hmmr_bullet.experiments.table import TableConfig
+
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "scenarios"
 
@@ -13,3 +15,23 @@ logging.getLogger("hmmlearn").setLevel(logging.ERROR)
 @pytest.fixture(scope="session")
 def scenario_dir() -> Path:
     return SCENARIOS
+
+
+#: the small table every table test shares (the `tables` fixture)
+SMALL_TABLE = TableConfig(scenarios=("v_shape", "s_shape", "m_shape"), seeds=(0, 1), grid=7, sweep_step=0.25,
+                          sim="kinematic")
+
+
+@pytest.fixture(scope="session")
+def tables(tmp_path_factory):
+    """The small table with 1 worker (with figures) and with 2 worker processes (without),
+    computed once per session: ``{workers: (TableResult, output folder)}``."""
+    from hmmr_bullet.experiments.table import run_table
+    from hmmr_bullet.output.report_set import write_table
+
+    out = {}
+    for workers in (1, 2):
+        d = tmp_path_factory.mktemp(f"table{workers}")
+        res = run_table(SMALL_TABLE, workers=workers, progress=False)
+        out[workers] = (res, write_table(res, d, figures=workers == 1)[0].parent)
+    return out

@@ -1,0 +1,101 @@
+"""The argument parser of ``hmmr-bullet``: every command and flag."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..core.activation import methods as registered_methods
+from . import commands
+
+EXIT_BAD_INPUT = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """Argument errors as one line (not the usage block) and exit code 2."""
+
+    def error(self, message: str):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    methods = registered_methods()
+    p = _Parser(prog="hmmr-bullet", description=(
+        "Learn several kinds of trajectory from a few demonstrations (one Gaussian HMM on "
+        "[position, velocity]) and reproduce the right kind from its start point with "
+        "GMM-GMR, Calinon et al. 2010, HMMR (the paper) and variants; execute on a simulated Baxter."))
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
+
+    def common(sp, scenario_optional: bool = False):
+        sp.add_argument("scenario", nargs="?" if scenario_optional else None,
+                        help="scenario name (s_shape, m_shape, v_shape, ...) or path to a .toml file"
+                        + (" (or --model instead)" if scenario_optional else ""))
+        sp.add_argument("--method", action="append", choices=methods, metavar="METHOD",
+                        help=f"reproduction method, repeatable (default: all of {', '.join(methods)})")
+        sp.add_argument("--seed", type=int, default=None, help="seed for demonstrations and EM (default: the scenario's)")
+        sp.add_argument("--out", default=None, help="output directory (default: results/<scenario>)")
+
+    r = sub.add_parser("reproduce", help="fit the HMM and reproduce from each start point with each method",
+                       description="Writes reproduce.csv, reproduce.json and reproduce.png. With --model FILE "
+                                   "(from `hmmr-bullet fit`) instead of a scenario: reproduce from --start "
+                                   "and write trajectory.csv (default directory results/model).")
+    common(r, scenario_optional=True)
+    r.add_argument("--model", default=None, metavar="FILE", help="a model saved by `hmmr-bullet fit` (.npz)")
+    r.add_argument("--start", nargs="+", type=float, default=None, metavar="X",
+                   help="with --model: the start point, one number per coordinate (X Y [Z])")
+    r.add_argument("--steps", type=int, default=None, metavar="N",
+                   help="with --model: number of steps (default: the median demonstration length)")
+    r.set_defaults(func=commands.cmd_reproduce)
+    f = sub.add_parser("fit", help="fit the HMM on your own demonstrations (CSV/NPY/NPZ files) and save it",
+                       description="Reads one demonstration per file (a file or a folder of .csv/.npy/.npz; "
+                                   "see hmmr_bullet.dataio), fits the HMM and writes the model (.npz).")
+    f.add_argument("--demos", required=True, metavar="PATH", help="a demonstration file or a folder of them")
+    f.add_argument("--out", required=True, metavar="FILE", help="where to write the model, e.g. model.npz")
+    f.add_argument("--n-states", type=int, default=10, metavar="K", help="number of HMM states (default 10)")
+    f.add_argument("--seed", type=int, default=0, help="seed of the k-means initialisation and EM (default 0)")
+    f.add_argument("--dt", type=float, default=None,
+                   help="time step (s) to resample to (default: the median step over all files)")
+    f.add_argument("--columns", default=None, metavar="x,y",
+                   help="position columns by name, comma-separated (default: all but t and type)")
+    f.add_argument("--velocity-window", type=int, default=0, metavar="N",
+                   help="Savitzky-Golay window in samples for the velocities (default 0: about T/10)")
+    f.add_argument("--no-resample", action="store_true",
+                   help="use the samples as they are (their time steps must be uniform)")
+    f.set_defaults(func=commands.cmd_fit)
+    c = sub.add_parser("compare", help="reproduce over several seeds and summarise rates per start and method",
+                       description="Writes compare.csv (every seed), compare_summary.csv and compare.json.")
+    common(c)
+    c.add_argument("--seeds", type=int, default=10, help="number of seeds, starting at --seed (default 10)")
+    c.set_defaults(func=commands.cmd_compare)
+    w = sub.add_parser("sweep", help="sweep start points along the scenario's [sweep] line; where does the type change?",
+                       description="Writes sweep.csv (every seed and method) and sweep.json (with the summary).")
+    common(w)
+    w.add_argument("--seeds", type=int, default=10, help="number of seeds, starting at --seed (default 10)")
+    w.set_defaults(func=commands.cmd_sweep)
+    s = sub.add_parser("sim", help="reproduce, then execute each path on the simulated Baxter arm",
+                       description="Writes sim.csv, sim.json and sim.png (plus reproduce.* of the same run).")
+    common(s)
+    s.add_argument("--gui", action="store_true", help="open the PyBullet window (needs a display)")
+    s.add_argument("--video", default=None, metavar="FILE", help="record the run to FILE.gif or FILE.mp4 (TinyRenderer)")
+    s.add_argument("--kinematic", action="store_true", help="reset joints to the IK answer instead of simulating physics")
+    s.set_defaults(func=commands.cmd_sim)
+    t = sub.add_parser("table", help="every scenario x method over seeds: results/REPORT.md, CSVs and figures",
+                       description="Runs the paper's experiments (comparison tables, Baxter Table 1, the V "
+                                   "switch point, the crossing failure, overcommitting, m-shape with two HMMs, "
+                                   "decision maps) and writes REPORT.md with CSV beside it and figures/.")
+    t.add_argument("--scenario", action="append", metavar="NAME",
+                   help="scenario name or .toml path, repeatable (default: every shipped scenario)")
+    t.add_argument("--method", action="append", choices=methods, metavar="METHOD",
+                   help=f"reproduction method, repeatable (default: all of {', '.join(methods)})")
+    t.add_argument("--seeds", type=int, default=10, help="number of seeds (default 10)")
+    t.add_argument("--seed", type=int, default=None, help="first seed (default 0)")
+    t.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
+    t.add_argument("--grid", type=int, default=41, help="decision-map starts per axis; 0: no maps (default 41)")
+    t.add_argument("--sweep-step", type=float, default=None, help="step of the [sweep] lines (default: the scenario's)")
+    t.add_argument("--sim", choices=("physics", "kinematic", "off"), default="physics",
+                   help="how the S-shape runs on Baxter for Table 1 (default physics)")
+    t.add_argument("--out", default=None, help="output directory (default: results)")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.set_defaults(func=commands.cmd_table)
+    ls = sub.add_parser("list", help="list the shipped scenarios")
+    ls.set_defaults(func=commands.cmd_list)
+    return p

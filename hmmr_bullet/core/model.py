@@ -1,0 +1,483 @@
+"""The estimator: one Gaussian HMM on ``[position, velocity]`` fitted with hmmlearn.
+
+:class:`TrajectoryModel` follows hmmlearn / scikit-learn: hyper-parameters in ``__init__``,
+``fit`` returns ``self``, learned attributes end in ``_``. What we add around hmmlearn's EM
+(docs/algorithm.md section 2):
+
+* features are z-scored before EM and the parameters mapped back afterwards;
+* our own initialisation: k-means on features plus a phase feature, states ordered by mean
+  phase, transitions and start probabilities counted from the k-means label sequences
+  (hmmlearn's left-right/k-means init can fail with non-PD covariances);
+* a diagonal covariance prior ``lam * I`` with ``covars_weight = 2D + 2``, because
+  hmmlearn's ``min_covar`` only acts at initialisation and a rarely visited state would
+  otherwise collapse to a singular covariance;
+* pruning of states whose occupancy is below ``prune_threshold / K``;
+* BLAS/OpenMP threads limited to one inside the fit: multithreaded OpenBLAS made this
+  small-matrix EM 12x slower on a 2-core machine;
+* an honest fit report (hmmlearn's ``monitor_.converged`` is True whenever ``n_iter`` is hit).
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+from hmmlearn.hmm import GaussianHMM
+from sklearn.cluster import KMeans
+
+from .._version import __version__
+from ..errors import DataError, ModelError
+from .gmr import GMR, KP_MAX_DEFAULT, KP_MIN_DEFAULT
+from .model_file import check_saved_arrays, read_model_file, write_model_file
+from .rollout import Rollout, rollout
+from .threads import one_blas_thread
+from .velocity import MIN_LENGTH, check_time_step, savgol_velocity
+HYPER_PARAMETERS = ("n_states", "n_iter", "tol", "covars_prior", "prune_threshold", "phase_weight",
+                    "velocity_window", "random_state")
+
+
+@dataclass
+class FitReport:
+    """What EM did: iterations, log-likelihood per sample (original units), convergence."""
+
+    n_iter: int
+    max_iter: int
+    converged: bool
+    stopped: str  # "converged", "reached n_iter" or "likelihood decreased"
+    log_likelihood: float
+    history: list[float]
+    n_states_fitted: int
+    n_states_kept: int
+    pruned: list[int]
+    fit_time: float
+    velocities: str  # "given" or "savgol(window=..)"
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+@dataclass
+class _Features:
+    X: np.ndarray  # (n_samples, 2D)
+    lengths: np.ndarray
+    phase: np.ndarray  # (n_samples,) normalised time in [0, 1] within its demonstration
+    labels: np.ndarray | None  # (n_samples,) type index per sample
+    velocities: str
+
+
+def _as_list(X, lengths, what: str) -> list[np.ndarray]:
+    if isinstance(X, np.ndarray) and X.ndim == 2 and lengths is not None:
+        lengths = np.asarray(lengths, int)
+        if np.any(lengths <= 0):
+            raise DataError(f"{what}: lengths must be positive, got {lengths.tolist()}")
+        if lengths.sum() != len(X):
+            raise DataError(f"{what}: lengths sum to {lengths.sum()}, but there are {len(X)} samples")
+        return np.split(X, np.cumsum(lengths)[:-1])
+    if isinstance(X, np.ndarray) and X.ndim == 2:
+        return [X]
+    if isinstance(X, np.ndarray) and X.ndim == 3:
+        return list(X)
+    return [np.asarray(x) for x in X]
+
+
+def _prepare(X, dt, velocities, labels, lengths, window) -> _Features:
+    listed = _as_list(X, lengths, "positions")
+    try:
+        pos = [np.asarray(x, dtype=float) for x in listed]
+    except (TypeError, ValueError):
+        raise DataError("positions: expected arrays of numbers, shape (T, D)") from None
+    if not pos:
+        raise DataError("no demonstrations given")
+    check_time_step(dt)
+    D = pos[0].shape[1] if pos[0].ndim == 2 else -1
+    for n, x in enumerate(pos):
+        if x.ndim != 2 or x.shape[1] != D:
+            raise DataError(f"demonstration {n}: expected shape (T, {D}), got {x.shape}")
+        if len(x) < MIN_LENGTH:
+            raise DataError(f"demonstration {n}: {len(x)} samples, at least {MIN_LENGTH} needed")
+        if not np.all(np.isfinite(x)):
+            raise DataError(f"demonstration {n}: positions contain NaN or inf")
+    if velocities is None:
+        vel = [savgol_velocity(x, dt, window) for x in pos]
+        how = f"savgol(window={window or 'auto'})"
+    else:
+        listed = _as_list(velocities, lengths, "velocities")
+        try:
+            vel = [np.asarray(v, dtype=float) for v in listed]
+        except (TypeError, ValueError):
+            raise DataError("velocities: expected arrays of numbers, shape (T, D)") from None
+        if len(vel) != len(pos):
+            raise DataError(f"{len(vel)} velocity arrays for {len(pos)} demonstrations")
+        for n, (x, v) in enumerate(zip(pos, vel)):
+            if v.shape != x.shape:
+                raise DataError(f"demonstration {n}: velocities have shape {v.shape}, positions {x.shape}")
+            if not np.all(np.isfinite(v)):
+                raise DataError(f"demonstration {n}: velocities contain NaN or inf")
+        how = "given"
+    lens = np.array([len(x) for x in pos])
+    phase = np.concatenate([np.linspace(0.0, 1.0, n) for n in lens])
+    lab = None
+    if labels is not None:
+        labels = np.asarray(labels)
+        if labels.shape != (len(pos),) or not np.issubdtype(labels.dtype, np.integer) or labels.min() < 0:
+            raise DataError(f"labels: expected one integer >= 0 per demonstration ({len(pos)}), got {labels.tolist()}")
+        lab = np.repeat(labels, lens)
+    X = np.vstack([np.hstack([x, v]) for x, v in zip(pos, vel)]).astype(float)
+    return _Features(X, lens, phase, lab, how)
+
+
+def _gaussian_hmm(**kwargs):
+    """hmmlearn's ``GaussianHMM`` with the full-covariance emission density computed for
+    all states in one batched solve (hmmlearn loops over states with scipy calls, which is
+    most of the EM time for these small models). Same numbers, same errors."""
+    class _BatchedGaussianHMM(GaussianHMM):
+        def _compute_log_likelihood(self, X):
+            if self.covariance_type != "full":  # pragma: no cover - we only fit full
+                return super()._compute_log_likelihood(X)
+            try:
+                L = np.linalg.cholesky(self._covars_)
+            except np.linalg.LinAlgError:  # as hmmlearn does: retry with min_covar added once
+                try:
+                    L = np.linalg.cholesky(self._covars_ + self.min_covar * np.eye(X.shape[1]))
+                except np.linalg.LinAlgError:
+                    raise ValueError("'covars' must be symmetric, positive-definite") from None
+            diff = (X[None, :, :] - self.means_[:, None, :]).transpose(0, 2, 1)  # (K, F, n)
+            z = np.linalg.solve(L, diff)
+            logdet = 2.0 * np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1)
+            F = X.shape[1]
+            return -0.5 * (F * np.log(2 * np.pi) + logdet[None, :] + np.square(z).sum(1).T)
+
+    return _BatchedGaussianHMM(**kwargs)
+
+
+def _kmeans_init(Z: np.ndarray, phase: np.ndarray, lengths: np.ndarray, K: int, lam: float,
+                 phase_weight: float, seed: int | None):
+    """Means, covariances, start and transition probabilities from k-means label sequences."""
+    pz = (phase - phase.mean()) / (phase.std() + 1e-12) * phase_weight
+    km = KMeans(n_clusters=K, n_init=4, random_state=seed).fit(np.column_stack([Z, pz]))
+    lab = km.labels_
+    order = np.argsort([phase[lab == k].mean() if np.any(lab == k) else 2.0 for k in range(K)])
+    rank = np.empty(K, int)
+    rank[order] = np.arange(K)  # relabel so that states are ordered by mean phase
+    lab = rank[lab]
+    F = Z.shape[1]
+    means = np.zeros((K, F))
+    covars = np.zeros((K, F, F))
+    for k in range(K):
+        pts = Z[lab == k]
+        means[k] = pts.mean(0) if len(pts) else Z.mean(0)
+        c = np.cov(pts.T) if len(pts) > 1 else np.eye(F)
+        covars[k] = c + lam * np.eye(F)
+    starts = np.cumsum(lengths) - lengths
+    counts = np.full((K, K), 1e-3)
+    first = np.full(K, 1e-3)
+    for s, n in zip(starts, lengths):
+        seq = lab[s:s + n]
+        first[seq[0]] += 1
+        np.add.at(counts, (seq[:-1], seq[1:]), 1.0)
+    return means, covars, first / first.sum(), counts / counts.sum(1, keepdims=True)
+
+
+class TrajectoryModel:
+    """An HMM over ``[x, xdot]`` that reproduces trajectories from a start point.
+
+    Parameters
+    ----------
+    n_states : int
+        Number of HMM states K before pruning.
+    n_iter, tol : int, float
+        EM iterations at most, and the log-likelihood gain that stops it.
+    covars_prior : float
+        ``lam`` of the covariance prior ``lam * I`` in standardised units.
+    prune_threshold : float
+        States whose occupancy is below ``prune_threshold / K`` are dropped after EM.
+    phase_weight : float
+        Weight of the phase feature in the k-means initialisation.
+    velocity_window : int
+        Savitzky-Golay window (samples) when velocities are estimated; 0 is about T/10.
+    random_state : int, optional
+        Seed of k-means and EM.
+
+    Attributes
+    ----------
+    means_ : ndarray, shape (K, 2D)
+    covars_ : ndarray, shape (K, 2D, 2D)
+    startprob_ : ndarray, shape (K,)
+    transmat_ : ndarray, shape (K, K)
+    weights_ : ndarray, shape (K,)
+        Occupancy share of each state.
+    phase_ : ndarray, shape (K,)
+        Mean normalised time of each state.
+    state_types_ : ndarray, shape (K, n_types), or None
+        Share of each state's occupancy per type (if ``labels`` were given to ``fit``).
+    fit_report_ : FitReport
+    hmm_ : hmmlearn.hmm.GaussianHMM
+        The pruned HMM in standardised units.
+    dt_ : float
+        Time step of the demonstrations (s).
+    n_steps_ : int
+        Median demonstration length, the default reproduction length.
+
+    Positions and velocities are in the user's units. :meth:`save` / :meth:`load` keep a
+    fitted model in an ``.npz`` (:mod:`hmmr_bullet.core.model_file`).
+    """
+
+    def __init__(self, n_states: int = 10, *, n_iter: int = 100, tol: float = 1e-2,
+                 covars_prior: float = 1e-3, prune_threshold: float = 1e-3, phase_weight: float = 1.0,
+                 velocity_window: int = 0, random_state: int | None = None):
+        self.n_states = n_states
+        self.n_iter = n_iter
+        self.tol = tol
+        self.covars_prior = covars_prior
+        self.prune_threshold = prune_threshold
+        self.phase_weight = phase_weight
+        self.velocity_window = velocity_window
+        self.random_state = random_state
+
+    # ------------------------------------------------------------------ fit
+    def fit(self, X: Sequence[np.ndarray] | np.ndarray, dt: float, *, velocities=None,
+            labels: Sequence[int] | None = None, lengths: Sequence[int] | None = None) -> "TrajectoryModel":
+        """Fit on demonstrations.
+
+        ``X``: a list of ``(T_n, D)`` position arrays (or one ``(sum T_n, D)`` array with
+        ``lengths``, hmmlearn style). ``velocities``: matching ``(T_n, D)`` arrays used as
+        they are; if omitted they are estimated from the positions with a Savitzky-Golay
+        differentiator (:func:`savgol_velocity`). ``labels``: the type index of each
+        demonstration, used only to map states to types for the mode metrics.
+        """
+        K = self.n_states
+        if isinstance(K, bool) or not isinstance(K, (int, np.integer)) or K < 1:
+            raise ModelError(f"n_states must be an integer >= 1, got {self.n_states!r}")
+        K = int(K)
+        rs = self.random_state
+        if rs is not None and (isinstance(rs, bool) or not isinstance(rs, (int, np.integer)) or rs < 0):
+            raise ModelError(f"random_state must be None or an integer >= 0, got {rs!r}")
+        feats = _prepare(X, dt, velocities, labels, lengths, self.velocity_window)
+        n, F = feats.X.shape
+        D = F // 2
+        if n < 2 * K:
+            raise DataError(f"{n} samples in all for {K} states: give at least {2 * K}")
+        t0 = time.perf_counter()
+        mean = feats.X.mean(0)
+        std = feats.X.std(0)
+        # a (numerically) constant feature is left unscaled: dividing by a rounding-level std
+        # would blow its noise up to unit variance and make the mapped-back covariance singular
+        std[std <= 1e-9 * np.maximum(1.0, np.abs(mean))] = 1.0
+        Z = (feats.X - mean) / std
+        lam = self.covars_prior
+        with one_blas_thread(user_api=None), warnings.catch_warnings():
+            # KMeans' memory-leak warning on some platforms is about threads we just limited.
+            warnings.simplefilter("ignore", UserWarning)
+            means, covars, start, trans = _kmeans_init(Z, feats.phase, feats.lengths, K, lam,
+                                                       self.phase_weight, self.random_state)
+            hmm = _gaussian_hmm(n_components=K, covariance_type="full", n_iter=self.n_iter, tol=self.tol,
+                              random_state=self.random_state, init_params="", params="stmc",
+                              covars_prior=np.broadcast_to(lam * np.eye(F), (K, F, F)).copy(),
+                              covars_weight=2 * D + 2,
+                              # a negligible pull to the initial means keeps a state that
+                              # EM empties finite (0/0 otherwise), so it can be pruned
+                              means_prior=means, means_weight=1e-6)
+            hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = start, trans, means, covars
+            try:
+                hmm.fit(Z, feats.lengths)
+                dead = hmm.transmat_.sum(1) == 0  # never left, never visited: make it stay put
+                if dead.any():
+                    hmm.transmat_ = np.where(dead[:, None], np.eye(K), hmm.transmat_)
+                post = hmm.predict_proba(Z, feats.lengths)
+            except (ValueError, np.linalg.LinAlgError) as e:
+                raise ModelError(f"HMM fit failed ({str(e).splitlines()[0]}); "
+                                 f"try a larger covars_prior or fewer states") from None
+        hist = [float(h) for h in hmm.monitor_.history]
+        # hmmlearn stops when the gain is below tol, a drop included; a drop larger than tol
+        # is not convergence, and hitting n_iter is not either
+        delta = hist[-1] - hist[-2] if len(hist) >= 2 else np.inf
+        converged = bool(abs(delta) < self.tol)
+        stopped = ("converged" if converged else "likelihood decreased" if delta < 0
+                   else "reached n_iter")
+        occupancy = post.sum(0) / n
+        keep = occupancy >= self.prune_threshold / K
+        if not keep.any():
+            raise ModelError("every state has near-zero occupancy; the data may be degenerate")
+        self._set_params(hmm, keep, occupancy, post, feats, mean, std)
+        self.dt_ = float(dt)
+        self.n_steps_ = int(np.median(feats.lengths))  # the default reproduction length
+        log_jac = np.log(std).sum()  # per sample, for the likelihood in original units
+        with one_blas_thread():
+            ll = float(self.hmm_.score(Z, feats.lengths)) / n - log_jac
+        self.fit_report_ = FitReport(
+            n_iter=len(hist), max_iter=self.n_iter, converged=converged, stopped=stopped, log_likelihood=ll,
+            history=[h / n - log_jac for h in hist], n_states_fitted=K, n_states_kept=int(keep.sum()),
+            pruned=[int(i) for i in np.flatnonzero(~keep)], fit_time=time.perf_counter() - t0,
+            velocities=feats.velocities)
+        return self
+
+    def _set_params(self, hmm, keep, occupancy, post, feats, mean, std) -> None:
+        idx = np.flatnonzero(keep)
+        K = idx.size
+        start = hmm.startprob_[idx]
+        start = start / start.sum() if start.sum() > 0 else np.full(K, 1.0 / K)
+        trans = hmm.transmat_[np.ix_(idx, idx)]
+        rows = trans.sum(1)
+        trans[rows == 0] = np.eye(K)[rows == 0]  # a state that only led to pruned ones stays put
+        trans = trans / trans.sum(1, keepdims=True)
+        self._set_hmm(start, trans, hmm.means_[idx], hmm.covars_[idx], mean, std)
+        w = occupancy[idx]
+        self.weights_ = w / w.sum()
+        p = post[:, idx]
+        self.phase_ = (p * feats.phase[:, None]).sum(0) / p.sum(0)
+        self.state_types_ = None
+        if feats.labels is not None:
+            onehot = np.eye(feats.labels.max() + 1)[feats.labels]
+            st = p.T @ onehot
+            self.state_types_ = st / st.sum(1, keepdims=True)
+        self.n_dim_ = feats.X.shape[1] // 2
+
+    def _set_hmm(self, start: np.ndarray, trans: np.ndarray, means_z: np.ndarray, covars_z: np.ndarray,
+                 mean: np.ndarray, std: np.ndarray, advice: str = "raise covars_prior or reduce n_states") -> None:
+        """``means_``/``covars_`` (user units), ``startprob_``, ``transmat_``, ``hmm_`` and the
+        scaler from the standardised parameters: (K,), (K, K), (K, 2D), (K, 2D, 2D), (2D,), (2D,).
+        Shared by :meth:`fit` and :meth:`load`, so a loaded model computes the same bits."""
+        self.means_ = means_z * std + mean
+        self.covars_ = covars_z * np.outer(std, std)
+        for k, c in enumerate(self.covars_):
+            ev = np.linalg.eigvalsh(c)
+            if not np.all(np.isfinite(ev)) or ev[0] <= 0:
+                raise ModelError(f"state {k}: degenerate covariance (smallest eigenvalue {ev[0]:.3g}); {advice}")
+        self.startprob_, self.transmat_ = start, trans
+        pruned = GaussianHMM(n_components=len(start), covariance_type="full", init_params="", params="")
+        pruned.startprob_, pruned.transmat_, pruned.means_, pruned.covars_ = start, trans, means_z, covars_z
+        pruned.n_features = means_z.shape[1]
+        self.hmm_ = pruned
+        self._scaler = (mean, std)
+        self._regression: tuple | None = None  # GMR matrices, built on first use (regression())
+
+    # ------------------------------------------------------------------ use
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "means_"):
+            raise ModelError("this TrajectoryModel is not fitted yet; call fit() first")
+
+    def score(self, X: np.ndarray, lengths: Sequence[int] | None = None) -> float:
+        """Log-likelihood of ``[x, xdot]`` samples ``(n_samples, 2D)`` (original units)."""
+        self._check_fitted()
+        mean, std = self._scaler
+        X = np.asarray(X, float)
+        with one_blas_thread():
+            return float(self.hmm_.score((X - mean) / std, lengths)) - len(X) * np.log(std).sum()
+
+    def predict(self, X: np.ndarray, lengths: Sequence[int] | None = None) -> np.ndarray:
+        """Most likely state sequence (Viterbi) of ``[x, xdot]`` samples ``(n_samples, 2D)``."""
+        self._check_fitted()
+        mean, std = self._scaler
+        with one_blas_thread():
+            return self.hmm_.predict((np.asarray(X, float) - mean) / std, lengths)
+
+    @property
+    def n_states_(self) -> int:
+        self._check_fitted()
+        return len(self.weights_)
+
+    def regression(self, kp_min: float = KP_MIN_DEFAULT, kp_max: float = KP_MAX_DEFAULT) -> GMR:
+        """The regression matrices of the fitted states for these stiffness bounds
+        (:class:`~hmmr_bullet.core.gmr.GMR`), built once and cached."""
+        self._check_fitted()
+        key = (kp_min, kp_max)
+        if self._regression is None or self._regression[0] != key:
+            self._regression = (key, GMR.from_params(self.means_, self.covars_, kp_min, kp_max))
+        return self._regression[1]
+
+    def reproduce(self, start: np.ndarray, method: str = "hmmr", n_steps: int | None = None, *,
+                  tau: float | None = None, **options) -> Rollout:
+        """Reproduce from start point(s).
+
+        Parameters
+        ----------
+        start : array_like, shape (D,) or (N, D)
+            Start point(s), in the demonstrations' units.
+        method : str
+            An activation rule of :data:`hmmr_bullet.core.activation.RULES`.
+        n_steps : int, optional
+            Number of steps (default: the median demonstration length).
+        tau : float, optional
+            Time step in seconds (default: the demonstrations' ``dt``).
+        **options
+            Passed to :func:`hmmr_bullet.core.rollout.rollout` (gains, ``position_given``,
+            ``bcf_gamma``, ``acceleration_model``, ``record_h``).
+
+        Returns
+        -------
+        Rollout
+        """
+        self._check_fitted()
+        return rollout(self, start, method=method, n_steps=self.n_steps_ if n_steps is None else n_steps,
+                       tau=self.dt_ if tau is None else tau, **options)
+
+    # ------------------------------------------------------------------ persistence
+    def save(self, path: str | Path) -> Path:
+        """Write the fitted model to ``path`` (an ``.npz``, atomically; no suffix is added).
+
+        Arrays: ``means_``, ``covars_``, ``startprob_``, ``transmat_``, ``weights_``, ``phase_``,
+        ``state_types_`` (if fitted with labels), ``hmm_means``/``hmm_covars`` (the same
+        parameters in standardised units, which ``predict``/``score`` use), ``scaler_mean``/
+        ``scaler_std`` (2D,); ``metadata``: a JSON string (format, version, hyper-parameters,
+        ``dt``, ``n_steps``, ``n_dim``, ``fit_report``, package version).
+        """
+        self._check_fitted()
+        mean, std = self._scaler
+        arrays = {"means_": self.means_, "covars_": self.covars_, "startprob_": self.startprob_,
+                  "transmat_": self.transmat_, "weights_": self.weights_, "phase_": self.phase_,
+                  "hmm_means": self.hmm_.means_, "hmm_covars": self.hmm_.covars_,
+                  "scaler_mean": mean, "scaler_std": std}
+        if self.state_types_ is not None:
+            arrays["state_types_"] = self.state_types_
+        meta = {"package_version": __version__,
+                "params": {k: getattr(self, k) for k in HYPER_PARAMETERS}, "dt": self.dt_,
+                "n_steps": self.n_steps_, "n_dim": self.n_dim_, "fit_report": self.fit_report_.as_dict()}
+        return write_model_file(path, arrays, meta)
+
+    @classmethod
+    def load(cls, path: str | Path) -> TrajectoryModel:
+        """Read a model written by :meth:`save`; it predicts and reproduces bit for bit as the
+        saved one. Every problem with the file is one :class:`ModelError` line naming it."""
+        path = Path(path)
+        arrays, meta = read_model_file(path)
+        try:
+            return cls._from_saved(arrays, meta)
+        except ModelError as e:
+            raise ModelError(f"{path}: {e}") from None
+
+    @classmethod
+    def _from_saved(cls, a: dict[str, np.ndarray], meta: dict) -> TrajectoryModel:
+        params = meta.get("params")
+        if not isinstance(params, dict) or set(params) != set(HYPER_PARAMETERS):
+            raise ModelError(f"metadata 'params' must hold {', '.join(HYPER_PARAMETERS)}")
+        report = meta.get("fit_report")
+        if not isinstance(report, dict) or set(report) != {f.name for f in fields(FitReport)}:
+            raise ModelError("metadata 'fit_report' is missing or incomplete")
+        D = meta.get("n_dim")
+        if isinstance(D, bool) or not isinstance(D, int) or D < 1:
+            raise ModelError(f"metadata 'n_dim' must be an integer >= 1, got {D!r}")
+        check_saved_arrays(a, D)
+        dt, n_steps = meta.get("dt"), meta.get("n_steps")
+        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (np.isfinite(dt) and dt > 0):
+            raise ModelError(f"metadata 'dt' must be a positive number, got {dt!r}")
+        if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
+            raise ModelError(f"metadata 'n_steps' must be an integer >= 1, got {n_steps!r}")
+        model = cls(**params)
+        model._set_hmm(a["startprob_"], a["transmat_"], a["hmm_means"], a["hmm_covars"],
+                       a["scaler_mean"], a["scaler_std"], advice="the file is damaged")
+        # the user-unit copies are for readers of the file; they must be what the
+        # standardised parameters give, or the file was edited inconsistently
+        for key, rebuilt in (("means_", model.means_), ("covars_", model.covars_)):
+            if not np.allclose(a[key], rebuilt, rtol=1e-9, atol=1e-12):
+                raise ModelError(f"{key} do not match hmm_{key[:-1]} and the scaler")
+        model.weights_, model.phase_ = a["weights_"], a["phase_"]
+        model.state_types_ = a.get("state_types_")
+        model.n_dim_, model.dt_, model.n_steps_ = D, float(dt), n_steps
+        model.fit_report_ = FitReport(**report)
+        return model
+
+

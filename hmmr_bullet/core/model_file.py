@@ -1,0 +1,111 @@
+"""The file format of a fitted model: one ``.npz`` of arrays plus a JSON metadata string.
+
+Reading checks everything a hand-edited or damaged file can get wrong (shapes, dtypes,
+finiteness, probabilities, format version) and reports it as one :class:`ModelError` line;
+never unpickles. :class:`~hmmr_bullet.core.model.TrajectoryModel` rebuilds itself from
+what :func:`read_model_file` returns.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..atomic import atomic_write
+from ..errors import NUMPY_UNREADABLE, ModelError, numpy_load_reason
+
+FORMAT_NAME = "hmmr_bullet.TrajectoryModel"  # the "format" of a saved model's metadata
+FORMAT_VERSION = 1  # bumped whenever a saved model changes in a way older readers cannot read
+
+
+def write_model_file(path: str | Path, arrays: dict[str, np.ndarray], meta: dict) -> Path:
+    """Write ``arrays`` and ``meta`` (plus ``format``/``format_version``) atomically to ``path``."""
+    meta = {"format": FORMAT_NAME, "format_version": FORMAT_VERSION, **meta}
+    buf = io.BytesIO()
+    np.savez(buf, metadata=np.array(json.dumps(meta, default=_json_scalar)), **arrays)
+    return atomic_write(path, buf.getvalue())
+
+
+def _json_scalar(v):
+    """numpy scalars among the hyper-parameters (``TrajectoryModel(np.int64(6))``) as Python's."""
+    if isinstance(v, np.generic):
+        return v.item()
+    raise ModelError(f"cannot save a {type(v).__name__} in the model metadata; hyper-parameters must be numbers")
+
+
+_REQUIRED = ("means_", "covars_", "startprob_", "transmat_", "weights_", "phase_", "hmm_means", "hmm_covars",
+             "scaler_mean", "scaler_std")
+
+
+def read_model_file(path: Path) -> tuple[dict[str, np.ndarray], dict]:
+    """The arrays and the parsed metadata of a saved model, or a one-line ModelError."""
+    if not path.exists():
+        raise ModelError(f"{path}: no such model file")
+    if not path.is_file():
+        raise ModelError(f"{path}: not a file")
+    try:
+        z = np.load(path, allow_pickle=False)  # never unpickle: a model file is data
+    except NUMPY_UNREADABLE as e:
+        raise _not_npz(path, e) from None
+    if isinstance(z, np.ndarray):
+        raise ModelError(f"{path}: not a model file (an .npy array, not an .npz archive)")
+    try:
+        with z:
+            arrays = {k: z[k] for k in z.files}
+    except NUMPY_UNREADABLE as e:  # a damaged member: bad CRC, truncated data, object arrays
+        raise _not_npz(path, e) from None
+    raw = arrays.pop("metadata", None)
+    if raw is None or raw.shape != () or raw.dtype.kind != "U":
+        raise ModelError(f"{path}: not a model file (no metadata entry)")
+    try:
+        meta = json.loads(raw.item())
+    except ValueError:
+        raise ModelError(f"{path}: the metadata is not valid JSON") from None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
+        got = meta.get("format") if isinstance(meta, dict) else None
+        raise ModelError(f"{path}: not a model file (format {got!r}, expected {FORMAT_NAME!r})")
+    version = meta.get("format_version")
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        raise ModelError(f"{path}: format_version must be an integer >= 1, got {version!r}")
+    if version > FORMAT_VERSION:
+        raise ModelError(f"{path}: written by a newer hmmr_bullet (format {version}); "
+                         f"this version reads format {FORMAT_VERSION}")
+    missing = [k for k in _REQUIRED if k not in arrays]
+    if missing:
+        raise ModelError(f"{path}: missing array{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
+    return arrays, meta
+
+
+def _not_npz(path: Path, e: Exception) -> ModelError:
+    return ModelError(f"{path}: not a model file (not a readable .npz archive: {numpy_load_reason(e)})")
+
+
+def check_saved_arrays(a: dict[str, np.ndarray], D: int) -> None:
+    """Shapes consistent with K states in 2D features, floats, finite, probabilities."""
+    w = a["weights_"]
+    if w.ndim != 1 or len(w) < 1:
+        raise ModelError(f"array 'weights_' has shape {w.shape}, expected (K,) with K >= 1 states")
+    K, F = len(w), 2 * D
+    st = a.get("state_types_")
+    n_types = st.shape[1] if st is not None and st.ndim == 2 and st.shape[1] >= 1 else "n_types >= 1"
+    want = {"means_": (K, F), "covars_": (K, F, F), "startprob_": (K,), "transmat_": (K, K), "weights_": (K,),
+            "phase_": (K,), "hmm_means": (K, F), "hmm_covars": (K, F, F), "scaler_mean": (F,), "scaler_std": (F,),
+            "state_types_": (K, n_types)}
+    for key, arr in a.items():
+        if key not in want:
+            raise ModelError(f"unexpected array '{key}'")
+        if arr.shape != want[key]:
+            raise ModelError(f"array '{key}' has shape {arr.shape}, expected {want[key]} "
+                             f"(K = {K} states from weights_, D = {D} from n_dim)")
+        if arr.dtype.kind != "f":
+            raise ModelError(f"array '{key}' holds {arr.dtype} values, expected floats")
+        if not np.all(np.isfinite(arr)):
+            raise ModelError(f"array '{key}' contains NaN or inf")
+    if np.any(a["scaler_std"] <= 0):
+        raise ModelError("array 'scaler_std' must be positive")
+    for key, arr in (("startprob_", a["startprob_"]), ("transmat_", a["transmat_"]), ("weights_", a["weights_"])):
+        if np.any(arr < 0) or not np.allclose(arr.sum(-1), 1.0, atol=1e-6):
+            raise ModelError(f"array '{key}' is not a probability distribution (rows must sum to 1)")

@@ -1,0 +1,186 @@
+"""The PD dynamical system that reproduces a trajectory, batched over start points.
+
+One loop serves every method (docs/algorithm.md section 4); a method is only its
+activation rule (:mod:`hmmr_bullet.core.activation`). Per step, for N points and K states:
+
+    v_hat = sum_i h_i [mu_i^v + S_i^{vx} (S_i^x)^-1 (x - mu_i^x)]
+    x_hat = sum_i h_i [mu_i^x + S_i^{xv} (S_i^v)^-1 (v_hat - mu_i^v)]
+    xddot = (v_hat - xdot) / tau + K^P (x_hat - x)
+    xdot += tau xddot;  x += tau xdot            (semi-implicit Euler)
+
+The regression matrices come from :class:`~hmmr_bullet.core.gmr.GMR`; a step is a handful
+of GEMMs over all states and points at once, with no Python loop over either.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import DataError, ModelError
+from .activation import RULES
+from .gmr import GMR, KP_DEFAULT, KP_MAX_DEFAULT, KP_MIN_DEFAULT
+from .threads import one_blas_thread
+
+
+@dataclass
+class Rollout:
+    """A batch of reproductions: ``x`` and ``xdot`` (N, T, D), activations ``h`` (N, T, K),
+    ``fallback_steps`` (N,) steps where every weight underflowed and ``gmm`` weights were used
+    (``h`` is None when the rollout was run with ``record_h=False``); ``fallback_steps_acc``
+    the same for the second HMM of an ``acceleration_model`` rollout (else None)."""
+
+    method: str
+    tau: float
+    x: np.ndarray
+    xdot: np.ndarray
+    h: np.ndarray | None
+    fallback_steps: np.ndarray
+    fallback_steps_acc: np.ndarray | None = None
+
+    @property
+    def t(self) -> np.ndarray:
+        """Time of each step (s), ``(T,)``."""
+        return np.arange(self.x.shape[1]) * self.tau
+
+
+STABILITY_LIMIT = 2.0  # semi-implicit Euler needs tau^2 K^P < 2
+
+
+def max_time_step(kp_max: float = KP_MAX_DEFAULT) -> float:
+    """The largest time step (s) the controller integrates stably with stiffness up to ``kp_max``."""
+    return (STABILITY_LIMIT / kp_max) ** 0.5
+
+
+_BLOCK = 512
+
+
+def _activate(rule, h, log_h, log_n, fallback):
+    """One step of an activation rule, normalised in log space: returns ``(h, log h)``."""
+    a = rule.first(log_n) if h is None else rule.step(h, log_h, log_n)
+    m = a.max(axis=1, keepdims=True)
+    if not np.isfinite(m).all():  # every weight underflowed: gmm weights this step, counted
+        bad = ~np.isfinite(m[:, 0])
+        a[bad] = rule.log_weights + log_n[bad]
+        m[bad] = a[bad].max(axis=1, keepdims=True)
+        fallback += bad
+    a -= m
+    e = np.exp(a)
+    s = e.sum(axis=1, keepdims=True)
+    return e / s, a - np.log(s)
+
+
+def _integrate(x, X, Xd, H, fallback, fallback_acc, *, gmr: GMR, rule, tau: float, KP: np.ndarray | None,
+               current: bool, acc: tuple | None = None) -> None:
+    """The shared loop: integrate from rest at ``x`` (n, D), writing the (T, n, ...) views
+    ``X``, ``Xd``, ``H`` and counting fallback steps in ``fallback`` (n,).
+
+    ``acc``: ``(GMR, rule)`` of a second HMM on ``[xdot, xddot]`` whose regressed
+    acceleration is added as a feedforward term (the paper's two-HMM variant).
+    """
+    D = x.shape[1]
+    kv = 1.0 / tau  # K^V = 1 / tau (Eq. 7)
+    x1 = gmr.homogeneous(x)  # the state, shifted and homogeneous; x1[:, D] stays 1
+    xs = x1[:, :D]  # a view: updating xs updates x1
+    xdot = np.zeros_like(xs)
+    log_h = h = h2 = log_h2 = None
+    for t in range(len(X)):
+        X[t] = xs
+        Xd[t] = xdot
+        h, log_h = _activate(rule, h, log_h, gmr.log_density_h(x1), fallback)
+        if H is not None:
+            H[t] = h
+        v_hat = gmr.velocity_h(h, x1)
+        d = gmr.position(h, xdot if current else v_hat) - xs
+        pull = gmr.stiffness_pull(h, d) if KP is None else d @ KP
+        xddot = (v_hat - xdot) * kv + pull
+        if acc is not None:
+            v1 = acc[0].homogeneous(xdot)
+            h2, log_h2 = _activate(acc[1], h2, log_h2, acc[0].log_density_h(v1), fallback_acc)
+            xddot += acc[0].velocity_h(h2, v1)
+        xdot = xdot + tau * xddot
+        xs += tau * xdot
+
+
+def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, *, tau: float,
+            gain: str = "adaptive", kp: float = KP_DEFAULT, kp_min: float = KP_MIN_DEFAULT,
+            kp_max: float = KP_MAX_DEFAULT,
+            position_given: str = "estimated_velocity", bcf_gamma: float = 0.5,
+            bcf_threshold: float = 0.01, record_h: bool = True, acceleration_model=None) -> Rollout:
+    """Integrate the dynamical system from rest at ``start`` ((D,) or (N, D)) for ``n_steps``.
+
+    ``gain``: ``"adaptive"`` (K^P from the state covariances, in [kp_min, kp_max]) or
+    ``"constant"`` (``kp``). ``position_given``: condition the desired position on the
+    estimated velocity (this paper) or on the current velocity (Calinon 2010).
+    ``acceleration_model``: a second model fitted on ``[xdot, xddot]`` (positions :=
+    velocities, see :func:`hmmr_bullet.experiments.reproduce.fit_acceleration_model`); its regressed
+    acceleration, activated by the same rule on the current velocity, is added to the
+    controller: ``xddot = a_hat(xdot) + (v_hat - xdot) / tau + K^P (x_hat - x)``.
+    """
+    if method not in RULES:
+        raise ModelError(f"unknown method '{method}' (known: {', '.join(RULES)})")
+    if gain not in ("adaptive", "constant"):
+        raise ModelError(f"unknown gain '{gain}' (known: adaptive, constant)")
+    if position_given not in ("estimated_velocity", "current_velocity"):
+        raise ModelError(f"unknown position_given '{position_given}' (known: estimated_velocity, current_velocity)")
+    if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
+        raise DataError(f"n_steps must be an integer >= 1, got {n_steps!r}")
+    for name, v in (("tau", tau), ("kp", kp), ("kp_min", kp_min), ("kp_max", kp_max)):
+        if not (isinstance(v, (int, float, np.number)) and np.isfinite(v) and v >= 0) or (name == "tau" and v == 0):
+            raise ModelError(f"{name} must be a finite number {'> 0' if name == 'tau' else '>= 0'}, got {v!r}")
+    if kp_min > kp_max:
+        raise ModelError(f"kp_min = {kp_min} exceeds kp_max = {kp_max}")
+    k_top = kp_max if gain == "adaptive" else kp
+    if tau**2 * k_top >= STABILITY_LIMIT:
+        # x_{t+1} - x_hat ~ (1 - tau^2 K^P)(x_t - x_hat): semi-implicit Euler diverges past 2
+        raise ModelError(f"unstable gains: tau^2 * K^P = {tau**2 * k_top:.3g} >= {STABILITY_LIMIT:g} "
+                         f"(tau = {tau}, K^P up to {k_top}); lower the gain or the time step")
+    if not hasattr(model, "means_"):
+        raise ModelError("this TrajectoryModel is not fitted yet; call fit() first")
+    try:
+        x = np.array(start, dtype=float, ndmin=2)
+    except (TypeError, ValueError):
+        raise DataError(f"start points: expected numbers, got {start!r}") from None
+    D = model.n_dim_
+    if x.ndim != 2 or x.shape[1] != D:
+        raise DataError(f"start points: expected shape ({D},) or (N, {D}), got {np.shape(start)}")
+    if not np.all(np.isfinite(x)):
+        raise DataError("start points contain NaN or inf")
+    gmr = model.regression(kp_min, kp_max)
+    rule = RULES[method](np.log(model.weights_), model.startprob_, model.transmat_,
+                         bcf_gamma=bcf_gamma, bcf_threshold=bcf_threshold)
+    N, K, T = len(x), len(model.weights_), int(n_steps)
+    X = np.empty((T, N, D))
+    Xd = np.empty((T, N, D))
+    H = np.empty((T, N, K)) if record_h else None
+    fallback = np.zeros(N, dtype=int)
+    fallback_acc = np.zeros(N, dtype=int)
+    acc = None
+    if acceleration_model is not None:
+        if getattr(acceleration_model, "n_dim_", None) != D:
+            raise ModelError(f"acceleration_model: expected a fitted {D}-D model on [xdot, xddot]")
+        acc = (acceleration_model.regression(kp_min, kp_max),
+               RULES[method](np.log(acceleration_model.weights_), acceleration_model.startprob_,
+                             acceleration_model.transmat_, bcf_gamma=bcf_gamma, bcf_threshold=bcf_threshold))
+    step = dict(gmr=gmr, rule=rule, tau=tau, KP=None if gain == "adaptive" else np.eye(D) * kp,
+                current=position_given == "current_velocity", acc=acc)
+    # log(0) = -inf is a legitimate weight; overflow far from the data is detected below and
+    # reported as an error, not a warning
+    with one_blas_thread(), np.errstate(divide="ignore", over="ignore",
+                                                                    invalid="ignore"):
+        # Blocks of starts keep each step's working set in cache: 10,000 S starts at once ran
+        # at 1.0-1.4 M start-steps/s, in blocks of 512 at 1.4-1.9 M (gmm, calinon, hmmr).
+        for b in range(0, N, _BLOCK):
+            sl = slice(b, min(b + _BLOCK, N))
+            _integrate(x[sl], X[:, sl], Xd[:, sl], None if H is None else H[:, sl], fallback[sl], fallback_acc[sl],
+                       **step)
+    if not np.isfinite(X).all():
+        t, n = np.argwhere(~np.isfinite(X).all(axis=2))[0]
+        raise ModelError(f"rollout diverged: start {n} {x[n].tolist()} became non-finite at step {t}; "
+                         f"it may be too far from the data for float64, or the gains too high")
+    # recorded time-major (contiguous writes); hand out (N, T, ...) like every other array
+    X = np.ascontiguousarray(X.transpose(1, 0, 2)) + gmr.origin
+    Xd = np.ascontiguousarray(Xd.transpose(1, 0, 2))
+    H = np.ascontiguousarray(H.transpose(1, 0, 2)) if H is not None else None
+    return Rollout(method, tau, X, Xd, H, fallback, fallback_acc if acc is not None else None)

@@ -1,0 +1,35 @@
+"""Velocities of recorded positions, and the checks every demonstration shares.
+
+Positions alone (a user's recordings) get their velocities from a Savitzky-Golay
+differentiator, never from raw finite differences of noisy samples (docs/algorithm.md
+section 1).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import savgol_filter
+
+from ..errors import DataError
+
+MIN_LENGTH = 5  # samples per demonstration: below this no velocity estimate is meaningful
+
+
+def check_time_step(dt) -> None:
+    """A time step must be a positive, finite number of seconds (one-line DataError)."""
+    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.number)) or not (np.isfinite(dt) and dt > 0):
+        raise DataError(f"dt must be a positive number of seconds, got {dt!r}")
+
+
+def savgol_velocity(x: np.ndarray, dt: float, window: int = 0) -> np.ndarray:
+    """Velocity of a ``(T, D)`` position record by a Savitzky-Golay differentiator.
+
+    A cubic is fitted in a sliding window (default: the odd number nearest T/10, at least 5)
+    and differentiated, so measurement noise is not amplified as raw finite differences do.
+    """
+    if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < 0:
+        raise DataError(f"velocity window must be an integer >= 0 (0: about T/10), got {window!r}")
+    T = len(x)
+    w = window or max(5, int(round(T / 10)) | 1)
+    w = min(w if w % 2 else w + 1, T if T % 2 else T - 1)
+    return savgol_filter(x, w, polyorder=min(3, w - 1), deriv=1, delta=dt, axis=0, mode="interp")

@@ -1,0 +1,355 @@
+"""Load your own demonstrations from files -> :class:`~hmmr_bullet.data.synthetic.Demonstrations`.
+
+One demonstration per file; ``path`` is a file or a folder (every ``*.csv``, ``*.npy`` and
+``*.npz`` in it, not recursive, sorted by name; names starting with ``.`` are skipped).
+Time is in seconds, positions in your own units (velocities come out in units/s).
+
+**CSV** (``.csv``): a header row, then one row per sample. Column ``t`` (time stamps,
+strictly increasing); every other column except ``type`` is a position coordinate
+(``columns=`` picks some by name, in the order given). An optional ``type`` column labels
+the demonstration (any text, e.g. ``left`` or ``2``) and must be the same on every row.
+Cells may be padded with spaces; blank lines are skipped. Messages name rows as they are
+counted in the file: the header is row 1, the first sample row 2.
+
+**NPY** (``.npy``): one ``(T, 1 + D)`` float array, column 0 the time stamps and columns
+1..D the positions. It carries neither column names (they are ``x0 .. x{D-1}`` for
+``columns=``) nor a type.
+
+**NPZ** (``.npz``): arrays ``t`` ``(T,)`` and ``x`` ``(T, D)``; optional ``type`` (a 0-d
+string or integer, the label) and ``columns`` (``(D,)`` strings, the position names;
+without it they are ``x0 .. x{D-1}``). Any other array is an error (a typo such as
+``types`` would otherwise be silently ignored). Messages name array entries, 0-based as in
+numpy: ``x[12, 1]``.
+
+Each file needs at least ``core.velocity.MIN_LENGTH`` (5) samples, before and after
+resampling; :meth:`TrajectoryModel.fit` then also needs 2 samples per state in all.
+
+Across files: the same number of position columns, and the same names where both files
+name them (CSV, NPZ with ``columns``); either every file has a type or none has (then all
+share the type ``demo``). Type names are ordered by first appearance in the sorted files.
+
+Resampling (``resample=True``, the default): each demonstration is interpolated with a
+cubic spline (scipy's ``make_interp_spline``, k = 3, not-a-knot) onto ``t0 + k * dt`` for
+every such time within its own span ``[t0, t_end]``; ``dt`` defaults to the median time step
+over all files. With ``resample=False`` the time stamps must already be uniform (every step
+within 0.1 % of ``dt``, the same in every file). Velocities are then estimated by
+:func:`hmmr_bullet.core.velocity.savgol_velocity` (Savitzky-Golay cubic, ``velocity_window``
+samples, 0 = about T/10).
+
+Every problem is one :class:`~hmmr_bullet.errors.DataError` line naming the file, and the
+row and column where there is one.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..core.velocity import MIN_LENGTH, check_time_step, savgol_velocity
+from ..errors import NUMPY_UNREADABLE, DataError, numpy_load_reason
+from .synthetic import Demonstrations
+
+EXTENSIONS = (".csv", ".npy", ".npz")
+DEFAULT_TYPE = "demo"  # the one type of files that carry none
+UNIFORM_TOL = 1e-3  # resample=False: relative step tolerance (CSV time stamps are rounded)
+_NPZ_KEYS = ("t", "x", "type", "columns")
+
+
+@dataclass
+class _Record:
+    """One file as read: ``t`` (T,) s, ``x`` (T, D); ``loc(i, j)`` names sample ``i``,
+    position column ``j`` (-1: the time stamp) as the user sees it in the file."""
+
+    path: Path
+    t: np.ndarray
+    x: np.ndarray
+    names: tuple[str, ...]
+    named: bool  # False: generic names x0.. (NPY, NPZ without `columns`), not compared
+    type: str | None
+    loc: Callable[[int, int], str]
+
+
+# ---------------------------------------------------------------------------- public
+def demonstration_files(path: str | Path) -> list[Path]:
+    """The files :func:`load_demonstrations` reads for ``path`` (a file or a folder)."""
+    p = Path(path)
+    if not p.exists():
+        raise DataError(f"{p}: no such file or folder")
+    if p.is_dir():
+        files = sorted(f for f in p.iterdir()
+                       if f.is_file() and f.suffix.lower() in EXTENSIONS and not f.name.startswith("."))
+        if not files:
+            raise DataError(f"{p}: no {', '.join('*' + e for e in EXTENSIONS)} files in this folder")
+        return files
+    if p.suffix.lower() not in EXTENSIONS:
+        raise DataError(f"{p}: unknown extension '{p.suffix}' (known: {', '.join(EXTENSIONS)})")
+    return [p]
+
+
+def load_demonstrations(path: str | Path, *, dt: float | None = None, columns: Sequence[str] | str | None = None,
+                        resample: bool = True, velocity_window: int = 0) -> Demonstrations:
+    """Read demonstrations from a file or folder (formats: the module docstring).
+
+    ``dt``: the time step (s) to resample to (default: the median step over all files), or,
+    with ``resample=False``, the step the files must have (default: theirs).
+    ``columns``: position column names, a list or ``"x,y"`` (default: all but ``t``, ``type``).
+    ``velocity_window``: Savitzky-Golay window in samples (0: about T/10, at least 5).
+    Returns ``positions``/``velocities`` as lists of ``(T_n, D)`` arrays on a uniform grid
+    of step ``dt``, ``labels`` (n,) int indices into ``type_names``.
+    """
+    cols = _parse_columns(columns)
+    if dt is not None:
+        check_time_step(dt)
+    records = [_read(f, cols) for f in demonstration_files(path)]
+    for r in records:
+        _check_samples(r)
+    _check_consistent(records)
+    labels, type_names = _labels(records)
+    if resample:
+        step = float(dt) if dt is not None else _median_step(records)
+        positions = [_resample(r, step) for r in records]
+    else:
+        step = _uniform_step(records, dt)
+        positions = [r.x for r in records]
+    velocities = [savgol_velocity(x, step, velocity_window) for x in positions]  # checks the window
+    return Demonstrations(positions, velocities, labels, type_names, step)
+
+
+# ---------------------------------------------------------------------------- reading
+def _parse_columns(columns) -> tuple[str, ...] | None:
+    if columns is None:
+        return None
+    names = [c.strip() for c in columns.split(",")] if isinstance(columns, str) else [str(c).strip() for c in columns]
+    if not names or "" in names:
+        raise DataError(f"columns: expected position column names, e.g. 'x,y', got {columns!r}")
+    if len(set(names)) != len(names):
+        raise DataError(f"columns: a name is repeated in {', '.join(names)}")
+    if {"t", "type"} & set(names):
+        raise DataError("columns: 't' and 'type' are not position columns")
+    return tuple(names)
+
+
+def _read(path: Path, cols: tuple[str, ...] | None) -> _Record:
+    if path.stat().st_size == 0:
+        raise DataError(f"{path}: empty file")
+    reader = {".csv": _read_csv, ".npy": _read_npy, ".npz": _read_npz}[path.suffix.lower()]
+    return reader(path, cols)
+
+
+def _select(path: Path, names: Sequence[str], cols: tuple[str, ...] | None) -> list[int]:
+    """Indices (into ``names``) of the position columns: ``cols`` or all of them."""
+    if cols is None:
+        return list(range(len(names)))
+    missing = [c for c in cols if c not in names]
+    if missing:
+        raise DataError(f"{path}: no column '{missing[0]}' (position columns: {', '.join(names) or 'none'})")
+    return [list(names).index(c) for c in cols]
+
+
+def _read_csv(path: Path, cols: tuple[str, ...] | None) -> _Record:
+    try:
+        with path.open(newline="", encoding="utf-8-sig") as f:  # -sig: a BOM from spreadsheet exports
+            reader = csv.reader(f)
+            lines = [(reader.line_num, [c.strip() for c in row]) for row in reader if any(c.strip() for c in row)]
+    except UnicodeDecodeError:
+        raise DataError(f"{path}: not a text (UTF-8) CSV file") from None
+    except csv.Error as e:
+        raise DataError(f"{path}: malformed CSV ({e})") from None
+    if not lines:
+        raise DataError(f"{path}: empty file")
+    head_row, header = lines[0]
+    if "" in header:
+        raise DataError(f"{path}: row {head_row}: column {header.index('') + 1} has no name")
+    dup = [h for h in header if header.count(h) > 1]
+    if dup:
+        raise DataError(f"{path}: row {head_row}: column '{dup[0]}' appears twice")
+    if "t" not in header:
+        raise DataError(f"{path}: no 't' column (the header row is: {','.join(header)})")
+    pos_names = [h for h in header if h not in ("t", "type")]
+    sel = [pos_names[i] for i in _select(path, pos_names, cols)]
+    idx = [header.index("t")] + [header.index(n) for n in sel]
+    data = lines[1:]
+    rows = np.array([r for r, _ in data], dtype=int)
+    values = np.empty((len(data), len(idx)))
+    for n, (row, cells) in enumerate(data):
+        if len(cells) != len(header):
+            raise DataError(f"{path}: row {row} has {len(cells)} cells, the header has {len(header)}")
+        for j, c in enumerate(idx):
+            try:
+                values[n, j] = float(cells[c])
+            except ValueError:
+                raise DataError(f"{path}: row {row}, column '{header[c]}': "
+                                f"{cells[c]!r} is not a number") from None
+    kind = None
+    if "type" in header and data:
+        k = header.index("type")
+        kind = data[0][1][k]
+        for row, cells in data:
+            if cells[k] != kind:
+                raise DataError(f"{path}: row {row}, column 'type': {cells[k]!r} differs from {kind!r} "
+                                f"in row {data[0][0]} (one type per file)")
+        if not kind:
+            raise DataError(f"{path}: row {data[0][0]}, column 'type' is empty")
+    names = tuple(sel)
+    loc = lambda i, j: f"row {rows[i]}, column '{'t' if j < 0 else names[j]}'"
+    return _Record(path, values[:, 0], values[:, 1:], names, True, kind, loc)
+
+
+def _numeric(path: Path, what: str, a: np.ndarray, ndim: int) -> np.ndarray:
+    if a.ndim != ndim:
+        shape = "(T,)" if ndim == 1 else "(T, D)"
+        raise DataError(f"{path}: {what} has shape {a.shape}, expected {shape}")
+    if a.dtype.kind not in "iuf":
+        raise DataError(f"{path}: {what} holds {a.dtype} values, expected numbers")
+    return a.astype(float)
+
+
+def _unreadable(path: Path, e: Exception) -> DataError:
+    return DataError(f"{path}: not a readable {path.suffix} file ({numpy_load_reason(e)})")
+
+
+def _load_npy_like(path: Path):
+    try:
+        return np.load(path, allow_pickle=False)  # object arrays are refused, not unpickled
+    except NUMPY_UNREADABLE as e:
+        raise _unreadable(path, e) from None
+
+
+def _read_npy(path: Path, cols: tuple[str, ...] | None) -> _Record:
+    a = _load_npy_like(path)
+    if not isinstance(a, np.ndarray):  # an .npz archive renamed to .npy
+        raise DataError(f"{path}: an .npz archive, not an .npy array")
+    a = _numeric(path, "the array", a, 2)
+    if a.shape[1] < 2:
+        raise DataError(f"{path}: the array has shape {a.shape}, expected (T, 1 + D): t, then positions")
+    generic = tuple(f"x{j}" for j in range(a.shape[1] - 1))
+    src = _select(path, generic, cols)
+    names = tuple(generic[j] for j in src)
+    loc = lambda i, j: f"array[{i}, {0 if j < 0 else src[j] + 1}]"
+    return _Record(path, a[:, 0], a[:, [j + 1 for j in src]], names, False, None, loc)
+
+
+def _read_npz(path: Path, cols: tuple[str, ...] | None) -> _Record:
+    z = _load_npy_like(path)
+    if isinstance(z, np.ndarray):
+        raise DataError(f"{path}: an .npy array, not an .npz archive")
+    try:
+        with z:
+            arrays = {k: z[k] for k in z.files}
+    except NUMPY_UNREADABLE as e:  # a truncated or corrupted member
+        raise _unreadable(path, e) from None
+    extra = sorted(set(arrays) - set(_NPZ_KEYS))
+    if extra:
+        raise DataError(f"{path}: unexpected array '{extra[0]}' (known: {', '.join(_NPZ_KEYS)})")
+    for key in ("t", "x"):
+        if key not in arrays:
+            raise DataError(f"{path}: no array '{key}' (an .npz needs t (T,) and x (T, D))")
+    t = _numeric(path, "t", arrays["t"], 1)
+    x = _numeric(path, "x", arrays["x"], 2)
+    if len(t) != len(x):
+        raise DataError(f"{path}: t has {len(t)} samples, x has {len(x)}")
+    if "columns" in arrays:
+        c = arrays["columns"]
+        if c.dtype.kind != "U" or c.shape != (x.shape[1],):
+            raise DataError(f"{path}: columns must be {x.shape[1]} strings, one per column of x, "
+                            f"got {c.dtype} {c.shape}")
+        all_names, named = tuple(str(s) for s in c), True
+    else:
+        all_names, named = tuple(f"x{j}" for j in range(x.shape[1])), False
+    src = _select(path, all_names, cols)
+    names = tuple(all_names[j] for j in src)
+    loc = lambda i, j: f"t[{i}]" if j < 0 else f"x[{i}, {src[j]}]"
+    return _Record(path, t, x[:, src], names, named, _npz_type(path, arrays.get("type")), loc)
+
+
+def _npz_type(path: Path, a: np.ndarray | None) -> str | None:
+    if a is None:
+        return None
+    if a.shape != () or a.dtype.kind not in "USiu":
+        raise DataError(f"{path}: type must be one string or integer (0-d), got {a.dtype} {a.shape}")
+    v = a.item()
+    v = v.decode("utf-8", "replace") if isinstance(v, bytes) else str(v)
+    if not v.strip():
+        raise DataError(f"{path}: type is empty")
+    return v.strip()
+
+
+# ---------------------------------------------------------------------------- checks
+def _check_samples(r: _Record) -> None:
+    """Finite values, enough samples, strictly increasing time stamps."""
+    if len(r.t) == 0:
+        raise DataError(f"{r.path}: no samples (a header or empty arrays only)")
+    if r.x.ndim != 2 or r.x.shape[1] == 0:
+        raise DataError(f"{r.path}: no position columns (besides t and type)")
+    tx = np.column_stack([r.t, r.x])
+    bad = ~np.isfinite(tx)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]  # row-major: the first bad sample, then its first bad column
+        raise DataError(f"{r.path}: {r.loc(i, j - 1)} is {tx[i, j]} (NaN and inf are not allowed)")
+    if len(r.t) < MIN_LENGTH:
+        raise DataError(f"{r.path}: {len(r.t)} samples, at least {MIN_LENGTH} needed")
+    back = np.flatnonzero(np.diff(r.t) <= 0)
+    if back.size:
+        i = back[0] + 1
+        raise DataError(f"{r.path}: {r.loc(i, -1)}: time {r.t[i]:.10g} is not after {r.t[i - 1]:.10g} "
+                        f"(time stamps must increase strictly)")
+
+
+def _check_consistent(records: list[_Record]) -> None:
+    """Same dimension everywhere, the same names where named, a type on all files or none."""
+    first = records[0]
+    named = next((r for r in records if r.named), None)
+    for r in records[1:]:
+        if r.x.shape[1] != first.x.shape[1]:
+            raise DataError(f"{r.path}: {r.x.shape[1]} position columns ({', '.join(r.names)}), but "
+                            f"{first.path.name} has {first.x.shape[1]} ({', '.join(first.names)})")
+        if (r.type is None) != (first.type is None):
+            has, hasnt = (first, r) if r.type is None else (r, first)
+            raise DataError(f"{hasnt.path}: no type, but {has.path.name} has one "
+                            f"(give every file a type, or none)")
+    for r in records:
+        if r.named and named is not None and r.names != named.names:
+            raise DataError(f"{r.path}: position columns ({', '.join(r.names)}) differ from "
+                            f"({', '.join(named.names)}) in {named.path.name}")
+
+
+def _labels(records: list[_Record]) -> tuple[np.ndarray, tuple[str, ...]]:
+    """Type index per file; names in order of first appearance."""
+    kinds = [DEFAULT_TYPE if r.type is None else r.type for r in records]
+    names = tuple(dict.fromkeys(kinds))
+    return np.array([names.index(k) for k in kinds], dtype=int), names
+
+
+# ---------------------------------------------------------------------------- time
+def _resample(r: _Record, dt: float) -> np.ndarray:
+    """Positions ``(n, D)`` on ``t0 + k * dt`` within ``[t0, t_end]`` (cubic spline)."""
+    from scipy.interpolate import make_interp_spline
+
+    span = r.t[-1] - r.t[0]
+    # the small slack keeps t_end itself when span / dt is an integer up to rounding
+    n = int(np.floor(span / dt * (1 + 1e-9))) + 1
+    if n < MIN_LENGTH:
+        raise DataError(f"{r.path}: spans {span:g} s, only {n} samples at dt = {dt:g} s; "
+                        f"at least {MIN_LENGTH} needed (use a smaller dt)")
+    grid = r.t[0] + np.arange(n) * dt
+    return make_interp_spline(r.t, r.x, k=3, axis=0)(grid)
+
+
+def _median_step(records: list[_Record]) -> float:
+    return float(np.median(np.concatenate([np.diff(r.t) for r in records])))
+
+
+def _uniform_step(records: list[_Record], dt: float | None) -> float:
+    """The common time step of already uniform files; an error naming the first odd row."""
+    step = float(dt) if dt is not None else _median_step(records)
+    for r in records:
+        off = np.flatnonzero(np.abs(np.diff(r.t) - step) > UNIFORM_TOL * step)
+        if off.size:
+            i = off[0] + 1
+            raise DataError(f"{r.path}: {r.loc(i, -1)}: time step {r.t[i] - r.t[i - 1]:g} s differs from "
+                            f"dt = {step:g} s (without resampling the steps must be uniform)")
+    return step

@@ -1,0 +1,145 @@
+"""One reproduction experiment: fit on a scenario's demonstrations, reproduce from every
+start with each method, and score every run (M1-M3 and the mode metrics)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core import metrics
+from ..core.activation import methods as registered_methods
+from ..core.model import TrajectoryModel
+from ..core.rollout import Rollout
+from ..core.velocity import savgol_velocity
+from ..data.synthetic import Demonstrations
+from ..scenario import Scenario
+
+
+def build_model(sc: Scenario, seed: int) -> TrajectoryModel:
+    """An unfitted model with the scenario's ``[model]`` settings."""
+    return TrajectoryModel(**sc.model.estimator_params(), random_state=seed)
+
+
+def fit_scenario(sc: Scenario, seed: int | None = None) -> tuple[Demonstrations, TrajectoryModel]:
+    """Synthesise the scenario's demonstrations with ``seed`` and fit a model on ``[x, xdot]``."""
+    seed = sc.seed if seed is None else seed
+    demos = sc.demonstrations(seed)
+    model = build_model(sc, seed).fit(demos.positions, dt=demos.dt, velocities=demos.velocities,
+                                      labels=demos.labels)
+    return demos, model
+
+
+def fit_acceleration_model(sc: Scenario, demos: Demonstrations, seed: int) -> TrajectoryModel:
+    """The paper's second HMM (section 4.2), on ``[xdot, xddot]``: a model whose "positions"
+    are the demonstrations' velocities and whose "velocities" are their accelerations,
+    estimated with the Savitzky-Golay differentiator. Pass it to ``reproduce`` as
+    ``acceleration_model``."""
+    acc = [savgol_velocity(v, demos.dt, sc.model.velocity_window) for v in demos.velocities]
+    return build_model(sc, seed).fit(demos.velocities, dt=demos.dt, velocities=acc, labels=demos.labels)
+
+
+def scenario_rollout(sc: Scenario, model: TrajectoryModel, method: str, starts: np.ndarray | None = None,
+              **options) -> Rollout:
+    """Roll out ``method`` from the scenario's start points (or ``starts``, (N, D));
+    ``options`` go to :func:`~hmmr_bullet.core.rollout.rollout` (e.g. ``acceleration_model``)."""
+    pts = np.array([s.point for s in sc.starts]) if starts is None else starts
+    return model.reproduce(pts, method=method, n_steps=sc.reproduction.n_steps, tau=sc.tau,
+                           **sc.reproduction.rollout_options(), **options)
+
+
+def mean_demo_speed(sc: Scenario) -> float:
+    """Mean speed of the noise-free demonstrations (units/s): the scale of velocity jumps."""
+    return float(np.mean([np.linalg.norm(np.gradient(sc.expected(k), sc.tau, axis=0), axis=1).mean()
+                          for k in range(len(sc.types))]))
+
+
+def evaluate(sc: Scenario, model: TrajectoryModel, roll: Rollout, demo_speed: float) -> list[dict]:
+    """One row per start point of the scenario: M1-M3 and the mode metrics."""
+    T = roll.x.shape[1]
+    paths = [t.dense() for t in sc.types]
+    expected = [sc.expected(k, T) for k in range(len(sc.types))]
+    goals = [t.at(np.array([1.0]))[0] for t in sc.types]
+    met = sc.scoring
+    rows = []
+    for n, start in enumerate(sc.starts):
+        x, xd = roll.x[n], roll.xdot[n]
+        dist = metrics.type_distances(x, paths)  # shared by the type and switch metrics
+        followed = metrics.type_followed(x, paths, distances=dist)
+        target = sc.type_index(start.expect) if start.biased else followed
+        sw = metrics.n_switches(x, paths, met.switch_margin, met.switch_min_run, distances=dist)
+        decided = (metrics.decision_time(roll.h[n], model.state_types_, met.decision_mass)
+                   if model.state_types_ is not None else None)
+        comp = metrics.completion(x, goals[target])
+        ok = sw == 0 and comp <= met.completion_tol and (not start.biased or followed == target)
+        rows.append({
+            "start": start.name, "method": roll.method, "intended": start.expect or "any",
+            "followed": sc.types[followed].name, "switched": sw > 0, "n_switches": sw,
+            "decision_time": decided, "m1": metrics.rms(x, expected[target]),
+            "m2": metrics.dtw_rms(x, expected[target]), "m3": metrics.mean_jerk(x, roll.tau),
+            "completion": comp, "fallback_steps": int(roll.fallback_steps[n]),
+            "overcommit": metrics.overcommit(xd, demo_speed), "success": bool(ok),
+        })
+    return rows
+
+
+@dataclass
+class ReproduceResult:
+    """One fit and its reproductions: ``rollouts`` per method, ``rows`` per start x method
+    (columns :data:`hmmr_bullet.experiments.columns.REPRODUCE_COLUMNS`), ``timings`` M4/M5."""
+
+    scenario: Scenario
+    seed: int
+    demos: Demonstrations
+    model: TrajectoryModel
+    rollouts: dict[str, Rollout]
+    rows: list[dict]
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def run_reproduce(sc: Scenario, methods: tuple[str, ...] | list[str] | None = None,
+                  seed: int | None = None) -> ReproduceResult:
+    """Fit on the scenario's demonstrations and reproduce from every start with each method
+    (default: every registered method)."""
+    seed = sc.seed if seed is None else seed
+    methods = registered_methods() if methods is None else methods
+    demos, model = fit_scenario(sc, seed)
+    timings = {"m4_fit_s": model.fit_report_.fit_time}  # EM and its initialisation only
+    speed = mean_demo_speed(sc)
+    rollouts, rows = {}, []
+    model.regression(sc.reproduction.kp_min, sc.reproduction.kp_max)  # precompute, untimed
+    for method in methods:
+        t0 = time.perf_counter()
+        roll = scenario_rollout(sc, model, method)
+        elapsed = time.perf_counter() - t0
+        # M5: one batched step over all start points, and per start point
+        timings[f"m5_{method}_s_per_step"] = elapsed / roll.x.shape[1]
+        timings[f"m5_{method}_s_per_start_step"] = elapsed / roll.x.shape[1] / roll.x.shape[0]
+        rollouts[method] = roll
+        rows.extend(evaluate(sc, model, roll, speed))
+    return ReproduceResult(sc, seed, demos, model, rollouts, rows, timings)
+
+
+def summarise(rows: list[dict]) -> list[dict]:
+    """Aggregate per (start, method) over seeds: rates, medians and means."""
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["start"], r["method"]), []).append(r)
+    out = []
+    for (start, method), rs in groups.items():
+        dec = [r["decision_time"] for r in rs if r["decision_time"] is not None]
+        followed = [r["followed"] for r in rs]
+        out.append({
+            "start": start, "method": method, "intended": rs[0]["intended"], "n_seeds": len(rs),
+            "success_rate": float(np.mean([r["success"] for r in rs])),
+            "switch_rate": float(np.mean([r["switched"] for r in rs])),
+            "followed": " ".join(f"{t}:{followed.count(t)}" for t in sorted(set(followed))),
+            "decision_median": float(np.median(dec)) if dec else None,
+            "m1_mean": float(np.mean([r["m1"] for r in rs])), "m2_mean": float(np.mean([r["m2"] for r in rs])),
+            "completion_mean": float(np.mean([r["completion"] for r in rs])),
+            "fallback_steps": int(sum(r["fallback_steps"] for r in rs)),
+        })
+    return out
+
+

@@ -1,0 +1,134 @@
+"""Statistics of the report: per-seed means, paired tests over seeds, Holm's adjustment, and
+the per-method summaries the report's tables and verdicts are built from
+(docs/algorithm.md section 7).
+
+Runs of one seed share their demonstrations and fit, so they are not independent: methods
+are compared seed by seed (n = number of seeds), never run by run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.stats import wilcoxon
+
+from ..scenario import Scenario
+from . import paper
+from .columns import COMPARISON_KEYS
+from .sweep import summarise_sweep
+
+
+def _mean_std(per_seed: dict[int, float]) -> tuple[float | None, float | None]:
+    """Mean and (sample) standard deviation over seeds; (None, None) without values."""
+    v = np.asarray(list(per_seed.values()), float)
+    if v.size == 0:
+        return None, None
+    return float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else 0.0
+
+
+def comparison(rows: list[dict], scenario: str, methods, hmms: int = 1) -> list[dict]:
+    """Per method: success and switch rates over all runs, and mean +- std over seeds of
+    the per-seed mean over start points of M1, M2, M3, decision time, completion, overcommit."""
+    out = []
+    for m in methods:
+        rs = [r for r in rows if r["scenario"] == scenario and r["method"] == m and r["hmms"] == hmms]
+        if not rs:
+            continue
+        row = {"scenario": scenario, "hmms": hmms, "method": m, "n_runs": len(rs),
+               "success_rate": float(np.mean([r["success"] for r in rs])),
+               "switch_rate": float(np.mean([r["switched"] for r in rs])),
+               "decided_rate": float(np.mean([r["decision_time"] is not None for r in rs]))}
+        for k in COMPARISON_KEYS:
+            row[f"{k}_mean"], row[f"{k}_std"] = _mean_std(seed_means(rs, scenario, m, k, hmms))
+        out.append(row)
+    return out
+
+
+def success_by_start(rows: list[dict], sc: Scenario, methods) -> list[dict]:
+    out = []
+    for m in methods:
+        row = {"method": m}
+        for s in sc.starts:
+            rs = [r["success"] for r in rows if r["scenario"] == sc.name and r["method"] == m
+                  and r["start"] == s.name and r["hmms"] == 1]
+            row[s.name] = float(np.mean(rs)) if rs else None
+        out.append(row)
+    return out
+
+
+def table1_over_seeds(sim_rows: list[dict], scenario: str, methods) -> list[dict]:
+    """Baxter end-effector RMS per method: mean +- std over seeds of the mean over starts
+    (:func:`hmmr_bullet.experiments.sim.table1` is the same for one run)."""
+    out = []
+    for m in methods:
+        rs = [r for r in sim_rows if r["scenario"] == scenario and r["method"] == m]
+        if not rs:
+            continue
+        rms = _mean_std(seed_means(rs, scenario, m, "rms_expected_m"))
+        trk = _mean_std(seed_means(rs, scenario, m, "rms_commanded_m"))
+        out.append({"method": m, "n_runs": len(rs), "rms_mean": rms[0], "rms_std": rms[1],
+                    "tracking_mean": trk[0], "max_error_m": max(r["max_error_m"] for r in rs),
+                    "ik_failures": sum(r["ik_failures"] for r in rs), "paper_m": paper.TABLE1_M.get(m)})
+    return out
+
+
+def sweep_summary(sweep_rows: list[dict], scenario: str, methods) -> list[dict]:
+    """:func:`~hmmr_bullet.experiments.sweep.summarise_sweep` for one scenario, with the paper's value."""
+    rows = [r for r in sweep_rows if r["scenario"] == scenario]
+    return [{**r, "paper": paper.SWITCH_AT.get(r["method"])} for r in summarise_sweep(rows, methods)]
+
+
+def seed_means(rows: list[dict], scenario: str, method: str, key: str, hmms: int = 1) -> dict[int, float]:
+    """Per seed, the mean over start points of ``key`` for one scenario, method and variant
+    (runs without a value, e.g. a decision never reached, are left out; so is a seed with none).
+
+    Runs of one seed share their demonstrations and fit, so they are not independent:
+    paired tests below compare methods seed by seed (n = number of seeds), not run by run.
+    """
+    by: dict[int, list[float]] = {}
+    for r in rows:
+        if (r.get("scenario") == scenario and r["method"] == method and r.get("hmms", 1) == hmms
+                and r[key] is not None):
+            by.setdefault(r["seed"], []).append(float(r[key]))
+    return {s: float(np.mean(v)) for s, v in sorted(by.items())}
+
+
+def paired_test(a: dict[int, float], b: dict[int, float], alternative: str = "two-sided") -> dict:
+    """Wilcoxon signed-rank test of ``b - a`` over the seeds both have (p = None below 6 seeds,
+    where no p-value under 0.05 is possible; 1 when every difference is zero)."""
+    seeds = sorted(a.keys() & b.keys())
+    d = np.array([b[s] - a[s] for s in seeds])
+    p = None if len(d) < 6 else float(wilcoxon(d, alternative=alternative).pvalue) if np.any(d != 0) else 1.0
+    return {"n": len(d), "median_diff": float(np.median(d)) if len(d) else None,
+            "n_positive": int((d > 0).sum()), "p": p}
+
+
+def holm(pvalues: list[float | None]) -> list[float | None]:
+    """Holm-Bonferroni adjusted p-values (None stays None)."""
+    idx = [i for i, p in enumerate(pvalues) if p is not None]
+    order = sorted(idx, key=lambda i: pvalues[i])
+    out: list[float | None] = list(pvalues)
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (len(order) - rank) * pvalues[i]))
+        out[i] = running
+    return out
+
+
+def two_hmm_comparison(rows: list[dict], scenario: str, methods) -> list[dict]:
+    """One HMM against two (position/velocity + velocity/acceleration): rates over runs, and
+    M1 paired by seed (Wilcoxon, Holm-adjusted over the methods)."""
+    out = []
+    for m in methods:
+        one, two = seed_means(rows, scenario, m, "m1", 1), seed_means(rows, scenario, m, "m1", 2)
+        if not (one.keys() & two.keys()):
+            continue
+        rate = lambda key, h: float(np.mean([r[key] for r in rows if r["scenario"] == scenario  # noqa: E731
+                                             and r["method"] == m and r["hmms"] == h]))
+        t = paired_test(one, two)
+        out.append({"method": m, "n_seeds": t["n"], "success_1": rate("success", 1), "success_2": rate("success", 2),
+                    "switch_1": rate("switched", 1), "switch_2": rate("switched", 2),
+                    "m1_1": float(np.mean(list(one.values()))), "m1_2": float(np.mean(list(two.values()))),
+                    "m1_diff_median": t["median_diff"], "p_wilcoxon": t["p"]})
+    for r, p in zip(out, holm([r["p_wilcoxon"] for r in out])):
+        r["p_holm"] = p
+    return out

@@ -1,0 +1,53 @@
+"""The switch point: sweep start points along the scenario's ``[sweep]`` line and find where
+the produced type changes (docs/algorithm.md section 5; the paper's V experiment)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..core import metrics
+from ..core.model import TrajectoryModel
+from ..scenario import Scenario
+from .reproduce import fit_scenario, scenario_rollout
+
+
+def switch_point(sc: Scenario, model: TrajectoryModel, method: str) -> tuple[dict, np.ndarray]:
+    """Reproduce ``method`` from every start of the scenario's ``[sweep]`` line (one batch)
+    and find where the produced type changes along it.
+
+    Returns a row (``switch_at``: the midpoint between the last start of the low-end type
+    and the first of another; ``n_changes``: every change along the line, 1 for a clean
+    split) and the type index produced from each start, (G,).
+    """
+    values, pts = sc.sweep_starts()
+    roll = scenario_rollout(sc, model, method, starts=pts, record_h=False)
+    types = metrics.types_followed(roll.x, [t.dense() for t in sc.types])
+    change = np.flatnonzero(types[1:] != types[:-1])
+    row = {"method": method,
+           "switch_at": float((values[change[0]] + values[change[0] + 1]) / 2) if change.size else None,
+           "n_changes": int(change.size), "low_type": sc.types[types[0]].name,
+           "high_type": sc.types[types[-1]].name}
+    return row, types
+
+
+def sweep_switch_points(sc: Scenario, methods, seeds) -> list[dict]:
+    """:func:`switch_point` for each seed (one fit, reused across methods) and method."""
+    rows = []
+    for seed in seeds:
+        _, model = fit_scenario(sc, seed)
+        rows.extend({"seed": seed, **switch_point(sc, model, m)[0]} for m in methods)
+    return rows
+
+
+def summarise_sweep(rows: list[dict], methods) -> list[dict]:
+    """Per method: the switch point of each seed (``per_seed``, None: one type along the
+    line) and their median and quartiles over the seeds that split the line."""
+    out = []
+    for m in methods:
+        rs = [r for r in rows if r["method"] == m]
+        at = [r["switch_at"] for r in rs if r["switch_at"] is not None]
+        q = np.percentile(at, [25, 50, 75]) if at else [None] * 3
+        out.append({"method": m, "per_seed": [r["switch_at"] for r in rs], "median": q[1], "q25": q[0],
+                    "q75": q[2], "n_split": len(at), "n_seeds": len(rs),
+                    "clean": sum(r["n_changes"] == 1 for r in rs)})
+    return out

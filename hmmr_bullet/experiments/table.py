@@ -1,0 +1,279 @@
+"""``hmmr-bullet table``'s jobs: every scenario x method over seeds.
+
+One job per (scenario, seed) fits the model once and reuses it for every method and for
+the experiments the scenario's ``[experiments]`` table names: the ``[sweep]`` line, the
+two-HMM variant, the crossing, the decision map and the robot (Table 1). Jobs run in worker
+processes; each depends only on its scenario file and seed, and results are assembled in
+job order, so the numbers do not depend on the number of workers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import multiprocessing
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..core import metrics
+from ..core.activation import methods as registered_methods
+from ..errors import DataError, MissingExtraError
+from ..scenario import Scenario, find_scenario, shipped_scenarios
+from .reproduce import (ReproduceResult, evaluate, fit_acceleration_model, mean_demo_speed, run_reproduce,
+                        scenario_rollout)
+from .sweep import switch_point
+
+MAX_SWEEP_POINTS = 100_000
+SIM_MODES = ("physics", "kinematic", "off")
+
+
+@dataclass(frozen=True)
+class TableConfig:
+    """What ``make table`` runs.
+
+    Attributes
+    ----------
+    scenarios : tuple of str
+        Names or paths (default: every shipped scenario).
+    methods : tuple of str
+        Methods (default: every registered one).
+    seeds : tuple of int
+    grid : int
+        Decision-map starts per axis (0: no maps).
+    sweep_step : float, optional
+        Overrides the scenarios' ``[sweep]`` step.
+    sim : {"physics", "kinematic", "off"}
+        How Table 1 runs on the robot.
+    """
+
+    scenarios: tuple[str, ...] = ()
+    methods: tuple[str, ...] = field(default_factory=registered_methods)
+    seeds: tuple[int, ...] = tuple(range(10))
+    grid: int = 41
+    sweep_step: float | None = None
+    sim: str = "physics"
+
+
+@dataclass
+class DecisionMap:
+    """The type produced from each start of a grid: axes ``xs`` (nx,), ``ys`` (ny,) and per
+    method a (ny, nx) array of type indices."""
+
+    xs: np.ndarray
+    ys: np.ndarray
+    types: dict[str, np.ndarray]
+
+
+@dataclass
+class JobResult:
+    """Everything the report needs from one scenario and seed."""
+
+    rows: list[dict]  # scenario, seed, hmms + REPRODUCE_COLUMNS
+    fit: dict  # scenario, seed + the fit report
+    sweep: list[dict] = field(default_factory=list)
+    sweep_types: dict[str, np.ndarray] = field(default_factory=dict)  # method -> (G,) type index
+    sim: list[dict] = field(default_factory=list)
+    map: DecisionMap | None = None
+    crossings: list[dict] = field(default_factory=list)  # gmm runs that switched: seed, start, x
+    first: ReproduceResult | None = None  # the first seed's reproduction, for the figures
+
+
+@dataclass
+class TableResult:
+    """The assembled jobs, in job order."""
+
+    config: TableConfig
+    scenarios: list[Scenario]
+    rows: list[dict] = field(default_factory=list)  # every run: RUN_COLUMNS
+    sweep: list[dict] = field(default_factory=list)  # TABLE_SWEEP_COLUMNS
+    sweep_types: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)  # scenario -> method -> (n_seeds, G)
+    sim: list[dict] = field(default_factory=list)  # TABLE_SIM_COLUMNS
+    maps: dict[str, DecisionMap] = field(default_factory=dict)
+    first: dict[str, ReproduceResult] = field(default_factory=dict)
+    crossings: list[dict] = field(default_factory=list)
+    fits: list[dict] = field(default_factory=list)
+    wall_time_s: float = 0.0
+    notes: list[str] = field(default_factory=list)  # scenarios left out, and why
+
+    def scenario(self, name: str) -> Scenario:
+        """The scenario called ``name``."""
+        return next(s for s in self.scenarios if s.name == name)
+
+    def with_experiment(self, flag: str) -> list[Scenario]:
+        """The scenarios whose ``[experiments]`` table sets ``flag``."""
+        return [s for s in self.scenarios if getattr(s.experiments, flag)]
+
+
+def check_config(cfg: TableConfig) -> None:
+    """One-line :class:`DataError` for settings that cannot make a table."""
+    known = registered_methods()
+    if not cfg.seeds or any(isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in cfg.seeds):
+        raise DataError(f"seeds: expected one or more integers >= 0, got {list(cfg.seeds)}")
+    if len(set(cfg.seeds)) != len(cfg.seeds):
+        raise DataError(f"seeds: repeated seeds {list(cfg.seeds)}")
+    if not cfg.methods or any(m not in known for m in cfg.methods) or len(set(cfg.methods)) != len(cfg.methods):
+        raise DataError(f"methods: expected distinct methods from {', '.join(known)}, got {list(cfg.methods)}")
+    if cfg.grid < 0 or cfg.grid == 1:
+        raise DataError(f"grid: expected 0 (no decision maps) or at least 2 starts per axis, got {cfg.grid}")
+    if cfg.sweep_step is not None and not (np.isfinite(cfg.sweep_step) and cfg.sweep_step > 0):
+        raise DataError(f"sweep step: expected a number > 0, got {cfg.sweep_step}")
+    if cfg.sim not in SIM_MODES:
+        raise DataError(f"sim: expected physics, kinematic or off, got {cfg.sim!r}")
+
+
+def load_for_table(path: str, cfg: TableConfig) -> Scenario:
+    """A scenario as the table runs it: with ``cfg.sweep_step`` applied to its ``[sweep]``."""
+    sc = Scenario.load(path)
+    if cfg.sweep_step is not None and sc.sweep is not None:
+        sc = sc.replace(sweep=dataclasses.replace(sc.sweep, step=cfg.sweep_step))
+        n = (sc.sweep.last - sc.sweep.first) / cfg.sweep_step
+        if n > MAX_SWEEP_POINTS:
+            raise DataError(f"sweep step {cfg.sweep_step}: {n:.3g} start points on the [sweep] line of "
+                            f"{sc.source}; at most {MAX_SWEEP_POINTS:,}")
+    return sc
+
+
+def load_scenarios(cfg: TableConfig) -> tuple[list[Path], list[Scenario], list[str]]:
+    """The table's scenario files, loaded and validated before any work, and notes on the
+    shipped ones left out (recorded data whose optional extra is not installed)."""
+    notes, paths, scenarios = [], [], []
+    for p in [find_scenario(n) for n in cfg.scenarios] if cfg.scenarios else shipped_scenarios():
+        try:
+            sc = load_for_table(str(p), cfg)
+        except MissingExtraError as e:
+            if cfg.scenarios:  # asked for by name: an error, not a note
+                raise
+            notes.append(f"{p.stem} left out: {e}")
+            continue
+        paths.append(p)
+        scenarios.append(sc)
+    names = [sc.name for sc in scenarios]
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise DataError(f"scenarios: each scenario once, but {', '.join(repeated)} is given more than once "
+                        f"(check [scenario] name in {', '.join(str(p) for p in paths)})")
+    if not scenarios:
+        raise DataError("no scenarios to run")
+    return paths, scenarios, notes
+
+
+def decision_grid(sc: Scenario, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """An ``n`` x ``n`` grid of start points over the paths' bounding box plus 15 % of the
+    scenario's extent on each side: the axes ``xs``, ``ys`` (n,) of a 2-D scenario."""
+    pts = np.vstack([t.dense(500) for t in sc.types])
+    pad = 0.15 * sc.extent
+    lo, hi = pts.min(0) - pad, pts.max(0) + pad
+    return np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n)
+
+
+def run_job(path: str, seed: int, cfg: TableConfig) -> JobResult:
+    """Everything the report needs from one scenario and seed (runs in a worker process)."""
+    sc = load_for_table(path, cfg)
+    exp = sc.experiments
+    res = run_reproduce(sc, cfg.methods, seed)
+    model, tag = res.model, {"scenario": sc.name, "seed": seed}
+    out = JobResult(rows=[{**tag, "hmms": 1, **r} for r in res.rows], fit={**tag, **model.fit_report_.as_dict()},
+                    first=res if seed == cfg.seeds[0] else None)
+    if sc.sweep is not None:
+        for m in cfg.methods:
+            row, types = switch_point(sc, model, m)
+            out.sweep.append({**tag, **row})
+            out.sweep_types[m] = types
+    if exp.two_hmms:
+        acc = fit_acceleration_model(sc, res.demos, seed)
+        speed = mean_demo_speed(sc)
+        for m in cfg.methods:
+            rows = evaluate(sc, model, scenario_rollout(sc, model, m, acceleration_model=acc), speed)
+            out.rows.extend({**tag, "hmms": 2, **r} for r in rows)
+    if exp.crossing:
+        gmm = {r["start"]: r for r in res.rows if r["method"] == "gmm"}
+        for n, s in enumerate(sc.starts):
+            if s.name in gmm and gmm[s.name]["switched"]:
+                out.crossings.append({"seed": seed, "start": s.name, "x": res.rollouts["gmm"].x[n]})
+    if exp.decision_map and sc.dim == 2 and cfg.grid > 0 and seed == cfg.seeds[0]:
+        xs, ys = decision_grid(sc, cfg.grid)
+        pts = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)  # row-major: y outer
+        paths = [t.dense() for t in sc.types]
+        out.map = DecisionMap(xs, ys, {
+            m: metrics.types_followed(scenario_rollout(sc, model, m, pts, record_h=False).x, paths).reshape(len(ys), -1)
+            for m in cfg.methods})
+    if exp.table1 and cfg.sim != "off":
+        from .sim import execute_all, workspace_map  # PyBullet only in the jobs that use the robot
+
+        rows, _ = execute_all(res, workspace_map(sc), kinematic=cfg.sim == "kinematic")
+        # wall time would make the CSV differ run to run
+        out.sim = [{**tag, **{k: v for k, v in r.items() if k != "wall_time_s"}} for r in rows]
+    return out
+
+
+def _quiet_worker(level: int) -> None:
+    """A spawned worker logs hmmlearn as its parent does (the CLI hides its convergence chatter)."""
+    logging.getLogger("hmmlearn").setLevel(level)
+
+
+def _cost(sc: Scenario, cfg: TableConfig) -> float:
+    """Rough relative cost of a job, to start the longest first (better packing on workers)."""
+    return 10.0 if sc.experiments.table1 and cfg.sim == "physics" else 1.0
+
+
+def run_table(cfg: TableConfig, workers: int = 1, progress: bool = True) -> TableResult:
+    """Run every job (``workers`` processes; 1 runs in this process) and assemble the result."""
+    from tqdm import tqdm
+
+    check_config(cfg)
+    t0 = time.perf_counter()
+    paths, scenarios, notes = load_scenarios(cfg)
+    jobs = sorted(((i, s) for i in range(len(paths)) for s in cfg.seeds),
+                  key=lambda j: (-_cost(scenarios[j[0]], cfg), j))
+    done: dict[tuple[int, int], JobResult] = {}
+    with tqdm(total=len(jobs), desc="table", unit="job", disable=not progress, leave=False) as bar:
+        if workers <= 1:
+            for i, s in jobs:
+                done[(i, s)] = run_job(str(paths[i]), s, cfg)
+                bar.update()
+        else:
+            # spawn: a fresh interpreter per worker (no forked PyBullet or BLAS thread state)
+            pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                       initializer=_quiet_worker,
+                                       initargs=(logging.getLogger("hmmlearn").getEffectiveLevel(),))
+            try:
+                futures = {pool.submit(run_job, str(paths[i]), s, cfg): (i, s) for i, s in jobs}
+                for f in as_completed(futures):
+                    done[futures[f]] = f.result()
+                    bar.update()
+            finally:
+                # on an error (or Ctrl-C) do not run the queued jobs before reporting it
+                pool.shutdown(wait=True, cancel_futures=True)
+    res = TableResult(cfg, scenarios, notes=notes)
+    types: dict[str, dict[str, list]] = {}
+    for key in sorted(done):  # job order, whatever order they finished in
+        j, sc = done[key], scenarios[key[0]]
+        res.rows += j.rows
+        res.sweep += j.sweep
+        res.sim += j.sim
+        res.fits.append(j.fit)
+        res.crossings += j.crossings
+        for m, t in j.sweep_types.items():
+            types.setdefault(sc.name, {}).setdefault(m, []).append(t)
+        if j.map is not None:
+            res.maps[sc.name] = j.map
+        if j.first is not None:
+            res.first[sc.name] = j.first
+    res.sweep_types = {k: {m: np.stack(v) for m, v in d.items()} for k, d in types.items()}
+    res.wall_time_s = time.perf_counter() - t0
+    return res
+
+
+def default_workers() -> int:
+    """One worker per core this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+

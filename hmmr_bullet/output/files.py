@@ -1,0 +1,92 @@
+"""Result files: CSV and JSON written atomically, and the provenance every result carries
+(package versions and the git revision)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import subprocess
+import sys
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+from ..atomic import atomic_write
+
+_PACKAGES = ("hmmr-bullet", "numpy", "scipy", "hmmlearn", "scikit-learn", "matplotlib", "pybullet", "yourdfpy")
+
+
+def _cell(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, (bool, np.bool_)):
+        return "true" if v else "false"
+    if isinstance(v, (float, np.floating)):
+        return "nan" if math.isnan(v) else f"{float(v):.6g}"
+    return str(v)
+
+
+def write_csv(path: str | Path, rows: list[dict[str, Any]], columns: Iterable[str]) -> Path:
+    """Rows as CSV with a fixed column order; floats to 6 significant digits."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    cols = list(columns)
+    w.writerow(cols)
+    for r in rows:
+        w.writerow([_cell(r.get(c)) for c in cols])
+    return atomic_write(path, buf.getvalue())
+
+
+def jsonable(v: Any) -> Any:
+    """Numpy scalars/arrays to plain Python; NaN/inf to None (JSON has no NaN)."""
+    if isinstance(v, dict):
+        return {str(k): jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return jsonable(v.tolist())
+    if isinstance(v, (np.bool_, bool)):
+        return bool(v)
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v) if math.isfinite(v) else None
+    return v
+
+
+def write_json(path: str | Path, obj: dict[str, Any]) -> Path:
+    return atomic_write(path, json.dumps(jsonable(obj), indent=2, sort_keys=False) + "\n")
+
+
+def git_revision() -> str | None:
+    """The checkout's commit (with ``+dirty`` if it has local changes), or None."""
+    root = Path(__file__).resolve().parents[2]
+    try:
+        rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
+                             timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                               capture_output=True, text=True, timeout=5).stdout.strip()
+        return rev + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def provenance() -> dict[str, Any]:
+    """Versions of Python and the packages results depend on, and the git revision."""
+    versions = {"python": sys.version.split()[0]}
+    for name in _PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return {"versions": versions, "git_revision": git_revision()}
+
+
+def header(sc, methods, **extra) -> dict[str, Any]:
+    """What every results JSON starts with: the scenario (as parsed), its file, the methods,
+    ``extra``, and the provenance."""
+    return {"scenario": sc.raw, "scenario_file": sc.source, "methods": list(methods), **extra, **provenance()}

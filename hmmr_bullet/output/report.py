@@ -1,0 +1,316 @@
+"""The text of ``REPORT.md``: tables, and plain statements of where we agree with the paper.
+
+Every statement is computed from the numbers by a stated rule, so a new run with other
+results says other things; nothing here is written by hand for one outcome.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..experiments.paper import SWITCH_AT as PAPER_SWITCH_AT
+from ..experiments.paper import TABLE1_M as PAPER_TABLE1_M
+from ..experiments.stats import (comparison, holm, paired_test, seed_means, success_by_start, sweep_summary,
+                                 table1_over_seeds, two_hmm_comparison)
+from ..experiments.table import TableResult
+
+
+def _pm(mean, std, fmt=".3f") -> str:
+    if mean is None:
+        return "–"
+    return f"{mean:{fmt}} ± {std:{fmt}}"
+
+
+def _f(v, fmt=".3f") -> str:
+    return "–" if v is None else format(v, fmt)
+
+
+def _pct(v) -> str:
+    return "–" if v is None else f"{100 * v:.0f} %"
+
+
+def md_table(head: list[str], rows: list[list[str]]) -> str:
+    align = ["---"] + ["--:"] * (len(head) - 1)
+    lines = ["| " + " | ".join(head) + " |", "| " + " | ".join(align) + " |"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def _img(figures: dict[str, Path], key: str, out: Path, alt: str) -> str:
+    p = figures.get(key)
+    return f"![{alt}]({os.path.relpath(p, out)})" if p else ""
+
+
+# ------------------------------------------------------------------------- verdicts
+def _p(t: dict) -> str:
+    return f"Wilcoxon p = {t['p']:.3g}, {t['n']} seeds" if t["p"] is not None else f"{t['n']} seeds: too few to test"
+
+
+def verdict_table1(sim_rows: list[dict], scenario: str) -> str:
+    c = seed_means(sim_rows, scenario, "calinon", "rms_expected_m")
+    h = seed_means(sim_rows, scenario, "hmmr", "rms_expected_m")
+    if not c or not h:
+        return "**Table 1 (Baxter):** not run (needs the calinon and hmmr methods and the robot): **not testable**."
+    t = paired_test(c, h)
+    cm, hm = np.mean(list(c.values())), np.mean(list(h.values()))
+    level = np.mean([cm / PAPER_TABLE1_M["calinon"], hm / PAPER_TABLE1_M["hmmr"]])
+    if t["p"] is None:
+        outcome = "**not testable**."
+    elif t["p"] >= 0.05:
+        outcome = f"no significant difference ({_p(t)}): comparable, **agrees**."
+    else:
+        outcome = f"hmmr is {hm / cm:.2f}x calinon, larger on {t['n_positive']} of {t['n']} seeds ({_p(t)}): **differs**."
+    return (f"**Table 1 (Baxter, {scenario}):** the paper has Calinon et al. and HMMR comparable (0.01371 vs "
+            f"0.01368 m). Ours, mean over seeds: calinon {cm:.4f} m, hmmr {hm:.4f} m; {outcome} Our errors are "
+            f"{level:.1f}x the paper's (our same-step RMS includes the reproduction's lag behind the expected "
+            "timing).")
+
+
+def verdict_switch(summary: list[dict]) -> str:
+    by = {r["method"]: r for r in summary}
+    parts = []
+    for m, paper in PAPER_SWITCH_AT.items():
+        r = by.get(m)
+        if r is None or r["n_split"] < 3:
+            k = 0 if r is None else r["n_split"]
+            parts.append(f"{m}: only {k} seed(s) split the line into two types, too few to compare with the "
+                         f"paper's {paper}: **not testable**")
+            continue
+        inside = r["q25"] <= paper <= r["q75"]
+        parts.append(f"{m} median {r['median']:.3f} (IQR {r['q25']:.3f}–{r['q75']:.3f} over the {r['n_split']} of "
+                     f"{r['n_seeds']} seeds that split) against the paper's {paper}: "
+                     + ("inside our IQR, **agrees**" if inside else "outside our IQR, **differs**"))
+    text = "**V switch point:** " + "; ".join(parts) + "."
+    if "hmmr" in by and "calinon" in by:
+        pairs = [(h, c) for h, c in zip(by["hmmr"]["per_seed"], by["calinon"]["per_seed"])
+                 if h is not None and c is not None]
+        paper_gap = PAPER_SWITCH_AT["hmmr"] - PAPER_SWITCH_AT["calinon"]
+        if pairs:
+            d = np.array([h - c for h, c in pairs])
+            text += (f" Seed by seed (the {len(d)} seeds where both split), hmmr − calinon has median "
+                     f"{np.median(d):+.3f} (range {d.min():+.3f} to {d.max():+.3f}) against the paper's "
+                     f"{paper_gap:+.2f}; hmmr switches right of calinon, the paper's order, on "
+                     f"{int((d > 0).sum())} of {len(d)}"
+                     + (": a single run per method, as in the paper, can give either order." if d.min() < 0 < d.max()
+                        else "."))
+    return text
+
+
+def verdict_crossing(rows: list[dict], comp: list[dict], scenario: str) -> str:
+    by = {r["method"]: r for r in comp}
+    hmm = [m for m in by if m != "gmm"]
+    if "gmm" not in by or not hmm:
+        return f"**Crossing (Fig. 3, {scenario}):** needs gmm and at least one HMM method: **not testable**."
+    others = ", ".join(f"{m} {_pct(by[m]['switch_rate'])}" for m in hmm)
+    head = (f"**Crossing (Fig. 3, {scenario}):** the paper shows GMM-GMR changing type after the crossing and the "
+            f"HMM methods keeping it. Ours: gmm switches in {_pct(by['gmm']['switch_rate'])} of runs; {others}")
+    if by["gmm"]["switch_rate"] == 0:
+        return head + ": gmm never switched, the failure is not reproduced: **differs**."
+    g = seed_means(rows, scenario, "gmm", "switched")
+    tests = [paired_test(seed_means(rows, scenario, m, "switched"), g, alternative="greater") for m in hmm]
+    adj = holm([t["p"] for t in tests])
+    if any(p is None for p in adj):
+        return head + f" ({tests[0]['n']} seeds: too few to test): **not testable**."
+    worst = max(adj)
+    return head + (f"; gmm switches more than each of them (per-seed rates, one-sided Wilcoxon, Holm-adjusted "
+                   f"p ≤ {worst:.3g}): **agrees**." if worst < 0.05 else
+                   f"; not more than every HMM method beyond chance (Holm-adjusted p up to {worst:.3g}): "
+                   "**does not confirm**.")
+
+
+def verdict_overcommit(comp: list[dict], rows: list[dict], scenario: str) -> str:
+    by = {r["method"]: r for r in comp}
+    if not {"calinon", "hmmr"} <= by.keys():
+        return f"**Overcommitting (Fig. 5, {scenario}):** needs calinon and hmmr: **not testable**."
+    h, c = by["hmmr"], by["calinon"]
+    t = paired_test(seed_means(rows, scenario, "calinon", "overcommit"), seed_means(rows, scenario, "hmmr", "overcommit"),
+                    alternative="greater")
+    return (f"**Overcommitting (Fig. 5, {scenario}):** the paper reports sudden velocity jumps for HMMR. Ours: peak "
+            f"velocity jump / mean demo speed hmmr {_pm(h['overcommit_mean'], h['overcommit_std'], '.2f')}, calinon "
+            f"{_pm(c['overcommit_mean'], c['overcommit_std'], '.2f')}, hmmr's larger on {t['n_positive']} of "
+            f"{t['n']} seeds (one-sided {_p(t)}); M3 (jerk) hmmr {_pm(h['m3_mean'], h['m3_std'], '.3g')}, calinon "
+            f"{_pm(c['m3_mean'], c['m3_std'], '.3g')}: "
+            + ("**not testable**." if t["p"] is None else "hmmr jumps more: **agrees**." if t["p"] < 0.05
+               else "not significantly larger: **does not confirm**."))
+
+
+def verdict_m(comp: list[dict], two: list[dict], scenario: str) -> list[str]:
+    by = {r["method"]: r for r in comp}
+    out = []
+    if {"calinon", "hmmr"} <= by.keys():
+        ok = all(by[m]["success_rate"] >= 0.5 for m in ("calinon", "hmmr"))
+        out.append(f"**m-shape ({scenario}):** the paper reports both Calinon et al. and HMMR succeeding. Ours: "
+                   f"success calinon {_pct(by['calinon']['success_rate'])}, hmmr {_pct(by['hmmr']['success_rate'])} "
+                   "(rule: both at least 50 %): " + ("**agrees**." if ok else "**differs**."))
+    if two:
+        ps = [r["p_holm"] for r in two]
+        sig = [r["method"] for r in two if r["p_holm"] is not None and r["p_holm"] < 0.05]
+        lead = (f"**Two HMMs ({scenario}):** the paper saw no significant effect of a second HMM on "
+                "velocity/acceleration. Ours (M1 per seed, Wilcoxon, Holm-adjusted over methods): ")
+        if any(p is None for p in ps):
+            out.append(lead + "too few seeds to test: **not testable**.")
+        elif sig:
+            gain = ", ".join(f"{r['method']} {r['m1_diff_median']:+.3f}" for r in two if r["method"] in sig)
+            out.append(lead + f"M1 changes significantly for {', '.join(sig)} (median change {gain}): **differs**.")
+        else:
+            out.append(lead + "no significant effect detected for any method: **agrees**.")
+    return out
+
+
+def verdict_biased_v(rows: list[dict], sc) -> str:
+    left = [s.name for s in sc.starts if s.expect == "left"]
+    rate = lambda m: np.mean([r["followed"] == r["intended"] for r in rows  # noqa: E731
+                              if r["scenario"] == sc.name and r["method"] == m and r["start"] in left
+                              and r["hmms"] == 1] or [np.nan])
+    h, c = rate("hmmr"), rate("calinon")
+    if np.isnan(h) or np.isnan(c):
+        return ""
+    return (f"**V, left-biased starts (Fig. 10):** the paper shows HMMR going left where Calinon et al. goes "
+            f"right. Ours, from {', '.join(left)}: hmmr follows the left type in {_pct(h)} of runs, calinon in "
+            f"{_pct(c)}: " + ("**agrees**." if h > c else "**differs** (calinon goes left at least as often)."))
+
+
+def _first(res: TableResult, flag: str) -> str | None:
+    """The first scenario whose ``[experiments]`` sets ``flag`` (None: no such scenario)."""
+    found = res.with_experiment(flag)
+    return found[0].name if found else None
+
+
+def render_verdicts(res: TableResult) -> list[str]:
+    """One Markdown sentence per claim of the paper that the run tested."""
+    methods = res.config.methods
+    comp = {sc.name: comparison(res.rows, sc.name, methods) for sc in res.scenarios}
+    robot, paper_v = _first(res, "table1"), _first(res, "paper_switch_point")
+    crossing, two_hmms = _first(res, "crossing"), _first(res, "two_hmms")
+    verdicts = []
+    if res.sim:
+        verdicts.append(verdict_table1(res.sim, robot))
+    if paper_v in res.sweep_types:
+        verdicts.append(verdict_switch(sweep_summary(res.sweep, paper_v, methods)))
+    if paper_v is not None:
+        verdicts.append(verdict_biased_v(res.rows, res.scenario(paper_v)))
+    if crossing is not None:
+        verdicts.append(verdict_crossing(res.rows, comp[crossing], crossing))
+        verdicts.append(verdict_overcommit(comp[crossing], res.rows, crossing))
+    if two_hmms is not None:
+        verdicts += verdict_m(comp[two_hmms], two_hmm_comparison(res.rows, two_hmms, methods), two_hmms)
+    return [v for v in verdicts if v]
+
+
+# ------------------------------------------------------------------------- the report
+def render_report(res: TableResult, out: Path, figures: dict[str, Path]) -> str:
+    """The text of ``REPORT.md`` (``figures``: name -> path of the figures written beside it)."""
+    cfg, methods = res.config, res.config.methods
+    seeds = list(cfg.seeds)
+    robot, crossing, two_hmms = _first(res, "table1"), _first(res, "crossing"), _first(res, "two_hmms")
+    by_name = {sc.name: sc for sc in res.scenarios}
+    comp = {sc.name: comparison(res.rows, sc.name, methods) for sc in res.scenarios}
+    L: list[str] = []
+    L.append("# hmmr_bullet: the paper's experiments, reproduced\n")
+    L.append(f"Made by `hmmr-bullet table` over **{len(seeds)} seeds** ({seeds[0]}..{seeds[-1]}); a seed re-draws "
+             "the demonstration noise and the HMM initialisation (recorded LASA data: the initialisation only). "
+             f"Methods: {', '.join(f'`{m}`' for m in methods)}. Scenarios: "
+             f"{', '.join(f'`{s.name}`' for s in res.scenarios)}. "
+             + (f"Robot: `{robot}` on Baxter ({cfg.sim}), every seed. " if cfg.sim != "off"
+                else "Robot: not run. ")
+             + (f"Decision maps: a {cfg.grid} x {cfg.grid} grid of starts, first seed. " if cfg.grid
+                else "No decision maps. ")
+             + "Statistical tests pair methods seed by seed (runs of one seed share their fit). "
+             "Every number below is in `runs.csv`, `comparison.csv`, `sweep.csv`, `sim.csv` and "
+             "`decision_maps.csv` beside this file; versions and git revision in `report.json`.\n")
+    L += [f"> Note: {n}\n" for n in res.notes]
+    L.append("## Where we agree with the paper, and where we do not\n")
+    verdicts = render_verdicts(res)
+    L += [f"- {v}" for v in verdicts]
+    L.append("")
+
+    L.append("## 1. Comparison per scenario\n")
+    L.append("Mean ± std over seeds of the per-seed mean over start points. **success**: intended type (any "
+             "single type from an unbiased start), no switch, and the end within the completion tolerance of the "
+             "goal; **switched**: changed type along the way; M1: same-step RMS against the expected trajectory; "
+             "M2: the same after DTW alignment; M3: mean jerk; **decide**: steps until one type holds 90 % of the "
+             "activation, over the runs that ever reach it (**decided**: their share); **end err**: distance from the last "
+             "point to the goal (scenario units).\n")
+    for sc in res.scenarios:
+        L.append(f"### {sc.name}\n\n{sc.description}\n")
+        L.append(md_table(["method", "success", "switched", "decided", "M1", "M2", "M3", "decide (steps)", "end err"], [
+            [f"`{r['method']}`", _pct(r["success_rate"]), _pct(r["switch_rate"]), _pct(r["decided_rate"]),
+             _pm(r["m1_mean"], r["m1_std"]),
+             _pm(r["m2_mean"], r["m2_std"]), _pm(r["m3_mean"], r["m3_std"], ".3g"),
+             _pm(r["decision_time_mean"], r["decision_time_std"], ".1f"),
+             _pm(r["completion_mean"], r["completion_std"])] for r in comp[sc.name]]))
+        L.append("\nSuccess rate by start point:\n")
+        sbs = success_by_start(res.rows, sc, methods)
+        L.append(md_table(["method"] + [f"{s.name} ({s.expect or 'any'})" for s in sc.starts],
+                          [[f"`{r['method']}`"] + [_pct(r[s.name]) for s in sc.starts] for r in sbs]))
+        L.append("")
+        for key, alt in ((f"{sc.name}_reproduce", "reproductions"), (f"{sc.name}_decision_map", "decision map")):
+            img = _img(figures, key, out, f"{sc.name} {alt}")
+            if img:
+                L.append(img + "\n")
+
+    if res.sim:
+        L.append("## 2. Baxter end-effector RMS (the paper's Table 1)\n")
+        L.append(f"`{robot}` executed on the simulated Baxter ({cfg.sim}, every seed, every start). "
+                 "RMS against the expected trajectory of the intended type, mean ± std over seeds; tracking: "
+                 "against the commanded path (the robot's own error).\n")
+        L.append(md_table(["technique", "paper (m)", "ours (m)", "tracking (m)", "max err (m)", "IK failures"], [
+            [f"`{r['method']}`", _f(r["paper_m"], ".5f"), _pm(r["rms_mean"], r["rms_std"], ".5f"),
+             _f(r["tracking_mean"], ".2e"), _f(r["max_error_m"], ".4f"), str(r["ik_failures"])]
+            for r in table1_over_seeds(res.sim, robot, methods)]))
+        L.append("")
+
+    for name in res.sweep_types:
+        sc = by_name[name]
+        sw = sc.sweep
+        L.append(f"## 3. Switch point ({name})\n")
+        L.append(f"Start {'xyz'[sw.axis]} swept from {sw.first} to {sw.last} in steps of {sw.step} (other "
+                 f"coordinates of `{sw.base}`); the switch point is where the produced type first changes "
+                 "along the line. `none`: one type along the whole line.\n")
+        L.append(md_table(["method", "per seed", "median", "IQR", "clean splits", "paper"], [
+            [f"`{r['method']}`", " ".join("none" if v is None else f"{v:.3f}" for v in r["per_seed"]),
+             _f(r["median"]), f"{_f(r['q25'])}–{_f(r['q75'])}", f"{r['clean']}/{r['n_seeds']}",
+             _f(r["paper"], ".2f") if sc.experiments.paper_switch_point else "–"]
+            for r in sweep_summary(res.sweep, name, methods)]))
+        L.append("\n" + _img(figures, f"{name}_switch_point", out, "switch point") + "\n")
+
+    if crossing is not None:
+        c = comp[crossing]
+        L.append(f"## 4. Crossing failure ({crossing}, the paper's Fig. 3)\n")
+        L.append(md_table(["method", "runs that switch type", "success"],
+                          [[f"`{r['method']}`", f"{round(r['switch_rate'] * r['n_runs'])}/{r['n_runs']}",
+                            _pct(r["success_rate"])] for r in c]))
+        img = _img(figures, "crossing_failure", out, "crossing failure")
+        L.append("\n" + (img or "No `gmm` run switched type, so there is no failure to show.") + "\n")
+        L.append(f"## 5. Overcommitting ({crossing}, the paper's Fig. 5)\n")
+        L.append("Peak per-step velocity jump after the first 5 steps, divided by the mean demonstration speed, "
+                 "and M3 (mean jerk).\n")
+        L.append(md_table(["method", "velocity jump", "M3"], [
+            [f"`{r['method']}`", _pm(r["overcommit_mean"], r["overcommit_std"], ".2f"),
+             _pm(r["m3_mean"], r["m3_std"], ".3g")] for r in c]))
+        L.append("\n" + _img(figures, "overcommit", out, "overcommitting") + "\n")
+
+    if two_hmms is not None:
+        two = two_hmm_comparison(res.rows, two_hmms, methods)
+        L.append(f"## 6. {two_hmms} with two HMMs (the paper's section 4.2)\n")
+        L.append("The second HMM is fitted on [velocity, acceleration] (accelerations by Savitzky-Golay); its "
+                 "regressed acceleration, activated by the same rule on the current velocity, is added to the "
+                 "controller as a feedforward term. M1 is averaged over the start points of each seed and "
+                 "compared seed by seed (Wilcoxon signed-rank; Holm-adjusted over the methods).\n")
+        L.append(md_table(["method", "success (1 HMM)", "success (2 HMMs)", "M1 (1)", "M1 (2)", "median ΔM1",
+                           "p", "p (Holm)"], [
+            [f"`{r['method']}`", _pct(r["success_1"]), _pct(r["success_2"]), _f(r["m1_1"]), _f(r["m1_2"]),
+             f"{r['m1_diff_median']:+.3f}", _f(r["p_wilcoxon"], ".3g"), _f(r["p_holm"], ".3g")] for r in two]))
+        L.append("")
+
+    L.append("## 7. Fits\n")
+    L.append(md_table(["scenario", "states kept (median)", "EM iterations (median)", "stopped"], [
+        [sc.name, f"{np.median([f['n_states_kept'] for f in fs]):.0f}/{fs[0]['n_states_fitted']}",
+         f"{np.median([f['n_iter'] for f in fs]):.0f}",
+         ", ".join(f"{k} {sum(f['stopped'] == k for f in fs)}" for k in sorted({f['stopped'] for f in fs}))]
+        for sc in res.scenarios for fs in [[f for f in res.fits if f["scenario"] == sc.name]]]))
+    L.append("")
+    return "\n".join(L)

@@ -1,0 +1,78 @@
+"""The result set of ``hmmr-bullet table``: REPORT.md, its CSVs, report.json and figures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..atomic import atomic_write
+from ..experiments import paper
+from ..experiments.columns import (COMPARISON_COLUMNS, MAP_COLUMNS, RUN_COLUMNS, TABLE_SIM_COLUMNS,
+                                   TABLE_SWEEP_COLUMNS)
+from ..experiments.reproduce import mean_demo_speed
+from ..experiments.stats import comparison
+from ..experiments.table import TableResult
+from . import figures as plots
+from .files import provenance, write_csv, write_json
+from .report import render_report
+
+
+def write_table(res: TableResult, out: Path, figures: bool = True) -> tuple[Path, dict[str, Path]]:
+    """Write REPORT.md, the CSVs, report.json and (unless ``figures=False``) the figures
+    under ``out``; returns the path of REPORT.md and the figures (name -> path)."""
+    cfg, methods = res.config, res.config.methods
+    out = Path(out)
+    fig_dir = out / "figures"
+    write_csv(out / "runs.csv", res.rows, RUN_COLUMNS)
+    comp = [c for sc in res.scenarios for h in (1, 2) for c in comparison(res.rows, sc.name, methods, h)]
+    write_csv(out / "comparison.csv", comp, COMPARISON_COLUMNS)
+    if res.sweep:
+        write_csv(out / "sweep.csv", res.sweep, TABLE_SWEEP_COLUMNS)
+    if res.sim:
+        write_csv(out / "sim.csv", res.sim, TABLE_SIM_COLUMNS)
+    if res.maps:
+        map_rows = [{"scenario": name, "method": m, "x": float(mp.xs[i]), "y": float(mp.ys[j]),
+                     "type": res.scenario(name).types[int(t[j, i])].name}
+                    for name, mp in res.maps.items() for m, t in mp.types.items()
+                    for j in range(len(mp.ys)) for i in range(len(mp.xs))]
+        write_csv(out / "decision_maps.csv", map_rows, MAP_COLUMNS)
+    drawn = make_figures(res, fig_dir) if figures else {}
+    text = render_report(res, out, drawn)
+    path = out / "REPORT.md"
+    atomic_write(path, text)
+    write_json(out / "report.json", {"scenarios": [s.source for s in res.scenarios], **provenance(),
+                                     "config": {k: list(v) if isinstance(v, tuple) else v
+                                                for k, v in cfg.__dict__.items()},
+                                     "fits": res.fits, "comparison": comp, "wall_time_s": res.wall_time_s})
+    return path, drawn
+
+
+def make_figures(res: TableResult, fig_dir: Path) -> dict[str, Path]:
+    """Every figure of the report, in the paper's style; returns name -> path."""
+    cfg = res.config
+    figs: dict[str, Path] = {}
+    for sc in res.scenarios:
+        if sc.name in res.first:
+            figs[f"{sc.name}_reproduce"] = plots.reproduce_figure(res.first[sc.name],
+                                                                  fig_dir / f"{sc.name}_reproduce.png")
+        if sc.name in res.maps:
+            mp = res.maps[sc.name]
+            figs[f"{sc.name}_decision_map"] = plots.decision_map_figure(
+                sc, res.first[sc.name].demos, mp.xs, mp.ys, mp.types, fig_dir / f"{sc.name}_decision_map.png")
+        if sc.name in res.sweep_types:
+            values, _ = sc.sweep_starts()
+            figs[f"{sc.name}_switch_point"] = plots.switch_point_figure(
+                sc, values, res.sweep_types[sc.name], list(cfg.seeds),
+                paper.SWITCH_AT if sc.experiments.paper_switch_point else {},
+                fig_dir / f"{sc.name}_switch_point.png")
+    crossing = res.with_experiment("crossing")
+    cross = crossing[0] if crossing else None
+    if cross is not None and res.crossings:
+        c = res.crossings[0]
+        figs["crossing_failure"] = plots.crossing_figure(cross, c["x"], f"gmm, seed {c['seed']}, start {c['start']}",
+                                                         fig_dir / "crossing_failure.png")
+    if cross is not None and cross.name in res.first and "hmmr" in res.first[cross.name].rollouts:
+        first = res.first[cross.name]
+        n = next((i for i, s in enumerate(cross.starts) if not s.biased), 0)
+        figs["overcommit"] = plots.overcommit_figure(cross, first.rollouts, n, mean_demo_speed(cross),
+                                                     fig_dir / "overcommit.png")
+    return figs

@@ -1,0 +1,331 @@
+"""One Baxter arm in PyBullet: loading the URDF, the joint state, forward and inverse kinematics.
+
+Everything is headless (``p.DIRECT``) and deterministic by default. Path execution lives in
+:mod:`hmmr_bullet.robot.execution`; :meth:`Baxter.execute` calls it.
+
+Example::
+
+    with Baxter("left", kinematic=True) as robot:
+        q, residual = robot.ik(np.array([0.6, 0.3, -0.05]))
+        result = robot.execute(path, dt=0.01)
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import pathlib
+import sys
+from typing import Sequence
+
+import numpy as np
+
+from ..errors import RobotError
+from .bullet import p
+from .description import (ARM_JOINTS, HOME_POSE, as_vector, check_arm, check_urdf_file, positive, urdf_path)
+from .execution import execute_path
+
+_IK_INNER_ITERS = 50  # iterations of PyBullet's own DLS loop per calculateInverseKinematics call
+_IK_INNER_THRESHOLD = 1e-12  # its internal residual threshold (the default 1e-4 stops far too early)
+_IK_DAMPING = 1e-3  # DLS damping per DOF; PyBullet's default damps so hard it needs ~100+ iterations
+
+
+class Baxter:
+    """One Baxter arm in its own PyBullet client (fixed base at the world origin, gravity -9.81).
+
+    Args:
+        arm: "left" or "right".
+        gui: open a PyBullet GUI window (needs a display) instead of headless ``p.DIRECT``.
+        kinematic: if True, :meth:`execute` puts the joints at the IK answers (no dynamics);
+            otherwise it simulates position-controlled motors.
+        sim_rate: physics rate in Hz (``p.setTimeStep(1 / sim_rate)``).
+        urdf: URDF path; default :func:`urdf_path`.
+        ee_orientation: target end-effector orientation, quaternion (x, y, z, w); the default
+            (0, 1, 0, 0) points the gripper straight down.
+        ik_tol: m, position residual (true FK) under which an IK answer counts as converged.
+        ik_max_iters: maximum number of ``calculateInverseKinematics`` calls per target
+            (each re-solves from the previous answer).
+        position_gain, velocity_gain: PyBullet POSITION_CONTROL gains (kp, kd).
+        max_force: Nm, motor force limit of every arm joint; None -> 10x each joint's URDF
+            effort limit (500 Nm shoulder/elbow, 150 Nm wrist). With 1x (50/15 Nm) the motors
+            saturate for a few points when a path starts at speed from rest (the real Baxter's
+            shoulder is spring-assisted and gravity-compensated, which is not modelled).
+    """
+
+    def __init__(
+        self,
+        arm: str = "left",
+        *,
+        gui: bool = False,
+        kinematic: bool = False,
+        sim_rate: float = 240.0,
+        urdf: str | os.PathLike | None = None,
+        ee_orientation: Sequence[float] = (0.0, 1.0, 0.0, 0.0),
+        ik_tol: float = 1e-5,
+        ik_max_iters: int = 8,
+        position_gain: float = 0.3,
+        velocity_gain: float = 1.0,
+        max_force: float | None = None,
+    ) -> None:
+        self.arm = check_arm(arm)
+        self.kinematic = bool(kinematic)
+        self.gui = bool(gui)
+        self.sim_rate = positive(sim_rate, "sim_rate", "Hz")
+        orn = as_vector(ee_orientation, 4, "ee_orientation")
+        norm = float(np.linalg.norm(orn))
+        if norm < 1e-9:
+            raise RobotError(f"ee_orientation: zero quaternion {orn.tolist()}")
+        self.ee_orientation = tuple(float(v) for v in orn / norm)
+        self.ik_tol = positive(ik_tol, "ik_tol", "m")
+        if not isinstance(ik_max_iters, (int, np.integer)) or ik_max_iters < 1:
+            raise RobotError(f"ik_max_iters: expected an integer >= 1, got {ik_max_iters!r}")
+        self.ik_max_iters = int(ik_max_iters)
+        self.position_gain = positive(position_gain, "position_gain", "PyBullet kp")
+        try:
+            self.velocity_gain = float(velocity_gain)
+        except (TypeError, ValueError):
+            raise RobotError(f"velocity_gain: expected a number >= 0, got {velocity_gain!r}") from None
+        if not (math.isfinite(self.velocity_gain) and self.velocity_gain >= 0):
+            raise RobotError(f"velocity_gain: expected a number >= 0, got {velocity_gain!r}")
+        force = None if max_force is None else positive(max_force, "max_force", "Nm")
+
+        self.urdf = pathlib.Path(urdf) if urdf is not None else urdf_path()
+        root = check_urdf_file(self.urdf)
+        names_in_file = {j.get("name") for j in root.iter("joint")}
+        links_in_file = {lk.get("name") for lk in root.iter("link")}
+        for name in ARM_JOINTS[self.arm]:
+            if name not in names_in_file:
+                raise RobotError(f"{self.urdf}: joint {name!r} missing")
+        if f"{self.arm}_gripper" not in links_in_file:
+            raise RobotError(f"{self.urdf}: link {self.arm}_gripper missing")
+
+        self._cid = -1
+        self._connect()
+        try:
+            self._load()
+        except BaseException:
+            self.close()
+            raise
+        #: Nm, per-joint motor force limit of the arm used by execute()
+        self.max_force = [10.0 * f for f in self._effort] if force is None else [force] * 7
+        self.reset_home()
+
+    # ------------------------------------------------------------------ setup / teardown
+    def _connect(self) -> None:
+        if self.gui:
+            if sys.platform.startswith("linux") and not (
+                os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+            ):
+                raise RobotError("gui=True needs a display, but DISPLAY is not set; use gui=False (headless)")
+            cid = p.connect(p.GUI)
+            if cid < 0:
+                raise RobotError("gui=True: PyBullet could not open a GUI window; use gui=False (headless)")
+        else:
+            cid = p.connect(p.DIRECT)
+            if cid < 0:  # pragma: no cover
+                raise RobotError("PyBullet could not start a DIRECT physics client")
+        self._cid = cid
+
+    def _load(self) -> None:
+        c = self._cid
+        p.resetSimulation(physicsClientId=c)
+        p.setGravity(0, 0, -9.81, physicsClientId=c)
+        p.setTimeStep(1.0 / self.sim_rate, physicsClientId=c)
+        try:
+            self.body = p.loadURDF(
+                str(self.urdf), [0, 0, 0], [0, 0, 0, 1], useFixedBase=True,
+                flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c,
+            )
+        except p.error as exc:
+            raise RobotError(f"{self.urdf}: PyBullet cannot load the URDF ({exc})") from None
+        n = p.getNumJoints(self.body, physicsClientId=c)
+        infos = [p.getJointInfo(self.body, j, physicsClientId=c) for j in range(n)]
+        self._joint_index = {info[1].decode(): j for j, info in enumerate(infos)}
+        self._link_index = {info[12].decode(): j for j, info in enumerate(infos)}
+        #: movable joints in PyBullet's DOF order (what calculateInverseKinematics returns)
+        self._movable = [j for j, info in enumerate(infos) if info[2] != p.JOINT_FIXED]
+        try:
+            self.arm_joint_indices = [self._joint_index[name] for name in ARM_JOINTS[self.arm]]
+            self._ee = self._link_index[f"{self.arm}_gripper"]
+        except KeyError as exc:
+            raise RobotError(f"{self.urdf}: {exc.args[0]!r} not found by PyBullet") from None
+        self._arm_dof = [self._movable.index(j) for j in self.arm_joint_indices]
+        self.lower = np.array([infos[j][8] for j in self.arm_joint_indices])
+        self.upper = np.array([infos[j][9] for j in self.arm_joint_indices])
+        self._effort = [infos[j][10] for j in self.arm_joint_indices]
+        if not np.all(self.lower < self.upper):
+            raise RobotError(f"{self.urdf}: arm joints need limits with lower < upper")
+        self._other = [j for j in self._movable if j not in self.arm_joint_indices]
+        self._other_force = [max(infos[j][10], 1.0) for j in self._other]
+        self._ik_damping = [_IK_DAMPING] * len(self._movable)
+
+    def close(self) -> None:
+        """Disconnect the PyBullet client (idempotent)."""
+        if getattr(self, "_cid", -1) >= 0:
+            try:
+                p.disconnect(physicsClientId=self._cid)
+            except p.error:  # pragma: no cover - already gone
+                pass
+            self._cid = -1
+
+    def __enter__(self) -> "Baxter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # pragma: no cover - best effort
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    # ------------------------------------------------------------------ state helpers
+    @property
+    def client_id(self) -> int:
+        """The PyBullet physics client id of this robot."""
+        return self._cid
+
+    @property
+    def body_id(self) -> int:
+        """The PyBullet body id of the robot."""
+        return self.body
+
+    def require_open(self) -> None:
+        """Raise :class:`RobotError` if the PyBullet client is closed."""
+        if self._cid < 0:
+            raise RobotError("Baxter: the PyBullet client is closed")
+
+    def set_arm(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
+        """Reset the arm's joints to ``q`` (7,) rad (velocities ``qd``, default 0), no dynamics."""
+        for k, j in enumerate(self.arm_joint_indices):
+            v = 0.0 if qd is None else float(qd[k])
+            p.resetJointState(self.body, j, float(q[k]), v, physicsClientId=self._cid)
+
+    def joint_positions(self) -> np.ndarray:
+        """(7,) rad, the arm's current joint angles."""
+        self.require_open()
+        states = p.getJointStates(self.body, self.arm_joint_indices, physicsClientId=self._cid)
+        return np.array([s[0] for s in states])
+
+    def arm_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The arm's joint angles (rad) and velocities (rad/s), (7,) each."""
+        states = p.getJointStates(self.body, self.arm_joint_indices, physicsClientId=self._cid)
+        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+
+    def ee_position(self) -> np.ndarray:
+        """(3,) m, the end-effector link origin in the base frame, by PyBullet's FK."""
+        st = p.getLinkState(self.body, self._ee, computeForwardKinematics=True, physicsClientId=self._cid)
+        return np.array(st[4])  # URDF link frame origin (not the COM)
+
+    def hold_other_joints(self) -> None:
+        """Position-hold every movable joint that is not part of the active arm."""
+        if not self._other:
+            return
+        states = p.getJointStates(self.body, self._other, physicsClientId=self._cid)
+        p.setJointMotorControlArray(
+            self.body, self._other, p.POSITION_CONTROL,
+            targetPositions=[s[0] for s in states], forces=self._other_force,
+            physicsClientId=self._cid,
+        )
+
+    def reset_home(self, q: np.ndarray | None = None) -> None:
+        """Reset the arm (zero velocity) to ``q`` (7,) rad, default :data:`HOME_POSE` of the arm.
+
+        ``q`` is clipped to the joint limits. The other arm is reset to its home pose, the head
+        and fingers to 0, and all of them are position-held.
+        """
+        self.require_open()
+        q = np.asarray(HOME_POSE[self.arm], dtype=float) if q is None else as_vector(q, 7, "q")
+        for j in self._other:
+            p.resetJointState(self.body, j, 0.0, 0.0, physicsClientId=self._cid)
+        other_arm = "right" if self.arm == "left" else "left"
+        for name, v in zip(ARM_JOINTS[other_arm], HOME_POSE[other_arm]):
+            if name in self._joint_index:
+                p.resetJointState(self.body, self._joint_index[name], v, 0.0, physicsClientId=self._cid)
+        self.set_arm(np.clip(q, self.lower, self.upper))
+        self.hold_other_joints()
+        p.setJointMotorControlArray(
+            self.body, self.arm_joint_indices, p.POSITION_CONTROL,
+            targetPositions=np.clip(q, self.lower, self.upper).tolist(),
+            positionGains=[self.position_gain] * 7, velocityGains=[self.velocity_gain] * 7,
+            forces=self.max_force, physicsClientId=self._cid,
+        )
+
+    # ------------------------------------------------------------------ kinematics
+    def fk(self, q: np.ndarray) -> np.ndarray:
+        """Forward kinematics: (7,) rad -> (3,) m, position of ``{arm}_gripper`` in the base frame.
+
+        Uses resetJointState + getLinkState(computeForwardKinematics=True); the arm's joint
+        positions and velocities are restored afterwards.
+        """
+        self.require_open()
+        q = as_vector(q, 7, "q")
+        q_saved, qd_saved = self.arm_state()
+        try:
+            self.set_arm(q)
+            return self.ee_position()
+        finally:
+            self.set_arm(q_saved, qd_saved)
+
+    def solve(self, target: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, float]:
+        """Iterated PyBullet DLS IK from ``q0``: (q, residual). Leaves the arm at an arbitrary
+        state (the caller restores it)."""
+        c = self._cid
+        q = np.clip(q0, self.lower, self.upper)
+        best_q, best_r = q, math.inf
+        target_l = target.tolist()
+        for _ in range(self.ik_max_iters):
+            self.set_arm(q)
+            current = [s[0] for s in p.getJointStates(self.body, self._movable, physicsClientId=c)]
+            sol = p.calculateInverseKinematics(
+                self.body, self._ee, target_l, self.ee_orientation,
+                currentPositions=current, maxNumIterations=_IK_INNER_ITERS,
+                residualThreshold=_IK_INNER_THRESHOLD, jointDamping=self._ik_damping, physicsClientId=c,
+            )
+            q_new = np.clip(np.asarray(sol, dtype=float)[self._arm_dof], self.lower, self.upper)
+            self.set_arm(q_new)
+            r = float(np.linalg.norm(self.ee_position() - target))
+            if r < best_r:
+                best_q, best_r = q_new, r
+            if r < self.ik_tol:
+                break
+            q = q_new
+        return best_q, best_r
+
+    def ik(self, target: np.ndarray, q0: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+        """Inverse kinematics for a position with orientation ``ee_orientation``.
+
+        Args:
+            target: (3,) m, end-effector position in the base frame.
+            q0: (7,) rad warm start; default the arm's current joint angles.
+        Returns:
+            (q, residual): (7,) rad within the joint limits, and |FK(q) - target| in m. If the
+            residual is above ``ik_tol`` after the warm-started solve, one more solve is tried
+            from :data:`HOME_POSE` and the better answer is returned. A residual > ``ik_tol``
+            means unreachable (no exception). The arm's joint state is restored afterwards.
+        """
+        self.require_open()
+        target = as_vector(target, 3, "target")
+        q_saved, qd_saved = self.arm_state()
+        q0 = q_saved if q0 is None else as_vector(q0, 7, "q0")
+        try:
+            return self.ik_with_restart(target, q0)
+        finally:
+            self.set_arm(q_saved, qd_saved)
+
+    def ik_with_restart(self, target: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, float]:
+        """:meth:`solve` from ``q0``, and once more from the home pose if that did not converge."""
+        q, r = self.solve(target, q0)
+        home = np.asarray(HOME_POSE[self.arm])
+        if r >= self.ik_tol and not np.allclose(q0, home):
+            q2, r2 = self.solve(target, home)
+            if r2 < r:
+                q, r = q2, r2
+        return q, r
+
+    # ------------------------------------------------------------------ execution
+    def execute(self, path: np.ndarray, dt: float, *, video=None):
+        """Follow a Cartesian path ``(T, 3)`` (m, one point every ``dt`` s); see
+        :func:`hmmr_bullet.robot.execution.execute_path`."""
+        return execute_path(self, path, dt, video=video)

@@ -1,0 +1,255 @@
+"""What a scenario file may say: the schema (every key, its type and bounds, in one place)
+and the typed, frozen configuration each table becomes.
+
+Messages name the file and the key, e.g.
+``v_shape.toml: [model] n_states: expected an integer >= 2, got 1``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Any
+
+from ..core.gmr import KP_DEFAULT, KP_MAX_DEFAULT, KP_MIN_DEFAULT
+from ..data.synthetic import NOISE_MODELS
+from .schema import Field, validate
+
+PATH_KINDS = ("polyline", "segments", "sine")
+TIMING_KINDS = ("constant", "sine", "minimum_jerk")
+DATA_SOURCES = ("lasa",)
+
+_SEGMENT = {
+    "to": Field("vector", default=None, min_len=2),
+    "centre": Field("vector", default=None, length=2),
+    "sweep": Field("float", default=None, low=-360.0, high=360.0),
+}
+_PATH = {
+    "kind": Field("str", choices=PATH_KINDS),
+    "points": Field("points", default=None, min_len=2),  # polyline
+    "start": Field("vector", default=None, min_len=2),  # segments, sine
+    "segments": Field("tables", default=None, min_len=1, fields=_SEGMENT),
+    "end": Field("vector", default=None, min_len=2),  # sine
+    "amplitude": Field("vector", default=None, min_len=2),  # sine
+    "cycles": Field("float", default=1.0, low=0.0),  # sine
+}
+TIMING_FIELDS = {
+    "kind": Field("str", default="constant", choices=TIMING_KINDS),
+    # s = u + amplitude * sin(2 pi u); |amplitude| < 1/(2 pi) keeps s monotonic
+    "amplitude": Field("float", default=0.0, low=-1 / (2 * math.pi), high=1 / (2 * math.pi)),
+}
+_TYPE = {
+    "name": Field("str"),
+    "path": Field("table", default=None, fields=_PATH),  # synthetic types
+    "demos": Field("vector", default=None, min_len=1, low=0.0),  # [data] types: demonstration indices
+    "timing": Field("table", default=None, fields=TIMING_FIELDS),
+}
+_START = {
+    "name": Field("str"),
+    "point": Field("vector", min_len=2),
+    "expect": Field("str"),  # a type name, or "any" for an unbiased start
+}
+SCHEMA: dict[str, Field] = {
+    "scenario": Field("table", fields={
+        "name": Field("str"),
+        "description": Field("str", default=""),
+        "dim": Field("int", low=2, high=3),
+        "tau": Field("float", low=0.0, strict_low=True),
+        "n_steps": Field("int", low=2),
+        "seed": Field("int", default=0, low=0),
+    }),
+    # recorded demonstrations instead of synthetic ones: types then list their demos
+    "data": Field("table", default=None, fields={
+        "source": Field("str", choices=DATA_SOURCES),
+        "shape": Field("str"),
+    }),
+    "demonstrations": Field("table", default=None, fields={
+        "per_type": Field("int", low=2),
+        "noise": Field("str", default="iid_xv", choices=NOISE_MODELS),
+        "variance": Field("float", low=0.0),
+        "smooth_harmonics": Field("int", default=4, low=1),
+    }),
+    "types": Field("tables", min_len=1, fields=_TYPE),
+    "model": Field("table", fields={
+        "n_states": Field("int", low=2),
+        "n_iter": Field("int", default=100, low=1),
+        "tol": Field("float", default=1e-2, low=0.0, strict_low=True),
+        "covars_prior": Field("float", default=1e-3, low=0.0, strict_low=True),
+        "prune_threshold": Field("float", default=1e-3, low=0.0),
+        "phase_weight": Field("float", default=1.0, low=0.0),
+        "velocity_window": Field("int", default=0, low=0),
+    }),
+    "reproduction": Field("table", default=None, fields={
+        "n_steps": Field("int", default=None, low=2),
+        "gain": Field("str", default="adaptive", choices=("adaptive", "constant")),
+        "kp": Field("float", default=KP_DEFAULT, low=0.0),
+        "kp_min": Field("float", default=KP_MIN_DEFAULT, low=0.0),
+        "kp_max": Field("float", default=KP_MAX_DEFAULT, low=0.0),
+        "position_given": Field("str", default="estimated_velocity",
+                                choices=("estimated_velocity", "current_velocity")),
+        "bcf_gamma": Field("float", default=0.5, low=0.0, high=1.0, strict_low=True),
+        "bcf_threshold": Field("float", default=0.01, low=0.0, high=1.0),
+    }),
+    "metrics": Field("table", default=None, fields={
+        "switch_margin": Field("float", default=None, low=0.0, strict_low=True),
+        "switch_min_run": Field("int", default=5, low=1),
+        "decision_mass": Field("float", default=0.9, low=0.5, high=1.0),
+        "completion_tol": Field("float", default=None, low=0.0, strict_low=True),
+    }),
+    "starts": Field("tables", min_len=1, fields=_START),
+    # start points along a line, to find where the produced type changes (docs/algorithm.md section 5)
+    "sweep": Field("table", default=None, fields={
+        "base": Field("str"),  # the start point whose other coordinates are kept
+        "axis": Field("int", default=0, low=0, high=2),
+        "from": Field("float"),
+        "to": Field("float"),
+        "step": Field("float", low=0.0, strict_low=True),
+    }),
+    # which of the report's experiments apply to this scenario (`hmmr-bullet table`)
+    "experiments": Field("table", default=None, fields={
+        "table1": Field("bool", default=False),  # execute on the robot: the paper's Table 1
+        "crossing": Field("bool", default=False),  # paths that cross: the paper's Fig. 3 and 5
+        "two_hmms": Field("bool", default=False),  # a second HMM on [xdot, xddot]: section 4.2
+        "decision_map": Field("bool", default=True),  # 2-D only: the type produced over a grid
+        "paper_switch_point": Field("bool", default=False),  # compare [sweep] with the paper's values
+    }),
+    "robot": Field("table", default=None, fields={
+        "arm": Field("str", default="left", choices=("left", "right")),
+        "workspace_centre": Field("vector", default=[0.60, 0.30, -0.05], length=3),
+        "workspace_size": Field("vector", default=[0.25, 0.60, 0.60], length=3, low=0.0, strict_low=True),
+        "scale": Field("float", default=None, low=0.0, strict_low=True),
+        "plane": Field("str", default="yz", choices=("xy", "yz", "xz")),
+        "ee_orientation": Field("vector", default=[0.0, 1.0, 0.0, 0.0], length=4),
+        "sim_rate": Field("float", default=240.0, low=1.0),
+        "time_scale": Field("float", default=4.0, low=0.0, strict_low=True),
+        "position_gain": Field("float", default=0.3, low=0.0, strict_low=True, high=1.0),
+        "velocity_gain": Field("float", default=1.0, low=0.0, high=1.0),
+        "max_force": Field("float", default=None, low=0.0, strict_low=True),  # None: 10x URDF effort
+        "kinematic": Field("bool", default=False),
+        # the video camera (`sim --video`): where it looks and from how far
+        "camera_target": Field("vector", default=[0.55, 0.25, -0.05], length=3),
+        "camera_distance": Field("float", default=1.5, low=0.0, strict_low=True),
+        "camera_yaw": Field("float", default=150.0, low=-360.0, high=360.0),
+        "camera_pitch": Field("float", default=-20.0, low=-90.0, high=90.0),
+    }),
+}
+
+
+def table_defaults(key: str) -> dict[str, Any]:
+    """The defaults of the top-level table ``key``, validated like a file's."""
+    return validate({}, SCHEMA[key].fields or {}, f"[{key}]", "<defaults>")
+
+
+def build(cls, values: dict[str, Any], rename: dict[str, str] | None = None):
+    """A frozen config ``cls`` from a validated table (``rename``: TOML key -> field name).
+    Vectors become tuples, so configs are immutable and hashable."""
+    rename = rename or {}
+    kw = {rename.get(k, k): tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+    return cls(**kw)
+
+
+@dataclass(frozen=True)
+class DemonstrationConfig:
+    """``[demonstrations]``: how synthetic demonstrations are made."""
+
+    per_type: int
+    noise: str
+    variance: float
+    smooth_harmonics: int
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """``[model]``: the hyper-parameters of :class:`~hmmr_bullet.core.model.TrajectoryModel`."""
+
+    n_states: int
+    n_iter: int
+    tol: float
+    covars_prior: float
+    prune_threshold: float
+    phase_weight: float
+    velocity_window: int
+
+    def estimator_params(self) -> dict[str, Any]:
+        """Keyword arguments of ``TrajectoryModel`` (all but ``random_state``)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class ReproductionConfig:
+    """``[reproduction]``: the rollout's length, gains and options."""
+
+    n_steps: int
+    gain: str
+    kp: float
+    kp_min: float
+    kp_max: float
+    position_given: str
+    bcf_gamma: float
+    bcf_threshold: float
+
+    def rollout_options(self) -> dict[str, Any]:
+        """Keyword arguments of :func:`hmmr_bullet.core.rollout.rollout` (all but ``n_steps``)."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "n_steps"}
+
+
+@dataclass(frozen=True)
+class ScoringConfig:
+    """``[metrics]``: thresholds of the mode metrics (scenario units)."""
+
+    switch_margin: float
+    switch_min_run: int
+    decision_mass: float
+    completion_tol: float
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """``[sweep]``: start points along a line (``from``/``to`` in the file)."""
+
+    base: str
+    axis: int
+    first: float
+    last: float
+    step: float
+
+    @property
+    def n_points(self) -> float:
+        """How many start points the line holds."""
+        return (self.last - self.first) / self.step + 1
+
+
+SWEEP_KEYS = {"from": "first", "to": "last"}
+
+
+@dataclass(frozen=True)
+class ExperimentsConfig:
+    """``[experiments]``: which of the report's experiments run on this scenario."""
+
+    table1: bool
+    crossing: bool
+    two_hmms: bool
+    decision_map: bool
+    paper_switch_point: bool
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """``[robot]``: the arm, the workspace box scenario units map into, and the motors."""
+
+    arm: str
+    workspace_centre: tuple[float, float, float]
+    workspace_size: tuple[float, float, float]
+    scale: float | None
+    plane: str
+    ee_orientation: tuple[float, float, float, float]
+    sim_rate: float
+    time_scale: float
+    position_gain: float
+    velocity_gain: float
+    max_force: float | None
+    kinematic: bool
+    camera_target: tuple[float, float, float]
+    camera_distance: float
+    camera_yaw: float
+    camera_pitch: float

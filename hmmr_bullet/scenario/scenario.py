@@ -1,0 +1,274 @@
+"""A scenario file, loaded and validated: the single source of truth of an experiment.
+
+A scenario (``scenarios/*.toml``) names the trajectory types (a noise-free path and a
+timing profile each, or groups of recorded demonstrations), how demonstrations are made,
+the model and reproduction settings, the start points with the type each should produce,
+which experiments of the report apply, and the robot mapping. Every table becomes a frozen
+dataclass (:mod:`hmmr_bullet.scenario.config`).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..core.velocity import savgol_velocity
+from ..data.synthetic import Demonstrations, synthesise
+from ..errors import ScenarioError
+from .config import (SCHEMA, SWEEP_KEYS, DemonstrationConfig, ExperimentsConfig, ModelConfig, ReproductionConfig,
+                     RobotConfig, ScoringConfig, SweepConfig, build, table_defaults)
+from .schema import validate
+from .types import DemonstratedType, build_types
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+
+@dataclass(frozen=True)
+class Start:
+    """A start point and the type it should produce (``None``: unbiased, any type)."""
+
+    name: str
+    point: np.ndarray
+    expect: str | None
+
+    @property
+    def biased(self) -> bool:
+        return self.expect is not None
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario file. Use :meth:`load` (a name such as ``"v_shape"`` or a path).
+
+    Attributes
+    ----------
+    name, source, description : str
+        The ``[scenario]`` name, the file it came from, and its description.
+    dim : int
+        Spatial dimension D (2 or 3).
+    tau : float
+        Time step (s).
+    n_steps : int
+        Steps per demonstration T.
+    seed : int
+        Default seed of demonstrations and EM.
+    types : list of TrajectoryType or DemonstratedType
+    starts : list of Start
+    demonstration : DemonstrationConfig or None
+        ``None`` for recorded demonstrations (``[data]``).
+    model, reproduction, scoring, robot, experiments, sweep
+        The typed ``[model]``, ``[reproduction]``, ``[metrics]``, ``[robot]``,
+        ``[experiments]`` and ``[sweep]`` tables (``sweep`` may be ``None``).
+    raw : dict
+        The file as parsed, for the results' provenance.
+    """
+
+    name: str
+    source: str
+    raw: dict[str, Any]
+    dim: int
+    tau: float
+    n_steps: int
+    seed: int
+    types: list
+    starts: list[Start]
+    demonstration: DemonstrationConfig | None
+    model: ModelConfig
+    reproduction: ReproductionConfig
+    scoring: ScoringConfig
+    robot: RobotConfig
+    experiments: ExperimentsConfig
+    sweep: SweepConfig | None = None
+    description: str = ""
+    extent: float = field(default=0.0, repr=False)
+
+    # -- loading -------------------------------------------------------------
+    @classmethod
+    def load(cls, path: str | Path) -> "Scenario":
+        """Read and validate a scenario file.
+
+        Parameters
+        ----------
+        path : str or Path
+            A path to a ``.toml`` file, or the name of a shipped scenario (``"v_shape"``).
+
+        Raises
+        ------
+        ScenarioError
+            One line naming the file and the key.
+        """
+        p = Path(path)
+        if p.suffix != ".toml" and not p.exists():  # a shipped scenario's name
+            p = find_scenario(str(path))
+        src = p.name
+        try:
+            text = p.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise ScenarioError(f"{p}: scenario file not found") from None
+        except OSError as e:
+            raise ScenarioError(f"{p}: cannot read scenario file ({e.strerror})") from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as e:
+            raise ScenarioError(f"{src}: not valid TOML ({e})") from None
+        return cls.from_dict(data, source=src)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], source: str = "<dict>") -> "Scenario":
+        """Validate a parsed scenario (same rules as :meth:`load`)."""
+        raw = copy.deepcopy(data)
+        v = validate(data, SCHEMA, "", source)
+        sc, dim = v["scenario"], v["scenario"]["dim"]
+        types = build_types(v, sc, source)
+        names = [t.name for t in types]
+        if len(set(names)) != len(names):
+            raise ScenarioError(f"{source}: [[types]] name: type names must be unique, got {names}")
+        start_names = [s["name"] for s in v["starts"]]
+        if len(set(start_names)) != len(start_names):
+            raise ScenarioError(f"{source}: [[starts]] name: start names must be unique, got {start_names}")
+        starts = []
+        for i, s in enumerate(v["starts"]):
+            where = f"{source}: [[starts]] #{i + 1} ({s['name']})"
+            if len(s["point"]) != dim:
+                raise ScenarioError(f"{where} point: expected {dim} numbers, got {len(s['point'])}")
+            if s["expect"] != "any" and s["expect"] not in names:
+                raise ScenarioError(f"{where} expect: '{s['expect']}' is not a type (types: {', '.join(names)}, or 'any')")
+            starts.append(Start(s["name"], np.asarray(s["point"], float),
+                                None if s["expect"] == "any" else s["expect"]))
+        model = v["model"]
+        if sc["n_steps"] < model["n_states"]:
+            raise ScenarioError(f"{source}: [scenario] n_steps = {sc['n_steps']} is smaller than "
+                                f"[model] n_states = {model['n_states']}")
+        rep = v["reproduction"] or table_defaults("reproduction")
+        if rep["n_steps"] is None:
+            rep["n_steps"] = sc["n_steps"]
+        if rep["kp_min"] > rep["kp_max"]:
+            raise ScenarioError(f"{source}: [reproduction] kp_min = {rep['kp_min']} exceeds kp_max = {rep['kp_max']}")
+        sweep = v["sweep"]
+        if sweep is not None:
+            if sweep["base"] not in [s.name for s in starts]:
+                raise ScenarioError(f"{source}: [sweep] base: '{sweep['base']}' is not a start point name")
+            if sweep["axis"] >= dim:
+                raise ScenarioError(f"{source}: [sweep] axis: {sweep['axis']} is not below dim = {dim}")
+            if sweep["to"] <= sweep["from"]:
+                raise ScenarioError(f"{source}: [sweep] to: {sweep['to']} must exceed from = {sweep['from']}")
+        allpts = np.vstack([t.dense(200) for t in types])
+        extent = float(np.linalg.norm(allpts.max(0) - allpts.min(0)))
+        scoring = v["metrics"] or table_defaults("metrics")
+        if scoring["switch_margin"] is None:
+            scoring["switch_margin"] = 0.05 * extent
+        if scoring["completion_tol"] is None:
+            scoring["completion_tol"] = 0.1 * extent
+        demo = v["demonstrations"]
+        return cls(name=sc["name"], source=source, raw=raw, dim=dim, tau=sc["tau"], n_steps=sc["n_steps"],
+                   seed=sc["seed"], types=types, starts=starts,
+                   demonstration=None if demo is None else build(DemonstrationConfig, demo),
+                   model=build(ModelConfig, model), reproduction=build(ReproductionConfig, rep),
+                   scoring=build(ScoringConfig, scoring),
+                   robot=build(RobotConfig, v["robot"] or table_defaults("robot")),
+                   experiments=build(ExperimentsConfig, v["experiments"] or table_defaults("experiments")),
+                   sweep=None if sweep is None else build(SweepConfig, sweep, SWEEP_KEYS),
+                   description=sc["description"], extent=extent)
+
+    def replace(self, **changes) -> "Scenario":
+        """A copy with some attributes changed, e.g. ``sc.replace(demonstration=...)``
+        (configs are frozen: ``dataclasses.replace`` them too)."""
+        return dataclasses.replace(self, **changes)
+
+    # -- trajectories --------------------------------------------------------
+    @property
+    def type_names(self) -> tuple[str, ...]:
+        return tuple(t.name for t in self.types)
+
+    def type_index(self, name: str) -> int:
+        return self.type_names.index(name)
+
+    def expected(self, k: int, n_steps: int | None = None) -> np.ndarray:
+        """Noise-free trajectory of type ``k`` at steps ``t = i * tau``: ``(n_steps, D)``.
+
+        Past the demonstration length the trajectory rests at its goal.
+        """
+        n = self.n_steps if n_steps is None else n_steps
+        u = np.arange(n) / (self.n_steps - 1)
+        t = self.types[k]
+        return t.at(t.timing(u))
+
+    def sweep_starts(self) -> tuple[np.ndarray, np.ndarray]:
+        """The ``[sweep]`` line of start points: the swept values ``(G,)`` and points ``(G, D)``."""
+        if self.sweep is None:
+            raise ScenarioError(f"{self.source}: no [sweep] table: add one to sweep start points")
+        sw = self.sweep
+        values = np.round(np.arange(sw.first, sw.last + sw.step / 2, sw.step), 12)
+        base = next(s.point for s in self.starts if s.name == sw.base)
+        pts = np.repeat(base[None], len(values), axis=0)
+        pts[:, sw.axis] = values
+        return values, pts
+
+    def demonstrations(self, seed: int | None = None) -> Demonstrations:
+        """Seeded demonstrations of every type (docs/algorithm.md section 1).
+
+        Synthetic types: :func:`hmmr_bullet.data.synthetic.synthesise` from the expected
+        trajectories with the ``[demonstrations]`` noise model. Recorded types (``[data]``):
+        the recordings, with velocities by the Savitzky-Golay differentiator ``fit`` uses.
+
+        Parameters
+        ----------
+        seed : int, optional
+            Seed of the noise (default: the scenario's ``seed``).
+        """
+        if isinstance(self.types[0], DemonstratedType):
+            return self._recorded()
+        d = self.demonstration
+        return synthesise([self.expected(k) for k in range(len(self.types))], self.type_names, self.tau,
+                          per_type=d.per_type, noise=d.noise, variance=d.variance, harmonics=d.smooth_harmonics,
+                          seed=self.seed if seed is None else seed)
+
+    def _recorded(self) -> Demonstrations:
+        # velocities by the same Savitzky-Golay differentiator `fit` uses on positions alone
+        pos, labels = [], []
+        for k, t in enumerate(self.types):
+            pos.extend(x.copy() for x in t.demos)
+            labels.extend([k] * len(t.demos))
+        vel = [savgol_velocity(x, self.tau, self.model.velocity_window) for x in pos]
+        return Demonstrations(pos, vel, np.asarray(labels), self.type_names, self.tau)
+
+
+
+def shipped_scenarios() -> list[Path]:
+    """The scenario files shipped with the package (repository checkout or installed wheel)."""
+    here = Path(__file__).resolve().parents[1]  # the package directory
+    for base in (here.parent / "scenarios", here / "scenarios"):
+        if base.is_dir():
+            return sorted(base.glob("*.toml"))
+    return []
+
+
+def find_scenario(name_or_path: str) -> Path:
+    """Resolve ``v_shape``, ``v_shape.toml`` or a path to a scenario file.
+
+    Looks at the path as given, then ``scenarios/`` in the working directory, then the
+    scenarios shipped with the package.
+    """
+    p = Path(name_or_path)
+    if p.suffix == ".toml" and (p.exists() or len(p.parts) > 1):
+        if not p.exists():
+            raise ScenarioError(f"{p}: scenario file not found")
+        return p
+    stem = p.name if p.suffix == ".toml" else p.name + ".toml"
+    local = Path("scenarios") / stem
+    if local.exists():
+        return local
+    for q in shipped_scenarios():
+        if q.name == stem:
+            return q
+    available = [q.stem for q in shipped_scenarios()]
+    raise ScenarioError(f"{name_or_path}: no such scenario (available: {', '.join(available) or 'none'})")

@@ -1,0 +1,132 @@
+"""A small declarative validator for scenario files.
+
+Every problem becomes one :class:`ScenarioError` line that names the file and the key,
+e.g. ``v_shape.toml: [model] n_states: expected an integer >= 2, got 1``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from ..errors import ScenarioError
+
+_MISSING = object()
+
+
+@dataclass(frozen=True)
+class Field:
+    """One key of a table: its kind, whether it is required, and its default."""
+
+    kind: str  # "int", "float", "str", "bool", "vector", "points", "table", "tables"
+    default: Any = _MISSING
+    low: float | None = None  # inclusive lower bound for numbers / vector entries
+    high: float | None = None
+    strict_low: bool = False  # low is exclusive
+    choices: tuple[str, ...] | None = None
+    length: int | None = None  # vector length
+    min_len: int | None = None  # vector length lower bound / number of tables
+    fields: dict[str, "Field"] | None = None  # for "table" / "tables"
+    check: Callable[[Any], str | None] | None = None  # extra check: returns a message or None
+
+    @property
+    def required(self) -> bool:
+        return self.default is _MISSING
+
+
+def _describe(f: Field) -> str:
+    what = {"int": "an integer", "float": "a number", "str": "a string", "bool": "true or false",
+            "vector": "an array of numbers",
+            "points": "an array of points (arrays of numbers)", "table": "a table", "tables": "an array of tables",
+            }[f.kind]
+    if f.choices:
+        what = "one of " + ", ".join(repr(c) for c in f.choices)
+    if f.low is not None:
+        what += f" {'>' if f.strict_low else '>='} {f.low:g}"
+    if f.high is not None:
+        what += f" <= {f.high:g}"
+    if f.kind == "vector" and f.length is not None:
+        what = f"an array of {f.length} numbers"
+    return what
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _check_number(v: Any, f: Field) -> bool:
+    if not _is_number(v) or not math.isfinite(v):
+        return False
+    if f.kind == "int" and not isinstance(v, int):
+        return False
+    if f.low is not None and (v < f.low or (f.strict_low and v == f.low)):
+        return False
+    if f.high is not None and v > f.high:
+        return False
+    return True
+
+
+def validate(data: Any, fields: dict[str, Field], where: str, src: str) -> dict[str, Any]:
+    """Validate ``data`` (a parsed TOML table) against ``fields``; fill defaults.
+
+    ``where`` names the table in messages (``"[model]"``), ``src`` the file.
+    """
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{src}: {where or 'file'}: expected a table")
+    for key in data:
+        if key not in fields:
+            known = ", ".join(sorted(fields))
+            raise ScenarioError(f"{src}: unknown key '{key}' in {where or 'the top level'} (known: {known})")
+    out: dict[str, Any] = {}
+    for key, f in fields.items():
+        label = f"{where} {key}".strip()
+        if key not in data:
+            if f.required:
+                raise ScenarioError(f"{src}: missing key {label} ({_describe(f)})")
+            out[key] = f.default
+            continue
+        out[key] = _validate_value(data[key], f, label, src)
+    return out
+
+
+def _validate_value(v: Any, f: Field, label: str, src: str) -> Any:
+    bad = f"{src}: {label}: expected {_describe(f)}, got {v!r}"
+    if f.kind in ("int", "float"):
+        if not _check_number(v, f):
+            raise ScenarioError(bad)
+        v = int(v) if f.kind == "int" else float(v)
+    elif f.kind == "str":
+        if not isinstance(v, str) or (f.choices and v not in f.choices):
+            raise ScenarioError(bad)
+    elif f.kind == "bool":
+        if not isinstance(v, bool):
+            raise ScenarioError(bad)
+    elif f.kind == "vector":
+        ok = isinstance(v, list) and all(_check_number(x, Field("float", low=f.low, high=f.high,
+                                                             strict_low=f.strict_low)) for x in v)
+        ok = ok and (f.length is None or len(v) == f.length) and (f.min_len is None or len(v) >= f.min_len)
+        if not ok:
+            raise ScenarioError(bad)
+        v = [float(x) for x in v]
+    elif f.kind == "points":
+        num = Field("float")
+        ok = isinstance(v, list) and (f.min_len is None or len(v) >= f.min_len) and all(
+            isinstance(p, list) and p and all(_check_number(x, num) for x in p) for p in v)
+        ok = ok and len({len(p) for p in v}) <= 1
+        if not ok:
+            raise ScenarioError(bad)
+        v = [[float(x) for x in p] for p in v]
+    elif f.kind == "table":
+        v = validate(v, f.fields or {}, f"[{label}]", src)
+    elif f.kind == "tables":
+        if not isinstance(v, list) or (f.min_len is not None and len(v) < f.min_len):
+            n = f.min_len or 0
+            raise ScenarioError(f"{src}: {label}: expected at least {n} [[{label}]] table(s), got "
+                                f"{len(v) if isinstance(v, list) else repr(v)}")
+        v = [validate(item, f.fields or {}, f"[[{label}]] #{i + 1}", src) for i, item in enumerate(v)]
+    if f.check is not None:
+        msg = f.check(v)
+        if msg:
+            raise ScenarioError(f"{src}: {label}: {msg}")
+    return v

@@ -1,0 +1,86 @@
+"""End to end: `hmmr-bullet reproduce` writes its files, deterministically."""
+
+import csv
+import json
+
+import pytest
+
+from hmmr_bullet.cli import main
+from hmmr_bullet.experiments.columns import REPRODUCE_COLUMNS
+
+
+@pytest.fixture(scope="module")
+def v_out(tmp_path_factory):
+    out = tmp_path_factory.mktemp("v")
+    assert main(["reproduce", "v_shape", "--out", str(out / "a")]) == 0
+    return out
+
+
+def test_reproduce_writes_csv_json_png(v_out, scenario_dir):
+    a = v_out / "a"
+    rows = list(csv.DictReader((a / "reproduce.csv").open()))
+    assert tuple(rows[0]) == REPRODUCE_COLUMNS
+    assert len(rows) == 5 * 5  # five starts x five methods
+    assert {r["method"] for r in rows} == {"gmm", "calinon", "hmmr", "hmmr_maxproduct", "bcf"}
+    for r in rows:
+        assert float(r["m1"]) >= 0 and float(r["m2"]) <= float(r["m1"]) + 1e-9  # DTW can only help
+    meta = json.loads((a / "reproduce.json").read_text())
+    assert meta["seed"] == 0 and meta["scenario"]["scenario"]["name"] == "v_shape"
+    assert meta["versions"]["hmmlearn"] and "git_revision" in meta
+    assert meta["fit"]["n_iter"] >= 1 and meta["timings"]["m4_fit_s"] > 0
+    assert len(meta["rows"]) == 25
+    png = (a / "reproduce.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
+
+
+def test_same_seed_gives_an_identical_csv(v_out):
+    assert main(["reproduce", "v_shape", "--out", str(v_out / "b")]) == 0
+    assert (v_out / "a" / "reproduce.csv").read_bytes() == (v_out / "b" / "reproduce.csv").read_bytes()
+
+
+def test_other_seed_and_method_selection(v_out):
+    assert main(["reproduce", "v_shape", "--seed", "3", "--method", "hmmr", "--method", "bcf",
+                 "--out", str(v_out / "c")]) == 0
+    rows = list(csv.DictReader((v_out / "c" / "reproduce.csv").open()))
+    assert {r["method"] for r in rows} == {"hmmr", "bcf"} and len(rows) == 10
+    assert (v_out / "c" / "reproduce.csv").read_bytes() != (v_out / "a" / "reproduce.csv").read_bytes()
+
+
+def test_help_lists_commands(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    assert "reproduce" in out and "sim" in out
+
+
+def test_compare_summarises_over_seeds(tmp_path):
+    assert main(["compare", "v_shape", "--seeds", "2", "--method", "hmmr", "--out", str(tmp_path)]) == 0
+    rows = list(csv.DictReader((tmp_path / "compare.csv").open()))
+    assert {r["seed"] for r in rows} == {"0", "1"} and len(rows) == 10
+    summary = list(csv.DictReader((tmp_path / "compare_summary.csv").open()))
+    assert len(summary) == 5 and all(r["n_seeds"] == "2" for r in summary)
+    for s in summary:
+        mine = [r for r in rows if r["start"] == s["start"]]
+        want = sum(r["success"] == "true" for r in mine) / 2
+        assert float(s["success_rate"]) == want
+
+
+def test_sweep_finds_where_the_type_changes(tmp_path, scenario_dir):
+    text = (scenario_dir / "v_shape.toml").read_text().replace("step = 0.01", "step = 0.05")
+    path = tmp_path / "v_coarse.toml"
+    path.write_text(text)
+    assert main(["sweep", str(path), "--seeds", "2", "--method", "calinon", "--out", str(tmp_path / "o")]) == 0
+    rows = list(csv.DictReader((tmp_path / "o" / "sweep.csv").open()))
+    assert len(rows) == 2 and {r["method"] for r in rows} == {"calinon"}
+    for r in rows:
+        # left arm from the far left, right arm from the far right (measured on every seed)
+        assert r["low_type"] == "left" and r["high_type"] == "right"
+        assert 1.5 < float(r["switch_at"]) < 2.5 and int(r["n_changes"]) >= 1
+    meta = json.loads((tmp_path / "o" / "sweep.json").read_text())
+    assert meta["summary"][0]["n_split"] == 2
+
+
+def test_sweep_needs_a_sweep_table(capsys):
+    assert main(["sweep", "s_shape", "--seeds", "1"]) == 2
+    assert "no [sweep] table" in capsys.readouterr().err

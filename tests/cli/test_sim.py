@@ -1,0 +1,62 @@
+"""`hmmr-bullet sim`: the robot run end to end."""
+
+import csv
+import json
+import math
+
+import pytest
+
+from hmmr_bullet import Scenario
+from hmmr_bullet.cli import main
+from hmmr_bullet.experiments.columns import SIM_COLUMNS
+
+
+@pytest.fixture(scope="module")
+def s_sim(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sim")
+    assert main(["sim", "s_shape", "--method", "calinon", "--out", str(out / "a")]) == 0
+    return out
+
+
+def test_sim_writes_finite_numbers_for_every_start(s_sim, scenario_dir):
+    sc = Scenario.load(scenario_dir / "s_shape.toml")
+    rows = list(csv.DictReader((s_sim / "a" / "sim.csv").open()))
+    assert tuple(rows[0]) == SIM_COLUMNS
+    assert [r["start"] for r in rows] == [s.name for s in sc.starts]
+    for r in rows:
+        for key in ("rms_expected_m", "rms_commanded_m", "max_error_m"):
+            assert math.isfinite(float(r[key])), (key, r)
+        assert int(r["ik_failures"]) == 0 and int(r["outside_box"]) == 0
+        # tracking alone is far below the reproduction error the paper's Table 1 reports
+        assert float(r["rms_commanded_m"]) <= 2e-3
+        assert float(r["rms_commanded_m"]) < float(r["rms_expected_m"])
+    meta = json.loads((s_sim / "a" / "sim.json").read_text())
+    assert meta["mode"] == "physics" and meta["workspace"]["scale_m_per_unit"] == pytest.approx(0.12)
+    assert [t["method"] for t in meta["table1"]] == ["calinon"]
+    assert all(r["wall_time_s"] > 0 for r in meta["rows"])
+    assert (s_sim / "a" / "sim.png").read_bytes()[:4] == b"\x89PNG"
+    assert (s_sim / "a" / "reproduce.csv").exists()
+
+
+def test_sim_is_deterministic(s_sim):
+    assert main(["sim", "s_shape", "--method", "calinon", "--out", str(s_sim / "b")]) == 0
+    assert (s_sim / "a" / "sim.csv").read_bytes() == (s_sim / "b" / "sim.csv").read_bytes()
+
+
+def test_sim_kinematic_mode_and_video(tmp_path):
+    gif = tmp_path / "run.gif"
+    assert main(["sim", "v_shape", "--method", "hmmr", "--kinematic", "--video", str(gif),
+                 "--out", str(tmp_path / "k")]) == 0
+    meta = json.loads((tmp_path / "k" / "sim.json").read_text())
+    assert meta["mode"] == "kinematic"
+    rows = meta["rows"]
+    assert len(rows) == 5 and all(r["rms_commanded_m"] < 1e-4 for r in rows)
+    assert gif.read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+
+
+def test_sim_gui_without_display_is_one_line(tmp_path, monkeypatch, capsys):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["sim", "v_shape", "--method", "hmmr", "--gui", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "display" in err

@@ -1,0 +1,135 @@
+"""`hmmr-bullet table`: a small version of the whole report (the session's `tables` fixture)."""
+
+import csv
+import math
+import re
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from hmmr_bullet.experiments.table import run_table
+from hmmr_bullet.output.report import render_report
+from tests.conftest import SMALL_TABLE as SMALL
+
+
+def _csv(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_results_do_not_depend_on_the_number_of_workers(tables):
+    (res1, one), (_, two) = tables[1], tables[2]
+    for name in ("runs.csv", "comparison.csv", "sweep.csv", "sim.csv", "decision_maps.csv"):
+        assert (one / name).read_bytes() == (two / name).read_bytes(), name
+    # the report's text too, once the figure links (made by one run only) are left out
+    assert render_report(res1, one, {}) == (two / "REPORT.md").read_text()
+
+
+def test_report_has_every_section_and_its_figures(tables):
+    res, out = tables[1]
+    text = (out / "REPORT.md").read_text()
+    for heading in ("## Where we agree with the paper", "## 1. Comparison per scenario", "### v_shape",
+                    "### s_shape", "### m_shape", "## 2. Baxter end-effector RMS", "## 3. Switch point (v_shape)",
+                    "## 4. Crossing failure", "## 5. Overcommitting", "## 6. m_shape with two HMMs", "## 7. Fits"):
+        assert heading in text, heading
+    # every verdict names its outcome
+    verdicts = [line for line in text.splitlines() if line.startswith("- **")]
+    assert len(verdicts) >= 5
+    assert all(re.search(r"\*\*(agrees|differs|does not confirm|not testable)", v) for v in verdicts), verdicts
+    images = re.findall(r"!\[[^]]*\]\(([^)]+)\)", text)
+    assert {"figures/v_shape_switch_point.png", "figures/overcommit.png", "figures/v_shape_decision_map.png",
+            "figures/m_shape_decision_map.png", "figures/s_shape_reproduce.png"} <= set(images)
+    for img in images:
+        assert (out / img).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", img
+    assert "nan" not in text.lower() and "inf " not in text
+
+
+def test_every_value_is_finite_and_in_range(tables):
+    res, out = tables[1]
+    runs = _csv(out / "runs.csv")
+    # 3 scenarios x 2 seeds x 5 methods x their starts, plus m_shape again with two HMMs
+    n_starts = {sc.name: len(sc.starts) for sc in res.scenarios}
+    assert len(runs) == 2 * 5 * (sum(n_starts.values()) + n_starts["m_shape"])
+    for r in runs:
+        for k in ("m1", "m2", "m3", "completion", "overcommit"):
+            assert math.isfinite(float(r[k])) and float(r[k]) >= 0, (k, r)
+        assert r["success"] in ("true", "false") and r["switched"] in ("true", "false")
+        assert r["decision_time"] == "" or 0 <= int(r["decision_time"]) < 100
+    for r in _csv(out / "comparison.csv"):
+        assert 0 <= float(r["success_rate"]) <= 1 and 0 <= float(r["switch_rate"]) <= 1
+        assert float(r["m1_mean"]) >= 0 and float(r["m1_std"]) >= 0
+    sim = _csv(out / "sim.csv")
+    assert len(sim) == 2 * 5 * n_starts["s_shape"]
+    for r in sim:
+        assert 0 < float(r["rms_expected_m"]) < 0.5 and float(r["rms_commanded_m"]) < 1e-3
+    # the switch point is where the stored types along the line first change
+    values = np.arange(1.5, 2.5 + 1e-9, 0.25)
+    sweep = _csv(out / "sweep.csv")
+    assert len(sweep) == 2 * 5
+    for r in sweep:
+        types = res.sweep_types["v_shape"][r["method"]][int(r["seed"])]
+        change = np.flatnonzero(np.diff(types))
+        assert int(r["n_changes"]) == change.size
+        if change.size:
+            assert float(r["switch_at"]) == pytest.approx((values[change[0]] + values[change[0] + 1]) / 2)
+        else:
+            assert r["switch_at"] == ""
+    maps = _csv(out / "decision_maps.csv")
+    assert len(maps) == 2 * 5 * 7 * 7  # v_shape and m_shape (2-D), 7 x 7 grid
+    # the map's type at a start equals the type reproduced from that start, recomputed here
+    from hmmr_bullet.core.metrics import types_followed
+    from hmmr_bullet.experiments.reproduce import scenario_rollout
+
+    sc = next(s for s in res.scenarios if s.name == "v_shape")
+    cells = [r for r in maps if r["scenario"] == "v_shape" and r["method"] == "calinon"][::9]
+    pts = np.array([[float(r["x"]), float(r["y"])] for r in cells])
+    got = types_followed(scenario_rollout(sc, res.first["v_shape"].model, "calinon", pts).x, [t.dense() for t in sc.types])
+    assert [sc.types[k].name for k in got] == [r["type"] for r in cells]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["table", "--seeds", "0"], "--seeds: expected at least 1, got 0"),
+    (["table", "--scenario", "nope"], "nope: no such scenario"),
+    (["table", "--sim", "gui"], "invalid choice: 'gui'"),
+    (["table", "--sweep-step", "0"], "sweep step: expected a number > 0, got 0.0"),
+    (["table", "--sweep-step", "-0.1"], "sweep step: expected a number > 0"),
+    (["table", "--sweep-step", "1e-9", "--scenario", "v_shape"], "at most 100,000"),
+    (["table", "--grid", "1"], "grid: expected 0 (no decision maps) or at least 2"),
+    (["table", "--seed", "-1"], "--seed: expected an integer >= 0, got -1"),
+    (["table", "--workers", "0"], "--workers: expected at least 1"),
+])
+def test_table_bad_arguments_give_one_line(capsys, argv, message):
+    from hmmr_bullet.cli import main
+
+    try:
+        code = main(argv)
+    except SystemExit as e:  # argparse errors exit from the parser
+        code = e.code
+    assert code == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_a_scenario_given_twice_is_refused(tmp_path, scenario_dir):
+    from hmmr_bullet.errors import DataError
+
+    copy = tmp_path / "v_again.toml"
+    copy.write_text((scenario_dir / "v_shape.toml").read_text())
+    with pytest.raises(DataError, match="v_shape is given more than once"):
+        run_table(replace(SMALL, scenarios=("v_shape", str(copy))), progress=False)
+
+
+def test_a_failing_job_is_reported_as_one_line(tmp_path, scenario_dir, capsys):
+    """A job that fails in a worker (here: an unstable gain, known only at rollout) stops the
+    table with one line, and nothing half-written is left behind."""
+    from hmmr_bullet.cli import main
+
+    bad = tmp_path / "unstable.toml"
+    bad.write_text((scenario_dir / "v_shape.toml").read_text().replace("kp_max = 200.0", "kp_max = 30000.0"))
+    out = tmp_path / "out"
+    code = main(["table", "--scenario", str(bad), "--seeds", "2", "--workers", "2", "--no-progress",
+                 "--out", str(out), "--grid", "0"])
+    err = capsys.readouterr().err
+    assert code == 2 and "unstable gains" in err and err.count("\n") == 1
+    assert not out.exists()

@@ -1,0 +1,122 @@
+"""Scenario files: the shipped ones load; bad ones give one line naming file and key."""
+
+import subprocess
+from dataclasses import replace
+import sys
+
+import numpy as np
+import pytest
+
+from hmmr_bullet import Scenario, ScenarioError
+from hmmr_bullet.cli import main
+from hmmr_bullet.scenario import shipped_scenarios
+
+NAMES = tuple(p.stem for p in shipped_scenarios())
+SYNTHETIC = tuple(n for n in NAMES if not n.startswith("lasa_"))  # recorded data: tests/test_lasa.py
+
+
+def test_the_paper_scenarios_are_shipped():
+    assert {"s_shape", "m_shape", "v_shape"} <= set(NAMES)
+
+
+@pytest.mark.parametrize("name", SYNTHETIC)
+def test_shipped_scenarios_load_and_synthesise(scenario_dir, name):
+    sc = Scenario.load(scenario_dir / f"{name}.toml")
+    d = sc.demonstrations()
+    assert len(d.positions) == sc.demonstration.per_type * len(sc.types)
+    assert all(x.shape == (sc.n_steps, sc.dim) for x in d.positions)
+    assert d.dt == sc.tau
+    assert any(not s.biased for s in sc.starts) and any(s.biased for s in sc.starts)
+    again = sc.demonstrations()
+    for a, b in zip(d.positions, again.positions):
+        np.testing.assert_array_equal(a, b)
+    other = sc.demonstrations(seed=sc.seed + 1)
+    assert not np.allclose(d.positions[0], other.positions[0])
+
+
+def test_noise_has_the_scenario_variance(scenario_dir):
+    sc = Scenario.load(scenario_dir / "v_shape.toml")
+    sc = sc.replace(demonstration=replace(sc.demonstration, per_type=200))
+    d = sc.demonstrations(seed=3)
+    res = np.concatenate([x - sc.expected(k) for x, k in zip(d.positions, d.labels)])
+    assert res.var() == pytest.approx(0.5, rel=0.03)
+    clean_v = [np.gradient(sc.expected(k), sc.tau, axis=0) for k in range(2)]
+    res_v = np.concatenate([v - clean_v[k] for v, k in zip(d.velocities, d.labels)])
+    assert res_v.var() == pytest.approx(0.5, rel=0.03)
+
+
+@pytest.mark.parametrize("noise", ["iid_x", "smooth"])
+def test_other_noise_models(scenario_dir, noise):
+    sc = Scenario.load(scenario_dir / "v_shape.toml")
+    sc = sc.replace(demonstration=replace(sc.demonstration, noise=noise, per_type=100))
+    d = sc.demonstrations(seed=0)
+    res = np.concatenate([x - sc.expected(k) for x, k in zip(d.positions, d.labels)])
+    assert res.var() == pytest.approx(0.5, rel=0.15)
+    if noise == "smooth":  # low-frequency: neighbouring samples are strongly correlated
+        r = res[:-1, 0] @ res[1:, 0] / (res[:, 0] @ res[:, 0])
+        assert r > 0.9
+
+
+def test_paths_follow_the_design(scenario_dir):
+    v = Scenario.load(scenario_dir / "v_shape.toml")
+    np.testing.assert_allclose(v.expected(0)[[0, -1]], [[2, 1], [-1.5, 8]])
+    m = Scenario.load(scenario_dir / "m_shape.toml")
+    left, right = m.types
+    np.testing.assert_allclose(left.at(np.array([1.0])), [[0.0, 0.0]], atol=1e-9)
+    np.testing.assert_allclose(right.at(np.array([1.0])), [[4.0, 0.0]], atol=1e-9)
+    # the shared stroke: same position and velocity on both types
+    np.testing.assert_allclose(m.expected(0)[:25], m.expected(1)[:25], atol=1e-9)
+    s = Scenario.load(scenario_dir / "s_shape.toml")
+    plus, minus = s.expected(0), s.expected(1)
+    np.testing.assert_allclose(plus[[0, -1]], minus[[0, -1]], atol=1e-9)
+    mid_p = s.types[0].at(np.array([0.5]))
+    mid_m = s.types[1].at(np.array([0.5]))
+    np.testing.assert_allclose(mid_p, mid_m, atol=1e-9)  # they cross at s = 0.5
+    vp = np.gradient(plus, s.tau, axis=0)[10]
+    vm = np.gradient(minus, s.tau, axis=0)[10]
+    assert abs(np.linalg.norm(vp) - np.linalg.norm(vm)) > 0.5  # different velocity profiles
+
+
+BAD = [
+    ("missing key", lambda t: t.replace("tau = 0.01", ""), "missing key [scenario] tau"),
+    ("wrong type", lambda t: t.replace("n_steps = 100", 'n_steps = "100"'), "[scenario] n_steps: expected an integer"),
+    ("nan", lambda t: t.replace("variance = 0.5", "variance = nan"), "[demonstrations] variance: expected a number >= 0"),
+    ("negative variance", lambda t: t.replace("variance = 0.5", "variance = -0.5"), "[demonstrations] variance"),
+    ("one demonstration", lambda t: t.replace("per_type = 4", "per_type = 1"), "[demonstrations] per_type: expected an integer >= 2"),
+    ("T < states", lambda t: t.replace("n_steps = 100", "n_steps = 8"), "n_steps = 8 is smaller than [model] n_states = 10"),
+    ("unknown key", lambda t: t.replace("n_states = 10", "n_states = 10\ncolour = 'red'"), "unknown key 'colour' in [model]"),
+    ("bad start", lambda t: t.replace("point = [2.0, 1.0]", "point = [2.0, 1.0, 3.0]"), "point: expected 2 numbers"),
+    ("unknown type", lambda t: t.replace('expect = "left"', 'expect = "up"', 1), "expect: 'up' is not a type"),
+    ("not toml", lambda t: t.replace("[model]", "[model"), "not valid TOML"),
+    ("inf point", lambda t: t.replace("[-1.5, 8.0]", "[-1.5, inf]"), "points: expected"),
+    ("duplicate start", lambda t: t.replace('name = "left_mild"', 'name = "unbiased"'), "start names must be unique"),
+]
+
+
+@pytest.mark.parametrize("label, edit, message", BAD, ids=[b[0] for b in BAD])
+def test_bad_scenario_files_give_one_line(tmp_path, scenario_dir, capsys, label, edit, message):
+    text = (scenario_dir / "v_shape.toml").read_text()
+    bad = edit(text)
+    assert bad != text
+    path = tmp_path / "broken.toml"
+    path.write_text(bad)
+    with pytest.raises(ScenarioError) as e:
+        Scenario.load(path)
+    msg = str(e.value)
+    assert "\n" not in msg and msg.startswith("broken.toml") and message in msg
+    assert main(["reproduce", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_missing_file_and_unknown_method_from_the_real_cli(tmp_path):
+    def run(*args):
+        return subprocess.run([sys.executable, "-m", "hmmr_bullet", *args], capture_output=True, text=True,
+                              cwd=tmp_path, timeout=120)
+    r = run("reproduce", str(tmp_path / "nope.toml"))
+    assert r.returncode == 2 and "Traceback" not in r.stderr and "scenario file not found" in r.stderr
+    r = run("reproduce", "v_shape", "--method", "viterbi")
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "invalid choice: 'viterbi'" in r.stderr
+    r = run("reproduce", "no_such_scenario")
+    assert r.returncode == 2 and "no such scenario" in r.stderr and "v_shape" in r.stderr

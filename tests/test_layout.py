@@ -1,0 +1,94 @@
+"""The package's layout rules, checked from its own source: imports run one way, no cycles,
+nothing imports the CLI, and the math core loads neither PyBullet nor matplotlib."""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import hmmr_bullet
+
+PACKAGE = Path(hmmr_bullet.__file__).resolve().parent
+# a room may import rooms of a lower rank (and its own); robot sits beside core, and a scenario
+# is made of data (synthetic demonstrations, LASA), never the other way round
+RANK = {"errors": 0, "_version": 0, "atomic": 0.5, "core": 1, "robot": 1, "data": 2, "scenario": 2.5,
+        "experiments": 3, "output": 4, "cli": 5, "__init__": 6, "__main__": 6}
+
+
+def _module_name(path: Path) -> str:
+    parts = ("hmmr_bullet",) + path.relative_to(PACKAGE).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Module -> the package modules it imports (every import statement, nested ones too)."""
+    files = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
+    graph = {}
+    for name, path in files.items():
+        pkg = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+        deps = set()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    up = pkg.split(".")[: len(pkg.split(".")) - node.level + 1]
+                    base = ".".join(up + ([base] if base else []))
+                cands = [base] + [f"{base}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.Import):
+                cands = [a.name for a in node.names]
+            else:
+                continue
+            deps |= {c for c in cands if c in files and c != name and not name.startswith(c + ".")}
+        graph[name] = deps
+    return graph
+
+
+def _room(module: str) -> str:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else "__init__"
+
+
+def test_the_import_graph_has_no_cycle():
+    graph = import_graph()
+    state: dict[str, int] = {}
+
+    def visit(v, stack):
+        state[v] = 1
+        for w in sorted(graph[v]):
+            assert state.get(w) != 1, "import cycle: " + " -> ".join(stack + [v, w])
+            if w not in state:
+                visit(w, stack + [v])
+        state[v] = 2
+
+    for v in sorted(graph):
+        if v not in state:
+            visit(v, [])
+
+
+def test_imports_run_one_way_and_nothing_imports_the_cli():
+    for module, deps in import_graph().items():
+        if module == "hmmr_bullet.__main__":  # `python -m hmmr_bullet`: an entry point, like the script
+            continue
+        for dep in deps:
+            a, b = _room(module), _room(dep)
+            if a == b:
+                continue
+            assert b != "cli", f"{module} imports the CLI ({dep})"
+            assert RANK[b] < RANK[a], (f"{module} ({a}) imports {dep} ({b}): imports must run "
+                                       f"cli -> output -> experiments -> scenario/data -> core, robot beside core")
+
+
+def test_the_core_imports_neither_pybullet_nor_matplotlib():
+    code = ("import sys, hmmr_bullet.core, hmmr_bullet.data, hmmr_bullet.scenario; "
+            "print(sorted(m for m in ('pybullet', 'matplotlib') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+
+
+def test_the_graph_builder_finds_relative_imports():
+    """The checks above are not blind: relative imports at every depth are found."""
+    graph = import_graph()
+    assert "hmmr_bullet.core.gmr" in graph["hmmr_bullet.core.rollout"]
+    assert "hmmr_bullet.scenario.config" in graph["hmmr_bullet.scenario.scenario"]
+    assert "hmmr_bullet.errors" in graph["hmmr_bullet.core.model_file"]  # from ..errors
+    assert "hmmr_bullet.cli.commands" in graph["hmmr_bullet.cli.parser"]
