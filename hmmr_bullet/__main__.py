@@ -1,3 +1,5 @@
+"""``python -m hmmr_bullet``: the same as the ``hmmr-bullet`` command."""
+
 import sys
 
 from .cli import main

@@ -14,10 +14,12 @@ class _Parser(argparse.ArgumentParser):
     """Argument errors as one line (not the usage block) and exit code 2."""
 
     def error(self, message: str):
+        """Print the argparse error as one line and exit with code 2."""
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The parser of every command and flag; method choices come from the registry at call time."""
     methods = registered_methods()
     p = _Parser(prog="hmmr-bullet", description=(
         "Learn several kinds of trajectory from a few demonstrations (one Gaussian HMM on "
@@ -26,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
 
     def common(sp, scenario_optional: bool = False):
+        """The arguments every scenario command takes."""
         sp.add_argument("scenario", nargs="?" if scenario_optional else None,
                         help="scenario name (s_shape, m_shape, v_shape, ...) or path to a .toml file"
                         + (" (or --model instead)" if scenario_optional else ""))

@@ -60,6 +60,8 @@ class GMR:
     @classmethod
     def from_params(cls, means: np.ndarray, covars: np.ndarray, kp_min: float = KP_MIN_DEFAULT,
                     kp_max: float = KP_MAX_DEFAULT) -> "GMR":
+        """Precompute the regression from ``means`` (K, 2D) and ``covars`` (K, 2D, 2D); the
+        adaptive stiffness maps into [``kp_min``, ``kp_max``]."""
         K, F = means.shape
         D = F // 2
         origin = means[:, :D].mean(0)

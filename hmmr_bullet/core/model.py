@@ -57,6 +57,7 @@ class FitReport:
     velocities: str  # "given" or "savgol(window=..)"
 
     def as_dict(self) -> dict:
+        """The report as a plain dict (for JSON and the saved model's metadata)."""
         return dict(self.__dict__)
 
 
@@ -377,6 +378,7 @@ class TrajectoryModel:
 
     @property
     def n_states_(self) -> int:
+        """Number of states kept after pruning."""
         self._check_fitted()
         return len(self.weights_)
 

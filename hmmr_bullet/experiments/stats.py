@@ -44,6 +44,7 @@ def comparison(rows: list[dict], scenario: str, methods, hmms: int = 1) -> list[
 
 
 def success_by_start(rows: list[dict], sc: Scenario, methods) -> list[dict]:
+    """Per method, the success rate of each start point of ``sc`` over seeds (one-HMM runs)."""
     out = []
     for m in methods:
         row = {"method": m}

@@ -59,6 +59,7 @@ def jsonable(v: Any) -> Any:
 
 
 def write_json(path: str | Path, obj: dict[str, Any]) -> Path:
+    """``obj`` as indented JSON (numpy values made plain, NaN/inf as null), atomically."""
     return atomic_write(path, json.dumps(jsonable(obj), indent=2, sort_keys=False) + "\n")
 
 

@@ -33,6 +33,7 @@ def _pct(v) -> str:
 
 
 def md_table(head: list[str], rows: list[list[str]]) -> str:
+    """A Markdown table from a header and rows of cell strings."""
     align = ["---"] + ["--:"] * (len(head) - 1)
     lines = ["| " + " | ".join(head) + " |", "| " + " | ".join(align) + " |"]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
@@ -50,6 +51,7 @@ def _p(t: dict) -> str:
 
 
 def verdict_table1(sim_rows: list[dict], scenario: str) -> str:
+    """Table 1: calinon and hmmr end-effector RMS, paired by seed, against the paper's."""
     c = seed_means(sim_rows, scenario, "calinon", "rms_expected_m")
     h = seed_means(sim_rows, scenario, "hmmr", "rms_expected_m")
     if not c or not h:
@@ -70,6 +72,7 @@ def verdict_table1(sim_rows: list[dict], scenario: str) -> str:
 
 
 def verdict_switch(summary: list[dict]) -> str:
+    """The V switch point of hmmr and calinon against the paper's, and their order seed by seed."""
     by = {r["method"]: r for r in summary}
     parts = []
     for m, paper in PAPER_SWITCH_AT.items():
@@ -100,6 +103,7 @@ def verdict_switch(summary: list[dict]) -> str:
 
 
 def verdict_crossing(rows: list[dict], comp: list[dict], scenario: str) -> str:
+    """Fig. 3: gmm switches type after the crossing more often than every HMM method."""
     by = {r["method"]: r for r in comp}
     hmm = [m for m in by if m != "gmm"]
     if "gmm" not in by or not hmm:
@@ -122,6 +126,7 @@ def verdict_crossing(rows: list[dict], comp: list[dict], scenario: str) -> str:
 
 
 def verdict_overcommit(comp: list[dict], rows: list[dict], scenario: str) -> str:
+    """Fig. 5: hmmr's velocity jumps against calinon's, paired by seed."""
     by = {r["method"]: r for r in comp}
     if not {"calinon", "hmmr"} <= by.keys():
         return f"**Overcommitting (Fig. 5, {scenario}):** needs calinon and hmmr: **not testable**."
@@ -138,6 +143,7 @@ def verdict_overcommit(comp: list[dict], rows: list[dict], scenario: str) -> str
 
 
 def verdict_m(comp: list[dict], two: list[dict], scenario: str) -> list[str]:
+    """The m shape: success of calinon and hmmr, and the effect of a second HMM."""
     by = {r["method"]: r for r in comp}
     out = []
     if {"calinon", "hmmr"} <= by.keys():
@@ -161,6 +167,7 @@ def verdict_m(comp: list[dict], two: list[dict], scenario: str) -> list[str]:
 
 
 def verdict_biased_v(rows: list[dict], sc) -> str:
+    """Fig. 10: from left-biased V starts, how often each method follows the left type."""
     left = [s.name for s in sc.starts if s.expect == "left"]
     rate = lambda m: np.mean([r["followed"] == r["intended"] for r in rows  # noqa: E731
                               if r["scenario"] == sc.name and r["method"] == m and r["start"] in left

@@ -107,6 +107,7 @@ def yourdfpy_fk(urdf: "yourdfpy.URDF", arm: str, q: np.ndarray) -> np.ndarray:  
 
 
 def check_arm(arm: str) -> str:
+    """``arm`` if it is 'left' or 'right', else a one-line RobotError."""
     if arm not in ARM_JOINTS:
         raise RobotError(f"arm: expected 'left' or 'right', got {arm!r}")
     return arm
@@ -124,6 +125,7 @@ def positive(value, name: str, unit: str) -> float:
 
 
 def as_vector(x, n: int, name: str) -> np.ndarray:
+    """``x`` as a finite float vector of shape (n,), else a one-line RobotError naming ``name``."""
     try:
         v = np.asarray(x, dtype=float)
     except (TypeError, ValueError):

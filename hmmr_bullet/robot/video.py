@@ -100,6 +100,7 @@ class VideoRecorder:
             p.resetBasePositionAndOrientation(m, [0.0, 0.0, -50.0], [0, 0, 0, 1], physicsClientId=c)
 
     def close(self) -> None:
+        """Write the collected frames to :attr:`path` (nothing without frames)."""
         import imageio.v2 as iio2
         import imageio.v3 as iio3
 

@@ -42,6 +42,7 @@ class Start:
 
     @property
     def biased(self) -> bool:
+        """True if the start should produce one particular type."""
         return self.expect is not None
 
 
@@ -187,9 +188,11 @@ class Scenario:
     # -- trajectories --------------------------------------------------------
     @property
     def type_names(self) -> tuple[str, ...]:
+        """The names of the types, in file order."""
         return tuple(t.name for t in self.types)
 
     def type_index(self, name: str) -> int:
+        """The index of the type called ``name``."""
         return self.type_names.index(name)
 
     def expected(self, k: int, n_steps: int | None = None) -> np.ndarray:

@@ -32,6 +32,7 @@ class Field:
 
     @property
     def required(self) -> bool:
+        """True if the key has no default."""
         return self.default is _MISSING
 
 

@@ -113,14 +113,17 @@ class DemonstratedType:
         self._mean = demos.mean(0)
 
     def at(self, s: np.ndarray) -> np.ndarray:
+        """Positions ``(len(s), D)`` of the mean demonstration at path parameters ``s`` in [0, 1]."""
         s = np.clip(np.asarray(s, float), 0.0, 1.0)
         u = np.linspace(0.0, 1.0, len(self._mean))
         return np.stack([np.interp(s, u, self._mean[:, d]) for d in range(self._mean.shape[1])], axis=1)
 
     def timing(self, u: np.ndarray) -> np.ndarray:
+        """Recorded types keep their own timing: ``s = u``."""
         return np.clip(np.asarray(u, float), 0.0, 1.0)
 
     def dense(self, n: int = 1000) -> np.ndarray:
+        """The mean path, ``(n, D)``, for timing-free nearest-point distances."""
         return self.at(np.linspace(0.0, 1.0, n))
 
 

@@ -10,6 +10,8 @@ from hmmr_bullet import Scenario
 from hmmr_bullet.cli import main
 from hmmr_bullet.experiments.columns import SIM_COLUMNS
 
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def s_sim(tmp_path_factory):

@@ -12,6 +12,8 @@ from hmmr_bullet.experiments.table import run_table
 from hmmr_bullet.output.report import render_report
 from tests.conftest import SMALL_TABLE as SMALL
 
+pytestmark = pytest.mark.slow
+
 
 def _csv(path):
     with open(path, newline="") as f:
