@@ -17,9 +17,10 @@ def scenario_dir() -> Path:
     return SCENARIOS
 
 
-#: the small table every table test shares (the `tables` fixture)
-SMALL_TABLE = TableConfig(scenarios=("v_shape", "s_shape", "m_shape"), seeds=(0, 1), grid=7, sweep_step=0.25,
-                          sim="kinematic")
+#: the small table every table test shares (the `tables` fixture): the paper's three
+#: scenarios, four methods (gmm for the crossing, calinon and hmmr for the verdicts)
+SMALL_TABLE = TableConfig(scenarios=("v_shape", "s_shape", "m_shape"), methods=("gmm", "calinon", "hmmr", "bcf"),
+                          seeds=(0, 1), grid=7, sweep_step=0.25, sim="kinematic")
 
 
 @pytest.fixture(scope="session")

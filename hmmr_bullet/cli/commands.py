@@ -175,7 +175,8 @@ def cmd_sim(args) -> int:
     print(f"{sc.name}: seed {res.seed}, {sc.robot.arm} arm, {wmap.scale:.4f} m per unit, "
           f"dt {sc.tau * sc.robot.time_scale:.3f} s per point")
     print(format_table(rows, SIM_TABLE))
-    print("\nTable 1 (end-effector RMS against the expected trajectory, mean over start points):")
+    print("\nTable 1 (end-effector RMS against the expected trajectory of the type produced; the paper's figure "
+          "is the unbiased start, per coordinate):")
     print(format_table(summary, TABLE1))
     n_out = sum(r["outside_box"] for r in rows)
     n_fail = sum(r["ik_failures"] for r in rows)

@@ -40,10 +40,13 @@ SUMMARY_TABLE = (("start", "start", ""), ("method", "method", ""), ("intended", 
 
 
 SIM_TABLE = (("start", "start", ""), ("method", "method", ""), ("followed", "followed", ""),
-             ("rms_expected_m", "RMS vs expected (m)", ".5f"), ("rms_commanded_m", "RMS vs commanded (m)", ".2e"),
+             ("rms_expected_m", "RMS vs expected (m)", ".5f"), ("rms_expected_coord_m", "per coord (m)", ".5f"),
+             ("rms_commanded_m", "RMS vs commanded (m)", ".2e"),
              ("max_error_m", "max err (m)", ".4f"), ("ik_failures", "IK fail", "d"), ("outside_box", "outside", "d"),
              ("wall_time_s", "wall (s)", ".2f"))
-TABLE1 = (("method", "technique", ""), ("n", "starts", "d"), ("rms_expected_m", "RMS error (m)", ".5f"),
-          ("rms_commanded_m", "tracking RMS (m)", ".2e"), ("ik_failures", "IK fail", "d"))
+TABLE1 = (("method", "technique", ""), ("rms_unbiased_m", "unbiased: RMS (m)", ".5f"),
+          ("rms_unbiased_coord_m", "per coordinate (m)", ".5f"), ("rms_biased_m", "biased starts (m)", ".5f"),
+          ("rms_commanded_m", "tracking RMS (m)", ".2e"), ("ik_failures", "IK fail", "d"),
+          ("outside_box", "outside", "d"))
 SWEEP_TABLE = (("method", "method", ""), ("median", "switch at (median)", ".3f"), ("q25", "25 %", ".3f"),
                ("q75", "75 %", ".3f"), ("n_split", "seeds with a switch", "d"), ("clean", "single change", "d"))

@@ -2,16 +2,23 @@
 
 Every rule works on a batch in log space: ``log_n`` is ``(N, K)``, the log density of each
 of N current positions under each state's position block; ``h`` and ``log_h`` are
-``(N, K)``, the previous step's normalised activations and their exact logarithms (``h``
+``(N, K)``, the previous step's normalised GMR weights and their exact logarithms (``h``
 may underflow to 0 where ``log_h`` is merely very negative). A rule returns *unnormalised*
 log weights; the rollout normalises them with log-sum-exp and falls back to ``gmm`` weights
 where a whole row is ``-inf`` (docs/algorithm.md section 3).
 
+A rule that estimates the state with the HMM forward variable but regresses with other
+weights (``hmmr``, ``hmmr_fwdstar``) sets ``forward_belief = True``: the rollout then also
+propagates the forward variable alpha, exactly as ``calinon`` does, and passes it to
+:meth:`ActivationRule.first` / :meth:`ActivationRule.step` as a :class:`Forward`.
+
 A new method is a subclass with a ``step`` (and ``first`` if it starts differently),
-registered in :data:`RULES` (:func:`register`).
+registered with :func:`register`.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -34,10 +41,41 @@ def _predict(h: np.ndarray, transmat: np.ndarray) -> np.ndarray:
     return np.log(h @ transmat)
 
 
+@dataclass(frozen=True)
+class Forward:
+    """The HMM forward variable at this step and the last, normalised, ``(N, K)`` each:
+    ``alpha_1 ~ pi N(x_1)``, ``alpha_t ~ (alpha_{t-1} A) N(x_t)``. ``log_alpha_prev`` is None
+    at the first step."""
+
+    alpha: np.ndarray
+    log_alpha: np.ndarray
+    log_alpha_prev: np.ndarray | None
+
+
+def one_hot(log_p: np.ndarray) -> np.ndarray:
+    """Log weights that put all the mass on each row's most probable state: 0 there, -inf
+    elsewhere, ``(N, K)``."""
+    out = np.full(log_p.shape, -np.inf)
+    out[np.arange(len(log_p)), log_p.argmax(axis=1)] = 0.0
+    return out
+
+
 class ActivationRule:
-    """Base rule: HMM start ``pi_i N_i(x_1)``; subclasses define :meth:`step`."""
+    """Base rule: HMM start ``pi_i N_i(x_1)``; subclasses define :meth:`step`.
+
+    Parameters
+    ----------
+    log_weights : ndarray, shape (K,)
+        Log occupancy weights (the ``gmm`` weights, also the fallback).
+    startprob : ndarray, shape (K,)
+    transmat : ndarray, shape (K, K)
+    **options
+        Rule options (``bcf_gamma``, ``bcf_threshold``); rules ignore the ones they do not use.
+    """
 
     name = "base"
+    #: the rollout propagates the forward variable for this rule and passes it as ``belief``
+    forward_belief = False
 
     def __init__(self, log_weights: np.ndarray, startprob: np.ndarray, transmat: np.ndarray, **options):
         self.log_weights = log_weights
@@ -45,10 +83,13 @@ class ActivationRule:
         self.transmat = transmat
         self.log_transmat = _log(transmat)
 
-    def first(self, log_n: np.ndarray) -> np.ndarray:
+    def first(self, log_n: np.ndarray, belief: Forward | None = None) -> np.ndarray:
+        """Unnormalised log weights at the first step, ``(N, K)``."""
         return self.log_startprob + log_n
 
-    def step(self, h: np.ndarray, log_h: np.ndarray, log_n: np.ndarray) -> np.ndarray:  # pragma: no cover
+    def step(self, h: np.ndarray, log_h: np.ndarray, log_n: np.ndarray,
+             belief: Forward | None = None) -> np.ndarray:  # pragma: no cover
+        """Unnormalised log weights at a later step from the previous weights, ``(N, K)``."""
         raise NotImplementedError
 
 
@@ -57,10 +98,10 @@ class GMM(ActivationRule):
 
     name = "gmm"
 
-    def first(self, log_n):
+    def first(self, log_n, belief=None):
         return self.log_weights + log_n
 
-    def step(self, h, log_h, log_n):
+    def step(self, h, log_h, log_n, belief=None):
         return self.log_weights + log_n
 
 
@@ -69,19 +110,49 @@ class Calinon(ActivationRule):
 
     name = "calinon"
 
-    def step(self, h, log_h, log_n):
+    def step(self, h, log_h, log_n, belief=None):
         return _predict(h, self.transmat) + log_n
 
 
 class HMMR(ActivationRule):
-    """The paper's Eq. 3, literal: ``j* = argmax_j h_j``; ``h_i ~ a_{j* i} N_i(x_t)``.
+    """The paper's HMMR as we read it: GMR from the single most probable state,
+    ``h = onehot(argmax_i alpha_t,i)``, with alpha the forward variable (``calinon``'s).
 
-    (The factor ``max_j h_j`` in Eq. 3 is common to every state and cancels.)
+    The prose of the paper ("uses only the most probable state as a guide", and a sudden
+    change of velocity when the most probable state changes) fits this reading; the printed
+    Eq. 3 is ``hmmr_eq3`` (docs/algorithm.md section 3).
     """
 
     name = "hmmr"
+    forward_belief = True
 
-    def step(self, h, log_h, log_n):
+    def first(self, log_n, belief=None):
+        return one_hot(belief.log_alpha)
+
+    def step(self, h, log_h, log_n, belief=None):
+        return one_hot(belief.log_alpha)
+
+
+class HMMRFwdStar(ActivationRule):
+    """The reading closest to the printed Eq. 3, with the state estimated by the forward
+    variable: ``j* = argmax_j alpha_{t-1,j}``; ``h_i ~ a_{j* i} N_i(x_t)``."""
+
+    name = "hmmr_fwdstar"
+    forward_belief = True
+
+    def step(self, h, log_h, log_n, belief=None):
+        return self.log_transmat[belief.log_alpha_prev.argmax(axis=1)] + log_n
+
+
+class HMMREq3(ActivationRule):
+    """The paper's Eq. 3, literal: ``j* = argmax_j h_j`` of its own previous weights;
+    ``h_i ~ a_{j* i} N_i(x_t)`` (the factor ``max_j h_j`` is common to every state and cancels).
+    It leaves a state only when the next state's density beats ``a_jj / a_j,j+1``, so it
+    stalls near state centres."""
+
+    name = "hmmr_eq3"
+
+    def step(self, h, log_h, log_n, belief=None):
         return self.log_transmat[log_h.argmax(axis=1)] + log_n
 
 
@@ -100,7 +171,7 @@ class HMMRMaxProduct(ActivationRule):
         self._targets, self._first = np.unique(dst, return_index=True)
         self._dense = self._targets.size == len(transmat)
 
-    def step(self, h, log_h, log_n):
+    def step(self, h, log_h, log_n, belief=None):
         # exact logs here (not h): a state reachable only from near-zero states stays finite
         best = np.maximum.reduceat(log_h[:, self._src] + self._log_a, self._first, axis=1)
         if not self._dense:  # states that no state leads to
@@ -134,13 +205,14 @@ class BCF(Calinon):
         super().__init__(log_weights, startprob, transmat)
         self.log_penalty = np.where(branches(transmat, bcf_threshold), 0.0, np.log(bcf_gamma))
 
-    def step(self, h, log_h, log_n):
+    def step(self, h, log_h, log_n, belief=None):
         return super().step(h, log_h, log_n) + self.log_penalty[log_h.argmax(axis=1)]
 
 
 #: The method registry: the one place that lists the reproduction methods. Everything else
 #: (CLI choices, scenario checks, tables, figure colours) derives from it.
-RULES: dict[str, type[ActivationRule]] = {r.name: r for r in (GMM, Calinon, HMMR, HMMRMaxProduct, BCF)}
+RULES: dict[str, type[ActivationRule]] = {r.name: r for r in (GMM, Calinon, HMMR, HMMRFwdStar, HMMREq3,
+                                                                HMMRMaxProduct, BCF)}
 
 
 def register(rule: type[ActivationRule]) -> type[ActivationRule]:

@@ -19,6 +19,15 @@ def rms(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=-1))))
 
 
+def rms_per_coordinate(a: np.ndarray, b: np.ndarray) -> float:
+    """RMS over steps *and* coordinates, ``sqrt(mean_t mean_d (a - b)^2)``: :func:`rms` over
+    ``sqrt(D)``. The paper's Table 1 (0.0137 m) matches this norm (docs/algorithm.md section 6)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if a.shape != b.shape:
+        raise ValueError(f"rms_per_coordinate: shapes differ, {a.shape} vs {b.shape}")
+    return float(np.sqrt(np.mean((a - b) ** 2)))
+
+
 def dtw_rms(a: np.ndarray, b: np.ndarray) -> float:
     """M2: RMS error along the dynamic-time-warping alignment of ``a`` and ``b``.
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import DataError, ModelError
-from .activation import RULES
+from .activation import RULES, ActivationRule, Forward, _predict
 from .gmr import GMR, KP_DEFAULT, KP_MAX_DEFAULT, KP_MIN_DEFAULT
 from .threads import one_blas_thread
 
@@ -56,19 +56,45 @@ def max_time_step(kp_max: float = KP_MAX_DEFAULT) -> float:
 _BLOCK = 512
 
 
-def _activate(rule, h, log_h, log_n, fallback):
-    """One step of an activation rule, normalised in log space: returns ``(h, log h)``."""
-    a = rule.first(log_n) if h is None else rule.step(h, log_h, log_n)
+def _normalise(a: np.ndarray, log_n: np.ndarray, log_weights: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                                                   np.ndarray | None]:
+    """Normalise unnormalised log weights ``a`` (N, K) with log-sum-exp; a row where every
+    weight underflowed gets the ``gmm`` weights. Returns ``(h, log h, rows that fell back)``
+    (None when none did)."""
     m = a.max(axis=1, keepdims=True)
+    bad = None
     if not np.isfinite(m).all():  # every weight underflowed: gmm weights this step, counted
         bad = ~np.isfinite(m[:, 0])
-        a[bad] = rule.log_weights + log_n[bad]
+        a[bad] = log_weights + log_n[bad]
         m[bad] = a[bad].max(axis=1, keepdims=True)
-        fallback += bad
     a -= m
     e = np.exp(a)
     s = e.sum(axis=1, keepdims=True)
-    return e / s, a - np.log(s)
+    return e / s, a - np.log(s), bad
+
+
+class _RuleState:
+    """One rule's state along a rollout: its last GMR weights and, for a rule with
+    ``forward_belief``, the forward variable (docs/algorithm.md section 3)."""
+
+    def __init__(self, rule: ActivationRule, fallback: np.ndarray):
+        self.rule, self.fallback = rule, fallback
+        self.h = self.log_h = self.alpha = self.log_alpha = None
+
+    def __call__(self, log_n: np.ndarray) -> np.ndarray:
+        """The normalised GMR weights ``h`` (N, K) at this step, given ``log N_i(x_t)``."""
+        rule, belief, bad_alpha = self.rule, None, None
+        if rule.forward_belief:
+            la = (rule.log_startprob + log_n if self.alpha is None
+                  else _predict(self.alpha, rule.transmat) + log_n)
+            prev = self.log_alpha
+            self.alpha, self.log_alpha, bad_alpha = _normalise(la, log_n, rule.log_weights)
+            belief = Forward(self.alpha, self.log_alpha, prev)
+        a = rule.first(log_n, belief) if self.h is None else rule.step(self.h, self.log_h, log_n, belief)
+        self.h, self.log_h, bad = _normalise(a, log_n, rule.log_weights)
+        if bad is not None or bad_alpha is not None:  # one count per step, whichever fell back
+            self.fallback += (bad if bad is not None else False) | (bad_alpha if bad_alpha is not None else False)
+        return self.h
 
 
 def _integrate(x, X, Xd, H, fallback, fallback_acc, *, gmr: GMR, rule, tau: float, KP: np.ndarray | None,
@@ -84,11 +110,12 @@ def _integrate(x, X, Xd, H, fallback, fallback_acc, *, gmr: GMR, rule, tau: floa
     x1 = gmr.homogeneous(x)  # the state, shifted and homogeneous; x1[:, D] stays 1
     xs = x1[:, :D]  # a view: updating xs updates x1
     xdot = np.zeros_like(xs)
-    log_h = h = h2 = log_h2 = None
+    weights = _RuleState(rule, fallback)
+    weights_acc = _RuleState(acc[1], fallback_acc) if acc is not None else None
     for t in range(len(X)):
         X[t] = xs
         Xd[t] = xdot
-        h, log_h = _activate(rule, h, log_h, gmr.log_density_h(x1), fallback)
+        h = weights(gmr.log_density_h(x1))
         if H is not None:
             H[t] = h
         v_hat = gmr.velocity_h(h, x1)
@@ -97,8 +124,7 @@ def _integrate(x, X, Xd, H, fallback, fallback_acc, *, gmr: GMR, rule, tau: floa
         xddot = (v_hat - xdot) * kv + pull
         if acc is not None:
             v1 = acc[0].homogeneous(xdot)
-            h2, log_h2 = _activate(acc[1], h2, log_h2, acc[0].log_density_h(v1), fallback_acc)
-            xddot += acc[0].velocity_h(h2, v1)
+            xddot += acc[0].velocity_h(weights_acc(acc[0].log_density_h(v1)), v1)
         xdot = xdot + tau * xddot
         xs += tau * xdot
 

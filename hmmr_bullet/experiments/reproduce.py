@@ -49,14 +49,14 @@ def scenario_rollout(sc: Scenario, model: TrajectoryModel, method: str, starts: 
                            **sc.reproduction.rollout_options(), **options)
 
 
-def mean_demo_speed(sc: Scenario) -> float:
-    """Mean speed of the noise-free demonstrations (units/s): the scale of velocity jumps."""
-    return float(np.mean([np.linalg.norm(np.gradient(sc.expected(k), sc.tau, axis=0), axis=1).mean()
-                          for k in range(len(sc.types))]))
+def evaluate(sc: Scenario, model: TrajectoryModel, roll: Rollout) -> list[dict]:
+    """One row per start point of the scenario: M1-M3 and the mode metrics
+    (:data:`~hmmr_bullet.experiments.columns.REPRODUCE_COLUMNS`).
 
-
-def evaluate(sc: Scenario, model: TrajectoryModel, roll: Rollout, demo_speed: float) -> list[dict]:
-    """One row per start point of the scenario: M1-M3 and the mode metrics."""
+    Success: the intended type (from an unbiased start, any one type), no switch, and the
+    end within ``completion_tol`` of that type's goal; where the types end at rest, also a
+    final speed of at most ``rest_speed``: the reproduction came to rest near the goal.
+    """
     T = roll.x.shape[1]
     paths = [t.dense() for t in sc.types]
     expected = [sc.expected(k, T) for k in range(len(sc.types))]
@@ -72,14 +72,16 @@ def evaluate(sc: Scenario, model: TrajectoryModel, roll: Rollout, demo_speed: fl
         decided = (metrics.decision_time(roll.h[n], model.state_types_, met.decision_mass)
                    if model.state_types_ is not None else None)
         comp = metrics.completion(x, goals[target])
-        ok = sw == 0 and comp <= met.completion_tol and (not start.biased or followed == target)
+        speed = float(np.linalg.norm(xd[-1]))
+        at_rest = met.rest_speed is None or speed <= met.rest_speed
+        ok = sw == 0 and comp <= met.completion_tol and at_rest and (not start.biased or followed == target)
         rows.append({
             "start": start.name, "method": roll.method, "intended": start.expect or "any",
             "followed": sc.types[followed].name, "switched": sw > 0, "n_switches": sw,
             "decision_time": decided, "m1": metrics.rms(x, expected[target]),
             "m2": metrics.dtw_rms(x, expected[target]), "m3": metrics.mean_jerk(x, roll.tau),
-            "completion": comp, "fallback_steps": int(roll.fallback_steps[n]),
-            "overcommit": metrics.overcommit(xd, demo_speed), "success": bool(ok),
+            "completion": comp, "final_speed": speed, "fallback_steps": int(roll.fallback_steps[n]),
+            "overcommit": metrics.overcommit(xd, sc.mean_speed), "success": bool(ok),
         })
     return rows
 
@@ -106,7 +108,6 @@ def run_reproduce(sc: Scenario, methods: tuple[str, ...] | list[str] | None = No
     methods = registered_methods() if methods is None else methods
     demos, model = fit_scenario(sc, seed)
     timings = {"m4_fit_s": model.fit_report_.fit_time}  # EM and its initialisation only
-    speed = mean_demo_speed(sc)
     rollouts, rows = {}, []
     model.regression(sc.reproduction.kp_min, sc.reproduction.kp_max)  # precompute, untimed
     for method in methods:
@@ -117,7 +118,7 @@ def run_reproduce(sc: Scenario, methods: tuple[str, ...] | list[str] | None = No
         timings[f"m5_{method}_s_per_step"] = elapsed / roll.x.shape[1]
         timings[f"m5_{method}_s_per_start_step"] = elapsed / roll.x.shape[1] / roll.x.shape[0]
         rollouts[method] = roll
-        rows.extend(evaluate(sc, model, roll, speed))
+        rows.extend(evaluate(sc, model, roll))
     return ReproduceResult(sc, seed, demos, model, rollouts, rows, timings)
 
 

@@ -50,6 +50,7 @@ def execute_all(res: ReproduceResult, wmap: WorkspaceMap, *, gui: bool = False, 
                 rows.append({
                     "start": start.name, "method": method, "intended": rep["intended"], "followed": rep["followed"],
                     "rms_expected_m": metrics.rms(ex.achieved, expected),
+                    "rms_expected_coord_m": metrics.rms_per_coordinate(ex.achieved, expected),
                     "rms_commanded_m": metrics.rms(ex.achieved, commanded),
                     "max_error_m": float(err.max()), "ik_failures": ex.ik_failures,
                     "outside_box": int(wmap.outside(commanded).sum()),
@@ -63,14 +64,20 @@ def execute_all(res: ReproduceResult, wmap: WorkspaceMap, *, gui: bool = False, 
 
 
 def table1(rows: list[dict]) -> list[dict]:
-    """The paper's Table 1 per method: mean over start points of the end-effector RMS."""
+    """The paper's Table 1 for one run, per method: the end-effector RMS from the unbiased
+    start(s) in both norms (Euclidean and per coordinate), and from the biased ones apart
+    (they begin off the path, which the paper's figure does not include)."""
     out = []
     for method in dict.fromkeys(r["method"] for r in rows):
         rs = [r for r in rows if r["method"] == method]
-        out.append({"method": method, "rms_expected_m": float(np.mean([r["rms_expected_m"] for r in rs])),
-                    "rms_commanded_m": float(np.mean([r["rms_commanded_m"] for r in rs])),
+        unb = [r for r in rs if r["intended"] == "any"]
+        biased = [r for r in rs if r["intended"] != "any"]
+        mean = lambda group, key: float(np.mean([r[key] for r in group])) if group else None  # noqa: E731
+        out.append({"method": method, "n_unbiased": len(unb), "rms_unbiased_m": mean(unb, "rms_expected_m"),
+                    "rms_unbiased_coord_m": mean(unb, "rms_expected_coord_m"),
+                    "n_biased": len(biased), "rms_biased_m": mean(biased, "rms_expected_m"),
+                    "rms_commanded_m": mean(rs, "rms_commanded_m"),
                     "max_error_m": float(max(r["max_error_m"] for r in rs)),
-                    "ik_failures": int(sum(r["ik_failures"] for r in rs)), "n": len(rs)})
+                    "ik_failures": int(sum(r["ik_failures"] for r in rs)),
+                    "outside_box": int(sum(r["outside_box"] for r in rs))})
     return out
-
-

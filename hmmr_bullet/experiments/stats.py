@@ -16,6 +16,9 @@ from . import paper
 from .columns import COMPARISON_KEYS
 from .sweep import summarise_sweep
 
+ALPHA = 0.05  # significance level of every test in the report
+COMPARABLE_RATIO = (0.8, 1.25)  # "comparable": the median ratio within this band (and no significant difference)
+
 
 def _mean_std(per_seed: dict[int, float]) -> tuple[float | None, float | None]:
     """Mean and (sample) standard deviation over seeds; (None, None) without values."""
@@ -56,20 +59,73 @@ def success_by_start(rows: list[dict], sc: Scenario, methods) -> list[dict]:
     return out
 
 
-def table1_over_seeds(sim_rows: list[dict], scenario: str, methods) -> list[dict]:
-    """Baxter end-effector RMS per method: mean +- std over seeds of the mean over starts
-    (:func:`hmmr_bullet.experiments.sim.table1` is the same for one run)."""
+def median_iqr(values) -> tuple[float | None, float | None, float | None]:
+    """Median and quartiles of ``values`` (None, None, None without values)."""
+    v = np.asarray(list(values), float)
+    if v.size == 0:
+        return None, None, None
+    q25, q50, q75 = np.percentile(v, [25, 50, 75])
+    return float(q50), float(q25), float(q75)
+
+
+def _runs(sim_rows, scenario, m, unbiased: bool):
+    return [r for r in sim_rows if r["scenario"] == scenario and r["method"] == m
+            and (r["intended"] == "any") == unbiased]
+
+
+def table1_over_seeds(sim_rows: list[dict], scenario: str, methods, unbiased: bool = True) -> list[dict]:
+    """The paper's Table 1 per method: end-effector RMS against the expected trajectory of
+    the type produced, median [IQR] over seeds, from the unbiased start (``unbiased=False``:
+    the biased starts, a table of their own), in both norms: Euclidean (``rms_*``) and per
+    coordinate (``coord_*``). :func:`hmmr_bullet.experiments.sim.table1` is one run's."""
     out = []
     for m in methods:
-        rs = [r for r in sim_rows if r["scenario"] == scenario and r["method"] == m]
+        rs = _runs(sim_rows, scenario, m, unbiased)
         if not rs:
             continue
-        rms = _mean_std(seed_means(rs, scenario, m, "rms_expected_m"))
-        trk = _mean_std(seed_means(rs, scenario, m, "rms_commanded_m"))
-        out.append({"method": m, "n_runs": len(rs), "rms_mean": rms[0], "rms_std": rms[1],
-                    "tracking_mean": trk[0], "max_error_m": max(r["max_error_m"] for r in rs),
-                    "ik_failures": sum(r["ik_failures"] for r in rs), "paper_m": paper.TABLE1_M.get(m)})
+        e = median_iqr(seed_means(rs, scenario, m, "rms_expected_m").values())
+        c = median_iqr(seed_means(rs, scenario, m, "rms_expected_coord_m").values())
+        trk = median_iqr(seed_means(rs, scenario, m, "rms_commanded_m").values())
+        out.append({"method": m, "n_runs": len(rs), "rms_median": e[0], "rms_q25": e[1], "rms_q75": e[2],
+                    "coord_median": c[0], "coord_q25": c[1], "coord_q75": c[2], "tracking_median": trk[0],
+                    "max_error_m": max(r["max_error_m"] for r in rs),
+                    "ik_failures": sum(r["ik_failures"] for r in rs),
+                    "outside_box": sum(r["outside_box"] for r in rs), "paper_m": paper.TABLE1_M.get(m)})
     return out
+
+
+def readings(rows: list[dict], scenario: str, methods) -> list[dict]:
+    """The readings of Eq. 3 side by side on one scenario: per method, the median decision
+    time from the unbiased start(s), success and switch counts over runs, and the medians
+    over seeds of M2 and of the peak velocity jump (one-HMM runs)."""
+    out = []
+    for m in methods:
+        rs = [r for r in rows if r["scenario"] == scenario and r["method"] == m and r["hmms"] == 1]
+        if not rs:
+            continue
+        dec = [r["decision_time"] for r in rs if r["intended"] == "any" and r["decision_time"] is not None]
+        n_unb = sum(r["intended"] == "any" for r in rs)
+        out.append({"method": m, "n_runs": len(rs), "decision_median": float(np.median(dec)) if dec else None,
+                    "decided": len(dec), "n_unbiased": n_unb, "successes": sum(r["success"] for r in rs),
+                    "switches": sum(r["switched"] for r in rs),
+                    "m2_median": median_iqr(seed_means(rs, scenario, m, "m2").values())[0],
+                    "jump_median": median_iqr(seed_means(rs, scenario, m, "overcommit").values())[0]})
+    return out
+
+
+def comparable(a: dict[int, float], b: dict[int, float]) -> dict:
+    """The rule for "comparable": a paired Wilcoxon test of ``b`` against ``a`` over seeds is
+    not significant at ``ALPHA`` **and** the median over seeds of ``b / a`` lies within
+    ``COMPARABLE_RATIO``. Returns the test, the median ratio and ``comparable`` (None when
+    there are too few seeds to test)."""
+    t = paired_test(a, b)
+    seeds = sorted(a.keys() & b.keys())
+    ratio = float(np.median([b[s] / a[s] for s in seeds])) if seeds else None
+    if t["p"] is None or ratio is None:
+        verdict = None
+    else:
+        verdict = bool(t["p"] >= ALPHA and COMPARABLE_RATIO[0] <= ratio <= COMPARABLE_RATIO[1])
+    return {**t, "ratio": ratio, "comparable": verdict}
 
 
 def sweep_summary(sweep_rows: list[dict], scenario: str, methods) -> list[dict]:

@@ -24,7 +24,7 @@ from ..core import metrics
 from ..core.activation import methods as registered_methods
 from ..errors import DataError, MissingExtraError
 from ..scenario import Scenario, find_scenario, shipped_scenarios
-from .reproduce import (ReproduceResult, evaluate, fit_acceleration_model, mean_demo_speed, run_reproduce,
+from .reproduce import (ReproduceResult, evaluate, fit_acceleration_model, run_reproduce,
                         scenario_rollout)
 from .sweep import switch_point
 
@@ -186,9 +186,8 @@ def run_job(path: str, seed: int, cfg: TableConfig) -> JobResult:
             out.sweep_types[m] = types
     if exp.two_hmms:
         acc = fit_acceleration_model(sc, res.demos, seed)
-        speed = mean_demo_speed(sc)
         for m in cfg.methods:
-            rows = evaluate(sc, model, scenario_rollout(sc, model, m, acceleration_model=acc), speed)
+            rows = evaluate(sc, model, scenario_rollout(sc, model, m, acceleration_model=acc))
             out.rows.extend({**tag, "hmms": 2, **r} for r in rows)
     if exp.crossing:
         gmm = {r["start"]: r for r in res.rows if r["method"] == "gmm"}

@@ -13,8 +13,9 @@ import numpy as np
 
 from ..experiments.paper import SWITCH_AT as PAPER_SWITCH_AT
 from ..experiments.paper import TABLE1_M as PAPER_TABLE1_M
-from ..experiments.stats import (comparison, holm, paired_test, seed_means, success_by_start, sweep_summary,
-                                 table1_over_seeds, two_hmm_comparison)
+from ..experiments.stats import (ALPHA, COMPARABLE_RATIO, comparable, comparison, holm, median_iqr, paired_test,
+                                 readings, seed_means, success_by_start, sweep_summary, table1_over_seeds,
+                                 two_hmm_comparison)
 from ..experiments.table import TableResult
 
 
@@ -51,24 +52,32 @@ def _p(t: dict) -> str:
 
 
 def verdict_table1(sim_rows: list[dict], scenario: str) -> str:
-    """Table 1: calinon and hmmr end-effector RMS, paired by seed, against the paper's."""
-    c = seed_means(sim_rows, scenario, "calinon", "rms_expected_m")
-    h = seed_means(sim_rows, scenario, "hmmr", "rms_expected_m")
+    """Table 1: calinon and hmmr end-effector RMS from the unbiased start, paired by seed,
+    by the rule of :func:`~hmmr_bullet.experiments.stats.comparable`; and which norm the
+    paper's 0.0137 m fits."""
+    unb = [r for r in sim_rows if r["intended"] == "any"]
+    c = seed_means(unb, scenario, "calinon", "rms_expected_m")
+    h = seed_means(unb, scenario, "hmmr", "rms_expected_m")
     if not c or not h:
         return "**Table 1 (Baxter):** not run (needs the calinon and hmmr methods and the robot): **not testable**."
-    t = paired_test(c, h)
-    cm, hm = np.mean(list(c.values())), np.mean(list(h.values()))
-    level = np.mean([cm / PAPER_TABLE1_M["calinon"], hm / PAPER_TABLE1_M["hmmr"]])
-    if t["p"] is None:
-        outcome = "**not testable**."
-    elif t["p"] >= 0.05:
-        outcome = f"no significant difference ({_p(t)}): comparable, **agrees**."
+    t = comparable(c, h)
+    lo, hi = COMPARABLE_RATIO
+    rule = (f"rule: comparable if the paired test is not significant at {ALPHA:g} and the median ratio "
+            f"lies in [{lo:g}, {hi:g}]")
+    if t["comparable"] is None:
+        outcome = f"{_p(t)} ({rule}): **not testable**."
     else:
-        outcome = f"hmmr is {hm / cm:.2f}x calinon, larger on {t['n_positive']} of {t['n']} seeds ({_p(t)}): **differs**."
-    return (f"**Table 1 (Baxter, {scenario}):** the paper has Calinon et al. and HMMR comparable (0.01371 vs "
-            f"0.01368 m). Ours, mean over seeds: calinon {cm:.4f} m, hmmr {hm:.4f} m; {outcome} Our errors are "
-            f"{level:.1f}x the paper's (our same-step RMS includes the reproduction's lag behind the expected "
-            "timing).")
+        outcome = (f"median ratio hmmr / calinon {t['ratio']:.2f}, hmmr larger on {t['n_positive']} of {t['n']} "
+                   f"seeds ({_p(t)}; {rule}): " + ("comparable, **agrees**." if t["comparable"] else "**differs**."))
+    fits = []
+    for key, norm in (("rms_expected_m", "Euclidean"), ("rms_expected_coord_m", "per-coordinate")):
+        med, q25, q75 = median_iqr(seed_means(unb, scenario, "calinon", key).values())
+        inside = q25 <= PAPER_TABLE1_M["calinon"] <= q75
+        fits.append(f"{norm} {med:.4f} m [IQR {q25:.4f}–{q75:.4f}]" + (" (contains it)" if inside else ""))
+    cm, hm = np.median(list(c.values())), np.median(list(h.values()))
+    return (f"**Table 1 (Baxter, {scenario}, unbiased start):** the paper has Calinon et al. and HMMR comparable "
+            f"(0.01371 vs 0.01368 m). Ours, median over seeds (Euclidean RMS): calinon {cm:.4f} m, hmmr {hm:.4f} m; "
+            f"{outcome} The paper's 0.0137 m against calinon's: {'; '.join(fits)}.")
 
 
 def verdict_switch(summary: list[dict]) -> str:
@@ -237,7 +246,8 @@ def render_report(res: TableResult, out: Path, figures: dict[str, Path]) -> str:
     L.append("## 1. Comparison per scenario\n")
     L.append("Mean ± std over seeds of the per-seed mean over start points. **success**: intended type (any "
              "single type from an unbiased start), no switch, and the end within the completion tolerance of the "
-             "goal; **switched**: changed type along the way; M1: same-step RMS against the expected trajectory; "
+             "goal; where the demonstrations end at rest, also a final speed below the scenario's `rest_speed` "
+             "(came to rest near the goal); **switched**: changed type along the way; M1: same-step RMS against the expected trajectory; "
              "M2: the same after DTW alignment; M3: mean jerk; **decide**: steps until one type holds 90 % of the "
              "activation, over the runs that ever reach it (**decided**: their share); **end err**: distance from the last "
              "point to the goal (scenario units).\n")
@@ -261,19 +271,41 @@ def render_report(res: TableResult, out: Path, figures: dict[str, Path]) -> str:
 
     if res.sim:
         L.append("## 2. Baxter end-effector RMS (the paper's Table 1)\n")
-        L.append(f"`{robot}` executed on the simulated Baxter ({cfg.sim}, every seed, every start). "
-                 "RMS against the expected trajectory of the intended type, mean ± std over seeds; tracking: "
-                 "against the commanded path (the robot's own error).\n")
-        L.append(md_table(["technique", "paper (m)", "ours (m)", "tracking (m)", "max err (m)", "IK failures"], [
-            [f"`{r['method']}`", _f(r["paper_m"], ".5f"), _pm(r["rms_mean"], r["rms_std"], ".5f"),
-             _f(r["tracking_mean"], ".2e"), _f(r["max_error_m"], ".4f"), str(r["ik_failures"])]
+        L.append(f"`{robot}` executed on the simulated Baxter ({cfg.sim}, every seed). As the paper measured it: "
+                 "from the **unbiased** start, against the expected trajectory of the type produced, same time "
+                 "steps, in metres, median [IQR] over seeds, in two norms: Euclidean RMS sqrt(mean_t |e_t|^2) and "
+                 "per-coordinate RMS sqrt(mean over steps and axes of e^2) (= Euclidean / sqrt(3) in 3-D). "
+                 "Tracking: against the commanded path (the robot's own error); outside: commanded points "
+                 "outside the workspace box.\n")
+        iqr = lambda r, k: f"{_f(r[k + '_median'], '.4f')} [{_f(r[k + '_q25'], '.4f')}–{_f(r[k + '_q75'], '.4f')}]"  # noqa: E731
+        L.append(md_table(["technique", "paper (m)", "Euclidean (m)", "per coordinate (m)", "tracking (m)",
+                           "max err (m)", "IK failures", "outside"], [
+            [f"`{r['method']}`", _f(r["paper_m"], ".5f"), iqr(r, "rms"), iqr(r, "coord"),
+             _f(r["tracking_median"], ".2e"), _f(r["max_error_m"], ".4f"), str(r["ik_failures"]),
+             str(r["outside_box"])]
             for r in table1_over_seeds(res.sim, robot, methods)]))
+        c = seed_means([r for r in res.sim if r["intended"] == "any"], robot, "calinon", "rms_expected_m")
+        ratios = []
+        for m in methods:
+            if m == "calinon" or not c:
+                continue
+            t = comparable(c, seed_means([r for r in res.sim if r["intended"] == "any"], robot, m, "rms_expected_m"))
+            if t["ratio"] is not None:
+                ratios.append(f"`{m}` {t['ratio']:.2f} ({_p(t)})")
+        if ratios:
+            L.append("\nMedian ratio to `calinon` over seeds (the same in both norms): " + ", ".join(ratios) + ".\n")
+        L.append("Biased starts (they begin off the path, so their error includes the start offset):\n")
+        L.append(md_table(["technique", "Euclidean (m)", "per coordinate (m)", "runs"], [
+            [f"`{r['method']}`", iqr(r, "rms"), iqr(r, "coord"), str(r["n_runs"])]
+            for r in table1_over_seeds(res.sim, robot, methods, unbiased=False)]))
         L.append("")
 
+    if res.sweep_types:
+        L.append("## 3. Switch points\n")
     for name in res.sweep_types:
         sc = by_name[name]
         sw = sc.sweep
-        L.append(f"## 3. Switch point ({name})\n")
+        L.append(f"### {name}\n")
         L.append(f"Start {'xyz'[sw.axis]} swept from {sw.first} to {sw.last} in steps of {sw.step} (other "
                  f"coordinates of `{sw.base}`); the switch point is where the produced type first changes "
                  "along the line. `none`: one type along the whole line.\n")
@@ -313,7 +345,26 @@ def render_report(res: TableResult, out: Path, figures: dict[str, Path]) -> str:
              f"{r['m1_diff_median']:+.3f}", _f(r["p_wilcoxon"], ".3g"), _f(r["p_holm"], ".3g")] for r in two]))
         L.append("")
 
-    L.append("## 7. Fits\n")
+    paper_scenarios = [sc for sc in res.scenarios if sc.experiments.paper_switch_point or sc.experiments.crossing
+                       or sc.experiments.two_hmms]
+    hmmr_family = [m for m in methods if m == "calinon" or m.startswith("hmmr")]
+    if paper_scenarios and any(m.startswith("hmmr") for m in hmmr_family):
+        L.append("## 7. Readings of Eq. 3\n")
+        L.append("The printed Eq. 3 is garbled; every reading of it we ship, side by side (`calinon` for "
+                 "reference; docs/algorithm.md section 3). `hmmr` is GMR from the single most probable state of "
+                 "the forward variable; `hmmr_fwdstar` the printed formula with the state estimated by the forward "
+                 "variable; `hmmr_eq3` the formula read literally; `hmmr_maxproduct` the Viterbi-like reading. "
+                 "**decide**: median steps from the unbiased start until one type holds 90 % of the GMR weights; "
+                 "**M2** and **jump** (peak velocity jump / mean demonstration speed): medians over seeds.\n")
+        for sc in paper_scenarios:
+            L.append(f"### {sc.name}\n")
+            L.append(md_table(["method", "decide (steps)", "success", "switched", "M2", "jump"], [
+                [f"`{r['method']}`", _f(r["decision_median"], ".1f"), f"{r['successes']}/{r['n_runs']}",
+                 f"{r['switches']}/{r['n_runs']}", _f(r["m2_median"]), _f(r["jump_median"], ".2f")]
+                for r in readings(res.rows, sc.name, hmmr_family)]))
+            L.append("")
+
+    L.append("## 8. Fits\n")
     L.append(md_table(["scenario", "states kept (median)", "EM iterations (median)", "stopped"], [
         [sc.name, f"{np.median([f['n_states_kept'] for f in fs]):.0f}/{fs[0]['n_states_fitted']}",
          f"{np.median([f['n_iter'] for f in fs]):.0f}",

@@ -8,7 +8,6 @@ from ..atomic import atomic_write
 from ..experiments import paper
 from ..experiments.columns import (COMPARISON_COLUMNS, MAP_COLUMNS, RUN_COLUMNS, TABLE_SIM_COLUMNS,
                                    TABLE_SWEEP_COLUMNS)
-from ..experiments.reproduce import mean_demo_speed
 from ..experiments.stats import comparison
 from ..experiments.table import TableResult
 from . import figures as plots
@@ -73,6 +72,6 @@ def make_figures(res: TableResult, fig_dir: Path) -> dict[str, Path]:
     if cross is not None and cross.name in res.first and "hmmr" in res.first[cross.name].rollouts:
         first = res.first[cross.name]
         n = next((i for i, s in enumerate(cross.starts) if not s.biased), 0)
-        figs["overcommit"] = plots.overcommit_figure(cross, first.rollouts, n, mean_demo_speed(cross),
+        figs["overcommit"] = plots.overcommit_figure(cross, first.rollouts, n, cross.mean_speed,
                                                      fig_dir / "overcommit.png")
     return figs

@@ -17,6 +17,7 @@ from .schema import Field, validate
 
 PATH_KINDS = ("polyline", "segments", "sine")
 TIMING_KINDS = ("constant", "sine", "minimum_jerk")
+END_PROFILES = ("none", "rest", "ramp")  # how a demonstration ends (docs/algorithm.md section 1)
 DATA_SOURCES = ("lasa",)
 
 _SEGMENT = {
@@ -37,6 +38,12 @@ TIMING_FIELDS = {
     "kind": Field("str", default="constant", choices=TIMING_KINDS),
     # s = u + amplitude * sin(2 pi u); |amplitude| < 1/(2 pi) keeps s monotonic
     "amplitude": Field("float", default=0.0, low=-1 / (2 * math.pi), high=1 / (2 * math.pi)),
+    # "none": moving until the last step (ends at speed); "rest": stop, then rest on the goal
+    # for the last `rest` of the time; "ramp": the same, the speed falling linearly to zero
+    # over the stroke after `ramp_from` (velocity continuous)
+    "end": Field("str", default="none", choices=END_PROFILES),
+    "ramp_from": Field("float", default=0.85, low=0.0, high=0.99),
+    "rest": Field("float", default=1 / 6, low=0.0, high=0.9),
 }
 _TYPE = {
     "name": Field("str"),
@@ -95,6 +102,9 @@ SCHEMA: dict[str, Field] = {
         "switch_min_run": Field("int", default=5, low=1),
         "decision_mass": Field("float", default=0.9, low=0.5, high=1.0),
         "completion_tol": Field("float", default=None, low=0.0, strict_low=True),
+        # "came to rest": final speed at most this (units/s); default 0.2 x the mean speed
+        # of the expected trajectories when every type ends at rest, else not checked
+        "rest_speed": Field("float", default=None, low=0.0, strict_low=True),
     }),
     "starts": Field("tables", min_len=1, fields=_START),
     # start points along a line, to find where the produced type changes (docs/algorithm.md section 5)
@@ -201,6 +211,7 @@ class ScoringConfig:
     switch_min_run: int
     decision_mass: float
     completion_tol: float
+    rest_speed: float | None  # None: the types do not end at rest, so the final speed is not checked
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,9 @@ from .config import (SCHEMA, SWEEP_KEYS, DemonstrationConfig, ExperimentsConfig,
 from .schema import validate
 from .types import DemonstratedType, build_types
 
+#: "came to rest": a final speed below this share of the expected trajectories' mean speed
+REST_FRACTION = 0.2
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
@@ -69,6 +72,10 @@ class Scenario:
     model, reproduction, scoring, robot, experiments, sweep
         The typed ``[model]``, ``[reproduction]``, ``[metrics]``, ``[robot]``,
         ``[experiments]`` and ``[sweep]`` tables (``sweep`` may be ``None``).
+    extent : float
+        Diagonal of the bounding box of all noise-free paths (scenario units).
+    mean_speed : float
+        Mean speed of the expected trajectories (units/s).
     raw : dict
         The file as parsed, for the results' provenance.
     """
@@ -91,6 +98,7 @@ class Scenario:
     sweep: SweepConfig | None = None
     description: str = ""
     extent: float = field(default=0.0, repr=False)
+    mean_speed: float = field(default=0.0, repr=False)
 
     # -- loading -------------------------------------------------------------
     @classmethod
@@ -169,6 +177,9 @@ class Scenario:
             scoring["switch_margin"] = 0.05 * extent
         if scoring["completion_tol"] is None:
             scoring["completion_tol"] = 0.1 * extent
+        mean_speed = _mean_speed(types, sc["n_steps"], sc["tau"])
+        if scoring["rest_speed"] is None and all(t.end in ("rest", "ramp") for t in types):
+            scoring["rest_speed"] = REST_FRACTION * mean_speed
         demo = v["demonstrations"]
         return cls(name=sc["name"], source=source, raw=raw, dim=dim, tau=sc["tau"], n_steps=sc["n_steps"],
                    seed=sc["seed"], types=types, starts=starts,
@@ -178,7 +189,7 @@ class Scenario:
                    robot=build(RobotConfig, v["robot"] or table_defaults("robot")),
                    experiments=build(ExperimentsConfig, v["experiments"] or table_defaults("experiments")),
                    sweep=None if sweep is None else build(SweepConfig, sweep, SWEEP_KEYS),
-                   description=sc["description"], extent=extent)
+                   description=sc["description"], extent=extent, mean_speed=mean_speed)
 
     def replace(self, **changes) -> "Scenario":
         """A copy with some attributes changed, e.g. ``sc.replace(demonstration=...)``
@@ -244,6 +255,14 @@ class Scenario:
         vel = [savgol_velocity(x, self.tau, self.model.velocity_window) for x in pos]
         return Demonstrations(pos, vel, np.asarray(labels), self.type_names, self.tau)
 
+
+
+def _mean_speed(types, n_steps: int, tau: float) -> float:
+    """Mean speed (units/s) of the types' expected trajectories: the scale of velocity
+    jumps and of the rest check."""
+    u = np.arange(n_steps) / (n_steps - 1)
+    return float(np.mean([np.linalg.norm(np.gradient(t.at(t.timing(u)), tau, axis=0), axis=1).mean()
+                          for t in types]))
 
 
 def shipped_scenarios() -> list[Path]:

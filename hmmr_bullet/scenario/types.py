@@ -77,6 +77,7 @@ class TrajectoryType:
         timing = spec["timing"] or validate({}, TIMING_FIELDS, "[timing]", "<defaults>")
         self._timing_kind = timing["kind"]
         self._timing_amp = timing["amplitude"]
+        self.end, self._ramp_from, self._rest = timing["end"], timing["ramp_from"], timing["rest"]
 
     def at(self, s: np.ndarray) -> np.ndarray:
         """Positions ``(len(s), D)`` at path parameters ``s`` (clipped to [0, 1])."""
@@ -87,13 +88,32 @@ class TrajectoryType:
         return np.stack([np.interp(s, self._s, self._pts[:, d]) for d in range(self._pts.shape[1])], axis=1)
 
     def timing(self, u: np.ndarray) -> np.ndarray:
-        """Path parameter ``s`` at normalised time ``u`` in [0, 1]."""
-        u = np.clip(np.asarray(u, float), 0.0, 1.0)
+        """Path parameter ``s`` at normalised time ``u`` in [0, 1]: the end profile ``r(u)``,
+        then the type's own timing ``s = w(r)`` (docs/algorithm.md section 1)."""
+        r = self.progress(u)
         if self._timing_kind == "sine":
-            return u + self._timing_amp * np.sin(2 * np.pi * u)
+            return r + self._timing_amp * np.sin(2 * np.pi * r)
         if self._timing_kind == "minimum_jerk":
-            return 10 * u**3 - 15 * u**4 + 6 * u**5
-        return u
+            return 10 * r**3 - 15 * r**4 + 6 * r**5
+        return r
+
+    def progress(self, u: np.ndarray) -> np.ndarray:
+        """The end profile: progress ``r`` in [0, 1] at normalised time ``u``.
+
+        ``none``: ``r = u``. ``rest``: ``r = w = min(u / (1 - rest), 1)``, then at rest.
+        ``ramp``: with ``w`` as for ``rest`` and ``w1 = ramp_from``, constant speed
+        ``c = 2 / (1 + w1)`` until ``w1``, then falling linearly to zero at ``w = 1``:
+        ``r = c w - c max(w - w1, 0)^2 / (2 (1 - w1))``.
+        """
+        u = np.clip(np.asarray(u, float), 0.0, 1.0)
+        if self.end == "none":
+            return u
+        w = np.minimum(u / (1.0 - self._rest), 1.0)
+        if self.end == "rest":
+            return w
+        w1 = self._ramp_from
+        c = 2.0 / (1.0 + w1)
+        return np.clip(c * w - c * np.maximum(w - w1, 0.0) ** 2 / (2.0 * (1.0 - w1)), 0.0, 1.0)
 
     def dense(self, n: int = 1000) -> np.ndarray:
         """The whole path, ``(n, D)``, for timing-free nearest-point distances."""
@@ -117,6 +137,8 @@ class DemonstratedType:
         s = np.clip(np.asarray(s, float), 0.0, 1.0)
         u = np.linspace(0.0, 1.0, len(self._mean))
         return np.stack([np.interp(s, u, self._mean[:, d]) for d in range(self._mean.shape[1])], axis=1)
+
+    end = "recorded"  # recorded demonstrations end as they were recorded
 
     def timing(self, u: np.ndarray) -> np.ndarray:
         """Recorded types keep their own timing: ``s = u``."""

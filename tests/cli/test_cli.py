@@ -5,6 +5,7 @@ import json
 
 import pytest
 
+from hmmr_bullet import METHODS
 from hmmr_bullet.cli import main
 from hmmr_bullet.experiments.columns import REPRODUCE_COLUMNS
 
@@ -20,15 +21,16 @@ def test_reproduce_writes_csv_json_png(v_out, scenario_dir):
     a = v_out / "a"
     rows = list(csv.DictReader((a / "reproduce.csv").open()))
     assert tuple(rows[0]) == REPRODUCE_COLUMNS
-    assert len(rows) == 5 * 5  # five starts x five methods
-    assert {r["method"] for r in rows} == {"gmm", "calinon", "hmmr", "hmmr_maxproduct", "bcf"}
+    assert len(rows) == 5 * len(METHODS)  # five starts x every method
+    assert {r["method"] for r in rows} == set(METHODS) >= {"gmm", "calinon", "hmmr", "hmmr_fwdstar", "hmmr_eq3",
+                                                         "hmmr_maxproduct", "bcf"}
     for r in rows:
         assert float(r["m1"]) >= 0 and float(r["m2"]) <= float(r["m1"]) + 1e-9  # DTW can only help
     meta = json.loads((a / "reproduce.json").read_text())
     assert meta["seed"] == 0 and meta["scenario"]["scenario"]["name"] == "v_shape"
     assert meta["versions"]["hmmlearn"] and "git_revision" in meta
     assert meta["fit"]["n_iter"] >= 1 and meta["timings"]["m4_fit_s"] > 0
-    assert len(meta["rows"]) == 25
+    assert len(meta["rows"]) == len(rows)
     png = (a / "reproduce.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
 

@@ -14,10 +14,10 @@ class Nearest(ActivationRule):
 
     name = "toy_nearest"
 
-    def first(self, log_n):
+    def first(self, log_n, belief=None):
         return log_n
 
-    def step(self, h, log_h, log_n):
+    def step(self, h, log_h, log_n, belief=None):
         return log_n
 
 

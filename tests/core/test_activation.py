@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from hmmr_bullet.core.activation import RULES, branches
+from hmmr_bullet.core.rollout import _RuleState
 
 
 def _tiny_hmm(seed=0, K=3):
@@ -16,13 +17,23 @@ def _tiny_hmm(seed=0, K=3):
 
 
 def _run(rule, log_n_seq):
-    log_h = None
-    out = []
-    for log_n in log_n_seq:
-        a = rule.first(log_n) if log_h is None else rule.step(np.exp(log_h), log_h, log_n)
-        log_h = a - np.logaddexp.reduce(a, axis=1, keepdims=True)
-        out.append(np.exp(log_h))
-    return out
+    """The rule's GMR weights along a sequence of emission log densities, as the rollout
+    computes them (its per-rule state, forward variable included)."""
+    state = _RuleState(rule, np.zeros(log_n_seq.shape[1], dtype=int))
+    with np.errstate(divide="ignore"):
+        return [state(log_n.copy()).copy() for log_n in log_n_seq]
+
+
+def _forward_brute_force(pi, A, log_n, t):
+    """alpha_t by summing over every state path of length t + 1, normalised."""
+    K = len(pi)
+    alpha = np.zeros(K)
+    for path in itertools.product(range(K), repeat=t + 1):
+        p = pi[path[0]] * np.exp(log_n[0, 0, path[0]])
+        for s in range(1, t + 1):
+            p *= A[path[s - 1], path[s]] * np.exp(log_n[s, 0, path[s]])
+        alpha[path[-1]] += p
+    return alpha / alpha.sum()
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -33,13 +44,49 @@ def test_calinon_equals_brute_force_sum_over_paths(seed):
     log_n = rng.normal(size=(T, 1, K)) * 3  # emission log densities of one rollout
     h = _run(RULES["calinon"](np.log(np.ones(K) / K), pi, A), log_n)
     for t in range(T):
-        alpha = np.zeros(K)
-        for path in itertools.product(range(K), repeat=t + 1):
-            p = pi[path[0]] * np.exp(log_n[0, 0, path[0]])
-            for s in range(1, t + 1):
-                p *= A[path[s - 1], path[s]] * np.exp(log_n[s, 0, path[s]])
-            alpha[path[-1]] += p
-        np.testing.assert_allclose(h[t][0], alpha / alpha.sum(), rtol=1e-10)
+        np.testing.assert_allclose(h[t][0], _forward_brute_force(pi, A, log_n, t), rtol=1e-10)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_hmmr_is_gmr_from_the_most_probable_state_of_the_forward_variable(seed):
+    K, T = 4, 4
+    pi, A = _tiny_hmm(seed, K)
+    rng = np.random.default_rng(300 + seed)
+    log_n = rng.normal(size=(T, 1, K)) * 2
+    h = _run(RULES["hmmr"](np.log(np.ones(K) / K), pi, A), log_n)
+    for t in range(T):
+        want = np.eye(K)[_forward_brute_force(pi, A, log_n, t).argmax()]
+        np.testing.assert_array_equal(h[t][0], want)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_hmmr_fwdstar_follows_the_argmax_of_the_previous_forward_variable(seed):
+    K, T = 4, 4
+    pi, A = _tiny_hmm(seed, K)
+    rng = np.random.default_rng(400 + seed)
+    log_n = rng.normal(size=(T, 1, K)) * 2
+    h = _run(RULES["hmmr_fwdstar"](np.log(np.ones(K) / K), pi, A), log_n)
+    first = pi * np.exp(log_n[0, 0])
+    np.testing.assert_allclose(h[0][0], first / first.sum(), rtol=1e-12)
+    for t in range(1, T):
+        j = _forward_brute_force(pi, A, log_n, t - 1).argmax()
+        want = A[j] * np.exp(log_n[t, 0])
+        np.testing.assert_allclose(h[t][0], want / want.sum(), rtol=1e-10)
+
+
+def test_the_readings_differ_on_some_sequence():
+    """The readings are not the same function in disguise (so the tests above are not
+    vacuous): among a few random HMMs, each pair of readings disagrees on one at least."""
+    K, T = 4, 6
+    differ = set()
+    for seed in range(20):
+        pi, A = _tiny_hmm(seed, K)
+        log_n = np.random.default_rng(seed).normal(size=(T, 1, K)) * 2
+        runs = {m: np.array(_run(RULES[m](np.log(np.ones(K) / K), pi, A), log_n))
+                for m in ("hmmr", "hmmr_fwdstar", "hmmr_eq3", "calinon")}
+        differ |= {(a, b) for a in runs for b in runs if a < b and not np.allclose(runs[a], runs[b])}
+    assert differ == {(a, b) for a in ("hmmr", "hmmr_fwdstar", "hmmr_eq3", "calinon")
+                      for b in ("hmmr", "hmmr_fwdstar", "hmmr_eq3", "calinon") if a < b}
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -59,9 +106,9 @@ def test_maxproduct_equals_brute_force_max_over_paths(seed):
         np.testing.assert_allclose(h[t][0], delta / delta.sum(), rtol=1e-10)
 
 
-def test_hmmr_uses_only_the_most_probable_previous_state():
+def test_hmmr_eq3_uses_only_its_own_most_probable_previous_state():
     pi, A = _tiny_hmm(4)
-    rule = RULES["hmmr"](np.log(np.ones(3) / 3), pi, A)
+    rule = RULES["hmmr_eq3"](np.log(np.ones(3) / 3), pi, A)
     log_h = np.log(np.array([[0.2, 0.5, 0.3]]))
     log_n = np.array([[-1.0, -2.0, -0.5]])
     want = A[1] * np.exp(log_n[0])

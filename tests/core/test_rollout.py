@@ -35,18 +35,32 @@ def test_starts_30_units_away_give_finite_outputs(model, method):
 
 
 def test_underflow_falls_back_to_gmm_weights_and_is_counted(model):
-    # A transition matrix with a dead row: hmmr from that state has no successor, every
-    # weight is -inf, and the step must use gmm weights instead of emitting NaN.
+    # A transition matrix with a dead row: hmmr_eq3 (the literal Eq. 3) from that state has no
+    # successor, every weight is -inf, and the step must use gmm weights instead of emitting NaN.
     import copy
     m = copy.deepcopy(model)
     j = int(np.argmax(m.startprob_))
     m.transmat_ = m.transmat_.copy()
     m.transmat_[j] = 0.0
     start = m.means_[j, :2]
-    roll = m.reproduce(start, method="hmmr", n_steps=20)
+    roll = m.reproduce(start, method="hmmr_eq3", n_steps=20)
     assert roll.fallback_steps[0] >= 1
     assert np.all(np.isfinite(roll.x)) and np.all(np.isfinite(roll.h))
-    assert model.reproduce(start, method="hmmr", n_steps=20).fallback_steps[0] == 0
+    assert model.reproduce(start, method="hmmr_eq3", n_steps=20).fallback_steps[0] == 0
+
+
+def test_a_forward_variable_that_underflows_falls_back_and_is_counted(model):
+    # with no transitions left (a degenerate model) the forward prediction is -inf for every
+    # state after the first step: the forward variable that hmmr and hmmr_fwdstar carry
+    # falls back to the gmm weights, counted once per step, and nothing is NaN
+    import copy
+    m = copy.deepcopy(model)
+    m.transmat_ = np.zeros_like(m.transmat_)
+    for method in ("hmmr", "hmmr_fwdstar"):
+        roll = m.reproduce(np.array([2.0, 1.0]), method=method, n_steps=10)
+        assert roll.fallback_steps[0] == 9, method
+        assert np.all(np.isfinite(roll.h)) and np.allclose(roll.h.sum(-1), 1.0)
+        assert model.reproduce(np.array([2.0, 1.0]), method=method, n_steps=10).fallback_steps[0] == 0
 
 
 def test_bad_inputs(model):
@@ -76,6 +90,6 @@ def test_unstable_gains_and_divergence_are_errors_not_nan(model):
     with pytest.raises(ModelError, match="tau must be a finite number > 0"):
         model.reproduce(np.array([2.0, 1.0]), tau=0.0)
     with pytest.raises(ModelError, match="rollout diverged: start 1"):
-        model.reproduce(np.array([[2.0, 1.0], [1e160, 1e160]]))
+        model.reproduce(np.array([[2.0, 1.0], [1e160, 1e160]]), method="calinon")
     with pytest.raises(DataError, match="start points: expected numbers"):
         model.reproduce(np.array(["a", "b"]))

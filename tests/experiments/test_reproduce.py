@@ -1,11 +1,12 @@
 """The paper's claims, checked over several seeds (not one lucky one).
 
-Rates measured with this code (seeds 0-9, see the closing notes of issue 2):
-- V, unbiased start: hmmr decides (>= 90 % of the activation mass on one type) within one
-  step on every seed; calinon needs 0-15 steps (median 5.5).
-- V, clearly biased starts (x = 1.5 / 2.5): calinon gives its side's type on 10/10 seeds,
-  bcf on 9/10 (left) and 8/10 (right).
-- S: gmm changes type after the crossing in 27 of 30 (seed, start) runs; calinon and bcf in 0/30.
+Rates measured with this code (demonstrations that end at rest, T = 120; seeds 0-9):
+- V, unbiased start: hmmr (one-hot on the forward variable) decides (>= 90 % of the GMR
+  weights on one type) at step 0 on every seed; calinon needs a median of 5.5 steps.
+- V, clearly biased starts (x = 1.5 / 2.5): calinon and bcf give their side's type on most seeds.
+- S: gmm changes type after the crossing in 26 of 30 (seed, start) runs; calinon and bcf in 0/30.
+- m: success (intended type, no switch, came to rest near the goal) calinon 27/30, hmmr 25/30,
+  bcf 24/30; the literal Eq. 3 (hmmr_eq3) 1/30.
 The bounds below leave room for the noise of 8 seeds while still failing if a method lost
 the behaviour (e.g. gmm switching in under half the runs, or calinon/bcf in a fifth).
 """
@@ -14,7 +15,7 @@ import numpy as np
 import pytest
 
 from hmmr_bullet import Scenario
-from hmmr_bullet.experiments.reproduce import evaluate, fit_scenario, mean_demo_speed, scenario_rollout
+from hmmr_bullet.experiments.reproduce import evaluate, fit_scenario, scenario_rollout
 
 SEEDS = range(8)
 
@@ -23,9 +24,8 @@ def _rows(sc, methods):
     rows = []
     for seed in SEEDS:
         demos, model = fit_scenario(sc, seed)
-        speed = mean_demo_speed(sc)
         for method in methods:
-            for r in evaluate(sc, model, scenario_rollout(sc, model, method), speed):
+            for r in evaluate(sc, model, scenario_rollout(sc, model, method)):
                 rows.append({**r, "seed": seed})
     return rows
 
@@ -44,11 +44,12 @@ def _pick(rows, **kw):
     return [r for r in rows if all(r[k] == v for k, v in kw.items())]
 
 
-def test_v_unbiased_hmmr_commits_within_two_steps_calinon_takes_longer(v_rows):
+def test_v_unbiased_hmmr_commits_at_once_calinon_takes_longer(v_rows):
     hmmr = [r["decision_time"] for r in _pick(v_rows, start="unbiased", method="hmmr")]
     cal = [r["decision_time"] for r in _pick(v_rows, start="unbiased", method="calinon")]
     assert len(hmmr) == len(cal) == len(SEEDS)
     assert all(d is not None and d <= 2 for d in hmmr), hmmr
+    assert np.median(hmmr) <= 1, hmmr
     slower = sum(c is None or c > h for c, h in zip(cal, hmmr))
     assert slower >= 6, (cal, hmmr)
     assert np.median([c if c is not None else 10**6 for c in cal]) > 2, cal
@@ -69,3 +70,14 @@ def test_s_gmm_switches_after_the_crossing_calinon_and_bcf_rarely(s_rows):
     rate = {m: np.mean([r["switched"] for r in _pick(s_rows, method=m)]) for m in ("gmm", "calinon", "bcf")}
     assert rate["gmm"] >= 0.6, rate
     assert rate["calinon"] <= 0.2 and rate["bcf"] <= 0.2, rate
+
+
+@pytest.fixture(scope="module")
+def m_rows(scenario_dir):
+    return _rows(Scenario.load(scenario_dir / "m_shape.toml"), ("calinon", "hmmr", "bcf", "hmmr_eq3"))
+
+
+def test_m_the_hmm_methods_come_to_rest_on_the_goal_the_literal_eq3_does_not(m_rows):
+    rate = {m: np.mean([r["success"] for r in _pick(m_rows, method=m)]) for m in ("calinon", "hmmr", "bcf", "hmmr_eq3")}
+    assert rate["calinon"] >= 0.7 and rate["hmmr"] >= 0.7 and rate["bcf"] >= 0.7, rate
+    assert rate["hmmr_eq3"] <= 0.3, rate

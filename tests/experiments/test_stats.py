@@ -38,3 +38,30 @@ def test_two_hmms_are_paired_by_seed():
 
 def test_holm_adjusts_and_keeps_order():
     assert holm([0.01, 0.04, None, 0.03]) == pytest.approx([0.03, 0.06, None, 0.06], abs=1e-12)
+
+
+def test_comparable_needs_no_significant_difference_and_a_ratio_near_one():
+    from hmmr_bullet.experiments.stats import comparable
+
+    a = {s: 0.02 + 0.001 * s for s in range(10)}
+    # a few percent apart, either way across seeds: comparable
+    wobble = {s: a[s] * (1.03 if s % 2 else 0.98) for s in a}
+    t = comparable(a, wobble)
+    assert t["comparable"] is True and 0.97 < t["ratio"] < 1.04 and t["p"] >= 0.05
+    # 10 % larger on every seed: significant, so not comparable although the ratio is near 1
+    t = comparable(a, {s: 1.1 * v for s, v in a.items()})
+    assert t["comparable"] is False and t["ratio"] == pytest.approx(1.1) and t["p"] < 0.05
+    # 1.5x on half the seeds and 1.0x on the rest: not significant, ratio outside the band
+    mixed = {s: a[s] * (1.5 if s % 2 else 1.0) for s in a}
+    mixed.update({0: a[0] * 0.5, 2: a[2] * 1.5, 4: a[4] * 1.5})
+    t = comparable(a, mixed)
+    assert t["ratio"] > 1.25 and t["comparable"] is False
+    # too few seeds to test
+    assert comparable({0: 1.0, 1: 1.0}, {0: 1.0, 1: 1.1})["comparable"] is None
+
+
+def test_median_iqr():
+    from hmmr_bullet.experiments.stats import median_iqr
+
+    assert median_iqr([1.0, 2.0, 3.0, 4.0, 5.0]) == (3.0, 2.0, 4.0)
+    assert median_iqr([]) == (None, None, None)

@@ -32,8 +32,9 @@ def test_report_has_every_section_and_its_figures(tables):
     res, out = tables[1]
     text = (out / "REPORT.md").read_text()
     for heading in ("## Where we agree with the paper", "## 1. Comparison per scenario", "### v_shape",
-                    "### s_shape", "### m_shape", "## 2. Baxter end-effector RMS", "## 3. Switch point (v_shape)",
-                    "## 4. Crossing failure", "## 5. Overcommitting", "## 6. m_shape with two HMMs", "## 7. Fits"):
+                    "### s_shape", "### m_shape", "## 2. Baxter end-effector RMS", "## 3. Switch points", "### v_shape",
+                    "## 4. Crossing failure", "## 5. Overcommitting", "## 6. m_shape with two HMMs",
+                    "## 7. Readings of Eq. 3", "## 8. Fits"):
         assert heading in text, heading
     # every verdict names its outcome
     verdicts = [line for line in text.splitlines() if line.startswith("- **")]
@@ -50,25 +51,26 @@ def test_report_has_every_section_and_its_figures(tables):
 def test_every_value_is_finite_and_in_range(tables):
     res, out = tables[1]
     runs = _csv(out / "runs.csv")
-    # 3 scenarios x 2 seeds x 5 methods x their starts, plus m_shape again with two HMMs
+    # 3 scenarios x 2 seeds x every method x their starts, plus m_shape again with two HMMs
+    M = len(SMALL.methods)
     n_starts = {sc.name: len(sc.starts) for sc in res.scenarios}
-    assert len(runs) == 2 * 5 * (sum(n_starts.values()) + n_starts["m_shape"])
+    assert len(runs) == 2 * M * (sum(n_starts.values()) + n_starts["m_shape"])
     for r in runs:
         for k in ("m1", "m2", "m3", "completion", "overcommit"):
             assert math.isfinite(float(r[k])) and float(r[k]) >= 0, (k, r)
         assert r["success"] in ("true", "false") and r["switched"] in ("true", "false")
-        assert r["decision_time"] == "" or 0 <= int(r["decision_time"]) < 100
+        assert r["decision_time"] == "" or 0 <= int(r["decision_time"]) < 120  # within the T = 120 steps
     for r in _csv(out / "comparison.csv"):
         assert 0 <= float(r["success_rate"]) <= 1 and 0 <= float(r["switch_rate"]) <= 1
         assert float(r["m1_mean"]) >= 0 and float(r["m1_std"]) >= 0
     sim = _csv(out / "sim.csv")
-    assert len(sim) == 2 * 5 * n_starts["s_shape"]
+    assert len(sim) == 2 * M * n_starts["s_shape"]
     for r in sim:
         assert 0 < float(r["rms_expected_m"]) < 0.5 and float(r["rms_commanded_m"]) < 1e-3
     # the switch point is where the stored types along the line first change
     values = np.arange(1.5, 2.5 + 1e-9, 0.25)
     sweep = _csv(out / "sweep.csv")
-    assert len(sweep) == 2 * 5
+    assert len(sweep) == 2 * M
     for r in sweep:
         types = res.sweep_types["v_shape"][r["method"]][int(r["seed"])]
         change = np.flatnonzero(np.diff(types))
@@ -78,7 +80,7 @@ def test_every_value_is_finite_and_in_range(tables):
         else:
             assert r["switch_at"] == ""
     maps = _csv(out / "decision_maps.csv")
-    assert len(maps) == 2 * 5 * 7 * 7  # v_shape and m_shape (2-D), 7 x 7 grid
+    assert len(maps) == 2 * M * 7 * 7  # v_shape and m_shape (2-D), 7 x 7 grid
     # the map's type at a start equals the type reproduced from that start, recomputed here
     from hmmr_bullet.core.metrics import types_followed
     from hmmr_bullet.experiments.reproduce import scenario_rollout

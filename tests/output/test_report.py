@@ -27,3 +27,28 @@ def test_verdicts_follow_the_numbers():
     assert "on 2 of 3: a single run per method, as in the paper, can give either order" in text
     few = [r for r in sweep if r["seed"] < 2]
     assert verdict_switch(sweep_summary(few, "v", ["hmmr", "calinon"])).count("**not testable**") == 2
+
+
+def _sim(seed, method, rms, intended="any"):
+    return {"scenario": "s", "seed": seed, "method": method, "start": "u" if intended == "any" else "b",
+            "intended": intended, "rms_expected_m": rms, "rms_expected_coord_m": rms / 3 ** 0.5,
+            "rms_commanded_m": 1e-6, "max_error_m": rms, "ik_failures": 0, "outside_box": 0}
+
+
+def test_table1_verdict_follows_the_comparable_rule():
+    from hmmr_bullet.output.report import verdict_table1
+
+    base = {s: 0.015 + 0.002 * s for s in range(10)}
+    same = [_sim(s, "calinon", v) for s, v in base.items()] + \
+           [_sim(s, "hmmr", v * (1.02 if s % 2 else 0.99)) for s, v in base.items()]
+    text = verdict_table1(same, "s")
+    assert "comparable, **agrees**" in text and "median ratio hmmr / calinon 1.0" in text
+    worse = [_sim(s, "calinon", v) for s, v in base.items()] + [_sim(s, "hmmr", 1.6 * v) for s, v in base.items()]
+    text = verdict_table1(worse, "s")
+    assert "**differs**" in text and "median ratio hmmr / calinon 1.60" in text
+    # biased starts do not enter Table 1: a huge error from a biased start changes nothing
+    biased = same + [_sim(s, "hmmr", 9.0, intended="plus") for s in base]
+    assert verdict_table1(biased, "s") == verdict_table1(same, "s")
+    # the paper's 0.0137 m is inside the per-coordinate IQR of these numbers, not the Euclidean
+    euclid, coord = text.split("The paper's 0.0137 m against calinon's:")[1].split("per-coordinate")
+    assert "(contains it)" in coord and "(contains it)" not in euclid

@@ -1,8 +1,13 @@
 """Scenario files: the shipped ones load; bad ones give one line naming file and key."""
 
 import subprocess
-from dataclasses import replace
 import sys
+from dataclasses import replace
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
 
 import numpy as np
 import pytest
@@ -72,18 +77,18 @@ def test_paths_follow_the_design(scenario_dir):
     mid_p = s.types[0].at(np.array([0.5]))
     mid_m = s.types[1].at(np.array([0.5]))
     np.testing.assert_allclose(mid_p, mid_m, atol=1e-9)  # they cross at s = 0.5
-    vp = np.gradient(plus, s.tau, axis=0)[10]
-    vm = np.gradient(minus, s.tau, axis=0)[10]
-    assert abs(np.linalg.norm(vp) - np.linalg.norm(vm)) > 0.5  # different velocity profiles
+    vp = np.linalg.norm(np.gradient(plus, s.tau, axis=0), axis=1)
+    vm = np.linalg.norm(np.gradient(minus, s.tau, axis=0), axis=1)
+    assert np.abs(vp - vm).max() > 0.5  # different velocity profiles
 
 
 BAD = [
     ("missing key", lambda t: t.replace("tau = 0.01", ""), "missing key [scenario] tau"),
-    ("wrong type", lambda t: t.replace("n_steps = 100", 'n_steps = "100"'), "[scenario] n_steps: expected an integer"),
+    ("wrong type", lambda t: t.replace("n_steps = 120", 'n_steps = "120"'), "[scenario] n_steps: expected an integer"),
     ("nan", lambda t: t.replace("variance = 0.5", "variance = nan"), "[demonstrations] variance: expected a number >= 0"),
     ("negative variance", lambda t: t.replace("variance = 0.5", "variance = -0.5"), "[demonstrations] variance"),
     ("one demonstration", lambda t: t.replace("per_type = 4", "per_type = 1"), "[demonstrations] per_type: expected an integer >= 2"),
-    ("T < states", lambda t: t.replace("n_steps = 100", "n_steps = 8"), "n_steps = 8 is smaller than [model] n_states = 10"),
+    ("T < states", lambda t: t.replace("n_steps = 120", "n_steps = 8"), "n_steps = 8 is smaller than [model] n_states = 10"),
     ("unknown key", lambda t: t.replace("n_states = 10", "n_states = 10\ncolour = 'red'"), "unknown key 'colour' in [model]"),
     ("bad start", lambda t: t.replace("point = [2.0, 1.0]", "point = [2.0, 1.0, 3.0]"), "point: expected 2 numbers"),
     ("unknown type", lambda t: t.replace('expect = "left"', 'expect = "up"', 1), "expect: 'up' is not a type"),
@@ -120,3 +125,41 @@ def test_missing_file_and_unknown_method_from_the_real_cli(tmp_path):
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "invalid choice: 'viterbi'" in r.stderr
     r = run("reproduce", "no_such_scenario")
     assert r.returncode == 2 and "no such scenario" in r.stderr and "v_shape" in r.stderr
+
+
+@pytest.mark.parametrize("end", ["ramp", "rest"])
+def test_the_end_profile_comes_to_rest_on_the_goal(scenario_dir, end):
+    text = (scenario_dir / "v_shape.toml").read_text().replace('end = "ramp"', f'end = "{end}"')
+    sc = Scenario.from_dict(tomllib.loads(text), source="v.toml")
+    T = sc.n_steps
+    x = sc.expected(0)
+    v = np.gradient(x, sc.tau, axis=0)
+    speed = np.linalg.norm(v, axis=1)
+    np.testing.assert_allclose(x[-1], [-1.5, 8.0], atol=1e-12)  # on the goal
+    rest = int(np.floor((T - 1) * (1 - 1 / 6)))  # the last sixth of the time at rest
+    assert np.all(speed[rest + 2:] == 0.0)
+    if end == "ramp":
+        # velocity continuous: no step changes the speed by more than the ramp's slope allows
+        # (a plain stop drops from full speed to zero in one step)
+        assert np.abs(np.diff(speed[:rest + 2])).max() < 0.1 * speed.max()
+        u = np.linspace(0, 1, 100_001)
+        r = sc.types[0].progress(u)
+        dr = np.diff(r) / np.diff(u)
+        assert np.abs(np.diff(dr)).max() < 1e-3  # dr/du continuous to the grid's resolution
+        assert dr[-1] == 0.0 and r[-1] == pytest.approx(1.0, abs=1e-12)
+    else:
+        assert np.abs(np.diff(speed)).max() > 0.5 * speed.max()
+
+
+def test_end_none_keeps_the_old_constant_speed(scenario_dir):
+    text = (scenario_dir / "v_shape.toml").read_text().replace('end = "ramp"', 'end = "none"')
+    sc = Scenario.from_dict(tomllib.loads(text), source="v.toml")
+    speed = np.linalg.norm(np.gradient(sc.expected(0), sc.tau, axis=0), axis=1)
+    np.testing.assert_allclose(speed, speed[0], rtol=1e-9)  # moving to the last step
+    assert sc.scoring.rest_speed is None  # nothing ends at rest: the final speed is not checked
+
+
+def test_bad_end_profile_is_one_line(scenario_dir):
+    text = (scenario_dir / "v_shape.toml").read_text().replace('end = "ramp"', 'end = "stop"', 1)
+    with pytest.raises(ScenarioError, match=r"\[\[types\]\] #1 timing\] end: expected one of 'none', 'rest', 'ramp'"):
+        Scenario.from_dict(tomllib.loads(text), source="v.toml")
