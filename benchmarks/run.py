@@ -83,6 +83,22 @@ def main() -> None:
             per_step[method] = t
             line(f"one start, {method}", f"{t * 1e6:.1f} us/step", "<= 50 us", t <= 50e-6)
 
+        # the thread pin every rollout and fit enters: a fresh threadpool_limits (what main did)
+        # against the cached controller (hmmr_bullet.core.threads), measured in this run
+        from hmmr_bullet.core.threads import one_blas_thread
+
+        def fresh():
+            with threadpool_limits(limits=1, user_api="blas"):
+                pass
+
+        def cached():
+            with one_blas_thread():
+                pass
+
+        t_fresh, t_cached = median_time(fresh, reps * 20), median_time(cached, reps * 20)
+        line("BLAS pin per call: fresh threadpool_limits", f"{t_fresh * 1e3:.2f} ms")
+        line("BLAS pin per call: cached controller", f"{t_cached * 1e6:.0f} us", f"{t_fresh / t_cached:.0f}x less")
+
         from gmr import GMM
         gmm = GMM(n_components=model.n_states_, priors=model.weights_, means=model.means_,
                   covariances=model.covars_)
