@@ -17,12 +17,14 @@ from ..errors import DataError, HmmrError, MissingExtraError
 from ..experiments.reproduce import run_reproduce, summarise
 from ..experiments.sweep import summarise_sweep, sweep_switch_points
 from ..scenario import Scenario, shipped_scenarios
-from .terminal import (MODEL_TABLE, REPRODUCE_TABLE, SIM_TABLE, SUMMARY_TABLE, SWEEP_TABLE, TABLE1,
-                       format_table)
+from .terminal import (MODEL_TABLE, REPRODUCE_TABLE, ROBOTS_TABLE, SIM_TABLE, SUMMARY_TABLE, SWEEP_TABLE,
+                       TABLE1, format_table)
 
 
 def setup(args):
     """The scenario, output directory and methods every scenario command starts from."""
+    if args.scenario is None:
+        raise HmmrError("a scenario name or .toml path is needed")
     sc = Scenario.load(args.scenario)
     out = Path(args.out) if args.out else Path("results") / sc.name
     return sc, out, args.method or list(registered_methods())
@@ -154,37 +156,139 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+MAX_RATE_HZ = 10_000.0  # resampling the exported trajectories above this only inflates the files
+
+
+def _robot_config(sc, args):
+    """The ``[robot]`` table of the run: the scenario's (or the defaults, for a model) with
+    the command line's box, scale and plane on top."""
+    import dataclasses
+
+    from ..scenario.config import RobotConfig, build, table_defaults
+
+    base = sc.robot if sc is not None else build(RobotConfig, table_defaults("robot"))
+    changes = {k: v for k, v in (("workspace_centre", args.workspace_centre), ("workspace_size", args.workspace_size),
+                                 ("scale", args.scale), ("plane", args.plane)) if v is not None}
+    if args.robot is not None and sc is None:
+        changes["model"] = args.robot
+    for key in ("workspace_size",):
+        if key in changes and any(not (v > 0) for v in changes[key]):
+            raise DataError(f"--workspace-size: expected three lengths > 0 m, got {changes[key]}")
+    if "scale" in changes and not (np.isfinite(changes["scale"]) and changes["scale"] > 0):
+        raise DataError(f"--scale: expected metres per unit > 0, got {changes['scale']}")
+    for key in ("workspace_centre", "workspace_size"):
+        if key in changes:
+            if not np.all(np.isfinite(changes[key])):
+                raise DataError(f"--{key.replace('_', '-')}: expected finite numbers, got {changes[key]}")
+            changes[key] = tuple(changes[key])
+    return dataclasses.replace(base, **changes)
+
+
+def _model_plans(args):
+    """``sim --model``: the saved model's reproductions from each ``--start``, as plans."""
+    from ..experiments.sim import Plan
+
+    if args.seed is not None:
+        raise HmmrError("--seed has no effect with --model (the model is already fitted)")
+    if not args.start:
+        raise HmmrError("--model needs at least one --start X Y [Z]")
+    model = TrajectoryModel.load(args.model)
+    D = model.n_dim_
+    for st in args.start:
+        if len(st) != D:
+            raise DataError(f"--start {' '.join(f'{v:g}' for v in st)}: {len(st)} coordinates, "
+                            f"but {args.model} is a {D}-D model")
+    starts = np.array(args.start, dtype=float)
+    plans, rollouts = [], {}
+    for method in dict.fromkeys(args.method or registered_methods()):
+        roll = rollouts[method] = model.reproduce(starts, method=method, n_steps=args.steps, record_h=False)
+        for n in range(len(starts)):
+            plans.append(Plan(f"start{n}", method, "-", "-", roll.x[n]))
+    return model, starts, plans
+
+
 def cmd_sim(args) -> int:
-    """``sim``: reproduce, then execute each path on the simulated arm."""
-    from ..experiments.sim import execute_all, table1, workspace_map
+    """``sim``: reproduce, then execute each path on a simulated arm and export the motion."""
+    from tqdm import tqdm
+
+    from ..experiments.sim import execute_plans, robot_setup, scenario_plans, table1
     from ..output.figures import reproduce_figure, sim_figure
     from ..output.runs import write_reproduce, write_sim
+    from ..output.trajectories import write_trajectories
 
     t_start = time.perf_counter()
-    sc, out, methods = setup(args)
-    wmap = workspace_map(sc)
-    res = run_reproduce(sc, methods, seed=args.seed)
-    write_reproduce(res, out)  # the reproduction this run executed, so the robot figures trace to it
-    kinematic = True if args.kinematic else None
-    rows, runs = execute_all(res, wmap, gui=args.gui, kinematic=kinematic, video=args.video)
+    if (args.scenario is None) == (args.model is None):
+        raise HmmrError("sim needs exactly one of a scenario or --model FILE")
+    if not (np.isfinite(args.rate) and 0 < args.rate <= MAX_RATE_HZ):
+        raise DataError(f"--rate: expected a sample rate in (0, {MAX_RATE_HZ:g}] Hz, got {args.rate:g}")
+    res = None
+    if args.model is None:
+        if args.start is not None or args.steps is not None:
+            raise HmmrError("--start and --steps go with --model; a scenario brings its own start points")
+        sc, _, methods = setup(args)
+        config = _robot_config(sc, args)
+        setup_ = robot_setup(config, [t.dense(500) for t in sc.types], sc.tau, robot=args.robot,
+                             kinematic=True if args.kinematic else None, source=sc.source)
+        own = setup_.robot.name in (config.model, f"{config.model}_right")
+        out = Path(args.out) if args.out else Path("results") / (sc.name if own else f"{sc.name}-{setup_.robot.name}")
+        res = run_reproduce(sc, methods, seed=args.seed)
+        plans = scenario_plans(res)
+        title, seed = sc.name, res.seed
+    else:
+        sc = None
+        model, starts, plans = _model_plans(args)
+        methods = list(dict.fromkeys(args.method or registered_methods()))
+        config = _robot_config(None, args)
+        # the box holds the state centres and the start points
+        setup_ = robot_setup(config, [model.means_[:, :model.n_dim_], starts], model.dt_,
+                             kinematic=True if args.kinematic else None, source=str(args.model))
+        out = Path(args.out) if args.out else Path("results") / f"model-{setup_.robot.name}"
+        title, seed = Path(args.model).name, None
+    with tqdm(total=len(plans), desc=f"sim {setup_.robot.name}", unit="run", leave=False,
+              disable=True if args.no_progress else None) as bar:
+        runs = execute_plans(setup_, plans, gui=args.gui, video=args.video, progress=bar.update)
+    rows = [r.row() for r in runs]
     summary = table1(rows)
-    mode = "kinematic" if (kinematic or sc.robot.kinematic) else "physics"
-    written = write_sim(sc, methods, res.seed, mode, wmap, rows, summary, time.perf_counter() - t_start, out)
-    png = sim_figure(sc, runs, out / "sim.png")
-    reproduce_figure(res, out / "reproduce.png")
-    print(f"{sc.name}: seed {res.seed}, {sc.robot.arm} arm, {wmap.scale:.4f} m per unit, "
-          f"dt {sc.tau * sc.robot.time_scale:.3f} s per point")
+    written = []
+    if res is not None:
+        written += write_reproduce(res, out)  # the reproduction this run executed
+    written += write_sim(sc, methods, seed, setup_, rows, summary, time.perf_counter() - t_start, out,
+                         source=title)
+    written += write_trajectories(runs, setup_.robot, out, args.rate)[:1]
+    png = sim_figure(title, setup_.robot.title, runs, out / "sim.png")
+    if res is not None:
+        written.append(reproduce_figure(res, out / "reproduce.png"))
+    print(f"{title}: {'seed ' + str(seed) + ', ' if seed is not None else ''}{setup_.robot.title}, "
+          f"{setup_.mode}, {setup_.wmap.scale:.4f} m per unit, dt {setup_.dt:.3f} s per point")
     print(format_table(rows, SIM_TABLE))
-    print("\nTable 1 (end-effector RMS against the expected trajectory of the type produced; the paper's figure "
-          "is the unbiased start, per coordinate):")
-    print(format_table(summary, TABLE1))
+    if res is not None:
+        print("\nTable 1 (end-effector RMS against the expected trajectory of the type produced; the paper's "
+              "figure is the unbiased start, per coordinate):")
+        print(format_table(summary, TABLE1))
     n_out = sum(r["outside_box"] for r in rows)
     n_fail = sum(r["ik_failures"] for r in rows)
     if n_out or n_fail:
         print(f"note: {n_out} commanded points left the workspace box, {n_fail} targets were unreachable (IK)")
     if args.video:
         print(f"wrote video {args.video}")
-    print(f"wrote {_wrote(written + [png])} ({time.perf_counter() - t_start:.1f} s)")
+    print(f"wrote {_wrote(written + [png])}, and per run trajectories/<method>__<start>.csv and .json "
+          f"(JointTrajectory at {args.rate:g} Hz) ({time.perf_counter() - t_start:.1f} s)")
+    return 0
+
+
+def cmd_robots(args) -> int:
+    """``robots``: the arms, their joints, end effector and default workspace box."""
+    from ..robot.description import ROBOTS, robot_names
+
+    rows = []
+    for name in robot_names():
+        d = ROBOTS[name]
+        c, z = d.workspace_centre, d.workspace_size
+        rows.append({"name": name, "title": d.title, "joints": len(d.joints), "ee": d.ee_link,
+                     "box": f"centre ({c[0]:.2f}, {c[1]:.2f}, {c[2]:.2f}) size {z[0]:.2f} x {z[1]:.2f} x {z[2]:.2f}",
+                     "urdf": d.urdf})
+    print(format_table(rows, ROBOTS_TABLE))
+    print("Baxter's right arm: [robot] arm = \"right\" (its box mirrored in y).")
     return 0
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..core.activation import methods as registered_methods
+from ..robot.description import robot_names
 from . import commands
 
 EXIT_BAD_INPUT = 2
@@ -74,13 +75,36 @@ def build_parser() -> argparse.ArgumentParser:
     common(w)
     w.add_argument("--seeds", type=int, default=10, help="number of seeds, starting at --seed (default 10)")
     w.set_defaults(func=commands.cmd_sweep)
-    s = sub.add_parser("sim", help="reproduce, then execute each path on the simulated Baxter arm",
-                       description="Writes sim.csv, sim.json and sim.png (plus reproduce.* of the same run).")
-    common(s)
+    s = sub.add_parser("sim", help="reproduce, then execute each path on a simulated arm (Baxter, Panda, iiwa)",
+                       description="Writes sim.csv, sim.json, sim.png, the executed motion (trajectories.npz, "
+                                   "and per run trajectories/<method>__<start>.csv and a ROS JointTrajectory "
+                                   ".json) and, for a scenario, the reproduce.* of the same run. With --model FILE "
+                                   "instead of a scenario: a saved model's reproductions from --start points.")
+    common(s, scenario_optional=True)
+    s.add_argument("--robot", default=None, choices=robot_names(), metavar="NAME",
+                   help=f"the arm: {', '.join(robot_names())} (default: the scenario's [robot] model, else baxter)")
+    s.add_argument("--model", default=None, metavar="FILE", help="a model saved by `hmmr-bullet fit` (.npz)")
+    s.add_argument("--start", nargs="+", type=float, action="append", default=None, metavar="X",
+                   help="with --model: a start point (X Y [Z]), repeatable")
+    s.add_argument("--steps", type=int, default=None, metavar="N",
+                   help="with --model: steps per reproduction (default: the median demonstration length)")
+    s.add_argument("--workspace-centre", nargs=3, type=float, default=None, metavar=("X", "Y", "Z"),
+                   help="centre of the box (m, robot base frame) the model's units map into (default: the robot's)")
+    s.add_argument("--workspace-size", nargs=3, type=float, default=None, metavar=("X", "Y", "Z"),
+                   help="edge lengths of that box (m) (default: the robot's)")
+    s.add_argument("--scale", type=float, default=None, metavar="M",
+                   help="metres per model unit (default: fill 80 %% of the box)")
+    s.add_argument("--plane", choices=("xy", "yz", "xz"), default=None,
+                   help="the box's plane a 2-D model is drawn on (default yz)")
+    s.add_argument("--rate", type=float, default=100.0, metavar="HZ",
+                   help="sample rate of the exported joint trajectories (default 100 Hz)")
     s.add_argument("--gui", action="store_true", help="open the PyBullet window (needs a display)")
     s.add_argument("--video", default=None, metavar="FILE", help="record the run to FILE.gif or FILE.mp4 (TinyRenderer)")
     s.add_argument("--kinematic", action="store_true", help="reset joints to the IK answer instead of simulating physics")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(func=commands.cmd_sim)
+    rb = sub.add_parser("robots", help="list the arms: joints, end effector, default workspace box")
+    rb.set_defaults(func=commands.cmd_robots)
     t = sub.add_parser("table", help="every scenario x method over seeds: results/REPORT.md, CSVs and figures",
                        description="Runs the paper's experiments (comparison tables, Baxter Table 1, the V "
                                    "switch point, the crossing failure, overcommitting, m-shape with two HMMs, "

@@ -50,3 +50,5 @@ TABLE1 = (("method", "technique", ""), ("rms_unbiased_m", "unbiased: RMS (m)", "
           ("outside_box", "outside", "d"))
 SWEEP_TABLE = (("method", "method", ""), ("median", "switch at (median)", ".3f"), ("q25", "25 %", ".3f"),
                ("q75", "75 %", ".3f"), ("n_split", "seeds with a switch", "d"), ("clean", "single change", "d"))
+ROBOTS_TABLE = (("name", "robot", ""), ("title", "arm", ""), ("joints", "joints", "d"), ("ee", "end effector", ""),
+                ("box", "default workspace box (m, base frame)", ""), ("urdf", "URDF", ""))

@@ -1,66 +1,202 @@
-"""Executing reproductions on the arm: map to the workspace, run on Baxter, score the
-end-effector path (docs/algorithm.md section 6)."""
+"""Executing reproductions on an arm: map to the workspace, run in PyBullet, keep the executed
+motion (joint angles and velocities, commanded and measured end-effector paths) and score it
+(docs/algorithm.md section 6).
+
+A scenario run executes every start x method of a :class:`ReproduceResult`; a model run
+(``sim --model``) executes a saved model's reproductions from the user's start points, with
+no expected trajectory to compare with. Both go through :func:`execute_plans`.
+"""
 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..core import metrics
-from ..robot import Baxter, Camera, VideoRecorder, WorkspaceMap
+from ..errors import RobotError, ScenarioError
+from ..robot import Arm, Camera, VideoRecorder, WorkspaceMap, describe
+from ..robot.description import RobotDescription
 from ..scenario import Scenario
+from ..scenario.config import RobotConfig
 from .reproduce import ReproduceResult
 
 
-def workspace_map(sc: Scenario) -> WorkspaceMap:
-    """The scenario's map into the ``[robot]`` workspace box."""
-    r = sc.robot
-    return WorkspaceMap.fit([t.dense(500) for t in sc.types], centre=r.workspace_centre, size=r.workspace_size,
-                            plane=r.plane, scale=r.scale, source=sc.source)
+@dataclass(frozen=True)
+class RobotSetup:
+    """What a sim run executes on: the arm, the map into its workspace box, the time per
+    path point, and the motor and camera settings."""
+
+    robot: RobotDescription
+    wmap: WorkspaceMap
+    dt: float  # s per path point on the robot
+    config: RobotConfig
+    kinematic: bool
+
+    @property
+    def mode(self) -> str:
+        """``"kinematic"`` or ``"physics"``."""
+        return "kinematic" if self.kinematic else "physics"
+
+    def open(self, gui: bool = False) -> Arm:
+        """The arm in its own PyBullet client (close it, or use ``with``)."""
+        r = self.config
+        return Arm(self.robot, gui=gui, kinematic=self.kinematic, sim_rate=r.sim_rate,
+                   ee_orientation=r.ee_orientation, position_gain=r.position_gain,
+                   velocity_gain=r.velocity_gain, max_force=r.max_force)
+
+    def camera(self) -> Camera:
+        """The video camera: the scenario's, looking at the workspace box by default."""
+        r = self.config
+        return Camera(tuple(r.camera_target) if r.camera_target else tuple(self.wmap.centre), r.camera_distance,
+                      r.camera_yaw, r.camera_pitch)
 
 
-def execute_all(res: ReproduceResult, wmap: WorkspaceMap, *, gui: bool = False, kinematic: bool | None = None,
-                video: str | None = None) -> tuple[list[dict], list[dict]]:
-    """Execute every reproduction of ``res`` on the arm; one row per start x method.
+def robot_setup(config: RobotConfig, paths: list[np.ndarray], tau: float, *, robot: str | None = None,
+                kinematic: bool | None = None, source: str = "<scenario>") -> RobotSetup:
+    """The setup for ``paths`` (scenario units) under ``config`` (a ``[robot]`` table).
 
-    Returns the rows and, for the figure, each run's expected and achieved paths.
+    ``robot`` overrides ``config.model``; then the table's box and scale, written for its
+    own robot, give way to the chosen robot's default box (scaled to fit), so that
+    ``sim s_shape --robot panda`` stays inside the Panda's reach.
     """
-    sc = res.scenario
-    r = sc.robot
-    kin = r.kinematic if kinematic is None else kinematic
-    dt = sc.tau * r.time_scale
-    recorder = VideoRecorder(video, fps=10.0, camera=Camera(r.camera_target, r.camera_distance, r.camera_yaw,
-                                                            r.camera_pitch)) if video else None
-    by_key = {(row["start"], row["method"]): row for row in res.rows}
-    rows, runs = [], []
-    with Baxter(r.arm, gui=gui, kinematic=kin, sim_rate=r.sim_rate, ee_orientation=r.ee_orientation,
-                position_gain=r.position_gain, velocity_gain=r.velocity_gain,
-                max_force=r.max_force) as robot:
-        for method, roll in res.rollouts.items():
-            for n, start in enumerate(sc.starts):
-                rep = by_key[(start.name, method)]
-                target = sc.type_index(rep["intended"] if start.biased else rep["followed"])
-                commanded = wmap.to_world(roll.x[n])
-                expected = wmap.to_world(sc.expected(target, roll.x.shape[1]))
-                robot.reset_home()  # every run starts from the same state: deterministic
-                t0 = time.perf_counter()
-                ex = robot.execute(commanded, dt, video=recorder)
-                err = np.linalg.norm(ex.achieved - expected, axis=1)
-                rows.append({
-                    "start": start.name, "method": method, "intended": rep["intended"], "followed": rep["followed"],
-                    "rms_expected_m": metrics.rms(ex.achieved, expected),
-                    "rms_expected_coord_m": metrics.rms_per_coordinate(ex.achieved, expected),
-                    "rms_commanded_m": metrics.rms(ex.achieved, commanded),
-                    "max_error_m": float(err.max()), "ik_failures": ex.ik_failures,
-                    "outside_box": int(wmap.outside(commanded).sum()),
-                    "wall_time_s": time.perf_counter() - t0,
-                })
-                runs.append({"label": f"{method} / {start.name}", "expected": expected, "achieved": ex.achieved,
-                             "t": np.arange(len(commanded)) * dt})
+    name = robot or config.model
+    try:
+        desc = describe(name, config.arm)
+    except RobotError as e:
+        raise ScenarioError(f"{source}: [robot] model: {e}") from None
+    own = name == config.model
+    centre = config.workspace_centre if own and config.workspace_centre is not None else desc.workspace_centre
+    size = config.workspace_size if own and config.workspace_size is not None else desc.workspace_size
+    wmap = WorkspaceMap.fit(paths, centre=centre, size=size, plane=config.plane,
+                            scale=config.scale if own else None, source=source)
+    return RobotSetup(desc, wmap, tau * config.time_scale, config,
+                      config.kinematic if kinematic is None else bool(kinematic))
+
+
+def scenario_setup(sc: Scenario, robot: str | None = None, kinematic: bool | None = None) -> RobotSetup:
+    """:func:`robot_setup` for a scenario's noise-free paths and ``[robot]`` table."""
+    return robot_setup(sc.robot, [t.dense(500) for t in sc.types], sc.tau, robot=robot, kinematic=kinematic,
+                       source=sc.source)
+
+
+def workspace_map(sc: Scenario) -> WorkspaceMap:
+    """The scenario's map into its robot's workspace box."""
+    return scenario_setup(sc).wmap
+
+
+@dataclass(frozen=True)
+class Plan:
+    """One reproduction to execute: its path (scenario units, ``(T, D)``) and, where there is
+    one, the expected trajectory it is scored against."""
+
+    start: str
+    method: str
+    intended: str
+    followed: str
+    path: np.ndarray
+    expected: np.ndarray | None = None
+
+
+@dataclass
+class Run:
+    """One executed reproduction: times ``t`` (T,), joint angles ``q`` and velocities ``qd``
+    (T, dof), the commanded and measured end-effector paths and the expected one (T, 3), m."""
+
+    plan: Plan
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    commanded: np.ndarray
+    achieved: np.ndarray
+    expected: np.ndarray | None
+    ik_failures: int
+    outside_box: int
+    wall_time_s: float
+
+    @property
+    def name(self) -> str:
+        """``<method>__<start>``: the file name of this run's exports."""
+        return f"{self.plan.method}__{self.plan.start}"
+
+    def row(self) -> dict:
+        """The ``sim.csv`` row (:data:`~hmmr_bullet.experiments.columns.SIM_COLUMNS`)."""
+        p = self.plan
+        err = None if self.expected is None else np.linalg.norm(self.achieved - self.expected, axis=1)
+        return {"start": p.start, "method": p.method, "intended": p.intended, "followed": p.followed,
+                "rms_expected_m": None if err is None else metrics.rms(self.achieved, self.expected),
+                "rms_expected_coord_m": None if err is None else metrics.rms_per_coordinate(self.achieved,
+                                                                                            self.expected),
+                "rms_commanded_m": metrics.rms(self.achieved, self.commanded),
+                "max_error_m": float((err if err is not None else
+                                      np.linalg.norm(self.achieved - self.commanded, axis=1)).max()),
+                "ik_failures": self.ik_failures, "outside_box": self.outside_box, "wall_time_s": self.wall_time_s}
+
+
+def execute_plans(setup: RobotSetup, plans: list[Plan], *, gui: bool = False, video: str | None = None,
+                  progress=None) -> list[Run]:
+    """Execute every plan on the arm (each from the home pose: deterministic), in order.
+
+    ``progress``: called once per executed plan (a progress bar's ``update``).
+    """
+    recorder = VideoRecorder(video, fps=10.0, camera=setup.camera()) if video else None
+    runs = []
+    with setup.open(gui=gui) as arm:
+        check_reach(arm, setup.wmap)
+        for plan in plans:
+            commanded = setup.wmap.to_world(plan.path)
+            expected = None if plan.expected is None else setup.wmap.to_world(plan.expected)
+            arm.reset_home()
+            t0 = time.perf_counter()
+            ex = arm.execute(commanded, setup.dt, video=recorder)
+            runs.append(Run(plan, np.arange(len(commanded)) * setup.dt, ex.q, ex.qd, commanded, ex.achieved,
+                            expected, ex.ik_failures, int(setup.wmap.outside(commanded).sum()),
+                            time.perf_counter() - t0))
+            if progress is not None:
+                progress()
     if recorder is not None:
         recorder.close()
-    return rows, runs
+    return runs
+
+
+REACH_TOL = 1e-4  # m: an IK answer further than this from its target counts as out of reach
+
+
+def check_reach(arm: Arm, wmap: WorkspaceMap) -> None:
+    """A one-line :class:`RobotError` if the whole workspace box is out of the arm's reach
+    (no IK answer within ``REACH_TOL`` at its centre or any corner, gripper down). A box that
+    is partly out of reach is not an error: those targets are counted as IK failures."""
+    corners = np.array([[sx, sy, sz] for sx in (-0.5, 0.5) for sy in (-0.5, 0.5) for sz in (-0.5, 0.5)])
+    targets = np.vstack([wmap.centre, wmap.centre + corners * wmap.size])
+    best = min(arm.ik(t, np.asarray(arm.robot.home))[1] for t in targets)
+    arm.reset_home()
+    if best >= REACH_TOL:
+        c, z = wmap.centre, wmap.size
+        raise RobotError(f"{arm.robot.title}: the workspace box centred at ({c[0]:g}, {c[1]:g}, {c[2]:g}) m, "
+                         f"size {z[0]:g} x {z[1]:g} x {z[2]:g} m, is out of reach (closest IK answer "
+                         f"{best * 1000:.0f} mm off); give a box inside the arm's reach (see hmmr-bullet robots)")
+
+
+def scenario_plans(res: ReproduceResult) -> list[Plan]:
+    """Every start x method of a scenario run, each with the expected trajectory of the type
+    it should produce (the intended one; from an unbiased start, the one it followed)."""
+    sc = res.scenario
+    by_key = {(row["start"], row["method"]): row for row in res.rows}
+    plans = []
+    for method, roll in res.rollouts.items():
+        for n, start in enumerate(sc.starts):
+            rep = by_key[(start.name, method)]
+            target = sc.type_index(rep["intended"] if start.biased else rep["followed"])
+            plans.append(Plan(start.name, method, rep["intended"], rep["followed"], roll.x[n],
+                              sc.expected(target, roll.x.shape[1])))
+    return plans
+
+
+def execute_all(res: ReproduceResult, setup: RobotSetup, *, gui: bool = False, video: str | None = None,
+                progress=None) -> list[Run]:
+    """Execute every reproduction of ``res`` on the arm; one run per start x method."""
+    return execute_plans(setup, scenario_plans(res), gui=gui, video=video, progress=progress)
 
 
 def table1(rows: list[dict]) -> list[dict]:
@@ -72,7 +208,11 @@ def table1(rows: list[dict]) -> list[dict]:
         rs = [r for r in rows if r["method"] == method]
         unb = [r for r in rs if r["intended"] == "any"]
         biased = [r for r in rs if r["intended"] != "any"]
-        mean = lambda group, key: float(np.mean([r[key] for r in group])) if group else None  # noqa: E731
+
+        def mean(group, key):
+            vals = [r[key] for r in group if r[key] is not None]
+            return float(np.mean(vals)) if vals else None
+
         out.append({"method": method, "n_unbiased": len(unb), "rms_unbiased_m": mean(unb, "rms_expected_m"),
                     "rms_unbiased_coord_m": mean(unb, "rms_expected_coord_m"),
                     "n_biased": len(biased), "rms_biased_m": mean(biased, "rms_expected_m"),

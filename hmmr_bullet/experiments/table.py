@@ -202,11 +202,11 @@ def run_job(path: str, seed: int, cfg: TableConfig) -> JobResult:
             m: metrics.types_followed(scenario_rollout(sc, model, m, pts, record_h=False).x, paths).reshape(len(ys), -1)
             for m in cfg.methods})
     if exp.table1 and cfg.sim != "off":
-        from .sim import execute_all, workspace_map  # PyBullet only in the jobs that use the robot
+        from .sim import execute_all, scenario_setup  # PyBullet only in the jobs that use the robot
 
-        rows, _ = execute_all(res, workspace_map(sc), kinematic=cfg.sim == "kinematic")
+        runs = execute_all(res, scenario_setup(sc, kinematic=cfg.sim == "kinematic"))
         # wall time would make the CSV differ run to run
-        out.sim = [{**tag, **{k: v for k, v in r.items() if k != "wall_time_s"}} for r in rows]
+        out.sim = [{**tag, **{k: v for k, v in run.row().items() if k != "wall_time_s"}} for run in runs]
     return out
 
 

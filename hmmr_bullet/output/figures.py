@@ -93,33 +93,50 @@ def reproduce_figure(result, path: str | Path) -> Path:
     return _save(fig, path)
 
 
-def sim_figure(sc, runs: list[dict], path: str | Path) -> Path:
-    """End-effector paths against the expected ones in 3-D, and the error over time.
+def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
+    """Small multiples of a robot run, one column per method: the end-effector paths against
+    the expected ones (upper row, on the two workspace axes with the widest spread, equal
+    aspect) and the error over time, one line per start (lower row, mm).
 
-    ``runs``: dicts with ``label``, ``expected`` (T, 3), ``achieved`` (T, 3) and ``t`` (T,).
+    ``runs``: :class:`~hmmr_bullet.experiments.sim.Run` objects. Without an expected
+    trajectory (``sim --model``) the error is against the commanded path.
     """
-    fig = plt.figure(figsize=(12.0, 5.5), layout="constrained")
-    ax3 = fig.add_subplot(1, 2, 1, projection="3d")
-    ax = fig.add_subplot(1, 2, 2)
-    cmap = plt.get_cmap("tab10")
-    drawn = set()
-    for i, r in enumerate(runs):
-        key = r["expected"].tobytes()
-        if key not in drawn:
-            ax3.plot(*r["expected"].T, color="tab:blue", lw=1.0, ls="--")
-            drawn.add(key)
-        ax3.plot(*r["achieved"].T, color=cmap(i % 10), lw=1.8, label=r["label"])
-        err = np.linalg.norm(r["achieved"] - r["expected"], axis=1) * 1000.0
-        ax.plot(r["t"], err, color=cmap(i % 10), lw=1.4, label=r["label"])
-    ax3.set_xlabel("x (m)")
-    ax3.set_ylabel("y (m)")
-    ax3.set_zlabel("z (m)")
-    ax3.set_title("end effector (solid) vs expected (dashed), base frame")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("error against expected (mm)")
-    ax.set_title("end-effector error over time")
-    ax.legend(fontsize=7, ncol=2)
-    fig.suptitle(f"{sc.name}: Baxter {sc.robot.arm} arm in PyBullet")
+    methods = list(dict.fromkeys(r.plan.method for r in runs))
+    starts = list(dict.fromkeys(r.plan.start for r in runs))
+    allpts = np.vstack([r.achieved for r in runs])
+    ax_ids = sorted(np.argsort(np.ptp(allpts, axis=0))[-2:])
+    names = [f"{'xyz'[a]} (m)" for a in ax_ids]
+    M = len(methods)
+    fig, axs = plt.subplots(2, M, figsize=(2.9 * M + 0.6, 6.2), layout="constrained", squeeze=False)
+    lo, hi = allpts[:, ax_ids].min(0), allpts[:, ax_ids].max(0)
+    pad = 0.05 * (hi - lo).max()
+    against = "expected" if all(r.expected is not None for r in runs) else "commanded"
+    for c, m in enumerate(methods):
+        top, bottom = axs[0, c], axs[1, c]
+        for r in (r for r in runs if r.plan.method == m):
+            ls = START_STYLES[starts.index(r.plan.start) % len(START_STYLES)]
+            ref = r.expected if r.expected is not None else r.commanded
+            top.plot(ref[:, ax_ids[0]], ref[:, ax_ids[1]], color="k", lw=0.9, ls="--", zorder=3)
+            top.plot(r.achieved[:, ax_ids[0]], r.achieved[:, ax_ids[1]], color=method_colour(m), lw=1.6, ls=ls)
+            bottom.plot(r.t, np.linalg.norm(r.achieved - ref, axis=1) * 1000.0, color=method_colour(m), lw=1.3,
+                        ls=ls)
+        top.set_title(m, fontsize=10)
+        top.set_xlim(lo[0] - pad, hi[0] + pad)
+        top.set_ylim(lo[1] - pad, hi[1] + pad)
+        top.set_aspect("equal", adjustable="box")
+        top.set_xlabel(names[0])
+        bottom.set_xlabel("t (s)")
+        if c:
+            bottom.sharey(axs[1, 0])
+    axs[0, 0].set_ylabel(names[1])
+    axs[1, 0].set_ylabel(f"error against {against} (mm)")
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color="k", ls="--", lw=0.9, label=against)]
+    handles += [Line2D([], [], color="0.3", ls=START_STYLES[i % len(START_STYLES)], lw=1.6, label=f"start {s}")
+                for i, s in enumerate(starts)]
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
+    fig.suptitle(f"{title}: end effector on {robot} in PyBullet (colour: method)", fontsize=10)
     return _save(fig, path)
 
 

@@ -9,10 +9,10 @@ from typing import TYPE_CHECKING
 
 from ..experiments.columns import COMPARE_COLUMNS, REPRODUCE_COLUMNS, SIM_COLUMNS, SUMMARY_COLUMNS, SWEEP_COLUMNS
 from ..experiments.reproduce import ReproduceResult
-from .files import header, write_csv, write_json
+from .files import header, provenance, write_csv, write_json
 
 if TYPE_CHECKING:  # the robot (and PyBullet) only for the commands that use it
-    from ..robot.workspace import WorkspaceMap
+    from ..experiments.sim import RobotSetup
 
 
 def write_reproduce(res: ReproduceResult, out: Path) -> list[Path]:
@@ -38,12 +38,15 @@ def write_sweep(sc, methods, seeds, rows: list[dict], summary: list[dict], out: 
             write_json(out / "sweep.json", header(sc, methods, seeds=seeds, sweep=line, rows=rows, summary=summary))]
 
 
-def write_sim(sc, methods, seed: int, mode: str, wmap: "WorkspaceMap", rows: list[dict], summary: list[dict],
-              wall_time_s: float, out: Path) -> list[Path]:
-    """``sim.csv`` (one executed run per start and method) and ``sim.json``."""
-    return [write_csv(out / "sim.csv", rows, SIM_COLUMNS),
-            write_json(out / "sim.json", header(
-                sc, methods, seed=seed, mode=mode,
-                workspace={"centre_m": wmap.centre, "size_m": wmap.size, "scale_m_per_unit": wmap.scale,
-                           "axes": list(wmap.axes), "scenario_origin": wmap.origin},
-                rows=rows, table1=summary, wall_time_s=wall_time_s))]
+def write_sim(sc, methods, seed: int | None, setup: "RobotSetup", rows: list[dict], summary: list[dict],
+              wall_time_s: float, out: Path, source: str = "") -> list[Path]:
+    """``sim.csv`` (one executed run per start and method) and ``sim.json``; ``sc`` is None
+    for a model run (``source``: the model file)."""
+    wmap = setup.wmap
+    head = header(sc, methods) if sc is not None else {"model_file": source, "methods": list(methods),
+                                                       **provenance()}
+    meta = {**head, "seed": seed, "robot": setup.robot.name, "mode": setup.mode, "dt_s": setup.dt,
+            "workspace": {"centre_m": wmap.centre, "size_m": wmap.size, "scale_m_per_unit": wmap.scale,
+                          "axes": list(wmap.axes), "scenario_origin": wmap.origin},
+            "rows": rows, "table1": summary, "wall_time_s": wall_time_s}
+    return [write_csv(out / "sim.csv", rows, SIM_COLUMNS), write_json(out / "sim.json", meta)]

@@ -1,4 +1,7 @@
-"""One Baxter arm in PyBullet: loading the URDF, the joint state, forward and inverse kinematics.
+"""One arm in PyBullet: loading its URDF, the joint state, forward and inverse kinematics.
+
+:class:`Arm` drives any :class:`~hmmr_bullet.robot.description.RobotDescription`;
+:class:`Baxter` is the same class with Baxter's description picked by side.
 
 Everything is headless (``p.DIRECT``) and deterministic by default. Path execution lives in
 :mod:`hmmr_bullet.robot.execution`; :meth:`Baxter.execute` calls it.
@@ -22,7 +25,7 @@ import numpy as np
 
 from ..errors import RobotError
 from .bullet import p
-from .description import (ARM_JOINTS, HOME_POSE, as_vector, check_arm, check_urdf_file, positive, urdf_path)
+from .description import RobotDescription, as_vector, check_arm, check_urdf_file, describe, positive
 from .execution import execute_path
 
 _IK_INNER_ITERS = 50  # iterations of PyBullet's own DLS loop per calculateInverseKinematics call
@@ -30,44 +33,49 @@ _IK_INNER_THRESHOLD = 1e-12  # its internal residual threshold (the default 1e-4
 _IK_DAMPING = 1e-3  # DLS damping per DOF; PyBullet's default damps so hard it needs ~100+ iterations
 
 
-class Baxter:
-    """One Baxter arm in its own PyBullet client (fixed base at the world origin, gravity -9.81).
+class Arm:
+    """One robot arm in its own PyBullet client (fixed base at the world origin, gravity -9.81).
 
     Args:
-        arm: "left" or "right".
+        robot: the arm's description (:data:`~hmmr_bullet.robot.description.ROBOTS`).
         gui: open a PyBullet GUI window (needs a display) instead of headless ``p.DIRECT``.
         kinematic: if True, :meth:`execute` puts the joints at the IK answers (no dynamics);
             otherwise it simulates position-controlled motors.
         sim_rate: physics rate in Hz (``p.setTimeStep(1 / sim_rate)``).
-        urdf: URDF path; default :func:`urdf_path`.
-        ee_orientation: target end-effector orientation, quaternion (x, y, z, w); the default
-            (0, 1, 0, 0) points the gripper straight down.
+        urdf: URDF path; default the description's.
+        ee_orientation: target end-effector orientation, quaternion (x, y, z, w); default the
+            description's gripper-down orientation.
         ik_tol: m, position residual (true FK) under which an IK answer counts as converged.
         ik_max_iters: maximum number of ``calculateInverseKinematics`` calls per target
             (each re-solves from the previous answer).
-        position_gain, velocity_gain: PyBullet POSITION_CONTROL gains (kp, kd).
-        max_force: Nm, motor force limit of every arm joint; None -> 10x each joint's URDF
-            effort limit (500 Nm shoulder/elbow, 150 Nm wrist). With 1x (50/15 Nm) the motors
-            saturate for a few points when a path starts at speed from rest (the real Baxter's
-            shoulder is spring-assisted and gravity-compensated, which is not modelled).
+        position_gain, velocity_gain: PyBullet POSITION_CONTROL gains (kp, kd); default the
+            description's.
+        max_force: Nm, motor force limit of every arm joint; None -> ``force_factor`` (10) x
+            each joint's URDF effort limit (Baxter: 500 Nm shoulder/elbow, 150 Nm wrist). With
+            1x (50/15 Nm) Baxter's motors saturate for a few points when a path starts at speed
+            from rest (the real Baxter's shoulder is spring-assisted and gravity-compensated,
+            which is not modelled).
     """
 
     def __init__(
         self,
-        arm: str = "left",
+        robot: RobotDescription,
         *,
         gui: bool = False,
         kinematic: bool = False,
         sim_rate: float = 240.0,
         urdf: str | os.PathLike | None = None,
-        ee_orientation: Sequence[float] = (0.0, 1.0, 0.0, 0.0),
+        ee_orientation: Sequence[float] | None = None,
         ik_tol: float = 1e-5,
         ik_max_iters: int = 8,
-        position_gain: float = 0.3,
-        velocity_gain: float = 1.0,
+        position_gain: float | None = None,
+        velocity_gain: float | None = None,
         max_force: float | None = None,
     ) -> None:
-        self.arm = check_arm(arm)
+        self.robot = robot
+        ee_orientation = robot.ee_orientation if ee_orientation is None else ee_orientation
+        position_gain = robot.position_gain if position_gain is None else position_gain
+        velocity_gain = robot.velocity_gain if velocity_gain is None else velocity_gain
         self.kinematic = bool(kinematic)
         self.gui = bool(gui)
         self.sim_rate = positive(sim_rate, "sim_rate", "Hz")
@@ -89,15 +97,15 @@ class Baxter:
             raise RobotError(f"velocity_gain: expected a number >= 0, got {velocity_gain!r}")
         force = None if max_force is None else positive(max_force, "max_force", "Nm")
 
-        self.urdf = pathlib.Path(urdf) if urdf is not None else urdf_path()
+        self.urdf = pathlib.Path(urdf) if urdf is not None else robot.urdf_file()
         root = check_urdf_file(self.urdf)
         names_in_file = {j.get("name") for j in root.iter("joint")}
         links_in_file = {lk.get("name") for lk in root.iter("link")}
-        for name in ARM_JOINTS[self.arm]:
+        for name in robot.joints:
             if name not in names_in_file:
                 raise RobotError(f"{self.urdf}: joint {name!r} missing")
-        if f"{self.arm}_gripper" not in links_in_file:
-            raise RobotError(f"{self.urdf}: link {self.arm}_gripper missing")
+        if robot.ee_link not in links_in_file:
+            raise RobotError(f"{self.urdf}: link {robot.ee_link} missing")
 
         self._cid = -1
         self._connect()
@@ -107,7 +115,7 @@ class Baxter:
             self.close()
             raise
         #: Nm, per-joint motor force limit of the arm used by execute()
-        self.max_force = [10.0 * f for f in self._effort] if force is None else [force] * 7
+        self.max_force = [robot.force_factor * f for f in self._effort] if force is None else [force] * self.dof
         self.reset_home()
 
     # ------------------------------------------------------------------ setup / teardown
@@ -145,8 +153,8 @@ class Baxter:
         #: movable joints in PyBullet's DOF order (what calculateInverseKinematics returns)
         self._movable = [j for j, info in enumerate(infos) if info[2] != p.JOINT_FIXED]
         try:
-            self.arm_joint_indices = [self._joint_index[name] for name in ARM_JOINTS[self.arm]]
-            self._ee = self._link_index[f"{self.arm}_gripper"]
+            self.arm_joint_indices = [self._joint_index[name] for name in self.robot.joints]
+            self._ee = self._link_index[self.robot.ee_link]
         except KeyError as exc:
             raise RobotError(f"{self.urdf}: {exc.args[0]!r} not found by PyBullet") from None
         self._arm_dof = [self._movable.index(j) for j in self.arm_joint_indices]
@@ -168,7 +176,7 @@ class Baxter:
                 pass
             self._cid = -1
 
-    def __enter__(self) -> "Baxter":
+    def __enter__(self) -> "Arm":
         return self
 
     def __exit__(self, *exc) -> None:
@@ -182,6 +190,16 @@ class Baxter:
 
     # ------------------------------------------------------------------ state helpers
     @property
+    def dof(self) -> int:
+        """Number of arm joints."""
+        return len(self.robot.joints)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """The arm's joints, in the order of ``q``."""
+        return self.robot.joints
+
+    @property
     def client_id(self) -> int:
         """The PyBullet physics client id of this robot."""
         return self._cid
@@ -194,22 +212,22 @@ class Baxter:
     def require_open(self) -> None:
         """Raise :class:`RobotError` if the PyBullet client is closed."""
         if self._cid < 0:
-            raise RobotError("Baxter: the PyBullet client is closed")
+            raise RobotError(f"{self.robot.title}: the PyBullet client is closed")
 
     def set_arm(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
-        """Reset the arm's joints to ``q`` (7,) rad (velocities ``qd``, default 0), no dynamics."""
+        """Reset the arm's joints to ``q`` (dof,) rad (velocities ``qd``, default 0), no dynamics."""
         for k, j in enumerate(self.arm_joint_indices):
             v = 0.0 if qd is None else float(qd[k])
             p.resetJointState(self.body, j, float(q[k]), v, physicsClientId=self._cid)
 
     def joint_positions(self) -> np.ndarray:
-        """(7,) rad, the arm's current joint angles."""
+        """(dof,) rad, the arm's current joint angles."""
         self.require_open()
         states = p.getJointStates(self.body, self.arm_joint_indices, physicsClientId=self._cid)
         return np.array([s[0] for s in states])
 
     def arm_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """The arm's joint angles (rad) and velocities (rad/s), (7,) each."""
+        """The arm's joint angles (rad) and velocities (rad/s), (dof,) each."""
         states = p.getJointStates(self.body, self.arm_joint_indices, physicsClientId=self._cid)
         return np.array([s[0] for s in states]), np.array([s[1] for s in states])
 
@@ -230,17 +248,16 @@ class Baxter:
         )
 
     def reset_home(self, q: np.ndarray | None = None) -> None:
-        """Reset the arm (zero velocity) to ``q`` (7,) rad, default :data:`HOME_POSE` of the arm.
+        """Reset the arm (zero velocity) to ``q`` (dof,) rad, default the description's home pose.
 
-        ``q`` is clipped to the joint limits. The other arm is reset to its home pose, the head
-        and fingers to 0, and all of them are position-held.
+        ``q`` is clipped to the joint limits. The joints outside the arm go to the description's ``hold``
+        positions (Baxter: the other arm's home pose), or 0, and all of them are position-held.
         """
         self.require_open()
-        q = np.asarray(HOME_POSE[self.arm], dtype=float) if q is None else as_vector(q, 7, "q")
+        q = np.asarray(self.robot.home, dtype=float) if q is None else as_vector(q, self.dof, "q")
         for j in self._other:
             p.resetJointState(self.body, j, 0.0, 0.0, physicsClientId=self._cid)
-        other_arm = "right" if self.arm == "left" else "left"
-        for name, v in zip(ARM_JOINTS[other_arm], HOME_POSE[other_arm]):
+        for name, v in self.robot.hold.items():  # e.g. Baxter's other arm at its home pose
             if name in self._joint_index:
                 p.resetJointState(self.body, self._joint_index[name], v, 0.0, physicsClientId=self._cid)
         self.set_arm(np.clip(q, self.lower, self.upper))
@@ -248,19 +265,19 @@ class Baxter:
         p.setJointMotorControlArray(
             self.body, self.arm_joint_indices, p.POSITION_CONTROL,
             targetPositions=np.clip(q, self.lower, self.upper).tolist(),
-            positionGains=[self.position_gain] * 7, velocityGains=[self.velocity_gain] * 7,
+            positionGains=[self.position_gain] * self.dof, velocityGains=[self.velocity_gain] * self.dof,
             forces=self.max_force, physicsClientId=self._cid,
         )
 
     # ------------------------------------------------------------------ kinematics
     def fk(self, q: np.ndarray) -> np.ndarray:
-        """Forward kinematics: (7,) rad -> (3,) m, position of ``{arm}_gripper`` in the base frame.
+        """Forward kinematics: (dof,) rad -> (3,) m, position of the end-effector link in the base frame.
 
         Uses resetJointState + getLinkState(computeForwardKinematics=True); the arm's joint
         positions and velocities are restored afterwards.
         """
         self.require_open()
-        q = as_vector(q, 7, "q")
+        q = as_vector(q, self.dof, "q")
         q_saved, qd_saved = self.arm_state()
         try:
             self.set_arm(q)
@@ -276,11 +293,11 @@ class Baxter:
         best_q, best_r = q, math.inf
         target_l = target.tolist()
         for _ in range(self.ik_max_iters):
+            # from the joint state just set: passing it again as currentPositions made PyBullet
+            # 3.2 settle 50 mm off target on the Panda (the fingers' prismatic DOFs), whatever q
             self.set_arm(q)
-            current = [s[0] for s in p.getJointStates(self.body, self._movable, physicsClientId=c)]
             sol = p.calculateInverseKinematics(
-                self.body, self._ee, target_l, self.ee_orientation,
-                currentPositions=current, maxNumIterations=_IK_INNER_ITERS,
+                self.body, self._ee, target_l, self.ee_orientation, maxNumIterations=_IK_INNER_ITERS,
                 residualThreshold=_IK_INNER_THRESHOLD, jointDamping=self._ik_damping, physicsClientId=c,
             )
             q_new = np.clip(np.asarray(sol, dtype=float)[self._arm_dof], self.lower, self.upper)
@@ -298,17 +315,17 @@ class Baxter:
 
         Args:
             target: (3,) m, end-effector position in the base frame.
-            q0: (7,) rad warm start; default the arm's current joint angles.
+            q0: (dof,) rad warm start; default the arm's current joint angles.
         Returns:
-            (q, residual): (7,) rad within the joint limits, and |FK(q) - target| in m. If the
+            (q, residual): (dof,) rad within the joint limits, and |FK(q) - target| in m. If the
             residual is above ``ik_tol`` after the warm-started solve, one more solve is tried
-            from :data:`HOME_POSE` and the better answer is returned. A residual > ``ik_tol``
+            from the home pose and the better answer is returned. A residual > ``ik_tol``
             means unreachable (no exception). The arm's joint state is restored afterwards.
         """
         self.require_open()
         target = as_vector(target, 3, "target")
         q_saved, qd_saved = self.arm_state()
-        q0 = q_saved if q0 is None else as_vector(q0, 7, "q0")
+        q0 = q_saved if q0 is None else as_vector(q0, self.dof, "q0")
         try:
             return self.ik_with_restart(target, q0)
         finally:
@@ -317,7 +334,7 @@ class Baxter:
     def ik_with_restart(self, target: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, float]:
         """:meth:`solve` from ``q0``, and once more from the home pose if that did not converge."""
         q, r = self.solve(target, q0)
-        home = np.asarray(HOME_POSE[self.arm])
+        home = np.asarray(self.robot.home)
         if r >= self.ik_tol and not np.allclose(q0, home):
             q2, r2 = self.solve(target, home)
             if r2 < r:
@@ -329,3 +346,11 @@ class Baxter:
         """Follow a Cartesian path ``(T, 3)`` (m, one point every ``dt`` s); see
         :func:`hmmr_bullet.robot.execution.execute_path`."""
         return execute_path(self, path, dt, video=video)
+
+
+class Baxter(Arm):
+    """One Baxter arm (``arm``: "left" or "right"); the other keyword arguments are :class:`Arm`'s."""
+
+    def __init__(self, arm: str = "left", **kwargs) -> None:
+        self.arm = check_arm(arm)
+        super().__init__(describe("baxter", self.arm), **kwargs)

@@ -1,8 +1,14 @@
-"""The Baxter description: the URDF shipped in ``assets/baxter_urdf``, the arm joints, the
-home pose, and an independent forward kinematics (yourdfpy) to check PyBullet against.
+"""Robot descriptions: what the package needs to know of an arm, as data.
 
-Units: metres, radians. Cartesian positions are in the frame of the URDF root link ``base``,
-which sits at the world origin. The end effector is the link ``{arm}_gripper``.
+A :class:`RobotDescription` names the URDF (shipped in ``assets/`` or inside the pybullet
+wheel's ``pybullet_data``), the arm joints, the end-effector link, the home pose, a default
+workspace box that is reachable with the gripper pointing down, that orientation, and the
+motor gains. Baxter (either arm), Franka Panda and KUKA iiwa are three entries of
+:data:`ROBOTS`, not three code paths: adding an arm is a description plus a test.
+An independent forward kinematics (yourdfpy) checks PyBullet and the exported trajectories.
+
+Units: metres, radians. Cartesian positions are in the frame of the URDF root link, which
+sits at the world origin.
 """
 
 from __future__ import annotations
@@ -12,6 +18,7 @@ import math
 import os
 import pathlib
 import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -32,6 +39,119 @@ HOME_POSE: dict[str, tuple[float, ...]] = {
 }
 
 _URDF_REL = "assets/baxter_urdf/baxter.urdf"
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    """One arm, as data (see the module docstring).
+
+    Attributes
+    ----------
+    name : str
+        The key in :data:`ROBOTS` (``--robot NAME``, ``[robot] model``).
+    title : str
+        A human name, for tables and figures.
+    urdf : str
+        ``"asset:<path>"`` (in ``assets/``) or ``"pybullet_data:<path>"`` (in the pybullet wheel).
+    joints : tuple of str
+        The arm's revolute joints, base to wrist, in the order of ``q``.
+    ee_link : str
+        The end-effector link; its frame origin is the tool point.
+    home : tuple of float
+        Home pose (rad), the start of every run.
+    workspace_centre, workspace_size : tuple of float
+        The default box (m) that scenario units map into, measured reachable with the gripper
+        down (IK residual < 0.1 mm on a grid of the box; ``tests/robot``).
+    ee_orientation : tuple of float
+        Gripper-down orientation, quaternion (x, y, z, w).
+    hold : dict
+        Positions (rad or m) that the joints outside the arm are held at (others: 0).
+    position_gain, velocity_gain : float
+        PyBullet ``POSITION_CONTROL`` gains.
+    force_factor : float
+        Motor force limit as a multiple of each joint's URDF effort.
+    """
+
+    name: str
+    title: str
+    urdf: str
+    joints: tuple[str, ...]
+    ee_link: str
+    home: tuple[float, ...]
+    workspace_centre: tuple[float, float, float]
+    workspace_size: tuple[float, float, float]
+    ee_orientation: tuple[float, float, float, float]
+    hold: dict = field(default_factory=dict)
+    position_gain: float = 0.3
+    velocity_gain: float = 1.0
+    force_factor: float = 10.0
+
+    def urdf_file(self) -> pathlib.Path:
+        """The URDF on disk (from any working directory)."""
+        where, rel = self.urdf.split(":", 1)
+        if where == "asset":
+            return urdf_path() if rel == "baxter_urdf/baxter.urdf" else _asset(rel)
+        import pybullet_data
+
+        path = pathlib.Path(pybullet_data.getDataPath()) / rel
+        if not path.is_file():
+            raise RobotError(f"{path}: URDF of {self.title} not found in pybullet_data")
+        return path
+
+
+def _asset(rel: str) -> pathlib.Path:
+    here = pathlib.Path(__file__).resolve().parents[2] / "assets" / rel
+    if here.is_file():
+        return here
+    res = importlib.resources.files("hmmr_bullet") / "assets" / rel
+    return pathlib.Path(str(res))
+
+
+def _baxter(side: str) -> RobotDescription:
+    other = "right" if side == "left" else "left"
+    return RobotDescription(
+        name="baxter" if side == "left" else "baxter_right", title=f"Baxter ({side} arm)",
+        urdf="asset:baxter_urdf/baxter.urdf", joints=ARM_JOINTS[side], ee_link=f"{side}_gripper",
+        home=HOME_POSE[side],
+        # in front of the arm (y mirrored for the right arm): the paper's 0.25 x 0.60 x 0.60 m box
+        # less 5 cm in y and z, because its far low corner (0.725, 0.60, -0.35) is out of reach
+        # with the gripper down; s_shape.toml asks for the paper's box itself
+        workspace_centre=(0.60, 0.30 if side == "left" else -0.30, -0.05), workspace_size=(0.25, 0.55, 0.55),
+        ee_orientation=(0.0, 1.0, 0.0, 0.0), hold=dict(zip(ARM_JOINTS[other], HOME_POSE[other])))
+
+
+#: Every arm the package can drive. Baxter's URDF is ours (assets/baxter_urdf); Panda's and
+#: iiwa's ship inside the pybullet wheel. Boxes measured with tests/robot/test_robots.py.
+ROBOTS: dict[str, RobotDescription] = {d.name: d for d in (
+    _baxter("left"),
+    _baxter("right"),
+    RobotDescription(
+        name="panda", title="Franka Panda", urdf="pybullet_data:franka_panda/panda.urdf",
+        joints=tuple(f"panda_joint{i}" for i in range(1, 8)), ee_link="panda_grasptarget",
+        home=(0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785),  # the "ready" pose, gripper down
+        workspace_centre=(0.50, 0.0, 0.30), workspace_size=(0.25, 0.50, 0.40),
+        ee_orientation=(1.0, 0.0, 0.0, 0.0), hold={"panda_finger_joint1": 0.04, "panda_finger_joint2": 0.04}),
+    RobotDescription(
+        name="iiwa", title="KUKA LBR iiwa", urdf="pybullet_data:kuka_iiwa/model.urdf",
+        joints=tuple(f"lbr_iiwa_joint_{i}" for i in range(1, 8)), ee_link="lbr_iiwa_link_7",
+        home=(0.0, 0.6, 0.0, -1.4, 0.0, 1.1, 0.0),  # flange in front of the base, pointing down
+        workspace_centre=(0.55, 0.0, 0.45), workspace_size=(0.25, 0.50, 0.40),
+        ee_orientation=(0.0, 1.0, 0.0, 0.0)),
+)}
+
+
+def describe(name: str, arm: str = "left") -> RobotDescription:
+    """The description of robot ``name`` (Baxter: ``arm`` picks the side); a one-line
+    :class:`RobotError` listing the known robots otherwise."""
+    key = "baxter_right" if (name == "baxter" and arm == "right") else name
+    if key not in ROBOTS:
+        raise RobotError(f"unknown robot {name!r} (known: {', '.join(robot_names())})")
+    return ROBOTS[key]
+
+
+def robot_names() -> tuple[str, ...]:
+    """The robot names users choose from (Baxter's sides are one robot: ``[robot] arm``)."""
+    return tuple(n for n in ROBOTS if n != "baxter_right")
 
 
 def urdf_path() -> pathlib.Path:
@@ -93,6 +213,15 @@ def validate_urdf(path: str | os.PathLike) -> "yourdfpy.URDF":  # noqa: F821
                 f"{path}: joint {joint.name!r} has limits lower={lim.lower} >= upper={lim.upper} or non-finite"
             )
     return urdf
+
+
+def fk_independent(urdf: "yourdfpy.URDF", robot: RobotDescription, q: np.ndarray,  # noqa: F821
+                   base: str | None = None) -> np.ndarray:
+    """Forward kinematics by yourdfpy (independent of PyBullet): (7,) rad -> (3,) m position of
+    the robot's end-effector link in the URDF's root frame (``base``: another frame)."""
+    q = as_vector(q, len(robot.joints), "q")
+    urdf.update_cfg({name: float(v) for name, v in zip(robot.joints, q)})
+    return np.asarray(urdf.get_transform(robot.ee_link, base or urdf.base_link), dtype=float)[:3, 3].copy()
 
 
 def yourdfpy_fk(urdf: "yourdfpy.URDF", arm: str, q: np.ndarray) -> np.ndarray:  # noqa: F821

@@ -25,7 +25,8 @@ class ExecutionResult:
 
     commanded: np.ndarray  # (T, 3) m, the Cartesian targets (base frame)
     achieved: np.ndarray  # (T, 3) m, end-effector position after each point
-    q: np.ndarray  # (T, 7) rad, joint angles reached after each point
+    q: np.ndarray  # (T, dof) rad, joint angles reached after each point
+    qd: np.ndarray  # (T, dof) rad/s, joint velocities after each point
     ik_residual: np.ndarray  # (T,) m, |FK(q_ik) - target| of the IK answer
     ik_failures: int  # targets whose IK residual stayed above ik_tol (unreachable)
     wall_time: float  # s, wall-clock time of execute()
@@ -98,7 +99,7 @@ def execute_path(arm, path: np.ndarray, dt: float, *,
     n_pts = len(path)
     c = arm.client_id
     # 1. IK for every point, warm-started along the path
-    q_ik = np.empty((n_pts, 7))
+    q_ik = np.empty((n_pts, arm.dof))
     res = np.empty(n_pts)
     q_prev, qd_prev = arm.arm_state()
     try:
@@ -120,12 +121,13 @@ def execute_path(arm, path: np.ndarray, dt: float, *,
 
     steps_per_pt = dt * arm.sim_rate
     achieved = np.empty((n_pts, 3))
-    q_reached = np.empty((n_pts, 7))
+    q_reached = np.empty((n_pts, arm.dof))
+    qd_reached = np.empty((n_pts, arm.dof))
     steps_done = 0
     frame_every = max(1, int(round(1.0 / (writer.fps * dt)))) if writer is not None else 1
     if writer is not None:
         writer.show_path(arm, path)
-    kp, kd = [arm.position_gain] * 7, [arm.velocity_gain] * 7
+    kp, kd = [arm.position_gain] * arm.dof, [arm.velocity_gain] * arm.dof
     for k in range(n_pts):
         if pacer is not None:  # in the window, play at path speed; headless runs go flat out
             pacer.wait(k * dt)
@@ -148,13 +150,13 @@ def execute_path(arm, path: np.ndarray, dt: float, *,
                 p.stepSimulation(physicsClientId=c)
             steps_done += n_steps
         achieved[k] = arm.ee_position()
-        q_reached[k] = arm.arm_state()[0]
+        q_reached[k], qd_reached[k] = arm.arm_state()
         if writer is not None and (k % frame_every == 0 or k == n_pts - 1):
             writer.capture(arm)
     if not arm.kinematic:  # leave the motors holding the last point
         p.setJointMotorControlArray(
             arm.body_id, arm.arm_joint_indices, p.POSITION_CONTROL, targetPositions=q_ik[-1].tolist(),
-            targetVelocities=[0.0] * 7, positionGains=kp, velocityGains=kd,
+            targetVelocities=[0.0] * arm.dof, positionGains=kp, velocityGains=kd,
             forces=arm.max_force, physicsClientId=c,
         )
     if writer is not None:
@@ -162,6 +164,6 @@ def execute_path(arm, path: np.ndarray, dt: float, *,
     if own_writer:
         writer.close()
     return ExecutionResult(
-        commanded=path, achieved=achieved, q=q_reached, ik_residual=res,
+        commanded=path, achieved=achieved, q=q_reached, qd=qd_reached, ik_residual=res,
         ik_failures=failures, wall_time=time.perf_counter() - t_start,
     )

@@ -13,6 +13,7 @@ from typing import Any
 
 from ..core.gmr import KP_DEFAULT, KP_MAX_DEFAULT, KP_MIN_DEFAULT
 from ..data.synthetic import NOISE_MODELS
+from ..robot.description import robot_names
 from .schema import Field, validate
 
 PATH_KINDS = ("polyline", "segments", "sine")
@@ -124,20 +125,22 @@ SCHEMA: dict[str, Field] = {
         "paper_switch_point": Field("bool", default=False),  # compare [sweep] with the paper's values
     }),
     "robot": Field("table", default=None, fields={
-        "arm": Field("str", default="left", choices=("left", "right")),
-        "workspace_centre": Field("vector", default=[0.60, 0.30, -0.05], length=3),
-        "workspace_size": Field("vector", default=[0.25, 0.60, 0.60], length=3, low=0.0, strict_low=True),
-        "scale": Field("float", default=None, low=0.0, strict_low=True),
+        "model": Field("str", default="baxter", choices=robot_names()),  # hmmr-bullet robots
+        "arm": Field("str", default="left", choices=("left", "right")),  # Baxter's side
+        # None: the robot's default box (reachable with the gripper down) and gripper-down orientation
+        "workspace_centre": Field("vector", default=None, length=3),
+        "workspace_size": Field("vector", default=None, length=3, low=0.0, strict_low=True),
+        "scale": Field("float", default=None, low=0.0, strict_low=True),  # None: fill 80 % of the box
         "plane": Field("str", default="yz", choices=("xy", "yz", "xz")),
-        "ee_orientation": Field("vector", default=[0.0, 1.0, 0.0, 0.0], length=4),
+        "ee_orientation": Field("vector", default=None, length=4),
         "sim_rate": Field("float", default=240.0, low=1.0),
         "time_scale": Field("float", default=4.0, low=0.0, strict_low=True),
-        "position_gain": Field("float", default=0.3, low=0.0, strict_low=True, high=1.0),
-        "velocity_gain": Field("float", default=1.0, low=0.0, high=1.0),
+        "position_gain": Field("float", default=None, low=0.0, strict_low=True, high=1.0),
+        "velocity_gain": Field("float", default=None, low=0.0, high=1.0),
         "max_force": Field("float", default=None, low=0.0, strict_low=True),  # None: 10x URDF effort
         "kinematic": Field("bool", default=False),
-        # the video camera (`sim --video`): where it looks and from how far
-        "camera_target": Field("vector", default=[0.55, 0.25, -0.05], length=3),
+        # the video camera (`sim --video`): where it looks (None: the box centre) and from how far
+        "camera_target": Field("vector", default=None, length=3),
         "camera_distance": Field("float", default=1.5, low=0.0, strict_low=True),
         "camera_yaw": Field("float", default=150.0, low=-360.0, high=360.0),
         "camera_pitch": Field("float", default=-20.0, low=-90.0, high=90.0),
@@ -246,21 +249,23 @@ class ExperimentsConfig:
 
 @dataclass(frozen=True)
 class RobotConfig:
-    """``[robot]``: the arm, the workspace box scenario units map into, and the motors."""
+    """``[robot]``: the arm, the workspace box scenario units map into, and the motors
+    (``None``: the robot description's default)."""
 
+    model: str
     arm: str
-    workspace_centre: tuple[float, float, float]
-    workspace_size: tuple[float, float, float]
+    workspace_centre: tuple[float, float, float] | None
+    workspace_size: tuple[float, float, float] | None
     scale: float | None
     plane: str
-    ee_orientation: tuple[float, float, float, float]
+    ee_orientation: tuple[float, float, float, float] | None
     sim_rate: float
     time_scale: float
-    position_gain: float
-    velocity_gain: float
+    position_gain: float | None
+    velocity_gain: float | None
     max_force: float | None
     kinematic: bool
-    camera_target: tuple[float, float, float]
+    camera_target: tuple[float, float, float] | None
     camera_distance: float
     camera_yaw: float
     camera_pitch: float
