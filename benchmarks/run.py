@@ -132,10 +132,21 @@ def main() -> None:
                  r["solves_per_s"] >= 1000)
 
     if not args.quick:
+        print("\n# make sim SCENARIO=s_shape, all methods, physics (wall, median of runs interleaved by arm)")
+        walls: dict[str, list[float]] = {"baxter": [], "panda": [], "iiwa": []}
         with tempfile.TemporaryDirectory() as out:
-            cmd = ["make", "-s", "-C", str(ROOT), "sim", "SCENARIO=s_shape", f"ARGS=--out {out}"]
-            t = median_time(lambda: subprocess.run(cmd, check=True, capture_output=True), max(1, reps // 2))
-        line("make sim SCENARIO=s_shape, all methods (wall)", f"{t:.1f} s", "<= 20 s", t <= 20)
+            for _ in range(max(1, reps // 2)):
+                for robot in walls:
+                    cmd = ["make", "-s", "-C", str(ROOT), "sim", "SCENARIO=s_shape",
+                           f"ARGS=--robot {robot} --no-progress --out {out}/{robot}"]
+                    t0 = time.perf_counter()
+                    subprocess.run(cmd, check=True, capture_output=True)
+                    walls[robot].append(time.perf_counter() - t0)
+        base = statistics.median(walls["baxter"])
+        line("make sim SCENARIO=s_shape (baxter)", f"{base:.1f} s", "<= 20 s", base <= 20)
+        for robot in ("panda", "iiwa"):
+            t = statistics.median(walls[robot])
+            line(f"  --robot {robot}", f"{t:.1f} s ({t / base:.2f}x baxter)", "<= 1.5x", t <= 1.5 * base)
 
 
 if __name__ == "__main__":
