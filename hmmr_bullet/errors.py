@@ -1,17 +1,5 @@
 """Exceptions with one-line messages; the CLI prints them without a traceback."""
 
-import zipfile
-import zlib
-
-# what np.load raises on bytes that are not a (complete) .npy / .npz file
-NUMPY_UNREADABLE = (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error)
-
-
-def numpy_load_reason(e: Exception) -> str:
-    """Why np.load failed, in a few words: numpy calls bytes it cannot place "pickled data"."""
-    return "unknown format" if "pickle" in str(e) else (str(e).splitlines() or [type(e).__name__])[0]
-
-
 class HmmrError(ValueError):
     """Base class: bad input, reported to the user as one line."""
 

@@ -14,6 +14,7 @@ from ..core.model import TrajectoryModel
 from ..core.rollout import max_time_step
 from ..data.files import load_demonstrations
 from ..errors import DataError, HmmrError, MissingExtraError
+from ..limits import MAX_SEED
 from ..experiments.reproduce import run_reproduce, summarise
 from ..experiments.sweep import summarise_sweep, sweep_switch_points
 from ..scenario import Scenario, shipped_scenarios
@@ -32,6 +33,8 @@ def setup(args):
 
 def _seeds(args, sc) -> list[int]:
     first = sc.seed if args.seed is None else args.seed
+    if first + args.seeds - 1 > MAX_SEED:
+        raise DataError(f"--seed {first} with --seeds {args.seeds}: seeds up to {MAX_SEED} (below 2^32)")
     return list(range(first, first + args.seeds))
 
 
@@ -156,9 +159,6 @@ def cmd_sweep(args) -> int:
     return 0
 
 
-MAX_RATE_HZ = 10_000.0  # resampling the exported trajectories above this only inflates the files
-
-
 def _robot_config(sc, args):
     """The ``[robot]`` table of the run: the scenario's (or the defaults, for a model) with
     the command line's box, scale and plane on top."""
@@ -171,15 +171,8 @@ def _robot_config(sc, args):
                                  ("scale", args.scale), ("plane", args.plane)) if v is not None}
     if args.robot is not None and sc is None:
         changes["model"] = args.robot
-    for key in ("workspace_size",):
-        if key in changes and any(not (v > 0) for v in changes[key]):
-            raise DataError(f"--workspace-size: expected three lengths > 0 m, got {changes[key]}")
-    if "scale" in changes and not (np.isfinite(changes["scale"]) and changes["scale"] > 0):
-        raise DataError(f"--scale: expected metres per unit > 0, got {changes['scale']}")
-    for key in ("workspace_centre", "workspace_size"):
+    for key in ("workspace_centre", "workspace_size"):  # bounded by the parser
         if key in changes:
-            if not np.all(np.isfinite(changes[key])):
-                raise DataError(f"--{key.replace('_', '-')}: expected finite numbers, got {changes[key]}")
             changes[key] = tuple(changes[key])
     return dataclasses.replace(base, **changes)
 
@@ -219,8 +212,6 @@ def cmd_sim(args) -> int:
     t_start = time.perf_counter()
     if (args.scenario is None) == (args.model is None):
         raise HmmrError("sim needs exactly one of a scenario or --model FILE")
-    if not (np.isfinite(args.rate) and 0 < args.rate <= MAX_RATE_HZ):
-        raise DataError(f"--rate: expected a sample rate in (0, {MAX_RATE_HZ:g}] Hz, got {args.rate:g}")
     res = None
     if args.model is None:
         if args.start is not None or args.steps is not None:
@@ -300,12 +291,8 @@ def cmd_table(args) -> int:
 
     methods = tuple(dict.fromkeys(args.method)) if args.method else registered_methods()
     first = 0 if args.seed is None else args.seed
-    if args.seeds < 1:
-        raise DataError(f"--seeds: expected at least 1, got {args.seeds}")
-    if args.workers is not None and args.workers < 1:
-        raise DataError(f"--workers: expected at least 1, got {args.workers}")
-    if first < 0:
-        raise DataError(f"--seed: expected an integer >= 0, got {first}")
+    if first + args.seeds - 1 > MAX_SEED:
+        raise DataError(f"--seed {first} with --seeds {args.seeds}: seeds up to {MAX_SEED} (below 2^32)")
     cfg = TableConfig(scenarios=tuple(dict.fromkeys(args.scenario or ())), methods=methods,
                       seeds=tuple(range(first, first + args.seeds)), grid=args.grid, sweep_step=args.sweep_step,
                       sim=args.sim)

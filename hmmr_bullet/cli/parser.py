@@ -3,12 +3,43 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from ..core.activation import methods as registered_methods
+from ..core.velocity import MAX_WINDOW
+from ..limits import (MAX_COORD, MAX_GRID, MAX_RATE_HZ, MAX_SEED, MAX_SEEDS, MAX_STATES, MAX_STEPS, MAX_TIME_STEP,
+                      MAX_WORKERS, MAX_WORLD, MIN_SCALE, MIN_TIME_STEP)
 from ..robot.description import robot_names
 from . import commands
 
 EXIT_BAD_INPUT = 2
+
+
+def integer(lo: int, hi: int):
+    """An argparse type: an integer in [lo, hi] (the bounds of :mod:`hmmr_bullet.limits`)."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            v = None
+        if v is None or not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"expected an integer in [{lo}, {hi}], got {text!r}")
+        return v
+    return parse
+
+
+def number(lo: float, hi: float, strict_low: bool = False):
+    """An argparse type: a finite number in [lo, hi] (``(lo, hi]`` with ``strict_low``)."""
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            v = math.nan
+        if not (math.isfinite(v) and (v > lo if strict_low else v >= lo) and v <= hi):
+            raise argparse.ArgumentTypeError(f"expected a number in {'(' if strict_low else '['}{lo:g}, {hi:g}], "
+                                             f"got {text!r}")
+        return v
+    return parse
 
 
 class _Parser(argparse.ArgumentParser):
@@ -35,7 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
                         + (" (or --model instead)" if scenario_optional else ""))
         sp.add_argument("--method", action="append", choices=methods, metavar="METHOD",
                         help=f"reproduction method, repeatable (default: all of {', '.join(methods)})")
-        sp.add_argument("--seed", type=int, default=None, help="seed for demonstrations and EM (default: the scenario's)")
+        sp.add_argument("--seed", type=integer(0, MAX_SEED), default=None, help="seed for demonstrations and EM (default: the scenario's)")
         sp.add_argument("--out", default=None, help="output directory (default: results/<scenario>)")
 
     r = sub.add_parser("reproduce", help="fit the HMM and reproduce from each start point with each method",
@@ -44,9 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "and write trajectory.csv (default directory results/model).")
     common(r, scenario_optional=True)
     r.add_argument("--model", default=None, metavar="FILE", help="a model saved by `hmmr-bullet fit` (.npz)")
-    r.add_argument("--start", nargs="+", type=float, default=None, metavar="X",
+    r.add_argument("--start", nargs="+", type=number(-MAX_COORD, MAX_COORD), default=None, metavar="X",
                    help="with --model: the start point, one number per coordinate (X Y [Z])")
-    r.add_argument("--steps", type=int, default=None, metavar="N",
+    r.add_argument("--steps", type=integer(1, MAX_STEPS), default=None, metavar="N",
                    help="with --model: number of steps (default: the median demonstration length)")
     r.set_defaults(func=commands.cmd_reproduce)
     f = sub.add_parser("fit", help="fit the HMM on your own demonstrations (CSV/NPY/NPZ files) and save it",
@@ -54,13 +85,13 @@ def build_parser() -> argparse.ArgumentParser:
                                    "see hmmr_bullet.dataio), fits the HMM and writes the model (.npz).")
     f.add_argument("--demos", required=True, metavar="PATH", help="a demonstration file or a folder of them")
     f.add_argument("--out", required=True, metavar="FILE", help="where to write the model, e.g. model.npz")
-    f.add_argument("--n-states", type=int, default=10, metavar="K", help="number of HMM states (default 10)")
-    f.add_argument("--seed", type=int, default=0, help="seed of the k-means initialisation and EM (default 0)")
-    f.add_argument("--dt", type=float, default=None,
+    f.add_argument("--n-states", type=integer(1, MAX_STATES), default=10, metavar="K", help="number of HMM states (default 10)")
+    f.add_argument("--seed", type=integer(0, MAX_SEED), default=0, help="seed of the k-means initialisation and EM (default 0)")
+    f.add_argument("--dt", type=number(MIN_TIME_STEP, MAX_TIME_STEP), default=None,
                    help="time step (s) to resample to (default: the median step over all files)")
     f.add_argument("--columns", default=None, metavar="x,y",
                    help="position columns by name, comma-separated (default: all but t and type)")
-    f.add_argument("--velocity-window", type=int, default=0, metavar="N",
+    f.add_argument("--velocity-window", type=integer(0, MAX_WINDOW), default=0, metavar="N",
                    help="Savitzky-Golay window in samples for the velocities (default 0: about T/10)")
     f.add_argument("--no-resample", action="store_true",
                    help="use the samples as they are (their time steps must be uniform)")
@@ -68,12 +99,12 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("compare", help="reproduce over several seeds and summarise rates per start and method",
                        description="Writes compare.csv (every seed), compare_summary.csv and compare.json.")
     common(c)
-    c.add_argument("--seeds", type=int, default=10, help="number of seeds, starting at --seed (default 10)")
+    c.add_argument("--seeds", type=integer(1, MAX_SEEDS), default=10, help="number of seeds, starting at --seed (default 10)")
     c.set_defaults(func=commands.cmd_compare)
     w = sub.add_parser("sweep", help="sweep start points along the scenario's [sweep] line; where does the type change?",
                        description="Writes sweep.csv (every seed and method) and sweep.json (with the summary).")
     common(w)
-    w.add_argument("--seeds", type=int, default=10, help="number of seeds, starting at --seed (default 10)")
+    w.add_argument("--seeds", type=integer(1, MAX_SEEDS), default=10, help="number of seeds, starting at --seed (default 10)")
     w.set_defaults(func=commands.cmd_sweep)
     s = sub.add_parser("sim", help="reproduce, then execute each path on a simulated arm (Baxter, Panda, iiwa)",
                        description="Writes sim.csv, sim.json, sim.png, the executed motion (trajectories.npz, "
@@ -84,19 +115,19 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--robot", default=None, choices=robot_names(), metavar="NAME",
                    help=f"the arm: {', '.join(robot_names())} (default: the scenario's [robot] model, else baxter)")
     s.add_argument("--model", default=None, metavar="FILE", help="a model saved by `hmmr-bullet fit` (.npz)")
-    s.add_argument("--start", nargs="+", type=float, action="append", default=None, metavar="X",
+    s.add_argument("--start", nargs="+", type=number(-MAX_COORD, MAX_COORD), action="append", default=None, metavar="X",
                    help="with --model: a start point (X Y [Z]), repeatable")
-    s.add_argument("--steps", type=int, default=None, metavar="N",
+    s.add_argument("--steps", type=integer(1, MAX_STEPS), default=None, metavar="N",
                    help="with --model: steps per reproduction (default: the median demonstration length)")
-    s.add_argument("--workspace-centre", nargs=3, type=float, default=None, metavar=("X", "Y", "Z"),
+    s.add_argument("--workspace-centre", nargs=3, type=number(-MAX_WORLD, MAX_WORLD), default=None, metavar=("X", "Y", "Z"),
                    help="centre of the box (m, robot base frame) the model's units map into (default: the robot's)")
-    s.add_argument("--workspace-size", nargs=3, type=float, default=None, metavar=("X", "Y", "Z"),
+    s.add_argument("--workspace-size", nargs=3, type=number(0.0, MAX_WORLD, strict_low=True), default=None, metavar=("X", "Y", "Z"),
                    help="edge lengths of that box (m) (default: the robot's)")
-    s.add_argument("--scale", type=float, default=None, metavar="M",
+    s.add_argument("--scale", type=number(MIN_SCALE, MAX_WORLD), default=None, metavar="M",
                    help="metres per model unit (default: fill 80 %% of the box)")
     s.add_argument("--plane", choices=("xy", "yz", "xz"), default=None,
                    help="the box's plane a 2-D model is drawn on (default yz)")
-    s.add_argument("--rate", type=float, default=100.0, metavar="HZ",
+    s.add_argument("--rate", type=number(0.0, MAX_RATE_HZ, strict_low=True), default=100.0, metavar="HZ",
                    help="sample rate of the exported joint trajectories (default 100 Hz)")
     s.add_argument("--gui", action="store_true", help="open the PyBullet window (needs a display)")
     s.add_argument("--video", default=None, metavar="FILE", help="record the run to FILE.gif or FILE.mp4 (TinyRenderer)")
@@ -113,11 +144,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="scenario name or .toml path, repeatable (default: every shipped scenario)")
     t.add_argument("--method", action="append", choices=methods, metavar="METHOD",
                    help=f"reproduction method, repeatable (default: all of {', '.join(methods)})")
-    t.add_argument("--seeds", type=int, default=10, help="number of seeds (default 10)")
-    t.add_argument("--seed", type=int, default=None, help="first seed (default 0)")
-    t.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
-    t.add_argument("--grid", type=int, default=41, help="decision-map starts per axis; 0: no maps (default 41)")
-    t.add_argument("--sweep-step", type=float, default=None, help="step of the [sweep] lines (default: the scenario's)")
+    t.add_argument("--seeds", type=integer(1, MAX_SEEDS), default=10, help="number of seeds (default 10)")
+    t.add_argument("--seed", type=integer(0, MAX_SEED), default=None, help="first seed (default 0)")
+    t.add_argument("--workers", type=integer(1, MAX_WORKERS), default=None, help="worker processes (default: one per core)")
+    t.add_argument("--grid", type=integer(0, MAX_GRID), default=41, help="decision-map starts per axis; 0: no maps (default 41)")
+    t.add_argument("--sweep-step", type=number(0.0, 2 * MAX_COORD, strict_low=True), default=None, help="step of the [sweep] lines (default: the scenario's)")
     t.add_argument("--sim", choices=("physics", "kinematic", "off"), default="physics",
                    help="how the S-shape runs on Baxter for Table 1 (default physics)")
     t.add_argument("--out", default=None, help="output directory (default: results)")

@@ -31,13 +31,19 @@ from sklearn.cluster import KMeans
 
 from .._version import __version__
 from ..errors import DataError, ModelError
+from ..limits import MAX_COORD, MAX_SEED, MAX_STATES, MAX_STEPS, MAX_TIME_STEP, MIN_TIME_STEP
 from .gmr import GMR, KP_MAX_DEFAULT, KP_MIN_DEFAULT
 from .model_file import check_saved_arrays, read_model_file, write_model_file
 from .rollout import Rollout, rollout
 from .threads import one_blas_thread
-from .velocity import MIN_LENGTH, check_time_step, savgol_velocity
+from .velocity import MAX_WINDOW, MIN_LENGTH, check_time_step, savgol_velocity
 HYPER_PARAMETERS = ("n_states", "n_iter", "tol", "covars_prior", "prune_threshold", "phase_weight",
                     "velocity_window", "random_state")
+# what a saved model's hyper-parameters may be (kind, low, high): a file is not trusted
+_PARAM_BOUNDS = {"n_states": ("int", 1, MAX_STATES), "n_iter": ("int", 1, 10_000), "tol": ("float", 1e-12, 1e6),
+                 "covars_prior": ("float", 1e-12, 1e3), "prune_threshold": ("float", 0.0, 1.0),
+                 "phase_weight": ("float", 0.0, 1e3), "velocity_window": ("int", 0, MAX_WINDOW),
+                 "random_state": ("int", 0, MAX_SEED)}
 
 
 @dataclass
@@ -102,6 +108,9 @@ def _prepare(X, dt, velocities, labels, lengths, window) -> _Features:
             raise DataError(f"demonstration {n}: {len(x)} samples, at least {MIN_LENGTH} needed")
         if not np.all(np.isfinite(x)):
             raise DataError(f"demonstration {n}: positions contain NaN or inf")
+        if np.abs(x).max() > MAX_COORD:
+            raise DataError(f"demonstration {n}: positions up to {np.abs(x).max():.3g}; values are bounded by "
+                            f"{MAX_COORD:g} (rescale your units)")
     if velocities is None:
         vel = [savgol_velocity(x, dt, window) for x in pos]
         how = f"savgol(window={window or 'auto'})"
@@ -118,6 +127,8 @@ def _prepare(X, dt, velocities, labels, lengths, window) -> _Features:
                 raise DataError(f"demonstration {n}: velocities have shape {v.shape}, positions {x.shape}")
             if not np.all(np.isfinite(v)):
                 raise DataError(f"demonstration {n}: velocities contain NaN or inf")
+            if np.abs(v).max() > MAX_COORD / MIN_TIME_STEP:
+                raise DataError(f"demonstration {n}: velocities up to {np.abs(v).max():.3g}; too large")
         how = "given"
     lens = np.array([len(x) for x in pos])
     phase = np.concatenate([np.linspace(0.0, 1.0, n) for n in lens])
@@ -251,12 +262,12 @@ class TrajectoryModel:
         demonstration, used only to map states to types for the mode metrics.
         """
         K = self.n_states
-        if isinstance(K, bool) or not isinstance(K, (int, np.integer)) or K < 1:
-            raise ModelError(f"n_states must be an integer >= 1, got {self.n_states!r}")
+        if isinstance(K, bool) or not isinstance(K, (int, np.integer)) or not 1 <= K <= MAX_STATES:
+            raise ModelError(f"n_states must be an integer in [1, {MAX_STATES}], got {self.n_states!r}")
         K = int(K)
         rs = self.random_state
-        if rs is not None and (isinstance(rs, bool) or not isinstance(rs, (int, np.integer)) or rs < 0):
-            raise ModelError(f"random_state must be None or an integer >= 0, got {rs!r}")
+        if rs is not None and (isinstance(rs, bool) or not isinstance(rs, (int, np.integer)) or not 0 <= rs <= MAX_SEED):
+            raise ModelError(f"random_state must be None or an integer in [0, {MAX_SEED}], got {rs!r}")
         feats = _prepare(X, dt, velocities, labels, lengths, self.velocity_window)
         n, F = feats.X.shape
         D = F // 2
@@ -456,6 +467,14 @@ class TrajectoryModel:
         params = meta.get("params")
         if not isinstance(params, dict) or set(params) != set(HYPER_PARAMETERS):
             raise ModelError(f"metadata 'params' must hold {', '.join(HYPER_PARAMETERS)}")
+        for key, (kind, lo, hi) in _PARAM_BOUNDS.items():
+            v = params[key]
+            ok = (v is None and key == "random_state") or (
+                not isinstance(v, bool) and isinstance(v, int if kind == "int" else (int, float))
+                and np.isfinite(v) and lo <= v <= hi)
+            if not ok:
+                raise ModelError(f"metadata params '{key}': expected {'an integer' if kind == 'int' else 'a number'} "
+                                 f"in [{lo:g}, {hi:g}], got {v!r}")
         report = meta.get("fit_report")
         if not isinstance(report, dict) or set(report) != {f.name for f in fields(FitReport)}:
             raise ModelError("metadata 'fit_report' is missing or incomplete")
@@ -463,11 +482,12 @@ class TrajectoryModel:
         if isinstance(D, bool) or not isinstance(D, int) or D < 1:
             raise ModelError(f"metadata 'n_dim' must be an integer >= 1, got {D!r}")
         check_saved_arrays(a, D)
+        a = {k: np.asarray(v, dtype=np.float64) for k, v in a.items()}
         dt, n_steps = meta.get("dt"), meta.get("n_steps")
-        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (np.isfinite(dt) and dt > 0):
-            raise ModelError(f"metadata 'dt' must be a positive number, got {dt!r}")
-        if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
-            raise ModelError(f"metadata 'n_steps' must be an integer >= 1, got {n_steps!r}")
+        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (MIN_TIME_STEP <= dt <= MAX_TIME_STEP):
+            raise ModelError(f"metadata 'dt' must be a time step in [{MIN_TIME_STEP:g}, {MAX_TIME_STEP:g}] s, got {dt!r}")
+        if isinstance(n_steps, bool) or not isinstance(n_steps, int) or not 1 <= n_steps <= MAX_STEPS:
+            raise ModelError(f"metadata 'n_steps' must be an integer in [1, {MAX_STEPS}], got {n_steps!r}")
         model = cls(**params)
         model._set_hmm(a["startprob_"], a["transmat_"], a["hmm_means"], a["hmm_covars"],
                        a["scaler_mean"], a["scaler_std"], advice="the file is damaged")

@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_write
-from ..errors import NUMPY_UNREADABLE, ModelError, numpy_load_reason
+from ..errors import ModelError
+from ..npy import Unreadable, load_arrays
 
 FORMAT_NAME = "hmmr_bullet.TrajectoryModel"  # the "format" of a saved model's metadata
 FORMAT_VERSION = 1  # bumped whenever a saved model changes in a way older readers cannot read
@@ -47,23 +48,20 @@ def read_model_file(path: Path) -> tuple[dict[str, np.ndarray], dict]:
     if not path.is_file():
         raise ModelError(f"{path}: not a file")
     try:
-        z = np.load(path, allow_pickle=False)  # never unpickle: a model file is data
-    except NUMPY_UNREADABLE as e:
-        raise _not_npz(path, e) from None
-    if isinstance(z, np.ndarray):
+        arrays = load_arrays(path)  # never unpickled, never larger than the memory budget
+    except Unreadable as e:
+        raise ModelError(f"{path}: not a model file (not a readable .npz archive: {e})") from None
+    except (OSError, ValueError) as e:
+        raise ModelError(f"{path}: cannot read ({getattr(e, 'strerror', None) or type(e).__name__})") from None
+    if isinstance(arrays, np.ndarray):
         raise ModelError(f"{path}: not a model file (an .npy array, not an .npz archive)")
-    try:
-        with z:
-            arrays = {k: z[k] for k in z.files}
-    except NUMPY_UNREADABLE as e:  # a damaged member: bad CRC, truncated data, object arrays
-        raise _not_npz(path, e) from None
     raw = arrays.pop("metadata", None)
     if raw is None or raw.shape != () or raw.dtype.kind != "U":
         raise ModelError(f"{path}: not a model file (no metadata entry)")
     try:
         meta = json.loads(raw.item())
-    except ValueError:
-        raise ModelError(f"{path}: the metadata is not valid JSON") from None
+    except (ValueError, RecursionError):
+        raise ModelError(f"{path}: the metadata is not valid JSON (or nested too deeply)") from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
         got = meta.get("format") if isinstance(meta, dict) else None
         raise ModelError(f"{path}: not a model file (format {got!r}, expected {FORMAT_NAME!r})")
@@ -77,10 +75,6 @@ def read_model_file(path: Path) -> tuple[dict[str, np.ndarray], dict]:
     if missing:
         raise ModelError(f"{path}: missing array{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
     return arrays, meta
-
-
-def _not_npz(path: Path, e: Exception) -> ModelError:
-    return ModelError(f"{path}: not a model file (not a readable .npz archive: {numpy_load_reason(e)})")
 
 
 def check_saved_arrays(a: dict[str, np.ndarray], D: int) -> None:
@@ -100,12 +94,16 @@ def check_saved_arrays(a: dict[str, np.ndarray], D: int) -> None:
         if arr.shape != want[key]:
             raise ModelError(f"array '{key}' has shape {arr.shape}, expected {want[key]} "
                              f"(K = {K} states from weights_, D = {D} from n_dim)")
-        if arr.dtype.kind != "f":
-            raise ModelError(f"array '{key}' holds {arr.dtype} values, expected floats")
+        if arr.dtype not in (np.float32, np.float64):
+            raise ModelError(f"array '{key}' holds {arr.dtype} values, expected float64")
         if not np.all(np.isfinite(arr)):
             raise ModelError(f"array '{key}' contains NaN or inf")
     if np.any(a["scaler_std"] <= 0):
         raise ModelError("array 'scaler_std' must be positive")
+    for key in ("covars_", "hmm_covars"):
+        c = a[key]
+        if not np.allclose(c, c.transpose(0, 2, 1), rtol=1e-9, atol=1e-12 * np.abs(c).max()):
+            raise ModelError(f"array '{key}' is not symmetric: a covariance must be")
     for key, arr in (("startprob_", a["startprob_"]), ("transmat_", a["transmat_"]), ("weights_", a["weights_"])):
         if np.any(arr < 0) or not np.allclose(arr.sum(-1), 1.0, atol=1e-6):
             raise ModelError(f"array '{key}' is not a probability distribution (rows must sum to 1)")

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import DataError, ModelError
+from ..limits import MAX_COORD, MAX_STARTS, MAX_STEPS, check_allocation
 from .activation import RULES, ActivationRule, Forward, _predict
 from .gmr import GMR, KP_DEFAULT, KP_MAX_DEFAULT, KP_MIN_DEFAULT
 from .threads import one_blas_thread
@@ -150,8 +151,8 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, 
         raise ModelError(f"unknown gain '{gain}' (known: adaptive, constant)")
     if position_given not in ("estimated_velocity", "current_velocity"):
         raise ModelError(f"unknown position_given '{position_given}' (known: estimated_velocity, current_velocity)")
-    if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
-        raise DataError(f"n_steps must be an integer >= 1, got {n_steps!r}")
+    if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or not 1 <= n_steps <= MAX_STEPS:
+        raise DataError(f"n_steps must be an integer in [1, {MAX_STEPS}], got {n_steps!r}")
     for name, v in (("tau", tau), ("kp", kp), ("kp_min", kp_min), ("kp_max", kp_max)):
         if not (isinstance(v, (int, float, np.number)) and np.isfinite(v) and v >= 0) or (name == "tau" and v == 0):
             raise ModelError(f"{name} must be a finite number {'> 0' if name == 'tau' else '>= 0'}, got {v!r}")
@@ -173,10 +174,15 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, 
         raise DataError(f"start points: expected shape ({D},) or (N, {D}), got {np.shape(start)}")
     if not np.all(np.isfinite(x)):
         raise DataError("start points contain NaN or inf")
+    if np.abs(x).max() > MAX_COORD:
+        raise DataError(f"start points: coordinates up to {np.abs(x).max():.3g}; at most {MAX_COORD:g}")
+    if len(x) > MAX_STARTS:
+        raise DataError(f"start points: {len(x):,}; at most {MAX_STARTS:,} in one rollout")
     gmr = model.regression(kp_min, kp_max)
     rule = RULES[method](np.log(model.weights_), model.startprob_, model.transmat_,
                          bcf_gamma=bcf_gamma, bcf_threshold=bcf_threshold)
     N, K, T = len(x), len(model.weights_), int(n_steps)
+    check_allocation((T, N, 2 * D + (K if record_h else 0)), "rollout (steps x starts x values)")
     X = np.empty((T, N, D))
     Xd = np.empty((T, N, D))
     H = np.empty((T, N, K)) if record_h else None

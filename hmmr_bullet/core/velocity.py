@@ -11,25 +11,30 @@ import numpy as np
 from scipy.signal import savgol_filter
 
 from ..errors import DataError
+from ..limits import MAX_TIME_STEP, MIN_TIME_STEP
 
 MIN_LENGTH = 5  # samples per demonstration: below this no velocity estimate is meaningful
+MAX_WINDOW = 201  # samples: the largest Savitzky-Golay window (default or given)
 
 
 def check_time_step(dt) -> None:
-    """A time step must be a positive, finite number of seconds (one-line DataError)."""
-    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.number)) or not (np.isfinite(dt) and dt > 0):
-        raise DataError(f"dt must be a positive number of seconds, got {dt!r}")
+    """A time step must be a number of seconds in [MIN_TIME_STEP, MAX_TIME_STEP] (one-line DataError)."""
+    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.number)) or not (
+            np.isfinite(dt) and MIN_TIME_STEP <= dt <= MAX_TIME_STEP):
+        raise DataError(f"dt must be a time step in [{MIN_TIME_STEP:g}, {MAX_TIME_STEP:g}] s, got {dt!r}")
 
 
 def savgol_velocity(x: np.ndarray, dt: float, window: int = 0) -> np.ndarray:
     """Velocity of a ``(T, D)`` position record by a Savitzky-Golay differentiator.
 
-    A cubic is fitted in a sliding window (default: the odd number nearest T/10, at least 5)
-    and differentiated, so measurement noise is not amplified as raw finite differences do.
+    A cubic is fitted in a sliding window (default: the odd number nearest T/10, at least 5
+    and at most ``MAX_WINDOW``) and differentiated, so measurement noise is not amplified as
+    raw finite differences do. The cap keeps the cost linear in T: scipy's filter costs
+    O(T w), so a T/10 window made a 10^6-sample file quadratic (minutes).
     """
-    if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < 0:
-        raise DataError(f"velocity window must be an integer >= 0 (0: about T/10), got {window!r}")
+    if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or not 0 <= window <= MAX_WINDOW:
+        raise DataError(f"velocity window must be an integer in [0, {MAX_WINDOW}] (0: about T/10), got {window!r}")
     T = len(x)
-    w = window or max(5, int(round(T / 10)) | 1)
+    w = window or min(MAX_WINDOW, max(5, int(round(T / 10)) | 1))
     w = min(w if w % 2 else w + 1, T if T % 2 else T - 1)
     return savgol_filter(x, w, polyorder=min(3, w - 1), deriv=1, delta=dt, axis=0, mode="interp")

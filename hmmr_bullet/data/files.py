@@ -43,6 +43,7 @@ row and column where there is one.
 from __future__ import annotations
 
 import csv
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,10 +51,16 @@ from pathlib import Path
 import numpy as np
 
 from ..core.velocity import MIN_LENGTH, check_time_step, savgol_velocity
-from ..errors import NUMPY_UNREADABLE, DataError, numpy_load_reason
+from ..limits import MAX_COORD, MAX_SAMPLES, MIN_TIME_STEP
+from ..errors import DataError
+from ..npy import Unreadable, load_arrays
 from .synthetic import Demonstrations
 
 EXTENSIONS = (".csv", ".npy", ".npz")
+MAX_CSV_BYTES = 500_000_000
+# plain decimal numbers (and nan/inf, refused later with a clearer message); not Python's
+# underscores ('1_000') or other spellings float() also takes
+_NUMBER = re.compile(r"[+-]?((\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|nan|inf|infinity)", re.IGNORECASE)
 DEFAULT_TYPE = "demo"  # the one type of files that carry none
 UNIFORM_TOL = 1e-3  # resample=False: relative step tolerance (CSV time stamps are rounded)
 _NPZ_KEYS = ("t", "x", "type", "columns")
@@ -75,19 +82,38 @@ class _Record:
 
 # ---------------------------------------------------------------------------- public
 def demonstration_files(path: str | Path) -> list[Path]:
-    """The files :func:`load_demonstrations` reads for ``path`` (a file or a folder)."""
-    p = Path(path)
-    if not p.exists():
-        raise DataError(f"{p}: no such file or folder")
-    if p.is_dir():
-        files = sorted(f for f in p.iterdir()
-                       if f.is_file() and f.suffix.lower() in EXTENSIONS and not f.name.startswith("."))
-        if not files:
-            raise DataError(f"{p}: no {', '.join('*' + e for e in EXTENSIONS)} files in this folder")
-        return files
-    if p.suffix.lower() not in EXTENSIONS:
-        raise DataError(f"{p}: unknown extension '{p.suffix}' (known: {', '.join(EXTENSIONS)})")
-    return [p]
+    """The files :func:`load_demonstrations` reads for ``path`` (a file or a folder).
+
+    In a folder, every entry with a known extension must be a readable regular file: a
+    folder named ``x.csv``, a FIFO, a dangling or looping symbolic link is an error naming
+    it, never skipped silently.
+    """
+    try:
+        p = Path(path)
+        if not p.exists():
+            raise DataError(f"{p}: no such file or folder")
+        if p.is_dir():
+            try:
+                entries = sorted(f for f in p.iterdir()
+                                 if f.suffix.lower() in EXTENSIONS and not f.name.startswith("."))
+            except OSError as e:
+                raise DataError(f"{p}: cannot list the folder ({e.strerror or type(e).__name__})") from None
+            for f in entries:
+                if not f.is_file():
+                    raise DataError(f"{f}: not a regular file (a folder, a FIFO, or a dangling or looping "
+                                    f"link); move it out of {p}")
+            if not entries:
+                raise DataError(f"{p}: no {', '.join('*' + e for e in EXTENSIONS)} files in this folder")
+            return entries
+        if p.suffix.lower() not in EXTENSIONS:
+            raise DataError(f"{p}: unknown extension '{p.suffix}' (known: {', '.join(EXTENSIONS)})")
+        if not p.is_file():
+            raise DataError(f"{p}: not a regular file")
+        return [p]
+    except ValueError as e:
+        if isinstance(e, DataError):
+            raise
+        raise DataError(f"{str(path)!r}: not a valid path") from None
 
 
 def load_demonstrations(path: str | Path, *, dt: float | None = None, columns: Sequence[str] | str | None = None,
@@ -152,13 +178,18 @@ def _select(path: Path, names: Sequence[str], cols: tuple[str, ...] | None) -> l
 
 def _read_csv(path: Path, cols: tuple[str, ...] | None) -> _Record:
     try:
+        if path.stat().st_size > MAX_CSV_BYTES:
+            raise DataError(f"{path}: {path.stat().st_size:,} bytes; a demonstration CSV has at most "
+                            f"{MAX_CSV_BYTES:,} (use .npy or .npz for long recordings)")
         with path.open(newline="", encoding="utf-8-sig") as f:  # -sig: a BOM from spreadsheet exports
             reader = csv.reader(f)
             lines = [(reader.line_num, [c.strip() for c in row]) for row in reader if any(c.strip() for c in row)]
     except UnicodeDecodeError:
         raise DataError(f"{path}: not a text (UTF-8) CSV file") from None
     except csv.Error as e:
-        raise DataError(f"{path}: malformed CSV ({e})") from None
+        raise DataError(f"{path}: malformed CSV (line {reader.line_num}: {str(e)[:60]})") from None
+    except OSError as e:
+        raise DataError(f"{path}: cannot read ({e.strerror or type(e).__name__})") from None
     if not lines:
         raise DataError(f"{path}: empty file")
     head_row, header = lines[0]
@@ -168,7 +199,8 @@ def _read_csv(path: Path, cols: tuple[str, ...] | None) -> _Record:
     if dup:
         raise DataError(f"{path}: row {head_row}: column '{dup[0]}' appears twice")
     if "t" not in header:
-        raise DataError(f"{path}: no 't' column (the header row is: {','.join(header)})")
+        # the header is not quoted: the file may not be a demonstration at all
+        raise DataError(f"{path}: no 't' column in the header (row {head_row}, {len(header)} columns)")
     pos_names = [h for h in header if h not in ("t", "type")]
     sel = [pos_names[i] for i in _select(path, pos_names, cols)]
     idx = [header.index("t")] + [header.index(n) for n in sel]
@@ -179,11 +211,15 @@ def _read_csv(path: Path, cols: tuple[str, ...] | None) -> _Record:
         if len(cells) != len(header):
             raise DataError(f"{path}: row {row} has {len(cells)} cells, the header has {len(header)}")
         for j, c in enumerate(idx):
+            cell = cells[c]
             try:
-                values[n, j] = float(cells[c])
+                if not _NUMBER.fullmatch(cell):  # Python's float() also takes '1_000' and ' inf '
+                    raise ValueError
+                values[n, j] = float(cell)
             except ValueError:
-                raise DataError(f"{path}: row {row}, column '{header[c]}': "
-                                f"{cells[c]!r} is not a number") from None
+                shown = cell if len(cell) <= 30 else cell[:27] + "..."
+                raise DataError(f"{path}: row {row}, column '{header[c][:30]}': "
+                                f"{shown!r} is not a number") from None
     kind = None
     if "type" in header and data:
         k = header.index("type")
@@ -208,15 +244,13 @@ def _numeric(path: Path, what: str, a: np.ndarray, ndim: int) -> np.ndarray:
     return a.astype(float)
 
 
-def _unreadable(path: Path, e: Exception) -> DataError:
-    return DataError(f"{path}: not a readable {path.suffix} file ({numpy_load_reason(e)})")
-
-
 def _load_npy_like(path: Path):
     try:
-        return np.load(path, allow_pickle=False)  # object arrays are refused, not unpickled
-    except NUMPY_UNREADABLE as e:
-        raise _unreadable(path, e) from None
+        return load_arrays(path)  # never unpickled, never larger than the memory budget
+    except Unreadable as e:
+        raise DataError(f"{path}: not a readable {path.suffix} file ({e})") from None
+    except OSError as e:
+        raise DataError(f"{path}: cannot read ({e.strerror or type(e).__name__})") from None
 
 
 def _read_npy(path: Path, cols: tuple[str, ...] | None) -> _Record:
@@ -234,14 +268,9 @@ def _read_npy(path: Path, cols: tuple[str, ...] | None) -> _Record:
 
 
 def _read_npz(path: Path, cols: tuple[str, ...] | None) -> _Record:
-    z = _load_npy_like(path)
-    if isinstance(z, np.ndarray):
+    arrays = _load_npy_like(path)
+    if isinstance(arrays, np.ndarray):
         raise DataError(f"{path}: an .npy array, not an .npz archive")
-    try:
-        with z:
-            arrays = {k: z[k] for k in z.files}
-    except NUMPY_UNREADABLE as e:  # a truncated or corrupted member
-        raise _unreadable(path, e) from None
     extra = sorted(set(arrays) - set(_NPZ_KEYS))
     if extra:
         raise DataError(f"{path}: unexpected array '{extra[0]}' (known: {', '.join(_NPZ_KEYS)})")
@@ -285,11 +314,18 @@ def _check_samples(r: _Record) -> None:
         raise DataError(f"{r.path}: no samples (a header or empty arrays only)")
     if r.x.ndim != 2 or r.x.shape[1] == 0:
         raise DataError(f"{r.path}: no position columns (besides t and type)")
+    if len(r.t) > MAX_SAMPLES:
+        raise DataError(f"{r.path}: {len(r.t):,} samples; at most {MAX_SAMPLES:,} per demonstration")
     tx = np.column_stack([r.t, r.x])
     bad = ~np.isfinite(tx)
     if bad.any():
         i, j = np.argwhere(bad)[0]  # row-major: the first bad sample, then its first bad column
         raise DataError(f"{r.path}: {r.loc(i, j - 1)} is {tx[i, j]} (NaN and inf are not allowed)")
+    big = np.abs(tx) > MAX_COORD
+    if big.any():
+        i, j = np.argwhere(big)[0]
+        raise DataError(f"{r.path}: {r.loc(i, j - 1)} is {tx[i, j]:.3g}; values are bounded by "
+                        f"{MAX_COORD:g} (rescale your units)")
     if len(r.t) < MIN_LENGTH:
         raise DataError(f"{r.path}: {len(r.t)} samples, at least {MIN_LENGTH} needed")
     back = np.flatnonzero(np.diff(r.t) <= 0)
@@ -297,6 +333,11 @@ def _check_samples(r: _Record) -> None:
         i = back[0] + 1
         raise DataError(f"{r.path}: {r.loc(i, -1)}: time {r.t[i]:.10g} is not after {r.t[i - 1]:.10g} "
                         f"(time stamps must increase strictly)")
+    short = np.flatnonzero(np.diff(r.t) < MIN_TIME_STEP)
+    if short.size:
+        i = short[0] + 1
+        raise DataError(f"{r.path}: {r.loc(i, -1)}: a time step of {r.t[i] - r.t[i - 1]:.3g} s; at least "
+                        f"{MIN_TIME_STEP:g} s (are the time stamps in seconds?)")
 
 
 def _check_consistent(records: list[_Record]) -> None:
@@ -335,6 +376,8 @@ def _resample(r: _Record, dt: float) -> np.ndarray:
     if n < MIN_LENGTH:
         raise DataError(f"{r.path}: spans {span:g} s, only {n} samples at dt = {dt:g} s; "
                         f"at least {MIN_LENGTH} needed (use a smaller dt)")
+    if n > MAX_SAMPLES:
+        raise DataError(f"{r.path}: {n:,} samples at dt = {dt:g} s; at most {MAX_SAMPLES:,} (use a larger --dt)")
     grid = r.t[0] + np.arange(n) * dt
     return make_interp_spline(r.t, r.x, k=3, axis=0)(grid)
 

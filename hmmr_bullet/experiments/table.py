@@ -23,12 +23,12 @@ import numpy as np
 from ..core import metrics
 from ..core.activation import methods as registered_methods
 from ..errors import DataError, MissingExtraError
+from ..limits import MAX_GRID, MAX_SEED, MAX_SWEEP_POINTS
 from ..scenario import Scenario, find_scenario, shipped_scenarios
 from .reproduce import (ReproduceResult, evaluate, fit_acceleration_model, run_reproduce,
                         scenario_rollout)
 from .sweep import switch_point
 
-MAX_SWEEP_POINTS = 100_000
 SIM_MODES = ("physics", "kinematic", "off")
 
 
@@ -118,8 +118,11 @@ def check_config(cfg: TableConfig) -> None:
         raise DataError(f"seeds: repeated seeds {list(cfg.seeds)}")
     if not cfg.methods or any(m not in known for m in cfg.methods) or len(set(cfg.methods)) != len(cfg.methods):
         raise DataError(f"methods: expected distinct methods from {', '.join(known)}, got {list(cfg.methods)}")
-    if cfg.grid < 0 or cfg.grid == 1:
-        raise DataError(f"grid: expected 0 (no decision maps) or at least 2 starts per axis, got {cfg.grid}")
+    if cfg.grid < 0 or cfg.grid == 1 or cfg.grid > MAX_GRID:
+        raise DataError(f"grid: expected 0 (no decision maps) or 2 to {MAX_GRID} starts per axis, got {cfg.grid}")
+    if max(cfg.seeds) > MAX_SEED:
+        raise DataError(f"seeds: at most {MAX_SEED} (numpy and scikit-learn seeds are below 2^32), "
+                        f"got {max(cfg.seeds)}")
     if cfg.sweep_step is not None and not (np.isfinite(cfg.sweep_step) and cfg.sweep_step > 0):
         raise DataError(f"sweep step: expected a number > 0, got {cfg.sweep_step}")
     if cfg.sim not in SIM_MODES:

@@ -12,9 +12,25 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from ..core.gmr import KP_DEFAULT, KP_MAX_DEFAULT, KP_MIN_DEFAULT
+from ..core.velocity import MAX_WINDOW
 from ..data.synthetic import NOISE_MODELS
+from ..limits import (
+    MAX_COORD,
+    MAX_DEMOS_PER_TYPE,
+    MAX_HARMONICS,
+    MAX_SEED,
+    MAX_SIM_RATE,
+    MAX_STATES,
+    MAX_STEPS,
+    MAX_TIME_SCALE,
+    MAX_TIME_STEP,
+    MAX_VARIANCE,
+    MAX_WORLD,
+    MIN_SCALE,
+    MIN_TIME_STEP,
+)
 from ..robot.description import robot_names
-from .schema import Field, validate
+from .schema import Field, nonzero, plain_name, validate
 
 PATH_KINDS = ("polyline", "segments", "sine")
 TIMING_KINDS = ("constant", "sine", "minimum_jerk")
@@ -33,7 +49,7 @@ _PATH = {
     "segments": Field("tables", default=None, min_len=1, fields=_SEGMENT),
     "end": Field("vector", default=None, min_len=2),  # sine
     "amplitude": Field("vector", default=None, min_len=2),  # sine
-    "cycles": Field("float", default=1.0, low=0.0),  # sine
+    "cycles": Field("float", default=1.0, low=0.0, high=1000.0),  # sine
 }
 TIMING_FIELDS = {
     "kind": Field("str", default="constant", choices=TIMING_KINDS),
@@ -47,24 +63,24 @@ TIMING_FIELDS = {
     "rest": Field("float", default=1 / 6, low=0.0, high=0.9),
 }
 _TYPE = {
-    "name": Field("str"),
+    "name": Field("str", check=plain_name),
     "path": Field("table", default=None, fields=_PATH),  # synthetic types
-    "demos": Field("vector", default=None, min_len=1, low=0.0),  # [data] types: demonstration indices
+    "demos": Field("vector", default=None, min_len=1, low=0.0, high=1e6),  # [data] types: demonstration indices
     "timing": Field("table", default=None, fields=TIMING_FIELDS),
 }
 _START = {
-    "name": Field("str"),
+    "name": Field("str", check=plain_name),
     "point": Field("vector", min_len=2),
     "expect": Field("str"),  # a type name, or "any" for an unbiased start
 }
 SCHEMA: dict[str, Field] = {
     "scenario": Field("table", fields={
-        "name": Field("str"),
+        "name": Field("str", check=plain_name),  # becomes file and folder names
         "description": Field("str", default=""),
         "dim": Field("int", low=2, high=3),
-        "tau": Field("float", low=0.0, strict_low=True),
-        "n_steps": Field("int", low=2),
-        "seed": Field("int", default=0, low=0),
+        "tau": Field("float", low=MIN_TIME_STEP, high=MAX_TIME_STEP),
+        "n_steps": Field("int", low=2, high=MAX_STEPS),
+        "seed": Field("int", default=0, low=0, high=MAX_SEED),
     }),
     # recorded demonstrations instead of synthetic ones: types then list their demos
     "data": Field("table", default=None, fields={
@@ -72,49 +88,49 @@ SCHEMA: dict[str, Field] = {
         "shape": Field("str"),
     }),
     "demonstrations": Field("table", default=None, fields={
-        "per_type": Field("int", low=2),
+        "per_type": Field("int", low=2, high=MAX_DEMOS_PER_TYPE),
         "noise": Field("str", default="iid_xv", choices=NOISE_MODELS),
-        "variance": Field("float", low=0.0),
-        "smooth_harmonics": Field("int", default=4, low=1),
+        "variance": Field("float", low=0.0, high=MAX_VARIANCE),
+        "smooth_harmonics": Field("int", default=4, low=1, high=MAX_HARMONICS),
     }),
     "types": Field("tables", min_len=1, fields=_TYPE),
     "model": Field("table", fields={
-        "n_states": Field("int", low=2),
-        "n_iter": Field("int", default=100, low=1),
-        "tol": Field("float", default=1e-2, low=0.0, strict_low=True),
-        "covars_prior": Field("float", default=1e-3, low=0.0, strict_low=True),
-        "prune_threshold": Field("float", default=1e-3, low=0.0),
-        "phase_weight": Field("float", default=1.0, low=0.0),
-        "velocity_window": Field("int", default=0, low=0),
+        "n_states": Field("int", low=2, high=MAX_STATES),
+        "n_iter": Field("int", default=100, low=1, high=10_000),
+        "tol": Field("float", default=1e-2, low=0.0, strict_low=True, high=1e6),
+        "covars_prior": Field("float", default=1e-3, low=0.0, strict_low=True, high=1e3),
+        "prune_threshold": Field("float", default=1e-3, low=0.0, high=1.0),
+        "phase_weight": Field("float", default=1.0, low=0.0, high=1e3),
+        "velocity_window": Field("int", default=0, low=0, high=MAX_WINDOW),
     }),
     "reproduction": Field("table", default=None, fields={
-        "n_steps": Field("int", default=None, low=2),
+        "n_steps": Field("int", default=None, low=2, high=MAX_STEPS),
         "gain": Field("str", default="adaptive", choices=("adaptive", "constant")),
-        "kp": Field("float", default=KP_DEFAULT, low=0.0),
-        "kp_min": Field("float", default=KP_MIN_DEFAULT, low=0.0),
-        "kp_max": Field("float", default=KP_MAX_DEFAULT, low=0.0),
+        "kp": Field("float", default=KP_DEFAULT, low=0.0, high=1e6),
+        "kp_min": Field("float", default=KP_MIN_DEFAULT, low=0.0, high=1e6),
+        "kp_max": Field("float", default=KP_MAX_DEFAULT, low=0.0, high=1e6),
         "position_given": Field("str", default="estimated_velocity",
                                 choices=("estimated_velocity", "current_velocity")),
         "bcf_gamma": Field("float", default=0.5, low=0.0, high=1.0, strict_low=True),
         "bcf_threshold": Field("float", default=0.01, low=0.0, high=1.0),
     }),
     "metrics": Field("table", default=None, fields={
-        "switch_margin": Field("float", default=None, low=0.0, strict_low=True),
-        "switch_min_run": Field("int", default=5, low=1),
+        "switch_margin": Field("float", default=None, low=0.0, strict_low=True, high=MAX_COORD),
+        "switch_min_run": Field("int", default=5, low=1, high=MAX_STEPS),
         "decision_mass": Field("float", default=0.9, low=0.5, high=1.0),
-        "completion_tol": Field("float", default=None, low=0.0, strict_low=True),
+        "completion_tol": Field("float", default=None, low=0.0, strict_low=True, high=MAX_COORD),
         # "came to rest": final speed at most this (units/s); default 0.2 x the mean speed
         # of the expected trajectories when every type ends at rest, else not checked
-        "rest_speed": Field("float", default=None, low=0.0, strict_low=True),
+        "rest_speed": Field("float", default=None, low=0.0, strict_low=True, high=1e12),
     }),
     "starts": Field("tables", min_len=1, fields=_START),
     # start points along a line, to find where the produced type changes (docs/algorithm.md section 5)
     "sweep": Field("table", default=None, fields={
         "base": Field("str"),  # the start point whose other coordinates are kept
         "axis": Field("int", default=0, low=0, high=2),
-        "from": Field("float"),
-        "to": Field("float"),
-        "step": Field("float", low=0.0, strict_low=True),
+        "from": Field("float", low=-MAX_COORD, high=MAX_COORD),
+        "to": Field("float", low=-MAX_COORD, high=MAX_COORD),
+        "step": Field("float", low=0.0, strict_low=True, high=2 * MAX_COORD),
     }),
     # which of the report's experiments apply to this scenario (`hmmr-bullet table`)
     "experiments": Field("table", default=None, fields={
@@ -128,20 +144,20 @@ SCHEMA: dict[str, Field] = {
         "model": Field("str", default="baxter", choices=robot_names()),  # hmmr-bullet robots
         "arm": Field("str", default="left", choices=("left", "right")),  # Baxter's side
         # None: the robot's default box (reachable with the gripper down) and gripper-down orientation
-        "workspace_centre": Field("vector", default=None, length=3),
-        "workspace_size": Field("vector", default=None, length=3, low=0.0, strict_low=True),
-        "scale": Field("float", default=None, low=0.0, strict_low=True),  # None: fill 80 % of the box
+        "workspace_centre": Field("vector", default=None, length=3, low=-MAX_WORLD, high=MAX_WORLD),
+        "workspace_size": Field("vector", default=None, length=3, low=0.0, strict_low=True, high=MAX_WORLD),
+        "scale": Field("float", default=None, low=MIN_SCALE, high=MAX_WORLD),  # None: fill 80 % of the box
         "plane": Field("str", default="yz", choices=("xy", "yz", "xz")),
-        "ee_orientation": Field("vector", default=None, length=4),
-        "sim_rate": Field("float", default=240.0, low=1.0),
-        "time_scale": Field("float", default=4.0, low=0.0, strict_low=True),
+        "ee_orientation": Field("vector", default=None, length=4, low=-1.0, high=1.0, check=nonzero),
+        "sim_rate": Field("float", default=240.0, low=1.0, high=MAX_SIM_RATE),
+        "time_scale": Field("float", default=4.0, low=0.0, strict_low=True, high=MAX_TIME_SCALE),
         "position_gain": Field("float", default=None, low=0.0, strict_low=True, high=1.0),
         "velocity_gain": Field("float", default=None, low=0.0, high=1.0),
-        "max_force": Field("float", default=None, low=0.0, strict_low=True),  # None: 10x URDF effort
+        "max_force": Field("float", default=None, low=0.0, strict_low=True, high=1e6),  # None: 10x URDF effort
         "kinematic": Field("bool", default=False),
         # the video camera (`sim --video`): where it looks (None: the box centre) and from how far
-        "camera_target": Field("vector", default=None, length=3),
-        "camera_distance": Field("float", default=1.5, low=0.0, strict_low=True),
+        "camera_target": Field("vector", default=None, length=3, low=-MAX_WORLD, high=MAX_WORLD),
+        "camera_distance": Field("float", default=1.5, low=0.0, strict_low=True, high=MAX_WORLD),
         "camera_yaw": Field("float", default=150.0, low=-360.0, high=360.0),
         "camera_pitch": Field("float", default=-20.0, low=-90.0, high=90.0),
     }),

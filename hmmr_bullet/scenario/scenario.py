@@ -21,10 +21,13 @@ import numpy as np
 from ..core.velocity import savgol_velocity
 from ..data.synthetic import Demonstrations, synthesise
 from ..errors import ScenarioError
+from ..limits import MAX_SWEEP_POINTS
 from .config import (SCHEMA, SWEEP_KEYS, DemonstrationConfig, ExperimentsConfig, ModelConfig, ReproductionConfig,
                      RobotConfig, ScoringConfig, SweepConfig, build, table_defaults)
 from .schema import validate
 from .types import DemonstratedType, build_types
+
+MAX_FILE_BYTES = 1_000_000  # a scenario file is a page of text
 
 #: "came to rest": a final speed below this share of the expected trajectories' mean speed
 REST_FRACTION = 0.2
@@ -115,20 +118,31 @@ class Scenario:
         ScenarioError
             One line naming the file and the key.
         """
-        p = Path(path)
-        if p.suffix != ".toml" and not p.exists():  # a shipped scenario's name
-            p = find_scenario(str(path))
-        src = p.name
         try:
+            p = Path(path)
+            if p.suffix != ".toml" and not p.exists():  # a shipped scenario's name
+                p = find_scenario(str(path))
+            if p.is_file() and p.stat().st_size > MAX_FILE_BYTES:
+                raise ScenarioError(f"{p}: {p.stat().st_size:,} bytes; a scenario file has at most "
+                                    f"{MAX_FILE_BYTES:,}")
             text = p.read_text(encoding="utf-8")
+        except ScenarioError:
+            raise
         except FileNotFoundError:
-            raise ScenarioError(f"{p}: scenario file not found") from None
+            raise ScenarioError(f"{path}: scenario file not found") from None
+        except UnicodeDecodeError as e:
+            raise ScenarioError(f"{path}: not a UTF-8 text file (byte {e.start}); save it as UTF-8") from None
+        except ValueError:  # a NUL byte or another character no path may hold
+            raise ScenarioError(f"{path!r}: not a valid file name") from None
         except OSError as e:
-            raise ScenarioError(f"{p}: cannot read scenario file ({e.strerror})") from None
+            raise ScenarioError(f"{path}: cannot read scenario file ({e.strerror or type(e).__name__})") from None
+        src = p.name
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as e:
             raise ScenarioError(f"{src}: not valid TOML ({e})") from None
+        except RecursionError:
+            raise ScenarioError(f"{src}: not valid TOML (nested too deeply)") from None
         return cls.from_dict(data, source=src)
 
     @classmethod
@@ -141,6 +155,8 @@ class Scenario:
         names = [t.name for t in types]
         if len(set(names)) != len(names):
             raise ScenarioError(f"{source}: [[types]] name: type names must be unique, got {names}")
+        if "any" in names:
+            raise ScenarioError(f"{source}: [[types]] name: 'any' is reserved for unbiased starts; rename the type")
         start_names = [s["name"] for s in v["starts"]]
         if len(set(start_names)) != len(start_names):
             raise ScenarioError(f"{source}: [[starts]] name: start names must be unique, got {start_names}")
@@ -170,6 +186,14 @@ class Scenario:
                 raise ScenarioError(f"{source}: [sweep] axis: {sweep['axis']} is not below dim = {dim}")
             if sweep["to"] <= sweep["from"]:
                 raise ScenarioError(f"{source}: [sweep] to: {sweep['to']} must exceed from = {sweep['from']}")
+            n = (sweep["to"] - sweep["from"]) / sweep["step"] + 1
+            if n > MAX_SWEEP_POINTS:
+                raise ScenarioError(f"{source}: [sweep] step: {n:.3g} start points on the line; at most "
+                                    f"{MAX_SWEEP_POINTS:,}")
+        for i, t in enumerate(types):
+            d = t.dense(200)
+            if not np.linalg.norm(np.diff(d, axis=0), axis=1).sum() > 0:
+                raise ScenarioError(f"{source}: [[types]] #{i + 1} ({t.name}) path: it has zero length")
         allpts = np.vstack([t.dense(200) for t in types])
         extent = float(np.linalg.norm(allpts.max(0) - allpts.min(0)))
         scoring = v["metrics"] or table_defaults("metrics")

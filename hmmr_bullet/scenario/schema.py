@@ -7,12 +7,32 @@ e.g. ``v_shape.toml: [model] n_states: expected an integer >= 2, got 1``.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from typing import Any, Callable
 
 from ..errors import ScenarioError
+from ..limits import MAX_COORD, MAX_NAME_LENGTH
 
 _MISSING = object()
+MAX_LIST = 10_000  # entries of any array (points of a polyline, segments, types, starts)
+MAX_TEXT = 1_000  # characters of any string
+_PLAIN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
+
+
+def plain_name(v: str) -> str | None:
+    """Names that become file names: letters, digits, ``_ . -``, no leading dot, at most
+    ``MAX_NAME_LENGTH`` characters (so a name can never leave its output folder)."""
+    if len(v) > MAX_NAME_LENGTH or not _PLAIN.fullmatch(v):
+        shown = v if len(v) <= 40 else v[:37] + "..."
+        return (f"expected a plain name (letters, digits, '_', '.', '-'; not starting with '.' or '-'; "
+                f"at most {MAX_NAME_LENGTH} characters), got {shown!r}")
+    return None
+
+
+def nonzero(v: list[float]) -> str | None:
+    """A quaternion (or any vector) that is not all zeros."""
+    return "expected a non-zero quaternion" if not any(v) else None
 
 
 @dataclass(frozen=True)
@@ -47,9 +67,20 @@ def _describe(f: Field) -> str:
         what += f" {'>' if f.strict_low else '>='} {f.low:g}"
     if f.high is not None:
         what += f" <= {f.high:g}"
-    if f.kind == "vector" and f.length is not None:
-        what = f"an array of {f.length} numbers"
+    if f.kind in ("vector", "points"):
+        n = f"{f.length} numbers" if f.kind == "vector" and f.length is not None else "numbers"
+        lo = -MAX_COORD if f.low is None else f.low
+        hi = MAX_COORD if f.high is None else f.high
+        sign = "(" if f.strict_low else "["
+        what = (f"an array of {n}" if f.kind == "vector" else "an array of points (arrays of numbers)") + \
+            f", each in {sign}{lo:g}, {hi:g}]"
     return what
+
+
+def _shown(v: Any) -> str:
+    """``repr(v)``, cut to 60 characters: a message quotes the offending value, not a file."""
+    r = repr(v)
+    return r if len(r) <= 60 else r[:57] + "..."
 
 
 def _is_number(v: Any) -> bool:
@@ -58,6 +89,8 @@ def _is_number(v: Any) -> bool:
 
 def _check_number(v: Any, f: Field) -> bool:
     if not _is_number(v) or not math.isfinite(v):
+        return False
+    if abs(v) > 2**62:  # past this an int is not a number of anything we count, and floats overflow
         return False
     if f.kind == "int" and not isinstance(v, int):
         return False
@@ -92,27 +125,33 @@ def validate(data: Any, fields: dict[str, Field], where: str, src: str) -> dict[
 
 
 def _validate_value(v: Any, f: Field, label: str, src: str) -> Any:
-    bad = f"{src}: {label}: expected {_describe(f)}, got {v!r}"
+    bad = f"{src}: {label}: expected {_describe(f)}, got {_shown(v)}"
     if f.kind in ("int", "float"):
         if not _check_number(v, f):
             raise ScenarioError(bad)
         v = int(v) if f.kind == "int" else float(v)
     elif f.kind == "str":
+        if isinstance(v, str) and len(v) > MAX_TEXT:
+            raise ScenarioError(f"{src}: {label}: expected at most {MAX_TEXT} characters, got {len(v)}")
         if not isinstance(v, str) or (f.choices and v not in f.choices):
             raise ScenarioError(bad)
     elif f.kind == "bool":
         if not isinstance(v, bool):
             raise ScenarioError(bad)
     elif f.kind == "vector":
-        ok = isinstance(v, list) and all(_check_number(x, Field("float", low=f.low, high=f.high,
-                                                             strict_low=f.strict_low)) for x in v)
+        # a vector's entries are coordinates unless the field says otherwise: bounded, so
+        # nothing downstream overflows float64
+        low = -MAX_COORD if f.low is None else f.low
+        high = MAX_COORD if f.high is None else f.high
+        ok = isinstance(v, list) and len(v) <= MAX_LIST and all(
+            _check_number(x, Field("float", low=low, high=high, strict_low=f.strict_low)) for x in v)
         ok = ok and (f.length is None or len(v) == f.length) and (f.min_len is None or len(v) >= f.min_len)
         if not ok:
             raise ScenarioError(bad)
         v = [float(x) for x in v]
     elif f.kind == "points":
-        num = Field("float")
-        ok = isinstance(v, list) and (f.min_len is None or len(v) >= f.min_len) and all(
+        num = Field("float", low=-MAX_COORD, high=MAX_COORD)
+        ok = isinstance(v, list) and len(v) <= MAX_LIST and (f.min_len is None or len(v) >= f.min_len) and all(
             isinstance(p, list) and p and all(_check_number(x, num) for x in p) for p in v)
         ok = ok and len({len(p) for p in v}) <= 1
         if not ok:
@@ -121,6 +160,8 @@ def _validate_value(v: Any, f: Field, label: str, src: str) -> Any:
     elif f.kind == "table":
         v = validate(v, f.fields or {}, f"[{label}]", src)
     elif f.kind == "tables":
+        if isinstance(v, list) and len(v) > MAX_LIST:
+            raise ScenarioError(f"{src}: {label}: expected at most {MAX_LIST} [[{label}]] tables, got {len(v)}")
         if not isinstance(v, list) or (f.min_len is not None and len(v) < f.min_len):
             n = f.min_len or 0
             raise ScenarioError(f"{src}: {label}: expected at least {n} [[{label}]] table(s), got "

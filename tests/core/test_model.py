@@ -133,7 +133,7 @@ def test_mismatched_velocities_and_bad_dt(scenario_dir):
     demos = Scenario.load(scenario_dir / "v_shape.toml").demonstrations(seed=0)
     with pytest.raises(DataError, match="velocities have shape"):
         TrajectoryModel(4).fit(demos.positions, dt=0.01, velocities=[v[:-1] for v in demos.velocities])
-    with pytest.raises(DataError, match="dt must be a positive"):
+    with pytest.raises(DataError, match=r"dt must be a time step in \[1e-06, 1\] s"):
         TrajectoryModel(4).fit(demos.positions, dt=float("nan"))
     with pytest.raises(DataError, match="at least"):
         TrajectoryModel(500).fit(demos.positions, dt=0.01)
@@ -167,7 +167,7 @@ def test_reproduce_defaults_to_the_demonstration_length(v_fit):
 
 
 @pytest.mark.parametrize("kwargs, err, match", [
-    ({"dt": "0.01"}, DataError, "dt must be a positive number"),
+    ({"dt": "0.01"}, DataError, r"dt must be a time step in \[1e-06, 1\] s"),
     ({"dt": 0.01, "labels": [-1] + [0] * 7}, DataError, "labels: expected one integer >= 0"),
     ({"dt": 0.01, "lengths": [800, 0]}, DataError, "lengths must be positive"),
 ])

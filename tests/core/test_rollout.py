@@ -89,7 +89,7 @@ def test_unstable_gains_and_divergence_are_errors_not_nan(model):
         model.reproduce(np.array([2.0, 1.0]), kp_min=300.0)
     with pytest.raises(ModelError, match="tau must be a finite number > 0"):
         model.reproduce(np.array([2.0, 1.0]), tau=0.0)
-    with pytest.raises(ModelError, match="rollout diverged: start 1"):
+    with pytest.raises(DataError, match=r"start points: coordinates up to 1e\+160; at most 1e\+06"):
         model.reproduce(np.array([[2.0, 1.0], [1e160, 1e160]]), method="calinon")
     with pytest.raises(DataError, match="start points: expected numbers"):
         model.reproduce(np.array(["a", "b"]))

@@ -93,15 +93,15 @@ def test_every_value_is_finite_and_in_range(tables):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["table", "--seeds", "0"], "--seeds: expected at least 1, got 0"),
+    (["table", "--seeds", "0"], "--seeds: expected an integer in [1, 10000], got '0'"),
     (["table", "--scenario", "nope"], "nope: no such scenario"),
     (["table", "--sim", "gui"], "invalid choice: 'gui'"),
-    (["table", "--sweep-step", "0"], "sweep step: expected a number > 0, got 0.0"),
-    (["table", "--sweep-step", "-0.1"], "sweep step: expected a number > 0"),
+    (["table", "--sweep-step", "0"], "--sweep-step: expected a number in (0, 2e+06], got '0'"),
+    (["table", "--sweep-step", "-0.1"], "--sweep-step: expected a number in (0, 2e+06], got '-0.1'"),
     (["table", "--sweep-step", "1e-9", "--scenario", "v_shape"], "at most 100,000"),
-    (["table", "--grid", "1"], "grid: expected 0 (no decision maps) or at least 2"),
-    (["table", "--seed", "-1"], "--seed: expected an integer >= 0, got -1"),
-    (["table", "--workers", "0"], "--workers: expected at least 1"),
+    (["table", "--grid", "1"], "grid: expected 0 (no decision maps) or 2 to 1000 starts per axis, got 1"),
+    (["table", "--seed", "-1"], "--seed: expected an integer in [0, 4294967295], got '-1'"),
+    (["table", "--workers", "0"], "--workers: expected an integer in [1, 256], got '0'"),
 ])
 def test_table_bad_arguments_give_one_line(capsys, argv, message):
     from hmmr_bullet.cli import main

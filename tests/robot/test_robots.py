@@ -108,8 +108,8 @@ def test_joint_trajectory_json_is_a_valid_trajectory(model_run):
     (["--robot", "ur5"], "invalid choice: 'ur5'"),
     (["--start", "2", "1", "0"], "--start 2 1 0: 3 coordinates, but"),
     (["--workspace-centre", "3", "3", "3"], "is out of reach"),
-    (["--workspace-size", "0", "1", "1"], "--workspace-size: expected three lengths > 0 m"),
-    (["--rate", "0"], "--rate: expected a sample rate"),
+    (["--workspace-size", "0", "1", "1"], "--workspace-size: expected a number in (0, 10], got '0'"),
+    (["--rate", "0"], "--rate: expected a number in (0, 10000], got '0'"),
     (["--seed", "3"], "--seed has no effect with --model"),
 ])
 def test_bad_sim_model_input_is_one_line(csv_model, tmp_path, capsys, argv, message):

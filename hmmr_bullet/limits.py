@@ -1,0 +1,50 @@
+"""The bounds of every input, in one place, and the memory budget they derive from.
+
+A single run may allocate at most :data:`MEMORY_BUDGET` bytes for its largest array; every
+size a user can set (steps, start points, states, demonstrations, harmonics, sweep points,
+grid, resampling, physics steps) is bounded so that no allocation it causes can exceed it,
+and the few products of several sizes (a rollout: starts x steps x states) are checked
+against the budget *before* allocating (:func:`check_allocation`). Numbers are bounded too:
+coordinates, time steps, variances and gains, so that nothing overflows float64 on the way.
+"""
+
+from __future__ import annotations
+
+from .errors import DataError
+
+MEMORY_BUDGET = 2 * 1024**3  # bytes: the largest single allocation one run may ask for
+
+# steps of a demonstration or a reproduction: the DTW (M2) of two T-step paths holds three
+# T x T float64 matrices, so T <= sqrt(budget / 24) ~ 9,400; 5,000 leaves room (600 MB)
+MAX_STEPS = 5_000
+MAX_STATES = 500  # HMM states
+MAX_DEMOS_PER_TYPE = 1_000
+MAX_HARMONICS = 1_000  # `smooth` noise: a (T, M) matrix per demonstration
+MAX_STARTS = 1_000_000  # start points in one rollout (also bounded by the budget with T and K)
+MAX_SWEEP_POINTS = 100_000
+MAX_GRID = 1_000  # decision-map starts per axis (grid^2 starts)
+MAX_SEEDS = 10_000
+MAX_SEED = 2**32 - 1  # numpy and scikit-learn take seeds below 2^32
+MAX_WORKERS = 256
+MAX_SAMPLES = 10_000_000  # samples of one demonstration file
+MAX_COORD = 1e6  # |coordinate| of any path point, start point or demonstration sample (user units)
+MAX_WORLD = 10.0  # m: |coordinate| of a workspace box centre, and its size
+MIN_SCALE = 1e-6  # m per scenario unit
+MIN_TIME_STEP, MAX_TIME_STEP = 1e-6, 1.0  # s
+MAX_VARIANCE = 1e6  # demonstration noise (units^2)
+MAX_SIM_RATE = 10_000.0  # Hz, physics steps per second
+MAX_TIME_SCALE = 100.0  # robot time per scenario time
+MAX_ROBOT_STEPS = 5_000_000  # physics steps of one executed path
+MAX_RATE_HZ = 10_000.0  # resampling of exported joint trajectories
+MAX_NAME_LENGTH = 100
+
+
+def check_allocation(shape: tuple[int, ...], what: str, itemsize: int = 8) -> None:
+    """A one-line :class:`DataError` if an array of ``shape`` would exceed the budget."""
+    n = 1
+    for s in shape:
+        n *= int(s)
+    if n * itemsize > MEMORY_BUDGET:
+        dims = " x ".join(f"{int(s):,}" for s in shape)
+        raise DataError(f"{what}: {dims} values need {n * itemsize / 1024**3:.1f} GiB, more than the "
+                        f"{MEMORY_BUDGET / 1024**3:g} GiB one run may use; ask for fewer")
