@@ -6,20 +6,34 @@ Bad input (scenario files, arguments, data) ends with one line on stderr and exi
 from __future__ import annotations
 
 import logging
+import signal
 import sys
+import threading
 from typing import Sequence
 
 from ..errors import HmmrError
 from .parser import EXIT_BAD_INPUT, build_parser
 
 
+def _terminate(signum, frame):
+    """SIGTERM as Ctrl-C: unwind (stop worker processes, remove temporary files), exit 143."""
+    raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``hmmr-bullet`` with ``argv`` (default: ``sys.argv[1:]``); returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    # hmmlearn logs tiny numerical likelihood decreases as warnings; the fit report already
-    # states convergence honestly, so keep the terminal readable.
-    logging.getLogger("hmmlearn").setLevel(logging.ERROR)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate)
+    # The terminal shows our messages, not libraries' chatter: hmmlearn logs tiny numerical
+    # likelihood decreases (the fit report states convergence honestly) and numpy/sklearn
+    # warnings would print before our one error line. With -v they are shown, as log lines.
+    verbose = getattr(args, "verbose", False)
+    logging.captureWarnings(True)
+    logging.basicConfig(format="%(name)s: %(message)s", level=logging.INFO if verbose else logging.ERROR)
+    for name in ("hmmlearn", "py.warnings"):
+        logging.getLogger(name).setLevel(logging.INFO if verbose else logging.ERROR)
     try:
         return args.func(args)
     except HmmrError as e:
@@ -28,6 +42,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("hmmr-bullet: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `hmmr-bullet list | head`: the reader left; not an error of ours
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 __all__ = ["main", "build_parser", "EXIT_BAD_INPUT"]

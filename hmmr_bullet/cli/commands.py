@@ -62,8 +62,21 @@ def cmd_reproduce(args) -> int:
           f"{rep.n_states_kept}/{rep.n_states_fitted} states, EM {rep.n_iter} iterations "
           f"({rep.stopped}), fit {res.timings['m4_fit_s']:.2f} s")
     print(format_table(res.rows, REPRODUCE_TABLE))
+    _note_far(res.rows, sc)
     print(f"wrote {_wrote(written + [png])}")
     return 0
+
+
+FAR = 10.0  # a run that ends this many scenario extents from its goal is not a reproduction
+
+
+def _note_far(rows: list[dict], sc) -> None:
+    """Say so when a run ended far from every goal (a start far from the data): its numbers
+    are finite but say nothing about the method."""
+    far = [r for r in rows if r["completion"] > FAR * sc.extent]
+    if far:
+        print(f"note: {len(far)} run(s) ended more than {FAR:g}x the scenario's size from the goal "
+              f"(e.g. {far[0]['method']} from {far[0]['start']}); is the start far from the demonstrations?")
 
 
 def _reproduce_model(args) -> int:
@@ -138,6 +151,7 @@ def cmd_compare(args) -> int:
     written = write_compare(sc, methods, seeds, rows, summary, fits, out)
     print(f"{sc.name}: {len(seeds)} seeds ({seeds[0]}..{seeds[-1]}), demonstrations and EM re-drawn per seed")
     print(format_table(summary, SUMMARY_TABLE))
+    _note_far(rows, sc)
     print(f"wrote {_wrote(written)}")
     return 0
 

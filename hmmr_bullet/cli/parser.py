@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
+from .._version import __version__
 from ..core.activation import methods as registered_methods
 from ..core.velocity import MAX_WINDOW
 from ..limits import (MAX_COORD, MAX_GRID, MAX_RATE_HZ, MAX_SEED, MAX_SEEDS, MAX_STATES, MAX_STEPS, MAX_TIME_STEP,
@@ -57,6 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
         "Learn several kinds of trajectory from a few demonstrations (one Gaussian HMM on "
         "[position, velocity]) and reproduce the right kind from its start point with "
         "GMM-GMR, Calinon et al. 2010, HMMR (the paper) and variants; execute on a simulated Baxter."))
+    p.add_argument("--version", action="version", version=f"hmmr-bullet {__version__}")
+    p.add_argument("-v", "--verbose", action="store_true",
+                   help="also show the libraries' log lines and warnings (hmmlearn convergence, numpy)")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
 
     def common(sp, scenario_optional: bool = False):

@@ -113,37 +113,65 @@ def _vcall8(typingctx, fn, arr, off):
     return sig, codegen
 
 
+@intrinsic
+def _unmanaged(typingctx, arr):
+    """A view of ``arr`` without its memory-info pointer: numba's reference counting on it
+    (an atomic operation per array per call) becomes a no-op. The caller keeps ``arr``
+    alive for as long as the view is used."""
+
+    def codegen(context, builder, signature, args):
+        src = context.make_array(signature.args[0])(context, builder, args[0])
+        dst = context.make_array(signature.return_type)(context, builder)
+        for field in ("nitems", "itemsize", "data", "shape", "strides"):
+            setattr(dst, field, getattr(src, field))
+        dst.meminfo = cgutils.get_null_value(dst.meminfo.type)
+        dst.parent = cgutils.get_null_value(dst.parent.type)
+        return dst._getvalue()
+
+    return arr(arr), codegen
+
+
+_EXP_ZERO = -746.0  # exp(x) < 2^-1075 below: np.exp gives 0 (checked in transcendentals())
+
+
 @njit(**_JIT)
-def _vexp(src, dst, n, buf, fexp):
-    """``dst[:n] = exp(src[:n])`` as ``np.exp`` computes it (``fexp``: SVML address or 0)."""
+def _vexp(src, dst, n, fexp):
+    """``dst[:n] = exp(src[:n])`` as ``np.exp`` computes it (``fexp``: SVML address or 0).
+    ``dst`` holds at least n rounded up to a multiple of 8; the 8-lane calls work on
+    separate memory, so they can overlap. Lanes whose result is 0 skip SVML's slow path."""
     if fexp == 0:
         for i in range(n):
             dst[i] = math.exp(src[i])
         return
-    for c in range(0, n, 8):
-        m = min(8, n - c)
-        for lane in range(8):
-            buf[lane] = src[c + lane] if lane < m else 0.0
-        _vcall8(fexp, buf, 0)
-        for lane in range(m):
-            dst[c + lane] = buf[lane]
+    pad = (n + 7) & ~7
+    for i in range(n):
+        v = src[i]
+        dst[i] = 0.0 if v < _EXP_ZERO else v
+    for i in range(n, pad):
+        dst[i] = 0.0
+    for c in range(0, pad, 8):
+        _vcall8(fexp, dst, c)
+    for i in range(n):
+        if src[i] < _EXP_ZERO:
+            dst[i] = 0.0
 
 
 @njit(**_JIT)
-def _vlog(src, dst, n, buf, flog):
-    """``dst[:n] = log(src[:n])`` as ``np.log`` computes it (log 0 = -inf)."""
+def _vlog(src, dst, n, flog):
+    """``dst[:n] = log(src[:n])`` as ``np.log`` computes it (log 0 = -inf); ``dst`` as in
+    :func:`_vexp`."""
     if flog == 0:
         for i in range(n):
             v = src[i]
             dst[i] = math.log(v) if v > 0.0 else (-math.inf if v == 0.0 else math.nan)
         return
-    for c in range(0, n, 8):
-        m = min(8, n - c)
-        for lane in range(8):
-            buf[lane] = src[c + lane] if lane < m else 1.0
-        _vcall8(flog, buf, 0)
-        for lane in range(m):
-            dst[c + lane] = buf[lane]
+    pad = (n + 7) & ~7
+    for i in range(n):
+        dst[i] = src[i]
+    for i in range(n, pad):
+        dst[i] = 1.0
+    for c in range(0, pad, 8):
+        _vcall8(flog, dst, c)
 
 
 @njit(**_JIT)
@@ -159,35 +187,75 @@ def _log1(v, buf, flog):
 
 
 @njit(**_JIT)
-def _pairwise(a, off, n):
-    """numpy's pairwise sum of ``a[off:off+n]`` (``np.add.reduce`` along a contiguous axis)."""
+def _pairwise_leaf(a, off, n):
+    """numpy's pairwise sum of ``a[off:off+n]`` for n <= 128 (one unrolled block)."""
     if n < 8:
         res = -0.0
         for i in range(n):
             res += a[off + i]
         return res
+    r0, r1, r2, r3 = a[off], a[off + 1], a[off + 2], a[off + 3]
+    r4, r5, r6, r7 = a[off + 4], a[off + 5], a[off + 6], a[off + 7]
+    i = 8
+    while i < n - (n % 8):
+        r0 += a[off + i]
+        r1 += a[off + i + 1]
+        r2 += a[off + i + 2]
+        r3 += a[off + i + 3]
+        r4 += a[off + i + 4]
+        r5 += a[off + i + 5]
+        r6 += a[off + i + 6]
+        r7 += a[off + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[off + i]
+        i += 1
+    return res
+
+
+@njit(**_JIT)
+def _pairwise(a, off, n):
+    """numpy's pairwise sum of ``a[off:off+n]`` (``np.add.reduce`` along a contiguous axis):
+    halves split at a multiple of 8 down to blocks of at most 128. numpy recurses; this
+    walks the same tree with an explicit stack (a recursive function breaks numba's cache)."""
     if n <= 128:
-        r0, r1, r2, r3 = a[off], a[off + 1], a[off + 2], a[off + 3]
-        r4, r5, r6, r7 = a[off + 4], a[off + 5], a[off + 6], a[off + 7]
-        i = 8
-        while i < n - (n % 8):
-            r0 += a[off + i]
-            r1 += a[off + i + 1]
-            r2 += a[off + i + 2]
-            r3 += a[off + i + 3]
-            r4 += a[off + i + 4]
-            r5 += a[off + i + 5]
-            r6 += a[off + i + 6]
-            r7 += a[off + i + 7]
-            i += 8
-        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-        while i < n:
-            res += a[off + i]
-            i += 1
-        return res
-    n2 = n // 2
-    n2 -= n2 % 8
-    return _pairwise(a, off, n2) + _pairwise(a, off + n2, n - n2)
+        return _pairwise_leaf(a, off, n)
+    so = np.empty(64, np.int64)
+    sn = np.empty(64, np.int64)
+    sv = np.empty(64)
+    ss = np.zeros(64, np.int64)  # 0: waiting for the left half, 1: for the right half
+    top = 0
+    so[0] = off
+    sn[0] = n
+    v = 0.0
+    while True:
+        o, m = so[top], sn[top]
+        if m > 128:  # first visit of a split: its left half first
+            n2 = m // 2
+            n2 -= n2 % 8
+            ss[top] = 0
+            top += 1
+            so[top] = o
+            sn[top] = n2
+            continue
+        v = _pairwise_leaf(a, o, m)
+        top -= 1
+        while top >= 0:  # hand the value up
+            if ss[top] == 0:  # a left half: now the right one
+                sv[top] = v
+                ss[top] = 1
+                n2 = sn[top] // 2
+                n2 -= n2 % 8
+                o2, m2 = so[top] + n2, sn[top] - n2
+                top += 1
+                so[top] = o2
+                sn[top] = m2
+                break
+            v = sv[top] + v
+            top -= 1
+        if top < 0:
+            return v
 
 
 @njit(**_JIT)
@@ -225,16 +293,53 @@ def _argmax(a, n):
 # reference's matrix is Fortran-ordered, so numpy asks BLAS for a transposed operand.
 
 @njit(**_JIT)
-def _fma_chain(x, M, k, p, out, lo, hi):
-    """``out[i] = sum_r x[r] M[r, i]`` for ``lo <= i < hi`` as one FMA chain along r from 0
-    (the GEMM kernels); the r-outer order lets the loop over i vectorise."""
-    for i in range(lo, hi):
-        out[i] = 0.0
-    for r in range(k):
-        xr = x[r]
-        base = r * p
-        for i in range(lo, hi):
-            out[i] = _fma(M[base + i], xr, out[i])
+def _fma_chain(x, M, k, p, out, hi):
+    """``out[i] = sum_r x[r] M[r, i]`` for ``i < hi`` as one FMA chain along r from 0 (the
+    GEMM kernels). Columns in blocks of 8 / 4 / 1 with the accumulators in registers: the
+    same operations on each element as a plain loop, without a store and a load per term."""
+    i = 0
+    while i + 8 <= hi:
+        c0 = c1 = c2 = c3 = c4 = c5 = c6 = c7 = 0.0
+        for r in range(k):
+            xr = x[r]
+            b = r * p + i
+            c0 = _fma(M[b], xr, c0)
+            c1 = _fma(M[b + 1], xr, c1)
+            c2 = _fma(M[b + 2], xr, c2)
+            c3 = _fma(M[b + 3], xr, c3)
+            c4 = _fma(M[b + 4], xr, c4)
+            c5 = _fma(M[b + 5], xr, c5)
+            c6 = _fma(M[b + 6], xr, c6)
+            c7 = _fma(M[b + 7], xr, c7)
+        out[i] = c0
+        out[i + 1] = c1
+        out[i + 2] = c2
+        out[i + 3] = c3
+        out[i + 4] = c4
+        out[i + 5] = c5
+        out[i + 6] = c6
+        out[i + 7] = c7
+        i += 8
+    while i + 4 <= hi:
+        c0 = c1 = c2 = c3 = 0.0
+        for r in range(k):
+            xr = x[r]
+            b = r * p + i
+            c0 = _fma(M[b], xr, c0)
+            c1 = _fma(M[b + 1], xr, c1)
+            c2 = _fma(M[b + 2], xr, c2)
+            c3 = _fma(M[b + 3], xr, c3)
+        out[i] = c0
+        out[i + 1] = c1
+        out[i + 2] = c2
+        out[i + 3] = c3
+        i += 4
+    while i < hi:
+        c0 = 0.0
+        for r in range(k):
+            c0 = _fma(M[r * p + i], x[r], c0)
+        out[i] = c0
+        i += 1
 
 
 @njit(**_JIT)
@@ -242,26 +347,36 @@ def _gemv_n(x, M, k, p, out):
     """``out = x @ M`` as OpenBLAS dgemv_n (m = p rows, n = k columns, lda = p) sums it:
     numpy's path for one row times a C-ordered matrix, and for ``GMR.mix``."""
     m4 = p & ~3
-    for i in range(m4):
-        out[i] = 0.0
-    r = 0
-    while r + 4 <= k:  # the 4-column kernel: y += ((a0 x0 + a1 x1) + a2 x2) + a3 x3, contracted
-        x0, x1, x2, x3 = x[r], x[r + 1], x[r + 2], x[r + 3]
-        b0, b1, b2, b3 = r * p, (r + 1) * p, (r + 2) * p, (r + 3) * p
-        for i in range(m4):
-            out[i] = out[i] + _fma(M[b3 + i], x3, _fma(M[b2 + i], x2, _fma(M[b0 + i], x0, M[b1 + i] * x1)))
-        r += 4
-    if k - r >= 2:
-        x0, x1 = x[r], x[r + 1]
-        b0, b1 = r * p, (r + 1) * p
-        for i in range(m4):
-            out[i] = out[i] + _fma(M[b0 + i], x0, M[b1 + i] * x1)
-        r += 2
-    if k - r >= 1:
-        x0 = x[r]
-        b0 = r * p
-        for i in range(m4):
-            out[i] = out[i] + M[b0 + i] * x0
+    for i0 in range(0, m4, 4):  # rows four at a time, accumulators in registers
+        y0 = y1 = y2 = y3 = 0.0
+        r = 0
+        while r + 4 <= k:  # the 4-column kernel: y += ((a0 x0 + a1 x1) + a2 x2) + a3 x3, contracted
+            x0, x1, x2, x3 = x[r], x[r + 1], x[r + 2], x[r + 3]
+            b0, b1, b2, b3 = r * p + i0, (r + 1) * p + i0, (r + 2) * p + i0, (r + 3) * p + i0
+            y0 = y0 + _fma(M[b3], x3, _fma(M[b2], x2, _fma(M[b0], x0, M[b1] * x1)))
+            y1 = y1 + _fma(M[b3 + 1], x3, _fma(M[b2 + 1], x2, _fma(M[b0 + 1], x0, M[b1 + 1] * x1)))
+            y2 = y2 + _fma(M[b3 + 2], x3, _fma(M[b2 + 2], x2, _fma(M[b0 + 2], x0, M[b1 + 2] * x1)))
+            y3 = y3 + _fma(M[b3 + 3], x3, _fma(M[b2 + 3], x2, _fma(M[b0 + 3], x0, M[b1 + 3] * x1)))
+            r += 4
+        if k - r >= 2:  # the 2-column kernel
+            x0, x1 = x[r], x[r + 1]
+            b0, b1 = r * p + i0, (r + 1) * p + i0
+            y0 = y0 + _fma(M[b0], x0, M[b1] * x1)
+            y1 = y1 + _fma(M[b0 + 1], x0, M[b1 + 1] * x1)
+            y2 = y2 + _fma(M[b0 + 2], x0, M[b1 + 2] * x1)
+            y3 = y3 + _fma(M[b0 + 3], x0, M[b1 + 3] * x1)
+            r += 2
+        if k - r >= 1:  # the 1-column kernel (multiply, then add)
+            x0 = x[r]
+            b0 = r * p + i0
+            y0 = y0 + M[b0] * x0
+            y1 = y1 + M[b0 + 1] * x0
+            y2 = y2 + M[b0 + 2] * x0
+            y3 = y3 + M[b0 + 3] * x0
+        out[i0] = y0
+        out[i0 + 1] = y1
+        out[i0 + 2] = y2
+        out[i0 + 3] = y3
     m3 = p - m4
     if m3 == 0:
         return
@@ -339,10 +454,10 @@ def _vecmat(x, M, k, p, out, trans, j, N):
     m8 = p & ~7
     mm = p - m8
     if trans or mm == 0 or mm > 4 or k < 16 or float(p) * float(N) * float(k) > _SMALL_GEMM_MAX:
-        _fma_chain(x, M, k, p, out, 0, p)
+        _fma_chain(x, M, k, p, out, p)
         return
     # the small NN kernel: the last mm <= 4 columns in 8 lanes along k, reduced two ways
-    _fma_chain(x, M, k, p, out, 0, m8)
+    _fma_chain(x, M, k, p, out, m8)
     quad = mm == 4 or j < (N & ~3)
     for i in range(m8, p):
         l0 = l1 = l2 = l3 = l4 = l5 = l6 = l7 = 0.0
@@ -392,7 +507,7 @@ def _vecmat(x, M, k, p, out, trans, j, N):
 def _predict(p, K, prm, ctx, wk, buf, out):
     """``out = log(p @ transmat)``: the forward prediction (activation._predict)."""
     _vecmat(p, prm[2], K, K, wk, prm[5], ctx[0], ctx[1])
-    _vlog(wk, out, K, buf, ctx[3])
+    _vlog(wk, out, K, ctx[3])
 
 
 @njit(**_JIT)
@@ -517,7 +632,7 @@ def _normalise(a, K, log_n, log_weights, h, log_h, e, buf, fexp, flog):
         m = _nanmax(a, K)
     for i in range(K):
         a[i] = a[i] - m
-    _vexp(a, e, K, buf, fexp)
+    _vexp(a, e, K, fexp)
     s = _pairwise(e, 0, K)
     ls = _log1(s, buf, flog)
     for i in range(K):
@@ -618,12 +733,18 @@ def _run_chunk(c0, c1, code, x0, T, tau, kv, current, use_kp, record_h, block, m
     D = x0.shape[1]
     K = prm[0].shape[0]
     L = max(8 * ((K + 7) // 8), (D + 1) * (D + 1), K * D, 8)
-    S = np.zeros((7, L))
-    wk = np.zeros((8, L))
-    buf = np.zeros(8)
+    S0 = np.zeros((7, L))
+    wk0 = np.zeros((8, L))
+    buf0 = np.zeros(8)
+    S, wk, buf = _unmanaged(S0), _unmanaged(wk0), _unmanaged(buf0)
+    Q, Qt, B, A, bvec, Wc, KP, KPt = mats
+    um = (_unmanaged(Q), Qt, _unmanaged(B), _unmanaged(A), _unmanaged(bvec), _unmanaged(Wc), _unmanaged(KP), KPt)
+    up = (_unmanaged(prm[0]), _unmanaged(prm[1]), _unmanaged(prm[2]), _unmanaged(prm[3]), _unmanaged(prm[4]),
+          prm[5])
+    x0u, Xu, Xdu, Hu, fbu = _unmanaged(x0), _unmanaged(X), _unmanaged(Xd), _unmanaged(H), _unmanaged(fallback)
     for s in range(c0, c1):
-        _run_start(s, code, x0, T, tau, kv, current, use_kp, record_h, block, mats, prm, fexp, flog,
-                   X, Xd, H, fallback, S, wk, buf)
+        _run_start(s, code, x0u, T, tau, kv, current, use_kp, record_h, block, um, up, fexp, flog,
+                   Xu, Xdu, Hu, fbu, S, wk, buf)
 
 
 @njit(**_JIT)
@@ -647,13 +768,13 @@ def _run_parallel(code, x0, T, tau, kv, current, use_kp, record_h, block, mats, 
 
 @njit(**_JIT)
 def _apply(x, fn, is_exp):
-    out = np.empty_like(x)
-    buf = np.empty(8)
+    n = x.shape[0]
+    out = np.empty((n + 7) & ~7)
     if is_exp:
-        _vexp(x, out, x.shape[0], buf, fn)
+        _vexp(x, out, n, fn)
     else:
-        _vlog(x, out, x.shape[0], buf, fn)
-    return out
+        _vlog(x, out, n, fn)
+    return out[:n]
 
 
 _TRANS: tuple[int, int, str] | None = None

@@ -40,7 +40,8 @@ def load_shape(name: str) -> list[np.ndarray]:
     ds = _dataset()
     if name not in ds.NAMES_:
         raise ScenarioError(f"LASA shape '{name}' does not exist (shapes: {', '.join(sorted(ds.NAMES_))})")
-    data = getattr(ds.DataSet, name)
+    with contextlib.redirect_stdout(io.StringIO()):  # it prints its data path on every load
+        data = getattr(ds.DataSet, name)
     return [np.asarray(d.pos, float).T.copy() for d in data.demos]
 
 

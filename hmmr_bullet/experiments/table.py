@@ -213,9 +213,37 @@ def run_job(path: str, seed: int, cfg: TableConfig) -> JobResult:
     return out
 
 
-def _quiet_worker(level: int) -> None:
-    """A spawned worker logs hmmlearn as its parent does (the CLI hides its convergence chatter)."""
+def _watch_parent(parent: int, period: float = 0.5) -> None:
+    """Exit this worker as soon as its parent is gone (killed, even by SIGKILL): the worker
+    is then re-parented, so ``os.getppid()`` changes."""
+    while True:
+        time.sleep(period)
+        if os.getppid() != parent:
+            os._exit(1)
+
+
+def _init_worker(level: int, parent: int) -> None:
+    """A spawned worker: logs hmmlearn as its parent does (the CLI hides its convergence
+    chatter), pins BLAS to one thread for its whole life (two workers on two cores), and dies
+    with its parent."""
+    import threading
+
     logging.getLogger("hmmlearn").setLevel(level)
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)  # once per worker: every library loaded so far, and kept
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Terminate the pool's worker processes now (an interruption: their jobs are lost
+    anyway), then let the executor clean up without waiting for them."""
+    for proc in list(getattr(pool, "_processes", {}).values()):
+        if proc.is_alive():
+            proc.terminate()
+    for proc in list(getattr(pool, "_processes", {}).values()):
+        proc.join(timeout=5)
+    pool.shutdown(wait=False, cancel_futures=True)
 
 
 def _cost(sc: Scenario, cfg: TableConfig) -> float:
@@ -241,16 +269,18 @@ def run_table(cfg: TableConfig, workers: int = 1, progress: bool = True) -> Tabl
         else:
             # spawn: a fresh interpreter per worker (no forked PyBullet or BLAS thread state)
             pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                                       initializer=_quiet_worker,
-                                       initargs=(logging.getLogger("hmmlearn").getEffectiveLevel(),))
+                                       initializer=_init_worker,
+                                       initargs=(logging.getLogger("hmmlearn").getEffectiveLevel(), os.getpid()))
             try:
                 futures = {pool.submit(run_job, str(paths[i]), s, cfg): (i, s) for i, s in jobs}
                 for f in as_completed(futures):
                     done[futures[f]] = f.result()
                     bar.update()
-            finally:
-                # on an error (or Ctrl-C) do not run the queued jobs before reporting it
-                pool.shutdown(wait=True, cancel_futures=True)
+            except BaseException:
+                # an error, Ctrl-C or SIGTERM: stop the workers now, run no queued job
+                _stop_workers(pool)
+                raise
+            pool.shutdown(wait=True)
     res = TableResult(cfg, scenarios, notes=notes)
     types: dict[str, dict[str, list]] = {}
     for key in sorted(done):  # job order, whatever order they finished in

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 from ..atomic import atomic_write
+from ..errors import OutputError
 from ..experiments import paper
 from ..experiments.columns import (COMPARISON_COLUMNS, MAP_COLUMNS, RUN_COLUMNS, TABLE_SIM_COLUMNS,
                                    TABLE_SWEEP_COLUMNS)
@@ -15,11 +19,50 @@ from .files import provenance, write_csv, write_json
 from .report import render_report
 
 
+#: the entries of an output folder that a table run owns (everything else there is left alone)
+TABLE_FILES = ("REPORT.md", "runs.csv", "comparison.csv", "sweep.csv", "sim.csv", "decision_maps.csv",
+               "report.json", "figures")
+
+
 def write_table(res: TableResult, out: Path, figures: bool = True) -> tuple[Path, dict[str, Path]]:
     """Write REPORT.md, the CSVs, report.json and (unless ``figures=False``) the figures
-    under ``out``; returns the path of REPORT.md and the figures (name -> path)."""
-    cfg, methods = res.config, res.config.methods
+    under ``out``; returns the path of REPORT.md and the figures (name -> path).
+
+    The set is written into a fresh temporary folder beside the target and swapped in at the
+    end: the old REPORT.md is removed first and the new one moved in last, so a REPORT.md in
+    ``out`` always belongs to the files beside it; an interrupted run leaves the old set (or,
+    if it dies during the swap of a few renames, no REPORT.md), never a mix presented as one.
+    """
     out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=".table-", suffix=".tmp", dir=out))
+    except OSError as e:
+        raise OutputError(f"{out}: cannot write ({e.strerror or type(e).__name__})") from None
+    try:
+        _, drawn = _write_set(res, tmp, figures)
+        _swap_in(tmp, out)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return out / "REPORT.md", {k: out / v.relative_to(tmp) for k, v in drawn.items()}
+
+
+def _swap_in(tmp: Path, out: Path) -> None:
+    """Replace the table's entries in ``out`` by those in ``tmp``: REPORT.md out first, in last."""
+    old = Path(tempfile.mkdtemp(prefix=".table-old-", suffix=".tmp", dir=out))
+    try:
+        for name in TABLE_FILES:  # REPORT.md first: from here on no report presents the old files
+            if (out / name).exists():
+                os.replace(out / name, old / name)
+        for name in reversed(TABLE_FILES):  # REPORT.md last
+            if (tmp / name).exists():
+                os.replace(tmp / name, out / name)
+    finally:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _write_set(res: TableResult, out: Path, figures: bool) -> tuple[Path, dict[str, Path]]:
+    cfg, methods = res.config, res.config.methods
     fig_dir = out / "figures"
     write_csv(out / "runs.csv", res.rows, RUN_COLUMNS)
     comp = [c for sc in res.scenarios for h in (1, 2) for c in comparison(res.rows, sc.name, methods, h)]
@@ -35,13 +78,12 @@ def write_table(res: TableResult, out: Path, figures: bool = True) -> tuple[Path
                     for j in range(len(mp.ys)) for i in range(len(mp.xs))]
         write_csv(out / "decision_maps.csv", map_rows, MAP_COLUMNS)
     drawn = make_figures(res, fig_dir) if figures else {}
-    text = render_report(res, out, drawn)
-    path = out / "REPORT.md"
-    atomic_write(path, text)
     write_json(out / "report.json", {"scenarios": [s.source for s in res.scenarios], **provenance(),
                                      "config": {k: list(v) if isinstance(v, tuple) else v
                                                 for k, v in cfg.__dict__.items()},
                                      "fits": res.fits, "comparison": comp, "wall_time_s": res.wall_time_s})
+    path = out / "REPORT.md"
+    atomic_write(path, render_report(res, out, drawn))
     return path, drawn
 
 

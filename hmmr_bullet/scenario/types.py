@@ -19,7 +19,7 @@ def _dense_polyline(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Vertices and their arc-length fraction in [0, 1]."""
     seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
-    return points, s / s[-1]
+    return points, s / s[-1] if s[-1] > 0 else s  # zero length: refused by the caller
 
 
 def _segments_to_points(start: list[float], segments: list[dict], label: str) -> np.ndarray:

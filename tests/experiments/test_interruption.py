@@ -1,0 +1,97 @@
+"""Interrupting `hmmr-bullet table`: SIGTERM (as Ctrl-C) or SIGKILL to the parent leaves no
+worker alive, and the result folder keeps the last complete set, never a mix."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.slow
+
+TABLE = [sys.executable, "-m", "hmmr_bullet", "table", "--scenario", "v_shape", "--grid", "0", "--sim", "off",
+         "--workers", "2", "--no-progress"]
+
+
+def _children(pid: int) -> set[int]:
+    out = set()
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                status = (entry / "status").read_text()
+            except OSError:
+                continue
+            ppid = next((int(line.split()[1]) for line in status.splitlines() if line.startswith("PPid:")), None)
+            if ppid == pid:
+                out.add(int(entry.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = next(line for line in Path(f"/proc/{pid}/status").read_text().splitlines()
+                     if line.startswith("State:"))
+    except (OSError, StopIteration):
+        return False
+    return " Z " not in state and "zombie" not in state
+
+
+def _wait_gone(pids: set[int], timeout: float = 10.0) -> set[int]:
+    end = time.time() + timeout
+    while time.time() < end:
+        left = {p for p in pids if _alive(p)}
+        if not left:
+            return left
+        time.sleep(0.1)
+    return {p for p in pids if _alive(p)}
+
+
+def _start_and_wait_for_workers(out: Path) -> tuple[subprocess.Popen, set[int]]:
+    proc = subprocess.Popen(TABLE + ["--seed", "100", "--seeds", "8", "--out", str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    workers: set[int] = set()
+    end = time.time() + 60
+    while time.time() < end and len(workers) < 2:
+        workers |= _children(proc.pid)
+        time.sleep(0.1)
+    time.sleep(1.5)  # the workers are busy with jobs now
+    workers |= _children(proc.pid)
+    assert proc.poll() is None, "the table finished before it could be interrupted"
+    return proc, workers
+
+
+@pytest.fixture(scope="module")
+def first_set(tmp_path_factory):
+    out = tmp_path_factory.mktemp("table")
+    done = subprocess.run(TABLE + ["--seeds", "2", "--out", str(out)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+def _snapshot(out: Path) -> dict[str, bytes]:
+    return {p.relative_to(out).as_posix(): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+
+
+def test_sigterm_stops_the_workers_and_keeps_the_last_complete_set(first_set):
+    before = _snapshot(first_set)
+    proc, workers = _start_and_wait_for_workers(first_set)
+    assert workers, "no worker process was seen"
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130 and err.strip() == "hmmr-bullet: interrupted"
+    assert not _wait_gone(workers), "workers outlived their parent"
+    assert _snapshot(first_set) == before  # the old set, whole; nothing of the new run
+    assert not [p for p in first_set.iterdir() if p.name.startswith(".table-")]
+
+
+def test_sigkill_of_the_parent_takes_the_workers_down(tmp_path):
+    proc, workers = _start_and_wait_for_workers(tmp_path / "out")
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=10)
+    assert not _wait_gone(workers), "workers outlived a killed parent"
+    assert not (tmp_path / "out" / "REPORT.md").exists()  # an unfinished run presents nothing
