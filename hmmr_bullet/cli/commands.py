@@ -4,6 +4,8 @@ by :func:`hmmr_bullet.cli.main` as one line."""
 
 from __future__ import annotations
 
+import os
+import sys
 import time
 from pathlib import Path
 
@@ -129,6 +131,11 @@ def cmd_fit(args) -> int:
         demos.positions, demos.dt, labels=demos.labels)
     path = model.save(args.out)
     rep = model.fit_report_
+    counts = np.bincount(demos.labels, minlength=len(demos.type_names))
+    for name, n in zip(demos.type_names, counts):
+        if n < 2:
+            print(f"note: type '{name}' has a single demonstration; the HMM learns a type's variability from "
+                  f"several (give at least two per type)")
     print(f"{args.demos}: {len(demos.positions)} demonstrations, {len(demos.type_names)} types "
           f"({', '.join(demos.type_names)}), {sum(len(x) for x in demos.positions)} samples at dt {demos.dt:.4g} s; "
           f"{rep.n_states_kept}/{rep.n_states_fitted} states kept, EM {rep.n_iter} iterations ({rep.stopped}); "
@@ -136,19 +143,31 @@ def cmd_fit(args) -> int:
     return 0
 
 
+def _bar(total: int, desc: str, args):
+    """A tqdm bar on a terminal (none in a pipe, none with --no-progress)."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="seed", leave=False,
+                disable=True if getattr(args, "no_progress", False) else None)
+
+
 def cmd_compare(args) -> int:
     """``compare``: reproduce over several seeds and summarise per start and method."""
+    from ..output.figures import compare_figure
     from ..output.runs import write_compare
 
     sc, out, methods = setup(args)
     seeds = _seeds(args, sc)
     rows, fits = [], []
-    for seed in seeds:
-        res = run_reproduce(sc, methods, seed=seed)
-        rows.extend({**r, "seed": seed} for r in res.rows)
-        fits.append({"seed": seed, **res.model.fit_report_.as_dict()})
+    with _bar(len(seeds), f"compare {sc.name}", args) as bar:
+        for seed in seeds:
+            res = run_reproduce(sc, methods, seed=seed)
+            rows.extend({**r, "seed": seed} for r in res.rows)
+            fits.append({"seed": seed, **res.model.fit_report_.as_dict()})
+            bar.update()
     summary = summarise(rows)
     written = write_compare(sc, methods, seeds, rows, summary, fits, out)
+    written.append(compare_figure(sc, summary, out / "compare.png"))
     print(f"{sc.name}: {len(seeds)} seeds ({seeds[0]}..{seeds[-1]}), demonstrations and EM re-drawn per seed")
     print(format_table(summary, SUMMARY_TABLE))
     _note_far(rows, sc)
@@ -158,13 +177,22 @@ def cmd_compare(args) -> int:
 
 def cmd_sweep(args) -> int:
     """``sweep``: where along the scenario's ``[sweep]`` line does the produced type change?"""
+    from ..experiments import paper
+    from ..output.figures import switch_point_figure
     from ..output.runs import write_sweep
 
     sc, out, methods = setup(args)
+    if sc.sweep is None:
+        raise HmmrError(f"{sc.source}: no [sweep] table: add one to sweep start points")
     seeds = _seeds(args, sc)
-    rows = sweep_switch_points(sc, methods, seeds)
+    with _bar(len(seeds), f"sweep {sc.name}", args) as bar:
+        rows, types = sweep_switch_points(sc, methods, seeds, progress=bar.update)
     summary = summarise_sweep(rows, methods)
     written = write_sweep(sc, methods, seeds, rows, summary, out)
+    values, _ = sc.sweep_starts()
+    written.append(switch_point_figure(sc, values, types, seeds,
+                                       paper.SWITCH_AT if sc.experiments.paper_switch_point else {},
+                                       out / "sweep.png"))
     sw = sc.sweep
     print(f"{sc.name}: start coordinate {'xyz'[sw.axis]} swept {sw.first}..{sw.last} step {sw.step} "
           f"from '{sw.base}', {len(seeds)} seeds")
@@ -226,6 +254,10 @@ def cmd_sim(args) -> int:
     t_start = time.perf_counter()
     if (args.scenario is None) == (args.model is None):
         raise HmmrError("sim needs exactly one of a scenario or --model FILE")
+    if args.gui and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                                             or os.environ.get("WAYLAND_DISPLAY")):
+        raise HmmrError("--gui needs a display, and DISPLAY is not set: run without --gui (headless), "
+                        "or under xvfb-run")
     res = None
     if args.model is None:
         if args.start is not None or args.steps is not None:
@@ -254,6 +286,7 @@ def cmd_sim(args) -> int:
         runs = execute_plans(setup_, plans, gui=args.gui, video=args.video, progress=bar.update)
     rows = [r.row() for r in runs]
     summary = table1(rows)
+    _note_replaced(out / "sim.json", setup_.mode, setup_.robot.name, methods)
     written = []
     if res is not None:
         written += write_reproduce(res, out)  # the reproduction this run executed
@@ -279,6 +312,21 @@ def cmd_sim(args) -> int:
     print(f"wrote {_wrote(written + [png])}, and per run trajectories/<method>__<start>.csv and .json "
           f"(JointTrajectory at {args.rate:g} Hz) ({time.perf_counter() - t_start:.1f} s)")
     return 0
+
+
+def _note_replaced(previous: Path, mode: str, robot: str, methods) -> None:
+    """Say what an existing ``sim.json`` in the output folder held when this run differs from
+    it (a kinematic or partial run replacing a full physics one must not go unnoticed)."""
+    import json
+
+    try:
+        old = json.loads(previous.read_text())
+    except (OSError, ValueError):
+        return
+    was = (old.get("mode"), old.get("robot"), tuple(old.get("methods", ())))
+    if was != (mode, robot, tuple(methods)):
+        print(f"note: replacing the {was[0]} run of {was[1]} with {len(was[2])} method(s) in {previous.parent} "
+              f"by this {mode} run with {len(methods)}")
 
 
 def cmd_robots(args) -> int:

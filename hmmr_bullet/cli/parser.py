@@ -101,14 +101,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="use the samples as they are (their time steps must be uniform)")
     f.set_defaults(func=commands.cmd_fit)
     c = sub.add_parser("compare", help="reproduce over several seeds and summarise rates per start and method",
-                       description="Writes compare.csv (every seed), compare_summary.csv and compare.json.")
+                       description="Writes compare.csv (every seed), compare_summary.csv, compare.json and compare.png.")
     common(c)
     c.add_argument("--seeds", type=integer(1, MAX_SEEDS), default=10, help="number of seeds, starting at --seed (default 10)")
+    c.add_argument("--no-progress", action="store_true", help="no progress bar")
     c.set_defaults(func=commands.cmd_compare)
     w = sub.add_parser("sweep", help="sweep start points along the scenario's [sweep] line; where does the type change?",
-                       description="Writes sweep.csv (every seed and method) and sweep.json (with the summary).")
+                       description="Writes sweep.csv (every seed and method), sweep.json (with the summary) and sweep.png.")
     common(w)
     w.add_argument("--seeds", type=integer(1, MAX_SEEDS), default=10, help="number of seeds, starting at --seed (default 10)")
+    w.add_argument("--no-progress", action="store_true", help="no progress bar")
     w.set_defaults(func=commands.cmd_sweep)
     s = sub.add_parser("sim", help="reproduce, then execute each path on a simulated arm (Baxter, Panda, iiwa)",
                        description="Writes sim.csv, sim.json, sim.png, the executed motion (trajectories.npz, "

@@ -20,6 +20,16 @@ ALPHA = 0.05  # significance level of every test in the report
 COMPARABLE_RATIO = (0.8, 1.25)  # "comparable": the median ratio within this band (and no significant difference)
 
 
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval (95 % by default) of a rate of ``k`` successes in ``n`` runs."""
+    if n == 0:
+        return 0.0, 1.0
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return float(max(0.0, centre - half)), float(min(1.0, centre + half))
+
+
 def _mean_std(per_seed: dict[int, float]) -> tuple[float | None, float | None]:
     """Mean and (sample) standard deviation over seeds; (None, None) without values."""
     v = np.asarray(list(per_seed.values()), float)

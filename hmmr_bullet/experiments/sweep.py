@@ -30,13 +30,22 @@ def switch_point(sc: Scenario, model: TrajectoryModel, method: str) -> tuple[dic
     return row, types
 
 
-def sweep_switch_points(sc: Scenario, methods, seeds) -> list[dict]:
-    """:func:`switch_point` for each seed (one fit, reused across methods) and method."""
-    rows = []
+def sweep_switch_points(sc: Scenario, methods, seeds, progress=None) -> tuple[list[dict], dict[str, np.ndarray]]:
+    """:func:`switch_point` for each seed (one fit, reused across methods) and method.
+
+    Returns the rows and, per method, the type produced from every start of the line for
+    every seed, ``(n_seeds, G)`` (for the figure). ``progress``: called once per seed.
+    """
+    rows, types = [], {m: [] for m in methods}
     for seed in seeds:
         _, model = fit_scenario(sc, seed)
-        rows.extend({"seed": seed, **switch_point(sc, model, m)[0]} for m in methods)
-    return rows
+        for m in methods:
+            row, t = switch_point(sc, model, m)
+            rows.append({"seed": seed, **row})
+            types[m].append(t)
+        if progress is not None:
+            progress()
+    return rows, {m: np.stack(v) for m, v in types.items()}
 
 
 def summarise_sweep(rows: list[dict], methods) -> list[dict]:

@@ -22,74 +22,104 @@ _COLOURS = {"gmm": "#E69F00", "calinon": "#009E73", "hmmr": "#CC79A7", "hmmr_fwd
 def method_colour(method: str) -> str:
     """The colour of ``method`` in every figure (a registered method without its own is black)."""
     return _COLOURS.get(method, "k")
-TYPE_COLOURS = ("0.55", "tab:cyan", "tab:olive", "tab:brown")
+#: demonstration colours per type: light, so the methods' colours stay in front
+TYPE_COLOURS = ("#999999", "#88CCEE", "#DDCC77", "#CC6677")
 START_STYLES = ("-", "--", ":", "-.", (0, (5, 1)), (0, (1, 1)))
+STATE_COLOUR = "#AA3377"
 
 
 def _save(fig, path: str | Path) -> Path:
+    """Write ``fig`` as PNG (atomically); the number of panels goes into the PNG's text
+    chunk ``panels`` so tests can check a figure's layout without drawing it again."""
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
+    panels = sum(1 for ax in fig.axes if ax.get_visible() and ax.has_data())
+    fig.savefig(buf, format="png", dpi=110, metadata={"panels": str(panels)})
     plt.close(fig)
     return atomic_write(path, buf.getvalue())
 
 
-def _time_axes(D: int, width: float):
-    """Positions (upper row) and velocities (lower row) over time, one column per
-    dimension, and a spatial view on the right: (fig, axes[2][D], spatial)."""
-    fig = plt.figure(figsize=(width, 7.0), layout="constrained")
-    grid = fig.add_gridspec(2, D + 1, width_ratios=[1.0] * D + [1.3])
-    axes = [[fig.add_subplot(grid[r, d]) for d in range(D)] for r in range(2)]
-    spatial = fig.add_subplot(grid[:, D], projection="3d" if D == 3 else None)
-    for d in range(D):
-        axes[0][d].set_title(f"position {'xyz'[d]}")
-        axes[1][d].set_title(f"velocity {'xyz'[d]}")
-        axes[1][d].set_xlabel("t (s)")
-    return fig, axes, spatial
+def panels_of(path: str | Path) -> int:
+    """The number of panels (axes with data) recorded in a figure written by this module."""
+    from PIL import Image
+
+    with Image.open(path) as im:
+        return int(im.info["panels"])
 
 
-def _draw(axes, spatial, t, x, xdot, **style) -> None:
-    """One trajectory, ``x`` and ``xdot`` (T, D) at times ``t``, on every panel."""
-    label = style.pop("label", None)
-    for d in range(x.shape[1]):
-        axes[0][d].plot(t, x[:, d], label=label, **style)
-        axes[1][d].plot(t, xdot[:, d], **style)
-    spatial.plot(*x.T, **style)
+def _spatial_axes(D: int) -> tuple[int, int]:
+    """The two coordinates a path is drawn on: (x, y) in 2-D; in 3-D (y, z), where the S
+    shapes and most arm motions spread."""
+    return (0, 1) if D == 2 else (1, 2)
 
 
-def _state_centres(axes, spatial, model, n_steps: int, tau: float, **style) -> None:
-    """HMM state centres (red), placed in time at their mean phase."""
-    D = model.n_dim_
-    t_state = model.phase_ * (n_steps - 1) * tau
-    _draw(axes, spatial, t_state, model.means_[:, :D], model.means_[:, D:], ls="none", marker="o", color="red",
-          ms=4, zorder=5, **style)
+def _ellipses(ax, model, axes: tuple[int, int]) -> None:
+    """Each HMM state as covariance ellipses of its position block (1 and 2 sigma) and its
+    centre, on the coordinates ``axes``."""
+    from matplotlib.patches import Ellipse
+
+    a, b = axes
+    for mean, cov in zip(model.means_, model.covars_):
+        c = cov[np.ix_([a, b], [a, b])]
+        vals, vecs = np.linalg.eigh(c)
+        angle = np.degrees(np.arctan2(vecs[1, 1], vecs[0, 1]))
+        for k, alpha in ((1, 0.35), (2, 0.15)):
+            w, h = 2 * k * np.sqrt(np.maximum(vals[::-1], 0))
+            ax.add_patch(Ellipse((mean[a], mean[b]), w, h, angle=angle, fill=False, lw=0.8, alpha=alpha + 0.3,
+                                 color=STATE_COLOUR, ls="-" if k == 1 else ":", zorder=2))
+        ax.plot(mean[a], mean[b], "o", color=STATE_COLOUR, ms=2.5, zorder=3)
+
+
+def _legend_handles(type_names, starts, extra=()):
+    from matplotlib.lines import Line2D
+
+    h = [Line2D([], [], color=TYPE_COLOURS[k % len(TYPE_COLOURS)], lw=1.5, label=f"demonstrations: {t}")
+         for k, t in enumerate(type_names)]
+    h += [Line2D([], [], color="k", ls="--", lw=1.0, label="expected (noise-free)")] if "expected" in extra else []
+    h += [Line2D([], [], color=STATE_COLOUR, marker="o", ls="none", ms=4, label="HMM states (1, 2 sigma)")]
+    h += [Line2D([], [], color="0.25", ls=START_STYLES[i % len(START_STYLES)], lw=1.8, label=f"start {s}")
+          for i, s in enumerate(starts)]
+    return h
 
 
 def reproduce_figure(result, path: str | Path) -> Path:
-    """Upper row positions, lower row velocities over time (one column per dimension), and a
-    spatial view: demonstrations thin, reproductions thick, HMM state centres red dots."""
+    """One column per method: the paths (upper row; demonstrations light by type, expected
+    dashed, HMM states as covariance ellipses, reproductions in the method's colour with one
+    line style per start) and the speed over time (lower row)."""
     sc, demos, model = result.scenario, result.demos, result.model
-    D = sc.dim
-    fig, axes, spatial = _time_axes(D, 4.2 * D + 5.0)
+    methods = list(result.rollouts)
+    M = len(methods)
+    a, b = _spatial_axes(sc.dim)
+    fig, axs = plt.subplots(2, M, figsize=(2.7 * M + 0.6, 6.4), layout="constrained", squeeze=False,
+                            gridspec_kw={"height_ratios": [1.6, 1.0]})
     t_demo = np.arange(sc.n_steps) * sc.tau
-    for x, v, lab in zip(demos.positions, demos.velocities, demos.labels):
-        _draw(axes, spatial, t_demo, x, v, color=TYPE_COLOURS[lab % len(TYPE_COLOURS)], lw=0.6, alpha=0.8)
-    for k in range(len(sc.types)):  # the expected (noise-free) trajectory of each type
-        e = sc.expected(k)
-        _draw(axes, spatial, t_demo[1:-1], e[1:-1], np.gradient(e, sc.tau, axis=0)[1:-1], color="k", lw=1.0,
-              ls="--", zorder=4, label="expected" if k == 0 else None)
-    _state_centres(axes, spatial, model, sc.n_steps, sc.tau)
-    for method, roll in result.rollouts.items():
+    expected = [sc.expected(k) for k in range(len(sc.types))]
+    for c, m in enumerate(methods):
+        top, bottom = axs[0, c], axs[1, c]
+        for x, v, lab in zip(demos.positions, demos.velocities, demos.labels):
+            colour = TYPE_COLOURS[lab % len(TYPE_COLOURS)]
+            top.plot(x[:, a], x[:, b], color=colour, lw=0.7, zorder=1)
+            bottom.plot(t_demo[:len(v)], np.linalg.norm(v, axis=1), color=colour, lw=0.6, zorder=1)
+        for e in expected:
+            top.plot(e[:, a], e[:, b], color="k", lw=0.9, ls="--", zorder=4)
+        _ellipses(top, model, (a, b))
+        roll = result.rollouts[m]
         for n in range(len(sc.starts)):
-            _draw(axes, spatial, roll.t, roll.x[n], roll.xdot[n], color=method_colour(method), lw=2.0,
-                  ls=START_STYLES[n % len(START_STYLES)], label=method if n == 0 else None)
-    axes[0][0].legend(fontsize=8, loc="best")
-    starts = ", ".join(f"{s.name}: {START_STYLES[i % len(START_STYLES)]!s}" for i, s in enumerate(sc.starts)
-                       if isinstance(START_STYLES[i % len(START_STYLES)], str))
-    spatial.set_title(f"{sc.name}: paths (line style = start)\n{starts}", fontsize=9)
-    if D == 2:
-        spatial.set_aspect("equal", adjustable="datalim")
-    fig.suptitle(f"{sc.name}, seed {result.seed}: demonstrations (thin), expected (black dashed), "
-                 f"reproductions (thick), HMM state centres (red)")
+            ls = START_STYLES[n % len(START_STYLES)]
+            top.plot(roll.x[n, :, a], roll.x[n, :, b], color=method_colour(m), lw=1.8, ls=ls, zorder=5)
+            bottom.plot(roll.t, np.linalg.norm(roll.xdot[n], axis=1), color=method_colour(m), lw=1.4, ls=ls, zorder=5)
+        top.set_title(m, fontsize=10)
+        top.set_aspect("equal", adjustable="datalim")
+        top.set_xlabel(f"{'xyz'[a]} (units)")
+        bottom.set_xlabel("t (s)")
+        if c:
+            bottom.sharey(axs[1, 0])
+    axs[0, 0].set_ylabel(f"{'xyz'[b]} (units)")
+    axs[1, 0].set_ylabel("speed (units/s)")
+    fig.legend(handles=_legend_handles(sc.type_names, [s.name for s in sc.starts], ("expected",)),
+               loc="outside lower center", ncol=min(6, 2 + len(sc.types) + len(sc.starts)), fontsize=8,
+               frameon=False)
+    fig.suptitle(f"{sc.name}, seed {result.seed}: reproductions per method (colour), one line style per start",
+                 fontsize=10)
     return _save(fig, path)
 
 
@@ -137,6 +167,40 @@ def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
                 for i, s in enumerate(starts)]
     fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
     fig.suptitle(f"{title}: end effector on {robot} in PyBullet (colour: method)", fontsize=10)
+    return _save(fig, path)
+
+
+def compare_figure(sc, summary: list[dict], path: str | Path) -> Path:
+    """``compare``: per start point (one panel each), the success rate of every method over
+    the seeds with its 95 % Wilson interval, and the share of runs that switched type."""
+    from ..experiments.stats import wilson
+
+    starts = [s.name for s in sc.starts]
+    methods = list(dict.fromkeys(r["method"] for r in summary))
+    fig, axs = plt.subplots(1, len(starts), figsize=(2.2 + 1.9 * len(starts), 3.4), layout="constrained",
+                            squeeze=False, sharey=True)
+    for ax, st in zip(axs[0], starts):
+        for i, m in enumerate(methods):
+            r = next(r for r in summary if r["start"] == st and r["method"] == m)
+            n = r["n_seeds"]
+            k = round(r["success_rate"] * n)
+            lo, hi = wilson(k, n)
+            ax.bar(i, r["success_rate"], color=method_colour(m), width=0.75)
+            ax.errorbar(i, r["success_rate"], yerr=[[r["success_rate"] - lo], [hi - r["success_rate"]]], color="k",
+                        capsize=2, lw=0.8)
+            ax.plot(i, r["switch_rate"], "x", color="k", ms=5)
+        ax.set_xticks(range(len(methods)), methods, rotation=60, ha="right", fontsize=7)
+        intended = next(s.expect or "any" for s in sc.starts if s.name == st)
+        ax.set_title(f"{st} ({intended})", fontsize=9)
+        ax.set_ylim(0, 1.05)
+    axs[0, 0].set_ylabel(f"share of {summary[0]['n_seeds']} seeds")
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    fig.legend(handles=[Patch(color="0.6", label="success (95 % Wilson interval)"),
+                        Line2D([], [], marker="x", ls="none", color="k", label="switched type")],
+               loc="outside lower center", ncol=2, fontsize=8, frameon=False)
+    fig.suptitle(f"{sc.name}: success per start point and method", fontsize=10)
     return _save(fig, path)
 
 
@@ -252,19 +316,43 @@ def overcommit_figure(sc, rollouts: dict, n: int, mean_speed: float, path: str |
     return _save(fig, path)
 
 
-def model_figure(model, rollouts: dict, path: str | Path, title: str = "") -> Path:
-    """Reproductions of a saved model from one start (``reproduce --model``): positions and
-    velocities over time, the path, and the HMM state centres (red)."""
+def model_figure(model, rollouts: dict, path: str | Path, title: str = "", demos=None) -> Path:
+    """Reproductions of a saved model from one start (``reproduce --model``), one column per
+    method: the path with the HMM states as covariance ellipses (and the demonstrations, if
+    given, light by type), and the speed over time."""
     D = model.n_dim_
-    fig, axes, spatial = _time_axes(D, 4.0 * D + 4.5)
-    _state_centres(axes, spatial, model, model.n_steps_, model.dt_, label="state centres")
-    for m, roll in rollouts.items():
-        _draw(axes, spatial, roll.t, roll.x[0], roll.xdot[0], color=method_colour(m), lw=2.0, label=m)
-    first = next(iter(rollouts.values()))
-    spatial.plot(*first.x[0, 0], "x", color="k", ms=8, mew=2, label="start")
-    spatial.legend(fontsize=8)
-    if D == 2:
-        spatial.set_aspect("equal", adjustable="datalim")
-    axes[0][0].legend(fontsize=8)
-    fig.suptitle(title or "reproductions from a saved model")
+    methods = list(rollouts)
+    M = len(methods)
+    a, b = _spatial_axes(D)
+    fig, axs = plt.subplots(2, M, figsize=(2.7 * M + 0.6, 6.0), layout="constrained", squeeze=False,
+                            gridspec_kw={"height_ratios": [1.6, 1.0]})
+    for c, m in enumerate(methods):
+        top, bottom = axs[0, c], axs[1, c]
+        if demos is not None:
+            for x, v, lab in zip(demos.positions, demos.velocities, demos.labels):
+                colour = TYPE_COLOURS[lab % len(TYPE_COLOURS)]
+                top.plot(x[:, a], x[:, b], color=colour, lw=0.7, zorder=1)
+                bottom.plot(np.arange(len(v)) * demos.dt, np.linalg.norm(v, axis=1), color=colour, lw=0.6)
+        _ellipses(top, model, (a, b))
+        roll = rollouts[m]
+        top.plot(roll.x[0, :, a], roll.x[0, :, b], color=method_colour(m), lw=1.8, zorder=5)
+        top.plot(roll.x[0, 0, a], roll.x[0, 0, b], "x", color="k", ms=7, mew=2, zorder=6)
+        bottom.plot(roll.t, np.linalg.norm(roll.xdot[0], axis=1), color=method_colour(m), lw=1.4)
+        top.set_title(m, fontsize=10)
+        top.set_aspect("equal", adjustable="datalim")
+        top.set_xlabel(f"{'xyz'[a]} (units)")
+        bottom.set_xlabel("t (s)")
+        if c:
+            bottom.sharey(axs[1, 0])
+    axs[0, 0].set_ylabel(f"{'xyz'[b]} (units)")
+    axs[1, 0].set_ylabel("speed (units/s)")
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color=STATE_COLOUR, marker="o", ls="none", ms=4, label="HMM states (1, 2 sigma)"),
+               Line2D([], [], color="k", marker="x", ls="none", ms=7, mew=2, label="start")]
+    if demos is not None:
+        handles = [Line2D([], [], color=TYPE_COLOURS[k % len(TYPE_COLOURS)], lw=1.5, label=f"demonstrations: {t}")
+                   for k, t in enumerate(demos.type_names)] + handles
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
+    fig.suptitle(title or "reproductions from a saved model", fontsize=10)
     return _save(fig, path)

@@ -61,4 +61,4 @@ def test_sim_gui_without_display_is_one_line(tmp_path, monkeypatch, capsys):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     assert main(["sim", "v_shape", "--method", "hmmr", "--gui", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "display" in err
+    assert err.count("\n") == 1 and "--gui needs a display" in err and "gui=True" not in err
