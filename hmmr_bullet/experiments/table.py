@@ -81,6 +81,7 @@ class JobResult:
     map: DecisionMap | None = None
     crossings: list[dict] = field(default_factory=list)  # gmm runs that switched: seed, start, x
     first: ReproduceResult | None = None  # the first seed's reproduction, for the figures
+    sim_runs: list = field(default_factory=list)  # the first seed's robot runs from the unbiased start
 
 
 @dataclass
@@ -97,6 +98,8 @@ class TableResult:
     first: dict[str, ReproduceResult] = field(default_factory=dict)
     crossings: list[dict] = field(default_factory=list)
     fits: list[dict] = field(default_factory=list)
+    sim_runs: list = field(default_factory=list)  # the robot runs of Table 1's figure (first seed, unbiased)
+    robot_title: str = ""
     wall_time_s: float = 0.0
     notes: list[str] = field(default_factory=list)  # scenarios left out, and why
 
@@ -207,9 +210,14 @@ def run_job(path: str, seed: int, cfg: TableConfig) -> JobResult:
     if exp.table1 and cfg.sim != "off":
         from .sim import execute_all, scenario_setup  # PyBullet only in the jobs that use the robot
 
-        runs = execute_all(res, scenario_setup(sc, kinematic=cfg.sim == "kinematic"))
+        setup = scenario_setup(sc, kinematic=cfg.sim == "kinematic")
+        runs = execute_all(res, setup)
         # wall time would make the CSV differ run to run
         out.sim = [{**tag, **{k: v for k, v in run.row().items() if k != "wall_time_s"}} for run in runs]
+        if seed == cfg.seeds[0]:
+            out.sim_runs = [r for r in runs if r.plan.intended == "any"]
+            for r in out.sim_runs:
+                r.wall_time_s = 0.0
     return out
 
 
@@ -296,6 +304,9 @@ def run_table(cfg: TableConfig, workers: int = 1, progress: bool = True) -> Tabl
             res.maps[sc.name] = j.map
         if j.first is not None:
             res.first[sc.name] = j.first
+        if j.sim_runs:
+            res.sim_runs = j.sim_runs
+            res.robot_title = f"{sc.name}, seed {key[1]}"
     res.sweep_types = {k: {m: np.stack(v) for m, v in d.items()} for k, d in types.items()}
     res.wall_time_s = time.perf_counter() - t0
     return res

@@ -7,6 +7,7 @@ results says other things; nothing here is written by hand for one outcome.
 from __future__ import annotations
 
 import os
+import platform
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,7 @@ from ..experiments.paper import SWITCH_AT as PAPER_SWITCH_AT
 from ..experiments.paper import TABLE1_M as PAPER_TABLE1_M
 from ..experiments.stats import (ALPHA, COMPARABLE_RATIO, comparable, comparison, holm, median_iqr, paired_test,
                                  readings, seed_means, success_by_start, sweep_summary, table1_over_seeds,
-                                 two_hmm_comparison)
+                                 two_hmm_comparison, wilson)
 from ..experiments.table import TableResult
 
 
@@ -47,6 +48,12 @@ def _img(figures: dict[str, Path], key: str, out: Path, alt: str) -> str:
 
 
 # ------------------------------------------------------------------------- verdicts
+def _rate_ci(rate: float, n: int) -> str:
+    """A success rate with its 95 % Wilson interval, e.g. ``90 % [74–97]``."""
+    lo, hi = wilson(round(rate * n), n)
+    return f"{rate * 100:.0f} % [{lo * 100:.0f}–{hi * 100:.0f}]"
+
+
 def _p(t: dict) -> str:
     return f"Wilcoxon p = {t['p']:.3g}, {t['n']} seeds" if t["p"] is not None else f"{t['n']} seeds: too few to test"
 
@@ -238,6 +245,17 @@ def render_report(res: TableResult, out: Path, figures: dict[str, Path]) -> str:
              "Every number below is in `runs.csv`, `comparison.csv`, `sweep.csv`, `sim.csv` and "
              "`decision_maps.csv` beside this file; versions and git revision in `report.json`.\n")
     L += [f"> Note: {n}\n" for n in res.notes]
+    L.append(f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+             f"{platform.system()} (wall time in `report.json`: it differs run to run, this file does not).\n")
+    L.append("### Settings per scenario\n")
+    L.append(md_table(["scenario", "dim", "K", "tau (s)", "T", "gains K^P", "demos per type", "noise", "units"], [
+        [sc.name, str(sc.dim), str(sc.model.n_states), f"{sc.tau:g}", str(sc.n_steps),
+         (f"adaptive {sc.reproduction.kp_min:g}-{sc.reproduction.kp_max:g}" if sc.reproduction.gain == "adaptive"
+          else f"constant {sc.reproduction.kp:g}"),
+         str(sc.demonstration.per_type) if sc.demonstration else "recorded",
+         f"{sc.demonstration.noise} var {sc.demonstration.variance:g}" if sc.demonstration else "recorded",
+         sc.units] for sc in res.scenarios]))
+    L.append("")
     L.append("## Where we agree with the paper, and where we do not\n")
     verdicts = render_verdicts(res)
     L += [f"- {v}" for v in verdicts]
@@ -252,13 +270,23 @@ def render_report(res: TableResult, out: Path, figures: dict[str, Path]) -> str:
              "activation, over the runs that ever reach it (**decided**: their share); **end err**: distance from the last "
              "point to the goal (scenario units).\n")
     for sc in res.scenarios:
+        u = sc.units
         L.append(f"### {sc.name}\n\n{sc.description}\n")
-        L.append(md_table(["method", "success", "switched", "decided", "M1", "M2", "M3", "decide (steps)", "end err"], [
-            [f"`{r['method']}`", _pct(r["success_rate"]), _pct(r["switch_rate"]), _pct(r["decided_rate"]),
-             _pm(r["m1_mean"], r["m1_std"]),
+        rows_sc = comp[sc.name]
+        L.append(f"Over {rows_sc[0]['n_runs'] if rows_sc else 0} runs per method ({len(sc.starts)} starts x "
+                 f"{len(seeds)} seeds); success with its 95 % Wilson interval.\n")
+        L.append(md_table(["method", "success [95 % CI]", "switched", "decided", f"M1 ({u})", f"M2 ({u})",
+                           f"M3 ({u}/s³)", "decide (steps)", f"end err ({u})"], [
+            [f"`{r['method']}`", _rate_ci(r["success_rate"], r["n_runs"]), _pct(r["switch_rate"]),
+             _pct(r["decided_rate"]), _pm(r["m1_mean"], r["m1_std"]),
              _pm(r["m2_mean"], r["m2_std"]), _pm(r["m3_mean"], r["m3_std"], ".3g"),
              _pm(r["decision_time_mean"], r["decision_time_std"], ".1f"),
-             _pm(r["completion_mean"], r["completion_std"])] for r in comp[sc.name]]))
+             _pm(r["completion_mean"], r["completion_std"])] for r in rows_sc]))
+        if rows_sc and all(r["decision_time_mean"] == 0 and r["decision_time_std"] == 0 for r in rows_sc
+                           if r["decision_time_mean"] is not None):
+            L.append("\nEvery method decides at step 0 here: the start points lie in states that belong to one "
+                     "type only (the kinds are told apart by where they start), so the first activation already "
+                     "holds 90 % of the mass on one type.\n")
         L.append("\nSuccess rate by start point:\n")
         sbs = success_by_start(res.rows, sc, methods)
         L.append(md_table(["method"] + [f"{s.name} ({s.expect or 'any'})" for s in sc.starts],
@@ -294,6 +322,9 @@ def render_report(res: TableResult, out: Path, figures: dict[str, Path]) -> str:
                 ratios.append(f"`{m}` {t['ratio']:.2f} ({_p(t)})")
         if ratios:
             L.append("\nMedian ratio to `calinon` over seeds (the same in both norms): " + ", ".join(ratios) + ".\n")
+        img = _img(figures, "table1", out, "Table 1: end-effector paths and error, unbiased start")
+        if img:
+            L.append(img + "\n")
         L.append("Biased starts (they begin off the path, so their error includes the start offset):\n")
         L.append(md_table(["technique", "Euclidean (m)", "per coordinate (m)", "runs"], [
             [f"`{r['method']}`", iqr(r, "rms"), iqr(r, "coord"), str(r["n_runs"])]
@@ -365,6 +396,10 @@ def render_report(res: TableResult, out: Path, figures: dict[str, Path]) -> str:
             L.append("")
 
     L.append("## 8. Fits\n")
+    L.append("**stopped**: `converged` (the last EM step changed the log-likelihood by less than `tol`), "
+             "`reached n_iter`, or `likelihood decreased`: EM stopped after a step that lowered the "
+             "log-likelihood by more than `tol`. With the covariance prior EM maximises the posterior, which "
+             "can lower the plain likelihood a little; the fit is still used, and the report says how often.\n")
     L.append(md_table(["scenario", "states kept (median)", "EM iterations (median)", "stopped"], [
         [sc.name, f"{np.median([f['n_states_kept'] for f in fs]):.0f}/{fs[0]['n_states_fitted']}",
          f"{np.median([f['n_iter'] for f in fs]):.0f}",

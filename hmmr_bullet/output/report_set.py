@@ -105,6 +105,13 @@ def make_figures(res: TableResult, fig_dir: Path) -> dict[str, Path]:
                 sc, values, res.sweep_types[sc.name], list(cfg.seeds),
                 paper.SWITCH_AT if sc.experiments.paper_switch_point else {},
                 fig_dir / f"{sc.name}_switch_point.png")
+    if res.sim_runs:
+        from ..robot.description import describe
+
+        sc = res.with_experiment("table1")[0]
+        figs["table1"] = plots.sim_figure(f"Table 1, {res.robot_title}, unbiased start",
+                                          describe(sc.robot.model, sc.robot.arm).title, res.sim_runs,
+                                          fig_dir / "table1.png")
     crossing = res.with_experiment("crossing")
     cross = crossing[0] if crossing else None
     if cross is not None and res.crossings:

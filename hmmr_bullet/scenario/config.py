@@ -77,6 +77,7 @@ SCHEMA: dict[str, Field] = {
     "scenario": Field("table", fields={
         "name": Field("str", check=plain_name),  # becomes file and folder names
         "description": Field("str", default=""),
+        "units": Field("str", default="units"),  # of positions (mm for LASA): the report's tables say it
         "dim": Field("int", low=2, high=3),
         "tau": Field("float", low=MIN_TIME_STEP, high=MAX_TIME_STEP),
         "n_steps": Field("int", low=2, high=MAX_STEPS),

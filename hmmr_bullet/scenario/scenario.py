@@ -100,6 +100,7 @@ class Scenario:
     experiments: ExperimentsConfig
     sweep: SweepConfig | None = None
     description: str = ""
+    units: str = "units"
     extent: float = field(default=0.0, repr=False)
     mean_speed: float = field(default=0.0, repr=False)
 
@@ -213,7 +214,7 @@ class Scenario:
                    robot=build(RobotConfig, v["robot"] or table_defaults("robot")),
                    experiments=build(ExperimentsConfig, v["experiments"] or table_defaults("experiments")),
                    sweep=None if sweep is None else build(SweepConfig, sweep, SWEEP_KEYS),
-                   description=sc["description"], extent=extent, mean_speed=mean_speed)
+                   description=sc["description"], units=sc["units"], extent=extent, mean_speed=mean_speed)
 
     def replace(self, **changes) -> "Scenario":
         """A copy with some attributes changed, e.g. ``sc.replace(demonstration=...)``
