@@ -53,8 +53,8 @@ def cmd_reproduce(args) -> int:
         raise HmmrError("reproduce needs exactly one of a scenario or --model FILE")
     if args.model is not None:
         return _reproduce_model(args)
-    if args.start is not None or args.steps is not None:
-        raise HmmrError("--start and --steps go with --model; a scenario brings its own start points")
+    if args.start is not None or args.steps is not None or args.demos is not None:
+        raise HmmrError("--start, --steps and --demos go with --model; a scenario brings its own")
     sc, out, methods = setup(args)
     res = run_reproduce(sc, methods, seed=args.seed)
     written = write_reproduce(res, out)
@@ -96,7 +96,9 @@ def _reproduce_model(args) -> int:
         raise DataError(f"--start: {len(args.start)} coordinates, but {args.model} is a {D}-D model")
     out = Path(args.out) if args.out else Path("results") / "model"
     start = np.array(args.start, dtype=float)
-    xs, vs = [f"x{j}" for j in range(D)], [f"v{j}" for j in range(D)]
+    names = list(getattr(model, "columns_", None) or [f"x{j}" for j in range(D)])
+    xs, vs = names, [f"v_{n}" if getattr(model, "columns_", None) else f"v{j}" for j, n in enumerate(names)]
+    types = getattr(model, "type_names_", None)
     rows, table = [], []
     rollouts = {}
     for method in dict.fromkeys(args.method or registered_methods()):
@@ -104,10 +106,18 @@ def _reproduce_model(args) -> int:
         x, v = roll.x[0], roll.xdot[0]  # (T, D): one start point
         for k, t in enumerate(roll.t):
             rows.append({"method": method, "step": k, "t": float(t), **dict(zip(xs, x[k])), **dict(zip(vs, v[k]))})
-        table.append({"method": method, "final": _point(x[-1]), "steps": len(x),
+        produced = None
+        if model.state_types_ is not None:  # the type holding most of the GMR weights along the run
+            k = int((roll.h[0] @ model.state_types_).mean(axis=0).argmax())
+            produced = types[k] if types is not None else f"type {k}"
+        table.append({"method": method, "type": produced, "final": _point(x[-1]), "steps": len(x),
                       "fallback_steps": int(roll.fallback_steps[0])})
+    demos = None
+    if args.demos is not None:
+        demos = load_demonstrations(args.demos, dt=model.dt_, columns=",".join(names) if getattr(model, "columns_", None) else None)
     path = write_csv(out / "trajectory.csv", rows, ["method", "step", "t", *xs, *vs])
-    png = model_figure(model, rollouts, out / "trajectory.png", f"{args.model}: reproductions from {_point(start)}")
+    png = model_figure(model, rollouts, out / "trajectory.png", f"{args.model}: reproductions from {_point(start)}",
+                       demos=demos)
     print(f"{args.model}: {D}-D, {model.n_states_} states, dt {model.dt_:.4g} s; start {_point(start)}")
     print(format_table(table, MODEL_TABLE))
     print(f"wrote {path}, {png}")
@@ -129,6 +139,7 @@ def cmd_fit(args) -> int:
     # (the same numbers load_demonstrations gives), so the fit report says how they were made
     model = TrajectoryModel(args.n_states, random_state=args.seed, velocity_window=args.velocity_window).fit(
         demos.positions, demos.dt, labels=demos.labels)
+    model.columns_, model.type_names_ = demos.columns, demos.type_names  # kept in the file, for the results
     path = model.save(args.out)
     rep = model.fit_report_
     counts = np.bincount(demos.labels, minlength=len(demos.type_names))
@@ -283,7 +294,7 @@ def cmd_sim(args) -> int:
         title, seed = Path(args.model).name, None
     with tqdm(total=len(plans), desc=f"sim {setup_.robot.name}", unit="run", leave=False,
               disable=True if args.no_progress else None) as bar:
-        runs = execute_plans(setup_, plans, gui=args.gui, video=args.video, progress=bar.update)
+        runs = execute_plans(setup_, plans, gui=args.gui, video=args.video, progress=bar.update, title=title)
     rows = [r.row() for r in runs]
     summary = table1(rows)
     _note_replaced(out / "sim.json", setup_.mode, setup_.robot.name, methods)
@@ -308,7 +319,9 @@ def cmd_sim(args) -> int:
     if n_out or n_fail:
         print(f"note: {n_out} commanded points left the workspace box, {n_fail} targets were unreachable (IK)")
     if args.video:
-        print(f"wrote video {args.video}")
+        from ..experiments.sim import video_paths
+
+        print(f"wrote videos {_wrote(video_paths(args.video, (r.plan.method for r in runs)))} (one per method)")
     print(f"wrote {_wrote(written + [png])}, and per run trajectories/<method>__<start>.csv and .json "
           f"(JointTrajectory at {args.rate:g} Hz) ({time.perf_counter() - t_start:.1f} s)")
     return 0

@@ -81,6 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--model", default=None, metavar="FILE", help="a model saved by `hmmr-bullet fit` (.npz)")
     r.add_argument("--start", nargs="+", type=number(-MAX_COORD, MAX_COORD), default=None, metavar="X",
                    help="with --model: the start point, one number per coordinate (X Y [Z])")
+    r.add_argument("--demos", default=None, metavar="PATH",
+                   help="with --model: demonstrations to draw in trajectory.png (the files the model was fitted on)")
     r.add_argument("--steps", type=integer(1, MAX_STEPS), default=None, metavar="N",
                    help="with --model: number of steps (default: the median demonstration length)")
     r.set_defaults(func=commands.cmd_reproduce)

@@ -29,7 +29,7 @@ REPRODUCE_TABLE = (("start", "start", ""), ("method", "method", ""), ("intended"
                    ("fallback_steps", "fallback", "d"), ("success", "success", ""))
 
 
-MODEL_TABLE = (("method", "method", ""), ("final", "final point", ""), ("steps", "steps", "d"),
+MODEL_TABLE = (("method", "method", ""), ("type", "type produced", ""), ("final", "final point", ""), ("steps", "steps", "d"),
                ("fallback_steps", "fallback", "d"))
 
 

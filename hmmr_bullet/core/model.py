@@ -342,6 +342,7 @@ class TrajectoryModel:
         p = post[:, idx]
         self.phase_ = (p * feats.phase[:, None]).sum(0) / p.sum(0)
         self.state_types_ = None
+        self.columns_ = self.type_names_ = None  # names of the coordinates and types, if the caller knows them
         if feats.labels is not None:
             onehot = np.eye(feats.labels.max() + 1)[feats.labels]
             st = p.T @ onehot
@@ -449,6 +450,10 @@ class TrajectoryModel:
         meta = {"package_version": __version__,
                 "params": {k: getattr(self, k) for k in HYPER_PARAMETERS}, "dt": self.dt_,
                 "n_steps": self.n_steps_, "n_dim": self.n_dim_, "fit_report": self.fit_report_.as_dict()}
+        for key in ("columns", "type_names"):  # optional names, for readers of the results
+            value = getattr(self, f"{key}_", None)
+            if value is not None:
+                meta[key] = list(value)
         return write_model_file(path, arrays, meta)
 
     @classmethod
@@ -500,6 +505,14 @@ class TrajectoryModel:
         model.state_types_ = a.get("state_types_")
         model.n_dim_, model.dt_, model.n_steps_ = D, float(dt), n_steps
         model.fit_report_ = FitReport(**report)
+        n_types = model.state_types_.shape[1] if model.state_types_ is not None else None
+        for key, n in (("columns", D), ("type_names", n_types)):
+            v = meta.get(key)
+            ok = v is None or (isinstance(v, list) and len(v) == n and all(isinstance(x, str) and len(x) <= 100
+                                                                           for x in v))
+            if not ok:
+                raise ModelError(f"metadata '{key}': expected {n} names, got {str(v)[:60]}")
+            setattr(model, f"{key}_", None if v is None else tuple(v))
         return model
 
 

@@ -142,7 +142,7 @@ def load_demonstrations(path: str | Path, *, dt: float | None = None, columns: S
         step = _uniform_step(records, dt)
         positions = [r.x for r in records]
     velocities = [savgol_velocity(x, step, velocity_window) for x in positions]  # checks the window
-    return Demonstrations(positions, velocities, labels, type_names, step)
+    return Demonstrations(positions, velocities, labels, type_names, step, columns=records[0].names)
 
 
 # ---------------------------------------------------------------------------- reading

@@ -34,6 +34,8 @@ class Demonstrations:
     type_names : tuple of str
     dt : float
         Time step (s).
+    columns : tuple of str, optional
+        Names of the position coordinates (a CSV's columns), if known.
     """
 
     positions: list[np.ndarray]
@@ -41,6 +43,7 @@ class Demonstrations:
     labels: np.ndarray
     type_names: tuple[str, ...]
     dt: float
+    columns: tuple[str, ...] | None = None
 
     @property
     def features(self) -> list[np.ndarray]:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -47,10 +48,11 @@ class RobotSetup:
                    velocity_gain=r.velocity_gain, max_force=r.max_force)
 
     def camera(self) -> Camera:
-        """The video camera: the scenario's, looking at the workspace box by default."""
+        """The video camera: the scenario's target, or one that frames the arm and its box."""
         r = self.config
-        return Camera(tuple(r.camera_target) if r.camera_target else tuple(self.wmap.centre), r.camera_distance,
-                      r.camera_yaw, r.camera_pitch)
+        if r.camera_target is None:
+            return Camera.framing(self.wmap.centre)
+        return Camera(tuple(r.camera_target), r.camera_distance, r.camera_yaw, r.camera_pitch)
 
 
 def robot_setup(config: RobotConfig, paths: list[np.ndarray], tau: float, *, robot: str | None = None,
@@ -135,29 +137,44 @@ class Run:
 
 
 def execute_plans(setup: RobotSetup, plans: list[Plan], *, gui: bool = False, video: str | None = None,
-                  progress=None) -> list[Run]:
+                  progress=None, title: str = "") -> list[Run]:
     """Execute every plan on the arm (each from the home pose: deterministic), in order.
 
+    ``video``: a ``.gif``/``.mp4`` path; one clip per method is written beside it
+    (``<stem>-<method><suffix>``), each run captioned with ``title``, method and start.
     ``progress``: called once per executed plan (a progress bar's ``update``).
     """
-    recorder = VideoRecorder(video, fps=10.0, camera=setup.camera()) if video else None
+    recorders: dict[str, VideoRecorder] = {}
+    if video:
+        v = Path(video)
+        recorders = {m: VideoRecorder(v.with_name(f"{v.stem}-{m}{v.suffix}"), fps=10.0, camera=setup.camera())
+                     for m in dict.fromkeys(pl.method for pl in plans)}
     runs = []
     with setup.open(gui=gui) as arm:
         check_reach(arm, setup.wmap)
         for plan in plans:
             commanded = setup.wmap.to_world(plan.path)
             expected = None if plan.expected is None else setup.wmap.to_world(plan.expected)
+            recorder = recorders.get(plan.method)
+            if recorder is not None:
+                recorder.caption = f"{title} | {plan.method} | start {plan.start}".strip(" |")
             arm.reset_home()
             t0 = time.perf_counter()
-            ex = arm.execute(commanded, setup.dt, video=recorder)
+            ex = arm.execute(commanded, setup.dt, video=recorder, expected=expected)
             runs.append(Run(plan, np.arange(len(commanded)) * setup.dt, ex.q, ex.qd, commanded, ex.achieved,
                             expected, ex.ik_failures, int(setup.wmap.outside(commanded).sum()),
                             time.perf_counter() - t0))
             if progress is not None:
                 progress()
-    if recorder is not None:
+    for recorder in recorders.values():
         recorder.close()
     return runs
+
+
+def video_paths(video: str, methods) -> list[Path]:
+    """The clips :func:`execute_plans` writes for ``video``: one per method."""
+    v = Path(video)
+    return [v.with_name(f"{v.stem}-{m}{v.suffix}") for m in dict.fromkeys(methods)]
 
 
 REACH_TOL = 1e-4  # m: an IK answer further than this from its target counts as out of reach

@@ -342,10 +342,10 @@ class Arm:
         return q, r
 
     # ------------------------------------------------------------------ execution
-    def execute(self, path: np.ndarray, dt: float, *, video=None):
+    def execute(self, path: np.ndarray, dt: float, *, video=None, expected: np.ndarray | None = None):
         """Follow a Cartesian path ``(T, 3)`` (m, one point every ``dt`` s); see
         :func:`hmmr_bullet.robot.execution.execute_path`."""
-        return execute_path(self, path, dt, video=video)
+        return execute_path(self, path, dt, video=video, expected=expected)
 
 
 class Baxter(Arm):

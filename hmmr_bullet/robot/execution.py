@@ -43,7 +43,8 @@ class ExecutionResult:
 
 
 def execute_path(arm, path: np.ndarray, dt: float, *,
-                 video: "str | os.PathLike | VideoRecorder | None" = None) -> ExecutionResult:
+                 video: "str | os.PathLike | VideoRecorder | None" = None,
+                 expected: np.ndarray | None = None) -> ExecutionResult:
     """Follow a Cartesian path with the end effector of ``arm`` (a :class:`~hmmr_bullet.robot.arm.Baxter`).
 
     Parameters
@@ -56,7 +57,10 @@ def execute_path(arm, path: np.ndarray, dt: float, *,
         Seconds between path points.
     video : str, PathLike or VideoRecorder, optional
         A ``.gif`` or ``.mp4`` path, or an open :class:`VideoRecorder` to append to (several
-        runs in one file); frames are rendered with TinyRenderer.
+        runs in one file); frames are rendered with TinyRenderer at the recorder's frame rate
+        of path time (not the physics rate).
+    expected : ndarray, shape (T, 3), optional
+        The expected path, drawn over the video frames.
 
     Returns
     -------
@@ -124,9 +128,9 @@ def execute_path(arm, path: np.ndarray, dt: float, *,
     q_reached = np.empty((n_pts, arm.dof))
     qd_reached = np.empty((n_pts, arm.dof))
     steps_done = 0
-    frame_every = max(1, int(round(1.0 / (writer.fps * dt)))) if writer is not None else 1
+    next_frame = 0.0  # s of path time: frames are taken at the recorder's rate, whatever dt
     if writer is not None:
-        writer.show_path(arm, path)
+        writer.show_path(arm, path, expected=expected)
     kp, kd = [arm.position_gain] * arm.dof, [arm.velocity_gain] * arm.dof
     for k in range(n_pts):
         if pacer is not None:  # in the window, play at path speed; headless runs go flat out
@@ -151,8 +155,9 @@ def execute_path(arm, path: np.ndarray, dt: float, *,
             steps_done += n_steps
         achieved[k] = arm.ee_position()
         q_reached[k], qd_reached[k] = arm.arm_state()
-        if writer is not None and (k % frame_every == 0 or k == n_pts - 1):
-            writer.capture(arm)
+        if writer is not None and (k * dt >= next_frame - 1e-9 or k == n_pts - 1):
+            writer.capture(arm, achieved[k])
+            next_frame += 1.0 / writer.fps
     if not arm.kinematic:  # leave the motors holding the last point
         p.setJointMotorControlArray(
             arm.body_id, arm.arm_joint_indices, p.POSITION_CONTROL, targetPositions=q_ik[-1].tolist(),

@@ -25,17 +25,36 @@ class Camera:
     width: int = 320
     height: int = 240
 
-    def render(self, client_id: int) -> np.ndarray:
-        """(H, W, 3) uint8 RGB frame of the scene (TinyRenderer, works headless)."""
+    @classmethod
+    def framing(cls, box_centre, distance: float = 2.0, yaw: float = 50.0, pitch: float = -25.0) -> "Camera":
+        """A camera that frames the robot base (at the origin, up to ~1 m) and the box in front."""
+        c = np.asarray(box_centre, float)
+        return cls((0.5 * c[0], 0.5 * c[1], 0.5 * (c[2] + 0.55)), distance, yaw, pitch)
+
+    def _matrices(self, client_id: int):
         view = p.computeViewMatrixFromYawPitchRoll(
             cameraTargetPosition=list(self.target), distance=self.distance, yaw=self.yaw, pitch=self.pitch,
             roll=0.0, upAxisIndex=2, physicsClientId=client_id,
         )
         proj = p.computeProjectionMatrixFOV(fov=50.0, aspect=self.width / self.height, nearVal=0.05, farVal=6.0,
                                             physicsClientId=client_id)
+        return view, proj
+
+    def render(self, client_id: int) -> np.ndarray:
+        """(H, W, 3) uint8 RGB frame of the scene (TinyRenderer, works headless)."""
+        view, proj = self._matrices(client_id)
         _, _, rgba, _, _ = p.getCameraImage(self.width, self.height, view, proj, renderer=p.ER_TINY_RENDERER,
                                             physicsClientId=client_id)
         return np.asarray(rgba, dtype=np.uint8).reshape(self.height, self.width, 4)[:, :, :3].copy()
+
+    def project(self, points: np.ndarray, client_id: int) -> np.ndarray:
+        """Pixel coordinates ``(N, 2)`` of world points ``(N, 3)`` in this camera's frames."""
+        view, proj = self._matrices(client_id)
+        V = np.asarray(view).reshape(4, 4).T  # PyBullet's matrices are column-major
+        P = np.asarray(proj).reshape(4, 4).T
+        h = np.c_[points, np.ones(len(points))] @ (P @ V).T
+        ndc = h[:, :2] / h[:, 3:4]
+        return np.c_[(ndc[:, 0] + 1) * 0.5 * self.width, (1 - ndc[:, 1]) * 0.5 * self.height]
 
 
 class VideoRecorder:
@@ -65,23 +84,43 @@ class VideoRecorder:
             raise RobotError(f"video: {self.path}: directory {self.path.parent} does not exist")
         self.suffix = suffix
         self.frames: list[np.ndarray] = []
+        self.caption = ""  # drawn on every frame: scenario / method / start of the run
+        self._expected: np.ndarray | None = None  # pixel path of the expected trajectory
+        self._trail: list[tuple[float, float]] = []  # pixel path of the end effector so far
 
     def add(self, frame: np.ndarray) -> None:
         """Append one (H, W, 3) uint8 frame."""
         self.frames.append(frame)
 
-    def capture(self, arm) -> None:
-        """Render the arm's scene with :attr:`camera` and append the frame."""
-        self.add(self.camera.render(arm.client_id))
+    def capture(self, arm, ee: np.ndarray | None = None) -> None:
+        """Render the arm's scene with :attr:`camera`, draw the expected path (blue), the end
+        effector's trail (red) up to ``ee`` and the caption, and append the frame."""
+        from PIL import Image, ImageDraw
 
-    def show_path(self, arm, path: np.ndarray, every: int = 2) -> None:
+        frame = Image.fromarray(self.camera.render(arm.client_id))
+        draw = ImageDraw.Draw(frame)
+        if self._expected is not None:
+            draw.line([tuple(q) for q in self._expected], fill=(40, 90, 230), width=2)
+        if ee is not None:
+            self._trail.append(tuple(self.camera.project(np.asarray(ee, float)[None], arm.client_id)[0]))
+            if len(self._trail) > 1:
+                draw.line(self._trail, fill=(220, 30, 30), width=3)
+        if self.caption:
+            draw.rectangle([0, 0, self.camera.width, 14], fill=(255, 255, 255))
+            draw.text((4, 2), self.caption, fill=(0, 0, 0))
+        self.add(np.asarray(frame))
+
+    def show_path(self, arm, path: np.ndarray, every: int = 2, expected: np.ndarray | None = None) -> None:
         """Place small green spheres along the commanded path, so it shows in TinyRenderer
-        frames (debug lines only draw in the GUI). Visual only: no collision, no mass.
+        frames (debug lines only draw in the GUI), and start a new trail; ``expected`` (T, 3)
+        is drawn over the frames. Visual only: no collision, no mass.
 
         The spheres are a pool reused across runs and parked out of view by :meth:`hide_path`:
         PyBullet's removeBody of batch-created bodies corrupts later joint indexing.
         """
         c = arm.client_id
+        self._trail = []
+        self._expected = None if expected is None else self.camera.project(np.asarray(expected, float), c)
         pts = path[::every]
         pool = self._markers.setdefault(c, [])
         if len(pool) < len(pts):

@@ -299,9 +299,9 @@ def test_cli_fit_then_reproduce(fitted, demos, capsys):
     shown = capsys.readouterr().out
     assert all(m in shown for m in METHODS) and "final point" in shown
     rows = list(csv.DictReader((out / "r" / "trajectory.csv").open()))
-    assert tuple(rows[0]) == ("method", "step", "t", "x0", "x1", "v0", "v1")
+    assert tuple(rows[0]) == ("method", "step", "t", "x", "y", "v_x", "v_y")  # the CSV's own column names
     assert len(rows) == 40 * len(METHODS) and [r["method"] for r in rows[::40]] == list(METHODS)
-    values = np.array([[float(r[c]) for c in ("t", "x0", "x1", "v0", "v1")] for r in rows])
+    values = np.array([[float(r[c]) for c in ("t", "x", "y", "v_x", "v_y")] for r in rows])
     assert np.all(np.isfinite(values))
     assert values[0, 1:3].tolist() == [0.0, -1.0]  # the first step is the start point
 
@@ -313,7 +313,7 @@ def test_cli_fit_then_reproduce(fitted, demos, capsys):
     (["reproduce", "v_shape", "--model", "{model}", "--start", "0", "0"], "exactly one of a scenario or --model"),
     (["reproduce"], "exactly one of a scenario or --model"),
     (["reproduce", "--model", "{model}"], "--model needs --start"),
-    (["reproduce", "v_shape", "--start", "0", "0"], "--start and --steps go with --model"),
+    (["reproduce", "v_shape", "--start", "0", "0"], "--start, --steps and --demos go with --model"),
     (["reproduce", "--model", "{csv}/1.csv", "--start", "0", "0"], "not a model file"),
     (["reproduce", "--model", "{model}", "--start", "0", "nan"], r"--start: expected a number in \[-1e\+06, 1e\+06\], got 'nan'"),
     (["reproduce", "--model", "{model}", "--start", "0", "x"], r"--start: expected a number in .*, got 'x'"),
