@@ -21,7 +21,7 @@ help:
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet -e '.[dev,lasa]'
+	$(PY) -m pip install --quiet -e '.[dev,lasa,cluster]'
 	touch $(STAMP)
 
 install: $(STAMP)

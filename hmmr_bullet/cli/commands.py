@@ -373,10 +373,11 @@ def cmd_table(args) -> int:
                       sim=args.sim)
     workers = args.workers or default_workers()
     out = Path(args.out or "results")
-    res = run_table(cfg, workers=workers, progress=not args.no_progress)
+    res = run_table(cfg, workers=workers, progress=not args.no_progress, scheduler=args.scheduler)
     path, figures = write_table(res, out)
+    where = f"Dask {args.scheduler}" if args.scheduler else f"{workers} worker(s)"
     print(f"{len(res.scenarios)} scenarios x {len(methods)} methods x {len(cfg.seeds)} seeds, "
-          f"{workers} worker(s), {res.wall_time_s:.1f} s")
+          f"{where}, {res.wall_time_s:.1f} s")
     for note in res.notes:
         print(f"note: {note}")
     for v in render_verdicts(res):

@@ -154,7 +154,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"reproduction method, repeatable (default: all of {', '.join(methods)})")
     t.add_argument("--seeds", type=integer(1, MAX_SEEDS), default=10, help="number of seeds (default 10)")
     t.add_argument("--seed", type=integer(0, MAX_SEED), default=None, help="first seed (default 0)")
-    t.add_argument("--workers", type=integer(1, MAX_WORKERS), default=None, help="worker processes (default: one per core)")
+    t.add_argument("--workers", type=integer(1, MAX_WORKERS), default=None,
+                   help="worker processes (default: one per core; with --scheduler local: the cluster's)")
+    t.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the jobs on Dask: 'local' (a LocalCluster) or a scheduler, e.g. tcp://HOST:8786 "
+                        "(optional extra [cluster])")
     t.add_argument("--grid", type=integer(0, MAX_GRID), default=41, help="decision-map starts per axis; 0: no maps (default 41)")
     t.add_argument("--sweep-step", type=number(0.0, 2 * MAX_COORD, strict_low=True), default=None, help="step of the [sweep] lines (default: the scenario's)")
     t.add_argument("--sim", choices=("physics", "kinematic", "off"), default="physics",

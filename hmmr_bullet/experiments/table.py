@@ -177,9 +177,9 @@ def decision_grid(sc: Scenario, n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n)
 
 
-def run_job(path: str, seed: int, cfg: TableConfig) -> JobResult:
-    """Everything the report needs from one scenario and seed (runs in a worker process)."""
-    sc = load_for_table(path, cfg)
+def run_job(sc: Scenario, seed: int, cfg: TableConfig) -> JobResult:
+    """Everything the report needs from one scenario and seed (runs in a worker process, or
+    on a Dask worker: the scenario travels with the job, so no file is needed there)."""
     exp = sc.experiments
     res = run_reproduce(sc, cfg.methods, seed)
     model, tag = res.model, {"scenario": sc.name, "seed": seed}
@@ -259,8 +259,14 @@ def _cost(sc: Scenario, cfg: TableConfig) -> float:
     return 10.0 if sc.experiments.table1 and cfg.sim == "physics" else 1.0
 
 
-def run_table(cfg: TableConfig, workers: int = 1, progress: bool = True) -> TableResult:
-    """Run every job (``workers`` processes; 1 runs in this process) and assemble the result."""
+def run_table(cfg: TableConfig, workers: int = 1, progress: bool = True, scheduler: str | None = None) -> TableResult:
+    """Run every job and assemble the result, in job order whatever order they finish in.
+
+    ``scheduler``: None runs ``workers`` local processes (1: in this process); ``"local"``
+    starts a Dask ``LocalCluster`` of ``workers`` processes; an address such as
+    ``tcp://HOST:8786`` sends the jobs to that Dask scheduler's workers (each needs
+    hmmr_bullet installed). The numbers are the same in every case.
+    """
     from tqdm import tqdm
 
     check_config(cfg)
@@ -270,9 +276,16 @@ def run_table(cfg: TableConfig, workers: int = 1, progress: bool = True) -> Tabl
                   key=lambda j: (-_cost(scenarios[j[0]], cfg), j))
     done: dict[tuple[int, int], JobResult] = {}
     with tqdm(total=len(jobs), desc="table", unit="job", disable=not progress, leave=False) as bar:
-        if workers <= 1:
+        if scheduler is not None:
+            from .cluster import run_on_dask  # only with --scheduler: dask is an optional extra
+
+            for key, result in run_on_dask(scheduler, workers, run_job, [(scenarios[i], s, cfg) for i, s in jobs],
+                                           jobs):
+                done[key] = result
+                bar.update()
+        elif workers <= 1:
             for i, s in jobs:
-                done[(i, s)] = run_job(str(paths[i]), s, cfg)
+                done[(i, s)] = run_job(scenarios[i], s, cfg)
                 bar.update()
         else:
             # spawn: a fresh interpreter per worker (no forked PyBullet or BLAS thread state)
@@ -280,7 +293,7 @@ def run_table(cfg: TableConfig, workers: int = 1, progress: bool = True) -> Tabl
                                        initializer=_init_worker,
                                        initargs=(logging.getLogger("hmmlearn").getEffectiveLevel(), os.getpid()))
             try:
-                futures = {pool.submit(run_job, str(paths[i]), s, cfg): (i, s) for i, s in jobs}
+                futures = {pool.submit(run_job, scenarios[i], s, cfg): (i, s) for i, s in jobs}
                 for f in as_completed(futures):
                     done[futures[f]] = f.result()
                     bar.update()

@@ -1,0 +1,33 @@
+"""The table's jobs on a Dask cluster give the same files as the process pool."""
+
+from __future__ import annotations
+
+import logging
+
+import pytest
+
+from hmmr_bullet.experiments.table import run_table
+from hmmr_bullet.output.report_set import write_table
+from tests.conftest import SMALL_TABLE
+
+pytestmark = pytest.mark.slow
+import distributed  # noqa: E402  (the [cluster] extra: `make` installs it, so a broken install fails here)
+
+
+def test_a_dask_cluster_gives_the_process_pools_numbers(tables, tmp_path):
+    _, pool_out = tables[2]
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  silence_logs=logging.ERROR) as cluster:
+        res = run_table(SMALL_TABLE, workers=2, progress=False, scheduler=cluster.scheduler_address)
+    out = write_table(res, tmp_path, figures=False)[0].parent
+    for name in ("runs.csv", "comparison.csv", "sweep.csv", "sim.csv", "decision_maps.csv", "REPORT.md"):
+        assert (out / name).read_bytes() == (pool_out / name).read_bytes(), name
+
+
+def test_an_unreachable_scheduler_is_one_line(capsys):
+    from hmmr_bullet.cli import main
+
+    code = main(["table", "--scenario", "v_shape", "--seeds", "1", "--grid", "0", "--sim", "off",
+                 "--scheduler", "tcp://127.0.0.1:9", "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and "cannot reach the Dask scheduler" in err and err.count("\n") == 1
