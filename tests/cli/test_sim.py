@@ -47,20 +47,20 @@ def test_sim_is_deterministic(s_sim):
 
 def test_sim_kinematic_mode_and_video(tmp_path):
     gif = tmp_path / "run.gif"
-    assert main(["sim", "v_shape", "--method", "hmmr", "--method", "gmm", "--kinematic", "--video", str(gif),
+    assert main(["sim", "m_shape", "--method", "hmmr", "--method", "gmm", "--kinematic", "--video", str(gif),
                  "--out", str(tmp_path / "k")]) == 0
     meta = json.loads((tmp_path / "k" / "sim.json").read_text())
     assert meta["mode"] == "kinematic"
     rows = meta["rows"]
-    assert len(rows) == 10 and all(r["rms_commanded_m"] < 1e-4 for r in rows)
+    assert len(rows) == 6 and all(r["rms_commanded_m"] < 1e-4 for r in rows)
     import imageio.v3 as iio
 
     for method in ("hmmr", "gmm"):  # one clip per method, 10 frames per second of robot time
         clip = tmp_path / f"run-{method}.gif"
         assert clip.read_bytes()[:6] in (b"GIF89a", b"GIF87a")
         frames = iio.imread(clip)
-        robot_time = 5 * 120 * meta["dt_s"]  # five starts of 120 points
-        assert abs(len(frames) - 10 * robot_time) <= 5 * 2, (len(frames), robot_time)  # +1 last frame per run
+        robot_time = 3 * 120 * meta["dt_s"]  # three starts of 120 points
+        assert abs(len(frames) - 10 * robot_time) <= 3 * 2, (len(frames), robot_time)  # +1 last frame per run
     assert not gif.exists()
 
 

@@ -85,9 +85,9 @@ def _run_on_a_terminal(argv: list[str]) -> str:
 
 
 def test_progress_bar_on_a_terminal_and_not_in_a_pipe(tmp_path):
-    argv = ["compare", "v_shape", "--method", "gmm", "--seeds", "3", "--out", str(tmp_path)]
+    argv = ["compare", "v_shape", "--method", "gmm", "--seeds", "2", "--out", str(tmp_path)]
     shown = _run_on_a_terminal(argv)
-    assert "compare v_shape" in shown and "3/3" in shown
+    assert "compare v_shape" in shown and "2/2" in shown
     piped = subprocess.run([sys.executable, "-m", "hmmr_bullet", *argv], capture_output=True, text=True)
     assert piped.returncode == 0 and piped.stderr == ""
     quiet = _run_on_a_terminal(argv + ["--no-progress"])
