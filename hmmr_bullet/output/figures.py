@@ -233,8 +233,10 @@ def decision_map_figure(sc, demos, xs: np.ndarray, ys: np.ndarray, types: dict, 
         for s in sc.starts:
             ax.plot(*s.point, "x", color="red", ms=6, mew=1.5)
         ax.set_title(m, fontsize=9)
+        ax.set_xlabel(f"start x ({sc.units})")
         ax.set_xlim(extent[:2])
         ax.set_ylim(extent[2:])
+    axs[0][0].set_ylabel(f"start y ({sc.units})")
     _type_legend(axs[0][-1], sc)
     fig.suptitle(f"{sc.name}: which type each method reproduces from each start point "
                  f"({len(xs)} x {len(ys)} grid; demonstrations black, scenario starts red)", fontsize=10)
@@ -308,9 +310,11 @@ def overcommit_figure(sc, rollouts: dict, n: int, mean_speed: float, path: str |
         axs[d].plot(h.t[marked + 1], h.xdot[n, marked + 1, d], "v", color="red", ms=7, label="hmmr jump")
         axs[d].set_title(f"velocity {'xyz'[d]}")
         axs[d].set_xlabel("t (s)")
+        axs[d].set_ylabel(f"velocity {'xyz'[d]} ({sc.units}/s)")
     axs[D].plot(h.t[marked + 1], j[marked], "v", color="red", ms=7)
     axs[D].set_title("velocity jump per step / mean demo speed")
     axs[D].set_xlabel("t (s)")
+    axs[D].set_ylabel("jump / mean speed (1)")
     axs[0].legend(fontsize=7)
     fig.suptitle(f"{sc.name}, start '{sc.starts[n].name}': overcommitting (the paper's Fig. 5)", fontsize=10)
     return _save(fig, path)
