@@ -362,7 +362,7 @@ def cmd_table(args) -> int:
     """``table``: every scenario x method over seeds -> REPORT.md, CSVs and figures."""
     from ..experiments.table import TableConfig, default_workers, run_table
     from ..output.report import render_verdicts
-    from ..output.report_set import write_table
+    from ..output.report_set import job_with_figures, write_table
 
     methods = tuple(dict.fromkeys(args.method)) if args.method else registered_methods()
     first = 0 if args.seed is None else args.seed
@@ -373,7 +373,8 @@ def cmd_table(args) -> int:
                       sim=args.sim)
     workers = args.workers or default_workers()
     out = Path(args.out or "results")
-    res = run_table(cfg, workers=workers, progress=not args.no_progress, scheduler=args.scheduler)
+    res = run_table(cfg, workers=workers, progress=not args.no_progress, scheduler=args.scheduler,
+                    job=job_with_figures)
     path, figures = write_table(res, out)
     where = f"Dask {args.scheduler}" if args.scheduler else f"{workers} worker(s)"
     print(f"{len(res.scenarios)} scenarios x {len(methods)} methods x {len(cfg.seeds)} seeds, "

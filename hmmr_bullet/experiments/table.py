@@ -82,6 +82,7 @@ class JobResult:
     crossings: list[dict] = field(default_factory=list)  # gmm runs that switched: seed, start, x
     first: ReproduceResult | None = None  # the first seed's reproduction, for the figures
     sim_runs: list = field(default_factory=list)  # the first seed's robot runs from the unbiased start
+    figures: dict[str, bytes] = field(default_factory=dict)  # PNGs drawn in the worker (name -> bytes)
 
 
 @dataclass
@@ -100,6 +101,7 @@ class TableResult:
     fits: list[dict] = field(default_factory=list)
     sim_runs: list = field(default_factory=list)  # the robot runs of Table 1's figure (first seed, unbiased)
     robot_title: str = ""
+    figures: dict[str, bytes] = field(default_factory=dict)  # PNGs the workers drew
     wall_time_s: float = 0.0
     notes: list[str] = field(default_factory=list)  # scenarios left out, and why
 
@@ -259,14 +261,18 @@ def _cost(sc: Scenario, cfg: TableConfig) -> float:
     return 10.0 if sc.experiments.table1 and cfg.sim == "physics" else 1.0
 
 
-def run_table(cfg: TableConfig, workers: int = 1, progress: bool = True, scheduler: str | None = None) -> TableResult:
+def run_table(cfg: TableConfig, workers: int = 1, progress: bool = True, scheduler: str | None = None,
+              job=None) -> TableResult:
     """Run every job and assemble the result, in job order whatever order they finish in.
 
     ``scheduler``: None runs ``workers`` local processes (1: in this process); ``"local"``
     starts a Dask ``LocalCluster`` of ``workers`` processes; an address such as
     ``tcp://HOST:8786`` sends the jobs to that Dask scheduler's workers (each needs
-    hmmr_bullet installed). The numbers are the same in every case.
+    hmmr_bullet installed). The numbers are the same in every case. ``job``: the function
+    each job runs (default :func:`run_job`; the report passes one that also draws the job's
+    figures, :func:`hmmr_bullet.output.report_set.job_with_figures`).
     """
+    job = run_job if job is None else job
     from tqdm import tqdm
 
     check_config(cfg)
@@ -279,13 +285,13 @@ def run_table(cfg: TableConfig, workers: int = 1, progress: bool = True, schedul
         if scheduler is not None:
             from .cluster import run_on_dask  # only with --scheduler: dask is an optional extra
 
-            for key, result in run_on_dask(scheduler, workers, run_job, [(scenarios[i], s, cfg) for i, s in jobs],
+            for key, result in run_on_dask(scheduler, workers, job, [(scenarios[i], s, cfg) for i, s in jobs],
                                            jobs):
                 done[key] = result
                 bar.update()
         elif workers <= 1:
             for i, s in jobs:
-                done[(i, s)] = run_job(scenarios[i], s, cfg)
+                done[(i, s)] = job(scenarios[i], s, cfg)
                 bar.update()
         else:
             # spawn: a fresh interpreter per worker (no forked PyBullet or BLAS thread state)
@@ -293,7 +299,7 @@ def run_table(cfg: TableConfig, workers: int = 1, progress: bool = True, schedul
                                        initializer=_init_worker,
                                        initargs=(logging.getLogger("hmmlearn").getEffectiveLevel(), os.getpid()))
             try:
-                futures = {pool.submit(run_job, scenarios[i], s, cfg): (i, s) for i, s in jobs}
+                futures = {pool.submit(job, scenarios[i], s, cfg): (i, s) for i, s in jobs}
                 for f in as_completed(futures):
                     done[futures[f]] = f.result()
                     bar.update()
@@ -317,6 +323,7 @@ def run_table(cfg: TableConfig, workers: int = 1, progress: bool = True, schedul
             res.maps[sc.name] = j.map
         if j.first is not None:
             res.first[sc.name] = j.first
+        res.figures.update(j.figures)
         if j.sim_runs:
             res.sim_runs = j.sim_runs
             res.robot_title = f"{sc.name}, seed {key[1]}"

@@ -13,7 +13,7 @@ from ..experiments import paper
 from ..experiments.columns import (COMPARISON_COLUMNS, MAP_COLUMNS, RUN_COLUMNS, TABLE_SIM_COLUMNS,
                                    TABLE_SWEEP_COLUMNS)
 from ..experiments.stats import comparison
-from ..experiments.table import TableResult
+from ..experiments.table import JobResult, TableResult, run_job
 from . import figures as plots
 from .files import provenance, write_csv, write_json
 from .report import render_report
@@ -90,15 +90,15 @@ def _write_set(res: TableResult, out: Path, figures: bool) -> tuple[Path, dict[s
 def make_figures(res: TableResult, fig_dir: Path) -> dict[str, Path]:
     """Every figure of the report, in the paper's style; returns name -> path."""
     cfg = res.config
-    figs: dict[str, Path] = {}
+    figs: dict[str, Path] = {name: atomic_write(fig_dir / f"{name}.png", png)  # drawn by the workers
+                             for name, png in sorted(res.figures.items())}
     for sc in res.scenarios:
-        if sc.name in res.first:
+        if sc.name in res.first and f"{sc.name}_reproduce" not in figs:
             figs[f"{sc.name}_reproduce"] = plots.reproduce_figure(res.first[sc.name],
                                                                   fig_dir / f"{sc.name}_reproduce.png")
-        if sc.name in res.maps:
-            mp = res.maps[sc.name]
-            figs[f"{sc.name}_decision_map"] = plots.decision_map_figure(
-                sc, res.first[sc.name].demos, mp.xs, mp.ys, mp.types, fig_dir / f"{sc.name}_decision_map.png")
+        if sc.name in res.maps and f"{sc.name}_decision_map" not in figs:
+            figs[f"{sc.name}_decision_map"] = _decision_map(res.scenario(sc.name), res.first[sc.name].demos,
+                                                            res.maps[sc.name], fig_dir)
         if sc.name in res.sweep_types:
             values, _ = sc.sweep_starts()
             figs[f"{sc.name}_switch_point"] = plots.switch_point_figure(
@@ -124,3 +124,22 @@ def make_figures(res: TableResult, fig_dir: Path) -> dict[str, Path]:
         figs["overcommit"] = plots.overcommit_figure(cross, first.rollouts, n, cross.mean_speed,
                                                      fig_dir / "overcommit.png")
     return figs
+
+
+def _decision_map(sc, demos, mp, fig_dir: Path) -> Path:
+    return plots.decision_map_figure(sc, demos, mp.xs, mp.ys, mp.types, fig_dir / f"{sc.name}_decision_map.png")
+
+
+def job_with_figures(sc, seed: int, cfg) -> "JobResult":
+    """:func:`~hmmr_bullet.experiments.table.run_job`, then the figures that need only this
+    job (the first seed's reproductions and decision map), drawn in the worker: the table's
+    serial tail keeps only the few figures that need every seed."""
+    j = run_job(sc, seed, cfg)
+    if j.first is None:
+        return j
+    with tempfile.TemporaryDirectory() as tmp:
+        drawn = [plots.reproduce_figure(j.first, Path(tmp) / f"{sc.name}_reproduce.png")]
+        if j.map is not None:
+            drawn.append(_decision_map(sc, j.first.demos, j.map, Path(tmp)))
+        j.figures = {p.stem: p.read_bytes() for p in drawn}
+    return j
