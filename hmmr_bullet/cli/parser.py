@@ -73,6 +73,13 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--seed", type=integer(0, MAX_SEED), default=None, help="seed for demonstrations and EM (default: the scenario's)")
         sp.add_argument("--out", default=None, help="output directory (default: results/<scenario>)")
 
+    def over_seeds(sp):
+        """A scenario command that runs several seeds, with a progress bar."""
+        common(sp)
+        sp.add_argument("--seeds", type=integer(1, MAX_SEEDS), default=10,
+                        help="number of seeds, starting at --seed (default 10)")
+        sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+
     r = sub.add_parser("reproduce", help="fit the HMM and reproduce from each start point with each method",
                        description="Writes reproduce.csv, reproduce.json and reproduce.png. With --model FILE "
                                    "(from `hmmr-bullet fit`) instead of a scenario: reproduce from --start "
@@ -104,15 +111,11 @@ def build_parser() -> argparse.ArgumentParser:
     f.set_defaults(func=commands.cmd_fit)
     c = sub.add_parser("compare", help="reproduce over several seeds and summarise rates per start and method",
                        description="Writes compare.csv (every seed), compare_summary.csv, compare.json and compare.png.")
-    common(c)
-    c.add_argument("--seeds", type=integer(1, MAX_SEEDS), default=10, help="number of seeds, starting at --seed (default 10)")
-    c.add_argument("--no-progress", action="store_true", help="no progress bar")
+    over_seeds(c)
     c.set_defaults(func=commands.cmd_compare)
     w = sub.add_parser("sweep", help="sweep start points along the scenario's [sweep] line; where does the type change?",
                        description="Writes sweep.csv (every seed and method), sweep.json (with the summary) and sweep.png.")
-    common(w)
-    w.add_argument("--seeds", type=integer(1, MAX_SEEDS), default=10, help="number of seeds, starting at --seed (default 10)")
-    w.add_argument("--no-progress", action="store_true", help="no progress bar")
+    over_seeds(w)
     w.set_defaults(func=commands.cmd_sweep)
     s = sub.add_parser("sim", help="reproduce, then execute each path on a simulated arm (Baxter, Panda, iiwa)",
                        description="Writes sim.csv, sim.json, sim.png, the executed motion (trajectories.npz, "

@@ -69,6 +69,30 @@ def _ellipses(ax, model, axes: tuple[int, int]) -> None:
         ax.plot(mean[a], mean[b], "o", color=STATE_COLOUR, ms=2.5, zorder=3)
 
 
+def _draw_demos(top, bottom, demos, axes: tuple[int, int]) -> None:
+    """Demonstrations, light by type: their paths on ``top``, their speed over time on ``bottom``."""
+    a, b = axes
+    for x, v, lab in zip(demos.positions, demos.velocities, demos.labels):
+        colour = TYPE_COLOURS[lab % len(TYPE_COLOURS)]
+        top.plot(x[:, a], x[:, b], color=colour, lw=0.7, zorder=1)
+        bottom.plot(np.arange(len(v)) * demos.dt, np.linalg.norm(v, axis=1), color=colour, lw=0.6, zorder=1)
+
+
+def _label_columns(axs, methods, axes: tuple[int, int], units: str) -> None:
+    """Titles, labels with units, equal aspect for paths and one speed scale for the
+    one-column-per-method figures."""
+    a, b = axes
+    for c, m in enumerate(methods):
+        axs[0, c].set_title(m, fontsize=10)
+        axs[0, c].set_aspect("equal", adjustable="datalim")
+        axs[0, c].set_xlabel(f"{'xyz'[a]} ({units})")
+        axs[1, c].set_xlabel("t (s)")
+        if c:
+            axs[1, c].sharey(axs[1, 0])
+    axs[0, 0].set_ylabel(f"{'xyz'[b]} ({units})")
+    axs[1, 0].set_ylabel(f"speed ({units}/s)")
+
+
 def _legend_handles(type_names, starts, extra=()):
     from matplotlib.lines import Line2D
 
@@ -91,14 +115,10 @@ def reproduce_figure(result, path: str | Path) -> Path:
     a, b = _spatial_axes(sc.dim)
     fig, axs = plt.subplots(2, M, figsize=(2.7 * M + 0.6, 6.4), layout="constrained", squeeze=False,
                             gridspec_kw={"height_ratios": [1.6, 1.0]})
-    t_demo = np.arange(sc.n_steps) * sc.tau
     expected = [sc.expected(k) for k in range(len(sc.types))]
     for c, m in enumerate(methods):
         top, bottom = axs[0, c], axs[1, c]
-        for x, v, lab in zip(demos.positions, demos.velocities, demos.labels):
-            colour = TYPE_COLOURS[lab % len(TYPE_COLOURS)]
-            top.plot(x[:, a], x[:, b], color=colour, lw=0.7, zorder=1)
-            bottom.plot(t_demo[:len(v)], np.linalg.norm(v, axis=1), color=colour, lw=0.6, zorder=1)
+        _draw_demos(top, bottom, demos, (a, b))
         for e in expected:
             top.plot(e[:, a], e[:, b], color="k", lw=0.9, ls="--", zorder=4)
         _ellipses(top, model, (a, b))
@@ -107,14 +127,7 @@ def reproduce_figure(result, path: str | Path) -> Path:
             ls = START_STYLES[n % len(START_STYLES)]
             top.plot(roll.x[n, :, a], roll.x[n, :, b], color=method_colour(m), lw=1.8, ls=ls, zorder=5)
             bottom.plot(roll.t, np.linalg.norm(roll.xdot[n], axis=1), color=method_colour(m), lw=1.4, ls=ls, zorder=5)
-        top.set_title(m, fontsize=10)
-        top.set_aspect("equal", adjustable="datalim")
-        top.set_xlabel(f"{'xyz'[a]} (units)")
-        bottom.set_xlabel("t (s)")
-        if c:
-            bottom.sharey(axs[1, 0])
-    axs[0, 0].set_ylabel(f"{'xyz'[b]} (units)")
-    axs[1, 0].set_ylabel("speed (units/s)")
+    _label_columns(axs, methods, (a, b), sc.units)
     fig.legend(handles=_legend_handles(sc.type_names, [s.name for s in sc.starts], ("expected",)),
                loc="outside lower center", ncol=min(6, 2 + len(sc.types) + len(sc.starts)), fontsize=8,
                frameon=False)
@@ -333,23 +346,13 @@ def model_figure(model, rollouts: dict, path: str | Path, title: str = "", demos
     for c, m in enumerate(methods):
         top, bottom = axs[0, c], axs[1, c]
         if demos is not None:
-            for x, v, lab in zip(demos.positions, demos.velocities, demos.labels):
-                colour = TYPE_COLOURS[lab % len(TYPE_COLOURS)]
-                top.plot(x[:, a], x[:, b], color=colour, lw=0.7, zorder=1)
-                bottom.plot(np.arange(len(v)) * demos.dt, np.linalg.norm(v, axis=1), color=colour, lw=0.6)
+            _draw_demos(top, bottom, demos, (a, b))
         _ellipses(top, model, (a, b))
         roll = rollouts[m]
         top.plot(roll.x[0, :, a], roll.x[0, :, b], color=method_colour(m), lw=1.8, zorder=5)
         top.plot(roll.x[0, 0, a], roll.x[0, 0, b], "x", color="k", ms=7, mew=2, zorder=6)
         bottom.plot(roll.t, np.linalg.norm(roll.xdot[0], axis=1), color=method_colour(m), lw=1.4)
-        top.set_title(m, fontsize=10)
-        top.set_aspect("equal", adjustable="datalim")
-        top.set_xlabel(f"{'xyz'[a]} (units)")
-        bottom.set_xlabel("t (s)")
-        if c:
-            bottom.sharey(axs[1, 0])
-    axs[0, 0].set_ylabel(f"{'xyz'[b]} (units)")
-    axs[1, 0].set_ylabel("speed (units/s)")
+    _label_columns(axs, methods, (a, b), "units")
     from matplotlib.lines import Line2D
 
     handles = [Line2D([], [], color=STATE_COLOUR, marker="o", ls="none", ms=4, label="HMM states (1, 2 sigma)"),
