@@ -47,12 +47,16 @@ def test_calinon_equals_brute_force_sum_over_paths(seed):
         np.testing.assert_allclose(h[t][0], _forward_brute_force(pi, A, log_n, t), rtol=1e-10)
 
 
+def _case(seed: int, K: int = 4, T: int = 4):
+    """A random HMM and a random sequence of emission log densities (one rollout)."""
+    pi, A = _tiny_hmm(seed, K)
+    return pi, A, np.random.default_rng(1000 + seed).normal(size=(T, 1, K)) * 2
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_hmmr_is_gmr_from_the_most_probable_state_of_the_forward_variable(seed):
-    K, T = 4, 4
-    pi, A = _tiny_hmm(seed, K)
-    rng = np.random.default_rng(300 + seed)
-    log_n = rng.normal(size=(T, 1, K)) * 2
+    pi, A, log_n = _case(seed)
+    K, T = A.shape[0], len(log_n)
     h = _run(RULES["hmmr"](np.log(np.ones(K) / K), pi, A), log_n)
     for t in range(T):
         want = np.eye(K)[_forward_brute_force(pi, A, log_n, t).argmax()]
@@ -61,10 +65,8 @@ def test_hmmr_is_gmr_from_the_most_probable_state_of_the_forward_variable(seed):
 
 @pytest.mark.parametrize("seed", range(6))
 def test_hmmr_fwdstar_follows_the_argmax_of_the_previous_forward_variable(seed):
-    K, T = 4, 4
-    pi, A = _tiny_hmm(seed, K)
-    rng = np.random.default_rng(400 + seed)
-    log_n = rng.normal(size=(T, 1, K)) * 2
+    pi, A, log_n = _case(seed)
+    K, T = A.shape[0], len(log_n)
     h = _run(RULES["hmmr_fwdstar"](np.log(np.ones(K) / K), pi, A), log_n)
     first = pi * np.exp(log_n[0, 0])
     np.testing.assert_allclose(h[0][0], first / first.sum(), rtol=1e-12)
@@ -80,8 +82,7 @@ def test_the_readings_differ_on_some_sequence():
     K, T = 4, 6
     differ = set()
     for seed in range(20):
-        pi, A = _tiny_hmm(seed, K)
-        log_n = np.random.default_rng(seed).normal(size=(T, 1, K)) * 2
+        pi, A, log_n = _case(seed, K, T)
         runs = {m: np.array(_run(RULES[m](np.log(np.ones(K) / K), pi, A), log_n))
                 for m in ("hmmr", "hmmr_fwdstar", "hmmr_eq3", "calinon")}
         differ |= {(a, b) for a in runs for b in runs if a < b and not np.allclose(runs[a], runs[b])}
