@@ -37,6 +37,8 @@ MAX_TIME_SCALE = 100.0  # robot time per scenario time
 MAX_ROBOT_STEPS = 5_000_000  # physics steps of one executed path
 MAX_RATE_HZ = 10_000.0  # resampling of exported joint trajectories
 MAX_NAME_LENGTH = 100
+MAX_SCENARIO_BYTES = 1_000_000  # a scenario file is a page of text
+MAX_CSV_BYTES = 500_000_000  # one demonstration CSV (use .npy/.npz for longer recordings)
 
 
 def check_allocation(shape: tuple[int, ...], what: str, itemsize: int = 8) -> None:

@@ -51,13 +51,12 @@ from pathlib import Path
 import numpy as np
 
 from ..core.velocity import MIN_LENGTH, check_time_step, savgol_velocity
-from ..limits import MAX_COORD, MAX_SAMPLES, MIN_TIME_STEP
+from ..limits import MAX_COORD, MAX_CSV_BYTES, MAX_SAMPLES, MIN_TIME_STEP
 from ..errors import DataError
 from ..npy import Unreadable, load_arrays
 from .synthetic import Demonstrations
 
 EXTENSIONS = (".csv", ".npy", ".npz")
-MAX_CSV_BYTES = 500_000_000
 # plain decimal numbers (and nan/inf, refused later with a clearer message); not Python's
 # underscores ('1_000') or other spellings float() also takes
 _NUMBER = re.compile(r"[+-]?((\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|nan|inf|infinity)", re.IGNORECASE)

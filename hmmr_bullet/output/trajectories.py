@@ -24,9 +24,6 @@ from ..atomic import atomic_write
 from ..experiments.sim import Run
 from .files import write_csv
 
-MAX_RATE_HZ = 10_000.0  # resampling above this only inflates the file
-
-
 def resample(t: np.ndarray, values: np.ndarray, rate: float) -> tuple[np.ndarray, np.ndarray]:
     """``values`` (T, n) sampled at ``t`` (T,), linearly interpolated at ``rate`` Hz from
     ``t[0]`` through ``t[-1]`` (the last sample included)."""

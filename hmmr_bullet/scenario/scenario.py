@@ -21,13 +21,11 @@ import numpy as np
 from ..core.velocity import savgol_velocity
 from ..data.synthetic import Demonstrations, synthesise
 from ..errors import ScenarioError
-from ..limits import MAX_SWEEP_POINTS
+from ..limits import MAX_SCENARIO_BYTES, MAX_SWEEP_POINTS
 from .config import (SCHEMA, SWEEP_KEYS, DemonstrationConfig, ExperimentsConfig, ModelConfig, ReproductionConfig,
                      RobotConfig, ScoringConfig, SweepConfig, build, table_defaults)
 from .schema import validate
 from .types import DemonstratedType, build_types
-
-MAX_FILE_BYTES = 1_000_000  # a scenario file is a page of text
 
 #: "came to rest": a final speed below this share of the expected trajectories' mean speed
 REST_FRACTION = 0.2
@@ -123,9 +121,9 @@ class Scenario:
             p = Path(path)
             if p.suffix != ".toml" and not p.exists():  # a shipped scenario's name
                 p = find_scenario(str(path))
-            if p.is_file() and p.stat().st_size > MAX_FILE_BYTES:
+            if p.is_file() and p.stat().st_size > MAX_SCENARIO_BYTES:
                 raise ScenarioError(f"{p}: {p.stat().st_size:,} bytes; a scenario file has at most "
-                                    f"{MAX_FILE_BYTES:,}")
+                                    f"{MAX_SCENARIO_BYTES:,}")
             text = p.read_text(encoding="utf-8")
         except ScenarioError:
             raise
