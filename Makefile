@@ -22,6 +22,7 @@ help:
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet -e '.[dev,lasa,cluster]'
+	$(PY) -m hmmr_bullet.core.kernel
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -24,6 +24,24 @@ SMALL_TABLE = TableConfig(scenarios=("v_shape", "s_shape", "m_shape"), methods=(
 
 
 @pytest.fixture(scope="session")
+def fitted():
+    """``fitted(scenario, seed=None)`` -> ``(Scenario, Demonstrations, TrajectoryModel)``, each
+    (scenario, seed) fitted once per session. Tests must not modify what they get (copy it)."""
+    from hmmr_bullet import Scenario
+    from hmmr_bullet.experiments.reproduce import fit_scenario
+
+    cache = {}
+
+    def fit(name: str, seed: int | None = None):
+        if (name, seed) not in cache:
+            sc = Scenario.load(SCENARIOS / f"{name}.toml")
+            cache[name, seed] = (sc, *fit_scenario(sc, seed))
+        return cache[name, seed]
+
+    return fit
+
+
+@pytest.fixture(scope="session")
 def tables(tmp_path_factory):
     """The small table with 1 worker (with figures) and with 2 worker processes (without),
     computed once per session: ``{workers: (TableResult, output folder)}``."""

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -94,6 +95,26 @@ class GMR:
         W = np.einsum("kij,kj,klj->kil", V, k, V)
         side = lambda M: np.ascontiguousarray(M.transpose(1, 0, 2).reshape(M.shape[1], -1))
         return cls(origin, Q, side(B), side(Ax), b.reshape(-1), W, side(W))
+
+    @cached_property
+    def Q_upper(self) -> np.ndarray:
+        """``Q`` folded onto the upper triangle of ``x1 x1^T`` for the compiled loop: the
+        constant row (``x1[D]^2 = 1``) first, then ``(p, q)`` for ``p < D``, ``q >= p``, off-
+        diagonal rows doubled; ``(D (D+3) / 2 + 1, K)`` -- 10 rows instead of 16 for D = 3."""
+        D, K = len(self.origin), self.Q.shape[1]
+        G = self.Q.reshape(D + 1, D + 1, K)
+        rows = [G[D, D]] + [G[p, q] + G[q, p] if p != q else G[p, p] for p in range(D) for q in range(p, D + 1)]
+        return np.ascontiguousarray(rows)
+
+    @cached_property
+    def per_state(self) -> np.ndarray:
+        """One row per state for the compiled loop, ``(K, 2 (D+1) D + D^2)``: ``B_k``
+        ((D+1) x D), ``[A_k; b_k]`` ((D+1) x D) and ``W_k`` (D x D), each flattened in C order.
+        The regression is linear in them, so the loop mixes the rows by ``h`` first."""
+        D, K = len(self.origin), self.W.shape[0]
+        side = lambda M: M.reshape(len(M), K, D).transpose(1, 0, 2).reshape(K, -1)  # noqa: E731
+        return np.ascontiguousarray(np.hstack([side(self.B), side(np.vstack([self.A, self.b[None]])),
+                                               self.W.reshape(K, -1)]))
 
     def homogeneous(self, x: np.ndarray) -> np.ndarray:
         """``[x - origin, 1]`` for ``x`` (N, D): (N, D+1)."""

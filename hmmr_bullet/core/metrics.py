@@ -29,11 +29,23 @@ def rms_per_coordinate(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def dtw_rms(a: np.ndarray, b: np.ndarray) -> float:
-    """M2: RMS error along the dynamic-time-warping alignment of ``a`` and ``b``.
+    """M2: RMS error along the dynamic-time-warping alignment of ``a`` (n, D) and ``b`` (m, D).
 
     Cost is the squared Euclidean distance; the result is ``sqrt(total cost / path length)``,
-    so it is comparable with :func:`rms` but free of timing lag.
+    so it is comparable with :func:`rms` but free of timing lag. Compiled
+    (:func:`hmmr_bullet.core.kernel.dtw_rms`, ~150x faster on 100 x 100); the numpy
+    :func:`dtw_rms_reference` is what the tests compare it with.
     """
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if a.ndim != 2 or b.ndim != 2 or a.shape[1] != b.shape[1] or not len(a) or not len(b):
+        raise ValueError(f"dtw_rms: expected (n, D) and (m, D) arrays, got {a.shape} and {b.shape}")
+    from . import kernel  # numba: imported on first use
+
+    return kernel.dtw_rms(a, b)
+
+
+def dtw_rms_reference(a: np.ndarray, b: np.ndarray) -> float:
+    """:func:`dtw_rms` in numpy (the reference for the compiled one)."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     cost = ((a[:, None, :] - b[None, :, :]) ** 2).sum(-1)
     n, m = cost.shape
@@ -61,14 +73,15 @@ def mean_jerk(x: np.ndarray, dt: float) -> float:
     return float(np.linalg.norm(np.diff(x, n=3, axis=0), axis=1).mean() / dt**3)
 
 
-def nearest_distance(x: np.ndarray, path: np.ndarray) -> np.ndarray:
+def nearest_distance(x: np.ndarray, path: np.ndarray, workers: int = 1) -> np.ndarray:
     """Distance from each point of ``x`` (..., D) to the nearest point of ``path`` (M, D): (...,).
 
     A k-d tree (scipy) instead of all pairwise distances: a decision map queries
-    ~10^5-10^6 points against 1000-point paths.
+    ~10^5-10^6 points against 1000-point paths. ``workers``: threads of the query (scipy's).
     """
     x = np.asarray(x, float)
-    return cKDTree(np.asarray(path, float)).query(x.reshape(-1, x.shape[-1]))[0].reshape(x.shape[:-1])
+    tree = cKDTree(np.asarray(path, float))
+    return tree.query(x.reshape(-1, x.shape[-1]), workers=workers)[0].reshape(x.shape[:-1])
 
 
 def type_distances(x: np.ndarray, paths: list[np.ndarray]) -> np.ndarray:
@@ -78,8 +91,12 @@ def type_distances(x: np.ndarray, paths: list[np.ndarray]) -> np.ndarray:
 
 def types_followed(X: np.ndarray, paths: list[np.ndarray]) -> np.ndarray:
     """:func:`type_followed` for a batch of reproductions ``X`` (N, T, D): (N,) type indices."""
-    d = np.stack([nearest_distance(X, p).mean(axis=1) for p in paths], axis=1)
-    return d.argmin(axis=1)
+    return mean_distances(X, paths).argmin(axis=1)
+
+
+def mean_distances(X: np.ndarray, paths: list[np.ndarray], workers: int = 1) -> np.ndarray:
+    """Mean nearest-point distance of each reproduction ``X`` (N, T, D) to each path: (N, n_types)."""
+    return np.stack([nearest_distance(X, p, workers).mean(axis=1) for p in paths], axis=1)
 
 
 def type_followed(x: np.ndarray, paths: list[np.ndarray], *, distances: np.ndarray | None = None) -> int:

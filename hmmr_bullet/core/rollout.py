@@ -130,11 +130,31 @@ def _integrate(x, X, Xd, H, fallback, fallback_acc, *, gmr: GMR, rule, tau: floa
         xs += tau * xdot
 
 
+ENGINES = ("compiled", "numpy")
+
+
+def _kernel():
+    """The compiled loop, imported on first use: numba costs ~0.3 s to import, which a
+    command that only fits should not pay."""
+    from . import kernel
+
+    return kernel
+
+
+def _check_finite(X: np.ndarray, x: np.ndarray) -> None:
+    """A clear error for a rollout that overflowed, naming the first start and step."""
+    if not np.isfinite(X).all():
+        n, t = np.argwhere(~np.isfinite(X).all(axis=2))[0]
+        raise ModelError(f"rollout diverged: start {n} {x[n].tolist()} became non-finite at step {t}; "
+                         f"it may be too far from the data for float64, or the gains too high")
+
+
 def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, *, tau: float,
             gain: str = "adaptive", kp: float = KP_DEFAULT, kp_min: float = KP_MIN_DEFAULT,
             kp_max: float = KP_MAX_DEFAULT,
             position_given: str = "estimated_velocity", bcf_gamma: float = 0.5,
-            bcf_threshold: float = 0.01, record_h: bool = True, acceleration_model=None) -> Rollout:
+            bcf_threshold: float = 0.01, record_h: bool = True, acceleration_model=None,
+            engine: str = "compiled", threads: int = 1) -> Rollout:
     """Integrate the dynamical system from rest at ``start`` ((D,) or (N, D)) for ``n_steps``.
 
     ``gain``: ``"adaptive"`` (K^P from the state covariances, in [kp_min, kp_max]) or
@@ -144,6 +164,9 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, 
     velocities, see :func:`hmmr_bullet.experiments.reproduce.fit_acceleration_model`); its regressed
     acceleration, activated by the same rule on the current velocity, is added to the
     controller: ``xddot = a_hat(xdot) + (v_hat - xdot) / tau + K^P (x_hat - x)``.
+    ``engine``: ``"compiled"`` (:mod:`hmmr_bullet.core.kernel`, for the shipped rules without
+    an acceleration model; anything else runs in numpy) or ``"numpy"`` (the reference loop).
+    ``threads``: threads of the compiled loop over the starts (1 inside worker processes).
     """
     if method not in RULES:
         raise ModelError(f"unknown method '{method}' (known: {', '.join(RULES)})")
@@ -151,6 +174,10 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, 
         raise ModelError(f"unknown gain '{gain}' (known: adaptive, constant)")
     if position_given not in ("estimated_velocity", "current_velocity"):
         raise ModelError(f"unknown position_given '{position_given}' (known: estimated_velocity, current_velocity)")
+    if engine not in ENGINES:
+        raise ModelError(f"unknown engine '{engine}' (known: {', '.join(ENGINES)})")
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+        raise ModelError(f"threads must be a positive integer, got {threads!r}")
     if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or not 1 <= n_steps <= MAX_STEPS:
         raise DataError(f"n_steps must be an integer in [1, {MAX_STEPS}], got {n_steps!r}")
     for name, v in (("tau", tau), ("kp", kp), ("kp_min", kp_min), ("kp_max", kp_max)):
@@ -183,11 +210,6 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, 
                          bcf_gamma=bcf_gamma, bcf_threshold=bcf_threshold)
     N, K, T = len(x), len(model.weights_), int(n_steps)
     check_allocation((T, N, 2 * D + (K if record_h else 0)), "rollout (steps x starts x values)")
-    X = np.empty((T, N, D))
-    Xd = np.empty((T, N, D))
-    H = np.empty((T, N, K)) if record_h else None
-    fallback = np.zeros(N, dtype=int)
-    fallback_acc = np.zeros(N, dtype=int)
     acc = None
     if acceleration_model is not None:
         if getattr(acceleration_model, "n_dim_", None) != D:
@@ -196,23 +218,30 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, 
                RULES[method](np.log(acceleration_model.weights_), acceleration_model.startprob_,
                              acceleration_model.transmat_, bcf_gamma=bcf_gamma, bcf_threshold=bcf_threshold))
     step = dict(gmr=gmr, rule=rule, tau=tau, KP=None if gain == "adaptive" else np.eye(D) * kp,
-                current=position_given == "current_velocity", acc=acc)
+                current=position_given == "current_velocity")
+    if engine == "compiled" and _kernel().supports(rule, acc):
+        with np.errstate(divide="ignore", over="ignore", invalid="ignore"):  # diverging rows: below
+            X, Xd, H, fallback = _kernel().integrate(x - gmr.origin, T, record_h=record_h, threads=threads, **step)
+        _check_finite(X, x)
+        return Rollout(method, tau, X + gmr.origin, Xd, H, fallback.astype(int), None)
+    X = np.empty((T, N, D))
+    Xd = np.empty((T, N, D))
+    H = np.empty((T, N, K)) if record_h else None
+    fallback = np.zeros(N, dtype=int)
+    fallback_acc = np.zeros(N, dtype=int)
     # log(0) = -inf is a legitimate weight; overflow far from the data is detected below and
     # reported as an error, not a warning
-    with one_blas_thread(), np.errstate(divide="ignore", over="ignore",
-                                                                    invalid="ignore"):
+    with one_blas_thread(), np.errstate(divide="ignore", over="ignore", invalid="ignore"):
         # Blocks of starts keep each step's working set in cache: 10,000 S starts at once ran
         # at 1.0-1.4 M start-steps/s, in blocks of 512 at 1.4-1.9 M (gmm, calinon, hmmr).
         for b in range(0, N, _BLOCK):
             sl = slice(b, min(b + _BLOCK, N))
             _integrate(x[sl], X[:, sl], Xd[:, sl], None if H is None else H[:, sl], fallback[sl], fallback_acc[sl],
-                       **step)
-    if not np.isfinite(X).all():
-        t, n = np.argwhere(~np.isfinite(X).all(axis=2))[0]
-        raise ModelError(f"rollout diverged: start {n} {x[n].tolist()} became non-finite at step {t}; "
-                         f"it may be too far from the data for float64, or the gains too high")
+                       acc=acc, **step)
     # recorded time-major (contiguous writes); hand out (N, T, ...) like every other array
-    X = np.ascontiguousarray(X.transpose(1, 0, 2)) + gmr.origin
+    X = np.ascontiguousarray(X.transpose(1, 0, 2))
+    _check_finite(X, x)
+    X = X + gmr.origin
     Xd = np.ascontiguousarray(Xd.transpose(1, 0, 2))
     H = np.ascontiguousarray(H.transpose(1, 0, 2)) if H is not None else None
     return Rollout(method, tau, X, Xd, H, fallback, fallback_acc if acc is not None else None)

@@ -1,0 +1,177 @@
+"""The compiled rollout and DTW against the numpy reference (docs/algorithm.md section 4):
+the same numbers to 1e-9 relative, the same types followed, the same fallback counts."""
+
+import copy
+
+import numpy as np
+import pytest
+
+from hmmr_bullet import METHODS, ModelError
+from hmmr_bullet.core import kernel, metrics
+from hmmr_bullet.core.activation import RULES, Calinon, register
+from hmmr_bullet.core.rollout import rollout
+
+RTOL = 1e-9
+
+
+def starts_around(model, n, seed, margin=0.3):
+    """``n`` seeded start points in the box of the state centres, widened by ``margin`` of its size."""
+    c = model.means_[:, :model.n_dim_]
+    lo, hi = c.min(0), c.max(0)
+    pad = margin * (hi - lo)
+    return np.random.default_rng(seed).uniform(lo - pad, hi + pad, size=(n, model.n_dim_))
+
+
+def both(model, starts, method, **kw):
+    return (rollout(model, starts, method, engine="numpy", **kw),
+            rollout(model, starts, method, engine="compiled", **kw))
+
+
+def assert_same(ref, got, what=""):
+    scale = np.abs(ref.x).max()
+    np.testing.assert_allclose(got.x, ref.x, rtol=RTOL, atol=RTOL * scale, err_msg=f"x {what}")
+    np.testing.assert_allclose(got.xdot, ref.xdot, rtol=RTOL, atol=RTOL * np.abs(ref.xdot).max(),
+                               err_msg=f"xdot {what}")
+    if ref.h is not None:
+        np.testing.assert_allclose(got.h, ref.h, rtol=RTOL, atol=RTOL, err_msg=f"h {what}")
+    np.testing.assert_array_equal(got.fallback_steps, ref.fallback_steps, err_msg=f"fallback {what}")
+
+
+@pytest.mark.parametrize("name", ["s_shape", "v_shape"])
+@pytest.mark.parametrize("method", METHODS)
+def test_same_numbers_as_the_numpy_loop(fitted, name, method):
+    sc, _, model = fitted(name, 0)
+    pts = np.vstack([[s.point for s in sc.starts], starts_around(model, 40, seed=1)])
+    ref, got = both(model, pts, method, n_steps=sc.reproduction.n_steps, tau=sc.tau,
+                    **sc.reproduction.rollout_options())
+    assert_same(ref, got, f"{name} {method}")
+    assert np.abs(ref.x[:, -1] - ref.x[:, 0]).max() > 0.1 * np.ptp(model.means_[:, :model.n_dim_])  # it moved
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_same_types_followed_and_fallbacks_on_10000_starts(fitted, method):
+    sc, _, model = fitted("s_shape", 0)
+    pts = starts_around(model, 10_000, seed=2)
+    ref, got = both(model, pts, method, n_steps=sc.reproduction.n_steps, tau=sc.tau, record_h=False,
+                    **sc.reproduction.rollout_options())
+    assert_same(ref, got, method)
+    paths = [t.dense() for t in sc.types]
+    dist = [metrics.mean_distances(r.x, paths, workers=2) for r in (ref, got)]
+    # A start whose run stays nearest to a stretch the types share is exactly as close to
+    # both (a tie: rounding decides it, in either loop); every other start must agree.
+    top2 = np.sort(dist[0], axis=1)[:, :2]
+    decided = top2[:, 1] - top2[:, 0] > RTOL * np.abs(ref.x).max()
+    assert decided.mean() > 0.99
+    followed = dist[1].argmin(axis=1)  # = metrics.types_followed(got.x, paths)
+    np.testing.assert_array_equal(followed[decided], dist[0].argmin(axis=1)[decided])
+    assert len(np.unique(followed)) == len(paths)  # every type is followed from somewhere
+
+
+@pytest.mark.parametrize("options", [dict(gain="constant", kp=80.0), dict(position_given="current_velocity"),
+                                     dict(kp_min=20.0, kp_max=120.0)])
+@pytest.mark.parametrize("method", ["gmm", "calinon", "hmmr", "bcf"])
+def test_controller_options_match(fitted, method, options):
+    sc, _, model = fitted("v_shape", 0)
+    ref, got = both(model, starts_around(model, 16, seed=3), method, n_steps=80, tau=sc.tau, **options)
+    assert_same(ref, got, f"{method} {options}")
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_one_dimension_and_far_starts(method):
+    # 1-D data with 4 states; starts 30 and 300 units away, log densities of -1e7 and below
+    from hmmr_bullet import TrajectoryModel
+
+    rng = np.random.default_rng(4)
+    t = np.linspace(0, 1, 60)
+    x = np.concatenate([np.sin(3 * t) + 0.01 * rng.normal(size=60) for _ in range(3)])[:, None]
+    v = np.gradient(x[:, 0], t[1] - t[0])[:, None]
+    model = TrajectoryModel(4, random_state=0).fit(x, dt=t[1] - t[0], velocities=v, lengths=[60] * 3)
+    pts = np.array([[0.2], [0.9], [30.0], [-300.0]])
+    ref, got = both(model, pts, method, n_steps=50, tau=0.01)
+    assert_same(ref, got, method)
+    assert np.isfinite(got.x).all() and np.abs(got.x[2:, -1] - pts[2:]).min() > 0.1  # finite, and it moved
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("dead", ["every row", "one row"])
+def test_degenerate_transitions_fall_back_the_same(fitted, method, dead):
+    # Log weights are finite however far a start is; they are all -inf only where the
+    # transitions allow no state: rows of A set to 0 (the rollout then uses gmm weights)
+    _, _, base = fitted("v_shape", 0)
+    m = copy.deepcopy(base)
+    m.transmat_ = np.zeros_like(m.transmat_) if dead == "every row" else m.transmat_.copy()
+    if dead == "one row":
+        m.transmat_[int(np.argmax(m.startprob_))] = 0.0
+    pts = np.vstack([m.means_[np.argmax(m.startprob_), :m.n_dim_], starts_around(m, 8, seed=5)])
+    ref, got = both(m, pts, method, n_steps=30, tau=0.01)
+    assert_same(ref, got, f"{method} {dead}")
+    if method != "gmm" and (dead == "every row" or method == "hmmr_eq3"):
+        assert ref.fallback_steps.max() > 0
+
+
+def test_threads_split_the_starts_without_changing_a_bit(fitted):
+    sc, _, model = fitted("s_shape", 0)
+    pts = starts_around(model, 300, seed=6)
+    one = rollout(model, pts, "calinon", n_steps=60, tau=sc.tau)
+    two = rollout(model, pts, "calinon", n_steps=60, tau=sc.tau, threads=2)
+    for a, b in ((one.x, two.x), (one.xdot, two.xdot), (one.h, two.h), (one.fallback_steps, two.fallback_steps)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_user_rules_and_the_two_hmm_variant_run_in_numpy(fitted):
+    sc, demos, model = fitted("v_shape", 0)
+
+    class Damped(Calinon):  # a subclass may change step(): the compiled calinon would be wrong
+        name = "damped_test"
+
+        def step(self, h, log_h, log_n, belief=None):
+            return super().step(h, log_h, log_n) + 0.5 * log_n
+
+    register(Damped)
+    try:
+        rule = RULES["damped_test"](np.log(model.weights_), model.startprob_, model.transmat_)
+        assert not kernel.supports(rule) and kernel.supports(Calinon(np.log(model.weights_), model.startprob_,
+                                                                      model.transmat_))
+        ref, got = both(model, starts_around(model, 4, seed=7), "damped_test", n_steps=40, tau=sc.tau)
+        np.testing.assert_array_equal(got.x, ref.x)
+        assert not np.allclose(got.x, rollout(model, starts_around(model, 4, seed=7), "calinon", n_steps=40,
+                                              tau=sc.tau).x)
+    finally:
+        del RULES["damped_test"]
+    assert not kernel.supports(rule, acc=(None, rule))
+
+
+def test_divergence_is_reported_from_the_compiled_loop(fitted):
+    _, _, base = fitted("v_shape", 0)
+    m = copy.deepcopy(base)
+    m.means_ = m.means_.copy()
+    m.means_[:, m.n_dim_:] = 1e306  # velocities near the float64 limit: x overflows in a few steps
+    m._regression = None
+    for engine in ("numpy", "compiled"):
+        with pytest.raises(ModelError, match=r"rollout diverged: start 0 .* became non-finite at step \d"):
+            rollout(m, m.means_[:1, :m.n_dim_], "gmm", n_steps=20, tau=0.01, engine=engine)
+    with pytest.raises(ModelError, match="unknown engine 'jax'"):
+        rollout(base, base.means_[:1, :base.n_dim_], engine="jax", tau=0.01)
+    with pytest.raises(ModelError, match="threads must be a positive integer"):
+        rollout(base, base.means_[:1, :base.n_dim_], threads=0, tau=0.01)
+
+
+@pytest.mark.parametrize("n, m, D, integers", [(1, 1, 2, False), (1, 7, 3, False), (40, 25, 2, False),
+                                               (100, 100, 3, False), (30, 30, 1, True), (12, 20, 2, True)])
+def test_dtw_matches_the_numpy_version(n, m, D, integers):
+    # integer-valued sequences make many equal costs: the ties must be broken the same way,
+    # or the path length (the RMS's denominator) differs
+    rng = np.random.default_rng(n * 1000 + m)
+    a, b = rng.normal(size=(n, D)), rng.normal(size=(m, D))
+    if integers:
+        a, b = np.round(2 * a), np.round(2 * b)
+    ref = metrics.dtw_rms_reference(a, b)
+    assert metrics.dtw_rms(a, b) == pytest.approx(ref, rel=1e-12)
+    assert metrics.dtw_rms(a, a) == 0.0
+
+
+def test_dtw_rejects_mismatched_shapes():
+    with pytest.raises(ValueError, match=r"dtw_rms: expected \(n, D\) and \(m, D\) arrays, got \(3, 2\) and \(3, 3\)"):
+        metrics.dtw_rms(np.zeros((3, 2)), np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="dtw_rms"):
+        metrics.dtw_rms(np.zeros((0, 2)), np.zeros((3, 2)))
