@@ -27,8 +27,10 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
+TEST_WORKERS ?= auto  # pytest-xdist processes (auto: one per core); TEST_WORKERS=0 runs in one process
+
 test: $(STAMP)
-	$(PY) -m pytest
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadgroup
 
 reproduce: $(STAMP)
 	$(VENV)/bin/hmmr-bullet reproduce $(SCENARIO) $(ARGS)

@@ -2,16 +2,17 @@
 baseline measured in the same run on the same fitted parameters. BLAS threads are pinned
 to one (threadpoolctl) for the whole run.
 
-Targets (2-core machine): fit <= 1 s for v_shape; <= 50 us per step for one rollout;
->= 1,000,000 start-steps/s for a batch of 10,000 starts (S, K = 12); >= 20x faster per step
-than gmr's GMM.predict used as a rollout; IK >= 1,000 solves/s; `make sim SCENARIO=s_shape`
-<= 20 s.
+Targets (2-core machine): fit <= 1 s for v_shape; one start <= 2 us per step with the
+compiled loop (>= 25x the numpy reference loop, >= 500x gmr's GMM.predict used as a
+rollout); >= 5 M start-steps/s for a batch of 10,000 starts (S, K = 12) on every core;
+IK >= 1,000 solves/s; `make sim SCENARIO=s_shape` <= 4 s.
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import os
 import statistics
 import subprocess
 import sys
@@ -77,14 +78,17 @@ def main() -> None:
         T = sc.n_steps
         start = np.array([s.point for s in sc.starts[:1]])
         print(f"\n# reproduction (M5), s_shape, K={model.n_states_}, {T} steps")
-        per_step = {}
+        per_step, per_step_np = {}, {}
         for method in METHODS:
             t = median_time(lambda: model.reproduce(start, method=method, n_steps=T), reps * 4) / T
-            per_step[method] = t
-            line(f"one start, {method}", f"{t * 1e6:.1f} us/step", "<= 50 us", t <= 50e-6)
+            t_np = median_time(lambda: model.reproduce(start, method=method, n_steps=T, engine="numpy"), reps) / T
+            per_step[method], per_step_np[method] = t, t_np
+            line(f"one start, {method}: compiled", f"{t * 1e6:.2f} us/step", "<= 2 us", t <= 2e-6)
+            line("  numpy reference loop (same run)", f"{t_np * 1e6:.1f} us/step ({t_np / t:.0f}x)", ">= 25x",
+                 t_np / t >= 25)
 
-        # the thread pin every rollout and fit enters: a fresh threadpool_limits (what main did)
-        # against the cached controller (hmmr_bullet.core.threads), measured in this run
+        # the thread pin every fit enters: a fresh threadpool_limits against the cached
+        # controller (hmmr_bullet.core.threads), measured in this run
         from hmmr_bullet.core.threads import one_blas_thread
 
         def fresh():
@@ -104,21 +108,43 @@ def main() -> None:
                   covariances=model.covars_)
         t_gmr = median_time(lambda: gmr_rollout(gmm, start, T, sc.tau), reps) / T
         line("baseline: gmr GMM.predict as a rollout, one start", f"{t_gmr * 1e6:.1f} us/step")
-        ratio = t_gmr / per_step["gmm"]
-        line("  ratio gmr / ours (gmm rule, same parameters)", f"{ratio:.1f}x", ">= 20x", ratio >= 20)
-        ratio_h = t_gmr / per_step["hmmr"]
-        line("  ratio gmr / ours (hmmr rule)", f"{ratio_h:.1f}x")
+        for method in ("gmm", "hmmr"):
+            ratio = t_gmr / per_step[method]
+            line(f"  ratio gmr / ours ({method} rule, same parameters)", f"{ratio:.0f}x", ">= 500x", ratio >= 500)
 
         rng = np.random.default_rng(0)
-        starts = rng.normal(0.0, 0.2, (batch, sc.dim))
-        print(f"\n# batch of {batch:,} starts, s_shape, K={model.n_states_}")
+        starts = rng.normal(0.0, 0.2, (batch, sc.dim)) + model.means_[:, :sc.dim].mean(0)
+        threads = os.cpu_count() or 1
+        print(f"\n# batch of {batch:,} starts, s_shape, K={model.n_states_}, {T} steps")
         for method in METHODS:
-            t = median_time(lambda: model.reproduce(starts, method=method, n_steps=T, record_h=False), reps)
-            rate = batch * T / t
-            line(f"batch, {method}", f"{rate / 1e6:.2f} M start-steps/s", ">= 1 M/s", rate >= 1e6)
-            if method == "hmmr":
-                t_one = per_step["hmmr"] * batch * T
-                line("  ratio against one start at a time (same run)", f"{t_one / t:.0f}x")
+            rate = {}
+            for label, kw in (("numpy", dict(engine="numpy")), ("1 thread", {}), (f"{threads} threads",
+                                                                                  dict(threads=threads))):
+                t = median_time(lambda: model.reproduce(starts, method=method, n_steps=T, record_h=False, **kw),
+                                max(2, reps // 2) if label == "numpy" else reps)
+                rate[label] = batch * T / t
+            best = rate[f"{threads} threads"]
+            line(f"batch, {method}: compiled, {threads} threads", f"{best / 1e6:.2f} M start-steps/s", ">= 5 M/s",
+                 best >= 5e6)
+            line("  compiled, 1 thread / numpy reference (same run)",
+                 f"{rate['1 thread'] / 1e6:.2f} / {rate['numpy'] / 1e6:.2f} M/s")
+
+        from hmmr_bullet.core import metrics
+        a, b = rng.normal(size=(100, 3)), rng.normal(size=(100, 3))
+        t_c = median_time(lambda: metrics.dtw_rms(a, b), reps * 20)
+        t_n = median_time(lambda: metrics.dtw_rms_reference(a, b), reps)
+        line("DTW (M2) 100 x 100: compiled", f"{t_c * 1e6:.0f} us", f"numpy {t_n * 1e3:.2f} ms ({t_n / t_c:.0f}x)")
+
+        # the compiled loop's first call: compiling into an empty cache, then loading it
+        with tempfile.TemporaryDirectory() as cache:
+            env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+            code = "import time; t = time.perf_counter(); from hmmr_bullet.core import kernel; print(kernel.warm(), time.perf_counter() - t)"
+            first = [float(v) for v in subprocess.run([sys.executable, "-c", code], env=env, check=True,
+                                                      capture_output=True, text=True, cwd=ROOT).stdout.split()]
+            later = [float(v) for v in subprocess.run([sys.executable, "-c", code], env=env, check=True,
+                                                      capture_output=True, text=True, cwd=ROOT).stdout.split()]
+        line("compiled loop, first call after install (compiles)", f"{first[1]:.1f} s")
+        line("  every later process (loads the cache, with import)", f"{later[1]:.2f} s")
 
         try:
             sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -143,7 +169,7 @@ def main() -> None:
                     subprocess.run(cmd, check=True, capture_output=True)
                     walls[robot].append(time.perf_counter() - t0)
         base = statistics.median(walls["baxter"])
-        line("make sim SCENARIO=s_shape (baxter)", f"{base:.1f} s", "<= 20 s", base <= 20)
+        line("make sim SCENARIO=s_shape (baxter)", f"{base:.1f} s", "<= 4 s", base <= 4)
         for robot in ("panda", "iiwa"):
             t = statistics.median(walls[robot])
             line(f"  --robot {robot}", f"{t:.1f} s ({t / base:.2f}x baxter)", "<= 1.5x", t <= 1.5 * base)

@@ -12,6 +12,14 @@ SCENARIOS = ROOT / "scenarios"
 logging.getLogger("hmmlearn").setLevel(logging.ERROR)
 
 
+def pytest_collection_modifyitems(items):
+    # `make test` runs on every core (pytest-xdist, --dist loadgroup): the tests that read the
+    # session's table go to one worker, so that it is built once, not once per worker
+    for item in items:
+        if "tables" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group("tables"))
+
+
 @pytest.fixture(scope="session")
 def scenario_dir() -> Path:
     return SCENARIOS

@@ -14,6 +14,9 @@ from typing import Iterator
 from ..errors import MissingExtraError, OutputError
 
 
+#: how long to keep trying to reach a scheduler (Dask retries a refused connection until then)
+CONNECT_TIMEOUT = "5s"
+
 def _distributed():
     try:
         import distributed
@@ -56,7 +59,7 @@ def run_on_dask(scheduler: str, workers: int, job, args: list[tuple], keys: list
                                                dashboard_address=None, silence_logs=logging.ERROR)
             client = distributed.Client(cluster)
         else:
-            client = distributed.Client(scheduler, timeout="5s")
+            client = distributed.Client(scheduler, timeout=CONNECT_TIMEOUT)
     except (OSError, TimeoutError) as e:
         raise OutputError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({str(e).splitlines()[0]})") \
             from None

@@ -185,28 +185,31 @@ def test_non_integer_number_of_states(v_fit):
         TrajectoryModel(2.5).fit(demos.positions, dt=0.01)
 
 
-def _goal_state_speeds(sc, seeds):
-    """Per seed and type: |mean velocity| of the state nearest the type's goal, over the
+def _goal_state_speeds(sc, models):
+    """Per model and type: |mean velocity| of the state nearest the type's goal, over the
     mean speed of the expected trajectories."""
     D, out = sc.dim, []
-    for seed in seeds:
-        demos = sc.demonstrations(seed)
-        model = TrajectoryModel(**sc.model.estimator_params(), random_state=seed).fit(
-            demos.positions, dt=demos.dt, velocities=demos.velocities, labels=demos.labels)
+    for model in models:
         for t in sc.types:
             i = np.argmin(np.linalg.norm(model.means_[:, :D] - t.at(np.array([1.0]))[0], axis=1))
             out.append(np.linalg.norm(model.means_[i, D:]) / sc.mean_speed)
     return np.array(out)
 
 
+def _fit(sc, seed):
+    demos = sc.demonstrations(seed)
+    return TrajectoryModel(**sc.model.estimator_params(), random_state=seed).fit(
+        demos.positions, dt=demos.dt, velocities=demos.velocities, labels=demos.labels)
+
+
 @pytest.mark.parametrize("name", ["m_shape", "v_shape"])
-def test_demonstrations_that_end_at_rest_give_a_resting_goal_state(scenario_dir, name):
+def test_demonstrations_that_end_at_rest_give_a_resting_goal_state(scenario_dir, fitted, name):
     """With the ramp-and-rest end profile the state at the goal has almost no velocity, so
     the goal is an attractor; constant-speed demonstrations leave it at full speed.
     Measured (seeds 0-9): median 1.5 % (m), 3.1 % (V) of the mean speed; 90th percentile 18 %
     and 11 %: now and then a fit merges the rest into the last moving state."""
     sc = Scenario.load(scenario_dir / f"{name}.toml")
-    assert np.median(_goal_state_speeds(sc, range(6))) < 0.05
+    assert np.median(_goal_state_speeds(sc, [fitted(name, seed)[2] for seed in range(6)])) < 0.05
     text = (scenario_dir / f"{name}.toml").read_text().replace('end = "ramp"', 'end = "none"')
     moving = Scenario.from_dict(tomllib.loads(text), source=f"{name}.toml")
-    assert np.median(_goal_state_speeds(moving, range(3))) > 0.5
+    assert np.median(_goal_state_speeds(moving, [_fit(moving, seed) for seed in range(3)])) > 0.5

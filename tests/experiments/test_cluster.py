@@ -24,8 +24,11 @@ def test_a_dask_cluster_gives_the_process_pools_numbers(tables, tmp_path):
         assert (out / name).read_bytes() == (pool_out / name).read_bytes(), name
 
 
-def test_an_unreachable_scheduler_is_one_line(capsys):
+def test_an_unreachable_scheduler_is_one_line(capsys, monkeypatch):
     from hmmr_bullet.cli import main
+    from hmmr_bullet.experiments import cluster
+
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT", "0.5s")  # the port refuses at once; no need to retry for 5 s
 
     code = main(["table", "--scenario", "v_shape", "--seeds", "1", "--grid", "0", "--sim", "off",
                  "--scheduler", "tcp://127.0.0.1:9", "--no-progress"])

@@ -15,15 +15,15 @@ import numpy as np
 import pytest
 
 from hmmr_bullet import Scenario
-from hmmr_bullet.experiments.reproduce import evaluate, fit_scenario, scenario_rollout
+from hmmr_bullet.experiments.reproduce import evaluate, scenario_rollout
 
 SEEDS = range(8)
 
 
-def _rows(sc, methods):
+def _rows(fitted, name, methods):
     rows = []
     for seed in SEEDS:
-        demos, model = fit_scenario(sc, seed)
+        sc, demos, model = fitted(name, seed)
         for method in methods:
             for r in evaluate(sc, model, scenario_rollout(sc, model, method)):
                 rows.append({**r, "seed": seed})
@@ -31,13 +31,13 @@ def _rows(sc, methods):
 
 
 @pytest.fixture(scope="module")
-def v_rows(scenario_dir):
-    return _rows(Scenario.load(scenario_dir / "v_shape.toml"), ("calinon", "hmmr", "bcf"))
+def v_rows(fitted):
+    return _rows(fitted, "v_shape", ("calinon", "hmmr", "bcf"))
 
 
 @pytest.fixture(scope="module")
-def s_rows(scenario_dir):
-    return _rows(Scenario.load(scenario_dir / "s_shape.toml"), ("gmm", "calinon", "bcf"))
+def s_rows(fitted):
+    return _rows(fitted, "s_shape", ("gmm", "calinon", "bcf"))
 
 
 def _pick(rows, **kw):
@@ -73,8 +73,8 @@ def test_s_gmm_switches_after_the_crossing_calinon_and_bcf_rarely(s_rows):
 
 
 @pytest.fixture(scope="module")
-def m_rows(scenario_dir):
-    return _rows(Scenario.load(scenario_dir / "m_shape.toml"), ("calinon", "hmmr", "bcf", "hmmr_eq3"))
+def m_rows(fitted):
+    return _rows(fitted, "m_shape", ("calinon", "hmmr", "bcf", "hmmr_eq3"))
 
 
 def test_m_the_hmm_methods_come_to_rest_on_the_goal_the_literal_eq3_does_not(m_rows):
