@@ -258,7 +258,8 @@ def cmd_sim(args) -> int:
     from tqdm import tqdm
 
     from ..experiments.sim import execute_plans, robot_setup, scenario_plans, table1
-    from ..output.figures import reproduce_figure, sim_figure
+    from ..experiments.workers import default_workers
+    from ..output.figures import FigurePool, reproduce_figure, sim_figure
     from ..output.runs import write_reproduce, write_sim
     from ..output.trajectories import write_trajectories
 
@@ -292,21 +293,26 @@ def cmd_sim(args) -> int:
                              kinematic=True if args.kinematic else None, source=str(args.model))
         out = Path(args.out) if args.out else Path("results") / f"model-{setup_.robot.name}"
         title, seed = Path(args.model).name, None
-    with tqdm(total=len(plans), desc=f"sim {setup_.robot.name}", unit="run", leave=False,
-              disable=True if args.no_progress else None) as bar:
-        runs = execute_plans(setup_, plans, gui=args.gui, video=args.video, progress=bar.update, title=title)
-    rows = [r.row() for r in runs]
-    summary = table1(rows)
-    _note_replaced(out / "sim.json", setup_.mode, setup_.robot.name, methods)
-    written = []
-    if res is not None:
-        written += write_reproduce(res, out)  # the reproduction this run executed
-    written += write_sim(sc, methods, seed, setup_, rows, summary, time.perf_counter() - t_start, out,
-                         source=title)
-    written += write_trajectories(runs, setup_.robot, out, args.rate)[:1]
-    png = sim_figure(title, setup_.robot.title, runs, out / "sim.png")
-    if res is not None:
-        written.append(reproduce_figure(res, out / "reproduce.png"))
+    # figures are drawn in forked processes while the arm runs and the files are written
+    with FigurePool(args.workers or default_workers()) as figures:
+        if res is not None:
+            figures.draw(reproduce_figure, res, out / "reproduce.png")
+        with tqdm(total=len(plans), desc=f"sim {setup_.robot.name}", unit="run", leave=False,
+                  disable=True if args.no_progress else None) as bar:
+            runs = execute_plans(setup_, plans, gui=args.gui, video=args.video, progress=bar.update, title=title,
+                                 workers=args.workers or default_workers())
+        figures.draw(sim_figure, title, setup_.robot.title, runs, out / "sim.png")
+        rows = [r.row() for r in runs]
+        summary = table1(rows)
+        _note_replaced(out / "sim.json", setup_.mode, setup_.robot.name, methods)
+        written = []
+        if res is not None:
+            written += write_reproduce(res, out)  # the reproduction this run executed
+        written += write_sim(sc, methods, seed, setup_, rows, summary, time.perf_counter() - t_start, out,
+                             source=title)
+        written += write_trajectories(runs, setup_.robot, out, args.rate)[:1]
+        *repro, png = figures.paths()
+        written += repro
     print(f"{title}: {'seed ' + str(seed) + ', ' if seed is not None else ''}{setup_.robot.title}, "
           f"{setup_.mode}, {setup_.wmap.scale:.4f} m per unit, dt {setup_.dt:.3f} s per point")
     print(format_table(rows, SIM_TABLE))

@@ -143,6 +143,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--gui", action="store_true", help="open the PyBullet window (needs a display)")
     s.add_argument("--video", default=None, metavar="FILE", help="record the run to FILE.gif or FILE.mp4 (TinyRenderer)")
     s.add_argument("--kinematic", action="store_true", help="reset joints to the IK answer instead of simulating physics")
+    s.add_argument("--workers", type=integer(1, MAX_WORKERS), default=None,
+                   help="processes sharing the runs (default: one per core; --gui and --video run in one)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(func=commands.cmd_sim)
     rb = sub.add_parser("robots", help="list the arms: joints, end effector, default workspace box")

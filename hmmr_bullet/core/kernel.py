@@ -357,6 +357,67 @@ def dtw_rms(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.sqrt(total / length))
 
 
+@njit(**_JIT)
+def _nearest(X, PT, centres, radii, bounds, out):
+    """Squared distance from each row of ``X`` to the nearest column of ``PT`` (the path,
+    transposed), whose columns are cut into chunks ``bounds[c]:bounds[c+1]`` of centre ``centres[c]`` and radius ``radii[c]``.
+
+    A chunk is searched only if its lower bound ``|x - centre| - radius`` could beat the best
+    distance so far; the search starts in the chunk that held the previous point's nearest
+    (consecutive points of a trajectory are close), so most points visit one or two chunks."""
+    M, D = X.shape
+    C = radii.shape[0]
+    buf = np.empty(np.max(bounds[1:] - bounds[:-1]))
+    last = 0
+    for m in range(M):
+        best = np.inf
+        reach = np.inf  # sqrt(best), updated when best changes
+        for sweep in range(C + 1):
+            c = last if sweep == 0 else sweep - 1
+            if sweep > 0:
+                if c == last:
+                    continue
+                e = 0.0
+                for d in range(D):
+                    e += (X[m, d] - centres[c, d]) ** 2
+                # |x - centre| - radius bounds the chunk's distances from below: skip the
+                # chunk if that bound beats the best so far (with room for rounding)
+                r = radii[c] + reach
+                if e > r * r * (1.0 + 1e-9):
+                    continue
+            lo, hi = bounds[c], bounds[c + 1]
+            for i in range(lo, hi):  # over points: contiguous rows of P^T (vectorised)
+                buf[i - lo] = (X[m, 0] - PT[0, i]) ** 2
+            for d in range(1, D):
+                for i in range(lo, hi):
+                    buf[i - lo] += (X[m, d] - PT[d, i]) ** 2
+            improved = False
+            for i in range(hi - lo):
+                if buf[i] < best:
+                    best = buf[i]
+                    improved = True
+            if improved:
+                last = c
+                reach = math.sqrt(best)
+        out[m] = best
+
+
+def nearest_distance(x: np.ndarray, path: np.ndarray, chunk: int = 32) -> np.ndarray:
+    """Compiled :func:`hmmr_bullet.core.metrics.nearest_distance_reference` for a path of
+    consecutive points (chunks of ``chunk`` points bound the search; any point set gives
+    the exact answer, an ordered path gives it fast): distances ``(M,)`` for ``x`` (M, D)."""
+    X = np.ascontiguousarray(x, dtype=float)
+    P = np.ascontiguousarray(path, dtype=float)
+    bounds = np.arange(0, len(P) + chunk, chunk).clip(max=len(P))
+    bounds = np.unique(bounds)
+    centres = np.array([P[a:b].mean(axis=0) for a, b in zip(bounds[:-1], bounds[1:])])
+    radii = np.array([np.sqrt(((P[a:b] - c) ** 2).sum(axis=1)).max() * (1 + 1e-12)
+                      for (a, b), c in zip(zip(bounds[:-1], bounds[1:]), centres)])
+    out = np.empty(len(X))
+    _nearest(X, np.ascontiguousarray(P.T), centres, radii, bounds.astype(np.int64), out)
+    return np.sqrt(out)
+
+
 def warm() -> float:
     """Compile (or load from the cache) every rule's loop and DTW; returns the seconds taken."""
     from .gmr import GMR
@@ -372,6 +433,7 @@ def warm() -> float:
         rule = cls(np.log(np.full(K, 1.0 / K)), np.full(K, 1.0 / K), transmat)
         integrate(rng.normal(size=(2, D)), 3, gmr=gmr, rule=rule, tau=0.01, KP=None, current=False)
     dtw_rms(means[:, :D], means[:, :D])
+    nearest_distance(means[:, :D], means[:, :D])
     return time.perf_counter() - t0
 
 

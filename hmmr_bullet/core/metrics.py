@@ -73,15 +73,29 @@ def mean_jerk(x: np.ndarray, dt: float) -> float:
     return float(np.linalg.norm(np.diff(x, n=3, axis=0), axis=1).mean() / dt**3)
 
 
-def nearest_distance(x: np.ndarray, path: np.ndarray, workers: int = 1) -> np.ndarray:
+def nearest_distance(x: np.ndarray, path: np.ndarray) -> np.ndarray:
     """Distance from each point of ``x`` (..., D) to the nearest point of ``path`` (M, D): (...,).
 
-    A k-d tree (scipy) instead of all pairwise distances: a decision map queries
-    ~10^5-10^6 points against 1000-point paths. ``workers``: threads of the query (scipy's).
+    A decision map queries ~10^5-10^6 points against 1000-point paths: compiled
+    (:func:`hmmr_bullet.core.kernel.nearest_distance`, chunks of the path bound the search),
+    4-10x faster than a k-d tree (:func:`nearest_distance_reference`), which the tests
+    compare it with.
     """
+    from . import kernel  # numba: imported on first use
+
+    x = np.asarray(x, float)
+    path = np.asarray(path, float)
+    if path.ndim != 2 or not len(path) or x.shape[-1] != path.shape[1]:
+        raise ValueError(f"nearest_distance: expected (..., D) points and an (M, D) path, got {x.shape} and "
+                         f"{path.shape}")
+    return kernel.nearest_distance(x.reshape(-1, x.shape[-1]), path).reshape(x.shape[:-1])
+
+
+def nearest_distance_reference(x: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """:func:`nearest_distance` with a k-d tree (scipy)."""
     x = np.asarray(x, float)
     tree = cKDTree(np.asarray(path, float))
-    return tree.query(x.reshape(-1, x.shape[-1]), workers=workers)[0].reshape(x.shape[:-1])
+    return tree.query(x.reshape(-1, x.shape[-1]))[0].reshape(x.shape[:-1])
 
 
 def type_distances(x: np.ndarray, paths: list[np.ndarray]) -> np.ndarray:
@@ -94,9 +108,9 @@ def types_followed(X: np.ndarray, paths: list[np.ndarray]) -> np.ndarray:
     return mean_distances(X, paths).argmin(axis=1)
 
 
-def mean_distances(X: np.ndarray, paths: list[np.ndarray], workers: int = 1) -> np.ndarray:
+def mean_distances(X: np.ndarray, paths: list[np.ndarray]) -> np.ndarray:
     """Mean nearest-point distance of each reproduction ``X`` (N, T, D) to each path: (N, n_types)."""
-    return np.stack([nearest_distance(X, p, workers).mean(axis=1) for p in paths], axis=1)
+    return np.stack([nearest_distance(X, p).mean(axis=1) for p in paths], axis=1)
 
 
 def type_followed(x: np.ndarray, paths: list[np.ndarray], *, distances: np.ndarray | None = None) -> int:

@@ -137,12 +137,15 @@ class Run:
 
 
 def execute_plans(setup: RobotSetup, plans: list[Plan], *, gui: bool = False, video: str | None = None,
-                  progress=None, title: str = "") -> list[Run]:
+                  progress=None, title: str = "", workers: int = 1) -> list[Run]:
     """Execute every plan on the arm (each from the home pose: deterministic), in order.
 
     ``video``: a ``.gif``/``.mp4`` path; one clip per method is written beside it
     (``<stem>-<method><suffix>``), each run captioned with ``title``, method and start.
     ``progress``: called once per executed plan (a progress bar's ``update``).
+    ``workers``: headless runs without video are shared among this many forked processes,
+    each with its own PyBullet client. A plan starts from the home pose, so where it runs
+    does not change a bit of its result (a test compares with ``workers=1``).
     """
     recorders: dict[str, VideoRecorder] = {}
     if video:
@@ -152,22 +155,67 @@ def execute_plans(setup: RobotSetup, plans: list[Plan], *, gui: bool = False, vi
     runs = []
     with setup.open(gui=gui) as arm:
         check_reach(arm, setup.wmap)
+        if workers > 1 and len(plans) > 1 and not gui and not recorders:
+            arm.close()  # no PyBullet client in the parent across the fork
+            return _execute_forked(setup, plans, min(workers, len(plans)), progress)
         for plan in plans:
-            commanded = setup.wmap.to_world(plan.path)
-            expected = None if plan.expected is None else setup.wmap.to_world(plan.expected)
             recorder = recorders.get(plan.method)
             if recorder is not None:
                 recorder.caption = f"{title} | {plan.method} | start {plan.start}".strip(" |")
-            arm.reset_home()
-            t0 = time.perf_counter()
-            ex = arm.execute(commanded, setup.dt, video=recorder, expected=expected)
-            runs.append(Run(plan, np.arange(len(commanded)) * setup.dt, ex.q, ex.qd, commanded, ex.achieved,
-                            expected, ex.ik_failures, int(setup.wmap.outside(commanded).sum()),
-                            time.perf_counter() - t0))
+            runs.append(_execute(arm, setup, plan, recorder))
             if progress is not None:
                 progress()
     for recorder in recorders.values():
         recorder.close()
+    return runs
+
+
+def _execute(arm: Arm, setup: RobotSetup, plan: Plan, recorder: VideoRecorder | None = None) -> Run:
+    """One plan from the home pose."""
+    commanded = setup.wmap.to_world(plan.path)
+    expected = None if plan.expected is None else setup.wmap.to_world(plan.expected)
+    arm.reset_home()
+    t0 = time.perf_counter()
+    ex = arm.execute(commanded, setup.dt, video=recorder, expected=expected)
+    return Run(plan, np.arange(len(commanded)) * setup.dt, ex.q, ex.qd, commanded, ex.achieved, expected,
+               ex.ik_failures, int(setup.wmap.outside(commanded).sum()), time.perf_counter() - t0)
+
+
+_worker_arm: tuple[RobotSetup, Arm] | None = None  # each forked worker's own arm, opened once
+
+
+def _worker_execute(setup: RobotSetup, plan: Plan) -> Run:
+    global _worker_arm
+    if _worker_arm is None:
+        _worker_arm = (setup, setup.open())  # closed when the worker exits
+    return _execute(_worker_arm[1], setup, plan)
+
+
+def _execute_forked(setup: RobotSetup, plans: list[Plan], workers: int, progress) -> list[Run]:
+    """:func:`execute_plans` on ``workers`` forked processes (fork: the parent's imports and
+    compiled code are shared, a worker is ready in milliseconds; spawn would pay ~1.5 s of
+    imports each)."""
+    import logging
+    import multiprocessing
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    from .workers import init_worker, stop_workers
+
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"),
+                               initializer=init_worker,
+                               initargs=(logging.getLogger("hmmlearn").getEffectiveLevel(), os.getpid()))
+    try:
+        futures = [pool.submit(_worker_execute, setup, plan) for plan in plans]
+        runs = []
+        for f in futures:  # in plan order
+            runs.append(f.result())
+            if progress is not None:
+                progress()
+    except BaseException:
+        stop_workers(pool)
+        raise
+    pool.shutdown()
     return runs
 
 

@@ -28,6 +28,7 @@ from ..scenario import Scenario, find_scenario, shipped_scenarios
 from .reproduce import (ReproduceResult, evaluate, fit_acceleration_model, run_reproduce,
                         scenario_rollout)
 from .sweep import switch_point
+from .workers import default_workers, init_worker, stop_workers
 
 SIM_MODES = ("physics", "kinematic", "off")
 
@@ -223,39 +224,6 @@ def run_job(sc: Scenario, seed: int, cfg: TableConfig) -> JobResult:
     return out
 
 
-def _watch_parent(parent: int, period: float = 0.5) -> None:
-    """Exit this worker as soon as its parent is gone (killed, even by SIGKILL): the worker
-    is then re-parented, so ``os.getppid()`` changes."""
-    while True:
-        time.sleep(period)
-        if os.getppid() != parent:
-            os._exit(1)
-
-
-def _init_worker(level: int, parent: int) -> None:
-    """A spawned worker: logs hmmlearn as its parent does (the CLI hides its convergence
-    chatter), pins BLAS to one thread for its whole life (two workers on two cores), and dies
-    with its parent."""
-    import threading
-
-    logging.getLogger("hmmlearn").setLevel(level)
-    from threadpoolctl import threadpool_limits
-
-    threadpool_limits(limits=1)  # once per worker: every library loaded so far, and kept
-    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
-
-
-def _stop_workers(pool: ProcessPoolExecutor) -> None:
-    """Terminate the pool's worker processes now (an interruption: their jobs are lost
-    anyway), then let the executor clean up without waiting for them."""
-    for proc in list(getattr(pool, "_processes", {}).values()):
-        if proc.is_alive():
-            proc.terminate()
-    for proc in list(getattr(pool, "_processes", {}).values()):
-        proc.join(timeout=5)
-    pool.shutdown(wait=False, cancel_futures=True)
-
-
 def _cost(sc: Scenario, cfg: TableConfig) -> float:
     """Rough relative cost of a job, to start the longest first (better packing on workers)."""
     return 10.0 if sc.experiments.table1 and cfg.sim == "physics" else 1.0
@@ -296,7 +264,7 @@ def run_table(cfg: TableConfig, workers: int = 1, progress: bool = True, schedul
         else:
             # spawn: a fresh interpreter per worker (no forked PyBullet or BLAS thread state)
             pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                                       initializer=_init_worker,
+                                       initializer=init_worker,
                                        initargs=(logging.getLogger("hmmlearn").getEffectiveLevel(), os.getpid()))
             try:
                 futures = {pool.submit(job, scenarios[i], s, cfg): (i, s) for i, s in jobs}
@@ -305,7 +273,7 @@ def run_table(cfg: TableConfig, workers: int = 1, progress: bool = True, schedul
                     bar.update()
             except BaseException:
                 # an error, Ctrl-C or SIGTERM: stop the workers now, run no queued job
-                _stop_workers(pool)
+                stop_workers(pool)
                 raise
             pool.shutdown(wait=True)
     res = TableResult(cfg, scenarios, notes=notes)
@@ -330,13 +298,5 @@ def run_table(cfg: TableConfig, workers: int = 1, progress: bool = True, schedul
     res.sweep_types = {k: {m: np.stack(v) for m, v in d.items()} for k, d in types.items()}
     res.wall_time_s = time.perf_counter() - t0
     return res
-
-
-def default_workers() -> int:
-    """One worker per core this process may use."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
 
 

@@ -39,6 +39,41 @@ def _save(fig, path: str | Path) -> Path:
     return atomic_write(path, buf.getvalue())
 
 
+class FigurePool:
+    """Figures drawn in forked processes while the caller writes its other files: each
+    ``draw(function, *args)`` returns at once; :meth:`paths` waits for them, in order, and
+    re-raises a figure's error. ``workers <= 1`` draws each figure when it is asked for.
+    Fork: the child has matplotlib and the data already, a figure starts in milliseconds.
+    Use as a context manager (workers are stopped on an error or an interruption)."""
+
+    def __init__(self, workers: int = 1):
+        self._pool = None
+        self._results: list = []
+        if workers > 1:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"))
+
+    def draw(self, function, *args) -> None:
+        """Draw ``function(*args)`` (a figure function of this module, returning its path)."""
+        self._results.append(function(*args) if self._pool is None else self._pool.submit(function, *args))
+
+    def paths(self) -> list[Path]:
+        """The figures' paths, once every one is written."""
+        return [r if self._pool is None else r.result() for r in self._results]
+
+    def __enter__(self) -> "FigurePool":
+        return self
+
+    def __exit__(self, kind, *exc) -> None:
+        if self._pool is not None:
+            if kind is not None:  # do not wait for figures nobody will look at
+                for proc in list(getattr(self._pool, "_processes", {}).values()):
+                    proc.terminate()
+            self._pool.shutdown(wait=kind is None, cancel_futures=kind is not None)
+
+
 def panels_of(path: str | Path) -> int:
     """The number of panels (axes with data) recorded in a figure written by this module."""
     from PIL import Image

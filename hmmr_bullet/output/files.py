@@ -41,6 +41,16 @@ def write_csv(path: str | Path, rows: list[dict[str, Any]], columns: Iterable[st
     return atomic_write(path, buf.getvalue())
 
 
+def write_numeric_csv(path: str | Path, columns: Iterable[str], values: np.ndarray) -> Path:
+    """A float array ``values`` (rows, columns) as CSV, formatted as :func:`write_csv` does
+    (6 significant digits, ``nan``), in one numpy call instead of a Python call per cell."""
+    cols = list(columns)
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow(cols)
+    np.savetxt(buf, np.asarray(values, dtype=float).reshape(-1, len(cols)), fmt="%.6g", delimiter=",")
+    return atomic_write(path, buf.getvalue())
+
+
 def jsonable(v: Any) -> Any:
     """Numpy scalars/arrays to plain Python; NaN/inf to None (JSON has no NaN)."""
     if isinstance(v, dict):

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..atomic import atomic_write
 from ..experiments.sim import Run
-from .files import write_csv
+from .files import write_numeric_csv
 
 def resample(t: np.ndarray, values: np.ndarray, rate: float) -> tuple[np.ndarray, np.ndarray]:
     """``values`` (T, n) sampled at ``t`` (T,), linearly interpolated at ``rate`` Hz from
@@ -63,9 +63,8 @@ def write_trajectories(runs: list[Run], robot, out: Path, rate: float = 100.0) -
             + [f"ee_{a}" for a in xyz] + [f"expected_{a}" for a in xyz])
     for run in runs:
         exp = nan if run.expected is None else run.expected
-        rows = [dict(zip(cols, [run.t[k], *run.q[k], *run.qd[k], *run.commanded[k], *run.achieved[k], *exp[k]]))
-                for k in range(len(run.t))]
-        written.append(write_csv(out / "trajectories" / f"{run.name}.csv", rows, cols))
+        values = np.column_stack([run.t, run.q, run.qd, run.commanded, run.achieved, exp])
+        written.append(write_numeric_csv(out / "trajectories" / f"{run.name}.csv", cols, values))
         msg = joint_trajectory(run, names, rate)
         written.append(atomic_write(out / "trajectories" / f"{run.name}.json", json.dumps(msg) + "\n"))
     return written

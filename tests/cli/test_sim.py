@@ -4,6 +4,7 @@ import csv
 import json
 import math
 
+import numpy as np
 import pytest
 
 from hmmr_bullet import Scenario
@@ -16,7 +17,7 @@ pytestmark = pytest.mark.slow
 @pytest.fixture(scope="module")
 def s_sim(tmp_path_factory):
     out = tmp_path_factory.mktemp("sim")
-    assert main(["sim", "s_shape", "--method", "calinon", "--out", str(out / "a")]) == 0
+    assert main(["sim", "s_shape", "--method", "calinon", "--workers", "2", "--out", str(out / "a")]) == 0
     return out
 
 
@@ -40,9 +41,16 @@ def test_sim_writes_finite_numbers_for_every_start(s_sim, scenario_dir):
     assert (s_sim / "a" / "reproduce.csv").exists()
 
 
-def test_sim_is_deterministic(s_sim):
-    assert main(["sim", "s_shape", "--method", "calinon", "--out", str(s_sim / "b")]) == 0
+def test_sim_is_deterministic_and_its_worker_processes_change_nothing(s_sim):
+    # the first run shared its three runs among 2 forked processes, this one runs them in one
+    assert main(["sim", "s_shape", "--method", "calinon", "--workers", "1", "--out", str(s_sim / "b")]) == 0
     assert (s_sim / "a" / "sim.csv").read_bytes() == (s_sim / "b" / "sim.csv").read_bytes()
+    for name in ("calinon__unbiased.csv", "calinon__unbiased.json"):
+        assert (s_sim / "a" / "trajectories" / name).read_bytes() == (s_sim / "b" / "trajectories" / name).read_bytes()
+    a, b = np.load(s_sim / "a" / "trajectories.npz"), np.load(s_sim / "b" / "trajectories.npz")
+    assert sorted(a.files) == sorted(b.files)
+    for key in a.files:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
 
 
 def test_sim_kinematic_mode_and_video(tmp_path):

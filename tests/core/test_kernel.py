@@ -56,7 +56,7 @@ def test_same_types_followed_and_fallbacks_on_10000_starts(fitted, method):
                     **sc.reproduction.rollout_options())
     assert_same(ref, got, method)
     paths = [t.dense() for t in sc.types]
-    dist = [metrics.mean_distances(r.x, paths, workers=2) for r in (ref, got)]
+    dist = [metrics.mean_distances(r.x, paths) for r in (ref, got)]
     # A start whose run stays nearest to a stretch the types share is exactly as close to
     # both (a tie: rounding decides it, in either loop); every other start must agree.
     top2 = np.sort(dist[0], axis=1)[:, :2]
@@ -175,3 +175,25 @@ def test_dtw_rejects_mismatched_shapes():
         metrics.dtw_rms(np.zeros((3, 2)), np.zeros((3, 3)))
     with pytest.raises(ValueError, match="dtw_rms"):
         metrics.dtw_rms(np.zeros((0, 2)), np.zeros((3, 2)))
+
+
+@pytest.mark.parametrize("shape, ordered", [((1, 2), True), ((7, 3), True), ((1000, 3), True), ((400, 2), False),
+                                            ((50, 1), True), ((33, 2), True)])
+def test_nearest_distance_matches_the_k_d_tree(shape, ordered):
+    # an ordered path (a curve: chunks are tight) and a shuffled one (chunks span everything:
+    # slower, the same answer); queries near the path, far from it and on its points
+    rng = np.random.default_rng(shape[0])
+    n, D = shape
+    path = np.cumsum(rng.normal(size=(n, D)), axis=0) * 0.1
+    if not ordered:
+        path = rng.permutation(path)
+    x = np.vstack([path + rng.normal(scale=0.05, size=path.shape), rng.normal(scale=10.0, size=(20, D)), path[:5]])
+    np.testing.assert_array_equal(metrics.nearest_distance(x, path), metrics.nearest_distance_reference(x, path))
+    assert metrics.nearest_distance(path[:5], path).max() == 0.0
+    trajectories = x[:10].reshape(2, 5, D)  # (N, T, D) in, (N, T) out
+    assert metrics.nearest_distance(trajectories, path).shape == (2, 5)
+
+
+def test_nearest_distance_rejects_mismatched_dimensions():
+    with pytest.raises(ValueError, match=r"nearest_distance: expected \(\.\.\., D\) points and an \(M, D\) path"):
+        metrics.nearest_distance(np.zeros((4, 2)), np.zeros((5, 3)))
