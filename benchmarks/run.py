@@ -138,13 +138,13 @@ def main() -> None:
         # the compiled loop's first call: compiling into an empty cache, then loading it
         with tempfile.TemporaryDirectory() as cache:
             env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-            code = "import time; t = time.perf_counter(); from hmmr_bullet.core import kernel; print(kernel.warm(), time.perf_counter() - t)"
-            first = [float(v) for v in subprocess.run([sys.executable, "-c", code], env=env, check=True,
-                                                      capture_output=True, text=True, cwd=ROOT).stdout.split()]
-            later = [float(v) for v in subprocess.run([sys.executable, "-c", code], env=env, check=True,
-                                                      capture_output=True, text=True, cwd=ROOT).stdout.split()]
-        line("compiled loop, first call after install (compiles)", f"{first[1]:.1f} s")
-        line("  every later process (loads the cache, with import)", f"{later[1]:.2f} s")
+            code = ("import time; t = time.perf_counter(); import numba; t_numba = time.perf_counter() - t; "
+                    "from hmmr_bullet.core import kernel; print(kernel.warm(), t_numba)")
+            first, later = ([float(v) for v in subprocess.run([sys.executable, "-c", code], env=env, check=True,
+                                                              capture_output=True, text=True, cwd=ROOT).stdout.split()]
+                            for _ in range(2))
+        line("compiled loop, first call after install (compiles, once)", f"{first[0]:.1f} s")
+        line("  every later process: load it from the cache", f"{later[0]:.2f} s (+ import numba {later[1]:.2f} s)")
 
         try:
             sys.path.insert(0, str(ROOT / "benchmarks"))
