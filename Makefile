@@ -27,7 +27,8 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-TEST_WORKERS ?= auto  # pytest-xdist processes (auto: one per core); TEST_WORKERS=0 runs in one process
+# pytest-xdist processes (auto: one per core); TEST_WORKERS=0 runs the tests in one process
+TEST_WORKERS ?= auto
 
 test: $(STAMP)
 	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadgroup

@@ -1,5 +1,5 @@
-"""`make bench-table`: wall time of `make table` with its defaults (target <= 5 minutes on a
-2-core machine), and the speed-up of worker processes on a reduced table (2 seeds), the
+"""`make bench-table`: wall time of `make table` with its defaults (target <= 30 s on a 2-core
+machine; the first target was 5 minutes), and the speed-up of worker processes on a reduced table (2 seeds), the
 median of 3 runs with 1 worker against 3 with every core, measured in the same run.
 
 Run: ``python benchmarks/bench_table.py [--skip-full]``.
@@ -49,7 +49,7 @@ def main() -> None:
                            capture_output=True)
             t = time.perf_counter() - t0
         print(f"make table (defaults: 10 seeds, every scenario, physics on S, 41 x 41 maps, figures): {t:.0f} s "
-              f"[target <= 300 s: {'ok' if t <= 300 else 'MISSED'}]")
+              f"[target <= 30 s: {'ok' if t <= 30 else 'MISSED'}]")
 
 
 if __name__ == "__main__":

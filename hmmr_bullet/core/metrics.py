@@ -78,7 +78,7 @@ def nearest_distance(x: np.ndarray, path: np.ndarray) -> np.ndarray:
 
     A decision map queries ~10^5-10^6 points against 1000-point paths: compiled
     (:func:`hmmr_bullet.core.kernel.nearest_distance`, chunks of the path bound the search),
-    4-10x faster than a k-d tree (:func:`nearest_distance_reference`), which the tests
+    2-4x faster than a k-d tree (:func:`nearest_distance_reference`), which the tests
     compare it with.
     """
     from . import kernel  # numba: imported on first use
