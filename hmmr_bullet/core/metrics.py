@@ -8,7 +8,6 @@ overcommitting. Trajectories are ``(T, D)`` arrays; noise-free paths ``(M, D)``.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 
 def rms(a: np.ndarray, b: np.ndarray) -> float:
@@ -93,6 +92,8 @@ def nearest_distance(x: np.ndarray, path: np.ndarray) -> np.ndarray:
 
 def nearest_distance_reference(x: np.ndarray, path: np.ndarray) -> np.ndarray:
     """:func:`nearest_distance` with a k-d tree (scipy)."""
+    from scipy.spatial import cKDTree
+
     x = np.asarray(x, float)
     tree = cKDTree(np.asarray(path, float))
     return tree.query(x.reshape(-1, x.shape[-1]))[0].reshape(x.shape[:-1])

@@ -26,8 +26,6 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-from hmmlearn.hmm import GaussianHMM
-from sklearn.cluster import KMeans
 
 from .._version import __version__
 from ..errors import DataError, ModelError
@@ -146,6 +144,8 @@ def _gaussian_hmm(**kwargs):
     """hmmlearn's ``GaussianHMM`` with the full-covariance emission density computed for
     all states in one batched solve (hmmlearn loops over states with scipy calls, which is
     most of the EM time for these small models). Same numbers, same errors."""
+    from hmmlearn.hmm import GaussianHMM  # hmmlearn and scikit-learn: ~1 s to import, only to fit
+
     class _BatchedGaussianHMM(GaussianHMM):
         def _compute_log_likelihood(self, X):
             if self.covariance_type != "full":  # pragma: no cover - we only fit full
@@ -169,6 +169,8 @@ def _gaussian_hmm(**kwargs):
 def _kmeans_init(Z: np.ndarray, phase: np.ndarray, lengths: np.ndarray, K: int, lam: float,
                  phase_weight: float, seed: int | None):
     """Means, covariances, start and transition probabilities from k-means label sequences."""
+    from sklearn.cluster import KMeans
+
     pz = (phase - phase.mean()) / (phase.std() + 1e-12) * phase_weight
     km = KMeans(n_clusters=K, n_init=4, random_state=seed).fit(np.column_stack([Z, pz]))
     lab = km.labels_
@@ -361,6 +363,8 @@ class TrajectoryModel:
             if not np.all(np.isfinite(ev)) or ev[0] <= 0:
                 raise ModelError(f"state {k}: degenerate covariance (smallest eigenvalue {ev[0]:.3g}); {advice}")
         self.startprob_, self.transmat_ = start, trans
+        from hmmlearn.hmm import GaussianHMM
+
         pruned = GaussianHMM(n_components=len(start), covariance_type="full", init_params="", params="")
         pruned.startprob_, pruned.transmat_, pruned.means_, pruned.covars_ = start, trans, means_z, covars_z
         pruned.n_features = means_z.shape[1]

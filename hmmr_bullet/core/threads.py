@@ -4,8 +4,8 @@ Multithreaded OpenBLAS made EM on these small matrices ~12x slower on a 2-core m
 and a fresh ``threadpool_limits(...)`` costs 2-3 ms per call once the libraries are loaded
 (it inspects every loaded library). One :class:`threadpoolctl.ThreadpoolController`,
 inspected once per process, is cached; its ``limit`` context then costs tens of microseconds.
-:mod:`hmmr_bullet.core.model` imports scikit-learn and hmmlearn at module level so that
-their thread pools are loaded before the controller looks.
+The controller is made after scikit-learn, hmmlearn and scipy are loaded (they are imported
+lazily elsewhere: ~1 s that commands which do not fit should not pay), so it sees every pool.
 """
 
 from __future__ import annotations
@@ -18,6 +18,12 @@ from threadpoolctl import ThreadpoolController
 
 @lru_cache(maxsize=1)
 def _controller() -> ThreadpoolController:
+    # the controller sees the libraries loaded when it is made: load the fit's first
+    # (scikit-learn brings OpenMP, scipy its own OpenBLAS), then inspect once
+    import hmmlearn.hmm  # noqa: F401
+    import scipy.linalg  # noqa: F401
+    import sklearn.cluster  # noqa: F401
+
     return ThreadpoolController()
 
 
@@ -27,3 +33,9 @@ def one_blas_thread(user_api: str | None = "blas"):
     the ``with`` block."""
     with _controller().limit(limits=1, user_api=user_api):
         yield
+
+
+def pin_process() -> None:
+    """One BLAS and OpenMP thread for the rest of this process (a worker of a pool: two
+    workers on two cores), for the libraries the fit loads too, which are loaded first."""
+    _controller().limit(limits=1)  # applied now, and kept: never restored

@@ -8,7 +8,6 @@ section 1).
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 from ..errors import DataError
 from ..limits import MAX_TIME_STEP, MIN_TIME_STEP
@@ -34,6 +33,8 @@ def savgol_velocity(x: np.ndarray, dt: float, window: int = 0) -> np.ndarray:
     """
     if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or not 0 <= window <= MAX_WINDOW:
         raise DataError(f"velocity window must be an integer in [0, {MAX_WINDOW}] (0: about T/10), got {window!r}")
+    from scipy.signal import savgol_filter  # ~1 s to import (scipy.stats behind it): only when needed
+
     T = len(x)
     w = window or min(MAX_WINDOW, max(5, int(round(T / 10)) | 1))
     w = min(w if w % 2 else w + 1, T if T % 2 else T - 1)

@@ -12,7 +12,6 @@ import contextlib
 import io
 
 import numpy as np
-from scipy.interpolate import make_interp_spline
 
 from ..errors import MissingExtraError, ScenarioError
 
@@ -52,5 +51,7 @@ def time_normalise(x: np.ndarray, n: int) -> np.ndarray:
     demonstration the scenario's ``n_steps`` at its ``tau``, as for synthetic data.
     A cubic interpolating spline keeps the velocity (its derivative) smooth.
     """
+    from scipy.interpolate import make_interp_spline  # scipy: imported when LASA data is read
+
     u = np.linspace(0.0, 1.0, len(x))
     return make_interp_spline(u, x, k=3, axis=0)(np.linspace(0.0, 1.0, n))

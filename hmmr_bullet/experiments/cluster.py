@@ -35,9 +35,9 @@ def _pin_blas_plugin():
         name = "hmmr-bullet-pin-blas"
 
         def setup(self, worker):
-            from threadpoolctl import threadpool_limits
+            from hmmr_bullet.core.threads import pin_process
 
-            threadpool_limits(limits=1)
+            pin_process()
             logging.getLogger("hmmlearn").setLevel(logging.ERROR)
 
     return PinBlas()

@@ -25,9 +25,9 @@ def init_worker(level: int, parent: int) -> None:
     import threading
 
     logging.getLogger("hmmlearn").setLevel(level)
-    from threadpoolctl import threadpool_limits
+    from ..core.threads import pin_process
 
-    threadpool_limits(limits=1)  # once per worker: every library loaded so far, and kept
+    pin_process()
     threading.Thread(target=watch_parent, args=(parent,), daemon=True).start()
 
 
