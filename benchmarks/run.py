@@ -159,17 +159,21 @@ def main() -> None:
 
     if not args.quick:
         print("\n# make sim SCENARIO=s_shape, all methods, physics (wall, median of runs interleaved by arm)")
-        walls: dict[str, list[float]] = {"baxter": [], "panda": [], "iiwa": []}
+        # "serial": the same run on one process (runs and figures one after another), as before
+        walls: dict[str, list[float]] = {"baxter": [], "serial": [], "panda": [], "iiwa": []}
+        flags = {"baxter": "", "serial": "--workers 1", "panda": "--robot panda", "iiwa": "--robot iiwa"}
         with tempfile.TemporaryDirectory() as out:
             for _ in range(max(1, reps // 2)):
                 for robot in walls:
                     cmd = ["make", "-s", "-C", str(ROOT), "sim", "SCENARIO=s_shape",
-                           f"ARGS=--robot {robot} --no-progress --out {out}/{robot}"]
+                           f"ARGS={flags[robot]} --no-progress --out {out}/{robot}"]
                     t0 = time.perf_counter()
                     subprocess.run(cmd, check=True, capture_output=True)
                     walls[robot].append(time.perf_counter() - t0)
         base = statistics.median(walls["baxter"])
         line("make sim SCENARIO=s_shape (baxter)", f"{base:.1f} s", "<= 4 s", base <= 4)
+        serial = statistics.median(walls["serial"])
+        line("  --workers 1 (one process, same run)", f"{serial:.1f} s ({serial / base:.2f}x)")
         for robot in ("panda", "iiwa"):
             t = statistics.median(walls[robot])
             line(f"  --robot {robot}", f"{t:.1f} s ({t / base:.2f}x baxter)", "<= 1.5x", t <= 1.5 * base)
