@@ -62,6 +62,8 @@ def main() -> None:
     args = ap.parse_args()
     reps = 2 if args.quick else args.repeats
     batch = 1000 if args.quick else 10_000
+    import hmmlearn.hmm, scipy.linalg, sklearn.cluster  # noqa: E401,F401 -- the fit's pools, loaded lazily elsewhere
+
     blas = ", ".join(f"{i['internal_api']}:{i['num_threads']}" for i in threadpool_info())
     print(f"hmmr_bullet benchmarks: median of {reps} runs; BLAS/OpenMP pinned to 1 thread (was {blas})")
     with threadpool_limits(limits=1):
