@@ -293,14 +293,15 @@ def cmd_sim(args) -> int:
                              kinematic=True if args.kinematic else None, source=str(args.model))
         out = Path(args.out) if args.out else Path("results") / f"model-{setup_.robot.name}"
         title, seed = Path(args.model).name, None
+    workers = args.workers or default_workers()
     # figures are drawn in forked processes while the arm runs and the files are written
-    with FigurePool(args.workers or default_workers()) as figures:
+    with FigurePool(workers) as figures:
         if res is not None:
             figures.draw(reproduce_figure, res, out / "reproduce.png")
         with tqdm(total=len(plans), desc=f"sim {setup_.robot.name}", unit="run", leave=False,
                   disable=True if args.no_progress else None) as bar:
             runs = execute_plans(setup_, plans, gui=args.gui, video=args.video, progress=bar.update, title=title,
-                                 workers=args.workers or default_workers())
+                                 workers=workers)
         figures.draw(sim_figure, title, setup_.robot.title, runs, out / "sim.png")
         rows = [r.row() for r in runs]
         summary = table1(rows)

@@ -8,9 +8,10 @@ a step of S (K = 12, D = 3) is ~1,000 floating-point operations, where numpy spe
 ~25 us in call overhead.
 
 Each shipped rule is one small compiled function returning its unnormalised log weights
-(``_gmm`` ... ``_bcf``), chosen by an integer code in the one loop (``_run``), which also
-carries the forward variable for the rules with ``forward_belief`` and normalises with
-log-sum-exp, falling back to the ``gmm`` weights, as ``_RuleState`` does. The arithmetic
+(``_gmm`` ... ``_bcf``; hmmr is the one-hot of the forward variable), chosen by an integer
+code in the one loop (``_run``), which also carries the forward variable for the rules
+with ``forward_belief`` and normalises with log-sum-exp, falling back to the ``gmm``
+weights, as ``_RuleState`` does. The arithmetic
 is the reference's, in the same order where that is cheap, but BLAS sums products in its
 own order, so the two agree to rounding (the tests ask 1e-9 relative), not bit for bit.
 
@@ -83,12 +84,6 @@ def _calinon(a, ln, h, transmat):
         s = a[i]
         # log(0) = -inf: the state recovers through its predecessors (activation._predict)
         a[i] = (math.log(s) if s > 0.0 else (-math.inf if s == 0.0 else math.nan)) + ln[i]
-
-
-@njit(inline="always", **_JIT)
-def _hmmr(a, log_alpha):
-    a[:] = -math.inf
-    a[_argmax(log_alpha)] = 0.0
 
 
 @njit(inline="always", **_JIT)
@@ -189,10 +184,8 @@ def _run(code, forward, x0, tau, adaptive, current, KP, Q, P, log_w, log_pi, tra
             row = 0
             for k in range(K):
                 ln[k] = Q[0, k]  # the constant term, x1[D]^2 = 1
-            for p in range(D + 1):
+            for p in range(D):  # (D, D) is the constant term above
                 for q in range(p, D + 1):
-                    if p == D:
-                        break
                     row += 1
                     c = x1[p] * x1[q]
                     for k in range(K):
@@ -210,7 +203,7 @@ def _run(code, forward, x0, tau, adaptive, current, KP, Q, P, log_w, log_pi, tra
             if code == _GMM:
                 _gmm(a, ln, log_w)
             elif code == _HMMR:
-                _hmmr(a, log_alpha)
+                pass  # the one-hot on argmax alpha_t, below
             elif t == 0:  # every other rule starts as the HMM does: pi_i N_i(x_1)
                 for k in range(K):
                     a[k] = log_pi[k] + ln[k]
@@ -224,10 +217,10 @@ def _run(code, forward, x0, tau, adaptive, current, KP, Q, P, log_w, log_pi, tra
                 _maxproduct(a, ln, log_h, log_A)
             else:
                 _bcf(a, ln, h, log_h, transmat, log_penalty)
-            if code == _HMMR:  # one-hot: normalising is the identity (and skips K exps)
+            if code == _HMMR:  # one-hot on argmax alpha_t: nothing to normalise (no K exps)
                 h[:] = 0.0
                 log_h[:] = -math.inf
-                j = _argmax(a)
+                j = _argmax(log_alpha)
                 h[j] = 1.0
                 log_h[j] = 0.0
                 if bad:
@@ -408,11 +401,11 @@ def nearest_distance(x: np.ndarray, path: np.ndarray, chunk: int = 32) -> np.nda
     the exact answer, an ordered path gives it fast): distances ``(M,)`` for ``x`` (M, D)."""
     X = np.ascontiguousarray(x, dtype=float)
     P = np.ascontiguousarray(path, dtype=float)
-    bounds = np.arange(0, len(P) + chunk, chunk).clip(max=len(P))
-    bounds = np.unique(bounds)
-    centres = np.array([P[a:b].mean(axis=0) for a, b in zip(bounds[:-1], bounds[1:])])
-    radii = np.array([np.sqrt(((P[a:b] - c) ** 2).sum(axis=1)).max() * (1 + 1e-12)
-                      for (a, b), c in zip(zip(bounds[:-1], bounds[1:]), centres)])
+    bounds = np.append(np.arange(0, len(P), chunk), len(P))
+    chunks = [P[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
+    centres = np.array([c.mean(axis=0) for c in chunks])
+    # a hair larger than the farthest point: rounding must not make a sphere too small
+    radii = np.array([np.sqrt(((c - m) ** 2).sum(axis=1)).max() * (1 + 1e-12) for c, m in zip(chunks, centres)])
     out = np.empty(len(X))
     _nearest(X, np.ascontiguousarray(P.T), centres, radii, bounds.astype(np.int64), out)
     return np.sqrt(out)

@@ -220,10 +220,9 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, 
     step = dict(gmr=gmr, rule=rule, tau=tau, KP=None if gain == "adaptive" else np.eye(D) * kp,
                 current=position_given == "current_velocity")
     if engine == "compiled" and _kernel().supports(rule, acc):
-        with np.errstate(divide="ignore", over="ignore", invalid="ignore"):  # diverging rows: below
-            X, Xd, H, fallback = _kernel().integrate(x - gmr.origin, T, record_h=record_h, threads=threads, **step)
-        _check_finite(X, x)
-        return Rollout(method, tau, X + gmr.origin, Xd, H, fallback.astype(int), None)
+        X, Xd, H, fallback = _kernel().integrate(x - gmr.origin, T, record_h=record_h, threads=threads, **step)
+        _check_finite(X, x)  # compiled code raises no floating-point warnings: divergence shows here
+        return Rollout(method, tau, X + gmr.origin, Xd, H, fallback, None)
     X = np.empty((T, N, D))
     Xd = np.empty((T, N, D))
     H = np.empty((T, N, K)) if record_h else None

@@ -181,14 +181,14 @@ def _execute(arm: Arm, setup: RobotSetup, plan: Plan, recorder: VideoRecorder | 
                ex.ik_failures, int(setup.wmap.outside(commanded).sum()), time.perf_counter() - t0)
 
 
-_worker_arm: tuple[RobotSetup, Arm] | None = None  # each forked worker's own arm, opened once
+_worker_arm: Arm | None = None  # each forked worker's own arm (one pool, one setup), opened once
 
 
 def _worker_execute(setup: RobotSetup, plan: Plan) -> Run:
     global _worker_arm
     if _worker_arm is None:
-        _worker_arm = (setup, setup.open())  # closed when the worker exits
-    return _execute(_worker_arm[1], setup, plan)
+        _worker_arm = setup.open()  # closed when the worker exits
+    return _execute(_worker_arm, setup, plan)
 
 
 def _execute_forked(setup: RobotSetup, plans: list[Plan], workers: int, progress) -> list[Run]:

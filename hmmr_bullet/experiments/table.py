@@ -140,7 +140,7 @@ def load_for_table(path: str, cfg: TableConfig) -> Scenario:
     sc = Scenario.load(path)
     if cfg.sweep_step is not None and sc.sweep is not None:
         sc = sc.replace(sweep=dataclasses.replace(sc.sweep, step=cfg.sweep_step))
-        n = (sc.sweep.last - sc.sweep.first) / cfg.sweep_step
+        n = sc.sweep.n_points
         if n > MAX_SWEEP_POINTS:
             raise DataError(f"sweep step {cfg.sweep_step}: {n:.3g} start points on the [sweep] line of "
                             f"{sc.source}; at most {MAX_SWEEP_POINTS:,}")

@@ -67,11 +67,14 @@ class FigurePool:
         return self
 
     def __exit__(self, kind, *exc) -> None:
-        if self._pool is not None:
-            if kind is not None:  # do not wait for figures nobody will look at
-                for proc in list(getattr(self._pool, "_processes", {}).values()):
-                    proc.terminate()
-            self._pool.shutdown(wait=kind is None, cancel_futures=kind is not None)
+        if self._pool is None:
+            return
+        if kind is None:
+            self._pool.shutdown()
+        else:  # do not wait for figures nobody will look at
+            from ..experiments.workers import stop_workers
+
+            stop_workers(self._pool)
 
 
 def panels_of(path: str | Path) -> int:

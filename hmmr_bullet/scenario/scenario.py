@@ -185,7 +185,7 @@ class Scenario:
                 raise ScenarioError(f"{source}: [sweep] axis: {sweep['axis']} is not below dim = {dim}")
             if sweep["to"] <= sweep["from"]:
                 raise ScenarioError(f"{source}: [sweep] to: {sweep['to']} must exceed from = {sweep['from']}")
-            n = (sweep["to"] - sweep["from"]) / sweep["step"] + 1
+            n = build(SweepConfig, sweep, SWEEP_KEYS).n_points
             if n > MAX_SWEEP_POINTS:
                 raise ScenarioError(f"{source}: [sweep] step: {n:.3g} start points on the line; at most "
                                     f"{MAX_SWEEP_POINTS:,}")

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import importlib.util
-import time
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -99,11 +98,8 @@ def test_urdf_loads_in_pybullet_direct_and_yourdfpy(urdf_model):
     assert path.is_file() and path.name == "baxter.urdf"
     cid = pybullet.connect(pybullet.DIRECT)
     try:
-        t0 = time.perf_counter()
         body = pybullet.loadURDF(str(path), useFixedBase=True, flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
                                  physicsClientId=cid)
-        load_s = time.perf_counter() - t0
-        print(f"PyBullet loadURDF: {load_s * 1e3:.1f} ms")  # informative only, no timing assertion
         names = {pybullet.getJointInfo(body, j, physicsClientId=cid)[1].decode()
                  for j in range(pybullet.getNumJoints(body, physicsClientId=cid))}
     finally:
@@ -290,8 +286,6 @@ def test_figure_eight_tracking_in_physics():
     assert result.commanded.shape == result.achieved.shape == (len(path), 3)
     assert result.q.shape == (len(path), 7) and result.ik_residual.shape == (len(path),)
     rms = float(np.sqrt(np.mean(np.sum((result.achieved - path) ** 2, axis=1))))
-    print(f"physics tracking RMS {rms:.2e} m, max {result.error.max():.2e} m, "
-          f"wall {result.wall_time:.2f} s")
     assert result.ik_failures == 0
     assert rms <= 2e-3, f"tracking RMS {rms * 1e3:.3f} mm"
     assert result.rms_error == pytest.approx(rms)
