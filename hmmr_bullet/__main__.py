@@ -1,7 +1,5 @@
 """``python -m hmmr_bullet``: the same as the ``hmmr-bullet`` command."""
 
-import sys
+from .cli import run
 
-from .cli import main
-
-sys.exit(main())
+run()

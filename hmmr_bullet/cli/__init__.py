@@ -49,4 +49,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
 
 
-__all__ = ["main", "build_parser", "EXIT_BAD_INPUT"]
+def run() -> None:
+    """The ``hmmr-bullet`` console script (and ``python -m hmmr_bullet``): :func:`main`, then
+    exit without tearing the interpreter's modules down.
+
+    By then every result is written (atomically) and closed, every worker pool has been shut
+    down by its ``with`` block, and freeing numba's, scikit-learn's and matplotlib's module
+    state would only add 0.6 s to a 5 s ``make sim``. Output streams and logging are flushed
+    first, so nothing printed is lost.
+    """
+    import os
+
+    code = main()
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (BrokenPipeError, ValueError):  # a reader that left, or a stream closed by a test
+            pass
+    os._exit(code)
+
+
+__all__ = ["main", "run", "build_parser", "EXIT_BAD_INPUT"]

@@ -19,12 +19,14 @@ import math
 import os
 import pathlib
 import sys
+import xml.etree.ElementTree as ET
 from typing import Sequence
 
 import numpy as np
 
 from ..errors import RobotError
 from .bullet import p
+from .chain import split_urdf
 from .description import RobotDescription, as_vector, check_arm, check_urdf_file, describe, positive
 from .execution import execute_path
 
@@ -139,13 +141,12 @@ class Arm:
         p.resetSimulation(physicsClientId=c)
         p.setGravity(0, 0, -9.81, physicsClientId=c)
         p.setTimeStep(1.0 / self.sim_rate, physicsClientId=c)
-        try:
-            self.body = p.loadURDF(
-                str(self.urdf), [0, 0, 0], [0, 0, 0, 1], useFixedBase=True,
-                flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c,
-            )
-        except p.error as exc:
-            raise RobotError(f"{self.urdf}: PyBullet cannot load the URDF ({exc})") from None
+        # the physics steps the arm's chain only (robot/chain.py); the rest is scenery
+        self._split = _split(self.urdf, self.robot)
+        self.body = self._load_urdf(None if self._split is None else self._split.chain)
+        self.scenery_body = None
+        if self.gui:
+            self.show_scenery()
         n = p.getNumJoints(self.body, physicsClientId=c)
         infos = [p.getJointInfo(self.body, j, physicsClientId=c) for j in range(n)]
         self._joint_index = {info[1].decode(): j for j, info in enumerate(infos)}
@@ -166,6 +167,30 @@ class Arm:
         self._other = [j for j in self._movable if j not in self.arm_joint_indices]
         self._other_force = [max(infos[j][10], 1.0) for j in self._other]
         self._ik_damping = [_IK_DAMPING] * len(self._movable)
+
+    def _load_urdf(self, text: str | None) -> int:
+        """Load the URDF file, or the URDF ``text`` (through a temporary file), at the origin."""
+        import tempfile
+
+        with tempfile.TemporaryDirectory(prefix="hmmr_bullet-") as tmp:
+            if text is None:
+                file = self.urdf
+            else:
+                file = pathlib.Path(tmp) / self.urdf.name
+                file.write_text(text)
+            try:
+                return p.loadURDF(str(file), [0, 0, 0], [0, 0, 0, 1], useFixedBase=True,
+                                  flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=self._cid)
+            except p.error as exc:
+                raise RobotError(f"{self.urdf}: PyBullet cannot load the URDF ({exc})") from None
+
+    def show_scenery(self) -> None:
+        """Load the rest of the robot (Baxter's other arm, head, pedestal) as a static body
+        without collisions, so the GUI and videos show the whole robot (idempotent). It does
+        not touch the arm's physics: its numbers are the same with and without it (a test)."""
+        self.require_open()
+        if self.scenery_body is None and self._split is not None and self._split.scenery is not None:
+            self.scenery_body = self._load_urdf(self._split.scenery)
 
     def close(self) -> None:
         """Disconnect the PyBullet client (idempotent)."""
@@ -257,8 +282,8 @@ class Arm:
         q = np.asarray(self.robot.home, dtype=float) if q is None else as_vector(q, self.dof, "q")
         for j in self._other:
             p.resetJointState(self.body, j, 0.0, 0.0, physicsClientId=self._cid)
-        for name, v in self.robot.hold.items():  # e.g. Baxter's other arm at its home pose
-            if name in self._joint_index:
+        for name, v in self.robot.hold.items():  # movable ones of an uncut URDF (a user's own)
+            if self._joint_index.get(name) in self._other:
                 p.resetJointState(self.body, self._joint_index[name], v, 0.0, physicsClientId=self._cid)
         self.set_arm(np.clip(q, self.lower, self.upper))
         self.hold_other_joints()
@@ -346,6 +371,19 @@ class Arm:
         """Follow a Cartesian path ``(T, 3)`` (m, one point every ``dt`` s); see
         :func:`hmmr_bullet.robot.execution.execute_path`."""
         return execute_path(self, path, dt, video=video, expected=expected)
+
+
+_SPLITS: dict = {}  # (URDF path, mtime, joints) -> SplitUrdf | None, once per process
+
+
+def _split(urdf: pathlib.Path, robot: RobotDescription):
+    key = (str(urdf), urdf.stat().st_mtime_ns, robot.joints, tuple(sorted(robot.hold.items())))
+    if key not in _SPLITS:
+        try:
+            _SPLITS[key] = split_urdf(urdf, robot.joints, robot.hold)
+        except (ET.ParseError, AttributeError, ValueError) as exc:
+            raise RobotError(f"{urdf}: malformed URDF ({exc})") from None
+    return _SPLITS[key]
 
 
 class Baxter(Arm):

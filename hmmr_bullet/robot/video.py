@@ -118,6 +118,7 @@ class VideoRecorder:
         The spheres are a pool reused across runs and parked out of view by :meth:`hide_path`:
         PyBullet's removeBody of batch-created bodies corrupts later joint indexing.
         """
+        arm.show_scenery()  # the whole robot in the frames, not only the simulated chain
         c = arm.client_id
         self._trail = []
         self._expected = None if expected is None else self.camera.project(np.asarray(expected, float), c)

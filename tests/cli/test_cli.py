@@ -86,3 +86,25 @@ def test_sweep_finds_where_the_type_changes(tmp_path, scenario_dir):
 def test_sweep_needs_a_sweep_table(capsys):
     assert main(["sweep", "s_shape", "--seeds", "1"]) == 2
     assert "no [sweep] table" in capsys.readouterr().err
+
+
+def test_the_console_script_exits_with_main_s_code_and_loses_no_output(tmp_path):
+    """`run` (the hmmr-bullet script, `python -m hmmr_bullet`) skips the interpreter's teardown
+    with os._exit: everything printed to a pipe must still arrive, and the exit code is main's."""
+    import os
+    import subprocess
+    import sys
+
+    from hmmr_bullet.scenario import shipped_scenarios
+
+    # block-buffered stdout, as on a user's machine (PYTHONUNBUFFERED would hide a missing flush)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    ok = subprocess.run([sys.executable, "-m", "hmmr_bullet", "list"], capture_output=True, text=True, cwd=tmp_path,
+                        env=env)
+    assert ok.returncode == 0, ok.stderr
+    names = [line.split()[0] for line in ok.stdout.splitlines() if line.strip()]
+    assert names == [s.stem for s in shipped_scenarios()]
+    bad = subprocess.run([sys.executable, "-m", "hmmr_bullet", "reproduce", "no_such_scenario"],
+                         capture_output=True, text=True, cwd=tmp_path, env=env)
+    assert bad.returncode == 2
+    assert bad.stderr.strip().splitlines() == [bad.stderr.strip()] and "no_such_scenario" in bad.stderr
