@@ -55,13 +55,16 @@ def run() -> None:
 
     By then every result is written (atomically) and closed, every worker pool has been shut
     down by its ``with`` block, and freeing numba's, scikit-learn's and matplotlib's module
-    state would only add 0.6 s to a 5 s ``make sim``. Output streams and logging are flushed
-    first, so nothing printed is lost.
+    state would only add 0.6 s to a 5 s ``make sim``. The exit handlers run and the output
+    streams are flushed first, so nothing is lost.
     """
+    import atexit
     import os
 
     code = main()
-    logging.shutdown()
+    # the exit handlers still run: multiprocessing's finalizers (a pool's semaphores, else the
+    # resource tracker warns of leaked ones), logging's shutdown, temporary files
+    atexit._run_exitfuncs()
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()

@@ -259,7 +259,7 @@ def cmd_sim(args) -> int:
 
     from ..experiments.sim import execute_plans, robot_setup, scenario_plans, table1
     from ..experiments.workers import default_workers
-    from ..output.figures import FigurePool, reproduce_figure, sim_figure
+    from ..output.figure_pool import FigurePool
     from ..output.runs import write_reproduce, write_sim
     from ..output.trajectories import write_trajectories
 
@@ -297,12 +297,12 @@ def cmd_sim(args) -> int:
     # figures are drawn in forked processes while the arm runs and the files are written
     with FigurePool(workers) as figures:
         if res is not None:
-            figures.draw(reproduce_figure, res, out / "reproduce.png")
+            figures.draw("reproduce_figure", res, out / "reproduce.png")
         with tqdm(total=len(plans), desc=f"sim {setup_.robot.name}", unit="run", leave=False,
                   disable=True if args.no_progress else None) as bar:
             runs = execute_plans(setup_, plans, gui=args.gui, video=args.video, progress=bar.update, title=title,
                                  workers=workers)
-        figures.draw(sim_figure, title, setup_.robot.title, runs, out / "sim.png")
+        figures.draw("sim_figure", title, setup_.robot.title, runs, out / "sim.png")
         rows = [r.row() for r in runs]
         summary = table1(rows)
         _note_replaced(out / "sim.json", setup_.mode, setup_.robot.name, methods)

@@ -141,12 +141,19 @@ def _prepare(X, dt, velocities, labels, lengths, window) -> _Features:
 
 
 def _gaussian_hmm(**kwargs):
-    """hmmlearn's ``GaussianHMM`` with the full-covariance emission density computed for
-    all states in one batched solve (hmmlearn loops over states with scipy calls, which is
-    most of the EM time for these small models). Same numbers, same errors."""
+    """hmmlearn's ``GaussianHMM`` (full covariances) with three of its E-step pieces done in
+    fewer, larger numpy calls: the emission density of all states in one batched product,
+    the posteriors normalised with one exponential per entry (hmmlearn calls scipy's
+    ``logsumexp``, whose per-call overhead was a quarter of the EM time on 120-step
+    sequences), and the second-moment statistics as one matrix product (hmmlearn's
+    three-operand ``einsum`` runs unoptimised). hmmlearn's C forward-backward, M-step and
+    stopping rule are used as they are; the numbers agree with stock hmmlearn to rounding
+    (``tests/core/test_model.py`` fits both)."""
     from hmmlearn.hmm import GaussianHMM  # hmmlearn and scikit-learn: ~1 s to import, only to fit
 
     class _BatchedGaussianHMM(GaussianHMM):
+        _own_second_moments = False  # True while hmmlearn's statistics run without them
+
         def _compute_log_likelihood(self, X):
             if self.covariance_type != "full":  # pragma: no cover - we only fit full
                 return super()._compute_log_likelihood(X)
@@ -157,11 +164,36 @@ def _gaussian_hmm(**kwargs):
                     L = np.linalg.cholesky(self._covars_ + self.min_covar * np.eye(X.shape[1]))
                 except np.linalg.LinAlgError:
                     raise ValueError("'covars' must be symmetric, positive-definite") from None
-            diff = (X[None, :, :] - self.means_[:, None, :]).transpose(0, 2, 1)  # (K, F, n)
-            z = np.linalg.solve(L, diff)
-            logdet = 2.0 * np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1)
             F = X.shape[1]
+            # one inverse per state (K small F x F triangles), then a batched product for all
+            # samples: cheaper than K triangular solves with n right-hand sides each
+            L_inv = np.linalg.inv(L)
+            z = L_inv @ (X.T[None, :, :] - self.means_[:, :, None])  # (K, F, n)
+            logdet = 2.0 * np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1)
             return -0.5 * (F * np.log(2 * np.pi) + logdet[None, :] + np.square(z).sum(1).T)
+
+        def _compute_posteriors_log(self, fwdlattice, bwdlattice):
+            log_gamma = fwdlattice + bwdlattice
+            if log_gamma.shape[1] == 1:  # pragma: no cover - one state: hmmlearn's own case
+                return super()._compute_posteriors_log(fwdlattice, bwdlattice)
+            with np.errstate(under="ignore"):
+                gamma = np.exp(log_gamma - log_gamma.max(axis=1, keepdims=True))
+            return gamma / gamma.sum(axis=1, keepdims=True)
+
+        def _needs_sufficient_statistics_for_covars(self):
+            return not self._own_second_moments and super()._needs_sufficient_statistics_for_covars()
+
+        def _accumulate_sufficient_statistics(self, stats, X, lattice, posteriors, fwdlattice, bwdlattice):
+            second = self.covariance_type == "full" and self._needs_sufficient_statistics_for_covars()
+            self._own_second_moments = second
+            try:
+                super()._accumulate_sufficient_statistics(stats, X, lattice, posteriors, fwdlattice, bwdlattice)
+            finally:
+                self._own_second_moments = False
+            if second:  # sum_t gamma_t(k) x_t x_t^T for every k, as one (K, n) @ (n, F*F) product
+                n, F = X.shape
+                stats["obs*obs.T"] += (posteriors.T @ (X[:, :, None] * X[:, None, :]).reshape(n, F * F)
+                                       ).reshape(-1, F, F)
 
     return _BatchedGaussianHMM(**kwargs)
 

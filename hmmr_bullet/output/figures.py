@@ -39,42 +39,17 @@ def _save(fig, path: str | Path) -> Path:
     return atomic_write(path, buf.getvalue())
 
 
-class FigurePool:
-    """Figures drawn in forked processes while the caller writes its other files: each
-    ``draw(function, *args)`` returns at once; :meth:`paths` waits for them, in order, and
-    re-raises a figure's error. ``workers <= 1`` draws each figure when it is asked for.
-    Fork: the child has matplotlib and the data already, a figure starts in milliseconds.
-    Use as a context manager (workers are stopped on an error or an interruption)."""
-
-    def __init__(self, workers: int = 1):
-        self._pool = None
-        self._results: list = []
-        if workers > 1:
-            import multiprocessing
-            from concurrent.futures import ProcessPoolExecutor
-
-            self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"))
-
-    def draw(self, function, *args) -> None:
-        """Draw ``function(*args)`` (a figure function of this module, returning its path)."""
-        self._results.append(function(*args) if self._pool is None else self._pool.submit(function, *args))
-
-    def paths(self) -> list[Path]:
-        """The figures' paths, once every one is written."""
-        return [r if self._pool is None else r.result() for r in self._results]
-
-    def __enter__(self) -> "FigurePool":
-        return self
-
-    def __exit__(self, kind, *exc) -> None:
-        if self._pool is None:
-            return
-        if kind is None:
-            self._pool.shutdown()
-        else:  # do not wait for figures nobody will look at
-            from ..experiments.workers import stop_workers
-
-            stop_workers(self._pool)
+def _fixed_layout(fig, *, left: float, right: float, top: float, bottom: float, wgap: float, hgap: float) -> None:
+    """Margins and gaps in inches for a grid of panels (``subplots_adjust`` wants fractions).
+    For the figures that ``sim`` and ``reproduce`` draw on every run: constrained layout lays
+    the figure out by drawing it once more, 40 % of the time of a 14-panel figure."""
+    w, h = fig.get_size_inches()
+    gs = fig.axes[0].get_subplotspec().get_gridspec()
+    rows, cols = gs.get_geometry()
+    aw = (w - left - right - (cols - 1) * wgap) / cols  # one panel's width
+    ah = (h - top - bottom - (rows - 1) * hgap) / rows  # the mean panel height
+    fig.subplots_adjust(left=left / w, right=1 - right / w, top=1 - top / h, bottom=bottom / h,
+                        wspace=wgap / aw, hspace=hgap / ah)
 
 
 def panels_of(path: str | Path) -> int:
@@ -152,8 +127,9 @@ def reproduce_figure(result, path: str | Path) -> Path:
     methods = list(result.rollouts)
     M = len(methods)
     a, b = _spatial_axes(sc.dim)
-    fig, axs = plt.subplots(2, M, figsize=(2.7 * M + 0.6, 6.4), layout="constrained", squeeze=False,
+    fig, axs = plt.subplots(2, M, figsize=(2.7 * M + 0.6, 6.4), squeeze=False,
                             gridspec_kw={"height_ratios": [1.6, 1.0]})
+    _fixed_layout(fig, left=0.6, right=0.1, top=0.58, bottom=0.95, wgap=0.42, hgap=0.55)
     expected = [sc.expected(k) for k in range(len(sc.types))]
     for c, m in enumerate(methods):
         top, bottom = axs[0, c], axs[1, c]
@@ -168,7 +144,7 @@ def reproduce_figure(result, path: str | Path) -> Path:
             bottom.plot(roll.t, np.linalg.norm(roll.xdot[n], axis=1), color=method_colour(m), lw=1.4, ls=ls, zorder=5)
     _label_columns(axs, methods, (a, b), sc.units)
     fig.legend(handles=_legend_handles(sc.type_names, [s.name for s in sc.starts], ("expected",)),
-               loc="outside lower center", ncol=min(6, 2 + len(sc.types) + len(sc.starts)), fontsize=8,
+               loc="lower center", ncol=min(6, 2 + len(sc.types) + len(sc.starts)), fontsize=8,
                frameon=False)
     fig.suptitle(f"{sc.name}, seed {result.seed}: reproductions per method (colour), one line style per start",
                  fontsize=10)
@@ -189,7 +165,8 @@ def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
     ax_ids = sorted(np.argsort(np.ptp(allpts, axis=0))[-2:])
     names = [f"{'xyz'[a]} (m)" for a in ax_ids]
     M = len(methods)
-    fig, axs = plt.subplots(2, M, figsize=(2.9 * M + 0.6, 6.2), layout="constrained", squeeze=False)
+    fig, axs = plt.subplots(2, M, figsize=(2.9 * M + 0.6, 6.2), squeeze=False)
+    _fixed_layout(fig, left=0.75, right=0.1, top=0.5, bottom=0.8, wgap=0.5, hgap=0.55)
     lo, hi = allpts[:, ax_ids].min(0), allpts[:, ax_ids].max(0)
     pad = 0.05 * (hi - lo).max()
     against = "expected" if all(r.expected is not None for r in runs) else "commanded"
@@ -217,7 +194,7 @@ def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
     handles = [Line2D([], [], color="k", ls="--", lw=0.9, label=against)]
     handles += [Line2D([], [], color="0.3", ls=START_STYLES[i % len(START_STYLES)], lw=1.6, label=f"start {s}")
                 for i, s in enumerate(starts)]
-    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
     fig.suptitle(f"{title}: end effector on {robot} in PyBullet (colour: method)", fontsize=10)
     return _save(fig, path)
 

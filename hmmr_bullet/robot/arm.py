@@ -241,9 +241,11 @@ class Arm:
 
     def set_arm(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
         """Reset the arm's joints to ``q`` (dof,) rad (velocities ``qd``, default 0), no dynamics."""
-        for k, j in enumerate(self.arm_joint_indices):
-            v = 0.0 if qd is None else float(qd[k])
-            p.resetJointState(self.body, j, float(q[k]), v, physicsClientId=self._cid)
+        # one call for the 7 joints (IK sets the arm twice per call: 7 calls each were 1.6 s of
+        # a table's ~55 CPU seconds); the same effect as resetJointState joint by joint
+        p.resetJointStatesMultiDof(self.body, self.arm_joint_indices, [[float(v)] for v in q],
+                                   targetVelocities=[[0.0]] * len(q) if qd is None else [[float(v)] for v in qd],
+                                   physicsClientId=self._cid)
 
     def joint_positions(self) -> np.ndarray:
         """(dof,) rad, the arm's current joint angles."""

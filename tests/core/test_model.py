@@ -37,6 +37,25 @@ def test_batched_emission_density_equals_hmmlearn():
     np.testing.assert_allclose(hmm._compute_log_likelihood(X), want, rtol=1e-10)
 
 
+@pytest.mark.parametrize("name", ["v_shape", "m_shape"])
+def test_the_faster_e_step_fits_what_stock_hmmlearn_fits(name, scenario_dir, fitted, monkeypatch):
+    """Our GaussianHMM subclass (batched density, posteriors, second moments) against
+    hmmlearn's own class: the same EM iterations and the same model to rounding."""
+    from hmmlearn.hmm import GaussianHMM
+
+    from hmmr_bullet.core import model as model_module
+    from hmmr_bullet.experiments.reproduce import build_model
+
+    sc, demos, ours = fitted(name)
+    monkeypatch.setattr(model_module, "_gaussian_hmm", GaussianHMM)
+    stock = build_model(sc, sc.seed).fit(demos.positions, dt=demos.dt, velocities=demos.velocities,
+                                         labels=demos.labels)
+    assert ours.fit_report_.n_iter == stock.fit_report_.n_iter
+    np.testing.assert_allclose(ours.fit_report_.history, stock.fit_report_.history, rtol=1e-12)
+    for attr in ("means_", "covars_", "transmat_", "startprob_", "weights_"):
+        np.testing.assert_allclose(getattr(ours, attr), getattr(stock, attr), rtol=1e-9, atol=1e-12, err_msg=attr)
+
+
 def test_fit_shapes_and_probabilities(v_fit):
     sc, demos, m = v_fit
     K, D = m.n_states_, 2
