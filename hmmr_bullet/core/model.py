@@ -149,6 +149,8 @@ def _gaussian_hmm(**kwargs):
     three-operand ``einsum`` runs unoptimised). hmmlearn's C forward-backward, M-step and
     stopping rule are used as they are; the numbers agree with stock hmmlearn to rounding
     (``tests/core/test_model.py`` fits both)."""
+    from hmmlearn import _hmmc
+    from hmmlearn._utils import split_X_lengths
     from hmmlearn.hmm import GaussianHMM  # hmmlearn and scikit-learn: ~1 s to import, only to fit
 
     class _BatchedGaussianHMM(GaussianHMM):
@@ -171,6 +173,35 @@ def _gaussian_hmm(**kwargs):
             z = L_inv @ (X.T[None, :, :] - self.means_[:, :, None])  # (K, F, n)
             logdet = 2.0 * np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1)
             return -0.5 * (F * np.log(2 * np.pi) + logdet[None, :] + np.square(z).sum(1).T)
+
+        # Forward-backward in hmmlearn's "scaling" form (probabilities normalised per step,
+        # no log-sum-exp over K x K pairs: 3-5x faster in its C code), on emission
+        # probabilities shifted per frame so that the largest is 1. The shift cancels in the
+        # posteriors and the expected transitions; it is added back to the log-likelihood.
+        # exp() of unshifted log-densities would underflow to 0 for a frame far from every
+        # state (a log-density below -745), which the "log" form survives.
+        def _shifted_frameprob(self, X):
+            log_frameprob = self._compute_log_likelihood(X)
+            shift = log_frameprob.max(axis=1, keepdims=True)
+            return np.exp(log_frameprob - shift), float(shift.sum())
+
+        def _fit_scaling(self, X):
+            frameprob, shift = self._shifted_frameprob(X)
+            log_prob, fwdlattice, scaling = _hmmc.forward_scaling(self.startprob_, self.transmat_, frameprob)
+            bwdlattice = _hmmc.backward_scaling(self.startprob_, self.transmat_, frameprob, scaling)
+            posteriors = self._compute_posteriors_scaling(fwdlattice, bwdlattice)
+            return frameprob, log_prob + shift, posteriors, fwdlattice, bwdlattice
+
+        def _score_scaling(self, X, lengths=None, *, compute_posteriors):
+            log_prob, posteriors = 0.0, [np.empty((0, self.n_components))]
+            for sub in split_X_lengths(X, lengths):
+                frameprob, shift = self._shifted_frameprob(sub)
+                lp, fwdlattice, scaling = _hmmc.forward_scaling(self.startprob_, self.transmat_, frameprob)
+                log_prob += lp + shift
+                if compute_posteriors:
+                    bwdlattice = _hmmc.backward_scaling(self.startprob_, self.transmat_, frameprob, scaling)
+                    posteriors.append(self._compute_posteriors_scaling(fwdlattice, bwdlattice))
+            return log_prob, np.concatenate(posteriors)
 
         def _compute_posteriors_log(self, fwdlattice, bwdlattice):
             log_gamma = fwdlattice + bwdlattice
@@ -195,7 +226,7 @@ def _gaussian_hmm(**kwargs):
                 stats["obs*obs.T"] += (posteriors.T @ (X[:, :, None] * X[:, None, :]).reshape(n, F * F)
                                        ).reshape(-1, F, F)
 
-    return _BatchedGaussianHMM(**kwargs)
+    return _BatchedGaussianHMM(**{"implementation": "scaling", **kwargs})
 
 
 def _kmeans_init(Z: np.ndarray, phase: np.ndarray, lengths: np.ndarray, K: int, lam: float,

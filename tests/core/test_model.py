@@ -37,10 +37,38 @@ def test_batched_emission_density_equals_hmmlearn():
     np.testing.assert_allclose(hmm._compute_log_likelihood(X), want, rtol=1e-10)
 
 
+def test_scaled_forward_backward_survives_frames_far_from_every_state():
+    """The "scaling" forward-backward on per-frame shifted emission probabilities: where a
+    frame's log-densities are all below -745 (exp() underflows to 0), the log-likelihood and
+    the posteriors still equal hmmlearn's "log" implementation."""
+    from hmmlearn.hmm import GaussianHMM
+
+    rng = np.random.default_rng(1)
+    K, F = 3, 2
+    params = dict(startprob_=np.array([0.6, 0.3, 0.1]), transmat_=np.array([[0.8, 0.2, 0.0], [0.1, 0.8, 0.1],
+                                                                              [0.0, 0.3, 0.7]]),
+                  means_=np.array([[0.0, 0.0], [3.0, 0.0], [6.0, 1.0]]), covars_=np.tile(0.1 * np.eye(F), (K, 1, 1)))
+    ours = _gaussian_hmm(n_components=K, covariance_type="full")
+    stock = GaussianHMM(n_components=K, covariance_type="full", implementation="log")
+    for hmm in (ours, stock):
+        hmm.n_features = F
+        for k, v in params.items():
+            setattr(hmm, k, v)
+    X = rng.normal(size=(40, F)) + np.linspace(0, 6, 40)[:, None] * np.array([1.0, 0.1])
+    X[17] = [60.0, -40.0]  # log-density ~ -2e4 under every state
+    assert ours.implementation == "scaling"
+    assert ours._compute_log_likelihood(X[17:18]).max() < -745
+    lengths = [25, 15]
+    np.testing.assert_allclose(ours.score(X, lengths), stock.score(X, lengths), rtol=1e-12)
+    np.testing.assert_allclose(ours.predict_proba(X, lengths), stock.predict_proba(X, lengths), atol=1e-12)
+    assert np.isfinite(ours.score(X))
+
+
 @pytest.mark.parametrize("name", ["v_shape", "m_shape"])
 def test_the_faster_e_step_fits_what_stock_hmmlearn_fits(name, scenario_dir, fitted, monkeypatch):
-    """Our GaussianHMM subclass (batched density, posteriors, second moments) against
-    hmmlearn's own class: the same EM iterations and the same model to rounding."""
+    """Our GaussianHMM subclass (batched density, scaled forward-backward, second moments)
+    against hmmlearn's own class ("log" implementation): the same EM iterations and the
+    same model to rounding."""
     from hmmlearn.hmm import GaussianHMM
 
     from hmmr_bullet.core import model as model_module
