@@ -20,6 +20,44 @@ def _ellipse_path(n: int) -> np.ndarray:
     )
 
 
+def bench_chain(repeats: int = 3) -> dict:
+    """Physics of the 21 s_shape paths (7 methods x 3 starts, seed 0) on Baxter's left arm:
+    the arm's chain (what ``Arm`` steps) against the whole URDF stepped, interleaved, the
+    median of ``repeats`` each; and the largest end-effector distance between the two."""
+    from hmmr_bullet import Scenario
+    from hmmr_bullet.experiments.reproduce import run_reproduce
+    from hmmr_bullet.experiments.sim import scenario_plans, scenario_setup
+    from hmmr_bullet.robot import arm as arm_module
+
+    root = __import__("pathlib").Path(__file__).resolve().parent.parent
+    sc = Scenario.load(root / "scenarios" / "s_shape.toml")
+    setup = scenario_setup(sc)
+    paths = [setup.wmap.to_world(plan.path) for plan in scenario_plans(run_reproduce(sc))]
+    cut = arm_module._split
+
+    def run(whole: bool) -> tuple[float, np.ndarray]:
+        arm_module._split = (lambda urdf, robot: None) if whole else cut
+        try:
+            with setup.open() as arm:
+                t0 = time.perf_counter()
+                achieved = []
+                for path in paths:
+                    arm.reset_home()
+                    achieved.append(arm.execute(path, setup.dt).achieved)
+                return time.perf_counter() - t0, np.array(achieved)
+        finally:
+            arm_module._split = cut
+
+    times: dict[bool, list[float]] = {False: [], True: []}
+    ends = {}
+    for _ in range(repeats):
+        for whole in (False, True):
+            t, ends[whole] = run(whole)
+            times[whole].append(t)
+    return {"chain_s": float(np.median(times[False])), "whole_s": float(np.median(times[True])),
+            "max_gap_m": float(np.abs(ends[False] - ends[True]).max())}
+
+
 def bench_ik(n: int = 200, repeats: int = 5, arm: str = "left") -> dict:
     """Measure IK solves per second for warm-started targets along a path.
 

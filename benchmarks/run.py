@@ -75,6 +75,22 @@ def main() -> None:
             line(f"fit {name} (K={sc.model.n_states}, {sc.demonstration.per_type * len(sc.types)} demos)",
                  f"{t:.3f} s", target, t <= 1.0 if name == "v_shape" else None)
 
+        # the same fits with hmmlearn's own GaussianHMM (its "log" forward-backward), the
+        # baseline of our E-step (hmmr_bullet.core.model._gaussian_hmm)
+        from hmmlearn.hmm import GaussianHMM
+
+        from hmmr_bullet.core import model as model_module
+
+        ours_hmm = model_module._gaussian_hmm
+        for name, sc in scen.items():
+            t = median_time(lambda: fit_scenario(sc, 0), reps)
+            model_module._gaussian_hmm = GaussianHMM
+            try:
+                t_stock = median_time(lambda: fit_scenario(sc, 0), reps)
+            finally:
+                model_module._gaussian_hmm = ours_hmm
+            line(f"  fit {name}: stock hmmlearn GaussianHMM (same run)", f"{t_stock:.3f} s ({t_stock / t:.1f}x)")
+
         sc = scen["s_shape"]
         _, model = fit_scenario(sc, 0)
         T = sc.n_steps
@@ -158,6 +174,12 @@ def main() -> None:
             r = bench_ik(repeats=reps)
             line("IK solves per second (warm-started, along a path)", f"{r['solves_per_s']:.0f} /s", ">= 1,000",
                  r["solves_per_s"] >= 1000)
+            from bench_robot import bench_chain
+
+            r = bench_chain(repeats=max(1, reps // 2))
+            line("physics, 21 s_shape runs on Baxter: the arm's chain", f"{r['chain_s']:.2f} s")
+            line("  the whole URDF stepped (same run)", f"{r['whole_s']:.2f} s ({r['whole_s'] / r['chain_s']:.1f}x)",
+                 f"end effector {r['max_gap_m'] * 1e6:.1f} um apart at most")
 
     if not args.quick:
         print("\n# make sim SCENARIO=s_shape, all methods, physics (wall, median of runs interleaved by arm)")

@@ -255,13 +255,9 @@ def _model_plans(args):
 
 def cmd_sim(args) -> int:
     """``sim``: reproduce, then execute each path on a simulated arm and export the motion."""
-    from tqdm import tqdm
-
-    from ..experiments.sim import execute_plans, robot_setup, scenario_plans, table1
+    from ..experiments.sim import robot_setup, scenario_plans
     from ..experiments.workers import default_workers
     from ..output.figure_pool import FigurePool
-    from ..output.runs import write_reproduce, write_sim
-    from ..output.trajectories import write_trajectories
 
     t_start = time.perf_counter()
     if (args.scenario is None) == (args.model is None):
@@ -270,21 +266,11 @@ def cmd_sim(args) -> int:
                                                              or os.environ.get("WAYLAND_DISPLAY")):
         raise HmmrError("--gui needs a display, and DISPLAY is not set: run without --gui (headless), "
                         "or under xvfb-run")
-    res = None
-    if args.model is None:
-        if args.start is not None or args.steps is not None:
-            raise HmmrError("--start and --steps go with --model; a scenario brings its own start points")
-        sc, _, methods = setup(args)
-        config = _robot_config(sc, args)
-        setup_ = robot_setup(config, [t.dense(500) for t in sc.types], sc.tau, robot=args.robot,
-                             kinematic=True if args.kinematic else None, source=sc.source)
-        own = setup_.robot.name in (config.model, f"{config.model}_right")
-        out = Path(args.out) if args.out else Path("results") / (sc.name if own else f"{sc.name}-{setup_.robot.name}")
-        res = run_reproduce(sc, methods, seed=args.seed)
-        plans = scenario_plans(res)
-        title, seed = sc.name, res.seed
-    else:
-        sc = None
+    workers = args.workers or default_workers()
+    # the figures are drawn in one forked process, started once the inputs are read: it loads
+    # matplotlib while the model is fitted, then draws while the arm runs and the files are written
+    figure_processes = 1 if workers > 1 else 0
+    if args.model is not None:
         model, starts, plans = _model_plans(args)
         methods = list(dict.fromkeys(args.method or registered_methods()))
         config = _robot_config(None, args)
@@ -292,28 +278,50 @@ def cmd_sim(args) -> int:
         setup_ = robot_setup(config, [model.means_[:, :model.n_dim_], starts], model.dt_,
                              kinematic=True if args.kinematic else None, source=str(args.model))
         out = Path(args.out) if args.out else Path("results") / f"model-{setup_.robot.name}"
-        title, seed = Path(args.model).name, None
-    workers = args.workers or default_workers()
-    # figures are drawn in forked processes while the arm runs and the files are written
-    with FigurePool(workers) as figures:
-        if res is not None:
-            figures.draw("reproduce_figure", res, out / "reproduce.png")
-        with tqdm(total=len(plans), desc=f"sim {setup_.robot.name}", unit="run", leave=False,
-                  disable=True if args.no_progress else None) as bar:
-            runs = execute_plans(setup_, plans, gui=args.gui, video=args.video, progress=bar.update, title=title,
-                                 workers=workers)
-        figures.draw("sim_figure", title, setup_.robot.title, runs, out / "sim.png")
-        rows = [r.row() for r in runs]
-        summary = table1(rows)
-        _note_replaced(out / "sim.json", setup_.mode, setup_.robot.name, methods)
-        written = []
-        if res is not None:
-            written += write_reproduce(res, out)  # the reproduction this run executed
-        written += write_sim(sc, methods, seed, setup_, rows, summary, time.perf_counter() - t_start, out,
-                             source=title)
-        written += write_trajectories(runs, setup_.robot, out, args.rate)[:1]
-        *repro, png = figures.paths()
-        written += repro
+        with FigurePool(figure_processes) as figures:
+            return _sim(args, figures, None, None, methods, setup_, plans, out, Path(args.model).name, workers,
+                        t_start)
+    if args.start is not None or args.steps is not None:
+        raise HmmrError("--start and --steps go with --model; a scenario brings its own start points")
+    sc, _, methods = setup(args)
+    config = _robot_config(sc, args)
+    setup_ = robot_setup(config, [t.dense(500) for t in sc.types], sc.tau, robot=args.robot,
+                         kinematic=True if args.kinematic else None, source=sc.source)
+    own = setup_.robot.name in (config.model, f"{config.model}_right")
+    out = Path(args.out) if args.out else Path("results") / (sc.name if own else f"{sc.name}-{setup_.robot.name}")
+    with FigurePool(figure_processes) as figures:
+        res = run_reproduce(sc, methods, seed=args.seed)
+        return _sim(args, figures, sc, res, methods, setup_, scenario_plans(res), out, sc.name, workers, t_start)
+
+
+def _sim(args, figures, sc, res, methods, setup_, plans, out: Path, title: str, workers: int, t_start: float) -> int:
+    """The rest of :func:`cmd_sim`: execute ``plans`` on the arm, draw, write and report
+    (``sc``, ``res``: the scenario and its reproduction, None for a ``--model`` run)."""
+    from tqdm import tqdm
+
+    from ..experiments.sim import execute_plans, table1
+    from ..output.runs import write_reproduce, write_sim
+    from ..output.trajectories import write_trajectories
+
+    seed = None if res is None else res.seed
+    if res is not None:
+        figures.draw("reproduce_figure", res, out / "reproduce.png")
+    with tqdm(total=len(plans), desc=f"sim {setup_.robot.name}", unit="run", leave=False,
+              disable=True if args.no_progress else None) as bar:
+        runs = execute_plans(setup_, plans, gui=args.gui, video=args.video, progress=bar.update, title=title,
+                             workers=workers)
+    figures.draw("sim_figure", title, setup_.robot.title, runs, out / "sim.png")
+    rows = [r.row() for r in runs]
+    summary = table1(rows)
+    _note_replaced(out / "sim.json", setup_.mode, setup_.robot.name, methods)
+    written = []
+    if res is not None:
+        written += write_reproduce(res, out)  # the reproduction this run executed
+    written += write_sim(sc, methods, seed, setup_, rows, summary, time.perf_counter() - t_start, out,
+                         source=title)
+    written += write_trajectories(runs, setup_.robot, out, args.rate)[:1]
+    *repro, png = figures.paths()
+    written += repro
     print(f"{title}: {'seed ' + str(seed) + ', ' if seed is not None else ''}{setup_.robot.title}, "
           f"{setup_.mode}, {setup_.wmap.scale:.4f} m per unit, dt {setup_.dt:.3f} s per point")
     print(format_table(rows, SIM_TABLE))

@@ -426,14 +426,32 @@ class TrajectoryModel:
             if not np.all(np.isfinite(ev)) or ev[0] <= 0:
                 raise ModelError(f"state {k}: degenerate covariance (smallest eigenvalue {ev[0]:.3g}); {advice}")
         self.startprob_, self.transmat_ = start, trans
-        from hmmlearn.hmm import GaussianHMM
-
-        pruned = GaussianHMM(n_components=len(start), covariance_type="full", init_params="", params="")
-        pruned.startprob_, pruned.transmat_, pruned.means_, pruned.covars_ = start, trans, means_z, covars_z
-        pruned.n_features = means_z.shape[1]
-        self.hmm_ = pruned
+        self._hmm_params = (start, trans, means_z, covars_z)  # hmm_ is built from them on first use
+        self.__dict__.pop("_hmm", None)
         self._scaler = (mean, std)
         self._regression: tuple | None = None  # GMR matrices, built on first use (regression())
+
+    @property
+    def hmm_(self):
+        """The fitted (pruned) hmmlearn ``GaussianHMM`` in standardised units, for
+        :meth:`score` and :meth:`predict`. Built on first use: a loaded or unpickled model
+        reproduces without importing hmmlearn and scikit-learn (~1 s)."""
+        if "_hmm" not in self.__dict__:
+            if "_hmm_params" not in self.__dict__:
+                raise AttributeError("hmm_: the model is not fitted")
+            from hmmlearn.hmm import GaussianHMM
+
+            start, trans, means_z, covars_z = self._hmm_params
+            hmm = GaussianHMM(n_components=len(start), covariance_type="full", init_params="", params="")
+            hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = start, trans, means_z, covars_z
+            hmm.n_features = means_z.shape[1]
+            self._hmm = hmm
+        return self._hmm
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state.pop("_hmm", None)  # rebuilt from _hmm_params where it is used
+        return state
 
     # ------------------------------------------------------------------ use
     def _check_fitted(self) -> None:
@@ -510,7 +528,7 @@ class TrajectoryModel:
         mean, std = self._scaler
         arrays = {"means_": self.means_, "covars_": self.covars_, "startprob_": self.startprob_,
                   "transmat_": self.transmat_, "weights_": self.weights_, "phase_": self.phase_,
-                  "hmm_means": self.hmm_.means_, "hmm_covars": self.hmm_.covars_,
+                  "hmm_means": self._hmm_params[2], "hmm_covars": self._hmm_params[3],
                   "scaler_mean": mean, "scaler_std": std}
         if self.state_types_ is not None:
             arrays["state_types_"] = self.state_types_

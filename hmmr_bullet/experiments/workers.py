@@ -21,9 +21,12 @@ def watch_parent(parent: int, period: float = 0.5) -> None:
 def init_worker(level: int, parent: int) -> None:
     """A worker process (``initializer`` of the pools): logs hmmlearn as its parent does (the CLI hides its convergence
     chatter), pins BLAS to one thread for its whole life (two workers on two cores), and dies
-    with its parent."""
+    with its parent, or at once on SIGTERM (a forked worker inherits the CLI's handler, which
+    turns SIGTERM into a KeyboardInterrupt)."""
+    import signal
     import threading
 
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     logging.getLogger("hmmlearn").setLevel(level)
     from ..core.threads import pin_process
 
@@ -34,11 +37,15 @@ def init_worker(level: int, parent: int) -> None:
 def stop_workers(pool: ProcessPoolExecutor) -> None:
     """Terminate the pool's worker processes now (an interruption: their jobs are lost
     anyway), then let the executor clean up without waiting for them."""
-    for proc in list(getattr(pool, "_processes", {}).values()):
+    procs = list(getattr(pool, "_processes", {}).values())
+    for proc in procs:
         if proc.is_alive():
             proc.terminate()
-    for proc in list(getattr(pool, "_processes", {}).values()):
-        proc.join(timeout=5)
+    for proc in procs:
+        proc.join(timeout=2)
+        if proc.is_alive():  # SIGTERM arrived before it could act on it (just forked): SIGKILL
+            proc.kill()
+            proc.join(timeout=5)
     pool.shutdown(wait=False, cancel_futures=True)
 
 

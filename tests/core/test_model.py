@@ -260,3 +260,30 @@ def test_demonstrations_that_end_at_rest_give_a_resting_goal_state(scenario_dir,
     text = (scenario_dir / f"{name}.toml").read_text().replace('end = "ramp"', 'end = "none"')
     moving = Scenario.from_dict(tomllib.loads(text), source=f"{name}.toml")
     assert np.median(_goal_state_speeds(moving, [_fit(moving, seed) for seed in range(3)])) > 0.5
+
+
+def test_a_loaded_or_unpickled_model_reproduces_without_hmmlearn(v_fit, tmp_path):
+    """hmm_ is built on first use: loading a saved model, or unpickling one in a worker,
+    does not import hmmlearn and scikit-learn (~1 s); score() then builds the same HMM."""
+    import pickle
+    import subprocess
+    import sys
+
+    _, _, m = v_fit
+    m.save(tmp_path / "m.npz")
+    (tmp_path / "m.pkl").write_bytes(pickle.dumps(m))
+    code = ("import sys, pickle, numpy as np\n"
+            "from hmmr_bullet.core.model import TrajectoryModel\n"
+            "a = TrajectoryModel.load('m.npz')\n"
+            "b = pickle.loads(open('m.pkl', 'rb').read())\n"
+            "for name, k in (('a', a), ('b', b)):\n"
+            "    np.save(name + '.npy', k.reproduce(np.array([[0.0, 8.0]]), method='hmmr').x)\n"
+            "print('hmmlearn' in sys.modules, 'sklearn' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=tmp_path)
+    assert out.stdout.split() == ["False", "False"]  # neither library was imported
+    want = m.reproduce(np.array([[0.0, 8.0]]), method="hmmr").x
+    for name in ("a", "b"):
+        np.testing.assert_array_equal(np.load(tmp_path / f"{name}.npy"), want)
+    b = pickle.loads((tmp_path / "m.pkl").read_bytes())
+    X = np.random.default_rng(0).normal(size=(20, 4))
+    assert b.score(X) == m.score(X)

@@ -21,3 +21,46 @@ print(json.dumps([(p["internal_api"], p["num_threads"]) for p in threadpool_info
     pools = json.loads(out.stdout)
     assert {"openblas", "openmp"} <= {api for api, _ in pools}, pools  # numpy's and scipy's BLAS, sklearn's OpenMP
     assert all(n == 1 for _, n in pools), pools
+
+
+def _deaf_to_sigterm():
+    import signal
+
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
+def test_stop_workers_stops_a_worker_that_ignores_sigterm():
+    """A worker that cannot act on SIGTERM (blocked, or not yet past its start) is killed."""
+    import multiprocessing
+    import time
+    from concurrent.futures import ProcessPoolExecutor
+
+    from hmmr_bullet.experiments.workers import stop_workers
+
+    pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("fork"),
+                               initializer=_deaf_to_sigterm)
+    pool.submit(time.sleep, 60)
+    time.sleep(0.3)  # past its initializer
+    procs = list(pool._processes.values())
+    assert procs and all(p.is_alive() for p in procs)
+    stop_workers(pool)
+    assert not any(p.is_alive() for p in procs)
+
+
+def test_init_worker_lets_sigterm_end_a_forked_worker():
+    """init_worker puts SIGTERM back to its default: a forked worker must not inherit the
+    CLI's handler, which turns SIGTERM into a KeyboardInterrupt."""
+    import signal
+
+    code = """
+import logging, os, signal, sys, time
+signal.signal(signal.SIGTERM, lambda *a: None)  # what the parent had
+from hmmr_bullet.experiments.workers import init_worker
+init_worker(logging.ERROR, os.getppid())
+print("ready", flush=True)
+time.sleep(60)
+"""
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "ready"
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=10) == -signal.SIGTERM

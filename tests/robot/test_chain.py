@@ -47,6 +47,14 @@ def _link_poses(c: int, body: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     return out
 
 
+def _assert_same_poses(ours: dict, theirs: dict, atol: float) -> None:
+    """Every link of ``ours`` is in ``theirs``, at the same position and orientation."""
+    assert set(ours) <= set(theirs)
+    for link, (pos, rot) in ours.items():
+        np.testing.assert_allclose(pos, theirs[link][0], atol=atol, err_msg=link)
+        np.testing.assert_allclose(rot, theirs[link][1], atol=atol, err_msg=link)
+
+
 @pytest.mark.parametrize("name", ["baxter", "baxter_right"])
 def test_baxter_chain_keeps_the_arm_and_what_it_carries(name):
     robot = describe("baxter", "right" if name == "baxter_right" else "left")
@@ -90,11 +98,7 @@ def test_chain_link_poses_equal_the_full_robot(name):
                 for k, j in enumerate(arm.arm_joint_indices):
                     p.resetJointState(body, full_links[p.getJointInfo(arm.body, j, physicsClientId=arm.client_id)[12]
                                                        .decode()], q[k], physicsClientId=c)
-                ours, theirs = _link_poses(arm.client_id, arm.body), _link_poses(c, body)
-                assert set(ours) <= set(theirs)
-                for link, (pos, rot) in ours.items():
-                    np.testing.assert_allclose(pos, theirs[link][0], atol=1e-12, err_msg=link)
-                    np.testing.assert_allclose(rot, theirs[link][1], atol=1e-12, err_msg=link)
+                _assert_same_poses(_link_poses(arm.client_id, arm.body), _link_poses(c, body), 1e-12)
     finally:
         p.disconnect(c)
 
@@ -109,11 +113,9 @@ def test_scenery_is_the_rest_of_the_robot_at_its_hold_pose():
             arm.show_scenery()
             arm.show_scenery()  # idempotent
             assert p.getNumBodies(physicsClientId=arm.client_id) == 2
-            ours, theirs = _link_poses(arm.client_id, arm.scenery_body), _link_poses(c, body)
+            ours = _link_poses(arm.client_id, arm.scenery_body)
             assert {"right_gripper", "head", "right_lower_forearm"} <= set(ours)
-            for link, (pos, rot) in ours.items():
-                np.testing.assert_allclose(pos, theirs[link][0], atol=1e-9, err_msg=link)
-                np.testing.assert_allclose(rot, theirs[link][1], atol=1e-9, err_msg=link)
+            _assert_same_poses(ours, _link_poses(c, body), 1e-9)
     finally:
         p.disconnect(c)
 
