@@ -131,6 +131,8 @@ def split_urdf(path: str | pathlib.Path, joints: tuple[str, ...], hold: dict[str
     # the links the arm hangs from (root .. the first joint's parent), then what it carries
     ancestors, link = [], first.find("parent").get("link")
     while True:
+        if link in ancestors:
+            raise RobotError(f"{path}: the joints form a loop through link {link!r}")
         ancestors.append(link)
         if link not in by_child:
             break
@@ -138,6 +140,8 @@ def split_urdf(path: str | pathlib.Path, joints: tuple[str, ...], hold: dict[str
     carried, stack = set(), [first.find("child").get("link")]
     while stack:
         link = stack.pop()
+        if link in carried:
+            raise RobotError(f"{path}: the joints form a loop through link {link!r}")
         carried.add(link)
         stack.extend(children.get(link, []))
     chain_links = set(ancestors) | carried

@@ -165,3 +165,18 @@ def test_video_draws_the_scenery(tmp_path):
     with Baxter("left", kinematic=True) as arm:
         arm.execute(_s_path()[:10], 0.01, video=tmp_path / "run.gif")
         assert arm.scenery_body is not None
+
+
+def test_a_urdf_whose_joints_loop_is_a_one_line_error(tmp_path):
+    """Cutting the chain walks the joint tree: a loop must be an error naming the file, not a hang."""
+    from hmmr_bullet.errors import RobotError
+
+    robot = describe("iiwa")
+    root = ET.parse(robot.urdf_file()).getroot()
+    loop = ET.SubElement(root, "joint", name="back_to_the_base", type="fixed")
+    ET.SubElement(loop, "parent", link="lbr_iiwa_link_7")
+    ET.SubElement(loop, "child", link="lbr_iiwa_link_0")
+    bad = tmp_path / "loop.urdf"
+    ET.ElementTree(root).write(bad)
+    with pytest.raises(RobotError, match=r"loop\.urdf: the joints form a loop through link"):
+        split_urdf(bad, robot.joints, robot.hold)
