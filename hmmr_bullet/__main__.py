@@ -1,5 +1,7 @@
 """``python -m hmmr_bullet``: the same as the ``hmmr-bullet`` command."""
 
+import sys
+
 from .cli import run
 
-run()
+sys.exit(run())

@@ -49,28 +49,32 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
 
 
-def run() -> None:
-    """The ``hmmr-bullet`` console script (and ``python -m hmmr_bullet``): :func:`main`, then
-    exit without tearing the interpreter's modules down.
+def run() -> int:
+    """The ``hmmr-bullet`` console script (and ``python -m hmmr_bullet``): :func:`main`; after a
+    successful command, exit without tearing the interpreter's modules down.
 
     By then every result is written (atomically) and closed, every worker pool has been shut
     down by its ``with`` block, and freeing numba's, scikit-learn's and matplotlib's module
-    state would only add 0.6 s to a 5 s ``make sim``. The exit handlers run and the output
-    streams are flushed first, so nothing is lost.
+    state would only add 0.6 s to a 4 s ``make sim``. The exit handlers run and the output
+    streams are flushed first, so nothing is lost. An error or an interruption exits the
+    usual way (its exit code returned): workers may have been killed there, and the full
+    teardown leaves multiprocessing's resource tracker nothing to warn about.
     """
     import atexit
     import os
 
     code = main()
-    # the exit handlers still run: multiprocessing's finalizers (a pool's semaphores, else the
-    # resource tracker warns of leaked ones), logging's shutdown, temporary files
+    if code != 0:
+        return code
+    # the exit handlers still run: multiprocessing's finalizers, logging's shutdown,
+    # temporary files
     atexit._run_exitfuncs()
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
         except (BrokenPipeError, ValueError):  # a reader that left, or a stream closed by a test
             pass
-    os._exit(code)
+    os._exit(0)
 
 
 __all__ = ["main", "run", "build_parser", "EXIT_BAD_INPUT"]

@@ -351,20 +351,33 @@ class TrajectoryModel:
             warnings.simplefilter("ignore", UserWarning)
             means, covars, start, trans = _kmeans_init(Z, feats.phase, feats.lengths, K, lam,
                                                        self.phase_weight, self.random_state)
-            hmm = _gaussian_hmm(n_components=K, covariance_type="full", n_iter=self.n_iter, tol=self.tol,
-                              random_state=self.random_state, init_params="", params="stmc",
-                              covars_prior=np.broadcast_to(lam * np.eye(F), (K, F, F)).copy(),
-                              covars_weight=2 * D + 2,
-                              # a negligible pull to the initial means keeps a state that
-                              # EM empties finite (0/0 otherwise), so it can be pruned
-                              means_prior=means, means_weight=1e-6)
-            hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = start, trans, means, covars
-            try:
+
+            def em(implementation: str):
+                hmm = _gaussian_hmm(n_components=K, covariance_type="full", n_iter=self.n_iter, tol=self.tol,
+                                    random_state=self.random_state, init_params="", params="stmc",
+                                    implementation=implementation,
+                                    covars_prior=np.broadcast_to(lam * np.eye(F), (K, F, F)).copy(),
+                                    covars_weight=2 * D + 2,
+                                    # a negligible pull to the initial means keeps a state that
+                                    # EM empties finite (0/0 otherwise), so it can be pruned
+                                    means_prior=means, means_weight=1e-6)
+                hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = (start.copy(), trans.copy(), means.copy(),
+                                                                          covars.copy())
                 hmm.fit(Z, feats.lengths)
                 dead = hmm.transmat_.sum(1) == 0  # never left, never visited: make it stay put
                 if dead.any():
                     hmm.transmat_ = np.where(dead[:, None], np.eye(K), hmm.transmat_)
-                post = hmm.predict_proba(Z, feats.lengths)
+                return hmm, hmm.predict_proba(Z, feats.lengths)
+
+            try:
+                try:
+                    hmm, post = em("scaling")
+                except ValueError as e:
+                    # the scaled forward pass underflows when every state that explains a frame
+                    # is unreachable from the last one; the log form copes: the same EM, slower
+                    if "underflow" not in str(e):
+                        raise
+                    hmm, post = em("log")
             except (ValueError, np.linalg.LinAlgError) as e:
                 raise ModelError(f"HMM fit failed ({str(e).splitlines()[0]}); "
                                  f"try a larger covars_prior or fewer states") from None

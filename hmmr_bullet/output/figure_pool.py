@@ -1,6 +1,6 @@
-"""Figures drawn in forked processes while the caller goes on (runs the arm, writes files).
+"""Figures drawn in a forked process while the caller goes on (fits, runs the arm, writes files).
 
-This module does not import matplotlib: the child that draws does, while the parent runs
+This module does not import matplotlib: the child that draws does, while the parent works
 (0.45 s off ``make sim``'s critical path).
 """
 
@@ -15,37 +15,49 @@ def _draw(name: str, args: tuple) -> Path:
     return getattr(figures, name)(*args)
 
 
-def _start() -> None:
+def _start(parent: int) -> None:
     """The drawing process: it dies on SIGTERM (the CLI's handler, inherited through the fork,
-    would turn it into a KeyboardInterrupt that an import can outlast), then loads matplotlib."""
+    would turn it into a KeyboardInterrupt that an import can outlast) and with its parent,
+    then loads matplotlib."""
     import signal
+    import threading
+
+    from ..experiments.workers import watch_parent
 
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    threading.Thread(target=watch_parent, args=(parent,), daemon=True).start()
     from . import figures  # noqa: F401
 
 
 class FigurePool:
-    """``draw(name, *args)`` runs ``hmmr_bullet.output.figures.<name>(*args)`` (a figure
-    function, returning its path) in a forked process and returns at once; :meth:`paths`
-    waits for them, in order, and re-raises a figure's error. ``processes=0`` draws each
-    figure when it is asked for. Fork: the child has the data already. One process draws
-    every figure by default: the second figure finds matplotlib imported and its fonts
-    loaded (0.5 s for a fresh process). Use as a context manager (the processes are stopped
-    on an error or an interruption)."""
+    """``draw(name, *args, path)`` runs ``hmmr_bullet.output.figures.<name>(*args, path)`` (a
+    figure function, writing ``path`` and returning it) in a forked process and returns at
+    once; :meth:`paths` waits for them, in order, and re-raises a figure's error.
+    ``processes=0`` draws each figure when it is asked for.
+
+    One process draws every figure (the default): started with the pool, it loads matplotlib
+    while the caller works, and the second figure finds its fonts loaded (0.5 s in a fresh
+    process). The data reach it pickled. Use as a context manager: on an error or an
+    interruption the process is stopped and the temporary file of a figure it was writing
+    is removed."""
 
     def __init__(self, processes: int = 1):
         self._pool = None
         self._results: list = []
+        self._paths: list[Path] = []
         if processes > 0:
             import multiprocessing
+            import os
             from concurrent.futures import ProcessPoolExecutor
 
             self._pool = ProcessPoolExecutor(max_workers=processes, mp_context=multiprocessing.get_context("fork"),
-                                             initializer=_start)
+                                             initializer=_start, initargs=(os.getpid(),))
             self._pool.submit(int)  # start the process now: it loads matplotlib while the caller works
 
     def draw(self, name: str, *args) -> None:
-        """Draw figure ``name`` (a function of :mod:`hmmr_bullet.output.figures`) of ``args``."""
+        """Draw figure ``name`` (a function of :mod:`hmmr_bullet.output.figures`) of ``args``,
+        whose last is the figure's path."""
+        self._paths.append(Path(args[-1]))
         self._results.append(_draw(name, args) if self._pool is None else self._pool.submit(_draw, name, args))
 
     def paths(self) -> list[Path]:
@@ -60,7 +72,10 @@ class FigurePool:
             return
         if kind is None:
             self._pool.shutdown()
-        else:  # do not wait for figures nobody will look at
-            from ..experiments.workers import stop_workers
+            return
+        from ..experiments.workers import stop_workers
 
-            stop_workers(self._pool)
+        stop_workers(self._pool)  # do not wait for figures nobody will look at
+        for path in self._paths:  # what atomic_write of a killed process left behind
+            for tmp in path.parent.glob(f".{path.name}.*.tmp"):
+                tmp.unlink(missing_ok=True)

@@ -77,27 +77,34 @@ def _fix(joint: ET.Element, q: float) -> None:
         origin = ET.SubElement(joint, "origin")
     xyz = _floats(origin.get("xyz"), (0.0, 0.0, 0.0))
     rpy = _floats(origin.get("rpy"), (0.0, 0.0, 0.0))
-    axis = joint.attrib.pop("_axis")
-    axis = _floats(axis, (1.0, 0.0, 0.0))
+    axis = _floats(joint.attrib.pop("_axis", None), (1.0, 0.0, 0.0))  # URDF's default axis: x
     R = _rpy_matrix(rpy)
-    if kind == "prismatic":
-        xyz = xyz + R @ (axis / np.linalg.norm(axis)) * q
+    if kind == "prismatic":  # along the axis as written (PyBullet does not normalise it)
+        xyz = xyz + R @ axis * q
     else:
         rpy = _matrix_rpy(R @ _axis_matrix(axis, q))
     origin.set("xyz", " ".join(repr(float(v)) for v in xyz))
     origin.set("rpy", " ".join(repr(float(v)) for v in rpy))
 
 
-def _absolute_meshes(root: ET.Element, base: pathlib.Path) -> None:
-    """Mesh file names relative to the original URDF's folder (or ``package://``) made absolute,
-    so the cut URDFs load from anywhere."""
-    for mesh in root.iter("mesh"):
-        name = mesh.get("filename")
+def _absolute_files(root: ET.Element, base: pathlib.Path) -> None:
+    """Mesh and texture file names made absolute, found where PyBullet looks for them from the
+    original URDF's folder, so the cut URDFs load from a temporary one. A ``package://`` name
+    or a relative one is looked up in that folder and up to five folders above it (a ROS
+    package's ``urdf/`` folder, ``package://pkg/...`` from its parent); one found nowhere is
+    left as it is."""
+    for el in list(root.iter("mesh")) + list(root.iter("texture")):
+        name = el.get("filename")
         if not name:
             continue
         rel = name[len("package://"):] if name.startswith("package://") else name
-        if not pathlib.Path(rel).is_absolute() and "://" not in rel:
-            mesh.set("filename", str(base / rel))
+        if pathlib.Path(rel).is_absolute() or "://" in rel:
+            continue
+        for up in range(6):
+            candidate = base.joinpath(*([".."] * up), rel)
+            if candidate.exists():
+                el.set("filename", str(candidate.resolve()))
+                break
 
 
 def split_urdf(path: str | pathlib.Path, joints: tuple[str, ...], hold: dict[str, float]) -> SplitUrdf | None:
@@ -115,9 +122,10 @@ def split_urdf(path: str | pathlib.Path, joints: tuple[str, ...], hold: dict[str
     Returns
     -------
     SplitUrdf or None
-        None when the URDF is already just the arm (nothing to cut: load it as it is).
+        None when the URDF is already just the arm, or has planar or floating joints (load it
+        as it is).
     """
-    path = pathlib.Path(path)
+    path = pathlib.Path(path).resolve()
     root = ET.parse(path).getroot()
     js = root.findall("joint")
     by_child = {j.find("child").get("link"): j for j in js if j.find("child") is not None}
@@ -149,11 +157,13 @@ def split_urdf(path: str | pathlib.Path, joints: tuple[str, ...], hold: dict[str
     movable_outside = [j for j in js if j.get("type") in _MOVABLE and j.get("name") not in joints]
     if chain_links == all_links and not movable_outside:
         return None
+    if any(j.get("type") in ("planar", "floating") for j in js):  # not bakeable here: load it whole
+        return None
     for j in js:
         axis = j.find("axis")
         if axis is not None:
             j.set("_axis", axis.get("xyz", "1 0 0"))  # kept for _fix, removed before writing
-    _absolute_meshes(root, path.parent)
+    _absolute_files(root, path.parent)
 
     def cut(keep: set[str], *, drawn_only: bool, hidden: set[str] = frozenset()) -> str:
         doc = ET.fromstring(ET.tostring(root))

@@ -64,6 +64,41 @@ def test_scaled_forward_backward_survives_frames_far_from_every_state():
     assert np.isfinite(ours.score(X))
 
 
+def test_a_scaled_pass_that_underflows_falls_back_to_the_log_form(fitted, monkeypatch):
+    """hmmlearn's scaled forward pass raises on underflow (every state that explains a frame
+    unreachable); the fit then runs the log form from the same start: stock hmmlearn's model."""
+    from hmmlearn.hmm import GaussianHMM
+
+    from hmmr_bullet.core import model as model_module
+    from hmmr_bullet.experiments.reproduce import build_model
+
+    sc, demos, _ = fitted("v_shape")
+    ours = model_module._gaussian_hmm
+    tried = []
+
+    def underflowing(**kwargs):
+        hmm = ours(**kwargs)
+        tried.append(hmm.implementation)
+        if hmm.implementation == "scaling":
+            def fail(X):
+                raise ValueError("forward pass failed with underflow; consider using implementation='log' instead")
+            hmm._fit_scaling = fail
+        return hmm
+
+    def fit():
+        return build_model(sc, sc.seed).fit(demos.positions, dt=demos.dt, velocities=demos.velocities,
+                                            labels=demos.labels)
+
+    monkeypatch.setattr(model_module, "_gaussian_hmm", underflowing)
+    got = fit()
+    assert tried == ["scaling", "log"]
+    monkeypatch.setattr(model_module, "_gaussian_hmm", GaussianHMM)
+    stock = fit()
+    assert got.fit_report_.n_iter == stock.fit_report_.n_iter
+    np.testing.assert_allclose(got.means_, stock.means_, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(got.transmat_, stock.transmat_, rtol=1e-9, atol=1e-12)
+
+
 @pytest.mark.parametrize("name", ["v_shape", "m_shape"])
 def test_the_faster_e_step_fits_what_stock_hmmlearn_fits(name, scenario_dir, fitted, monkeypatch):
     """Our GaussianHMM subclass (batched density, scaled forward-backward, second moments)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -180,3 +181,40 @@ def test_a_urdf_whose_joints_loop_is_a_one_line_error(tmp_path):
     ET.ElementTree(root).write(bad)
     with pytest.raises(RobotError, match=r"loop\.urdf: the joints form a loop through link"):
         split_urdf(bad, robot.joints, robot.hold)
+
+
+def test_a_held_joint_without_an_axis_moves_along_x():
+    """URDF's default axis is (1, 0, 0); a prismatic axis is used as written (not normalised)."""
+    from hmmr_bullet.robot.chain import _fix
+
+    joint = ET.fromstring('<joint name="j" type="prismatic"><origin xyz="0 0 1" rpy="0 0 1.5707963267948966"/>'
+                          '</joint>')
+    _fix(joint, 0.5)
+    assert joint.get("type") == "fixed"
+    np.testing.assert_allclose([float(v) for v in joint.find("origin").get("xyz").split()], [0.0, 0.5, 1.0],
+                               atol=1e-12)
+    joint = ET.fromstring('<joint name="j" type="prismatic"><axis xyz="0 0 2"/></joint>')
+    joint.set("_axis", "0 0 2")
+    _fix(joint, 0.5)
+    assert [float(v) for v in joint.find("origin").get("xyz").split()] == [0.0, 0.0, 1.0]
+
+
+def test_meshes_are_found_as_pybullet_finds_them(tmp_path, monkeypatch):
+    """The Panda laid out as a ROS package (urdf/ beside meshes/, ``package://franka/...``),
+    given by a relative path: the cut chain finds every mesh, and loads."""
+    import shutil
+
+    panda = describe("panda")
+    src = panda.urdf_file().parent
+    pkg = tmp_path / "franka"
+    shutil.copytree(src / "meshes", pkg / "meshes")
+    (pkg / "urdf").mkdir()
+    text = panda.urdf_file().read_text().replace("package://meshes/", "package://franka/meshes/")
+    (pkg / "urdf" / "panda.urdf").write_text(text)
+    monkeypatch.chdir(tmp_path)
+    split = split_urdf("franka/urdf/panda.urdf", panda.joints, panda.hold)
+    names = [m.get("filename") for m in ET.fromstring(split.chain).iter("mesh")]
+    assert names and all(Path(n).is_absolute() and Path(n).is_file() for n in names)
+    with Arm(panda, urdf="franka/urdf/panda.urdf", kinematic=True) as arm:
+        q, residual = arm.ik(np.array(panda.workspace_centre))
+        assert residual < 1e-5

@@ -1,0 +1,87 @@
+"""hmmr_bullet.output.figure_pool: figures drawn in a forked process."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from hmmr_bullet.output import figure_pool
+
+
+def _slow_figure(path: Path) -> Path:
+    """Stands in for a figure function: a temporary file first, as atomic_write makes one."""
+    Path(path.parent / f".{path.name}.abc.tmp").write_bytes(b"half a PNG")
+    time.sleep(30)
+    return path
+
+
+def _quick_figure(path: Path) -> Path:
+    path.write_text(str(os.getpid()))
+    return path
+
+
+def _stand_in(name: str, args: tuple) -> Path:
+    return {"slow": _slow_figure, "quick": _quick_figure}[name](*args)
+
+
+@pytest.fixture
+def figures(monkeypatch):
+    """figure_pool._draw calling the stand-ins above (patched before the pool forks)."""
+    monkeypatch.setattr(figure_pool, "_draw", _stand_in)
+
+
+def test_figures_are_drawn_in_one_other_process_in_order(figures, tmp_path):
+    paths = [tmp_path / f"{k}.png" for k in range(3)]
+    with figure_pool.FigurePool(1) as pool:
+        for p in paths:
+            pool.draw("quick", p)
+        assert pool.paths() == paths
+    pids = {p.read_text() for p in paths}
+    assert len(pids) == 1 and pids != {str(os.getpid())}
+    with figure_pool.FigurePool(0) as pool:  # in this process
+        pool.draw("quick", paths[0])
+        assert pool.paths() == paths[:1] and paths[0].read_text() == str(os.getpid())
+
+
+def test_an_error_stops_the_process_and_removes_its_temporary_file(figures, tmp_path):
+    target = tmp_path / "fig.png"
+    with pytest.raises(KeyboardInterrupt):
+        with figure_pool.FigurePool(1) as pool:
+            pool.draw("slow", target)
+            procs = list(pool._pool._processes.values())
+            end = time.time() + 20
+            while not list(tmp_path.glob(".fig.png.*.tmp")) and time.time() < end:
+                time.sleep(0.05)
+            assert list(tmp_path.glob(".fig.png.*.tmp")), "the stand-in never started"
+            raise KeyboardInterrupt
+    assert not any(p.is_alive() for p in procs)
+    assert not list(tmp_path.iterdir())
+
+
+def test_the_drawing_process_dies_with_its_parent(tmp_path):
+    """kill -9 of the parent: the drawing process notices within a second and exits."""
+    code = ("import os, sys, time\n"
+            "from hmmr_bullet.output.figure_pool import FigurePool\n"
+            "pool = FigurePool(1)\n"
+            "print(*pool._pool._processes, flush=True)\n"
+            "time.sleep(60)\n")
+    parent = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, cwd=tmp_path)
+    child = int(parent.stdout.readline())
+    os.kill(parent.pid, signal.SIGKILL)
+    parent.wait(timeout=10)
+    end = time.time() + 10
+    while time.time() < end:
+        try:
+            os.kill(child, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        os.kill(child, signal.SIGKILL)
+        pytest.fail("the drawing process outlived its parent")
