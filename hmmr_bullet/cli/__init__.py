@@ -16,7 +16,7 @@ from .parser import EXIT_BAD_INPUT, build_parser
 
 
 def _terminate(signum, frame):
-    """SIGTERM as Ctrl-C: unwind (stop worker processes, remove temporary files), exit 143."""
+    """SIGTERM as Ctrl-C: unwind (stop worker processes, remove temporary files), exit 130."""
     raise KeyboardInterrupt
 
 

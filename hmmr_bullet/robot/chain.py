@@ -88,22 +88,28 @@ def _fix(joint: ET.Element, q: float) -> None:
 
 
 def _absolute_files(root: ET.Element, base: pathlib.Path) -> None:
-    """Mesh and texture file names made absolute, found where PyBullet looks for them from the
-    original URDF's folder, so the cut URDFs load from a temporary one. A ``package://`` name
-    or a relative one is looked up in that folder and up to five folders above it (a ROS
-    package's ``urdf/`` folder, ``package://pkg/...`` from its parent); one found nowhere is
+    """Mesh and texture file names made absolute, found where PyBullet looks for them, so the
+    cut URDFs load from a temporary folder: a name (``package://`` or ``model://`` stripped)
+    relative to the working directory, then to the original URDF's folder and each folder
+    above it (a ROS package: ``package://pkg/...`` from its parent). A name found nowhere is
     left as it is."""
+    folders = [pathlib.Path.cwd(), base, *base.parents]
     for el in list(root.iter("mesh")) + list(root.iter("texture")):
         name = el.get("filename")
         if not name:
             continue
-        rel = name[len("package://"):] if name.startswith("package://") else name
-        if pathlib.Path(rel).is_absolute() or "://" in rel:
+        for scheme in ("package://", "model://"):
+            if name.startswith(scheme):
+                name = name[len(scheme):]
+        if pathlib.Path(name).is_absolute() or "://" in name:
             continue
-        for up in range(6):
-            candidate = base.joinpath(*([".."] * up), rel)
-            if candidate.exists():
-                el.set("filename", str(candidate.resolve()))
+        for folder in folders:
+            try:
+                found = (folder / name).is_file()
+            except OSError:  # unreadable folder, name too long: not there
+                found = False
+            if found:
+                el.set("filename", str((folder / name).absolute()))
                 break
 
 
@@ -125,7 +131,7 @@ def split_urdf(path: str | pathlib.Path, joints: tuple[str, ...], hold: dict[str
         None when the URDF is already just the arm, or has planar or floating joints (load it
         as it is).
     """
-    path = pathlib.Path(path).resolve()
+    path = pathlib.Path(path).absolute()  # not resolve(): PyBullet looks beside a symlink, not its target
     root = ET.parse(path).getroot()
     js = root.findall("joint")
     by_child = {j.find("child").get("link"): j for j in js if j.find("child") is not None}

@@ -218,3 +218,25 @@ def test_meshes_are_found_as_pybullet_finds_them(tmp_path, monkeypatch):
     with Arm(panda, urdf="franka/urdf/panda.urdf", kinematic=True) as arm:
         q, residual = arm.ik(np.array(panda.workspace_centre))
         assert residual < 1e-5
+
+
+def test_meshes_beside_a_symlinked_urdf_and_far_above_it(tmp_path):
+    """As PyBullet: a mesh is looked up beside the URDF as given (a symlink, as colcon's
+    --symlink-install makes), and in every folder above it; ``model://`` is stripped too."""
+    iiwa = describe("iiwa")  # meshes/link_*.obj beside its URDF
+    src = iiwa.urdf_file()
+    text = src.read_text().replace('filename="meshes/', 'filename="model://meshes/')
+    real = tmp_path / "real" / "iiwa.urdf"
+    real.parent.mkdir()
+    real.write_text(text)
+    link_dir = tmp_path / "install" / "a" / "b" / "c" / "d" / "e" / "f" / "urdf"
+    link_dir.mkdir(parents=True)
+    (link_dir / "iiwa.urdf").symlink_to(real)
+    (tmp_path / "install" / "meshes").symlink_to(src.parent / "meshes")  # seven folders above
+    root = ET.parse(link_dir / "iiwa.urdf").getroot()
+    from hmmr_bullet.robot.chain import _absolute_files
+
+    _absolute_files(root, link_dir)
+    names = [m.get("filename") for m in root.iter("mesh")]
+    assert names and all(Path(n).is_absolute() and Path(n).is_file() for n in names), names
+    assert all(str(tmp_path / "install" / "meshes") in n for n in names)
