@@ -75,20 +75,20 @@ def main() -> None:
             line(f"fit {name} (K={sc.model.n_states}, {sc.demonstration.per_type * len(sc.types)} demos)",
                  f"{t:.3f} s", target, t <= 1.0 if name == "v_shape" else None)
 
-        # the same fits with hmmlearn's own GaussianHMM (its "log" forward-backward), the
-        # baseline of our E-step (hmmr_bullet.core.model._gaussian_hmm)
+        # the same fits with hmmlearn's own GaussianHMM in its default "log" form, the
+        # baseline of our E-step (hmmr_bullet.core.em.gaussian_hmm)
         from hmmlearn.hmm import GaussianHMM
 
-        from hmmr_bullet.core import model as model_module
+        from hmmr_bullet.core import em
 
-        ours_hmm = model_module._gaussian_hmm
+        ours_hmm = em.gaussian_hmm
         for name, sc in scen.items():
             t = median_time(lambda: fit_scenario(sc, 0), reps)
-            model_module._gaussian_hmm = GaussianHMM
+            em.gaussian_hmm = lambda **kw: GaussianHMM(**{**kw, "implementation": "log"})
             try:
                 t_stock = median_time(lambda: fit_scenario(sc, 0), reps)
             finally:
-                model_module._gaussian_hmm = ours_hmm
+                em.gaussian_hmm = ours_hmm
             line(f"  fit {name}: stock hmmlearn GaussianHMM (same run)", f"{t_stock:.3f} s ({t_stock / t:.1f}x)")
 
         sc = scen["s_shape"]

@@ -170,19 +170,21 @@ class Arm:
 
     def _load_urdf(self, text: str | None) -> int:
         """Load the URDF file, or the URDF ``text`` (through a temporary file), at the origin."""
+        if text is None:
+            return self._load_file(self.urdf)
         import tempfile
 
         with tempfile.TemporaryDirectory(prefix="hmmr_bullet-") as tmp:
-            if text is None:
-                file = self.urdf
-            else:
-                file = pathlib.Path(tmp) / self.urdf.name
-                file.write_text(text)
-            try:
-                return p.loadURDF(str(file), [0, 0, 0], [0, 0, 0, 1], useFixedBase=True,
-                                  flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=self._cid)
-            except p.error as exc:
-                raise RobotError(f"{self.urdf}: PyBullet cannot load the URDF ({exc})") from None
+            file = pathlib.Path(tmp) / self.urdf.name
+            file.write_text(text)
+            return self._load_file(file)
+
+    def _load_file(self, file: pathlib.Path) -> int:
+        try:
+            return p.loadURDF(str(file), [0, 0, 0], [0, 0, 0, 1], useFixedBase=True,
+                              flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=self._cid)
+        except p.error as exc:
+            raise RobotError(f"{self.urdf}: PyBullet cannot load the URDF ({exc})") from None
 
     def show_scenery(self) -> None:
         """Load the rest of the robot (Baxter's other arm, head, pedestal) as a static body
@@ -375,7 +377,7 @@ class Arm:
         return execute_path(self, path, dt, video=video, expected=expected)
 
 
-_SPLITS: dict = {}  # (URDF path, mtime, joints) -> SplitUrdf | None, once per process
+_SPLITS: dict = {}  # (URDF path, mtime, joints, hold) -> SplitUrdf | None, cut once per process
 
 
 def _split(urdf: pathlib.Path, robot: RobotDescription):

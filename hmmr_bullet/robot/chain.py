@@ -66,6 +66,8 @@ def _axis_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
 def _fix(joint: ET.Element, q: float) -> None:
     """Make ``joint`` fixed with its child where it is at position ``q`` (rad or m)."""
     kind = joint.get("type")
+    axis_el = joint.find("axis")
+    axis = _floats(None if axis_el is None else axis_el.get("xyz"), (1.0, 0.0, 0.0))  # URDF's default: x
     joint.set("type", "fixed")
     for tag in ("axis", "limit", "dynamics", "mimic", "safety_controller", "calibration"):
         for el in joint.findall(tag):
@@ -77,7 +79,6 @@ def _fix(joint: ET.Element, q: float) -> None:
         origin = ET.SubElement(joint, "origin")
     xyz = _floats(origin.get("xyz"), (0.0, 0.0, 0.0))
     rpy = _floats(origin.get("rpy"), (0.0, 0.0, 0.0))
-    axis = _floats(joint.attrib.pop("_axis", None), (1.0, 0.0, 0.0))  # URDF's default axis: x
     R = _rpy_matrix(rpy)
     if kind == "prismatic":  # along the axis as written (PyBullet does not normalise it)
         xyz = xyz + R @ axis * q
@@ -165,10 +166,6 @@ def split_urdf(path: str | pathlib.Path, joints: tuple[str, ...], hold: dict[str
         return None
     if any(j.get("type") in ("planar", "floating") for j in js):  # not bakeable here: load it whole
         return None
-    for j in js:
-        axis = j.find("axis")
-        if axis is not None:
-            j.set("_axis", axis.get("xyz", "1 0 0"))  # kept for _fix, removed before writing
     _absolute_files(root, path.parent)
 
     def cut(keep: set[str], *, drawn_only: bool, hidden: set[str] = frozenset()) -> str:
@@ -186,7 +183,6 @@ def split_urdf(path: str | pathlib.Path, joints: tuple[str, ...], hold: dict[str
                 doc.remove(j)
             elif j.get("type") in _MOVABLE and (drawn_only or j.get("name") not in joints):
                 _fix(j, float(hold.get(j.get("name"), 0.0)))
-            j.attrib.pop("_axis", None)
         return ET.tostring(doc, encoding="unicode")
 
     rest = all_links - carried

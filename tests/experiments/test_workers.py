@@ -23,13 +23,15 @@ print(json.dumps([(p["internal_api"], p["num_threads"]) for p in threadpool_info
     assert all(n == 1 for _, n in pools), pools
 
 
-def _deaf_to_sigterm():
+def _deaf_to_sigterm(ready: str):
+    import pathlib
     import signal
 
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    pathlib.Path(ready).touch()
 
 
-def test_stop_workers_stops_a_worker_that_ignores_sigterm():
+def test_stop_workers_stops_a_worker_that_ignores_sigterm(tmp_path):
     """A worker that cannot act on SIGTERM (blocked, or not yet past its start) is killed."""
     import multiprocessing
     import time
@@ -37,14 +39,18 @@ def test_stop_workers_stops_a_worker_that_ignores_sigterm():
 
     from hmmr_bullet.experiments.workers import stop_workers
 
+    ready = tmp_path / "deaf"
     pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("fork"),
-                               initializer=_deaf_to_sigterm)
+                               initializer=_deaf_to_sigterm, initargs=(str(ready),))
     pool.submit(time.sleep, 60)
-    time.sleep(0.3)  # past its initializer
+    end = time.time() + 20
+    while not ready.exists() and time.time() < end:  # SIGTERM is ignored from here on
+        time.sleep(0.02)
     procs = list(pool._processes.values())
-    assert procs and all(p.is_alive() for p in procs)
+    assert ready.exists() and procs and all(p.is_alive() for p in procs)
     stop_workers(pool)
     assert not any(p.is_alive() for p in procs)
+    assert all(p.exitcode == -9 for p in procs)  # killed, not terminated
 
 
 def test_init_worker_lets_sigterm_end_a_forked_worker():

@@ -194,7 +194,6 @@ def test_a_held_joint_without_an_axis_moves_along_x():
     np.testing.assert_allclose([float(v) for v in joint.find("origin").get("xyz").split()], [0.0, 0.5, 1.0],
                                atol=1e-12)
     joint = ET.fromstring('<joint name="j" type="prismatic"><axis xyz="0 0 2"/></joint>')
-    joint.set("_axis", "0 0 2")
     _fix(joint, 0.5)
     assert [float(v) for v in joint.find("origin").get("xyz").split()] == [0.0, 0.0, 1.0]
 

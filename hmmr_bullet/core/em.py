@@ -1,0 +1,189 @@
+"""EM for the trajectory model's Gaussian HMM, on hmmlearn: our initialisation, a faster
+E-step around hmmlearn's C forward-backward, and the fit itself (docs/algorithm.md section 2).
+hmmlearn and scikit-learn (~1 s to import) load on the first fit."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from ..errors import ModelError
+
+
+@functools.lru_cache(maxsize=None)
+def _hmm_class():
+    """hmmlearn's ``GaussianHMM`` (full covariances) with its E-step done in fewer, larger
+    calls, built once: the forward-backward in the "scaling" form on shifted emission
+    probabilities (below), the emission density of all states in one batched product,
+    the posteriors normalised with one exponential per entry (hmmlearn calls scipy's
+    ``logsumexp``, whose per-call overhead was a quarter of the EM time on 120-step
+    sequences), and the second-moment statistics as one matrix product (hmmlearn's
+    three-operand ``einsum`` runs unoptimised). hmmlearn's C forward-backward, M-step and
+    stopping rule are used as they are; the numbers agree with stock hmmlearn to rounding
+    (``tests/core/test_em.py`` fits both)."""
+    from hmmlearn import _hmmc
+    from hmmlearn._utils import split_X_lengths
+    from hmmlearn.hmm import GaussianHMM  # hmmlearn and scikit-learn: ~1 s to import, only to fit
+
+    class BatchedGaussianHMM(GaussianHMM):
+        _own_second_moments = False  # True while hmmlearn's statistics run without them
+
+        def _compute_log_likelihood(self, X):
+            if self.covariance_type != "full":  # pragma: no cover - we only fit full
+                return super()._compute_log_likelihood(X)
+            try:
+                L = np.linalg.cholesky(self._covars_)
+            except np.linalg.LinAlgError:  # as hmmlearn does: retry with min_covar added once
+                try:
+                    L = np.linalg.cholesky(self._covars_ + self.min_covar * np.eye(X.shape[1]))
+                except np.linalg.LinAlgError:
+                    raise ValueError("'covars' must be symmetric, positive-definite") from None
+            F = X.shape[1]
+            # one inverse per state (K small F x F triangles), then a batched product for all
+            # samples: cheaper than K triangular solves with n right-hand sides each
+            L_inv = np.linalg.inv(L)
+            z = L_inv @ (X.T[None, :, :] - self.means_[:, :, None])  # (K, F, n)
+            logdet = 2.0 * np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1)
+            return -0.5 * (F * np.log(2 * np.pi) + logdet[None, :] + np.square(z).sum(1).T)
+
+        # Forward-backward in hmmlearn's "scaling" form (probabilities normalised per step,
+        # no log-sum-exp over K x K pairs: 3-5x faster in its C code), on emission
+        # probabilities shifted per frame so that the largest is 1. The shift cancels in the
+        # posteriors and the expected transitions; it is added back to the log-likelihood.
+        # exp() of unshifted log-densities would underflow to 0 for a frame far from every
+        # state (a log-density below -745), which the "log" form survives.
+        def _shifted_frameprob(self, X):
+            log_frameprob = self._compute_log_likelihood(X)
+            shift = log_frameprob.max(axis=1, keepdims=True)
+            return np.exp(log_frameprob - shift), float(shift.sum())
+
+        def _fit_scaling(self, X):
+            frameprob, shift = self._shifted_frameprob(X)
+            log_prob, fwdlattice, scaling = _hmmc.forward_scaling(self.startprob_, self.transmat_, frameprob)
+            bwdlattice = _hmmc.backward_scaling(self.startprob_, self.transmat_, frameprob, scaling)
+            posteriors = self._compute_posteriors_scaling(fwdlattice, bwdlattice)
+            return frameprob, log_prob + shift, posteriors, fwdlattice, bwdlattice
+
+        def _score_scaling(self, X, lengths=None, *, compute_posteriors):
+            log_prob, posteriors = 0.0, [np.empty((0, self.n_components))]
+            for sub in split_X_lengths(X, lengths):
+                frameprob, shift = self._shifted_frameprob(sub)
+                lp, fwdlattice, scaling = _hmmc.forward_scaling(self.startprob_, self.transmat_, frameprob)
+                log_prob += lp + shift
+                if compute_posteriors:
+                    bwdlattice = _hmmc.backward_scaling(self.startprob_, self.transmat_, frameprob, scaling)
+                    posteriors.append(self._compute_posteriors_scaling(fwdlattice, bwdlattice))
+            return log_prob, np.concatenate(posteriors)
+
+        def _compute_posteriors_log(self, fwdlattice, bwdlattice):
+            log_gamma = fwdlattice + bwdlattice
+            if log_gamma.shape[1] == 1:  # pragma: no cover - one state: hmmlearn's own case
+                return super()._compute_posteriors_log(fwdlattice, bwdlattice)
+            with np.errstate(under="ignore"):
+                gamma = np.exp(log_gamma - log_gamma.max(axis=1, keepdims=True))
+            return gamma / gamma.sum(axis=1, keepdims=True)
+
+        def _needs_sufficient_statistics_for_covars(self):
+            return not self._own_second_moments and super()._needs_sufficient_statistics_for_covars()
+
+        def _accumulate_sufficient_statistics(self, stats, X, lattice, posteriors, fwdlattice, bwdlattice):
+            second = self.covariance_type == "full" and self._needs_sufficient_statistics_for_covars()
+            self._own_second_moments = second
+            try:
+                super()._accumulate_sufficient_statistics(stats, X, lattice, posteriors, fwdlattice, bwdlattice)
+            finally:
+                self._own_second_moments = False
+            if second:  # sum_t gamma_t(k) x_t x_t^T for every k, as one (K, n) @ (n, F*F) product
+                n, F = X.shape
+                stats["obs*obs.T"] += (posteriors.T @ (X[:, :, None] * X[:, None, :]).reshape(n, F * F)
+                                       ).reshape(-1, F, F)
+
+    return BatchedGaussianHMM
+
+
+def gaussian_hmm(**kwargs):
+    """Our ``GaussianHMM`` (:func:`_hmm_class`), in hmmlearn's "scaling" form unless
+    ``implementation`` says otherwise."""
+    return _hmm_class()(**{"implementation": "scaling", **kwargs})
+
+
+def stock_hmm(start: np.ndarray, trans: np.ndarray, means: np.ndarray, covars: np.ndarray):
+    """hmmlearn's own ``GaussianHMM`` (full covariances, "log" form) with these parameters,
+    for scoring and decoding."""
+    from hmmlearn.hmm import GaussianHMM
+
+    hmm = GaussianHMM(n_components=len(start), covariance_type="full", init_params="", params="")
+    hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = start, trans, means, covars
+    hmm.n_features = means.shape[1]
+    return hmm
+
+
+def kmeans_init(Z: np.ndarray, phase: np.ndarray, lengths: np.ndarray, K: int, lam: float,
+                 phase_weight: float, seed: int | None):
+    """Means, covariances, start and transition probabilities from k-means label sequences."""
+    from sklearn.cluster import KMeans
+
+    pz = (phase - phase.mean()) / (phase.std() + 1e-12) * phase_weight
+    km = KMeans(n_clusters=K, n_init=4, random_state=seed).fit(np.column_stack([Z, pz]))
+    lab = km.labels_
+    order = np.argsort([phase[lab == k].mean() if np.any(lab == k) else 2.0 for k in range(K)])
+    rank = np.empty(K, int)
+    rank[order] = np.arange(K)  # relabel so that states are ordered by mean phase
+    lab = rank[lab]
+    F = Z.shape[1]
+    means = np.zeros((K, F))
+    covars = np.zeros((K, F, F))
+    for k in range(K):
+        pts = Z[lab == k]
+        means[k] = pts.mean(0) if len(pts) else Z.mean(0)
+        c = np.cov(pts.T) if len(pts) > 1 else np.eye(F)
+        covars[k] = c + lam * np.eye(F)
+    starts = np.cumsum(lengths) - lengths
+    counts = np.full((K, K), 1e-3)
+    first = np.full(K, 1e-3)
+    for s, n in zip(starts, lengths):
+        seq = lab[s:s + n]
+        first[seq[0]] += 1
+        np.add.at(counts, (seq[:-1], seq[1:]), 1.0)
+    return means, covars, first / first.sum(), counts / counts.sum(1, keepdims=True)
+
+
+def run_em(Z: np.ndarray, lengths: np.ndarray, init: tuple, *, n_iter: int, tol: float, lam: float,
+           random_state: int | None):
+    """EM from ``init`` = (means, covars, start, trans) on the standardised features ``Z``
+    (n, 2D): the fitted HMM and its posteriors (n, K).
+
+    A covariance prior ``lam I`` with weight ``2D + 2``; the initial means as a prior of
+    weight 1e-6. A row of the transition matrix that sums to 0 becomes a self-loop. hmmlearn's
+    errors become one-line :class:`ModelError`.
+    """
+    means, covars, start, trans = init
+    K, F = means.shape
+
+    def em(implementation: str):
+        hmm = gaussian_hmm(n_components=K, covariance_type="full", n_iter=n_iter, tol=tol,
+                           random_state=random_state, init_params="", params="stmc", implementation=implementation,
+                           covars_prior=np.broadcast_to(lam * np.eye(F), (K, F, F)).copy(), covars_weight=F + 2,
+                           # a negligible pull to the initial means keeps a state that EM
+                           # empties finite (0/0 otherwise), so it can be pruned
+                           means_prior=means, means_weight=1e-6)
+        hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = start.copy(), trans.copy(), means.copy(), covars.copy()
+        hmm.fit(Z, lengths)
+        dead = hmm.transmat_.sum(1) == 0  # never left, never visited: make it stay put
+        if dead.any():
+            hmm.transmat_ = np.where(dead[:, None], np.eye(K), hmm.transmat_)
+        return hmm, hmm.predict_proba(Z, lengths)
+
+    try:
+        try:
+            return em("scaling")
+        except ValueError as e:
+            # the scaled forward pass underflows when every state that explains a frame is
+            # unreachable from the last one; the log form copes: the same EM, slower
+            if "underflow" not in str(e):
+                raise
+            return em("log")
+    except (ValueError, np.linalg.LinAlgError) as e:
+        raise ModelError(f"HMM fit failed ({str(e).splitlines()[0]}); "
+                         f"try a larger covars_prior or fewer states") from None

@@ -1,0 +1,98 @@
+"""EM (hmmr_bullet.core.em): our E-step around hmmlearn's C code against stock hmmlearn."""
+
+import numpy as np
+import pytest
+from hmmlearn.hmm import GaussianHMM
+from hmmlearn.stats import log_multivariate_normal_density
+
+from hmmr_bullet.core import em
+from hmmr_bullet.core.em import gaussian_hmm
+from hmmr_bullet.experiments.reproduce import build_model
+
+
+def _stock(**kwargs):
+    """hmmlearn's own GaussianHMM in its default "log" form, whatever the fit asks for."""
+    return GaussianHMM(**{**kwargs, "implementation": "log"})
+
+
+def _fit(sc, demos):
+    return build_model(sc, sc.seed).fit(demos.positions, dt=demos.dt, velocities=demos.velocities,
+                                        labels=demos.labels)
+
+
+def test_batched_emission_density_equals_hmmlearn():
+    rng = np.random.default_rng(0)
+    K, F = 4, 6
+    a = rng.normal(size=(K, F, F))
+    hmm = gaussian_hmm(n_components=K, covariance_type="full")
+    hmm.means_ = rng.normal(size=(K, F))
+    hmm.n_features = F
+    hmm.covars_ = a @ a.transpose(0, 2, 1) + 0.5 * np.eye(F)
+    X = rng.normal(size=(30, F))
+    want = log_multivariate_normal_density(X, hmm.means_, hmm.covars_, "full")
+    np.testing.assert_allclose(hmm._compute_log_likelihood(X), want, rtol=1e-10)
+
+
+def test_scaled_forward_backward_survives_frames_far_from_every_state():
+    """The "scaling" forward-backward on per-frame shifted emission probabilities: where a
+    frame's log-densities are all below -745 (exp() underflows to 0), the log-likelihood and
+    the posteriors still equal hmmlearn's "log" implementation."""
+    rng = np.random.default_rng(1)
+    K, F = 3, 2
+    params = dict(startprob_=np.array([0.6, 0.3, 0.1]), transmat_=np.array([[0.8, 0.2, 0.0], [0.1, 0.8, 0.1],
+                                                                              [0.0, 0.3, 0.7]]),
+                  means_=np.array([[0.0, 0.0], [3.0, 0.0], [6.0, 1.0]]), covars_=np.tile(0.1 * np.eye(F), (K, 1, 1)))
+    ours = gaussian_hmm(n_components=K, covariance_type="full")
+    stock = GaussianHMM(n_components=K, covariance_type="full", implementation="log")
+    for hmm in (ours, stock):
+        hmm.n_features = F
+        for k, v in params.items():
+            setattr(hmm, k, v)
+    X = rng.normal(size=(40, F)) + np.linspace(0, 6, 40)[:, None] * np.array([1.0, 0.1])
+    X[17] = [60.0, -40.0]  # log-density ~ -2e4 under every state
+    assert ours.implementation == "scaling"
+    assert ours._compute_log_likelihood(X[17:18]).max() < -745
+    lengths = [25, 15]
+    np.testing.assert_allclose(ours.score(X, lengths), stock.score(X, lengths), rtol=1e-12)
+    np.testing.assert_allclose(ours.predict_proba(X, lengths), stock.predict_proba(X, lengths), atol=1e-12)
+    assert np.isfinite(ours.score(X))
+
+
+def test_a_scaled_pass_that_underflows_falls_back_to_the_log_form(fitted, monkeypatch):
+    """hmmlearn's scaled forward pass raises on underflow (every state that explains a frame
+    unreachable); the fit then runs the log form from the same start: stock hmmlearn's model."""
+    sc, demos, _ = fitted("v_shape")
+    ours = em.gaussian_hmm
+    tried = []
+
+    def underflowing(**kwargs):
+        hmm = ours(**kwargs)
+        tried.append(hmm.implementation)
+        if hmm.implementation == "scaling":
+            def fail(X):
+                raise ValueError("forward pass failed with underflow; consider using implementation='log' instead")
+            hmm._fit_scaling = fail
+        return hmm
+
+    monkeypatch.setattr(em, "gaussian_hmm", underflowing)
+    got = _fit(sc, demos)
+    assert tried == ["scaling", "log"]
+    monkeypatch.setattr(em, "gaussian_hmm", _stock)
+    stock = _fit(sc, demos)
+    assert got.fit_report_.n_iter == stock.fit_report_.n_iter
+    np.testing.assert_allclose(got.means_, stock.means_, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(got.transmat_, stock.transmat_, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["v_shape", "m_shape"])
+def test_the_faster_e_step_fits_what_stock_hmmlearn_fits(name, scenario_dir, fitted, monkeypatch):
+    """Our GaussianHMM subclass (batched density, scaled forward-backward, second moments)
+    against hmmlearn's own class ("log" implementation): the same EM iterations and the
+    same model to rounding."""
+    sc, demos, ours = fitted(name)
+    monkeypatch.setattr(em, "gaussian_hmm", _stock)
+    stock = _fit(sc, demos)
+    assert ours.fit_report_.n_iter == stock.fit_report_.n_iter
+    np.testing.assert_allclose(ours.fit_report_.history, stock.fit_report_.history, rtol=1e-12)
+    for attr in ("means_", "covars_", "transmat_", "startprob_", "weights_"):
+        np.testing.assert_allclose(getattr(ours, attr), getattr(stock, attr), rtol=1e-9, atol=1e-12, err_msg=attr)
