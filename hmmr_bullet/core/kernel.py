@@ -2,22 +2,31 @@
 
 :func:`integrate` computes what :func:`hmmr_bullet.core.rollout._integrate` computes --
 the numpy loop stays the reference the tests compare against, and the fallback for a rule
-registered by a user (:func:`supports`) and for the two-HMM variant -- one start at a
-time, with every per-step quantity in a few registers instead of (N, K) temporaries:
-a step of S (K = 12, D = 3) is ~1,000 floating-point operations, where numpy spends
-~25 us in call overhead.
+registered by a user (:func:`supports`) and for the two-HMM variant. A step of S (K = 12,
+D = 3) is ~1,000 floating-point operations, where numpy spends ~25 us in call overhead.
+
+The loop runs starts in blocks of :data:`LANES`: every per-step quantity is a ``(rows,
+LANES)`` array whose innermost loop runs over the block's starts, so it compiles to SIMD
+instructions, one start per lane. Each start's arithmetic is the same whichever lane or
+block it runs in (no sum crosses lanes), so a start's numbers do not depend on the batch
+it is part of or on the thread count. ``math.exp`` and ``math.log`` are calls into libm
+that stop a loop from vectorising (numba's vector math library, SVML, is not in the pip
+wheels), so :func:`_exp` and :func:`_log` are written out here: range reduction and a
+polynomial, within 1.1 ulp of libm (tests/core/test_kernel.py).
 
 Each shipped rule is one small compiled function returning its unnormalised log weights
 (``_gmm`` ... ``_bcf``; hmmr is the one-hot of the forward variable), chosen by an integer
 code in the one loop (``_run``), which also carries the forward variable for the rules
 with ``forward_belief`` and normalises with log-sum-exp, falling back to the ``gmm``
-weights, as ``_RuleState`` does. The arithmetic
-is the reference's, in the same order where that is cheap, but BLAS sums products in its
-own order, so the two agree to rounding (the tests ask 1e-9 relative), not bit for bit.
+weights, as ``_RuleState`` does. The arithmetic is the reference's, in the same order
+where that is cheap, but BLAS sums products in its own order and libm rounds its own way,
+so the two agree to rounding (the tests ask 1e-9 relative), not bit for bit.
 
 ``cache=True``: the machine code is written next to this file (or under
 ``NUMBA_CACHE_DIR``) at the first call after an install -- the Makefile triggers it with
-``python -m hmmr_bullet.core.kernel`` -- and later processes load it.
+``python -m hmmr_bullet.core.kernel`` -- and later processes load it. numba keys that
+cache on this file only, which is why the exp and log live here and not in a module of
+their own: an edit elsewhere would leave a stale cache.
 """
 
 from __future__ import annotations
@@ -28,7 +37,9 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 from .activation import BCF, GMM, HMMR, Calinon, HMMREq3, HMMRFwdStar, HMMRMaxProduct
 
@@ -38,7 +49,14 @@ RULE_CODES: dict[type, int] = {GMM: 0, Calinon: 1, HMMR: 2, HMMRFwdStar: 3, HMMR
                                BCF: 6}
 _GMM, _CALINON, _HMMR, _FWDSTAR, _EQ3, _MAXPRODUCT, _BCF = range(7)
 
-# IEEE semantics as numpy's: x / 0 is inf, not an exception; no fast-math (no reassociation)
+#: Starts per block. A vector holds 4 or 8 doubles, but the vectorised loops pay a fixed cost
+#: per entry (trip-count and overlap checks): on S (K = 12) blocks of 8 ran at 2.8-4.0 M
+#: start-steps/s on one thread, of 16 at 3.5-5.8, of 32 at 3.9-6.9 and of 64 no faster
+#: (calinon ... gmm); 32 keeps a block's ~40 KB working set in the L1 cache.
+LANES = 32
+
+# IEEE semantics as numpy's: x / 0 is inf, not an exception; no fast-math (no reassociation,
+# no fused multiply-add), so a lane computes exactly what a scalar loop would
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 
@@ -49,97 +67,234 @@ def supports(rule, acc=None) -> bool:
 
 
 # ---------------------------------------------------------------------------------------
-# the rules: unnormalised log weights ``a`` (K,) of one start
+# exp and log that vectorise
+# ---------------------------------------------------------------------------------------
+
+@intrinsic
+def _bits(typingctx, x):
+    """The IEEE bits of a float64 as an int64 (a register move, no conversion)."""
+    def codegen(context, builder, sig, args):
+        return builder.bitcast(args[0], ir.IntType(64))
+    return types.int64(types.float64), codegen
+
+
+@intrinsic
+def _float(typingctx, i):
+    """The float64 whose IEEE bits are the int64 ``i``."""
+    def codegen(context, builder, sig, args):
+        return builder.bitcast(args[0], ir.DoubleType())
+    return types.float64(types.int64), codegen
+
+
+_LOG2E = 1.4426950408889634
+# ln 2 in two parts: the high part has 32 significant bits, so k * _LN2_HI is exact for
+# every |k| < 2**21 (Cody & Waite's range reduction)
+_LN2_HI = 6.93147180369123816490e-01
+_LN2_LO = 1.90821492927058770002e-10
+_ROUND = 1.5 * 2.0**52  # x + _ROUND - _ROUND rounds x to an integer; its low bits hold it
+_SQRT2 = math.sqrt(2.0)
+_TINY = 2.0**-1022  # the smallest normal double
+# Taylor coefficients 1/k!, k = 2..13: the remainder r^14/14! < 5e-18 for |r| <= ln(2)/2
+_E2, _E3, _E4, _E5, _E6, _E7, _E8, _E9, _E10, _E11, _E12, _E13 = (1.0 / math.factorial(k) for k in range(2, 14))
+# log(1 + f) = 2 atanh(s), s = f / (2 + f): 2 s + s R(s^2), R(z) = sum_k 2 z^k / (2k + 1);
+# |s| <= 0.172 on [sqrt(1/2), sqrt(2)), so ten terms leave a remainder below 1e-18
+_L1, _L2, _L3, _L4, _L5, _L6, _L7, _L8, _L9, _L10 = (2.0 / (2 * k + 1) for k in range(1, 11))
+
+
+@njit(inline="always", **_JIT)
+def _exp(x):
+    """``exp(x)`` for any double, within 1.1 ulp, including subnormal results, 0 below
+    -745, inf above 709.8 and NaN for NaN, in straight-line code that vectorises."""
+    x = -1400.0 if x < -1400.0 else (1400.0 if x > 1400.0 else x)  # NaN passes; 2^k stays representable
+    kr = x * _LOG2E + _ROUND
+    k = _bits(kr) - _bits(_ROUND)  # round(x / ln 2)
+    kf = kr - _ROUND
+    r = (x - kf * _LN2_HI) - kf * _LN2_LO  # |r| <= ln(2) / 2
+    p = _E13 * r + _E12
+    p = p * r + _E11
+    p = p * r + _E10
+    p = p * r + _E9
+    p = p * r + _E8
+    p = p * r + _E7
+    p = p * r + _E6
+    p = p * r + _E5
+    p = p * r + _E4
+    p = p * r + _E3
+    p = p * r + _E2
+    p = p * r + 1.0
+    p = p * r + 1.0
+    # 2^k as two normal powers of two: the product rounds once into a subnormal or inf
+    k1 = k >> 1
+    return p * _float((k1 + 1023) << 52) * _float((k - k1 + 1023) << 52)
+
+
+@njit(inline="always", **_JIT)
+def _log(x):
+    """``log(x)`` for any double, within 1.1 ulp, subnormals included; -inf at 0, NaN
+    below 0 or for NaN, in straight-line code that vectorises."""
+    tiny = x < _TINY
+    y = x * 2.0**54 if tiny else x  # a subnormal becomes normal, exactly
+    b = _bits(y)
+    e = (b >> 52) - (1023 + 54 if tiny else 1023)
+    m = _float((b & 0xFFFFFFFFFFFFF) | 0x3FF0000000000000)  # y = m 2^e, m in [1, 2)
+    big = m > _SQRT2
+    m = 0.5 * m if big else m  # m in [sqrt(1/2), sqrt(2)), exactly
+    k = float(e + 1 if big else e)
+    f = m - 1.0  # exact (Sterbenz)
+    hfsq = 0.5 * f * f
+    s = f / (2.0 + f)
+    z = s * s
+    R = _L10 * z + _L9
+    R = R * z + _L8
+    R = R * z + _L7
+    R = R * z + _L6
+    R = R * z + _L5
+    R = R * z + _L4
+    R = R * z + _L3
+    R = R * z + _L2
+    R = R * z + _L1
+    R = R * z
+    # log(1 + f) = f - (hfsq - s (hfsq + R)): the leading f is exact, the rest a small correction
+    out = k * _LN2_HI + (f - (hfsq - (s * (hfsq + R) + k * _LN2_LO)))
+    out = out if x > 0.0 else (-math.inf if x == 0.0 else math.nan)
+    return x if x == math.inf else out
+
+
+# ---------------------------------------------------------------------------------------
+# the rules on a block: unnormalised log weights ``a`` (K, LANES) of ``w`` starts
 # ---------------------------------------------------------------------------------------
 
 @njit(inline="always", **_JIT)
-def _argmax(v):
-    """``np.argmax``: the first maximum (a NaN counts as the maximum, as in numpy)."""
-    best, vb = 0, v[0]
-    if vb != vb:
-        return 0
+def _argmax(v, w, out, best):
+    """``np.argmax`` of each column: the first maximum (a NaN counts as the maximum, as in
+    numpy), into ``out`` (LANES,); ``best`` is scratch."""
+    for b in range(w):
+        out[b] = 0
+        best[b] = v[0, b]
     for i in range(1, v.shape[0]):
-        if v[i] != v[i]:
-            return i
-        if v[i] > vb:
-            best, vb = i, v[i]
-    return best
+        for b in range(w):
+            x = v[i, b]
+            if (x > best[b]) | ((x != x) & (best[b] == best[b])):  # a select, not a branch
+                out[b] = i
+                best[b] = x
 
 
 @njit(inline="always", **_JIT)
-def _gmm(a, ln, log_w):
+def _any_nonzero(h, k, w):
+    """True if row ``k`` of ``h`` is not 0 in some lane (NaN counts as not 0)."""
+    nz = False
+    for b in range(w):
+        nz |= h[k, b] != 0.0
+    return nz
+
+
+@njit(inline="always", **_JIT)
+def _column_max(a, w, m):
+    """Each column's maximum, NaN if the column holds one."""
+    for b in range(w):
+        m[b] = a[0, b]
+    for i in range(1, a.shape[0]):
+        for b in range(w):
+            x = a[i, b]
+            m[b] = x if (x > m[b]) | (x != x) else m[b]
+
+
+@njit(inline="always", **_JIT)
+def _gmm(a, ln, log_w, w):
     for i in range(a.shape[0]):
-        a[i] = log_w[i] + ln[i]
+        for b in range(w):
+            a[i, b] = log_w[i] + ln[i, b]
 
 
 @njit(inline="always", **_JIT)
-def _calinon(a, ln, h, transmat):
+def _calinon(a, ln, h, transmat, w):
     K = a.shape[0]
-    a[:] = 0.0
-    for j in range(K):  # rows of A: the loop over i is contiguous (vectorised); same sum order
-        if h[j] != 0.0:
-            for i in range(K):
-                a[i] += h[j] * transmat[j, i]
     for i in range(K):
-        s = a[i]
-        # log(0) = -inf: the state recovers through its predecessors (activation._predict)
-        a[i] = (math.log(s) if s > 0.0 else (-math.inf if s == 0.0 else math.nan)) + ln[i]
-
-
-@njit(inline="always", **_JIT)
-def _from_state(a, ln, log_A, j):
-    """``log a_{j i} + log N_i``: the transitions out of one state (hmmr_fwdstar, hmmr_eq3)."""
-    for i in range(a.shape[0]):
-        a[i] = log_A[j, i] + ln[i]
-
-
-@njit(inline="always", **_JIT)
-def _maxproduct(a, ln, log_h, log_A):
-    K = a.shape[0]
-    for i in range(K):
-        m = -math.inf
-        for j in range(K):
-            v = log_h[j] + log_A[j, i]
-            if v > m:
-                m = v
-        a[i] = m + ln[i]
-
-
-@njit(inline="always", **_JIT)
-def _bcf(a, ln, h, log_h, transmat, log_penalty):
-    _calinon(a, ln, h, transmat)
-    j = _argmax(log_h)
-    for i in range(a.shape[0]):
-        a[i] += log_penalty[j, i]
-
-
-@njit(inline="always", **_JIT)
-def _normalise(a, ln, log_w, h, log_h):
-    """``h``, ``log h`` from unnormalised log weights ``a`` by log-sum-exp (``a`` is
-    overwritten); a row where every weight underflowed gets the gmm weights. True if it did."""
-    K = a.shape[0]
-    m = a[0]
-    for i in range(1, K):
-        if a[i] > m or a[i] != a[i]:
-            m = a[i]
-    bad = not (abs(m) < math.inf)
-    if bad:
+        for b in range(w):
+            a[i, b] = 0.0
+    # sum_j h_j a_ji in the order j = 0..K-1; a zero h_j adds +0, which changes nothing, so
+    # a state with weight 0 in every lane is skipped (half of them, on S)
+    for j in range(K):
+        if not _any_nonzero(h, j, w):
+            continue
         for i in range(K):
-            a[i] = log_w[i] + ln[i]
-        m = a[0]
-        for i in range(1, K):
-            if a[i] > m or a[i] != a[i]:
-                m = a[i]
-    s = 0.0
+            t = transmat[j, i]
+            for b in range(w):
+                a[i, b] += h[j, b] * t
     for i in range(K):
-        a[i] -= m
-        h[i] = math.exp(a[i])
-        s += h[i]
-    ls = math.log(s)
+        for b in range(w):
+            # log(0) = -inf: the state recovers through its predecessors (activation._predict)
+            a[i, b] = _log(a[i, b]) + ln[i, b]
+
+
+@njit(inline="always", **_JIT)
+def _from_state(a, ln, log_A, star, w):
+    """``log a_{j i} + log N_i`` with ``j = star[b]``: the transitions out of one state
+    (hmmr_fwdstar, hmmr_eq3)."""
+    for i in range(a.shape[0]):
+        for b in range(w):
+            a[i, b] = log_A[star[b], i] + ln[i, b]
+
+
+@njit(inline="always", **_JIT)
+def _maxproduct(a, ln, log_h, log_A, m, w):
+    K = a.shape[0]
     for i in range(K):
-        h[i] /= s
-        log_h[i] = a[i] - ls
-    return bad
+        for b in range(w):
+            m[b] = -math.inf
+        for j in range(K):
+            t = log_A[j, i]
+            for b in range(w):
+                v = log_h[j, b] + t
+                m[b] = v if v > m[b] else m[b]
+        for b in range(w):
+            a[i, b] = m[b] + ln[i, b]
+
+
+@njit(inline="always", **_JIT)
+def _bcf(a, ln, h, log_h, transmat, log_penalty, star, best, w):
+    _calinon(a, ln, h, transmat, w)
+    _argmax(log_h, w, star, best)
+    for i in range(a.shape[0]):
+        for b in range(w):
+            a[i, b] += log_penalty[star[b], i]
+
+
+@njit(inline="always", **_JIT)
+def _normalise(a, ln, log_w, h, log_h, m, s, w, bad):
+    """``h``, ``log h`` from unnormalised log weights ``a`` by log-sum-exp (``a`` is
+    overwritten); a column where every weight underflowed gets the gmm weights, and
+    ``bad[b]`` says it did. ``m``, ``s`` are scratch."""
+    K = a.shape[0]
+    _column_max(a, w, m)
+    any_bad = False
+    for b in range(w):
+        bad[b] = not (abs(m[b]) < math.inf)
+        any_bad |= bad[b]
+    if any_bad:  # rare: one branch per block, then the scalar fix-up
+        for b in range(w):
+            if bad[b]:
+                mb = log_w[0] + ln[0, b]
+                for i in range(K):
+                    a[i, b] = log_w[i] + ln[i, b]
+                    if a[i, b] > mb or a[i, b] != a[i, b]:
+                        mb = a[i, b]
+                m[b] = mb
+    for b in range(w):
+        s[b] = 0.0
+    for i in range(K):
+        for b in range(w):
+            a[i, b] -= m[b]
+            h[i, b] = _exp(a[i, b])
+            s[b] += h[i, b]
+    for i in range(K):
+        for b in range(w):
+            h[i, b] /= s[b]
+    for b in range(w):
+        s[b] = _log(s[b])
+    for i in range(K):
+        for b in range(w):
+            log_h[i, b] = a[i, b] - s[b]
 
 
 # ---------------------------------------------------------------------------------------
@@ -150,116 +305,160 @@ def _normalise(a, ln, log_w, h, log_h):
 def _run(code, forward, x0, tau, adaptive, current, KP, Q, P, log_w, log_pi, transmat, log_A, log_penalty,
          X, Xd, H, fallback):
     """Integrate every start of ``x0`` (N, D), shifted, from rest, writing ``X``, ``Xd``
-    (N, T, D), ``H`` (N, T, K) when it has T rows, and the fallback counts (N,)."""
+    (N, T, D), ``H`` (N, T, K) when it has T rows, and the fallback counts (N,); blocks
+    of :data:`LANES` starts at a time."""
     N, T, D = X.shape
     K = log_w.shape[0]
+    W = LANES
     record_h = H.shape[1] == T
     kv = 1.0 / tau  # K^V = 1 / tau (Eq. 7)
-    x1 = np.empty(D + 1)
-    xd = np.empty(D)
-    ln = np.empty(K)
-    a = np.empty(K)
-    h = np.empty(K)
-    log_h = np.empty(K)
-    alpha = np.empty(K)
-    log_alpha = np.empty(K)
     L = P.shape[1]
     oA, oW = (D + 1) * D, 2 * (D + 1) * D  # offsets of [A; b] and W in a row of P
-    M = np.empty(L)
-    v_hat = np.empty(D)
-    x_hat = np.empty(D)
-    d = np.empty(D)
-    pull = np.empty(D)
-    for n in range(N):
+    x1 = np.empty((D + 1, W))
+    xd = np.empty((D, W))
+    ln = np.empty((K, W))
+    a = np.empty((K, W))
+    h = np.empty((K, W))
+    log_h = np.empty((K, W))
+    alpha = np.empty((K, W))
+    log_alpha = np.empty((K, W))
+    M = np.empty((L, W))
+    v_hat = np.empty((D, W))
+    x_hat = np.empty((D, W))
+    d = np.empty((D, W))
+    xdd = np.empty((D, W))
+    c = np.empty(W)
+    m = np.empty(W)
+    s = np.empty(W)
+    star = np.zeros(W, dtype=np.int64)
+    star_prev = np.zeros(W, dtype=np.int64)
+    bad = np.zeros(W, dtype=np.bool_)
+    bad_alpha = np.zeros(W, dtype=np.bool_)
+    for n0 in range(0, N, W):
+        w = min(W, N - n0)
         for r in range(D):
-            x1[r] = x0[n, r]
-            xd[r] = 0.0
-        x1[D] = 1.0  # homogeneous: x1 = [x - origin, 1]
+            for b in range(w):
+                x1[r, b] = x0[n0 + b, r]
+                xd[r, b] = 0.0
+        for b in range(w):
+            x1[D, b] = 1.0  # homogeneous: x1 = [x - origin, 1]
         for t in range(T):
-            for r in range(D):
-                X[n, t, r] = x1[r]
-                Xd[n, t, r] = xd[r]
+            for b in range(w):
+                for r in range(D):
+                    X[n0 + b, t, r] = x1[r, b]
+                    Xd[n0 + b, t, r] = xd[r, b]
             # log N_k(x) = vec(x1 x1^T) . Q[:, k] over the upper triangle (Q symmetric, see
-            # integrate()); the loop over k is contiguous (vectorised)
-            row = 0
+            # integrate())
             for k in range(K):
-                ln[k] = Q[0, k]  # the constant term, x1[D]^2 = 1
+                for b in range(w):
+                    ln[k, b] = Q[0, k]  # the constant term, x1[D]^2 = 1
+            row = 0
             for p in range(D):  # (D, D) is the constant term above
                 for q in range(p, D + 1):
                     row += 1
-                    c = x1[p] * x1[q]
+                    for b in range(w):
+                        c[b] = x1[p, b] * x1[q, b]
                     for k in range(K):
-                        ln[k] += c * Q[row, k]
-            bad = False
-            star_prev = 0
+                        qk = Q[row, k]
+                        for b in range(w):
+                            ln[k, b] += c[b] * qk
             if forward:  # the forward variable, as calinon's weights
-                star_prev = _argmax(log_alpha) if t > 0 else 0
-                if t == 0:
-                    for k in range(K):
-                        a[k] = log_pi[k] + ln[k]
+                if t > 0:
+                    _argmax(log_alpha, w, star_prev, m)
+                    _calinon(a, ln, alpha, transmat, w)
                 else:
-                    _calinon(a, ln, alpha, transmat)
-                bad = _normalise(a, ln, log_w, alpha, log_alpha)
+                    for k in range(K):
+                        for b in range(w):
+                            a[k, b] = log_pi[k] + ln[k, b]
+                _normalise(a, ln, log_w, alpha, log_alpha, m, s, w, bad_alpha)
             if code == _GMM:
-                _gmm(a, ln, log_w)
+                _gmm(a, ln, log_w, w)
             elif code == _HMMR:
                 pass  # the one-hot on argmax alpha_t, below
             elif t == 0:  # every other rule starts as the HMM does: pi_i N_i(x_1)
                 for k in range(K):
-                    a[k] = log_pi[k] + ln[k]
+                    for b in range(w):
+                        a[k, b] = log_pi[k] + ln[k, b]
             elif code == _CALINON:
-                _calinon(a, ln, h, transmat)
+                _calinon(a, ln, h, transmat, w)
             elif code == _FWDSTAR:
-                _from_state(a, ln, log_A, star_prev)
+                _from_state(a, ln, log_A, star_prev, w)
             elif code == _EQ3:
-                _from_state(a, ln, log_A, _argmax(log_h))
+                _argmax(log_h, w, star, m)
+                _from_state(a, ln, log_A, star, w)
             elif code == _MAXPRODUCT:
-                _maxproduct(a, ln, log_h, log_A)
+                _maxproduct(a, ln, log_h, log_A, m, w)
             else:
-                _bcf(a, ln, h, log_h, transmat, log_penalty)
+                _bcf(a, ln, h, log_h, transmat, log_penalty, star, m, w)
             if code == _HMMR:  # one-hot on argmax alpha_t: nothing to normalise (no K exps)
-                h[:] = 0.0
-                log_h[:] = -math.inf
-                j = _argmax(log_alpha)
-                h[j] = 1.0
-                log_h[j] = 0.0
-                if bad:
-                    fallback[n] += 1
-            elif _normalise(a, ln, log_w, h, log_h) or bad:  # one count per step, whichever fell back
-                fallback[n] += 1
-            if record_h:
+                _argmax(log_alpha, w, star, m)
                 for k in range(K):
-                    H[n, t, k] = h[k]
-            # GMR is linear in the per-state matrices: mix them first, M = sum_k h_k P_k (one
-            # contiguous, vectorised loop per state, skipping weight 0: a one-hot rule mixes
-            # one state), then three small products. [B | A; b | W] per row of P, see integrate().
-            M[:] = 0.0
-            for k in range(K):
-                if h[k] != 0.0:
+                    for b in range(w):
+                        h[k, b] = 0.0
+                        log_h[k, b] = -math.inf
+                for b in range(w):
+                    h[star[b], b] = 1.0
+                    log_h[star[b], b] = 0.0
+                    if bad_alpha[b]:
+                        fallback[n0 + b] += 1
+            else:
+                _normalise(a, ln, log_w, h, log_h, m, s, w, bad)
+                for b in range(w):  # one count per step, whichever fell back
+                    if bad[b] or (forward and bad_alpha[b]):
+                        fallback[n0 + b] += 1
+            if record_h:
+                for b in range(w):
+                    for k in range(K):
+                        H[n0 + b, t, k] = h[k, b]
+            # GMR is linear in the per-state matrices: mix them first, M = sum_k h_k P_k,
+            # then three small products. [B | A; b | W] per row of P, see integrate().
+            if code == _HMMR:  # one state: M = 0 + 1 * P_j, as the sum would give
+                for b in range(w):
+                    j = star[b]
                     for i in range(L):
-                        M[i] += h[k] * P[k, i]
+                        M[i, b] = 0.0 + P[j, i]
+            else:  # a zero weight adds +-0, which changes no sum: skip a state at 0 in every lane
+                for i in range(L):
+                    for b in range(w):
+                        M[i, b] = 0.0
+                for k in range(K):
+                    if not _any_nonzero(h, k, w):
+                        continue
+                    for i in range(L):
+                        pk = P[k, i]
+                        for b in range(w):
+                            M[i, b] += h[k, b] * pk
             for e in range(D):  # v_hat = x1 @ B_mix
-                s = 0.0
+                for b in range(w):
+                    c[b] = 0.0
                 for r in range(D + 1):
-                    s += x1[r] * M[r * D + e]
-                v_hat[e] = s
+                    for b in range(w):
+                        c[b] += x1[r, b] * M[r * D + e, b]
+                for b in range(w):
+                    v_hat[e, b] = c[b]
             for e in range(D):  # x_hat = [v, 1] @ [A; b]_mix, v = v_hat (this paper) or xdot
-                s = M[oA + D * D + e]
+                for b in range(w):
+                    c[b] = M[oA + D * D + e, b]
                 for r in range(D):
-                    s += (xd[r] if current else v_hat[r]) * M[oA + r * D + e]
-                x_hat[e] = s
+                    for b in range(w):
+                        c[b] += (xd[r, b] if current else v_hat[r, b]) * M[oA + r * D + e, b]
+                for b in range(w):
+                    x_hat[e, b] = c[b]
             for r in range(D):
-                d[r] = x_hat[r] - x1[r]
-            for e in range(D):  # K^P d, K^P = sum_k h_k W_k (adaptive) or constant
-                s = 0.0
+                for b in range(w):
+                    d[r, b] = x_hat[r, b] - x1[r, b]
+            for e in range(D):  # xddot = (v_hat - xdot) K^V + K^P d, K^P = sum_k h_k W_k (adaptive) or constant
+                for b in range(w):
+                    c[b] = 0.0
                 for r in range(D):
-                    s += d[r] * (M[oW + r * D + e] if adaptive else KP[r, e])
-                pull[e] = s
+                    for b in range(w):
+                        c[b] += d[r, b] * (M[oW + r * D + e, b] if adaptive else KP[r, e])
+                for b in range(w):
+                    xdd[e, b] = (v_hat[e, b] - xd[e, b]) * kv + c[b]
             for r in range(D):  # semi-implicit Euler
-                xd[r] = xd[r] + tau * ((v_hat[r] - xd[r]) * kv + pull[r])
-                x1[r] += tau * xd[r]
-
-
+                for b in range(w):
+                    xd[r, b] = xd[r, b] + tau * xdd[r, b]
+                    x1[r, b] += tau * xd[r, b]
 def integrate(x, n_steps: int, *, gmr, rule, tau: float, KP: np.ndarray | None, current: bool,
               record_h: bool = True, threads: int = 1):
     """The compiled twin of :func:`hmmr_bullet.core.rollout._integrate` (no acceleration model).
@@ -309,7 +508,9 @@ def integrate(x, n_steps: int, *, gmr, rule, tau: float, KP: np.ndarray | None, 
     if threads == 1:
         chunk(0, N)
     else:
-        bounds = np.linspace(0, N, threads + 1).astype(int)
+        # whole blocks per thread; a start's numbers do not depend on where it runs
+        bounds = np.minimum(np.round(np.linspace(0, N, threads + 1) / LANES).astype(int) * LANES, N)
+        bounds[-1] = N
         with ThreadPoolExecutor(threads) as pool:
             list(pool.map(chunk, bounds[:-1], bounds[1:]))
     return X, Xd, (H if record_h else None), fallback

@@ -222,7 +222,8 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, 
     if engine == "compiled" and _kernel().supports(rule, acc):
         X, Xd, H, fallback = _kernel().integrate(x - gmr.origin, T, record_h=record_h, threads=threads, **step)
         _check_finite(X, x)  # compiled code raises no floating-point warnings: divergence shows here
-        return Rollout(method, tau, X + gmr.origin, Xd, H, fallback, None)
+        X += gmr.origin  # in place: a second (N, T, D) array costs its page faults
+        return Rollout(method, tau, X, Xd, H, fallback, None)
     X = np.empty((T, N, D))
     Xd = np.empty((T, N, D))
     H = np.empty((T, N, K)) if record_h else None

@@ -156,6 +156,48 @@ def test_divergence_is_reported_from_the_compiled_loop(fitted):
         rollout(base, base.means_[:1, :base.n_dim_], threads=0, tau=0.01)
 
 
+def test_a_start_runs_the_same_alone_in_any_lane_and_block(fitted):
+    # starts run in blocks of kernel.LANES, one per SIMD lane: a start's numbers must not
+    # depend on its lane, its block, the block's width or its neighbours
+    sc, _, model = fitted("s_shape", 0)
+    n = 2 * kernel.LANES + 5  # two full blocks and a short one
+    pts = starts_around(model, n, seed=8)
+    order = np.random.default_rng(8).permutation(n)
+    for method in METHODS:
+        batch = rollout(model, pts, method, n_steps=40, tau=sc.tau)
+        shuffled = rollout(model, pts[order], method, n_steps=40, tau=sc.tau)
+        for a, b in ((batch.x, shuffled.x), (batch.h, shuffled.h), (batch.fallback_steps, shuffled.fallback_steps)):
+            np.testing.assert_array_equal(a[order], b, err_msg=method)
+        for i in (0, kernel.LANES - 1, n - 1):
+            alone = rollout(model, pts[i], method, n_steps=40, tau=sc.tau)
+            np.testing.assert_array_equal(alone.x[0], batch.x[i], err_msg=f"{method} start {i}")
+            np.testing.assert_array_equal(alone.h[0], batch.h[i], err_msg=f"{method} start {i}")
+
+
+def assert_within_an_ulp(got, ref):
+    """Within 1.1 units of the last place of ``ref`` (2^-1074 for subnormals and 0) where
+    ``ref`` is finite; the same inf, -inf or NaN where it is not."""
+    finite = np.isfinite(ref)
+    assert (np.abs(got[finite] - ref[finite]) / np.spacing(np.abs(ref[finite]))).max() <= 1.1
+    np.testing.assert_array_equal(got[~finite], ref[~finite])
+
+
+def test_exp_and_log_are_libm_to_an_ulp():
+    rng = np.random.default_rng(9)
+    special = [0.0, -0.0, 1.0, -1.0, np.inf, -np.inf, 5e-324, 2.2250738585072014e-308, 1.7976931348623157e308]
+    x = np.concatenate([rng.uniform(-745.2, 709.8, 20_000), rng.uniform(-1.0, 1.0, 2000), rng.uniform(-1e-12, 1e-12, 200),
+                        [-708.4, -745.1, -745.2, -1400.0, -1e300, 709.78, 709.79, 1400.0, 1e300], special])
+    with np.errstate(over="ignore"):
+        assert_within_an_ulp(np.array([kernel._exp(v) for v in x]), np.exp(x))
+    assert np.isnan(kernel._exp(np.nan))
+    # log: 2^-1074 ... 2^1024, near 1 (where relative accuracy is hardest), special values
+    y = np.concatenate([10.0 ** rng.uniform(-323.5, 308.2, 20_000), 1.0 + rng.uniform(-1e-3, 1e-3, 2000),
+                        1.0 + rng.uniform(-1e-13, 1e-13, 200), rng.uniform(1.0, 12.0, 2000), special])
+    with np.errstate(divide="ignore", invalid="ignore"):  # -inf at 0, NaN below, inf at inf
+        assert_within_an_ulp(np.array([kernel._log(v) for v in y]), np.log(y))
+    assert np.isnan(kernel._log(np.nan))
+
+
 @pytest.mark.parametrize("n, m, D, integers", [(1, 1, 2, False), (1, 7, 3, False), (40, 25, 2, False),
                                                (100, 100, 3, False), (30, 30, 1, True), (12, 20, 2, True)])
 def test_dtw_matches_the_numpy_version(n, m, D, integers):
