@@ -7,16 +7,19 @@ D = 3) is ~1,000 floating-point operations, where numpy spends ~25 us in call ov
 
 The loop runs starts in blocks of :data:`LANES`: every per-step quantity is a ``(rows,
 LANES)`` array whose innermost loop runs over the block's starts, so it compiles to SIMD
-instructions, one start per lane. Each start's arithmetic is the same whichever lane or
-block it runs in (no sum crosses lanes), so a start's numbers do not depend on the batch
-it is part of or on the thread count. ``math.exp`` and ``math.log`` are calls into libm
+instructions, one start per lane. The same loop compiled for one lane (``_run_one``: the
+lane loops fold away into scalar code) runs a lone start and a batch's last few (fewer
+than :data:`PAD_FROM`); a longer rest runs as a block padded with copies. Each start's
+arithmetic is the same whichever lane, block or variant it runs in (no sum crosses lanes,
+no operation is fused), so a start's numbers do not depend on the batch it is part of or
+on the thread count. ``math.exp`` and ``math.log`` are calls into libm
 that stop a loop from vectorising (numba's vector math library, SVML, is not in the pip
 wheels), so :func:`_exp` and :func:`_log` are written out here: range reduction and a
 polynomial, within 1.1 ulp of libm (tests/core/test_kernel.py).
 
 Each shipped rule is one small compiled function returning its unnormalised log weights
 (``_gmm`` ... ``_bcf``; hmmr is the one-hot of the forward variable), chosen by an integer
-code in the one loop (``_run``), which also carries the forward variable for the rules
+code in the one loop (``_make_run``), which also carries the forward variable for the rules
 with ``forward_belief`` and normalises with log-sum-exp, falling back to the ``gmm``
 weights, as ``_RuleState`` does. The arithmetic is the reference's, in the same order
 where that is cheap, but BLAS sums products in its own order and libm rounds its own way,
@@ -48,6 +51,10 @@ from .activation import BCF, GMM, HMMR, Calinon, HMMREq3, HMMRFwdStar, HMMRMaxPr
 RULE_CODES: dict[type, int] = {GMM: 0, Calinon: 1, HMMR: 2, HMMRFwdStar: 3, HMMREq3: 4, HMMRMaxProduct: 5,
                                BCF: 6}
 _GMM, _CALINON, _HMMR, _FWDSTAR, _EQ3, _MAXPRODUCT, _BCF = range(7)
+
+#: From this many starts on, a block padded to LANES lanes is cheaper than one start at a
+#: time (S, 120 steps: a padded block 0.9-1.1 ms, one start at a time 0.045-0.06 ms each).
+PAD_FROM = 20
 
 #: Starts per block. A vector holds 4 or 8 doubles, but the vectorised loops pay a fixed cost
 #: per entry (trip-count and overlap checks): on S (K = 12) blocks of 8 ran at 2.8-4.0 M
@@ -189,6 +196,25 @@ def _any_nonzero(h, k, w):
 
 
 @njit(inline="always", **_JIT)
+def _mix_weights(h, k, w, out):
+    """Row ``k`` of ``h`` for the GMR mix, with subnormal weights (below 2^-1022) as 0, into
+    ``out``; True if some lane is not 0 (NaN counts as not 0).
+
+    Arithmetic on subnormals takes a microcode assist (~100 cycles) on x86, and one subnormal
+    lane slows the whole vector: on S, 0.6 % of the transition rules' weights are subnormal
+    and cost 20-30 % of the loop. In the mix they change nothing: next to the largest weight
+    (>= 1/K) a term below 2^-1022 |P| moves a sum by less than 1e-300 of its size. (The
+    forward prediction keeps them: a state can recover through a subnormal predecessor.)"""
+    nz = False
+    for b in range(w):
+        v = h[k, b]
+        v = 0.0 if v < _TINY else v  # NaN passes
+        out[b] = v
+        nz |= v != 0.0
+    return nz
+
+
+@njit(inline="always", **_JIT)
 def _column_max(a, w, m):
     """Each column's maximum, NaN if the column holds one."""
     for b in range(w):
@@ -222,9 +248,14 @@ def _calinon(a, ln, h, transmat, w):
             for b in range(w):
                 a[i, b] += h[j, b] * t
     for i in range(K):
-        for b in range(w):
-            # log(0) = -inf: the state recovers through its predecessors (activation._predict)
-            a[i, b] = _log(a[i, b]) + ln[i, b]
+        # log(0) = -inf: the state recovers through its predecessors (activation._predict);
+        # a state no lane can reach (a third of them, on S) needs no log
+        if _any_nonzero(a, i, w):
+            for b in range(w):
+                a[i, b] = _log(a[i, b]) + ln[i, b]
+        else:
+            for b in range(w):
+                a[i, b] = -math.inf + ln[i, b]
 
 
 @njit(inline="always", **_JIT)
@@ -283,10 +314,17 @@ def _normalise(a, ln, log_w, h, log_h, m, s, w, bad):
     for b in range(w):
         s[b] = 0.0
     for i in range(K):
+        live = False
         for b in range(w):
             a[i, b] -= m[b]
-            h[i, b] = _exp(a[i, b])
-            s[b] += h[i, b]
+            live |= a[i, b] != -math.inf
+        if live:
+            for b in range(w):
+                h[i, b] = _exp(a[i, b])
+                s[b] += h[i, b]
+        else:  # exp(-inf) = 0 in every lane, and s + 0 = s
+            for b in range(w):
+                h[i, b] = 0.0
     for i in range(K):
         for b in range(w):
             h[i, b] /= s[b]
@@ -301,164 +339,181 @@ def _normalise(a, ln, log_w, h, log_h, m, s, w, bad):
 # the loop
 # ---------------------------------------------------------------------------------------
 
-@njit(**_JIT)
-def _run(code, forward, x0, tau, adaptive, current, KP, Q, P, log_w, log_pi, transmat, log_A, log_penalty,
-         X, Xd, H, fallback):
-    """Integrate every start of ``x0`` (N, D), shifted, from rest, writing ``X``, ``Xd``
-    (N, T, D), ``H`` (N, T, K) when it has T rows, and the fallback counts (N,); blocks
-    of :data:`LANES` starts at a time."""
-    N, T, D = X.shape
-    K = log_w.shape[0]
-    W = LANES
-    record_h = H.shape[1] == T
-    kv = 1.0 / tau  # K^V = 1 / tau (Eq. 7)
-    L = P.shape[1]
-    oA, oW = (D + 1) * D, 2 * (D + 1) * D  # offsets of [A; b] and W in a row of P
-    x1 = np.empty((D + 1, W))
-    xd = np.empty((D, W))
-    ln = np.empty((K, W))
-    a = np.empty((K, W))
-    h = np.empty((K, W))
-    log_h = np.empty((K, W))
-    alpha = np.empty((K, W))
-    log_alpha = np.empty((K, W))
-    M = np.empty((L, W))
-    v_hat = np.empty((D, W))
-    x_hat = np.empty((D, W))
-    d = np.empty((D, W))
-    xdd = np.empty((D, W))
-    c = np.empty(W)
-    m = np.empty(W)
-    s = np.empty(W)
-    star = np.zeros(W, dtype=np.int64)
-    star_prev = np.zeros(W, dtype=np.int64)
-    bad = np.zeros(W, dtype=np.bool_)
-    bad_alpha = np.zeros(W, dtype=np.bool_)
-    for n0 in range(0, N, W):
-        w = min(W, N - n0)
-        for r in range(D):
-            for b in range(w):
-                x1[r, b] = x0[n0 + b, r]
-                xd[r, b] = 0.0
-        for b in range(w):
-            x1[D, b] = 1.0  # homogeneous: x1 = [x - origin, 1]
-        for t in range(T):
-            for b in range(w):
-                for r in range(D):
-                    X[n0 + b, t, r] = x1[r, b]
-                    Xd[n0 + b, t, r] = xd[r, b]
-            # log N_k(x) = vec(x1 x1^T) . Q[:, k] over the upper triangle (Q symmetric, see
-            # integrate())
-            for k in range(K):
+def _make_run(W: int):
+    """The loop for blocks of ``W`` starts, ``W`` a compile-time constant: with ``W = 1`` the
+    lane loops vanish and a lone start runs as scalar code; with ``W = LANES`` they vectorise."""
+
+    @njit(**_JIT)
+    def run(code, forward, x0, tau, adaptive, current, KP, Q, P, log_w, log_pi, transmat, log_A, log_penalty,
+             X, Xd, H, fallback, lanes):
+        """Integrate every start of ``x0`` (N, D), shifted, from rest, writing ``X``, ``Xd``
+        (N, T, D), ``H`` (N, T, K) when it has T rows, and the fallback counts (N,), ``W``
+        starts at a time (the last block padded with copies of its first start).
+
+        ``lanes`` is ``W`` again, as a run-time value: LLVM vectorises a loop of unknown trip
+        count with run-time overlap checks, and one of a known 32 as poorly unrolled code
+        (S, one thread: 6-7 M start-steps/s for gmm against 3.9)."""
+        w = 1 if W == 1 else lanes  # W = 1: every lane loop folds away
+        N, T, D = X.shape
+        K = log_w.shape[0]
+        record_h = H.shape[1] == T
+        kv = 1.0 / tau  # K^V = 1 / tau (Eq. 7)
+        L = P.shape[1]
+        oA, oW = (D + 1) * D, 2 * (D + 1) * D  # offsets of [A; b] and W in a row of P
+        x1 = np.empty((D + 1, w))
+        xd = np.empty((D, w))
+        ln = np.empty((K, w))
+        a = np.empty((K, w))
+        h = np.empty((K, w))
+        log_h = np.empty((K, w))
+        alpha = np.empty((K, w))
+        log_alpha = np.empty((K, w))
+        M = np.empty((L, w))
+        v_hat = np.empty((D, w))
+        x_hat = np.empty((D, w))
+        d = np.empty((D, w))
+        xdd = np.empty((D, w))
+        c = np.empty(w)
+        m = np.empty(w)
+        s = np.empty(w)
+        star = np.zeros(w, dtype=np.int64)
+        star_prev = np.zeros(w, dtype=np.int64)
+        bad = np.zeros(w, dtype=np.bool_)
+        bad_alpha = np.zeros(w, dtype=np.bool_)
+        for n0 in range(0, N, w):
+            nb = min(w, N - n0)  # starts in this block; the other lanes compute and are not written
+            for r in range(D):
                 for b in range(w):
-                    ln[k, b] = Q[0, k]  # the constant term, x1[D]^2 = 1
-            row = 0
-            for p in range(D):  # (D, D) is the constant term above
-                for q in range(p, D + 1):
-                    row += 1
+                    x1[r, b] = x0[n0 + (b if b < nb else 0), r]
+                    xd[r, b] = 0.0
+            for b in range(w):
+                x1[D, b] = 1.0  # homogeneous: x1 = [x - origin, 1]
+            for t in range(T):
+                for b in range(nb):
+                    for r in range(D):
+                        X[n0 + b, t, r] = x1[r, b]
+                        Xd[n0 + b, t, r] = xd[r, b]
+                # log N_k(x) = vec(x1 x1^T) . Q[:, k] over the upper triangle (Q symmetric, see
+                # integrate())
+                for k in range(K):
                     for b in range(w):
-                        c[b] = x1[p, b] * x1[q, b]
-                    for k in range(K):
-                        qk = Q[row, k]
+                        ln[k, b] = Q[0, k]  # the constant term, x1[D]^2 = 1
+                row = 0
+                for p in range(D):  # (D, D) is the constant term above
+                    for q in range(p, D + 1):
+                        row += 1
                         for b in range(w):
-                            ln[k, b] += c[b] * qk
-            if forward:  # the forward variable, as calinon's weights
-                if t > 0:
-                    _argmax(log_alpha, w, star_prev, m)
-                    _calinon(a, ln, alpha, transmat, w)
-                else:
+                            c[b] = x1[p, b] * x1[q, b]
+                        for k in range(K):
+                            qk = Q[row, k]
+                            for b in range(w):
+                                ln[k, b] += c[b] * qk
+                if forward:  # the forward variable, as calinon's weights
+                    if t > 0:
+                        _argmax(log_alpha, w, star_prev, m)
+                        _calinon(a, ln, alpha, transmat, w)
+                    else:
+                        for k in range(K):
+                            for b in range(w):
+                                a[k, b] = log_pi[k] + ln[k, b]
+                    _normalise(a, ln, log_w, alpha, log_alpha, m, s, w, bad_alpha)
+                if code == _GMM:
+                    _gmm(a, ln, log_w, w)
+                elif code == _HMMR:
+                    pass  # the one-hot on argmax alpha_t, below
+                elif t == 0:  # every other rule starts as the HMM does: pi_i N_i(x_1)
                     for k in range(K):
                         for b in range(w):
                             a[k, b] = log_pi[k] + ln[k, b]
-                _normalise(a, ln, log_w, alpha, log_alpha, m, s, w, bad_alpha)
-            if code == _GMM:
-                _gmm(a, ln, log_w, w)
-            elif code == _HMMR:
-                pass  # the one-hot on argmax alpha_t, below
-            elif t == 0:  # every other rule starts as the HMM does: pi_i N_i(x_1)
-                for k in range(K):
-                    for b in range(w):
-                        a[k, b] = log_pi[k] + ln[k, b]
-            elif code == _CALINON:
-                _calinon(a, ln, h, transmat, w)
-            elif code == _FWDSTAR:
-                _from_state(a, ln, log_A, star_prev, w)
-            elif code == _EQ3:
-                _argmax(log_h, w, star, m)
-                _from_state(a, ln, log_A, star, w)
-            elif code == _MAXPRODUCT:
-                _maxproduct(a, ln, log_h, log_A, m, w)
-            else:
-                _bcf(a, ln, h, log_h, transmat, log_penalty, star, m, w)
-            if code == _HMMR:  # one-hot on argmax alpha_t: nothing to normalise (no K exps)
-                _argmax(log_alpha, w, star, m)
-                for k in range(K):
-                    for b in range(w):
-                        h[k, b] = 0.0
-                        log_h[k, b] = -math.inf
-                for b in range(w):
-                    h[star[b], b] = 1.0
-                    log_h[star[b], b] = 0.0
-                    if bad_alpha[b]:
-                        fallback[n0 + b] += 1
-            else:
-                _normalise(a, ln, log_w, h, log_h, m, s, w, bad)
-                for b in range(w):  # one count per step, whichever fell back
-                    if bad[b] or (forward and bad_alpha[b]):
-                        fallback[n0 + b] += 1
-            if record_h:
-                for b in range(w):
+                elif code == _CALINON:
+                    _calinon(a, ln, h, transmat, w)
+                elif code == _FWDSTAR:
+                    _from_state(a, ln, log_A, star_prev, w)
+                elif code == _EQ3:
+                    _argmax(log_h, w, star, m)
+                    _from_state(a, ln, log_A, star, w)
+                elif code == _MAXPRODUCT:
+                    _maxproduct(a, ln, log_h, log_A, m, w)
+                else:
+                    _bcf(a, ln, h, log_h, transmat, log_penalty, star, m, w)
+                if code == _HMMR:  # one-hot on argmax alpha_t: nothing to normalise (no K exps)
+                    _argmax(log_alpha, w, star, m)
                     for k in range(K):
-                        H[n0 + b, t, k] = h[k, b]
-            # GMR is linear in the per-state matrices: mix them first, M = sum_k h_k P_k,
-            # then three small products. [B | A; b | W] per row of P, see integrate().
-            if code == _HMMR:  # one state: M = 0 + 1 * P_j, as the sum would give
-                for b in range(w):
-                    j = star[b]
-                    for i in range(L):
-                        M[i, b] = 0.0 + P[j, i]
-            else:  # a zero weight adds +-0, which changes no sum: skip a state at 0 in every lane
-                for i in range(L):
-                    for b in range(w):
-                        M[i, b] = 0.0
-                for k in range(K):
-                    if not _any_nonzero(h, k, w):
-                        continue
-                    for i in range(L):
-                        pk = P[k, i]
                         for b in range(w):
-                            M[i, b] += h[k, b] * pk
-            for e in range(D):  # v_hat = x1 @ B_mix
-                for b in range(w):
-                    c[b] = 0.0
-                for r in range(D + 1):
+                            h[k, b] = 0.0
+                            log_h[k, b] = -math.inf
                     for b in range(w):
-                        c[b] += x1[r, b] * M[r * D + e, b]
-                for b in range(w):
-                    v_hat[e, b] = c[b]
-            for e in range(D):  # x_hat = [v, 1] @ [A; b]_mix, v = v_hat (this paper) or xdot
-                for b in range(w):
-                    c[b] = M[oA + D * D + e, b]
+                        h[star[b], b] = 1.0
+                        log_h[star[b], b] = 0.0
+                    for b in range(nb):
+                        if bad_alpha[b]:
+                            fallback[n0 + b] += 1
+                else:
+                    _normalise(a, ln, log_w, h, log_h, m, s, w, bad)
+                    for b in range(nb):  # one count per step, whichever fell back
+                        if bad[b] or (forward and bad_alpha[b]):
+                            fallback[n0 + b] += 1
+                if record_h:
+                    for b in range(nb):
+                        for k in range(K):
+                            H[n0 + b, t, k] = h[k, b]
+                # GMR is linear in the per-state matrices: mix them first, M = sum_k h_k P_k,
+                # then three small products. [B | A; b | W] per row of P, see integrate().
+                if code == _HMMR:  # one state: M = 0 + 1 * P_j, as the sum would give
+                    for b in range(w):
+                        j = star[b]
+                        for i in range(L):
+                            M[i, b] = 0.0 + P[j, i]
+                else:  # a zero weight adds +-0, which changes no sum: skip a state at 0 in every lane
+                    for i in range(L):
+                        for b in range(w):
+                            M[i, b] = 0.0
+                    for k in range(K):
+                        if not _mix_weights(h, k, w, c):
+                            continue
+                        for i in range(L):
+                            pk = P[k, i]
+                            for b in range(w):
+                                M[i, b] += c[b] * pk
+                for e in range(D):  # v_hat = x1 @ B_mix
+                    for b in range(w):
+                        c[b] = 0.0
+                    for r in range(D + 1):
+                        for b in range(w):
+                            c[b] += x1[r, b] * M[r * D + e, b]
+                    for b in range(w):
+                        v_hat[e, b] = c[b]
+                for e in range(D):  # x_hat = [v, 1] @ [A; b]_mix, v = v_hat (this paper) or xdot
+                    for b in range(w):
+                        c[b] = M[oA + D * D + e, b]
+                    for r in range(D):
+                        for b in range(w):
+                            c[b] += (xd[r, b] if current else v_hat[r, b]) * M[oA + r * D + e, b]
+                    for b in range(w):
+                        x_hat[e, b] = c[b]
                 for r in range(D):
                     for b in range(w):
-                        c[b] += (xd[r, b] if current else v_hat[r, b]) * M[oA + r * D + e, b]
-                for b in range(w):
-                    x_hat[e, b] = c[b]
-            for r in range(D):
-                for b in range(w):
-                    d[r, b] = x_hat[r, b] - x1[r, b]
-            for e in range(D):  # xddot = (v_hat - xdot) K^V + K^P d, K^P = sum_k h_k W_k (adaptive) or constant
-                for b in range(w):
-                    c[b] = 0.0
-                for r in range(D):
+                        d[r, b] = x_hat[r, b] - x1[r, b]
+                for e in range(D):  # xddot = (v_hat - xdot) K^V + K^P d, K^P = sum_k h_k W_k (adaptive) or constant
                     for b in range(w):
-                        c[b] += d[r, b] * (M[oW + r * D + e, b] if adaptive else KP[r, e])
-                for b in range(w):
-                    xdd[e, b] = (v_hat[e, b] - xd[e, b]) * kv + c[b]
-            for r in range(D):  # semi-implicit Euler
-                for b in range(w):
-                    xd[r, b] = xd[r, b] + tau * xdd[r, b]
-                    x1[r, b] += tau * xd[r, b]
+                        c[b] = 0.0
+                    for r in range(D):
+                        for b in range(w):
+                            c[b] += d[r, b] * (M[oW + r * D + e, b] if adaptive else KP[r, e])
+                    for b in range(w):
+                        xdd[e, b] = (v_hat[e, b] - xd[e, b]) * kv + c[b]
+                for r in range(D):  # semi-implicit Euler
+                    for b in range(w):
+                        xd[r, b] = xd[r, b] + tau * xdd[r, b]
+                        x1[r, b] += tau * xd[r, b]
+
+
+    return run
+
+
+_run = _make_run(LANES)
+_run_one = _make_run(1)
+
 def integrate(x, n_steps: int, *, gmr, rule, tau: float, KP: np.ndarray | None, current: bool,
               record_h: bool = True, threads: int = 1):
     """The compiled twin of :func:`hmmr_bullet.core.rollout._integrate` (no acceleration model).
@@ -501,8 +556,16 @@ def integrate(x, n_steps: int, *, gmr, rule, tau: float, KP: np.ndarray | None, 
               gmr.Q_upper, gmr.per_state, c(rule.log_weights), c(rule.log_startprob),
               c(rule.transmat), c(rule.log_transmat), c(np.zeros((K, K)) if penalty is None else penalty))
 
+    def run(loop, lo, hi):
+        loop(*args, x[lo:hi], *params, X[lo:hi], Xd[lo:hi], H[lo:hi], fallback[lo:hi], LANES)
+
     def chunk(lo, hi):
-        _run(*args, x[lo:hi], *params, X[lo:hi], Xd[lo:hi], H[lo:hi], fallback[lo:hi])
+        # whole blocks, then the rest one start at a time, or as one padded block if that is cheaper
+        full = hi if (hi - lo) % LANES >= PAD_FROM else lo + (hi - lo) // LANES * LANES
+        if full > lo:
+            run(_run, lo, full)
+        if hi > full:
+            run(_run_one, full, hi)
 
     threads = max(1, min(int(threads), N // 64))  # a thread per <64 starts costs more than it saves
     if threads == 1:
@@ -554,7 +617,8 @@ def dtw_rms(a: np.ndarray, b: np.ndarray) -> float:
 @njit(**_JIT)
 def _nearest(X, PT, centres, radii, bounds, out):
     """Squared distance from each row of ``X`` to the nearest column of ``PT`` (the path,
-    transposed), whose columns are cut into chunks ``bounds[c]:bounds[c+1]`` of centre ``centres[c]`` and radius ``radii[c]``.
+    transposed), whose columns are cut into chunks ``bounds[c]:bounds[c+1]`` of centre
+    ``centres[c]`` and radius ``radii[c]``.
 
     A chunk is searched only if its lower bound ``|x - centre| - radius`` could beat the best
     distance so far; the search starts in the chunk that held the previous point's nearest

@@ -157,21 +157,22 @@ def test_divergence_is_reported_from_the_compiled_loop(fitted):
 
 
 def test_a_start_runs_the_same_alone_in_any_lane_and_block(fitted):
-    # starts run in blocks of kernel.LANES, one per SIMD lane: a start's numbers must not
-    # depend on its lane, its block, the block's width or its neighbours
+    # starts run in blocks of kernel.LANES, one per SIMD lane, the rest one at a time or as a
+    # padded block: a start's numbers must not depend on its lane, its block, the block's
+    # width, the padding or its neighbours
     sc, _, model = fitted("s_shape", 0)
-    n = 2 * kernel.LANES + 5  # two full blocks and a short one
-    pts = starts_around(model, n, seed=8)
-    order = np.random.default_rng(8).permutation(n)
+    pts = starts_around(model, 2 * kernel.LANES + 5, seed=8)  # two full blocks and 5 one at a time
     for method in METHODS:
-        batch = rollout(model, pts, method, n_steps=40, tau=sc.tau)
-        shuffled = rollout(model, pts[order], method, n_steps=40, tau=sc.tau)
-        for a, b in ((batch.x, shuffled.x), (batch.h, shuffled.h), (batch.fallback_steps, shuffled.fallback_steps)):
-            np.testing.assert_array_equal(a[order], b, err_msg=method)
-        for i in (0, kernel.LANES - 1, n - 1):
+        ref = rollout(model, pts, method, n_steps=40, tau=sc.tau)
+        for n in (len(pts), kernel.LANES + kernel.PAD_FROM):  # ... and one full block and a padded one
+            order = np.random.default_rng(n).permutation(n)
+            shuffled = rollout(model, pts[:n][order], method, n_steps=40, tau=sc.tau)
+            for a, b in ((ref.x, shuffled.x), (ref.h, shuffled.h), (ref.fallback_steps, shuffled.fallback_steps)):
+                np.testing.assert_array_equal(a[:n][order], b, err_msg=f"{method}, {n} starts")
+        for i in (0, kernel.LANES - 1, len(pts) - 1):
             alone = rollout(model, pts[i], method, n_steps=40, tau=sc.tau)
-            np.testing.assert_array_equal(alone.x[0], batch.x[i], err_msg=f"{method} start {i}")
-            np.testing.assert_array_equal(alone.h[0], batch.h[i], err_msg=f"{method} start {i}")
+            np.testing.assert_array_equal(alone.x[0], ref.x[i], err_msg=f"{method} start {i}")
+            np.testing.assert_array_equal(alone.h[0], ref.h[i], err_msg=f"{method} start {i}")
 
 
 def assert_within_an_ulp(got, ref):
@@ -185,7 +186,8 @@ def assert_within_an_ulp(got, ref):
 def test_exp_and_log_are_libm_to_an_ulp():
     rng = np.random.default_rng(9)
     special = [0.0, -0.0, 1.0, -1.0, np.inf, -np.inf, 5e-324, 2.2250738585072014e-308, 1.7976931348623157e308]
-    x = np.concatenate([rng.uniform(-745.2, 709.8, 20_000), rng.uniform(-1.0, 1.0, 2000), rng.uniform(-1e-12, 1e-12, 200),
+    x = np.concatenate([rng.uniform(-745.2, 709.8, 20_000), rng.uniform(-1.0, 1.0, 2000),
+                        rng.uniform(-1e-12, 1e-12, 200),
                         [-708.4, -745.1, -745.2, -1400.0, -1e300, 709.78, 709.79, 1400.0, 1e300], special])
     with np.errstate(over="ignore"):
         assert_within_an_ulp(np.array([kernel._exp(v) for v in x]), np.exp(x))
