@@ -171,7 +171,7 @@ def _log(x):
 # the rules on a block: unnormalised log weights ``a`` (K, LANES) of ``w`` starts
 # ---------------------------------------------------------------------------------------
 
-@njit(inline="always", **_JIT)
+@njit(**_JIT)
 def _argmax(v, w, out, best):
     """``np.argmax`` of each column: the first maximum (a NaN counts as the maximum, as in
     numpy), into ``out`` (LANES,); ``best`` is scratch."""
@@ -186,7 +186,7 @@ def _argmax(v, w, out, best):
                 best[b] = x
 
 
-@njit(inline="always", **_JIT)
+@njit(**_JIT)
 def _any_nonzero(h, k, w):
     """True if row ``k`` of ``h`` is not 0 in some lane (NaN counts as not 0)."""
     nz = False
@@ -195,7 +195,7 @@ def _any_nonzero(h, k, w):
     return nz
 
 
-@njit(inline="always", **_JIT)
+@njit(**_JIT)
 def _mix_weights(h, k, w, out):
     """Row ``k`` of ``h`` for the GMR mix, with subnormal weights (below 2^-1022) as 0, into
     ``out``; True if some lane is not 0 (NaN counts as not 0).
@@ -214,7 +214,7 @@ def _mix_weights(h, k, w, out):
     return nz
 
 
-@njit(inline="always", **_JIT)
+@njit(**_JIT)
 def _column_max(a, w, m):
     """Each column's maximum, NaN if the column holds one."""
     for b in range(w):
@@ -225,14 +225,14 @@ def _column_max(a, w, m):
             m[b] = x if (x > m[b]) | (x != x) else m[b]
 
 
-@njit(inline="always", **_JIT)
+@njit(**_JIT)
 def _gmm(a, ln, log_w, w):
     for i in range(a.shape[0]):
         for b in range(w):
             a[i, b] = log_w[i] + ln[i, b]
 
 
-@njit(inline="always", **_JIT)
+@njit(**_JIT)
 def _calinon(a, ln, h, transmat, w):
     K = a.shape[0]
     for i in range(K):
@@ -258,7 +258,7 @@ def _calinon(a, ln, h, transmat, w):
                 a[i, b] = -math.inf + ln[i, b]
 
 
-@njit(inline="always", **_JIT)
+@njit(**_JIT)
 def _from_state(a, ln, log_A, star, w):
     """``log a_{j i} + log N_i`` with ``j = star[b]``: the transitions out of one state
     (hmmr_fwdstar, hmmr_eq3)."""
@@ -267,7 +267,7 @@ def _from_state(a, ln, log_A, star, w):
             a[i, b] = log_A[star[b], i] + ln[i, b]
 
 
-@njit(inline="always", **_JIT)
+@njit(**_JIT)
 def _maxproduct(a, ln, log_h, log_A, m, w):
     K = a.shape[0]
     for i in range(K):
@@ -282,7 +282,7 @@ def _maxproduct(a, ln, log_h, log_A, m, w):
             a[i, b] = m[b] + ln[i, b]
 
 
-@njit(inline="always", **_JIT)
+@njit(**_JIT)
 def _bcf(a, ln, h, log_h, transmat, log_penalty, star, best, w):
     _calinon(a, ln, h, transmat, w)
     _argmax(log_h, w, star, best)
@@ -291,7 +291,7 @@ def _bcf(a, ln, h, log_h, transmat, log_penalty, star, best, w):
             a[i, b] += log_penalty[star[b], i]
 
 
-@njit(inline="always", **_JIT)
+@njit(**_JIT)
 def _normalise(a, ln, log_w, h, log_h, m, s, w, bad):
     """``h``, ``log h`` from unnormalised log weights ``a`` by log-sum-exp (``a`` is
     overwritten); a column where every weight underflowed gets the gmm weights, and
