@@ -689,7 +689,8 @@ def warm() -> float:
     transmat = np.full((K, K), 1.0 / K)
     for cls in RULE_CODES:
         rule = cls(np.log(np.full(K, 1.0 / K)), np.full(K, 1.0 / K), transmat)
-        integrate(rng.normal(size=(2, D)), 3, gmr=gmr, rule=rule, tau=0.01, KP=None, current=False)
+        # a block and one start: both builds of the loop
+        integrate(rng.normal(size=(LANES + 1, D)), 3, gmr=gmr, rule=rule, tau=0.01, KP=None, current=False)
     dtw_rms(means[:, :D], means[:, :D])
     nearest_distance(means[:, :D], means[:, :D])
     return time.perf_counter() - t0

@@ -2,6 +2,8 @@
 the same numbers to 1e-9 relative, the same types followed, the same fallback counts."""
 
 import copy
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -173,6 +175,15 @@ def test_a_start_runs_the_same_alone_in_any_lane_and_block(fitted):
             alone = rollout(model, pts[i], method, n_steps=40, tau=sc.tau)
             np.testing.assert_array_equal(alone.x[0], ref.x[i], err_msg=f"{method} start {i}")
             np.testing.assert_array_equal(alone.h[0], ref.h[i], err_msg=f"{method} start {i}")
+
+
+def test_warm_loads_both_builds_of_the_loop():
+    # `python -m hmmr_bullet.core.kernel` (the Makefile's install step) must compile every
+    # build a rollout can use, or the first large batch after an install compiles for ~6 s
+    code = ("from hmmr_bullet.core import kernel; kernel.warm(); "
+            "print(len(kernel._run.signatures), len(kernel._run_one.signatures))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["1", "1"]
 
 
 def assert_within_an_ulp(got, ref):
