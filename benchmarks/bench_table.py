@@ -2,7 +2,11 @@
 machine; the first target was 5 minutes), and the speed-up of worker processes on a reduced table (2 seeds), the
 median of 3 runs with 1 worker against 3 with every core, measured in the same run.
 
-Run: ``python benchmarks/bench_table.py [--skip-full]``.
+With ``--per-job``: the cost of each (scenario, seed) job of the default table, measured one
+job at a time in this process (BLAS pinned, as in a worker), and what a 100-seed study of
+every scenario costs, estimated for N workers (the figures drawn at the end not included).
+
+Run: ``python benchmarks/bench_table.py [--skip-full] [--per-job]``.
 """
 
 from __future__ import annotations
@@ -23,10 +27,39 @@ logging.getLogger("hmmlearn").setLevel(logging.ERROR)
 from hmmr_bullet.experiments.table import TableConfig, default_workers, run_table  # noqa: E402
 
 
+def per_job() -> None:
+    """Seconds per job, one job at a time: a scenario's first seed (its decision map) and a later one."""
+    from hmmr_bullet.core.threads import pin_process
+    from hmmr_bullet.experiments.table import load_scenarios, run_job
+
+    pin_process()
+    cfg = TableConfig()
+    _, scenarios, _ = load_scenarios(cfg)
+    run_job(scenarios[0], cfg.seeds[1], cfg)  # imports and the compiled loop, untimed
+    first, later = {}, {}
+    print("# cost per job, one at a time (s)")
+    for sc in scenarios:
+        for seed, cost in ((cfg.seeds[0], first), (cfg.seeds[1], later)):
+            t0 = time.perf_counter()
+            run_job(sc, seed, cfg)
+            cost[sc.name] = time.perf_counter() - t0
+        print(f"{sc.name:24s} first seed {first[sc.name]:5.2f}   a later seed {later[sc.name]:5.2f}")
+    table = sum(first.values()) + (len(cfg.seeds) - 1) * sum(later.values())
+    study = sum(first.values()) + 99 * sum(later.values())
+    longest = max(max(first.values()), max(later.values()))
+    print(f"the default table's {len(scenarios) * len(cfg.seeds)} jobs: {table:.0f} CPU-s")
+    print(f"100 seeds x {len(scenarios)} scenarios: {study:.0f} CPU-s; on N workers about "
+          + ", ".join(f"{n}: {max(study / n, longest):.0f} s" for n in (2, 16, 64)))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--skip-full", action="store_true", help="only the reduced table")
+    ap.add_argument("--per-job", action="store_true", help="the cost of each job, and of a 100-seed study")
     args = ap.parse_args()
+    if args.per_job:
+        per_job()
+        return
     workers = default_workers()
     small = TableConfig(seeds=(0, 1))
     print(f"# table speed, {workers} core(s)")

@@ -377,6 +377,7 @@ def cmd_table(args) -> int:
     """``table``: every scenario x method over seeds -> REPORT.md, CSVs and figures."""
     from ..experiments.table import TableConfig, default_workers, run_table
     from ..output.report import render_verdicts
+    from ..output.figure_pool import FigurePool
     from ..output.report_set import job_with_figures, write_table
 
     methods = tuple(dict.fromkeys(args.method)) if args.method else registered_methods()
@@ -388,9 +389,11 @@ def cmd_table(args) -> int:
                       sim=args.sim)
     workers = args.workers or default_workers()
     out = Path(args.out or "results")
-    res = run_table(cfg, workers=workers, progress=not args.no_progress, scheduler=args.scheduler,
-                    job=job_with_figures)
-    path, figures = write_table(res, out)
+    # the figures that need every seed are drawn at the end, two at a time, while the files are written
+    with FigurePool(2 if workers > 1 else 0) as pool:
+        res = run_table(cfg, workers=workers, progress=not args.no_progress, scheduler=args.scheduler,
+                        job=job_with_figures)
+        path, figures = write_table(res, out, pool=pool)
     where = f"Dask {args.scheduler}" if args.scheduler else f"{workers} worker(s)"
     print(f"{len(res.scenarios)} scenarios x {len(methods)} methods x {len(cfg.seeds)} seeds, "
           f"{where}, {res.wall_time_s:.1f} s")

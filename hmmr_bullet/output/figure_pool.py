@@ -43,6 +43,7 @@ class FigurePool:
 
     def __init__(self, processes: int = 1):
         self._pool = None
+        self._stopped = False
         self._results: list = []
         self._paths: list[Path] = []
         if processes > 0:
@@ -68,13 +69,19 @@ class FigurePool:
         return self
 
     def __exit__(self, kind, *exc) -> None:
-        if self._pool is None:
-            return
-        if kind is None:
+        if self._pool is not None and kind is None:
             self._pool.shutdown()
+        elif kind is not None:
+            self.abort()
+
+    def abort(self) -> None:
+        """Stop drawing now (an error or an interruption): the process is stopped and the
+        temporary file of a figure it was writing removed. Calling it again does nothing."""
+        if self._pool is None or self._stopped:
             return
         from ..experiments.workers import stop_workers
 
+        self._stopped = True
         stop_workers(self._pool)  # do not wait for figures nobody will look at
         for path in self._paths:  # what atomic_write of a killed process left behind
             for tmp in path.parent.glob(f".{path.name}.*.tmp"):

@@ -15,6 +15,7 @@ from ..experiments.columns import (COMPARISON_COLUMNS, MAP_COLUMNS, RUN_COLUMNS,
 from ..experiments.stats import comparison
 from ..experiments.table import JobResult, TableResult, run_job
 from . import figures as plots
+from .figure_pool import FigurePool
 from .files import provenance, write_csv, write_json
 from .report import render_report
 
@@ -24,9 +25,13 @@ TABLE_FILES = ("REPORT.md", "runs.csv", "comparison.csv", "sweep.csv", "sim.csv"
                "report.json", "figures")
 
 
-def write_table(res: TableResult, out: Path, figures: bool = True) -> tuple[Path, dict[str, Path]]:
+def write_table(res: TableResult, out: Path, figures: bool = True,
+                pool: FigurePool | None = None) -> tuple[Path, dict[str, Path]]:
     """Write REPORT.md, the CSVs, report.json and (unless ``figures=False``) the figures
     under ``out``; returns the path of REPORT.md and the figures (name -> path).
+
+    ``pool``: draw the figures that need every seed there, while this process writes the
+    files (default: here, one after another).
 
     The set is written into a fresh temporary folder beside the target and swapped in at the
     end: the old REPORT.md is removed first and the new one moved in last, so a REPORT.md in
@@ -39,9 +44,13 @@ def write_table(res: TableResult, out: Path, figures: bool = True) -> tuple[Path
         tmp = Path(tempfile.mkdtemp(prefix=".table-", suffix=".tmp", dir=out))
     except OSError as e:
         raise OutputError(f"{out}: cannot write ({e.strerror or type(e).__name__})") from None
+    pool = pool or FigurePool(0)
     try:
-        _, drawn = _write_set(res, tmp, figures)
+        _, drawn = _write_set(res, tmp, figures, pool)
         _swap_in(tmp, out)
+    except BaseException:
+        pool.abort()  # before the folder goes: a figure still drawing would write into it again
+        raise
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return out / "REPORT.md", {k: out / v.relative_to(tmp) for k, v in drawn.items()}
@@ -61,9 +70,10 @@ def _swap_in(tmp: Path, out: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
-def _write_set(res: TableResult, out: Path, figures: bool) -> tuple[Path, dict[str, Path]]:
+def _write_set(res: TableResult, out: Path, figures: bool, pool: FigurePool) -> tuple[Path, dict[str, Path]]:
     cfg, methods = res.config, res.config.methods
-    fig_dir = out / "figures"
+    # the pool draws while this process writes the files and the report's statistics
+    drawn = make_figures(res, out / "figures", pool) if figures else {}
     write_csv(out / "runs.csv", res.rows, RUN_COLUMNS)
     comp = [c for sc in res.scenarios for h in (1, 2) for c in comparison(res.rows, sc.name, methods, h)]
     write_csv(out / "comparison.csv", comp, COMPARISON_COLUMNS)
@@ -77,52 +87,56 @@ def _write_set(res: TableResult, out: Path, figures: bool) -> tuple[Path, dict[s
                     for name, mp in res.maps.items() for m, t in mp.types.items()
                     for j in range(len(mp.ys)) for i in range(len(mp.xs))]
         write_csv(out / "decision_maps.csv", map_rows, MAP_COLUMNS)
-    drawn = make_figures(res, fig_dir) if figures else {}
     write_json(out / "report.json", {"scenarios": [s.source for s in res.scenarios], **provenance(),
                                      "config": {k: list(v) if isinstance(v, tuple) else v
                                                 for k, v in cfg.__dict__.items()},
                                      "fits": res.fits, "comparison": comp, "wall_time_s": res.wall_time_s})
     path = out / "REPORT.md"
-    atomic_write(path, render_report(res, out, drawn))
+    report = render_report(res, out, drawn)
+    pool.paths()  # every figure written (a figure's error is raised here) before the report
+    atomic_write(path, report)
     return path, drawn
 
 
-def make_figures(res: TableResult, fig_dir: Path) -> dict[str, Path]:
-    """Every figure of the report, in the paper's style; returns name -> path."""
+def make_figures(res: TableResult, fig_dir: Path, pool: FigurePool | None = None) -> dict[str, Path]:
+    """Every figure of the report, in the paper's style; returns name -> path. The figures
+    the workers drew are written here; the rest are drawn in ``pool`` (default: here, now),
+    and are written once ``pool.paths()`` returns."""
     cfg = res.config
+    pool = pool or FigurePool(0)
     figs: dict[str, Path] = {name: atomic_write(fig_dir / f"{name}.png", png)  # drawn by the workers
                              for name, png in sorted(res.figures.items())}
+
+    def draw(name: str, figure: str, *args) -> None:
+        figs[name] = fig_dir / f"{name}.png"
+        pool.draw(figure, *args, figs[name])
+
     for sc in res.scenarios:
         if sc.name in res.first and f"{sc.name}_reproduce" not in figs:
-            figs[f"{sc.name}_reproduce"] = plots.reproduce_figure(res.first[sc.name],
-                                                                  fig_dir / f"{sc.name}_reproduce.png")
+            draw(f"{sc.name}_reproduce", "reproduce_figure", res.first[sc.name])
         if sc.name in res.maps and f"{sc.name}_decision_map" not in figs:
-            figs[f"{sc.name}_decision_map"] = _decision_map(res.scenario(sc.name), res.first[sc.name].demos,
-                                                            res.maps[sc.name], fig_dir)
+            mp = res.maps[sc.name]
+            draw(f"{sc.name}_decision_map", "decision_map_figure", res.scenario(sc.name), res.first[sc.name].demos,
+                 mp.xs, mp.ys, mp.types)
         if sc.name in res.sweep_types:
             values, _ = sc.sweep_starts()
-            figs[f"{sc.name}_switch_point"] = plots.switch_point_figure(
-                sc, values, res.sweep_types[sc.name], list(cfg.seeds),
-                paper.SWITCH_AT if sc.experiments.paper_switch_point else {},
-                fig_dir / f"{sc.name}_switch_point.png")
+            draw(f"{sc.name}_switch_point", "switch_point_figure", sc, values, res.sweep_types[sc.name],
+                 list(cfg.seeds), paper.SWITCH_AT if sc.experiments.paper_switch_point else {})
     if res.sim_runs:
         from ..robot.description import describe
 
         sc = res.with_experiment("table1")[0]
-        figs["table1"] = plots.sim_figure(f"Table 1, {res.robot_title}, unbiased start",
-                                          describe(sc.robot.model, sc.robot.arm).title, res.sim_runs,
-                                          fig_dir / "table1.png")
+        draw("table1", "sim_figure", f"Table 1, {res.robot_title}, unbiased start",
+             describe(sc.robot.model, sc.robot.arm).title, res.sim_runs)
     crossing = res.with_experiment("crossing")
     cross = crossing[0] if crossing else None
     if cross is not None and res.crossings:
         c = res.crossings[0]
-        figs["crossing_failure"] = plots.crossing_figure(cross, c["x"], f"gmm, seed {c['seed']}, start {c['start']}",
-                                                         fig_dir / "crossing_failure.png")
+        draw("crossing_failure", "crossing_figure", cross, c["x"], f"gmm, seed {c['seed']}, start {c['start']}")
     if cross is not None and cross.name in res.first and "hmmr" in res.first[cross.name].rollouts:
         first = res.first[cross.name]
         n = next((i for i, s in enumerate(cross.starts) if not s.biased), 0)
-        figs["overcommit"] = plots.overcommit_figure(cross, first.rollouts, n, cross.mean_speed,
-                                                     fig_dir / "overcommit.png")
+        draw("overcommit", "overcommit_figure", cross, first.rollouts, n, cross.mean_speed)
     return figs
 
 

@@ -85,3 +85,29 @@ def test_the_drawing_process_dies_with_its_parent(tmp_path):
     else:
         os.kill(child, signal.SIGKILL)
         pytest.fail("the drawing process outlived its parent")
+
+
+def _never_done(name: str, args: tuple) -> Path:
+    time.sleep(30)
+    return Path(args[-1])
+
+
+def test_an_error_while_the_table_is_written_stops_its_figures_at_once(tables, tmp_path, monkeypatch):
+    # write_table removes its temporary folder on an error: the figures still being drawn into
+    # it must be stopped first, or one could write the folder back
+    from hmmr_bullet.output import report_set
+
+    res, _ = tables[1]
+    monkeypatch.setattr(figure_pool, "_draw", _never_done)  # before the pool forks
+
+    def broken(*args):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(report_set, "render_report", broken)
+    with figure_pool.FigurePool(1) as pool:
+        procs = list(pool._pool._processes.values())
+        with pytest.raises(OSError, match="disk full"):
+            report_set.write_table(res, tmp_path, pool=pool)
+        assert procs and not any(p.is_alive() for p in procs)  # stopped by write_table itself
+        assert list(tmp_path.iterdir()) == []  # no temporary folder, no figure
+        pool.abort()  # a second stop does nothing
