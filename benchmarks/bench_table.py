@@ -4,7 +4,7 @@ median of 3 runs with 1 worker against 3 with every core, measured in the same r
 
 With ``--per-job``: the cost of each (scenario, seed) job of the default table, measured one
 job at a time in this process (BLAS pinned, as in a worker), and what a 100-seed study of
-every scenario costs, estimated for N workers (the figures drawn at the end not included).
+every scenario costs, estimated for N workers (the few figures drawn at the end not included).
 
 Run: ``python benchmarks/bench_table.py [--skip-full] [--per-job]``.
 """
@@ -28,9 +28,11 @@ from hmmr_bullet.experiments.table import TableConfig, default_workers, run_tabl
 
 
 def per_job() -> None:
-    """Seconds per job, one job at a time: a scenario's first seed (its decision map) and a later one."""
+    """Seconds per job, one job at a time: a scenario's first seed (its decision map and
+    figures) and a later one."""
     from hmmr_bullet.core.threads import pin_process
-    from hmmr_bullet.experiments.table import load_scenarios, run_job
+    from hmmr_bullet.experiments.table import load_scenarios
+    from hmmr_bullet.output.report_set import job_with_figures as run_job  # what `table` sends a worker
 
     pin_process()
     cfg = TableConfig()
