@@ -15,7 +15,8 @@ no operation is fused), so a start's numbers do not depend on the batch it is pa
 on the thread count. ``math.exp`` and ``math.log`` are calls into libm
 that stop a loop from vectorising (numba's vector math library, SVML, is not in the pip
 wheels), so :func:`_exp` and :func:`_log` are written out here: range reduction and a
-polynomial, within 1.1 ulp of libm (tests/core/test_kernel.py).
+polynomial, within 1.1 ulp of the C library's on ~25,000 sampled inputs and the special
+values (tests/core/test_kernel.py).
 
 Each shipped rule is one small compiled function returning its unnormalised log weights
 (``_gmm`` ... ``_bcf``; hmmr is the one-hot of the forward variable), chosen by an integer
@@ -53,8 +54,8 @@ RULE_CODES: dict[type, int] = {GMM: 0, Calinon: 1, HMMR: 2, HMMRFwdStar: 3, HMMR
 _GMM, _CALINON, _HMMR, _FWDSTAR, _EQ3, _MAXPRODUCT, _BCF = range(7)
 
 #: From this many starts on, a block padded to LANES lanes is cheaper than one start at a
-#: time (S, 120 steps: a padded block 0.9-1.1 ms, one start at a time 0.045-0.06 ms each).
-PAD_FROM = 20
+#: time (S, 120 steps: a padded block 0.5-0.7 ms, one start at a time 0.04-0.065 ms each).
+PAD_FROM = 12
 
 #: Starts per block. A vector holds 4 or 8 doubles, but the vectorised loops pay a fixed cost
 #: per entry (trip-count and overlap checks): on S (K = 12) blocks of 8 ran at 2.8-4.0 M
@@ -110,8 +111,9 @@ _L1, _L2, _L3, _L4, _L5, _L6, _L7, _L8, _L9, _L10 = (2.0 / (2 * k + 1) for k in 
 
 @njit(inline="always", **_JIT)
 def _exp(x):
-    """``exp(x)`` for any double, within 1.1 ulp, including subnormal results, 0 below
-    -745, inf above 709.8 and NaN for NaN, in straight-line code that vectorises."""
+    """``exp(x)`` for any double, within 1.1 ulp of the C library's on sampled inputs,
+    subnormal results included, 0 below -745, inf above 709.8 and NaN for NaN, in
+    straight-line code that vectorises."""
     x = -1400.0 if x < -1400.0 else (1400.0 if x > 1400.0 else x)  # NaN passes; 2^k stays representable
     kr = x * _LOG2E + _ROUND
     k = _bits(kr) - _bits(_ROUND)  # round(x / ln 2)
@@ -137,8 +139,9 @@ def _exp(x):
 
 @njit(inline="always", **_JIT)
 def _log(x):
-    """``log(x)`` for any double, within 1.1 ulp, subnormals included; -inf at 0, NaN
-    below 0 or for NaN, in straight-line code that vectorises."""
+    """``log(x)`` for any double, within 1.1 ulp of the C library's on sampled inputs,
+    subnormals included; -inf at 0, NaN below 0 or for NaN, in straight-line code that
+    vectorises."""
     tiny = x < _TINY
     y = x * 2.0**54 if tiny else x  # a subnormal becomes normal, exactly
     b = _bits(y)
@@ -202,9 +205,10 @@ def _mix_weights(h, k, w, out):
 
     Arithmetic on subnormals takes a microcode assist (~100 cycles) on x86, and one subnormal
     lane slows the whole vector: on S, 0.6 % of the transition rules' weights are subnormal
-    and cost 20-30 % of the loop. In the mix they change nothing: next to the largest weight
-    (>= 1/K) a term below 2^-1022 |P| moves a sum by less than 1e-300 of its size. (The
-    forward prediction keeps them: a state can recover through a subnormal predecessor.)"""
+    and cost 20-30 % of the loop. In the mix they change nothing a rollout can see: each
+    dropped term is below 2^-1022 |P| (~1e-305 for our matrices) in absolute terms, where
+    the largest weight is at least 1/K. (The forward prediction keeps them: a state can
+    recover through a subnormal predecessor.)"""
     nz = False
     for b in range(w):
         v = h[k, b]
@@ -343,7 +347,7 @@ def _make_run(W: int):
     """The loop for blocks of ``W`` starts, ``W`` a compile-time constant: with ``W = 1`` the
     lane loops vanish and a lone start runs as scalar code; with ``W = LANES`` they vectorise."""
 
-    @njit(**_JIT)
+    @njit(nogil=True, error_model="numpy")  # no cache of its own: compiled into _run / _run_one
     def run(code, forward, x0, tau, adaptive, current, KP, Q, P, log_w, log_pi, transmat, log_A, log_penalty,
              X, Xd, H, fallback, lanes):
         """Integrate every start of ``x0`` (N, D), shifted, from rest, writing ``X``, ``Xd``
@@ -507,12 +511,25 @@ def _make_run(W: int):
                         xd[r, b] = xd[r, b] + tau * xdd[r, b]
                         x1[r, b] += tau * xd[r, b]
 
-
     return run
 
 
-_run = _make_run(LANES)
-_run_one = _make_run(1)
+_block_build = _make_run(LANES)
+_one_build = _make_run(1)
+
+
+# The cached entry points, two top-level functions with an index file each: the two builds
+# are closures of one function and would share an index, which numba rewrites without a
+# lock, so two processes compiling at once could lose or swap an entry.
+@njit(**_JIT)
+def _run(*args):
+    _block_build(*args)
+
+
+@njit(**_JIT)
+def _run_one(*args):
+    _one_build(*args)
+
 
 def integrate(x, n_steps: int, *, gmr, rule, tau: float, KP: np.ndarray | None, current: bool,
               record_h: bool = True, threads: int = 1):

@@ -81,8 +81,8 @@ class FigurePool:
             return
         from ..experiments.workers import stop_workers
 
-        self._stopped = True
         stop_workers(self._pool)  # do not wait for figures nobody will look at
+        self._stopped = True  # only once they are stopped: an interrupted stop can be retried
         for path in self._paths:  # what atomic_write of a killed process left behind
             for tmp in path.parent.glob(f".{path.name}.*.tmp"):
                 tmp.unlink(missing_ok=True)

@@ -31,7 +31,8 @@ def write_table(res: TableResult, out: Path, figures: bool = True,
     under ``out``; returns the path of REPORT.md and the figures (name -> path).
 
     ``pool``: draw the figures that need every seed there, while this process writes the
-    files (default: here, one after another).
+    files (default: here, one after another). On an error the pool is stopped (aborted),
+    with whatever else it was drawing, before the temporary folder is removed.
 
     The set is written into a fresh temporary folder beside the target and swapped in at the
     end: the old REPORT.md is removed first and the new one moved in last, so a REPORT.md in

@@ -2,6 +2,7 @@
 the same numbers to 1e-9 relative, the same types followed, the same fallback counts."""
 
 import copy
+import math
 import subprocess
 import sys
 
@@ -14,6 +15,8 @@ from hmmr_bullet.core.activation import RULES, Calinon, register
 from hmmr_bullet.core.rollout import rollout
 
 RTOL = 1e-9
+#: a full block and 5 lone starts: the comparisons below run both builds of the loop
+BOTH_BUILDS = kernel.LANES + 5
 
 
 def starts_around(model, n, seed, margin=0.3):
@@ -74,7 +77,7 @@ def test_same_types_followed_and_fallbacks_on_10000_starts(fitted, method):
 @pytest.mark.parametrize("method", ["gmm", "calinon", "hmmr", "bcf"])
 def test_controller_options_match(fitted, method, options):
     sc, _, model = fitted("v_shape", 0)
-    ref, got = both(model, starts_around(model, 16, seed=3), method, n_steps=80, tau=sc.tau, **options)
+    ref, got = both(model, starts_around(model, BOTH_BUILDS, seed=3), method, n_steps=80, tau=sc.tau, **options)
     assert_same(ref, got, f"{method} {options}")
 
 
@@ -88,10 +91,11 @@ def test_one_dimension_and_far_starts(method):
     x = np.concatenate([np.sin(3 * t) + 0.01 * rng.normal(size=60) for _ in range(3)])[:, None]
     v = np.gradient(x[:, 0], t[1] - t[0])[:, None]
     model = TrajectoryModel(4, random_state=0).fit(x, dt=t[1] - t[0], velocities=v, lengths=[60] * 3)
-    pts = np.array([[0.2], [0.9], [30.0], [-300.0]])
+    # the far starts share a block with near ones
+    pts = np.vstack([[[0.2], [0.9], [30.0], [-300.0]], np.linspace(-1.5, 1.5, BOTH_BUILDS - 4)[:, None]])
     ref, got = both(model, pts, method, n_steps=50, tau=0.01)
     assert_same(ref, got, method)
-    assert np.isfinite(got.x).all() and np.abs(got.x[2:, -1] - pts[2:]).min() > 0.1  # finite, and it moved
+    assert np.isfinite(got.x).all() and np.abs(got.x[2:4, -1] - pts[2:4]).min() > 0.1  # finite, and it moved
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -104,7 +108,8 @@ def test_degenerate_transitions_fall_back_the_same(fitted, method, dead):
     m.transmat_ = np.zeros_like(m.transmat_) if dead == "every row" else m.transmat_.copy()
     if dead == "one row":
         m.transmat_[int(np.argmax(m.startprob_))] = 0.0
-    pts = np.vstack([m.means_[np.argmax(m.startprob_), :m.n_dim_], starts_around(m, 8, seed=5)])
+    # some lanes of a block fall back and others not
+    pts = np.vstack([m.means_[np.argmax(m.startprob_), :m.n_dim_], starts_around(m, BOTH_BUILDS - 1, seed=5)])
     ref, got = both(m, pts, method, n_steps=30, tau=0.01)
     assert_same(ref, got, f"{method} {dead}")
     if method != "gmm" and (dead == "every row" or method == "hmmr_eq3"):
@@ -169,11 +174,13 @@ def test_a_start_runs_the_same_alone_in_any_lane_and_block(fitted):
         for n in (len(pts), kernel.LANES + kernel.PAD_FROM):  # ... and one full block and a padded one
             order = np.random.default_rng(n).permutation(n)
             shuffled = rollout(model, pts[:n][order], method, n_steps=40, tau=sc.tau)
-            for a, b in ((ref.x, shuffled.x), (ref.h, shuffled.h), (ref.fallback_steps, shuffled.fallback_steps)):
+            for a, b in ((ref.x, shuffled.x), (ref.xdot, shuffled.xdot), (ref.h, shuffled.h),
+                         (ref.fallback_steps, shuffled.fallback_steps)):
                 np.testing.assert_array_equal(a[:n][order], b, err_msg=f"{method}, {n} starts")
         for i in (0, kernel.LANES - 1, len(pts) - 1):
             alone = rollout(model, pts[i], method, n_steps=40, tau=sc.tau)
             np.testing.assert_array_equal(alone.x[0], ref.x[i], err_msg=f"{method} start {i}")
+            np.testing.assert_array_equal(alone.xdot[0], ref.xdot[i], err_msg=f"{method} start {i}")
             np.testing.assert_array_equal(alone.h[0], ref.h[i], err_msg=f"{method} start {i}")
 
 
@@ -194,20 +201,34 @@ def assert_within_an_ulp(got, ref):
     np.testing.assert_array_equal(got[~finite], ref[~finite])
 
 
-def test_exp_and_log_are_libm_to_an_ulp():
+def _libm_exp(v: float) -> float:
+    try:
+        return math.exp(v)
+    except OverflowError:
+        return math.inf
+
+
+def _libm_log(v: float) -> float:
+    if v != v or v < 0:
+        return math.nan
+    return -math.inf if v == 0 else math.log(v)
+
+
+def test_exp_and_log_are_the_c_librarys_to_an_ulp():
+    # against math.exp / math.log (the C library's; numpy's own SIMD exp differs from it on
+    # ~5 % of inputs), over the whole range, on the scalar path; the vectorised copies inside
+    # the loop are held to the numpy reference by the rollout tests
     rng = np.random.default_rng(9)
     special = [0.0, -0.0, 1.0, -1.0, np.inf, -np.inf, 5e-324, 2.2250738585072014e-308, 1.7976931348623157e308]
     x = np.concatenate([rng.uniform(-745.2, 709.8, 20_000), rng.uniform(-1.0, 1.0, 2000),
                         rng.uniform(-1e-12, 1e-12, 200),
                         [-708.4, -745.1, -745.2, -1400.0, -1e300, 709.78, 709.79, 1400.0, 1e300], special])
-    with np.errstate(over="ignore"):
-        assert_within_an_ulp(np.array([kernel._exp(v) for v in x]), np.exp(x))
+    assert_within_an_ulp(np.array([kernel._exp(v) for v in x]), np.array([_libm_exp(v) for v in x]))
     assert np.isnan(kernel._exp(np.nan))
     # log: 2^-1074 ... 2^1024, near 1 (where relative accuracy is hardest), special values
     y = np.concatenate([10.0 ** rng.uniform(-323.5, 308.2, 20_000), 1.0 + rng.uniform(-1e-3, 1e-3, 2000),
                         1.0 + rng.uniform(-1e-13, 1e-13, 200), rng.uniform(1.0, 12.0, 2000), special])
-    with np.errstate(divide="ignore", invalid="ignore"):  # -inf at 0, NaN below, inf at inf
-        assert_within_an_ulp(np.array([kernel._log(v) for v in y]), np.log(y))
+    assert_within_an_ulp(np.array([kernel._log(v) for v in y]), np.array([_libm_log(v) for v in y]))
     assert np.isnan(kernel._log(np.nan))
 
 

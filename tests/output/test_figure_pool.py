@@ -108,6 +108,8 @@ def test_an_error_while_the_table_is_written_stops_its_figures_at_once(tables, t
         procs = list(pool._pool._processes.values())
         with pytest.raises(OSError, match="disk full"):
             report_set.write_table(res, tmp_path, pool=pool)
-        assert procs and not any(p.is_alive() for p in procs)  # stopped by write_table itself
+        # stopped by write_table itself, before its folder went (the check that fails without
+        # the abort: the stand-in never writes, so the folder test below passes either way)
+        assert procs and not any(p.is_alive() for p in procs)
         assert list(tmp_path.iterdir()) == []  # no temporary folder, no figure
         pool.abort()  # a second stop does nothing
