@@ -19,6 +19,7 @@ registered with :func:`register`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -183,15 +184,25 @@ class HMMRMaxProduct(ActivationRule):
 
 def branches(transmat: np.ndarray, threshold: float) -> np.ndarray:
     """``(K, K)`` bool: ``[j, i]`` is True if i is j, an ancestor or a descendant of j
-    in the graph of transitions with ``a_ji > threshold``."""
-    K = len(transmat)
+    in the graph of transitions with ``a_ji > threshold`` (read-only; cached by value)."""
+    transmat = np.ascontiguousarray(transmat, dtype=float)
+    return _branches(transmat.tobytes(), len(transmat), float(threshold))
+
+
+@lru_cache(maxsize=64)
+def _branches(key: bytes, K: int, threshold: float) -> np.ndarray:
+    # every bcf rollout builds its rule: the closure cost ~50 us, 0.4 us a step of a lone
+    # 120-step start, against a ~1 us lookup by the matrix's bytes
+    transmat = np.frombuffer(key).reshape(K, K)
     reach = (transmat > threshold) | np.eye(K, dtype=bool)
     while True:  # transitive closure by repeated squaring: at most log2(K) rounds
         nxt = (reach.astype(np.int64) @ reach.astype(np.int64)) > 0
         if np.array_equal(nxt, reach):
             break
         reach = nxt
-    return reach | reach.T
+    out = reach | reach.T
+    out.setflags(write=False)  # shared between rules
+    return out
 
 
 class BCF(Calinon):

@@ -139,6 +139,9 @@ def test_branches_of_a_two_armed_chain():
     assert B[0].all()  # the shared start reaches everything
     assert set(np.flatnonzero(B[1])) == {0, 1, 2}
     assert set(np.flatnonzero(B[4])) == {0, 3, 4}
+    # cached by value (every bcf rollout asks), read-only, and keyed on the threshold too
+    assert branches(A.copy(), 0.01) is B and not B.flags.writeable
+    assert not branches(A, 0.5)[0, 2] and branches(A, 0.5) is not B
 
 
 def test_bcf_downweights_states_off_the_branch():
