@@ -12,11 +12,13 @@ lane loops fold away into scalar code) runs a lone start and a batch's last few 
 than :data:`PAD_FROM`); a longer rest runs as a block padded with copies. Each start's
 arithmetic is the same whichever lane, block or variant it runs in (no sum crosses lanes,
 no operation is fused), so a start's numbers do not depend on the batch it is part of or
-on the thread count. ``math.exp`` and ``math.log`` are calls into libm
-that stop a loop from vectorising (numba's vector math library, SVML, is not in the pip
-wheels), so :func:`_exp` and :func:`_log` are written out here: range reduction and a
-polynomial, within 1.1 ulp of the C library's on ~25,000 sampled inputs and the special
-values (tests/core/test_kernel.py).
+on the thread count.
+
+``math.exp`` and ``math.log`` are calls into the C library that stop a loop from
+vectorising. numba's vector math library (SVML) needs an llvmlite built with Intel's patch,
+and the pip wheels are not (``numba -s``). So :func:`_exp` and :func:`_log` are written out
+here: range reduction and a polynomial, within 1.1 ulp of the C library's on ~25,000
+sampled inputs and the special values (tests/core/test_kernel.py).
 
 Each shipped rule is one small compiled function returning its unnormalised log weights
 (``_gmm`` ... ``_bcf``; hmmr is the one-hot of the forward variable), chosen by an integer
@@ -58,9 +60,10 @@ _GMM, _CALINON, _HMMR, _FWDSTAR, _EQ3, _MAXPRODUCT, _BCF = range(7)
 PAD_FROM = 12
 
 #: Starts per block. A vector holds 4 or 8 doubles, but the vectorised loops pay a fixed cost
-#: per entry (trip-count and overlap checks): on S (K = 12) blocks of 8 ran at 2.8-4.0 M
-#: start-steps/s on one thread, of 16 at 3.5-5.8, of 32 at 3.9-6.9 and of 64 no faster
-#: (calinon ... gmm); 32 keeps a block's ~40 KB working set in the L1 cache.
+#: per entry (trip-count and overlap checks). When this was chosen (before the zero skips),
+#: blocks of 8 ran S (K = 12) at 2.8-4.0 M start-steps/s on one thread, of 16 at 3.5-5.8,
+#: of 32 at 3.9-6.9 and of 64 no faster (calinon ... gmm); 32 keeps a block's ~40 KB
+#: working set in the L1 cache.
 LANES = 32
 
 # IEEE semantics as numpy's: x / 0 is inf, not an exception; no fast-math (no reassociation,
