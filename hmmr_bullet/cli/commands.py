@@ -389,10 +389,11 @@ def cmd_table(args) -> int:
                       sim=args.sim)
     workers = args.workers or default_workers()
     out = Path(args.out or "results")
-    # the figures that need every seed are drawn at the end, two at a time, while the files are written
+    res = run_table(cfg, workers=workers, progress=not args.no_progress, scheduler=args.scheduler,
+                    job=job_with_figures)
+    # the figures that need every seed, two at a time while the files are written (matplotlib
+    # is loaded here already: the processes are ready at once)
     with FigurePool(2 if workers > 1 else 0) as pool:
-        res = run_table(cfg, workers=workers, progress=not args.no_progress, scheduler=args.scheduler,
-                        job=job_with_figures)
         path, figures = write_table(res, out, pool=pool)
     where = f"Dask {args.scheduler}" if args.scheduler else f"{workers} worker(s)"
     print(f"{len(res.scenarios)} scenarios x {len(methods)} methods x {len(cfg.seeds)} seeds, "

@@ -1,38 +1,24 @@
-"""The shared rollout loop and DTW, compiled with numba (docs/algorithm.md section 4).
+"""The shared rollout loop, compiled with numba (docs/algorithm.md section 4).
 
-:func:`integrate` computes what :func:`hmmr_bullet.core.rollout._integrate` computes --
-the numpy loop stays the reference the tests compare against, and the fallback for a rule
-registered by a user (:func:`supports`) and for the two-HMM variant. A step of S (K = 12,
-D = 3) is ~1,000 floating-point operations, where numpy spends ~25 us in call overhead.
+:func:`integrate` computes what :func:`hmmr_bullet.core.rollout._integrate` computes; the
+numpy loop stays the reference the tests compare against, and runs a rule registered by a
+user (:func:`supports`) and the two-HMM variant.
 
-The loop runs starts in blocks of :data:`LANES`: every per-step quantity is a ``(rows,
-LANES)`` array whose innermost loop runs over the block's starts, so it compiles to SIMD
-instructions, one start per lane. The same loop compiled for one lane (``_run_one``: the
-lane loops fold away into scalar code) runs a lone start and a batch's last few (fewer
-than :data:`PAD_FROM`); a longer rest runs as a block padded with copies. Each start's
-arithmetic is the same whichever lane, block or variant it runs in (no sum crosses lanes,
-no operation is fused), so a start's numbers do not depend on the batch it is part of or
-on the thread count.
+Starts run in blocks of :data:`LANES`, one per SIMD lane: every per-step quantity is a
+``(rows, LANES)`` array whose innermost loop runs over the block. The same loop built for
+one lane (``_run_one``, scalar code) runs a lone start and a batch's last few. No sum crosses
+lanes and nothing is fused, so a start's numbers do not depend on its batch or thread.
+``math.exp``/``math.log`` would keep the loops scalar (the pip llvmlite has no SVML, see
+``numba -s``), hence :func:`_exp` and :func:`_log` here.
 
-``math.exp`` and ``math.log`` are calls into the C library that stop a loop from
-vectorising. numba's vector math library (SVML) needs an llvmlite built with Intel's patch,
-and the pip wheels are not (``numba -s``). So :func:`_exp` and :func:`_log` are written out
-here: range reduction and a polynomial, within 1.1 ulp of the C library's on ~25,000
-sampled inputs and the special values (tests/core/test_kernel.py).
+Each shipped rule is a small function of unnormalised log weights (``_prior`` ...
+``_bcf``), chosen by an integer code in the one loop, which also carries the forward
+variable and normalises with the ``gmm`` fallback, as ``_RuleState`` does. It agrees with
+the reference to rounding (the tests ask 1e-9 relative), not bit for bit.
 
-Each shipped rule is one small compiled function returning its unnormalised log weights
-(``_gmm`` ... ``_bcf``; hmmr is the one-hot of the forward variable), chosen by an integer
-code in the one loop (``_make_run``), which also carries the forward variable for the rules
-with ``forward_belief`` and normalises with log-sum-exp, falling back to the ``gmm``
-weights, as ``_RuleState`` does. The arithmetic is the reference's, in the same order
-where that is cheap, but BLAS sums products in its own order and libm rounds its own way,
-so the two agree to rounding (the tests ask 1e-9 relative), not bit for bit.
-
-``cache=True``: the machine code is written next to this file (or under
-``NUMBA_CACHE_DIR``) at the first call after an install -- the Makefile triggers it with
-``python -m hmmr_bullet.core.kernel`` -- and later processes load it. numba keys that
-cache on this file only, which is why the exp and log live here and not in a module of
-their own: an edit elsewhere would leave a stale cache.
+``cache=True``: the Makefile compiles at install (``python -m hmmr_bullet.core.kernel``),
+later processes load the machine code. numba keys that cache on this file only, so every
+compiled piece of the loop lives here: an edit to another module would leave it stale.
 """
 
 from __future__ import annotations
@@ -59,11 +45,9 @@ _GMM, _CALINON, _HMMR, _FWDSTAR, _EQ3, _MAXPRODUCT, _BCF = range(7)
 #: time (S, 120 steps: a padded block 0.5-0.7 ms, one start at a time 0.04-0.065 ms each).
 PAD_FROM = 12
 
-#: Starts per block. A vector holds 4 or 8 doubles, but the vectorised loops pay a fixed cost
-#: per entry (trip-count and overlap checks). When this was chosen (before the zero skips),
-#: blocks of 8 ran S (K = 12) at 2.8-4.0 M start-steps/s on one thread, of 16 at 3.5-5.8,
-#: of 32 at 3.9-6.9 and of 64 no faster (calinon ... gmm); 32 keeps a block's ~40 KB
-#: working set in the L1 cache.
+#: Starts per block: the vectorised loops pay a fixed cost per entry, so 4 or 8 (a vector)
+#: are too few. On S, one thread: 8 ran at 2.8-4.0 M start-steps/s, 16 at 3.5-5.8, 32 at
+#: 3.9-6.9, 64 no faster; 32 keeps a block's ~40 KB in the L1 cache.
 LANES = 32
 
 # IEEE semantics as numpy's: x / 0 is inf, not an exception; no fast-math (no reassociation,
@@ -77,9 +61,7 @@ def supports(rule, acc=None) -> bool:
     return acc is None and type(rule) in RULE_CODES
 
 
-# ---------------------------------------------------------------------------------------
-# exp and log that vectorise
-# ---------------------------------------------------------------------------------------
+# --- exp and log that vectorise ---
 
 @intrinsic
 def _bits(typingctx, x):
@@ -173,9 +155,7 @@ def _log(x):
     return x if x == math.inf else out
 
 
-# ---------------------------------------------------------------------------------------
-# the rules on a block: unnormalised log weights ``a`` (K, LANES) of ``w`` starts
-# ---------------------------------------------------------------------------------------
+# --- the rules on a block: unnormalised log weights ``a`` (K, LANES) of ``w`` starts ---
 
 @njit(**_JIT)
 def _argmax(v, w, out, best):
@@ -203,15 +183,10 @@ def _any_nonzero(h, k, w):
 
 @njit(**_JIT)
 def _mix_weights(h, k, w, out):
-    """Row ``k`` of ``h`` for the GMR mix, with subnormal weights (below 2^-1022) as 0, into
-    ``out``; True if some lane is not 0 (NaN counts as not 0).
-
-    Arithmetic on subnormals takes a microcode assist (~100 cycles) on x86, and one subnormal
-    lane slows the whole vector: on S, 0.6 % of the transition rules' weights are subnormal
-    and cost 20-30 % of the loop. In the mix they change nothing a rollout can see: each
-    dropped term is below 2^-1022 |P| (~1e-305 for our matrices) in absolute terms, where
-    the largest weight is at least 1/K. (The forward prediction keeps them: a state can
-    recover through a subnormal predecessor.)"""
+    """Row ``k`` of ``h`` for the GMR mix, subnormal weights (below 2^-1022) as 0, into ``out``;
+    True if some lane is not 0 (NaN counts). A subnormal costs a ~100-cycle assist on x86
+    (20-30 % of the transition rules' loop); a dropped term is below 2^-1022 |P| in absolute
+    terms. The forward prediction keeps them (docs/algorithm.md section 4)."""
     nz = False
     for b in range(w):
         v = h[k, b]
@@ -233,10 +208,12 @@ def _column_max(a, w, m):
 
 
 @njit(**_JIT)
-def _gmm(a, ln, log_w, w):
+def _prior(a, ln, log_p, w):
+    """``log p_i + log N_i``: the gmm weights (``p`` the occupancies) and every rule's first
+    step (``p`` the start probabilities)."""
     for i in range(a.shape[0]):
         for b in range(w):
-            a[i, b] = log_w[i] + ln[i, b]
+            a[i, b] = log_p[i] + ln[i, b]
 
 
 @njit(**_JIT)
@@ -342,9 +319,7 @@ def _normalise(a, ln, log_w, h, log_h, m, s, w, bad):
             log_h[i, b] = a[i, b] - s[b]
 
 
-# ---------------------------------------------------------------------------------------
-# the loop
-# ---------------------------------------------------------------------------------------
+# --- the loop ---
 
 def _make_run(W: int):
     """The loop for blocks of ``W`` starts, ``W`` a compile-time constant: with ``W = 1`` the
@@ -420,18 +395,14 @@ def _make_run(W: int):
                         _argmax(log_alpha, w, star_prev, m)
                         _calinon(a, ln, alpha, transmat, w)
                     else:
-                        for k in range(K):
-                            for b in range(w):
-                                a[k, b] = log_pi[k] + ln[k, b]
+                        _prior(a, ln, log_pi, w)
                     _normalise(a, ln, log_w, alpha, log_alpha, m, s, w, bad_alpha)
                 if code == _GMM:
-                    _gmm(a, ln, log_w, w)
+                    _prior(a, ln, log_w, w)
                 elif code == _HMMR:
                     pass  # the one-hot on argmax alpha_t, below
                 elif t == 0:  # every other rule starts as the HMM does: pi_i N_i(x_1)
-                    for k in range(K):
-                        for b in range(w):
-                            a[k, b] = log_pi[k] + ln[k, b]
+                    _prior(a, ln, log_pi, w)
                 elif code == _CALINON:
                     _calinon(a, ln, h, transmat, w)
                 elif code == _FWDSTAR:
@@ -599,105 +570,10 @@ def integrate(x, n_steps: int, *, gmr, rule, tau: float, KP: np.ndarray | None, 
     return X, Xd, (H if record_h else None), fallback
 
 
-@njit(**_JIT)
-def _dtw(a, b):
-    """Accumulated squared-distance cost and path length of the DTW alignment, two rows at
-    a time; ties go to the diagonal, then (i-1, j), then (i, j-1), as in the numpy version."""
-    n, m = a.shape[0], b.shape[0]
-    acc_prev = np.full(m + 1, np.inf)
-    acc = np.full(m + 1, np.inf)
-    len_prev = np.zeros(m + 1)
-    length = np.zeros(m + 1)
-    acc_prev[0] = 0.0
-    for i in range(1, n + 1):
-        acc[0] = np.inf
-        length[0] = 0.0
-        for j in range(1, m + 1):
-            c = 0.0
-            for e in range(a.shape[1]):
-                c += (a[i - 1, e] - b[j - 1, e]) ** 2
-            best, lb = acc_prev[j - 1], len_prev[j - 1]
-            if acc_prev[j] < best:
-                best, lb = acc_prev[j], len_prev[j]
-            if acc[j - 1] < best:
-                best, lb = acc[j - 1], length[j - 1]
-            acc[j] = c + best
-            length[j] = lb + 1.0
-        acc, acc_prev = acc_prev, acc
-        length, len_prev = len_prev, length
-    return acc_prev[m], len_prev[m]
-
-
-def dtw_rms(a: np.ndarray, b: np.ndarray) -> float:
-    """Compiled :func:`hmmr_bullet.core.metrics.dtw_rms_reference`, in O(len(b)) memory."""
-    total, length = _dtw(np.ascontiguousarray(a, float), np.ascontiguousarray(b, float))
-    return float(np.sqrt(total / length))
-
-
-@njit(**_JIT)
-def _nearest(X, PT, centres, radii, bounds, out):
-    """Squared distance from each row of ``X`` to the nearest column of ``PT`` (the path,
-    transposed), whose columns are cut into chunks ``bounds[c]:bounds[c+1]`` of centre
-    ``centres[c]`` and radius ``radii[c]``.
-
-    A chunk is searched only if its lower bound ``|x - centre| - radius`` could beat the best
-    distance so far; the search starts in the chunk that held the previous point's nearest
-    (consecutive points of a trajectory are close), so most points visit one or two chunks."""
-    M, D = X.shape
-    C = radii.shape[0]
-    buf = np.empty(np.max(bounds[1:] - bounds[:-1]))
-    last = 0
-    for m in range(M):
-        best = np.inf
-        reach = np.inf  # sqrt(best), updated when best changes
-        for sweep in range(C + 1):
-            c = last if sweep == 0 else sweep - 1
-            if sweep > 0:
-                if c == last:
-                    continue
-                e = 0.0
-                for d in range(D):
-                    e += (X[m, d] - centres[c, d]) ** 2
-                # |x - centre| - radius bounds the chunk's distances from below: skip the
-                # chunk if that bound beats the best so far (with room for rounding)
-                r = radii[c] + reach
-                if e > r * r * (1.0 + 1e-9):
-                    continue
-            lo, hi = bounds[c], bounds[c + 1]
-            for i in range(lo, hi):  # over points: contiguous rows of P^T (vectorised)
-                buf[i - lo] = (X[m, 0] - PT[0, i]) ** 2
-            for d in range(1, D):
-                for i in range(lo, hi):
-                    buf[i - lo] += (X[m, d] - PT[d, i]) ** 2
-            improved = False
-            for i in range(hi - lo):
-                if buf[i] < best:
-                    best = buf[i]
-                    improved = True
-            if improved:
-                last = c
-                reach = math.sqrt(best)
-        out[m] = best
-
-
-def nearest_distance(x: np.ndarray, path: np.ndarray, chunk: int = 32) -> np.ndarray:
-    """Compiled :func:`hmmr_bullet.core.metrics.nearest_distance_reference` for a path of
-    consecutive points (chunks of ``chunk`` points bound the search; any point set gives
-    the exact answer, an ordered path gives it fast): distances ``(M,)`` for ``x`` (M, D)."""
-    X = np.ascontiguousarray(x, dtype=float)
-    P = np.ascontiguousarray(path, dtype=float)
-    bounds = np.append(np.arange(0, len(P), chunk), len(P))
-    chunks = [P[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
-    centres = np.array([c.mean(axis=0) for c in chunks])
-    # a hair larger than the farthest point: rounding must not make a sphere too small
-    radii = np.array([np.sqrt(((c - m) ** 2).sum(axis=1)).max() * (1 + 1e-12) for c, m in zip(chunks, centres)])
-    out = np.empty(len(X))
-    _nearest(X, np.ascontiguousarray(P.T), centres, radii, bounds.astype(np.int64), out)
-    return np.sqrt(out)
-
-
 def warm() -> float:
-    """Compile (or load from the cache) every rule's loop and DTW; returns the seconds taken."""
+    """Compile (or load from the cache) both builds of the loop for every rule, and the
+    distances of :mod:`hmmr_bullet.core.distance_kernel`; returns the seconds taken."""
+    from . import distance_kernel
     from .gmr import GMR
 
     t0 = time.perf_counter()
@@ -711,8 +587,7 @@ def warm() -> float:
         rule = cls(np.log(np.full(K, 1.0 / K)), np.full(K, 1.0 / K), transmat)
         # a block and one start: both builds of the loop
         integrate(rng.normal(size=(LANES + 1, D)), 3, gmr=gmr, rule=rule, tau=0.01, KP=None, current=False)
-    dtw_rms(means[:, :D], means[:, :D])
-    nearest_distance(means[:, :D], means[:, :D])
+    distance_kernel.warm()
     return time.perf_counter() - t0
 
 

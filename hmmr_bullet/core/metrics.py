@@ -32,15 +32,15 @@ def dtw_rms(a: np.ndarray, b: np.ndarray) -> float:
 
     Cost is the squared Euclidean distance; the result is ``sqrt(total cost / path length)``,
     so it is comparable with :func:`rms` but free of timing lag. Compiled
-    (:func:`hmmr_bullet.core.kernel.dtw_rms`, ~150x faster on 100 x 100); the numpy
+    (:func:`hmmr_bullet.core.distance_kernel.dtw_rms`, ~150x faster on 100 x 100); the numpy
     :func:`dtw_rms_reference` is what the tests compare it with.
     """
     a, b = np.asarray(a, float), np.asarray(b, float)
     if a.ndim != 2 or b.ndim != 2 or a.shape[1] != b.shape[1] or not len(a) or not len(b):
         raise ValueError(f"dtw_rms: expected (n, D) and (m, D) arrays, got {a.shape} and {b.shape}")
-    from . import kernel  # numba: imported on first use
+    from . import distance_kernel  # numba: imported on first use
 
-    return kernel.dtw_rms(a, b)
+    return distance_kernel.dtw_rms(a, b)
 
 
 def dtw_rms_reference(a: np.ndarray, b: np.ndarray) -> float:
@@ -76,18 +76,18 @@ def nearest_distance(x: np.ndarray, path: np.ndarray) -> np.ndarray:
     """Distance from each point of ``x`` (..., D) to the nearest point of ``path`` (M, D): (...,).
 
     A decision map queries ~10^5-10^6 points against 1000-point paths: compiled
-    (:func:`hmmr_bullet.core.kernel.nearest_distance`, chunks of the path bound the search),
+    (:func:`hmmr_bullet.core.distance_kernel.nearest_distance`, chunks of the path bound the search),
     2-4x faster than a k-d tree (:func:`nearest_distance_reference`), which the tests
     compare it with.
     """
-    from . import kernel  # numba: imported on first use
+    from . import distance_kernel  # numba: imported on first use
 
     x = np.asarray(x, float)
     path = np.asarray(path, float)
     if path.ndim != 2 or not len(path) or x.shape[-1] != path.shape[1]:
         raise ValueError(f"nearest_distance: expected (..., D) points and an (M, D) path, got {x.shape} and "
                          f"{path.shape}")
-    return kernel.nearest_distance(x.reshape(-1, x.shape[-1]), path).reshape(x.shape[:-1])
+    return distance_kernel.nearest_distance(x.reshape(-1, x.shape[-1]), path).reshape(x.shape[:-1])
 
 
 def nearest_distance_reference(x: np.ndarray, path: np.ndarray) -> np.ndarray:
