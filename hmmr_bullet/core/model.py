@@ -12,8 +12,8 @@
   hmmlearn's ``min_covar`` only acts at initialisation and a rarely visited state would
   otherwise collapse to a singular covariance;
 * pruning of states whose occupancy is below ``prune_threshold / K``;
-* BLAS/OpenMP threads limited to one inside the fit: multithreaded OpenBLAS made this
-  small-matrix EM 12x slower on a 2-core machine;
+* BLAS/OpenMP threads limited to one inside the fit: on matrices this small, threads cost
+  more than they share (measured: the README, Dependencies);
 * an honest fit report (hmmlearn's ``monitor_.converged`` is True whenever ``n_iter`` is hit).
 """
 
@@ -29,20 +29,19 @@ import numpy as np
 
 from .._version import __version__
 from ..errors import DataError, ModelError
-from ..limits import MAX_COORD, MAX_SEED, MAX_STATES, MAX_STEPS, MAX_TIME_STEP, MIN_TIME_STEP
+from ..limits import MAX_COORD, MAX_STEPS, MAX_TIME_STEP, MIN_TIME_STEP
 from .em import kmeans_init, run_em, stock_hmm
 from .gmr import GMR, KP_MAX_DEFAULT, KP_MIN_DEFAULT
 from .model_file import check_saved_arrays, read_model_file, write_model_file
+from .params import MODEL_PARAMS, check, names, numpydoc
+from .params import defaults as _defaults
 from .rollout import Rollout, rollout
 from .threads import one_blas_thread
-from .velocity import MAX_WINDOW, MIN_LENGTH, check_time_step, savgol_velocity
-HYPER_PARAMETERS = ("n_states", "n_iter", "tol", "covars_prior", "prune_threshold", "phase_weight",
-                    "velocity_window", "random_state")
-# what a saved model's hyper-parameters may be (kind, low, high): a file is not trusted
-_PARAM_BOUNDS = {"n_states": ("int", 1, MAX_STATES), "n_iter": ("int", 1, 10_000), "tol": ("float", 1e-12, 1e6),
-                 "covars_prior": ("float", 1e-12, 1e3), "prune_threshold": ("float", 0.0, 1.0),
-                 "phase_weight": ("float", 0.0, 1e3), "velocity_window": ("int", 0, MAX_WINDOW),
-                 "random_state": ("int", 0, MAX_SEED)}
+from .velocity import MIN_LENGTH, check_time_step, savgol_velocity
+
+#: The hyper-parameters, in the signature's order (the rows of :data:`~hmmr_bullet.core.params.MODEL_PARAMS`).
+HYPER_PARAMETERS = names(MODEL_PARAMS)
+_DEFAULT = _defaults(MODEL_PARAMS)
 
 
 @dataclass
@@ -146,20 +145,7 @@ class TrajectoryModel:
 
     Parameters
     ----------
-    n_states : int
-        Number of HMM states K before pruning.
-    n_iter, tol : int, float
-        EM iterations at most, and the log-likelihood gain that stops it.
-    covars_prior : float
-        ``lam`` of the covariance prior ``lam * I`` in standardised units.
-    prune_threshold : float
-        States whose occupancy is below ``prune_threshold / K`` are dropped after EM.
-    phase_weight : float
-        Weight of the phase feature in the k-means initialisation.
-    velocity_window : int
-        Savitzky-Golay window (samples) when velocities are estimated; 0 is about T/10.
-    random_state : int, optional
-        Seed of k-means and EM.
+    (rendered from hmmr_bullet.core.params.MODEL_PARAMS when the module loads)
 
     Attributes
     ----------
@@ -185,9 +171,12 @@ class TrajectoryModel:
     fitted model in an ``.npz`` (:mod:`hmmr_bullet.core.model_file`).
     """
 
-    def __init__(self, n_states: int = 10, *, n_iter: int = 100, tol: float = 1e-2,
-                 covars_prior: float = 1e-3, prune_threshold: float = 1e-3, phase_weight: float = 1.0,
-                 velocity_window: int = 0, random_state: int | None = None):
+    def __init__(self, n_states: int = _DEFAULT["n_states"], *, n_iter: int = _DEFAULT["n_iter"],
+                 tol: float = _DEFAULT["tol"], covars_prior: float = _DEFAULT["covars_prior"],
+                 prune_threshold: float = _DEFAULT["prune_threshold"],
+                 phase_weight: float = _DEFAULT["phase_weight"], velocity_window: int = _DEFAULT["velocity_window"],
+                 random_state: int | None = _DEFAULT["random_state"]):
+        # stored as given, checked by fit (scikit-learn's convention: clone and set_params rely on it)
         self.n_states = n_states
         self.n_iter = n_iter
         self.tol = tol
@@ -196,6 +185,50 @@ class TrajectoryModel:
         self.phase_weight = phase_weight
         self.velocity_window = velocity_window
         self.random_state = random_state
+
+    # ------------------------------------------------------------------ parameters
+    def get_params(self, deep: bool = True) -> dict:
+        """The hyper-parameters as given, as in scikit-learn.
+
+        Parameters
+        ----------
+        deep : bool
+            scikit-learn's flag for estimators nested in others; no hyper-parameter of this
+            model is an estimator, so it changes nothing.
+
+        Returns
+        -------
+        dict
+            Name -> value, in the signature's order.
+        """
+        return {key: getattr(self, key) for key in HYPER_PARAMETERS}
+
+    def set_params(self, **params) -> "TrajectoryModel":
+        """Set hyper-parameters by name, as in scikit-learn; :meth:`fit` checks the values.
+
+        Parameters
+        ----------
+        **params
+            Names of :data:`HYPER_PARAMETERS` and their new values; any other name is a
+            :class:`ModelError` and nothing is set.
+
+        Returns
+        -------
+        TrajectoryModel
+            ``self``.
+        """
+        for key in params:
+            if key not in HYPER_PARAMETERS:
+                raise ModelError(f"unknown parameter {key!r} of TrajectoryModel "
+                                 f"(known: {', '.join(HYPER_PARAMETERS)})")
+        for key, value in params.items():
+            setattr(self, key, value)
+        return self
+
+    def __repr__(self) -> str:
+        """``TrajectoryModel(...)`` with the hyper-parameters that differ from the defaults."""
+        changed = [f"{k}={v!r}" for k, v in self.get_params(deep=False).items() if repr(v) != repr(_DEFAULT[k])]
+        return f"TrajectoryModel({', '.join(changed)})"
 
     # ------------------------------------------------------------------ fit
     def fit(self, X: Sequence[np.ndarray] | np.ndarray, dt: float, *, velocities=None,
@@ -208,14 +241,9 @@ class TrajectoryModel:
         differentiator (:func:`savgol_velocity`). ``labels``: the type index of each
         demonstration, used only to map states to types for the mode metrics.
         """
-        K = self.n_states
-        if isinstance(K, bool) or not isinstance(K, (int, np.integer)) or not 1 <= K <= MAX_STATES:
-            raise ModelError(f"n_states must be an integer in [1, {MAX_STATES}], got {self.n_states!r}")
-        K = int(K)
-        rs = self.random_state
-        if rs is not None and (isinstance(rs, bool) or not isinstance(rs, (int, np.integer)) or not 0 <= rs <= MAX_SEED):
-            raise ModelError(f"random_state must be None or an integer in [0, {MAX_SEED}], got {rs!r}")
-        feats = _prepare(X, dt, velocities, labels, lengths, self.velocity_window)
+        p = check(MODEL_PARAMS, self.get_params(deep=False))
+        K = p["n_states"]
+        feats = _prepare(X, dt, velocities, labels, lengths, p["velocity_window"])
         n = len(feats.X)
         if n < 2 * K:
             raise DataError(f"{n} samples in all for {K} states: give at least {2 * K}")
@@ -226,22 +254,22 @@ class TrajectoryModel:
         # would blow its noise up to unit variance and make the mapped-back covariance singular
         std[std <= 1e-9 * np.maximum(1.0, np.abs(mean))] = 1.0
         Z = (feats.X - mean) / std
-        lam = self.covars_prior
+        lam = p["covars_prior"]
         with one_blas_thread(user_api=None), warnings.catch_warnings():
             # KMeans' memory-leak warning on some platforms is about threads we just limited.
             warnings.simplefilter("ignore", UserWarning)
-            init = kmeans_init(Z, feats.phase, feats.lengths, K, lam, self.phase_weight, self.random_state)
-            hmm, post = run_em(Z, feats.lengths, init, n_iter=self.n_iter, tol=self.tol, lam=lam,
-                               random_state=self.random_state)
+            init = kmeans_init(Z, feats.phase, feats.lengths, K, lam, p["phase_weight"], p["random_state"])
+            hmm, post = run_em(Z, feats.lengths, init, n_iter=p["n_iter"], tol=p["tol"], lam=lam,
+                               random_state=p["random_state"])
         hist = [float(h) for h in hmm.monitor_.history]
         # hmmlearn stops when the gain is below tol, a drop included; a drop larger than tol
         # is not convergence, and hitting n_iter is not either
         delta = hist[-1] - hist[-2] if len(hist) >= 2 else np.inf
-        converged = bool(abs(delta) < self.tol)
+        converged = bool(abs(delta) < p["tol"])
         stopped = ("converged" if converged else "likelihood decreased" if delta < 0
                    else "reached n_iter")
         occupancy = post.sum(0) / n
-        keep = occupancy >= self.prune_threshold / K
+        keep = occupancy >= p["prune_threshold"] / K
         if not keep.any():
             raise ModelError("every state has near-zero occupancy; the data may be degenerate")
         self._set_params(hmm, keep, occupancy, post, feats, mean, std)
@@ -251,7 +279,7 @@ class TrajectoryModel:
         with one_blas_thread():
             ll = float(self.hmm_.score(Z, feats.lengths)) / n - log_jac
         self.fit_report_ = FitReport(
-            n_iter=len(hist), max_iter=self.n_iter, converged=converged, stopped=stopped, log_likelihood=ll,
+            n_iter=len(hist), max_iter=p["n_iter"], converged=converged, stopped=stopped, log_likelihood=ll,
             history=[h / n - log_jac for h in hist], n_states_fitted=K, n_states_kept=int(keep.sum()),
             pruned=[int(i) for i in np.flatnonzero(~keep)], fit_time=time.perf_counter() - t0,
             velocities=feats.velocities)
@@ -300,7 +328,7 @@ class TrajectoryModel:
     def hmm_(self):
         """The fitted (pruned) hmmlearn ``GaussianHMM`` in standardised units, for
         :meth:`score` and :meth:`predict`. Built on first use: a loaded or unpickled model
-        reproduces without importing hmmlearn and scikit-learn (~1 s)."""
+        reproduces without importing hmmlearn and scikit-learn, which are slow to import."""
         if "_hmm" not in self.__dict__:
             if "_hmm_params" not in self.__dict__:
                 raise AttributeError("hmm_: the model is not fitted")
@@ -416,14 +444,8 @@ class TrajectoryModel:
         params = meta.get("params")
         if not isinstance(params, dict) or set(params) != set(HYPER_PARAMETERS):
             raise ModelError(f"metadata 'params' must hold {', '.join(HYPER_PARAMETERS)}")
-        for key, (kind, lo, hi) in _PARAM_BOUNDS.items():
-            v = params[key]
-            ok = (v is None and key == "random_state") or (
-                not isinstance(v, bool) and isinstance(v, int if kind == "int" else (int, float))
-                and np.isfinite(v) and lo <= v <= hi)
-            if not ok:
-                raise ModelError(f"metadata params '{key}': expected {'an integer' if kind == 'int' else 'a number'} "
-                                 f"in [{lo:g}, {hi:g}], got {v!r}")
+        # a file is not trusted: its hyper-parameters are checked against the same table as fit's
+        params = check(MODEL_PARAMS, params, "metadata params '{name}'", error=ModelError)
         report = meta.get("fit_report")
         if not isinstance(report, dict) or set(report) != {f.name for f in fields(FitReport)}:
             raise ModelError("metadata 'fit_report' is missing or incomplete")
@@ -460,3 +482,6 @@ class TrajectoryModel:
         return model
 
 
+_PLACEHOLDER = "    (rendered from hmmr_bullet.core.params.MODEL_PARAMS when the module loads)\n"
+if TrajectoryModel.__doc__:  # None under python -OO
+    TrajectoryModel.__doc__ = TrajectoryModel.__doc__.replace(_PLACEHOLDER, numpydoc(MODEL_PARAMS))

@@ -2,7 +2,8 @@
 and the typed, frozen configuration each table becomes.
 
 Messages name the file and the key, e.g.
-``v_shape.toml: [model] n_states: expected an integer >= 2, got 1``.
+``v_shape.toml: [model] n_states: expected an integer >= 1 <= 500, got 0``. The keys of
+``[model]`` and ``[reproduction]`` are rows of :mod:`hmmr_bullet.core.params`.
 """
 
 from __future__ import annotations
@@ -11,8 +12,7 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any
 
-from ..core.gmr import KP_DEFAULT, KP_MAX_DEFAULT, KP_MIN_DEFAULT
-from ..core.velocity import MAX_WINDOW
+from ..core.params import MODEL_PARAMS, ROLLOUT_PARAMS
 from ..data.synthetic import NOISE_MODELS
 from ..limits import (
     MAX_COORD,
@@ -20,7 +20,6 @@ from ..limits import (
     MAX_HARMONICS,
     MAX_SEED,
     MAX_SIM_RATE,
-    MAX_STATES,
     MAX_STEPS,
     MAX_TIME_SCALE,
     MAX_TIME_STEP,
@@ -30,7 +29,7 @@ from ..limits import (
     MIN_TIME_STEP,
 )
 from ..robot.description import robot_names
-from .schema import Field, nonzero, plain_name, validate
+from .schema import Field, nonzero, param_field, plain_name, validate
 
 PATH_KINDS = ("polyline", "segments", "sine")
 TIMING_KINDS = ("constant", "sine", "minimum_jerk")
@@ -95,26 +94,15 @@ SCHEMA: dict[str, Field] = {
         "smooth_harmonics": Field("int", default=4, low=1, high=MAX_HARMONICS),
     }),
     "types": Field("tables", min_len=1, fields=_TYPE),
+    # TrajectoryModel's hyper-parameters but the seed, which is [scenario] seed; a scenario says
+    # how many states it fits
     "model": Field("table", fields={
-        "n_states": Field("int", low=2, high=MAX_STATES),
-        "n_iter": Field("int", default=100, low=1, high=10_000),
-        "tol": Field("float", default=1e-2, low=0.0, strict_low=True, high=1e6),
-        "covars_prior": Field("float", default=1e-3, low=0.0, strict_low=True, high=1e3),
-        "prune_threshold": Field("float", default=1e-3, low=0.0, high=1.0),
-        "phase_weight": Field("float", default=1.0, low=0.0, high=1e3),
-        "velocity_window": Field("int", default=0, low=0, high=MAX_WINDOW),
-    }),
+        p.name: param_field(p, required=p.name == "n_states") for p in MODEL_PARAMS if p.name != "random_state"}),
+    # the rollout's options but tau, which is [scenario] tau; n_steps (default: [scenario]
+    # n_steps) keeps that key's floor of 2 (a rollout alone may run 1 step)
     "reproduction": Field("table", default=None, fields={
-        "n_steps": Field("int", default=None, low=2, high=MAX_STEPS),
-        "gain": Field("str", default="adaptive", choices=("adaptive", "constant")),
-        "kp": Field("float", default=KP_DEFAULT, low=0.0, high=1e6),
-        "kp_min": Field("float", default=KP_MIN_DEFAULT, low=0.0, high=1e6),
-        "kp_max": Field("float", default=KP_MAX_DEFAULT, low=0.0, high=1e6),
-        "position_given": Field("str", default="estimated_velocity",
-                                choices=("estimated_velocity", "current_velocity")),
-        "bcf_gamma": Field("float", default=0.5, low=0.0, high=1.0, strict_low=True),
-        "bcf_threshold": Field("float", default=0.01, low=0.0, high=1.0),
-    }),
+        p.name: param_field(p, low=2) if p.name == "n_steps" else param_field(p)
+        for p in ROLLOUT_PARAMS if p.name != "tau"}),
     "metrics": Field("table", default=None, fields={
         "switch_margin": Field("float", default=None, low=0.0, strict_low=True, high=MAX_COORD),
         "switch_min_run": Field("int", default=5, low=1, high=MAX_STEPS),

@@ -1,16 +1,18 @@
 """A small declarative validator for scenario files.
 
 Every problem becomes one :class:`ScenarioError` line that names the file and the key,
-e.g. ``v_shape.toml: [model] n_states: expected an integer >= 2, got 1``.
+e.g. ``v_shape.toml: [model] n_states: expected an integer >= 1 <= 500, got 0``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from dataclasses import dataclass
 from typing import Any, Callable
 
+from ..core.params import Param
 from ..errors import ScenarioError
 from ..limits import MAX_COORD, MAX_NAME_LENGTH
 
@@ -54,6 +56,14 @@ class Field:
     def required(self) -> bool:
         """True if the key has no default."""
         return self.default is _MISSING
+
+
+def param_field(p: Param, *, required: bool = False, **changes: Any) -> Field:
+    """The key of a parameter of :mod:`hmmr_bullet.core.params`: its kind, range, choices and
+    default (none if ``required``); ``changes`` narrow it for a scenario, e.g. ``low=2``."""
+    f = Field(p.kind, default=_MISSING if required else p.default, low=p.low, high=p.high,
+              strict_low=p.strict_low, choices=p.choices)
+    return dataclasses.replace(f, **changes)
 
 
 def _describe(f: Field) -> str:

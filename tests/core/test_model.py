@@ -225,3 +225,85 @@ def test_a_loaded_or_unpickled_model_reproduces_without_hmmlearn(v_fit, tmp_path
     b = pickle.loads((tmp_path / "m.pkl").read_bytes())
     X = np.random.default_rng(0).normal(size=(20, 4))
     assert b.score(X) == m.score(X)
+
+
+# -- hyper-parameters: the table of hmmr_bullet.core.params -------------------------------
+def test_the_signature_is_the_table():
+    import inspect
+
+    from hmmr_bullet.core.model import HYPER_PARAMETERS
+    from hmmr_bullet.core.params import MODEL_PARAMS
+    sig = inspect.signature(TrajectoryModel.__init__).parameters
+    assert list(sig)[1:] == [p.name for p in MODEL_PARAMS] == list(HYPER_PARAMETERS)
+    assert {n: sig[n].default for n in HYPER_PARAMETERS} == {p.name: p.default for p in MODEL_PARAMS}
+    assert TrajectoryModel().get_params() == {p.name: p.default for p in MODEL_PARAMS}
+
+
+def test_the_docstring_lists_the_table():
+    from hmmr_bullet.core.params import MODEL_PARAMS, numpydoc
+    doc = TrajectoryModel.__doc__
+    assert "Parameters\n    ----------\n" + numpydoc(MODEL_PARAMS) + "\n    Attributes" in doc
+    assert "rendered from" not in doc  # the placeholder was replaced
+
+
+def test_get_and_set_params_as_in_scikit_learn():
+    from sklearn.base import clone
+    m = TrajectoryModel(4, tol=0.5, random_state=np.int64(3))
+    assert m.get_params(deep=True) == m.get_params(deep=False)
+    assert m.get_params()["tol"] == 0.5 and type(m.get_params()["random_state"]) is np.int64  # as given
+    assert m.set_params(n_states=6, phase_weight=2.0) is m
+    assert (m.n_states, m.phase_weight, m.tol) == (6, 2.0, 0.5)
+    assert m.set_params() is m
+    c = clone(m)
+    assert c is not m and c.get_params() == m.get_params()
+    assert repr(m) == f"TrajectoryModel(n_states=6, tol=0.5, phase_weight=2.0, random_state={np.int64(3)!r})"
+    assert repr(TrajectoryModel()) == "TrajectoryModel()"
+
+
+def test_set_params_refuses_an_unknown_name_and_sets_nothing():
+    from hmmr_bullet import ModelError
+    m = TrajectoryModel(4)
+    with pytest.raises(ModelError, match=r"^unknown parameter 'n_state' of TrajectoryModel \(known: n_states, "):
+        m.set_params(n_states=5, n_state=6)
+    with pytest.raises(ValueError, match="unknown parameter 'n_states__x'"):  # scikit-learn's class, too
+        m.set_params(n_states__x=1)
+    assert m.n_states == 4
+
+
+def test_set_params_changes_the_next_fit(v_fit):
+    _, demos, _ = v_fit
+    m = TrajectoryModel(10, random_state=0).set_params(n_states=3, n_iter=2)
+    r = m.fit(demos.positions, dt=demos.dt, velocities=demos.velocities).fit_report_
+    assert r.n_states_fitted == 3 and r.max_iter == 2 and r.n_iter <= 2
+
+
+@pytest.mark.parametrize("params, match", [
+    ({"n_states": 0}, r"^n_states must be an integer in \[1, 500\], got 0$"),
+    ({"n_states": True}, r"^n_states must be an integer"),
+    ({"n_iter": 0}, r"^n_iter must be an integer in \[1, 10000\], got 0$"),
+    ({"tol": 0.0}, r"^tol must be a finite number > 0"),
+    ({"covars_prior": -1e-3}, r"^covars_prior must be a finite number > 0"),
+    ({"prune_threshold": 1.5}, r"^prune_threshold must be a finite number >= 0 and <= 1, got 1.5$"),
+    ({"phase_weight": float("nan")}, r"^phase_weight must be a finite number"),
+    ({"velocity_window": 1000}, r"^velocity_window must be an integer in \[0, 201\], got 1000$"),
+    ({"random_state": -1}, r"^random_state must be None or an integer in \[0, 4294967295\], got -1$"),
+    ({"random_state": 1.0}, r"^random_state must be None or an integer"),
+])
+def test_fit_checks_every_hyper_parameter(v_fit, params, match):
+    from hmmr_bullet import ModelError
+    _, demos, _ = v_fit
+    with pytest.raises(ModelError, match=match):
+        TrajectoryModel(**{"n_states": 4, **params}).fit(demos.positions, dt=demos.dt, velocities=demos.velocities)
+
+
+def test_one_state_is_one_gaussian(v_fit):
+    """n_states >= 1 (core/params.py says why): a one-state model fits and every method
+    reproduces the same path from it."""
+    _, demos, _ = v_fit
+    m = TrajectoryModel(1, random_state=0).fit(demos.positions, dt=demos.dt, velocities=demos.velocities)
+    assert m.n_states_ == 1 and m.transmat_.shape == (1, 1)
+    start = demos.positions[0][0]
+    paths = [m.reproduce(start, method=k, n_steps=30).x for k in ("gmm", "calinon", "hmmr", "bcf")]
+    assert np.abs(paths[0][0, -1] - start).max() > 0.1  # it moves
+    for x in paths[1:]:
+        np.testing.assert_array_equal(x, paths[0])

@@ -163,3 +163,59 @@ def test_bad_end_profile_is_one_line(scenario_dir):
     text = (scenario_dir / "v_shape.toml").read_text().replace('end = "ramp"', 'end = "stop"', 1)
     with pytest.raises(ScenarioError, match=r"\[\[types\]\] #1 timing\] end: expected one of 'none', 'rest', 'ramp'"):
         Scenario.from_dict(tomllib.loads(text), source="v.toml")
+
+
+# -- [model] and [reproduction]: the rows of hmmr_bullet.core.params ----------------------
+def test_model_and_reproduction_keys_are_the_parameter_tables():
+    from dataclasses import fields
+
+    from hmmr_bullet.core.params import MODEL_PARAMS, ROLLOUT_PARAMS
+    from hmmr_bullet.scenario.config import SCHEMA, ModelConfig, ReproductionConfig
+    for table, params, left_out, config in (("model", MODEL_PARAMS, "random_state", ModelConfig),
+                                            ("reproduction", ROLLOUT_PARAMS, "tau", ReproductionConfig)):
+        keys = SCHEMA[table].fields
+        rows = [p for p in params if p.name != left_out]
+        assert list(keys) == [p.name for p in rows] == [f.name for f in fields(config)]
+        for p in rows:
+            f = keys[p.name]
+            assert (f.kind, f.high, f.strict_low, f.choices) == (p.kind, p.high, p.strict_low, p.choices), p.name
+            # the two documented differences: a scenario names its n_states, and reproduces 2 steps at least
+            assert f.low == (2 if p.name == "n_steps" else p.low), p.name
+            assert f.required == (p.name == "n_states") and (f.required or f.default == p.default), p.name
+
+
+def _v_shape(scenario_dir, edit) -> dict:
+    text = (scenario_dir / "v_shape.toml").read_text()
+    new = edit(text)
+    assert new != text
+    return tomllib.loads(new)
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ("n_states = 10", "n_states = 0", "broken.toml: [model] n_states: expected an integer >= 1 <= 500, got 0"),
+    ("n_states = 10", "", "broken.toml: missing key [model] n_states (an integer >= 1 <= 500)"),
+    ("n_states = 10", "n_states = 10\ntol = 0.0", "[model] tol: expected a number > 0 <= 1e+06, got 0.0"),
+    ('gain = "adaptive"', 'gain = "stiff"', "[reproduction] gain: expected one of 'adaptive', 'constant', got 'stiff'"),
+    ('gain = "adaptive"', 'gain = "adaptive"\nbcf_gamma = 0.0', "[reproduction] bcf_gamma: expected a number > 0 <= 1"),
+    ('gain = "adaptive"', 'gain = "adaptive"\nn_steps = 1', "[reproduction] n_steps: expected an integer >= 2 <= 5000"),
+    ('gain = "adaptive"', 'gain = "adaptive"\ntau = 0.01', "unknown key 'tau' in [reproduction]"),
+    ("n_states = 10", "n_states = 10\nrandom_state = 3", "unknown key 'random_state' in [model]"),
+])
+def test_bad_model_and_reproduction_keys(scenario_dir, old, new, message):
+    data = _v_shape(scenario_dir, lambda t: t.replace(old, new))
+    with pytest.raises(ScenarioError) as e:
+        Scenario.from_dict(data, source="broken.toml")
+    assert message in str(e.value)
+
+
+def test_a_one_state_scenario_loads_and_defaults_are_the_tables(scenario_dir):
+    from hmmr_bullet.core.params import MODEL_PARAMS, ROLLOUT_PARAMS, defaults
+    sc = Scenario.from_dict(_v_shape(scenario_dir, lambda t: t.replace("n_states = 10", "n_states = 1")),
+                            source="one.toml")
+    assert sc.model.n_states == 1
+    table = {k: v for k, v in defaults(MODEL_PARAMS).items() if k != "random_state"}
+    assert sc.model.estimator_params() == {**table, "n_states": 1}
+    bare = _v_shape(scenario_dir, lambda t: t[:t.index("[reproduction]")] + t[t.index("[[starts]]"):])
+    assert "reproduction" not in bare
+    rep = Scenario.from_dict(bare, source="bare.toml").reproduction
+    assert rep.rollout_options() == {k: v for k, v in defaults(ROLLOUT_PARAMS).items() if k not in ("n_steps", "tau")}

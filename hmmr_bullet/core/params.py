@@ -1,0 +1,293 @@
+"""The tunable parameters of the estimator and of a reproduction, as one declarative table.
+
+Each row (:class:`Param`) gives a parameter's name, kind, range, default and one-line meaning.
+Everything else derives from these rows: the signature, docstring and checks of
+:class:`~hmmr_bullet.core.model.TrajectoryModel` (:data:`MODEL_PARAMS`), the checks of a
+rollout (:data:`ROLLOUT_PARAMS`, :func:`check_rollout_options`), the scenario's ``[model]`` and
+``[reproduction]`` keys, the CLI's flags and the README's table (:func:`markdown_table`).
+Size bounds are those of :mod:`hmmr_bullet.limits`; the stiffness defaults are
+:mod:`hmmr_bullet.core.gmr`'s.
+"""
+
+from __future__ import annotations
+
+import math
+import textwrap
+from dataclasses import dataclass, replace
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from ..errors import DataError, HmmrError, ModelError
+from ..limits import MAX_SEED, MAX_STATES, MAX_STEPS
+from .gmr import KP_DEFAULT, KP_MAX_DEFAULT, KP_MIN_DEFAULT
+from .velocity import MAX_WINDOW
+
+KINDS = ("int", "float", "str")
+MAX_GAIN = 1e6  # stiffness K^P (1/s^2), bounded as every number is; at 10^6 a stable step is below 1.4 ms
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter: its kind (``"int"``, ``"float"`` or ``"str"``, one of ``choices``), its
+    range (``low``/``high`` inclusive unless ``strict_low``; None: unbounded), its default,
+    whether None is a value (``none_ok``), the error class a bad value raises, and the
+    symbol docs and flags show (``metavar``)."""
+
+    name: str
+    kind: str
+    low: float | None = None
+    high: float | None = None
+    default: Any = None
+    doc: str = ""
+    strict_low: bool = False
+    choices: tuple[str, ...] | None = None
+    none_ok: bool = False
+    error: type[HmmrError] = ModelError
+    metavar: str | None = None
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise ValueError(f"Param {self.name}: kind must be one of {KINDS}, got {self.kind!r}")
+        if (self.kind == "str") != (self.choices is not None):
+            raise ValueError(f"Param {self.name}: a 'str' parameter and only it takes choices")
+
+    def describe(self) -> str:
+        """What a valid value is, for messages: ``"an integer in [1, 500]"``,
+        ``"a finite number > 0 and <= 1"``, ``"one of 'adaptive', 'constant'"``."""
+        if self.kind == "str":
+            what = "one of " + ", ".join(repr(c) for c in self.choices)
+        elif self.kind == "int":
+            what = "an integer" + (f" in [{self.low}, {self.high}]" if self.low is not None and self.high is not None
+                                   else _bounds_words(self))
+        else:
+            what = "a finite number" + _bounds_words(self)
+        return ("None or " + what) if self.none_ok else what
+
+    def check(self, value: Any, label: str | None = None, error: type[HmmrError] | None = None) -> Any:
+        """``value`` as a Python ``int``/``float``/``str`` if it is valid, else one line of
+        ``error`` (default: this parameter's class) naming ``label`` (default: the name)."""
+        label = self.name if label is None else label
+        if value is None and self.none_ok:
+            return None
+        error = error or self.error
+        if self.kind == "str":
+            if not isinstance(value, str) or value not in self.choices:
+                raise error(f"unknown {label} {_shown(value)} (known: {', '.join(self.choices)})")
+            return value
+        out = _number(value, self.kind)
+        if out is None or (self.low is not None and (out < self.low or (self.strict_low and out == self.low))) or (
+                self.high is not None and out > self.high):
+            raise error(f"{label} must be {self.describe()}, got {_shown(value)}")
+        return out
+
+    @property
+    def type_name(self) -> str:
+        """The numpydoc type: ``int``, ``float``, ``{'a', 'b'}``, with ``or None``."""
+        t = "{" + ", ".join(repr(c) for c in self.choices) + "}" if self.kind == "str" else self.kind
+        return t + (" or None" if self.none_ok else "")
+
+    def range_text(self) -> str:
+        """The range for the README: ``[1, 500]``, ``(0, 10^6]``, ``> 0``, ``adaptive, constant``."""
+        if self.kind == "str":
+            text = ", ".join(f"`{c}`" for c in self.choices)
+        elif self.low is not None and self.high is not None:
+            text = f"{'(' if self.strict_low else '['}{_pretty(self.low, self.kind)}, {_pretty(self.high, self.kind)}]"
+        else:
+            text = _bounds_words(self, pretty=True).strip()
+        return text + (" or None" if self.none_ok else "")
+
+
+def _bounds_words(p: Param, pretty: bool = False) -> str:
+    fmt = (lambda x: _pretty(x, p.kind)) if pretty else (lambda x: f"{x}" if p.kind == "int" else f"{x:g}")
+    words = []
+    if p.low is not None:
+        words.append(f"{'>' if p.strict_low else '>='} {fmt(p.low)}")
+    if p.high is not None:
+        words.append(f"<= {fmt(p.high)}")
+    return (" " + " and ".join(words)) if words else ""
+
+
+def _number(v: Any, kind: str) -> int | float | None:
+    """``v`` as an int (kind ``"int"``: Python or numpy integers, no bools) or a finite float
+    (kind ``"float"``: any real number); None if it is not one."""
+    if isinstance(v, (bool, np.bool_)):
+        return None
+    if kind == "int":
+        return int(v) if isinstance(v, (int, np.integer)) else None
+    if not isinstance(v, (int, float, np.integer, np.floating)):
+        return None
+    try:
+        f = float(v)
+    except OverflowError:  # an int past float64
+        return None
+    return f if math.isfinite(f) else None
+
+
+def _shown(v: Any) -> str:
+    """``repr(v)``, cut to 60 characters: a message quotes the value, not a data set."""
+    r = repr(v)
+    return r if len(r) <= 60 else r[:57] + "..."
+
+
+def _pretty(x: float, kind: str = "float") -> str:
+    """A number for people: ``4,294,967,295``, ``1,000``, ``10^6``, ``10^-12``, ``0.01``."""
+    if kind == "int":
+        return f"{int(x):,}"
+    g = f"{x:g}"
+    if "e" in g:
+        mantissa, exp = g.split("e")
+        return f"10^{int(exp)}" if mantissa == "1" else f"{mantissa} x 10^{int(exp)}"
+    return f"{int(x):,}" if float(x).is_integer() else g
+
+
+# The hyper-parameters of TrajectoryModel, in its signature's order.
+MODEL_PARAMS: tuple[Param, ...] = (
+    # >= 1, as the CLI's --n-states and saved files always allowed: one state is one Gaussian
+    # (every method then reproduces the same path), and pruning can leave one state anyway, so
+    # everything downstream already handles K = 1; a scenario used to demand 2 for no reason
+    Param("n_states", "int", 1, MAX_STATES, 10, "HMM states K before pruning (1: one Gaussian, every method alike)",
+          metavar="K"),
+    Param("n_iter", "int", 1, 10_000, 100, "EM iterations at most"),
+    Param("tol", "float", 0.0, 1e6, 1e-2, "gain in log-likelihood below which EM stops", strict_low=True),
+    Param("covars_prior", "float", 0.0, 1e3, 1e-3,
+          "strength lam of the covariance prior lam * I (standardised units), so no covariance collapses",
+          strict_low=True),
+    Param("prune_threshold", "float", 0.0, 1.0, 1e-3, "states with occupancy below prune_threshold / K are dropped"),
+    Param("phase_weight", "float", 0.0, 1e3, 1.0, "weight of the phase feature in the k-means initialisation"),
+    Param("velocity_window", "int", 0, MAX_WINDOW, 0,
+          "Savitzky-Golay window (samples) of estimated velocities; 0: about T/10; capped so fit stays linear in T",
+          metavar="N"),
+    Param("random_state", "int", 0, MAX_SEED, None, "seed of k-means and EM; None: not reproducible", none_ok=True,
+          metavar="SEED"),
+)
+
+# The options of a reproduction (core.rollout.rollout, TrajectoryModel.reproduce).
+ROLLOUT_PARAMS: tuple[Param, ...] = (
+    Param("n_steps", "int", 1, MAX_STEPS, None, "steps of a reproduction; None: the median demonstration length",
+          none_ok=True, error=DataError, metavar="N"),
+    Param("tau", "float", 0.0, None, None, "time step (s); None: the demonstrations' dt", strict_low=True,
+          none_ok=True),
+    Param("gain", "str", default="adaptive", choices=("adaptive", "constant"),
+          doc="stiffness K^P: adaptive (from the state covariances, in [kp_min, kp_max]) or constant (kp)"),
+    Param("kp", "float", 0.0, MAX_GAIN, KP_DEFAULT, "the constant stiffness (gain = constant)"),
+    Param("kp_min", "float", 0.0, MAX_GAIN, KP_MIN_DEFAULT, "adaptive stiffness of the least certain direction"),
+    Param("kp_max", "float", 0.0, MAX_GAIN, KP_MAX_DEFAULT, "adaptive stiffness of the most certain direction"),
+    Param("position_given", "str", default="estimated_velocity", choices=("estimated_velocity", "current_velocity"),
+          doc="the desired position is conditioned on the estimated velocity (the paper) or the current one "
+              "(Calinon 2010)"),
+    # gamma = 0 would be log(0): states off the branch could never win back their weight
+    Param("bcf_gamma", "float", 0.0, 1.0, 0.5, "bcf: factor on the weights of the states off the branch, per step",
+          strict_low=True),
+    Param("bcf_threshold", "float", 0.0, 1.0, 0.01, "bcf: transitions more likely than this make the branches"),
+)
+
+#: Every parameter by name (the two tables share no name).
+PARAMS: dict[str, Param] = {p.name: p for p in MODEL_PARAMS + ROLLOUT_PARAMS}
+
+
+def names(params: Sequence[Param]) -> tuple[str, ...]:
+    """The names of ``params``, in order."""
+    return tuple(p.name for p in params)
+
+
+def defaults(params: Sequence[Param]) -> dict[str, Any]:
+    """``{name: default}`` of ``params``, in order."""
+    return {p.name: p.default for p in params}
+
+
+def check(params: Sequence[Param], values: Mapping[str, Any], where: str = "{name}", *,
+          error: type[HmmrError] | None = None, what: str = "parameter") -> dict[str, Any]:
+    """Check ``values`` against ``params``: every parameter, in table order, as a Python value;
+    a missing one takes its default.
+
+    Parameters
+    ----------
+    params : sequence of Param
+        The rows to check against (:data:`MODEL_PARAMS`, :data:`ROLLOUT_PARAMS`).
+    values : mapping
+        Name -> value; a name not among ``params`` is an error.
+    where : str
+        How a message names a parameter: a format string with ``{name}``, e.g.
+        ``"metadata params '{name}'"``.
+    error : HmmrError subclass, optional
+        The class every problem raises (default: each parameter's own).
+    what : str
+        What a parameter is called in the message for an unknown name.
+
+    Returns
+    -------
+    dict
+        Name -> checked value (``int``, ``float``, ``str`` or None).
+    """
+    table = {p.name: p for p in params}
+    for key in values:
+        if key not in table:
+            raise (error or ModelError)(f"unknown {what} {_shown(key)} (known: {', '.join(table)})")
+    return {p.name: p.check(values.get(p.name, p.default), where.format(name=p.name), error) for p in params}
+
+
+@dataclass(frozen=True)
+class RolloutOptions:
+    """The checked options of one rollout (the rows of :data:`ROLLOUT_PARAMS`, resolved:
+    ``n_steps`` and ``tau`` are numbers here)."""
+
+    n_steps: int
+    tau: float
+    gain: str
+    kp: float
+    kp_min: float
+    kp_max: float
+    position_given: str
+    bcf_gamma: float
+    bcf_threshold: float
+
+
+# a rollout runs with numbers: the None of n_steps and tau is resolved by its caller
+_ROLLOUT_RESOLVED = tuple(replace(p, none_ok=False) for p in ROLLOUT_PARAMS)
+
+
+def check_rollout_options(**values: Any) -> RolloutOptions:
+    """The options of a rollout, checked: :data:`ROLLOUT_PARAMS` (``n_steps`` and ``tau``
+    required, the others default to the table's) and ``kp_min <= kp_max``.
+
+    Raises one line of :class:`~hmmr_bullet.errors.DataError` for ``n_steps``, of
+    :class:`~hmmr_bullet.errors.ModelError` for the others and for an unknown option.
+    """
+    v = check(_ROLLOUT_RESOLVED, values, what="rollout option")
+    if v["kp_min"] > v["kp_max"]:
+        raise ModelError(f"kp_min = {v['kp_min']} exceeds kp_max = {v['kp_max']}")
+    return RolloutOptions(**v)
+
+
+def numpydoc(params: Sequence[Param], indent: int = 4) -> str:
+    """The entries of a numpydoc ``Parameters`` section for ``params`` (type, default, range,
+    meaning), indented by ``indent`` spaces; ends with a newline."""
+    pad = " " * indent
+    lines = []
+    for p in params:
+        lines.append(f"{pad}{p.name} : {p.type_name}, default={p.default!r}")
+        rng = "" if p.kind == "str" else f" Range: {p.range_text()}."
+        lines += textwrap.wrap(f"{p.doc[0].upper()}{p.doc[1:]}.{rng}", 96, initial_indent=pad + "    ",
+                               subsequent_indent=pad + "    ", break_on_hyphens=False)
+    return "\n".join(lines) + "\n"
+
+
+
+
+def markdown_table() -> str:
+    """The README's table of parameters (name, of the model or a reproduction, type, range,
+    default, meaning), one row per parameter of :data:`MODEL_PARAMS` and :data:`ROLLOUT_PARAMS`."""
+    rows = ["| parameter | of | type | range | default | meaning |", "|---|---|---|---|---|---|"]
+    for where, params in (("model", MODEL_PARAMS), ("reproduction", ROLLOUT_PARAMS)):
+        for p in params:
+            if p.default is None:
+                default = "None"
+            elif p.kind == "str":
+                default = f"`{p.default}`"
+            else:
+                default = _pretty(p.default, p.kind)
+            kind = "string" if p.kind == "str" else p.kind
+            cells = (f"`{p.name}`", where, kind, p.range_text(), default, p.doc.replace("|", "\\|"))
+            rows.append("| " + " | ".join(cells) + " |")
+    return "\n".join(rows) + "\n"
