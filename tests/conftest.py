@@ -1,9 +1,14 @@
+"""Fixtures and helpers every test module may use (test modules never import each other).
+
+Nothing here imports :mod:`hmmr_bullet.experiments` or :mod:`hmmr_bullet.output` at import
+time: the core and robot tests run without the layers above them.
+"""
+
+import contextlib
 import logging
 from pathlib import Path
 
 import pytest
-
-from hmmr_bullet.experiments.table import TableConfig
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "scenarios"
@@ -16,7 +21,7 @@ def pytest_collection_modifyitems(items):
     # `make test` runs on every core (pytest-xdist, --dist loadgroup): the tests that read the
     # session's table go to one worker, so that it is built once, not once per worker
     for item in items:
-        if "tables" in getattr(item, "fixturenames", ()):
+        if {"tables", "table_figures"} & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.xdist_group("tables"))
 
 
@@ -25,10 +30,27 @@ def scenario_dir() -> Path:
     return SCENARIOS
 
 
-#: the small table every table test shares (the `tables` fixture): the paper's three
-#: scenarios, four methods (gmm for the crossing, calinon and hmmr for the verdicts)
-SMALL_TABLE = TableConfig(scenarios=("v_shape", "s_shape", "m_shape"), methods=("gmm", "calinon", "hmmr", "bcf"),
-                          seeds=(0, 1), grid=7, sweep_step=0.25, sim="kinematic")
+def _small_table():
+    """The small table every table test shares (the ``tables`` fixture): the paper's three
+    scenarios, four methods (gmm for the crossing, calinon and hmmr for the verdicts)."""
+    from hmmr_bullet.experiments.table import TableConfig
+
+    return TableConfig(scenarios=("v_shape", "s_shape", "m_shape"), methods=("gmm", "calinon", "hmmr", "bcf"),
+                       seeds=(0, 1), grid=7, sweep_step=0.25, sim="kinematic")
+
+
+def __getattr__(name: str):
+    # ``from tests.conftest import SMALL_TABLE`` in the table tests that predate the
+    # ``small_table`` fixture, without importing experiments for every other test
+    if name == "SMALL_TABLE":
+        return _small_table()
+    raise AttributeError(name)
+
+
+@pytest.fixture(scope="session")
+def small_table():
+    """The :class:`~hmmr_bullet.experiments.table.TableConfig` of the ``tables`` fixture."""
+    return _small_table()
 
 
 @pytest.fixture(scope="session")
@@ -49,16 +71,72 @@ def fitted():
     return fit
 
 
+@pytest.fixture
+def run_row():
+    """``run_row(seed, start, method="hmmr", hmms=1, **columns)``: one hand-made row of
+    ``runs.csv`` (every metric 1.0, a success without a switch), for the statistics and the
+    report's verdicts."""
+
+    def row(seed, start, method="hmmr", hmms=1, **kw):
+        base = {"scenario": "sc", "seed": seed, "hmms": hmms, "start": start, "method": method, "success": True,
+                "switched": False, "m1": 1.0, "m2": 1.0, "m3": 1.0, "decision_time": 3, "completion": 0.1,
+                "overcommit": 0.2}
+        return {**base, **kw}
+
+    return row
+
+
+@contextlib.contextmanager
+def capturing_figures():
+    """Keep every figure that :mod:`hmmr_bullet.output.figures` writes in this process, as
+    ``{file name: matplotlib Figure}``, so a test can read the drawn axes (the writer closes
+    the figure, which leaves its axes, lines and legends intact). Figures drawn in another
+    process (a forked figure pool) are not seen: run the commands with one worker."""
+    from hmmr_bullet.output import figures
+
+    drawn = {}
+    save = figures._save  # the one function every figure is written through
+
+    def keep(fig, path):
+        written = save(fig, path)
+        drawn[Path(written).name] = fig
+        return written
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(figures, "_save", keep)
+        yield drawn
+
+
+@pytest.fixture
+def drawn_figures():
+    """The figures written during the test (:func:`capturing_figures`), by file name."""
+    with capturing_figures() as drawn:
+        yield drawn
+
+
 @pytest.fixture(scope="session")
-def tables(tmp_path_factory):
-    """The small table with 1 worker (with figures) and with 2 worker processes (without),
-    computed once per session: ``{workers: (TableResult, output folder)}``."""
+def _table_runs(tmp_path_factory, small_table):
     from hmmr_bullet.experiments.table import run_table
     from hmmr_bullet.output.report_set import write_table
 
-    out = {}
+    out, drawn = {}, {}
     for workers in (1, 2):
         d = tmp_path_factory.mktemp(f"table{workers}")
-        res = run_table(SMALL_TABLE, workers=workers, progress=False)
-        out[workers] = (res, write_table(res, d, figures=workers == 1)[0].parent)
-    return out
+        res = run_table(small_table, workers=workers, progress=False)
+        with capturing_figures() if workers == 1 else contextlib.nullcontext({}) as figs:
+            out[workers] = (res, write_table(res, d, figures=workers == 1)[0].parent)
+        drawn.update(figs)
+    return out, drawn
+
+
+@pytest.fixture(scope="session")
+def tables(_table_runs):
+    """The small table with 1 worker (with figures) and with 2 worker processes (without),
+    computed once per session: ``{workers: (TableResult, output folder)}``."""
+    return _table_runs[0]
+
+
+@pytest.fixture(scope="session")
+def table_figures(_table_runs):
+    """The figures of the 1-worker table of ``tables``, ``{file name: Figure}``."""
+    return _table_runs[1]

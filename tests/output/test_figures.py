@@ -1,8 +1,11 @@
-"""Every command's figure exists, is a PNG, and has the panels it should (one per method
-where curves would pile up); progress bars show on a terminal and not in a pipe."""
+"""Every command's figure, read from the drawn matplotlib axes: one panel per method (or
+start) where curves would pile up, titles and axis labels with units, a legend entry for
+every kind of line drawn, and the data the command wrote beside it; progress bars show on
+a terminal and not in a pipe."""
 
 from __future__ import annotations
 
+import csv
 import fcntl
 import os
 import pty
@@ -13,50 +16,245 @@ import subprocess
 import sys
 import termios
 
+import numpy as np
 import pytest
+from matplotlib.colors import to_hex
+from matplotlib.image import AxesImage
+from matplotlib.lines import Line2D
+from matplotlib.patches import Rectangle
 
+from hmmr_bullet import Scenario
 from hmmr_bullet.cli import main
-from hmmr_bullet.output.figures import panels_of
+from hmmr_bullet.output.figures import method_colour
 
+METHODS = ["gmm", "hmmr"]
 TWO = ["--method", "gmm", "--method", "hmmr"]
+PNG = b"\x89PNG\r\n\x1a\n"
 
 
-def test_reproduce_figure_has_two_panels_per_method(tmp_path):
+def panels(fig) -> dict[tuple[int, int], object]:
+    """The figure's panels with data, by (row, column) of its grid."""
+    out = {}
+    for ax in fig.axes:
+        if ax.get_visible() and ax.has_data():
+            spec = ax.get_subplotspec()
+            out[spec.rowspan.start, spec.colspan.start] = ax
+    return out
+
+
+def legend_entries(fig) -> dict[str, object]:
+    """Label -> handle of every legend entry, the figure's own legends and the panels'."""
+    legends = [*fig.legends, *(ax.get_legend() for ax in fig.axes if ax.get_legend() is not None)]
+    return {t.get_text(): h for leg in legends for t, h in zip(leg.get_texts(), leg.legend_handles)}
+
+
+def style(line) -> tuple[str, str, str]:
+    return to_hex(line.get_color()), line.get_linestyle(), str(line.get_marker())
+
+
+def unnamed_lines(fig, ax, own: str) -> list:
+    """Lines of ``ax`` that no legend entry describes: neither an entry's colour, line style
+    and marker, nor a start's line style in ``own``, the colour of the panel's method."""
+    entries = legend_entries(fig)
+    styles = {style(h) for h in entries.values() if isinstance(h, Line2D)}
+    start_styles = {h.get_linestyle() for label, h in entries.items() if label.startswith("start")}
+    return [ln for ln in ax.get_lines()
+            if style(ln) not in styles and not (to_hex(ln.get_color()) == own and ln.get_linestyle() in start_styles)]
+
+
+def own_lines(ax, method: str) -> list:
+    return [ln for ln in ax.get_lines() if to_hex(ln.get_color()) == to_hex(method_colour(method))]
+
+
+def check_written(path, fig) -> None:
+    """The file is a PNG of this figure: its shape, at one resolution (>= 100 dpi) both ways."""
+    data = path.read_bytes()
+    assert data[:8] == PNG
+    pixels = np.array(struct.unpack(">II", data[16:24]), float)  # the IHDR chunk: width, height
+    dpi = pixels / fig.get_size_inches()
+    assert abs(dpi[0] - dpi[1]) < 1.0 and dpi.min() >= 100, dpi
+
+
+def check_method_columns(fig, methods, sc, starts: list[np.ndarray], axes=(0, 1)) -> None:
+    """The figures of ``reproduce`` on a scenario: paths above and speeds below, one column
+    per method, and every drawn line named by the legend."""
+    p = panels(fig)
+    assert sorted(p) == [(r, c) for r in (0, 1) for c in range(len(methods))]
+    a, b = axes
+    assert p[0, 0].get_ylabel() == f"{'xyz'[b]} ({sc.units})" and p[1, 0].get_ylabel() == f"speed ({sc.units}/s)"
+    for c, m in enumerate(methods):
+        top, bottom = p[0, c], p[1, c]
+        assert top.get_title() == m
+        assert top.get_xlabel() == f"{'xyz'[a]} ({sc.units})" and bottom.get_xlabel() == "t (s)"
+        assert unnamed_lines(fig, top, to_hex(method_colour(m))) == [], m
+        paths = own_lines(top, m)
+        assert len(paths) == len(starts), m
+        np.testing.assert_allclose([ln.get_xydata()[0] for ln in paths], np.array(starts)[:, [a, b]], atol=1e-12)
+        speeds = own_lines(bottom, m)
+        assert len(speeds) == len(starts)
+        for ln, path in zip(speeds, paths):
+            t, speed = ln.get_xydata().T
+            np.testing.assert_allclose(t, np.arange(len(t)) * sc.tau, atol=1e-12)  # seconds
+            assert speed[0] == 0.0 and np.all(speed >= 0)  # from rest
+            # the speed drawn below is the path's above: |x_{t+1} - x_t| / tau is the speed at t + 1
+            step = np.linalg.norm(np.diff(path.get_xydata(), axis=0), axis=1) / sc.tau
+            if len(starts[0]) == 2:
+                np.testing.assert_allclose(speed[1:], step, rtol=1e-9, atol=1e-9)
+
+
+def test_reproduce_figure(tmp_path, drawn_figures):
     assert main(["reproduce", "v_shape", *TWO, "--out", str(tmp_path)]) == 0
-    assert panels_of(tmp_path / "reproduce.png") == 2 * 2
+    fig = drawn_figures["reproduce.png"]
+    check_written(tmp_path / "reproduce.png", fig)
+    sc = Scenario.load("v_shape")
+    check_method_columns(fig, METHODS, sc, [s.point for s in sc.starts])
+    assert set(legend_entries(fig)) == {*(f"demonstrations: {t}" for t in sc.type_names), "expected (noise-free)",
+                                        "HMM states (1, 2 sigma)", *(f"start {s.name}" for s in sc.starts)}
 
 
-def test_compare_figure_has_one_panel_per_start(tmp_path):
-    assert main(["compare", "v_shape", *TWO, "--seeds", "2", "--no-progress", "--out", str(tmp_path)]) == 0
-    assert panels_of(tmp_path / "compare.png") == 5  # v_shape has five start points
-
-
-def test_sweep_figure_has_one_panel_per_method(tmp_path):
-    assert main(["sweep", "v_shape", *TWO, "--seeds", "2", "--no-progress", "--out", str(tmp_path)]) == 0
-    assert panels_of(tmp_path / "sweep.png") == 2
-
-
-def test_sim_figure_has_two_panels_per_method(tmp_path):
-    assert main(["sim", "v_shape", *TWO, "--kinematic", "--no-progress", "--out", str(tmp_path)]) == 0
-    assert panels_of(tmp_path / "sim.png") == 2 * 2
-
-
-def test_model_figure_has_two_panels_per_method(tmp_path):
-    from hmmr_bullet import Scenario, TrajectoryModel
+def test_model_figure(tmp_path, drawn_figures):
+    from hmmr_bullet import TrajectoryModel
 
     d = Scenario.load("v_shape").demonstrations(0)
     model = TrajectoryModel(8, random_state=0).fit(d.positions, dt=d.dt, labels=d.labels).save(tmp_path / "m.npz")
     assert main(["reproduce", "--model", str(model), "--start", "2", "1", *TWO, "--out", str(tmp_path / "o")]) == 0
-    assert panels_of(tmp_path / "o" / "trajectory.png") == 2 * 2
+    fig = drawn_figures["trajectory.png"]
+    check_written(tmp_path / "o" / "trajectory.png", fig)
+    p = panels(fig)
+    assert sorted(p) == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    assert set(legend_entries(fig)) == {"HMM states (1, 2 sigma)", "start"}
+    assert p[0, 0].get_ylabel() == "y (units)" and p[1, 0].get_ylabel() == "speed (units/s)"
+    for c, m in enumerate(METHODS):
+        assert p[0, c].get_title() == m and p[0, c].get_xlabel() == "x (units)" and p[1, c].get_xlabel() == "t (s)"
+        assert unnamed_lines(fig, p[0, c], "") == own_lines(p[0, c], m)  # the method's line: its title names it
+        (path,) = own_lines(p[0, c], m)
+        np.testing.assert_array_equal(path.get_xydata()[0], [2.0, 1.0])
+        (speed,) = own_lines(p[1, c], m)
+        assert speed.get_xydata()[0, 1] == 0.0
+
+
+def test_compare_figure_shows_the_summary_it_wrote(tmp_path, drawn_figures):
+    assert main(["compare", "v_shape", *TWO, "--seeds", "2", "--no-progress", "--out", str(tmp_path)]) == 0
+    fig = drawn_figures["compare.png"]
+    check_written(tmp_path / "compare.png", fig)
+    sc = Scenario.load("v_shape")
+    summary = {(r["start"], r["method"]): r for r in csv.DictReader((tmp_path / "compare_summary.csv").open())}
+    p = panels(fig)
+    assert sorted(p) == [(0, c) for c in range(len(sc.starts))]  # one panel per start
+    assert p[0, 0].get_ylabel() == "share of 2 seeds"
+    assert set(legend_entries(fig)) == {"success (95 % Wilson interval)", "switched type"}
+    for c, s in enumerate(sc.starts):
+        ax = p[0, c]
+        assert ax.get_title() == f"{s.name} ({s.expect or 'any'})"
+        assert [t.get_text() for t in ax.get_xticklabels()] == METHODS
+        bars = [r for r in ax.patches if isinstance(r, Rectangle)]
+        assert [to_hex(r.get_facecolor()) for r in bars] == [to_hex(method_colour(m)) for m in METHODS]
+        heights = [r.get_height() for r in bars]
+        np.testing.assert_allclose(heights, [float(summary[s.name, m]["success_rate"]) for m in METHODS])
+        switched = [ln.get_xydata() for ln in ax.get_lines() if ln.get_marker() == "x"]  # one per method
+        np.testing.assert_allclose(np.vstack(switched), [[i, float(summary[s.name, m]["switch_rate"])]
+                                                         for i, m in enumerate(METHODS)])
+
+
+@pytest.mark.parametrize("methods", [METHODS, pytest.param(METHODS[::-1], marks=pytest.mark.xfail(
+    strict=True, reason="output/figures.py: the first panel's type legend replaces its paper line's legend"))])
+def test_sweep_figure_shows_the_switch_points_it_wrote(tmp_path, drawn_figures, methods):
+    from hmmr_bullet.experiments.paper import SWITCH_AT
+
+    argv = [a for m in methods for a in ("--method", m)]
+    assert main(["sweep", "v_shape", *argv, "--seeds", "2", "--no-progress", "--out", str(tmp_path)]) == 0
+    fig = drawn_figures["sweep.png"]
+    check_written(tmp_path / "sweep.png", fig)
+    sc = Scenario.load("v_shape")
+    rows = {(int(r["seed"]), r["method"]): r for r in csv.DictReader((tmp_path / "sweep.csv").open())}
+    p = panels(fig)
+    assert sorted(p) == [(r, 0) for r in range(len(methods))]  # one panel per method
+    assert p[1, 0].get_xlabel() == "start x (other coordinates of 'unbiased')"
+    entries = legend_entries(fig)
+    assert set(sc.type_names) <= set(entries)
+    for r, m in enumerate(methods):
+        ax = p[r, 0]
+        assert ax.get_ylabel() == f"{m}\nseed"
+        (img,) = [im for im in ax.get_children() if isinstance(im, AxesImage)]
+        types = np.asarray(img.get_array())
+        assert types.shape[0] == 2  # a row per seed
+        left, right = img.get_extent()[:2]
+        width = (right - left) / types.shape[1]
+        values = left + width * (np.arange(types.shape[1]) + 0.5)  # the start coordinate of each column
+        np.testing.assert_allclose(values[[0, -1]], [sc.sweep.first, sc.sweep.last], atol=1e-9)
+        for seed in (0, 1):
+            row, written = types[seed], rows[seed, m]
+            assert sc.type_names[row[0]] == written["low_type"] and sc.type_names[row[-1]] == written["high_type"]
+            change = np.flatnonzero(np.diff(row))
+            assert len(change) == int(written["n_changes"])
+            if len(change):
+                at = (values[change[0]] + values[change[0] + 1]) / 2
+                assert at == pytest.approx(float(written["switch_at"]), abs=1e-9)
+        paper = [ln for ln in ax.get_lines() if ln.get_label().startswith("paper")]
+        if m in SWITCH_AT:
+            (line,) = paper
+            assert line.get_label() == f"paper: {SWITCH_AT[m]}" and line.get_label() in entries
+            assert line.get_xdata()[0] == SWITCH_AT[m]
+        else:
+            assert paper == []
+
+
+def test_sim_figure_draws_the_error_it_shows_in_mm(tmp_path, drawn_figures):
+    # one worker: the figures are drawn in this process, where drawn_figures sees them
+    assert main(["sim", "v_shape", *TWO, "--kinematic", "--workers", "1", "--no-progress",
+                 "--out", str(tmp_path)]) == 0
+    fig = drawn_figures["sim.png"]
+    check_written(tmp_path / "sim.png", fig)
+    sc = Scenario.load("v_shape")
+    p = panels(fig)
+    assert sorted(p) == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    # v_shape is drawn on the box's y-z plane: the two axes with the widest spread
+    assert p[0, 0].get_ylabel() == "z (m)" and p[1, 0].get_ylabel() == "error against expected (mm)"
+    assert set(legend_entries(fig)) == {"expected", *(f"start {s.name}" for s in sc.starts)}
+    for c, m in enumerate(METHODS):
+        top, bottom = p[0, c], p[1, c]
+        assert top.get_title() == m and top.get_xlabel() == "y (m)" and bottom.get_xlabel() == "t (s)"
+        assert unnamed_lines(fig, top, to_hex(method_colour(m))) == []
+        expected = [ln for ln in top.get_lines() if style(ln)[:2] == ("#000000", "--")]
+        achieved, errors = own_lines(top, m), own_lines(bottom, m)
+        assert len(expected) == len(achieved) == len(errors) == len(sc.starts)
+        for ref, got, err in zip(expected, achieved, errors):
+            # the path's third coordinate stays on the plane to the IK tolerance (1e-5 m)
+            gap = np.linalg.norm(got.get_xydata() - ref.get_xydata(), axis=1) * 1000.0
+            np.testing.assert_allclose(err.get_ydata(), gap, rtol=0, atol=0.05)
+        assert max(err.get_ydata().max() for err in errors) > 1.0  # errors of metres would be drawn 1000x
 
 
 @pytest.mark.slow
-def test_table_figures_have_their_panels(tables):
+def test_table_figures_show_the_table(tables, table_figures):
     res, out = tables[1]
-    M = len(res.config.methods)
-    assert panels_of(out / "figures" / "v_shape_decision_map.png") == M
-    assert panels_of(out / "figures" / "v_shape_switch_point.png") == M
-    assert panels_of(out / "figures" / "s_shape_reproduce.png") == 2 * M
+    methods = list(res.config.methods)
+    v = res.scenario("v_shape")
+    fig = table_figures["v_shape_decision_map.png"]
+    check_written(out / "figures" / "v_shape_decision_map.png", fig)
+    p = panels(fig)
+    assert sorted(p) == [(0, c) for c in range(len(methods))]
+    assert p[0, 0].get_ylabel() == f"start y ({v.units})"
+    assert set(t.name for t in v.types) <= set(legend_entries(fig))
+    mp = res.maps["v_shape"]
+    for c, m in enumerate(methods):
+        ax = p[0, c]
+        assert ax.get_title() == m and ax.get_xlabel() == f"start x ({v.units})"
+        (img,) = [im for im in ax.get_children() if isinstance(im, AxesImage)]
+        np.testing.assert_array_equal(img.get_array(), mp.types[m])  # the map drawn is the map computed
+
+    fig = table_figures["v_shape_switch_point.png"]
+    p = panels(fig)
+    assert sorted(p) == [(r, 0) for r in range(len(methods))]
+    for r, m in enumerate(methods):
+        (img,) = [im for im in p[r, 0].get_children() if isinstance(im, AxesImage)]
+        np.testing.assert_array_equal(img.get_array(), res.sweep_types["v_shape"][m])
+        assert p[r, 0].get_ylabel() == f"{m}\nseed"
+
+    s = res.scenario("s_shape")
+    fig = table_figures["s_shape_reproduce.png"]
+    check_written(out / "figures" / "s_shape_reproduce.png", fig)
+    check_method_columns(fig, methods, s, [st.point for st in s.starts], axes=(1, 2))  # 3-D: drawn on y-z
 
 
 def _run_on_a_terminal(argv: list[str]) -> str:
