@@ -1,32 +1,85 @@
-"""The map from scenario units into the workspace box (pure numpy)."""
+"""The map from scenario units into a robot's workspace box (pure numpy, no PyBullet)."""
 
 import numpy as np
 import pytest
 
-from hmmr_bullet import Scenario
-from hmmr_bullet.experiments.sim import workspace_map
-from hmmr_bullet.scenario import shipped_scenarios
+from hmmr_bullet.errors import ScenarioError
+from hmmr_bullet.robot import ROBOTS, WorkspaceMap
+
+PLANES = {"xy": (0, 1), "yz": (1, 2), "xz": (0, 2)}
 
 
-@pytest.mark.parametrize("name", [p.stem for p in shipped_scenarios()])
-def test_workspace_map_keeps_aspect_ratio_and_fits_the_box(scenario_dir, name):
-    sc = Scenario.load(scenario_dir / f"{name}.toml")
-    w = workspace_map(sc)
-    paths = [t.dense(300) for t in sc.types]
+def v_paths() -> list[np.ndarray]:
+    """Two 2-D straight arms from a common start (scenario units), wider than tall."""
+    s = np.linspace(0, 1, 50)[:, None]
+    return [np.array([2.0, 1.0]) + s * [-3.5, 7.0], np.array([2.0, 1.0]) + s * [3.5, 7.0]]
+
+
+def s_paths() -> list[np.ndarray]:
+    """Two crossing 3-D S curves (scenario units)."""
+    u = np.linspace(0, 1, 80)
+    return [np.stack([0.6 * u + a * 0.5 * np.sin(2 * np.pi * u), a * 1.8 * np.sin(2 * np.pi * u), 4.5 * u], axis=1)
+            for a in (1.0, -1.0)]
+
+
+def assert_undistorted(w: WorkspaceMap, p: np.ndarray) -> None:
+    """Distances scale by ``w.scale`` in every direction: the shape is not distorted."""
+    mapped = w.to_world(p)
+    d_src = np.linalg.norm(p[:, None] - p[None], axis=-1)
+    d_dst = np.linalg.norm(mapped[:, None] - mapped[None], axis=-1)
+    np.testing.assert_allclose(d_dst, w.scale * d_src, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("robot", sorted(ROBOTS))
+@pytest.mark.parametrize("plane", sorted(PLANES))
+def test_a_2d_map_fills_80_percent_of_the_box_on_its_plane(robot, plane):
+    d = ROBOTS[robot]
+    paths = v_paths()
+    w = WorkspaceMap.fit(paths, centre=d.workspace_centre, size=d.workspace_size, plane=plane)
+    axes, size = PLANES[plane], np.array(d.workspace_size)
+    assert w.axes == axes
+    pts = np.vstack(paths)
+    mapped = w.to_world(pts)
+    assert not w.outside(mapped).any()
+    # the tighter of the two axes is filled to 80 %, the other at most
+    fill = (mapped.max(0) - mapped.min(0))[list(axes)] / size[list(axes)]
+    assert fill.max() == pytest.approx(0.8, rel=1e-12) and fill.min() <= 0.8
+    # centred in the box, and off the plane every point sits at the box centre
+    np.testing.assert_allclose((mapped.max(0) + mapped.min(0)) / 2, d.workspace_centre, atol=1e-12)
+    off = ({0, 1, 2} - set(axes)).pop()
+    np.testing.assert_array_equal(mapped[:, off], d.workspace_centre[off])
     for p in paths:
-        mapped = w.to_world(p)
-        assert not w.outside(mapped).any()
-        # distances scale by one factor in every direction: the shape is not distorted
-        d_src = np.linalg.norm(np.diff(p, axis=0), axis=1)
-        d_dst = np.linalg.norm(np.diff(mapped, axis=0), axis=1)
-        np.testing.assert_allclose(d_dst, w.scale * d_src, rtol=1e-9, atol=1e-12)
-    if sc.dim == 2:  # drawn on the y-z plane: x stays at the box centre
-        np.testing.assert_allclose(w.to_world(paths[0])[:, 0], w.centre[0])
-    if name == "s_shape":
-        assert w.scale == pytest.approx(0.12)
+        assert_undistorted(w, p)
 
 
-def test_a_path_leaving_the_box_is_reported(scenario_dir):
-    w = workspace_map(Scenario.load(scenario_dir / "v_shape.toml"))
+@pytest.mark.parametrize("robot", sorted(ROBOTS))
+def test_a_3d_map_keeps_the_aspect_ratio(robot):
+    d = ROBOTS[robot]
+    paths = s_paths()
+    w = WorkspaceMap.fit(paths, centre=d.workspace_centre, size=d.workspace_size)
+    assert w.axes == (0, 1, 2)
+    mapped = w.to_world(np.vstack(paths))
+    assert not w.outside(mapped).any()
+    fill = (mapped.max(0) - mapped.min(0)) / np.array(d.workspace_size)
+    assert fill.max() == pytest.approx(0.8, rel=1e-12)
+    for p in paths:
+        assert_undistorted(w, p)
+
+
+def test_a_given_scale_is_kept_and_a_path_leaving_the_box_is_reported():
+    d = ROBOTS["baxter"]
+    w = WorkspaceMap.fit(v_paths(), centre=d.workspace_centre, size=d.workspace_size, plane="yz", scale=0.05)
+    assert w.scale == 0.05
+    # 0.05 m per unit: 1 unit above the data's centre is 5 cm above the box centre
+    top = w.to_world(w.origin + np.array([0.0, 1.0]))
+    np.testing.assert_allclose(top - d.workspace_centre, [0.0, 0.0, 0.05], atol=1e-15)
     far = w.to_world(np.array([[2.0, 1.0], [2.0, 40.0]]))
     assert w.outside(far).tolist() == [False, True]
+    edge = np.array(d.workspace_centre) + np.array(d.workspace_size) / 2
+    assert w.outside(np.vstack([edge, edge + 1e-6])).tolist() == [False, True]  # the box's faces are in it
+
+
+def test_paths_of_zero_extent_cannot_be_fitted():
+    d = ROBOTS["baxter"]
+    with pytest.raises(ScenarioError, match=r"^my\.toml: \[robot\] scale: cannot fit paths of zero extent"):
+        WorkspaceMap.fit([np.ones((5, 2))], centre=d.workspace_centre, size=d.workspace_size, source="my.toml")
