@@ -1,6 +1,6 @@
 """`make bench-table`: wall time of `make table` with its defaults (target <= 30 s on a 2-core
-machine; the first target was 5 minutes), and the speed-up of worker processes on a reduced table (2 seeds), the
-median of 3 runs with 1 worker against 3 with every core, measured in the same run.
+machine), and the speed-up of worker processes on a reduced table (2 seeds), the median of 3
+runs with 1 worker against 3 with every core, measured in the same run.
 
 With ``--per-job``: the cost of each (scenario, seed) job of the default table, measured one
 job at a time in this process (BLAS pinned, as in a worker), and what a 100-seed study of
@@ -24,6 +24,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 logging.getLogger("hmmlearn").setLevel(logging.ERROR)
 
+import machine  # noqa: E402  (benchmarks/machine.py, beside this script)
 from hmmr_bullet.experiments.table import TableConfig, default_workers, run_table  # noqa: E402
 
 
@@ -59,6 +60,7 @@ def main() -> None:
     ap.add_argument("--skip-full", action="store_true", help="only the reduced table")
     ap.add_argument("--per-job", action="store_true", help="the cost of each job, and of a 100-seed study")
     args = ap.parse_args()
+    print(f"# {machine.describe()}")
     if args.per_job:
         per_job()
         return

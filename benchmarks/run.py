@@ -27,6 +27,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 logging.getLogger("hmmlearn").setLevel(logging.ERROR)
 
+import machine  # noqa: E402  (benchmarks/machine.py, beside this script)
 from hmmr_bullet import METHODS, Scenario  # noqa: E402
 from hmmr_bullet.experiments.reproduce import fit_scenario  # noqa: E402
 
@@ -65,6 +66,7 @@ def main() -> None:
     import hmmlearn.hmm, scipy.linalg, sklearn.cluster  # noqa: E401,F401 -- the fit's pools, loaded lazily elsewhere
 
     blas = ", ".join(f"{i['internal_api']}:{i['num_threads']}" for i in threadpool_info())
+    print(f"# {machine.describe()}")
     print(f"hmmr_bullet benchmarks: median of {reps} runs; BLAS/OpenMP pinned to 1 thread (was {blas})")
     with threadpool_limits(limits=1):
         scen = {n: Scenario.load(ROOT / "scenarios" / f"{n}.toml") for n in ("v_shape", "m_shape", "s_shape")}
@@ -183,7 +185,7 @@ def main() -> None:
 
     if not args.quick:
         print("\n# make sim SCENARIO=s_shape, all methods, physics (wall, median of runs interleaved by arm)")
-        # "serial": the same run on one process (runs and figures one after another), as before
+        # "serial": the same run in one process (runs and figures one after another)
         walls: dict[str, list[float]] = {"baxter": [], "serial": [], "panda": [], "iiwa": []}
         flags = {"baxter": "", "serial": "--workers 1", "panda": "--robot panda", "iiwa": "--robot iiwa"}
         with tempfile.TemporaryDirectory() as out:
