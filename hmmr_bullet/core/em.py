@@ -1,6 +1,8 @@
-"""EM for the trajectory model's Gaussian HMM, on hmmlearn: our initialisation, a faster
-E-step around hmmlearn's C forward-backward, and the fit itself (docs/algorithm.md section 2).
-hmmlearn and scikit-learn (~1 s to import) load on the first fit."""
+"""EM for the trajectory model's Gaussian HMM, on hmmlearn: our initialisation, an E-step
+in fewer, larger calls around hmmlearn's C forward-backward, and the fit itself
+(docs/algorithm.md section 2). hmmlearn and scikit-learn load on the first fit: their import
+is a large part of a command's start-up (docs/performance.md), which commands that do not
+fit should not pay."""
 
 from __future__ import annotations
 
@@ -17,14 +19,14 @@ def _hmm_class():
     calls, built once: the forward-backward in the "scaling" form on shifted emission
     probabilities (below), the emission density of all states in one batched product,
     the posteriors normalised with one exponential per entry (hmmlearn calls scipy's
-    ``logsumexp``, whose per-call overhead was a quarter of the EM time on 120-step
-    sequences), and the second-moment statistics as one matrix product (hmmlearn's
+    ``logsumexp``, whose fixed per-call cost is a large share of the EM time on sequences of
+    a hundred frames), and the second-moment statistics as one matrix product (hmmlearn's
     three-operand ``einsum`` runs unoptimised). hmmlearn's C forward-backward, M-step and
     stopping rule are used as they are; the numbers agree with stock hmmlearn to rounding
     (``tests/core/test_em.py`` fits both)."""
     from hmmlearn import _hmmc
     from hmmlearn._utils import split_X_lengths
-    from hmmlearn.hmm import GaussianHMM  # hmmlearn and scikit-learn: ~1 s to import, only to fit
+    from hmmlearn.hmm import GaussianHMM  # hmmlearn and scikit-learn: imported only to fit
 
     class BatchedGaussianHMM(GaussianHMM):
         _own_second_moments = False  # True while hmmlearn's statistics run without them
@@ -47,8 +49,9 @@ def _hmm_class():
             logdet = 2.0 * np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1)
             return -0.5 * (F * np.log(2 * np.pi) + logdet[None, :] + np.square(z).sum(1).T)
 
-        # Forward-backward in hmmlearn's "scaling" form (probabilities normalised per step,
-        # no log-sum-exp over K x K pairs: 3-5x faster in its C code), on emission
+        # Forward-backward in hmmlearn's "scaling" form (probabilities normalised per step:
+        # plain products in its C code, where the "log" form takes a log-sum-exp over K x K
+        # pairs per step; docs/performance.md), on emission
         # probabilities shifted per frame so that the largest is 1. The shift cancels in the
         # posteriors and the expected transitions; it is added back to the log-likelihood.
         # exp() of unshifted log-densities would underflow to 0 for a frame far from every
@@ -180,7 +183,8 @@ def run_em(Z: np.ndarray, lengths: np.ndarray, init: tuple, *, n_iter: int, tol:
             return em("scaling")
         except ValueError as e:
             # the scaled forward pass underflows when every state that explains a frame is
-            # unreachable from the last one; the log form copes: the same EM, slower
+            # unreachable from the last one; the log form copes: the same EM, with a
+            # log-sum-exp per pair of states
             if "underflow" not in str(e):
                 raise
             return em("log")

@@ -18,7 +18,7 @@ from ..errors import ModelError
 
 KP_DEFAULT = 100.0  # constant K^P
 KP_MIN_DEFAULT = 50.0  # adaptive K^P: stiffness of the least certain direction
-KP_MAX_DEFAULT = 200.0  # ... and of the most certain (stiffer made the rules stall at state centres)
+KP_MAX_DEFAULT = 200.0  # ... and of the most certain (stiffer makes the rules stall at state centres)
 
 
 def gaussian_condition(mean: np.ndarray, cov: np.ndarray, given: np.ndarray, value: np.ndarray):

@@ -32,7 +32,8 @@ def dtw_rms(a: np.ndarray, b: np.ndarray) -> float:
 
     Cost is the squared Euclidean distance; the result is ``sqrt(total cost / path length)``,
     so it is comparable with :func:`rms` but free of timing lag. Compiled
-    (:func:`hmmr_bullet.core.distance_kernel.dtw_rms`, ~150x faster on 100 x 100); the numpy
+    (:func:`hmmr_bullet.core.distance_kernel.dtw_rms`): the recurrence is a chain of
+    dependent cells, which numpy can only sweep one anti-diagonal per call; the numpy
     :func:`dtw_rms_reference` is what the tests compare it with.
     """
     a, b = np.asarray(a, float), np.asarray(b, float)
@@ -76,9 +77,9 @@ def nearest_distance(x: np.ndarray, path: np.ndarray) -> np.ndarray:
     """Distance from each point of ``x`` (..., D) to the nearest point of ``path`` (M, D): (...,).
 
     A decision map queries ~10^5-10^6 points against 1000-point paths: compiled
-    (:func:`hmmr_bullet.core.distance_kernel.nearest_distance`, chunks of the path bound the search),
-    2-4x faster than a k-d tree (:func:`nearest_distance_reference`), which the tests
-    compare it with.
+    (:func:`hmmr_bullet.core.distance_kernel.nearest_distance`, chunks of the path bound the
+    search), faster than the k-d tree of :func:`nearest_distance_reference`, which the tests
+    compare it with (docs/performance.md).
     """
     from . import distance_kernel  # numba: imported on first use
 

@@ -1,11 +1,13 @@
 """One BLAS thread inside the small-matrix work of fits and rollouts.
 
-Multithreaded OpenBLAS made EM on these small matrices ~12x slower on a 2-core machine,
-and a fresh ``threadpool_limits(...)`` costs 2-3 ms per call once the libraries are loaded
-(it inspects every loaded library). One :class:`threadpoolctl.ThreadpoolController`,
-inspected once per process, is cached; its ``limit`` context then costs tens of microseconds.
-The controller is made after scikit-learn, hmmlearn and scipy are loaded (they are imported
-lazily elsewhere: ~1 s that commands which do not fit should not pay), so it sees every pool.
+On matrices this small a multithreaded BLAS spends more time waking and synchronising its
+threads than computing, and with two worker processes on two cores the threads of one
+compete with the other (docs/performance.md has the figures). A fresh
+``threadpool_limits(...)`` inspects every loaded library on each call; one
+:class:`threadpoolctl.ThreadpoolController`, inspected once per process, is cached, so
+entering its ``limit`` context costs little. The controller is made after scikit-learn,
+hmmlearn and scipy are loaded (elsewhere they are imported lazily, so that commands which
+do not fit do not pay for them), so it sees every pool.
 """
 
 from __future__ import annotations

@@ -29,11 +29,11 @@ def savgol_velocity(x: np.ndarray, dt: float, window: int = 0) -> np.ndarray:
     A cubic is fitted in a sliding window (default: the odd number nearest T/10, at least 5
     and at most ``MAX_WINDOW``) and differentiated, so measurement noise is not amplified as
     raw finite differences do. The cap keeps the cost linear in T: scipy's filter costs
-    O(T w), so a T/10 window made a 10^6-sample file quadratic (minutes).
+    O(T w), so an uncapped T/10 window would make a long file quadratic.
     """
     if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or not 0 <= window <= MAX_WINDOW:
         raise DataError(f"velocity window must be an integer in [0, {MAX_WINDOW}] (0: about T/10), got {window!r}")
-    from scipy.signal import savgol_filter  # ~1 s to import (scipy.stats behind it): only when needed
+    from scipy.signal import savgol_filter  # a slow import (scipy.stats behind it): only when needed
 
     T = len(x)
     w = window or min(MAX_WINDOW, max(5, int(round(T / 10)) | 1))

@@ -38,25 +38,41 @@ _IK_DAMPING = 1e-3  # DLS damping per DOF; PyBullet's default damps so hard it n
 class Arm:
     """One robot arm in its own PyBullet client (fixed base at the world origin, gravity -9.81).
 
-    Args:
-        robot: the arm's description (:data:`~hmmr_bullet.robot.description.ROBOTS`).
-        gui: open a PyBullet GUI window (needs a display) instead of headless ``p.DIRECT``.
-        kinematic: if True, :meth:`execute` puts the joints at the IK answers (no dynamics);
-            otherwise it simulates position-controlled motors.
-        sim_rate: physics rate in Hz (``p.setTimeStep(1 / sim_rate)``).
-        urdf: URDF path; default the description's.
-        ee_orientation: target end-effector orientation, quaternion (x, y, z, w); default the
-            description's gripper-down orientation.
-        ik_tol: m, position residual (true FK) under which an IK answer counts as converged.
-        ik_max_iters: maximum number of ``calculateInverseKinematics`` calls per target
-            (each re-solves from the previous answer).
-        position_gain, velocity_gain: PyBullet POSITION_CONTROL gains (kp, kd); default the
-            description's.
-        max_force: Nm, motor force limit of every arm joint; None -> ``force_factor`` (10) x
-            each joint's URDF effort limit (Baxter: 500 Nm shoulder/elbow, 150 Nm wrist). With
-            1x (50/15 Nm) Baxter's motors saturate for a few points when a path starts at speed
-            from rest (the real Baxter's shoulder is spring-assisted and gravity-compensated,
-            which is not modelled).
+    Parameters
+    ----------
+    robot : RobotDescription
+        The arm's description (:data:`~hmmr_bullet.robot.description.ROBOTS`).
+    gui : bool
+        Open a PyBullet GUI window (needs a display) instead of headless ``p.DIRECT``.
+    kinematic : bool
+        If True, :meth:`execute` puts the joints at the IK answers (no dynamics); otherwise
+        it simulates position-controlled motors.
+    sim_rate : float
+        Physics rate in Hz (``p.setTimeStep(1 / sim_rate)``).
+    urdf : str or PathLike, optional
+        URDF path; default the description's.
+    ee_orientation : sequence of float, optional
+        Target end-effector orientation, quaternion (x, y, z, w); default the description's
+        gripper-down orientation.
+    ik_tol : float
+        Position residual in m (true FK) under which an IK answer counts as converged.
+    ik_max_iters : int
+        Maximum number of ``calculateInverseKinematics`` calls per target (each re-solves
+        from the previous answer).
+    position_gain, velocity_gain : float, optional
+        PyBullet ``POSITION_CONTROL`` gains (kp, kd); default the description's.
+    max_force : float, optional
+        Motor force limit in Nm of every arm joint; None: ``force_factor`` (10) times each
+        joint's URDF effort limit (Baxter: 500 Nm shoulder/elbow, 150 Nm wrist). With 1x
+        (50/15 Nm) Baxter's motors saturate for a few points when a path starts at speed
+        from rest (the real Baxter's shoulder is spring-assisted and gravity-compensated,
+        which is not modelled).
+
+    Raises
+    ------
+    RobotError
+        A bad setting, a URDF without the description's joints or end-effector link, or no
+        display for ``gui=True``: one line naming the value.
     """
 
     def __init__(
@@ -243,8 +259,9 @@ class Arm:
 
     def set_arm(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
         """Reset the arm's joints to ``q`` (dof,) rad (velocities ``qd``, default 0), no dynamics."""
-        # one call for the 7 joints (IK sets the arm twice per call: 7 calls each were 1.6 s of
-        # a table's ~55 CPU seconds); the same effect as resetJointState joint by joint
+        # one call for all the arm's joints, not one per joint: IK sets the arm twice per
+        # iteration, so this call is on the hot path of every run (docs/performance.md);
+        # the same effect as resetJointState joint by joint
         p.resetJointStatesMultiDof(self.body, self.arm_joint_indices, [[float(v)] for v in q],
                                    targetVelocities=[[0.0]] * len(q) if qd is None else [[float(v)] for v in qd],
                                    physicsClientId=self._cid)
@@ -277,10 +294,18 @@ class Arm:
         )
 
     def reset_home(self, q: np.ndarray | None = None) -> None:
-        """Reset the arm (zero velocity) to ``q`` (dof,) rad, default the description's home pose.
+        """Reset the arm (zero velocity) to a pose, its motors holding it there.
 
-        ``q`` is clipped to the joint limits. The joints outside the arm go to the description's ``hold``
-        positions (Baxter: the other arm's home pose), or 0, and all of them are position-held.
+        Parameters
+        ----------
+        q : ndarray, shape (dof,), optional
+            Joint angles in rad, clipped to the joint limits; default the description's home
+            pose.
+
+        Notes
+        -----
+        The joints outside the arm go to the description's ``hold`` positions (Baxter: the
+        other arm's home pose), or 0, and all of them are position-held.
         """
         self.require_open()
         q = np.asarray(self.robot.home, dtype=float) if q is None else as_vector(q, self.dof, "q")
@@ -300,10 +325,18 @@ class Arm:
 
     # ------------------------------------------------------------------ kinematics
     def fk(self, q: np.ndarray) -> np.ndarray:
-        """Forward kinematics: (dof,) rad -> (3,) m, position of the end-effector link in the base frame.
+        """Forward kinematics by PyBullet (``getLinkState(computeForwardKinematics=True)``).
 
-        Uses resetJointState + getLinkState(computeForwardKinematics=True); the arm's joint
-        positions and velocities are restored afterwards.
+        Parameters
+        ----------
+        q : ndarray, shape (dof,)
+            Joint angles in rad.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            Position in m of the end-effector link in the base frame. The arm's joint
+            positions and velocities are restored afterwards.
         """
         self.require_open()
         q = as_vector(q, self.dof, "q")
@@ -315,14 +348,30 @@ class Arm:
             self.set_arm(q_saved, qd_saved)
 
     def solve(self, target: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, float]:
-        """Iterated PyBullet DLS IK from ``q0``: (q, residual). Leaves the arm at an arbitrary
-        state (the caller restores it)."""
+        """Iterated PyBullet DLS IK from ``q0``, up to ``ik_max_iters`` calls.
+
+        Parameters
+        ----------
+        target : ndarray, shape (3,)
+            End-effector position in m in the base frame.
+        q0 : ndarray, shape (dof,)
+            Start of the first iteration, rad.
+
+        Returns
+        -------
+        q : ndarray, shape (dof,)
+            The best answer found, rad, within the joint limits.
+        residual : float
+            ``|FK(q) - target|`` in m.
+
+        The arm is left at an arbitrary state: the caller restores it.
+        """
         c = self._cid
         q = np.clip(q0, self.lower, self.upper)
         best_q, best_r = q, math.inf
         target_l = target.tolist()
         for _ in range(self.ik_max_iters):
-            # from the joint state just set: passing it again as currentPositions made PyBullet
+            # from the joint state just set: passing it again as currentPositions makes PyBullet
             # 3.2 settle 50 mm off target on the Panda (the fingers' prismatic DOFs), whatever q
             self.set_arm(q)
             sol = p.calculateInverseKinematics(
@@ -342,14 +391,26 @@ class Arm:
     def ik(self, target: np.ndarray, q0: np.ndarray | None = None) -> tuple[np.ndarray, float]:
         """Inverse kinematics for a position with orientation ``ee_orientation``.
 
-        Args:
-            target: (3,) m, end-effector position in the base frame.
-            q0: (dof,) rad warm start; default the arm's current joint angles.
-        Returns:
-            (q, residual): (dof,) rad within the joint limits, and |FK(q) - target| in m. If the
-            residual is above ``ik_tol`` after the warm-started solve, one more solve is tried
-            from the home pose and the better answer is returned. A residual > ``ik_tol``
-            means unreachable (no exception). The arm's joint state is restored afterwards.
+        Parameters
+        ----------
+        target : ndarray, shape (3,)
+            End-effector position in m in the base frame.
+        q0 : ndarray, shape (dof,), optional
+            Warm start in rad; default the arm's current joint angles.
+
+        Returns
+        -------
+        q : ndarray, shape (dof,)
+            Joint angles in rad, within the joint limits.
+        residual : float
+            ``|FK(q) - target|`` in m. Above ``ik_tol`` the target is unreachable (no
+            exception is raised).
+
+        Notes
+        -----
+        If the residual is above ``ik_tol`` after the warm-started solve, one more solve is
+        tried from the home pose and the better answer is returned. The arm's joint state is
+        restored afterwards.
         """
         self.require_open()
         target = as_vector(target, 3, "target")
@@ -361,7 +422,22 @@ class Arm:
             self.set_arm(q_saved, qd_saved)
 
     def ik_with_restart(self, target: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, float]:
-        """:meth:`solve` from ``q0``, and once more from the home pose if that did not converge."""
+        """:meth:`solve` from ``q0``, and once more from the home pose if that did not converge.
+
+        Parameters
+        ----------
+        target : ndarray, shape (3,)
+            End-effector position in m in the base frame.
+        q0 : ndarray, shape (dof,)
+            Warm start in rad.
+
+        Returns
+        -------
+        q : ndarray, shape (dof,)
+            The better of the two answers, rad.
+        residual : float
+            Its ``|FK(q) - target|`` in m.
+        """
         q, r = self.solve(target, q0)
         home = np.asarray(self.robot.home)
         if r >= self.ik_tol and not np.allclose(q0, home):
@@ -372,8 +448,24 @@ class Arm:
 
     # ------------------------------------------------------------------ execution
     def execute(self, path: np.ndarray, dt: float, *, video=None, expected: np.ndarray | None = None):
-        """Follow a Cartesian path ``(T, 3)`` (m, one point every ``dt`` s); see
-        :func:`hmmr_bullet.robot.execution.execute_path`."""
+        """Follow a Cartesian path with the end effector.
+
+        Parameters
+        ----------
+        path : ndarray, shape (T, 3)
+            Targets in m in the base frame.
+        dt : float
+            Seconds between path points.
+        video : str, PathLike or VideoRecorder, optional
+            Record the run (see :func:`hmmr_bullet.robot.execution.execute_path`).
+        expected : ndarray, shape (T, 3), optional
+            The expected path, drawn over the video frames.
+
+        Returns
+        -------
+        ExecutionResult
+            See :func:`hmmr_bullet.robot.execution.execute_path`.
+        """
         return execute_path(self, path, dt, video=video, expected=expected)
 
 
@@ -381,6 +473,8 @@ _SPLITS: dict = {}  # (URDF path, mtime, joints, hold) -> SplitUrdf | None, cut 
 
 
 def _split(urdf: pathlib.Path, robot: RobotDescription):
+    """The arm's chain and the scenery of ``urdf`` (:func:`~hmmr_bullet.robot.chain.split_urdf`),
+    cut once per process and file version."""
     key = (str(urdf), urdf.stat().st_mtime_ns, robot.joints, tuple(sorted(robot.hold.items())))
     if key not in _SPLITS:
         try:
@@ -391,7 +485,15 @@ def _split(urdf: pathlib.Path, robot: RobotDescription):
 
 
 class Baxter(Arm):
-    """One Baxter arm (``arm``: "left" or "right"); the other keyword arguments are :class:`Arm`'s."""
+    """One Baxter arm.
+
+    Parameters
+    ----------
+    arm : {"left", "right"}
+        Which arm.
+    **kwargs
+        :class:`Arm`'s keyword arguments.
+    """
 
     def __init__(self, arm: str = "left", **kwargs) -> None:
         self.arm = check_arm(arm)

@@ -3,8 +3,9 @@
 A robot's URDF holds more than the arm that follows a path: Baxter has a second arm, a head
 and grippers (19 movable joints for 7 that move). With a fixed base and no self-collision
 (PyBullet's default), the links off the arm's chain cannot push on it, yet PyBullet steps
-every one of them: 200 us of the 240 Hz physics step of the whole Baxter, against ~65 us for
-the arm alone (docs/algorithm.md section 6). :func:`split_urdf` therefore cuts the URDF in two:
+every one of them, and the physics step of the whole Baxter costs several times that of the
+arm alone (docs/algorithm.md section 6; the figures in docs/performance.md).
+:func:`split_urdf` therefore cuts the URDF in two:
 
 - the **chain**: the links from the root to the arm's first joint, and everything the arm
   carries; the arm's joints stay movable, every other joint becomes fixed at the position
