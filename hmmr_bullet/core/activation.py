@@ -1,19 +1,34 @@
 """State activation rules ``h_t`` -- the only thing the reproduction methods differ in.
 
-Every rule works on a batch in log space: ``log_n`` is ``(N, K)``, the log density of each
-of N current positions under each state's position block; ``h`` and ``log_h`` are
-``(N, K)``, the previous step's normalised GMR weights and their exact logarithms (``h``
-may underflow to 0 where ``log_h`` is merely very negative). A rule returns *unnormalised*
-log weights; the rollout normalises them with log-sum-exp and falls back to ``gmm`` weights
-where a whole row is ``-inf`` (docs/algorithm.md section 3).
+Each rule is written once, in one class: its numpy reference (:meth:`ActivationRule.first`,
+:meth:`ActivationRule.step`) and, beside it, its compiled twin (``kernel_first``,
+``kernel_step``), built from the blocks of :mod:`hmmr_bullet.core.blocks`. The compiled loop
+(:mod:`hmmr_bullet.core.kernel`) derives its dispatch from :data:`RULES`, so a registered rule
+that defines its twins runs compiled; one whose ``step`` is newer than its ``kernel_step`` (a
+subclass that changes ``step`` only) runs the numpy loop.
+
+The numpy methods work on a batch in log space: ``log_n`` is ``(N, K)``, the log density of each
+of N current positions under each state's position block; ``h`` and ``log_h`` are ``(N, K)``,
+the previous step's normalised GMR weights and their exact logarithms (``h`` may underflow to
+0 where ``log_h`` is merely very negative). A rule returns *unnormalised* log weights; the
+rollout normalises them with log-sum-exp and falls back to ``gmm`` weights where a whole row is
+``-inf`` (docs/algorithm.md section 3).
+
+The compiled twins work on one block of starts, arrays ``(K, lanes)`` of which the first ``w``
+lanes are used, with the signature
+``(a, ln, h, log_h, log_alpha, star_prev, star, m, R, w)``: they write the unnormalised log
+weights into ``a`` from ``ln`` (log densities), ``h``/``log_h`` (the previous weights),
+``log_alpha`` (the forward variable) and ``star_prev`` (its previous argmax, per lane), with
+``R`` a :class:`~hmmr_bullet.core.blocks.RuleArrays`; ``star`` (int, lanes) and ``m`` (float,
+lanes) are scratch. A ``one_hot`` rule writes the state it regresses from into ``star``
+instead of weights into ``a``.
 
 A rule that estimates the state with the HMM forward variable but regresses with other
-weights (``hmmr``, ``hmmr_fwdstar``) sets ``forward_belief = True``: the rollout then also
-propagates the forward variable alpha, exactly as ``calinon`` does, and passes it to
-:meth:`ActivationRule.first` / :meth:`ActivationRule.step` as a :class:`Forward`.
+weights (``hmmr``, ``hmmr_fwdstar``) sets ``forward_belief = True``: both loops then also
+propagate the forward variable alpha, exactly as ``calinon`` does, and pass it to the rule.
 
-A new method is a subclass with a ``step`` (and ``first`` if it starts differently),
-registered with :func:`register`.
+A new method is a subclass with a ``step`` (and ``first`` if it starts differently) and, to run
+compiled, a ``kernel_step`` (and ``kernel_first``), registered with :func:`register`.
 """
 
 from __future__ import annotations
@@ -23,22 +38,26 @@ from functools import lru_cache
 
 import numpy as np
 
+from .blocks import RuleArrays, add_rows, argmax, compiled, from_state, max_product, prior
+from .blocks import predict as predict_block
+from .params import PARAMS
+
 
 def _log(a: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore"):
         return np.log(a)
 
 
-def _predict(h: np.ndarray, transmat: np.ndarray) -> np.ndarray:
-    """``log sum_j h_j a_ji`` for each row: the HMM forward prediction.
+def predict(h: np.ndarray, transmat: np.ndarray) -> np.ndarray:
+    """``log sum_j h_j a_ji`` for each row of ``h`` (N, K): the HMM forward prediction.
 
     Rows of ``h`` are normalised (max >= 1/K), so the matmul is the log-sum-exp over j to
     double precision, without an (N, K, K) array, wherever the prediction is representable.
     Where it underflows (every term below ~1e-308 of the row's mass) the state gets weight 0
-    this step and recovers through its predecessors; an exact (N, K, K) log-sum-exp there
-    made ``calinon`` 2-3x slower for contributions that cannot change a double-precision sum.
+    this step and recovers through its predecessors: an exact log-sum-exp there could not
+    change a double-precision sum. The compiled twin is :func:`hmmr_bullet.core.blocks.predict`.
     """
-    # no errstate here (it costs more than the log): the rollout loop silences divide-by-zero
+    # no errstate here: the rollout loop silences divide-by-zero once for the whole loop
     return np.log(h @ transmat)
 
 
@@ -62,7 +81,7 @@ def one_hot(log_p: np.ndarray) -> np.ndarray:
 
 
 class ActivationRule:
-    """Base rule: HMM start ``pi_i N_i(x_1)``; subclasses define :meth:`step`.
+    """Base rule: HMM start ``pi_i N_i(x_1)``; subclasses define :meth:`step` and its twin.
 
     Parameters
     ----------
@@ -75,8 +94,10 @@ class ActivationRule:
     """
 
     name = "base"
-    #: the rollout propagates the forward variable for this rule and passes it as ``belief``
+    #: both loops propagate the forward variable for this rule and pass it to the rule
     forward_belief = False
+    #: the compiled twin names one state per lane (``star``); the GMR weights are one-hot on it
+    one_hot = False
 
     def __init__(self, log_weights: np.ndarray, startprob: np.ndarray, transmat: np.ndarray, **options):
         self.log_weights = log_weights
@@ -88,10 +109,37 @@ class ActivationRule:
         """Unnormalised log weights at the first step, ``(N, K)``."""
         return self.log_startprob + log_n
 
+    @staticmethod
+    @compiled
+    def kernel_first(a, ln, h, log_h, log_alpha, star_prev, star, m, R, w):
+        """The compiled twin of :meth:`first`."""
+        prior(a, ln, R.log_pi, w)
+
     def step(self, h: np.ndarray, log_h: np.ndarray, log_n: np.ndarray,
              belief: Forward | None = None) -> np.ndarray:  # pragma: no cover
         """Unnormalised log weights at a later step from the previous weights, ``(N, K)``."""
         raise NotImplementedError
+
+    def kernel_extra(self) -> np.ndarray:
+        """The rule's own ``(K, K)`` matrix for its compiled twin (``R.extra``); zeros here."""
+        return np.zeros_like(self.transmat)
+
+    def kernel_arrays(self) -> RuleArrays:
+        """What the compiled twin reads, as contiguous float64 arrays."""
+        c = lambda v: np.ascontiguousarray(v, dtype=float)  # noqa: E731 -- one compiled signature
+        return RuleArrays(c(self.log_weights), c(self.log_startprob), c(self.transmat), c(self.log_transmat),
+                          c(self.kernel_extra()))
+
+
+def compiled_twins(rule: type[ActivationRule]) -> bool:
+    """True if ``rule`` has compiled twins of its own numpy methods: for ``first`` and for
+    ``step``, the class that defines the numpy method also defines its ``kernel_`` twin. A
+    subclass that overrides ``step`` but not ``kernel_step`` is not compiled (its twin would
+    compute its parent's rule)."""
+    def owner(attr):
+        return next((c for c in rule.__mro__ if attr in c.__dict__), None)
+
+    return all(owner(py) is not None and owner(py) is owner(f"kernel_{py}") for py in ("first", "step"))
 
 
 class GMM(ActivationRule):
@@ -105,6 +153,13 @@ class GMM(ActivationRule):
     def step(self, h, log_h, log_n, belief=None):
         return self.log_weights + log_n
 
+    @staticmethod
+    @compiled
+    def kernel_first(a, ln, h, log_h, log_alpha, star_prev, star, m, R, w):
+        prior(a, ln, R.log_w, w)
+
+    kernel_step = kernel_first
+
 
 class Calinon(ActivationRule):
     """Calinon et al. 2010, the HMM forward variable: ``h_i ~ (sum_j h_j a_ji) N_i(x_t)``."""
@@ -112,7 +167,12 @@ class Calinon(ActivationRule):
     name = "calinon"
 
     def step(self, h, log_h, log_n, belief=None):
-        return _predict(h, self.transmat) + log_n
+        return predict(h, self.transmat) + log_n
+
+    @staticmethod
+    @compiled
+    def kernel_step(a, ln, h, log_h, log_alpha, star_prev, star, m, R, w):
+        predict_block(a, ln, h, R.transmat, w)
 
 
 class HMMR(ActivationRule):
@@ -126,12 +186,20 @@ class HMMR(ActivationRule):
 
     name = "hmmr"
     forward_belief = True
+    one_hot = True
 
     def first(self, log_n, belief=None):
         return one_hot(belief.log_alpha)
 
     def step(self, h, log_h, log_n, belief=None):
         return one_hot(belief.log_alpha)
+
+    @staticmethod
+    @compiled
+    def kernel_first(a, ln, h, log_h, log_alpha, star_prev, star, m, R, w):
+        argmax(log_alpha, w, star, m)
+
+    kernel_step = kernel_first
 
 
 class HMMRFwdStar(ActivationRule):
@@ -143,6 +211,11 @@ class HMMRFwdStar(ActivationRule):
 
     def step(self, h, log_h, log_n, belief=None):
         return self.log_transmat[belief.log_alpha_prev.argmax(axis=1)] + log_n
+
+    @staticmethod
+    @compiled
+    def kernel_step(a, ln, h, log_h, log_alpha, star_prev, star, m, R, w):
+        from_state(a, ln, R.log_A, star_prev, w)
 
 
 class HMMREq3(ActivationRule):
@@ -156,6 +229,12 @@ class HMMREq3(ActivationRule):
     def step(self, h, log_h, log_n, belief=None):
         return self.log_transmat[log_h.argmax(axis=1)] + log_n
 
+    @staticmethod
+    @compiled
+    def kernel_step(a, ln, h, log_h, log_alpha, star_prev, star, m, R, w):
+        argmax(log_h, w, star, m)
+        from_state(a, ln, R.log_A, star, w)
+
 
 class HMMRMaxProduct(ActivationRule):
     """The other reading of Eq. 3: ``h_i ~ max_j (h_j a_ji) N_i(x_t)`` (Viterbi-like)."""
@@ -164,7 +243,7 @@ class HMMRMaxProduct(ActivationRule):
 
     def __init__(self, log_weights, startprob, transmat, **options):
         super().__init__(log_weights, startprob, transmat)
-        # Only transitions with a_ji > 0 can win the max; fitted HMMs keep ~1/4 of them, so
+        # Only transitions with a_ji > 0 can win the max, and fitted HMMs keep few of them, so
         # the max runs over that list (grouped by target state) instead of an (N, K, K) array.
         dst, src = np.nonzero(transmat.T)  # sorted by target i
         self._src = src
@@ -181,6 +260,11 @@ class HMMRMaxProduct(ActivationRule):
             best = full
         return best + log_n
 
+    @staticmethod
+    @compiled
+    def kernel_step(a, ln, h, log_h, log_alpha, star_prev, star, m, R, w):
+        max_product(a, ln, log_h, R.log_A, m, w)
+
 
 def branches(transmat: np.ndarray, threshold: float) -> np.ndarray:
     """``(K, K)`` bool: ``[j, i]`` is True if i is j, an ancestor or a descendant of j
@@ -191,8 +275,8 @@ def branches(transmat: np.ndarray, threshold: float) -> np.ndarray:
 
 @lru_cache(maxsize=64)
 def _branches(key: bytes, K: int, threshold: float) -> np.ndarray:
-    # every bcf rollout builds its rule: the closure cost ~50 us, 0.4 us a step of a lone
-    # 120-step start, against a ~1 us lookup by the matrix's bytes
+    # every bcf rollout builds its rule, and a short rollout would spend much of its time on
+    # the closure: a lookup by the matrix's bytes is far cheaper
     transmat = np.frombuffer(key).reshape(K, K)
     reach = (transmat > threshold) | np.eye(K, dtype=bool)
     while True:  # transitive closure by repeated squaring: at most log2(K) rounds
@@ -211,13 +295,24 @@ class BCF(Calinon):
 
     name = "bcf"
 
-    def __init__(self, log_weights, startprob, transmat, *, bcf_gamma: float = 0.5,
-                 bcf_threshold: float = 0.01, **options):
+    def __init__(self, log_weights, startprob, transmat, *, bcf_gamma: float = PARAMS["bcf_gamma"].default,
+                 bcf_threshold: float = PARAMS["bcf_threshold"].default, **options):
         super().__init__(log_weights, startprob, transmat)
         self.log_penalty = np.where(branches(transmat, bcf_threshold), 0.0, np.log(bcf_gamma))
 
     def step(self, h, log_h, log_n, belief=None):
         return super().step(h, log_h, log_n) + self.log_penalty[log_h.argmax(axis=1)]
+
+    def kernel_extra(self) -> np.ndarray:
+        """The log penalty of each state ``i`` given ``j*``, ``[j*, i]``."""
+        return self.log_penalty
+
+    @staticmethod
+    @compiled
+    def kernel_step(a, ln, h, log_h, log_alpha, star_prev, star, m, R, w):
+        predict_block(a, ln, h, R.transmat, w)
+        argmax(log_h, w, star, m)
+        add_rows(a, R.extra, star, w)
 
 
 #: The method registry: the one place that lists the reproduction methods. Everything else

@@ -19,9 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import DataError, ModelError
-from ..limits import MAX_COORD, MAX_STARTS, MAX_STEPS, check_allocation
-from .activation import RULES, ActivationRule, Forward, _predict
-from .gmr import GMR, KP_DEFAULT, KP_MAX_DEFAULT, KP_MIN_DEFAULT
+from ..limits import MAX_COORD, MAX_STARTS, check_allocation
+from . import kernel
+from .activation import RULES, ActivationRule, Forward, predict
+from .gmr import GMR, KP_MAX_DEFAULT
+from .params import RolloutOptions, check_rollout_options
 from .threads import one_blas_thread
 
 
@@ -87,7 +89,7 @@ class _RuleState:
         rule, belief, bad_alpha = self.rule, None, None
         if rule.forward_belief:
             la = (rule.log_startprob + log_n if self.alpha is None
-                  else _predict(self.alpha, rule.transmat) + log_n)
+                  else predict(self.alpha, rule.transmat) + log_n)
             prev = self.log_alpha
             self.alpha, self.log_alpha, bad_alpha = _normalise(la, log_n, rule.log_weights)
             belief = Forward(self.alpha, self.log_alpha, prev)
@@ -133,14 +135,6 @@ def _integrate(x, X, Xd, H, fallback, fallback_acc, *, gmr: GMR, rule, tau: floa
 ENGINES = ("compiled", "numpy")
 
 
-def _kernel():
-    """The compiled loop, imported on first use: numba costs ~0.3 s to import, which a
-    command that only fits should not pay."""
-    from . import kernel
-
-    return kernel
-
-
 def _check_finite(X: np.ndarray, x: np.ndarray) -> None:
     """A clear error for a rollout that overflowed, naming the first start and step."""
     if not np.isfinite(X).all():
@@ -149,47 +143,8 @@ def _check_finite(X: np.ndarray, x: np.ndarray) -> None:
                          f"it may be too far from the data for float64, or the gains too high")
 
 
-def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, *, tau: float,
-            gain: str = "adaptive", kp: float = KP_DEFAULT, kp_min: float = KP_MIN_DEFAULT,
-            kp_max: float = KP_MAX_DEFAULT,
-            position_given: str = "estimated_velocity", bcf_gamma: float = 0.5,
-            bcf_threshold: float = 0.01, record_h: bool = True, acceleration_model=None,
-            engine: str = "compiled", threads: int = 1) -> Rollout:
-    """Integrate the dynamical system from rest at ``start`` ((D,) or (N, D)) for ``n_steps``.
-
-    ``gain``: ``"adaptive"`` (K^P from the state covariances, in [kp_min, kp_max]) or
-    ``"constant"`` (``kp``). ``position_given``: condition the desired position on the
-    estimated velocity (this paper) or on the current velocity (Calinon 2010).
-    ``acceleration_model``: a second model fitted on ``[xdot, xddot]`` (positions :=
-    velocities, see :func:`hmmr_bullet.experiments.reproduce.fit_acceleration_model`); its regressed
-    acceleration, activated by the same rule on the current velocity, is added to the
-    controller: ``xddot = a_hat(xdot) + (v_hat - xdot) / tau + K^P (x_hat - x)``.
-    ``engine``: ``"compiled"`` (:mod:`hmmr_bullet.core.kernel`, for the shipped rules without
-    an acceleration model; anything else runs in numpy) or ``"numpy"`` (the reference loop).
-    ``threads``: threads of the compiled loop over the starts (1 inside worker processes).
-    """
-    if method not in RULES:
-        raise ModelError(f"unknown method '{method}' (known: {', '.join(RULES)})")
-    if gain not in ("adaptive", "constant"):
-        raise ModelError(f"unknown gain '{gain}' (known: adaptive, constant)")
-    if position_given not in ("estimated_velocity", "current_velocity"):
-        raise ModelError(f"unknown position_given '{position_given}' (known: estimated_velocity, current_velocity)")
-    if engine not in ENGINES:
-        raise ModelError(f"unknown engine '{engine}' (known: {', '.join(ENGINES)})")
-    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
-        raise ModelError(f"threads must be a positive integer, got {threads!r}")
-    if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or not 1 <= n_steps <= MAX_STEPS:
-        raise DataError(f"n_steps must be an integer in [1, {MAX_STEPS}], got {n_steps!r}")
-    for name, v in (("tau", tau), ("kp", kp), ("kp_min", kp_min), ("kp_max", kp_max)):
-        if not (isinstance(v, (int, float, np.number)) and np.isfinite(v) and v >= 0) or (name == "tau" and v == 0):
-            raise ModelError(f"{name} must be a finite number {'> 0' if name == 'tau' else '>= 0'}, got {v!r}")
-    if kp_min > kp_max:
-        raise ModelError(f"kp_min = {kp_min} exceeds kp_max = {kp_max}")
-    k_top = kp_max if gain == "adaptive" else kp
-    if tau**2 * k_top >= STABILITY_LIMIT:
-        # x_{t+1} - x_hat ~ (1 - tau^2 K^P)(x_t - x_hat): semi-implicit Euler diverges past 2
-        raise ModelError(f"unstable gains: tau^2 * K^P = {tau**2 * k_top:.3g} >= {STABILITY_LIMIT:g} "
-                         f"(tau = {tau}, K^P up to {k_top}); lower the gain or the time step")
+def _check_starts(model, start) -> np.ndarray:
+    """The start points as an (N, D) float array, or a one-line :class:`DataError`."""
     if not hasattr(model, "means_"):
         raise ModelError("this TrajectoryModel is not fitted yet; call fit() first")
     try:
@@ -205,22 +160,77 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, 
         raise DataError(f"start points: coordinates up to {np.abs(x).max():.3g}; at most {MAX_COORD:g}")
     if len(x) > MAX_STARTS:
         raise DataError(f"start points: {len(x):,}; at most {MAX_STARTS:,} in one rollout")
+    return x
+
+
+def _make_rule(method: str, model, o: RolloutOptions) -> ActivationRule:
+    return RULES[method](np.log(model.weights_), model.startprob_, model.transmat_, bcf_gamma=o.bcf_gamma,
+                         bcf_threshold=o.bcf_threshold)
+
+
+def rollout(model, start: np.ndarray, method: str = "hmmr", *, record_h: bool = True, acceleration_model=None,
+            engine: str = "compiled", threads: int = 1, **options) -> Rollout:
+    """Integrate the dynamical system from rest at ``start`` for ``n_steps``.
+
+    Parameters
+    ----------
+    model : TrajectoryModel
+        A fitted model.
+    start : array_like, shape (D,) or (N, D)
+        Start points, in the model's units.
+    method : str
+        A rule of :data:`~hmmr_bullet.core.activation.RULES`.
+    record_h : bool
+        Keep the activations ``h`` (N, T, K) in the result.
+    acceleration_model : TrajectoryModel, optional
+        A second model fitted on ``[xdot, xddot]`` (positions := velocities, see
+        :func:`hmmr_bullet.experiments.reproduce.fit_acceleration_model`); its regressed
+        acceleration, activated by the same rule on the current velocity, is added to the
+        controller: ``xddot = a_hat(xdot) + (v_hat - xdot) / tau + K^P (x_hat - x)``.
+    engine : {"compiled", "numpy"}
+        The compiled loop (:mod:`hmmr_bullet.core.kernel`, for rules with compiled twins and no
+        acceleration model; anything else runs in numpy) or the numpy reference loop.
+    threads : int
+        Threads of the compiled loop over the starts (1 inside worker processes).
+    **options
+        The rows of :data:`hmmr_bullet.core.params.ROLLOUT_PARAMS`: ``n_steps`` and ``tau``
+        (required), ``gain`` (``"adaptive"``: K^P from the state covariances in
+        [kp_min, kp_max]; ``"constant"``: ``kp``), ``position_given`` (condition the desired
+        position on the estimated velocity, this paper, or the current one, Calinon 2010),
+        ``bcf_gamma``, ``bcf_threshold``.
+
+    Returns
+    -------
+    Rollout
+    """
+    if method not in RULES:
+        raise ModelError(f"unknown method '{method}' (known: {', '.join(RULES)})")
+    if engine not in ENGINES:
+        raise ModelError(f"unknown engine '{engine}' (known: {', '.join(ENGINES)})")
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+        raise ModelError(f"threads must be a positive integer, got {threads!r}")
+    o = check_rollout_options(**options)
+    tau, kp_min, kp_max = o.tau, o.kp_min, o.kp_max
+    k_top = kp_max if o.gain == "adaptive" else o.kp
+    if tau**2 * k_top >= STABILITY_LIMIT:
+        # x_{t+1} - x_hat ~ (1 - tau^2 K^P)(x_t - x_hat): semi-implicit Euler diverges past 2
+        raise ModelError(f"unstable gains: tau^2 * K^P = {tau**2 * k_top:.3g} >= {STABILITY_LIMIT:g} "
+                         f"(tau = {tau}, K^P up to {k_top}); lower the gain or the time step")
+    x = _check_starts(model, start)
+    D = model.n_dim_
     gmr = model.regression(kp_min, kp_max)
-    rule = RULES[method](np.log(model.weights_), model.startprob_, model.transmat_,
-                         bcf_gamma=bcf_gamma, bcf_threshold=bcf_threshold)
-    N, K, T = len(x), len(model.weights_), int(n_steps)
+    rule = _make_rule(method, model, o)
+    N, K, T = len(x), len(model.weights_), o.n_steps
     check_allocation((T, N, 2 * D + (K if record_h else 0)), "rollout (steps x starts x values)")
     acc = None
     if acceleration_model is not None:
         if getattr(acceleration_model, "n_dim_", None) != D:
             raise ModelError(f"acceleration_model: expected a fitted {D}-D model on [xdot, xddot]")
-        acc = (acceleration_model.regression(kp_min, kp_max),
-               RULES[method](np.log(acceleration_model.weights_), acceleration_model.startprob_,
-                             acceleration_model.transmat_, bcf_gamma=bcf_gamma, bcf_threshold=bcf_threshold))
-    step = dict(gmr=gmr, rule=rule, tau=tau, KP=None if gain == "adaptive" else np.eye(D) * kp,
-                current=position_given == "current_velocity")
-    if engine == "compiled" and _kernel().supports(rule, acc):
-        X, Xd, H, fallback = _kernel().integrate(x - gmr.origin, T, record_h=record_h, threads=threads, **step)
+        acc = (acceleration_model.regression(kp_min, kp_max), _make_rule(method, acceleration_model, o))
+    step = dict(gmr=gmr, rule=rule, tau=tau, KP=None if o.gain == "adaptive" else np.eye(D) * o.kp,
+                current=o.position_given == "current_velocity")
+    if engine == "compiled" and kernel.supports(rule, acc):
+        X, Xd, H, fallback = kernel.integrate(x - gmr.origin, T, record_h=record_h, threads=threads, **step)
         _check_finite(X, x)  # compiled code raises no floating-point warnings: divergence shows here
         X += gmr.origin  # in place: a second (N, T, D) array costs its page faults
         return Rollout(method, tau, X, Xd, H, fallback, None)
@@ -232,8 +242,7 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", n_steps: int = 100, 
     # log(0) = -inf is a legitimate weight; overflow far from the data is detected below and
     # reported as an error, not a warning
     with one_blas_thread(), np.errstate(divide="ignore", over="ignore", invalid="ignore"):
-        # Blocks of starts keep each step's working set in cache: 10,000 S starts at once ran
-        # at 1.0-1.4 M start-steps/s, in blocks of 512 at 1.4-1.9 M (gmm, calinon, hmmr).
+        # blocks of starts keep each step's working set in cache (docs/performance.md)
         for b in range(0, N, _BLOCK):
             sl = slice(b, min(b + _BLOCK, N))
             _integrate(x[sl], X[:, sl], Xd[:, sl], None if H is None else H[:, sl], fallback[sl], fallback_acc[sl],

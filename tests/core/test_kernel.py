@@ -2,16 +2,17 @@
 the same numbers to 1e-9 relative, the same types followed, the same fallback counts."""
 
 import copy
-import math
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from hmmr_bullet import METHODS, ModelError
-from hmmr_bullet.core import kernel, metrics
-from hmmr_bullet.core.activation import RULES, Calinon, register
+from hmmr_bullet.core import blocks, kernel, metrics
+from hmmr_bullet.core.activation import RULES, Calinon, compiled_twins, register
 from hmmr_bullet.core.rollout import rollout
 
 RTOL = 1e-9
@@ -125,10 +126,10 @@ def test_threads_split_the_starts_without_changing_a_bit(fitted):
         np.testing.assert_array_equal(a, b)
 
 
-def test_user_rules_and_the_two_hmm_variant_run_in_numpy(fitted):
+def test_a_rule_whose_step_is_newer_than_its_twin_and_the_two_hmm_variant_run_in_numpy(fitted):
     sc, demos, model = fitted("v_shape", 0)
 
-    class Damped(Calinon):  # a subclass may change step(): the compiled calinon would be wrong
+    class Damped(Calinon):  # changes step() only: calinon's compiled twin would compute calinon
         name = "damped_test"
 
         def step(self, h, log_h, log_n, belief=None):
@@ -136,6 +137,7 @@ def test_user_rules_and_the_two_hmm_variant_run_in_numpy(fitted):
 
     register(Damped)
     try:
+        assert not compiled_twins(Damped) and compiled_twins(Calinon)
         rule = RULES["damped_test"](np.log(model.weights_), model.startprob_, model.transmat_)
         assert not kernel.supports(rule) and kernel.supports(Calinon(np.log(model.weights_), model.startprob_,
                                                                       model.transmat_))
@@ -148,6 +150,111 @@ def test_user_rules_and_the_two_hmm_variant_run_in_numpy(fitted):
     assert not kernel.supports(rule, acc=(None, rule))
 
 
+class Sharp(Calinon):
+    """A user's rule with its compiled twin: calinon with the densities counted twice."""
+
+    name = "sharp_test"
+
+    def step(self, h, log_h, log_n, belief=None):
+        return super().step(h, log_h, log_n) + log_n
+
+    @staticmethod
+    @blocks.compiled
+    def kernel_step(a, ln, h, log_h, log_alpha, star_prev, star, m, R, w):
+        blocks.predict(a, ln, h, R.transmat, w)
+        for i in range(a.shape[0]):
+            for b in range(w):
+                a[i, b] += ln[i, b]
+
+
+def test_a_registered_rule_with_its_twin_runs_compiled(fitted):
+    # the dispatch derives from the registry: registering a rule builds the loop again (a
+    # lone start: the one-lane build only), and unregistering it goes back to the shipped one
+    sc, _, model = fitted("v_shape", 0)
+    shipped = kernel.build()
+    register(Sharp)
+    try:
+        assert compiled_twins(Sharp) and kernel.build().salt not in (None, shipped.salt)
+        rule = Sharp(np.log(model.weights_), model.startprob_, model.transmat_)
+        assert kernel.supports(rule)
+        start = model.means_[int(np.argmax(model.startprob_)), :model.n_dim_] + 0.3
+        ref, got = both(model, start, "sharp_test", n_steps=60, tau=sc.tau)
+        assert_same(ref, got, "sharp_test")
+        assert np.abs(got.x - rollout(model, start, "calinon", n_steps=60, tau=sc.tau).x).max() > 1e-6
+    finally:
+        del RULES["sharp_test"]
+    assert kernel.build().salt == shipped.salt
+
+
+def test_the_cache_salt_covers_every_file_the_loop_is_compiled_from(monkeypatch):
+    seen = {}
+
+    def spy(files, extra=""):
+        seen["files"], seen["extra"] = list(files), extra
+        return 1
+
+    monkeypatch.setattr(kernel, "source_salt", spy)
+    monkeypatch.setattr(kernel, "_build", None)
+    kernel.build()
+    files = {Path(f).resolve() for f in seen["files"]}
+    core = Path(kernel.__file__).resolve().parent
+    assert {core / "kernel.py", core / "blocks.py", core / "activation.py"} <= files
+    assert all(r.name in seen["extra"] or r.__qualname__ in seen["extra"] for r in RULES.values())
+    monkeypatch.undo()
+    kernel._build = None  # the real salt again
+
+
+def test_source_salt_follows_content_not_time_stamps(tmp_path):
+    a, b = tmp_path / "a.py", tmp_path / "b.py"
+    a.write_text("x = 1\n")
+    b.write_text("y = 2\n")
+    s = kernel.source_salt([a, b])
+    assert s == kernel.source_salt([a, b]) and 0 <= s < 2**63
+    assert kernel.source_salt([a, b], extra="rules") != s
+    b.write_text("y = 3\n")  # same size
+    assert kernel.source_salt([a, b]) != s
+    assert kernel.source_salt([a, tmp_path / "missing.py"]) is None
+
+
+ENTRY = """
+import os, sys
+from numba import njit
+import helper
+from hmmr_bullet.core.kernel import source_salt
+value = helper.value
+def _entry(salt):
+    @njit(cache=True)
+    def run():
+        return value() + 0 * salt
+    return run
+run = _entry(source_salt([helper.__file__, __file__]) if sys.argv[1] == "salted" else 0)
+print(run(), sum(run.stats.cache_hits.values()))
+"""
+
+
+def test_an_edit_to_a_file_the_entry_calls_into_is_recompiled(tmp_path):
+    # numba checks only the cached function's own file: an edit elsewhere (here helper.py,
+    # same size and time stamp) is seen only through the salt, which is a closure value and so
+    # part of numba's cache key. The unsalted entry shows what happens without it.
+    (tmp_path / "entry.py").write_text(ENTRY)
+    helper = tmp_path / "helper.py"
+    helper.write_text("from numba import njit\n\n@njit\ndef value():\n    return 1.0\n")
+    stamp = helper.stat().st_mtime_ns
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache"), "PYTHONPATH": os.pathsep.join(
+        [str(tmp_path), str(Path(kernel.__file__).resolve().parents[2])])}
+
+    def run(kind):
+        out = subprocess.run([sys.executable, str(tmp_path / "entry.py"), kind], capture_output=True, text=True,
+                             env=env, check=True).stdout.split()
+        return float(out[0]), int(out[1])
+
+    assert [run("salted"), run("salted"), run("plain"), run("plain")] == [(1.0, 0), (1.0, 1), (1.0, 0), (1.0, 1)]
+    helper.write_text("from numba import njit\n\n@njit\ndef value():\n    return 2.0\n")
+    os.utime(helper, ns=(stamp, stamp))
+    assert run("salted") == (2.0, 0)  # compiled again
+    assert run("plain") == (1.0, 1)  # stale: loaded from the cache
+
+
 def test_divergence_is_reported_from_the_compiled_loop(fitted):
     _, _, base = fitted("v_shape", 0)
     m = copy.deepcopy(base)
@@ -158,9 +265,9 @@ def test_divergence_is_reported_from_the_compiled_loop(fitted):
         with pytest.raises(ModelError, match=r"rollout diverged: start 0 .* became non-finite at step \d"):
             rollout(m, m.means_[:1, :m.n_dim_], "gmm", n_steps=20, tau=0.01, engine=engine)
     with pytest.raises(ModelError, match="unknown engine 'jax'"):
-        rollout(base, base.means_[:1, :base.n_dim_], engine="jax", tau=0.01)
+        rollout(base, base.means_[:1, :base.n_dim_], engine="jax", n_steps=10, tau=0.01)
     with pytest.raises(ModelError, match="threads must be a positive integer"):
-        rollout(base, base.means_[:1, :base.n_dim_], threads=0, tau=0.01)
+        rollout(base, base.means_[:1, :base.n_dim_], threads=0, n_steps=10, tau=0.01)
 
 
 def test_a_start_runs_the_same_alone_in_any_lane_and_block(fitted):
@@ -186,47 +293,8 @@ def test_a_start_runs_the_same_alone_in_any_lane_and_block(fitted):
 
 def test_warm_loads_both_builds_of_the_loop():
     # `python -m hmmr_bullet.core.kernel` (the Makefile's install step) must compile every
-    # build a rollout can use, or the first large batch after an install compiles for ~6 s
-    code = ("from hmmr_bullet.core import kernel; kernel.warm(); "
-            "print(len(kernel._run.signatures), len(kernel._run_one.signatures))")
+    # build a rollout can use, or the first large batch after an install compiles it
+    code = ("from hmmr_bullet.core import kernel; kernel.warm(); b = kernel.build(); "
+            "print(len(b.run_block.signatures), len(b.run_one.signatures), b.salt is not None)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.split() == ["1", "1"]
-
-
-def assert_within_an_ulp(got, ref):
-    """Within 1.1 units of the last place of ``ref`` (2^-1074 for subnormals and 0) where
-    ``ref`` is finite; the same inf, -inf or NaN where it is not."""
-    finite = np.isfinite(ref)
-    assert (np.abs(got[finite] - ref[finite]) / np.spacing(np.abs(ref[finite]))).max() <= 1.1
-    np.testing.assert_array_equal(got[~finite], ref[~finite])
-
-
-def _libm_exp(v: float) -> float:
-    try:
-        return math.exp(v)
-    except OverflowError:
-        return math.inf
-
-
-def _libm_log(v: float) -> float:
-    if v != v or v < 0:
-        return math.nan
-    return -math.inf if v == 0 else math.log(v)
-
-
-def test_exp_and_log_are_the_c_librarys_to_an_ulp():
-    # against math.exp / math.log (the C library's; numpy's own SIMD exp differs from it on
-    # ~5 % of inputs), over the whole range, on the scalar path; the vectorised copies inside
-    # the loop are held to the numpy reference by the rollout tests
-    rng = np.random.default_rng(9)
-    special = [0.0, -0.0, 1.0, -1.0, np.inf, -np.inf, 5e-324, 2.2250738585072014e-308, 1.7976931348623157e308]
-    x = np.concatenate([rng.uniform(-745.2, 709.8, 20_000), rng.uniform(-1.0, 1.0, 2000),
-                        rng.uniform(-1e-12, 1e-12, 200),
-                        [-708.4, -745.1, -745.2, -1400.0, -1e300, 709.78, 709.79, 1400.0, 1e300], special])
-    assert_within_an_ulp(np.array([kernel._exp(v) for v in x]), np.array([_libm_exp(v) for v in x]))
-    assert np.isnan(kernel._exp(np.nan))
-    # log: 2^-1074 ... 2^1024, near 1 (where relative accuracy is hardest), special values
-    y = np.concatenate([10.0 ** rng.uniform(-323.5, 308.2, 20_000), 1.0 + rng.uniform(-1e-3, 1e-3, 2000),
-                        1.0 + rng.uniform(-1e-13, 1e-13, 200), rng.uniform(1.0, 12.0, 2000), special])
-    assert_within_an_ulp(np.array([kernel._log(v) for v in y]), np.array([_libm_log(v) for v in y]))
-    assert np.isnan(kernel._log(np.nan))
+    assert out.split() == ["1", "1", "True"]
