@@ -22,7 +22,7 @@ help:
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet -e '.[dev,lasa,cluster]'
-	$(PY) -m hmmr_bullet.core.kernel
+	$(PY) -c 'from hmmr_bullet.core.kernel import main; main()'
 	touch $(STAMP)
 
 install: $(STAMP)

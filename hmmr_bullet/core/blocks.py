@@ -24,9 +24,12 @@ from numba.extending import intrinsic
 
 # IEEE semantics as numpy's: x / 0 is inf, not an exception; no fast-math (no reassociation,
 # no fused multiply-add), so a lane computes exactly what a scalar loop would
-JIT = dict(cache=True, nogil=True, error_model="numpy")
+JIT = dict(nogil=True, error_model="numpy")
 
-#: Decorator of a compiled block or rule twin (numba ``njit`` with the options above).
+#: Decorator of a compiled block or rule twin (numba ``njit`` with the options above). Not
+#: cached on disk by itself: numba would check only its own file, so a cached twin would keep
+#: an old copy of a block it calls; the loop's cached entries hold them, under a salt of every
+#: file (:mod:`hmmr_bullet.core.kernel`).
 compiled = njit(**JIT)
 
 

@@ -57,7 +57,7 @@ LANES = 32
 PAD_FROM = 12
 
 # The loop's own functions are compiled into the cached entries, not cached on their own.
-_INLINE = dict(nogil=True, error_model="numpy")
+_INLINE = JIT
 
 
 class Control(NamedTuple):
@@ -411,7 +411,7 @@ def _block_entry(salt: int, tag: str, cache: bool):
         _BLOCK_LOOP(rule, x0, C, model, out, lanes)
         return salt
 
-    return _named(run_block, f"run_block_{tag}", **{**JIT, "cache": cache})
+    return _named(run_block, f"run_block_{tag}", cache=cache)
 
 
 def _one_entry(salt: int, tag: str, cache: bool):
@@ -419,7 +419,7 @@ def _one_entry(salt: int, tag: str, cache: bool):
         _ONE_LOOP(rule, x0, C, model, out, lanes)
         return salt
 
-    return _named(run_one, f"run_one_{tag}", **{**JIT, "cache": cache})
+    return _named(run_one, f"run_one_{tag}", cache=cache)
 
 
 class _Build(NamedTuple):
@@ -560,5 +560,14 @@ def warm() -> float:
     return time.perf_counter() - t0
 
 
-if __name__ == "__main__":  # `python -m hmmr_bullet.core.kernel`: fill the cache after an install
+def main() -> None:
+    """Fill the cache after an install (the Makefile's install step)."""
     print(f"hmmr_bullet: compiled rollout ready ({warm():.1f} s)", file=sys.stderr)
+
+
+if __name__ == "__main__":  # `python -m hmmr_bullet.core.kernel`
+    # through the package's module: the types of this __main__ copy are other classes, and
+    # machine code compiled for them would be cached under keys no other process looks up
+    from hmmr_bullet.core import kernel as _kernel
+
+    _kernel.main()
