@@ -143,9 +143,8 @@ def _pretty(x: float, kind: str = "float") -> str:
 
 # The hyper-parameters of TrajectoryModel, in its signature's order.
 MODEL_PARAMS: tuple[Param, ...] = (
-    # >= 1, as the CLI's --n-states and saved files always allowed: one state is one Gaussian
-    # (every method then reproduces the same path), and pruning can leave one state anyway, so
-    # everything downstream already handles K = 1; a scenario used to demand 2 for no reason
+    # >= 1: one state is one Gaussian (every method then reproduces the same path), and
+    # pruning can leave one state anyway, so everything downstream handles K = 1
     Param("n_states", "int", 1, MAX_STATES, 10, "HMM states K before pruning (1: one Gaussian, every method alike)",
           metavar="K"),
     Param("n_iter", "int", 1, 10_000, 100, "EM iterations at most"),
