@@ -11,7 +11,8 @@ import hmmr_bullet
 PACKAGE = Path(hmmr_bullet.__file__).resolve().parent
 # a room may import rooms of a lower rank (and its own); robot sits beside core, and a scenario
 # is made of data (synthetic demonstrations, LASA), never the other way round
-RANK = {"errors": 0, "_version": 0, "limits": 0.3, "atomic": 0.5, "npy": 0.5, "core": 1, "robot": 1, "data": 2, "scenario": 2.5,
+RANK = {"errors": 0, "_version": 0, "limits": 0.3, "atomic": 0.5, "npy": 0.5, "processes": 0.5, "core": 1, "robot": 1,
+        "data": 2, "scenario": 2.5,
         "experiments": 3, "output": 4, "cli": 5, "__init__": 6, "__main__": 6}
 
 
@@ -91,4 +92,27 @@ def test_the_graph_builder_finds_relative_imports():
     assert "hmmr_bullet.core.gmr" in graph["hmmr_bullet.core.rollout"]
     assert "hmmr_bullet.scenario.config" in graph["hmmr_bullet.scenario.scenario"]
     assert "hmmr_bullet.errors" in graph["hmmr_bullet.core.model_file"]  # from ..errors
-    assert "hmmr_bullet.cli.commands" in graph["hmmr_bullet.cli.parser"]
+    assert "hmmr_bullet.cli.common" in graph["hmmr_bullet.cli.sim"]  # from .common import
+
+
+def test_output_starts_its_processes_without_experiments():
+    """The figure pool shares the process helpers with the experiments' pools
+    (hmmr_bullet.processes), not through them."""
+    graph = import_graph()
+    assert "hmmr_bullet.processes" in graph["hmmr_bullet.output.figure_pool"]
+    assert not [d for d in graph["hmmr_bullet.output.figure_pool"] if d.startswith("hmmr_bullet.experiments")]
+
+
+def test_the_cli_is_thin():
+    """Every function of the CLI fits on a screen (at most 40 lines) and takes at most 6
+    parameters: the work is the experiments' and output's."""
+    too_big = []
+    for path in sorted((PACKAGE / "cli").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                a = node.args
+                n_params = len(a.posonlyargs) + len(a.args) + len(a.kwonlyargs) + bool(a.vararg) + bool(a.kwarg)
+                n_lines = node.end_lineno - node.lineno + 1
+                if n_lines > 40 or n_params > 6:
+                    too_big.append(f"{path.name}:{node.name} ({n_lines} lines, {n_params} parameters)")
+    assert not too_big, too_big

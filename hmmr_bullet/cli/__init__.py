@@ -1,15 +1,20 @@
 """``hmmr-bullet``: the command line. Makefile targets call it; nothing in the package imports it.
 
-Bad input (scenario files, arguments, data) ends with one line on stderr and exit code 2.
+A command reads its flags into the request of an experiment, calls it, hands the result to
+:mod:`hmmr_bullet.output` and prints. Bad input (scenario files, arguments, data) ends with
+one line on stderr and exit code 2.
 """
 
 from __future__ import annotations
 
+import atexit
+import importlib
 import logging
+import os
 import signal
 import sys
 import threading
-from typing import Sequence
+from typing import Callable, Sequence
 
 from ..errors import HmmrError
 from .parser import EXIT_BAD_INPUT, build_parser
@@ -18,6 +23,13 @@ from .parser import EXIT_BAD_INPUT, build_parser
 def _terminate(signum, frame):
     """SIGTERM as Ctrl-C: unwind (stop worker processes, remove temporary files), exit 130."""
     raise KeyboardInterrupt
+
+
+def command(args) -> Callable[..., int]:
+    """The function that runs ``args.command``, ``cmd_<command>`` of its module (the parser's
+    ``module``): imported here, so that a command loads only what it needs."""
+    module = importlib.import_module(f"{__name__}.{args.module}")
+    return getattr(module, f"cmd_{args.command}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -35,7 +47,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name in ("hmmlearn", "py.warnings"):
         logging.getLogger(name).setLevel(logging.INFO if verbose else logging.ERROR)
     try:
-        return args.func(args)
+        return command(args)(args)
     except HmmrError as e:
         print(f"hmmr-bullet: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -43,8 +55,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("hmmr-bullet: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # `hmmr-bullet list | head`: the reader left; not an error of ours
-        import os
-
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
 
@@ -55,14 +65,11 @@ def run() -> int:
 
     By then every result is written (atomically) and closed, every worker pool has been shut
     down by its ``with`` block, and freeing numba's, scikit-learn's and matplotlib's module
-    state would only add 0.6 s to a 4 s ``make sim``. The exit handlers run and the output
-    streams are flushed first, so nothing is lost. An error or an interruption exits the
-    usual way (its exit code returned): workers may have been killed there, and the full
-    teardown leaves multiprocessing's resource tracker nothing to warn about.
+    state would only add to the run's time (measured in the README). The exit handlers run and
+    the output streams are flushed first, so nothing is lost. An error or an interruption
+    exits the usual way (its exit code returned): workers may have been killed there, and the
+    full teardown leaves multiprocessing's resource tracker nothing to warn about.
     """
-    import atexit
-    import os
-
     code = main()
     if code != 0:
         return code

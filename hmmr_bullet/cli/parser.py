@@ -1,4 +1,5 @@
-"""The argument parser of ``hmmr-bullet``: every command and flag."""
+"""The argument parser of ``hmmr-bullet``: every command and flag. Each command names the
+module of :mod:`hmmr_bullet.cli` that runs it (``module``), imported only when it runs."""
 
 from __future__ import annotations
 
@@ -7,11 +8,11 @@ import math
 
 from .._version import __version__
 from ..core.activation import methods as registered_methods
-from ..core.velocity import MAX_WINDOW
-from ..limits import (MAX_COORD, MAX_GRID, MAX_RATE_HZ, MAX_SEED, MAX_SEEDS, MAX_STATES, MAX_STEPS, MAX_TIME_STEP,
-                      MAX_WORKERS, MAX_WORLD, MIN_SCALE, MIN_TIME_STEP)
+from ..core.params import MODEL_PARAMS
+from ..limits import (MAX_COORD, MAX_GRID, MAX_RATE_HZ, MAX_SEED, MAX_SEEDS, MAX_STEPS, MAX_TIME_STEP, MAX_WORKERS,
+                      MAX_WORLD, MIN_SCALE, MIN_TIME_STEP)
 from ..robot.description import robot_names
-from . import commands
+from .flags import add_param_flags
 
 EXIT_BAD_INPUT = 2
 
@@ -53,7 +54,6 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every command and flag; method choices come from the registry at call time."""
-    methods = registered_methods()
     p = _Parser(prog="hmmr-bullet", description=(
         "Learn several kinds of trajectory from a few demonstrations (one Gaussian HMM on "
         "[position, velocity]) and reproduce the right kind from its start point with "
@@ -62,29 +62,41 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-v", "--verbose", action="store_true",
                    help="also show the libraries' log lines and warnings (hmmlearn convergence, numpy)")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
+    methods = registered_methods()
+    for add in (_reproduce, _fit, _compare, _sweep, _sim, _robots, _table, _list):
+        add(sub, methods)
+    return p
 
-    def common(sp, scenario_optional: bool = False):
-        """The arguments every scenario command takes."""
-        sp.add_argument("scenario", nargs="?" if scenario_optional else None,
-                        help="scenario name (s_shape, m_shape, v_shape, ...) or path to a .toml file"
-                        + (" (or --model instead)" if scenario_optional else ""))
-        sp.add_argument("--method", action="append", choices=methods, metavar="METHOD",
-                        help=f"reproduction method, repeatable (default: all of {', '.join(methods)})")
-        sp.add_argument("--seed", type=integer(0, MAX_SEED), default=None, help="seed for demonstrations and EM (default: the scenario's)")
-        sp.add_argument("--out", default=None, help="output directory (default: results/<scenario>)")
 
-    def over_seeds(sp):
-        """A scenario command that runs several seeds, with a progress bar."""
-        common(sp)
-        sp.add_argument("--seeds", type=integer(1, MAX_SEEDS), default=10,
-                        help="number of seeds, starting at --seed (default 10)")
-        sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+def _method_flag(sp, methods) -> None:
+    sp.add_argument("--method", action="append", choices=methods, metavar="METHOD",
+                    help=f"reproduction method, repeatable (default: all of {', '.join(methods)})")
 
+
+def _scenario_flags(sp, methods, scenario_optional: bool = False) -> None:
+    """The arguments every scenario command takes."""
+    sp.add_argument("scenario", nargs="?" if scenario_optional else None,
+                    help="scenario name (s_shape, m_shape, v_shape, ...) or path to a .toml file"
+                    + (" (or --model instead)" if scenario_optional else ""))
+    _method_flag(sp, methods)
+    sp.add_argument("--seed", type=integer(0, MAX_SEED), default=None, help="seed for demonstrations and EM (default: the scenario's)")
+    sp.add_argument("--out", default=None, help="output directory (default: results/<scenario>)")
+
+
+def _over_seeds(sp, methods) -> None:
+    """A scenario command that runs several seeds, with a progress bar."""
+    _scenario_flags(sp, methods)
+    sp.add_argument("--seeds", type=integer(1, MAX_SEEDS), default=10,
+                    help="number of seeds, starting at --seed (default 10)")
+    sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _reproduce(sub, methods) -> None:
     r = sub.add_parser("reproduce", help="fit the HMM and reproduce from each start point with each method",
                        description="Writes reproduce.csv, reproduce.json and reproduce.png. With --model FILE "
                                    "(from `hmmr-bullet fit`) instead of a scenario: reproduce from --start "
                                    "and write trajectory.csv (default directory results/model).")
-    common(r, scenario_optional=True)
+    _scenario_flags(r, methods, scenario_optional=True)
     r.add_argument("--model", default=None, metavar="FILE", help="a model saved by `hmmr-bullet fit` (.npz)")
     r.add_argument("--start", nargs="+", type=number(-MAX_COORD, MAX_COORD), default=None, metavar="X",
                    help="with --model: the start point, one number per coordinate (X Y [Z])")
@@ -92,37 +104,48 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with --model: demonstrations to draw in trajectory.png (the files the model was fitted on)")
     r.add_argument("--steps", type=integer(1, MAX_STEPS), default=None, metavar="N",
                    help="with --model: number of steps (default: the median demonstration length)")
-    r.set_defaults(func=commands.cmd_reproduce)
+    r.set_defaults(module="reproduce")
+
+
+def _fit(sub, methods) -> None:
     f = sub.add_parser("fit", help="fit the HMM on your own demonstrations (CSV/NPY/NPZ files) and save it",
                        description="Reads one demonstration per file (a file or a folder of .csv/.npy/.npz; "
                                    "see hmmr_bullet.dataio), fits the HMM and writes the model (.npz).")
     f.add_argument("--demos", required=True, metavar="PATH", help="a demonstration file or a folder of them")
     f.add_argument("--out", required=True, metavar="FILE", help="where to write the model, e.g. model.npz")
-    f.add_argument("--n-states", type=integer(1, MAX_STATES), default=10, metavar="K", help="number of HMM states (default 10)")
+    add_param_flags(f, MODEL_PARAMS, ("n_states",))
     f.add_argument("--seed", type=integer(0, MAX_SEED), default=0, help="seed of the k-means initialisation and EM (default 0)")
     f.add_argument("--dt", type=number(MIN_TIME_STEP, MAX_TIME_STEP), default=None,
                    help="time step (s) to resample to (default: the median step over all files)")
     f.add_argument("--columns", default=None, metavar="x,y",
                    help="position columns by name, comma-separated (default: all but t and type)")
-    f.add_argument("--velocity-window", type=integer(0, MAX_WINDOW), default=0, metavar="N",
-                   help="Savitzky-Golay window in samples for the velocities (default 0: about T/10)")
+    add_param_flags(f, MODEL_PARAMS, ("velocity_window",))
     f.add_argument("--no-resample", action="store_true",
                    help="use the samples as they are (their time steps must be uniform)")
-    f.set_defaults(func=commands.cmd_fit)
+    f.set_defaults(module="reproduce")
+
+
+def _compare(sub, methods) -> None:
     c = sub.add_parser("compare", help="reproduce over several seeds and summarise rates per start and method",
                        description="Writes compare.csv (every seed), compare_summary.csv, compare.json and compare.png.")
-    over_seeds(c)
-    c.set_defaults(func=commands.cmd_compare)
+    _over_seeds(c, methods)
+    c.set_defaults(module="reproduce")
+
+
+def _sweep(sub, methods) -> None:
     w = sub.add_parser("sweep", help="sweep start points along the scenario's [sweep] line; where does the type change?",
                        description="Writes sweep.csv (every seed and method), sweep.json (with the summary) and sweep.png.")
-    over_seeds(w)
-    w.set_defaults(func=commands.cmd_sweep)
+    _over_seeds(w, methods)
+    w.set_defaults(module="reproduce")
+
+
+def _sim(sub, methods) -> None:
     s = sub.add_parser("sim", help="reproduce, then execute each path on a simulated arm (Baxter, Panda, iiwa)",
                        description="Writes sim.csv, sim.json, sim.png, the executed motion (trajectories.npz, "
                                    "and per run trajectories/<method>__<start>.csv and a ROS JointTrajectory "
                                    ".json) and, for a scenario, the reproduce.* of the same run. With --model FILE "
                                    "instead of a scenario: a saved model's reproductions from --start points.")
-    common(s, scenario_optional=True)
+    _scenario_flags(s, methods, scenario_optional=True)
     s.add_argument("--robot", default=None, choices=robot_names(), metavar="NAME",
                    help=f"the arm: {', '.join(robot_names())} (default: the scenario's [robot] model, else baxter)")
     s.add_argument("--model", default=None, metavar="FILE", help="a model saved by `hmmr-bullet fit` (.npz)")
@@ -130,6 +153,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with --model: a start point (X Y [Z]), repeatable")
     s.add_argument("--steps", type=integer(1, MAX_STEPS), default=None, metavar="N",
                    help="with --model: steps per reproduction (default: the median demonstration length)")
+    _box_flags(s)
+    s.add_argument("--gui", action="store_true", help="open the PyBullet window (needs a display)")
+    s.add_argument("--video", default=None, metavar="FILE", help="record the run to FILE.gif or FILE.mp4 (TinyRenderer)")
+    s.add_argument("--kinematic", action="store_true", help="reset joints to the IK answer instead of simulating physics")
+    s.add_argument("--workers", type=integer(1, MAX_WORKERS), default=None,
+                   help="processes sharing the runs (default: one per core; --gui and --video run in one)")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.set_defaults(module="sim")
+
+
+def _box_flags(s) -> None:
+    """``sim``'s workspace box and the rate of its exported trajectories."""
     s.add_argument("--workspace-centre", nargs=3, type=number(-MAX_WORLD, MAX_WORLD), default=None, metavar=("X", "Y", "Z"),
                    help="centre of the box (m, robot base frame) the model's units map into (default: the robot's)")
     s.add_argument("--workspace-size", nargs=3, type=number(0.0, MAX_WORLD, strict_low=True), default=None, metavar=("X", "Y", "Z"),
@@ -140,23 +175,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the box's plane a 2-D model is drawn on (default yz)")
     s.add_argument("--rate", type=number(0.0, MAX_RATE_HZ, strict_low=True), default=100.0, metavar="HZ",
                    help="sample rate of the exported joint trajectories (default 100 Hz)")
-    s.add_argument("--gui", action="store_true", help="open the PyBullet window (needs a display)")
-    s.add_argument("--video", default=None, metavar="FILE", help="record the run to FILE.gif or FILE.mp4 (TinyRenderer)")
-    s.add_argument("--kinematic", action="store_true", help="reset joints to the IK answer instead of simulating physics")
-    s.add_argument("--workers", type=integer(1, MAX_WORKERS), default=None,
-                   help="processes sharing the runs (default: one per core; --gui and --video run in one)")
-    s.add_argument("--no-progress", action="store_true", help="no progress bar")
-    s.set_defaults(func=commands.cmd_sim)
+
+
+def _robots(sub, methods) -> None:
     rb = sub.add_parser("robots", help="list the arms: joints, end effector, default workspace box")
-    rb.set_defaults(func=commands.cmd_robots)
+    rb.set_defaults(module="info")
+
+
+def _table(sub, methods) -> None:
     t = sub.add_parser("table", help="every scenario x method over seeds: results/REPORT.md, CSVs and figures",
                        description="Runs the paper's experiments (comparison tables, Baxter Table 1, the V "
                                    "switch point, the crossing failure, overcommitting, m-shape with two HMMs, "
                                    "decision maps) and writes REPORT.md with CSV beside it and figures/.")
     t.add_argument("--scenario", action="append", metavar="NAME",
                    help="scenario name or .toml path, repeatable (default: every shipped scenario)")
-    t.add_argument("--method", action="append", choices=methods, metavar="METHOD",
-                   help=f"reproduction method, repeatable (default: all of {', '.join(methods)})")
+    _method_flag(t, methods)
     t.add_argument("--seeds", type=integer(1, MAX_SEEDS), default=10, help="number of seeds (default 10)")
     t.add_argument("--seed", type=integer(0, MAX_SEED), default=None, help="first seed (default 0)")
     t.add_argument("--workers", type=integer(1, MAX_WORKERS), default=None,
@@ -170,7 +203,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="how the S-shape runs on Baxter for Table 1 (default physics)")
     t.add_argument("--out", default=None, help="output directory (default: results)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
-    t.set_defaults(func=commands.cmd_table)
+    t.set_defaults(module="table")
+
+
+def _list(sub, methods) -> None:
     ls = sub.add_parser("list", help="list the shipped scenarios")
-    ls.set_defaults(func=commands.cmd_list)
-    return p
+    ls.set_defaults(module="info")

@@ -11,32 +11,34 @@ from __future__ import annotations
 import logging
 from typing import Iterator
 
+from ..core.threads import pin_process
 from ..errors import MissingExtraError, OutputError
 
 
 #: how long to keep trying to reach a scheduler (Dask retries a refused connection until then)
 CONNECT_TIMEOUT = "5s"
 
+
 def _distributed():
+    """The ``distributed`` package, imported here only: it is an optional extra, and a table
+    run without ``--scheduler`` does not load it."""
     try:
         import distributed
+        import distributed.diagnostics.plugin
     except ImportError:
         raise MissingExtraError("--scheduler needs the optional extra: pip install 'hmmr-bullet[cluster]' "
                                 "(dask[distributed])") from None
     return distributed
 
 
-def _pin_blas_plugin():
-    from distributed.diagnostics.plugin import WorkerPlugin
-
-    class PinBlas(WorkerPlugin):
-        """One BLAS thread in every worker process: small-matrix EM is 12x slower otherwise."""
+def _pin_blas_plugin(distributed):
+    class PinBlas(distributed.diagnostics.plugin.WorkerPlugin):
+        """One BLAS thread in every worker process, as in local workers (two workers on two
+        cores: multithreaded BLAS only slows small-matrix EM down)."""
 
         name = "hmmr-bullet-pin-blas"
 
         def setup(self, worker):
-            from hmmr_bullet.core.threads import pin_process
-
             pin_process()
             logging.getLogger("hmmlearn").setLevel(logging.ERROR)
 
@@ -64,7 +66,7 @@ def run_on_dask(scheduler: str, workers: int, job, args: list[tuple], keys: list
         raise OutputError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({str(e).splitlines()[0]})") \
             from None
     try:
-        client.register_plugin(_pin_blas_plugin())
+        client.register_plugin(_pin_blas_plugin(distributed))
         futures = [client.submit(job, *a, key=f"hmmr-job-{i}-{a[1]}-{a[0].name}", pure=False)
                    for i, a in enumerate(args)]
         index = {f.key: k for f, k in zip(futures, keys)}

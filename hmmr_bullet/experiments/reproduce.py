@@ -1,10 +1,13 @@
-"""One reproduction experiment: fit on a scenario's demonstrations, reproduce from every
-start with each method, and score every run (M1-M3 and the mode metrics)."""
+"""Reproduction experiments: fit on a scenario's demonstrations, reproduce from every start
+with each method and score every run (M1-M3 and the mode metrics), over one seed
+(``reproduce``) or several (``compare``); and a saved model's reproductions from the user's
+start points (``reproduce --model``, ``sim --model``)."""
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -13,8 +16,13 @@ from ..core.activation import methods as registered_methods
 from ..core.model import TrajectoryModel
 from ..core.rollout import Rollout
 from ..core.velocity import savgol_velocity
+from ..data.files import load_demonstrations
 from ..data.synthetic import Demonstrations
+from ..errors import DataError
 from ..scenario import Scenario
+
+#: a run that ends this many scenario extents from its goal is not a reproduction
+FAR = 10.0
 
 
 def build_model(sc: Scenario, seed: int) -> TrajectoryModel:
@@ -146,3 +154,113 @@ def summarise(rows: list[dict]) -> list[dict]:
     return out
 
 
+def far_runs(rows: list[dict], sc: Scenario) -> list[dict]:
+    """The runs that ended more than :data:`FAR` times the scenario's size from the goal (a
+    start far from the data): their numbers are finite but say nothing about the method."""
+    return [r for r in rows if r["completion"] > FAR * sc.extent]
+
+
+@dataclass(frozen=True)
+class CompareResult:
+    """Reproductions over several seeds (``compare``): every seed's ``rows``
+    (:data:`~hmmr_bullet.experiments.columns.COMPARE_COLUMNS`), their ``summary`` per start
+    and method (:func:`summarise`) and every seed's fit report (``fits``)."""
+
+    scenario: Scenario
+    methods: tuple[str, ...]
+    seeds: tuple[int, ...]
+    rows: list[dict]
+    summary: list[dict]
+    fits: list[dict]
+
+
+def run_compare(sc: Scenario, methods: Sequence[str], seeds: Sequence[int],
+                progress: Callable[[], object] | None = None) -> CompareResult:
+    """:func:`run_reproduce` for each seed (demonstrations and EM re-drawn per seed), and the
+    summary over seeds. ``progress``: called once per seed."""
+    rows, fits = [], []
+    for seed in seeds:
+        res = run_reproduce(sc, methods, seed=seed)
+        rows.extend({**r, "seed": seed} for r in res.rows)
+        fits.append({"seed": seed, **res.model.fit_report_.as_dict()})
+        if progress is not None:
+            progress()
+    return CompareResult(sc, tuple(methods), tuple(seeds), rows, summarise(rows), fits)
+
+
+@dataclass(frozen=True)
+class ModelRequest:
+    """A saved model's reproductions (``--model``).
+
+    Attributes
+    ----------
+    path : str
+        The model file (from ``hmmr-bullet fit``).
+    starts : tuple of tuple of float
+        The start points, each with the model's number of coordinates.
+    n_steps : int, optional
+        Steps per reproduction (default: the median demonstration length).
+    demos : str, optional
+        Demonstrations to show with the reproductions (the files the model was fitted on).
+    """
+
+    path: str
+    starts: tuple[tuple[float, ...], ...]
+    n_steps: int | None = None
+    demos: str | None = None
+
+
+@dataclass(frozen=True)
+class ModelResult:
+    """A saved model's reproductions: ``starts`` (N, D) and per method a rollout from all of
+    them; ``demos``: the demonstrations asked for, if any."""
+
+    request: ModelRequest
+    model: TrajectoryModel
+    starts: np.ndarray
+    rollouts: dict[str, Rollout]
+    demos: Demonstrations | None = None
+
+    @property
+    def start_names(self) -> list[str]:
+        """``start0``, ``start1``, ...: the names of the start points in result files."""
+        return [f"start{n}" for n in range(len(self.starts))]
+
+    @property
+    def columns(self) -> list[str] | None:
+        """The position columns of the files the model was fitted on (None: not recorded)."""
+        return list(getattr(self.model, "columns_", None) or []) or None
+
+    def summary(self) -> list[dict]:
+        """Per method, the run from the first start: the type holding most of the GMR weights
+        along it (None for a model without types), its last point, steps and fallback steps."""
+        model, types = self.model, getattr(self.model, "type_names_", None)
+        out = []
+        for method, roll in self.rollouts.items():
+            produced = None
+            if model.state_types_ is not None and roll.h is not None:
+                k = int((roll.h[0] @ model.state_types_).mean(axis=0).argmax())
+                produced = types[k] if types is not None else f"type {k}"
+            out.append({"method": method, "type": produced, "final": roll.x[0, -1], "steps": roll.x.shape[1],
+                        "fallback_steps": int(roll.fallback_steps[0])})
+        return out
+
+
+def run_model(request: ModelRequest, methods: Sequence[str], record_h: bool = True) -> ModelResult:
+    """Load the saved model and reproduce from every start with each method (each once, in
+    the order given); a start with the wrong number of coordinates is a one-line
+    :class:`DataError`. ``record_h=False``: keep no activations (nothing reads them)."""
+    model = TrajectoryModel.load(request.path)
+    D = model.n_dim_
+    for st in request.starts:
+        if len(st) != D:
+            raise DataError(f"--start {' '.join(f'{v:g}' for v in st)}: {len(st)} coordinates, "
+                            f"but {request.path} is a {D}-D model")
+    starts = np.array(request.starts, dtype=float).reshape(-1, D)
+    rollouts = {m: model.reproduce(starts, method=m, n_steps=request.n_steps, record_h=record_h)
+                for m in dict.fromkeys(methods)}
+    demos = None
+    if request.demos is not None:
+        columns = getattr(model, "columns_", None)
+        demos = load_demonstrations(request.demos, dt=model.dt_, columns=",".join(columns) if columns else None)
+    return ModelResult(request, model, starts, rollouts, demos)

@@ -2,26 +2,37 @@
 motion (joint angles and velocities, commanded and measured end-effector paths) and score it
 (docs/algorithm.md section 6).
 
-A scenario run executes every start x method of a :class:`ReproduceResult`; a model run
-(``sim --model``) executes a saved model's reproductions from the user's start points, with
-no expected trajectory to compare with. Both go through :func:`execute_plans`.
+A :class:`SimRequest` is planned (:func:`plan_sim`: the reproductions, the arm and its box,
+one :class:`Plan` per start x method), then executed (:func:`execute_sim`) into a
+:class:`SimResult`. A scenario run executes every start x method of a
+:class:`ReproduceResult`; a model run (``sim --model``) executes a saved model's
+reproductions from the user's start points, with no expected trajectory to compare with.
+Both build their plans with :func:`plans_of` and run them with :func:`execute_plans`.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import logging
+import multiprocessing
+import os
 import time
-from dataclasses import dataclass
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable, Sequence
 
 import numpy as np
 
 from ..core import metrics
+from ..core.rollout import Rollout
 from ..errors import RobotError, ScenarioError
 from ..robot import Arm, Camera, VideoRecorder, WorkspaceMap, describe
 from ..robot.description import RobotDescription
 from ..scenario import Scenario
-from ..scenario.config import RobotConfig
-from .reproduce import ReproduceResult
+from ..scenario.config import RobotConfig, build, table_defaults
+from .reproduce import ModelRequest, ReproduceResult, run_model, run_reproduce
+from .workers import init_worker, stop_workers
 
 
 @dataclass(frozen=True)
@@ -193,15 +204,8 @@ def _worker_execute(setup: RobotSetup, plan: Plan) -> Run:
 
 def _execute_forked(setup: RobotSetup, plans: list[Plan], workers: int, progress) -> list[Run]:
     """:func:`execute_plans` on ``workers`` forked processes (fork: the parent's imports and
-    compiled code are shared, a worker is ready in milliseconds; spawn would pay ~1.5 s of
-    imports each)."""
-    import logging
-    import multiprocessing
-    import os
-    from concurrent.futures import ProcessPoolExecutor
-
-    from .workers import init_worker, stop_workers
-
+    compiled code are shared, so a worker is ready at once; spawn would import the package
+    again in each)."""
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"),
                                initializer=init_worker,
                                initargs=(logging.getLogger("hmmlearn").getEffectiveLevel(), os.getpid()))
@@ -243,19 +247,32 @@ def check_reach(arm: Arm, wmap: WorkspaceMap) -> None:
                          f"{best * 1000:.0f} mm off); give a box inside the arm's reach (see hmmr-bullet robots)")
 
 
+def plans_of(rollouts: dict[str, Rollout], start_names: Sequence[str], targets=None) -> list[Plan]:
+    """Every start x method of a reproduction, method by method: each start's path and, where
+    ``targets`` gives one, what it is scored against. ``targets(n, method)`` returns the
+    ``(intended, followed, expected)`` of start ``n`` (names of types, and the expected
+    trajectory (T, D)); without it (a saved model's run) there is nothing to compare with."""
+    plans = []
+    for method, roll in rollouts.items():
+        for n, name in enumerate(start_names):
+            intended, followed, expected = ("-", "-", None) if targets is None else targets(n, method)
+            plans.append(Plan(name, method, intended, followed, roll.x[n], expected))
+    return plans
+
+
 def scenario_plans(res: ReproduceResult) -> list[Plan]:
     """Every start x method of a scenario run, each with the expected trajectory of the type
     it should produce (the intended one; from an unbiased start, the one it followed)."""
     sc = res.scenario
     by_key = {(row["start"], row["method"]): row for row in res.rows}
-    plans = []
-    for method, roll in res.rollouts.items():
-        for n, start in enumerate(sc.starts):
-            rep = by_key[(start.name, method)]
-            target = sc.type_index(rep["intended"] if start.biased else rep["followed"])
-            plans.append(Plan(start.name, method, rep["intended"], rep["followed"], roll.x[n],
-                              sc.expected(target, roll.x.shape[1])))
-    return plans
+
+    def target(n: int, method: str):
+        start = sc.starts[n]
+        rep = by_key[(start.name, method)]
+        k = sc.type_index(rep["intended"] if start.biased else rep["followed"])
+        return rep["intended"], rep["followed"], sc.expected(k, res.rollouts[method].x.shape[1])
+
+    return plans_of(res.rollouts, [s.name for s in sc.starts], target)
 
 
 def execute_all(res: ReproduceResult, setup: RobotSetup, *, gui: bool = False, video: str | None = None,
@@ -286,3 +303,140 @@ def table1(rows: list[dict]) -> list[dict]:
                     "ik_failures": int(sum(r["ik_failures"] for r in rs)),
                     "outside_box": int(sum(r["outside_box"] for r in rs))})
     return out
+
+
+# ------------------------------------------------------------------ sim: request, plan, result
+@dataclass(frozen=True)
+class SimRequest:
+    """What ``hmmr-bullet sim`` runs: a scenario's fit and reproductions, or a saved model's
+    (give one of ``scenario`` and ``model``; ``model`` wins), executed on a simulated arm.
+
+    Attributes
+    ----------
+    methods : tuple of str
+        The methods, each run once, in this order.
+    scenario : Scenario, optional
+        A scenario run: fit with ``seed`` (default: the scenario's), reproduce from its starts.
+    model : ModelRequest, optional
+        A model run: the saved model's reproductions from its start points.
+    seed : int, optional
+    robot : str, optional
+        The arm (default: the ``[robot]`` table's; a model run: the defaults').
+    workspace_centre, workspace_size : tuple of float, optional
+        The box (m, robot base frame) the paths map into (default: the table's, or the arm's).
+    scale : float, optional
+        Metres per scenario unit (default: fill 80 % of the box).
+    plane : str, optional
+        The box's plane a 2-D path is drawn on.
+    kinematic : bool
+        Reset the joints to the IK answer instead of simulating physics (False: the table's choice).
+    gui : bool
+        Open the PyBullet window.
+    video : str, optional
+        Record one clip per method beside this path (``.gif``/``.mp4``).
+    workers : int
+        Processes sharing the headless runs.
+    """
+
+    methods: tuple[str, ...]
+    scenario: Scenario | None = None
+    model: ModelRequest | None = None
+    seed: int | None = None
+    robot: str | None = None
+    workspace_centre: tuple[float, float, float] | None = None
+    workspace_size: tuple[float, float, float] | None = None
+    scale: float | None = None
+    plane: str | None = None
+    kinematic: bool = False
+    gui: bool = False
+    video: str | None = None
+    workers: int = 1
+
+    def robot_config(self, base: RobotConfig) -> RobotConfig:
+        """``base`` (a ``[robot]`` table) with this request's box, scale and plane on top (and
+        its arm, for a model run: a scenario run passes the arm to :func:`robot_setup`)."""
+        changes = {k: v for k, v in (("workspace_centre", self.workspace_centre),
+                                     ("workspace_size", self.workspace_size), ("scale", self.scale),
+                                     ("plane", self.plane)) if v is not None}
+        if self.robot is not None and self.scenario is None:
+            changes["model"] = self.robot
+        for key in ("workspace_centre", "workspace_size"):
+            if key in changes:
+                changes[key] = tuple(changes[key])
+        return dataclasses.replace(base, **changes)
+
+
+@dataclass(frozen=True)
+class SimPlan:
+    """A sim run before the arm moves: the ``setup`` (arm and box), one :class:`Plan` per
+    start x method, and for a scenario run the ``reproduction`` they come from."""
+
+    request: SimRequest
+    title: str  # the scenario's name, or the model file's
+    setup: RobotSetup
+    plans: list[Plan]
+    reproduction: ReproduceResult | None = None
+    started: float = field(default_factory=time.perf_counter, compare=False)  # when planning began
+
+    @property
+    def name(self) -> str:
+        """The run's name (its default folder): the scenario's (with the arm's, when it is not
+        the scenario's own arm), or ``model-<arm>``."""
+        robot, own = self.setup.robot.name, self.setup.config.model
+        if self.reproduction is None:
+            return f"model-{robot}"
+        return self.title if robot in (own, f"{own}_right") else f"{self.title}-{robot}"
+
+    @property
+    def seed(self) -> int | None:
+        """The fit's seed (None for a model run)."""
+        return None if self.reproduction is None else self.reproduction.seed
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """An executed sim run: its ``runs``, their ``sim.csv`` ``rows``
+    (:data:`~hmmr_bullet.experiments.columns.SIM_COLUMNS`), Table 1 per method (``summary``,
+    :func:`table1`) and the seconds from planning to the last run (``wall_time_s``)."""
+
+    plan: SimPlan
+    runs: list[Run]
+    rows: list[dict]
+    summary: list[dict]
+    wall_time_s: float
+
+    @property
+    def videos(self) -> list[Path]:
+        """The clips written (one per method; none without ``video``)."""
+        video = self.plan.request.video
+        return video_paths(video, (r.plan.method for r in self.runs)) if video else []
+
+
+def plan_sim(request: SimRequest) -> SimPlan:
+    """Reproduce (fit on the scenario, or roll the saved model out), map the paths into the
+    arm's workspace box and make one plan per start x method."""
+    started = time.perf_counter()
+    kinematic = True if request.kinematic else None
+    if request.model is not None:
+        run = run_model(request.model, request.methods, record_h=False)
+        model = run.model
+        config = request.robot_config(build(RobotConfig, table_defaults("robot")))
+        # the box holds the state centres and the start points
+        setup = robot_setup(config, [model.means_[:, :model.n_dim_], run.starts], model.dt_, kinematic=kinematic,
+                            source=str(request.model.path))
+        return SimPlan(request, Path(request.model.path).name, setup, plans_of(run.rollouts, run.start_names),
+                       started=started)
+    sc = request.scenario
+    setup = robot_setup(request.robot_config(sc.robot), [t.dense(500) for t in sc.types], sc.tau,
+                        robot=request.robot, kinematic=kinematic, source=sc.source)
+    res = run_reproduce(sc, request.methods, seed=request.seed)
+    return SimPlan(request, sc.name, setup, scenario_plans(res), res, started=started)
+
+
+def execute_sim(plan: SimPlan, progress: Callable[[], object] | None = None) -> SimResult:
+    """Execute every plan on the arm and score the runs. ``progress``: called once per run."""
+    r = plan.request
+    runs = execute_plans(plan.setup, plan.plans, gui=r.gui, video=r.video, progress=progress, title=plan.title,
+                         workers=r.workers)
+    rows = [run.row() for run in runs]
+    return SimResult(plan, runs, rows, table1(rows), time.perf_counter() - plan.started)

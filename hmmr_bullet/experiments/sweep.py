@@ -3,11 +3,16 @@ the produced type changes (docs/algorithm.md section 5; the paper's V experiment
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
 import numpy as np
 
 from ..core import metrics
 from ..core.model import TrajectoryModel
+from ..errors import ScenarioError
 from ..scenario import Scenario
+from . import paper
 from .reproduce import fit_scenario, scenario_rollout
 
 
@@ -60,3 +65,38 @@ def summarise_sweep(rows: list[dict], methods) -> list[dict]:
                     "q75": q[2], "n_split": len(at), "n_seeds": len(rs),
                     "clean": sum(r["n_changes"] == 1 for r in rs)})
     return out
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """The switch points of ``sweep``: one row per seed and method
+    (:data:`~hmmr_bullet.experiments.columns.SWEEP_COLUMNS`), per method the type produced
+    from every start of the line for every seed ``(n_seeds, G)``, and the summary per method
+    (:func:`summarise_sweep`)."""
+
+    scenario: Scenario
+    methods: tuple[str, ...]
+    seeds: tuple[int, ...]
+    rows: list[dict]
+    types: dict[str, np.ndarray]
+    summary: list[dict]
+
+    @property
+    def values(self) -> np.ndarray:
+        """The swept coordinate of every start along the line, (G,)."""
+        return self.scenario.sweep_starts()[0]
+
+    @property
+    def paper(self) -> dict[str, float]:
+        """The paper's switch points to compare with (none for a scenario that is not the paper's V)."""
+        return paper.switch_points_for(self.scenario)
+
+
+def run_sweep(sc: Scenario, methods: Sequence[str], seeds: Sequence[int],
+              progress: Callable[[], object] | None = None) -> SweepResult:
+    """:func:`sweep_switch_points` and :func:`summarise_sweep`; ``sc`` must have a ``[sweep]``
+    table (a one-line :class:`~hmmr_bullet.errors.ScenarioError` otherwise)."""
+    if sc.sweep is None:
+        raise ScenarioError(f"{sc.source}: no [sweep] table: add one to sweep start points")
+    rows, types = sweep_switch_points(sc, methods, seeds, progress=progress)
+    return SweepResult(sc, tuple(methods), tuple(seeds), rows, types, summarise_sweep(rows, methods))

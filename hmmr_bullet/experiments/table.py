@@ -4,7 +4,8 @@ One job per (scenario, seed) fits the model once and reuses it for every method 
 the experiments the scenario's ``[experiments]`` table names: the ``[sweep]`` line, the
 two-HMM variant, the crossing, the decision map and the robot (Table 1). Jobs run in worker
 processes; each depends only on its scenario file and seed, and results are assembled in
-job order, so the numbers do not depend on the number of workers.
+job order, so the numbers do not depend on the number of workers. A job returns data only
+(:class:`JobResult`): the figures are drawn from the results by :mod:`hmmr_bullet.output`.
 """
 
 from __future__ import annotations
@@ -17,18 +18,26 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable, Iterator
 
 import numpy as np
+from tqdm import tqdm
 
 from ..core import metrics
 from ..core.activation import methods as registered_methods
 from ..errors import DataError, MissingExtraError
 from ..limits import MAX_GRID, MAX_SEED, MAX_SWEEP_POINTS
 from ..scenario import Scenario, find_scenario, shipped_scenarios
+from . import paper
+from .cluster import run_on_dask
 from .reproduce import (ReproduceResult, evaluate, fit_acceleration_model, run_reproduce,
                         scenario_rollout)
+from .sim import execute_all, scenario_setup
 from .sweep import switch_point
 from .workers import default_workers, init_worker, stop_workers
+
+__all__ = ["TableConfig", "TablePlan", "JobResult", "TableResult", "DecisionMap", "plan_table", "run_table",
+           "run_jobs", "run_job", "default_workers"]
 
 SIM_MODES = ("physics", "kinematic", "off")
 
@@ -83,7 +92,6 @@ class JobResult:
     crossings: list[dict] = field(default_factory=list)  # gmm runs that switched: seed, start, x
     first: ReproduceResult | None = None  # the first seed's reproduction, for the figures
     sim_runs: list = field(default_factory=list)  # the first seed's robot runs from the unbiased start
-    figures: dict[str, bytes] = field(default_factory=dict)  # PNGs drawn in the worker (name -> bytes)
 
 
 @dataclass
@@ -102,7 +110,6 @@ class TableResult:
     fits: list[dict] = field(default_factory=list)
     sim_runs: list = field(default_factory=list)  # the robot runs of Table 1's figure (first seed, unbiased)
     robot_title: str = ""
-    figures: dict[str, bytes] = field(default_factory=dict)  # PNGs the workers drew
     wall_time_s: float = 0.0
     notes: list[str] = field(default_factory=list)  # scenarios left out, and why
 
@@ -113,6 +120,14 @@ class TableResult:
     def with_experiment(self, flag: str) -> list[Scenario]:
         """The scenarios whose ``[experiments]`` table sets ``flag``."""
         return [s for s in self.scenarios if getattr(s.experiments, flag)]
+
+    def switch_values(self, name: str) -> np.ndarray:
+        """The swept coordinate of every start along scenario ``name``'s ``[sweep]`` line, (G,)."""
+        return self.scenario(name).sweep_starts()[0]
+
+    def paper_switch_points(self, name: str) -> dict[str, float]:
+        """The paper's switch points to compare scenario ``name``'s with (none if it is not the paper's V)."""
+        return paper.switch_points_for(self.scenario(name))
 
 
 def check_config(cfg: TableConfig) -> None:
@@ -211,8 +226,6 @@ def run_job(sc: Scenario, seed: int, cfg: TableConfig) -> JobResult:
             m: metrics.types_followed(scenario_rollout(sc, model, m, pts, record_h=False).x, paths).reshape(len(ys), -1)
             for m in cfg.methods})
     if exp.table1 and cfg.sim != "off":
-        from .sim import execute_all, scenario_setup  # PyBullet only in the jobs that use the robot
-
         setup = scenario_setup(sc, kinematic=cfg.sim == "kinematic")
         runs = execute_all(res, setup)
         # wall time would make the CSV differ run to run
@@ -229,57 +242,97 @@ def _cost(sc: Scenario, cfg: TableConfig) -> float:
     return 10.0 if sc.experiments.table1 and cfg.sim == "physics" else 1.0
 
 
-def run_table(cfg: TableConfig, workers: int = 1, progress: bool = True, scheduler: str | None = None,
-              job=None) -> TableResult:
-    """Run every job and assemble the result, in job order whatever order they finish in.
+@dataclass(frozen=True)
+class TablePlan:
+    """A table's jobs before any runs: its scenarios (loaded and checked), the notes on
+    shipped scenarios left out, and the (scenario index, seed) jobs, costliest first."""
+
+    config: TableConfig
+    scenarios: list[Scenario]
+    notes: list[str]
+    jobs: list[tuple[int, int]]
+
+
+def plan_table(cfg: TableConfig) -> TablePlan:
+    """Check ``cfg`` and load its scenarios (one-line errors before any work), and order the
+    jobs to start the longest first."""
+    check_config(cfg)
+    _, scenarios, notes = load_scenarios(cfg)
+    jobs = sorted(((i, s) for i in range(len(scenarios)) for s in cfg.seeds),
+                  key=lambda j: (-_cost(scenarios[j[0]], cfg), j))
+    return TablePlan(cfg, scenarios, notes, jobs)
+
+
+def run_table(cfg: TableConfig, workers: int = 1, progress: bool = True, scheduler: str | None = None) -> TableResult:
+    """:func:`plan_table`, then :func:`run_jobs`."""
+    return run_jobs(plan_table(cfg), workers=workers, progress=progress, scheduler=scheduler)
+
+
+def run_jobs(plan: TablePlan, workers: int = 1, progress: bool = True, scheduler: str | None = None,
+             on_job: Callable[[Scenario, int, JobResult], object] | None = None) -> TableResult:
+    """Run every job of ``plan`` and assemble the result, in job order whatever order they
+    finish in.
 
     ``scheduler``: None runs ``workers`` local processes (1: in this process); ``"local"``
     starts a Dask ``LocalCluster`` of ``workers`` processes; an address such as
     ``tcp://HOST:8786`` sends the jobs to that Dask scheduler's workers (each needs
-    hmmr_bullet installed). The numbers are the same in every case. ``job``: the function
-    each job runs (default :func:`run_job`; the report passes one that also draws the job's
-    figures, :func:`hmmr_bullet.output.report_set.job_with_figures`).
+    hmmr_bullet installed). The numbers are the same in every case. ``on_job(scenario,
+    seed, result)`` is called in this process as each job's result arrives (the ``table``
+    command draws the figures that need only that job meanwhile).
     """
-    job = run_job if job is None else job
-    from tqdm import tqdm
-
-    check_config(cfg)
     t0 = time.perf_counter()
-    paths, scenarios, notes = load_scenarios(cfg)
-    jobs = sorted(((i, s) for i in range(len(paths)) for s in cfg.seeds),
-                  key=lambda j: (-_cost(scenarios[j[0]], cfg), j))
     done: dict[tuple[int, int], JobResult] = {}
-    with tqdm(total=len(jobs), desc="table", unit="job", disable=not progress, leave=False) as bar:
-        if scheduler is not None:
-            from .cluster import run_on_dask  # only with --scheduler: dask is an optional extra
-
-            for key, result in run_on_dask(scheduler, workers, job, [(scenarios[i], s, cfg) for i, s in jobs],
-                                           jobs):
+    results = _results(plan, workers, scheduler)
+    try:
+        with tqdm(total=len(plan.jobs), desc="table", unit="job", disable=not progress, leave=False) as bar:
+            for key, result in results:
                 done[key] = result
+                if on_job is not None:
+                    on_job(plan.scenarios[key[0]], key[1], result)
                 bar.update()
-        elif workers <= 1:
-            for i, s in jobs:
-                done[(i, s)] = job(scenarios[i], s, cfg)
-                bar.update()
-        else:
-            # spawn: a fresh interpreter per worker (no forked PyBullet or BLAS thread state)
-            pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                                       initializer=init_worker,
-                                       initargs=(logging.getLogger("hmmlearn").getEffectiveLevel(), os.getpid()))
-            try:
-                futures = {pool.submit(job, scenarios[i], s, cfg): (i, s) for i, s in jobs}
-                for f in as_completed(futures):
-                    done[futures[f]] = f.result()
-                    bar.update()
-            except BaseException:
-                # an error, Ctrl-C or SIGTERM: stop the workers now, run no queued job
-                stop_workers(pool)
-                raise
-            pool.shutdown(wait=True)
-    res = TableResult(cfg, scenarios, notes=notes)
+    finally:
+        results.close()  # an error here: the workers are stopped now, not when the generator is collected
+    res = assemble(plan, done)
+    res.wall_time_s = time.perf_counter() - t0
+    return res
+
+
+def _results(plan: TablePlan, workers: int, scheduler: str | None) -> Iterator[tuple[tuple[int, int], JobResult]]:
+    """``(job, result)`` for every job of ``plan``, as they finish."""
+    args = [(plan.scenarios[i], s, plan.config) for i, s in plan.jobs]
+    if scheduler is not None:
+        yield from run_on_dask(scheduler, workers, run_job, args, plan.jobs)
+    elif workers <= 1:
+        for key, a in zip(plan.jobs, args):
+            yield key, run_job(*a)
+    else:
+        yield from _run_pool(workers, args, plan.jobs)
+
+
+def _run_pool(workers: int, args: list[tuple], keys: list) -> Iterator[tuple]:
+    """``(key, run_job(*a))`` from ``workers`` local processes, as jobs finish."""
+    # spawn: a fresh interpreter per worker (no forked PyBullet or BLAS thread state)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=init_worker,
+                               initargs=(logging.getLogger("hmmlearn").getEffectiveLevel(), os.getpid()))
+    try:
+        futures = {pool.submit(run_job, *a): k for a, k in zip(args, keys)}
+        for f in as_completed(futures):
+            yield futures[f], f.result()
+    except BaseException:
+        # an error, Ctrl-C or SIGTERM (or the caller's error: the generator is closed): stop
+        # the workers now, run no queued job
+        stop_workers(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
+def assemble(plan: TablePlan, done: dict[tuple[int, int], JobResult]) -> TableResult:
+    """The table's result from every job's, in job order."""
+    res = TableResult(plan.config, plan.scenarios, notes=plan.notes)
     types: dict[str, dict[str, list]] = {}
     for key in sorted(done):  # job order, whatever order they finished in
-        j, sc = done[key], scenarios[key[0]]
+        j, sc = done[key], plan.scenarios[key[0]]
         res.rows += j.rows
         res.sweep += j.sweep
         res.sim += j.sim
@@ -291,12 +344,8 @@ def run_table(cfg: TableConfig, workers: int = 1, progress: bool = True, schedul
             res.maps[sc.name] = j.map
         if j.first is not None:
             res.first[sc.name] = j.first
-        res.figures.update(j.figures)
         if j.sim_runs:
             res.sim_runs = j.sim_runs
             res.robot_title = f"{sc.name}, seed {key[1]}"
     res.sweep_types = {k: {m: np.stack(v) for m, v in d.items()} for k, d in types.items()}
-    res.wall_time_s = time.perf_counter() - t0
     return res
-
-

@@ -1,32 +1,42 @@
-"""Figures drawn in a forked process while the caller goes on (fits, runs the arm, writes files).
+"""Every figure is drawn through here: in a forked process while the caller goes on (fits,
+runs the arm, writes files), or in this process (``FigurePool(0)``).
 
-This module does not import matplotlib: the child that draws does, while the parent works
-(0.45 s off ``make sim``'s critical path).
+This is the one place that loads :mod:`hmmr_bullet.output.figures` (and with it
+matplotlib): a command that draws nothing does not pay for it, and a drawing process loads
+it while its parent works.
 """
 
 from __future__ import annotations
 
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+
+from ..processes import die_with, stop_workers
+
+
+def _figures():
+    """:mod:`hmmr_bullet.output.figures`, imported on first use."""
+    from . import figures
+
+    return figures
 
 
 def _draw(name: str, args: tuple) -> Path:
-    from . import figures
+    return getattr(_figures(), name)(*args)
 
-    return getattr(figures, name)(*args)
+
+def draw(name: str, *args) -> Path:
+    """Draw figure ``name`` (a function of :mod:`hmmr_bullet.output.figures`) of ``args`` in
+    this process, now; returns the figure's path."""
+    return _draw(name, args)
 
 
 def _start(parent: int) -> None:
-    """The drawing process: it dies on SIGTERM (the CLI's handler, inherited through the fork,
-    would turn it into a KeyboardInterrupt that an import can outlast) and with its parent,
-    then loads matplotlib."""
-    import signal
-    import threading
-
-    from ..experiments.workers import watch_parent
-
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    threading.Thread(target=watch_parent, args=(parent,), daemon=True).start()
-    from . import figures  # noqa: F401
+    """The drawing process: it dies on SIGTERM and with its parent, then loads matplotlib."""
+    die_with(parent)
+    _figures()
 
 
 class FigurePool:
@@ -36,10 +46,9 @@ class FigurePool:
     ``processes=0`` draws each figure when it is asked for.
 
     One process draws every figure (the default): started with the pool, it loads matplotlib
-    while the caller works, and the second figure finds its fonts loaded (0.5 s in a fresh
-    process). The data reach it pickled. Use as a context manager: on an error or an
-    interruption the process is stopped and the temporary file of a figure it was writing
-    is removed."""
+    while the caller works, and the second figure finds its fonts loaded. The data reach it
+    pickled. Use as a context manager: on an error or an interruption the process is stopped
+    and the temporary file of a figure it was writing is removed."""
 
     def __init__(self, processes: int = 1):
         self._pool = None
@@ -47,10 +56,6 @@ class FigurePool:
         self._results: list = []
         self._paths: list[Path] = []
         if processes > 0:
-            import multiprocessing
-            import os
-            from concurrent.futures import ProcessPoolExecutor
-
             self._pool = ProcessPoolExecutor(max_workers=processes, mp_context=multiprocessing.get_context("fork"),
                                              initializer=_start, initargs=(os.getpid(),))
             self._pool.submit(int)  # start the process now: it loads matplotlib while the caller works
@@ -79,8 +84,6 @@ class FigurePool:
         temporary file of a figure it was writing removed. Calling it again does nothing."""
         if self._pool is None or self._stopped:
             return
-        from ..experiments.workers import stop_workers
-
         stop_workers(self._pool)  # do not wait for figures nobody will look at
         self._stopped = True  # only once they are stopped: an interrupted stop can be retried
         for path in self._paths:  # what atomic_write of a killed process left behind

@@ -1,4 +1,11 @@
-"""The result set of ``hmmr-bullet table``: REPORT.md, its CSVs, report.json and figures."""
+"""The result set of ``hmmr-bullet table``: REPORT.md, its CSVs, report.json and figures,
+written from the table's result (:class:`~hmmr_bullet.experiments.table.TableResult`).
+
+The figures that need one job only (a scenario's first seed) can be drawn while the other
+jobs run: pass a :class:`JobFigures`'s :meth:`~JobFigures.add` as the ``on_job`` of
+:func:`~hmmr_bullet.experiments.table.run_jobs`, and the figures it drew to
+:func:`write_table`.
+"""
 
 from __future__ import annotations
 
@@ -9,12 +16,12 @@ from pathlib import Path
 
 from ..atomic import atomic_write
 from ..errors import OutputError
-from ..experiments import paper
 from ..experiments.columns import (COMPARISON_COLUMNS, MAP_COLUMNS, RUN_COLUMNS, TABLE_SIM_COLUMNS,
                                    TABLE_SWEEP_COLUMNS)
 from ..experiments.stats import comparison
-from ..experiments.table import JobResult, TableResult, run_job
-from . import figures as plots
+from ..experiments.table import JobResult, TableResult
+from ..robot.description import describe
+from ..scenario import Scenario
 from .figure_pool import FigurePool
 from .files import provenance, write_csv, write_json
 from .report import render_report
@@ -25,14 +32,50 @@ TABLE_FILES = ("REPORT.md", "runs.csv", "comparison.csv", "sweep.csv", "sim.csv"
                "report.json", "figures")
 
 
-def write_table(res: TableResult, out: Path, figures: bool = True,
-                pool: FigurePool | None = None) -> tuple[Path, dict[str, Path]]:
+class JobFigures:
+    """The figures that need only one job (a scenario's first seed: its reproductions and
+    decision map), drawn in ``pool`` as the jobs' results arrive, into a temporary folder of
+    their own (:attr:`paths`: name -> path) that :func:`write_table` copies them from. Use as
+    a context manager: the folder is removed at the end, and on an error the pool is stopped
+    first (a figure still drawing would write into it again)."""
+
+    def __init__(self, pool: FigurePool):
+        self.pool = pool
+        self.paths: dict[str, Path] = {}
+        self._dir = Path(tempfile.mkdtemp(prefix="hmmr-bullet-figures-"))
+
+    def add(self, sc: Scenario, seed: int, job: JobResult) -> None:
+        """Draw the figures of one job (``on_job`` of :func:`~hmmr_bullet.experiments.table.run_jobs`)."""
+        if job.first is None:
+            return
+        self._draw(f"{sc.name}_reproduce", "reproduce_figure", job.first)
+        if job.map is not None:
+            mp = job.map
+            self._draw(f"{sc.name}_decision_map", "decision_map_figure", sc, job.first.demos, mp.xs, mp.ys, mp.types)
+
+    def _draw(self, name: str, figure: str, *args) -> None:
+        self.paths[name] = self._dir / f"{name}.png"
+        self.pool.draw(figure, *args, self.paths[name])
+
+    def __enter__(self) -> "JobFigures":
+        return self
+
+    def __exit__(self, kind, *exc) -> None:
+        if kind is not None:
+            self.pool.abort()
+        shutil.rmtree(self._dir, ignore_errors=True)
+
+
+def write_table(res: TableResult, out: Path, figures: bool = True, pool: FigurePool | None = None,
+                drawn: dict[str, Path] | None = None) -> tuple[Path, dict[str, Path]]:
     """Write REPORT.md, the CSVs, report.json and (unless ``figures=False``) the figures
     under ``out``; returns the path of REPORT.md and the figures (name -> path).
 
-    ``pool``: draw the figures that need every seed there, while this process writes the
-    files (default: here, one after another). On an error the pool is stopped (aborted),
-    with whatever else it was drawing, before the temporary folder is removed.
+    ``pool``: draw the figures there, while this process writes the files (default: here,
+    one after another). ``drawn``: figures drawn already (in ``pool``, name -> path: a
+    :class:`JobFigures`'s), copied into the set once ``pool`` has written them. On an error
+    the pool is stopped (aborted), with whatever else it was drawing, before the temporary
+    folder is removed.
 
     The set is written into a fresh temporary folder beside the target and swapped in at the
     end: the old REPORT.md is removed first and the new one moved in last, so a REPORT.md in
@@ -47,14 +90,14 @@ def write_table(res: TableResult, out: Path, figures: bool = True,
         raise OutputError(f"{out}: cannot write ({e.strerror or type(e).__name__})") from None
     pool = pool or FigurePool(0)
     try:
-        _, drawn = _write_set(res, tmp, figures, pool)
+        _, made = _write_set(res, tmp, pool, (drawn or {}) if figures else None)
         _swap_in(tmp, out)
     except BaseException:
         pool.abort()  # before the folder goes: a figure still drawing would write into it again
         raise
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    return out / "REPORT.md", {k: out / v.relative_to(tmp) for k, v in drawn.items()}
+    return out / "REPORT.md", {k: out / v.relative_to(tmp) for k, v in made.items()}
 
 
 def _swap_in(tmp: Path, out: Path) -> None:
@@ -71,10 +114,12 @@ def _swap_in(tmp: Path, out: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
-def _write_set(res: TableResult, out: Path, figures: bool, pool: FigurePool) -> tuple[Path, dict[str, Path]]:
+def _write_set(res: TableResult, out: Path, pool: FigurePool,
+               drawn: dict[str, Path] | None) -> tuple[Path, dict[str, Path]]:
+    """The set under ``out``; ``drawn``: the figures drawn already (None: no figures)."""
     cfg, methods = res.config, res.config.methods
     # the pool draws while this process writes the files and the report's statistics
-    drawn = make_figures(res, out / "figures", pool) if figures else {}
+    figs = make_figures(res, out / "figures", pool, drawn) if drawn is not None else {}
     write_csv(out / "runs.csv", res.rows, RUN_COLUMNS)
     comp = [c for sc in res.scenarios for h in (1, 2) for c in comparison(res.rows, sc.name, methods, h)]
     write_csv(out / "comparison.csv", comp, COMPARISON_COLUMNS)
@@ -93,20 +138,22 @@ def _write_set(res: TableResult, out: Path, figures: bool, pool: FigurePool) -> 
                                                 for k, v in cfg.__dict__.items()},
                                      "fits": res.fits, "comparison": comp, "wall_time_s": res.wall_time_s})
     path = out / "REPORT.md"
-    report = render_report(res, out, drawn)
+    report = render_report(res, out, figs)
     pool.paths()  # every figure written (a figure's error is raised here) before the report
+    for name, src in (drawn or {}).items():
+        atomic_write(figs[name], src.read_bytes())
     atomic_write(path, report)
-    return path, drawn
+    return path, figs
 
 
-def make_figures(res: TableResult, fig_dir: Path, pool: FigurePool | None = None) -> dict[str, Path]:
-    """Every figure of the report, in the paper's style; returns name -> path. The figures
-    the workers drew are written here; the rest are drawn in ``pool`` (default: here, now),
-    and are written once ``pool.paths()`` returns."""
+def make_figures(res: TableResult, fig_dir: Path, pool: FigurePool | None = None,
+                 drawn: dict[str, Path] | None = None) -> dict[str, Path]:
+    """Every figure of the report, in the paper's style; returns name -> path under
+    ``fig_dir``. The figures not in ``drawn`` (drawn already, elsewhere) are drawn in
+    ``pool`` (default: here, now), and are written once ``pool.paths()`` returns."""
     cfg = res.config
     pool = pool or FigurePool(0)
-    figs: dict[str, Path] = {name: atomic_write(fig_dir / f"{name}.png", png)  # drawn by the workers
-                             for name, png in sorted(res.figures.items())}
+    figs: dict[str, Path] = {name: fig_dir / f"{name}.png" for name in sorted(drawn or {})}
 
     def draw(name: str, figure: str, *args) -> None:
         figs[name] = fig_dir / f"{name}.png"
@@ -120,12 +167,9 @@ def make_figures(res: TableResult, fig_dir: Path, pool: FigurePool | None = None
             draw(f"{sc.name}_decision_map", "decision_map_figure", res.scenario(sc.name), res.first[sc.name].demos,
                  mp.xs, mp.ys, mp.types)
         if sc.name in res.sweep_types:
-            values, _ = sc.sweep_starts()
-            draw(f"{sc.name}_switch_point", "switch_point_figure", sc, values, res.sweep_types[sc.name],
-                 list(cfg.seeds), paper.SWITCH_AT if sc.experiments.paper_switch_point else {})
+            draw(f"{sc.name}_switch_point", "switch_point_figure", sc, res.switch_values(sc.name),
+                 res.sweep_types[sc.name], list(cfg.seeds), res.paper_switch_points(sc.name))
     if res.sim_runs:
-        from ..robot.description import describe
-
         sc = res.with_experiment("table1")[0]
         draw("table1", "sim_figure", f"Table 1, {res.robot_title}, unbiased start",
              describe(sc.robot.model, sc.robot.arm).title, res.sim_runs)
@@ -139,22 +183,3 @@ def make_figures(res: TableResult, fig_dir: Path, pool: FigurePool | None = None
         n = next((i for i, s in enumerate(cross.starts) if not s.biased), 0)
         draw("overcommit", "overcommit_figure", cross, first.rollouts, n, cross.mean_speed)
     return figs
-
-
-def _decision_map(sc, demos, mp, fig_dir: Path) -> Path:
-    return plots.decision_map_figure(sc, demos, mp.xs, mp.ys, mp.types, fig_dir / f"{sc.name}_decision_map.png")
-
-
-def job_with_figures(sc, seed: int, cfg) -> "JobResult":
-    """:func:`~hmmr_bullet.experiments.table.run_job`, then the figures that need only this
-    job (the first seed's reproductions and decision map), drawn in the worker: the table's
-    serial tail keeps only the few figures that need every seed."""
-    j = run_job(sc, seed, cfg)
-    if j.first is None:
-        return j
-    with tempfile.TemporaryDirectory() as tmp:
-        drawn = [plots.reproduce_figure(j.first, Path(tmp) / f"{sc.name}_reproduce.png")]
-        if j.map is not None:
-            drawn.append(_decision_map(sc, j.first.demos, j.map, Path(tmp)))
-        j.figures = {p.stem: p.read_bytes() for p in drawn}
-    return j

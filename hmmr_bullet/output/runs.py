@@ -1,18 +1,27 @@
 """The result files of the single-scenario commands (``reproduce``, ``compare``, ``sweep``,
-``sim``, ``reproduce --model``): CSV rows in the column order of
-:mod:`hmmr_bullet.experiments.columns`, a JSON with the provenance, each written atomically."""
+``sim``, ``reproduce --model``, ``fit``), each written from the command's result: CSV rows in
+the column order of :mod:`hmmr_bullet.experiments.columns`, a JSON with the provenance and
+the figure, each written atomically. Figures are drawn in ``figures`` (a
+:class:`~hmmr_bullet.output.figure_pool.FigurePool`) when one is given, else here and now."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from ..experiments.columns import COMPARE_COLUMNS, REPRODUCE_COLUMNS, SIM_COLUMNS, SUMMARY_COLUMNS, SWEEP_COLUMNS
-from ..experiments.reproduce import ReproduceResult
+from ..experiments.fit import FitResult
+from ..experiments.reproduce import CompareResult, ModelResult, ReproduceResult
+from ..experiments.sim import SimPlan, SimResult
+from ..experiments.sweep import SweepResult
+from . import figure_pool
 from .files import header, provenance, write_csv, write_json
+from .trajectories import write_trajectories
 
-if TYPE_CHECKING:  # the robot (and PyBullet) only for the commands that use it
-    from ..experiments.sim import RobotSetup
+
+def format_point(x) -> str:
+    """A point as ``(x, y[, z])`` with three decimals (messages, figure titles)."""
+    return "(" + ", ".join(f"{c:.3f}" for c in x) + ")"
 
 
 def write_reproduce(res: ReproduceResult, out: Path) -> list[Path]:
@@ -22,31 +31,98 @@ def write_reproduce(res: ReproduceResult, out: Path) -> list[Path]:
                                                       fit=res.model.fit_report_.as_dict(), timings=res.timings))]
 
 
-def write_compare(sc, methods, seeds, rows: list[dict], summary: list[dict], fits: list[dict],
-                  out: Path) -> list[Path]:
-    """``compare.csv`` (every seed), ``compare_summary.csv`` and ``compare.json``."""
-    return [write_csv(out / "compare.csv", rows, COMPARE_COLUMNS),
-            write_csv(out / "compare_summary.csv", summary, SUMMARY_COLUMNS),
-            write_json(out / "compare.json", header(sc, methods, seeds=seeds, summary=summary, fits=fits))]
+def write_reproduce_set(res: ReproduceResult, out: Path) -> list[Path]:
+    """:func:`write_reproduce`, then ``reproduce.png``."""
+    return write_reproduce(res, out) + [figure_pool.draw("reproduce_figure", res, out / "reproduce.png")]
 
 
-def write_sweep(sc, methods, seeds, rows: list[dict], summary: list[dict], out: Path) -> list[Path]:
-    """``sweep.csv`` (every seed and method) and ``sweep.json`` (with the summary)."""
-    sw = sc.sweep
+def write_compare(res: CompareResult, out: Path) -> list[Path]:
+    """``compare.csv`` (every seed), ``compare_summary.csv``, ``compare.json`` and ``compare.png``."""
+    sc = res.scenario
+    return [write_csv(out / "compare.csv", res.rows, COMPARE_COLUMNS),
+            write_csv(out / "compare_summary.csv", res.summary, SUMMARY_COLUMNS),
+            write_json(out / "compare.json", header(sc, res.methods, seeds=list(res.seeds), summary=res.summary,
+                                                    fits=res.fits)),
+            figure_pool.draw("compare_figure", sc, res.summary, out / "compare.png")]
+
+
+def write_sweep(res: SweepResult, out: Path) -> list[Path]:
+    """``sweep.csv`` (every seed and method), ``sweep.json`` (with the summary) and ``sweep.png``."""
+    sc, sw = res.scenario, res.scenario.sweep
     line = {"base": sw.base, "axis": sw.axis, "from": sw.first, "to": sw.last, "step": sw.step}
-    return [write_csv(out / "sweep.csv", rows, SWEEP_COLUMNS),
-            write_json(out / "sweep.json", header(sc, methods, seeds=seeds, sweep=line, rows=rows, summary=summary))]
+    return [write_csv(out / "sweep.csv", res.rows, SWEEP_COLUMNS),
+            write_json(out / "sweep.json", header(sc, res.methods, seeds=list(res.seeds), sweep=line, rows=res.rows,
+                                                  summary=res.summary)),
+            figure_pool.draw("switch_point_figure", sc, res.values, res.types, list(res.seeds), res.paper,
+                             out / "sweep.png")]
 
 
-def write_sim(sc, methods, seed: int | None, setup: "RobotSetup", rows: list[dict], summary: list[dict],
-              wall_time_s: float, out: Path, source: str = "") -> list[Path]:
-    """``sim.csv`` (one executed run per start and method) and ``sim.json``; ``sc`` is None
-    for a model run (``source``: the model file)."""
-    wmap = setup.wmap
-    head = header(sc, methods) if sc is not None else {"model_file": source, "methods": list(methods),
+def write_model_run(res: ModelResult, out: Path) -> list[Path]:
+    """``trajectory.csv`` (every step of every method's run from the first start, positions and
+    velocities under the model's own column names) and ``trajectory.png``."""
+    D, columns = res.model.n_dim_, res.columns
+    xs = columns or [f"x{j}" for j in range(D)]
+    vs = [f"v_{n}" for n in xs] if columns else [f"v{j}" for j in range(D)]
+    rows = []
+    for method, roll in res.rollouts.items():
+        x, v = roll.x[0], roll.xdot[0]  # (T, D): the first start point
+        for k, t in enumerate(roll.t):
+            rows.append({"method": method, "step": k, "t": float(t), **dict(zip(xs, x[k])), **dict(zip(vs, v[k]))})
+    title = f"{res.request.path}: reproductions from {format_point(res.starts[0])}"
+    return [write_csv(out / "trajectory.csv", rows, ["method", "step", "t", *xs, *vs]),
+            figure_pool.draw("model_figure", res.model, res.rollouts, out / "trajectory.png", title, res.demos)]
+
+
+def write_model(res: FitResult, path: str | Path) -> Path:
+    """The fitted model, as ``hmmr-bullet reproduce --model`` and ``sim --model`` read it."""
+    return res.model.save(path)
+
+
+def draw_sim_reproduction(plan: SimPlan, out: Path, figures: figure_pool.FigurePool) -> None:
+    """Start drawing ``reproduce.png`` of a scenario's sim run (while the arm runs)."""
+    if plan.reproduction is not None:
+        figures.draw("reproduce_figure", plan.reproduction, out / "reproduce.png")
+
+
+def replaced_note(out: Path, res: SimResult) -> str | None:
+    """What an existing ``sim.json`` in ``out`` held, when this run differs from it (a
+    kinematic or partial run replacing a full physics one must not go unnoticed); read
+    before :func:`write_sim` replaces it."""
+    previous, setup, methods = out / "sim.json", res.plan.setup, res.plan.request.methods
+    try:
+        old = json.loads(previous.read_text())
+    except (OSError, ValueError):
+        return None
+    was = (old.get("mode"), old.get("robot"), tuple(old.get("methods", ())))
+    if was == (setup.mode, setup.robot.name, tuple(methods)):
+        return None
+    return (f"replacing the {was[0]} run of {was[1]} with {len(was[2])} method(s) in {previous.parent} "
+            f"by this {setup.mode} run with {len(methods)}")
+
+
+def write_sim(res: SimResult, out: Path) -> list[Path]:
+    """``sim.csv`` (one executed run per start and method) and ``sim.json``."""
+    plan, setup, wmap = res.plan, res.plan.setup, res.plan.setup.wmap
+    methods = plan.request.methods
+    sc = None if plan.reproduction is None else plan.reproduction.scenario
+    head = header(sc, methods) if sc is not None else {"model_file": plan.title, "methods": list(methods),
                                                        **provenance()}
-    meta = {**head, "seed": seed, "robot": setup.robot.name, "mode": setup.mode, "dt_s": setup.dt,
+    meta = {**head, "seed": plan.seed, "robot": setup.robot.name, "mode": setup.mode, "dt_s": setup.dt,
             "workspace": {"centre_m": wmap.centre, "size_m": wmap.size, "scale_m_per_unit": wmap.scale,
                           "axes": list(wmap.axes), "scenario_origin": wmap.origin},
-            "rows": rows, "table1": summary, "wall_time_s": wall_time_s}
-    return [write_csv(out / "sim.csv", rows, SIM_COLUMNS), write_json(out / "sim.json", meta)]
+            "rows": res.rows, "table1": res.summary, "wall_time_s": res.wall_time_s}
+    return [write_csv(out / "sim.csv", res.rows, SIM_COLUMNS), write_json(out / "sim.json", meta)]
+
+
+def write_sim_set(res: SimResult, out: Path, figures: figure_pool.FigurePool, rate: float) -> list[Path]:
+    """Every file of a sim run: ``sim.png`` (drawn in ``figures`` while the rest is written),
+    a scenario run's ``reproduce.csv``/``.json``, ``sim.csv``/``.json`` and the executed
+    motion (:func:`~hmmr_bullet.output.trajectories.write_trajectories`, joint trajectories at
+    ``rate`` Hz). Returns the paths, the figures last (with ``reproduce.png`` when
+    :func:`draw_sim_reproduction` drew it), per-run trajectory files left out."""
+    plan = res.plan
+    figures.draw("sim_figure", plan.title, plan.setup.robot.title, res.runs, out / "sim.png")
+    written = [] if plan.reproduction is None else write_reproduce(plan.reproduction, out)
+    written += write_sim(res, out)
+    written += write_trajectories(res.runs, plan.setup.robot, out, rate)[:1]
+    return written + figures.paths()

@@ -108,3 +108,54 @@ def test_the_console_script_exits_with_main_s_code_and_loses_no_output(tmp_path)
                          capture_output=True, text=True, cwd=tmp_path, env=env)
     assert bad.returncode == 2
     assert bad.stderr.strip().splitlines() == [bad.stderr.strip()] and "no_such_scenario" in bad.stderr
+
+
+@pytest.fixture(scope="module")
+def v_model(tmp_path_factory, fitted):
+    """A V-shape model saved as `hmmr-bullet fit` saves one."""
+    _, _, model = fitted("v_shape")
+    return model.save(tmp_path_factory.mktemp("model") / "v.npz")
+
+
+@pytest.mark.parametrize("command", ["reproduce", "sim"])
+@pytest.mark.parametrize("argv, message", [
+    # one check for both commands (their wordings differed before)
+    (["--model", "{model}"], "--model needs --start X Y [Z], a start point"),
+    (["--model", "{model}", "--start", "2", "1", "3"], "--start 2 1 3: 3 coordinates, but {model} is a 2-D model"),
+    (["--model", "{model}", "--start", "2", "1", "--seed", "3"],
+     "--seed has no effect with --model (the model is already fitted)"),
+    (["v_shape", "--model", "{model}"], "{command} needs exactly one of a scenario or --model FILE"),
+    (["v_shape", "--start", "2", "1"], "--start, --steps{demos} go with --model; a scenario brings its own"),
+])
+def test_reproduce_and_sim_check_a_model_run_alike(v_model, capsys, command, argv, message):
+    assert main([command, *(a.format(model=v_model) for a in argv)]) == 2
+    demos = " and --demos" if command == "reproduce" else ""
+    want = message.format(model=v_model, command=command, demos=demos)
+    if command == "sim":
+        want = want.replace("--start, --steps", "--start and --steps")
+    err = capsys.readouterr().err
+    assert err == f"hmmr-bullet: error: {want}\n", err
+
+
+def test_a_method_given_twice_runs_once(tmp_path):
+    assert main(["reproduce", "v_shape", "--method", "hmmr", "--method", "gmm", "--method", "hmmr",
+                 "--out", str(tmp_path)]) == 0
+    rows = list(csv.DictReader((tmp_path / "reproduce.csv").open()))
+    assert [r["method"] for r in rows] == ["hmmr"] * 5 + ["gmm"] * 5  # in the order first given
+
+
+def test_a_command_loads_only_what_it_needs():
+    """The CLI imports a command's module when the command runs: listing the arms or a bad
+    scenario name loads neither matplotlib nor the report's statistics (scipy.stats)."""
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "from hmmr_bullet.cli import main\n"
+            "assert main(['robots']) == 0\n"
+            "assert main(['reproduce', 'no_such_scenario']) == 2\n"
+            "heavy = ('matplotlib', 'scipy.stats', 'hmmlearn', 'hmmr_bullet.output.report', 'hmmr_bullet.cli.table')\n"
+            "print(sorted(m for m in heavy if m in sys.modules))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "[]"

@@ -137,3 +137,26 @@ def test_a_failing_job_is_reported_as_one_line(tmp_path, scenario_dir, capsys):
     err = capsys.readouterr().err
     assert code == 2 and "unstable gains" in err and err.count("\n") == 1
     assert not out.exists()
+
+
+def test_a_job_returns_data_and_draws_nothing():
+    """A table job (what a worker runs) returns numbers and runs, no figures: it loads no
+    matplotlib, and its result holds no PNG bytes. The figures are output's, drawn from results."""
+    import subprocess
+    import sys
+
+    code = ("import sys, dataclasses\n"
+            "from hmmr_bullet import Scenario\n"
+            "from hmmr_bullet.experiments.table import TableConfig, run_job\n"
+            "cfg = TableConfig(scenarios=('v_shape',), methods=('hmmr',), seeds=(0,), grid=3, sim='off')\n"
+            "job = run_job(Scenario.load('v_shape'), 0, cfg)\n"
+            "assert job.first is not None and job.map is not None and job.rows\n"
+            "def walk(v):\n"
+            "    if isinstance(v, (bytes, bytearray)): raise AssertionError('bytes in the result')\n"
+            "    if isinstance(v, dict): [walk(x) for x in v.values()]\n"
+            "    if isinstance(v, list): [walk(x) for x in v]\n"
+            "for f in dataclasses.fields(job): walk(getattr(job, f.name))\n"
+            "print('matplotlib' in sys.modules, any(m.startswith('hmmr_bullet.output') for m in sys.modules))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "False False"

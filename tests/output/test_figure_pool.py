@@ -113,3 +113,27 @@ def test_an_error_while_the_table_is_written_stops_its_figures_at_once(tables, t
         assert procs and not any(p.is_alive() for p in procs)
         assert list(tmp_path.iterdir()) == []  # no temporary folder, no figure
         pool.abort()  # a second stop does nothing
+
+
+def test_figures_drawn_as_the_jobs_finish_become_the_sets_own(tables, tmp_path):
+    """JobFigures draws each scenario's first-seed figures while the other jobs would run;
+    write_table copies them into the set: the same files, byte for byte, as a set that drew
+    every figure at the end, and their temporary folder is gone afterwards."""
+    from hmmr_bullet.experiments.table import JobResult
+    from hmmr_bullet.output.report_set import JobFigures, write_table
+
+    res, whole = tables[1]
+    with figure_pool.FigurePool(1) as pool, JobFigures(pool) as early:
+        for sc in res.scenarios:  # as run_jobs calls it, one job at a time (later seeds draw nothing)
+            for seed in res.config.seeds:
+                first = seed == res.config.seeds[0]
+                early.add(sc, seed, JobResult(rows=[], fit={}, first=res.first.get(sc.name) if first else None,
+                                              map=res.maps.get(sc.name) if first else None))
+        assert set(early.paths) == {f"{n}_reproduce" for n in res.first} | {f"{n}_decision_map" for n in res.maps}
+        _, figures = write_table(res, tmp_path, pool=pool, drawn=early.paths)
+        folder = next(iter(early.paths.values())).parent
+    assert not folder.exists()
+    assert sorted(p.name for p in figures.values()) == sorted(p.name for p in (whole / "figures").iterdir())
+    for name, path in figures.items():
+        assert path.read_bytes() == (whole / "figures" / path.name).read_bytes(), name
+    assert (tmp_path / "REPORT.md").read_text() == (whole / "REPORT.md").read_text()

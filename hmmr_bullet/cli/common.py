@@ -1,0 +1,71 @@
+"""What the commands share: reading the flags several of them take into the experiments'
+requests (each check written once, here), the output folder, a progress bar, and the notes
+they print."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Iterable
+
+from tqdm import tqdm
+
+from ..core.activation import methods as registered_methods
+from ..errors import DataError, HmmrError
+from ..experiments.reproduce import FAR, ModelRequest, far_runs
+from ..limits import MAX_SEED
+from ..scenario import Scenario
+
+
+def chosen_methods(args) -> tuple[str, ...]:
+    """``--method``, each once in the order given (default: every registered method)."""
+    return tuple(dict.fromkeys(args.method)) if args.method else registered_methods()
+
+
+def seed_range(args, first: int) -> tuple[int, ...]:
+    """``--seeds`` seeds from ``--seed`` (default ``first``); past :data:`MAX_SEED` a one-line error."""
+    first = first if args.seed is None else args.seed
+    if first + args.seeds - 1 > MAX_SEED:
+        raise DataError(f"--seed {first} with --seeds {args.seeds}: seeds up to {MAX_SEED} (below 2^32)")
+    return tuple(range(first, first + args.seeds))
+
+
+def out_dir(args, name: str) -> Path:
+    """``--out``, or ``results/<name>``."""
+    return Path(args.out) if args.out else Path("results") / name
+
+
+def scenario_or_model(args, model_flags: tuple[str, ...]) -> tuple[Scenario | None, ModelRequest | None]:
+    """A command that runs a scenario or a saved model (``reproduce``, ``sim``): exactly one of
+    them; ``model_flags`` (``--start`` ...) only with ``--model``, ``--seed`` only without.
+    Returns the scenario (loaded) or the model request, the other None."""
+    if (args.scenario is None) == (args.model is None):
+        raise HmmrError(f"{args.command} needs exactly one of a scenario or --model FILE")
+    if args.model is None:
+        if any(getattr(args, f[2:].replace("-", "_")) is not None for f in model_flags):
+            raise HmmrError(f"{', '.join(model_flags[:-1])} and {model_flags[-1]} go with --model; "
+                            "a scenario brings its own")
+        return Scenario.load(args.scenario), None
+    if args.seed is not None:
+        raise HmmrError("--seed has no effect with --model (the model is already fitted)")
+    if not args.start:
+        raise HmmrError("--model needs --start X Y [Z], a start point")
+    starts = args.start if isinstance(args.start[0], list) else [args.start]  # sim's --start repeats
+    return None, ModelRequest(args.model, tuple(tuple(s) for s in starts), args.steps, getattr(args, "demos", None))
+
+
+def progress_bar(args, total: int, desc: str, unit: str) -> tqdm:
+    """A tqdm bar on a terminal (none in a pipe, none with ``--no-progress``)."""
+    return tqdm(total=total, desc=desc, unit=unit, leave=False, disable=True if args.no_progress else None)
+
+
+def wrote(paths: Iterable) -> str:
+    """Paths as a comma-separated list."""
+    return ", ".join(str(p) for p in paths)
+
+
+def note_far(rows: list[dict], sc: Scenario) -> None:
+    """Say so when a run ended far from every goal (a start far from the data)."""
+    far = far_runs(rows, sc)
+    if far:
+        print(f"note: {len(far)} run(s) ended more than {FAR:g}x the scenario's size from the goal "
+              f"(e.g. {far[0]['method']} from {far[0]['start']}); is the start far from the demonstrations?")

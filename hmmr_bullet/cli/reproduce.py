@@ -1,0 +1,85 @@
+"""``reproduce``, ``compare``, ``sweep`` and ``fit``: read the flags into a request, run the
+experiment, write its files, print its table."""
+
+from __future__ import annotations
+
+from ..experiments.fit import FitRequest, fit_files
+from ..experiments.reproduce import ModelRequest, run_compare, run_model, run_reproduce
+from ..experiments.sweep import run_sweep
+from ..output.runs import format_point, write_compare, write_model, write_model_run, write_reproduce_set, write_sweep
+from ..scenario import Scenario
+from .common import chosen_methods, note_far, out_dir, progress_bar, scenario_or_model, seed_range, wrote
+from .terminal import MODEL_TABLE, REPRODUCE_TABLE, SUMMARY_TABLE, SWEEP_TABLE, format_table
+
+
+def cmd_reproduce(args) -> int:
+    """``reproduce``: fit on a scenario and reproduce from its starts (or ``--model``)."""
+    sc, model = scenario_or_model(args, ("--start", "--steps", "--demos"))
+    if model is not None:
+        return reproduce_model(args, model)
+    res = run_reproduce(sc, chosen_methods(args), seed=args.seed)
+    written = write_reproduce_set(res, out_dir(args, sc.name))
+    rep = res.model.fit_report_
+    print(f"{sc.name}: seed {res.seed}, {len(res.demos.positions)} demonstrations, "
+          f"{rep.n_states_kept}/{rep.n_states_fitted} states, EM {rep.n_iter} iterations "
+          f"({rep.stopped}), fit {res.timings['m4_fit_s']:.2f} s")
+    print(format_table(res.rows, REPRODUCE_TABLE))
+    note_far(res.rows, sc)
+    print(f"wrote {wrote(written)}")
+    return 0
+
+
+def reproduce_model(args, request: ModelRequest) -> int:
+    """``reproduce --model``: roll a saved model out from one start point with each method."""
+    res = run_model(request, chosen_methods(args))
+    written = write_model_run(res, out_dir(args, "model"))
+    m = res.model
+    print(f"{request.path}: {m.n_dim_}-D, {m.n_states_} states, dt {m.dt_:.4g} s; start {format_point(res.starts[0])}")
+    print(format_table([{**r, "final": format_point(r["final"])} for r in res.summary()], MODEL_TABLE))
+    print(f"wrote {wrote(written)}")
+    return 0
+
+
+def cmd_compare(args) -> int:
+    """``compare``: reproduce over several seeds and summarise per start and method."""
+    sc = Scenario.load(args.scenario)
+    seeds = seed_range(args, sc.seed)
+    with progress_bar(args, len(seeds), f"compare {sc.name}", "seed") as bar:
+        res = run_compare(sc, chosen_methods(args), seeds, progress=bar.update)
+    written = write_compare(res, out_dir(args, sc.name))
+    print(f"{sc.name}: {len(seeds)} seeds ({seeds[0]}..{seeds[-1]}), demonstrations and EM re-drawn per seed")
+    print(format_table(res.summary, SUMMARY_TABLE))
+    note_far(res.rows, sc)
+    print(f"wrote {wrote(written)}")
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    """``sweep``: where along the scenario's ``[sweep]`` line does the produced type change?"""
+    sc = Scenario.load(args.scenario)
+    seeds = seed_range(args, sc.seed)
+    with progress_bar(args, len(seeds), f"sweep {sc.name}", "seed") as bar:
+        res = run_sweep(sc, chosen_methods(args), seeds, progress=bar.update)
+    written = write_sweep(res, out_dir(args, sc.name))
+    sw = sc.sweep
+    print(f"{sc.name}: start coordinate {'xyz'[sw.axis]} swept {sw.first}..{sw.last} step {sw.step} "
+          f"from '{sw.base}', {len(seeds)} seeds")
+    print(format_table(res.summary, SWEEP_TABLE))
+    print(f"wrote {wrote(written)}")
+    return 0
+
+
+def cmd_fit(args) -> int:
+    """``fit``: fit the HMM on the user's demonstration files and save the model."""
+    res = fit_files(FitRequest(args.demos, n_states=args.n_states, seed=args.seed, dt=args.dt, columns=args.columns,
+                               velocity_window=args.velocity_window, resample=not args.no_resample))
+    path = write_model(res, args.out)
+    demos, rep = res.demos, res.model.fit_report_
+    for name in res.single_types:
+        print(f"note: type '{name}' has a single demonstration; the HMM learns a type's variability from "
+              f"several (give at least two per type)")
+    print(f"{args.demos}: {len(demos.positions)} demonstrations, {len(demos.type_names)} types "
+          f"({', '.join(demos.type_names)}), {sum(len(x) for x in demos.positions)} samples at dt {demos.dt:.4g} s; "
+          f"{rep.n_states_kept}/{rep.n_states_fitted} states kept, EM {rep.n_iter} iterations ({rep.stopped}); "
+          f"wrote {path}")
+    return 0

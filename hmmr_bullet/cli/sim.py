@@ -1,0 +1,69 @@
+"""``sim``: reproduce, then execute each path on a simulated arm and export the motion."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+from ..errors import HmmrError
+from ..experiments.sim import SimRequest, SimResult, execute_sim, plan_sim
+from ..experiments.workers import default_workers
+from ..output.figure_pool import FigurePool
+from ..output.runs import draw_sim_reproduction, replaced_note, write_sim_set
+from .common import chosen_methods, out_dir, progress_bar, scenario_or_model, wrote
+from .terminal import SIM_TABLE, TABLE1, format_table
+
+
+def sim_request(args) -> SimRequest:
+    """The request of ``sim``'s flags (a one-line error for flags that cannot go together)."""
+    sc, model = scenario_or_model(args, ("--start", "--steps"))
+    if args.gui and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                                             or os.environ.get("WAYLAND_DISPLAY")):
+        raise HmmrError("--gui needs a display, and DISPLAY is not set: run without --gui (headless), "
+                        "or under xvfb-run")
+    return SimRequest(chosen_methods(args), scenario=sc, model=model, seed=args.seed, robot=args.robot,
+                      workspace_centre=args.workspace_centre, workspace_size=args.workspace_size, scale=args.scale,
+                      plane=args.plane, kinematic=args.kinematic, gui=args.gui, video=args.video,
+                      workers=args.workers or default_workers())
+
+
+def cmd_sim(args) -> int:
+    """``sim``: plan (reproduce, map into the arm's box), execute, write, report."""
+    t_start = time.perf_counter()
+    request = sim_request(args)
+    # the figures are drawn in one forked process, started once the flags are read: it loads
+    # matplotlib while the model is fitted, then draws while the arm runs and the files are written
+    with FigurePool(1 if request.workers > 1 else 0) as figures:
+        plan = plan_sim(request)
+        out = out_dir(args, plan.name)
+        draw_sim_reproduction(plan, out, figures)
+        with progress_bar(args, len(plan.plans), f"sim {plan.setup.robot.name}", "run") as bar:
+            res = execute_sim(plan, progress=bar.update)
+        note = replaced_note(out, res)
+        written = write_sim_set(res, out, figures, args.rate)
+    if note:
+        print(f"note: {note}")
+    print_sim(res)
+    print(f"wrote {wrote(written)}, and per run trajectories/<method>__<start>.csv and .json "
+          f"(JointTrajectory at {args.rate:g} Hz) ({time.perf_counter() - t_start:.1f} s)")
+    return 0
+
+
+def print_sim(res: SimResult) -> None:
+    """The run's table (and a scenario run's Table 1), and what went wrong on the arm."""
+    plan, setup, rows = res.plan, res.plan.setup, res.rows
+    seed = f"seed {plan.seed}, " if plan.seed is not None else ""
+    print(f"{plan.title}: {seed}{setup.robot.title}, {setup.mode}, {setup.wmap.scale:.4f} m per unit, "
+          f"dt {setup.dt:.3f} s per point")
+    print(format_table(rows, SIM_TABLE))
+    if plan.reproduction is not None:
+        print("\nTable 1 (end-effector RMS against the expected trajectory of the type produced; the paper's "
+              "figure is the unbiased start, per coordinate):")
+        print(format_table(res.summary, TABLE1))
+    n_out = sum(r["outside_box"] for r in rows)
+    n_fail = sum(r["ik_failures"] for r in rows)
+    if n_out or n_fail:
+        print(f"note: {n_out} commanded points left the workspace box, {n_fail} targets were unreachable (IK)")
+    if res.videos:
+        print(f"wrote videos {wrote(res.videos)} (one per method)")

@@ -1,0 +1,43 @@
+"""``table``: every scenario x method over seeds -> REPORT.md, CSVs and figures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..experiments.table import TableConfig, TableResult, plan_table, run_jobs
+from ..experiments.workers import default_workers
+from ..output.figure_pool import FigurePool
+from ..output.report import render_verdicts
+from ..output.report_set import JobFigures, write_table
+from .common import chosen_methods, seed_range
+
+
+def cmd_table(args) -> int:
+    """``table``: run the jobs, drawing each scenario's first-seed figures as its job ends,
+    then write the set (the figures that need every seed drawn meanwhile) and print the verdicts."""
+    cfg = TableConfig(scenarios=tuple(dict.fromkeys(args.scenario or ())), methods=chosen_methods(args),
+                      seeds=seed_range(args, 0), grid=args.grid, sweep_step=args.sweep_step, sim=args.sim)
+    workers = args.workers or default_workers()
+    out = Path(args.out or "results")
+    plan = plan_table(cfg)  # every scenario read and checked before a process is started
+    # two drawing processes (with more than one worker): the first seeds' figures while the
+    # other jobs run, then the figures that need every seed while the files are written
+    with FigurePool(2 if workers > 1 else 0) as pool, JobFigures(pool) as early:
+        res = run_jobs(plan, workers=workers, progress=not args.no_progress, scheduler=args.scheduler,
+                       on_job=early.add)
+        path, figures = write_table(res, out, pool=pool, drawn=early.paths)
+    print_table(res, args.scheduler, workers)
+    print(f"wrote {path}, CSVs and report.json beside it, {len(figures)} figures in {out / 'figures'}")
+    return 0
+
+
+def print_table(res: TableResult, scheduler: str | None, workers: int) -> None:
+    """The table's size, where it ran, its notes and verdicts."""
+    cfg = res.config
+    where = f"Dask {scheduler}" if scheduler else f"{workers} worker(s)"
+    print(f"{len(res.scenarios)} scenarios x {len(cfg.methods)} methods x {len(cfg.seeds)} seeds, "
+          f"{where}, {res.wall_time_s:.1f} s")
+    for note in res.notes:
+        print(f"note: {note}")
+    for v in render_verdicts(res):
+        print(f"- {v.replace('**', '')}")

@@ -1,0 +1,77 @@
+"""Fitting the HMM on the user's demonstration files (``hmmr-bullet fit``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.model import TrajectoryModel
+from ..core.rollout import max_time_step
+from ..data.files import load_demonstrations
+from ..data.synthetic import Demonstrations
+from ..errors import DataError
+
+
+@dataclass(frozen=True)
+class FitRequest:
+    """What to fit.
+
+    Attributes
+    ----------
+    demos : str
+        A demonstration file or a folder of them (CSV/NPY/NPZ).
+    n_states : int
+        Number of HMM states.
+    seed : int
+        Seed of the k-means initialisation and EM.
+    dt : float, optional
+        Time step (s) to resample to (default: the median step over all files).
+    columns : str, optional
+        Position columns by name, comma-separated (default: all but ``t`` and ``type``).
+    velocity_window : int
+        Savitzky-Golay window in samples for the velocities (0: about T/10).
+    resample : bool
+        False: use the samples as they are (their time steps must be uniform).
+    """
+
+    demos: str
+    n_states: int = 10
+    seed: int = 0
+    dt: float | None = None
+    columns: str | None = None
+    velocity_window: int = 0
+    resample: bool = True
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """The demonstrations as read and the model fitted on them (its ``columns_`` and
+    ``type_names_`` are those of the files, kept in the saved model for the results)."""
+
+    request: FitRequest
+    demos: Demonstrations
+    model: TrajectoryModel
+
+    @property
+    def single_types(self) -> list[str]:
+        """The types with a single demonstration: the HMM learns a type's variability from several."""
+        counts = np.bincount(self.demos.labels, minlength=len(self.demos.type_names))
+        return [name for name, n in zip(self.demos.type_names, counts) if n < 2]
+
+
+def fit_files(request: FitRequest) -> FitResult:
+    """Read the demonstrations and fit the model; a time step too coarse to reproduce with
+    the default gains is a one-line :class:`DataError`."""
+    demos = load_demonstrations(request.demos, dt=request.dt, columns=request.columns, resample=request.resample)
+    limit = max_time_step()  # with the default gains
+    if demos.dt >= limit:
+        raise DataError(f"{request.demos}: time step {demos.dt:.4g} s is too coarse to reproduce with the default "
+                        f"gains (needs < {limit:.2g} s); resample finer, e.g. --dt {limit / 2:.2g}")
+    # velocities from the resampled positions by the model's own Savitzky-Golay differentiator
+    # (the same numbers load_demonstrations gives), so the fit report says how they were made
+    model = TrajectoryModel(request.n_states, random_state=request.seed,
+                            velocity_window=request.velocity_window).fit(demos.positions, demos.dt,
+                                                                         labels=demos.labels)
+    model.columns_, model.type_names_ = demos.columns, demos.type_names
+    return FitResult(request, demos, model)
