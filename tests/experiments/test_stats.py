@@ -6,16 +6,9 @@ import pytest
 from hmmr_bullet.experiments.stats import comparison, holm, two_hmm_comparison
 
 
-def _row(seed, start, method="hmmr", hmms=1, **kw):
-    base = {"scenario": "sc", "seed": seed, "hmms": hmms, "start": start, "method": method, "success": True,
-            "switched": False, "m1": 1.0, "m2": 1.0, "m3": 1.0, "decision_time": 3, "completion": 0.1,
-            "overcommit": 0.2}
-    return {**base, **kw}
-
-
-def test_comparison_is_mean_and_std_over_seeds_of_the_mean_over_starts():
-    rows = [_row(0, "a", m1=1.0), _row(0, "b", m1=3.0), _row(1, "a", m1=5.0, success=False),
-            _row(1, "b", m1=7.0, decision_time=None, switched=True)]
+def test_comparison_is_mean_and_std_over_seeds_of_the_mean_over_starts(run_row):
+    rows = [run_row(0, "a", m1=1.0), run_row(0, "b", m1=3.0), run_row(1, "a", m1=5.0, success=False),
+            run_row(1, "b", m1=7.0, decision_time=None, switched=True)]
     (c,) = comparison(rows, "sc", ["hmmr"])
     assert c["m1_mean"] == pytest.approx(4.0)  # per-seed means 2 and 6
     assert c["m1_std"] == pytest.approx(np.std([2.0, 6.0], ddof=1))
@@ -24,10 +17,10 @@ def test_comparison_is_mean_and_std_over_seeds_of_the_mean_over_starts():
     assert comparison(rows, "sc", ["calinon"]) == []
 
 
-def test_two_hmms_are_paired_by_seed():
+def test_two_hmms_are_paired_by_seed(run_row):
     # seeds differ a lot (0.5 per seed), the second HMM lowers M1 by 0.1 + 0.01 * seed on every
     # seed; pairing by seed sees it, pairing in row order (shuffled) would not
-    rows = [_row(s, st, hmms=h, m1=1.0 + 0.5 * s + (st == "b") - (h == 2) * (0.1 + 0.01 * s))
+    rows = [run_row(s, st, hmms=h, m1=1.0 + 0.5 * s + (st == "b") - (h == 2) * (0.1 + 0.01 * s))
             for s in range(8) for st in ("a", "b") for h in (1, 2)]
     np.random.default_rng(0).shuffle(rows)
     (r,) = two_hmm_comparison(rows, "sc", ["hmmr"])

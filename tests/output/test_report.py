@@ -2,20 +2,19 @@
 
 from hmmr_bullet.experiments.stats import comparison, sweep_summary
 from hmmr_bullet.output.report import verdict_crossing, verdict_switch
-from tests.experiments.test_stats import _row
 
 
-def _crossing(gmm_switches, hmmr_switches):
+def _crossing(run_row, gmm_switches, hmmr_switches):
     """8 seeds x 3 starts; ``*_switches(seed, start)`` says whether that run switched."""
-    rows = [_row(s, st, method=m, switched=f(s, st))
+    rows = [run_row(s, st, method=m, switched=f(s, st))
             for s in range(8) for st in range(3) for m, f in (("gmm", gmm_switches), ("hmmr", hmmr_switches))]
     return verdict_crossing(rows, comparison(rows, "sc", ["gmm", "hmmr"]), "sc")
 
 
-def test_verdicts_follow_the_numbers():
-    assert "**agrees**" in _crossing(lambda s, st: st > 0, lambda s, st: s == 0 and st == 0)
-    assert "**does not confirm**" in _crossing(lambda s, st: st == 0, lambda s, st: st == 0)
-    assert "failure is not reproduced: **differs**" in _crossing(lambda s, st: False, lambda s, st: st == 1)
+def test_verdicts_follow_the_numbers(run_row):
+    assert "**agrees**" in _crossing(run_row, lambda s, st: st > 0, lambda s, st: s == 0 and st == 0)
+    assert "**does not confirm**" in _crossing(run_row, lambda s, st: st == 0, lambda s, st: st == 0)
+    assert "failure is not reproduced: **differs**" in _crossing(run_row, lambda s, st: False, lambda s, st: st == 1)
     sweep = [{"scenario": "v", "seed": s, "method": m, "switch_at": at, "n_changes": 1}
              for s, (h, c) in enumerate([(1.93, 1.60), (1.95, 1.63), (1.94, 1.62)])
              for m, at in (("hmmr", h), ("calinon", c))]
