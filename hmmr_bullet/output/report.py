@@ -19,6 +19,9 @@ from ..experiments.stats import (ALPHA, COMPARABLE_RATIO, comparable, comparison
                                  two_hmm_comparison, wilson)
 from ..experiments.table import TableResult
 
+#: the method the others' Table 1 errors are divided by (the paper's baseline, Calinon et al. 2010)
+TABLE1_REFERENCE = "calinon"
+
 
 def _pm(mean, std, fmt=".3f") -> str:
     if mean is None:
@@ -61,7 +64,7 @@ def _p(t: dict) -> str:
 def verdict_table1(sim_rows: list[dict], scenario: str) -> str:
     """Table 1: calinon and hmmr end-effector RMS from the unbiased start, paired by seed,
     by the rule of :func:`~hmmr_bullet.experiments.stats.comparable`; and which norm the
-    paper's 0.0137 m fits."""
+    paper's figure for calinon fits."""
     unb = [r for r in sim_rows if r["intended"] == "any"]
     c = seed_means(unb, scenario, "calinon", "rms_expected_m")
     h = seed_means(unb, scenario, "hmmr", "rms_expected_m")
@@ -83,8 +86,9 @@ def verdict_table1(sim_rows: list[dict], scenario: str) -> str:
         fits.append(f"{norm} {med:.4f} m [IQR {q25:.4f}–{q75:.4f}]" + (" (contains it)" if inside else ""))
     cm, hm = np.median(list(c.values())), np.median(list(h.values()))
     return (f"**Table 1 (Baxter, {scenario}, unbiased start):** the paper has Calinon et al. and HMMR comparable "
-            f"(0.01371 vs 0.01368 m). Ours, median over seeds (Euclidean RMS): calinon {cm:.4f} m, hmmr {hm:.4f} m; "
-            f"{outcome} The paper's 0.0137 m against calinon's: {'; '.join(fits)}.")
+            f"({PAPER_TABLE1_M['calinon']:.5f} vs {PAPER_TABLE1_M['hmmr']:.5f} m). Ours, median over seeds "
+            f"(Euclidean RMS): calinon {cm:.4f} m, hmmr {hm:.4f} m; {outcome} The paper's "
+            f"{PAPER_TABLE1_M['calinon']:.4f} m against calinon's: {'; '.join(fits)}.")
 
 
 def verdict_switch(summary: list[dict]) -> str:
@@ -225,17 +229,23 @@ def render_verdicts(res: TableResult) -> list[str]:
 
 # ------------------------------------------------------------------------- the report
 def render_report(res: TableResult, out: Path, figures: dict[str, Path]) -> str:
-    """The text of ``REPORT.md`` (``figures``: name -> path of the figures written beside it)."""
-    cfg, methods = res.config, res.config.methods
-    seeds = list(cfg.seeds)
-    robot, crossing, two_hmms = _first(res, "table1"), _first(res, "crossing"), _first(res, "two_hmms")
-    by_name = {sc.name: sc for sc in res.scenarios}
-    comp = {sc.name: comparison(res.rows, sc.name, methods) for sc in res.scenarios}
-    L: list[str] = []
-    L.append("# hmmr_bullet: the paper's experiments, reproduced\n")
+    """The text of ``REPORT.md`` (``figures``: name -> path of the figures written beside it):
+    the run's settings, the verdicts, then one section per experiment the run made."""
+    comp = {sc.name: comparison(res.rows, sc.name, res.config.methods) for sc in res.scenarios}
+    img = lambda key, alt: _img(figures, key, out, alt)  # noqa: E731
+    sections = [_head(res), _comparison_section(res, comp, img), _table1_section(res, img),
+                _switch_section(res, img), _crossing_section(res, comp, img), _two_hmm_section(res),
+                _readings_section(res), _fits_section(res)]
+    return "\n".join(line for lines in sections for line in lines)
+
+
+def _head(res: TableResult) -> list[str]:
+    """The title, what was run, the machine, the settings per scenario and the verdicts."""
+    cfg, seeds, robot = res.config, list(res.config.seeds), _first(res, "table1")
+    L = ["# hmmr_bullet: the paper's experiments, reproduced\n"]
     L.append(f"Made by `hmmr-bullet table` over **{len(seeds)} seeds** ({seeds[0]}..{seeds[-1]}); a seed re-draws "
              "the demonstration noise and the HMM initialisation (recorded LASA data: the initialisation only). "
-             f"Methods: {', '.join(f'`{m}`' for m in methods)}. Scenarios: "
+             f"Methods: {', '.join(f'`{m}`' for m in cfg.methods)}. Scenarios: "
              f"{', '.join(f'`{s.name}`' for s in res.scenarios)}. "
              + (f"Robot: `{robot}` on Baxter ({cfg.sim}), every seed. " if cfg.sim != "off"
                 else "Robot: not run. ")
@@ -257,11 +267,14 @@ def render_report(res: TableResult, out: Path, figures: dict[str, Path]) -> str:
          sc.units] for sc in res.scenarios]))
     L.append("")
     L.append("## Where we agree with the paper, and where we do not\n")
-    verdicts = render_verdicts(res)
-    L += [f"- {v}" for v in verdicts]
+    L += [f"- {v}" for v in render_verdicts(res)]
     L.append("")
+    return L
 
-    L.append("## 1. Comparison per scenario\n")
+
+def _comparison_section(res: TableResult, comp: dict[str, list[dict]], img) -> list[str]:
+    """Section 1: every method's rates and metrics per scenario, success by start, the figures."""
+    L = ["## 1. Comparison per scenario\n"]
     L.append("Mean ± std over seeds of the per-seed mean over start points. **success**: intended type (any "
              "single type from an unbiased start), no switch, and the end within the completion tolerance of the "
              "goal; where the demonstrations end at rest, also a final speed below the scenario's `rest_speed` "
@@ -270,71 +283,93 @@ def render_report(res: TableResult, out: Path, figures: dict[str, Path]) -> str:
              "activation, over the runs that ever reach it (**decided**: their share); **end err**: distance from the last "
              "point to the goal (scenario units).\n")
     for sc in res.scenarios:
-        u = sc.units
-        L.append(f"### {sc.name}\n\n{sc.description}\n")
-        rows_sc = comp[sc.name]
-        L.append(f"Over {rows_sc[0]['n_runs'] if rows_sc else 0} runs per method ({len(sc.starts)} starts x "
-                 f"{len(seeds)} seeds); success with its 95 % Wilson interval.\n")
-        L.append(md_table(["method", "success [95 % CI]", "switched", "decided", f"M1 ({u})", f"M2 ({u})",
-                           f"M3 ({u}/s³)", "decide (steps)", f"end err ({u})"], [
-            [f"`{r['method']}`", _rate_ci(r["success_rate"], r["n_runs"]), _pct(r["switch_rate"]),
-             _pct(r["decided_rate"]), _pm(r["m1_mean"], r["m1_std"]),
-             _pm(r["m2_mean"], r["m2_std"]), _pm(r["m3_mean"], r["m3_std"], ".3g"),
-             _pm(r["decision_time_mean"], r["decision_time_std"], ".1f"),
-             _pm(r["completion_mean"], r["completion_std"])] for r in rows_sc]))
-        if rows_sc and all(r["decision_time_mean"] == 0 and r["decision_time_std"] == 0 for r in rows_sc
-                           if r["decision_time_mean"] is not None):
-            L.append("\nEvery method decides at step 0 here: the start points lie in states that belong to one "
-                     "type only (the kinds are told apart by where they start), so the first activation already "
-                     "holds 90 % of the mass on one type.\n")
-        L.append("\nSuccess rate by start point:\n")
-        sbs = success_by_start(res.rows, sc, methods)
-        L.append(md_table(["method"] + [f"{s.name} ({s.expect or 'any'})" for s in sc.starts],
-                          [[f"`{r['method']}`"] + [_pct(r[s.name]) for s in sc.starts] for r in sbs]))
-        L.append("")
+        L += _scenario_comparison(res, sc, comp[sc.name])
         for key, alt in ((f"{sc.name}_reproduce", "reproductions"), (f"{sc.name}_decision_map", "decision map")):
-            img = _img(figures, key, out, f"{sc.name} {alt}")
-            if img:
-                L.append(img + "\n")
+            shown = img(key, f"{sc.name} {alt}")
+            if shown:
+                L.append(shown + "\n")
+    return L
 
-    if res.sim:
-        L.append("## 2. Baxter end-effector RMS (the paper's Table 1)\n")
-        L.append(f"`{robot}` executed on the simulated Baxter ({cfg.sim}, every seed). As the paper measured it: "
-                 "from the **unbiased** start, against the expected trajectory of the type produced, same time "
-                 "steps, in metres, median [IQR] over seeds, in two norms: Euclidean RMS sqrt(mean_t |e_t|^2) and "
-                 "per-coordinate RMS sqrt(mean over steps and axes of e^2) (= Euclidean / sqrt(3) in 3-D). "
-                 "Tracking: against the commanded path (the robot's own error); outside: commanded points "
-                 "outside the workspace box.\n")
-        iqr = lambda r, k: f"{_f(r[k + '_median'], '.4f')} [{_f(r[k + '_q25'], '.4f')}–{_f(r[k + '_q75'], '.4f')}]"  # noqa: E731
-        L.append(md_table(["technique", "paper (m)", "Euclidean (m)", "per coordinate (m)", "tracking (m)",
-                           "max err (m)", "IK failures", "outside"], [
-            [f"`{r['method']}`", _f(r["paper_m"], ".5f"), iqr(r, "rms"), iqr(r, "coord"),
-             _f(r["tracking_median"], ".2e"), _f(r["max_error_m"], ".4f"), str(r["ik_failures"]),
-             str(r["outside_box"])]
-            for r in table1_over_seeds(res.sim, robot, methods)]))
-        c = seed_means([r for r in res.sim if r["intended"] == "any"], robot, "calinon", "rms_expected_m")
-        ratios = []
-        for m in methods:
-            if m == "calinon" or not c:
-                continue
-            t = comparable(c, seed_means([r for r in res.sim if r["intended"] == "any"], robot, m, "rms_expected_m"))
-            if t["ratio"] is not None:
-                ratios.append(f"`{m}` {t['ratio']:.2f} ({_p(t)})")
-        if ratios:
-            L.append("\nMedian ratio to `calinon` over seeds (the same in both norms): " + ", ".join(ratios) + ".\n")
-        img = _img(figures, "table1", out, "Table 1: end-effector paths and error, unbiased start")
-        if img:
-            L.append(img + "\n")
-        L.append("Biased starts (they begin off the path, so their error includes the start offset):\n")
-        L.append(md_table(["technique", "Euclidean (m)", "per coordinate (m)", "runs"], [
-            [f"`{r['method']}`", iqr(r, "rms"), iqr(r, "coord"), str(r["n_runs"])]
-            for r in table1_over_seeds(res.sim, robot, methods, unbiased=False)]))
-        L.append("")
 
-    if res.sweep_types:
-        L.append("## 3. Switch points\n")
+def _scenario_comparison(res: TableResult, sc, rows_sc: list[dict]) -> list[str]:
+    """One scenario's comparison table and its success rates by start point."""
+    u, methods = sc.units, res.config.methods
+    L = [f"### {sc.name}\n\n{sc.description}\n"]
+    L.append(f"Over {rows_sc[0]['n_runs'] if rows_sc else 0} runs per method ({len(sc.starts)} starts x "
+             f"{len(res.config.seeds)} seeds); success with its 95 % Wilson interval.\n")
+    L.append(md_table(["method", "success [95 % CI]", "switched", "decided", f"M1 ({u})", f"M2 ({u})",
+                       f"M3 ({u}/s³)", "decide (steps)", f"end err ({u})"], [
+        [f"`{r['method']}`", _rate_ci(r["success_rate"], r["n_runs"]), _pct(r["switch_rate"]),
+         _pct(r["decided_rate"]), _pm(r["m1_mean"], r["m1_std"]),
+         _pm(r["m2_mean"], r["m2_std"]), _pm(r["m3_mean"], r["m3_std"], ".3g"),
+         _pm(r["decision_time_mean"], r["decision_time_std"], ".1f"),
+         _pm(r["completion_mean"], r["completion_std"])] for r in rows_sc]))
+    if rows_sc and all(r["decision_time_mean"] == 0 and r["decision_time_std"] == 0 for r in rows_sc
+                       if r["decision_time_mean"] is not None):
+        L.append("\nEvery method decides at step 0 here: the start points lie in states that belong to one "
+                 "type only (the kinds are told apart by where they start), so the first activation already "
+                 "holds 90 % of the mass on one type.\n")
+    L.append("\nSuccess rate by start point:\n")
+    sbs = success_by_start(res.rows, sc, methods)
+    L.append(md_table(["method"] + [f"{s.name} ({s.expect or 'any'})" for s in sc.starts],
+                      [[f"`{r['method']}`"] + [_pct(r[s.name]) for s in sc.starts] for r in sbs]))
+    L.append("")
+    return L
+
+
+def _table1_section(res: TableResult, img) -> list[str]:
+    """Section 2: the robot's end-effector RMS per method (the paper's Table 1)."""
+    if not res.sim:
+        return []
+    cfg, methods, robot = res.config, res.config.methods, _first(res, "table1")
+    L = ["## 2. Baxter end-effector RMS (the paper's Table 1)\n"]
+    L.append(f"`{robot}` executed on the simulated Baxter ({cfg.sim}, every seed). As the paper measured it: "
+             "from the **unbiased** start, against the expected trajectory of the type produced, same time "
+             "steps, in metres, median [IQR] over seeds, in two norms: Euclidean RMS sqrt(mean_t |e_t|^2) and "
+             "per-coordinate RMS sqrt(mean over steps and axes of e^2) (= Euclidean / sqrt(3) in 3-D). "
+             "Tracking: against the commanded path (the robot's own error); outside: commanded points "
+             "outside the workspace box.\n")
+    iqr = lambda r, k: f"{_f(r[k + '_median'], '.4f')} [{_f(r[k + '_q25'], '.4f')}–{_f(r[k + '_q75'], '.4f')}]"  # noqa: E731
+    L.append(md_table(["technique", "paper (m)", "Euclidean (m)", "per coordinate (m)", "tracking (m)",
+                       "max err (m)", "IK failures", "outside"], [
+        [f"`{r['method']}`", _f(r["paper_m"], ".5f"), iqr(r, "rms"), iqr(r, "coord"),
+         _f(r["tracking_median"], ".2e"), _f(r["max_error_m"], ".4f"), str(r["ik_failures"]),
+         str(r["outside_box"])]
+        for r in table1_over_seeds(res.sim, robot, methods)]))
+    ratios = _ratios_to_reference(res.sim, robot, methods)
+    if ratios:
+        L.append(f"\nMedian ratio to `{TABLE1_REFERENCE}` over seeds (the same in both norms): "
+                 + ", ".join(ratios) + ".\n")
+    shown = img("table1", "Table 1: end-effector paths and error, unbiased start")
+    if shown:
+        L.append(shown + "\n")
+    L.append("Biased starts (they begin off the path, so their error includes the start offset):\n")
+    L.append(md_table(["technique", "Euclidean (m)", "per coordinate (m)", "runs"], [
+        [f"`{r['method']}`", iqr(r, "rms"), iqr(r, "coord"), str(r["n_runs"])]
+        for r in table1_over_seeds(res.sim, robot, methods, unbiased=False)]))
+    L.append("")
+    return L
+
+
+def _ratios_to_reference(sim: list[dict], robot: str, methods) -> list[str]:
+    """Each method's median RMS ratio to :data:`TABLE1_REFERENCE` from the unbiased start, with its test."""
+    unbiased = [r for r in sim if r["intended"] == "any"]
+    ref = seed_means(unbiased, robot, TABLE1_REFERENCE, "rms_expected_m")
+    ratios = []
+    for m in methods:
+        if m == TABLE1_REFERENCE or not ref:
+            continue
+        t = comparable(ref, seed_means(unbiased, robot, m, "rms_expected_m"))
+        if t["ratio"] is not None:
+            ratios.append(f"`{m}` {t['ratio']:.2f} ({_p(t)})")
+    return ratios
+
+
+def _switch_section(res: TableResult, img) -> list[str]:
+    """Section 3: the switch point of every method on every scenario with a ``[sweep]`` line."""
+    L = ["## 3. Switch points\n"] if res.sweep_types else []
     for name in res.sweep_types:
-        sc = by_name[name]
+        sc = res.scenario(name)
         sw = sc.sweep
         L.append(f"### {name}\n")
         L.append(f"Start {'xyz'[sw.axis]} swept from {sw.first} to {sw.last} in steps of {sw.step} (other "
@@ -344,58 +379,79 @@ def render_report(res: TableResult, out: Path, figures: dict[str, Path]) -> str:
             [f"`{r['method']}`", " ".join("none" if v is None else f"{v:.3f}" for v in r["per_seed"]),
              _f(r["median"]), f"{_f(r['q25'])}–{_f(r['q75'])}", f"{r['clean']}/{r['n_seeds']}",
              _f(r["paper"], ".2f") if sc.experiments.paper_switch_point else "–"]
-            for r in sweep_summary(res.sweep, name, methods)]))
-        L.append("\n" + _img(figures, f"{name}_switch_point", out, "switch point") + "\n")
+            for r in sweep_summary(res.sweep, name, res.config.methods)]))
+        L.append("\n" + img(f"{name}_switch_point", "switch point") + "\n")
+    return L
 
-    if crossing is not None:
-        c = comp[crossing]
-        L.append(f"## 4. Crossing failure ({crossing}, the paper's Fig. 3)\n")
-        L.append(md_table(["method", "runs that switch type", "success"],
-                          [[f"`{r['method']}`", f"{round(r['switch_rate'] * r['n_runs'])}/{r['n_runs']}",
-                            _pct(r["success_rate"])] for r in c]))
-        img = _img(figures, "crossing_failure", out, "crossing failure")
-        L.append("\n" + (img or "No `gmm` run switched type, so there is no failure to show.") + "\n")
-        L.append(f"## 5. Overcommitting ({crossing}, the paper's Fig. 5)\n")
-        L.append("Peak per-step velocity jump after the first 5 steps, divided by the mean demonstration speed, "
-                 "and M3 (mean jerk).\n")
-        L.append(md_table(["method", "velocity jump", "M3"], [
-            [f"`{r['method']}`", _pm(r["overcommit_mean"], r["overcommit_std"], ".2f"),
-             _pm(r["m3_mean"], r["m3_std"], ".3g")] for r in c]))
-        L.append("\n" + _img(figures, "overcommit", out, "overcommitting") + "\n")
 
-    if two_hmms is not None:
-        two = two_hmm_comparison(res.rows, two_hmms, methods)
-        L.append(f"## 6. {two_hmms} with two HMMs (the paper's section 4.2)\n")
-        L.append("The second HMM is fitted on [velocity, acceleration] (accelerations by Savitzky-Golay); its "
-                 "regressed acceleration, activated by the same rule on the current velocity, is added to the "
-                 "controller as a feedforward term. M1 is averaged over the start points of each seed and "
-                 "compared seed by seed (Wilcoxon signed-rank; Holm-adjusted over the methods).\n")
-        L.append(md_table(["method", "success (1 HMM)", "success (2 HMMs)", "M1 (1)", "M1 (2)", "median ΔM1",
-                           "p", "p (Holm)"], [
-            [f"`{r['method']}`", _pct(r["success_1"]), _pct(r["success_2"]), _f(r["m1_1"]), _f(r["m1_2"]),
-             f"{r['m1_diff_median']:+.3f}", _f(r["p_wilcoxon"], ".3g"), _f(r["p_holm"], ".3g")] for r in two]))
-        L.append("")
+def _crossing_section(res: TableResult, comp: dict[str, list[dict]], img) -> list[str]:
+    """Sections 4 and 5: the crossing failure and overcommitting, on the crossing scenario."""
+    crossing = _first(res, "crossing")
+    if crossing is None:
+        return []
+    c = comp[crossing]
+    L = [f"## 4. Crossing failure ({crossing}, the paper's Fig. 3)\n"]
+    L.append(md_table(["method", "runs that switch type", "success"],
+                      [[f"`{r['method']}`", f"{round(r['switch_rate'] * r['n_runs'])}/{r['n_runs']}",
+                        _pct(r["success_rate"])] for r in c]))
+    shown = img("crossing_failure", "crossing failure")
+    L.append("\n" + (shown or "No `gmm` run switched type, so there is no failure to show.") + "\n")
+    L.append(f"## 5. Overcommitting ({crossing}, the paper's Fig. 5)\n")
+    L.append("Peak per-step velocity jump after the first 5 steps, divided by the mean demonstration speed, "
+             "and M3 (mean jerk).\n")
+    L.append(md_table(["method", "velocity jump", "M3"], [
+        [f"`{r['method']}`", _pm(r["overcommit_mean"], r["overcommit_std"], ".2f"),
+         _pm(r["m3_mean"], r["m3_std"], ".3g")] for r in c]))
+    L.append("\n" + img("overcommit", "overcommitting") + "\n")
+    return L
 
+
+def _two_hmm_section(res: TableResult) -> list[str]:
+    """Section 6: the scenario run with a second HMM on [velocity, acceleration]."""
+    two_hmms = _first(res, "two_hmms")
+    if two_hmms is None:
+        return []
+    two = two_hmm_comparison(res.rows, two_hmms, res.config.methods)
+    L = [f"## 6. {two_hmms} with two HMMs (the paper's section 4.2)\n"]
+    L.append("The second HMM is fitted on [velocity, acceleration] (accelerations by Savitzky-Golay); its "
+             "regressed acceleration, activated by the same rule on the current velocity, is added to the "
+             "controller as a feedforward term. M1 is averaged over the start points of each seed and "
+             "compared seed by seed (Wilcoxon signed-rank; Holm-adjusted over the methods).\n")
+    L.append(md_table(["method", "success (1 HMM)", "success (2 HMMs)", "M1 (1)", "M1 (2)", "median ΔM1",
+                       "p", "p (Holm)"], [
+        [f"`{r['method']}`", _pct(r["success_1"]), _pct(r["success_2"]), _f(r["m1_1"]), _f(r["m1_2"]),
+         f"{r['m1_diff_median']:+.3f}", _f(r["p_wilcoxon"], ".3g"), _f(r["p_holm"], ".3g")] for r in two]))
+    L.append("")
+    return L
+
+
+def _readings_section(res: TableResult) -> list[str]:
+    """Section 7: the readings of the paper's Eq. 3 side by side, on the paper's scenarios."""
     paper_scenarios = [sc for sc in res.scenarios if sc.experiments.paper_switch_point or sc.experiments.crossing
                        or sc.experiments.two_hmms]
-    hmmr_family = [m for m in methods if m == "calinon" or m.startswith("hmmr")]
-    if paper_scenarios and any(m.startswith("hmmr") for m in hmmr_family):
-        L.append("## 7. Readings of Eq. 3\n")
-        L.append("The printed Eq. 3 is garbled; every reading of it we ship, side by side (`calinon` for "
-                 "reference; docs/algorithm.md section 3). `hmmr` is GMR from the single most probable state of "
-                 "the forward variable; `hmmr_fwdstar` the printed formula with the state estimated by the forward "
-                 "variable; `hmmr_eq3` the formula read literally; `hmmr_maxproduct` the Viterbi-like reading. "
-                 "**decide**: median steps from the unbiased start until one type holds 90 % of the GMR weights; "
-                 "**M2** and **jump** (peak velocity jump / mean demonstration speed): medians over seeds.\n")
-        for sc in paper_scenarios:
-            L.append(f"### {sc.name}\n")
-            L.append(md_table(["method", "decide (steps)", "success", "switched", "M2", "jump"], [
-                [f"`{r['method']}`", _f(r["decision_median"], ".1f"), f"{r['successes']}/{r['n_runs']}",
-                 f"{r['switches']}/{r['n_runs']}", _f(r["m2_median"]), _f(r["jump_median"], ".2f")]
-                for r in readings(res.rows, sc.name, hmmr_family)]))
-            L.append("")
+    family = [m for m in res.config.methods if m == "calinon" or m.startswith("hmmr")]
+    if not paper_scenarios or not any(m.startswith("hmmr") for m in family):
+        return []
+    L = ["## 7. Readings of Eq. 3\n"]
+    L.append("The printed Eq. 3 is garbled; every reading of it we ship, side by side (`calinon` for "
+             "reference; docs/algorithm.md section 3). `hmmr` is GMR from the single most probable state of "
+             "the forward variable; `hmmr_fwdstar` the printed formula with the state estimated by the forward "
+             "variable; `hmmr_eq3` the formula read literally; `hmmr_maxproduct` the Viterbi-like reading. "
+             "**decide**: median steps from the unbiased start until one type holds 90 % of the GMR weights; "
+             "**M2** and **jump** (peak velocity jump / mean demonstration speed): medians over seeds.\n")
+    for sc in paper_scenarios:
+        L.append(f"### {sc.name}\n")
+        L.append(md_table(["method", "decide (steps)", "success", "switched", "M2", "jump"], [
+            [f"`{r['method']}`", _f(r["decision_median"], ".1f"), f"{r['successes']}/{r['n_runs']}",
+             f"{r['switches']}/{r['n_runs']}", _f(r["m2_median"]), _f(r["jump_median"], ".2f")]
+            for r in readings(res.rows, sc.name, family)]))
+        L.append("")
+    return L
 
-    L.append("## 8. Fits\n")
+
+def _fits_section(res: TableResult) -> list[str]:
+    """Section 8: how the fits went, per scenario."""
+    L = ["## 8. Fits\n"]
     L.append("**stopped**: `converged` (the last EM step changed the log-likelihood by less than `tol`), "
              "`reached n_iter`, or `likelihood decreased`: EM stopped after a step that lowered the "
              "log-likelihood by more than `tol`. With the covariance prior EM maximises the posterior, which "
@@ -406,4 +462,4 @@ def render_report(res: TableResult, out: Path, figures: dict[str, Path]) -> str:
          ", ".join(f"{k} {sum(f['stopped'] == k for f in fs)}" for k in sorted({f['stopped'] for f in fs}))]
         for sc in res.scenarios for fs in [[f for f in res.fits if f["scenario"] == sc.name]]]))
     L.append("")
-    return "\n".join(L)
+    return L
