@@ -41,7 +41,7 @@ def cmd_sim(args) -> int:
         with progress_bar(args, len(plan.plans), f"sim {plan.setup.robot.name}", "run") as bar:
             res = execute_sim(plan, progress=bar.update)
         note = replaced_note(out, res)
-        written = write_sim_set(res, out, figures, args.rate)
+        written = write_sim_set(res, out, args.rate, figures)
     if note:
         print(f"note: {note}")
     print_sim(res)

@@ -114,13 +114,14 @@ def write_sim(res: SimResult, out: Path) -> list[Path]:
     return [write_csv(out / "sim.csv", res.rows, SIM_COLUMNS), write_json(out / "sim.json", meta)]
 
 
-def write_sim_set(res: SimResult, out: Path, figures: figure_pool.FigurePool, rate: float) -> list[Path]:
-    """Every file of a sim run: ``sim.png`` (drawn in ``figures`` while the rest is written),
-    a scenario run's ``reproduce.csv``/``.json``, ``sim.csv``/``.json`` and the executed
-    motion (:func:`~hmmr_bullet.output.trajectories.write_trajectories`, joint trajectories at
-    ``rate`` Hz). Returns the paths, the figures last (with ``reproduce.png`` when
-    :func:`draw_sim_reproduction` drew it), per-run trajectory files left out."""
-    plan = res.plan
+def write_sim_set(res: SimResult, out: Path, rate: float = 100.0,
+                  figures: figure_pool.FigurePool | None = None) -> list[Path]:
+    """Every file of a sim run: ``sim.png`` (drawn in ``figures`` while the rest is written;
+    default: here), a scenario run's ``reproduce.csv``/``.json``, ``sim.csv``/``.json`` and
+    the executed motion (:func:`~hmmr_bullet.output.trajectories.write_trajectories`, joint
+    trajectories at ``rate`` Hz). Returns the paths, the figures last (with ``reproduce.png``
+    when :func:`draw_sim_reproduction` drew it in ``figures``), per-run trajectory files left out."""
+    plan, figures = res.plan, figures or figure_pool.FigurePool(0)
     figures.draw("sim_figure", plan.title, plan.setup.robot.title, res.runs, out / "sim.png")
     written = [] if plan.reproduction is None else write_reproduce(plan.reproduction, out)
     written += write_sim(res, out)
