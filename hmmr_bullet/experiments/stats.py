@@ -9,7 +9,6 @@ are compared seed by seed (n = number of seeds), never run by run.
 from __future__ import annotations
 
 import numpy as np
-from scipy.stats import wilcoxon
 
 from ..scenario import Scenario
 from . import paper
@@ -162,6 +161,10 @@ def seed_means(rows: list[dict], scenario: str, method: str, key: str, hmms: int
 def paired_test(a: dict[int, float], b: dict[int, float], alternative: str = "two-sided") -> dict:
     """Wilcoxon signed-rank test of ``b - a`` over the seeds both have (p = None below 6 seeds,
     where no p-value under 0.05 is possible; 1 when every difference is zero)."""
+    # scipy.stats is slow to import: it loads here, in the one function that needs it (the
+    # figures import this module for the Wilson interval, and a drawing process tests nothing)
+    from scipy.stats import wilcoxon
+
     seeds = sorted(a.keys() & b.keys())
     d = np.array([b[s] - a[s] for s in seeds])
     p = None if len(d) < 6 else float(wilcoxon(d, alternative=alternative).pvalue) if np.any(d != 0) else 1.0

@@ -10,9 +10,14 @@ import matplotlib
 matplotlib.use("Agg")  # headless by default: never open a window
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.colors import ListedColormap  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Ellipse, Patch  # noqa: E402
+from PIL import Image  # noqa: E402
 
 from ..atomic import atomic_write  # noqa: E402
 from ..core.metrics import type_distances, velocity_jumps  # noqa: E402
+from ..experiments.stats import wilson  # noqa: E402
 
 # Okabe-Ito (and Tol's indigo for hmmr_eq3, apart from the grey demonstrations): colours that
 # colour-blind readers can tell apart; one colour per method in every figure
@@ -54,8 +59,6 @@ def _fixed_layout(fig, *, left: float, right: float, top: float, bottom: float, 
 
 def panels_of(path: str | Path) -> int:
     """The number of panels (axes with data) recorded in a figure written by this module."""
-    from PIL import Image
-
     with Image.open(path) as im:
         return int(im.info["panels"])
 
@@ -69,8 +72,6 @@ def _spatial_axes(D: int) -> tuple[int, int]:
 def _ellipses(ax, model, axes: tuple[int, int]) -> None:
     """Each HMM state as covariance ellipses of its position block (1 and 2 sigma) and its
     centre, on the coordinates ``axes``."""
-    from matplotlib.patches import Ellipse
-
     a, b = axes
     for mean, cov in zip(model.means_, model.covars_):
         c = cov[np.ix_([a, b], [a, b])]
@@ -108,8 +109,6 @@ def _label_columns(axs, methods, axes: tuple[int, int], units: str) -> None:
 
 
 def _legend_handles(type_names, starts, extra=()):
-    from matplotlib.lines import Line2D
-
     h = [Line2D([], [], color=TYPE_COLOURS[k % len(TYPE_COLOURS)], lw=1.5, label=f"demonstrations: {t}")
          for k, t in enumerate(type_names)]
     h += [Line2D([], [], color="k", ls="--", lw=1.0, label="expected (noise-free)")] if "expected" in extra else []
@@ -189,8 +188,6 @@ def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
             bottom.sharey(axs[1, 0])
     axs[0, 0].set_ylabel(names[1])
     axs[1, 0].set_ylabel(f"error against {against} (mm)")
-    from matplotlib.lines import Line2D
-
     handles = [Line2D([], [], color="k", ls="--", lw=0.9, label=against)]
     handles += [Line2D([], [], color="0.3", ls=START_STYLES[i % len(START_STYLES)], lw=1.6, label=f"start {s}")
                 for i, s in enumerate(starts)]
@@ -202,8 +199,6 @@ def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
 def compare_figure(sc, summary: list[dict], path: str | Path) -> Path:
     """``compare``: per start point (one panel each), the success rate of every method over
     the seeds with its 95 % Wilson interval, and the share of runs that switched type."""
-    from ..experiments.stats import wilson
-
     starts = [s.name for s in sc.starts]
     methods = list(dict.fromkeys(r["method"] for r in summary))
     fig, axs = plt.subplots(1, len(starts), figsize=(2.2 + 1.9 * len(starts), 3.4), layout="constrained",
@@ -223,9 +218,6 @@ def compare_figure(sc, summary: list[dict], path: str | Path) -> Path:
         ax.set_title(f"{st} ({intended})", fontsize=9)
         ax.set_ylim(0, 1.05)
     axs[0, 0].set_ylabel(f"share of {summary[0]['n_seeds']} seeds")
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
-
     fig.legend(handles=[Patch(color="0.6", label="success (95 % Wilson interval)"),
                         Line2D([], [], marker="x", ls="none", color="k", label="switched type")],
                loc="outside lower center", ncol=2, fontsize=8, frameon=False)
@@ -234,14 +226,10 @@ def compare_figure(sc, summary: list[dict], path: str | Path) -> Path:
 
 
 def _type_cmap(n: int):
-    from matplotlib.colors import ListedColormap
-
     return ListedColormap([TYPE_COLOURS[k % len(TYPE_COLOURS)] for k in range(n)])
 
 
 def _type_legend(ax, sc) -> None:
-    from matplotlib.patches import Patch
-
     ax.legend(handles=[Patch(color=TYPE_COLOURS[k % len(TYPE_COLOURS)], label=t.name) for k, t in enumerate(sc.types)],
               fontsize=7, loc="upper right", title="type produced", title_fontsize=7)
 
@@ -369,8 +357,6 @@ def model_figure(model, rollouts: dict, path: str | Path, title: str = "", demos
         top.plot(roll.x[0, 0, a], roll.x[0, 0, b], "x", color="k", ms=7, mew=2, zorder=6)
         bottom.plot(roll.t, np.linalg.norm(roll.xdot[0], axis=1), color=method_colour(m), lw=1.4)
     _label_columns(axs, methods, (a, b), "units")
-    from matplotlib.lines import Line2D
-
     handles = [Line2D([], [], color=STATE_COLOUR, marker="o", ls="none", ms=4, label="HMM states (1, 2 sigma)"),
                Line2D([], [], color="k", marker="x", ls="none", ms=7, mew=2, label="start")]
     if demos is not None:
