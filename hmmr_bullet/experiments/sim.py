@@ -352,6 +352,9 @@ class SimRequest:
     video: str | None = None
     workers: int = 1
 
+    def __post_init__(self):
+        object.__setattr__(self, "methods", tuple(dict.fromkeys(self.methods)))
+
     def robot_config(self, base: RobotConfig) -> RobotConfig:
         """``base`` (a ``[robot]`` table) with this request's box, scale and plane on top (and
         its arm, for a model run: a scenario run passes the arm to :func:`robot_setup`)."""
