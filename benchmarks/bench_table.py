@@ -29,11 +29,10 @@ from hmmr_bullet.experiments.table import TableConfig, default_workers, run_tabl
 
 
 def per_job() -> None:
-    """Seconds per job, one job at a time: a scenario's first seed (its decision map and
-    figures) and a later one."""
+    """Seconds per job, one job at a time: a scenario's first seed (its decision map) and a
+    later one. Jobs return data only; their figures are drawn by the parent's figure pool."""
     from hmmr_bullet.core.threads import pin_process
-    from hmmr_bullet.experiments.table import load_scenarios
-    from hmmr_bullet.output.report_set import job_with_figures as run_job  # what `table` sends a worker
+    from hmmr_bullet.experiments.table import load_scenarios, run_job  # what `table` sends a worker
 
     pin_process()
     cfg = TableConfig()
