@@ -30,27 +30,15 @@ def scenario_dir() -> Path:
     return SCENARIOS
 
 
-def _small_table():
-    """The small table every table test shares (the ``tables`` fixture): the paper's three
-    scenarios, four methods (gmm for the crossing, calinon and hmmr for the verdicts)."""
+@pytest.fixture(scope="session")
+def small_table():
+    """The :class:`~hmmr_bullet.experiments.table.TableConfig` every table test shares (the
+    ``tables`` fixture): the paper's three scenarios, four methods (gmm for the crossing,
+    calinon and hmmr for the verdicts)."""
     from hmmr_bullet.experiments.table import TableConfig
 
     return TableConfig(scenarios=("v_shape", "s_shape", "m_shape"), methods=("gmm", "calinon", "hmmr", "bcf"),
                        seeds=(0, 1), grid=7, sweep_step=0.25, sim="kinematic")
-
-
-def __getattr__(name: str):
-    # ``from tests.conftest import SMALL_TABLE`` in the table tests that predate the
-    # ``small_table`` fixture, without importing experiments for every other test
-    if name == "SMALL_TABLE":
-        return _small_table()
-    raise AttributeError(name)
-
-
-@pytest.fixture(scope="session")
-def small_table():
-    """The :class:`~hmmr_bullet.experiments.table.TableConfig` of the ``tables`` fixture."""
-    return _small_table()
 
 
 @pytest.fixture(scope="session")
@@ -95,7 +83,7 @@ def capturing_figures():
     from hmmr_bullet.output import figures
 
     drawn = {}
-    save = figures._save  # the one function every figure is written through
+    save = figures.save_figure  # the one function every figure is written through
 
     def keep(fig, path):
         written = save(fig, path)
@@ -103,7 +91,7 @@ def capturing_figures():
         return written
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(figures, "_save", keep)
+        mp.setattr(figures, "save_figure", keep)
         yield drawn
 
 

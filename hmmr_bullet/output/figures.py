@@ -34,9 +34,27 @@ START_STYLES = ("-", "--", ":", "-.", (0, (5, 1)), (0, (1, 1)))
 STATE_COLOUR = "#AA3377"
 
 
-def _save(fig, path: str | Path) -> Path:
-    """Write ``fig`` as PNG (atomically); the number of panels goes into the PNG's text
-    chunk ``panels`` so tests can check a figure's layout without drawing it again."""
+def save_figure(fig, path: str | Path) -> Path:
+    """Write ``fig`` as a PNG file and close it: the one writer every figure of this module
+    goes through.
+
+    The file is written atomically (a reader never sees half a PNG) at a fixed resolution, and
+    the number of panels (visible axes with data) goes into the PNG's text chunk ``panels``
+    (read back by :func:`panels_of`). A caller that wants the drawn figure itself (tests) can
+    wrap this function: the figure's axes, lines and legends stay intact after it is closed.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The drawn figure; it is closed once written.
+    path : str or Path
+        The PNG file to write (replaced if it exists).
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
     buf = io.BytesIO()
     panels = sum(1 for ax in fig.axes if ax.get_visible() and ax.has_data())
     fig.savefig(buf, format="png", dpi=110, metadata={"panels": str(panels)})
@@ -147,7 +165,7 @@ def reproduce_figure(result, path: str | Path) -> Path:
                frameon=False)
     fig.suptitle(f"{sc.name}, seed {result.seed}: reproductions per method (colour), one line style per start",
                  fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
@@ -193,7 +211,7 @@ def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
                 for i, s in enumerate(starts)]
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
     fig.suptitle(f"{title}: end effector on {robot} in PyBullet (colour: method)", fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def compare_figure(sc, summary: list[dict], path: str | Path) -> Path:
@@ -222,7 +240,7 @@ def compare_figure(sc, summary: list[dict], path: str | Path) -> Path:
                         Line2D([], [], marker="x", ls="none", color="k", label="switched type")],
                loc="outside lower center", ncol=2, fontsize=8, frameon=False)
     fig.suptitle(f"{sc.name}: success per start point and method", fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _type_cmap(n: int):
@@ -257,7 +275,7 @@ def decision_map_figure(sc, demos, xs: np.ndarray, ys: np.ndarray, types: dict, 
     _type_legend(axs[0][-1], sc)
     fig.suptitle(f"{sc.name}: which type each method reproduces from each start point "
                  f"({len(xs)} x {len(ys)} grid; demonstrations black, scenario starts red)", fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def switch_point_figure(sc, values: np.ndarray, types: dict, seeds: list[int], paper: dict,
@@ -281,7 +299,7 @@ def switch_point_figure(sc, values: np.ndarray, types: dict, seeds: list[int], p
     axs[-1, 0].set_xlabel(f"start {axis} (other coordinates of '{sc.sweep.base}')")
     _type_legend(axs[0, 0], sc)
     fig.suptitle(f"{sc.name}: type produced against the start point, per seed", fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def crossing_figure(sc, x: np.ndarray, label: str, path: str | Path) -> Path:
@@ -306,7 +324,7 @@ def crossing_figure(sc, x: np.ndarray, label: str, path: str | Path) -> Path:
     ax.set_title("closer to one type, then the other: a switch")
     ax.legend(fontsize=7)
     fig.suptitle(f"{sc.name}: {label} changes type after the crossing (the paper's Fig. 3)", fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def overcommit_figure(sc, rollouts: dict, n: int, mean_speed: float, path: str | Path) -> Path:
@@ -334,7 +352,7 @@ def overcommit_figure(sc, rollouts: dict, n: int, mean_speed: float, path: str |
     axs[D].set_ylabel("jump / mean speed (1)")
     axs[0].legend(fontsize=7)
     fig.suptitle(f"{sc.name}, start '{sc.starts[n].name}': overcommitting (the paper's Fig. 5)", fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def model_figure(model, rollouts: dict, path: str | Path, title: str = "", demos=None) -> Path:
@@ -364,4 +382,4 @@ def model_figure(model, rollouts: dict, path: str | Path, title: str = "", demos
                    for k, t in enumerate(demos.type_names)] + handles
     fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
     fig.suptitle(title or "reproductions from a saved model", fontsize=10)
-    return _save(fig, path)
+    return save_figure(fig, path)

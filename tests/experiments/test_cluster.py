@@ -8,17 +8,16 @@ import pytest
 
 from hmmr_bullet.experiments.table import run_table
 from hmmr_bullet.output.report_set import write_table
-from tests.conftest import SMALL_TABLE
 
 pytestmark = pytest.mark.slow
 import distributed  # noqa: E402  (the [cluster] extra: `make` installs it, so a broken install fails here)
 
 
-def test_a_dask_cluster_gives_the_process_pools_numbers(tables, tmp_path):
+def test_a_dask_cluster_gives_the_process_pools_numbers(tables, small_table, tmp_path):
     _, pool_out = tables[2]
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                                   silence_logs=logging.ERROR) as cluster:
-        res = run_table(SMALL_TABLE, workers=2, progress=False, scheduler=cluster.scheduler_address)
+        res = run_table(small_table, workers=2, progress=False, scheduler=cluster.scheduler_address)
     out = write_table(res, tmp_path, figures=False)[0].parent
     for name in ("runs.csv", "comparison.csv", "sweep.csv", "sim.csv", "decision_maps.csv", "REPORT.md"):
         assert (out / name).read_bytes() == (pool_out / name).read_bytes(), name

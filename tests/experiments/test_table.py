@@ -10,7 +10,6 @@ import pytest
 
 from hmmr_bullet.experiments.table import run_table
 from hmmr_bullet.output.report import render_report
-from tests.conftest import SMALL_TABLE as SMALL
 
 pytestmark = pytest.mark.slow
 
@@ -48,11 +47,11 @@ def test_report_has_every_section_and_its_figures(tables):
     assert "nan" not in text.lower() and "inf " not in text
 
 
-def test_every_value_is_finite_and_in_range(tables):
+def test_every_value_is_finite_and_in_range(tables, small_table):
     res, out = tables[1]
     runs = _csv(out / "runs.csv")
     # 3 scenarios x 2 seeds x every method x their starts, plus m_shape again with two HMMs
-    M = len(SMALL.methods)
+    M = len(small_table.methods)
     n_starts = {sc.name: len(sc.starts) for sc in res.scenarios}
     assert len(runs) == 2 * M * (sum(n_starts.values()) + n_starts["m_shape"])
     for r in runs:
@@ -115,13 +114,13 @@ def test_table_bad_arguments_give_one_line(capsys, argv, message):
     assert message in err and err.count("\n") == 1
 
 
-def test_a_scenario_given_twice_is_refused(tmp_path, scenario_dir):
+def test_a_scenario_given_twice_is_refused(tmp_path, scenario_dir, small_table):
     from hmmr_bullet.errors import DataError
 
     copy = tmp_path / "v_again.toml"
     copy.write_text((scenario_dir / "v_shape.toml").read_text())
     with pytest.raises(DataError, match="v_shape is given more than once"):
-        run_table(replace(SMALL, scenarios=("v_shape", str(copy))), progress=False)
+        run_table(replace(small_table, scenarios=("v_shape", str(copy))), progress=False)
 
 
 def test_a_failing_job_is_reported_as_one_line(tmp_path, scenario_dir, capsys):
