@@ -1,5 +1,6 @@
 """The package's layout rules, checked from its own source: imports run one way, no cycles,
-nothing imports the CLI, and the math core loads neither PyBullet nor matplotlib."""
+nothing imports the CLI, and the math core loads neither PyBullet nor matplotlib. And the
+tests': test modules never import each other, robot tests import neither experiments nor the CLI."""
 
 import ast
 import subprocess
@@ -9,6 +10,7 @@ from pathlib import Path
 import hmmr_bullet
 
 PACKAGE = Path(hmmr_bullet.__file__).resolve().parent
+TESTS = Path(__file__).resolve().parent
 # a room may import rooms of a lower rank (and its own); robot sits beside core, and a scenario
 # is made of data (synthetic demonstrations, LASA), never the other way round
 RANK = {"errors": 0, "_version": 0, "limits": 0.3, "atomic": 0.5, "npy": 0.5, "processes": 0.5, "core": 1, "robot": 1,
@@ -116,3 +118,45 @@ def test_the_cli_is_thin():
                 if n_lines > 40 or n_params > 6:
                     too_big.append(f"{path.name}:{node.name} ({n_lines} lines, {n_params} parameters)")
     assert not too_big, too_big
+
+
+def _imports_of(path: Path) -> set[str]:
+    """Every module an import statement of the test file ``path`` names, nested ones too:
+    ``import a.b`` names ``a.b``, ``from a import b`` names ``a`` and ``a.b``, and a relative
+    import is named with its leading dots (``from .x import y`` names ``.x``)."""
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                names.add("." * node.level + (node.module or ""))
+            else:
+                names |= {node.module} | {f"{node.module}.{a.name}" for a in node.names}
+        elif isinstance(node, ast.Import):
+            names |= {a.name for a in node.names}
+    return names
+
+
+def test_test_modules_never_import_each_other():
+    """Helpers are shared as conftest.py fixtures, not by importing another test module (or conftest)."""
+    bad = {f"{p.relative_to(TESTS)}: {m}" for p in sorted(TESTS.rglob("*.py")) for m in _imports_of(p)
+           if m == "tests" or m.startswith(("tests.", "."))}
+    assert not bad, sorted(bad)
+
+
+def test_robot_tests_import_neither_experiments_nor_the_cli():
+    """The robot layer is tested on its own: tests/robot imports no layer above it
+    (experiments, output, cli)."""
+    above = ("hmmr_bullet.experiments", "hmmr_bullet.cli", "hmmr_bullet.output")
+    bad = {f"{p.name}: {m}" for p in sorted((TESTS / "robot").glob("*.py")) for m in _imports_of(p)
+           if m in above or m.startswith(tuple(a + "." for a in above))}
+    assert not bad, sorted(bad)
+
+
+def test_the_test_import_reader_is_not_blind(tmp_path):
+    """The two checks above see every form of import: absolute, ``from package import module``,
+    relative, and imports inside functions."""
+    src = tmp_path / "test_x.py"
+    src.write_text("import tests.conftest\nfrom .test_a import f\nfrom . import test_b\n"
+                   "from hmmr_bullet import cli\ndef g():\n    from hmmr_bullet.experiments.sim import plan_sim\n")
+    assert {"tests.conftest", ".test_a", ".", "hmmr_bullet.cli", "hmmr_bullet.experiments.sim"} <= _imports_of(src)
+    assert "hmmr_bullet.cli" in _imports_of(TESTS / "cli" / "test_robots.py")
