@@ -118,7 +118,7 @@ def run_reproduce(sc: Scenario, methods: tuple[str, ...] | list[str] | None = No
     timings = {"m4_fit_s": model.fit_report_.fit_time}  # EM and its initialisation only
     rollouts, rows = {}, []
     model.regression(sc.reproduction.kp_min, sc.reproduction.kp_max)  # precompute, untimed
-    if methods:  # load the compiled loop from its cache (~0.3 s once per process), untimed
+    if methods:  # load the compiled loop from its disk cache first (once per process): M5 times rollouts only
         model.reproduce(sc.starts[0].point, method=methods[0], n_steps=1, tau=sc.tau)
     for method in methods:
         t0 = time.perf_counter()

@@ -64,8 +64,8 @@ def save_figure(fig, path: str | Path) -> Path:
 
 def _fixed_layout(fig, *, left: float, right: float, top: float, bottom: float, wgap: float, hgap: float) -> None:
     """Margins and gaps in inches for a grid of panels (``subplots_adjust`` wants fractions).
-    For the figures that ``sim`` and ``reproduce`` draw on every run: constrained layout lays
-    the figure out by drawing it once more, 40 % of the time of a 14-panel figure."""
+    For the figures that ``sim`` and ``reproduce`` draw on every run: constrained layout would
+    lay each figure out by drawing it one extra time."""
     w, h = fig.get_size_inches()
     gs = fig.axes[0].get_subplotspec().get_gridspec()
     rows, cols = gs.get_geometry()
