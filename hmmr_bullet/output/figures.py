@@ -247,8 +247,11 @@ def _type_cmap(n: int):
     return ListedColormap([TYPE_COLOURS[k % len(TYPE_COLOURS)] for k in range(n)])
 
 
-def _type_legend(ax, sc) -> None:
-    ax.legend(handles=[Patch(color=TYPE_COLOURS[k % len(TYPE_COLOURS)], label=t.name) for k, t in enumerate(sc.types)],
+def _type_legend(ax, sc, extra=()) -> None:
+    """The colour of each of ``sc``'s types as ``ax``'s legend, followed by the ``extra``
+    handles (the panel's own labelled lines: an axes holds one legend, so they share it)."""
+    ax.legend(handles=[*(Patch(color=TYPE_COLOURS[k % len(TYPE_COLOURS)], label=t.name)
+                         for k, t in enumerate(sc.types)), *extra],
               fontsize=7, loc="upper right", title="type produced", title_fontsize=7)
 
 
@@ -293,11 +296,12 @@ def switch_point_figure(sc, values: np.ndarray, types: dict, seeds: list[int], p
                   extent=(values[0] - step, values[-1] + step, -0.5, len(seeds) - 0.5), interpolation="nearest")
         if m in paper:
             ax.axvline(paper[m], color="red", lw=1.5, ls="--", label=f"paper: {paper[m]}")
-            ax.legend(fontsize=7, loc="upper right")
+            if ax is not axs[0, 0]:  # the first panel's paper line goes into its type legend
+                ax.legend(fontsize=7, loc="upper right")
         ax.set_yticks(range(len(seeds)), [str(s) for s in seeds], fontsize=6)
         ax.set_ylabel(f"{m}\nseed", fontsize=8)
     axs[-1, 0].set_xlabel(f"start {axis} (other coordinates of '{sc.sweep.base}')")
-    _type_legend(axs[0, 0], sc)
+    _type_legend(axs[0, 0], sc, extra=axs[0, 0].get_legend_handles_labels()[0])
     fig.suptitle(f"{sc.name}: type produced against the start point, per seed", fontsize=10)
     return save_figure(fig, path)
 

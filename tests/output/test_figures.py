@@ -156,8 +156,7 @@ def test_compare_figure_shows_the_summary_it_wrote(tmp_path, drawn_figures):
                                                          for i, m in enumerate(METHODS)])
 
 
-@pytest.mark.parametrize("methods", [METHODS, pytest.param(METHODS[::-1], marks=pytest.mark.xfail(
-    strict=True, reason="output/figures.py: the first panel's type legend replaces its paper line's legend"))])
+@pytest.mark.parametrize("methods", [METHODS, METHODS[::-1]])  # the paper line on a later panel, on the first
 def test_sweep_figure_shows_the_switch_points_it_wrote(tmp_path, drawn_figures, methods):
     from hmmr_bullet.experiments.paper import SWITCH_AT
 
