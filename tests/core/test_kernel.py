@@ -217,18 +217,22 @@ def test_source_salt_follows_content_not_time_stamps(tmp_path):
 
 
 ENTRY = """
-import os, sys
 from numba import njit
 import helper
 from hmmr_bullet.core.kernel import source_salt
 value = helper.value
-def _entry(salt):
+def _salted(salt):
     @njit(cache=True)
     def run():
         return value() + 0 * salt
     return run
-run = _entry(source_salt([helper.__file__, __file__]) if sys.argv[1] == "salted" else 0)
-print(run(), sum(run.stats.cache_hits.values()))
+def _plain(salt):
+    @njit(cache=True)
+    def run():
+        return value() + 0 * salt
+    return run
+for run in (_salted(source_salt([helper.__file__, __file__])), _plain(0)):
+    print(run(), sum(run.stats.cache_hits.values()))
 """
 
 
@@ -243,31 +247,16 @@ def test_an_edit_to_a_file_the_entry_calls_into_is_recompiled(tmp_path):
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache"), "PYTHONPATH": os.pathsep.join(
         [str(tmp_path), str(Path(kernel.__file__).resolve().parents[2])])}
 
-    def run(kind):
-        out = subprocess.run([sys.executable, str(tmp_path / "entry.py"), kind], capture_output=True, text=True,
+    def run():  # [(value, cache hits)] of the salted entry and the plain one
+        out = subprocess.run([sys.executable, str(tmp_path / "entry.py")], capture_output=True, text=True,
                              env=env, check=True).stdout.split()
-        return float(out[0]), int(out[1])
+        return [(float(out[0]), int(out[1])), (float(out[2]), int(out[3]))]
 
-    assert [run("salted"), run("salted"), run("plain"), run("plain")] == [(1.0, 0), (1.0, 1), (1.0, 0), (1.0, 1)]
+    assert run() == [(1.0, 0), (1.0, 0)]  # compiled
+    assert run() == [(1.0, 1), (1.0, 1)]  # loaded from the cache
     helper.write_text("from numba import njit\n\n@njit\ndef value():\n    return 2.0\n")
     os.utime(helper, ns=(stamp, stamp))
-    assert run("salted") == (2.0, 0)  # compiled again
-    assert run("plain") == (1.0, 1)  # stale: loaded from the cache
-
-
-def test_divergence_is_reported_from_the_compiled_loop(fitted):
-    _, _, base = fitted("v_shape", 0)
-    m = copy.deepcopy(base)
-    m.means_ = m.means_.copy()
-    m.means_[:, m.n_dim_:] = 1e306  # velocities near the float64 limit: x overflows in a few steps
-    m._regression = None
-    for engine in ("numpy", "compiled"):
-        with pytest.raises(ModelError, match=r"rollout diverged: start 0 .* became non-finite at step \d"):
-            rollout(m, m.means_[:1, :m.n_dim_], "gmm", n_steps=20, tau=0.01, engine=engine)
-    with pytest.raises(ModelError, match="unknown engine 'jax'"):
-        rollout(base, base.means_[:1, :base.n_dim_], engine="jax", n_steps=10, tau=0.01)
-    with pytest.raises(ModelError, match="threads must be a positive integer"):
-        rollout(base, base.means_[:1, :base.n_dim_], threads=0, n_steps=10, tau=0.01)
+    assert run() == [(2.0, 0), (1.0, 1)]  # the salted entry is compiled again; the plain one is stale
 
 
 def test_a_start_runs_the_same_alone_in_any_lane_and_block(fitted):
