@@ -20,7 +20,8 @@ import numpy as np
 
 from ..core.velocity import savgol_velocity
 from ..data.synthetic import Demonstrations, synthesise
-from ..errors import ScenarioError
+from ..core.params import check_rollout_options
+from ..errors import HmmrError, ScenarioError
 from ..limits import MAX_SCENARIO_BYTES, MAX_SWEEP_POINTS
 from .config import (SCHEMA, SWEEP_KEYS, DemonstrationConfig, ExperimentsConfig, ModelConfig, ReproductionConfig,
                      RobotConfig, ScoringConfig, SweepConfig, build, table_defaults)
@@ -175,8 +176,10 @@ class Scenario:
         rep = v["reproduction"] or table_defaults("reproduction")
         if rep["n_steps"] is None:
             rep["n_steps"] = sc["n_steps"]
-        if rep["kp_min"] > rep["kp_max"]:
-            raise ScenarioError(f"{source}: [reproduction] kp_min = {rep['kp_min']} exceeds kp_max = {rep['kp_max']}")
+        try:  # what a rollout will check (each key's bounds are the schema's, from the same table)
+            check_rollout_options(tau=sc["tau"], **rep)
+        except HmmrError as e:
+            raise ScenarioError(f"{source}: [reproduction] {e}") from None
         sweep = v["sweep"]
         if sweep is not None:
             if sweep["base"] not in [s.name for s in starts]:
