@@ -200,8 +200,7 @@ def _v_shape(scenario_dir, edit) -> dict:
     ('gain = "adaptive"', 'gain = "adaptive"\nn_steps = 1', "[reproduction] n_steps: expected an integer >= 2 <= 5000"),
     ('gain = "adaptive"', 'gain = "adaptive"\ntau = 0.01', "unknown key 'tau' in [reproduction]"),
     ("n_states = 10", "n_states = 10\nrandom_state = 3", "unknown key 'random_state' in [model]"),
-    ('gain = "adaptive"', 'gain = "adaptive"\nkp_min = 300.0',
-     "broken.toml: [reproduction] kp_min = 300.0 exceeds kp_max = 200.0"),
+    ("kp_min = 50.0", "kp_min = 300.0", "broken.toml: [reproduction] kp_min = 300.0 exceeds kp_max = 200.0"),
 ])
 def test_bad_model_and_reproduction_keys(scenario_dir, old, new, message):
     data = _v_shape(scenario_dir, lambda t: t.replace(old, new))
