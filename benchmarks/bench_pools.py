@@ -1,5 +1,5 @@
-"""Process pools: ours (``concurrent.futures.ProcessPoolExecutor`` with the package's
-``init_worker``: fork for ``sim`` and the figures, spawn for ``table``) against joblib's loky
+"""Process pools: ours (:class:`hmmr_bullet.processes.Pool`, workers set up by its
+``setup_child``: fork for ``sim`` and the figures, spawn for ``table``) against joblib's loky
 and multiprocessing backends, on what the tests require of a pool.
 
 1. startup + dispatch: a fresh pool of 2 workers running 200 tiny jobs (with ``--dask``: a
@@ -106,7 +106,7 @@ def seeded(seed: int):
 
 
 def light_init(parent: int | None) -> None:
-    """init_worker without its imports (SIGTERM to default, a thread that watches the
+    """setup_child without its imports (SIGTERM to default, a thread that watches the
     parent): the cost of the mechanism alone."""
     import threading
 
@@ -127,22 +127,25 @@ def busy(marks: str) -> None:
 
 
 # ---------------------------------------------------------------------------- pools
-def ours(method: str, fn, args, init=None) -> list:
-    """Our pools: submit everything, collect as they finish, return in submission order."""
-    from hmmr_bullet.experiments.workers import stop_workers
+def ours(method: str, fn, args, pin: bool = False) -> list:
+    """Our pool: submit everything, collect as they finish, return in submission order.
+    ``pin``: workers set up as the table's and sim's are (BLAS pinned, which loads the fit's
+    libraries); without it, as the figures' are. ``"forkserver"``, which the Pool refuses
+    (its workers cannot watch their parent), runs on a bare ``ProcessPoolExecutor``."""
+    if method != "forkserver":
+        from hmmr_bullet.processes import Pool
 
-    init, initargs = init or (light_init, (None if method == "forkserver" else os.getpid(),))
-    pool = ProcessPoolExecutor(WORKERS, mp_context=multiprocessing.get_context(method), initializer=init,
-                               initargs=initargs)
+        with Pool(WORKERS, start=method, pin_blas=pin, log_level=logging.ERROR) as pool:
+            return pool.map(fn, args)
+    pool = ProcessPoolExecutor(WORKERS, mp_context=multiprocessing.get_context(method), initializer=light_init,
+                               initargs=(None,))
     try:
         futures = {pool.submit(fn, a): n for n, a in enumerate(args)}
         out = [None] * len(futures)
         for f in as_completed(futures):
             out[futures[f]] = f.result()
-    except BaseException:
-        stop_workers(pool)
-        raise
-    pool.shutdown()
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)
     return out
 
 
@@ -180,10 +183,10 @@ def dask_run(fn, args, via_joblib: bool = False) -> list:
 
 
 def heavy_init() -> tuple:
-    """The package's worker initializer, as the pools pass it."""
-    from hmmr_bullet.experiments.workers import init_worker
+    """The Pool's worker set-up with BLAS pinned (table's and sim's), as an initializer."""
+    from hmmr_bullet.processes import setup_child
 
-    return init_worker, (logging.ERROR, os.getpid())
+    return setup_child, (os.getpid(), logging.ERROR, True)
 
 
 def row(name: str, value: str, ratio: str = "", note: str = "") -> None:
@@ -216,12 +219,12 @@ def bench_times(repeats: int, heavy_repeats: int, dask: bool) -> None:
         }),
         (f"2a. {WORKERS} workers ready for a table job: fit libraries, compiled loop (ratio: against ours spawn)",
          heavy_repeats, {
-             "ours spawn + init_worker (table)": lambda: ours("spawn", ready, ["table"] * WORKERS, init),
-             "ours fork + init_worker": lambda: ours("fork", ready, ["table"] * WORKERS, init),
-             "joblib loky + init_worker": lambda: joblib_run("loky", ready, ["table"] * WORKERS, init),
+             "ours spawn + setup_child (table)": lambda: ours("spawn", ready, ["table"] * WORKERS, pin=True),
+             "ours fork + setup_child": lambda: ours("fork", ready, ["table"] * WORKERS, pin=True),
+             "joblib loky + setup_child": lambda: joblib_run("loky", ready, ["table"] * WORKERS, init),
          }),
         (f"2b. {WORKERS} workers ready for a sim job: a headless Baxter (ratio: against ours fork)", repeats, {
-            "ours fork + init_worker (sim)": lambda: ours("fork", ready, ["sim"] * WORKERS, init),
+            "ours fork + setup_child (sim)": lambda: ours("fork", ready, ["sim"] * WORKERS, pin=True),
             "ours spawn, initializer without the fit's imports": lambda: ours("spawn", ready, ["sim"] * WORKERS),
             "joblib loky, no initializer": lambda: joblib_run("loky", ready, ["sim"] * WORKERS),
         }),
@@ -299,9 +302,9 @@ if __name__ == "__main__":  # spawned workers import this file again
         fit_libs()  # a forking parent (sim's, the figures') has loaded them: its workers inherit them
     try:
         if variant.startswith("ours"):
-            ours(variant.split()[1], busy, [marks] * 4, heavy_init())
+            ours(variant.split()[1], busy, [marks] * 4, pin=True)
         else:
-            joblib_run(variant.split()[1], busy, [marks] * 4, heavy_init() if "init_worker" in variant else None)
+            joblib_run(variant.split()[1], busy, [marks] * 4, heavy_init() if "setup_child" in variant else None)
     except KeyboardInterrupt:
         sys.exit(130)
 """
@@ -336,7 +339,7 @@ def _alive(pid: int) -> bool:
 def bench_death(wait: float = 3.0) -> None:
     """Every variant x signal at once: start the parents, wait until each has two busy
     workers, signal them all, then watch what is left for ``wait`` seconds."""
-    variants = ["ours spawn", "ours fork", "joblib loky", "joblib loky + init_worker", "joblib multiprocessing"]
+    variants = ["ours spawn", "ours fork", "joblib loky", "joblib loky + setup_child", "joblib multiprocessing"]
     signals = [("SIGKILL", signal.SIGKILL, "none"), ("SIGTERM, CLI handler", signal.SIGTERM, "cli")]
     print(f"\n5. a parent with 2 busy workers is signalled: its descendants (workers and helpers) "
           f"still alive after {wait:.0f} s")

@@ -3,7 +3,7 @@
 The jobs are the same (scenario, seed) jobs as with local processes; each carries its
 scenario (so workers need hmmr_bullet installed, not the scenario files) and returns a
 :class:`~hmmr_bullet.experiments.table.JobResult`. Workers pin BLAS to one thread when they
-start (a worker plugin), as local workers do.
+start (a worker plugin), as the local pool's (:class:`hmmr_bullet.processes.Pool`) do.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from typing import Iterator
 
 from ..core.threads import pin_process
 from ..errors import MissingExtraError, OutputError
+from ..processes import QUIET_LOGGER
 
 
 #: how long to keep trying to reach a scheduler (Dask retries a refused connection until then)
@@ -40,7 +41,7 @@ def _pin_blas_plugin(distributed):
 
         def setup(self, worker):
             pin_process()
-            logging.getLogger("hmmlearn").setLevel(logging.ERROR)
+            logging.getLogger(QUIET_LOGGER).setLevel(logging.ERROR)
 
     return PinBlas()
 

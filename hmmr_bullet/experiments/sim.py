@@ -13,12 +13,9 @@ Both build their plans with :func:`plans_of` and run them with :func:`execute_pl
 from __future__ import annotations
 
 import dataclasses
-import logging
-import multiprocessing
-import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -27,12 +24,12 @@ import numpy as np
 from ..core import metrics
 from ..core.rollout import Rollout
 from ..errors import RobotError, ScenarioError
+from ..processes import Pool
 from ..robot import Arm, Camera, VideoRecorder, WorkspaceMap, describe
 from ..robot.description import RobotDescription
 from ..scenario import Scenario
 from ..scenario.config import RobotConfig, build, table_defaults
 from .reproduce import ModelRequest, ReproduceResult, run_model, run_reproduce
-from .workers import init_worker, stop_workers
 
 
 @dataclass(frozen=True)
@@ -203,24 +200,11 @@ def _worker_execute(setup: RobotSetup, plan: Plan) -> Run:
 
 
 def _execute_forked(setup: RobotSetup, plans: list[Plan], workers: int, progress) -> list[Run]:
-    """:func:`execute_plans` on ``workers`` forked processes (fork: the parent's imports and
-    compiled code are shared, so a worker is ready at once; spawn would import the package
-    again in each)."""
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"),
-                               initializer=init_worker,
-                               initargs=(logging.getLogger("hmmlearn").getEffectiveLevel(), os.getpid()))
-    try:
-        futures = [pool.submit(_worker_execute, setup, plan) for plan in plans]
-        runs = []
-        for f in futures:  # in plan order
-            runs.append(f.result())
-            if progress is not None:
-                progress()
-    except BaseException:
-        stop_workers(pool)
-        raise
-    pool.shutdown()
-    return runs
+    """:func:`execute_plans` on ``workers`` forked processes, in plan order (fork: the parent's
+    imports and compiled code are shared, so a worker is ready at once; spawn would import the
+    package again in each)."""
+    with Pool(workers, start="fork") as pool:
+        return pool.map(partial(_worker_execute, setup), plans, progress=progress)
 
 
 def video_paths(video: str, methods) -> list[Path]:

@@ -11,11 +11,7 @@ job order, so the numbers do not depend on the number of workers. A job returns 
 from __future__ import annotations
 
 import dataclasses
-import logging
-import multiprocessing
-import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
@@ -27,6 +23,7 @@ from ..core import metrics
 from ..core.activation import methods as registered_methods
 from ..errors import DataError, MissingExtraError
 from ..limits import MAX_GRID, MAX_SEED, MAX_SWEEP_POINTS
+from ..processes import Pool, default_workers
 from ..scenario import Scenario, find_scenario, shipped_scenarios
 from . import paper
 from .cluster import run_on_dask
@@ -34,7 +31,6 @@ from .reproduce import (ReproduceResult, evaluate, fit_acceleration_model, run_r
                         scenario_rollout)
 from .sim import execute_all, scenario_setup
 from .sweep import switch_point
-from .workers import default_workers, init_worker, stop_workers
 
 __all__ = ["TableConfig", "TablePlan", "JobResult", "TableResult", "DecisionMap", "plan_table", "run_table",
            "run_jobs", "run_job", "default_workers"]
@@ -306,25 +302,9 @@ def _results(plan: TablePlan, workers: int, scheduler: str | None) -> Iterator[t
         for key, a in zip(plan.jobs, args):
             yield key, run_job(*a)
     else:
-        yield from _run_pool(workers, args, plan.jobs)
-
-
-def _run_pool(workers: int, args: list[tuple], keys: list) -> Iterator[tuple]:
-    """``(key, run_job(*a))`` from ``workers`` local processes, as jobs finish."""
-    # spawn: a fresh interpreter per worker (no forked PyBullet or BLAS thread state)
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=init_worker,
-                               initargs=(logging.getLogger("hmmlearn").getEffectiveLevel(), os.getpid()))
-    try:
-        futures = {pool.submit(run_job, *a): k for a, k in zip(args, keys)}
-        for f in as_completed(futures):
-            yield futures[f], f.result()
-    except BaseException:
-        # an error, Ctrl-C or SIGTERM (or the caller's error: the generator is closed): stop
-        # the workers now, run no queued job
-        stop_workers(pool)
-        raise
-    pool.shutdown(wait=True)
+        # spawn: a fresh interpreter per worker (no forked PyBullet or BLAS thread state)
+        with Pool(workers, start="spawn") as pool:
+            yield from pool.as_completed(run_job, dict(zip(plan.jobs, args)))
 
 
 def assemble(plan: TablePlan, done: dict[tuple[int, int], JobResult]) -> TableResult:

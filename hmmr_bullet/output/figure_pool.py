@@ -8,12 +8,9 @@ it while its parent works.
 
 from __future__ import annotations
 
-import multiprocessing
-import os
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from ..processes import die_with, stop_workers
+from ..processes import Pool
 
 
 def _figures():
@@ -33,12 +30,6 @@ def draw(name: str, *args) -> Path:
     return _draw(name, args)
 
 
-def _start(parent: int) -> None:
-    """The drawing process: it dies on SIGTERM and with its parent, then loads matplotlib."""
-    die_with(parent)
-    _figures()
-
-
 class FigurePool:
     """``draw(name, *args, path)`` runs ``hmmr_bullet.output.figures.<name>(*args, path)`` (a
     figure function, writing ``path`` and returning it) in a forked process and returns at
@@ -56,8 +47,8 @@ class FigurePool:
         self._results: list = []
         self._paths: list[Path] = []
         if processes > 0:
-            self._pool = ProcessPoolExecutor(max_workers=processes, mp_context=multiprocessing.get_context("fork"),
-                                             initializer=_start, initargs=(os.getpid(),))
+            # no BLAS pin: a drawing process fits nothing, and pinning would load the fit's libraries
+            self._pool = Pool(processes, start="fork", init=_figures, pin_blas=False)
             self._pool.submit(int)  # start the process now: it loads matplotlib while the caller works
 
     def draw(self, name: str, *args) -> None:
@@ -75,7 +66,7 @@ class FigurePool:
 
     def __exit__(self, kind, *exc) -> None:
         if self._pool is not None and kind is None:
-            self._pool.shutdown()
+            self._pool.shutdown(wait=True)
         elif kind is not None:
             self.abort()
 
@@ -84,7 +75,7 @@ class FigurePool:
         temporary file of a figure it was writing removed. Calling it again does nothing."""
         if self._pool is None or self._stopped:
             return
-        stop_workers(self._pool)  # do not wait for figures nobody will look at
+        self._pool.stop()  # do not wait for figures nobody will look at
         self._stopped = True  # only once they are stopped: an interrupted stop can be retried
         for path in self._paths:  # what atomic_write of a killed process left behind
             for tmp in path.parent.glob(f".{path.name}.*.tmp"):

@@ -1,4 +1,6 @@
-"""Worker processes: BLAS and OpenMP pinned to one thread for their whole life."""
+"""Worker processes of hmmr_bullet.processes.Pool (the table's and sim's): BLAS and OpenMP
+pinned to one thread for their whole life, stopped even when deaf to SIGTERM, and ended by
+SIGTERM although the parent's handler was inherited."""
 
 import json
 import subprocess
@@ -10,8 +12,8 @@ def test_a_worker_has_every_thread_pool_at_one_thread_including_the_fits():
     # set up as the pools set up a worker, then load what a fit loads and look at the pools
     code = """
 import json, logging, os
-from hmmr_bullet.experiments.workers import init_worker
-init_worker(logging.ERROR, os.getppid())
+from hmmr_bullet.processes import setup_child
+setup_child(os.getppid(), logging.ERROR, pin_blas=True)
 import hmmlearn.hmm, sklearn.cluster, scipy.linalg, scipy.signal
 from threadpoolctl import threadpool_info
 print(json.dumps([(p["internal_api"], p["num_threads"]) for p in threadpool_info()]))
@@ -31,38 +33,35 @@ def _deaf_to_sigterm(ready: str):
     pathlib.Path(ready).touch()
 
 
-def test_stop_workers_stops_a_worker_that_ignores_sigterm(tmp_path):
+def test_stop_stops_a_worker_that_ignores_sigterm(tmp_path):
     """A worker that cannot act on SIGTERM (blocked, or not yet past its start) is killed."""
-    import multiprocessing
     import time
-    from concurrent.futures import ProcessPoolExecutor
 
-    from hmmr_bullet.experiments.workers import stop_workers
+    from hmmr_bullet.processes import Pool
 
     ready = tmp_path / "deaf"
-    pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("fork"),
-                               initializer=_deaf_to_sigterm, initargs=(str(ready),))
+    pool = Pool(1, start="fork", init=_deaf_to_sigterm, initargs=(str(ready),), pin_blas=False)
     pool.submit(time.sleep, 60)
     end = time.time() + 20
     while not ready.exists() and time.time() < end:  # SIGTERM is ignored from here on
         time.sleep(0.02)
-    procs = list(pool._processes.values())
+    procs = pool.processes
     assert ready.exists() and procs and all(p.is_alive() for p in procs)
-    stop_workers(pool)
+    pool.stop()
     assert not any(p.is_alive() for p in procs)
     assert all(p.exitcode == -9 for p in procs)  # killed, not terminated
 
 
-def test_init_worker_lets_sigterm_end_a_forked_worker():
-    """init_worker puts SIGTERM back to its default: a forked worker must not inherit the
+def test_setup_child_lets_sigterm_end_a_forked_worker():
+    """setup_child puts SIGTERM back to its default: a forked worker must not inherit the
     CLI's handler, which turns SIGTERM into a KeyboardInterrupt."""
     import signal
 
     code = """
 import logging, os, signal, sys, time
 signal.signal(signal.SIGTERM, lambda *a: None)  # what the parent had
-from hmmr_bullet.experiments.workers import init_worker
-init_worker(logging.ERROR, os.getppid())
+from hmmr_bullet.processes import setup_child
+setup_child(os.getppid(), logging.ERROR, pin_blas=False)
 print("ready", flush=True)
 time.sleep(60)
 """

@@ -54,7 +54,7 @@ def test_an_error_stops_the_process_and_removes_its_temporary_file(figures, tmp_
     with pytest.raises(KeyboardInterrupt):
         with figure_pool.FigurePool(1) as pool:
             pool.draw("slow", target)
-            procs = list(pool._pool._processes.values())
+            procs = pool._pool.processes
             end = time.time() + 20
             while not list(tmp_path.glob(".fig.png.*.tmp")) and time.time() < end:
                 time.sleep(0.05)
@@ -69,7 +69,7 @@ def test_the_drawing_process_dies_with_its_parent(tmp_path):
     code = ("import os, sys, time\n"
             "from hmmr_bullet.output.figure_pool import FigurePool\n"
             "pool = FigurePool(1)\n"
-            "print(*pool._pool._processes, flush=True)\n"
+            "print(*(p.pid for p in pool._pool.processes), flush=True)\n"
             "time.sleep(60)\n")
     parent = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, cwd=tmp_path)
     child = int(parent.stdout.readline())
@@ -105,7 +105,7 @@ def test_an_error_while_the_table_is_written_stops_its_figures_at_once(tables, t
 
     monkeypatch.setattr(report_set, "render_report", broken)
     with figure_pool.FigurePool(1) as pool:
-        procs = list(pool._pool._processes.values())
+        procs = pool._pool.processes
         with pytest.raises(OSError, match="disk full"):
             report_set.write_table(res, tmp_path, pool=pool)
         # stopped by write_table itself, before its folder went (the check that fails without

@@ -1,0 +1,165 @@
+"""hmmr_bullet.processes.Pool, the one pool of table's jobs, sim's runs and the figures: results
+in submission order (or with their keys), workers set up as asked, dying with their parent,
+and stopped at once on an error, an interruption or stop()."""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from hmmr_bullet.processes import Pool
+
+
+def _late_first(i: int) -> tuple[int, int]:
+    """``(i, pid)``, the lower ``i`` the later: the first submitted finish last."""
+    time.sleep(0.05 * (6 - i))
+    return i * i, os.getpid()
+
+
+def _fails(i: int) -> int:
+    if i == 1:
+        raise ValueError(f"job {i} failed")
+    time.sleep(30)
+    return i
+
+
+def _mark(path: str) -> None:
+    with open(path, "a") as f:
+        f.write(f"{os.getpid()}\n")
+
+
+def _gone(procs, timeout: float = 10.0) -> bool:
+    end = time.time() + timeout
+    while time.time() < end:
+        if not any(p.is_alive() for p in procs):
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_map_returns_in_submission_order_from_other_processes():
+    ticks = []
+    with Pool(2, start="fork", pin_blas=False) as pool:
+        out = pool.map(_late_first, range(6), progress=lambda: ticks.append(1))
+    assert [v for v, _ in out] == [i * i for i in range(6)]
+    assert os.getpid() not in {pid for _, pid in out}
+    assert len(ticks) == 6
+
+
+def test_as_completed_yields_every_key_with_its_result_as_jobs_finish():
+    jobs = {f"job{i}": (i,) for i in range(6)}
+    with Pool(2, start="fork", pin_blas=False) as pool:
+        got = list(pool.as_completed(_late_first, jobs))
+    assert sorted(k for k, _ in got) == sorted(jobs)
+    assert {k: v for k, (v, _) in got} == {f"job{i}": i * i for i in range(6)}
+    assert got[0][0] != "job0"  # the first submitted sleeps longest: not the first to finish
+
+
+# a bound method of a logger pickles by the logger's name: a spawned worker calls its own
+_hmmlearn_level = logging.getLogger("hmmlearn").getEffectiveLevel
+
+
+def test_spawned_workers_run_jobs_and_take_the_log_level():
+    assert _hmmlearn_level() != logging.CRITICAL
+    with Pool(1, start="spawn", pin_blas=False, log_level=logging.CRITICAL) as pool:
+        assert pool.submit(os.getpid).result() != os.getpid()
+        assert pool.submit(_hmmlearn_level).result() == logging.CRITICAL
+
+
+def test_forked_workers_take_the_log_level_pin_blas_then_run_init(tmp_path):
+    from threadpoolctl import threadpool_info
+
+    marks = tmp_path / "init"
+    with Pool(1, start="fork", log_level=logging.CRITICAL, init=_mark, initargs=(str(marks),)) as pool:
+        assert pool.submit(_hmmlearn_level).result() == logging.CRITICAL
+        pools = pool.submit(threadpool_info).result()
+        pid = pool.submit(os.getpid).result()
+    assert pools and all(p["num_threads"] == 1 for p in pools), pools
+    assert marks.read_text().split() == [str(pid)]  # init ran once, in the worker
+
+
+def test_an_error_in_a_job_stops_the_workers_and_is_raised():
+    with pytest.raises(ValueError, match="job 1 failed"):
+        with Pool(2, start="fork", pin_blas=False) as pool:
+            pool.submit(int)  # the workers exist from here on
+            procs = pool.processes
+            pool.map(_fails, range(4))
+    assert procs and _gone(procs, timeout=5)
+
+
+def test_an_interruption_in_the_block_stops_the_workers_at_once():
+    with pytest.raises(KeyboardInterrupt):
+        with Pool(2, start="fork", pin_blas=False) as pool:
+            pool.submit(time.sleep, 30)
+            procs = pool.processes
+            raise KeyboardInterrupt
+    assert procs and _gone(procs, timeout=5)
+    assert pool.processes == []
+
+
+def test_closing_as_completed_early_stops_the_workers():
+    """What run_jobs does on an error of its own: the generator is closed, the workers stop."""
+    pool = Pool(2, start="fork", pin_blas=False)
+    results = pool.as_completed(time.sleep, {"quick": (0,), **{k: (30,) for k in range(4)}})
+    assert next(results) == ("quick", None)
+    procs = pool.processes
+    assert procs and all(p.is_alive() for p in procs)
+    results.close()
+    assert _gone(procs, timeout=5)
+
+
+def test_stop_twice_and_after_shutdown_is_safe():
+    pool = Pool(1, start="fork", pin_blas=False)
+    pool.submit(time.sleep, 30)
+    procs = pool.processes
+    pool.stop()
+    pool.stop()
+    assert procs and not any(p.is_alive() for p in procs)
+    done = Pool(1, start="fork", pin_blas=False)
+    assert done.submit(abs, -3).result() == 3
+    done.shutdown()
+    done.stop()
+    done.stop()
+
+
+@pytest.mark.parametrize("start", ["fork", "spawn"])
+def test_a_worker_dies_with_its_killed_parent(start, tmp_path):
+    """kill -9 of the pool's owner: its busy worker notices within a second and exits."""
+    code = ("import time\n"
+            "from hmmr_bullet.processes import Pool\n"
+            f"pool = Pool(1, start={start!r}, pin_blas=False)\n"
+            "pool.submit(time.sleep, 60)\n"
+            "print(*(p.pid for p in pool.processes), flush=True)\n"
+            "time.sleep(60)\n")
+    parent = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, cwd=tmp_path)
+    child = int(parent.stdout.readline())
+    os.kill(parent.pid, signal.SIGKILL)
+    parent.wait(timeout=10)
+    end = time.time() + 15
+    while time.time() < end:
+        try:
+            os.kill(child, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        os.kill(child, signal.SIGKILL)
+        pytest.fail("the worker outlived its parent")
+
+
+@pytest.mark.parametrize("start", ["forkserver", "thread", None])
+def test_only_fork_or_spawn_start_a_pool(start):
+    with pytest.raises(ValueError, match="start: expected one of fork, spawn"):
+        Pool(1, start=start)
+
+
+@pytest.mark.parametrize("workers", [0, -1, True, 1.5])
+def test_a_pool_has_at_least_one_worker(workers):
+    with pytest.raises(ValueError, match="workers: expected an integer >= 1"):
+        Pool(workers, start="fork")
