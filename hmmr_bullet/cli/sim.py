@@ -8,7 +8,7 @@ import time
 
 from ..errors import HmmrError
 from ..experiments.sim import SimRequest, SimResult, execute_sim, plan_sim
-from ..experiments.workers import default_workers
+from ..processes import default_workers
 from ..output.figure_pool import FigurePool
 from ..output.runs import draw_sim_reproduction, replaced_note, write_sim_set
 from .common import chosen_methods, out_dir, progress_bar, scenario_or_model, wrote

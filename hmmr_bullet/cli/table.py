@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..experiments.table import TableConfig, TableResult, plan_table, run_jobs
-from ..experiments.workers import default_workers
+from ..processes import default_workers
 from ..output.figure_pool import FigurePool
 from ..output.report import render_verdicts
 from ..output.report_set import JobFigures, write_table
