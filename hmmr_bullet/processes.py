@@ -15,13 +15,14 @@ import os
 import signal
 import threading
 import time
+from contextlib import contextmanager
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from typing import Any, Callable, Hashable, Iterable, Iterator, Literal
 
 from .core.threads import pin_process
 
 __all__ = ["Pool", "START_METHODS", "default_workers", "setup_child", "die_with", "watch_parent",
-           "stop_workers"]
+           "stop_workers", "sigterm_blocked"]
 
 #: how a pool starts its workers. A forkserver is not among them: its workers are the fork
 #: server's children, so a worker could not tell from ``os.getppid()`` that the pool's owner died.
@@ -49,11 +50,31 @@ def watch_parent(parent: int, period: float = 0.5) -> None:
             os._exit(1)
 
 
+@contextmanager
+def sigterm_blocked():
+    """SIGTERM held back in this thread while the block runs; one that arrives meanwhile is
+    delivered at its end. A pool's workers are started inside it, so they start with SIGTERM
+    blocked (the mask survives fork and exec) until :func:`die_with` has set it up.
+
+    Why: a forked child inherits the CLI's handler, which turns SIGTERM into a
+    KeyboardInterrupt. A SIGTERM that reached a child between ``fork`` and the start of its
+    job (a pool stopped at once after an error) would raise in the copy of the parent's stack
+    and run the parent's code on in the child.
+    """
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 def die_with(parent: int) -> None:
     """Set up a child process of ``parent``: SIGTERM ends it (a forked child inherits the CLI's
-    handler, which turns SIGTERM into a KeyboardInterrupt that an import can outlast), and it
-    exits when ``parent`` is gone."""
+    handler, which turns SIGTERM into a KeyboardInterrupt that an import can outlast; and
+    :func:`sigterm_blocked` started it with SIGTERM blocked: one that is pending ends it now),
+    and it exits when ``parent`` is gone."""
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
     threading.Thread(target=watch_parent, args=(parent,), daemon=True).start()
 
 
@@ -145,7 +166,8 @@ class Pool:
 
     def submit(self, fn: Callable, /, *args) -> Future:
         """Run ``fn(*args)`` in a worker; its :class:`~concurrent.futures.Future`."""
-        return self._executor.submit(fn, *args)
+        with sigterm_blocked():  # submit starts the workers it needs
+            return self._executor.submit(fn, *args)
 
     def map(self, fn: Callable, items: Iterable, *, progress: Callable[[], Any] | None = None) -> list:
         """``[fn(item) for item in items]``, computed in the workers, in the order of ``items``.
@@ -155,7 +177,7 @@ class Pool:
         other jobs are not waited for) and is raised here.
         """
         try:
-            futures = {self._executor.submit(fn, item): n for n, item in enumerate(items)}
+            futures = {self.submit(fn, item): n for n, item in enumerate(items)}
             out: list = [None] * len(futures)
             for f in as_completed(futures):
                 out[futures[f]] = f.result()
@@ -174,7 +196,7 @@ class Pool:
         workers: no queued job runs.
         """
         try:
-            futures = {self._executor.submit(fn, *args): key for key, args in jobs.items()}
+            futures = {self.submit(fn, *args): key for key, args in jobs.items()}
             for f in as_completed(futures):
                 yield futures[f], f.result()
         except BaseException:

@@ -230,3 +230,42 @@ time.sleep(60)
     assert proc.stdout.readline().strip() == "ready"
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=10) == -signal.SIGTERM
+
+
+def test_a_sigterm_before_a_worker_is_set_up_ends_it_and_runs_none_of_the_parents_code():
+    # a forked child inherits the CLI's handler (SIGTERM -> KeyboardInterrupt): a SIGTERM that
+    # arrived before its set-up would raise in the copy of the parent's stack, and the parent's
+    # code would go on in the child. Started inside sigterm_blocked, the child holds the
+    # signal until die_with, which ends it.
+    code = """
+import os, signal, sys
+from hmmr_bullet.processes import die_with, sigterm_blocked
+
+def cli_handler(signum, frame):
+    raise KeyboardInterrupt
+
+signal.signal(signal.SIGTERM, cli_handler)
+
+def child():  # as a pool's worker: it never returns into the parent's stack
+    try:
+        os.kill(os.getpid(), signal.SIGTERM)  # before the set-up
+        die_with(os.getppid())
+        os._exit(0)
+    except KeyboardInterrupt:
+        os._exit(3)  # the parent's code would run on from here
+
+for guarded in (True, False):
+    if guarded:
+        with sigterm_blocked():
+            pid = os.fork()
+            if pid == 0:
+                child()
+    else:
+        pid = os.fork()
+        if pid == 0:
+            child()
+    _, status = os.waitpid(pid, 0)
+    print(os.WTERMSIG(status) if os.WIFSIGNALED(status) else os.WEXITSTATUS(status))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    assert out.stdout.split() == [str(int(signal.SIGTERM)), "3"]  # guarded: killed by SIGTERM; unguarded: raised
