@@ -425,6 +425,7 @@ def _one_entry(salt: int, tag: str, cache: bool):
 class _Build(NamedTuple):
     """The loop compiled for one registry: the rule classes it runs and their codes."""
 
+    registry: tuple
     key: tuple
     codes: dict
     run_block: object
@@ -443,9 +444,13 @@ def _compiled_rules() -> tuple[type[ActivationRule], ...]:
 def build() -> _Build:
     """The loop for the rules registered now (built again when the registry has changed)."""
     global _build, _BLOCK_LOOP, _ONE_LOOP
+    registry = tuple(RULES.items())  # every rollout asks: the registry unchanged is the common case
+    if _build is not None and _build.registry == registry:
+        return _build
     rules = _compiled_rules()
     key = tuple((r.name, r) for r in rules)
-    if _build is not None and _build.key == key:
+    if _build is not None and _build.key == key:  # a rule without twins came or went
+        _build = _build._replace(registry=registry)
         return _build
     twins: list = []  # each distinct twin once: rules share the HMM's first step
     code = lambda f: twins.index(f) if f in twins else twins.append(f) or len(twins) - 1  # noqa: E731
@@ -459,7 +464,8 @@ def build() -> _Build:
     dispatch = _make_dispatch(twins, tag)
     # read by the entries when they are compiled (a cache hit does not need them)
     _BLOCK_LOOP, _ONE_LOOP = _make_loop(LANES, dispatch, tag), _make_loop(1, dispatch, tag)
-    _build = _Build(key, codes, _block_entry(salt, tag, cache), _one_entry(salt, tag, cache), salt if cache else None)
+    _build = _Build(registry, key, codes, _block_entry(salt, tag, cache), _one_entry(salt, tag, cache),
+                    salt if cache else None)
     return _build
 
 

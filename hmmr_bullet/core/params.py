@@ -223,7 +223,10 @@ def check(params: Sequence[Param], values: Mapping[str, Any], where: str = "{nam
     for key in values:
         if key not in table:
             raise (error or ModelError)(f"unknown {what} {_shown(key)} (known: {', '.join(table)})")
-    return {p.name: p.check(values.get(p.name, p.default), where.format(name=p.name), error) for p in params}
+    # the label is only formatted for a message: a rollout checks its options every call
+    named = None if where == "{name}" else where
+    return {p.name: p.check(values.get(p.name, p.default), named and named.format(name=p.name), error)
+            for p in params}
 
 
 @dataclass(frozen=True)
