@@ -128,3 +128,32 @@ def tables(_table_runs):
 def table_figures(_table_runs):
     """The figures of the 1-worker table of ``tables``, ``{file name: Figure}``."""
     return _table_runs[1]
+
+
+@pytest.fixture
+def survives_its_parent(tmp_path):
+    """``survives_its_parent(code, timeout)``: run ``code`` in a fresh interpreter (it prints the
+    pid of the child process it started, then waits), kill it with SIGKILL, and say whether the
+    child is still alive ``timeout`` seconds later (then it is killed)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    def run(code: str, timeout: float) -> bool:
+        parent = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, cwd=tmp_path)
+        child = int(parent.stdout.readline())
+        os.kill(parent.pid, signal.SIGKILL)
+        parent.wait(timeout=10)
+        end = time.time() + timeout
+        while time.time() < end:
+            try:
+                os.kill(child, 0)
+            except ProcessLookupError:
+                return False
+            time.sleep(0.1)
+        os.kill(child, signal.SIGKILL)
+        return True
+
+    return run

@@ -130,7 +130,7 @@ def test_stop_twice_and_after_shutdown_is_safe():
 
 
 @pytest.mark.parametrize("start", ["fork", "spawn"])
-def test_a_worker_dies_with_its_killed_parent(start, tmp_path):
+def test_a_worker_dies_with_its_killed_parent(start, survives_its_parent):
     """kill -9 of the pool's owner: its busy worker notices within a second and exits."""
     code = ("import time\n"
             "from hmmr_bullet.processes import Pool\n"
@@ -138,20 +138,7 @@ def test_a_worker_dies_with_its_killed_parent(start, tmp_path):
             "pool.submit(time.sleep, 60)\n"
             "print(*(p.pid for p in pool.processes), flush=True)\n"
             "time.sleep(60)\n")
-    parent = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, cwd=tmp_path)
-    child = int(parent.stdout.readline())
-    os.kill(parent.pid, signal.SIGKILL)
-    parent.wait(timeout=10)
-    end = time.time() + 15
-    while time.time() < end:
-        try:
-            os.kill(child, 0)
-        except ProcessLookupError:
-            break
-        time.sleep(0.1)
-    else:
-        os.kill(child, signal.SIGKILL)
-        pytest.fail("the worker outlived its parent")
+    assert not survives_its_parent(code, timeout=15), "the worker outlived its parent"
 
 
 @pytest.mark.parametrize("start", ["forkserver", "thread", None])

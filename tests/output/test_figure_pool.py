@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import os
-import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -64,27 +61,14 @@ def test_an_error_stops_the_process_and_removes_its_temporary_file(figures, tmp_
     assert not list(tmp_path.iterdir())
 
 
-def test_the_drawing_process_dies_with_its_parent(tmp_path):
+def test_the_drawing_process_dies_with_its_parent(survives_its_parent):
     """kill -9 of the parent: the drawing process notices within a second and exits."""
     code = ("import os, sys, time\n"
             "from hmmr_bullet.output.figure_pool import FigurePool\n"
             "pool = FigurePool(1)\n"
             "print(*(p.pid for p in pool._pool.processes), flush=True)\n"
             "time.sleep(60)\n")
-    parent = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, cwd=tmp_path)
-    child = int(parent.stdout.readline())
-    os.kill(parent.pid, signal.SIGKILL)
-    parent.wait(timeout=10)
-    end = time.time() + 10
-    while time.time() < end:
-        try:
-            os.kill(child, 0)
-        except ProcessLookupError:
-            break
-        time.sleep(0.1)
-    else:
-        os.kill(child, signal.SIGKILL)
-        pytest.fail("the drawing process outlived its parent")
+    assert not survives_its_parent(code, timeout=10), "the drawing process outlived its parent"
 
 
 def _never_done(name: str, args: tuple) -> Path:
