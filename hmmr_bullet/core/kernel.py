@@ -166,16 +166,17 @@ def _normalise(a, ln, log_w, h, log_h, m, s, w, bad):
 
 
 @njit(**_INLINE)
-def _forward(t, ln, R, S, w):
+def _forward(t, ln, R, a, alpha, log_alpha, star_prev, m, s, bad_alpha, w):
     """The forward variable ``alpha_t ~ (alpha_{t-1} A) N(x_t)`` (``pi N(x_1)`` at the first
-    step), normalised with the fallback into ``S.bad_alpha``; ``S.star_prev`` is the argmax of
-    the previous one."""
+    step), normalised with the fallback into ``bad_alpha``; ``star_prev`` is the argmax of the
+    previous one. (Stages take the arrays they use, not the scratch tuple: a tuple of twenty
+    arrays passed to every call is hundreds of scalars.)"""
     if t > 0:
-        argmax(S.log_alpha, w, S.star_prev, S.m)
-        predict(S.a, ln, S.alpha, R.transmat, w)
+        argmax(log_alpha, w, star_prev, m)
+        predict(a, ln, alpha, R.transmat, w)
     else:
-        prior(S.a, ln, R.log_pi, w)
-    _normalise(S.a, ln, R.log_w, S.alpha, S.log_alpha, S.m, S.s, w, S.bad_alpha)
+        prior(a, ln, R.log_pi, w)
+    _normalise(a, ln, R.log_w, alpha, log_alpha, m, s, w, bad_alpha)
 
 
 @njit(**_INLINE)
@@ -247,7 +248,7 @@ def _regress(x1, xd, M, current, v_hat, x_hat, c, w):
 
 
 @njit(**_INLINE)
-def _control(x1, xd, M, C, S, w):
+def _control(x1, xd, M, C, v_hat, x_hat, d, xdd, c, w):
     """``xddot = (v_hat - xdot) K^V + K^P (x_hat - x)``, ``K^V = 1 / tau``, with ``K^P`` the
     mixed ``W`` (adaptive) or the constant; then ``xdot += tau xddot``, ``x += tau xdot``."""
     D = xd.shape[0]
@@ -255,18 +256,18 @@ def _control(x1, xd, M, C, S, w):
     kv = 1.0 / C.tau
     for r in range(D):
         for b in range(w):
-            S.d[r, b] = S.x_hat[r, b] - x1[r, b]
+            d[r, b] = x_hat[r, b] - x1[r, b]
     for e in range(D):
         for b in range(w):
-            S.c[b] = 0.0
+            c[b] = 0.0
         for r in range(D):
             for b in range(w):
-                S.c[b] += S.d[r, b] * (M[oW + r * D + e, b] if C.adaptive else C.KP[r, e])
+                c[b] += d[r, b] * (M[oW + r * D + e, b] if C.adaptive else C.KP[r, e])
         for b in range(w):
-            S.xdd[e, b] = (S.v_hat[e, b] - xd[e, b]) * kv + S.c[b]
+            xdd[e, b] = (v_hat[e, b] - xd[e, b]) * kv + c[b]
     for r in range(D):
         for b in range(w):
-            xd[r, b] = xd[r, b] + C.tau * S.xdd[r, b]
+            xd[r, b] = xd[r, b] + C.tau * xdd[r, b]
             x1[r, b] += C.tau * xd[r, b]
 
 
@@ -308,20 +309,20 @@ def _make_loop(W: int, dispatch, tag: str):
     loops vanish and a lone start runs as scalar code; with ``W = LANES`` they vectorise),
     calling the rules through ``dispatch``; ``tag`` names the build (see :func:`_named`)."""
 
-    def weights(t, rule, ln, R, S, w, nb, n0, fallback):
-        """The rule's GMR weights ``S.h`` at step ``t``, normalised (one count per step and
-        start that fell back, whichever of the weights and the forward variable did)."""
-        dispatch(rule.first if t == 0 else rule.step, S.a, ln, S.h, S.log_h, S.log_alpha, S.star_prev,
-                 S.star, S.m, R, w)
+    def weights(t, rule, ln, R, a, h, log_h, log_alpha, star_prev, star, m, s, bad, bad_alpha, w, nb, n0,
+                fallback):
+        """The rule's GMR weights ``h`` at step ``t``, normalised (one count per step and start
+        that fell back, whichever of the weights and the forward variable did)."""
+        dispatch(rule.first if t == 0 else rule.step, a, ln, h, log_h, log_alpha, star_prev, star, m, R, w)
         if rule.one_hot:  # nothing to normalise
-            _set_one_hot(S.star, S.h, S.log_h, w)
+            _set_one_hot(star, h, log_h, w)
             for b in range(nb):
-                if S.bad_alpha[b]:
+                if bad_alpha[b]:
                     fallback[n0 + b] += 1
         else:
-            _normalise(S.a, ln, R.log_w, S.h, S.log_h, S.m, S.s, w, S.bad)
+            _normalise(a, ln, R.log_w, h, log_h, m, s, w, bad)
             for b in range(nb):
-                if S.bad[b] or (rule.forward and S.bad_alpha[b]):
+                if bad[b] or (rule.forward and bad_alpha[b]):
                     fallback[n0 + b] += 1
 
     weights = _named(weights, f"weights_{tag}")
@@ -336,8 +337,9 @@ def _make_loop(W: int, dispatch, tag: str):
         N, T, D = out.X.shape
         K = model.R.log_w.shape[0]
         record_h = out.H.shape[1] == T
-        S = _scratch(D, K, model.P.shape[1], w)
-        x1, xd = S.x1, S.xd
+        (x1, xd, ln, a, h, log_h, alpha, log_alpha, M, v_hat, x_hat, d, xdd, c, m, s, star, star_prev, bad,
+         bad_alpha) = _scratch(D, K, model.P.shape[1], w)
+        R = model.R
         for n0 in range(0, N, w):
             nb = min(w, N - n0)  # starts in this block; the other lanes compute and are not written
             for r in range(D):
@@ -351,17 +353,18 @@ def _make_loop(W: int, dispatch, tag: str):
                     for r in range(D):
                         out.X[n0 + b, t, r] = x1[r, b]
                         out.Xd[n0 + b, t, r] = xd[r, b]
-                _log_density(x1, model.Q, S.ln, S.c, w)
+                _log_density(x1, model.Q, ln, c, w)
                 if rule.forward:
-                    _forward(t, S.ln, model.R, S, w)
-                weights(t, rule, S.ln, model.R, S, w, nb, n0, out.fallback)
+                    _forward(t, ln, R, a, alpha, log_alpha, star_prev, m, s, bad_alpha, w)
+                weights(t, rule, ln, R, a, h, log_h, log_alpha, star_prev, star, m, s, bad, bad_alpha, w, nb, n0,
+                        out.fallback)
                 if record_h:
                     for b in range(nb):
                         for k in range(K):
-                            out.H[n0 + b, t, k] = S.h[k, b]
-                _mix(S.h, model.P, S.M, rule.one_hot, S.star, S.c, w)
-                _regress(x1, xd, S.M, C.current, S.v_hat, S.x_hat, S.c, w)
-                _control(x1, xd, S.M, C, S, w)
+                            out.H[n0 + b, t, k] = h[k, b]
+                _mix(h, model.P, M, rule.one_hot, star, c, w)
+                _regress(x1, xd, M, C.current, v_hat, x_hat, c, w)
+                _control(x1, xd, M, C, v_hat, x_hat, d, xdd, c, w)
 
     return _named(run, f"loop{W}_{tag}")
 
