@@ -309,10 +309,11 @@ def _make_loop(W: int, dispatch, tag: str):
     loops vanish and a lone start runs as scalar code; with ``W = LANES`` they vectorise),
     calling the rules through ``dispatch``; ``tag`` names the build (see :func:`_named`)."""
 
-    def weights(t, rule, ln, R, a, h, log_h, log_alpha, star_prev, star, m, s, bad, bad_alpha, w, nb, n0,
-                fallback):
+    def weights(t, rule, ln, R, rows, w, nb, n0, fallback):
         """The rule's GMR weights ``h`` at step ``t``, normalised (one count per step and start
-        that fell back, whichever of the weights and the forward variable did)."""
+        that fell back, whichever of the weights and the forward variable did). ``rows``: the
+        block's arrays the rule reads and writes."""
+        a, h, log_h, log_alpha, star_prev, star, m, s, bad, bad_alpha = rows
         dispatch(rule.first if t == 0 else rule.step, a, ln, h, log_h, log_alpha, star_prev, star, m, R, w)
         if rule.one_hot:  # nothing to normalise
             _set_one_hot(star, h, log_h, w)
@@ -340,6 +341,7 @@ def _make_loop(W: int, dispatch, tag: str):
         (x1, xd, ln, a, h, log_h, alpha, log_alpha, M, v_hat, x_hat, d, xdd, c, m, s, star, star_prev, bad,
          bad_alpha) = _scratch(D, K, model.P.shape[1], w)
         R = model.R
+        rows = (a, h, log_h, log_alpha, star_prev, star, m, s, bad, bad_alpha)
         for n0 in range(0, N, w):
             nb = min(w, N - n0)  # starts in this block; the other lanes compute and are not written
             for r in range(D):
@@ -356,8 +358,7 @@ def _make_loop(W: int, dispatch, tag: str):
                 _log_density(x1, model.Q, ln, c, w)
                 if rule.forward:
                     _forward(t, ln, R, a, alpha, log_alpha, star_prev, m, s, bad_alpha, w)
-                weights(t, rule, ln, R, a, h, log_h, log_alpha, star_prev, star, m, s, bad, bad_alpha, w, nb, n0,
-                        out.fallback)
+                weights(t, rule, ln, R, rows, w, nb, n0, out.fallback)
                 if record_h:
                     for b in range(nb):
                         for k in range(K):
