@@ -259,6 +259,21 @@ def test_an_edit_to_a_file_the_entry_calls_into_is_recompiled(tmp_path):
     assert run() == [(2.0, 0), (1.0, 1)]  # the salted entry is compiled again; the plain one is stale
 
 
+def test_divergence_is_reported_from_the_compiled_loop(fitted):
+    _, _, base = fitted("v_shape", 0)
+    m = copy.deepcopy(base)
+    m.means_ = m.means_.copy()
+    m.means_[:, m.n_dim_:] = 1e306  # velocities near the float64 limit: x overflows in a few steps
+    m._regression = None
+    for engine in ("numpy", "compiled"):
+        with pytest.raises(ModelError, match=r"rollout diverged: start 0 .* became non-finite at step \d"):
+            rollout(m, m.means_[:1, :m.n_dim_], "gmm", n_steps=20, tau=0.01, engine=engine)
+    with pytest.raises(ModelError, match="unknown engine 'jax'"):
+        rollout(base, base.means_[:1, :base.n_dim_], engine="jax", n_steps=10, tau=0.01)
+    with pytest.raises(ModelError, match="threads must be a positive integer"):
+        rollout(base, base.means_[:1, :base.n_dim_], threads=0, n_steps=10, tau=0.01)
+
+
 def test_a_start_runs_the_same_alone_in_any_lane_and_block(fitted):
     # starts run in blocks of kernel.LANES, one per SIMD lane, the rest one at a time or as a
     # padded block: a start's numbers must not depend on its lane, its block, the block's
