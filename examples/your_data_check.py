@@ -62,9 +62,9 @@ def check(name: str, options: RecordingOptions, out: Path) -> tuple[int, int, in
     fit = fit_files(FitRequest(str(folder / "demos"), n_states=10, seed=0))
     model_file = write_model(fit, folder / "model.npz")
     report, columns = fit.model.fit_report_, fit.demos.columns
-    held = ", ".join(columns[a] for a in report.constant_axes) or "none"
+    held = ", ".join(report.held(columns)) or "none"
     print(f"{name}: {len(fit.demos.positions)} recordings at dt = {fit.demos.dt:g} s, EM {report.stopped}, "
-          f"{report.n_states_kept}/10 states kept; axes constant within every recording: {held}")
+          f"{report.n_states_kept}/10 states kept; held (barely moving) directions: {held}")
 
     lay = layout(options)
     kinds = lay.type_starts(OFF)  # {"on" | "in_plane" | "out_of_plane": (starts, expected type)}

@@ -10,6 +10,7 @@ from typing import Iterable
 from tqdm import tqdm
 
 from ..core.activation import methods as registered_methods
+from ..core.rollout import BOUND_GROWTH
 from ..errors import DataError, HmmrError
 from ..experiments.reproduce import FAR, ModelRequest, far_runs
 from ..limits import MAX_SEED
@@ -61,6 +62,17 @@ def progress_bar(args, total: int, desc: str, unit: str) -> tqdm:
 def wrote(paths: Iterable) -> str:
     """Paths as a comma-separated list."""
     return ", ".join(str(p) for p in paths)
+
+
+def note_bound(rows: list[dict], csv: str) -> None:
+    """Say so when a reproduction was stopped on the demonstrations' bound (``bound_steps``)."""
+    stopped = [r for r in rows if r.get("bound_steps")]
+    if stopped:
+        r = stopped[0]
+        print(f"note: {len(stopped)} run(s) were stopped at the bound (the demonstrations' box grown by "
+              f"{BOUND_GROWTH:g}x its size) for {sum(r['bound_steps'] for r in stopped)} steps in all (e.g. "
+              f"{r['method']} from {r.get('start', 'the start')}; bound_steps in {csv}): the start is far from the "
+              f"demonstrations, or the model extrapolates there")
 
 
 def note_far(rows: list[dict], sc: Scenario) -> None:

@@ -3,12 +3,15 @@ experiment, write its files, print its table."""
 
 from __future__ import annotations
 
+from ..core.model import HELD_RTOL
+from ..core.rollout import max_time_step
 from ..experiments.fit import FitRequest, fit_files
 from ..experiments.reproduce import ModelRequest, run_compare, run_model, run_reproduce
 from ..experiments.sweep import run_sweep
 from ..output.runs import format_point, write_compare, write_model, write_model_run, write_reproduce_set, write_sweep
 from ..scenario import Scenario
-from .common import chosen_methods, note_far, out_dir, progress_bar, scenario_or_model, seed_range, wrote
+from .common import (chosen_methods, note_bound, note_far, out_dir, progress_bar, scenario_or_model, seed_range,
+                     wrote)
 from .terminal import MODEL_TABLE, REPRODUCE_TABLE, SUMMARY_TABLE, SWEEP_TABLE, format_table
 
 
@@ -25,6 +28,7 @@ def cmd_reproduce(args) -> int:
           f"({rep.stopped}), fit {res.timings['m4_fit_s']:.2f} s")
     print(format_table(res.rows, REPRODUCE_TABLE))
     note_far(res.rows, sc)
+    note_bound(res.rows, "reproduce.csv")
     print(f"wrote {wrote(written)}")
     return 0
 
@@ -36,6 +40,7 @@ def reproduce_model(args, request: ModelRequest) -> int:
     m = res.model
     print(f"{request.path}: {m.n_dim_}-D, {m.n_states_} states, dt {m.dt_:.4g} s; start {format_point(res.starts[0])}")
     print(format_table([{**r, "final": format_point(r["final"])} for r in res.summary()], MODEL_TABLE))
+    note_bound(res.summary(), "the table above")
     print(f"wrote {wrote(written)}")
     return 0
 
@@ -50,6 +55,7 @@ def cmd_compare(args) -> int:
     print(f"{sc.name}: {len(seeds)} seeds ({seeds[0]}..{seeds[-1]}), demonstrations and EM re-drawn per seed")
     print(format_table(res.summary, SUMMARY_TABLE))
     note_far(res.rows, sc)
+    note_bound(res.rows, "compare.csv")
     print(f"wrote {wrote(written)}")
     return 0
 
@@ -78,8 +84,12 @@ def cmd_fit(args) -> int:
     for name in res.single_types:
         print(f"note: type '{name}' has a single demonstration; the HMM learns a type's variability from "
               f"several (give at least two per type)")
+    for name in rep.held(demos.columns or [f"x{j}" for j in range(res.model.n_dim_)]):
+        print(f"note: the recordings barely move along {name} (at most {HELD_RTOL:.0%} of their motion's spread): "
+              f"learned as held, so it does not decide the type (docs/algorithm.md section 2)")
     print(f"{args.demos}: {len(demos.positions)} demonstrations, {len(demos.type_names)} types "
           f"({', '.join(demos.type_names)}), {sum(len(x) for x in demos.positions)} samples at dt {demos.dt:.4g} s; "
           f"{rep.n_states_kept}/{rep.n_states_fitted} states kept, EM {rep.n_iter} iterations ({rep.stopped}); "
+          f"reproductions integrate with that step (stable below {max_time_step():.2g} s at the default gains); "
           f"wrote {path}")
     return 0

@@ -26,11 +26,11 @@ def format_table(rows: list[dict], columns: Sequence[tuple[str, str, str]]) -> s
 REPRODUCE_TABLE = (("start", "start", ""), ("method", "method", ""), ("intended", "intended", ""),
                    ("followed", "followed", ""), ("switched", "switched", ""), ("decision_time", "decide", "d"),
                    ("m1", "M1", ".3f"), ("m2", "M2", ".3f"), ("completion", "end err", ".3f"),
-                   ("fallback_steps", "fallback", "d"), ("success", "success", ""))
+                   ("fallback_steps", "fallback", "d"), ("bound_steps", "bounded", "d"), ("success", "success", ""))
 
 
 MODEL_TABLE = (("method", "method", ""), ("type", "type produced", ""), ("final", "final point", ""), ("steps", "steps", "d"),
-               ("fallback_steps", "fallback", "d"))
+               ("fallback_steps", "fallback", "d"), ("bound_steps", "bounded", "d"))
 
 
 SUMMARY_TABLE = (("start", "start", ""), ("method", "method", ""), ("intended", "intended", ""),

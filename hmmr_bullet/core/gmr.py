@@ -48,6 +48,8 @@ class GMR:
     * ``v_k(x) = x1 @ B_k``: velocity regression ``mu_v + S_vx S_x^-1 (x - mu_x)``;
     * ``x_k(v) = v @ A_k + b_k``: position regression ``mu_x + S_xv S_v^-1 (v - mu_v)``;
     * ``W_k`` the adaptive stiffness (symmetric, so ``d @ W_k = W_k d``).
+    * ``log_norm_k``, ``mu_v_k``: for the saturation of the regression far from a state
+      (:meth:`saturation`).
     """
 
     origin: np.ndarray  # (D,)
@@ -57,6 +59,8 @@ class GMR:
     b: np.ndarray  # (K D,), in shifted coordinates
     W: np.ndarray  # (K, D, D)
     Wcat: np.ndarray  # (D, K D)
+    log_norm: np.ndarray  # (K,): log N_k(mu_k), the density at the centre
+    mu_v: np.ndarray  # (K, D): the states' mean velocities
 
     @classmethod
     def from_params(cls, means: np.ndarray, covars: np.ndarray, kp_min: float = KP_MIN_DEFAULT,
@@ -89,12 +93,15 @@ class GMR:
         # Stiff where demonstrations agree, soft where they vary: eigen-pairs of S_x^-1
         # rescaled linearly from [lambda_min, lambda_max] over all states to [kp_min, kp_max]
         # (all equal eigenvalues leave the map undefined: every direction then gets kp_max).
-        lam, V = np.linalg.eigh(np.linalg.inv(Sx + 1e-6 * np.eye(D)))
+        # a regulariser relative to the states' spread: an absolute one is a millimetre in metres
+        # and nothing in millimetres, and the gains would depend on the user's units
+        reg = 1e-6 * np.trace(Sx, axis1=1, axis2=2).mean() / D
+        lam, V = np.linalg.eigh(np.linalg.inv(Sx + reg * np.eye(D)))
         span = lam.max() - lam.min()
         k = kp_min + (kp_max - kp_min) * ((lam - lam.min()) / span if span > 0 else np.ones_like(lam))
         W = np.einsum("kij,kj,klj->kil", V, k, V)
         side = lambda M: np.ascontiguousarray(M.transpose(1, 0, 2).reshape(M.shape[1], -1))
-        return cls(origin, Q, side(B), side(Ax), b.reshape(-1), W, side(W))
+        return cls(origin, Q, side(B), side(Ax), b.reshape(-1), W, side(W), log_norm, np.ascontiguousarray(mu_v))
 
     @cached_property
     def Q_upper(self) -> np.ndarray:
@@ -133,9 +140,26 @@ class GMR:
         """``log N(x; mu_k^x, S_k^x)`` for ``x`` (N, D): (N, K)."""
         return self.log_density_h(self.homogeneous(x))
 
-    def velocity_h(self, h: np.ndarray, x1: np.ndarray) -> np.ndarray:
-        """Desired velocity ``v_hat`` (N, D): activations ``h`` (N, K), homogeneous ``x1``."""
-        return self.mix(h, x1 @ self.B)
+    def saturation(self, log_n: np.ndarray, radius: float) -> np.ndarray:
+        """Per-state factors ``s_k = min(1, radius / m_k(x))`` (N, K), ``m_k`` the Mahalanobis
+        distance of ``x`` from state k's position Gaussian, read off ``log_n = log N_k(x)``
+        (:meth:`log_density_h`): ``m_k^2 = -2 (log N_k(x) - log N_k(mu_k))``. 1 within
+        ``radius``; see :meth:`velocity_h`."""
+        m2 = np.maximum(-2.0 * (log_n - self.log_norm), 0.0)
+        with np.errstate(divide="ignore"):
+            return np.minimum(1.0, radius / np.sqrt(m2))
+
+    def velocity_h(self, h: np.ndarray, x1: np.ndarray, s: np.ndarray | None = None) -> np.ndarray:
+        """Desired velocity ``v_hat`` (N, D): activations ``h`` (N, K), homogeneous ``x1``.
+
+        With saturation factors ``s`` (N, K) (:meth:`saturation`), state k's regression term
+        ``S_vx S_x^-1 (x - mu_x)`` is scaled by ``s_k``: ``v_k = mu_v + s_k (x1 B_k - mu_v)``.
+        A Gaussian's regression is local; extrapolated far from its state, a state whose
+        demonstrations spread apart is an unstable node that carries a point off exponentially
+        (docs/algorithm.md section 4)."""
+        if s is None:
+            return self.mix(h, x1 @ self.B)
+        return self.mix(h * s, x1 @ self.B) + (h * (1.0 - s)) @ self.mu_v
 
     def position(self, h: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Desired position (shifted by ``origin``) given velocity ``v`` (N, D)."""

@@ -61,23 +61,32 @@ _INLINE = JIT
 
 
 class Control(NamedTuple):
-    """The controller: time step, adaptive or constant stiffness ``KP`` (D, D), and which
-    velocity the desired position is conditioned on."""
+    """The controller: time step, adaptive or constant stiffness ``KP`` (D, D), which
+    velocity the desired position is conditioned on, and the box ``[lo, hi]`` (shifted) the
+    path may not leave (``bounded``)."""
 
     tau: float
     adaptive: bool
     current: bool
     KP: np.ndarray
+    bounded: bool
+    lo: np.ndarray
+    hi: np.ndarray
 
 
 class Model(NamedTuple):
     """The fitted states as the loop reads them: ``Q`` the quadratic forms of the log
     densities over the upper triangle of ``x1 x1^T`` (``GMR.Q_upper``), ``P`` the per-state
-    regression matrices ``[B | A; b | W]`` (``GMR.per_state``) and the rule's arrays."""
+    regression matrices ``[B | A; b | W]`` (``GMR.per_state``), the rule's arrays, and for the
+    saturation of the regression the states' ``log N_k(mu_k)`` (K,), mean velocities (K, D)
+    and the radius."""
 
     Q: np.ndarray
     P: np.ndarray
     R: blocks.RuleArrays
+    log_norm: np.ndarray
+    mu_v: np.ndarray
+    radius: float
 
 
 class Rule(NamedTuple):
@@ -91,12 +100,13 @@ class Rule(NamedTuple):
 
 class Out(NamedTuple):
     """What the loop writes: positions and velocities (N, T, D), weights (N, T, K) when
-    ``H`` has T rows, and the fallback counts (N,)."""
+    ``H`` has T rows, the fallback counts and the steps stopped on the bound (N,)."""
 
     X: np.ndarray
     Xd: np.ndarray
     H: np.ndarray
     fallback: np.ndarray
+    stopped: np.ndarray
 
 
 # --- the stages of one step, for a block of w starts ---
@@ -224,6 +234,70 @@ def _mix(h, P, M, one_hot, star, c, w):
 
 
 @njit(**_INLINE)
+def _saturation(ln, h, log_norm, radius, sat, w):
+    """``sat[k, b] = min(1, radius / m)``, ``m`` the Mahalanobis distance of lane b from state
+    k (``m^2 = -2 (ln - log_norm)``), for the states the mix uses (weight >= TINY; 1 for the
+    others, whose terms the mix drops). True if any factor is below 1."""
+    r2 = radius * radius
+    any_sat = False
+    for k in range(ln.shape[0]):
+        for b in range(w):
+            m2 = -2.0 * (ln[k, b] - log_norm[k])
+            if m2 > r2 and h[k, b] >= TINY:
+                sat[k, b] = radius / np.sqrt(m2)
+                any_sat = True
+            else:
+                sat[k, b] = 1.0
+    return any_sat
+
+
+@njit(**_INLINE)
+def _mix_saturated(h, sat, P, mu_v, M, one_hot, star, c, c2, w):
+    """:func:`_mix` with each state's regression term scaled by ``sat``: the rows of ``B`` are
+    mixed by ``h sat``, the others by ``h``, and ``h (1 - sat) mu_v`` is added to the constant
+    row of ``B`` (``v_k = mu_v + s_k (x1 B_k - mu_v)``, :meth:`GMR.velocity_h`)."""
+    L = P.shape[1]
+    D = mu_v.shape[1]
+    LB = (D + 1) * D  # the rows of B; its constant row starts at D * D
+    if one_hot:
+        for b in range(w):
+            j = star[b]
+            sj = sat[j, b]
+            for i in range(LB):
+                M[i, b] = 0.0 + sj * P[j, i]
+            for i in range(LB, L):
+                M[i, b] = 0.0 + P[j, i]
+            for e in range(D):
+                M[D * D + e, b] += (1.0 - sj) * mu_v[j, e]
+        return
+    for i in range(L):
+        for b in range(w):
+            M[i, b] = 0.0
+    for k in range(h.shape[0]):
+        nz = False
+        for b in range(w):
+            v = h[k, b]
+            v = 0.0 if v < TINY else v  # NaN passes
+            c[b] = v
+            c2[b] = v * sat[k, b]
+            nz |= v != 0.0
+        if not nz:
+            continue
+        for i in range(LB):
+            pk = P[k, i]
+            for b in range(w):
+                M[i, b] += c2[b] * pk
+        for i in range(LB, L):
+            pk = P[k, i]
+            for b in range(w):
+                M[i, b] += c[b] * pk
+        for e in range(D):
+            mv = mu_v[k, e]
+            for b in range(w):
+                M[D * D + e, b] += (c[b] - c2[b]) * mv
+
+
+@njit(**_INLINE)
 def _regress(x1, xd, M, current, v_hat, x_hat, c, w):
     """``v_hat = x1 B_mix``; ``x_hat = [v, 1] [A; b]_mix`` with ``v = v_hat`` (this paper) or
     the current velocity (Calinon 2010). Rows of ``M``: ``B`` (D+1, D), then ``[A; b]``."""
@@ -248,9 +322,10 @@ def _regress(x1, xd, M, current, v_hat, x_hat, c, w):
 
 
 @njit(**_INLINE)
-def _control(x1, xd, M, C, v_hat, x_hat, d, xdd, c, w):
+def _control(x1, xd, M, C, v_hat, x_hat, d, xdd, c, stopped, w):
     """``xddot = (v_hat - xdot) K^V + K^P (x_hat - x)``, ``K^V = 1 / tau``, with ``K^P`` the
-    mixed ``W`` (adaptive) or the constant; then ``xdot += tau xddot``, ``x += tau xdot``."""
+    mixed ``W`` (adaptive) or the constant; then ``xdot += tau xddot``, ``x += tau xdot``,
+    stopped on the box when ``C.bounded`` (:func:`_stop_at_bound`; ``stopped`` says where)."""
     D = xd.shape[0]
     oW = 2 * (D + 1) * D  # the offset of W in a row of P
     kv = 1.0 / C.tau
@@ -265,10 +340,58 @@ def _control(x1, xd, M, C, v_hat, x_hat, d, xdd, c, w):
                 c[b] += d[r, b] * (M[oW + r * D + e, b] if C.adaptive else C.KP[r, e])
         for b in range(w):
             xdd[e, b] = (v_hat[e, b] - xd[e, b]) * kv + c[b]
+    if not C.bounded:
+        for r in range(D):
+            for b in range(w):
+                xd[r, b] = xd[r, b] + C.tau * xdd[r, b]
+                x1[r, b] += C.tau * xd[r, b]
+        return
     for r in range(D):
         for b in range(w):
             xd[r, b] = xd[r, b] + C.tau * xdd[r, b]
-            x1[r, b] += C.tau * xd[r, b]
+            d[r, b] = x1[r, b] + C.tau * xd[r, b]  # the position after the step
+    _stop_at_bound(x1, xd, d, C.lo, C.hi, stopped, w)
+
+
+@njit(**_INLINE)
+def _stop_at_bound(x1, xd, new, lo, hi, stopped, w):
+    """``x1 = new`` in every lane, unless the step takes the lane farther from the box
+    ``[lo, hi]``: then from inside it stops on the box and the velocity across it is dropped;
+    from outside (a start beyond it) it stays, its velocity dropped; ``stopped[b]`` says it did
+    (:func:`hmmr_bullet.core.rollout._stop_at_bound`)."""
+    D = xd.shape[0]
+    out = False
+    for r in range(D):
+        for b in range(w):
+            out |= (new[r, b] < lo[r]) | (new[r, b] > hi[r])
+    if not out:  # the common case: no lane leaves the box
+        for r in range(D):
+            for b in range(w):
+                x1[r, b] = new[r, b]
+        for b in range(w):
+            stopped[b] = False
+        return
+    for b in range(w):
+        gone_new = 0.0
+        gone_old = 0.0
+        for r in range(D):
+            g = new[r, b] - min(max(new[r, b], lo[r]), hi[r])
+            gone_new += g * g
+            g = x1[r, b] - min(max(x1[r, b], lo[r]), hi[r])
+            gone_old += g * g
+        stopped[b] = gone_new > gone_old
+        if not stopped[b]:
+            for r in range(D):
+                x1[r, b] = new[r, b]
+        elif gone_old == 0.0:  # inside: onto the box, the velocity across it dropped
+            for r in range(D):
+                kept = min(max(new[r, b], lo[r]), hi[r])
+                if kept != new[r, b]:
+                    xd[r, b] = 0.0
+                x1[r, b] = kept
+        else:  # outside: a step may not take it farther
+            for r in range(D):
+                xd[r, b] = 0.0
 
 
 class _Scratch(NamedTuple):
@@ -294,6 +417,9 @@ class _Scratch(NamedTuple):
     star_prev: np.ndarray
     bad: np.ndarray
     bad_alpha: np.ndarray
+    sat: np.ndarray
+    c2: np.ndarray
+    stopped: np.ndarray
 
 
 @njit(**_INLINE)
@@ -301,7 +427,8 @@ def _scratch(D, K, L, w):
     e2 = lambda r: np.empty((r, w))  # noqa: E731
     return _Scratch(e2(D + 1), e2(D), e2(K), e2(K), e2(K), e2(K), e2(K), e2(K), e2(L), e2(D), e2(D), e2(D), e2(D),
                     np.empty(w), np.empty(w), np.empty(w), np.zeros(w, dtype=np.int64),
-                    np.zeros(w, dtype=np.int64), np.zeros(w, dtype=np.bool_), np.zeros(w, dtype=np.bool_))
+                    np.zeros(w, dtype=np.int64), np.zeros(w, dtype=np.bool_), np.zeros(w, dtype=np.bool_),
+                    e2(K), np.empty(w), np.zeros(w, dtype=np.bool_))
 
 
 def _make_loop(W: int, dispatch, tag: str):
@@ -339,7 +466,7 @@ def _make_loop(W: int, dispatch, tag: str):
         K = model.R.log_w.shape[0]
         record_h = out.H.shape[1] == T
         (x1, xd, ln, a, h, log_h, alpha, log_alpha, M, v_hat, x_hat, d, xdd, c, m, s, star, star_prev, bad,
-         bad_alpha) = _scratch(D, K, model.P.shape[1], w)
+         bad_alpha, sat, c2, stopped) = _scratch(D, K, model.P.shape[1], w)
         R = model.R
         rows = (a, h, log_h, log_alpha, star_prev, star, m, s, bad, bad_alpha)
         for n0 in range(0, N, w):
@@ -363,9 +490,16 @@ def _make_loop(W: int, dispatch, tag: str):
                     for b in range(nb):
                         for k in range(K):
                             out.H[n0 + b, t, k] = h[k, b]
-                _mix(h, model.P, M, rule.one_hot, star, c, w)
+                if _saturation(ln, h, model.log_norm, model.radius, sat, w):
+                    _mix_saturated(h, sat, model.P, model.mu_v, M, rule.one_hot, star, c, c2, w)
+                else:
+                    _mix(h, model.P, M, rule.one_hot, star, c, w)
                 _regress(x1, xd, M, C.current, v_hat, x_hat, c, w)
-                _control(x1, xd, M, C, v_hat, x_hat, d, xdd, c, w)
+                _control(x1, xd, M, C, v_hat, x_hat, d, xdd, c, stopped, w)
+                if C.bounded:
+                    for b in range(nb):
+                        if stopped[b]:
+                            out.stopped[n0 + b] += 1
 
     return _named(run, f"loop{W}_{tag}")
 
@@ -487,7 +621,7 @@ def supports(rule, acc=None) -> bool:
 
 
 def integrate(x, n_steps: int, *, gmr, rule, tau: float, KP: np.ndarray | None, current: bool,
-              record_h: bool = True, threads: int = 1):
+              radius: float, box: tuple[np.ndarray, np.ndarray] | None, record_h: bool = True, threads: int = 1):
     """The compiled twin of :func:`hmmr_bullet.core.rollout._integrate` (no acceleration model).
 
     Parameters
@@ -503,6 +637,10 @@ def integrate(x, n_steps: int, *, gmr, rule, tau: float, KP: np.ndarray | None, 
         Constant stiffness; None for the adaptive one.
     current : bool
         Condition the desired position on the current velocity (Calinon 2010).
+    radius : float
+        Mahalanobis radius at which each state's regression term saturates.
+    box : (ndarray, ndarray), each shape (D,), or None
+        ``(lo, hi)``, shifted: a step that would leave the box is stopped on it.
     record_h : bool
     threads : int
         Run chunks of starts on this many threads (the loop releases the GIL).
@@ -512,22 +650,27 @@ def integrate(x, n_steps: int, *, gmr, rule, tau: float, KP: np.ndarray | None, 
     X, Xd : ndarray, shape (N, n_steps, D)
         Positions (shifted) and velocities.
     H : ndarray, shape (N, n_steps, K), or None
-    fallback : ndarray of int, shape (N,)
+    fallback, stopped : ndarray of int, shape (N,)
+        Steps that fell back to the gmm weights, and steps stopped on the box.
     """
     b = build()
     x = np.ascontiguousarray(x, dtype=float)
     N, D = x.shape
     K = len(rule.log_weights)
     out = Out(np.empty((N, n_steps, D)), np.empty((N, n_steps, D)),
-              np.empty((N, n_steps, K)) if record_h else np.empty((N, 0, K)), np.zeros(N, dtype=np.int64))
+              np.empty((N, n_steps, K)) if record_h else np.empty((N, 0, K)), np.zeros(N, dtype=np.int64),
+              np.zeros(N, dtype=np.int64))
     first, step = b.codes[type(rule)]
     spec = Rule(first, step, bool(rule.forward_belief), bool(rule.one_hot))
+    box_lo, box_hi = (np.zeros(D), np.zeros(D)) if box is None else box
     C = Control(float(tau), KP is None, bool(current),
-                np.ascontiguousarray(np.zeros((D, D)) if KP is None else KP, dtype=float))
-    model = Model(gmr.Q_upper, gmr.per_state, rule.kernel_arrays())
+                np.ascontiguousarray(np.zeros((D, D)) if KP is None else KP, dtype=float), box is not None,
+                np.ascontiguousarray(box_lo, dtype=float), np.ascontiguousarray(box_hi, dtype=float))
+    model = Model(gmr.Q_upper, gmr.per_state, rule.kernel_arrays(), np.ascontiguousarray(gmr.log_norm, dtype=float),
+                  np.ascontiguousarray(gmr.mu_v, dtype=float), float(radius))
 
     def run(entry, lo, hi):
-        part = Out(out.X[lo:hi], out.Xd[lo:hi], out.H[lo:hi], out.fallback[lo:hi])
+        part = Out(out.X[lo:hi], out.Xd[lo:hi], out.H[lo:hi], out.fallback[lo:hi], out.stopped[lo:hi])
         entry(spec, x[lo:hi], C, model, part, LANES)
 
     def chunk(lo, hi):
@@ -547,7 +690,7 @@ def integrate(x, n_steps: int, *, gmr, rule, tau: float, KP: np.ndarray | None, 
         bounds[-1] = N
         with ThreadPoolExecutor(threads) as pool:
             list(pool.map(chunk, bounds[:-1], bounds[1:]))
-    return out.X, out.Xd, (out.H if record_h else None), out.fallback
+    return out.X, out.Xd, (out.H if record_h else None), out.fallback, out.stopped
 
 
 def warm() -> float:
@@ -565,7 +708,8 @@ def warm() -> float:
     transmat = np.full((K, K), 1.0 / K)
     rule = GMM(np.log(np.full(K, 1.0 / K)), np.full(K, 1.0 / K), transmat)
     # a block and one start: both builds of the loop (one compiled signature serves every rule)
-    integrate(rng.normal(size=(LANES + 1, D)), 3, gmr=gmr, rule=rule, tau=0.01, KP=None, current=False)
+    integrate(rng.normal(size=(LANES + 1, D)), 3, gmr=gmr, rule=rule, tau=0.01, KP=None, current=False,
+              radius=5.0, box=(np.full(D, -1.0), np.full(D, 1.0)))
     distance_kernel.warm()
     return time.perf_counter() - t0
 

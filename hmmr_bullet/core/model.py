@@ -4,7 +4,11 @@
 ``fit`` returns ``self``, learned attributes end in ``_``. What we add around hmmlearn's EM
 (docs/algorithm.md section 2):
 
-* features are z-scored before EM and the parameters mapped back afterwards;
+* features are standardised before EM and the parameters mapped back afterwards, each by its
+  std but by at least a share of its block's largest (positions share units, and so do
+  velocities), and no state is narrower along an axis than a smaller share of it: so an axis
+  a recording holds constant, or the user's choice of metres or millimetres, changes nothing
+  but the units;
 * our own initialisation: k-means on features plus a phase feature, states ordered by mean
   phase, transitions and start probabilities counted from the k-means label sequences
   (hmmlearn's left-right/k-means init can fail with non-PD covariances);
@@ -21,7 +25,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass, fields
+from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Sequence
 
@@ -59,10 +63,20 @@ class FitReport:
     pruned: list[int]
     fit_time: float
     velocities: str  # "given" or "savgol(window=..)"
+    # unit vectors (D,) along which the recordings barely move (HELD_RTOL): learned as held
+    held_directions: list[list[float]] = field(default_factory=list)
 
     def as_dict(self) -> dict:
         """The report as a plain dict (for JSON and the saved model's metadata)."""
         return dict(self.__dict__)
+
+    def held(self, columns: Sequence[str]) -> list[str]:
+        """The held directions by name: the column of one that is an axis, else the vector."""
+        out = []
+        for u in np.asarray(self.held_directions, dtype=float).reshape(-1, len(columns)):
+            j = int(np.abs(u).argmax())
+            out.append(columns[j] if abs(u[j]) >= 0.999 else "(" + ", ".join(f"{round(v, 2) + 0.0:.2f}" for v in u) + ")")
+        return out
 
 
 @dataclass
@@ -140,6 +154,88 @@ def _prepare(X, dt, velocities, labels, lengths, window) -> _Features:
     return _Features(X, lens, phase, lab, how)
 
 
+# Scale-aware learning (docs/algorithm.md section 2). Positions share units, and so do
+# velocities: a share of the largest std of the block is a length (speed) in the data's own
+# units, so these floors do not depend on the user's choice of metres or millimetres.
+SCALE_FLOOR = 0.1  # an axis is standardised by at least this share of its block's largest std
+COVAR_FLOOR = 0.02  # no state is narrower along an axis than this share of its block's largest std
+# A direction along which the recordings move by at most this share of the largest spread of
+# the motion within them (a height held by a controller, the normal of a planar task in 3-D)
+# is "held": it says nothing of where along its motion a point is, so every state is made at
+# least HELD_SPREAD times that spread wide along it, and the type is decided in the motion's own
+# directions. Across recordings such an axis is often offset by a few mm (where each one was
+# recorded); narrow states would make a start a few cm off the plane pick the type whose
+# recordings happened to lie nearest.
+HELD_RTOL = 0.05
+HELD_SPREAD = 1.0
+
+
+def _block_max(spread: np.ndarray, D: int) -> np.ndarray:
+    """The largest std of the position block and of the velocity block, per feature: (2D,)."""
+    return np.repeat([spread[:D].max(), spread[D:].max()], D)
+
+
+def _feature_scale(spread: np.ndarray, D: int, held: np.ndarray) -> np.ndarray:
+    """The standardisation of each feature: its std, but at least ``SCALE_FLOOR`` times the
+    largest of its block, and the largest itself for a position axis that is a held direction
+    (``held`` (D, h)). A held axis (a height kept by a controller, a planar task in 3-D) then
+    keeps its small weight in EM instead of being blown up to that of the motion (its offsets
+    between recordings would split the states), and a constant feature gets a scale in the
+    data's units, not 1 in the user's."""
+    top = _block_max(spread, D)
+    scale = np.where(top > 0, np.maximum(spread, SCALE_FLOOR * top), 1.0)
+    axes = np.abs(held).max(axis=1) >= 0.999 if held.size else np.zeros(D, dtype=bool)
+    scale[:D][axes] = np.maximum(scale[:D][axes], top[:D][axes])
+    return scale
+
+
+def _floor_covariances(covars_z: np.ndarray, floor_z: np.ndarray) -> np.ndarray:
+    """``C + diag(max(0, floor - diag C))`` for each state (K, F, F): a state narrower than the
+    floor along an axis is widened there, one already wide enough keeps its bits."""
+    need = np.maximum(0.0, floor_z[None, :] - np.diagonal(covars_z, axis1=1, axis2=2))
+    if not need.any():
+        return covars_z
+    out = covars_z.copy()
+    i = np.arange(covars_z.shape[1])
+    out[:, i, i] += need
+    return out
+
+
+def _held_directions(feats: _Features) -> tuple[np.ndarray, float]:
+    """The held directions (D, h), orthonormal, each signed so its largest component is
+    positive, and the largest std of the motion within the recordings: eigen-pairs of the
+    positions' scatter about each recording's own mean, pooled."""
+    D = feats.X.shape[1] // 2
+    parts = np.split(feats.X[:, :D], np.cumsum(feats.lengths)[:-1])
+    within = np.vstack([x - x.mean(0) for x in parts])
+    lam, V = np.linalg.eigh(within.T @ within / len(within))
+    sd = np.sqrt(np.maximum(lam, 0.0))
+    top = float(sd.max())
+    if top == 0.0:
+        raise DataError("the positions do not move within any demonstration: there is no motion to learn")
+    U = V[:, sd <= HELD_RTOL * top]
+    U = U * np.sign(U[np.abs(U).argmax(axis=0), np.arange(U.shape[1])])
+    return U, top
+
+
+def _widen_along(covars_z: np.ndarray, U: np.ndarray, spread: float, std: np.ndarray) -> np.ndarray:
+    """Each state (K, F, F), standardised by ``std``, at least ``spread`` (data units) wide
+    along every direction of ``U`` (D, h) in position: ``C += max(0, spread^2 - u^T C u) u u^T``
+    in data units (``U`` orthonormal, so one direction's addition leaves the others' variance)."""
+    if U.shape[1] == 0:
+        return covars_z
+    D = U.shape[0]
+    out = covars_z.copy()
+    s = std[:D]
+    for C in out:
+        Cx = C[:D, :D] * np.outer(s, s)
+        for u in U.T:
+            need = spread**2 - u @ Cx @ u
+            if need > 0:
+                C[:D, :D] += need * np.outer(u / s, u / s)
+    return out
+
+
 class TrajectoryModel:
     """An HMM over ``[x, xdot]`` that reproduces trajectories from a start point.
 
@@ -166,6 +262,10 @@ class TrajectoryModel:
         Time step of the demonstrations (s).
     n_steps_ : int
         Median demonstration length, the default reproduction length.
+    bounds_ : ndarray, shape (2, D), or None
+        The demonstrations' bounding box (lowest and highest position per axis); a
+        reproduction stays in it grown by its size (:func:`hmmr_bullet.core.rollout.bound`).
+        None in a model saved before it was recorded.
 
     Positions and velocities are in the user's units. :meth:`save` / :meth:`load` keep a
     fitted model in an ``.npz`` (:mod:`hmmr_bullet.core.model_file`).
@@ -249,10 +349,10 @@ class TrajectoryModel:
             raise DataError(f"{n} samples in all for {K} states: give at least {2 * K}")
         t0 = time.perf_counter()
         mean = feats.X.mean(0)
-        std = feats.X.std(0)
-        # a (numerically) constant feature is left unscaled: dividing by a rounding-level std
-        # would blow its noise up to unit variance and make the mapped-back covariance singular
-        std[std <= 1e-9 * np.maximum(1.0, np.abs(mean))] = 1.0
+        spread = feats.X.std(0)
+        D = feats.X.shape[1] // 2
+        held, motion = _held_directions(feats)
+        std = _feature_scale(spread, D, held)
         Z = (feats.X - mean) / std
         lam = p["covars_prior"]
         with one_blas_thread(user_api=None), warnings.catch_warnings():
@@ -261,6 +361,10 @@ class TrajectoryModel:
             init = kmeans_init(Z, feats.phase, feats.lengths, K, lam, p["phase_weight"], p["random_state"])
             hmm, post = run_em(Z, feats.lengths, init, n_iter=p["n_iter"], tol=p["tol"], lam=lam,
                                random_state=p["random_state"])
+        # the prior lam I / (N_k + 2) alone is all a state gets along an axis its recordings
+        # hold constant: micrometres, which make the activation blind to every other axis
+        covars = _widen_along(hmm.covars_, held, HELD_SPREAD * motion, std)
+        hmm.covars_ = _floor_covariances(covars, (COVAR_FLOOR * _block_max(spread, D) / std) ** 2)
         hist = [float(h) for h in hmm.monitor_.history]
         # hmmlearn stops when the gain is below tol, a drop included; a drop larger than tol
         # is not convergence, and hitting n_iter is not either
@@ -275,6 +379,7 @@ class TrajectoryModel:
         self._set_params(hmm, keep, occupancy, post, feats, mean, std)
         self.dt_ = float(dt)
         self.n_steps_ = int(np.median(feats.lengths))  # the default reproduction length
+        self.bounds_ = np.vstack([feats.X[:, :D].min(0), feats.X[:, :D].max(0)])  # the rollout's bound grows it
         log_jac = np.log(std).sum()  # per sample, for the likelihood in original units
         with one_blas_thread():
             ll = float(self.hmm_.score(Z, feats.lengths)) / n - log_jac
@@ -282,7 +387,7 @@ class TrajectoryModel:
             n_iter=len(hist), max_iter=p["n_iter"], converged=converged, stopped=stopped, log_likelihood=ll,
             history=[h / n - log_jac for h in hist], n_states_fitted=K, n_states_kept=int(keep.sum()),
             pruned=[int(i) for i in np.flatnonzero(~keep)], fit_time=time.perf_counter() - t0,
-            velocities=feats.velocities)
+            velocities=feats.velocities, held_directions=held.T.tolist())
         return self
 
     def _set_params(self, hmm, keep, occupancy, post, feats, mean, std) -> None:
@@ -406,7 +511,7 @@ class TrajectoryModel:
         """Write the fitted model to ``path`` (an ``.npz``, atomically; no suffix is added).
 
         Arrays: ``means_``, ``covars_``, ``startprob_``, ``transmat_``, ``weights_``, ``phase_``,
-        ``state_types_`` (if fitted with labels), ``hmm_means``/``hmm_covars`` (the same
+        ``state_types_`` (if fitted with labels), ``bounds_`` (the demonstrations' box), ``hmm_means``/``hmm_covars`` (the same
         parameters in standardised units, which ``predict``/``score`` use), ``scaler_mean``/
         ``scaler_std`` (2D,); ``metadata``: a JSON string (format, version, hyper-parameters,
         ``dt``, ``n_steps``, ``n_dim``, ``fit_report``, package version).
@@ -419,6 +524,8 @@ class TrajectoryModel:
                   "scaler_mean": mean, "scaler_std": std}
         if self.state_types_ is not None:
             arrays["state_types_"] = self.state_types_
+        if getattr(self, "bounds_", None) is not None:
+            arrays["bounds_"] = self.bounds_
         meta = {"package_version": __version__,
                 "params": {k: getattr(self, k) for k in HYPER_PARAMETERS}, "dt": self.dt_,
                 "n_steps": self.n_steps_, "n_dim": self.n_dim_, "fit_report": self.fit_report_.as_dict()}
@@ -447,7 +554,8 @@ class TrajectoryModel:
         # a file is not trusted: its hyper-parameters are checked against the same table as fit's
         params = check(MODEL_PARAMS, params, "metadata params '{name}'", error=ModelError)
         report = meta.get("fit_report")
-        if not isinstance(report, dict) or set(report) != {f.name for f in fields(FitReport)}:
+        required = {f.name for f in fields(FitReport) if f.default is MISSING and f.default_factory is MISSING}
+        if not isinstance(report, dict) or not required <= set(report) <= {f.name for f in fields(FitReport)}:
             raise ModelError("metadata 'fit_report' is missing or incomplete")
         D = meta.get("n_dim")
         if isinstance(D, bool) or not isinstance(D, int) or D < 1:
@@ -469,6 +577,7 @@ class TrajectoryModel:
                 raise ModelError(f"{key} do not match hmm_{key[:-1]} and the scaler")
         model.weights_, model.phase_ = a["weights_"], a["phase_"]
         model.state_types_ = a.get("state_types_")
+        model.bounds_ = a.get("bounds_")  # None in files written before the bound: no bound
         model.n_dim_, model.dt_, model.n_steps_ = D, float(dt), n_steps
         model.fit_report_ = FitReport(**report)
         n_types = model.state_types_.shape[1] if model.state_types_ is not None else None

@@ -87,7 +87,7 @@ def check_saved_arrays(a: dict[str, np.ndarray], D: int) -> None:
     n_types = st.shape[1] if st is not None and st.ndim == 2 and st.shape[1] >= 1 else "n_types >= 1"
     want = {"means_": (K, F), "covars_": (K, F, F), "startprob_": (K,), "transmat_": (K, K), "weights_": (K,),
             "phase_": (K,), "hmm_means": (K, F), "hmm_covars": (K, F, F), "scaler_mean": (F,), "scaler_std": (F,),
-            "state_types_": (K, n_types)}
+            "state_types_": (K, n_types), "bounds_": (2, D)}
     for key, arr in a.items():
         if key not in want:
             raise ModelError(f"unexpected array '{key}'")
@@ -100,6 +100,8 @@ def check_saved_arrays(a: dict[str, np.ndarray], D: int) -> None:
             raise ModelError(f"array '{key}' contains NaN or inf")
     if np.any(a["scaler_std"] <= 0):
         raise ModelError("array 'scaler_std' must be positive")
+    if "bounds_" in a and np.any(a["bounds_"][0] > a["bounds_"][1]):
+        raise ModelError("array 'bounds_': its first row (lowest per axis) must not exceed its second (highest)")
     for key in ("covars_", "hmm_covars"):
         c = a[key]
         if not np.allclose(c, c.transpose(0, 2, 1), rtol=1e-9, atol=1e-12 * np.abs(c).max()):

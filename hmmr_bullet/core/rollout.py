@@ -32,7 +32,8 @@ class Rollout:
     """A batch of reproductions: ``x`` and ``xdot`` (N, T, D), activations ``h`` (N, T, K),
     ``fallback_steps`` (N,) steps where every weight underflowed and ``gmm`` weights were used
     (``h`` is None when the rollout was run with ``record_h=False``); ``fallback_steps_acc``
-    the same for the second HMM of an ``acceleration_model`` rollout (else None)."""
+    the same for the second HMM of an ``acceleration_model`` rollout (else None);
+    ``bound_steps`` (N,) steps that would have left :func:`bound` and were stopped on it."""
 
     method: str
     tau: float
@@ -41,6 +42,7 @@ class Rollout:
     h: np.ndarray | None
     fallback_steps: np.ndarray
     fallback_steps_acc: np.ndarray | None = None
+    bound_steps: np.ndarray | None = None
 
     @property
     def t(self) -> np.ndarray:
@@ -49,6 +51,22 @@ class Rollout:
 
 
 STABILITY_LIMIT = 2.0  # semi-implicit Euler needs tau^2 K^P < 2
+#: Mahalanobis radius beyond which a state's regression term saturates (:meth:`GMR.saturation`).
+REGRESSION_RADIUS = 5.0
+#: The path stays in the demonstrations' bounding box grown on every side by this many times
+#: its largest side (:func:`bound`).
+BOUND_GROWTH = 1.0
+
+
+def bound(model) -> tuple[np.ndarray, np.ndarray] | None:
+    """The box ``(lo, hi)`` (each (D,)) a reproduction of ``model`` stays in: the bounding box
+    of its demonstrations' positions (``model.bounds_``) grown on every side by
+    :data:`BOUND_GROWTH` times its largest side; None for a model saved without it."""
+    box = getattr(model, "bounds_", None)
+    if box is None:
+        return None
+    grow = BOUND_GROWTH * float(np.ptp(box, axis=0).max())
+    return box[0] - grow, box[1] + grow
 
 
 def max_time_step(kp_max: float = KP_MAX_DEFAULT) -> float:
@@ -100,13 +118,32 @@ class _RuleState:
         return self.h
 
 
-def _integrate(x, X, Xd, H, fallback, fallback_acc, *, gmr: GMR, rule, tau: float, KP: np.ndarray | None,
-               current: bool, acc: tuple | None = None) -> None:
+def _stop_at_bound(xs: np.ndarray, new: np.ndarray, xdot: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                   stopped: np.ndarray) -> np.ndarray:
+    """The positions after a step from ``xs`` to ``new`` (n, D) that may not take a point farther
+    from the box ``[lo, hi]``: from inside, it stops on the box and the velocity across it is
+    dropped; from outside (a start beyond it), the point stays and its velocity is dropped.
+    ``xdot`` is updated in place and the points stopped are counted in ``stopped`` (n,)."""
+    kept = np.clip(new, lo, hi)
+    away = np.linalg.norm(new - kept, axis=1) > np.linalg.norm(xs - np.clip(xs, lo, hi), axis=1)
+    if not away.any():
+        return new
+    stopped += away
+    inside = ((xs >= lo) & (xs <= hi)).all(axis=1, keepdims=True)
+    xdot[away[:, None] & (~inside | (kept != new))] = 0.0
+    return np.where(away[:, None], np.where(inside, kept, xs), new)
+
+
+def _integrate(x, X, Xd, H, fallback, fallback_acc, bound_steps, *, gmr: GMR, rule, tau: float,
+               KP: np.ndarray | None, current: bool, box: tuple | None, acc: tuple | None = None) -> None:
     """The shared loop: integrate from rest at ``x`` (n, D), writing the (T, n, ...) views
     ``X``, ``Xd``, ``H`` and counting fallback steps in ``fallback`` (n,).
 
-    ``acc``: ``(GMR, rule)`` of a second HMM on ``[xdot, xddot]`` whose regressed
-    acceleration is added as a feedforward term (the paper's two-HMM variant).
+    Each state's regression term saturates at :data:`REGRESSION_RADIUS`; ``box``: ``(lo, hi)``
+    in shifted coordinates (or None), a step that would leave it is stopped on it
+    (:func:`_stop_at_bound`) and counted in ``bound_steps``. ``acc``: ``(GMR, rule)`` of a
+    second HMM on ``[xdot, xddot]`` whose regressed acceleration is added as a feedforward
+    term (the paper's two-HMM variant).
     """
     D = x.shape[1]
     kv = 1.0 / tau  # K^V = 1 / tau (Eq. 7)
@@ -118,10 +155,11 @@ def _integrate(x, X, Xd, H, fallback, fallback_acc, *, gmr: GMR, rule, tau: floa
     for t in range(len(X)):
         X[t] = xs
         Xd[t] = xdot
-        h = weights(gmr.log_density_h(x1))
+        log_n = gmr.log_density_h(x1)
+        h = weights(log_n)
         if H is not None:
             H[t] = h
-        v_hat = gmr.velocity_h(h, x1)
+        v_hat = gmr.velocity_h(h, x1, gmr.saturation(log_n, REGRESSION_RADIUS))
         d = gmr.position(h, xdot if current else v_hat) - xs
         pull = gmr.stiffness_pull(h, d) if KP is None else d @ KP
         xddot = (v_hat - xdot) * kv + pull
@@ -129,7 +167,10 @@ def _integrate(x, X, Xd, H, fallback, fallback_acc, *, gmr: GMR, rule, tau: floa
             v1 = acc[0].homogeneous(xdot)
             xddot += acc[0].velocity_h(weights_acc(acc[0].log_density_h(v1)), v1)
         xdot = xdot + tau * xddot
-        xs += tau * xdot
+        if box is None:
+            xs += tau * xdot
+        else:
+            xs[:] = _stop_at_bound(xs, xs + tau * xdot, xdot, box[0], box[1], bound_steps)
 
 
 ENGINES = ("compiled", "numpy")
@@ -227,18 +268,22 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", *, record_h: bool = 
         if getattr(acceleration_model, "n_dim_", None) != D:
             raise ModelError(f"acceleration_model: expected a fitted {D}-D model on [xdot, xddot]")
         acc = (acceleration_model.regression(kp_min, kp_max), _make_rule(method, acceleration_model, o))
+    box = bound(model)
     step = dict(gmr=gmr, rule=rule, tau=tau, KP=None if o.gain == "adaptive" else np.eye(D) * o.kp,
-                current=o.position_given == "current_velocity")
+                current=o.position_given == "current_velocity",
+                box=None if box is None else (box[0] - gmr.origin, box[1] - gmr.origin))
     if engine == "compiled" and kernel.supports(rule, acc):
-        X, Xd, H, fallback = kernel.integrate(x - gmr.origin, T, record_h=record_h, threads=threads, **step)
+        X, Xd, H, fallback, stopped = kernel.integrate(x - gmr.origin, T, record_h=record_h, threads=threads,
+                                                       radius=REGRESSION_RADIUS, **step)
         _check_finite(X, x)  # compiled code raises no floating-point warnings: divergence shows here
         X += gmr.origin  # in place: a second (N, T, D) array costs its page faults
-        return Rollout(method, tau, X, Xd, H, fallback, None)
+        return Rollout(method, tau, X, Xd, H, fallback, None, stopped)
     X = np.empty((T, N, D))
     Xd = np.empty((T, N, D))
     H = np.empty((T, N, K)) if record_h else None
     fallback = np.zeros(N, dtype=int)
     fallback_acc = np.zeros(N, dtype=int)
+    stopped = np.zeros(N, dtype=int)
     # log(0) = -inf is a legitimate weight; overflow far from the data is detected below and
     # reported as an error, not a warning
     with one_blas_thread(), np.errstate(divide="ignore", over="ignore", invalid="ignore"):
@@ -246,11 +291,11 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", *, record_h: bool = 
         for b in range(0, N, _BLOCK):
             sl = slice(b, min(b + _BLOCK, N))
             _integrate(x[sl], X[:, sl], Xd[:, sl], None if H is None else H[:, sl], fallback[sl], fallback_acc[sl],
-                       acc=acc, **step)
+                       stopped[sl], acc=acc, **step)
     # recorded time-major (contiguous writes); hand out (N, T, ...) like every other array
     X = np.ascontiguousarray(X.transpose(1, 0, 2))
     _check_finite(X, x)
     X = X + gmr.origin
     Xd = np.ascontiguousarray(Xd.transpose(1, 0, 2))
     H = np.ascontiguousarray(H.transpose(1, 0, 2)) if H is not None else None
-    return Rollout(method, tau, X, Xd, H, fallback, fallback_acc if acc is not None else None)
+    return Rollout(method, tau, X, Xd, H, fallback, fallback_acc if acc is not None else None, stopped)

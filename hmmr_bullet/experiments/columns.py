@@ -5,17 +5,18 @@ from __future__ import annotations
 
 #: one reproduction (``reproduce.csv``; a row of :func:`hmmr_bullet.experiments.reproduce.evaluate`)
 REPRODUCE_COLUMNS = ("start", "method", "intended", "followed", "switched", "n_switches", "decision_time",
-                     "m1", "m2", "m3", "completion", "final_speed", "fallback_steps", "overcommit", "success")
+                     "m1", "m2", "m3", "completion", "final_speed", "fallback_steps", "bound_steps", "overcommit",
+                     "success")
 #: ``compare.csv``: every seed's reproductions
 COMPARE_COLUMNS = ("seed",) + REPRODUCE_COLUMNS
 #: ``compare_summary.csv``: per start and method over seeds
 SUMMARY_COLUMNS = ("start", "method", "intended", "n_seeds", "success_rate", "switch_rate", "followed",
-                   "decision_median", "m1_mean", "m2_mean", "completion_mean", "fallback_steps")
+                   "decision_median", "m1_mean", "m2_mean", "completion_mean", "fallback_steps", "bound_steps")
 #: ``sweep.csv`` of ``hmmr-bullet sweep``: one switch point per seed and method
 SWEEP_COLUMNS = ("seed", "method", "switch_at", "n_changes", "low_type", "high_type")
 #: ``sim.csv`` of ``hmmr-bullet sim``: one executed run per start and method
 SIM_COLUMNS = ("start", "method", "intended", "followed", "rms_expected_m", "rms_expected_coord_m",
-               "rms_commanded_m", "max_error_m", "ik_failures", "outside_box")
+               "rms_commanded_m", "max_error_m", "ik_failures", "outside_box", "bound_steps")
 
 # `hmmr-bullet table` writes the same rows, tagged with their scenario (and seed, variant)
 RUN_COLUMNS = ("scenario", "seed", "hmms") + REPRODUCE_COLUMNS

@@ -89,7 +89,7 @@ def evaluate(sc: Scenario, model: TrajectoryModel, roll: Rollout) -> list[dict]:
             "decision_time": decided, "m1": metrics.rms(x, expected[target]),
             "m2": metrics.dtw_rms(x, expected[target]), "m3": metrics.mean_jerk(x, roll.tau),
             "completion": comp, "final_speed": speed, "fallback_steps": int(roll.fallback_steps[n]),
-            "overcommit": metrics.overcommit(xd, sc.mean_speed), "success": bool(ok),
+            "bound_steps": int(roll.bound_steps[n]), "overcommit": metrics.overcommit(xd, sc.mean_speed), "success": bool(ok),
         })
     return rows
 
@@ -150,6 +150,7 @@ def summarise(rows: list[dict]) -> list[dict]:
             "m1_mean": float(np.mean([r["m1"] for r in rs])), "m2_mean": float(np.mean([r["m2"] for r in rs])),
             "completion_mean": float(np.mean([r["completion"] for r in rs])),
             "fallback_steps": int(sum(r["fallback_steps"] for r in rs)),
+            "bound_steps": int(sum(r["bound_steps"] for r in rs)),
         })
     return out
 
@@ -233,7 +234,8 @@ class ModelResult:
 
     def summary(self) -> list[dict]:
         """Per method, the run from the first start: the type holding most of the GMR weights
-        along it (None for a model without types), its last point, steps and fallback steps."""
+        along it (None for a model without types), its last point, steps, fallback steps and steps
+        stopped on the bound."""
         model, types = self.model, getattr(self.model, "type_names_", None)
         out = []
         for method, roll in self.rollouts.items():
@@ -242,7 +244,7 @@ class ModelResult:
                 k = int((roll.h[0] @ model.state_types_).mean(axis=0).argmax())
                 produced = types[k] if types is not None else f"type {k}"
             out.append({"method": method, "type": produced, "final": roll.x[0, -1], "steps": roll.x.shape[1],
-                        "fallback_steps": int(roll.fallback_steps[0])})
+                        "fallback_steps": int(roll.fallback_steps[0]), "bound_steps": int(roll.bound_steps[0])})
         return out
 
 

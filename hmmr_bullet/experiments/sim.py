@@ -107,6 +107,7 @@ class Plan:
     followed: str
     path: np.ndarray
     expected: np.ndarray | None = None
+    bound_steps: int = 0  # steps of the reproduction stopped on the demonstrations' bound
 
 
 @dataclass
@@ -141,7 +142,8 @@ class Run:
                 "rms_commanded_m": metrics.rms(self.achieved, self.commanded),
                 "max_error_m": float((err if err is not None else
                                       np.linalg.norm(self.achieved - self.commanded, axis=1)).max()),
-                "ik_failures": self.ik_failures, "outside_box": self.outside_box, "wall_time_s": self.wall_time_s}
+                "ik_failures": self.ik_failures, "outside_box": self.outside_box, "bound_steps": p.bound_steps,
+                "wall_time_s": self.wall_time_s}
 
 
 def execute_plans(setup: RobotSetup, plans: list[Plan], *, gui: bool = False, video: str | None = None,
@@ -240,7 +242,7 @@ def plans_of(rollouts: dict[str, Rollout], start_names: Sequence[str], targets=N
     for method, roll in rollouts.items():
         for n, name in enumerate(start_names):
             intended, followed, expected = ("-", "-", None) if targets is None else targets(n, method)
-            plans.append(Plan(name, method, intended, followed, roll.x[n], expected))
+            plans.append(Plan(name, method, intended, followed, roll.x[n], expected, int(roll.bound_steps[n])))
     return plans
 
 

@@ -159,3 +159,33 @@ def test_a_command_loads_only_what_it_needs():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_fit_names_a_held_axis_and_the_step_it_integrates_with(tmp_path, capsys):
+    from hmmr_bullet.data.recordings import RecordingOptions, recordings
+
+    d = recordings(RecordingOptions(quantum=0.001, seed=0))  # a V in y-z, x held within each recording
+    folder = tmp_path / "demos"
+    folder.mkdir()
+    for n, (x, label) in enumerate(zip(d.positions, d.labels)):
+        with open(folder / f"rec{n}.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["t", "x", "y", "z", "type"])
+            w.writerows([[k * d.dt, *p, d.type_names[label]] for k, p in enumerate(x)])
+    assert main(["fit", "--demos", str(folder), "--out", str(tmp_path / "m.npz"), "--n-states", "8"]) == 0
+    out = capsys.readouterr().out
+    assert "note: the recordings barely move along x (at most 5% of their motion's spread): learned as held" in out
+    assert "y along" not in out and "along z" not in out  # the moving axes are not named
+    assert f"dt {d.dt:.4g} s" in out and "reproductions integrate with that step (stable below 0.1 s" in out
+
+
+def test_a_run_stopped_on_the_bound_is_a_note(capsys):
+    from hmmr_bullet.cli.common import note_bound
+
+    note_bound([{"method": "hmmr", "start": "s0", "bound_steps": 0}], "sim.csv")
+    assert capsys.readouterr().out == ""
+    note_bound([{"method": "hmmr", "start": "s0", "bound_steps": 0}, {"method": "bcf", "start": "s1", "bound_steps": 7},
+                {"method": "gmm", "start": "s1", "bound_steps": 3}], "sim.csv")
+    out = capsys.readouterr().out
+    assert out.startswith("note: 2 run(s) were stopped at the bound") and "for 10 steps in all (e.g. bcf from s1; " \
+        "bound_steps in sim.csv)" in out

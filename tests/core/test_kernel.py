@@ -13,7 +13,7 @@ import pytest
 from hmmr_bullet import METHODS, ModelError
 from hmmr_bullet.core import blocks, kernel, metrics
 from hmmr_bullet.core.activation import RULES, Calinon, compiled_twins, register
-from hmmr_bullet.core.rollout import rollout
+from hmmr_bullet.core.rollout import bound, rollout
 
 RTOL = 1e-9
 #: a full block and 5 lone starts: the comparisons below run both builds of the loop
@@ -266,12 +266,41 @@ def test_divergence_is_reported_from_the_compiled_loop(fitted):
     m.means_[:, m.n_dim_:] = 1e306  # velocities near the float64 limit: x overflows in a few steps
     m._regression = None
     for engine in ("numpy", "compiled"):
+        # the bound stops the path at the grown box of the demonstrations ...
+        r = rollout(m, m.means_[:1, :m.n_dim_], "gmm", n_steps=20, tau=0.01, engine=engine)
+        lo, hi = bound(m)
+        assert np.all((r.x >= lo) & (r.x <= hi)) and r.bound_steps[0] >= 19
+    m.bounds_ = None  # ... and a model without one (saved before it existed) overflows
+    for engine in ("numpy", "compiled"):
         with pytest.raises(ModelError, match=r"rollout diverged: start 0 .* became non-finite at step \d"):
             rollout(m, m.means_[:1, :m.n_dim_], "gmm", n_steps=20, tau=0.01, engine=engine)
     with pytest.raises(ModelError, match="unknown engine 'jax'"):
         rollout(base, base.means_[:1, :base.n_dim_], engine="jax", n_steps=10, tau=0.01)
     with pytest.raises(ModelError, match="threads must be a positive integer"):
         rollout(base, base.means_[:1, :base.n_dim_], threads=0, n_steps=10, tau=0.01)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_both_engines_stop_on_the_bound_and_saturate_alike(fitted, method):
+    # mean velocities 30x those demonstrated: paths run into the bound, with saturated
+    # regression terms on the way, from inside the box and from beyond it
+    _, _, base = fitted("v_shape", 0)
+    m = copy.deepcopy(base)
+    m.means_ = m.means_.copy()
+    m.means_[:, m.n_dim_:] *= 30.0
+    m._regression = None
+    lo, hi = bound(m)
+    starts = np.vstack([m.means_[:, :m.n_dim_], [hi + 1.0, lo - 2.0]])
+    a, b = (rollout(m, starts, method, n_steps=80, tau=0.01, engine=e) for e in ("compiled", "numpy"))
+    assert (b.bound_steps > 0).sum() >= 4  # the bound is exercised, in both engines alike below
+    np.testing.assert_array_equal(a.bound_steps, b.bound_steps)
+    np.testing.assert_allclose(a.x, b.x, rtol=1e-9, atol=1e-9 * np.abs(b.x).max())
+    np.testing.assert_allclose(a.xdot, b.xdot, rtol=1e-9, atol=1e-9 * np.abs(b.xdot).max())
+    eps = 1e-12 * np.abs(b.x).max()  # the box is applied in shifted coordinates: a rounding of the origin
+    inside = np.all((b.x >= lo - eps) & (b.x <= hi + eps), axis=2)
+    assert inside[:-2].all()  # from inside, never out
+    far = np.linalg.norm(np.maximum(0, np.maximum(lo - b.x[-2:], b.x[-2:] - hi)), axis=2)
+    assert np.all(np.diff(far, axis=1) <= 1e-12)  # from beyond, never farther
 
 
 def test_a_start_runs_the_same_alone_in_any_lane_and_block(fitted):

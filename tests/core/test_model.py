@@ -140,6 +140,41 @@ def test_near_constant_features_do_not_break_the_fit(scenario_dir):
     assert np.all(np.isfinite(m3.reproduce(demos[0][0], method="calinon").x))
 
 
+def test_a_held_direction_is_reported_and_widened_to_the_motion():
+    # a planar task in a tilted plane of 3-D: the recordings never move along its normal n
+    rng = np.random.default_rng(1)
+    n = np.array([0.0, 0.6, 0.8])
+    e1, e2 = np.array([1.0, 0.0, 0.0]), np.cross(n, [1.0, 0.0, 0.0])
+    t = np.linspace(0, 1, 100)[:, None]
+    demos = [0.2 * t * e1 + 0.05 * np.sin(3 * t + k) * e2 + 0.002 * k * n + rng.normal(0, 1e-3, (100, 1)) * e1
+             for k in range(4)]
+    m = TrajectoryModel(6, random_state=0).fit(demos, dt=0.01)
+    u = np.asarray(m.fit_report_.held_directions)
+    assert u.shape == (1, 3) and abs(u[0] @ n) > 1 - 1e-6
+    assert m.fit_report_.held(["x", "y", "z"]) == ["(0.00, 0.60, 0.80)"]  # not an axis: named by its vector
+    within = np.vstack([d - d.mean(0) for d in demos])
+    motion = np.linalg.svd(within / np.sqrt(len(within)), compute_uv=False)[0]
+    spread = np.einsum("i,kij,j->k", n, m.covars_[:, :3, :3], n)
+    assert np.all(spread >= motion**2 * (1 - 1e-9))  # every state at least the motion's spread along n
+    # in millimetres, the same direction and the same model in its own units
+    mm = TrajectoryModel(6, random_state=0).fit([1000 * d for d in demos], dt=0.01)
+    np.testing.assert_allclose(mm.fit_report_.held_directions, m.fit_report_.held_directions, atol=1e-9)
+    np.testing.assert_allclose(mm.means_[:, :3], 1000 * m.means_[:, :3], rtol=1e-7, atol=1e-9)
+
+
+def test_positions_that_never_move_are_refused():
+    still = [np.zeros((20, 2)) + k for k in range(3)]
+    with pytest.raises(DataError, match="the positions do not move within any demonstration"):
+        TrajectoryModel(2, random_state=0).fit(still, dt=0.01)
+
+
+def test_the_fit_records_the_demonstrations_box(v_fit):
+    _, demos, model = v_fit
+    pos = np.vstack(demos.positions)
+    np.testing.assert_array_equal(model.bounds_, [pos.min(0), pos.max(0)])
+    assert model.fit_report_.held_directions == []  # both axes of the V move
+
+
 def test_stopped_reason_matches_the_flag(v_fit):
     r = v_fit[2].fit_report_
     assert (r.stopped == "converged") == r.converged

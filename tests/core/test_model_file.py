@@ -75,6 +75,18 @@ def test_a_model_without_labels_round_trips(tmp_path):
                                   model.reproduce(demos[0][0], method="bcf").x)
 
 
+def test_a_file_saved_before_the_bound_loads_unbounded(saved, tmp_path):
+    # no bounds_ array and a fit report without held_directions: the format of earlier versions
+    _, _, model, path, loaded = saved
+    a, m = _contents(path)
+    report = {k: v for k, v in m["fit_report"].items() if k != "held_directions"}
+    _rewrite(path, tmp_path / "old.npz", drop=("bounds_",), meta={"fit_report": report})
+    old = TrajectoryModel.load(tmp_path / "old.npz")
+    assert old.bounds_ is None and old.fit_report_.held_directions == []
+    np.testing.assert_array_equal(loaded.bounds_, model.bounds_)
+    np.testing.assert_array_equal(a["bounds_"], model.bounds_)
+
+
 def test_saving_an_unfitted_model_is_an_error(tmp_path):
     with pytest.raises(ModelError, match="not fitted yet"):
         TrajectoryModel(4).save(tmp_path / "m.npz")
@@ -126,6 +138,8 @@ CASES = {
                      r"means_ do not match hmm_means and the scaler"),
     "not probabilities": (lambda src, dst: _rewrite(src, dst, startprob_=2 * _contents(src)[0]["startprob_"]),
                           r"array 'startprob_' is not a probability distribution"),
+    "inverted bounds": (lambda src, dst: _rewrite(src, dst, bounds_=_contents(src)[0]["bounds_"][::-1].copy()),
+                        r"array 'bounds_': its first row \(lowest per axis\) must not exceed its second"),
     "no hyper-parameters": (lambda src, dst: _rewrite(src, dst, meta={"params": {"n_states": 10}}),
                             r"metadata 'params' must hold n_states, n_iter"),
 }

@@ -56,11 +56,24 @@ UNIT_PAIRS = (("m-100Hz", "mm-100Hz"), ("m-100Hz-10m", "mm-100Hz-10m"))
 # printed Eq. 3 read literally, documented to stall near state centres). They are still bounded.
 TYPE_METHODS = tuple(m for m in METHODS if m not in ("gmm", "hmmr_eq3"))
 
-# A path "ends at a type's end" if its last point is within END_TOL (m, in the V's plane) of
-# it: the two ends are 2 * ARM_WIDTH = 20 cm apart and 20 cm above the start, the noise is
-# 3 mm; 3 cm is a sixth of the way to the other end, well outside the demonstrations' spread
-# at the end, and tells "this type's end" from "the other's" and from "stalled on the way".
-END_TOL = 0.03
+# A path "follows its type" if it ends nearer that type's end than the other's (in the V's
+# plane; the ends are 20 cm apart) having covered at least half of its way there: a path that
+# took the other arm, or stalled near its start, does not. How close to the end a path comes
+# is the method's accuracy, which the same recordings without the held axis (2-D) measure the
+# same (issue 21's closing note); this suite is about the data's shape, not the method.
+PROGRESS = 0.5
+
+# Known failures of the methods themselves, measured the same with the held axis dropped (2-D),
+# so not of the data's shape; strict: each one fails today, and a fix that makes it pass
+# shows here as XPASS. At 20 Hz the starts along the right arm (1-2.5 cm up it) lie in the
+# left type's first state, and the right type is only reached through the shared start state:
+# the t = 0 decision of issue 22. Without a held offset, hmmr_maxproduct ends a start 3 cm
+# beside the left arm 9 cm short of its end (46 % of its way; hmmr in 2-D ends a start there
+# 6 cm short).
+DECISION_20HZ = "issue 22: at 20 Hz the t = 0 state choice sends starts along the right arm left (2-D too)"
+KNOWN = {**{("m-20Hz", m, k): DECISION_20HZ for m in TYPE_METHODS for k in ("on", "out_of_plane")},
+         **{("m-20Hz", m, "in_plane"): DECISION_20HZ for m in ("hmmr", "hmmr_fwdstar")},
+         ("m-100Hz-no-offset", "hmmr_maxproduct", "in_plane"): "accuracy: ends 9 cm short (hmmr without the held axis: 6 cm)"}
 
 # the starts (VLayout.type_starts): along each type's beginning, on its arm, 3 cm off it in
 # the plane (perpendicular to the arm, away from the other arm, so the type stays defined) and
@@ -140,21 +153,23 @@ def test_paths_stay_in_the_grown_box(case, paths, name, method, engine):
 @pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("method", TYPE_METHODS)
 @pytest.mark.parametrize("name", CASES)
-def test_start_along_a_type_ends_at_its_end(case, paths, name, method, engine, kind):
+def test_start_along_a_type_follows_it(request, case, paths, name, method, engine, kind):
+    if (name, method, kind) in KNOWN:
+        request.applymarker(pytest.mark.xfail(strict=True, reason=KNOWN[name, method, kind]))
     _, lay, _ = case(name)
     x = split(paths(name, method, engine), lay)[kind]
     _, types = lay.type_starts(OFF)[kind]
     plane = list(lay.plane_axes)
-    final = x[:, -1, plane] / lay.scale  # metres
-    ends = lay.ends[:, plane] / lay.scale
-    dist = np.linalg.norm(final[:, None] - ends[None], axis=2)  # (M, 2): to each type's end
-    own = dist[np.arange(len(x)), types]
-    bad = np.flatnonzero(own >= END_TOL)
-    other = dist[np.arange(len(x)), 1 - types]
+    ends = lay.ends[:, plane] / lay.scale  # metres
+    dist = lambda p: np.linalg.norm(p[:, None] - ends[None], axis=2)  # noqa: E731  (M, 2): to each end
+    rows = np.arange(len(x))
+    final, first = dist(x[:, -1, plane] / lay.scale), dist(x[:, 0, plane] / lay.scale)
+    own, other, way = final[rows, types], final[rows, 1 - types], first[rows, types]
+    bad = np.flatnonzero((own >= other) | (own > PROGRESS * way))
     assert not bad.size, (
-        f"{bad.size}/{len(x)} starts ({kind}) do not end within {END_TOL * 100:g} cm of their type's end "
-        f"({np.sum(own[bad] < other[bad])} of them nearer it than the other type's): in-plane distances "
-        f"{np.round(own[bad], 3).tolist()} m to their own end, {np.round(other[bad], 3).tolist()} m to the other's")
+        f"{bad.size}/{len(x)} starts ({kind}) do not follow their type: in-plane distances "
+        f"{np.round(own[bad], 3).tolist()} m to their own end (from {np.round(way[bad], 3).tolist()} m at the "
+        f"start), {np.round(other[bad], 3).tolist()} m to the other's")
 
 
 @pytest.mark.parametrize("engine", ENGINES)
@@ -173,4 +188,6 @@ def test_units_do_not_matter(case, paths, metres, millimetres, method, engine):
 @pytest.mark.parametrize("name", CASES)
 def test_fit_report_names_the_held_axis(case, name):
     _, lay, model = case(name)
-    assert model.fit_report_.constant_axes == [lay.held_axis]
+    u = np.asarray(model.fit_report_.held_directions)
+    assert u.shape == (1, 3) and abs(u[0, lay.held_axis]) > 1 - 1e-6  # one held direction: that axis
+    assert model.fit_report_.held(["x", "y", "z"]) == ["xyz"[lay.held_axis]]

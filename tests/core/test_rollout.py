@@ -7,6 +7,7 @@ from scipy.stats import multivariate_normal
 
 from hmmr_bullet import METHODS, DataError, ModelError, Scenario, TrajectoryModel, gaussian_condition
 from hmmr_bullet.core import metrics
+from hmmr_bullet.core.rollout import REGRESSION_RADIUS
 
 ENGINES = ("compiled", "numpy")
 #: the engines run the same arithmetic in another order (tests/core/test_kernel.py)
@@ -97,7 +98,8 @@ def test_position_steps_by_the_new_velocity_semi_implicit_euler(model, method, e
 @pytest.mark.parametrize("engine", ENGINES)
 def test_every_step_is_the_controller_of_docs_algorithm_section_4(model, engine):
     # gmm weights with a constant gain, recomputed from the fitted states alone (scipy's
-    # densities, the closed-form conditioning), near the data and 100 units away
+    # densities, the closed-form conditioning, the saturation of docs/algorithm.md section 4),
+    # near the data and 100 units away
     kp, D = 80.0, model.n_dim_
     starts = np.vstack([[[2.0, 1.0], [1.5, 1.0], [2.5, 1.0]], far_starts(100.0, 3)])
     roll = model.reproduce(starts, method="gmm", n_steps=40, engine=engine, gain="constant", kp=kp)
@@ -109,10 +111,15 @@ def test_every_step_is_the_controller_of_docs_algorithm_section_4(model, engine)
     h /= h.sum(axis=1, keepdims=True)
     np.testing.assert_allclose(roll.h.reshape(-1, len(h[0])), h, rtol=0, atol=1e-12)
     states = list(zip(model.means_, model.covars_))
+    assert not roll.bound_steps.any()  # every start heads for the data: no step is stopped
     for n in range(len(starts)):
         for t in range(roll.x.shape[1] - 1):
             x, v, w = roll.x[n, t], roll.xdot[n, t], roll.h[n, t]
-            v_hat = w @ [gaussian_condition(m, c, pos, x)[0] for m, c in states]
+            # each state's regression term saturates at REGRESSION_RADIUS (Mahalanobis)
+            s = [min(1.0, REGRESSION_RADIUS / np.sqrt((x - m[pos]) @ np.linalg.solve(c[:D, :D], x - m[pos])))
+                 for m, c in states]
+            v_hat = w @ [m[vel] + s_k * (gaussian_condition(m, c, pos, x)[0] - m[vel])
+                         for s_k, (m, c) in zip(s, states)]
             x_hat = w @ [gaussian_condition(m, c, vel, v_hat)[0] for m, c in states]
             v_next = v + tau * ((v_hat - v) / tau + kp * (x_hat - x))
             x_next = x + tau * v_next
