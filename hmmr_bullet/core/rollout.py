@@ -146,7 +146,6 @@ def _integrate(x, X, Xd, H, fallback, fallback_acc, bound_steps, *, gmr: GMR, ru
     term (the paper's two-HMM variant).
     """
     D = x.shape[1]
-    kv = 1.0 / tau  # K^V = 1 / tau (Eq. 7)
     x1 = gmr.homogeneous(x)  # the state, shifted and homogeneous; x1[:, D] stays 1
     xs = x1[:, :D]  # a view: updating xs updates x1
     xdot = np.zeros_like(xs)
@@ -155,22 +154,35 @@ def _integrate(x, X, Xd, H, fallback, fallback_acc, bound_steps, *, gmr: GMR, ru
     for t in range(len(X)):
         X[t] = xs
         Xd[t] = xdot
-        log_n = gmr.log_density_h(x1)
-        h = weights(log_n)
+        xdot, h = _step(x1, xdot, weights, bound_steps, gmr=gmr, tau=tau, KP=KP, current=current, box=box,
+                        acc=None if acc is None else (acc[0], weights_acc))
         if H is not None:
             H[t] = h
-        v_hat = gmr.velocity_h(h, x1, gmr.saturation(log_n, REGRESSION_RADIUS))
-        d = gmr.position(h, xdot if current else v_hat) - xs
-        pull = gmr.stiffness_pull(h, d) if KP is None else d @ KP
-        xddot = (v_hat - xdot) * kv + pull
-        if acc is not None:
-            v1 = acc[0].homogeneous(xdot)
-            xddot += acc[0].velocity_h(weights_acc(acc[0].log_density_h(v1)), v1)
-        xdot = xdot + tau * xddot
-        if box is None:
-            xs += tau * xdot
-        else:
-            xs[:] = _stop_at_bound(xs, xs + tau * xdot, xdot, box[0], box[1], bound_steps)
+
+
+def _step(x1, xdot, weights: _RuleState, bound_steps, *, gmr: GMR, tau: float, KP: np.ndarray | None,
+          current: bool, box: tuple | None, acc: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """One step of the controller from the homogeneous shifted positions ``x1`` (n, D+1)
+    (updated in place) and velocities ``xdot`` (n, D): returns the new velocities and the GMR
+    weights ``h`` (n, K) the step used. ``acc``: ``(GMR, rule state)`` of the second HMM.
+    Shared by the loop (:func:`_integrate`) and :class:`~hmmr_bullet.core.policy.Policy`."""
+    D = xdot.shape[1]
+    xs = x1[:, :D]
+    log_n = gmr.log_density_h(x1)
+    h = weights(log_n)
+    v_hat = gmr.velocity_h(h, x1, gmr.saturation(log_n, REGRESSION_RADIUS))
+    d = gmr.position(h, xdot if current else v_hat) - xs
+    pull = gmr.stiffness_pull(h, d) if KP is None else d @ KP
+    xddot = (v_hat - xdot) * (1.0 / tau) + pull  # K^V = 1 / tau (Eq. 7)
+    if acc is not None:
+        v1 = acc[0].homogeneous(xdot)
+        xddot += acc[0].velocity_h(acc[1](acc[0].log_density_h(v1)), v1)
+    xdot = xdot + tau * xddot
+    if box is None:
+        xs += tau * xdot
+    else:
+        xs[:] = _stop_at_bound(xs, xs + tau * xdot, xdot, box[0], box[1], bound_steps)
+    return xdot, h
 
 
 ENGINES = ("compiled", "numpy")
@@ -207,6 +219,33 @@ def _check_starts(model, start) -> np.ndarray:
 def _make_rule(method: str, model, o: RolloutOptions) -> ActivationRule:
     return RULES[method](np.log(model.weights_), model.startprob_, model.transmat_, bcf_gamma=o.bcf_gamma,
                          bcf_threshold=o.bcf_threshold)
+
+
+def controller(model, method: str, acceleration_model=None, **options) -> tuple[RolloutOptions, dict, tuple | None]:
+    """The checked options, the keyword arguments of :func:`_step` / :func:`_integrate` (and
+    of the compiled loop) and the second HMM's ``(GMR, rule)`` (or None) of a rollout: what
+    :func:`rollout` and :class:`~hmmr_bullet.core.policy.Policy` share."""
+    if method not in RULES:
+        raise ModelError(f"unknown method '{method}' (known: {', '.join(RULES)})")
+    o = check_rollout_options(**options)
+    tau, kp_min, kp_max = o.tau, o.kp_min, o.kp_max
+    k_top = kp_max if o.gain == "adaptive" else o.kp
+    if tau**2 * k_top >= STABILITY_LIMIT:
+        # x_{t+1} - x_hat ~ (1 - tau^2 K^P)(x_t - x_hat): semi-implicit Euler diverges past 2
+        raise ModelError(f"unstable gains: tau^2 * K^P = {tau**2 * k_top:.3g} >= {STABILITY_LIMIT:g} "
+                         f"(tau = {tau}, K^P up to {k_top}); lower the gain or the time step")
+    gmr = model.regression(kp_min, kp_max)  # a one-line error for a model not fitted yet
+    D = model.n_dim_
+    acc = None
+    if acceleration_model is not None:
+        if getattr(acceleration_model, "n_dim_", None) != D:
+            raise ModelError(f"acceleration_model: expected a fitted {D}-D model on [xdot, xddot]")
+        acc = (acceleration_model.regression(kp_min, kp_max), _make_rule(method, acceleration_model, o))
+    box = bound(model)
+    step = dict(gmr=gmr, rule=_make_rule(method, model, o), tau=tau,
+                KP=None if o.gain == "adaptive" else np.eye(D) * o.kp, current=o.position_given == "current_velocity",
+                box=None if box is None else (box[0] - gmr.origin, box[1] - gmr.origin))
+    return o, step, acc
 
 
 def rollout(model, start: np.ndarray, method: str = "hmmr", *, record_h: bool = True, acceleration_model=None,
@@ -250,28 +289,11 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", *, record_h: bool = 
         raise ModelError(f"unknown engine '{engine}' (known: {', '.join(ENGINES)})")
     if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
         raise ModelError(f"threads must be a positive integer, got {threads!r}")
-    o = check_rollout_options(**options)
-    tau, kp_min, kp_max = o.tau, o.kp_min, o.kp_max
-    k_top = kp_max if o.gain == "adaptive" else o.kp
-    if tau**2 * k_top >= STABILITY_LIMIT:
-        # x_{t+1} - x_hat ~ (1 - tau^2 K^P)(x_t - x_hat): semi-implicit Euler diverges past 2
-        raise ModelError(f"unstable gains: tau^2 * K^P = {tau**2 * k_top:.3g} >= {STABILITY_LIMIT:g} "
-                         f"(tau = {tau}, K^P up to {k_top}); lower the gain or the time step")
+    o, step, acc = controller(model, method, acceleration_model, **options)
     x = _check_starts(model, start)
-    D = model.n_dim_
-    gmr = model.regression(kp_min, kp_max)
-    rule = _make_rule(method, model, o)
-    N, K, T = len(x), len(model.weights_), o.n_steps
+    tau, gmr, rule = o.tau, step["gmr"], step["rule"]
+    N, K, T, D = len(x), len(model.weights_), o.n_steps, model.n_dim_
     check_allocation((T, N, 2 * D + (K if record_h else 0)), "rollout (steps x starts x values)")
-    acc = None
-    if acceleration_model is not None:
-        if getattr(acceleration_model, "n_dim_", None) != D:
-            raise ModelError(f"acceleration_model: expected a fitted {D}-D model on [xdot, xddot]")
-        acc = (acceleration_model.regression(kp_min, kp_max), _make_rule(method, acceleration_model, o))
-    box = bound(model)
-    step = dict(gmr=gmr, rule=rule, tau=tau, KP=None if o.gain == "adaptive" else np.eye(D) * o.kp,
-                current=o.position_given == "current_velocity",
-                box=None if box is None else (box[0] - gmr.origin, box[1] - gmr.origin))
     if engine == "compiled" and kernel.supports(rule, acc):
         X, Xd, H, fallback, stopped = kernel.integrate(x - gmr.origin, T, record_h=record_h, threads=threads,
                                                        radius=REGRESSION_RADIUS, **step)

@@ -1,0 +1,151 @@
+"""The learned skill as a controller: one control tick at a time, from the measured position.
+
+:func:`~hmmr_bullet.core.rollout.rollout` integrates the dynamical system offline from a start
+point. A :class:`Policy` runs the same step (:func:`~hmmr_bullet.core.rollout._step`, the one
+the rollout loop calls) from wherever the arm *is*: the position measured at each tick replaces
+the one the system predicted, while the rule's memory (its last weights and, for rules that
+carry one, the forward variable) and the commanded velocity carry over between calls. Fed its
+own output, it reproduces the rollout of the numpy engine step for step.
+
+    policy = model.policy("hmmr")
+    policy.reset(x0)
+    for each tick:
+        x_next, xdot = policy.step(measured_position, dt)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import DataError, ModelError
+from .rollout import STABILITY_LIMIT, _check_starts, _RuleState, _step, controller
+
+
+class Policy:
+    """A reproduction method as a step-wise controller.
+
+    Parameters
+    ----------
+    model : TrajectoryModel
+        A fitted model.
+    method : str
+        A rule of :data:`~hmmr_bullet.core.activation.RULES`.
+    acceleration_model : TrajectoryModel, optional
+        The second HMM on ``[xdot, xddot]``, as in :func:`~hmmr_bullet.core.rollout.rollout`.
+    **options
+        The options of a rollout (:data:`~hmmr_bullet.core.params.ROLLOUT_PARAMS`) but
+        ``n_steps``; ``tau`` (default: the model's ``dt_``) is the step :meth:`step` takes when
+        it is given no ``dt``.
+
+    Attributes
+    ----------
+    h : ndarray, shape (K,), or None
+        The GMR weights of the last step (None before the first).
+    fallback_steps, bound_steps : int
+        Steps since :meth:`reset` whose weights fell back to the ``gmm`` ones, and steps
+        stopped on the demonstrations' bound (:func:`~hmmr_bullet.core.rollout.bound`).
+    """
+
+    def __init__(self, model, method: str = "hmmr", *, acceleration_model=None, **options):
+        if "n_steps" in options:
+            raise ModelError("a policy runs one step per call: it takes no n_steps")
+        if not hasattr(model, "means_"):
+            raise ModelError("this TrajectoryModel is not fitted yet; call fit() first")
+        options.setdefault("tau", model.dt_)
+        self.model, self.method = model, method
+        self._options, self._step, self._acc = controller(model, method, acceleration_model, n_steps=1, **options)
+        self._k_top = self._options.kp_max if self._options.gain == "adaptive" else self._options.kp
+        self._rule = self._step.pop("rule")  # a rule state (reset) wraps it; _step takes the rest
+        self._xdot = None
+        self.h = None
+        self.fallback_steps = self.bound_steps = 0
+
+    @property
+    def tau(self) -> float:
+        """The default step (s)."""
+        return self._options.tau
+
+    def reset(self, x0) -> "Policy":
+        """Start again, at rest at ``x0`` (D,): the rule forgets its weights and forward variable.
+
+        Returns
+        -------
+        Policy
+            ``self``.
+        """
+        x = _check_starts(self.model, x0)
+        if len(x) != 1:
+            raise DataError(f"reset: expected one start point ({self.model.n_dim_},), got {np.shape(x0)}")
+        gmr = self._step["gmr"]
+        self._xdot = np.zeros((1, self.model.n_dim_))
+        self._fallback = np.zeros(1, dtype=int)
+        self._fallback_acc = np.zeros(1, dtype=int)
+        self._stopped = np.zeros(1, dtype=int)
+        self._weights = _RuleState(self._rule, self._fallback)
+        self._weights_acc = None if self._acc is None else _RuleState(self._acc[1], self._fallback_acc)
+        self._origin = gmr.origin
+        self.h = None
+        self.fallback_steps = self.bound_steps = 0
+        return self
+
+    def step(self, x_measured, dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """One control tick from the measured position.
+
+        Parameters
+        ----------
+        x_measured : array_like, shape (D,)
+            Where the arm is now, in the model's units.
+        dt : float, optional
+            Time to the next tick (s); default :attr:`tau`. It is the step of the
+            semi-implicit Euler update and sets ``K^V = 1 / dt``.
+
+        Returns
+        -------
+        x_next : ndarray, shape (D,)
+            The position the dynamical system moves to by the next tick.
+        xdot : ndarray, shape (D,)
+            The velocity that gets it there.
+        """
+        if self._xdot is None:
+            raise ModelError("call reset(x0) before step()")
+        D = self.model.n_dim_
+        try:
+            x = np.asarray(x_measured, dtype=float)
+        except (TypeError, ValueError):
+            raise DataError(f"measured position: expected {D} numbers, got {x_measured!r}") from None
+        if x.shape != (D,):
+            raise DataError(f"measured position: expected shape ({D},), got {x.shape}")
+        if not np.all(np.isfinite(x)):
+            raise DataError(f"measured position contains NaN or inf: {x.tolist()}")
+        tau = self.tau if dt is None else dt
+        if isinstance(tau, bool) or not isinstance(tau, (int, float, np.floating)) or not tau > 0:
+            raise DataError(f"dt must be a positive number of seconds, got {dt!r}")
+        if tau**2 * self._k_top >= STABILITY_LIMIT:
+            raise ModelError(f"dt = {tau} is too long for K^P up to {self._k_top}: tau^2 K^P must stay below "
+                             f"{STABILITY_LIMIT:g}")
+        gmr = self._step["gmr"]
+        x1 = gmr.homogeneous(x[None])
+        acc = None if self._acc is None else (self._acc[0], self._weights_acc)
+        # (1, D) products run on one thread whatever the BLAS pool: no pin needed, and a pin per
+        # tick would cost more than the step
+        with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+            self._xdot, h = _step(x1, self._xdot, self._weights, self._stopped, **{**self._step, "tau": float(tau)},
+                                  acc=acc)
+        self.h = h[0]
+        self.fallback_steps, self.bound_steps = int(self._fallback[0]), int(self._stopped[0])
+        x_next = x1[0, :D] + self._origin
+        if not np.all(np.isfinite(x_next)) or not np.all(np.isfinite(self._xdot)):
+            raise ModelError(f"the policy diverged from {x.tolist()}: the gains are too high for this dt")
+        return x_next, self._xdot[0].copy()
+
+    @property
+    def type_(self):
+        """The type the policy follows now: the one holding most of the weights ``h`` (its name
+        if the model knows the names, else its index); None before the first step or for a
+        model fitted without labels."""
+        types = self.model.state_types_
+        if self.h is None or types is None:
+            return None
+        k = int(np.argmax(self.h @ types))
+        names = getattr(self.model, "type_names_", None)
+        return names[k] if names else k

@@ -1,0 +1,95 @@
+"""The step-wise policy: fed its own output it is the rollout; a measured position moves it."""
+
+import numpy as np
+import pytest
+
+from hmmr_bullet import METHODS, DataError, ModelError
+from hmmr_bullet.core.policy import Policy
+
+
+def closed_on_itself(policy, x0, n_steps):
+    """Feed the policy its own output for ``n_steps`` positions: (positions, velocities)."""
+    policy.reset(x0)
+    x, xs, vs = np.asarray(x0, float), [np.asarray(x0, float)], [np.zeros(len(x0))]
+    for _ in range(n_steps - 1):
+        x, v = policy.step(x)
+        xs.append(x)
+        vs.append(v)
+    return np.array(xs), np.array(vs)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_fed_its_own_output_it_is_the_rollout(fitted, method):
+    sc, _, model = fitted("s_shape", 0)
+    for start in sc.starts:
+        r = model.reproduce(start.point, method=method, engine="numpy", n_steps=120, tau=sc.tau)
+        p = model.policy(method, tau=sc.tau)
+        xs, vs = closed_on_itself(p, start.point, 120)
+        scale = np.abs(r.x).max()
+        np.testing.assert_allclose(xs, r.x[0], rtol=0, atol=1e-12 * scale, err_msg=f"{method} {start.name}")
+        np.testing.assert_allclose(vs, r.xdot[0], rtol=0, atol=1e-12 * np.abs(r.xdot).max())
+        np.testing.assert_allclose(p.h, r.h[0, -2], rtol=0, atol=1e-12)  # the weights of its last step
+        assert p.fallback_steps == r.fallback_steps[0] and p.bound_steps == r.bound_steps[0]
+        # and the compiled engine, to its agreement with the numpy one
+        c = model.reproduce(start.point, method=method, n_steps=120, tau=sc.tau)
+        np.testing.assert_allclose(xs, c.x[0], rtol=1e-9, atol=1e-9 * scale)
+
+
+def test_the_type_it_follows_and_its_weights(fitted):
+    sc, _, model = fitted("v_shape", 0)
+    p = model.policy("hmmr", tau=sc.tau)
+    assert p.type_ is None and p.h is None  # before the first step
+    for point, want in (([1.6, 1.0], 0), ([2.4, 1.0], 1)):
+        p.reset(point)
+        x = np.asarray(point, float)
+        for _ in range(40):
+            x, _ = p.step(x)
+        np.testing.assert_allclose(p.h.sum(), 1.0)
+        followed = int(np.argmax(p.h @ model.state_types_))
+        assert followed == want and p.type_ in (want, sc.types[want].name)
+
+
+def test_a_measurement_moves_it_from_where_the_arm_is(fitted):
+    # the policy continues from the measured position, not from where it predicted the arm
+    sc, _, model = fitted("s_shape", 0)
+    p = model.policy("hmmr", tau=sc.tau).reset(sc.starts[0].point)
+    x, _ = p.step(sc.starts[0].point)
+    pushed = x + 0.5
+    x_next, v = p.step(pushed)
+    np.testing.assert_allclose(x_next, pushed + sc.tau * v, rtol=0, atol=1e-12)
+
+
+def test_bad_measurements_and_calls_are_one_line_errors(fitted):
+    sc, _, model = fitted("s_shape", 0)
+    D = model.n_dim_
+    p = model.policy("hmmr", tau=sc.tau)
+    with pytest.raises(ModelError, match=r"call reset\(x0\) before step\(\)"):
+        p.step(np.zeros(D))
+    p.reset(sc.starts[0].point)
+    with pytest.raises(ValueError, match=rf"measured position: expected shape \({D},\), got \({D + 1},\)"):
+        p.step(np.zeros(D + 1))
+    with pytest.raises(ValueError, match="measured position contains NaN or inf"):
+        p.step(np.full(D, np.nan))
+    with pytest.raises(DataError, match="dt must be a positive number of seconds"):
+        p.step(np.zeros(D), dt=0.0)
+    with pytest.raises(ModelError, match=r"dt = 0.5 is too long for K\^P up to"):
+        p.step(np.zeros(D), dt=0.5)
+    with pytest.raises(ModelError, match="a policy runs one step per call: it takes no n_steps"):
+        model.policy("hmmr", n_steps=3)
+    with pytest.raises(ModelError, match="unknown method 'nope'"):
+        model.policy("nope")
+    with pytest.raises(DataError, match="reset: expected one start point"):
+        p.reset(np.zeros((2, D)))
+
+
+def test_a_measurement_far_from_the_data_stays_bounded(fitted):
+    sc, _, model = fitted("s_shape", 0)
+    p = Policy(model, "calinon", tau=sc.tau).reset(sc.starts[0].point)
+    far = model.bounds_[1] + 100 * np.ptp(model.bounds_, axis=0)
+    x, v = p.step(far)
+    assert np.all(np.isfinite(x)) and np.linalg.norm(x - far) >= 0
+    dist = lambda y: np.linalg.norm(np.maximum(0, y - model.bounds_[1]))  # noqa: E731
+    for _ in range(20):
+        x_next, v = p.step(x)
+        assert dist(x_next) <= dist(x) + 1e-9  # a step never takes it farther from the data
+        x = x_next
