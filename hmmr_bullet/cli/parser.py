@@ -157,6 +157,9 @@ def _sim(sub, methods) -> None:
     s.add_argument("--gui", action="store_true", help="open the PyBullet window (needs a display)")
     s.add_argument("--video", default=None, metavar="FILE", help="record the run to FILE.gif or FILE.mp4 (TinyRenderer)")
     s.add_argument("--kinematic", action="store_true", help="reset joints to the IK answer instead of simulating physics")
+    s.add_argument("--closed-loop", action="store_true",
+                   help="run the learned policy around the arm's measured end effector, one step per tick "
+                        "(default: the [robot] loop of the scenario, else open loop: the offline path)")
     s.add_argument("--workers", type=integer(1, MAX_WORKERS), default=None,
                    help="processes sharing the runs (default: one per core; --gui and --video run in one)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")

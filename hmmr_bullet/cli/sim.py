@@ -24,7 +24,8 @@ def sim_request(args) -> SimRequest:
                         "or under xvfb-run")
     return SimRequest(chosen_methods(args), scenario=sc, model=model, seed=args.seed, robot=args.robot,
                       workspace_centre=args.workspace_centre, workspace_size=args.workspace_size, scale=args.scale,
-                      plane=args.plane, kinematic=args.kinematic, gui=args.gui, video=args.video,
+                      plane=args.plane, kinematic=args.kinematic, closed_loop=args.closed_loop, gui=args.gui,
+                      video=args.video,
                       workers=args.workers or default_workers())
 
 

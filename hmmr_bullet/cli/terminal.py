@@ -39,7 +39,7 @@ SUMMARY_TABLE = (("start", "start", ""), ("method", "method", ""), ("intended", 
                  ("completion_mean", "end err", ".3f"))
 
 
-SIM_TABLE = (("start", "start", ""), ("method", "method", ""), ("followed", "followed", ""),
+SIM_TABLE = (("start", "start", ""), ("method", "method", ""), ("loop", "loop", ""), ("followed", "followed", ""),
              ("rms_expected_m", "RMS vs expected (m)", ".5f"), ("rms_expected_coord_m", "per coord (m)", ".5f"),
              ("rms_commanded_m", "RMS vs commanded (m)", ".2e"),
              ("max_error_m", "max err (m)", ".4f"), ("ik_failures", "IK fail", "d"), ("outside_box", "outside", "d"),

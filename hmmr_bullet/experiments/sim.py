@@ -27,6 +27,7 @@ from ..errors import RobotError, ScenarioError
 from ..processes import Pool
 from ..robot import Arm, Camera, VideoRecorder, WorkspaceMap, describe
 from ..robot.description import RobotDescription
+from ..robot.execution import execute_closed
 from ..scenario import Scenario
 from ..scenario.config import RobotConfig, build, table_defaults
 from .reproduce import ModelRequest, ReproduceResult, run_model, run_reproduce
@@ -108,6 +109,15 @@ class Plan:
     path: np.ndarray
     expected: np.ndarray | None = None
     bound_steps: int = 0  # steps of the reproduction stopped on the demonstrations' bound
+    # closed loop: the fitted model and the policy's options; the arm then runs model.policy
+    # around its measured end effector, one tick per path point, and ``path`` is what the
+    # offline rollout predicted (the open-loop run)
+    closed_loop: tuple | None = None
+
+    @property
+    def loop(self) -> str:
+        """``"open"`` or ``"closed"``: the ``loop`` column of ``sim.csv``."""
+        return "open" if self.closed_loop is None else "closed"
 
 
 @dataclass
@@ -135,7 +145,7 @@ class Run:
         """The ``sim.csv`` row (:data:`~hmmr_bullet.experiments.columns.SIM_COLUMNS`)."""
         p = self.plan
         err = None if self.expected is None else np.linalg.norm(self.achieved - self.expected, axis=1)
-        return {"start": p.start, "method": p.method, "intended": p.intended, "followed": p.followed,
+        return {"start": p.start, "method": p.method, "loop": p.loop, "intended": p.intended, "followed": p.followed,
                 "rms_expected_m": None if err is None else metrics.rms(self.achieved, self.expected),
                 "rms_expected_coord_m": None if err is None else metrics.rms_per_coordinate(self.achieved,
                                                                                             self.expected),
@@ -181,14 +191,32 @@ def execute_plans(setup: RobotSetup, plans: list[Plan], *, gui: bool = False, vi
 
 
 def _execute(arm: Arm, setup: RobotSetup, plan: Plan, recorder: VideoRecorder | None = None) -> Run:
-    """One plan from the home pose."""
+    """One plan from the home pose (open loop: the path; closed loop: the policy)."""
     commanded = setup.wmap.to_world(plan.path)
     expected = None if plan.expected is None else setup.wmap.to_world(plan.expected)
     arm.reset_home()
     t0 = time.perf_counter()
-    ex = arm.execute(commanded, setup.dt, video=recorder, expected=expected)
+    if plan.closed_loop is None:
+        ex = arm.execute(commanded, setup.dt, video=recorder, expected=expected)
+    else:
+        ex = execute_closed(arm, _policy_target(plan, setup.wmap), commanded[0], len(commanded), setup.dt,
+                            video=recorder, expected=expected)
+        commanded = ex.commanded
     return Run(plan, np.arange(len(commanded)) * setup.dt, ex.q, ex.qd, commanded, ex.achieved, expected,
                ex.ik_failures, int(setup.wmap.outside(commanded).sum()), time.perf_counter() - t0)
+
+
+def _policy_target(plan: Plan, wmap: WorkspaceMap) -> Callable[[np.ndarray], np.ndarray]:
+    """The closed loop's controller in metres: the measured end effector mapped into the
+    model's units, one policy step at the arm's tick, the position it moves to mapped back."""
+    model, options = plan.closed_loop
+    policy = model.policy(plan.method, **options).reset(plan.path[0])
+
+    def target(measured: np.ndarray) -> np.ndarray:
+        x_next, _ = policy.step(wmap.to_scenario(measured))
+        return wmap.to_world(x_next)
+
+    return target
 
 
 _worker_arm: Arm | None = None  # each forked worker's own arm (one pool, one setup), opened once
@@ -322,6 +350,9 @@ class SimRequest:
         Record one clip per method beside this path (``.gif``/``.mp4``).
     workers : int
         Processes sharing the headless runs.
+    closed_loop : bool
+        Run the learned policy around the arm's measured end effector (False: the table's
+        ``loop``).
     """
 
     methods: tuple[str, ...]
@@ -337,6 +368,7 @@ class SimRequest:
     gui: bool = False
     video: str | None = None
     workers: int = 1
+    closed_loop: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "methods", tuple(dict.fromkeys(self.methods)))
@@ -413,13 +445,23 @@ def plan_sim(request: SimRequest) -> SimPlan:
         # the box holds the state centres and the start points
         setup = robot_setup(config, [model.means_[:, :model.n_dim_], run.starts], model.dt_, kinematic=kinematic,
                             source=str(request.model.path))
-        return SimPlan(request, Path(request.model.path).name, setup, plans_of(run.rollouts, run.start_names),
-                       started=started)
+        plans = plans_of(run.rollouts, run.start_names)
+        if request.closed_loop or config.loop == "closed":
+            plans = closing(plans, model, {"tau": model.dt_})
+        return SimPlan(request, Path(request.model.path).name, setup, plans, started=started)
     sc = request.scenario
     setup = robot_setup(request.robot_config(sc.robot), [t.dense(500) for t in sc.types], sc.tau,
                         robot=request.robot, kinematic=kinematic, source=sc.source)
     res = run_reproduce(sc, request.methods, seed=request.seed)
-    return SimPlan(request, sc.name, setup, scenario_plans(res), res, started=started)
+    plans = scenario_plans(res)
+    if request.closed_loop or sc.robot.loop == "closed":
+        plans = closing(plans, res.model, {"tau": sc.tau, **sc.reproduction.rollout_options()})
+    return SimPlan(request, sc.name, setup, plans, res, started=started)
+
+
+def closing(plans: list[Plan], model, options: dict) -> list[Plan]:
+    """The plans run closed loop: each arm runs ``model.policy(method, **options)``."""
+    return [dataclasses.replace(pl, closed_loop=(model, options)) for pl in plans]
 
 
 def execute_sim(plan: SimPlan, progress: Callable[[], object] | None = None) -> SimResult:

@@ -55,6 +55,12 @@ class WorkspaceMap:
         out[..., list(self.axes)] += self.scale * (p - self.origin)
         return out
 
+    def to_scenario(self, w: np.ndarray) -> np.ndarray:
+        """Workspace points ``(..., 3)`` (m) back to scenario units ``(..., D)``: the inverse of
+        :meth:`to_world`, a 2-D scenario's points projected onto its plane."""
+        w = np.asarray(w, float)
+        return self.origin + (w[..., list(self.axes)] - self.centre[list(self.axes)]) / self.scale
+
     def outside(self, w: np.ndarray, tol: float = 1e-9) -> np.ndarray:
         """Which workspace points ``(..., 3)`` lie outside the box: bool ``(...)``."""
         return np.any(np.abs(np.asarray(w) - self.centre) > self.size / 2 + tol, axis=-1)

@@ -144,6 +144,8 @@ SCHEMA: dict[str, Field] = {
         "velocity_gain": Field("float", default=None, low=0.0, high=1.0),
         "max_force": Field("float", default=None, low=0.0, strict_low=True, high=1e6),  # None: 10x URDF effort
         "kinematic": Field("bool", default=False),
+        # "closed": the arm runs the learned policy around its measured end effector (sim --closed-loop)
+        "loop": Field("str", default="open", choices=("open", "closed")),
         # the video camera (`sim --video`): where it looks (None: the box centre) and from how far
         "camera_target": Field("vector", default=None, length=3, low=-MAX_WORLD, high=MAX_WORLD),
         "camera_distance": Field("float", default=1.5, low=0.0, strict_low=True, high=MAX_WORLD),
@@ -270,6 +272,7 @@ class RobotConfig:
     velocity_gain: float | None
     max_force: float | None
     kinematic: bool
+    loop: str
     camera_target: tuple[float, float, float] | None
     camera_distance: float
     camera_yaw: float

@@ -78,3 +78,13 @@ def test_sim_gui_without_display_is_one_line(tmp_path, monkeypatch, capsys):
     assert main(["sim", "v_shape", "--method", "hmmr", "--gui", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--gui needs a display" in err and "gui=True" not in err
+
+
+def test_sim_closed_loop_on_another_arm(tmp_path, capsys):
+    assert main(["sim", "v_shape", "--method", "hmmr", "--closed-loop", "--robot", "panda", "--workers", "1",
+                 "--out", str(tmp_path / "v")]) == 0
+    out = capsys.readouterr().out
+    with open(tmp_path / "v" / "sim.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert rows and {r["loop"] for r in rows} == {"closed"} and "closed" in out
+    assert all(float(r["rms_expected_m"]) < 0.05 for r in rows)  # the policy drove the arm along its type

@@ -400,3 +400,25 @@ def test_gui_without_display_is_a_clear_error(monkeypatch):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     with pytest.raises(RobotError, match="display"):
         Baxter(gui=True)
+
+
+def test_a_closed_loop_follows_its_controller_and_refuses_a_bad_target(left_kin):
+    from hmmr_bullet.robot.execution import execute_closed
+
+    start = np.array(left_kin.robot.workspace_centre, dtype=float)
+    seen = []
+
+    def step_towards(measured):  # 1 cm along x per tick, from wherever the arm is
+        seen.append(measured.copy())
+        return measured + [0.01, 0.0, 0.0]
+
+    left_kin.reset_home()
+    res = execute_closed(left_kin, step_towards, start, 6, 0.01)
+    np.testing.assert_allclose(res.commanded[0], start)
+    np.testing.assert_allclose(res.commanded[1:], np.array(seen) + [0.01, 0.0, 0.0])  # from each measurement
+    np.testing.assert_allclose(res.achieved[-1], start + [0.05, 0.0, 0.0], atol=1e-4)
+    np.testing.assert_allclose(np.array(seen), res.achieved[:-1])  # it was fed what the arm measured
+    with pytest.raises(RobotError, match=r"tick 1: the controller gave \[nan, 0.0, 0.0\], not 3 finite numbers"):
+        execute_closed(left_kin, lambda m: np.array([np.nan, 0.0, 0.0]), start, 3, 0.01)
+    with pytest.raises(RobotError, match="n_points: expected an integer >= 1"):
+        execute_closed(left_kin, step_towards, start, 0, 0.01)

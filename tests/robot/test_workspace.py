@@ -83,3 +83,19 @@ def test_paths_of_zero_extent_cannot_be_fitted():
     d = ROBOTS["baxter"]
     with pytest.raises(ScenarioError, match=r"^my\.toml: \[robot\] scale: cannot fit paths of zero extent"):
         WorkspaceMap.fit([np.ones((5, 2))], centre=d.workspace_centre, size=d.workspace_size, source="my.toml")
+
+
+@pytest.mark.parametrize("plane", sorted(PLANES))
+def test_to_scenario_inverts_to_world_and_projects_onto_the_plane(plane):
+    c, z = np.array([0.6, 0.2, 0.1]), np.array([0.4, 0.4, 0.4])
+    for paths in (v_paths(), s_paths()):
+        w = WorkspaceMap.fit(paths, centre=c, size=z, plane=plane)
+        p = np.vstack(paths)
+        np.testing.assert_allclose(w.to_scenario(w.to_world(p)), p, rtol=0, atol=1e-12)
+    off = w.to_world(p)  # 3-D paths: every axis is the scenario's
+    w2 = WorkspaceMap.fit(v_paths(), centre=c, size=z, plane=plane)
+    q = w2.to_world(v_paths()[0])
+    normal = [a for a in range(3) if a not in PLANES[plane]][0]
+    q[:, normal] += 0.05  # off the plane: projected back onto it
+    np.testing.assert_allclose(w2.to_scenario(q), v_paths()[0], rtol=0, atol=1e-12)
+    assert off.shape[1] == 3
