@@ -15,6 +15,7 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
     ("decision_map.py", ["map.png"], "wrote map.png"),
     ("fit_your_demos.py", ["demo_out"], "JointTrajectory for panda_joint1"),
     ("your_data_check.py", ["check_out"], "paths bounded; type followed"),  # "all N paths bounded" only
+    ("control_loop.py", [], "start [2.3, 1.0]: followed right"),
 ])
 def test_example_runs(tmp_path, script, args, expect):
     done = subprocess.run([sys.executable, str(EXAMPLES / script), *args], cwd=tmp_path, capture_output=True,
@@ -25,5 +26,6 @@ def test_example_runs(tmp_path, script, args, expect):
 
 
 def test_every_example_is_tested():
-    tested = {"python_api.py", "compare_methods.py", "decision_map.py", "fit_your_demos.py", "your_data_check.py"}
+    tested = {"python_api.py", "compare_methods.py", "decision_map.py", "fit_your_demos.py", "your_data_check.py",
+              "control_loop.py"}
     assert {p.name for p in EXAMPLES.glob("*.py")} == tested
