@@ -38,6 +38,9 @@ MAX_ROBOT_STEPS = 5_000_000  # physics steps of one executed path
 MAX_RATE_HZ = 10_000.0  # resampling of exported joint trajectories
 MAX_NAME_LENGTH = 100
 MAX_SCENARIO_BYTES = 1_000_000  # a scenario file is a page of text
+# tables and arrays inside one another in a scenario file (the shipped ones nest 6 deep);
+# deeper would only reach Python's recursion limit in the parser or in copying the file
+MAX_NESTING = 32
 MAX_CSV_BYTES = 500_000_000  # one demonstration CSV (use .npy/.npz for longer recordings)
 
 

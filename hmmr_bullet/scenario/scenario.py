@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import re
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,7 +23,7 @@ from ..core.velocity import savgol_velocity
 from ..data.synthetic import Demonstrations, synthesise
 from ..core.params import check_rollout_options
 from ..errors import HmmrError, ScenarioError
-from ..limits import MAX_SCENARIO_BYTES, MAX_SWEEP_POINTS
+from ..limits import MAX_NESTING, MAX_SCENARIO_BYTES, MAX_SWEEP_POINTS
 from .config import (SCHEMA, SWEEP_KEYS, DemonstrationConfig, ExperimentsConfig, ModelConfig, ReproductionConfig,
                      RobotConfig, ScoringConfig, SweepConfig, build, table_defaults)
 from .schema import validate
@@ -35,6 +36,49 @@ if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
+
+
+_NESTING_RULE = f"tables and arrays nest at most {MAX_NESTING} levels"
+# A dotted key (``a.b.c... = 1``) of more than MAX_NESTING parts, read before parsing: the
+# parser's time grows with the square of a key's length, so a long one would hold it for hours.
+# Looked for where a key can start (a line's start, after ``[``, ``{`` or ``,``), which also keeps
+# the search linear in the file's size; a string holding such a run is refused too, harmlessly.
+_KEY_PART = r"""(?:[A-Za-z0-9_-]+|"(?:[^"\\\n]|\\.)*"|'[^'\n]*')"""
+_DEEP_KEY = re.compile(rf"(?:^|[\[{{,])[ \t]*(?:{_KEY_PART}[ \t]*\.[ \t]*){{{MAX_NESTING}}}{_KEY_PART}", re.M)
+
+
+def _check_nesting(data: Any, source: str) -> None:
+    """A one-line :class:`ScenarioError` if tables or arrays nest deeper than :data:`MAX_NESTING`.
+
+    Dotted keys (``a.b.c... = 1``) and ``[a.b.c...]`` headers build nested tables without the
+    parser recursing, so a file can hold tables far deeper than any recursive step after it
+    (copying, validating) could walk; the walk here keeps its own stack.
+
+    Parameters
+    ----------
+    data : object
+        The parsed file (a dict of dicts, lists and values).
+    source : str
+        The file's name, for the message.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the first keys of the too-deep path.
+    """
+    stack: list[tuple[Any, int, tuple[str, ...]]] = [(data, 0, ())]
+    while stack:
+        x, depth, keys = stack.pop()
+        if isinstance(x, dict):
+            children = [(v, (*keys, str(k))) for k, v in x.items()]
+        elif isinstance(x, list):
+            children = [(v, (*keys, f"#{i + 1}")) for i, v in enumerate(x)]
+        else:
+            continue
+        if depth > MAX_NESTING:
+            shown = ".".join(keys[:4]) + (f"... ({len(keys)} keys deep)" if len(keys) > 4 else "")
+            raise ScenarioError(f"{source}: {shown or 'file'}: nested too deeply ({_NESTING_RULE})")
+        stack.extend((v, depth + 1, k) for v, k in children)
 
 
 @dataclass(frozen=True)
@@ -137,17 +181,23 @@ class Scenario:
         except OSError as e:
             raise ScenarioError(f"{path}: cannot read scenario file ({e.strerror or type(e).__name__})") from None
         src = p.name
+        deep = _DEEP_KEY.search(text)
+        if deep:
+            line = text.count("\n", 0, deep.start()) + 1
+            raise ScenarioError(f"{src}: line {line}: a dotted key of more than {MAX_NESTING} parts: nested too "
+                                f"deeply ({_NESTING_RULE})")
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as e:
             raise ScenarioError(f"{src}: not valid TOML ({e})") from None
-        except RecursionError:
-            raise ScenarioError(f"{src}: not valid TOML (nested too deeply)") from None
+        except RecursionError:  # arrays or inline tables thousands deep: the parser recurses
+            raise ScenarioError(f"{src}: not valid TOML (nested too deeply: {_NESTING_RULE})") from None
         return cls.from_dict(data, source=src)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "<dict>") -> "Scenario":
         """Validate a parsed scenario (same rules as :meth:`load`)."""
+        _check_nesting(data, source)
         raw = copy.deepcopy(data)
         v = validate(data, SCHEMA, "", source)
         sc, dim = v["scenario"], v["scenario"]["dim"]
