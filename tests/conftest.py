@@ -157,3 +157,90 @@ def survives_its_parent(tmp_path):
         return True
 
     return run
+
+
+class RosBags:
+    """Writers of ROS 1 and ROS 2 bags for the tests (rosbags, no ROS), and a Panda's recordings:
+    :attr:`panda_types`, a folder of type folders (``left``, ``right``) holding 3 ROS 2 bags each
+    (mcap and sqlite3) of ``/joint_states``, the arm's joints in a shuffled order with two finger
+    joints, moving from home to a goal per type at :attr:`RATE` Hz."""
+
+    RATE = 50.0  # Hz
+
+    def __init__(self, root: Path):
+        import numpy as np
+        from rosbags.typesys import Stores, get_typestore
+
+        from hmmr_bullet.robot import describe
+
+        self.ros2, self.ros1 = get_typestore(Stores.ROS2_HUMBLE), get_typestore(Stores.ROS1_NOETIC)
+        self.panda = describe("panda")
+        self.home = np.asarray(self.panda.home, dtype=float)
+        self.left = self.home + [0.4, 0.2, 0, -0.2, 0, 0.2, 0]
+        self.right = self.home + [-0.4, 0.2, 0, -0.2, 0, 0.2, 0]
+        self._root = root
+        self._types = None
+
+    def header(self, store, t: float, frame: str = ""):
+        stamp = store.types["builtin_interfaces/msg/Time"](sec=int(t), nanosec=int(round((t % 1) * 1e9)))
+        H = store.types["std_msgs/msg/Header"]
+        return H(seq=0, stamp=stamp, frame_id=frame) if store is self.ros1 else H(stamp=stamp, frame_id=frame)
+
+    def write(self, path, topic, msgtype, messages, ros1=False, mcap=True):
+        """``messages``: (time s, message) pairs, written with the receive time 1 ms after the stamp."""
+        from rosbags.rosbag1 import Writer as Writer1
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        store = self.ros1 if ros1 else self.ros2
+        storage = StoragePlugin.MCAP if mcap else StoragePlugin.SQLITE3
+        with (Writer1(path) if ros1 else Writer(path, version=9, storage_plugin=storage)) as w:
+            conn = w.add_connection(topic, msgtype, typestore=store)
+            for t, msg in messages:
+                data = store.serialize_ros1(msg, msgtype) if ros1 else store.serialize_cdr(msg, msgtype)
+                w.write(conn, int(round((t + 1e-3) * 1e9)), data)
+        return path
+
+    def joint_path(self, q0, q1, seconds=1.5, rest=0.3):
+        """Times (T,) and joint angles (T, 7) from q0 to q1 with rest at both ends, at RATE."""
+        import numpy as np
+
+        t = np.arange(int(seconds * self.RATE)) / self.RATE
+        s = np.clip((t - rest) / (seconds - 2 * rest), 0, 1)
+        s = s * s * (3 - 2 * s)
+        return t, np.asarray(q0)[None] + s[:, None] * (np.asarray(q1) - np.asarray(q0))[None]
+
+    def joint_states(self, t, q, names=None):
+        """JointState messages (ROS 2), stamped from 1000 s, the Panda's joints shuffled with two
+        finger joints (or ``names`` for q's columns, in order)."""
+        import numpy as np
+
+        JS = self.ros2.types["sensor_msgs/msg/JointState"]
+        if names is None:
+            names = list(self.panda.joints) + ["panda_finger_joint1", "panda_finger_joint2"]
+            q = np.hstack([q, np.full((len(q), 2), 0.02)])
+        order = np.random.default_rng(0).permutation(len(names))
+        return [(1000.0 + tk, JS(header=self.header(self.ros2, 1000.0 + tk), name=[names[i] for i in order],
+                                 position=np.asarray(qk, float)[order], velocity=np.array([], float),
+                                 effort=np.array([], float))) for tk, qk in zip(t, q)]
+
+    @property
+    def panda_types(self) -> Path:
+        if self._types is None:
+            import numpy as np
+
+            root = self._root / "panda_types"
+            rng = np.random.default_rng(1)
+            for kind, goal in (("left", self.left), ("right", self.right)):
+                (root / kind).mkdir(parents=True)
+                for n in range(3):
+                    t, q = self.joint_path(self.home, goal + rng.normal(0, 0.01, 7))
+                    self.write(root / kind / f"rec{n}", "/joint_states", "sensor_msgs/msg/JointState",
+                               self.joint_states(t, q), mcap=n % 2 == 0)
+            self._types = root
+        return self._types
+
+
+@pytest.fixture(scope="session")
+def ros_bags(tmp_path_factory) -> RosBags:
+    """Bag writers and a Panda's recorded demonstrations (:class:`RosBags`), built once."""
+    return RosBags(tmp_path_factory.mktemp("ros_bags"))

@@ -108,10 +108,12 @@ def _reproduce(sub, methods) -> None:
 
 
 def _fit(sub, methods) -> None:
-    f = sub.add_parser("fit", help="fit the HMM on your own demonstrations (CSV/NPY/NPZ files) and save it",
-                       description="Reads one demonstration per file (a file or a folder of .csv/.npy/.npz; "
-                                   "see hmmr_bullet.dataio), fits the HMM and writes the model (.npz).")
-    f.add_argument("--demos", required=True, metavar="PATH", help="a demonstration file or a folder of them")
+    f = sub.add_parser("fit", help="fit the HMM on your own demonstrations (CSV/NPY/NPZ files, ROS bags) and save it",
+                       description="Reads one demonstration per file (a file, a folder of .csv/.npy/.npz, or a "
+                                   "folder of type folders; with --topic, ROS 1 and ROS 2 bags too), fits the HMM "
+                                   "and writes the model (.npz).")
+    f.add_argument("--demos", required=True, metavar="PATH",
+                   help="a demonstration file, a folder of them, or a folder with one sub-folder per type")
     f.add_argument("--out", required=True, metavar="FILE", help="where to write the model, e.g. model.npz")
     add_param_flags(f, MODEL_PARAMS, ("n_states",))
     f.add_argument("--seed", type=integer(0, MAX_SEED), default=0, help="seed of the k-means initialisation and EM (default 0)")
@@ -122,6 +124,16 @@ def _fit(sub, methods) -> None:
     add_param_flags(f, MODEL_PARAMS, ("velocity_window",))
     f.add_argument("--no-resample", action="store_true",
                    help="use the samples as they are (their time steps must be uniform)")
+    bag = f.add_argument_group("ROS bags (.bag files, ROS 2 bag folders; read with rosbags, no ROS install)")
+    bag.add_argument("--topic", default=None, help="the topic to read: sensor_msgs/JointState, "
+                     "geometry_msgs/PoseStamped or TransformStamped")
+    bag.add_argument("--robot", choices=robot_names(), default=None,
+                     help="the arm of a JointState topic (its URDF gives the end-effector positions)")
+    bag.add_argument("--urdf", default=None, metavar="FILE", help="any other arm's URDF (with --ee-link)")
+    bag.add_argument("--ee-link", default=None, metavar="LINK", help="the end-effector link of --urdf")
+    bag.add_argument("--frame", default=None, help="the frame a pose topic must be in (checked per message)")
+    bag.add_argument("--split-gap", type=number(MIN_TIME_STEP, MAX_TIME_STEP * 1000), default=None,
+                     metavar="SECONDS", help="cut each recording at pauses of at least this long")
     f.set_defaults(module="reproduce")
 
 
@@ -178,6 +190,8 @@ def _box_flags(s) -> None:
                    help="the box's plane a 2-D model is drawn on (default yz)")
     s.add_argument("--rate", type=number(0.0, MAX_RATE_HZ, strict_low=True), default=100.0, metavar="HZ",
                    help="sample rate of the exported joint trajectories (default 100 Hz)")
+    s.add_argument("--bag", default=None, metavar="DIR",
+                   help="also write the runs as a ROS 2 bag (mcap) in DIR: JointTrajectory, joint_states, ee path")
 
 
 def _robots(sub, methods) -> None:

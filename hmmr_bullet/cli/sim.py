@@ -10,6 +10,7 @@ from ..errors import HmmrError
 from ..experiments.sim import SimRequest, SimResult, execute_sim, plan_sim
 from ..processes import default_workers
 from ..output.figure_pool import FigurePool
+from ..output.bag import write_sim_bag
 from ..output.runs import draw_sim_reproduction, replaced_note, write_sim_set
 from .common import chosen_methods, note_bound, out_dir, progress_bar, scenario_or_model, wrote
 from .terminal import SIM_TABLE, TABLE1, format_table
@@ -43,6 +44,8 @@ def cmd_sim(args) -> int:
             res = execute_sim(plan, progress=bar.update)
         note = replaced_note(out, res)
         written = write_sim_set(res, out, args.rate, figures)
+        if args.bag:
+            written.append(write_sim_bag(res.runs, plan.setup.robot, args.bag, args.rate))
     if note:
         print(f"note: {note}")
     print_sim(res)

@@ -39,6 +39,7 @@ from .gmr import GMR, KP_MAX_DEFAULT, KP_MIN_DEFAULT
 from .model_file import check_saved_arrays, read_model_file, write_model_file
 from .params import MODEL_PARAMS, check, names, numpydoc
 from .params import defaults as _defaults
+from .policy import Policy
 from .rollout import Rollout, rollout
 from .threads import one_blas_thread
 from .velocity import MIN_LENGTH, check_time_step, savgol_velocity
@@ -406,6 +407,7 @@ class TrajectoryModel:
         self.phase_ = (p * feats.phase[:, None]).sum(0) / p.sum(0)
         self.state_types_ = None
         self.columns_ = self.type_names_ = None  # names of the coordinates and types, if the caller knows them
+        self.robot_ = self.frame_ = None  # the arm and frame of the recordings, if they came from one
         if feats.labels is not None:
             onehot = np.eye(feats.labels.max() + 1)[feats.labels]
             st = p.T @ onehot
@@ -506,6 +508,24 @@ class TrajectoryModel:
         return rollout(self, start, method=method, n_steps=self.n_steps_ if n_steps is None else n_steps,
                        tau=self.dt_ if tau is None else tau, **options)
 
+    def policy(self, method: str = "hmmr", **options) -> Policy:
+        """The reproduction as a step-wise controller (:class:`~hmmr_bullet.core.policy.Policy`):
+        ``reset(x0)``, then ``step(x_measured, dt)`` once per control tick.
+
+        Parameters
+        ----------
+        method : str
+            An activation rule of :data:`hmmr_bullet.core.activation.RULES`.
+        **options
+            As for :meth:`reproduce` (``tau`` defaults to the demonstrations' ``dt``), but
+            ``n_steps``.
+
+        Returns
+        -------
+        Policy
+        """
+        return Policy(self, method, **options)
+
     # ------------------------------------------------------------------ persistence
     def save(self, path: str | Path) -> Path:
         """Write the fitted model to ``path`` (an ``.npz``, atomically; no suffix is added).
@@ -533,6 +553,10 @@ class TrajectoryModel:
             value = getattr(self, f"{key}_", None)
             if value is not None:
                 meta[key] = list(value)
+        for key in ("robot", "frame"):  # where the recordings came from: a sim of the model uses the same arm
+            value = getattr(self, f"{key}_", None)
+            if value is not None:
+                meta[key] = str(value)
         return write_model_file(path, arrays, meta)
 
     @classmethod
@@ -588,6 +612,11 @@ class TrajectoryModel:
             if not ok:
                 raise ModelError(f"metadata '{key}': expected {n} names, got {str(v)[:60]}")
             setattr(model, f"{key}_", None if v is None else tuple(v))
+        for key in ("robot", "frame"):
+            v = meta.get(key)
+            if v is not None and not (isinstance(v, str) and 0 < len(v) <= 100):
+                raise ModelError(f"metadata '{key}': expected a name, got {str(v)[:60]}")
+            setattr(model, f"{key}_", v)
         return model
 
 

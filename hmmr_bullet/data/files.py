@@ -54,6 +54,7 @@ from ..core.velocity import MIN_LENGTH, check_time_step, savgol_velocity
 from ..limits import MAX_COORD, MAX_CSV_BYTES, MAX_SAMPLES, MIN_TIME_STEP
 from ..errors import DataError
 from ..npy import Unreadable, load_arrays
+from .bags import BagTopic, is_bag, read_bag
 from .synthetic import Demonstrations
 
 EXTENSIONS = (".csv", ".npy", ".npz")
@@ -115,9 +116,52 @@ def demonstration_files(path: str | Path) -> list[Path]:
         raise DataError(f"{str(path)!r}: not a valid path") from None
 
 
+def demonstration_entries(path: str | Path, bags: bool = False) -> list[tuple[Path, str | None]]:
+    """The demonstrations :func:`load_demonstrations` reads for ``path``, each with the type its
+    folder names: ``path`` a file (or a bag), a folder of them, or a folder of **type folders**
+    (one sub-folder per type, named for it, each holding that type's files). ``bags``: ROS
+    bags count too (``.bag`` files, ROS 2 bag folders), else only :data:`EXTENSIONS`."""
+    p = Path(path)
+    try:
+        if not p.exists():
+            raise DataError(f"{p}: no such file or folder")
+        if bags and is_bag(p):
+            return [(p, None)]
+        if p.is_dir():
+            subdirs = sorted(d for d in p.iterdir() if d.is_dir() and not d.name.startswith(".")
+                             and not (bags and is_bag(d)))
+        else:
+            subdirs = []
+    except OSError as e:
+        raise DataError(f"{p}: cannot list the folder ({e.strerror or type(e).__name__})") from None
+    except ValueError as e:
+        if isinstance(e, DataError):
+            raise
+        raise DataError(f"{str(path)!r}: not a valid path") from None
+    loose = p.is_dir() and any(not f.name.startswith(".") and f not in subdirs
+                               and (f.suffix.lower() in EXTENSIONS or (bags and is_bag(f))) for f in p.iterdir())
+    if not subdirs or loose:  # demonstrations in the folder itself: its sub-folders are not read
+        return [(f, None) for f in _entries(p, bags)]
+    return [(f, d.name) for d in subdirs for f in _entries(d, bags)]
+
+
+def _entries(p: Path, bags: bool) -> list[Path]:
+    """The files (and bags) of one folder, sorted, or the file itself."""
+    if not bags or not p.is_dir():
+        return demonstration_files(p)
+    found = sorted(f for f in p.iterdir() if not f.name.startswith(".")
+                   and (is_bag(f) or (f.is_file() and f.suffix.lower() in EXTENSIONS)))
+    if not found:
+        raise DataError(f"{p}: no ROS bags (.bag files, ROS 2 bag folders) or {', '.join('*' + e for e in EXTENSIONS)} "
+                        f"files in this folder")
+    return found
+
+
 def load_demonstrations(path: str | Path, *, dt: float | None = None, columns: Sequence[str] | str | None = None,
-                        resample: bool = True, velocity_window: int = 0) -> Demonstrations:
-    """Read demonstrations from a file or folder (formats: the module docstring).
+                        resample: bool = True, velocity_window: int = 0,
+                        bags: BagTopic | None = None) -> Demonstrations:
+    """Read demonstrations from a file or folder (formats: the module docstring; ROS bags with
+    ``bags``, the topic to read: :mod:`hmmr_bullet.data.bags`).
 
     ``dt``: the time step (s) to resample to (default: the median step over all files), or,
     with ``resample=False``, the step the files must have (default: theirs).
@@ -129,7 +173,7 @@ def load_demonstrations(path: str | Path, *, dt: float | None = None, columns: S
     cols = _parse_columns(columns)
     if dt is not None:
         check_time_step(dt)
-    records = [_read(f, cols) for f in demonstration_files(path)]
+    records = [r for f, kind in demonstration_entries(path, bags is not None) for r in _typed(_read_any(f, cols, bags), kind)]
     for r in records:
         _check_samples(r)
     _check_consistent(records)
@@ -156,6 +200,29 @@ def _parse_columns(columns) -> tuple[str, ...] | None:
     if {"t", "type"} & set(names):
         raise DataError("columns: 't' and 'type' are not position columns")
     return tuple(names)
+
+
+def _read_any(path: Path, cols: tuple[str, ...] | None, bags: BagTopic | None) -> list[_Record]:
+    """One file's record, or one bag's (a record per piece with ``split_gap``)."""
+    if bags is None or not is_bag(path):
+        return [_read(path, cols)]
+    if cols is not None:
+        raise DataError(f"{path}: --columns names CSV columns; a bag gives x, y, z")
+    pieces = read_bag(path, bags)
+    return [_Record(path if len(pieces) == 1 else path.with_name(f"{path.name}[{n}]"), t, x, ("x", "y", "z"), True,
+                    None, lambda i, j: f"message {i}" + ("" if j < 0 else f", {'xyz'[j]}"))
+            for n, (t, x) in enumerate(pieces)]
+
+
+def _typed(records: list[_Record], kind: str | None) -> list[_Record]:
+    """The records with the type their folder names (a file's own type must agree)."""
+    if kind is None:
+        return records
+    for r in records:
+        if r.type is not None and r.type != kind:
+            raise DataError(f"{r.path}: type '{r.type}', but it is in the folder of type '{kind}'")
+        r.type = kind
+    return records
 
 
 def _read(path: Path, cols: tuple[str, ...] | None) -> _Record:

@@ -8,9 +8,12 @@ import numpy as np
 
 from ..core.model import TrajectoryModel
 from ..core.rollout import max_time_step
+from ..data.bags import BagTopic
 from ..data.files import load_demonstrations
 from ..data.synthetic import Demonstrations
 from ..errors import DataError
+from ..robot import describe
+from ..robot.kinematics import arm_kinematics
 
 
 @dataclass(frozen=True)
@@ -33,6 +36,18 @@ class FitRequest:
         Savitzky-Golay window in samples for the velocities (0: about T/10).
     resample : bool
         False: use the samples as they are (their time steps must be uniform).
+    topic : str, optional
+        Read ROS bags (``.bag`` files, ROS 2 bag folders) in ``demos``, this topic of each
+        (:mod:`hmmr_bullet.data.bags`); None: bags are not read.
+    robot : str, optional
+        The arm whose ``/joint_states`` the bags hold (``hmmr-bullet robots``); its URDF
+        turns joint angles into end-effector positions.
+    urdf, ee_link : str, optional
+        Any other arm: its URDF and end-effector link (instead of ``robot``).
+    frame : str, optional
+        The frame pose topics must be in (checked against each message's header).
+    split_gap : float, optional
+        Cut each recording at pauses of at least this many seconds.
     """
 
     demos: str
@@ -42,6 +57,31 @@ class FitRequest:
     columns: str | None = None
     velocity_window: int = 0
     resample: bool = True
+    topic: str | None = None
+    robot: str | None = None
+    urdf: str | None = None
+    ee_link: str | None = None
+    frame: str | None = None
+    split_gap: float | None = None
+
+    def bag_topic(self) -> BagTopic | None:
+        """What to read from each bag (None: no bags), the arm's kinematics loaded for a
+        JointState topic; flags that cannot go together are one line."""
+        if self.topic is None:
+            if any(v is not None for v in (self.robot, self.urdf, self.ee_link, self.frame, self.split_gap)):
+                raise DataError("--robot, --urdf, --ee-link, --frame and --split-gap read ROS bags: give --topic too")
+            return None
+        if self.robot is not None and (self.urdf is not None or self.ee_link is not None):
+            raise DataError("give --robot, or --urdf and --ee-link, not both")
+        if (self.urdf is None) != (self.ee_link is None):
+            raise DataError("--urdf and --ee-link go together")
+        joints = fk = None
+        if self.robot is not None:
+            arm = describe(self.robot)
+            joints, fk = arm_kinematics(arm.urdf_file(), arm.ee_link, arm.joints)
+        elif self.urdf is not None:
+            joints, fk = arm_kinematics(self.urdf, self.ee_link)
+        return BagTopic(self.topic, joints, fk, self.frame, self.split_gap)
 
 
 @dataclass(frozen=True)
@@ -63,7 +103,8 @@ class FitResult:
 def fit_files(request: FitRequest) -> FitResult:
     """Read the demonstrations and fit the model; a time step too coarse to reproduce with
     the default gains is a one-line :class:`DataError`."""
-    demos = load_demonstrations(request.demos, dt=request.dt, columns=request.columns, resample=request.resample)
+    demos = load_demonstrations(request.demos, dt=request.dt, columns=request.columns, resample=request.resample,
+                                bags=request.bag_topic())
     limit = max_time_step()  # with the default gains
     if demos.dt >= limit:
         raise DataError(f"{request.demos}: time step {demos.dt:.4g} s is too coarse to reproduce with the default "
@@ -74,4 +115,5 @@ def fit_files(request: FitRequest) -> FitResult:
                             velocity_window=request.velocity_window).fit(demos.positions, demos.dt,
                                                                          labels=demos.labels)
     model.columns_, model.type_names_ = demos.columns, demos.type_names
+    model.robot_, model.frame_ = request.robot, request.frame  # a sim of the model runs on the same arm
     return FitResult(request, demos, model)

@@ -443,8 +443,10 @@ def plan_sim(request: SimRequest) -> SimPlan:
         model = run.model
         config = request.robot_config(build(RobotConfig, table_defaults("robot")))
         # the box holds the state centres and the start points
-        setup = robot_setup(config, [model.means_[:, :model.n_dim_], run.starts], model.dt_, kinematic=kinematic,
-                            source=str(request.model.path))
+        pts = [model.means_[:, :model.n_dim_], run.starts]
+        if getattr(model, "robot_", None) is not None and request.robot in (None, model.robot_):
+            config = recorded_on(config, model.robot_, np.vstack(pts))
+        setup = robot_setup(config, pts, model.dt_, kinematic=kinematic, source=str(request.model.path))
         plans = plans_of(run.rollouts, run.start_names)
         if request.closed_loop or config.loop == "closed":
             plans = closing(plans, model, {"tau": model.dt_})
@@ -457,6 +459,18 @@ def plan_sim(request: SimRequest) -> SimPlan:
     if request.closed_loop or sc.robot.loop == "closed":
         plans = closing(plans, res.model, {"tau": sc.tau, **sc.reproduction.rollout_options()})
     return SimPlan(request, sc.name, setup, plans, res, started=started)
+
+
+def recorded_on(config: RobotConfig, robot: str, points: np.ndarray) -> RobotConfig:
+    """The ``[robot]`` table of a model learned from an arm's own recordings (metres in its base
+    frame, seconds): that arm, real time (``time_scale`` 1), and the identity map (scale 1, the
+    box centred on the points' own centre, so ``WorkspaceMap.to_world`` changes nothing) unless
+    the request gave a box or a scale."""
+    if config.scale is not None or config.workspace_centre is not None or points.shape[1] != 3:
+        return dataclasses.replace(config, model=robot)
+    lo, hi = points.min(0), points.max(0)
+    return dataclasses.replace(config, model=robot, scale=1.0, workspace_centre=tuple(((lo + hi) / 2).tolist()),
+                               workspace_size=tuple((np.maximum(hi - lo, 0.01) * 1.5).tolist()), time_scale=1.0)
 
 
 def closing(plans: list[Plan], model, options: dict) -> list[Plan]:

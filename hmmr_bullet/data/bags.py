@@ -1,0 +1,159 @@
+"""Demonstrations from ROS bags: ROS 1 ``.bag`` files and ROS 2 bags (a folder with
+``metadata.yaml`` and ``.db3`` or ``.mcap`` files), read with the pure-Python ``rosbags``
+library: no ROS install needed.
+
+One topic per bag is read (:class:`BagTopic`):
+
+* ``sensor_msgs/JointState``: the arm's joints are matched **by name** (any order; other
+  joints, a gripper's, are ignored) and turned into end-effector positions by the forward
+  kinematics the caller gives (``BagTopic.fk``: yourdfpy on the arm's URDF, in the arm's
+  base frame, metres; :func:`hmmr_bullet.experiments.fit.arm_kinematics`).
+* ``geometry_msgs/PoseStamped`` or ``geometry_msgs/TransformStamped``: the position is taken
+  as it is; ``BagTopic.frame`` is checked against the header's ``frame_id`` when given.
+
+Time is the header's stamp, or the bag's receive time for a message whose stamp is zero
+(published unstamped). One bag is one demonstration. With ``split_gap`` a long recording is
+cut at every pause where the arm is still for at least that many seconds: each piece keeps
+half of the pauses around it (the rest at both ends a demonstration normally has), and a piece
+that never moves is dropped. Resampling and velocities are then those of every other file
+(:mod:`hmmr_bullet.data.files`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DataError
+
+JOINT_STATE = "sensor_msgs/msg/JointState"
+POSE = "geometry_msgs/msg/PoseStamped"
+TRANSFORM = "geometry_msgs/msg/TransformStamped"
+MESSAGE_TYPES = (JOINT_STATE, POSE, TRANSFORM)
+#: A sample is "still" below this share of the recording's largest speed (split_gap).
+STILL_SPEED = 0.02
+
+
+@dataclass(frozen=True)
+class BagTopic:
+    """What to read from each bag.
+
+    Attributes
+    ----------
+    topic : str
+        The topic, e.g. ``/joint_states`` or ``/ee_pose``.
+    joints : tuple of str, optional
+        The arm's joint names, in the order ``fk`` takes them (JointState topics).
+    fk : callable, optional
+        ``fk(q)``: joint angles ``(T, len(joints))`` (rad) -> end-effector positions ``(T, 3)`` (m).
+    frame : str, optional
+        The frame the poses must be in (their header's ``frame_id``), or None: not checked.
+    split_gap : float, optional
+        Cut a recording at pauses of at least this many seconds (None: one bag, one demonstration).
+    """
+
+    topic: str
+    joints: tuple[str, ...] | None = None
+    fk: Callable[[np.ndarray], np.ndarray] | None = None
+    frame: str | None = None
+    split_gap: float | None = None
+
+
+def is_bag(path: Path) -> bool:
+    """A ROS 1 bag file, or a ROS 2 bag folder."""
+    return (path.is_file() and path.suffix.lower() == ".bag") or (path.is_dir() and (path / "metadata.yaml").is_file())
+
+
+def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The demonstrations in one bag: ``(t (T,) s, x (T, 3))`` each (one, or one per piece with
+    ``split_gap``). Every problem is one :class:`DataError` line naming the bag."""
+    from rosbags.highlevel import AnyReader  # imported here: only fitting on bags pays for it
+    from rosbags.typesys import Stores, get_typestore
+
+    try:
+        with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+            conns = [c for c in reader.connections if c.topic == source.topic]
+            if not conns:
+                known = ", ".join(sorted({c.topic for c in reader.connections})) or "none"
+                raise DataError(f"{path}: no topic {source.topic} (topics: {known})")
+            kinds = {c.msgtype for c in conns}
+            if len(kinds) > 1 or next(iter(kinds)) not in MESSAGE_TYPES:
+                raise DataError(f"{path}: {source.topic} carries {', '.join(sorted(kinds))}; expected one of "
+                                f"{', '.join(t.replace('/msg/', '/') for t in MESSAGE_TYPES)}")
+            kind = next(iter(kinds))
+            stamps, values = [], []
+            for conn, received, raw in reader.messages(connections=conns):
+                msg = reader.deserialize(raw, conn.msgtype)
+                stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+                stamps.append(stamp if stamp > 0 else received * 1e-9)
+                values.append(_value(path, msg, kind, source, len(values)))
+    except DataError:
+        raise
+    except Exception as e:  # rosbags' own errors: a damaged or unknown file
+        raise DataError(f"{path}: not a readable ROS bag ({type(e).__name__}: {str(e)[:80]})") from None
+    if not values:
+        raise DataError(f"{path}: no messages on {source.topic}")
+    t = np.asarray(stamps, dtype=float)
+    order = np.argsort(t, kind="stable")  # receive order is not always stamp order
+    t = t[order]
+    if kind == JOINT_STATE:
+        q = np.asarray(values, dtype=float)[order]
+        if not np.all(np.isfinite(q)):
+            i = int(np.argwhere(~np.isfinite(q))[0][0])
+            raise DataError(f"{path}: message {int(order[i])} on {source.topic}: a joint position is not finite")
+        x = np.asarray(source.fk(q), dtype=float)
+    else:
+        x = np.asarray(values, dtype=float)[order]
+    if source.split_gap is None:
+        return [(t, x)]
+    return _split(path, t, x, source.split_gap)
+
+
+def _value(path: Path, msg, kind: str, source: BagTopic, n: int):
+    """One message's joint angles (JointState, in ``source.joints`` order) or position (3,)."""
+    where = f"{path}: message {n} on {source.topic}"
+    if kind == JOINT_STATE:
+        if source.joints is None or source.fk is None:
+            raise DataError(f"{path}: {source.topic} is a JointState topic: give the arm (--robot, or --urdf and "
+                            f"--ee-link) so that joint angles become end-effector positions")
+        names = list(msg.name)
+        missing = [j for j in source.joints if j not in names]
+        if missing:
+            raise DataError(f"{where}: no joint {missing[0]} (joints: {', '.join(names) or 'none'})")
+        if len(msg.position) != len(names):
+            raise DataError(f"{where}: {len(names)} joint names but {len(msg.position)} positions")
+        return [float(msg.position[names.index(j)]) for j in source.joints]
+    frame = msg.header.frame_id
+    if source.frame is not None and frame != source.frame:
+        raise DataError(f"{where}: frame '{frame}', expected '{source.frame}' (--frame)")
+    p = msg.pose.position if kind == POSE else msg.transform.translation
+    return [float(p.x), float(p.y), float(p.z)]
+
+
+def _split(path: Path, t: np.ndarray, x: np.ndarray, gap: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Cut at pauses of at least ``gap`` s (still: speed below :data:`STILL_SPEED` of the
+    largest), each piece keeping half of the pauses around it; pieces that never move dropped."""
+    if len(t) < 3:
+        return [(t, x)]
+    speed = np.linalg.norm(np.diff(x, axis=0), axis=1) / np.maximum(np.diff(t), 1e-12)
+    still = np.concatenate([[True], speed <= STILL_SPEED * speed.max()]) if speed.max() > 0 else np.ones(len(t), bool)
+    cuts, i = [], 0
+    while i < len(t):
+        if not still[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < len(t) and still[j + 1]:
+            j += 1
+        if 0 < i and j < len(t) - 1 and t[j] - t[i] >= gap:  # an inner pause long enough
+            cuts.append((i + j) // 2)
+        i = j + 1
+    bounds = [0] + cuts + [len(t) - 1]
+    # piece a..b moves if one of its steps does (still[k]: the step into sample k)
+    pieces = [(t[a:b + 1], x[a:b + 1]) for a, b in zip(bounds[:-1], bounds[1:]) if not still[a + 1:b + 1].all()]
+    if not pieces:
+        raise DataError(f"{path}: the arm never moves in this recording")
+    return pieces

@@ -1,0 +1,52 @@
+"""ROS bags end to end: fit on a Panda's /joint_states bags, run the model on the same arm
+without restating it, write the run as a ROS 2 bag and read every number back."""
+
+import json
+
+import numpy as np
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from hmmr_bullet import TrajectoryModel
+from hmmr_bullet.cli import main
+
+
+def test_fit_on_bags_then_sim_on_the_same_arm_and_a_bag_out(ros_bags, tmp_path, capsys):
+    model_file = tmp_path / "m.npz"
+    assert main(["fit", "--demos", str(ros_bags.panda_types), "--topic", "/joint_states", "--robot", "panda",
+                 "--n-states", "6", "--out", str(model_file)]) == 0
+    model = TrajectoryModel.load(model_file)
+    assert model.robot_ == "panda" and model.columns_ == ("x", "y", "z")
+    start = model.means_[int(np.argmin(model.phase_)), :3]  # the recordings' start, in the Panda's base frame
+    out, bag = tmp_path / "sim", tmp_path / "run_bag"
+    args = ["sim", "--model", str(model_file), "--start", *map(str, start), "--method", "hmmr", "--kinematic",
+            "--workers", "1", "--out", str(out), "--bag", str(bag), "--no-progress"]
+    assert main(args) == 0
+    assert "panda" in capsys.readouterr().out
+    assert json.loads((out / "sim.json").read_text())["robot"] == "panda"
+    tr = np.load(out / "trajectories.npz")
+    # metres in the arm's base frame: the model's path is commanded as it is (no map into a box)
+    roll = model.reproduce(start, method="hmmr")
+    np.testing.assert_allclose(tr["commanded"][0], roll.x[0], atol=1e-12)
+
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+        topics = {c.topic: c for c in reader.connections}
+        assert set(topics) == {"/panda/joint_trajectory", "/joint_states", "/panda/ee_path"}
+        msgs = {t: [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(connections=[topics[t]])]
+                for t in topics}
+    states = msgs["/joint_states"]
+    assert len(states) == tr["q"].shape[1]
+    np.testing.assert_allclose([m.position for m in states], tr["q"][0], rtol=0, atol=0)
+    np.testing.assert_allclose([m.velocity for m in states], tr["qd"][0], rtol=0, atol=0)
+    assert list(states[0].name) == list(tr["joint_names"])
+    stamps = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in states])
+    np.testing.assert_allclose(stamps - stamps[0], tr["t"], atol=1e-9)
+    (traj,) = msgs["/panda/joint_trajectory"]
+    exported = json.loads(next((out / "trajectories").glob("*.json")).read_text())
+    assert list(traj.joint_names) == exported["joint_names"]
+    np.testing.assert_allclose([p.positions for p in traj.points], [p["positions"] for p in exported["points"]],
+                               rtol=0, atol=0)
+    (path,) = msgs["/panda/ee_path"]
+    np.testing.assert_allclose([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in path.poses],
+                               tr["achieved"][0], rtol=0, atol=0)
+    assert path.header.frame_id == "panda_link0"

@@ -1,0 +1,88 @@
+"""Demonstrations from ROS bags (hmmr_bullet.data.bags): ROS 1 and ROS 2 (mcap, sqlite3),
+JointState through the arm's forward kinematics, poses as they are, type folders, pauses."""
+
+import numpy as np
+import pytest
+
+from hmmr_bullet.data.files import load_demonstrations
+from hmmr_bullet.errors import DataError
+from hmmr_bullet.experiments.fit import FitRequest, fit_files
+from hmmr_bullet.robot.kinematics import arm_kinematics
+
+
+def test_joint_states_become_end_effector_positions_by_name(ros_bags):
+    res = fit_files(FitRequest(str(ros_bags.panda_types), n_states=6, topic="/joint_states", robot="panda"))
+    d, arm = res.demos, ros_bags.panda
+    assert d.type_names == ("left", "right") and d.labels.tolist() == [0, 0, 0, 1, 1, 1]
+    assert d.dt == pytest.approx(1 / ros_bags.RATE) and d.columns == ("x", "y", "z")
+    _, fk = arm_kinematics(arm.urdf_file(), arm.ee_link, arm.joints)
+    np.testing.assert_allclose(d.positions[0][0], fk(ros_bags.home[None])[0], atol=1e-9)  # at home first
+    ends = np.array([x[-1] for x in d.positions])
+    assert np.linalg.norm(ends[:3].mean(0) - fk(ros_bags.left[None])[0]) < 0.03
+    assert np.linalg.norm(ends[3:].mean(0) - fk(ros_bags.right[None])[0]) < 0.03
+    assert res.model.robot_ == "panda"
+
+
+def test_poses_from_a_ros1_bag_and_the_frame_check(ros_bags, tmp_path):
+    st = ros_bags.ros1
+    PS, P, Q, Pt = (st.types[f"geometry_msgs/msg/{k}"] for k in ("PoseStamped", "Pose", "Quaternion", "Point"))
+    t = np.arange(40) / ros_bags.RATE
+    xyz = np.stack([0.5 + 0.1 * t, 0.2 * t**2, 0.3 + 0 * t], axis=1)
+    msgs = [(1.0 + tk, PS(header=ros_bags.header(st, 1.0 + tk, "world"),
+                          pose=P(position=Pt(x=a, y=b, z=c), orientation=Q(x=0, y=0, z=0, w=1))))
+            for tk, (a, b, c) in zip(t, xyz)]
+    bag = ros_bags.write(tmp_path / "pose.bag", "/ee_pose", "geometry_msgs/msg/PoseStamped", msgs, ros1=True)
+    d = load_demonstrations(bag, bags=FitRequest(str(bag), topic="/ee_pose", frame="world").bag_topic())
+    np.testing.assert_allclose(d.positions[0], xyz, atol=1e-9)
+    with pytest.raises(DataError, match=r"pose.bag: message 0 on /ee_pose: frame 'world', expected 'base' \(--frame\)"):
+        load_demonstrations(bag, bags=FitRequest(str(bag), topic="/ee_pose", frame="base").bag_topic())
+
+
+def test_a_long_recording_is_cut_at_its_pauses(ros_bags, tmp_path):
+    t1, q1 = ros_bags.joint_path(ros_bags.home, ros_bags.left)
+    t2, q2 = ros_bags.joint_path(ros_bags.left, ros_bags.home)
+    t = np.concatenate([t1, t1[-1] + 1.0 + t2])  # 1 s still between the two motions
+    bag = ros_bags.write(tmp_path / "long", "/joint_states", "sensor_msgs/msg/JointState",
+                         ros_bags.joint_states(t, np.vstack([q1, q2])))
+    cut = load_demonstrations(bag, bags=FitRequest(str(bag), topic="/joint_states", robot="panda",
+                                                   split_gap=0.5).bag_topic())
+    whole = load_demonstrations(bag, bags=FitRequest(str(bag), topic="/joint_states", robot="panda").bag_topic())
+    assert len(cut.positions) == 2 and len(whole.positions) == 1
+    np.testing.assert_allclose(cut.positions[0][0], whole.positions[0][0])
+
+
+def test_bags_that_cannot_be_read_are_one_line(ros_bags, tmp_path):
+    rec = ros_bags.panda_types / "left" / "rec0"
+    with pytest.raises(DataError, match=r"rec0: no topic /tf \(topics: /joint_states\)"):
+        fit_files(FitRequest(str(rec), topic="/tf", robot="panda"))
+    with pytest.raises(DataError, match="is a JointState topic: give the arm"):
+        fit_files(FitRequest(str(rec), topic="/joint_states"))
+    with pytest.raises(DataError, match="read ROS bags: give --topic too"):
+        fit_files(FitRequest(str(rec), robot="panda"))
+    with pytest.raises(DataError, match="--urdf and --ee-link go together"):
+        fit_files(FitRequest(str(rec), topic="/joint_states", urdf="x.urdf"))
+    (tmp_path / "junk.bag").write_bytes(b"not a bag at all")
+    with pytest.raises(DataError, match=r"junk.bag: not a readable ROS bag"):
+        fit_files(FitRequest(str(tmp_path / "junk.bag"), topic="/joint_states", robot="panda"))
+    # another arm's joint states: the Panda's joints are not in them
+    bag = ros_bags.write(tmp_path / "other", "/joint_states", "sensor_msgs/msg/JointState",
+                         ros_bags.joint_states(np.arange(10) / ros_bags.RATE, np.zeros((10, 2)), names=["a1", "a2"]))
+    with pytest.raises(DataError, match=r"other: message 0 on /joint_states: no joint panda_joint1 \(joints: a\d, a\d\)"):
+        fit_files(FitRequest(str(bag), topic="/joint_states", robot="panda"))
+
+
+def test_type_folders_work_for_csv_files_too(tmp_path):
+    rng = np.random.default_rng(0)
+    for kind, sign in (("up", 1.0), ("down", -1.0)):
+        (tmp_path / kind).mkdir()
+        for n in range(2):
+            t = np.arange(30) * 0.01
+            x = np.stack([t, sign * t + rng.normal(0, 1e-3, 30)], axis=1)
+            np.savetxt(tmp_path / kind / f"d{n}.csv", np.column_stack([t, x]), delimiter=",", header="t,x,y",
+                       comments="")
+    d = load_demonstrations(tmp_path)
+    assert d.type_names == ("down", "up") and d.labels.tolist() == [0, 0, 1, 1]
+    (tmp_path / "up" / "d0.csv").write_text("t,x,y,type\n0,0,0,down\n0.01,0,0,down\n0.02,0,0,down\n0.03,0,0,down\n"
+                                            "0.04,0,0,down\n")
+    with pytest.raises(DataError, match=r"d0.csv: type 'down', but it is in the folder of type 'up'"):
+        load_demonstrations(tmp_path)
