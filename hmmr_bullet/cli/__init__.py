@@ -17,6 +17,7 @@ import threading
 from typing import Callable, Sequence
 
 from ..errors import HmmrError
+from ..output.lock import OutputLocks
 from .parser import EXIT_BAD_INPUT, build_parser
 
 
@@ -47,7 +48,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name in ("hmmlearn", "py.warnings"):
         logging.getLogger(name).setLevel(logging.INFO if verbose else logging.ERROR)
     try:
-        return command(args)(args)
+        with OutputLocks() as args.output_locks:  # the output folders the command writes into
+            return command(args)(args)
     except HmmrError as e:
         print(f"hmmr-bullet: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -31,8 +31,16 @@ def seed_range(args, first: int) -> tuple[int, ...]:
 
 
 def out_dir(args, name: str) -> Path:
-    """``--out``, or ``results/<name>``."""
-    return Path(args.out) if args.out else Path("results") / name
+    """``--out``, or ``results/<name>``, locked for the rest of the command (:func:`hold`)."""
+    return hold(args, Path(args.out) if args.out else Path("results") / name)
+
+
+def hold(args, folder: Path) -> Path:
+    """Take the lock on the output ``folder`` until the command ends (``args.output_locks``, the
+    command's :class:`~hmmr_bullet.output.lock.OutputLocks`); returns it. Another run writing
+    into it: a one-line :class:`~hmmr_bullet.errors.OutputError` naming its pid. A command
+    takes it before its work, so that a second run is refused at once."""
+    return args.output_locks.hold(folder)
 
 
 def scenario_or_model(args, model_flags: tuple[str, ...]) -> tuple[Scenario | None, ModelRequest | None]:

@@ -20,8 +20,9 @@ def cmd_reproduce(args) -> int:
     sc, model = scenario_or_model(args, ("--start", "--steps", "--demos"))
     if model is not None:
         return reproduce_model(args, model)
+    out = out_dir(args, sc.name)
     res = run_reproduce(sc, chosen_methods(args), seed=args.seed)
-    written = write_reproduce_set(res, out_dir(args, sc.name))
+    written = write_reproduce_set(res, out)
     rep = res.model.fit_report_
     print(f"{sc.name}: seed {res.seed}, {len(res.demos.positions)} demonstrations, "
           f"{rep.n_states_kept}/{rep.n_states_fitted} states, EM {rep.n_iter} iterations "
@@ -35,8 +36,9 @@ def cmd_reproduce(args) -> int:
 
 def reproduce_model(args, request: ModelRequest) -> int:
     """``reproduce --model``: roll a saved model out from one start point with each method."""
+    out = out_dir(args, "model")
     res = run_model(request, chosen_methods(args))
-    written = write_model_run(res, out_dir(args, "model"))
+    written = write_model_run(res, out)
     m = res.model
     print(f"{request.path}: {m.n_dim_}-D, {m.n_states_} states, dt {m.dt_:.4g} s; start {format_point(res.starts[0])}")
     print(format_table([{**r, "final": format_point(r["final"])} for r in res.summary()], MODEL_TABLE))
@@ -49,9 +51,10 @@ def cmd_compare(args) -> int:
     """``compare``: reproduce over several seeds and summarise per start and method."""
     sc = Scenario.load(args.scenario)
     seeds = seed_range(args, sc.seed)
+    out = out_dir(args, sc.name)
     with progress_bar(args, len(seeds), f"compare {sc.name}", "seed") as bar:
         res = run_compare(sc, chosen_methods(args), seeds, progress=bar.update)
-    written = write_compare(res, out_dir(args, sc.name))
+    written = write_compare(res, out)
     print(f"{sc.name}: {len(seeds)} seeds ({seeds[0]}..{seeds[-1]}), demonstrations and EM re-drawn per seed")
     print(format_table(res.summary, SUMMARY_TABLE))
     note_far(res.rows, sc)
@@ -64,9 +67,10 @@ def cmd_sweep(args) -> int:
     """``sweep``: where along the scenario's ``[sweep]`` line does the produced type change?"""
     sc = Scenario.load(args.scenario)
     seeds = seed_range(args, sc.seed)
+    out = out_dir(args, sc.name)
     with progress_bar(args, len(seeds), f"sweep {sc.name}", "seed") as bar:
         res = run_sweep(sc, chosen_methods(args), seeds, progress=bar.update)
-    written = write_sweep(res, out_dir(args, sc.name))
+    written = write_sweep(res, out)
     sw = sc.sweep
     print(f"{sc.name}: start coordinate {'xyz'[sw.axis]} swept {sw.first}..{sw.last} step {sw.step} "
           f"from '{sw.base}', {len(seeds)} seeds")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+from pathlib import Path
 
 from ..errors import HmmrError
 from ..experiments.sim import SimRequest, SimResult, execute_sim, plan_sim
@@ -26,7 +27,7 @@ def sim_request(args) -> SimRequest:
     return SimRequest(chosen_methods(args), scenario=sc, model=model, seed=args.seed, robot=args.robot,
                       workspace_centre=args.workspace_centre, workspace_size=args.workspace_size, scale=args.scale,
                       plane=args.plane, kinematic=args.kinematic, closed_loop=args.closed_loop, gui=args.gui,
-                      video=args.video,
+                      video=args.video, control=args.control, pushes=None if args.push is None else tuple(args.push),
                       workers=args.workers or default_workers())
 
 
@@ -34,6 +35,8 @@ def cmd_sim(args) -> int:
     """``sim``: plan (reproduce, map into the arm's box), execute, write, report."""
     t_start = time.perf_counter()
     request = sim_request(args)
+    # the folder plan.name names below, locked before the fit so that a second run is refused at once
+    out_dir(args, Path(request.model.path).name if request.model is not None else request.scenario.name)
     # the figures are drawn in one forked process, started once the flags are read: it loads
     # matplotlib while the model is fitted, then draws while the arm runs and the files are written
     with FigurePool(1 if request.workers > 1 else 0) as figures:
@@ -58,8 +61,11 @@ def print_sim(res: SimResult) -> None:
     """The run's table (and a scenario run's Table 1), and what went wrong on the arm."""
     plan, setup, rows = res.plan, res.plan.setup, res.rows
     seed = f"seed {plan.seed}, " if plan.seed is not None else ""
-    print(f"{plan.title}: {seed}{setup.robot.title}, {setup.mode}, {setup.wmap.scale:.4f} m per unit, "
-          f"dt {setup.dt:.3f} s per point")
+    controls = "/".join(dict.fromkeys(pl.control for pl in plan.plans))
+    pushes = plan.plans[0].pushes if plan.plans else ()
+    motors = setup.mode if setup.kinematic else f"physics ({controls} control)"
+    print(f"{plan.title}: {seed}{setup.robot.title}, {motors}, {setup.wmap.scale:.4f} m per unit, "
+          f"dt {setup.dt:.3f} s per point" + "".join(f"; push {pu}" for pu in pushes))
     print(format_table(rows, SIM_TABLE))
     if plan.reproduction is not None:
         print("\nTable 1 (end-effector RMS against the expected trajectory of the type produced; the paper's "

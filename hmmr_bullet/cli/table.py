@@ -9,7 +9,7 @@ from ..processes import default_workers
 from ..output.figure_pool import FigurePool
 from ..output.report import render_verdicts
 from ..output.report_set import JobFigures, write_table
-from .common import chosen_methods, seed_range
+from .common import chosen_methods, hold, seed_range
 
 
 def cmd_table(args) -> int:
@@ -20,6 +20,7 @@ def cmd_table(args) -> int:
     workers = args.workers or default_workers()
     out = Path(args.out or "results")
     plan = plan_table(cfg)  # every scenario read and checked before a process is started
+    hold(args, out)
     # two drawing processes (with more than one worker): the first seeds' figures while the
     # other jobs run, then the figures that need every seed while the files are written
     with FigurePool(2 if workers > 1 else 0) as pool, JobFigures(pool) as early:

@@ -1,0 +1,108 @@
+"""Two runs into one output folder: the second exits 2 at once, with one line naming the
+folder and the first run's pid; after the first is killed (SIGKILL) the folder is free."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from hmmr_bullet.cli import main
+from hmmr_bullet.output.lock import LOCK_NAME
+
+# a real `hmmr-bullet reproduce` whose experiment blocks: it holds its folder's lock as a run does
+RUNNING = """
+import sys, time
+import hmmr_bullet.cli.reproduce as r
+from hmmr_bullet.cli import main
+
+def blocked(*args, **kwargs):
+    print("running", flush=True)
+    time.sleep(120)
+
+r.run_reproduce = blocked
+main(["reproduce", "v_shape", "--out", sys.argv[1]])
+"""
+
+# (argv before --out, the function of the command's module that does the work)
+COMMANDS = {
+    "reproduce": (["reproduce", "v_shape"], "hmmr_bullet.cli.reproduce.run_reproduce"),
+    "compare": (["compare", "v_shape", "--seeds", "2", "--no-progress"], "hmmr_bullet.cli.reproduce.run_compare"),
+    "sweep": (["sweep", "v_shape", "--no-progress"], "hmmr_bullet.cli.reproduce.run_sweep"),
+    "sim": (["sim", "v_shape", "--no-progress"], "hmmr_bullet.cli.sim.plan_sim"),
+    "table": (["table", "--scenario", "v_shape", "--no-progress"], "hmmr_bullet.cli.table.run_jobs"),
+}
+
+
+@pytest.fixture
+def running(tmp_path):
+    """``running(folder)``: a reproduce run in another process, at work in ``folder`` (a Popen)."""
+    procs = []
+
+    def start(folder):
+        p = subprocess.Popen([sys.executable, "-c", RUNNING, str(folder)], stdout=subprocess.PIPE, text=True,
+                             cwd=tmp_path)
+        procs.append(p)
+        assert p.stdout.readline() == "running\n"
+        return p
+
+    yield start
+    for p in procs:
+        if p.poll() is None:
+            p.kill()
+        p.wait(timeout=10)
+
+
+def _not_called(*args, **kwargs):
+    raise AssertionError("the command started its work in a folder another run holds")
+
+
+@pytest.mark.parametrize("name", COMMANDS)
+def test_a_second_run_into_the_folder_exits_2_at_once(tmp_path, capsys, monkeypatch, running, name):
+    out = tmp_path / "out"
+    first = running(out)
+    argv, work = COMMANDS[name]
+    monkeypatch.setattr(work, _not_called)
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert err.startswith(f"hmmr-bullet: error: {out}: ") and f"pid {first.pid}" in err
+    assert os.listdir(out) == [LOCK_NAME]  # nothing written beside the first run's lock
+
+
+def test_the_same_from_the_console_script(tmp_path, running):
+    out = tmp_path / "out"
+    first = running(out)
+    second = subprocess.run([sys.executable, "-m", "hmmr_bullet", "reproduce", "v_shape", "--out", str(out)],
+                            capture_output=True, text=True, timeout=120)
+    assert second.returncode == 2 and second.stderr.count("\n") == 1
+    assert str(out) in second.stderr and f"pid {first.pid}" in second.stderr
+
+
+def test_after_kill_9_of_the_first_run_the_next_one_writes(tmp_path, capsys, running):
+    out = tmp_path / "out"
+    first = running(out)
+    os.kill(first.pid, signal.SIGKILL)
+    first.wait(timeout=10)
+    assert main(["reproduce", "v_shape", "--method", "gmm", "--out", str(out)]) == 0
+    assert "wrote" in capsys.readouterr().out
+    rows = list(csv.DictReader((out / "reproduce.csv").open()))
+    assert {r["method"] for r in rows} == {"gmm"}
+    assert not (out / LOCK_NAME).exists()  # the killed run's lock file, taken over and removed
+
+
+def test_runs_one_after_the_other_into_one_folder(tmp_path):
+    out = tmp_path / "out"
+    for _ in range(2):
+        assert main(["reproduce", "v_shape", "--method", "gmm", "--out", str(out)]) == 0
+    assert LOCK_NAME not in os.listdir(out)
+
+
+def test_refused_input_leaves_no_folder(tmp_path):
+    out = tmp_path / "results" / "sweep"
+    assert main(["sweep", "s_shape", "--no-progress", "--out", str(out)]) == 2  # s_shape has no [sweep]
+    assert not (tmp_path / "results").exists()
