@@ -29,8 +29,10 @@ JIT = dict(nogil=True, error_model="numpy")
 #: Decorator of a compiled block or rule twin (numba ``njit`` with the options above). Not
 #: cached on disk by itself: numba would check only its own file, so a cached twin would keep
 #: an old copy of a block it calls; the loop's cached entries hold them, under a salt of every
-#: file (:mod:`hmmr_bullet.core.kernel`).
-compiled = njit(**JIT)
+#: file (:mod:`hmmr_bullet.core.kernel`). Compiled without reference counting (the loop calls
+#: them every step, see :mod:`hmmr_bullet.core.kernel`): a block or twin works in the arrays it
+#: is given and creates none.
+compiled = njit(**JIT, _nrt=False)
 
 
 class RuleArrays(NamedTuple):

@@ -58,6 +58,14 @@ PAD_FROM = 12
 
 # The loop's own functions are compiled into the cached entries, not cached on their own.
 _INLINE = JIT
+# The stages, the rule calls and the loop over steps only read and write arrays they are handed,
+# so they are compiled without numba's reference counting: with it, each call increfs and
+# decrefs every array it passes (an atomic operation each, on every call of every step), which
+# numba's pruning pass does not remove across calls. Only the allocation of the scratch
+# (:func:`_scratch`, called by ``run``) and the entries keep it. The stages are also inlined
+# into the loop: a call passes each array as its seven to nine words, and the one-lane build
+# would make a dozen such calls per step.
+_STAGE = dict(JIT, _nrt=False, inline="always")
 
 
 class Control(NamedTuple):
@@ -111,7 +119,7 @@ class Out(NamedTuple):
 
 # --- the stages of one step, for a block of w starts ---
 
-@njit(**_INLINE)
+@njit(**_STAGE)
 def _log_density(x1, Q, ln, c, w):
     """``ln[k] = log N_k(x)`` = vec(x1 x1^T) . Q[:, k] over the upper triangle (Q symmetric)."""
     D = x1.shape[0] - 1
@@ -131,7 +139,7 @@ def _log_density(x1, Q, ln, c, w):
                     ln[k, b] += c[b] * qk
 
 
-@njit(**_INLINE)
+@njit(**_STAGE)
 def _normalise(a, ln, log_w, h, log_h, m, s, w, bad):
     """``h``, ``log h`` from unnormalised log weights ``a`` by log-sum-exp (``a`` is
     overwritten); a column where every weight underflowed gets the gmm weights, and
@@ -175,7 +183,7 @@ def _normalise(a, ln, log_w, h, log_h, m, s, w, bad):
             log_h[i, b] = a[i, b] - s[b]
 
 
-@njit(**_INLINE)
+@njit(**_STAGE)
 def _forward(t, ln, R, a, alpha, log_alpha, star_prev, m, s, bad_alpha, w):
     """The forward variable ``alpha_t ~ (alpha_{t-1} A) N(x_t)`` (``pi N(x_1)`` at the first
     step), normalised with the fallback into ``bad_alpha``; ``star_prev`` is the argmax of the
@@ -189,7 +197,7 @@ def _forward(t, ln, R, a, alpha, log_alpha, star_prev, m, s, bad_alpha, w):
     _normalise(a, ln, R.log_w, alpha, log_alpha, m, s, w, bad_alpha)
 
 
-@njit(**_INLINE)
+@njit(**_STAGE)
 def _set_one_hot(star, h, log_h, w):
     """``h`` one-hot on ``star[b]`` in each lane, with its exact logs: no K exps to take."""
     for k in range(h.shape[0]):
@@ -201,7 +209,7 @@ def _set_one_hot(star, h, log_h, w):
         log_h[star[b], b] = 0.0
 
 
-@njit(**_INLINE)
+@njit(**_STAGE)
 def _mix(h, P, M, one_hot, star, c, w):
     """``M = sum_k h_k P_k`` (GMR is linear in the per-state matrices: mix first, then
     multiply once). A one-hot rule copies one state's matrices (``0 + 1 * P_j``, as the sum
@@ -233,7 +241,7 @@ def _mix(h, P, M, one_hot, star, c, w):
                 M[i, b] += c[b] * pk
 
 
-@njit(**_INLINE)
+@njit(**_STAGE)
 def _saturation(ln, h, log_norm, radius, sat, w):
     """``sat[k, b] = min(1, radius / m)``, ``m`` the Mahalanobis distance of lane b from state
     k (``m^2 = -2 (ln - log_norm)``), for the states the mix uses (weight >= TINY; 1 for the
@@ -251,7 +259,7 @@ def _saturation(ln, h, log_norm, radius, sat, w):
     return any_sat
 
 
-@njit(**_INLINE)
+@njit(**_STAGE)
 def _mix_saturated(h, sat, P, mu_v, M, one_hot, star, c, c2, w):
     """:func:`_mix` with each state's regression term scaled by ``sat``: the rows of ``B`` are
     mixed by ``h sat``, the others by ``h``, and ``h (1 - sat) mu_v`` is added to the constant
@@ -297,7 +305,7 @@ def _mix_saturated(h, sat, P, mu_v, M, one_hot, star, c, c2, w):
                 M[D * D + e, b] += (c[b] - c2[b]) * mv
 
 
-@njit(**_INLINE)
+@njit(**_STAGE)
 def _regress(x1, xd, M, current, v_hat, x_hat, c, w):
     """``v_hat = x1 B_mix``; ``x_hat = [v, 1] [A; b]_mix`` with ``v = v_hat`` (this paper) or
     the current velocity (Calinon 2010). Rows of ``M``: ``B`` (D+1, D), then ``[A; b]``."""
@@ -321,7 +329,7 @@ def _regress(x1, xd, M, current, v_hat, x_hat, c, w):
             x_hat[e, b] = c[b]
 
 
-@njit(**_INLINE)
+@njit(**_STAGE)
 def _control(x1, xd, M, C, v_hat, x_hat, d, xdd, c, stopped, w):
     """``xddot = (v_hat - xdot) K^V + K^P (x_hat - x)``, ``K^V = 1 / tau``, with ``K^P`` the
     mixed ``W`` (adaptive) or the constant; then ``xdot += tau xddot``, ``x += tau xdot``,
@@ -353,7 +361,7 @@ def _control(x1, xd, M, C, v_hat, x_hat, d, xdd, c, stopped, w):
     _stop_at_bound(x1, xd, d, C.lo, C.hi, stopped, w)
 
 
-@njit(**_INLINE)
+@njit(**_STAGE)
 def _stop_at_bound(x1, xd, new, lo, hi, stopped, w):
     """``x1 = new`` in every lane, unless the step takes the lane farther from the box
     ``[lo, hi]``: then from inside it stops on the box and the velocity across it is dropped;
@@ -453,20 +461,15 @@ def _make_loop(W: int, dispatch, tag: str):
                 if bad[b] or (rule.forward and bad_alpha[b]):
                     fallback[n0 + b] += 1
 
-    weights = _named(weights, f"weights_{tag}")
+    weights = _named(weights, f"weights_{tag}", _nrt=False)
 
-    def run(rule, x0, C, model, out, lanes):
-        """Integrate every start of ``x0`` (N, D), shifted, from rest into ``out``, ``W`` starts
-        at a time (the last block padded with copies of its first start).
-
-        ``lanes`` is ``W`` again, as a run-time value: LLVM vectorises a loop of unknown trip
-        count with run-time overlap checks, and one of a known 32 as poorly unrolled code."""
-        w = 1 if W == 1 else lanes  # W = 1: every lane loop folds away
+    def steps(rule, x0, C, model, out, w, scratch):
+        """The loop of ``run``, in the block's arrays ``scratch`` (:func:`_scratch`)."""
         N, T, D = out.X.shape
         K = model.R.log_w.shape[0]
         record_h = out.H.shape[1] == T
         (x1, xd, ln, a, h, log_h, alpha, log_alpha, M, v_hat, x_hat, d, xdd, c, m, s, star, star_prev, bad,
-         bad_alpha, sat, c2, stopped) = _scratch(D, K, model.P.shape[1], w)
+         bad_alpha, sat, c2, stopped) = scratch
         R = model.R
         rows = (a, h, log_h, log_alpha, star_prev, star, m, s, bad, bad_alpha)
         for n0 in range(0, N, w):
@@ -501,6 +504,18 @@ def _make_loop(W: int, dispatch, tag: str):
                         if stopped[b]:
                             out.stopped[n0 + b] += 1
 
+    steps = _named(steps, f"steps{W}_{tag}", _nrt=False)
+
+    def run(rule, x0, C, model, out, lanes):
+        """Integrate every start of ``x0`` (N, D), shifted, from rest into ``out``, ``W`` starts
+        at a time (the last block padded with copies of its first start).
+
+        ``lanes`` is ``W`` again, as a run-time value: LLVM vectorises a loop of unknown trip
+        count with run-time overlap checks, and one of a known 32 as poorly unrolled code."""
+        w = 1 if W == 1 else lanes  # W = 1: every lane loop folds away
+        D = out.X.shape[2]
+        steps(rule, x0, C, model, out, w, _scratch(D, model.R.log_w.shape[0], model.P.shape[1], w))
+
     return _named(run, f"loop{W}_{tag}")
 
 
@@ -522,7 +537,7 @@ def _make_dispatch(twins: list, tag: str):
         lines += [f"    {'if' if i == 0 else 'elif'} code == {i}:", f"        twin{i}({args})"]
     namespace = {f"twin{i}": f for i, f in enumerate(twins)}
     exec("\n".join(lines), namespace)  # noqa: S102 -- source generated above from the registry
-    return _named(namespace["dispatch"], f"dispatch_{tag}")
+    return _named(namespace["dispatch"], f"dispatch_{tag}", _nrt=False)
 
 
 def source_salt(files: list[str], extra: str = "") -> int | None:
