@@ -463,15 +463,36 @@ def _make_loop(W: int, dispatch, tag: str):
 
     weights = _named(weights, f"weights_{tag}", _nrt=False)
 
+    def step(t, rule, C, model, scratch, w, nb, n0, fallback, bound):
+        """Step ``t`` of a block of ``w`` lanes (``nb`` of them starts ``n0..``) in ``scratch``:
+        the weights, the regression and the controller, counting the fallbacks and the steps
+        stopped on the bound."""
+        (x1, xd, ln, a, h, log_h, alpha, log_alpha, M, v_hat, x_hat, d, xdd, c, m, s, star, star_prev, bad,
+         bad_alpha, sat, c2, stopped) = scratch
+        R = model.R
+        _log_density(x1, model.Q, ln, c, w)
+        if rule.forward:
+            _forward(t, ln, R, a, alpha, log_alpha, star_prev, m, s, bad_alpha, w)
+        weights(t, rule, ln, R, (a, h, log_h, log_alpha, star_prev, star, m, s, bad, bad_alpha), w, nb, n0, fallback)
+        if _saturation(ln, h, model.log_norm, model.radius, sat, w):
+            _mix_saturated(h, sat, model.P, model.mu_v, M, rule.one_hot, star, c, c2, w)
+        else:
+            _mix(h, model.P, M, rule.one_hot, star, c, w)
+        _regress(x1, xd, M, C.current, v_hat, x_hat, c, w)
+        _control(x1, xd, M, C, v_hat, x_hat, d, xdd, c, stopped, w)
+        if C.bounded:
+            for b in range(nb):
+                if stopped[b]:
+                    bound[n0 + b] += 1
+
+    step = _named(step, f"step{W}_{tag}", _nrt=False, inline="always")
+
     def steps(rule, x0, C, model, out, w, scratch):
         """The loop of ``run``, in the block's arrays ``scratch`` (:func:`_scratch`)."""
         N, T, D = out.X.shape
         K = model.R.log_w.shape[0]
         record_h = out.H.shape[1] == T
-        (x1, xd, ln, a, h, log_h, alpha, log_alpha, M, v_hat, x_hat, d, xdd, c, m, s, star, star_prev, bad,
-         bad_alpha, sat, c2, stopped) = scratch
-        R = model.R
-        rows = (a, h, log_h, log_alpha, star_prev, star, m, s, bad, bad_alpha)
+        x1, xd, h = scratch.x1, scratch.xd, scratch.h
         for n0 in range(0, N, w):
             nb = min(w, N - n0)  # starts in this block; the other lanes compute and are not written
             for r in range(D):
@@ -485,24 +506,11 @@ def _make_loop(W: int, dispatch, tag: str):
                     for r in range(D):
                         out.X[n0 + b, t, r] = x1[r, b]
                         out.Xd[n0 + b, t, r] = xd[r, b]
-                _log_density(x1, model.Q, ln, c, w)
-                if rule.forward:
-                    _forward(t, ln, R, a, alpha, log_alpha, star_prev, m, s, bad_alpha, w)
-                weights(t, rule, ln, R, rows, w, nb, n0, out.fallback)
-                if record_h:
+                step(t, rule, C, model, scratch, w, nb, n0, out.fallback, out.stopped)
+                if record_h:  # the weights the step used (the controller does not touch them)
                     for b in range(nb):
                         for k in range(K):
                             out.H[n0 + b, t, k] = h[k, b]
-                if _saturation(ln, h, model.log_norm, model.radius, sat, w):
-                    _mix_saturated(h, sat, model.P, model.mu_v, M, rule.one_hot, star, c, c2, w)
-                else:
-                    _mix(h, model.P, M, rule.one_hot, star, c, w)
-                _regress(x1, xd, M, C.current, v_hat, x_hat, c, w)
-                _control(x1, xd, M, C, v_hat, x_hat, d, xdd, c, stopped, w)
-                if C.bounded:
-                    for b in range(nb):
-                        if stopped[b]:
-                            out.stopped[n0 + b] += 1
 
     steps = _named(steps, f"steps{W}_{tag}", _nrt=False)
 
@@ -516,7 +524,23 @@ def _make_loop(W: int, dispatch, tag: str):
         D = out.X.shape[2]
         steps(rule, x0, C, model, out, w, _scratch(D, model.R.log_w.shape[0], model.P.shape[1], w))
 
-    return _named(run, f"loop{W}_{tag}")
+    if W == 1:  # a policy's tick (core/policy.py): one start, one step, its state kept in scratch
+        def tick(rule, C, model, scratch, t, x, fallback, bound):
+            """Step ``t`` from the measured (shifted) position ``x`` (D,), with the velocity and
+            the rule's memory ``scratch`` holds from the previous tick (at rest for ``t = 0``);
+            ``fallback``, ``bound`` (1,): the steps that fell back or were stopped, so far."""
+            D = x.shape[0]
+            x1, xd = scratch.x1, scratch.xd
+            for r in range(D):
+                x1[r, 0] = x[r]
+                if t == 0:
+                    xd[r, 0] = 0.0
+            x1[D, 0] = 1.0
+            step(t, rule, C, model, scratch, 1, 1, 0, fallback, bound)
+
+        return _named(run, f"loop{W}_{tag}"), _named(tick, f"tick_{tag}", _nrt=False)
+
+    return _named(run, f"loop{W}_{tag}"), None
 
 
 def _named(fn, name: str, **options):
@@ -556,7 +580,7 @@ def source_salt(files: list[str], extra: str = "") -> int | None:
 # file of its own). ``salt`` is a closure value, so it is part of numba's cache key. The loops
 # they call are module globals, not closure values: a closure value that holds a dispatcher
 # pickles to a new key in every process, so nothing would ever be loaded from the cache.
-_BLOCK_LOOP = _ONE_LOOP = None
+_BLOCK_LOOP = _ONE_LOOP = _TICK = None
 
 
 def _block_entry(salt: int, tag: str, cache: bool):
@@ -565,6 +589,14 @@ def _block_entry(salt: int, tag: str, cache: bool):
         return salt
 
     return _named(run_block, f"run_block_{tag}", cache=cache)
+
+
+def _tick_entry(salt: int, tag: str, cache: bool):
+    def run_tick(rule, C, model, scratch, t, x, fallback, bound):
+        _TICK(rule, C, model, scratch, t, x, fallback, bound)
+        return salt
+
+    return _named(run_tick, f"run_tick_{tag}", cache=cache)
 
 
 def _one_entry(salt: int, tag: str, cache: bool):
@@ -583,6 +615,7 @@ class _Build(NamedTuple):
     codes: dict
     run_block: object
     run_one: object
+    run_tick: object
     salt: int | None
 
 
@@ -596,7 +629,7 @@ def _compiled_rules() -> tuple[type[ActivationRule], ...]:
 
 def build() -> _Build:
     """The loop for the rules registered now (built again when the registry has changed)."""
-    global _build, _BLOCK_LOOP, _ONE_LOOP
+    global _build, _BLOCK_LOOP, _ONE_LOOP, _TICK
     registry = tuple(RULES.items())  # every rollout asks: the registry unchanged is the common case
     if _build is not None and _build.registry == registry:
         return _build
@@ -616,9 +649,9 @@ def build() -> _Build:
     salt = 0 if salt is None else salt
     dispatch = _make_dispatch(twins, tag)
     # read by the entries when they are compiled (a cache hit does not need them)
-    _BLOCK_LOOP, _ONE_LOOP = _make_loop(LANES, dispatch, tag), _make_loop(1, dispatch, tag)
+    (_BLOCK_LOOP, _), (_ONE_LOOP, _TICK) = _make_loop(LANES, dispatch, tag), _make_loop(1, dispatch, tag)
     _build = _Build(registry, key, codes, _block_entry(salt, tag, cache), _one_entry(salt, tag, cache),
-                    salt if cache else None)
+                    _tick_entry(salt, tag, cache), salt if cache else None)
     return _build
 
 
@@ -675,14 +708,7 @@ def integrate(x, n_steps: int, *, gmr, rule, tau: float, KP: np.ndarray | None, 
     out = Out(np.empty((N, n_steps, D)), np.empty((N, n_steps, D)),
               np.empty((N, n_steps, K)) if record_h else np.empty((N, 0, K)), np.zeros(N, dtype=np.int64),
               np.zeros(N, dtype=np.int64))
-    first, step = b.codes[type(rule)]
-    spec = Rule(first, step, bool(rule.forward_belief), bool(rule.one_hot))
-    box_lo, box_hi = (np.zeros(D), np.zeros(D)) if box is None else box
-    C = Control(float(tau), KP is None, bool(current),
-                np.ascontiguousarray(np.zeros((D, D)) if KP is None else KP, dtype=float), box is not None,
-                np.ascontiguousarray(box_lo, dtype=float), np.ascontiguousarray(box_hi, dtype=float))
-    model = Model(gmr.Q_upper, gmr.per_state, rule.kernel_arrays(), np.ascontiguousarray(gmr.log_norm, dtype=float),
-                  np.ascontiguousarray(gmr.mu_v, dtype=float), float(radius))
+    spec, C, model = _arguments(b, gmr, rule, tau, KP, current, radius, box)
 
     def run(entry, lo, hi):
         part = Out(out.X[lo:hi], out.Xd[lo:hi], out.H[lo:hi], out.fallback[lo:hi], out.stopped[lo:hi])
@@ -708,8 +734,60 @@ def integrate(x, n_steps: int, *, gmr, rule, tau: float, KP: np.ndarray | None, 
     return out.X, out.Xd, (out.H if record_h else None), out.fallback, out.stopped
 
 
+def _arguments(b: _Build, gmr, rule, tau, KP, current, radius, box) -> tuple[Rule, Control, Model]:
+    """The loop's arguments for a rollout's settings (:func:`integrate`, :class:`Tick`)."""
+    D = len(gmr.origin)
+    first, step = b.codes[type(rule)]
+    spec = Rule(first, step, bool(rule.forward_belief), bool(rule.one_hot))
+    box_lo, box_hi = (np.zeros(D), np.zeros(D)) if box is None else box
+    C = Control(float(tau), KP is None, bool(current),
+                np.ascontiguousarray(np.zeros((D, D)) if KP is None else KP, dtype=float), box is not None,
+                np.ascontiguousarray(box_lo, dtype=float), np.ascontiguousarray(box_hi, dtype=float))
+    model = Model(gmr.Q_upper, gmr.per_state, rule.kernel_arrays(), np.ascontiguousarray(gmr.log_norm, dtype=float),
+                  np.ascontiguousarray(gmr.mu_v, dtype=float), float(radius))
+    return spec, C, model
+
+
+class Tick:
+    """One start's controller, one step per call, in the compiled loop: what
+    :class:`~hmmr_bullet.core.policy.Policy` runs for a rule with compiled twins. The velocity
+    and the rule's memory (weights, forward variable) stay in the loop's own scratch arrays
+    between calls.
+
+    Parameters
+    ----------
+    gmr, rule, tau, KP, current, radius, box
+        As for :func:`integrate` (positions shifted by ``gmr.origin``).
+    """
+
+    def __init__(self, *, gmr, rule, tau: float, KP: np.ndarray | None, current: bool, radius: float,
+                 box: tuple[np.ndarray, np.ndarray] | None):
+        self._build = build()
+        self._spec, self._C, self._model = _arguments(self._build, gmr, rule, tau, KP, current, radius, box)
+        D, K = len(gmr.origin), len(rule.log_weights)
+        self.scratch = _scratch(D, K, self._model.P.shape[1], 1)
+        self.fallback = np.zeros(1, dtype=np.int64)
+        self.bound = np.zeros(1, dtype=np.int64)
+        self.t = 0
+
+    def __call__(self, x: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
+        """Step from the shifted position ``x`` (D,) over ``tau`` s: the next shifted position
+        and the velocity, views into the scratch (copy them to keep them)."""
+        if tau != self._C.tau:
+            self._C = self._C._replace(tau=float(tau))
+        self._build.run_tick(self._spec, self._C, self._model, self.scratch, self.t, x, self.fallback, self.bound)
+        self.t += 1
+        D = len(x)
+        return self.scratch.x1[:D, 0], self.scratch.xd[:, 0]
+
+    @property
+    def h(self) -> np.ndarray:
+        """The weights of the last step (K,), a view."""
+        return self.scratch.h[:, 0]
+
+
 def warm() -> float:
-    """Compile (or load from the cache) both builds of the loop, and the distances of
+    """Compile (or load from the cache) both builds of the loop and the tick, and the distances of
     :mod:`hmmr_bullet.core.distance_kernel`; returns the seconds taken."""
     from . import distance_kernel
     from .gmr import GMR
@@ -723,8 +801,10 @@ def warm() -> float:
     transmat = np.full((K, K), 1.0 / K)
     rule = GMM(np.log(np.full(K, 1.0 / K)), np.full(K, 1.0 / K), transmat)
     # a block and one start: both builds of the loop (one compiled signature serves every rule)
-    integrate(rng.normal(size=(LANES + 1, D)), 3, gmr=gmr, rule=rule, tau=0.01, KP=None, current=False,
-              radius=5.0, box=(np.full(D, -1.0), np.full(D, 1.0)))
+    settings = dict(gmr=gmr, rule=rule, tau=0.01, KP=None, current=False, radius=5.0,
+                    box=(np.full(D, -1.0), np.full(D, 1.0)))
+    integrate(rng.normal(size=(LANES + 1, D)), 3, **settings)
+    Tick(**settings)(np.zeros(D), 0.01)  # and a policy's tick
     distance_kernel.warm()
     return time.perf_counter() - t0
 

@@ -18,7 +18,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import DataError, ModelError
-from .rollout import STABILITY_LIMIT, _check_starts, _RuleState, _step, controller
+from . import kernel
+from .rollout import ENGINES, REGRESSION_RADIUS, STABILITY_LIMIT, _check_starts, _RuleState, _step, controller
 
 
 class Policy:
@@ -32,6 +33,9 @@ class Policy:
         A rule of :data:`~hmmr_bullet.core.activation.RULES`.
     acceleration_model : TrajectoryModel, optional
         The second HMM on ``[xdot, xddot]``, as in :func:`~hmmr_bullet.core.rollout.rollout`.
+    engine : {"compiled", "numpy"}
+        The compiled loop's tick (:class:`~hmmr_bullet.core.kernel.Tick`, for rules with
+        compiled twins and no acceleration model; the others run numpy) or the numpy step.
     **options
         The options of a rollout (:data:`~hmmr_bullet.core.params.ROLLOUT_PARAMS`) but
         ``n_steps``; ``tau`` (default: the model's ``dt_``) is the step :meth:`step` takes when
@@ -46,16 +50,22 @@ class Policy:
         stopped on the demonstrations' bound (:func:`~hmmr_bullet.core.rollout.bound`).
     """
 
-    def __init__(self, model, method: str = "hmmr", *, acceleration_model=None, **options):
+    def __init__(self, model, method: str = "hmmr", *, acceleration_model=None, engine: str = "compiled",
+                 **options):
         if "n_steps" in options:
             raise ModelError("a policy runs one step per call: it takes no n_steps")
         if not hasattr(model, "means_"):
             raise ModelError("this TrajectoryModel is not fitted yet; call fit() first")
+        if engine not in ENGINES:
+            raise ModelError(f"unknown engine '{engine}' (known: {', '.join(ENGINES)})")
         options.setdefault("tau", model.dt_)
         self.model, self.method = model, method
         self._options, self._step, self._acc = controller(model, method, acceleration_model, n_steps=1, **options)
         self._k_top = self._options.kp_max if self._options.gain == "adaptive" else self._options.kp
         self._rule = self._step.pop("rule")  # a rule state (reset) wraps it; _step takes the rest
+        # the compiled loop's tick for a rule with compiled twins (the numpy step for the others)
+        self._compiled = engine == "compiled" and kernel.supports(self._rule, self._acc)
+        self._tick = None
         self._xdot = None
         self.h = None
         self.fallback_steps = self.bound_steps = 0
@@ -84,6 +94,8 @@ class Policy:
         self._weights = _RuleState(self._rule, self._fallback)
         self._weights_acc = None if self._acc is None else _RuleState(self._acc[1], self._fallback_acc)
         self._origin = gmr.origin
+        if self._compiled:
+            self._tick = kernel.Tick(rule=self._rule, radius=REGRESSION_RADIUS, **self._step)
         self.h = None
         self.fallback_steps = self.bound_steps = 0
         return self
@@ -123,6 +135,14 @@ class Policy:
         if tau**2 * self._k_top >= STABILITY_LIMIT:
             raise ModelError(f"dt = {tau} is too long for K^P up to {self._k_top}: tau^2 K^P must stay below "
                              f"{STABILITY_LIMIT:g}")
+        if self._tick is not None:
+            shifted, xdot = self._tick(x - self._origin, float(tau))
+            self.h = self._tick.h.copy()
+            self.fallback_steps, self.bound_steps = int(self._tick.fallback[0]), int(self._tick.bound[0])
+            x_next, xdot = shifted + self._origin, xdot.copy()
+            if not np.all(np.isfinite(x_next)) or not np.all(np.isfinite(xdot)):
+                raise ModelError(f"the policy diverged from {x.tolist()}: the gains are too high for this dt")
+            return x_next, xdot
         gmr = self._step["gmr"]
         x1 = gmr.homogeneous(x[None])
         acc = None if self._acc is None else (self._acc[0], self._weights_acc)

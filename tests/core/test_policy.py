@@ -18,21 +18,23 @@ def closed_on_itself(policy, x0, n_steps):
     return np.array(xs), np.array(vs)
 
 
+@pytest.mark.parametrize("engine", ("compiled", "numpy"))
 @pytest.mark.parametrize("method", METHODS)
-def test_fed_its_own_output_it_is_the_rollout(fitted, method):
+def test_fed_its_own_output_it_is_the_rollout(fitted, method, engine):
     sc, _, model = fitted("s_shape", 0)
     for start in sc.starts:
-        r = model.reproduce(start.point, method=method, engine="numpy", n_steps=120, tau=sc.tau)
-        p = model.policy(method, tau=sc.tau)
+        r = model.reproduce(start.point, method=method, engine=engine, n_steps=120, tau=sc.tau)
+        p = model.policy(method, tau=sc.tau, engine=engine)
         xs, vs = closed_on_itself(p, start.point, 120)
         scale = np.abs(r.x).max()
         np.testing.assert_allclose(xs, r.x[0], rtol=0, atol=1e-12 * scale, err_msg=f"{method} {start.name}")
         np.testing.assert_allclose(vs, r.xdot[0], rtol=0, atol=1e-12 * np.abs(r.xdot).max())
         np.testing.assert_allclose(p.h, r.h[0, -2], rtol=0, atol=1e-12)  # the weights of its last step
         assert p.fallback_steps == r.fallback_steps[0] and p.bound_steps == r.bound_steps[0]
-        # and the compiled engine, to its agreement with the numpy one
-        c = model.reproduce(start.point, method=method, n_steps=120, tau=sc.tau)
-        np.testing.assert_allclose(xs, c.x[0], rtol=1e-9, atol=1e-9 * scale)
+        # and the other engine, to the engines' agreement
+        other = model.reproduce(start.point, method=method, n_steps=120, tau=sc.tau,
+                                engine="numpy" if engine == "compiled" else "compiled")
+        np.testing.assert_allclose(xs, other.x[0], rtol=1e-9, atol=1e-9 * scale)
 
 
 def test_the_type_it_follows_and_its_weights(fitted):
