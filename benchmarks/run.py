@@ -107,6 +107,23 @@ def main() -> None:
             line("  numpy reference loop (same run)", f"{t_np * 1e6:.1f} us/step ({t_np / t:.0f}x)", ">= 25x",
                  t_np / t >= 25)
 
+        # one control tick of the closed loop (model.policy, core/policy.py), fed its own output
+        print(f"\n# policy.step, s_shape (K={model.n_states_}, {model.n_dim_}-D): one call")
+        for method in METHODS:
+            calls = {}
+            for engine in ("compiled", "numpy"):
+                policy = model.policy(method, tau=sc.tau, engine=engine).reset(start[0])
+                state = {"x": start[0].copy()}
+
+                def tick():
+                    for _ in range(50):
+                        state["x"], _ = policy.step(state["x"])
+
+                calls[engine] = median_time(tick, reps) / 50
+            t, t_np = calls["compiled"], calls["numpy"]
+            line(f"policy.step, {method}: compiled", f"{t * 1e6:.1f} us", "<= 5 us", t <= 5e-6)
+            line("  numpy step (same run)", f"{t_np * 1e6:.0f} us ({t_np / t:.1f}x)")
+
         # the thread pin every fit enters: a fresh threadpool_limits against the cached
         # controller (hmmr_bullet.core.threads), measured in this run
         from hmmr_bullet.core.threads import one_blas_thread
