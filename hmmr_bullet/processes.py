@@ -2,6 +2,13 @@
 the figures: its workers die with their parent, are stopped at once on an error or an
 interruption, and hand results back in submission order (or with their keys).
 
+A pool starts no thread in its owner: jobs go out and results come back whenever the owner
+calls into any pool (submits, waits for a result, maps), so that a pool forked later (``sim``'s
+runs while the figures' pool draws) forks a process with no other thread; a fork beside
+threads may copy a lock one of them holds into the child (Python 3.12 warns of it). A worker
+has a thread of its own that takes its jobs off the pipe as they come, so an owner that sends
+one never waits for the worker to finish the one before.
+
 Shared by the layers that start processes (``experiments`` and ``output``), so that neither
 imports the other for it. Why not joblib (loky) or joblib's multiprocessing backend: the
 README's "Dependencies, and why" (``benchmarks/bench_pools.py`` measures them).
@@ -12,17 +19,23 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import queue
 import signal
 import threading
 import time
+import traceback
+import weakref
+from collections import deque
+from concurrent.futures import CancelledError, Future
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from multiprocessing.connection import Connection, wait
 from typing import Any, Callable, Hashable, Iterable, Iterator, Literal
 
 from .core.threads import pin_process
 
 __all__ = ["Pool", "START_METHODS", "default_workers", "setup_child", "die_with", "watch_parent",
-           "stop_workers", "sigterm_blocked"]
+           "stop_processes", "sigterm_blocked"]
 
 #: how a pool starts its workers. A forkserver is not among them: its workers are the fork
 #: server's children, so a worker could not tell from ``os.getppid()`` that the pool's owner died.
@@ -104,10 +117,14 @@ def setup_child(parent: int, log_level: int, pin_blas: bool = True, init: Callab
         init(*initargs)
 
 
-def stop_workers(pool: ProcessPoolExecutor) -> None:
-    """Terminate the pool's worker processes now (an interruption: their jobs are lost
-    anyway), then let the executor clean up without waiting for them."""
-    procs = list((getattr(pool, "_processes", None) or {}).values())
+#: jobs a worker holds at once: the one it runs and the next, so that it never waits for the owner
+PER_WORKER = 2
+
+
+def stop_processes(procs: Iterable[multiprocessing.Process]) -> None:
+    """Terminate the processes now (an interruption: their jobs are lost anyway), killing
+    those that do not end within 2 s."""
+    procs = list(procs)
     for proc in procs:
         if proc.is_alive():
             proc.terminate()
@@ -116,7 +133,138 @@ def stop_workers(pool: ProcessPoolExecutor) -> None:
         if proc.is_alive():  # SIGTERM arrived before it could act on it (just forked): SIGKILL
             proc.kill()
             proc.join(timeout=5)
-    pool.shutdown(wait=False, cancel_futures=True)
+
+
+class RemoteTraceback(Exception):
+    """The ``__cause__`` of an error raised in a job: the worker's traceback, as text."""
+
+    def __init__(self, tb: str):
+        super().__init__(tb)
+        self.tb = tb
+
+    def __str__(self) -> str:
+        return f'\n"""\n{self.tb}"""'
+
+
+def _worker_main(jobs: Connection, results: Connection, setup: tuple) -> None:
+    """A worker's life: set up (:func:`setup_child`), then run the jobs as they come, sending
+    back ``(True, result)`` or ``(False, error, traceback)`` for each, until the owner sends
+    ``None`` or goes away."""
+    inbox: queue.SimpleQueue = queue.SimpleQueue()
+
+    def take() -> None:  # empties the pipe as jobs come, so that a send never waits on a job
+        while True:
+            try:
+                job = jobs.recv()
+            except (EOFError, OSError):
+                job = None
+            except BaseException as e:  # a job that cannot be unpickled here: its error is its result
+                job = (_raise, (e, traceback.format_exc()))
+            inbox.put(job)
+            if job is None:
+                return
+
+    # taking jobs from the start, while the set-up runs (an init that loads matplotlib): the
+    # thread keeps SIGTERM blocked (started inside sigterm_blocked), so the signal always
+    # reaches the main thread once die_with has unblocked it there
+    threading.Thread(target=take, daemon=True).start()
+    setup_child(*setup)
+    while True:
+        job = inbox.get()
+        if job is None:
+            return
+        fn, args = job
+        try:
+            out = (True, fn(*args))
+        except BaseException as e:
+            out = (False, e, traceback.format_exc())
+        try:
+            results.send(out)
+        except (BrokenPipeError, EOFError):
+            return
+        except Exception as e:  # a result or an error that does not pickle
+            results.send((False, RuntimeError(f"a job's {'result' if out[0] else 'error'} could not be sent "
+                                              f"back: {type(e).__name__}: {e}"), traceback.format_exc()))
+
+
+def _raise(error: BaseException, tb: str):
+    raise error
+
+
+class _Future(Future):
+    """A job's future: waiting for it serves the pools (no thread of the owner does)."""
+
+    def __init__(self, pool: "Pool"):
+        super().__init__()
+        self._pool = pool
+
+    def result(self, timeout: float | None = None):
+        _serve_until(lambda: self.done(), timeout)
+        return super().result(timeout=0)
+
+    def exception(self, timeout: float | None = None):
+        _serve_until(lambda: self.done(), timeout)
+        return super().exception(timeout=0)
+
+
+def _ended(w: "_Worker") -> str:
+    """Why the pool broke: a worker ended, with its exit code."""
+    w.process.join(timeout=1)  # its exit code is known once it is reaped
+    return f"a worker of the pool ended unexpectedly (exit code {w.process.exitcode})"
+
+
+class _Worker:
+    """One worker process, its two pipes, and the futures of the jobs sent to it, in order."""
+
+    def __init__(self, ctx, setup: tuple):
+        jobs_r, self.jobs = ctx.Pipe(duplex=False)
+        self.results, results_w = ctx.Pipe(duplex=False)
+        self.process = ctx.Process(target=_worker_main, args=(jobs_r, results_w, setup), daemon=True)
+        self.process.start()
+        jobs_r.close()
+        results_w.close()
+        self.sent: deque[_Future] = deque()
+
+
+_live: "weakref.WeakSet[Pool]" = weakref.WeakSet()  # the pools with workers, served together
+# a forked worker has copies of its owner's pools: they are not its own to serve
+os.register_at_fork(after_in_child=_live.clear)
+
+
+def _serve(timeout: float | None) -> None:
+    """Send queued jobs to workers with room, then wait up to ``timeout`` for results (or a
+    worker's end) in every live pool and take them."""
+    pools = [p for p in list(_live) if p._workers]
+    for p in pools:
+        p._dispatch()
+    ready_on = {}
+    for p in pools:
+        for w in p._workers:
+            if w.sent:
+                ready_on[w.results] = (p, w)
+                ready_on[w.process.sentinel] = (p, w)
+    if not ready_on:
+        return
+    for obj in wait(list(ready_on), timeout):
+        p, w = ready_on[obj]
+        if w not in p._workers:  # the pool was stopped by what was taken before
+            continue
+        if obj is w.results:
+            p._receive(w)
+        else:  # the worker ended: take what it sent before; a job it did not answer breaks the pool
+            while w.sent and w in p._workers and w.results.poll():
+                p._receive(w)
+            if w.sent and w in p._workers:
+                p._broken(_ended(w))
+
+
+def _serve_until(done: Callable[[], bool], timeout: float | None = None) -> None:
+    end = None if timeout is None else time.monotonic() + timeout
+    while not done():
+        left = None if end is None else end - time.monotonic()
+        if left is not None and left <= 0:
+            raise TimeoutError
+        _serve(left)
 
 
 class Pool:
@@ -125,7 +273,9 @@ class Pool:
 
     Use as a context manager: on leaving the block normally it waits for the submitted jobs;
     on any exception (an error, Ctrl-C, the CLI's SIGTERM, a closed generator) it stops the
-    workers at once and runs no queued job.
+    workers at once and runs no queued job. The workers start with the first job. No thread
+    is started in this process: jobs are sent and results taken whenever this process calls
+    into a pool (see the module's docstring).
 
     Parameters
     ----------
@@ -154,20 +304,76 @@ class Pool:
         level = logging.getLogger(QUIET_LOGGER).getEffectiveLevel() if log_level is None else log_level
         self.workers = workers
         self.start = start
+        self._ctx = multiprocessing.get_context(start)
+        self._setup = (os.getpid(), level, pin_blas, init, tuple(initargs))
+        self._workers: list[_Worker] = []
+        self._queued: deque[tuple[_Future, Callable, tuple]] = deque()
         self._stopped = False
-        self._executor = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(start),
-                                             initializer=setup_child,
-                                             initargs=(os.getpid(), level, pin_blas, init, tuple(initargs)))
+        self._closed = False
+        self._broken_reason: str | None = None
 
     @property
     def processes(self) -> list[multiprocessing.Process]:
         """The worker processes started so far (none once the pool is shut down or stopped)."""
-        return list((self._executor._processes or {}).values())
+        return [w.process for w in self._workers]
 
     def submit(self, fn: Callable, /, *args) -> Future:
         """Run ``fn(*args)`` in a worker; its :class:`~concurrent.futures.Future`."""
-        with sigterm_blocked():  # submit starts the workers it needs
-            return self._executor.submit(fn, *args)
+        if self._broken_reason:
+            raise BrokenProcessPool(self._broken_reason)
+        if self._closed or self._stopped:
+            raise RuntimeError("cannot submit to a pool that is shut down or stopped")
+        if not self._workers:
+            with sigterm_blocked():  # the workers start with SIGTERM blocked, until die_with
+                self._workers = [_Worker(self._ctx, self._setup) for _ in range(self.workers)]
+            _live.add(self)
+        future = _Future(self)
+        self._queued.append((future, fn, args))
+        self._dispatch()
+        return future
+
+    def _dispatch(self) -> None:
+        """Send queued jobs to the workers with room (the least busy first)."""
+        while self._queued and not self._stopped:
+            w = min(self._workers, key=lambda w: len(w.sent))
+            if len(w.sent) >= PER_WORKER:
+                return
+            future, fn, args = self._queued[0]
+            try:
+                w.jobs.send((fn, args))
+            except (BrokenPipeError, OSError):
+                self._broken(_ended(w))
+                return
+            except Exception as e:  # the job does not pickle: its error, here
+                self._queued.popleft()
+                future.set_exception(e)
+                continue
+            self._queued.popleft()
+            w.sent.append(future)
+
+    def _receive(self, w: _Worker) -> None:
+        try:
+            out = w.results.recv()
+        except (EOFError, OSError):
+            self._broken(_ended(w))
+            return
+        future = w.sent.popleft()
+        if out[0]:
+            future.set_result(out[1])
+        else:
+            error = out[1]
+            error.__cause__ = RemoteTraceback(out[2])
+            future.set_exception(error)
+
+    def _broken(self, reason: str) -> None:
+        """A worker died: every job not done fails, the other workers are stopped."""
+        self._broken_reason = reason
+        for w in self._workers:
+            while w.sent:
+                w.sent.popleft().set_exception(BrokenProcessPool(reason))
+        while self._queued:
+            self._queued.popleft()[0].set_exception(BrokenProcessPool(reason))
+        self._end(stop=True)
 
     def map(self, fn: Callable, items: Iterable, *, progress: Callable[[], Any] | None = None) -> list:
         """``[fn(item) for item in items]``, computed in the workers, in the order of ``items``.
@@ -177,13 +383,11 @@ class Pool:
         other jobs are not waited for) and is raised here.
         """
         try:
-            futures = {self.submit(fn, item): n for n, item in enumerate(items)}
-            out: list = [None] * len(futures)
-            for f in as_completed(futures):
-                out[futures[f]] = f.result()
+            futures = [self.submit(fn, item) for item in items]
+            for _ in self._completed(futures):
                 if progress is not None:
                     progress()
-            return out
+            return [f.result() for f in futures]
         except BaseException:
             self.stop()
             raise
@@ -197,25 +401,67 @@ class Pool:
         """
         try:
             futures = {self.submit(fn, *args): key for key, args in jobs.items()}
-            for f in as_completed(futures):
+            for f in self._completed(list(futures)):
                 yield futures[f], f.result()
         except BaseException:
             self.stop()
             raise
 
+    def _completed(self, futures: list[Future]) -> Iterator[Future]:
+        """The futures as they finish; the first that failed raises its error."""
+        pending = list(futures)
+        while pending:
+            _serve_until(lambda: any(f.done() for f in pending))
+            for f in [f for f in pending if f.done()]:
+                pending.remove(f)
+                if f.exception(timeout=0) is not None:
+                    raise f.exception(timeout=0)
+                yield f
+
     def shutdown(self, wait: bool = True) -> None:
         """No more jobs: the workers exit once the submitted ones are done (``wait``: wait
         for them)."""
-        if not self._stopped:
-            self._executor.shutdown(wait=wait)
+        if self._stopped or self._closed:
+            return
+        if wait:
+            _serve_until(lambda: not self._queued and not any(w.sent for w in self._workers))
+        self._end(stop=False, wait=wait)
 
     def stop(self) -> None:
-        """Stop the workers now (:func:`stop_workers`); queued jobs never run. Calling it
+        """Stop the workers now (:func:`stop_processes`); queued jobs never run. Calling it
         again does nothing."""
         if self._stopped:
             return
-        stop_workers(self._executor)
-        self._stopped = True  # only once they are stopped: an interrupted stop can be retried
+        self._end(stop=True)
+
+    def _end(self, stop: bool, wait: bool = True) -> None:
+        workers = self._workers
+        if stop:
+            stop_processes(w.process for w in workers)
+            for w in workers:
+                for f in w.sent:
+                    f.cancel() or f.done() or f.set_exception(CancelledError())
+            for f, _, _ in self._queued:
+                f.cancel()
+            self._queued.clear()
+        else:
+            for w in workers:
+                try:
+                    w.jobs.send(None)
+                except OSError:
+                    pass
+            if wait:
+                for w in workers:
+                    w.process.join()
+        for w in workers:
+            w.jobs.close()
+            w.results.close()
+        self._workers = []
+        _live.discard(self)
+        if stop:
+            self._stopped = True  # only once they are stopped: an interrupted stop can be retried
+        else:
+            self._closed = True
 
     def __enter__(self) -> "Pool":
         return self

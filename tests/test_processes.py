@@ -256,3 +256,87 @@ for guarded in (True, False):
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
     assert out.stdout.split() == [str(int(signal.SIGTERM)), "3"]  # guarded: killed by SIGTERM; unguarded: raised
+
+
+# --- no thread in the owner: a pool forked beside another forks a one-thread process ---
+
+def test_a_pool_forked_while_another_works_forks_a_process_of_one_thread():
+    # the figures' pool draws while sim's runs are forked: at each fork the owner must have no
+    # other thread (a fork copies the locks they hold; Python >= 3.12 warns of it)
+    code = """
+import os, threading, warnings
+warnings.simplefilter("always")
+seen = []
+def count():
+    with open("/proc/self/status") as f:
+        seen.append(int(next(l for l in f if l.startswith("Threads:")).split()[1]))
+os.register_at_fork(after_in_parent=count)
+from hmmr_bullet.processes import Pool
+with warnings.catch_warnings(record=True) as caught, Pool(1, start="fork", pin_blas=False) as figures:
+    figures.submit(int)
+    first = figures.submit(abs, -2)
+    with Pool(2, start="fork", pin_blas=False) as runs:
+        out = runs.map(abs, [-1, -3, -5])
+    assert first.result() == 2 and out == [1, 3, 5]
+print(seen, threading.active_count(), sum("multi-threaded" in str(w.message) for w in caught))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    seen, threads, warned = out.stdout.rsplit(" ", 2)
+    assert json.loads(seen) == [1, 1, 1]  # three forks, each from a process of one thread
+    assert int(threads) == 1 and int(warned) == 0
+
+
+def _wait_for(path: str) -> str:
+    end = time.time() + 30
+    while time.time() < end:
+        if os.path.exists(path):
+            return "saw it"
+        time.sleep(0.01)
+    return "timed out"
+
+
+def test_a_job_sent_to_a_busy_worker_does_not_wait_for_it(tmp_path):
+    """The worker takes its jobs off the pipe as they come: a large one is sent at once."""
+    flag = tmp_path / "flag"
+    with Pool(1, start="fork", pin_blas=False) as pool:
+        busy = pool.submit(_wait_for, str(flag))  # busy until the flag exists
+        big = pool.submit(len, b"x" * 20_000_000)  # far more than a pipe holds
+        flag.touch()  # reached only once the large job is sent
+        assert busy.result() == "saw it" and big.result() == 20_000_000
+
+
+def _stamp(path: str) -> None:
+    with open(path, "a") as f:
+        f.write("x")
+
+
+def test_waiting_on_one_pool_serves_the_others(tmp_path):
+    """The figures' jobs beyond what its worker holds go out while sim's runs are waited for."""
+    marks = tmp_path / "marks"
+    with Pool(1, start="fork", pin_blas=False) as figures:
+        drawn = [figures.submit(_stamp, str(marks)) for _ in range(6)]
+        with Pool(1, start="fork", pin_blas=False) as runs:
+            runs.map(time.sleep, [0.2] * 5)
+            assert all(f.done() for f in drawn)  # done() only looks: they were served meanwhile
+    assert marks.read_text() == "x" * 6
+
+
+def _exits(code: int) -> None:
+    os._exit(code)
+
+
+def test_a_worker_that_dies_breaks_the_pool_with_its_exit_code():
+    from concurrent.futures.process import BrokenProcessPool
+
+    with pytest.raises(BrokenProcessPool, match="exit code 7"):
+        with Pool(2, start="fork", pin_blas=False) as pool:
+            pool.map(_exits, [7, 7])
+
+
+def test_an_error_in_a_job_carries_the_workers_traceback():
+    with Pool(1, start="fork", pin_blas=False) as pool:
+        f = pool.submit(_fails, 1)
+        with pytest.raises(ValueError, match="job 1 failed") as e:
+            f.result()
+    assert "_fails" in str(e.value.__cause__) and "raise ValueError" in str(e.value.__cause__)
