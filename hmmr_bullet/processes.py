@@ -27,6 +27,7 @@ import traceback
 import weakref
 from collections import deque
 from concurrent.futures import CancelledError, Future
+from concurrent.futures import TimeoutError as FutureTimeout
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from multiprocessing.connection import Connection, wait
@@ -231,9 +232,9 @@ _live: "weakref.WeakSet[Pool]" = weakref.WeakSet()  # the pools with workers, se
 os.register_at_fork(after_in_child=_live.clear)
 
 
-def _serve(timeout: float | None) -> None:
+def _serve(timeout: float | None) -> bool:
     """Send queued jobs to workers with room, then wait up to ``timeout`` for results (or a
-    worker's end) in every live pool and take them."""
+    worker's end) in every live pool and take them; False if no worker had a job to answer."""
     pools = [p for p in list(_live) if p._workers]
     for p in pools:
         p._dispatch()
@@ -244,7 +245,7 @@ def _serve(timeout: float | None) -> None:
                 ready_on[w.results] = (p, w)
                 ready_on[w.process.sentinel] = (p, w)
     if not ready_on:
-        return
+        return False
     for obj in wait(list(ready_on), timeout):
         p, w = ready_on[obj]
         if w not in p._workers:  # the pool was stopped by what was taken before
@@ -256,15 +257,18 @@ def _serve(timeout: float | None) -> None:
                 p._receive(w)
             if w.sent and w in p._workers:
                 p._broken(_ended(w))
+    return True
 
 
 def _serve_until(done: Callable[[], bool], timeout: float | None = None) -> None:
+    """Serve the pools until ``done()`` (``timeout``: at most that long)."""
     end = None if timeout is None else time.monotonic() + timeout
     while not done():
         left = None if end is None else end - time.monotonic()
         if left is not None and left <= 0:
-            raise TimeoutError
-        _serve(left)
+            raise FutureTimeout
+        if not _serve(left) and not done():  # nothing sent anywhere: no answer can come
+            raise RuntimeError("waiting for a job no worker holds (its pool was shut down)")
 
 
 class Pool:
@@ -425,6 +429,13 @@ class Pool:
             return
         if wait:
             _serve_until(lambda: not self._queued and not any(w.sent for w in self._workers))
+        else:  # the workers exit once they have run what they hold; nothing will be taken back
+            for w in self._workers:
+                for f in w.sent:
+                    f.cancel()
+            for f, _, _ in self._queued:
+                f.cancel()
+            self._queued.clear()
         self._end(stop=False, wait=wait)
 
     def stop(self) -> None:
