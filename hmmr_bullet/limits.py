@@ -36,6 +36,12 @@ MAX_SIM_RATE = 10_000.0  # Hz, physics steps per second
 MAX_TIME_SCALE = 100.0  # robot time per scenario time
 MAX_ROBOT_STEPS = 5_000_000  # physics steps of one executed path
 MAX_RATE_HZ = 10_000.0  # resampling of exported joint trajectories
+# pushes on the end effector (sim --push, [[push]]): a hand shoving an arm is tens of newtons;
+# 1 kN is beyond every shipped arm's payload; a push's end is bounded by its run's length
+MAX_PUSH_FORCE = 1_000.0  # N, magnitude of one push's force
+MAX_PUSH_DURATION = 60.0  # s
+MAX_PUSH_TIME = 1e6  # s from the start of a run (the run's own length is checked when it runs)
+MAX_PUSHES = 100  # per run
 MAX_NAME_LENGTH = 100
 MAX_SCENARIO_BYTES = 1_000_000  # a scenario file is a page of text
 # tables and arrays inside one another in a scenario file (the shipped ones nest 6 deep);

@@ -11,7 +11,9 @@ from ..core.activation import methods as registered_methods
 from ..core.params import MODEL_PARAMS
 from ..limits import (MAX_COORD, MAX_GRID, MAX_RATE_HZ, MAX_SEED, MAX_SEEDS, MAX_STEPS, MAX_TIME_STEP, MAX_WORKERS,
                       MAX_WORLD, MIN_SCALE, MIN_TIME_STEP)
-from ..robot.description import robot_names
+from ..errors import RobotError
+from ..robot.description import CONTROL_MODES, robot_names
+from ..robot.push import Push
 from .flags import add_param_flags
 
 EXIT_BAD_INPUT = 2
@@ -42,6 +44,22 @@ def number(lo: float, hi: float, strict_low: bool = False):
                                              f"got {text!r}")
         return v
     return parse
+
+
+def push(text: str) -> Push:
+    """An argparse type: ``AT,FX,FY,FZ,DURATION`` (s, N, N, N, s) as a :class:`Push`, within
+    the bounds of :mod:`hmmr_bullet.limits`."""
+    form = f"expected AT,FX,FY,FZ,DURATION (s from the start, N in the base frame, s), got {text!r}"
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(form) from None
+    if len(values) != 5:
+        raise argparse.ArgumentTypeError(form)
+    try:
+        return Push(values[0], tuple(values[1:4]), values[4])
+    except RobotError as e:
+        raise argparse.ArgumentTypeError(f"{e} (in {text!r})") from None
 
 
 class _Parser(argparse.ArgumentParser):
@@ -172,6 +190,13 @@ def _sim(sub, methods) -> None:
     s.add_argument("--closed-loop", action="store_true",
                    help="run the learned policy around the arm's measured end effector, one step per tick "
                         "(default: the [robot] loop of the scenario, else open loop: the offline path)")
+    s.add_argument("--control", choices=CONTROL_MODES, default=None,
+                   help="the motors: rigid position control, or impedance (torques: gravity compensated, a "
+                        "Cartesian spring at the end effector, pushes move it) (default: the [robot] control of "
+                        "the scenario, else impedance for --closed-loop and --push, position otherwise)")
+    s.add_argument("--push", type=push, action="append", default=None, metavar="AT,FX,FY,FZ,DURATION",
+                   help="push the end effector: FX,FY,FZ newtons (base frame) from AT for DURATION seconds of "
+                        "each run on the robot, repeatable (replaces the scenario's [[push]] tables)")
     s.add_argument("--workers", type=integer(1, MAX_WORKERS), default=None,
                    help="processes sharing the runs (default: one per core; --gui and --video run in one)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -26,8 +26,9 @@ from ..core.rollout import Rollout
 from ..errors import RobotError, ScenarioError
 from ..processes import Pool
 from ..robot import Arm, Camera, VideoRecorder, WorkspaceMap, describe
-from ..robot.description import RobotDescription
+from ..robot.description import CONTROL_MODES, RobotDescription
 from ..robot.execution import execute_closed
+from ..robot.push import Push, check_pushes
 from ..scenario import Scenario
 from ..scenario.config import RobotConfig, build, table_defaults
 from .reproduce import ModelRequest, ReproduceResult, run_model, run_reproduce
@@ -113,6 +114,8 @@ class Plan:
     # around its measured end effector, one tick per path point, and ``path`` is what the
     # offline rollout predicted (the open-loop run)
     closed_loop: tuple | None = None
+    control: str = "position"  # the motors: "position" or "impedance" (robot.execution)
+    pushes: tuple[Push, ...] = ()  # forces on the end effector during the run
 
     @property
     def loop(self) -> str:
@@ -197,10 +200,11 @@ def _execute(arm: Arm, setup: RobotSetup, plan: Plan, recorder: VideoRecorder | 
     arm.reset_home()
     t0 = time.perf_counter()
     if plan.closed_loop is None:
-        ex = arm.execute(commanded, setup.dt, video=recorder, expected=expected)
+        ex = arm.execute(commanded, setup.dt, video=recorder, expected=expected, mode=plan.control,
+                         pushes=plan.pushes)
     else:
         ex = execute_closed(arm, _policy_target(plan, setup.wmap), commanded[0], len(commanded), setup.dt,
-                            video=recorder, expected=expected)
+                            video=recorder, expected=expected, mode=plan.control, pushes=plan.pushes)
         commanded = ex.commanded
     return Run(plan, np.arange(len(commanded)) * setup.dt, ex.q, ex.qd, commanded, ex.achieved, expected,
                ex.ik_failures, int(setup.wmap.outside(commanded).sum()), time.perf_counter() - t0)
@@ -353,6 +357,12 @@ class SimRequest:
     closed_loop : bool
         Run the learned policy around the arm's measured end effector (False: the table's
         ``loop``).
+    control : {"position", "impedance"}, optional
+        The motors (default: the table's ``control``, else impedance for closed-loop and
+        pushed runs, position control otherwise).
+    pushes : tuple of Push, optional
+        Forces on the end effector during every run (default: the scenario's ``[[push]]``;
+        none for a model run).
     """
 
     methods: tuple[str, ...]
@@ -369,6 +379,8 @@ class SimRequest:
     video: str | None = None
     workers: int = 1
     closed_loop: bool = False
+    control: str | None = None
+    pushes: tuple[Push, ...] | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "methods", tuple(dict.fromkeys(self.methods)))
@@ -450,15 +462,44 @@ def plan_sim(request: SimRequest) -> SimPlan:
         plans = plans_of(run.rollouts, run.start_names)
         if request.closed_loop or config.loop == "closed":
             plans = closing(plans, model, {"tau": model.dt_})
+        plans = motors(plans, request, setup, ())
         return SimPlan(request, Path(request.model.path).name, setup, plans, started=started)
     sc = request.scenario
     setup = robot_setup(request.robot_config(sc.robot), [t.dense(500) for t in sc.types], sc.tau,
                         robot=request.robot, kinematic=kinematic, source=sc.source)
+    # the runs' length is known before the fit: a push outside them is refused at once
+    check_motors(request, setup, sc.pushes, sc.reproduction.n_steps)
     res = run_reproduce(sc, request.methods, seed=request.seed)
     plans = scenario_plans(res)
     if request.closed_loop or sc.robot.loop == "closed":
         plans = closing(plans, res.model, {"tau": sc.tau, **sc.reproduction.rollout_options()})
+    plans = motors(plans, request, setup, sc.pushes)
     return SimPlan(request, sc.name, setup, plans, res, started=started)
+
+
+def check_motors(request: SimRequest, setup: RobotSetup, pushes: tuple[Push, ...], n_points: int) -> tuple[Push, ...]:
+    """The pushes of every run (``request.pushes``, else the scenario's ``pushes``), checked
+    for runs of ``n_points`` path points; a one-line :class:`RobotError` for a push outside a
+    run, pushes on a kinematic arm, or an unknown ``request.control``."""
+    if request.control is not None and request.control not in CONTROL_MODES:
+        raise RobotError(f"control: expected one of {', '.join(CONTROL_MODES)}, got {request.control!r}")
+    pushes = tuple(pushes if request.pushes is None else request.pushes)
+    if pushes and setup.kinematic:
+        raise RobotError("pushes need physics: drop --kinematic (or [robot] kinematic = true)")
+    return check_pushes(pushes, n_points * setup.dt, setup.config.sim_rate)
+
+
+def motors(plans: list[Plan], request: SimRequest, setup: RobotSetup, pushes: tuple[Push, ...]) -> list[Plan]:
+    """The plans with their motors' mode and pushes (:class:`SimRequest`'s ``control`` and
+    ``pushes``): the request's, else the ``[robot]`` table's, else impedance for closed-loop
+    and pushed runs (a rigid arm would not show a push) and position control otherwise."""
+    out = []
+    for pl in plans:
+        pl_pushes = check_motors(request, setup, pushes, len(pl.path))
+        control = request.control or setup.config.control or (
+            "impedance" if pl.closed_loop is not None or pl_pushes else "position")
+        out.append(dataclasses.replace(pl, control=control, pushes=pl_pushes))
+    return out
 
 
 def recorded_on(config: RobotConfig, robot: str, points: np.ndarray) -> RobotConfig:

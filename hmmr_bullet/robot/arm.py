@@ -27,7 +27,7 @@ import numpy as np
 from ..errors import RobotError
 from .bullet import p
 from .chain import split_urdf
-from .description import RobotDescription, as_vector, check_arm, check_urdf_file, describe, positive
+from .description import Impedance, RobotDescription, as_vector, check_arm, check_urdf_file, describe, positive
 from .execution import execute_path
 
 _IK_INNER_ITERS = 50  # iterations of PyBullet's own DLS loop per calculateInverseKinematics call
@@ -66,7 +66,10 @@ class Arm:
         joint's URDF effort limit (Baxter: 500 Nm shoulder/elbow, 150 Nm wrist). With 1x
         (50/15 Nm) Baxter's motors saturate for a few points when a path starts at speed
         from rest (the real Baxter's shoulder is spring-assisted and gravity-compensated,
-        which is not modelled).
+        which is not modelled). In impedance mode, the torque limit.
+    impedance : Impedance, optional
+        The gains of the impedance mode (``execute(..., mode="impedance")``); default the
+        description's.
 
     Raises
     ------
@@ -89,8 +92,12 @@ class Arm:
         position_gain: float | None = None,
         velocity_gain: float | None = None,
         max_force: float | None = None,
+        impedance: Impedance | None = None,
     ) -> None:
         self.robot = robot
+        self.impedance = robot.impedance if impedance is None else impedance
+        if not isinstance(self.impedance, Impedance):
+            raise RobotError(f"impedance: expected an Impedance, got {type(self.impedance).__name__}")
         ee_orientation = robot.ee_orientation if ee_orientation is None else ee_orientation
         position_gain = robot.position_gain if position_gain is None else position_gain
         velocity_gain = robot.velocity_gain if velocity_gain is None else velocity_gain
@@ -178,11 +185,13 @@ class Arm:
         self.lower = np.array([infos[j][8] for j in self.arm_joint_indices])
         self.upper = np.array([infos[j][9] for j in self.arm_joint_indices])
         self._effort = [infos[j][10] for j in self.arm_joint_indices]
+        self._joint_damping = [infos[j][6] for j in self.arm_joint_indices]  # the URDF's, PyBullet applies it
         if not np.all(self.lower < self.upper):
             raise RobotError(f"{self.urdf}: arm joints need limits with lower < upper")
         self._other = [j for j in self._movable if j not in self.arm_joint_indices]
         self._other_force = [max(infos[j][10], 1.0) for j in self._other]
         self._ik_damping = [_IK_DAMPING] * len(self._movable)
+        self._zeros = [0.0] * len(self._movable)
 
     def _load_urdf(self, text: str | None) -> int:
         """Load the URDF file, or the URDF ``text`` (through a temporary file), at the origin."""
@@ -292,6 +301,79 @@ class Arm:
             targetPositions=[s[0] for s in states], forces=self._other_force,
             physicsClientId=self._cid,
         )
+
+    # ------------------------------------------------------------------ torque control
+    @property
+    def joint_damping(self) -> np.ndarray:
+        """(dof,) N m s/rad, the URDF's damping of the arm's joints."""
+        return np.array(self._joint_damping)
+
+    def release_motors(self) -> None:
+        """Hand the arm's joints to torque control: the motors' default velocity control
+        released (``VELOCITY_CONTROL`` with force 0) and PyBullet's own joint damping off, for
+        :meth:`apply_torques` to take over (it applies the damping itself, see
+        :mod:`~hmmr_bullet.robot.execution`). :meth:`restore_motors` undoes it."""
+        c = self._cid
+        for j in self.arm_joint_indices:
+            p.changeDynamics(self.body, j, jointDamping=0.0, physicsClientId=c)
+        p.setJointMotorControlArray(self.body, self.arm_joint_indices, p.VELOCITY_CONTROL,
+                                    targetVelocities=[0.0] * self.dof, forces=[0.0] * self.dof, physicsClientId=c)
+
+    def restore_motors(self) -> None:
+        """The URDF's joint damping back (after :meth:`release_motors`); the caller then sets
+        the position motors (:meth:`reset_home` does)."""
+        for j, d in zip(self.arm_joint_indices, self._joint_damping):
+            p.changeDynamics(self.body, j, jointDamping=d, physicsClientId=self._cid)
+
+    def dynamics(self) -> tuple[np.ndarray, ...]:
+        """The arm's state and its rigid-body model, for a torque controller.
+
+        Returns
+        -------
+        q, qd : ndarray, shape (dof,)
+            Joint angles (rad) and velocities (rad/s).
+        bias : ndarray, shape (dof,)
+            N m, the torques that hold the arm against gravity and Coriolis forces at this
+            state (``calculateInverseDynamics`` with zero acceleration).
+        mass : ndarray, shape (dof, dof)
+            The joint-space mass matrix (``calculateMassMatrix``).
+        jacobian : ndarray, shape (6, dof)
+            Of the tool point: linear rows (m/rad) over angular rows (rad/rad), base frame
+            (``calculateJacobian``).
+        x : ndarray, shape (3,)
+            m, the tool point.
+        orientation : tuple of 4 floats
+            The end-effector link's quaternion (x, y, z, w).
+
+        PyBullet's model functions take the positions of every movable joint of the body;
+        a URDF with movable joints outside the arm (loaded uncut) gets theirs, and only the
+        arm's rows and columns are returned.
+        """
+        c, b = self._cid, self.body
+        states = p.getJointStates(b, self._movable, physicsClientId=c)
+        q_all, qd_all = [s[0] for s in states], [s[1] for s in states]
+        bias = np.array(p.calculateInverseDynamics(b, q_all, qd_all, self._zeros, physicsClientId=c))
+        mass = np.array(p.calculateMassMatrix(b, q_all, physicsClientId=c))
+        # at the link frame's origin, the tool point (whatever PyBullet's docstring says of the
+        # centre of mass: a test compares with finite differences of the link frame)
+        lin, ang = p.calculateJacobian(b, self._ee, [0.0, 0.0, 0.0], q_all, qd_all, self._zeros, physicsClientId=c)
+        jac = np.array(lin + ang)
+        q, qd = np.array(q_all), np.array(qd_all)
+        if self._other:
+            arm = self._arm_dof
+            q, qd, bias, mass, jac = q[arm], qd[arm], bias[arm], mass[np.ix_(arm, arm)], jac[:, arm]
+        st = p.getLinkState(b, self._ee, computeForwardKinematics=True, physicsClientId=c)
+        return q, qd, bias, mass, jac, np.array(st[4]), st[5]
+
+    def apply_torques(self, tau: np.ndarray) -> None:
+        """Joint torques (N m) for the next physics step (after :meth:`release_motors`)."""
+        p.setJointMotorControlArray(self.body, self.arm_joint_indices, p.TORQUE_CONTROL, forces=tau.tolist(),
+                                    physicsClientId=self._cid)
+
+    def push_ee(self, force) -> None:
+        """An external force (N, base frame) on the tool point for the next physics step."""
+        st = p.getLinkState(self.body, self._ee, computeForwardKinematics=True, physicsClientId=self._cid)
+        p.applyExternalForce(self.body, self._ee, list(force), st[4], p.WORLD_FRAME, physicsClientId=self._cid)
 
     def reset_home(self, q: np.ndarray | None = None) -> None:
         """Reset the arm (zero velocity) to a pose, its motors holding it there.
@@ -447,7 +529,8 @@ class Arm:
         return q, r
 
     # ------------------------------------------------------------------ execution
-    def execute(self, path: np.ndarray, dt: float, *, video=None, expected: np.ndarray | None = None):
+    def execute(self, path: np.ndarray, dt: float, *, video=None, expected: np.ndarray | None = None,
+                mode: str = "position", pushes=()):
         """Follow a Cartesian path with the end effector.
 
         Parameters
@@ -460,13 +543,17 @@ class Arm:
             Record the run (see :func:`hmmr_bullet.robot.execution.execute_path`).
         expected : ndarray, shape (T, 3), optional
             The expected path, drawn over the video frames.
+        mode : {"position", "impedance"}
+            The motors: rigid position control, or the compliant impedance mode.
+        pushes : sequence of Push
+            External forces on the end effector during the run.
 
         Returns
         -------
         ExecutionResult
             See :func:`hmmr_bullet.robot.execution.execute_path`.
         """
-        return execute_path(self, path, dt, video=video, expected=expected)
+        return execute_path(self, path, dt, video=video, expected=expected, mode=mode, pushes=pushes)
 
 
 _SPLITS: dict = {}  # (URDF path, mtime, joints, hold) -> SplitUrdf | None, cut once per process

@@ -18,7 +18,7 @@ import math
 import os
 import pathlib
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -39,6 +39,59 @@ HOME_POSE: dict[str, tuple[float, ...]] = {
 }
 
 _URDF_REL = "assets/baxter_urdf/baxter.urdf"
+
+
+#: The motors' modes (:mod:`hmmr_bullet.robot.execution`): rigid position control, or impedance.
+CONTROL_MODES = ("position", "impedance")
+
+
+@dataclass(frozen=True)
+class Impedance:
+    """The gains of the arm's impedance mode (:mod:`hmmr_bullet.robot.execution`): a spring and
+    a damper at the end effector, in Cartesian space, and a weak posture spring in the null
+    space of the end effector's Jacobian.
+
+    Attributes
+    ----------
+    stiffness : float
+        N/m, pulling the tool point towards its target (each axis of the base frame).
+    damping : float
+        N s/m, on the tool point's velocity relative to the target's.
+    rotational_stiffness : float
+        N m/rad, turning the gripper towards its target orientation.
+    rotational_damping : float
+        N m s/rad.
+    null_stiffness : float
+        N m/rad per joint, towards the IK answer's posture, in the Jacobian's null space only
+        (the redundant elbow of a 7-joint arm).
+    null_damping : float
+        N m s/rad per joint, in the null space.
+
+    Every gain is >= 0; with zero stiffnesses the arm floats, gravity compensated: the
+    compliant arm of kinesthetic teaching. The defaults are one set for every arm: 2000 N/m
+    holds a 40 N push at 2 cm, a person's shove moves the arm by centimetres and it springs
+    back; 250 N s/m damps it near critically (damping ratio 0.8 to 1.5 over the 3 to 12 kg
+    the three arms weigh at the tool point) and keeps a closed loop's tool point on its
+    controller's velocity.
+    """
+
+    stiffness: float = 2000.0
+    damping: float = 250.0
+    rotational_stiffness: float = 50.0
+    rotational_damping: float = 2.0
+    null_stiffness: float = 5.0
+    null_damping: float = 0.5
+
+    def __post_init__(self):
+        for f in fields(self):
+            v = getattr(self, f.name)
+            try:
+                ok = math.isfinite(float(v)) and float(v) >= 0 and not isinstance(v, bool)
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise RobotError(f"impedance {f.name}: expected a number >= 0, got {v!r}")
+            object.__setattr__(self, f.name, float(v))
 
 
 @dataclass(frozen=True)
@@ -69,7 +122,10 @@ class RobotDescription:
     position_gain, velocity_gain : float
         PyBullet ``POSITION_CONTROL`` gains.
     force_factor : float
-        Motor force limit as a multiple of each joint's URDF effort.
+        Motor force limit as a multiple of each joint's URDF effort (in impedance mode, the
+        torque limit).
+    impedance : Impedance
+        The gains of the impedance mode.
     """
 
     name: str
@@ -85,6 +141,7 @@ class RobotDescription:
     position_gain: float = 0.3
     velocity_gain: float = 1.0
     force_factor: float = 10.0
+    impedance: Impedance = Impedance()
 
     def urdf_file(self) -> pathlib.Path:
         """The URDF on disk (from any working directory)."""

@@ -18,6 +18,10 @@ from ..limits import (
     MAX_COORD,
     MAX_DEMOS_PER_TYPE,
     MAX_HARMONICS,
+    MAX_PUSH_DURATION,
+    MAX_PUSH_FORCE,
+    MAX_PUSH_TIME,
+    MAX_PUSHES,
     MAX_SEED,
     MAX_SIM_RATE,
     MAX_STEPS,
@@ -28,7 +32,7 @@ from ..limits import (
     MIN_SCALE,
     MIN_TIME_STEP,
 )
-from ..robot.description import robot_names
+from ..robot.description import CONTROL_MODES, robot_names
 from .schema import Field, nonzero, param_field, plain_name, validate
 
 PATH_KINDS = ("polyline", "segments", "sine")
@@ -71,6 +75,18 @@ _START = {
     "name": Field("str", check=plain_name),
     "point": Field("vector", min_len=2),
     "expect": Field("str"),  # a type name, or "any" for an unbiased start
+}
+
+
+def _push_force(v: list[float]) -> str | None:
+    size = math.sqrt(sum(f * f for f in v))
+    return f"{size:.4g} N is more than {MAX_PUSH_FORCE:g} N" if size > MAX_PUSH_FORCE else None
+
+
+_PUSH = {
+    "at": Field("float", low=0.0, high=MAX_PUSH_TIME),  # s from the start of the run on the robot
+    "force": Field("vector", length=3, low=-MAX_PUSH_FORCE, high=MAX_PUSH_FORCE, check=_push_force),  # N, base frame
+    "duration": Field("float", low=0.0, strict_low=True, high=MAX_PUSH_DURATION),  # s
 }
 SCHEMA: dict[str, Field] = {
     "scenario": Field("table", fields={
@@ -146,12 +162,18 @@ SCHEMA: dict[str, Field] = {
         "kinematic": Field("bool", default=False),
         # "closed": the arm runs the learned policy around its measured end effector (sim --closed-loop)
         "loop": Field("str", default="open", choices=("open", "closed")),
+        # the motors: rigid "position" control or compliant "impedance" (torques); None:
+        # impedance for closed-loop and pushed runs, position otherwise
+        "control": Field("str", default=None, choices=CONTROL_MODES),
         # the video camera (`sim --video`): where it looks (None: the box centre) and from how far
         "camera_target": Field("vector", default=None, length=3, low=-MAX_WORLD, high=MAX_WORLD),
         "camera_distance": Field("float", default=1.5, low=0.0, strict_low=True, high=MAX_WORLD),
         "camera_yaw": Field("float", default=150.0, low=-360.0, high=360.0),
         "camera_pitch": Field("float", default=-20.0, low=-90.0, high=90.0),
     }),
+    # external forces on the end effector during every run on the robot (sim --push)
+    "push": Field("tables", default=None, min_len=1, fields=_PUSH,
+                  check=lambda v: f"at most {MAX_PUSHES} pushes, got {len(v)}" if len(v) > MAX_PUSHES else None),
 }
 
 
@@ -273,6 +295,7 @@ class RobotConfig:
     max_force: float | None
     kinematic: bool
     loop: str
+    control: str | None
     camera_target: tuple[float, float, float] | None
     camera_distance: float
     camera_yaw: float

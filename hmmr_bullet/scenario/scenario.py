@@ -22,10 +22,11 @@ import numpy as np
 from ..core.velocity import savgol_velocity
 from ..data.synthetic import Demonstrations, synthesise
 from ..core.params import check_rollout_options
-from ..errors import HmmrError, ScenarioError
+from ..errors import HmmrError, RobotError, ScenarioError
 from ..limits import MAX_NESTING, MAX_SCENARIO_BYTES, MAX_SWEEP_POINTS
 from .config import (SCHEMA, SWEEP_KEYS, DemonstrationConfig, ExperimentsConfig, ModelConfig, ReproductionConfig,
                      RobotConfig, ScoringConfig, SweepConfig, build, table_defaults)
+from ..robot.push import Push
 from .schema import validate
 from .types import DemonstratedType, build_types
 
@@ -118,6 +119,8 @@ class Scenario:
     model, reproduction, scoring, robot, experiments, sweep
         The typed ``[model]``, ``[reproduction]``, ``[metrics]``, ``[robot]``,
         ``[experiments]`` and ``[sweep]`` tables (``sweep`` may be ``None``).
+    pushes : tuple of Push
+        The ``[[push]]`` tables: forces on the end effector during every run on the robot.
     extent : float
         Diagonal of the bounding box of all noise-free paths (scenario units).
     mean_speed : float
@@ -146,6 +149,7 @@ class Scenario:
     units: str = "units"
     extent: float = field(default=0.0, repr=False)
     mean_speed: float = field(default=0.0, repr=False)
+    pushes: tuple[Push, ...] = ()
 
     # -- loading -------------------------------------------------------------
     @classmethod
@@ -256,6 +260,12 @@ class Scenario:
         mean_speed = _mean_speed(types, sc["n_steps"], sc["tau"])
         if scoring["rest_speed"] is None and all(t.end in ("rest", "ramp") for t in types):
             scoring["rest_speed"] = REST_FRACTION * mean_speed
+        pushes = []
+        for i, push in enumerate(v["push"] or []):
+            try:
+                pushes.append(Push(push["at"], tuple(push["force"]), push["duration"]))
+            except RobotError as e:  # pragma: no cover - the schema's bounds are the Push's
+                raise ScenarioError(f"{source}: [[push]] #{i + 1}: {e}") from None
         demo = v["demonstrations"]
         return cls(name=sc["name"], source=source, raw=raw, dim=dim, tau=sc["tau"], n_steps=sc["n_steps"],
                    seed=sc["seed"], types=types, starts=starts,
@@ -265,7 +275,8 @@ class Scenario:
                    robot=build(RobotConfig, v["robot"] or table_defaults("robot")),
                    experiments=build(ExperimentsConfig, v["experiments"] or table_defaults("experiments")),
                    sweep=None if sweep is None else build(SweepConfig, sweep, SWEEP_KEYS),
-                   description=sc["description"], units=sc["units"], extent=extent, mean_speed=mean_speed)
+                   description=sc["description"], units=sc["units"], extent=extent, mean_speed=mean_speed,
+                   pushes=tuple(pushes))
 
     def replace(self, **changes) -> "Scenario":
         """A copy with some attributes changed, e.g. ``sc.replace(demonstration=...)``

@@ -88,3 +88,51 @@ def test_sim_closed_loop_on_another_arm(tmp_path, capsys):
         rows = list(csv.DictReader(f))
     assert rows and {r["loop"] for r in rows} == {"closed"} and "closed" in out
     assert all(float(r["rms_expected_m"]) < 0.05 for r in rows)  # the policy drove the arm along its type
+
+
+@pytest.mark.parametrize("value, words", [
+    ("1,2,3", "expected AT,FX,FY,FZ,DURATION"), ("1,0,40,0,x", "expected AT,FX,FY,FZ,DURATION"),
+    ("1,0,1200,0,0.3", "push force: 1200 N is more than 1000 N"), ("1,0,40,0,0", "push duration"),
+    ("-1,0,40,0,0.3", "push at"), ("nan,0,40,0,0.3", "push at"), ("1,inf,0,0,0.3", "push force")])
+def test_sim_bad_push_is_one_line_and_exit_2(tmp_path, capsys, value, words):
+    with pytest.raises(SystemExit) as e:  # argparse's own errors
+        main(["sim", "v_shape", "--method", "hmmr", f"--push={value}", "--out", str(tmp_path)])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and words in err and "--push" in err
+
+
+def test_sim_push_after_the_run_or_on_a_kinematic_arm_is_one_line(tmp_path, capsys):
+    # v_shape: 120 points of 0.04 s, 4.8 s runs on the robot
+    for flags, words in [(["--push", "4.6,0,40,0,0.3"], "ends at 4.9 s, after the run (4.8 s long)"),
+                         (["--push", "0.5,0,40,0,0.3", "--kinematic"], "pushes need physics")]:
+        assert main(["sim", "v_shape", "--method", "hmmr", *flags, "--out", str(tmp_path / "v")]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and words in err, err
+
+
+def test_sim_pushes_the_compliant_arm_and_the_rigid_one_does_not_yield(tmp_path, capsys):
+    rows = {}
+    for control in ("impedance", "position"):
+        assert main(["sim", "v_shape", "--method", "hmmr", "--push", "1,0,40,0,0.3", "--push", "2,0,0,-30,0.2",
+                     "--control", control, "--workers", "1", "--out", str(tmp_path / control)]) == 0
+        out = capsys.readouterr().out
+        assert f"physics ({control} control)" in out
+        assert "push (0, 40, 0) N at 1 s for 0.3 s; push (0, 0, -30) N at 2 s for 0.2 s" in out
+        with open(tmp_path / control / "sim.csv", newline="") as f:
+            rows[control] = list(csv.DictReader(f))
+    # tracking RMS over the run: the compliant arm knocked 2 cm off its path (5 mm RMS), the
+    # rigid one at its microns
+    assert all(float(r["rms_commanded_m"]) > 2e-3 for r in rows["impedance"])
+    assert all(float(r["rms_commanded_m"]) < 1e-4 for r in rows["position"])
+
+
+def test_sim_open_loop_defaults_to_the_rigid_motors(s_sim, capsys):
+    """The open-loop default runs as before: position control, no push (the run of the
+    module's fixture), and ``--control position`` is the same run to the byte."""
+    assert main(["sim", "s_shape", "--method", "calinon", "--control", "position", "--workers", "1",
+                 "--out", str(s_sim / "p")]) == 0
+    assert "physics (position control)" in capsys.readouterr().out
+    a, b = np.load(s_sim / "a" / "trajectories.npz"), np.load(s_sim / "p" / "trajectories.npz")
+    for key in a.files:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)

@@ -32,11 +32,11 @@ def test_another_robot_ignores_the_scenarios_scale_and_fits_its_own_box(scenario
         assert not setup.wmap.outside(setup.wmap.to_world(t.dense(500))).any(), t.name
 
 
-def _runs(scenario_dir, closed: bool, kinematic: bool, methods=("hmmr", "calinon", "bcf")):
+def _runs(scenario_dir, closed: bool, kinematic: bool, methods=("hmmr", "calinon", "bcf"), **request):
     from hmmr_bullet.experiments.sim import SimRequest, execute_sim, plan_sim
 
     sc = Scenario.load(scenario_dir / "s_shape.toml")
-    return execute_sim(plan_sim(SimRequest(methods, scenario=sc, kinematic=kinematic, closed_loop=closed)))
+    return execute_sim(plan_sim(SimRequest(methods, scenario=sc, kinematic=kinematic, closed_loop=closed, **request)))
 
 
 def test_closed_loop_with_perfect_tracking_is_the_open_loop_path(scenario_dir):
@@ -50,14 +50,104 @@ def test_closed_loop_with_perfect_tracking_is_the_open_loop_path(scenario_dir):
     assert {r["loop"] for r in closed.rows} == {"closed"} and {r["loop"] for r in open_.rows} == {"open"}
 
 
+def test_on_rigid_motors_the_closed_loop_is_the_open_loop_path(scenario_dir):
+    """Position control tracks to microns, so the policy fed the measured arm walks the offline
+    path on physics too (the IK inside the loop leaves the arm's state alone)."""
+    open_, closed = (_runs(scenario_dir, c, kinematic=False, methods=("hmmr",), control="position")
+                     for c in (False, True))
+    for a, b in zip(open_.runs, closed.runs):
+        assert (a.plan.control, b.plan.control) == ("position", "position")
+        np.testing.assert_allclose(b.achieved, a.achieved, rtol=0, atol=1e-3)
+
+
 def test_closed_loop_on_physics_stays_within_10_percent_of_open_loop(scenario_dir):
-    open_, closed = (_runs(scenario_dir, c, kinematic=False) for c in (False, True))
+    """Both loops on the same compliant arm (the closed loop's default motors): per method, the
+    RMS against the expected path over the starts (Table 1's mean) within 10 % of open loop."""
+    open_, closed = (_runs(scenario_dir, c, kinematic=False, control="impedance") for c in (False, True))
+    assert {pl.control for pl in closed.plan.plans} == {"impedance"}
     for a, b in zip(open_.rows, closed.rows):
         assert (a["start"], a["method"]) == (b["start"], b["method"])
-        assert b["rms_expected_m"] <= 1.1 * a["rms_expected_m"], (a["method"], a["start"])
         assert b["followed"] == a["followed"]
+    for a, b in zip(open_.summary, closed.summary):
+        mean = [np.mean([r["rms_expected_m"] for r in res.rows if r["method"] == a["method"]]) for res in (open_, closed)]
+        assert mean[1] <= 1.1 * mean[0], (a["method"], mean)
     # the loop is closed: the targets follow the measured arm, not the offline path
     assert max(np.abs(b.commanded - a.commanded).max() for a, b in zip(open_.runs, closed.runs)) > 1e-4
+
+
+def test_a_pushed_closed_loop_run_of_s_shape_recovers(scenario_dir):
+    """hmmr on Baxter, 40 N across the S for 0.3 s at 1.5 s of 4.8: the compliant arm is
+    knocked off its target by a centimetre, and the policy, continuing from where the arm is,
+    still brings it to its type's goal (measured: 11-12 mm off, ending 0.30 units from the
+    goal, the tolerance 0.59)."""
+    from hmmr_bullet.experiments.sim import SimRequest, execute_sim, plan_sim
+    from hmmr_bullet.robot.push import Push
+
+    sc = Scenario.load(scenario_dir / "s_shape.toml")
+    push = Push(1.5, (0.0, 40.0, 0.0), 0.3)
+    res = execute_sim(plan_sim(SimRequest(("hmmr",), scenario=sc, closed_loop=True, pushes=(push,))))
+    wmap = res.plan.setup.wmap
+    for run in res.runs:
+        assert (run.plan.control, run.plan.pushes) == ("impedance", (push,))
+        off = np.linalg.norm(run.achieved - run.commanded, axis=1)
+        measured = run.t + res.plan.setup.dt  # point k is measured at the end of its physics
+        window = (measured > push.at) & (measured <= push.end + 0.2)
+        assert off[window].max() > 0.005 and off[window].max() > 3 * off[measured <= push.at].max()
+        goal = sc.expected(sc.type_index(run.plan.followed if run.plan.intended == "any" else run.plan.intended))[-1]
+        assert np.linalg.norm(wmap.to_scenario(run.achieved[-1]) - goal) < sc.scoring.completion_tol
+
+
+def test_the_motors_and_the_pushes_reach_every_plan(scenario_dir, tmp_path):
+    """Impedance for closed-loop and pushed runs, position control otherwise, the request's or
+    the scenario's choice first; ``[[push]]`` tables are every run's pushes unless the request
+    gives its own."""
+    from hmmr_bullet.experiments.sim import SimRequest, plan_sim
+    from hmmr_bullet.robot.push import Push
+
+    sc = Scenario.load(scenario_dir / "v_shape.toml")
+
+    def controls(**kw):
+        return {(pl.control, pl.pushes) for pl in plan_sim(SimRequest(("hmmr",), scenario=sc, **kw)).plans}
+
+    push = Push(0.5, (0.0, 0.0, 20.0), 0.2)
+    assert controls() == {("position", ())}
+    assert controls(closed_loop=True) == {("impedance", ())}
+    assert controls(pushes=(push,)) == {("impedance", (push,))}
+    assert controls(closed_loop=True, control="position") == {("position", ())}
+    text = (scenario_dir / "v_shape.toml").read_text()
+    assert text.count("[robot]\n") == 1
+    (tmp_path / "v_pushed.toml").write_text(text.replace("[robot]\n", '[robot]\ncontrol = "impedance"\n')
+                                            + '\n[[push]]\nat = 0.5\nforce = [0.0, 0.0, 20.0]\nduration = 0.2\n')
+    pushed = Scenario.load(tmp_path / "v_pushed.toml")
+    assert (pushed.robot.control, pushed.pushes) == ("impedance", (push,))
+    plans = plan_sim(SimRequest(("hmmr",), scenario=pushed)).plans
+    assert {(pl.control, pl.pushes) for pl in plans} == {("impedance", (push,))}
+    plans = plan_sim(SimRequest(("hmmr",), scenario=pushed, pushes=(), control="position")).plans
+    assert {(pl.control, pl.pushes) for pl in plans} == {("position", ())}
+
+
+def test_a_push_outside_the_runs_is_refused_before_the_fit(scenario_dir, monkeypatch):
+    from hmmr_bullet.errors import RobotError, ScenarioError
+    from hmmr_bullet.experiments import sim
+    from hmmr_bullet.robot.push import Push
+
+    def no_fit(*a, **kw):
+        raise AssertionError("fitted before the push was checked")
+
+    monkeypatch.setattr(sim, "run_reproduce", no_fit)
+    sc = Scenario.load(scenario_dir / "s_shape.toml")  # 120 points of 0.04 s: 4.8 s runs
+    with pytest.raises(RobotError, match=r"push #1 .* ends at 5 s, after the run \(4\.8 s long\)"):
+        sim.plan_sim(sim.SimRequest(("hmmr",), scenario=sc, pushes=(Push(4.7, (0, 30, 0), 0.3),)))
+    with pytest.raises(RobotError, match="pushes need physics"):
+        sim.plan_sim(sim.SimRequest(("hmmr",), scenario=sc, kinematic=True, pushes=(Push(1, (0, 30, 0), 0.3),)))
+    with pytest.raises(RobotError, match="control: expected one of position, impedance"):
+        sim.plan_sim(sim.SimRequest(("hmmr",), scenario=sc, control="torque"))
+    text = (scenario_dir / "s_shape.toml").read_text()
+    for table, words in [("at = 1.0\nforce = [0, 900, 900]\nduration = 0.3", "N is more than 1000 N"),
+                         ("at = 1.0\nforce = [0, 9, 9]\nduration = 0.0", "duration: expected a number > 0"),
+                         ("at = 1.0\nforce = [0, 9]\nduration = 0.3", "force: expected an array of 3 numbers")]:
+        with pytest.raises(ScenarioError, match=r"s_shape\.toml: \[\[push\]\] #1 .*" + words):
+            Scenario.from_dict(__import__("tomllib").loads(text + "\n[[push]]\n" + table), "s_shape.toml")
 
 
 def test_a_scenario_can_ask_for_the_closed_loop(scenario_dir, tmp_path):
