@@ -55,9 +55,10 @@ def test_same_numbers_as_the_numpy_loop(fitted, name, method):
 
 
 @pytest.mark.parametrize("method", METHODS)
-def test_same_types_followed_and_fallbacks_on_10000_starts(fitted, method):
+def test_same_types_followed_and_fallbacks_on_thousands_of_starts(fitted, method):
+    # 2,500 starts: 78 full blocks of LANES and 4 lone starts, both builds of the loop
     sc, _, model = fitted("s_shape", 0)
-    pts = starts_around(model, 10_000, seed=2)
+    pts = starts_around(model, 2_500, seed=2)
     ref, got = both(model, pts, method, n_steps=sc.reproduction.n_steps, tau=sc.tau, record_h=False,
                     **sc.reproduction.rollout_options())
     assert_same(ref, got, method)
