@@ -81,8 +81,8 @@ def test_sim_gui_without_display_is_one_line(tmp_path, monkeypatch, capsys):
 
 
 def test_sim_closed_loop_on_another_arm(tmp_path, capsys):
-    assert main(["sim", "v_shape", "--method", "hmmr", "--closed-loop", "--robot", "panda", "--workers", "1",
-                 "--out", str(tmp_path / "v")]) == 0
+    assert main(["sim", "v_shape", "--method", "hmmr", "--closed-loop", "--robot", "panda", "--kinematic",
+                 "--workers", "1", "--out", str(tmp_path / "v")]) == 0
     out = capsys.readouterr().out
     with open(tmp_path / "v" / "sim.csv", newline="") as f:
         rows = list(csv.DictReader(f))
