@@ -122,6 +122,30 @@ def stock_hmm(start: np.ndarray, trans: np.ndarray, means: np.ndarray, covars: n
     return hmm
 
 
+def restart_seeds(random_state: int | None, n_init: int) -> list[int | None]:
+    """The seed of each of ``n_init`` EM runs (k-means and EM): the first is ``random_state``
+    itself, so one run fits exactly what a fit without restarts fits; run ``r > 0`` gets a
+    seed drawn from ``SeedSequence([random_state, r])``, in ``[0, 2^32)``, the same on every
+    machine. With ``random_state`` None every run is unseeded (not reproducible).
+
+    Parameters
+    ----------
+    random_state : int or None
+        The model's seed.
+    n_init : int
+        The number of runs.
+
+    Returns
+    -------
+    list of int or None
+        ``n_init`` seeds.
+    """
+    if random_state is None:
+        return [None] * n_init
+    return [int(random_state)] + [int(np.random.SeedSequence([int(random_state), r]).generate_state(1)[0])
+                                  for r in range(1, n_init)]
+
+
 def kmeans_init(Z: np.ndarray, phase: np.ndarray, lengths: np.ndarray, K: int, lam: float,
                  phase_weight: float, seed: int | None):
     """Means, covariances, start and transition probabilities from k-means label sequences."""

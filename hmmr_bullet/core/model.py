@@ -16,6 +16,9 @@
   hmmlearn's ``min_covar`` only acts at initialisation and a rarely visited state would
   otherwise collapse to a singular covariance;
 * pruning of states whose occupancy is below ``prune_threshold / K``;
+* ``n_init`` EM runs from as many k-means initialisations, each seeded from ``random_state``
+  (:func:`~hmmr_bullet.core.em.restart_seeds`), the model of the largest log-likelihood kept,
+  as scikit-learn's ``GaussianMixture`` does;
 * BLAS/OpenMP threads limited to one inside the fit: on matrices this small, threads cost
   more than they share (measured: the README, Dependencies);
 * an honest fit report (hmmlearn's ``monitor_.converged`` is True whenever ``n_iter`` is hit).
@@ -34,7 +37,7 @@ import numpy as np
 from .._version import __version__
 from ..errors import DataError, ModelError
 from ..limits import MAX_COORD, MAX_STEPS, MAX_TIME_STEP, MIN_TIME_STEP
-from .em import kmeans_init, run_em, stock_hmm
+from .em import kmeans_init, restart_seeds, run_em, stock_hmm
 from .gmr import GMR, KP_MAX_DEFAULT, KP_MIN_DEFAULT
 from .model_file import check_saved_arrays, read_model_file, write_model_file
 from .params import MODEL_PARAMS, check, names, numpydoc
@@ -66,6 +69,11 @@ class FitReport:
     velocities: str  # "given" or "savgol(window=..)"
     # unit vectors (D,) along which the recordings barely move (HELD_RTOL): learned as held
     held_directions: list[list[float]] = field(default_factory=list)
+    # the log-likelihood per sample (original units) of each EM run's model (n_init of them, in
+    # the order of their seeds, em.restart_seeds; None: that run failed) and the one kept, the
+    # largest. Empty in a model saved before restarts existed (one run, kept).
+    restarts: list[float | None] = field(default_factory=list)
+    best_restart: int = 0
 
     def as_dict(self) -> dict:
         """The report as a plain dict (for JSON and the saved model's metadata)."""
@@ -237,6 +245,63 @@ def _widen_along(covars_z: np.ndarray, U: np.ndarray, spread: float, std: np.nda
     return out
 
 
+@dataclass
+class _Run:
+    """One EM run of a fit: its posteriors (n, K) and EM history (standardised units), the
+    states kept, their occupancy (K,), the pruned parameters (start, transitions, means and
+    covariances, standardised) and the log-likelihood per sample of that model (original units)."""
+
+    post: np.ndarray
+    history: list[float]
+    keep: np.ndarray
+    occupancy: np.ndarray
+    pruned: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+    ll: float
+
+
+def _pruned(hmm, keep: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The HMM's start, transitions, means and covariances restricted to the states ``keep``,
+    renormalised: (K,), (K, K), (K, F), (K, F, F)."""
+    idx = np.flatnonzero(keep)
+    K = idx.size
+    start = hmm.startprob_[idx]
+    start = start / start.sum() if start.sum() > 0 else np.full(K, 1.0 / K)
+    trans = hmm.transmat_[np.ix_(idx, idx)]
+    rows = trans.sum(1)
+    trans[rows == 0] = np.eye(K)[rows == 0]  # a state that only led to pruned ones stays put
+    trans = trans / trans.sum(1, keepdims=True)
+    return start, trans, hmm.means_[idx], hmm.covars_[idx]
+
+
+def _one_run(Z: np.ndarray, feats: _Features, p: dict, seed: int | None, held: np.ndarray, held_spread: float,
+             std: np.ndarray, floor_z: np.ndarray, log_jac: float) -> _Run:
+    """k-means initialisation with ``seed``, EM, the covariances widened along the held
+    directions and floored, pruning, and the log-likelihood of the pruned model: one EM run
+    of :meth:`TrajectoryModel.fit` (``p``: its checked hyper-parameters)."""
+    K, lam, n = p["n_states"], p["covars_prior"], len(Z)
+    with one_blas_thread(user_api=None), warnings.catch_warnings():
+        # KMeans' memory-leak warning on some platforms is about threads we just limited.
+        warnings.simplefilter("ignore", UserWarning)
+        init = kmeans_init(Z, feats.phase, feats.lengths, K, lam, p["phase_weight"], seed)
+        hmm, post = run_em(Z, feats.lengths, init, n_iter=p["n_iter"], tol=p["tol"], lam=lam, random_state=seed)
+    # the prior lam I / (N_k + 2) alone is all a state gets along an axis its recordings
+    # hold constant: micrometres, which make the activation blind to every other axis
+    hmm.covars_ = _floor_covariances(_widen_along(hmm.covars_, held, held_spread, std), floor_z)
+    occupancy = post.sum(0) / n
+    keep = occupancy >= p["prune_threshold"] / K
+    if not keep.any():
+        raise ModelError("every state has near-zero occupancy; the data may be degenerate")
+    pruned = _pruned(hmm, keep)
+    with one_blas_thread():
+        ll = float(stock_hmm(*pruned).score(Z, feats.lengths)) / n - log_jac
+    return _Run(post, [float(h) for h in hmm.monitor_.history], keep, occupancy, pruned, ll)
+
+
+def _rank(ll: float) -> float:
+    """A run's log-likelihood for choosing the best: -inf if it is not finite."""
+    return ll if np.isfinite(ll) else -np.inf
+
+
 class TrajectoryModel:
     """An HMM over ``[x, xdot]`` that reproduces trajectories from a start point.
 
@@ -273,13 +338,15 @@ class TrajectoryModel:
     """
 
     def __init__(self, n_states: int = _DEFAULT["n_states"], *, n_iter: int = _DEFAULT["n_iter"],
-                 tol: float = _DEFAULT["tol"], covars_prior: float = _DEFAULT["covars_prior"],
+                 n_init: int = _DEFAULT["n_init"], tol: float = _DEFAULT["tol"],
+                 covars_prior: float = _DEFAULT["covars_prior"],
                  prune_threshold: float = _DEFAULT["prune_threshold"],
                  phase_weight: float = _DEFAULT["phase_weight"], velocity_window: int = _DEFAULT["velocity_window"],
                  random_state: int | None = _DEFAULT["random_state"]):
         # stored as given, checked by fit (scikit-learn's convention: clone and set_params rely on it)
         self.n_states = n_states
         self.n_iter = n_iter
+        self.n_init = n_init
         self.tol = tol
         self.covars_prior = covars_prior
         self.prune_threshold = prune_threshold
@@ -355,55 +422,48 @@ class TrajectoryModel:
         held, motion = _held_directions(feats)
         std = _feature_scale(spread, D, held)
         Z = (feats.X - mean) / std
-        lam = p["covars_prior"]
-        with one_blas_thread(user_api=None), warnings.catch_warnings():
-            # KMeans' memory-leak warning on some platforms is about threads we just limited.
-            warnings.simplefilter("ignore", UserWarning)
-            init = kmeans_init(Z, feats.phase, feats.lengths, K, lam, p["phase_weight"], p["random_state"])
-            hmm, post = run_em(Z, feats.lengths, init, n_iter=p["n_iter"], tol=p["tol"], lam=lam,
-                               random_state=p["random_state"])
-        # the prior lam I / (N_k + 2) alone is all a state gets along an axis its recordings
-        # hold constant: micrometres, which make the activation blind to every other axis
-        covars = _widen_along(hmm.covars_, held, HELD_SPREAD * motion, std)
-        hmm.covars_ = _floor_covariances(covars, (COVAR_FLOOR * _block_max(spread, D) / std) ** 2)
-        hist = [float(h) for h in hmm.monitor_.history]
+        log_jac = np.log(std).sum()  # per sample, for the likelihood in original units
+        floor_z = (COVAR_FLOOR * _block_max(spread, D) / std) ** 2
+        lls: list[float | None] = []  # per run; only the best run's arrays are kept
+        run, best, failure = None, 0, None
+        for r, seed in enumerate(restart_seeds(p["random_state"], p["n_init"])):
+            try:
+                this = _one_run(Z, feats, p, seed, held, HELD_SPREAD * motion, std, floor_z, log_jac)
+            except ModelError as e:  # this initialisation failed; another may not
+                lls.append(None)
+                failure = failure or e
+                continue
+            lls.append(this.ll)
+            # the largest log-likelihood, the first of equals; a non-finite one ranks last
+            if run is None or _rank(this.ll) > _rank(run.ll):
+                run, best = this, r
+        if run is None:
+            raise failure
+        self._set_params(run, feats, mean, std)
+        self.dt_ = float(dt)
+        self.n_steps_ = int(np.median(feats.lengths))  # the default reproduction length
+        self.bounds_ = np.vstack([feats.X[:, :D].min(0), feats.X[:, :D].max(0)])  # the rollout's bound grows it
+        hist = run.history
         # hmmlearn stops when the gain is below tol, a drop included; a drop larger than tol
         # is not convergence, and hitting n_iter is not either
         delta = hist[-1] - hist[-2] if len(hist) >= 2 else np.inf
         converged = bool(abs(delta) < p["tol"])
         stopped = ("converged" if converged else "likelihood decreased" if delta < 0
                    else "reached n_iter")
-        occupancy = post.sum(0) / n
-        keep = occupancy >= p["prune_threshold"] / K
-        if not keep.any():
-            raise ModelError("every state has near-zero occupancy; the data may be degenerate")
-        self._set_params(hmm, keep, occupancy, post, feats, mean, std)
-        self.dt_ = float(dt)
-        self.n_steps_ = int(np.median(feats.lengths))  # the default reproduction length
-        self.bounds_ = np.vstack([feats.X[:, :D].min(0), feats.X[:, :D].max(0)])  # the rollout's bound grows it
-        log_jac = np.log(std).sum()  # per sample, for the likelihood in original units
-        with one_blas_thread():
-            ll = float(self.hmm_.score(Z, feats.lengths)) / n - log_jac
         self.fit_report_ = FitReport(
-            n_iter=len(hist), max_iter=p["n_iter"], converged=converged, stopped=stopped, log_likelihood=ll,
-            history=[h / n - log_jac for h in hist], n_states_fitted=K, n_states_kept=int(keep.sum()),
-            pruned=[int(i) for i in np.flatnonzero(~keep)], fit_time=time.perf_counter() - t0,
-            velocities=feats.velocities, held_directions=held.T.tolist())
+            n_iter=len(hist), max_iter=p["n_iter"], converged=converged, stopped=stopped, log_likelihood=run.ll,
+            history=[h / n - log_jac for h in hist], n_states_fitted=K, n_states_kept=int(run.keep.sum()),
+            pruned=[int(i) for i in np.flatnonzero(~run.keep)], fit_time=time.perf_counter() - t0,
+            velocities=feats.velocities, held_directions=held.T.tolist(),
+            restarts=lls, best_restart=best)
         return self
 
-    def _set_params(self, hmm, keep, occupancy, post, feats, mean, std) -> None:
-        idx = np.flatnonzero(keep)
-        K = idx.size
-        start = hmm.startprob_[idx]
-        start = start / start.sum() if start.sum() > 0 else np.full(K, 1.0 / K)
-        trans = hmm.transmat_[np.ix_(idx, idx)]
-        rows = trans.sum(1)
-        trans[rows == 0] = np.eye(K)[rows == 0]  # a state that only led to pruned ones stays put
-        trans = trans / trans.sum(1, keepdims=True)
-        self._set_hmm(start, trans, hmm.means_[idx], hmm.covars_[idx], mean, std)
-        w = occupancy[idx]
+    def _set_params(self, run: "_Run", feats, mean, std) -> None:
+        idx = np.flatnonzero(run.keep)
+        self._set_hmm(*run.pruned, mean, std)
+        w = run.occupancy[idx]
         self.weights_ = w / w.sum()
-        p = post[:, idx]
+        p = run.post[:, idx]
         self.phase_ = (p * feats.phase[:, None]).sum(0) / p.sum(0)
         self.state_types_ = None
         self.columns_ = self.type_names_ = None  # names of the coordinates and types, if the caller knows them
@@ -573,6 +633,8 @@ class TrajectoryModel:
     @classmethod
     def _from_saved(cls, a: dict[str, np.ndarray], meta: dict) -> TrajectoryModel:
         params = meta.get("params")
+        if isinstance(params, dict) and "n_init" not in params:  # written before restarts: one EM run
+            params = {**params, "n_init": 1}
         if not isinstance(params, dict) or set(params) != set(HYPER_PARAMETERS):
             raise ModelError(f"metadata 'params' must hold {', '.join(HYPER_PARAMETERS)}")
         # a file is not trusted: its hyper-parameters are checked against the same table as fit's

@@ -24,6 +24,7 @@ from .gmr import KP_DEFAULT, KP_MAX_DEFAULT, KP_MIN_DEFAULT
 from .velocity import MAX_WINDOW
 
 KINDS = ("int", "float", "str")
+MAX_INIT = 100  # EM runs of one fit (n_init)
 MAX_GAIN = 1e6  # stiffness K^P (1/s^2), bounded as every number is; at 10^6 a stable step is below 1.4 ms
 
 
@@ -148,6 +149,12 @@ MODEL_PARAMS: tuple[Param, ...] = (
     Param("n_states", "int", 1, MAX_STATES, 10, "HMM states K before pruning (1: one Gaussian, every method alike)",
           metavar="K"),
     Param("n_iter", "int", 1, 10_000, 100, "EM iterations at most"),
+    # scikit-learn GaussianMixture's n_init: where EM puts the boundaries between a type's
+    # states is barely pinned down by the data, and it decides the type produced at t = 0
+    # (docs/algorithm.md section 2); each run is a full fit, so the bound keeps a fit's time finite
+    Param("n_init", "int", 1, MAX_INIT, 1,
+          "EM runs, each from its own k-means initialisation (seeded from random_state); the best "
+          "log-likelihood is kept", metavar="N"),
     Param("tol", "float", 0.0, 1e6, 1e-2, "gain in log-likelihood below which EM stops", strict_low=True),
     Param("covars_prior", "float", 0.0, 1e3, 1e-3,
           "strength lam of the covariance prior lam * I (standardised units), so no covariance collapses",

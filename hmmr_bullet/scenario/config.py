@@ -206,6 +206,7 @@ class ModelConfig:
 
     n_states: int
     n_iter: int
+    n_init: int
     tol: float
     covars_prior: float
     prune_threshold: float

@@ -96,3 +96,14 @@ def test_the_faster_e_step_fits_what_stock_hmmlearn_fits(name, scenario_dir, fit
     np.testing.assert_allclose(ours.fit_report_.history, stock.fit_report_.history, rtol=1e-12)
     for attr in ("means_", "covars_", "transmat_", "startprob_", "weights_"):
         np.testing.assert_allclose(getattr(ours, attr), getattr(stock, attr), rtol=1e-9, atol=1e-12, err_msg=attr)
+
+
+def test_restart_seeds_start_from_random_state_and_are_distinct_and_fixed():
+    seeds = em.restart_seeds(7, 6)
+    assert seeds[0] == 7 and len(set(seeds)) == 6
+    assert all(type(s) is int and 0 <= s < 2**32 for s in seeds)
+    assert em.restart_seeds(7, 3) == seeds[:3]  # a run's seed does not depend on how many there are
+    assert em.restart_seeds(8, 6)[1:] != seeds[1:]
+    # the numbers themselves are part of what a seed means: the same on every machine
+    assert seeds[1] == int(np.random.SeedSequence([7, 1]).generate_state(1)[0])
+    assert em.restart_seeds(None, 3) == [None, None, None]

@@ -316,6 +316,8 @@ def test_set_params_changes_the_next_fit(v_fit):
     ({"n_states": 0}, r"^n_states must be an integer in \[1, 500\], got 0$"),
     ({"n_states": True}, r"^n_states must be an integer"),
     ({"n_iter": 0}, r"^n_iter must be an integer in \[1, 10000\], got 0$"),
+    ({"n_init": 0}, r"^n_init must be an integer in \[1, 100\], got 0$"),
+    ({"n_init": 2.0}, r"^n_init must be an integer in \[1, 100\], got 2.0$"),
     ({"tol": 0.0}, r"^tol must be a finite number > 0"),
     ({"covars_prior": -1e-3}, r"^covars_prior must be a finite number > 0"),
     ({"prune_threshold": 1.5}, r"^prune_threshold must be a finite number >= 0 and <= 1, got 1.5$"),
@@ -342,3 +344,78 @@ def test_one_state_is_one_gaussian(v_fit):
     assert np.abs(paths[0][0, -1] - start).max() > 0.1  # it moves
     for x in paths[1:]:
         np.testing.assert_array_equal(x, paths[0])
+
+
+# -- EM restarts (n_init) -----------------------------------------------------------------
+def _fit_v(demos, **params):
+    return TrajectoryModel(10, random_state=0, **params).fit(demos.positions, dt=demos.dt,
+                                                             velocities=demos.velocities, labels=demos.labels)
+
+
+def test_restarts_keep_the_best_log_likelihood_and_list_every_one(v_fit):
+    _, demos, one = v_fit
+    m = _fit_v(demos, n_init=4)
+    r = m.fit_report_
+    assert len(r.restarts) == 4 and None not in r.restarts
+    assert len(set(r.restarts)) == 4  # each run starts from its own initialisation
+    assert r.best_restart == int(np.argmax(r.restarts)) and r.log_likelihood == max(r.restarts)
+    # the first run is the fit without restarts, bit for bit
+    assert r.restarts[0] == one.fit_report_.log_likelihood and one.fit_report_.restarts == [r.restarts[0]]
+    # the kept model is the one the report describes
+    X = np.vstack(demos.features)
+    assert m.score(X, lengths=[len(x) for x in demos.positions]) / len(X) == pytest.approx(r.log_likelihood,
+                                                                                          rel=1e-9)
+
+
+def test_restarts_are_reproducible_and_seeded_from_random_state(v_fit):
+    _, demos, _ = v_fit
+    a, b = _fit_v(demos, n_init=3), _fit_v(demos, n_init=3)
+    assert a.fit_report_.restarts == b.fit_report_.restarts
+    np.testing.assert_array_equal(a.means_, b.means_)
+    np.testing.assert_array_equal(a.transmat_, b.transmat_)
+    # a prefix of the runs is the same runs: restart r's seed does not depend on n_init
+    assert _fit_v(demos, n_init=2).fit_report_.restarts == a.fit_report_.restarts[:2]
+    other = TrajectoryModel(10, random_state=1, n_init=3).fit(demos.positions, dt=demos.dt,
+                                                               velocities=demos.velocities)
+    assert not set(other.fit_report_.restarts) & set(a.fit_report_.restarts)
+
+
+def test_a_failed_restart_is_skipped_and_listed_as_none(v_fit, monkeypatch):
+    from hmmr_bullet import ModelError
+    from hmmr_bullet.core import em
+    from hmmr_bullet.core import model as model_module
+
+    _, demos, one = v_fit
+    seeds = em.restart_seeds(0, 3)
+
+    def run_em(Z, lengths, init, *, random_state, **kw):
+        if random_state != seeds[1]:
+            raise ModelError(f"HMM fit failed (seed {random_state})")
+        return em.run_em(Z, lengths, init, random_state=random_state, **kw)
+
+    monkeypatch.setattr(model_module, "run_em", run_em)
+    r = _fit_v(demos, n_init=3).fit_report_
+    assert r.restarts[0] is None and r.restarts[2] is None and r.best_restart == 1
+    assert r.log_likelihood == r.restarts[1] != one.fit_report_.log_likelihood
+    # when every run fails, the first failure is the error
+    with pytest.raises(ModelError, match=rf"^HMM fit failed \(seed {seeds[0]}\)$"):
+        _fit_v(demos, n_init=1)
+
+
+def test_a_model_saved_before_restarts_loads_as_one_run(v_fit, tmp_path):
+    import json
+
+    _, demos, m = v_fit
+    m.save(tmp_path / "m.npz")
+    with np.load(tmp_path / "m.npz", allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(arrays.pop("metadata").item())
+    del meta["params"]["n_init"]
+    meta["fit_report"] = {k: v for k, v in meta["fit_report"].items() if k not in ("restarts", "best_restart")}
+    np.savez(tmp_path / "old.npz", metadata=np.array(json.dumps(meta)), **arrays)
+    old = TrajectoryModel.load(tmp_path / "old.npz")
+    assert old.n_init == 1 and old.fit_report_.restarts == [] and old.fit_report_.best_restart == 0
+    np.testing.assert_array_equal(old.reproduce(demos.positions[0][0], n_steps=20).x,
+                                  m.reproduce(demos.positions[0][0], n_steps=20).x)
+    loaded = TrajectoryModel.load(tmp_path / "m.npz")  # a new file keeps its runs
+    assert loaded.fit_report_.restarts == m.fit_report_.restarts and loaded.n_init == m.n_init

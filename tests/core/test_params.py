@@ -38,6 +38,8 @@ def test_bounds_come_from_limits():
     ("n_states", np.int64(7), 7),
     ("n_states", 1, 1),
     ("n_states", MAX_STATES, MAX_STATES),
+    ("n_init", 1, 1),
+    ("n_init", P.MAX_INIT, P.MAX_INIT),
     ("tol", 1, 1.0),
     ("tol", np.float32(0.5), 0.5),
     ("prune_threshold", 0.0, 0.0),  # low is inclusive
@@ -56,6 +58,8 @@ def test_a_valid_value_comes_back_as_a_python_value(name, value, expected):
     ("n_states", 10.0, ModelError, "n_states must be an integer in [1, 500], got 10.0"),
     ("n_states", True, ModelError, "n_states must be an integer in [1, 500], got True"),
     ("n_states", None, ModelError, "n_states must be an integer in [1, 500], got None"),
+    ("n_init", 0, ModelError, "n_init must be an integer in [1, 100], got 0"),
+    ("n_init", 101, ModelError, "n_init must be an integer in [1, 100], got 101"),
     ("random_state", -1, ModelError, "random_state must be None or an integer in [0, 4294967295], got -1"),
     ("random_state", 2**32, ModelError, "random_state must be None or an integer"),
     ("tol", 0.0, ModelError, "tol must be a finite number > 0 and <= 1e+06, got 0.0"),  # strict low
