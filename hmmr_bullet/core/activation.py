@@ -24,7 +24,7 @@ lanes) are scratch. A ``one_hot`` rule writes the state it regresses from into `
 instead of weights into ``a``.
 
 A rule that estimates the state with the HMM forward variable but regresses with other
-weights (``hmmr``, ``hmmr_fwdstar``) sets ``forward_belief = True``: both loops then also
+weights (``hmmr``, ``hmmr_fwdstar``, ``hmmr_delayed``) sets ``forward_belief = True``: both loops then also
 propagate the forward variable alpha, exactly as ``calinon`` does, and pass it to the rule.
 
 A new method is a subclass with a ``step`` (and ``first`` if it starts differently) and, to run
@@ -33,13 +33,15 @@ compiled, a ``kernel_step`` (and ``kernel_first``), registered with :func:`regis
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 
-from .blocks import RuleArrays, add_rows, argmax, compiled, from_state, max_product, prior
+from .blocks import RuleArrays, add_rows, argmax, compiled, exp, from_state, log, max_product, prior
 from .blocks import predict as predict_block
+from .metrics import DECISION_MASS
 from .params import PARAMS
 
 
@@ -124,11 +126,16 @@ class ActivationRule:
         """The rule's own ``(K, K)`` matrix for its compiled twin (``R.extra``); zeros here."""
         return np.zeros_like(self.transmat)
 
+    def kernel_types(self) -> np.ndarray:
+        """The state-to-type shares ``(K, n_types)`` the compiled twin reads (``R.types``);
+        none, ``(K, 0)``, here."""
+        return np.zeros((len(self.transmat), 0))
+
     def kernel_arrays(self) -> RuleArrays:
         """What the compiled twin reads, as contiguous float64 arrays."""
         c = lambda v: np.ascontiguousarray(v, dtype=float)  # noqa: E731 -- one compiled signature
         return RuleArrays(c(self.log_weights), c(self.log_startprob), c(self.transmat), c(self.log_transmat),
-                          c(self.kernel_extra()))
+                          c(self.kernel_extra()), c(self.kernel_types()), float(DECISION_MASS))
 
 
 def compiled_twins(rule: type[ActivationRule]) -> bool:
@@ -315,10 +322,155 @@ class BCF(Calinon):
         add_rows(a, R.extra, star, w)
 
 
+#: Transitions more likely than this link two states into a chain (:func:`chain_types`): a
+#: type's own chain moves on with about one over a state's duration in frames, while EM drives
+#: the transitions between types to zero (docs/algorithm.md section 3).
+CHAIN_THRESHOLD = 1e-6
+
+
+def chain_types(transmat: np.ndarray, threshold: float = CHAIN_THRESHOLD) -> np.ndarray:
+    """Each state's share per type, read from the transitions alone (no labels), ``(K, n)``.
+
+    In the graph of the transitions ``a_ji > threshold`` (``j != i``), a type is a chain from
+    a start to an end: a pair of a source (a group of states nothing else leads to) and a
+    sink (one that leads nowhere else) that it reaches. A state belongs to every chain that
+    passes through it, in equal shares: a stretch the types share (the stroke before the
+    hump of an m, the end an S's two halves meet at) is shared. Types are numbered by their
+    source, then their sink (each group named by its lowest state).
+
+    Parameters
+    ----------
+    transmat : ndarray, shape (K, K)
+    threshold : float
+
+    Returns
+    -------
+    ndarray, shape (K, n)
+        Rows sum to 1 (read-only; cached by value).
+    """
+    transmat = np.ascontiguousarray(transmat, dtype=float)
+    return _chain_types(transmat.tobytes(), len(transmat), float(threshold))
+
+
+@lru_cache(maxsize=64)
+def _chain_types(key: bytes, K: int, threshold: float) -> np.ndarray:
+    transmat = np.frombuffer(key).reshape(K, K)
+    reach = (transmat > threshold) | np.eye(K, dtype=bool)
+    while True:  # transitive closure by repeated squaring: at most log2(K) rounds
+        nxt = (reach.astype(np.int64) @ reach.astype(np.int64)) > 0
+        if np.array_equal(nxt, reach):
+            break
+        reach = nxt
+    group = (reach & reach.T).argmax(axis=1)  # the lowest state of each one's cycle (itself, if none)
+    source = ~(reach & ~reach.T).any(axis=0)  # nothing outside its group leads to it
+    sink = ~(reach & ~reach.T).any(axis=1)  # it leads to nothing outside its group
+    pairs = [(s, e) for s in np.unique(group[source]) for e in np.unique(group[sink]) if reach[s, e]]
+    member = np.array([reach[s] & reach[:, e] for s, e in pairs], dtype=float).T  # (K, n)
+    out = member / member.sum(axis=1, keepdims=True)  # every state lies on some chain
+    out.setflags(write=False)  # shared between rules
+    return out
+
+
+@compiled
+def _delayed(a, log_alpha, star, m, S, dm, w):
+    """The weights of :class:`HMMRDelayed` into ``a`` (K, lanes) from the forward variable,
+    ``S`` (K, n) the state-to-type shares and ``dm`` the decision mass. ``star`` and ``m``
+    are scratch: ``star`` holds the argmax of ``log_alpha``, turned into ``-1 - argmax`` in a
+    lane where a type holds ``dm``, and ``m`` one type's mass at a time (a twin gets no other
+    scratch, and allocates none)."""
+    K, n = S.shape
+    floor = (1.0 - dm) / n  # a type below it is out of play
+    argmax(log_alpha, w, star, m)
+    for i in range(K):
+        for b in range(w):
+            a[i, b] = 0.0
+    for t in range(n):  # a[i] = sum_t S[i, t] / mass_t over the types in play
+        for b in range(w):
+            m[b] = 0.0
+        for j in range(K):
+            s = S[j, t]
+            if s != 0.0:
+                for b in range(w):
+                    m[b] += s * exp(log_alpha[j, b])
+        for b in range(w):
+            star[b] = -1 - star[b] if (m[b] >= dm) & (star[b] >= 0) else star[b]
+            m[b] = 1.0 / m[b] if (m[b] >= floor) & (m[b] > 0.0) else 0.0
+        for i in range(K):
+            s = S[i, t]
+            if s != 0.0:
+                for b in range(w):
+                    a[i, b] += s * m[b]
+    for i in range(K):
+        for b in range(w):
+            neutral = log_alpha[i, b] + log(a[i, b]) if a[i, b] > 0.0 else -math.inf
+            a[i, b] = neutral if star[b] >= 0 else (0.0 if i == -1 - star[b] else -math.inf)
+
+
+class HMMRDelayed(ActivationRule):
+    """Delayed commitment (ours, beyond the paper): the forward variable alpha as in
+    ``calinon``; while no type holds :data:`~hmmr_bullet.core.metrics.DECISION_MASS` of it,
+    the GMR weights give every type in play the same total weight, spread over its states
+    as alpha is, ``h_i ~ alpha_i sum_t s_it / m_t`` (``s_it`` state i's share of type t,
+    ``m_t = sum_j alpha_j s_jt`` the type's mass), so the motion stays neutral between the
+    types; wherever one type holds it, it is ``hmmr``: one-hot on ``argmax_i alpha_i``. With
+    no transitions between types (what EM learns) a type's mass keeps growing once the motion
+    follows it, so the rule needs no memory of having decided. A type whose mass is below ``(1 - DECISION_MASS) / n_types`` is
+    out of play (with two types, none is before the decision). docs/algorithm.md section 3.
+
+    Parameters
+    ----------
+    log_weights, startprob, transmat
+        As for :class:`ActivationRule`.
+    state_types : ndarray, shape (K, n_types), optional
+        Each state's share per type (the model's ``state_types_``, from labels). Without
+        it, the types are the chains of the transitions (:func:`chain_types`).
+    """
+
+    name = "hmmr_delayed"
+    forward_belief = True
+
+    def __init__(self, log_weights, startprob, transmat, *, state_types: np.ndarray | None = None, **options):
+        super().__init__(log_weights, startprob, transmat)
+        if state_types is None:
+            shares = chain_types(transmat)
+        else:
+            shares = np.asarray(state_types, dtype=float)
+            shares = shares[:, shares.sum(axis=0) > 0]  # a type no state holds plays no part
+        self.types = np.ascontiguousarray(shares / shares.sum(axis=1, keepdims=True))
+        self.floor = (1.0 - DECISION_MASS) / self.types.shape[1]
+
+    def weights(self, log_alpha: np.ndarray) -> np.ndarray:
+        """Unnormalised log weights ``(N, K)`` from the forward variable's logs ``(N, K)``."""
+        mass = np.exp(log_alpha) @ self.types  # (N, n_types)
+        decided = (mass >= DECISION_MASS).any(axis=1)
+        play = (mass >= self.floor) & (mass > 0.0)
+        f = np.divide(1.0, mass, out=np.zeros_like(mass), where=play) @ self.types.T  # (N, K)
+        out = np.where(f > 0.0, log_alpha + np.log(np.where(f > 0.0, f, 1.0)), -np.inf)
+        out[decided] = one_hot(log_alpha[decided])
+        return out
+
+    def first(self, log_n, belief=None):
+        return self.weights(belief.log_alpha)
+
+    def step(self, h, log_h, log_n, belief=None):
+        return self.weights(belief.log_alpha)
+
+    def kernel_types(self) -> np.ndarray:
+        """The state-to-type shares ``(K, n_types)``."""
+        return self.types
+
+    @staticmethod
+    @compiled
+    def kernel_first(a, ln, h, log_h, log_alpha, star_prev, star, m, R, w):
+        _delayed(a, log_alpha, star, m, R.types, R.decision_mass, w)
+
+    kernel_step = kernel_first
+
+
 #: The method registry: the one place that lists the reproduction methods. Everything else
 #: (CLI choices, scenario checks, tables, figure colours) derives from it.
 RULES: dict[str, type[ActivationRule]] = {r.name: r for r in (GMM, Calinon, HMMR, HMMRFwdStar, HMMREq3,
-                                                                HMMRMaxProduct, BCF)}
+                                                                HMMRMaxProduct, BCF, HMMRDelayed)}
 
 
 def register(rule: type[ActivationRule]) -> type[ActivationRule]:

@@ -37,14 +37,20 @@ compiled = njit(**JIT, _nrt=False)
 
 class RuleArrays(NamedTuple):
     """What a rule's compiled twin may read: log occupancy weights and log start
-    probabilities ``(K,)``, the transitions and their logs ``(K, K)``, and ``extra`` ``(K, K)``,
-    the rule's own matrix (:meth:`~hmmr_bullet.core.activation.ActivationRule.kernel_extra`)."""
+    probabilities ``(K,)``, the transitions and their logs ``(K, K)``, ``extra`` ``(K, K)``,
+    the rule's own matrix (:meth:`~hmmr_bullet.core.activation.ActivationRule.kernel_extra`),
+    ``types`` ``(K, n_types)``, the state-to-type shares of a rule that reads them
+    (:meth:`~hmmr_bullet.core.activation.ActivationRule.kernel_types`; ``(K, 0)`` otherwise),
+    and the decision mass (:data:`hmmr_bullet.core.metrics.DECISION_MASS`: passed, not read
+    as a global, which the loop's cache would keep from another file)."""
 
     log_w: np.ndarray
     log_pi: np.ndarray
     transmat: np.ndarray
     log_A: np.ndarray
     extra: np.ndarray
+    types: np.ndarray
+    decision_mass: float
 
 
 # --- exp and log that vectorise ---

@@ -161,7 +161,12 @@ def type_mass(h: np.ndarray, state_types: np.ndarray) -> np.ndarray:
     return np.asarray(h) @ np.asarray(state_types)
 
 
-def decision_time(h: np.ndarray, state_types: np.ndarray, mass: float = 0.9) -> int | None:
+#: The share of the activation one type must hold for the reproduction to have decided
+#: (:func:`decision_time`; the ``hmmr_delayed`` rule commits when its forward variable reaches it).
+DECISION_MASS = 0.9
+
+
+def decision_time(h: np.ndarray, state_types: np.ndarray, mass: float = DECISION_MASS) -> int | None:
     """Steps until one type first holds at least ``mass`` of the activation (0 = at once);
     ``None`` if it never does."""
     hit = np.flatnonzero(type_mass(h, state_types).max(axis=1) >= mass)

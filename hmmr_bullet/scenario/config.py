@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any
 
+from ..core.metrics import DECISION_MASS
 from ..core.params import MODEL_PARAMS, ROLLOUT_PARAMS
 from ..data.synthetic import NOISE_MODELS
 from ..limits import (
@@ -122,7 +123,7 @@ SCHEMA: dict[str, Field] = {
     "metrics": Field("table", default=None, fields={
         "switch_margin": Field("float", default=None, low=0.0, strict_low=True, high=MAX_COORD),
         "switch_min_run": Field("int", default=5, low=1, high=MAX_STEPS),
-        "decision_mass": Field("float", default=0.9, low=0.5, high=1.0),
+        "decision_mass": Field("float", default=DECISION_MASS, low=0.5, high=1.0),
         "completion_tol": Field("float", default=None, low=0.0, strict_low=True, high=MAX_COORD),
         # "came to rest": final speed at most this (units/s); default 0.2 x the mean speed
         # of the expected trajectories when every type ends at rest, else not checked

@@ -5,7 +5,8 @@ import itertools
 import numpy as np
 import pytest
 
-from hmmr_bullet.core.activation import RULES, branches
+from hmmr_bullet.core.activation import RULES, branches, chain_types
+from hmmr_bullet.core.metrics import DECISION_MASS
 from hmmr_bullet.core.rollout import _RuleState
 
 
@@ -185,3 +186,144 @@ def test_maxproduct_over_sparse_transitions_equals_the_dense_max():
     with np.errstate(divide="ignore"):
         dense = (log_h[:, :, None] + np.log(A)[None]).max(axis=1) + log_n
     np.testing.assert_array_equal(rule.step(np.exp(log_h), log_h, log_n), dense)
+
+
+# -- hmmr_delayed: neutral between the types until one holds the decision mass -------------
+def _two_chains(seed: int, shared_first: bool = False):
+    """A random HMM of two chains of states, 0 -> 1 and 2 -> 3 (with ``shared_first``: a
+    state 0 that leads into both, 0 -> 1 -> 2 and 0 -> 3 -> 4), no transitions between them."""
+    rng = np.random.default_rng(seed)
+    edges = [(0, 1), (1, 2), (0, 3), (3, 4)] if shared_first else [(0, 1), (2, 3)]
+    K = 5 if shared_first else 4
+    A = np.diag(rng.uniform(0.5, 0.9, K))
+    for j, i in edges:
+        A[j, i] = rng.uniform(0.05, 0.5)
+    A /= A.sum(1, keepdims=True)
+    pi = np.eye(K)[0] if shared_first else np.array([0.5, 0.0, 0.5, 0.0])
+    shares = (np.array([[0.5, 0.5], [1, 0], [1, 0], [0, 1], [0, 1]]) if shared_first
+              else np.array([[1, 0], [1, 0], [0, 1], [0, 1]], dtype=float))
+    return pi, A, shares
+
+
+def _delayed_by_definition(alpha, shares, mass_needed=DECISION_MASS):
+    """docs/algorithm.md section 3: one-hot on argmax alpha if a type holds the decision
+    mass, else every type in play the same total weight, spread over its states as alpha."""
+    mass = alpha @ shares
+    if mass.max() >= mass_needed:
+        return np.eye(len(alpha))[alpha.argmax()]
+    play = mass >= (1 - mass_needed) / shares.shape[1]
+    h = alpha * (shares[:, play] / mass[play]).sum(1)
+    return h / h.sum()
+
+
+@pytest.mark.parametrize("shared_first", [False, True])
+@pytest.mark.parametrize("seed", range(4))
+def test_hmmr_delayed_equals_its_definition_on_the_brute_force_forward_variable(seed, shared_first):
+    pi, A, shares = _two_chains(seed, shared_first)
+    K, T = len(pi), 5
+    log_n = np.random.default_rng(300 + seed).normal(size=(T, 1, K)) * 1.5
+    for rule in (RULES["hmmr_delayed"](np.zeros(K), pi, A),  # types from the chains of A
+                 RULES["hmmr_delayed"](np.zeros(K), pi, A, state_types=shares)):
+        h = _run(rule, log_n)
+        for t in range(T):
+            want = _delayed_by_definition(_forward_brute_force(pi, A, log_n, t), shares)
+            np.testing.assert_allclose(h[t][0], want, rtol=1e-10, atol=1e-15)
+
+
+def test_hmmr_delayed_is_neutral_then_hmmr():
+    # starts between the two chains: equal total weight per type until one holds 0.9, then
+    # hmmr's one-hot weights; the sequence is one of the test above, the checks not vacuous
+    pi, A, shares = _two_chains(0)
+    K = len(pi)
+    log_n = np.zeros((8, 1, K))
+    log_n[:, 0, 2:] = -np.linspace(0.0, 1.5, 8)[:, None]  # evidence for the first chain, growing
+    h = np.array(_run(RULES["hmmr_delayed"](np.zeros(K), pi, A), log_n))[:, 0]
+    hmmr = np.array(_run(RULES["hmmr"](np.zeros(K), pi, A), log_n))[:, 0]
+    alpha = np.array(_run(RULES["calinon"](np.zeros(K), pi, A), log_n))[:, 0]  # the forward variable
+    decided = (alpha @ shares).max(1) >= DECISION_MASS
+    assert not decided[0] and decided[-1]
+    np.testing.assert_allclose((h @ shares)[~decided], 0.5, rtol=1e-12)
+    np.testing.assert_array_equal(h[decided], hmmr[decided])
+    assert not np.allclose(h[~decided], hmmr[~decided]) and not np.allclose(h[~decided], alpha[~decided])
+
+
+def test_a_type_out_of_play_takes_no_weight():
+    # three types, one with 2 % of the forward variable (below (1 - 0.9) / 3): the other two
+    # share the weights equally, the third gets none
+    rule = RULES["hmmr_delayed"](np.zeros(3), np.ones(3) / 3, np.eye(3))
+    assert rule.types.shape == (3, 3)  # three chains of one state each
+    log_alpha = np.log(np.array([[0.6, 0.38, 0.02]]))
+    a = rule.weights(log_alpha)
+    np.testing.assert_allclose(np.exp(a - np.logaddexp.reduce(a, axis=1)), [[0.5, 0.5, 0.0]], atol=1e-15)
+
+
+def test_chain_types_of_separate_shared_start_and_shared_end_chains():
+    def A(K, edges):
+        out = np.eye(K) * 0.9
+        for j, i in edges:
+            out[j, i] = 0.1
+        return out / out.sum(1, keepdims=True)
+
+    # two chains, no transition between them (a cross term of 1e-160, as EM leaves it)
+    V = A(4, [(0, 2), (1, 3)])
+    V[0, 1] = 1e-160
+    np.testing.assert_array_equal(chain_types(V), [[1, 0], [0, 1], [1, 0], [0, 1]])
+    # a shared stroke, then two branches (an m): the stroke is half of each
+    m = chain_types(A(5, [(0, 1), (1, 2), (1, 3), (3, 4)]))
+    np.testing.assert_array_equal(m, [[0.5, 0.5], [0.5, 0.5], [1, 0], [0, 1], [0, 1]])
+    # two halves that meet at a shared end (an S)
+    s = chain_types(A(5, [(0, 2), (1, 3), (2, 4), (3, 4)]))
+    np.testing.assert_array_equal(s, [[1, 0], [0, 1], [1, 0], [0, 1], [0.5, 0.5]])
+    # a cycle inside a chain is one group of it; no transitions at all: a type per state
+    np.testing.assert_array_equal(chain_types(A(3, [(0, 1), (1, 0), (1, 2)])), np.ones((3, 1)))
+    np.testing.assert_array_equal(chain_types(np.zeros((3, 3))), np.eye(3))
+    assert chain_types(V.copy()) is chain_types(V) and not chain_types(V).flags.writeable
+
+
+def test_hmmr_delayed_types_from_labels_drop_a_type_no_state_holds():
+    shares = np.array([[0.7, 0.3, 0.0], [0.0, 1.0, 0.0]])
+    rule = RULES["hmmr_delayed"](np.zeros(2), np.ones(2) / 2, np.eye(2), state_types=shares)
+    np.testing.assert_array_equal(rule.types, shares[:, :2])
+
+
+def test_hmmr_delayed_twin_equals_its_numpy_weights():
+    # the compiled twin on one block of lanes: decided and undecided lanes, a state at -inf,
+    # a type out of play, a shared state; the rollouts of tests/core/test_kernel.py compare
+    # whole runs for every method
+    from hmmr_bullet.core.activation import HMMRDelayed
+
+    rng = np.random.default_rng(12)
+    K, lanes = 6, 9
+    shares = np.array([[1, 0, 0], [0.5, 0.5, 0], [0, 1, 0], [0, 1, 0], [0, 0, 1], [0, 0, 1]], dtype=float)
+    rule = HMMRDelayed(np.zeros(K), np.ones(K) / K, np.eye(K), state_types=shares)
+    alpha = rng.dirichlet(np.ones(K) * 0.6, size=lanes)
+    alpha[0] = [0.95, 0.02, 0.01, 0.01, 0.005, 0.005]  # decided
+    alpha[1] = [0.0, 0.4, 0.3, 0.29, 0.01, 0.0]  # the third type out of play, exact zeros
+    alpha[2] = [0.0, 1.0, 0.0, 0.0, 0.0, 0.0]  # all on the shared state: half of each type
+    with np.errstate(divide="ignore"):
+        log_alpha = np.log(alpha)
+    want = rule.weights(log_alpha)
+    a = np.full((K, lanes), np.nan)
+    star, m = np.zeros(lanes, dtype=np.int64), np.zeros(lanes)
+    scratch = np.zeros((K, lanes))
+    for twin in (rule.kernel_first, rule.kernel_step):
+        twin(a, scratch, scratch, scratch, np.ascontiguousarray(log_alpha.T), star, star, m, rule.kernel_arrays(),
+             lanes)
+        np.testing.assert_allclose(a.T, want, rtol=1e-12, atol=0)
+    assert (want == 0).sum(1)[0] == 1 and np.isneginf(want[1, 4]) and np.isfinite(want[2, 1])
+
+
+def test_hmmr_delayed_splits_a_v_that_hmmr_does_not(fitted):
+    # v_shape seed 2 (issue 22): the right arm's first state reaches far up the left side, so
+    # hmmr's t = 0 argmax is the right type from x = 1.5 on; waiting for the positions reached
+    # sends x = 1.5 left and x = 2.5 right
+    from hmmr_bullet.core import metrics
+    from hmmr_bullet.experiments.reproduce import scenario_rollout
+
+    sc, _, model = fitted("v_shape", 2)
+    starts = np.array([[1.5, 1.0], [2.5, 1.0]])
+    paths = [t.dense() for t in sc.types]
+    got = {m: [sc.types[k].name for k in metrics.types_followed(scenario_rollout(sc, model, m, starts=starts,
+                                                                                 record_h=False).x, paths)]
+           for m in ("hmmr", "hmmr_delayed")}
+    assert got == {"hmmr": ["right", "right"], "hmmr_delayed": ["left", "right"]}
