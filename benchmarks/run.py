@@ -203,9 +203,10 @@ def main() -> None:
     if not args.quick:
         print("\n# make sim SCENARIO=s_shape, all methods, physics (wall, median of runs interleaved by arm)")
         # "serial": the same run in one process (runs and figures one after another)
-        walls: dict[str, list[float]] = {"baxter": [], "serial": [], "closed": [], "panda": [], "iiwa": []}
-        flags = {"baxter": "", "serial": "--workers 1", "closed": "--closed-loop", "panda": "--robot panda",
-                 "iiwa": "--robot iiwa"}
+        walls: dict[str, list[float]] = {"baxter": [], "serial": [], "impedance": [], "closed": [], "panda": [],
+                                         "iiwa": []}
+        flags = {"baxter": "", "serial": "--workers 1", "impedance": "--control impedance", "closed": "--closed-loop",
+                 "panda": "--robot panda", "iiwa": "--robot iiwa"}
         with tempfile.TemporaryDirectory() as out:
             for _ in range(max(1, reps // 2)):
                 for robot in walls:
@@ -218,9 +219,11 @@ def main() -> None:
         line("make sim SCENARIO=s_shape (baxter)", f"{base:.1f} s", "<= 4 s", base <= 4)
         serial = statistics.median(walls["serial"])
         line("  --workers 1 (one process, same run)", f"{serial:.1f} s ({serial / base:.2f}x)")
+        impedance = statistics.median(walls["impedance"])
+        line("  --control impedance (torque control, same run)", f"{impedance:.1f} s ({impedance / base:.2f}x)")
         closed = statistics.median(walls["closed"])
-        line("  --closed-loop (the policy on the arm, same run)", f"{closed:.1f} s ({closed / base:.2f}x)", "<= 1.5x",
-             closed <= 1.5 * base)
+        line("  --closed-loop (the policy on the impedance arm)", f"{closed:.1f} s ({closed / impedance:.2f}x "
+             "open loop on it)", "<= 1.5x", closed <= 1.5 * impedance)
         for robot in ("panda", "iiwa"):
             t = statistics.median(walls[robot])
             line(f"  --robot {robot}", f"{t:.1f} s ({t / base:.2f}x baxter)", "<= 1.5x", t <= 1.5 * base)

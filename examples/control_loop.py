@@ -37,9 +37,13 @@ with Arm(robot) as arm:
         for tick in range(sc.n_steps):
             measured = arm.ee_position()  # 1. read where the arm is (m, base frame)
             x_next, _ = policy.step(wmap.to_scenario(measured))  # 2. one step of the policy (model units)
+            now = arm.arm_state()  # PyBullet's IK moves the simulated joints while it searches:
             q, _ = arm.solve(wmap.to_world(x_next), q)  # 3. send the target: IK, then the motors
+            arm.set_arm(*now)  # the arm is put back where the physics had it
             p.setJointMotorControlArray(arm.body_id, arm.arm_joint_indices, p.POSITION_CONTROL,
-                                        targetPositions=q.tolist(), forces=arm.max_force,
+                                        targetPositions=q.tolist(), targetVelocities=((q - now[0]) * RATE).tolist(),
+                                        positionGains=[arm.position_gain] * arm.dof,
+                                        velocityGains=[arm.velocity_gain] * arm.dof, forces=arm.max_force,
                                         physicsClientId=arm.client_id)
             for _ in range(steps_per_tick):  # the arm moves until the next tick
                 p.stepSimulation(physicsClientId=arm.client_id)

@@ -15,7 +15,7 @@ SUMMARY_COLUMNS = ("start", "method", "intended", "n_seeds", "success_rate", "sw
 #: ``sweep.csv`` of ``hmmr-bullet sweep``: one switch point per seed and method
 SWEEP_COLUMNS = ("seed", "method", "switch_at", "n_changes", "low_type", "high_type")
 #: ``sim.csv`` of ``hmmr-bullet sim``: one executed run per start and method
-SIM_COLUMNS = ("start", "method", "loop", "intended", "followed", "rms_expected_m", "rms_expected_coord_m",
+SIM_COLUMNS = ("start", "method", "loop", "control", "pushes", "intended", "followed", "rms_expected_m", "rms_expected_coord_m",
                "rms_commanded_m", "max_error_m", "ik_failures", "outside_box", "bound_steps")
 
 # `hmmr-bullet table` writes the same rows, tagged with their scenario (and seed, variant)

@@ -148,7 +148,8 @@ class Run:
         """The ``sim.csv`` row (:data:`~hmmr_bullet.experiments.columns.SIM_COLUMNS`)."""
         p = self.plan
         err = None if self.expected is None else np.linalg.norm(self.achieved - self.expected, axis=1)
-        return {"start": p.start, "method": p.method, "loop": p.loop, "intended": p.intended, "followed": p.followed,
+        return {"start": p.start, "method": p.method, "loop": p.loop, "control": p.control, "pushes": len(p.pushes),
+                "intended": p.intended, "followed": p.followed,
                 "rms_expected_m": None if err is None else metrics.rms(self.achieved, self.expected),
                 "rms_expected_coord_m": None if err is None else metrics.rms_per_coordinate(self.achieved,
                                                                                             self.expected),

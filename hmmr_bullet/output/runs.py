@@ -110,6 +110,8 @@ def write_sim(res: SimResult, out: Path) -> list[Path]:
     meta = {**head, "seed": plan.seed, "robot": setup.robot.name, "mode": setup.mode, "dt_s": setup.dt,
             "workspace": {"centre_m": wmap.centre, "size_m": wmap.size, "scale_m_per_unit": wmap.scale,
                           "axes": list(wmap.axes), "scenario_origin": wmap.origin},
+            "pushes": [{"at_s": u.at, "force_n": list(u.force), "duration_s": u.duration}
+                       for u in (plan.plans[0].pushes if plan.plans else ())],
             "rows": res.rows, "table1": res.summary, "wall_time_s": res.wall_time_s}
     return [write_csv(out / "sim.csv", res.rows, SIM_COLUMNS), write_json(out / "sim.json", meta)]
 
