@@ -209,17 +209,18 @@ class RosBags:
         s = s * s * (3 - 2 * s)
         return t, np.asarray(q0)[None] + s[:, None] * (np.asarray(q1) - np.asarray(q0))[None]
 
-    def joint_states(self, t, q, names=None):
-        """JointState messages (ROS 2), stamped from 1000 s, the Panda's joints shuffled with two
-        finger joints (or ``names`` for q's columns, in order)."""
+    def joint_states(self, t, q, names=None, ros1=False):
+        """JointState messages (ROS 2, or ROS 1), stamped from 1000 s, the Panda's joints shuffled
+        with two finger joints (or ``names`` for q's columns, in order)."""
         import numpy as np
 
-        JS = self.ros2.types["sensor_msgs/msg/JointState"]
+        store = self.ros1 if ros1 else self.ros2
+        JS = store.types["sensor_msgs/msg/JointState"]
         if names is None:
             names = list(self.panda.joints) + ["panda_finger_joint1", "panda_finger_joint2"]
             q = np.hstack([q, np.full((len(q), 2), 0.02)])
         order = np.random.default_rng(0).permutation(len(names))
-        return [(1000.0 + tk, JS(header=self.header(self.ros2, 1000.0 + tk), name=[names[i] for i in order],
+        return [(1000.0 + tk, JS(header=self.header(store, 1000.0 + tk), name=[names[i] for i in order],
                                  position=np.asarray(qk, float)[order], velocity=np.array([], float),
                                  effort=np.array([], float))) for tk, qk in zip(t, q)]
 

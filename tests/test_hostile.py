@@ -407,3 +407,63 @@ def test_there_are_more_than_a_hundred_cases():
     n = (len(SCENARIO_CASES) + len(RAW_FILES) + 2 + len(DEMO_CASES) + 1 + 4 + 2 + len(MODEL_CASES) + 1 + 4
          + len(FLAG_CASES))
     assert n >= 100, n
+
+
+def _bag_case(ros_bags, folder: Path, case: str) -> tuple[list[str], str]:
+    """Writes the bag of ``case`` into ``folder``; returns the flags and the expected message."""
+    import numpy as np
+
+    flags = ["--topic", "/joint_states", "--robot", "panda"]
+    t, q = ros_bags.joint_path(ros_bags.home, ros_bags.left)
+    states = "sensor_msgs/msg/JointState"
+    if case == "truncated":
+        good = ros_bags.write(folder / "whole.bag", "/joint_states", states, [], ros1=True)
+        data = good.read_bytes()
+        good.unlink()
+        (folder / "cut.bag").write_bytes(data[: len(data) // 2])
+        return flags, "cut.bag: not a readable ROS bag"
+    if case == "not a bag folder":
+        (folder / "rec").mkdir()
+        (folder / "rec" / "metadata.yaml").write_text("this: [is not a bag")
+        return flags, "rec: not a readable ROS bag"
+    if case == "no such topic":
+        ros_bags.write(folder / "rec", "/joint_states", states, ros_bags.joint_states(t, q))
+        return ["--topic", "/tf", "--robot", "panda"], "rec: no topic /tf (topics: /joint_states)"
+    if case == "wrong message type":
+        String = ros_bags.ros2.types["std_msgs/msg/String"]
+        ros_bags.write(folder / "rec", "/joint_states", "std_msgs/msg/String",
+                       [(1.0 + k / 50, String(data="x")) for k in range(10)])
+        return flags, "/joint_states carries std_msgs/msg/String; expected one of sensor_msgs/JointState"
+    if case == "joints not in the URDF":
+        ros_bags.write(folder / "rec", "/joint_states", states,
+                       ros_bags.joint_states(t, np.zeros((len(t), 2)), names=["a1", "a2"]))
+        return flags, "no joint panda_joint1"
+    if case == "no positions":
+        msgs = ros_bags.joint_states(t, q)
+        for _, m in msgs:
+            m.position = np.array([], dtype=float)
+        ros_bags.write(folder / "rec", "/joint_states", states, msgs)
+        return flags, "message 0 on /joint_states: 9 joint names but 0 positions"
+    if case == "stamps go backwards":
+        msgs = ros_bags.joint_states(t, q)
+        (t5, m5), (t6, m6) = msgs[5], msgs[6]
+        msgs[5], msgs[6] = (t5, m6), (t6, m5)  # received in order, stamped out of it
+        ros_bags.write(folder / "rec", "/joint_states", states, msgs)
+        return flags, "message 6 on /joint_states: stamp"
+    if case == "too few samples":
+        ros_bags.write(folder / "rec", "/joint_states", states, ros_bags.joint_states(t[:3], q[:3]))
+        return flags, "rec: 3 samples, at least 5 needed"
+    raise AssertionError(case)
+
+
+BAG_CASES = ["truncated", "not a bag folder", "no such topic", "wrong message type", "joints not in the URDF",
+             "no positions", "stamps go backwards", "too few samples"]
+
+
+@pytest.mark.parametrize("case", BAG_CASES)
+def test_hostile_bags(arena, capsys, ros_bags, case):
+    demos = arena / "bags"
+    demos.mkdir()
+    flags, message = _bag_case(ros_bags, demos, case)
+    _hostile(arena, ["fit", "--demos", str(demos), "--out", str(arena / "out" / "m.npz"), *flags], message, capsys)
+    assert not (arena / "out" / "m.npz").exists()

@@ -12,7 +12,8 @@ One topic per bag is read (:class:`BagTopic`):
   as it is; ``BagTopic.frame`` is checked against the header's ``frame_id`` when given.
 
 Time is the header's stamp, or the bag's receive time for a message whose stamp is zero
-(published unstamped). One bag is one demonstration. With ``split_gap`` a long recording is
+(published unstamped); stamps must increase in the bag's order, and a bag holds at most
+``limits.MAX_SAMPLES`` messages on the topic. One bag is one demonstration. With ``split_gap`` a long recording is
 cut at every pause where the arm is still for at least that many seconds: each piece keeps
 half of the pauses around it (the rest at both ends a demonstration normally has), and a piece
 that never moves is dropped. Resampling and velocities are then those of every other file
@@ -28,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DataError
+from ..limits import MAX_SAMPLES
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 POSE = "geometry_msgs/msg/PoseStamped"
@@ -86,6 +88,9 @@ def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray]
             kind = next(iter(kinds))
             stamps, values = [], []
             for conn, received, raw in reader.messages(connections=conns):
+                if len(values) >= MAX_SAMPLES:
+                    raise DataError(f"{path}: more than {MAX_SAMPLES:,} messages on {source.topic}; at most that many "
+                                    f"per demonstration (cut it with --split-gap, or record at a lower rate)")
                 msg = reader.deserialize(raw, conn.msgtype)
                 stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
                 stamps.append(stamp if stamp > 0 else received * 1e-9)
@@ -97,16 +102,19 @@ def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray]
     if not values:
         raise DataError(f"{path}: no messages on {source.topic}")
     t = np.asarray(stamps, dtype=float)
-    order = np.argsort(t, kind="stable")  # receive order is not always stamp order
-    t = t[order]
+    back = np.flatnonzero(np.diff(t) <= 0)
+    if back.size:  # in the order the bag holds them, as a controller received them
+        i = int(back[0]) + 1
+        raise DataError(f"{path}: message {i} on {source.topic}: stamp {t[i]:.9f} s is not after {t[i - 1]:.9f} s "
+                        f"(stamps must increase)")
     if kind == JOINT_STATE:
-        q = np.asarray(values, dtype=float)[order]
+        q = np.asarray(values, dtype=float)
         if not np.all(np.isfinite(q)):
             i = int(np.argwhere(~np.isfinite(q))[0][0])
-            raise DataError(f"{path}: message {int(order[i])} on {source.topic}: a joint position is not finite")
+            raise DataError(f"{path}: message {i} on {source.topic}: a joint position is not finite")
         x = np.asarray(source.fk(q), dtype=float)
     else:
-        x = np.asarray(values, dtype=float)[order]
+        x = np.asarray(values, dtype=float)
     if source.split_gap is None:
         return [(t, x)]
     return _split(path, t, x, source.split_gap)

@@ -86,3 +86,25 @@ def test_type_folders_work_for_csv_files_too(tmp_path):
                                             "0.04,0,0,down\n")
     with pytest.raises(DataError, match=r"d0.csv: type 'down', but it is in the folder of type 'up'"):
         load_demonstrations(tmp_path)
+
+
+def test_every_bag_layout_fits_the_same_model(ros_bags, tmp_path):
+    # the same joint data as ROS 1, ROS 2 sqlite3, ROS 2 mcap, and a type folder mixing them
+    rng = np.random.default_rng(3)
+    recs = {kind: [ros_bags.joint_path(ros_bags.home, goal + rng.normal(0, 0.01, 7)) for _ in range(3)]
+            for kind, goal in (("left", ros_bags.left), ("right", ros_bags.right))}
+    layouts = {"ros1": [0, 0, 0], "sqlite3": [1, 1, 1], "mcap": [2, 2, 2], "mixed": [0, 1, 2]}
+    models = {}
+    for name, kinds in layouts.items():
+        root = tmp_path / name
+        for kind, rs in recs.items():
+            (root / kind).mkdir(parents=True)
+            for n, ((t, q), layout) in enumerate(zip(rs, kinds)):
+                dest = root / kind / (f"rec{n}.bag" if layout == 0 else f"rec{n}")
+                ros_bags.write(dest, "/joint_states", "sensor_msgs/msg/JointState",
+                               ros_bags.joint_states(t, q, ros1=layout == 0), ros1=layout == 0, mcap=layout == 2)
+        models[name] = fit_files(FitRequest(str(root), n_states=6, topic="/joint_states", robot="panda")).model
+    ref = models["ros1"]
+    for name, m in models.items():
+        for key in ("means_", "covars_", "transmat_", "startprob_"):
+            np.testing.assert_allclose(getattr(m, key), getattr(ref, key), rtol=1e-9, atol=1e-12, err_msg=name)

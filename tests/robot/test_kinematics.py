@@ -1,0 +1,31 @@
+"""yourdfpy forward kinematics of every arm (robot.kinematics), against PyBullet's own."""
+
+import numpy as np
+import pytest
+
+from hmmr_bullet.errors import RobotError
+from hmmr_bullet.robot import Arm, describe, robot_names
+from hmmr_bullet.robot.kinematics import arm_kinematics, base_link, chain_joints
+from hmmr_bullet.robot.description import validate_urdf
+
+
+@pytest.mark.parametrize("name", robot_names())
+def test_joint_states_give_the_positions_pybullet_gives(name):
+    desc = describe(name)
+    joints, fk = arm_kinematics(desc.urdf_file(), desc.ee_link, desc.joints)
+    assert joints == desc.joints
+    rng = np.random.default_rng(0)
+    with Arm(desc, kinematic=True) as arm:
+        q = arm.lower + rng.uniform(0.1, 0.9, (20, arm.dof)) * (arm.upper - arm.lower)
+        ours = fk(q)
+        theirs = np.array([arm.fk(qk) for qk in q])
+    assert np.abs(ours - theirs).max() < 1e-4  # 0.1 mm
+
+
+def test_the_chain_and_the_base_of_a_urdf():
+    desc = describe("panda")
+    urdf = validate_urdf(desc.urdf_file())
+    assert chain_joints(urdf, desc.ee_link) == desc.joints  # root to the tool, the fingers left out
+    assert base_link(desc.urdf_file()) == "panda_link0"
+    with pytest.raises(RobotError, match="no link 'tool0'"):
+        chain_joints(urdf, "tool0")
