@@ -133,7 +133,7 @@ def _fit(sub, methods) -> None:
     f.add_argument("--demos", required=True, metavar="PATH",
                    help="a demonstration file, a folder of them, or a folder with one sub-folder per type")
     f.add_argument("--out", required=True, metavar="FILE", help="where to write the model, e.g. model.npz")
-    add_param_flags(f, MODEL_PARAMS, ("n_states",))
+    add_param_flags(f, MODEL_PARAMS, ("n_states", "n_init"))
     f.add_argument("--seed", type=integer(0, MAX_SEED), default=0, help="seed of the k-means initialisation and EM (default 0)")
     f.add_argument("--dt", type=number(MIN_TIME_STEP, MAX_TIME_STEP), default=None,
                    help="time step (s) to resample to (default: the median step over all files)")

@@ -81,7 +81,7 @@ def cmd_sweep(args) -> int:
 
 def cmd_fit(args) -> int:
     """``fit``: fit the HMM on the user's demonstration files and save the model."""
-    res = fit_files(FitRequest(args.demos, n_states=args.n_states, seed=args.seed, dt=args.dt, columns=args.columns,
+    res = fit_files(FitRequest(args.demos, n_states=args.n_states, n_init=args.n_init, seed=args.seed, dt=args.dt, columns=args.columns,
                                velocity_window=args.velocity_window, resample=not args.no_resample,
                                topic=args.topic, robot=args.robot, urdf=args.urdf, ee_link=args.ee_link,
                                frame=args.frame, split_gap=args.split_gap))
@@ -95,7 +95,8 @@ def cmd_fit(args) -> int:
               f"learned as held, so it does not decide the type (docs/algorithm.md section 2)")
     print(f"{args.demos}: {len(demos.positions)} demonstrations, {len(demos.type_names)} types "
           f"({', '.join(demos.type_names)}), {sum(len(x) for x in demos.positions)} samples at dt {demos.dt:.4g} s; "
-          f"{rep.n_states_kept}/{rep.n_states_fitted} states kept, EM {rep.n_iter} iterations ({rep.stopped}); "
+          f"{rep.n_states_kept}/{rep.n_states_fitted} states kept, EM {rep.n_iter} iterations ({rep.stopped})"
+          f"{f', the best of {len(rep.restarts)} runs' if len(rep.restarts) > 1 else ''}; "
           f"reproductions integrate with that step (stable below {max_time_step():.2g} s at the default gains); "
           f"wrote {path}")
     return 0

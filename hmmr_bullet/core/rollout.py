@@ -218,7 +218,7 @@ def _check_starts(model, start) -> np.ndarray:
 
 def _make_rule(method: str, model, o: RolloutOptions) -> ActivationRule:
     return RULES[method](np.log(model.weights_), model.startprob_, model.transmat_, bcf_gamma=o.bcf_gamma,
-                         bcf_threshold=o.bcf_threshold)
+                         bcf_threshold=o.bcf_threshold, state_types=getattr(model, "state_types_", None))
 
 
 def controller(model, method: str, acceleration_model=None, **options) -> tuple[RolloutOptions, dict, tuple | None]:

@@ -26,6 +26,8 @@ class FitRequest:
         A demonstration file or a folder of them (CSV/NPY/NPZ).
     n_states : int
         Number of HMM states.
+    n_init : int
+        EM runs from as many initialisations, the best log-likelihood kept.
     seed : int
         Seed of the k-means initialisation and EM.
     dt : float, optional
@@ -52,6 +54,7 @@ class FitRequest:
 
     demos: str
     n_states: int = 10
+    n_init: int = 1
     seed: int = 0
     dt: float | None = None
     columns: str | None = None
@@ -111,7 +114,7 @@ def fit_files(request: FitRequest) -> FitResult:
                         f"gains (needs < {limit:.2g} s); resample finer, e.g. --dt {limit / 2:.2g}")
     # velocities from the resampled positions by the model's own Savitzky-Golay differentiator
     # (the same numbers load_demonstrations gives), so the fit report says how they were made
-    model = TrajectoryModel(request.n_states, random_state=request.seed,
+    model = TrajectoryModel(request.n_states, n_init=request.n_init, random_state=request.seed,
                             velocity_window=request.velocity_window).fit(demos.positions, demos.dt,
                                                                          labels=demos.labels)
     model.columns_, model.type_names_ = demos.columns, demos.type_names

@@ -22,7 +22,7 @@ from ..experiments.stats import wilson  # noqa: E402
 # Okabe-Ito (and Tol's indigo for hmmr_eq3, apart from the grey demonstrations): colours that
 # colour-blind readers can tell apart; one colour per method in every figure
 _COLOURS = {"gmm": "#E69F00", "calinon": "#009E73", "hmmr": "#CC79A7", "hmmr_fwdstar": "#D55E00",
-            "hmmr_eq3": "#332288", "hmmr_maxproduct": "#56B4E9", "bcf": "#0072B2"}
+            "hmmr_eq3": "#332288", "hmmr_maxproduct": "#56B4E9", "bcf": "#0072B2", "hmmr_delayed": "#882255"}
 
 
 def method_colour(method: str) -> str:
