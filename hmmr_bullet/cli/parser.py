@@ -81,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also show the libraries' log lines and warnings (hmmlearn convergence, numpy)")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
     methods = registered_methods()
-    for add in (_reproduce, _fit, _compare, _sweep, _sim, _robots, _table, _list):
+    for add in (_reproduce, _fit, _compare, _sweep, _sim, _teach, _robots, _table, _list):
         add(sub, methods)
     return p
 
@@ -201,6 +201,27 @@ def _sim(sub, methods) -> None:
                    help="processes sharing the runs (default: one per core; --gui and --video run in one)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(module="sim")
+
+
+def _teach(sub, methods) -> None:
+    t = sub.add_parser("teach", help="kinesthetic teaching: move the compliant arm, record ROS 2 bags that fit reads",
+                       description="The arm floats, gravity compensated. In the PyBullet window drag its end "
+                                   "effector with the mouse (space: start/stop a recording, 1-9: type folder, q: "
+                                   "quit); with --guide, headless, a hand's spring pulls it along each guide. Each "
+                                   "recording is OUT/<type>/recN: a ROS 2 bag (mcap) of /joint_states with "
+                                   "ee_path.csv inside, for `fit --demos OUT --topic /joint_states --robot NAME`.")
+    t.add_argument("--robot", default="panda", choices=robot_names(), metavar="NAME",
+                   help=f"the arm: {', '.join(robot_names())} (default panda)")
+    t.add_argument("--out", required=True, metavar="DIR", help="the folder of type folders to record into")
+    t.add_argument("--guide", action="append", default=None, metavar="PATH",
+                   help="headless: a CSV of t,x,y,z (s, m, the arm's base frame) to guide the arm along, "
+                        "repeatable, or a folder with one sub-folder of such CSVs per type")
+    t.add_argument("--type", default=None, metavar="NAME", help="with --guide FILE: the type folder (default type1)")
+    t.add_argument("--types", default=None, metavar="A,B,C",
+                   help="the GUI's type folders, keys 1-9 (default type1..type9)")
+    t.add_argument("--rate", type=number(0.0, MAX_RATE_HZ, strict_low=True), default=100.0, metavar="HZ",
+                   help="sample rate of the recorded /joint_states (default 100 Hz)")
+    t.set_defaults(module="teach")
 
 
 def _box_flags(s) -> None:

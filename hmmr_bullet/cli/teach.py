@@ -1,0 +1,47 @@
+"""``teach``: kinesthetic teaching in the simulator (:mod:`hmmr_bullet.robot.teach`)."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+from ..errors import HmmrError
+from ..robot import Arm, describe
+from ..robot.teach import (check_reach, guide_error, guide_files, guided_recording, next_recording, physics_rate,
+                           read_guide, run_gui, type_name, write_recording)
+from .common import hold
+
+
+def cmd_teach(args) -> int:
+    """``teach``: record guided runs headless (``--guide``), or a person's in the PyBullet window."""
+    robot = describe(args.robot)
+    out = Path(args.out)
+    if args.guide is None:
+        if args.type is not None:
+            raise HmmrError("--type goes with --guide; in the window, keys 1-9 choose among --types")
+        if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            raise HmmrError("teach without --guide opens the PyBullet window, and DISPLAY is not set: give --guide "
+                            "PATH.csv (headless), or run under a display")
+        names = args.types.split(",") if args.types else [f"type{k}" for k in range(1, 10)]
+        types = tuple(type_name(n, "--types") for n in names)
+        hold(args, out)
+        with Arm(robot, gui=True, sim_rate=physics_rate(args.rate)) as arm:
+            written = run_gui(arm, out, types, args.rate)
+        print(f"{len(written)} recording(s) in {out}")
+        return 0
+    if args.types is not None:
+        raise HmmrError("--types names the window's keys 1-9; with --guide give --type, or a folder of type folders")
+    guides = [(read_guide(f), kind) for f, kind in guide_files(args.guide, args.type)]
+    with Arm(robot, sim_rate=physics_rate(args.rate)) as arm:
+        for guide, _ in guides:  # every guide checked before anything is written
+            check_reach(arm, guide)
+        hold(args, out)
+        for guide, kind in guides:
+            rec = guided_recording(arm, guide, args.rate)
+            path = write_recording(rec, next_recording(out, kind))
+            err = guide_error(rec, guide)
+            print(f"wrote {path} ({len(rec)} samples at {args.rate:g} Hz, {rec.t[-1]:.2f} s) from {guide.source}: "
+                  f"the end effector within {err.max() * 1000:.1f} mm of the guide (RMS {1000 * (err ** 2).mean() ** 0.5:.1f} mm)")
+    print(f"fit them: hmmr-bullet fit --demos {out} --topic /joint_states --robot {robot.name} --out model.npz")
+    return 0
