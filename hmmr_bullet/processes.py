@@ -33,7 +33,14 @@ from contextlib import contextmanager
 from multiprocessing.connection import Connection, wait
 from typing import Any, Callable, Hashable, Iterable, Iterator, Literal
 
+import tqdm
+
 from .core.threads import pin_process
+
+# tqdm starts a monitor thread with a bar (even a disabled one) that lives as long as a bar
+# does: a pool forked inside one (sim's runs start inside their bar) would fork beside it.
+# Set here, where every module that makes a bar and a pool is sure to have passed first.
+tqdm.tqdm.monitor_interval = 0
 
 __all__ = ["Pool", "START_METHODS", "default_workers", "setup_child", "die_with", "watch_parent",
            "stop_processes", "sigterm_blocked"]

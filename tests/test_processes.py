@@ -271,12 +271,13 @@ def count():
     with open("/proc/self/status") as f:
         seen.append(int(next(l for l in f if l.startswith("Threads:")).split()[1]))
 os.register_at_fork(after_in_parent=count)
+from tqdm import tqdm
 from hmmr_bullet.processes import Pool
 with warnings.catch_warnings(record=True) as caught, Pool(1, start="fork", pin_blas=False) as figures:
     figures.submit(int)
     first = figures.submit(abs, -2)
-    with Pool(2, start="fork", pin_blas=False) as runs:
-        out = runs.map(abs, [-1, -3, -5])
+    with tqdm(total=3, disable=True) as bar, Pool(2, start="fork", pin_blas=False) as runs:  # as sim runs
+        out = runs.map(abs, [-1, -3, -5], progress=bar.update)
     assert first.result() == 2 and out == [1, 3, 5]
 print(seen, threading.active_count(), sum("multi-threaded" in str(w.message) for w in caught))
 """

@@ -16,10 +16,6 @@ from ..experiments.reproduce import FAR, ModelRequest, far_runs
 from ..limits import MAX_SEED
 from ..scenario import Scenario
 
-# tqdm starts a monitor thread with its first bar, even a disabled one; a pool that forks while
-# it runs (sim's runs start inside their bar) would fork beside a thread (hmmr_bullet.processes)
-tqdm.monitor_interval = 0
-
 
 def chosen_methods(args) -> tuple[str, ...]:
     """``--method``, each once in the order given (default: every registered method)."""
