@@ -280,17 +280,23 @@ def branches(transmat: np.ndarray, threshold: float) -> np.ndarray:
     return _branches(transmat.tobytes(), len(transmat), float(threshold))
 
 
+def _reach(transmat: np.ndarray, threshold: float) -> np.ndarray:
+    """``(K, K)`` bool: ``[j, i]`` is True if i can follow j (or is j) through transitions more
+    likely than ``threshold``."""
+    reach = (transmat > threshold) | np.eye(len(transmat), dtype=bool)
+    while True:  # transitive closure by repeated squaring: at most log2(K) rounds
+        nxt = (reach.astype(np.int64) @ reach.astype(np.int64)) > 0
+        if np.array_equal(nxt, reach):
+            return reach
+        reach = nxt
+
+
 @lru_cache(maxsize=64)
 def _branches(key: bytes, K: int, threshold: float) -> np.ndarray:
     # every bcf rollout builds its rule, and a short rollout would spend much of its time on
     # the closure: a lookup by the matrix's bytes is far cheaper
     transmat = np.frombuffer(key).reshape(K, K)
-    reach = (transmat > threshold) | np.eye(K, dtype=bool)
-    while True:  # transitive closure by repeated squaring: at most log2(K) rounds
-        nxt = (reach.astype(np.int64) @ reach.astype(np.int64)) > 0
-        if np.array_equal(nxt, reach):
-            break
-        reach = nxt
+    reach = _reach(transmat, threshold)
     out = reach | reach.T
     out.setflags(write=False)  # shared between rules
     return out
@@ -355,12 +361,7 @@ def chain_types(transmat: np.ndarray, threshold: float = CHAIN_THRESHOLD) -> np.
 @lru_cache(maxsize=64)
 def _chain_types(key: bytes, K: int, threshold: float) -> np.ndarray:
     transmat = np.frombuffer(key).reshape(K, K)
-    reach = (transmat > threshold) | np.eye(K, dtype=bool)
-    while True:  # transitive closure by repeated squaring: at most log2(K) rounds
-        nxt = (reach.astype(np.int64) @ reach.astype(np.int64)) > 0
-        if np.array_equal(nxt, reach):
-            break
-        reach = nxt
+    reach = _reach(transmat, threshold)
     group = (reach & reach.T).argmax(axis=1)  # the lowest state of each one's cycle (itself, if none)
     source = ~(reach & ~reach.T).any(axis=0)  # nothing outside its group leads to it
     sink = ~(reach & ~reach.T).any(axis=1)  # it leads to nothing outside its group

@@ -210,6 +210,19 @@ def _set_one_hot(star, h, log_h, w):
 
 
 @njit(**_STAGE)
+def _live(h, k, c, w):
+    """``c[b]`` = state k's weight in lane b, subnormal weights as 0 (see :func:`_mix`); True if
+    any lane's is nonzero."""
+    nz = False
+    for b in range(w):
+        v = h[k, b]
+        v = 0.0 if v < TINY else v  # NaN passes
+        c[b] = v
+        nz |= v != 0.0
+    return nz
+
+
+@njit(**_STAGE)
 def _mix(h, P, M, one_hot, star, c, w):
     """``M = sum_k h_k P_k`` (GMR is linear in the per-state matrices: mix first, then
     multiply once). A one-hot rule copies one state's matrices (``0 + 1 * P_j``, as the sum
@@ -227,13 +240,7 @@ def _mix(h, P, M, one_hot, star, c, w):
         for b in range(w):
             M[i, b] = 0.0
     for k in range(h.shape[0]):
-        nz = False
-        for b in range(w):
-            v = h[k, b]
-            v = 0.0 if v < TINY else v  # NaN passes
-            c[b] = v
-            nz |= v != 0.0
-        if not nz:
+        if not _live(h, k, c, w):
             continue
         for i in range(L):
             pk = P[k, i]
@@ -282,15 +289,10 @@ def _mix_saturated(h, sat, P, mu_v, M, one_hot, star, c, c2, w):
         for b in range(w):
             M[i, b] = 0.0
     for k in range(h.shape[0]):
-        nz = False
-        for b in range(w):
-            v = h[k, b]
-            v = 0.0 if v < TINY else v  # NaN passes
-            c[b] = v
-            c2[b] = v * sat[k, b]
-            nz |= v != 0.0
-        if not nz:
+        if not _live(h, k, c, w):
             continue
+        for b in range(w):
+            c2[b] = c[b] * sat[k, b]
         for i in range(LB):
             pk = P[k, i]
             for b in range(w):
