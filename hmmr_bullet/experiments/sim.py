@@ -458,6 +458,8 @@ def plan_sim(request: SimRequest) -> SimPlan:
         # the box holds the state centres and the start points
         pts = [model.means_[:, :model.n_dim_], run.starts]
         if getattr(model, "robot_", None) is not None and request.robot in (None, model.robot_):
+            if getattr(model, "bounds_", None) is not None:  # the box holds the demonstrations too
+                pts.append(model.bounds_)
             config = recorded_on(config, model.robot_, np.vstack(pts))
         setup = robot_setup(config, pts, model.dt_, kinematic=kinematic, source=str(request.model.path))
         plans = plans_of(run.rollouts, run.start_names)

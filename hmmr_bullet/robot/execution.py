@@ -14,7 +14,7 @@ The motors run in one of two modes (``mode``):
   A Cartesian spring is one stiffness in newtons per metre on every arm and in every pose
   (a push of F newtons held moves the tool point by F / stiffness), where a joint-space one
   would yield by amounts that change with the arm's geometry. The dampers are integrated
-  implicitly (:class:`_ImpedanceLaw`): an explicit damper is unstable on light links at
+  implicitly (:class:`ImpedanceLaw`): an explicit damper is unstable on light links at
   240 Hz (Baxter's hand: PyBullet's own URDF joint damping alone, applied explicitly to the
   released joints, throws the arm about), so PyBullet's joint damping is switched off and
   applied the same way.
@@ -214,7 +214,7 @@ class _Motors:
         self.mode, self.arm = mode, arm
         self.pushes = check_pushes(pushes, run_time, arm.sim_rate)
         self._windows = [(push.steps(arm.sim_rate), push.force) for push in self.pushes]
-        self.law = _ImpedanceLaw(arm) if mode == "impedance" and not arm.kinematic else None
+        self.law = ImpedanceLaw(arm) if mode == "impedance" and not arm.kinematic else None
         self.velocity = np.zeros(3)  # m/s, the tool point target's over the last segment
 
     def __enter__(self) -> "_Motors":
@@ -248,7 +248,7 @@ class _Motors:
         _hold(self.arm, q)
 
 
-class _ImpedanceLaw:
+class ImpedanceLaw:
     """The impedance mode's torques (module docstring), gains from ``arm.impedance``.
 
     With ``e`` the tool point's position and orientation error (6,), ``J`` its Jacobian

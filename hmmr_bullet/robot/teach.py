@@ -40,7 +40,7 @@ import numpy as np
 from ..errors import DataError, OutputError, RobotError
 from ..limits import MAX_COORD, MAX_CSV_BYTES, MAX_NAME_LENGTH, MAX_ROBOT_STEPS, MAX_SAMPLES, MAX_SIM_RATE
 from .bullet import p
-from .execution import _ImpedanceLaw
+from .execution import ImpedanceLaw
 
 #: Hz, the rate of the recorded /joint_states
 RATE = 100.0
@@ -262,7 +262,7 @@ class CompliantArm:
                       null_damping=gains.null_damping)
         saved, arm.impedance = arm.impedance, imp
         try:
-            self.law = _ImpedanceLaw(arm)
+            self.law = ImpedanceLaw(arm)
         finally:
             arm.impedance = saved
         self.time = 0.0  # s of physics since entry
