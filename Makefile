@@ -38,9 +38,9 @@ $(STAMP): pyproject.toml
 	  $(PYTHON) -c 'import ensurepip' 2>/dev/null || \
 	    { echo "make: $(PYTHON) ($$v) cannot make a venv: install python$$v-venv (Debian/Ubuntu: apt install python$$v-venv)"; exit 1; }; \
 	  if $(call has_wheels,$(PYTHON)); then \
-	    echo "make: installing into $(VENV) with $(PYTHON) (Python $$v): every dependency from a wheel, 1-2 minutes"; \
+	    echo "make: installing into $(VENV) with $(PYTHON) (Python $$v): every dependency from a wheel: 2-3 minutes with the compile of the rollout after it"; \
 	  else \
-	    echo "make: Python $$v ($(PYTHON)): pybullet has no wheel for it, so pip will compile it from source (an 80 MB download, then about 10 minutes on 2 cores; needs a C++ compiler, the Python $$v headers and python$$v-venv: apt install g++ python$$v-dev python$$v-venv). A Python 3.10 or 3.11 installs in 1-2 minutes: make PYTHON=python3.11 ..."; \
+	    echo "make: Python $$v ($(PYTHON)): pybullet has no wheel for it, so pip will compile it from source (an 80 MB download, then about 10 minutes of compiling on 2 cores, more on a busy machine; needs a C++ compiler, the Python $$v headers and python$$v-venv: apt install g++ python$$v-dev python$$v-venv). A Python 3.10 or 3.11 is ready in 2-3 minutes: make PYTHON=python3.11 ..."; \
 	    command -v "$${CXX:-c++}" >/dev/null || \
 	      { echo "make: no C++ compiler ($${CXX:-c++}) to build pybullet: apt install g++ (or use Python 3.10/3.11)"; exit 1; }; \
 	    $(PYTHON) -c 'import os, sys, sysconfig; sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")))' || \
