@@ -2,12 +2,13 @@
 the figures: its workers die with their parent, are stopped at once on an error or an
 interruption, and hand results back in submission order (or with their keys).
 
-A pool starts no thread in its owner: jobs go out and results come back whenever the owner
-calls into any pool (submits, waits for a result, maps), so that a pool forked later (``sim``'s
-runs while the figures' pool draws) forks a process with no other thread; a fork beside
-threads may copy a lock one of them holds into the child (Python 3.12 warns of it). A worker
-has a thread of its own that takes its jobs off the pipe as they come, so an owner that sends
-one never waits for the worker to finish the one before.
+A pool starts no thread in its owner: a submitted job is sent at once, a map's as workers free
+up, and results come back whenever the owner calls into any pool (submits, waits for a result,
+maps), so that a pool forked later (``sim``'s runs while the figures' pool draws) forks a
+process with no other thread; a fork beside threads may copy a lock one of them holds into the
+child (Python 3.12 warns of it). A worker has a thread of its own that takes its jobs off the
+pipe as they come, so an owner that sends one never waits for the worker to finish the one
+before.
 
 Shared by the layers that start processes (``experiments`` and ``output``), so that neither
 imports the other for it. Why not joblib (loky) or joblib's multiprocessing backend: the
@@ -125,7 +126,8 @@ def setup_child(parent: int, log_level: int, pin_blas: bool = True, init: Callab
         init(*initargs)
 
 
-#: jobs a worker holds at once: the one it runs and the next, so that it never waits for the owner
+#: jobs of a map a worker holds at once: the one it runs and the next, so that it never waits
+#: for the owner, while the others go to whichever worker is free first
 PER_WORKER = 2
 
 
@@ -318,7 +320,7 @@ class Pool:
         self._ctx = multiprocessing.get_context(start)
         self._setup = (os.getpid(), level, pin_blas, init, tuple(initargs))
         self._workers: list[_Worker] = []
-        self._queued: deque[tuple[_Future, Callable, tuple]] = deque()
+        self._queued: deque[tuple[_Future, Callable, tuple, bool]] = deque()
         self._stopped = False
         self._closed = False
         self._broken_reason: str | None = None
@@ -329,7 +331,13 @@ class Pool:
         return [w.process for w in self._workers]
 
     def submit(self, fn: Callable, /, *args) -> Future:
-        """Run ``fn(*args)`` in a worker; its :class:`~concurrent.futures.Future`."""
+        """Run ``fn(*args)`` in a worker; its :class:`~concurrent.futures.Future`. The job is
+        sent at once (the worker takes it off the pipe while it runs the ones before)."""
+        return self._submit(fn, args, held=False)
+
+    def _submit(self, fn: Callable, args: tuple, held: bool) -> _Future:
+        """``held``: a job of a map, sent once a worker has room (:data:`PER_WORKER`); else
+        sent now, to the least busy worker (a figure, which waits for nobody to serve it)."""
         if self._broken_reason:
             raise BrokenProcessPool(self._broken_reason)
         if self._closed or self._stopped:
@@ -339,17 +347,17 @@ class Pool:
                 self._workers = [_Worker(self._ctx, self._setup) for _ in range(self.workers)]
             _live.add(self)
         future = _Future(self)
-        self._queued.append((future, fn, args))
+        self._queued.append((future, fn, args, held))
         self._dispatch()
         return future
 
     def _dispatch(self) -> None:
-        """Send queued jobs to the workers with room (the least busy first)."""
+        """Send queued jobs, in order, each to the least busy worker (a map's once it has room)."""
         while self._queued and not self._stopped:
             w = min(self._workers, key=lambda w: len(w.sent))
-            if len(w.sent) >= PER_WORKER:
+            future, fn, args, held = self._queued[0]
+            if held and len(w.sent) >= PER_WORKER:
                 return
-            future, fn, args = self._queued[0]
             try:
                 w.jobs.send((fn, args))
             except (BrokenPipeError, OSError):
@@ -394,7 +402,7 @@ class Pool:
         other jobs are not waited for) and is raised here.
         """
         try:
-            futures = [self.submit(fn, item) for item in items]
+            futures = [self._submit(fn, (item,), held=True) for item in items]
             for _ in self._completed(futures):
                 if progress is not None:
                     progress()
@@ -411,7 +419,7 @@ class Pool:
         workers: no queued job runs.
         """
         try:
-            futures = {self.submit(fn, *args): key for key, args in jobs.items()}
+            futures = {self._submit(fn, tuple(args), held=True): key for key, args in jobs.items()}
             for f in self._completed(list(futures)):
                 yield futures[f], f.result()
         except BaseException:
@@ -440,7 +448,7 @@ class Pool:
             for w in self._workers:
                 for f in w.sent:
                     f.cancel()
-            for f, _, _ in self._queued:
+            for f, *_ in self._queued:
                 f.cancel()
             self._queued.clear()
         self._end(stop=False, wait=wait)
@@ -459,7 +467,7 @@ class Pool:
             for w in workers:
                 for f in w.sent:
                     f.cancel() or f.done() or f.set_exception(CancelledError())
-            for f, _, _ in self._queued:
+            for f, *_ in self._queued:
                 f.cancel()
             self._queued.clear()
         else:

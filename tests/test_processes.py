@@ -313,7 +313,7 @@ def _stamp(path: str) -> None:
 
 
 def test_waiting_on_one_pool_serves_the_others(tmp_path):
-    """The figures' jobs beyond what its worker holds go out while sim's runs are waited for."""
+    """The figures' results are taken while sim's runs are waited for: nobody waits on them."""
     marks = tmp_path / "marks"
     with Pool(1, start="fork", pin_blas=False) as figures:
         drawn = [figures.submit(_stamp, str(marks)) for _ in range(6)]
