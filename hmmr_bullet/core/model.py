@@ -682,6 +682,14 @@ class TrajectoryModel:
         return model
 
 
-_PLACEHOLDER = "    (rendered from hmmr_bullet.core.params.MODEL_PARAMS when the module loads)\n"
+def _render_parameters(doc: str) -> str:
+    """``doc`` with its placeholder line replaced by the table's entries, at the placeholder's
+    indentation (Python 3.13 strips docstrings' indentation when it compiles them)."""
+    placeholder = "(rendered from hmmr_bullet.core.params.MODEL_PARAMS when the module loads)\n"
+    at = doc.index(placeholder)
+    line = doc.rfind("\n", 0, at) + 1
+    return doc[:line] + numpydoc(MODEL_PARAMS, indent=at - line) + doc[at + len(placeholder):]
+
+
 if TrajectoryModel.__doc__:  # None under python -OO
-    TrajectoryModel.__doc__ = TrajectoryModel.__doc__.replace(_PLACEHOLDER, numpydoc(MODEL_PARAMS))
+    TrajectoryModel.__doc__ = _render_parameters(TrajectoryModel.__doc__)

@@ -277,7 +277,8 @@ def test_the_signature_is_the_table():
 def test_the_docstring_lists_the_table():
     from hmmr_bullet.core.params import MODEL_PARAMS, numpydoc
     doc = TrajectoryModel.__doc__
-    assert "Parameters\n    ----------\n" + numpydoc(MODEL_PARAMS) + "\n    Attributes" in doc
+    pad = " " * (doc.index("Parameters") - doc.rfind("\n", 0, doc.index("Parameters")) - 1)  # 4, or 0 on 3.13
+    assert f"Parameters\n{pad}----------\n" + numpydoc(MODEL_PARAMS, indent=len(pad)) + f"\n{pad}Attributes" in doc
     assert "rendered from" not in doc  # the placeholder was replaced
 
 
