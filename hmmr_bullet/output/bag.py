@@ -15,13 +15,11 @@ The runs follow one another on the bag's clock, in the order of ``sim.csv``, eac
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import OutputError
+from ..bagio import BagWriter
 from ..experiments.sim import Run
 from ..robot.kinematics import base_link
 from .trajectories import resample
@@ -49,84 +47,43 @@ def write_sim_bag(runs: list[Run], robot, path: str | Path, rate: float = 100.0)
     -------
     Path
     """
-    from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.typesys import Stores, get_typestore
-
     path = Path(path)
     frame = base_link(robot.urdf_file())  # the arm's base frame: the URDF's root link
-    store = get_typestore(Stores.ROS2_HUMBLE)
-    T = store.types
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}."))
-    except OSError as e:
-        raise OutputError(f"{path}: cannot write ({e.strerror or e})") from None
-    try:
-        bag = tmp / "bag"
-        with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
-            topics = {"trajectory": w.add_connection(f"/{robot.name}/joint_trajectory",
-                                                     "trajectory_msgs/msg/JointTrajectory", typestore=store),
-                      "states": w.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=store),
-                      "path": w.add_connection(f"/{robot.name}/ee_path", "nav_msgs/msg/Path", typestore=store)}
-
-            def put(topic, stamp: float, msg) -> None:
-                w.write(topics[topic], int(round(stamp * 1e9)), store.serialize_cdr(msg, topics[topic].msgtype))
-
-            start = START
-            for run in runs:
-                put("trajectory", start, _trajectory(T, run, robot, start, rate))
-                for k, t in enumerate(run.t):
-                    put("states", start + t, T["sensor_msgs/msg/JointState"](
-                        header=_header(T, start + t, ""), name=list(robot.joints), position=run.q[k].astype(float),
-                        velocity=run.qd[k].astype(float), effort=np.array([], dtype=float)))
-                put("path", start, _path(T, run, robot, start, frame))
-                start += float(run.t[-1]) + GAP
-        if path.exists():
-            old = tmp / "old"
-            path.rename(old)
-        bag.rename(path)
-    except OSError as e:
-        raise OutputError(f"{path}: cannot write ({e.strerror or e})") from None
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    with BagWriter(path, replace=True) as bag:
+        T = bag.types
+        topics = {"trajectory": bag.topic(f"/{robot.name}/joint_trajectory", "trajectory_msgs/msg/JointTrajectory"),
+                  "states": bag.topic("/joint_states", "sensor_msgs/msg/JointState"),
+                  "path": bag.topic(f"/{robot.name}/ee_path", "nav_msgs/msg/Path")}
+        start = START
+        for run in runs:
+            bag.put(topics["trajectory"], start, _trajectory(bag, run, robot, start, rate))
+            for k, t in enumerate(run.t):
+                bag.put(topics["states"], start + t, T["sensor_msgs/msg/JointState"](
+                    header=bag.header(start + t), name=list(robot.joints), position=run.q[k].astype(float),
+                    velocity=run.qd[k].astype(float), effort=np.array([], dtype=float)))
+            bag.put(topics["path"], start, _path(bag, run, robot, start, frame))
+            start += float(run.t[-1]) + GAP
     return path
 
 
-def _split(t: float) -> tuple[int, int]:
-    """Seconds as (sec, nanosec), nanosec in [0, 1e9)."""
-    sec, nsec = divmod(int(round(t * 1e9)), 1_000_000_000)
-    return int(sec), int(nsec)
-
-
-def _time(T, t: float):
-    sec, nsec = _split(t)
-    return T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec)
-
-
-def _header(T, t: float, frame: str):
-    return T["std_msgs/msg/Header"](stamp=_time(T, t), frame_id=frame)
-
-
-def _trajectory(T, run: Run, robot, start: float, rate: float):
+def _trajectory(bag: BagWriter, run: Run, robot, start: float, rate: float):
     ts, q = resample(run.t, run.q, rate)
     _, qd = resample(run.t, run.qd, rate)
-    empty = np.array([], dtype=float)
-    points = []
-    for k, t in enumerate(ts - ts[0]):
-        sec, nsec = _split(t)
-        points.append(T["trajectory_msgs/msg/JointTrajectoryPoint"](
-            positions=q[k].astype(float), velocities=qd[k].astype(float), accelerations=empty, effort=empty,
-            time_from_start=T["builtin_interfaces/msg/Duration"](sec=sec, nanosec=nsec)))
-    return T["trajectory_msgs/msg/JointTrajectory"](header=_header(T, start, ""), joint_names=list(robot.joints),
+    T, empty = bag.types, np.array([], dtype=float)
+    points = [T["trajectory_msgs/msg/JointTrajectoryPoint"](
+        positions=q[k].astype(float), velocities=qd[k].astype(float), accelerations=empty, effort=empty,
+        time_from_start=bag.duration(t)) for k, t in enumerate(ts - ts[0])]
+    return T["trajectory_msgs/msg/JointTrajectory"](header=bag.header(start), joint_names=list(robot.joints),
                                                     points=points)
 
 
-def _path(T, run: Run, robot, start: float, frame: str):
+def _path(bag: BagWriter, run: Run, robot, start: float, frame: str):
+    T = bag.types
     x, y, z, w = robot.ee_orientation
     poses = [T["geometry_msgs/msg/PoseStamped"](
-        header=_header(T, start + t, frame),
+        header=bag.header(start + t, frame),
         pose=T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=float(p[0]), y=float(p[1]),
                                                                                 z=float(p[2])),
                                          orientation=T["geometry_msgs/msg/Quaternion"](x=x, y=y, z=z, w=w)))
              for t, p in zip(run.t, run.achieved)]
-    return T["nav_msgs/msg/Path"](header=_header(T, start, frame), poses=poses)
+    return T["nav_msgs/msg/Path"](header=bag.header(start, frame), poses=poses)

@@ -28,8 +28,6 @@ from __future__ import annotations
 
 import csv
 import math
-import shutil
-import tempfile
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -37,7 +35,8 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import DataError, OutputError, RobotError
+from ..bagio import BagWriter
+from ..errors import DataError, RobotError
 from ..limits import MAX_COORD, MAX_CSV_BYTES, MAX_NAME_LENGTH, MAX_ROBOT_STEPS, MAX_SAMPLES, MAX_SIM_RATE
 from .bullet import p
 from .execution import ImpedanceLaw
@@ -407,41 +406,18 @@ def write_recording(rec: Recording, path: Path) -> Path:
     """Write ``rec`` as a ROS 2 bag folder (mcap) of ``/joint_states`` at ``path``, with
     ``ee_path.csv`` inside it, atomically (written beside it, then moved into place; an
     existing ``path`` is an error). Returns ``path``."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.typesys import Stores, get_typestore
-
-    path = Path(path)
-    if path.exists():
-        raise OutputError(f"{path}: already exists")
     t, q, qd, ee = rec.arrays()
-    store = get_typestore(Stores.ROS2_HUMBLE)
-    T = store.types
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}."))
-    except OSError as e:
-        raise OutputError(f"{path}: cannot write ({e.strerror or e})") from None
-    try:
-        bag = tmp / path.name
-        with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
-            conn = w.add_connection(TOPIC, "sensor_msgs/msg/JointState", typestore=store)
-            for k in range(len(t)):
-                sec, nsec = divmod(int(round((START + t[k]) * 1e9)), 1_000_000_000)
-                header = T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec),
-                                                  frame_id="")
-                msg = T["sensor_msgs/msg/JointState"](header=header, name=list(rec.joints), position=q[k],
-                                                     velocity=qd[k], effort=np.array([], dtype=float))
-                w.write(conn, sec * 1_000_000_000 + nsec, store.serialize_cdr(msg, conn.msgtype))
-        with open(bag / CSV_NAME, "w", newline="") as fh:
+    with BagWriter(path) as bag:  # an existing path is an error: recordings are never overwritten
+        conn = bag.topic(TOPIC, "sensor_msgs/msg/JointState")
+        for k in range(len(t)):
+            bag.put(conn, START + t[k], bag.types["sensor_msgs/msg/JointState"](
+                header=bag.header(START + t[k]), name=list(rec.joints), position=q[k], velocity=qd[k],
+                effort=np.array([], dtype=float)))
+        with open(bag.folder / CSV_NAME, "w", newline="") as fh:
             out = csv.writer(fh)
             out.writerow(GUIDE_COLUMNS)
             out.writerows([f"{t[k]:.6f}", *(repr(float(v)) for v in ee[k])] for k in range(len(t)))
-        bag.rename(path)
-    except OSError as e:
-        raise OutputError(f"{path}: cannot write ({e.strerror or e})") from None
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return path
+    return Path(path)
 
 
 # ---------------------------------------------------------------------------- interactive teaching

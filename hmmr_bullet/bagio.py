@@ -1,0 +1,97 @@
+"""Writing a ROS 2 bag (mcap) atomically, with rosbags: shared by the layers that write bags
+(``sim --bag`` in :mod:`hmmr_bullet.output.bag`, ``teach`` in :mod:`hmmr_bullet.robot.teach`).
+
+The bag is written beside its path under a temporary name and moved into place when it is
+complete: a crash leaves no half bag, only the temporary folder's remains, which are removed.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from pathlib import Path
+
+from .errors import OutputError
+
+
+def stamp(t: float) -> tuple[int, int]:
+    """Seconds as ROS ``(sec, nanosec)``, nanosec in [0, 1e9)."""
+    sec, nsec = divmod(int(round(t * 1e9)), 1_000_000_000)
+    return int(sec), int(nsec)
+
+
+class BagWriter:
+    """A ROS 2 bag folder (mcap) at ``path``, written as a context manager.
+
+    Parameters
+    ----------
+    path : path
+        The bag folder.
+    replace : bool
+        Replace a bag already at ``path`` (False: that is an :class:`OutputError`).
+
+    Attributes
+    ----------
+    types : mapping
+        rosbags' ROS 2 message classes by name (``types["sensor_msgs/msg/JointState"]``).
+    folder : Path
+        The bag's folder while it is written: files put there move into place with it.
+    """
+
+    def __init__(self, path: str | Path, *, replace: bool = False):
+        from rosbags.typesys import Stores, get_typestore
+
+        self.path = Path(path)
+        if self.path.exists() and not replace:
+            raise OutputError(f"{self.path}: already exists")
+        self._store = get_typestore(Stores.ROS2_HUMBLE)
+        self.types = self._store.types
+
+    def __enter__(self) -> "BagWriter":
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._tmp = Path(tempfile.mkdtemp(dir=self.path.parent, prefix=f".{self.path.name}."))
+        except OSError as e:
+            raise OutputError(f"{self.path}: cannot write ({e.strerror or e})") from None
+        self.folder = self._tmp / self.path.name
+        self._writer = Writer(self.folder, version=9, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        return self
+
+    def topic(self, name: str, msgtype: str):
+        """A connection for the topic ``name`` of ``msgtype`` (e.g. ``sensor_msgs/msg/JointState``)."""
+        return self._writer.add_connection(name, msgtype, typestore=self._store)
+
+    def put(self, connection, t: float, msg) -> None:
+        """Write ``msg`` on ``connection``, received at ``t`` seconds."""
+        sec, nsec = stamp(t)
+        self._writer.write(connection, sec * 1_000_000_000 + nsec,
+                           self._store.serialize_cdr(msg, connection.msgtype))
+
+    def header(self, t: float, frame: str = ""):
+        """A ``std_msgs/Header`` stamped ``t`` seconds in ``frame``."""
+        sec, nsec = stamp(t)
+        return self.types["std_msgs/msg/Header"](stamp=self.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec),
+                                                 frame_id=frame)
+
+    def duration(self, t: float):
+        """A ``builtin_interfaces/Duration`` of ``t`` seconds."""
+        sec, nsec = stamp(t)
+        return self.types["builtin_interfaces/msg/Duration"](sec=sec, nanosec=nsec)
+
+    def __exit__(self, kind, error, *exc) -> None:
+        try:
+            self._writer.close()
+            if kind is None:
+                if self.path.exists():
+                    self.path.rename(self._tmp / ".old")  # removed with the temporary folder
+                self.folder.rename(self.path)
+        except OSError as e:
+            if kind is None:
+                raise OutputError(f"{self.path}: cannot write ({e.strerror or e})") from None
+        finally:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+        if isinstance(error, OSError):  # a file written into the bag's folder failed: one line
+            raise OutputError(f"{self.path}: cannot write ({error.strerror or error})") from None

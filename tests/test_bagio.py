@@ -1,0 +1,44 @@
+"""hmmr_bullet.bagio: a ROS 2 bag written whole or not at all."""
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+
+from hmmr_bullet.bagio import BagWriter, stamp
+from hmmr_bullet.errors import OutputError
+
+
+def _write(path, values, replace=False):
+    with BagWriter(path, replace=replace) as bag:
+        conn = bag.topic("/x", "std_msgs/msg/Float64")
+        for k, v in enumerate(values):
+            bag.put(conn, 1.0 + 0.01 * k, bag.types["std_msgs/msg/Float64"](data=v))
+
+
+def _read(path):
+    with AnyReader([path]) as r:
+        return [(t, r.deserialize(raw, c.msgtype).data) for c, t, raw in r.messages()]
+
+
+def test_a_bag_round_trips_and_is_replaced_only_when_asked(tmp_path):
+    _write(tmp_path / "b", [1.0, 2.0])
+    assert _read(tmp_path / "b") == [(1_000_000_000, 1.0), (1_010_000_000, 2.0)]
+    with pytest.raises(OutputError, match="b: already exists"):
+        _write(tmp_path / "b", [3.0])
+    _write(tmp_path / "b", [3.0], replace=True)
+    assert _read(tmp_path / "b") == [(1_000_000_000, 3.0)]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b"]  # no temporary folder left
+
+
+def test_a_failure_inside_leaves_nothing(tmp_path):
+    with pytest.raises(ZeroDivisionError):
+        with BagWriter(tmp_path / "b") as bag:
+            bag.topic("/x", "std_msgs/msg/Float64")
+            1 / 0
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_stamps_split_into_seconds_and_nanoseconds():
+    assert stamp(1.5) == (1, 500_000_000)
+    assert stamp(2.9999999999) == (3, 0)  # rounding carries into the seconds
+    assert np.array_equal(stamp(0.0), (0, 0))
