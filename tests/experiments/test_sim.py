@@ -126,7 +126,7 @@ def test_the_motors_and_the_pushes_reach_every_plan(scenario_dir, tmp_path):
     assert {(pl.control, pl.pushes) for pl in plans} == {("position", ())}
 
 
-def test_a_push_outside_the_runs_is_refused_before_the_fit(scenario_dir, monkeypatch):
+def test_a_push_outside_the_runs_is_refused_before_the_fit(scenario_dir, monkeypatch, tmp_path):
     from hmmr_bullet.errors import RobotError, ScenarioError
     from hmmr_bullet.experiments import sim
     from hmmr_bullet.robot.push import Push
@@ -147,7 +147,8 @@ def test_a_push_outside_the_runs_is_refused_before_the_fit(scenario_dir, monkeyp
                          ("at = 1.0\nforce = [0, 9, 9]\nduration = 0.0", "duration: expected a number > 0"),
                          ("at = 1.0\nforce = [0, 9]\nduration = 0.3", "force: expected an array of 3 numbers")]:
         with pytest.raises(ScenarioError, match=r"s_shape\.toml: \[\[push\]\] #1 .*" + words):
-            Scenario.from_dict(__import__("tomllib").loads(text + "\n[[push]]\n" + table), "s_shape.toml")
+            (tmp_path / "s_shape.toml").write_text(text + "\n[[push]]\n" + table)
+            Scenario.load(tmp_path / "s_shape.toml")  # the package's own TOML reader (tomli on 3.10)
 
 
 def test_a_scenario_can_ask_for_the_closed_loop(scenario_dir, tmp_path):
