@@ -1,11 +1,12 @@
 """The learned skill as a controller: one control tick at a time, from the measured position.
 
 :func:`~hmmr_bullet.core.rollout.rollout` integrates the dynamical system offline from a start
-point. A :class:`Policy` runs the same step (:func:`~hmmr_bullet.core.rollout._step`, the one
-the rollout loop calls) from wherever the arm *is*: the position measured at each tick replaces
-the one the system predicted, while the rule's memory (its last weights and, for rules that
-carry one, the forward variable) and the commanded velocity carry over between calls. Fed its
-own output, it reproduces the rollout of the numpy engine step for step.
+point. A :class:`Policy` runs the same step (the compiled loop's, :class:`~hmmr_bullet.core.kernel.Tick`,
+or the numpy loop's, :func:`~hmmr_bullet.core.rollout._step`) from wherever the arm *is*: the
+position measured at each tick replaces the one the system predicted, while the rule's memory
+(its last weights and, for rules that carry one, the forward variable) and the commanded
+velocity carry over between calls. Fed its own output, it reproduces the rollout of the same
+engine step for step.
 
     policy = model.policy("hmmr")
     policy.reset(x0)
