@@ -52,6 +52,7 @@ $(STAMP): pyproject.toml
 	@# pip shows its progress where a dependency is compiled; quiet otherwise
 	@q=$$($(call has_wheels,$(PY)) && echo " --quiet"); set -x; $(PY) -m pip install$$q -e '.[dev,lasa,cluster]'
 	$(PY) -c 'from hmmr_bullet.core.kernel import main; main()'
+	$(PY) -c 'from hmmr_bullet.robot.law import warm; warm()'
 	touch $(STAMP)
 
 install: $(STAMP)

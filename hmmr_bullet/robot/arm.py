@@ -153,6 +153,9 @@ class Arm:
             cid = p.connect(p.GUI)
             if cid < 0:
                 raise RobotError("gui=True: PyBullet could not open a GUI window; use gui=False (headless)")
+            # a user drags the arm with the mouse (a pick constraint PyBullet adds while a link is
+            # held): on the compliant arm of a closed-loop run, the policy continues from there
+            p.configureDebugVisualizer(p.COV_ENABLE_MOUSE_PICKING, 1, physicsClientId=cid)
         else:
             cid = p.connect(p.DIRECT)
             if cid < 0:  # pragma: no cover

@@ -28,7 +28,6 @@ separate parts that this loop calls; without them it runs headless and flat out.
 
 from __future__ import annotations
 
-import math
 import os
 import time
 from dataclasses import dataclass
@@ -39,6 +38,7 @@ import numpy as np
 from ..errors import RobotError
 from .bullet import p
 from .description import CONTROL_MODES, positive
+from . import law
 from .gui import GuiPacer
 from .push import Push, check_pushes
 from .video import VideoRecorder
@@ -273,52 +273,28 @@ class ImpedanceLaw:
     def __init__(self, arm) -> None:
         g = arm.impedance
         self.h = 1.0 / arm.sim_rate
-        self.k = np.array([g.stiffness] * 3 + [g.rotational_stiffness] * 3)
-        self.d = np.array([g.damping] * 3 + [g.rotational_damping] * 3)
-        self.kn, self.dn = g.null_stiffness, g.null_damping
-        self.friction = np.diag(arm.joint_damping)
-        self.limit = np.array(arm.max_force)
-        self.orientation = tuple(arm.ee_orientation)
-        self.eye = np.eye(arm.dof)
-        self.pinv_damping = _PINV_DAMPING * np.eye(6)
+        self.gains = np.array([g.stiffness] * 3 + [g.rotational_stiffness] * 3 + [g.damping] * 3
+                              + [g.rotational_damping] * 3 + [g.null_stiffness, g.null_damping], dtype=float)
+        self.friction = np.array(arm.joint_damping, dtype=float)
+        self.limit = np.array(arm.max_force, dtype=float)
+        self.orientation = np.array(arm.ee_orientation, dtype=float)
 
     def torques(self, arm, x_target: np.ndarray, v_target: np.ndarray, a_target: np.ndarray, q_target: np.ndarray,
                 qd_target: np.ndarray) -> np.ndarray:
         """The torques (dof,) N m for the next physics step, towards the tool point's target
         ``x_target`` (m) moving at ``v_target`` (m/s) and accelerating at ``a_target`` (m/s^2),
         the posture ``q_target`` (rad) moving at ``qd_target`` (rad/s), the orientation
-        ``arm.ee_orientation``; at the torque limit."""
+        ``arm.ee_orientation``; at the torque limit (:func:`hmmr_bullet.robot.law.torques`)."""
         q, qd, bias, mass, jac, x, quat = arm.dynamics()
-        e = np.concatenate([x_target - x, rotation_error(self.orientation, quat)])
-        v = np.concatenate([v_target, (0.0, 0.0, 0.0)])
-        pinv_t = np.linalg.solve(jac @ jac.T + self.pinv_damping, jac)
-        null = self.eye - jac.T @ pinv_t
-        jd = jac.T * self.d
-        spring = (jac.T * self.k) @ e + null @ (self.kn * (q_target - q))
-        # the dampers' pull towards the target's velocity, and the target's acceleration fed
-        # forward through the mass matrix (the joint acceleration of least norm that gives it)
-        reference = (jd @ v + null @ (self.dn * qd_target)
-                     + mass @ (pinv_t.T @ np.concatenate([a_target, (0.0, 0.0, 0.0)])))
-        big_b = jd @ jac + self.dn * null + self.friction
-        qd_next = np.linalg.solve(mass + self.h * big_b, mass @ qd + self.h * reference)
-        return np.clip(bias + spring + reference - big_b @ qd_next, -self.limit, self.limit)
+        targets = np.concatenate([x_target, v_target, a_target, self.orientation, q_target, qd_target])
+        return law.torques(q, qd, bias, mass, jac, x, np.asarray(quat, dtype=float), targets, self.gains,
+                           self.friction, self.limit, _PINV_DAMPING, self.h)
 
 
 def rotation_error(target, quat) -> tuple[float, float, float]:
     """The rotation, base frame, axis times angle (rad), that turns the orientation ``quat``
     into ``target`` (quaternions x, y, z, w), the short way round."""
-    # plain floats: called at every physics step, where numpy's per-call cost would dominate
-    x1, y1, z1, w1 = target
-    x2, y2, z2, w2 = -quat[0], -quat[1], -quat[2], quat[3]  # the inverse of quat
-    w = w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2
-    x = w1 * x2 + w2 * x1 + y1 * z2 - z1 * y2
-    y = w1 * y2 + w2 * y1 + z1 * x2 - x1 * z2
-    z = w1 * z2 + w2 * z1 + x1 * y2 - y1 * x2
-    if w < 0:  # q and -q are one rotation: take the one of angle <= pi
-        w, x, y, z = -w, -x, -y, -z
-    s = math.sqrt(x * x + y * y + z * z)
-    f = 2.0 * math.atan2(s, w) / s if s > 1e-12 else 2.0
-    return x * f, y * f, z * f
+    return tuple(law.rotation_error(np.asarray(target, dtype=float), np.asarray(quat, dtype=float)).tolist())
 
 
 def _drive(arm, q_from: np.ndarray, q_to: np.ndarray, k: int, steps_per_pt: float, steps_done: int,

@@ -163,3 +163,45 @@ def test_rotation_error_turns_one_orientation_into_the_other():
         assert np.linalg.norm(err) <= np.pi + 1e-9
         np.testing.assert_allclose((Rotation.from_rotvec(err) * a).as_matrix(), b.as_matrix(), atol=1e-9)
     assert rotation_error((0, 0, 0, 1), (0, 0, 0, -1)) == (0.0, 0.0, 0.0)  # q and -q: no turn
+
+
+def _law_in_numpy(q, qd, bias, mass, jac, x, quat, targets, gains, friction, limit, damping, h):
+    """:class:`ImpedanceLaw`'s formula, written out in numpy (the reference of the compiled law)."""
+    dof = len(q)
+    xt, vt, at, orient = targets[:3], targets[3:6], targets[6:9], targets[9:13]
+    qt, qdt = targets[13:13 + dof], targets[13 + dof:]
+    k, d, kn, dn = gains[:6], gains[6:12], gains[12], gains[13]
+    e = np.concatenate([xt - x, rotation_error(orient, quat)])
+    v, a = np.concatenate([vt, np.zeros(3)]), np.concatenate([at, np.zeros(3)])
+    pinv_t = np.linalg.solve(jac @ jac.T + damping * np.eye(6), jac)
+    null = np.eye(dof) - jac.T @ pinv_t
+    spring = jac.T @ (k * e) + null @ (kn * (qt - q))
+    reference = jac.T @ (d * v) + null @ (dn * qdt) + mass @ (pinv_t.T @ a)
+    big_b = jac.T @ np.diag(d) @ jac + dn * null + np.diag(friction)
+    qd_next = np.linalg.solve(mass + h * big_b, mass @ qd + h * reference)
+    return np.clip(bias + spring + reference - big_b @ qd_next, -limit, limit)
+
+
+def test_the_compiled_law_is_the_documented_formula(arm):
+    """``robot.law.torques`` against the formula of ``ImpedanceLaw`` in numpy, on the arm's own
+    model at random states and targets (the torque limit active on some)."""
+    from hmmr_bullet.robot import law
+    from hmmr_bullet.robot.execution import ImpedanceLaw
+
+    rng = np.random.default_rng(3)
+    arm.reset_home()
+    impedance = ImpedanceLaw(arm)
+    for trial in range(5):
+        q0 = arm.arm_state()[0] + rng.normal(scale=0.2, size=arm.dof)
+        arm.set_arm(q0, rng.normal(scale=0.5, size=arm.dof))
+        q, qd, bias, mass, jac, x, quat = arm.dynamics()
+        targets = np.concatenate([x + rng.normal(scale=0.05, size=3), rng.normal(size=3), rng.normal(size=3),
+                                  impedance.orientation, q0 + rng.normal(scale=0.1, size=arm.dof),
+                                  rng.normal(size=arm.dof)])
+        args = (q, qd, bias, mass, jac, x, np.asarray(quat, float), targets, impedance.gains, impedance.friction,
+                impedance.limit, 1e-6, impedance.h)
+        got, want = law.torques(*args), _law_in_numpy(*args)
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
+        np.testing.assert_allclose(got, impedance.torques(arm, *np.split(targets[:9], 3), targets[13:13 + arm.dof],
+                                                          targets[13 + arm.dof:]), rtol=0, atol=0)
+    arm.reset_home()
