@@ -27,3 +27,12 @@ MAP_COLUMNS = ("scenario", "method", "x", "y", "type")
 COMPARISON_KEYS = ("m1", "m2", "m3", "decision_time", "completion", "overcommit")
 COMPARISON_COLUMNS = (("scenario", "hmms", "method", "n_runs", "success_rate", "switch_rate", "decided_rate")
                       + tuple(f"{k}_{s}" for k in COMPARISON_KEYS for s in ("mean", "std")))
+#: ``decision.csv``: per scenario with a [sweep] boundary, seed and method, the counted starts
+#: of each side that gave the expected type (:func:`hmmr_bullet.experiments.decision.decision_row`)
+DECISION_COLUMNS = ("scenario", "seed", "method", "low_correct", "low_starts", "high_correct", "high_starts",
+                    "accuracy", "splits", "gap_frames")
+#: ``decision_summary.csv``: per scenario and method over the seeds
+#: (:func:`hmmr_bullet.experiments.decision.summarise_decision`)
+DECISION_SUMMARY_COLUMNS = ("scenario", "method", "n_seeds", "correct", "counted", "accuracy", "ci_low", "ci_high",
+                            "never_split", "switch_median", "switch_q25", "switch_q75", "switch_found", "slope",
+                            "intercept", "r")

@@ -1,8 +1,10 @@
 """``hmmr-bullet table``'s jobs: every scenario x method over seeds.
 
 One job per (scenario, seed) fits the model once and reuses it for every method and for
-the experiments the scenario's ``[experiments]`` table names: the ``[sweep]`` line, the
-two-HMM variant, the crossing, the decision map and the robot (Table 1). Jobs run in worker
+the experiments the scenario's ``[experiments]`` table names: the ``[sweep]`` line (and its
+decision accuracy), the two-HMM variant, the crossing, the decision map and the robot
+(Table 1). A ``[sweep]`` line is run over more seeds than the rest (``sweep_seeds``): the
+seeds past the table's get a job of their own that fits and runs the line only. Jobs run in worker
 processes; each depends only on its scenario file and seed, and results are assembled in
 job order, so the numbers do not depend on the number of workers. A job returns data only
 (:class:`JobResult`): the figures are drawn from the results by :mod:`hmmr_bullet.output`.
@@ -22,12 +24,13 @@ from tqdm import tqdm
 from ..core import metrics
 from ..core.activation import methods as registered_methods
 from ..errors import DataError, MissingExtraError
-from ..limits import MAX_GRID, MAX_SEED, MAX_SWEEP_POINTS
+from ..limits import MAX_GRID, MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS
 from ..processes import Pool, default_workers
 from ..scenario import Scenario, find_scenario, shipped_scenarios
 from . import paper
 from .cluster import run_on_dask
-from .reproduce import (ReproduceResult, evaluate, fit_acceleration_model, run_reproduce,
+from .decision import decision_row
+from .reproduce import (ReproduceResult, evaluate, fit_acceleration_model, fit_scenario, run_reproduce,
                         scenario_rollout)
 from .sim import execute_all, scenario_setup
 from .sweep import switch_point
@@ -55,6 +58,10 @@ class TableConfig:
         Overrides the scenarios' ``[sweep]`` step.
     sim : {"physics", "kinematic", "off"}
         How Table 1 runs on the robot.
+    sweep_seeds : int
+        How many seeds the ``[sweep]`` lines (switch points, decision accuracy) are run over
+        at least: the table's seeds, then the seeds after its last (a fit and one batched
+        rollout per method each, so more seeds than the rest of the table are cheap).
     """
 
     scenarios: tuple[str, ...] = ()
@@ -63,6 +70,15 @@ class TableConfig:
     grid: int = 41
     sweep_step: float | None = None
     sim: str = "physics"
+    sweep_seeds: int = 20
+
+    @property
+    def line_seeds(self) -> tuple[int, ...]:
+        """The seeds the ``[sweep]`` lines run over, ascending: :attr:`seeds` and as many
+        seeds after the last as make :attr:`sweep_seeds`."""
+        more = max(0, self.sweep_seeds - len(self.seeds))
+        top = max(self.seeds) if self.seeds else -1
+        return tuple(sorted(self.seeds)) + tuple(range(top + 1, top + 1 + more))
 
 
 @dataclass
@@ -83,6 +99,8 @@ class JobResult:
     fit: dict  # scenario, seed + the fit report
     sweep: list[dict] = field(default_factory=list)
     sweep_types: dict[str, np.ndarray] = field(default_factory=dict)  # method -> (G,) type index
+    decision: list[dict] = field(default_factory=list)  # DECISION_COLUMNS (a [sweep] with a boundary)
+    line_only: bool = False  # a seed past the table's: the [sweep] line only (rows and fit not reported)
     sim: list[dict] = field(default_factory=list)
     map: DecisionMap | None = None
     crossings: list[dict] = field(default_factory=list)  # gmm runs that switched: seed, start, x
@@ -97,8 +115,9 @@ class TableResult:
     config: TableConfig
     scenarios: list[Scenario]
     rows: list[dict] = field(default_factory=list)  # every run: RUN_COLUMNS
-    sweep: list[dict] = field(default_factory=list)  # TABLE_SWEEP_COLUMNS
+    sweep: list[dict] = field(default_factory=list)  # TABLE_SWEEP_COLUMNS, every seed of config.line_seeds
     sweep_types: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)  # scenario -> method -> (n_seeds, G)
+    decision: list[dict] = field(default_factory=list)  # DECISION_COLUMNS, the same seeds
     sim: list[dict] = field(default_factory=list)  # TABLE_SIM_COLUMNS
     maps: dict[str, DecisionMap] = field(default_factory=dict)
     first: dict[str, ReproduceResult] = field(default_factory=dict)
@@ -144,6 +163,11 @@ def check_config(cfg: TableConfig) -> None:
         raise DataError(f"sweep step: expected a number > 0, got {cfg.sweep_step}")
     if cfg.sim not in SIM_MODES:
         raise DataError(f"sim: expected physics, kinematic or off, got {cfg.sim!r}")
+    if isinstance(cfg.sweep_seeds, bool) or not isinstance(cfg.sweep_seeds, int) or not 1 <= cfg.sweep_seeds <= MAX_SEEDS:
+        raise DataError(f"sweep seeds: expected an integer from 1 to {MAX_SEEDS}, got {cfg.sweep_seeds!r}")
+    if max(cfg.line_seeds) > MAX_SEED:
+        raise DataError(f"sweep seeds: {cfg.sweep_seeds} seeds from {min(cfg.line_seeds)} reach "
+                        f"{max(cfg.line_seeds)}, past the largest seed {MAX_SEED}")
 
 
 def load_for_table(path: str, cfg: TableConfig) -> Scenario:
@@ -191,19 +215,36 @@ def decision_grid(sc: Scenario, n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n)
 
 
+def run_line(sc: Scenario, model, methods, tag: dict, out: JobResult) -> None:
+    """The scenario's ``[sweep]`` line for one fit: each method's switch point and types
+    along it into ``out.sweep``/``out.sweep_types`` and, where the line has a boundary, its
+    decision accuracy into ``out.decision`` (one batched rollout per method serves both)."""
+    values = sc.sweep_starts()[0]
+    for m in methods:
+        row, types = switch_point(sc, model, m)
+        out.sweep.append({**tag, **row})
+        out.sweep_types[m] = types
+        if sc.sweep.decides:
+            out.decision.append({**tag, **decision_row(sc, m, values, types, model)})
+
+
 def run_job(sc: Scenario, seed: int, cfg: TableConfig) -> JobResult:
     """Everything the report needs from one scenario and seed (runs in a worker process, or
-    on a Dask worker: the scenario travels with the job, so no file is needed there)."""
+    on a Dask worker: the scenario travels with the job, so no file is needed there). A seed
+    past the table's (:attr:`TableConfig.line_seeds`) fits and runs the ``[sweep]`` line only."""
+    tag = {"scenario": sc.name, "seed": seed}
+    if seed not in cfg.seeds:
+        _, model = fit_scenario(sc, seed)
+        out = JobResult(rows=[], fit={**tag, **model.fit_report_.as_dict()}, line_only=True)
+        run_line(sc, model, cfg.methods, tag, out)
+        return out
     exp = sc.experiments
     res = run_reproduce(sc, cfg.methods, seed)
-    model, tag = res.model, {"scenario": sc.name, "seed": seed}
+    model = res.model
     out = JobResult(rows=[{**tag, "hmms": 1, **r} for r in res.rows], fit={**tag, **model.fit_report_.as_dict()},
                     first=res if seed == cfg.seeds[0] else None)
     if sc.sweep is not None:
-        for m in cfg.methods:
-            row, types = switch_point(sc, model, m)
-            out.sweep.append({**tag, **row})
-            out.sweep_types[m] = types
+        run_line(sc, model, cfg.methods, tag, out)
     if exp.two_hmms:
         acc = fit_acceleration_model(sc, res.demos, seed)
         for m in cfg.methods:
@@ -233,15 +274,19 @@ def run_job(sc: Scenario, seed: int, cfg: TableConfig) -> JobResult:
     return out
 
 
-def _cost(sc: Scenario, cfg: TableConfig) -> float:
+def _cost(sc: Scenario, seed: int, cfg: TableConfig) -> float:
     """Rough relative cost of a job, to start the longest first (better packing on workers)."""
+    if seed not in cfg.seeds:
+        return 0.5  # the [sweep] line only
     return 10.0 if sc.experiments.table1 and cfg.sim == "physics" else 1.0
 
 
 @dataclass(frozen=True)
 class TablePlan:
     """A table's jobs before any runs: its scenarios (loaded and checked), the notes on
-    shipped scenarios left out, and the (scenario index, seed) jobs, costliest first."""
+    shipped scenarios left out, and the (scenario index, seed) jobs, costliest first (a
+    scenario with a ``[sweep]`` line also has the seeds of :attr:`TableConfig.line_seeds`
+    past the table's)."""
 
     config: TableConfig
     scenarios: list[Scenario]
@@ -254,8 +299,9 @@ def plan_table(cfg: TableConfig) -> TablePlan:
     jobs to start the longest first."""
     check_config(cfg)
     _, scenarios, notes = load_scenarios(cfg)
-    jobs = sorted(((i, s) for i in range(len(scenarios)) for s in cfg.seeds),
-                  key=lambda j: (-_cost(scenarios[j[0]], cfg), j))
+    jobs = sorted(((i, s) for i, sc in enumerate(scenarios)
+                   for s in (cfg.line_seeds if sc.sweep is not None else cfg.seeds)),
+                  key=lambda j: (-_cost(scenarios[j[0]], j[1], cfg), j))
     return TablePlan(cfg, scenarios, notes, jobs)
 
 
@@ -315,8 +361,10 @@ def assemble(plan: TablePlan, done: dict[tuple[int, int], JobResult]) -> TableRe
         j, sc = done[key], plan.scenarios[key[0]]
         res.rows += j.rows
         res.sweep += j.sweep
+        res.decision += j.decision
         res.sim += j.sim
-        res.fits.append(j.fit)
+        if not j.line_only:
+            res.fits.append(j.fit)
         res.crossings += j.crossings
         for m, t in j.sweep_types.items():
             types.setdefault(sc.name, {}).setdefault(m, []).append(t)

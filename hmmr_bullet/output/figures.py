@@ -284,7 +284,8 @@ def decision_map_figure(sc, demos, xs: np.ndarray, ys: np.ndarray, types: dict, 
 def switch_point_figure(sc, values: np.ndarray, types: dict, seeds: list[int], paper: dict,
                         path: str | Path) -> Path:
     """Per method, the type produced (colour) against the swept start coordinate (x axis)
-    for each seed (rows); the paper's switch points as lines."""
+    for each seed (rows); the paper's switch points as lines, and the ``[sweep]`` window
+    (the starts decision accuracy counts) as dotted lines."""
     M = len(types)
     fig, axs = plt.subplots(M, 1, figsize=(9.0, 1.0 + 0.9 * M * max(1.0, len(seeds) / 8)), layout="constrained",
                             squeeze=False, sharex=True)
@@ -294,6 +295,9 @@ def switch_point_figure(sc, values: np.ndarray, types: dict, seeds: list[int], p
     for ax, (m, t) in zip(axs[:, 0], types.items()):
         ax.imshow(t, origin="lower", aspect="auto", cmap=cmap, vmin=-0.5, vmax=len(sc.types) - 0.5,
                   extent=(values[0] - step, values[-1] + step, -0.5, len(seeds) - 0.5), interpolation="nearest")
+        if sc.sweep.window is not None:
+            for i, edge in enumerate(sc.sweep.window):
+                ax.axvline(edge, color="k", lw=1.0, ls=":", label=_window_label(sc) if i == 0 else None)
         if m in paper:
             ax.axvline(paper[m], color="red", lw=1.5, ls="--", label=f"paper: {paper[m]}")
             if ax is not axs[0, 0]:  # the first panel's paper line goes into its type legend
@@ -303,6 +307,58 @@ def switch_point_figure(sc, values: np.ndarray, types: dict, seeds: list[int], p
     axs[-1, 0].set_xlabel(f"start {axis} (other coordinates of '{sc.sweep.base}')")
     _type_legend(axs[0, 0], sc, extra=axs[0, 0].get_legend_handles_labels()[0])
     fig.suptitle(f"{sc.name}: type produced against the start point, per seed", fontsize=10)
+    return save_figure(fig, path)
+
+
+def _window_label(sc) -> str:
+    """The legend entry of a ``[sweep]`` window."""
+    return "window the paper swept" if sc.experiments.paper_switch_point else "counted window"
+
+
+def switch_gap_figure(sc, summary: list[dict], path: str | Path) -> Path:
+    """Per method (one panel each, in its colour), each seed's switch point along the
+    ``[sweep]`` line against ``n_high - n_low``, how many frames longer the first state of
+    the high type lasts than the low type's, with the fitted line and Pearson's r; the
+    boundary dashed and the window dotted. ``summary``: rows of
+    :func:`~hmmr_bullet.experiments.decision.summarise_decision`."""
+    sw = sc.sweep
+    M = len(summary)
+    rows = -(-M // 4)
+    cols = -(-M // rows)
+    fig, axs = plt.subplots(rows, cols, figsize=(2.6 * cols + 0.6, 2.5 * rows + 0.9), layout="constrained",
+                            squeeze=False, sharex=True, sharey=True)
+    ax_name = "xyz"[sw.axis]
+    handles = [Line2D([], [], color="0.5", marker="o", ls="none", ms=4, mec="k", mew=0.4, label="a seed"),
+               Line2D([], [], color="k", lw=1.0, ls="--", label=f"boundary {sw.boundary:g}")]
+    if sw.window is not None:
+        handles.append(Line2D([], [], color="k", lw=1.0, ls=":", label=_window_label(sc)))
+    handles.append(Line2D([], [], color="0.3", lw=1.4, label="least-squares line"))
+    for ax, r in zip(axs.flat, summary):
+        m = r["method"]
+        pts = np.array([(g, x) for _, g, x in r["per_seed"] if g is not None and x is not None], float).reshape(-1, 2)
+        ax.plot(pts[:, 0], pts[:, 1], "o", color=method_colour(m), ms=4, mec="k", mew=0.4)
+        ax.axhline(sw.boundary, color="k", lw=1.0, ls="--")
+        if sw.window is not None:
+            for edge in sw.window:
+                ax.axhline(edge, color="k", lw=1.0, ls=":")
+        if r["slope"] is not None:
+            g = np.array([pts[:, 0].min(), pts[:, 0].max()])
+            ax.plot(g, r["intercept"] + r["slope"] * g, color=method_colour(m), lw=1.4)
+            fit = f"r = {r['r']:.2f}, {r['slope']:+.3f} {sc.units}/frame"
+        else:
+            fit = "no line: no spread"
+        ax.set_title(f"{m} ({len(pts)} seeds)\n{fit}", fontsize=9)
+    for ax in axs.flat[M:]:
+        ax.set_visible(False)
+    for k, ax in enumerate(axs.flat[:M]):
+        if k + cols >= M:  # nothing drawn below it: its column's axis is labelled here
+            ax.tick_params(labelbottom=True)
+            ax.set_xlabel(f"n_{sw.high_type} − n_{sw.low_type} (frames)", fontsize=8)
+    for ax in axs[:, 0]:
+        ax.set_ylabel(f"switch point {ax_name} ({sc.units})", fontsize=8)
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
+    fig.suptitle(f"{sc.name}: each seed's switch point against the first states' durations "
+                 f"(1 / (1 − a_ii), of the state each type starts in)", fontsize=10)
     return save_figure(fig, path)
 
 

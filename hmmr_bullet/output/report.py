@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..experiments.decision import summarise_decision
 from ..experiments.paper import SWITCH_AT as PAPER_SWITCH_AT
 from ..experiments.paper import TABLE1_M as PAPER_TABLE1_M
 from ..experiments.stats import (ALPHA, COMPARABLE_RATIO, comparable, comparison, holm, median_iqr, paired_test,
@@ -91,35 +92,69 @@ def verdict_table1(sim_rows: list[dict], scenario: str) -> str:
             f"{PAPER_TABLE1_M['calinon']:.4f} m against calinon's: {'; '.join(fits)}.")
 
 
-def verdict_switch(summary: list[dict]) -> str:
-    """The V switch point of hmmr and calinon against the paper's, and their order seed by seed."""
+def _line(sc) -> str:
+    """Where a scenario's ``[sweep]`` line runs, e.g. ``x = 0.5..3.5``."""
+    sw = sc.sweep
+    return f"{'xyz'[sw.axis]} = {sw.first:g}..{sw.last:g}"
+
+
+def verdict_switch(summary: list[dict], sc=None) -> list[str]:
+    """The V switch points of hmmr and calinon against the paper's, each a finding: the
+    paper's value inside our IQR over seeds agrees, outside differs; and their order seed by
+    seed (one-sided Wilcoxon of hmmr - calinon > 0: agrees if significant, differs if
+    calinon is right of hmmr on most seeds, else does not confirm). ``sc``: the scenario,
+    to name its line and the paper's window."""
     by = {r["method"]: r for r in summary}
-    parts = []
+    sw = None if sc is None else sc.sweep
+    where = "" if sw is None else f" on {_line(sc)}"
+    out = []
     for m, paper in PAPER_SWITCH_AT.items():
         r = by.get(m)
+        head = f"**V switch point, {m} (paper {paper}):** "
         if r is None or r["n_split"] < 3:
             k = 0 if r is None else r["n_split"]
-            parts.append(f"{m}: only {k} seed(s) split the line into two types, too few to compare with the "
-                         f"paper's {paper}: **not testable**")
+            out.append(head + f"only {k} seed(s) split the line{where} into two types, too few to compare: "
+                       "**not testable**.")
             continue
         inside = r["q25"] <= paper <= r["q75"]
-        parts.append(f"{m} median {r['median']:.3f} (IQR {r['q25']:.3f}–{r['q75']:.3f} over the {r['n_split']} of "
-                     f"{r['n_seeds']} seeds that split) against the paper's {paper}: "
-                     + ("inside our IQR, **agrees**" if inside else "outside our IQR, **differs**"))
-    text = "**V switch point:** " + "; ".join(parts) + "."
+        found = [v for v in r["per_seed"] if v is not None]
+        within = ""
+        if sw is not None and sw.window is not None:
+            a, z = sw.window
+            within = (f"; {sum(a <= v <= z for v in found)} of them inside the window {a:g}..{z:g}"
+                      + (" the paper swept" if sc.experiments.paper_switch_point else ""))
+        side = "inside" if inside else ("below" if paper < r["q25"] else "above")
+        out.append(head + f"median {r['median']:.3f}, IQR {r['q25']:.3f}–{r['q75']:.3f}, range {min(found):.3f}–"
+                   f"{max(found):.3f} over the {r['n_split']} of {r['n_seeds']} seeds whose line{where} changes type"
+                   f"{within}. The paper's {paper} lies {side} our IQR: "
+                   + ("**agrees**." if inside else "**differs**."))
     if "hmmr" in by and "calinon" in by:
-        pairs = [(h, c) for h, c in zip(by["hmmr"]["per_seed"], by["calinon"]["per_seed"])
-                 if h is not None and c is not None]
+        seeds = list(range(len(by["hmmr"]["per_seed"])))
+        h = {s: v for s, v in zip(seeds, by["hmmr"]["per_seed"]) if v is not None}
+        c = {s: v for s, v in zip(seeds, by["calinon"]["per_seed"]) if v is not None}
         paper_gap = PAPER_SWITCH_AT["hmmr"] - PAPER_SWITCH_AT["calinon"]
-        if pairs:
-            d = np.array([h - c for h, c in pairs])
-            text += (f" Seed by seed (the {len(d)} seeds where both split), hmmr − calinon has median "
-                     f"{np.median(d):+.3f} (range {d.min():+.3f} to {d.max():+.3f}) against the paper's "
-                     f"{paper_gap:+.2f}; hmmr switches right of calinon, the paper's order, on "
-                     f"{int((d > 0).sum())} of {len(d)}"
-                     + (": a single run per method, as in the paper, can give either order." if d.min() < 0 < d.max()
-                        else "."))
-    return text
+        both = sorted(h.keys() & c.keys())
+        head = (f"**V switch point, order (paper: hmmr {paper_gap:+.2f} right of calinon):** ")
+        if both:
+            d = np.array([h[s] - c[s] for s in both])
+            t = paired_test(c, h, alternative="greater")
+            rule = ("a single run per method, as in the paper, can give either order"
+                    if d.min() < 0 < d.max() else "the same order on every seed")
+            if t["p"] is None:
+                verdict = "**not testable**"
+            elif t["p"] < ALPHA:
+                verdict = "hmmr switches right of calinon beyond chance, **agrees**"
+            elif (d < 0).sum() > (d > 0).sum():
+                verdict = "calinon switches right of hmmr on most seeds, **differs**"
+            else:
+                verdict = "not beyond chance, **does not confirm**"
+            out.append(head + f"seed by seed (the {len(d)} seeds where both split), hmmr − calinon has median "
+                       f"{np.median(d):+.3f} (range {d.min():+.3f} to {d.max():+.3f}); hmmr switches right of "
+                       f"calinon, the paper's order, on {int((d > 0).sum())} of {len(d)}: {rule} (one-sided "
+                       f"{_p(t)}): {verdict}.")
+        else:
+            out.append(head + "no seed where both split: **not testable**.")
+    return out
 
 
 def verdict_crossing(rows: list[dict], comp: list[dict], scenario: str) -> str:
@@ -186,8 +221,40 @@ def verdict_m(comp: list[dict], two: list[dict], scenario: str) -> list[str]:
     return out
 
 
-def verdict_biased_v(rows: list[dict], sc) -> str:
-    """Fig. 10: from left-biased V starts, how often each method follows the left type."""
+def verdict_biased_v(rows: list[dict], sc, decision: list[dict] | None = None) -> str:
+    """Fig. 10: from left-biased V starts, how often hmmr and calinon give the left type.
+
+    With ``decision`` rows (a ``[sweep]`` boundary), from every counted start of the low
+    side of the line over its seeds, paired by seed (one-sided Wilcoxon of hmmr's share
+    greater than calinon's: agrees if significant, differs if hmmr's share is not larger,
+    else does not confirm); without, from the scenario's left-biased starts in ``rows``."""
+    dec = [r for r in decision or [] if r["scenario"] == sc.name]
+    head = ("**V, left-biased starts (Fig. 10):** the paper shows HMMR going left where Calinon et al. goes "
+            "right. ")
+    if dec and {"hmmr", "calinon"} <= {r["method"] for r in dec}:
+        share = {m: {r["seed"]: r["low_correct"] / r["low_starts"] for r in dec if r["method"] == m}
+                 for m in ("hmmr", "calinon")}
+        pooled = {m: sum(r["low_correct"] for r in dec if r["method"] == m)
+                  / sum(r["low_starts"] for r in dec if r["method"] == m) for m in share}
+        t = paired_test(share["calinon"], share["hmmr"], alternative="greater")
+        sw, low = sc.sweep, sc.sweep.low_type
+        a = sw.counted[0]
+        n = next(r["low_starts"] for r in dec)
+        med = {m: median_iqr(v.values()) for m, v in share.items()}
+        if t["p"] is None:
+            verdict = "**not testable**."
+        elif t["p"] < ALPHA:
+            verdict = "hmmr goes left more often, **agrees**."
+        elif pooled["hmmr"] <= pooled["calinon"]:
+            verdict = "**differs** (calinon goes left at least as often)."
+        else:
+            verdict = "not beyond chance, **does not confirm**."
+        return (head + f"Ours, from the {n} starts {'xyz'[sw.axis]} = {a:g}..{sw.boundary - sw.margin:g} of the "
+                f"line, each of {len(share['hmmr'])} seeds: hmmr gives the {low} type from {_pct(pooled['hmmr'])} "
+                f"(per seed median {_pct(med['hmmr'][0])}, IQR {_pct(med['hmmr'][1])}–{_pct(med['hmmr'][2])}), "
+                f"calinon from {_pct(pooled['calinon'])} (median {_pct(med['calinon'][0])}, IQR "
+                f"{_pct(med['calinon'][1])}–{_pct(med['calinon'][2])}); hmmr's share larger on {t['n_positive']} "
+                f"of {t['n']} seeds (one-sided {_p(t)}): " + verdict)
     left = [s.name for s in sc.starts if s.expect == "left"]
     rate = lambda m: np.mean([r["followed"] == r["intended"] for r in rows  # noqa: E731
                               if r["scenario"] == sc.name and r["method"] == m and r["start"] in left
@@ -195,8 +262,7 @@ def verdict_biased_v(rows: list[dict], sc) -> str:
     h, c = rate("hmmr"), rate("calinon")
     if np.isnan(h) or np.isnan(c):
         return ""
-    return (f"**V, left-biased starts (Fig. 10):** the paper shows HMMR going left where Calinon et al. goes "
-            f"right. Ours, from {', '.join(left)}: hmmr follows the left type in {_pct(h)} of runs, calinon in "
+    return (head + f"Ours, from {', '.join(left)}: hmmr follows the left type in {_pct(h)} of runs, calinon in "
             f"{_pct(c)}: " + ("**agrees**." if h > c else "**differs** (calinon goes left at least as often)."))
 
 
@@ -216,9 +282,9 @@ def render_verdicts(res: TableResult) -> list[str]:
     if res.sim:
         verdicts.append(verdict_table1(res.sim, robot))
     if paper_v in res.sweep_types:
-        verdicts.append(verdict_switch(sweep_summary(res.sweep, paper_v, methods)))
+        verdicts += verdict_switch(sweep_summary(res.sweep, paper_v, methods), res.scenario(paper_v))
     if paper_v is not None:
-        verdicts.append(verdict_biased_v(res.rows, res.scenario(paper_v)))
+        verdicts.append(verdict_biased_v(res.rows, res.scenario(paper_v), res.decision))
     if crossing is not None:
         verdicts.append(verdict_crossing(res.rows, comp[crossing], crossing))
         verdicts.append(verdict_overcommit(comp[crossing], res.rows, crossing))
@@ -251,15 +317,18 @@ def _head(res: TableResult) -> list[str]:
                 else "Robot: not run. ")
              + (f"Decision maps: a {cfg.grid} x {cfg.grid} grid of starts, first seed. " if cfg.grid
                 else "No decision maps. ")
+             + _line_seeds_note(res)
              + "Statistical tests pair methods seed by seed (runs of one seed share their fit). "
-             "Every number below is in `runs.csv`, `comparison.csv`, `sweep.csv`, `sim.csv` and "
-             "`decision_maps.csv` beside this file; versions and git revision in `report.json`.\n")
+             "Every number below is in `runs.csv`, `comparison.csv`, `sweep.csv`, `decision.csv`, "
+             "`decision_summary.csv`, `sim.csv` and `decision_maps.csv` beside this file; versions and git "
+             "revision in `report.json`.\n")
     L += [f"> Note: {n}\n" for n in res.notes]
     L.append(f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
              f"{platform.system()} (wall time in `report.json`: it differs run to run, this file does not).\n")
     L.append("### Settings per scenario\n")
-    L.append(md_table(["scenario", "dim", "K", "tau (s)", "T", "gains K^P", "demos per type", "noise", "units"], [
-        [sc.name, str(sc.dim), str(sc.model.n_states), f"{sc.tau:g}", str(sc.n_steps),
+    L.append(md_table(["scenario", "dim", "K", "EM runs", "tau (s)", "T", "gains K^P", "demos per type", "noise",
+                       "units"], [
+        [sc.name, str(sc.dim), str(sc.model.n_states), str(sc.model.n_init), f"{sc.tau:g}", str(sc.n_steps),
          (f"adaptive {sc.reproduction.kp_min:g}-{sc.reproduction.kp_max:g}" if sc.reproduction.gain == "adaptive"
           else f"constant {sc.reproduction.kp:g}"),
          str(sc.demonstration.per_type) if sc.demonstration else "recorded",
@@ -270,6 +339,15 @@ def _head(res: TableResult) -> list[str]:
     L += [f"- {v}" for v in render_verdicts(res)]
     L.append("")
     return L
+
+
+def _line_seeds_note(res: TableResult) -> str:
+    """The seeds of the ``[sweep]`` lines, where they are more than the table's."""
+    seeds = res.config.line_seeds
+    if not res.sweep_types or len(seeds) == len(res.config.seeds):
+        return ""
+    return (f"The `[sweep]` lines (switch points, decision accuracy) run over **{len(seeds)} seeds** "
+            f"({seeds[0]}..{seeds[-1]}). ")
 
 
 def _comparison_section(res: TableResult, comp: dict[str, list[dict]], img) -> list[str]:
@@ -366,22 +444,76 @@ def _ratios_to_reference(sim: list[dict], robot: str, methods) -> list[str]:
 
 
 def _switch_section(res: TableResult, img) -> list[str]:
-    """Section 3: the switch point of every method on every scenario with a ``[sweep]`` line."""
-    L = ["## 3. Switch points\n"] if res.sweep_types else []
+    """Section 3: the switch point of every method on every scenario with a ``[sweep]`` line
+    and, where the line has a boundary, decision accuracy (:func:`_decision_block`)."""
+    if not res.sweep_types:
+        return []
+    seeds = res.config.line_seeds
+    L = ["## 3. Switch points and decision accuracy\n"]
     for name in res.sweep_types:
         sc = res.scenario(name)
         sw = sc.sweep
         L.append(f"### {name}\n")
-        L.append(f"Start {'xyz'[sw.axis]} swept from {sw.first} to {sw.last} in steps of {sw.step} (other "
-                 f"coordinates of `{sw.base}`); the switch point is where the produced type first changes "
-                 "along the line. `none`: one type along the whole line.\n")
+        marked = ""
+        if sw.window is not None:
+            marked = (f" The dotted lines mark the window {sw.window[0]:g}..{sw.window[1]:g}"
+                      + (" the paper swept." if sc.experiments.paper_switch_point else "."))
+        L.append(f"Start {'xyz'[sw.axis]} swept from {sw.first:g} to {sw.last:g} in steps of {sw.step:g} (other "
+                 f"coordinates of `{sw.base}`), {len(seeds)} seeds ({seeds[0]}..{seeds[-1]}); the switch point is "
+                 "where the produced type first changes along the line. `none`: one type along the whole line."
+                 f"{marked}\n")
         L.append(md_table(["method", "per seed", "median", "IQR", "clean splits", "paper"], [
             [f"`{r['method']}`", " ".join("none" if v is None else f"{v:.3f}" for v in r["per_seed"]),
              _f(r["median"]), f"{_f(r['q25'])}–{_f(r['q75'])}", f"{r['clean']}/{r['n_seeds']}",
              _f(r["paper"], ".2f") if sc.experiments.paper_switch_point else "–"]
             for r in sweep_summary(res.sweep, name, res.config.methods)]))
         L.append("\n" + img(f"{name}_switch_point", "switch point") + "\n")
+        if sw.decides:
+            L += _decision_block(res, sc, img)
     return L
+
+
+def _decision_block(res: TableResult, sc, img) -> list[str]:
+    """One scenario's decision accuracy: per method over the line's seeds, with the seeds
+    that never split the window and the switch point against the first states' durations."""
+    sw, u = sc.sweep, sc.units
+    summary = summarise_decision(res.decision, res.sweep, sc.name, res.config.methods)
+    if not summary:
+        return []
+    dec = [r for r in res.decision if r["scenario"] == sc.name]
+    a, z = sw.counted
+    ax = "xyz"[sw.axis]
+    L = [f"#### Decision accuracy ({sc.name})\n"]
+    L.append(f"The start alone should pick the type: from {ax} <= {sw.boundary - sw.margin:g} `{sw.low_type}`, from "
+             f"{ax} >= {sw.boundary + sw.margin:g} `{sw.high_type}` ({u}; the boundary {sw.boundary:g}, "
+             f"{sw.margin:g} either side not counted). **accuracy**: the share of the counted starts of "
+             f"{ax} = {a:g}..{z:g} ({dec[0]['low_starts']} + {dec[0]['high_starts']} per seed) that give the "
+             f"expected type, pooled over {summary[0]['n_seeds']} seeds, with its 95 % Wilson interval counting the "
+             "seeds as the units (the starts of one seed share its fit). **never split**: the seeds whose "
+             f"window {a:g}..{z:g} gives one type only. **switch point**: median [IQR] over the seeds whose "
+             f"whole line ({_line(sc)}) changes type. **x\\* vs n_high − n_low**: the switch point against how "
+             f"many frames longer the state `{sw.high_type}` starts in lasts than `{sw.low_type}`'s (expected "
+             "durations 1 / (1 − a_ii) of the states maximising pi_i s_ik), fitted over the seeds: "
+             "x\\* = intercept + slope (n_high − n_low), Pearson r. `hmmr` takes its type at t = 0 from "
+             "pi_i N_i(x_0), so its switch point follows the first states' durations "
+             "(docs/algorithm.md section 3).\n")
+    L.append(md_table(["method", "accuracy [95 % CI]", f"{sw.low_type} side", f"{sw.high_type} side",
+                       "never split", f"switch point ({u})", "x\\* vs n_high − n_low"], [
+        [f"`{r['method']}`", f"{r['accuracy']:.3f} [{r['ci_low']:.3f}–{r['ci_high']:.3f}]",
+         _side(dec, r["method"], "low"), _side(dec, r["method"], "high"),
+         (f"{len(r['never_split'].split())}: {r['never_split']}" if r["never_split"] else "0"),
+         f"{_f(r['switch_median'])} [{_f(r['switch_q25'])}–{_f(r['switch_q75'])}] "
+         f"({r['switch_found']}/{r['n_seeds']})",
+         ("–" if r["slope"] is None else f"{r['intercept']:.3f} {r['slope']:+.4f}/frame, r = {r['r']:.2f}")]
+        for r in summary]))
+    L.append("\n" + img(f"{sc.name}_switch_gap", "switch point against the first states' durations") + "\n")
+    return L
+
+
+def _side(dec: list[dict], method: str, side: str) -> str:
+    """A method's correct starts of one side over the seeds, e.g. ``770/820``."""
+    rs = [r for r in dec if r["method"] == method]
+    return f"{sum(r[side + '_correct'] for r in rs)}/{sum(r[side + '_starts'] for r in rs)}"
 
 
 def _crossing_section(res: TableResult, comp: dict[str, list[dict]], img) -> list[str]:

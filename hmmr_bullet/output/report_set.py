@@ -16,8 +16,9 @@ from pathlib import Path
 
 from ..atomic import atomic_write
 from ..errors import OutputError
-from ..experiments.columns import (COMPARISON_COLUMNS, MAP_COLUMNS, RUN_COLUMNS, TABLE_SIM_COLUMNS,
-                                   TABLE_SWEEP_COLUMNS)
+from ..experiments.columns import (COMPARISON_COLUMNS, DECISION_COLUMNS, DECISION_SUMMARY_COLUMNS, MAP_COLUMNS,
+                                   RUN_COLUMNS, TABLE_SIM_COLUMNS, TABLE_SWEEP_COLUMNS)
+from ..experiments.decision import summarise_decision
 from ..experiments.stats import comparison
 from ..experiments.table import JobResult, TableResult
 from ..robot.description import describe
@@ -28,8 +29,8 @@ from .report import render_report
 
 
 #: the entries of an output folder that a table run owns (everything else there is left alone)
-TABLE_FILES = ("REPORT.md", "runs.csv", "comparison.csv", "sweep.csv", "sim.csv", "decision_maps.csv",
-               "report.json", "figures")
+TABLE_FILES = ("REPORT.md", "runs.csv", "comparison.csv", "sweep.csv", "decision.csv", "decision_summary.csv",
+               "sim.csv", "decision_maps.csv", "report.json", "figures")
 
 
 class JobFigures:
@@ -125,6 +126,9 @@ def _write_set(res: TableResult, out: Path, pool: FigurePool,
     write_csv(out / "comparison.csv", comp, COMPARISON_COLUMNS)
     if res.sweep:
         write_csv(out / "sweep.csv", res.sweep, TABLE_SWEEP_COLUMNS)
+    if res.decision:
+        write_csv(out / "decision.csv", res.decision, DECISION_COLUMNS)
+        write_csv(out / "decision_summary.csv", decision_summaries(res), DECISION_SUMMARY_COLUMNS)
     if res.sim:
         write_csv(out / "sim.csv", res.sim, TABLE_SIM_COLUMNS)
     if res.maps:
@@ -144,6 +148,11 @@ def _write_set(res: TableResult, out: Path, pool: FigurePool,
         atomic_write(figs[name], src.read_bytes())
     atomic_write(path, report)
     return path, figs
+
+
+def decision_summaries(res: TableResult) -> list[dict]:
+    """Every scenario's :func:`~hmmr_bullet.experiments.decision.summarise_decision` rows."""
+    return [r for sc in res.scenarios for r in summarise_decision(res.decision, res.sweep, sc.name, res.config.methods)]
 
 
 def make_figures(res: TableResult, fig_dir: Path, pool: FigurePool | None = None,
@@ -168,7 +177,10 @@ def make_figures(res: TableResult, fig_dir: Path, pool: FigurePool | None = None
                  mp.xs, mp.ys, mp.types)
         if sc.name in res.sweep_types:
             draw(f"{sc.name}_switch_point", "switch_point_figure", sc, res.switch_values(sc.name),
-                 res.sweep_types[sc.name], list(cfg.seeds), res.paper_switch_points(sc.name))
+                 res.sweep_types[sc.name], list(cfg.line_seeds), res.paper_switch_points(sc.name))
+            summary = summarise_decision(res.decision, res.sweep, sc.name, cfg.methods)
+            if summary:
+                draw(f"{sc.name}_switch_gap", "switch_gap_figure", sc, summary)
     if res.sim_runs:
         sc = res.with_experiment("table1")[0]
         draw("table1", "sim_figure", f"Table 1, {res.robot_title}, unbiased start",

@@ -137,6 +137,14 @@ SCHEMA: dict[str, Field] = {
         "from": Field("float", low=-MAX_COORD, high=MAX_COORD),
         "to": Field("float", low=-MAX_COORD, high=MAX_COORD),
         "step": Field("float", low=0.0, strict_low=True, high=2 * MAX_COORD),
+        # where the start is expected to pick the type (docs/algorithm.md section 5, decision
+        # accuracy): starts at most `margin` below `boundary` should give `low_type`, at least
+        # `margin` above it `high_type`; counted over the starts within `window` (default: the line)
+        "boundary": Field("float", default=None, low=-MAX_COORD, high=MAX_COORD),
+        "margin": Field("float", default=None, low=0.0, strict_low=True, high=2 * MAX_COORD),
+        "low_type": Field("str", default=None),
+        "high_type": Field("str", default=None),
+        "window": Field("vector", default=None, length=2),
     }),
     # which of the report's experiments apply to this scenario (`hmmr-bullet table`)
     "experiments": Field("table", default=None, fields={
@@ -250,18 +258,36 @@ class ScoringConfig:
 
 @dataclass(frozen=True)
 class SweepConfig:
-    """``[sweep]``: start points along a line (``from``/``to`` in the file)."""
+    """``[sweep]``: start points along a line (``from``/``to`` in the file) and, if
+    ``boundary`` is set, the type each side of it should give (decision accuracy): starts at
+    most ``margin`` below ``boundary`` ``low_type``, at least ``margin`` above it
+    ``high_type``, counted over the starts within ``window`` (None: the whole line)."""
 
     base: str
     axis: int
     first: float
     last: float
     step: float
+    boundary: float | None = None
+    margin: float | None = None
+    low_type: str | None = None
+    high_type: str | None = None
+    window: tuple[float, float] | None = None
 
     @property
     def n_points(self) -> float:
         """How many start points the line holds."""
         return (self.last - self.first) / self.step + 1
+
+    @property
+    def decides(self) -> bool:
+        """True if the line has a boundary, so decision accuracy can be measured on it."""
+        return self.boundary is not None
+
+    @property
+    def counted(self) -> tuple[float, float]:
+        """The swept values decision accuracy counts the starts of: ``window``, else the line."""
+        return (self.first, self.last) if self.window is None else self.window
 
 
 SWEEP_KEYS = {"from": "first", "to": "last"}

@@ -82,6 +82,53 @@ def _check_nesting(data: Any, source: str) -> None:
         stack.extend((v, depth + 1, k) for v, k in children)
 
 
+_BOUNDARY_KEYS = ("boundary", "margin", "low_type", "high_type")
+
+
+def _check_boundary(sweep: dict[str, Any], types: list[str], source: str) -> None:
+    """A one-line :class:`ScenarioError` for a ``[sweep]`` boundary that cannot be scored:
+    ``boundary``, ``margin``, ``low_type`` and ``high_type`` come together, the types are two
+    of the scenario's, the boundary lies inside the line, and the counted starts (``window``,
+    within the line) reach ``margin`` past it on both sides.
+
+    Parameters
+    ----------
+    sweep : dict
+        The validated ``[sweep]`` table (``from``/``to`` keys).
+    types : list of str
+        The scenario's type names.
+    source : str
+        The file's name, for the message.
+    """
+    where = f"{source}: [sweep]"
+    given = [k for k in _BOUNDARY_KEYS if sweep[k] is not None]
+    if not given:
+        if sweep["window"] is not None:
+            raise ScenarioError(f"{where} window: needs a boundary (boundary, margin, low_type and high_type)")
+        return
+    missing = [k for k in _BOUNDARY_KEYS if sweep[k] is None]
+    if missing:
+        raise ScenarioError(f"{where} {missing[0]}: needed with {given[0]} (give boundary, margin, low_type and "
+                            "high_type together)")
+    for key in ("low_type", "high_type"):
+        if sweep[key] not in types:
+            raise ScenarioError(f"{where} {key}: '{sweep[key]}' is not a type (types: {', '.join(types)})")
+    if sweep["low_type"] == sweep["high_type"]:
+        raise ScenarioError(f"{where} high_type: '{sweep['high_type']}' is low_type too; expected another type")
+    b, lo, hi = sweep["boundary"], sweep["from"], sweep["to"]
+    if not lo < b < hi:
+        raise ScenarioError(f"{where} boundary: {b:g} is not inside the line from = {lo:g} to = {hi:g}")
+    w = sweep["window"]
+    if w is not None and not lo <= w[0] < w[1] <= hi:
+        raise ScenarioError(f"{where} window: expected [a, b] with from = {lo:g} <= a < b <= to = {hi:g}, "
+                            f"got [{w[0]:g}, {w[1]:g}]")
+    a, z = (lo, hi) if w is None else w
+    m = sweep["margin"]
+    if not (a <= b - m and b + m <= z):
+        raise ScenarioError(f"{where} margin: {m:g} leaves no counted start on one side of the boundary {b:g} "
+                            f"(counted: {a:g} to {z:g})")
+
+
 @dataclass(frozen=True)
 class Start:
     """A start point and the type it should produce (``None``: unbiased, any type)."""
@@ -246,6 +293,7 @@ class Scenario:
             if n > MAX_SWEEP_POINTS:
                 raise ScenarioError(f"{source}: [sweep] step: {n:.3g} start points on the line; at most "
                                     f"{MAX_SWEEP_POINTS:,}")
+            _check_boundary(sweep, names, source)
         for i, t in enumerate(types):
             d = t.dense(200)
             if not np.linalg.norm(np.diff(d, axis=0), axis=1).sum() > 0:

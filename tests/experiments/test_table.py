@@ -21,7 +21,8 @@ def _csv(path):
 
 def test_results_do_not_depend_on_the_number_of_workers(tables):
     (res1, one), (_, two) = tables[1], tables[2]
-    for name in ("runs.csv", "comparison.csv", "sweep.csv", "sim.csv", "decision_maps.csv"):
+    for name in ("runs.csv", "comparison.csv", "sweep.csv", "decision.csv", "decision_summary.csv", "sim.csv",
+                 "decision_maps.csv"):
         assert (one / name).read_bytes() == (two / name).read_bytes(), name
     # the report's text too, once the figure links (made by one run only) are left out
     assert render_report(res1, one, {}) == (two / "REPORT.md").read_text()
@@ -31,7 +32,8 @@ def test_report_has_every_section_and_its_figures(tables):
     res, out = tables[1]
     text = (out / "REPORT.md").read_text()
     for heading in ("## Where we agree with the paper", "## 1. Comparison per scenario", "### v_shape",
-                    "### s_shape", "### m_shape", "## 2. Baxter end-effector RMS", "## 3. Switch points", "### v_shape",
+                    "### s_shape", "### m_shape", "## 2. Baxter end-effector RMS", "## 3. Switch points and decision accuracy", "### v_shape",
+                    "#### Decision accuracy (v_shape)",
                     "## 4. Crossing failure", "## 5. Overcommitting", "## 6. m_shape with two HMMs",
                     "## 7. Readings of Eq. 3", "## 8. Fits"):
         assert heading in text, heading
@@ -40,7 +42,8 @@ def test_report_has_every_section_and_its_figures(tables):
     assert len(verdicts) >= 5
     assert all(re.search(r"\*\*(agrees|differs|does not confirm|not testable)", v) for v in verdicts), verdicts
     images = re.findall(r"!\[[^]]*\]\(([^)]+)\)", text)
-    assert {"figures/v_shape_switch_point.png", "figures/overcommit.png", "figures/v_shape_decision_map.png",
+    assert {"figures/v_shape_switch_point.png", "figures/v_shape_switch_gap.png", "figures/overcommit.png",
+            "figures/v_shape_decision_map.png",
             "figures/m_shape_decision_map.png", "figures/s_shape_reproduce.png"} <= set(images)
     for img in images:
         assert (out / img).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", img
@@ -66,10 +69,14 @@ def test_every_value_is_finite_and_in_range(tables, small_table):
     assert len(sim) == 2 * M * n_starts["s_shape"]
     for r in sim:
         assert 0 < float(r["rms_expected_m"]) < 0.5 and float(r["rms_commanded_m"]) < 1e-3
-    # the switch point is where the stored types along the line first change
-    values = np.arange(1.5, 2.5 + 1e-9, 0.25)
+    # the switch point is where the stored types along the line first change; the line runs
+    # over the table's 2 seeds and the 18 after them (sweep_seeds), in seed order
+    values = np.arange(0.5, 3.5 + 1e-9, 0.25)
     sweep = _csv(out / "sweep.csv")
-    assert len(sweep) == 2 * M
+    assert small_table.line_seeds == tuple(range(20))
+    assert len(sweep) == 20 * M and sorted({int(r["seed"]) for r in sweep}) == list(range(20))
+    assert all(t.shape == (20, len(values)) for t in res.sweep_types["v_shape"].values())
+    assert {f["seed"] for f in res.fits} == {0, 1}  # the seeds past the table's report no fit
     for r in sweep:
         types = res.sweep_types["v_shape"][r["method"]][int(r["seed"])]
         change = np.flatnonzero(np.diff(types))
@@ -89,6 +96,43 @@ def test_every_value_is_finite_and_in_range(tables, small_table):
     pts = np.array([[float(r["x"]), float(r["y"])] for r in cells])
     got = types_followed(scenario_rollout(sc, res.first["v_shape"].model, "calinon", pts).x, [t.dense() for t in sc.types])
     assert [sc.types[k].name for k in got] == [r["type"] for r in cells]
+
+
+def test_decision_accuracy_is_the_counted_starts_that_give_their_side(tables, small_table):
+    from hmmr_bullet.experiments.decision import first_state_gap
+    from hmmr_bullet.experiments.stats import wilson
+
+    res, out = tables[1]
+    sc = res.scenario("v_shape")
+    values = res.switch_values("v_shape")
+    low, high = (values >= 1.5) & (values <= 1.9), (values >= 2.1) & (values <= 2.5)  # 1.5, 1.75 | 2.25, 2.5
+    assert low.sum() == 2 and high.sum() == 2
+    rows = _csv(out / "decision.csv")
+    assert len(rows) == 20 * len(small_table.methods)
+    left, right = sc.type_index("left"), sc.type_index("right")
+    for r in rows:
+        types = res.sweep_types["v_shape"][r["method"]][int(r["seed"])]
+        assert int(r["low_correct"]) == (types[low] == left).sum() and int(r["low_starts"]) == 2
+        assert int(r["high_correct"]) == (types[high] == right).sum() and int(r["high_starts"]) == 2
+        assert float(r["accuracy"]) == pytest.approx((int(r["low_correct"]) + int(r["high_correct"])) / 4)
+        window = types[(values >= 1.5) & (values <= 2.5)]
+        assert r["splits"] == ("true" if len(set(window)) > 1 else "false")
+    model = res.first["v_shape"].model
+    gaps = [float(r["gap_frames"]) for r in rows if r["seed"] == "0"]  # one fit: one gap for every method
+    assert gaps == pytest.approx([first_state_gap(model, left, right)] * len(small_table.methods), rel=1e-5)
+    for s in _csv(out / "decision_summary.csv"):
+        mine = [r for r in rows if r["method"] == s["method"]]
+        correct = sum(int(r["low_correct"]) + int(r["high_correct"]) for r in mine)
+        assert (int(s["n_seeds"]), int(s["correct"]), int(s["counted"])) == (20, correct, 80)
+        lo, hi = wilson(correct / 80 * 20, 20)
+        assert (float(s["ci_low"]), float(s["ci_high"])) == (pytest.approx(lo, rel=1e-5), pytest.approx(hi, rel=1e-5))
+        assert s["never_split"].split() == [r["seed"] for r in mine if r["splits"] == "false"]
+    # the report's section shows these numbers
+    text = (out / "REPORT.md").read_text()
+    section = text.split("#### Decision accuracy (v_shape)")[1].split("\n## ")[0]
+    for s in _csv(out / "decision_summary.csv"):
+        line = next(x for x in section.splitlines() if x.startswith(f"| `{s['method']}` |"))
+        assert f"{float(s['accuracy']):.3f} [{float(s['ci_low']):.3f}–{float(s['ci_high']):.3f}]" in line
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -256,6 +256,71 @@ def test_table_figures_show_the_table(tables, table_figures):
     check_method_columns(fig, methods, s, [st.point for st in s.starts], axes=(1, 2))  # 3-D: drawn on y-z
 
 
+def _gap_points(ax, method):
+    """The seeds' markers and the fitted line drawn in ``method``'s colour on ``ax``."""
+    mine = own_lines(ax, method)
+    dots = [ln for ln in mine if ln.get_marker() == "o"]
+    fits = [ln for ln in mine if ln.get_marker() in ("None", "", None) and ln.get_linestyle() == "-"]
+    return dots, fits
+
+
+@pytest.mark.slow
+def test_the_switch_gap_figure_draws_every_seed_and_its_line(tables, table_figures):
+    from hmmr_bullet.experiments.decision import summarise_decision
+
+    res, out = tables[1]
+    methods = list(res.config.methods)
+    sc = res.scenario("v_shape")
+    fig = table_figures["v_shape_switch_gap.png"]
+    check_written(out / "figures" / "v_shape_switch_gap.png", fig)
+    p = panels(fig)
+    assert sorted(p) == [(0, c) for c in range(len(methods))]  # 4 methods: one row
+    entries = legend_entries(fig)
+    assert {"a seed", "boundary 2", "window the paper swept", "least-squares line"} == set(entries)
+    for c, r in enumerate(summarise_decision(res.decision, res.sweep, "v_shape", methods)):
+        ax, m = p[0, c], r["method"]
+        assert ax.get_title().startswith(f"{m} (") and ax.get_xlabel() == "n_right − n_left (frames)"
+        assert ax.get_ylabel() == ("switch point x (units)" if c == 0 else "")
+        (dots,), fits = _gap_points(ax, m)
+        want = np.array([(g, x) for _, g, x in r["per_seed"] if g is not None and x is not None])
+        np.testing.assert_allclose(dots.get_xydata(), want)  # every seed's (gap, switch point)
+        assert len(want) == r["switch_found"] == 20
+        (line,) = fits
+        g = line.get_xdata()
+        np.testing.assert_allclose(g, [want[:, 0].min(), want[:, 0].max()])
+        np.testing.assert_allclose(line.get_ydata(), r["intercept"] + r["slope"] * g)
+        assert f"r = {r['r']:.2f}" in ax.get_title()
+        # boundary and window drawn at their switch-point values
+        flat = sorted(ln.get_ydata()[0] for ln in ax.get_lines() if to_hex(ln.get_color()) == "#000000")
+        assert flat == [sc.sweep.window[0], sc.sweep.boundary, sc.sweep.window[1]]
+
+
+def test_the_switch_gap_figure_labels_every_column_and_draws_no_line_without_spread(tmp_path, drawn_figures,
+                                                                                    scenario_dir):
+    from hmmr_bullet.output.figures import switch_gap_figure
+
+    sc = Scenario.load(scenario_dir / "trident.toml")
+    methods = ["gmm", "calinon", "hmmr", "bcf", "hmmr_delayed"]
+    summary = [{"method": m, "per_seed": [(s, 0.0 if m == "gmm" else float(s), 0.1 * s) for s in range(4)],
+                "slope": None if m == "gmm" else 0.1, "intercept": None if m == "gmm" else 0.0,
+                "r": None if m == "gmm" else 1.0} for m in methods]
+    switch_gap_figure(sc, summary, tmp_path / "gap.png")
+    fig = drawn_figures["gap.png"]
+    check_written(tmp_path / "gap.png", fig)
+    p = panels(fig)
+    assert sorted(p) == [(0, 0), (0, 1), (0, 2), (1, 0), (1, 1)]  # 5 methods: 2 x 3, the last hidden
+    for (row, col), ax in p.items():
+        m = methods[3 * row + col]
+        # every column's lowest panel names the x axis and shows its ticks, with the unit
+        lowest = row == 1 or col == 2
+        assert (ax.get_xlabel() == "n_right − n_left (frames)") == lowest
+        assert ax.xaxis.get_major_ticks()[0].label1.get_visible() == lowest
+        dots, fits = _gap_points(ax, m)
+        assert len(dots) == 1 and len(fits) == (0 if m == "gmm" else 1)
+    assert p[0, 0].get_title() == "gmm (4 seeds)\nno line: no spread"
+    assert p[0, 0].get_ylabel() == "switch point x (units)"
+
+
 def _run_on_a_terminal(argv: list[str]) -> str:
     """Run ``hmmr-bullet argv`` with stderr on a pseudo-terminal; what the terminal showed."""
     master, slave = pty.openpty()
