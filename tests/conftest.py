@@ -23,6 +23,8 @@ def pytest_collection_modifyitems(items):
     for item in items:
         if {"tables", "table_figures"} & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.xdist_group("tables"))
+        elif "pushed_table" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group("pushed_table"))
 
 
 @pytest.fixture(scope="session")
@@ -122,6 +124,23 @@ def tables(_table_runs):
     """The small table with 1 worker (with figures) and with 2 worker processes (without),
     computed once per session: ``{workers: (TableResult, output folder)}``."""
     return _table_runs[0]
+
+
+@pytest.fixture(scope="session")
+def pushed_table(tmp_path_factory):
+    """A table that pushes the arm (the perturbation section): v_shape, calinon and hmmr, seeds
+    0-1, physics, written with its figures; computed once per session:
+    ``(TableResult, output folder, {file name: Figure})``."""
+    from hmmr_bullet.experiments.table import TableConfig, run_table
+    from hmmr_bullet.output.report_set import write_table
+
+    cfg = TableConfig(scenarios=("v_shape",), methods=("calinon", "hmmr"), seeds=(0, 1), grid=0, sweep_step=0.25,
+                      sweep_seeds=2)
+    res = run_table(cfg, workers=1, progress=False)
+    out = tmp_path_factory.mktemp("pushed")
+    with capturing_figures() as figs:
+        write_table(res, out)
+    return res, out, figs
 
 
 @pytest.fixture(scope="session")

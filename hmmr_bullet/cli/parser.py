@@ -263,7 +263,10 @@ def _table(sub, methods) -> None:
     t.add_argument("--grid", type=integer(0, MAX_GRID), default=41, help="decision-map starts per axis; 0: no maps (default 41)")
     t.add_argument("--sweep-step", type=number(0.0, 2 * MAX_COORD, strict_low=True), default=None, help="step of the [sweep] lines (default: the scenario's)")
     t.add_argument("--sim", choices=("physics", "kinematic", "off"), default="physics",
-                   help="how the S-shape runs on Baxter for Table 1 (default physics)")
+                   help="how the S-shape runs on Baxter for Table 1 (default physics; the perturbation "
+                        "section needs physics)")
+    t.add_argument("--no-perturbation", action="store_true",
+                   help="leave out the pushed runs on the impedance arm (REPORT section 8)")
     t.add_argument("--out", default=None, help="output directory (default: results)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(module="table")

@@ -27,6 +27,11 @@ MAP_COLUMNS = ("scenario", "method", "x", "y", "type")
 COMPARISON_KEYS = ("m1", "m2", "m3", "decision_time", "completion", "overcommit")
 COMPARISON_COLUMNS = (("scenario", "hmms", "method", "n_runs", "success_rate", "switch_rate", "decided_rate")
                       + tuple(f"{k}_{s}" for k in COMPARISON_KEYS for s in ("mean", "std")))
+#: ``perturbation.csv``: per scenario, seed, method and push condition, one pushed run on the
+#: impedance arm (:func:`hmmr_bullet.experiments.perturbation.run_perturbation`)
+PERTURBATION_COLUMNS = ("scenario", "seed", "method", "loop", "size", "time", "force_n", "push_at_s", "decision_s",
+                        "offline_type", "followed", "type_changed", "at_goal", "success", "recovery_s",
+                        "peak_speed_mps", "extra_length_m")
 #: ``decision.csv``: per scenario with a [sweep] boundary, seed and method, the counted starts
 #: of each side that gave the expected type (:func:`hmmr_bullet.experiments.decision.decision_row`)
 DECISION_COLUMNS = ("scenario", "seed", "method", "low_correct", "low_starts", "high_correct", "high_starts",

@@ -186,7 +186,7 @@ def execute_plans(setup: RobotSetup, plans: list[Plan], *, gui: bool = False, vi
             recorder = recorders.get(plan.method)
             if recorder is not None:
                 recorder.caption = f"{title} | {plan.method} | start {plan.start}".strip(" |")
-            runs.append(_execute(arm, setup, plan, recorder))
+            runs.append(execute_one(arm, setup, plan, recorder))
             if progress is not None:
                 progress()
     for recorder in recorders.values():
@@ -194,7 +194,7 @@ def execute_plans(setup: RobotSetup, plans: list[Plan], *, gui: bool = False, vi
     return runs
 
 
-def _execute(arm: Arm, setup: RobotSetup, plan: Plan, recorder: VideoRecorder | None = None) -> Run:
+def execute_one(arm: Arm, setup: RobotSetup, plan: Plan, recorder: VideoRecorder | None = None) -> Run:
     """One plan from the home pose (open loop: the path; closed loop: the policy)."""
     commanded = setup.wmap.to_world(plan.path)
     expected = None if plan.expected is None else setup.wmap.to_world(plan.expected)
@@ -231,7 +231,7 @@ def _worker_execute(setup: RobotSetup, plan: Plan) -> Run:
     global _worker_arm
     if _worker_arm is None:
         _worker_arm = setup.open()  # closed when the worker exits
-    return _execute(_worker_arm, setup, plan)
+    return execute_one(_worker_arm, setup, plan)
 
 
 def _execute_forked(setup: RobotSetup, plans: list[Plan], workers: int, progress) -> list[Run]:

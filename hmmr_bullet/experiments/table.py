@@ -30,6 +30,7 @@ from ..scenario import Scenario, find_scenario, shipped_scenarios
 from . import paper
 from .cluster import run_on_dask
 from .decision import decision_row
+from .perturbation import PerturbationResult, run_perturbation
 from .reproduce import (ReproduceResult, evaluate, fit_acceleration_model, fit_scenario, run_reproduce,
                         scenario_rollout)
 from .sim import execute_all, scenario_setup
@@ -62,6 +63,10 @@ class TableConfig:
         How many seeds the ``[sweep]`` lines (switch points, decision accuracy) are run over
         at least: the table's seeds, then the seeds after its last (a fit and one batched
         rollout per method each, so more seeds than the rest of the table are cheap).
+    perturbation : bool
+        Push the arm (:mod:`~hmmr_bullet.experiments.perturbation`) on the scenarios whose
+        ``[experiments]`` table sets ``perturbation``; with ``sim = "physics"`` only (a
+        kinematic arm cannot be pushed).
     """
 
     scenarios: tuple[str, ...] = ()
@@ -71,6 +76,11 @@ class TableConfig:
     sweep_step: float | None = None
     sim: str = "physics"
     sweep_seeds: int = 20
+    perturbation: bool = True
+
+    def pushes(self, sc: Scenario) -> bool:
+        """True if the table pushes the arm on scenario ``sc``."""
+        return self.perturbation and self.sim == "physics" and sc.experiments.perturbation
 
     @property
     def line_seeds(self) -> tuple[int, ...]:
@@ -106,6 +116,7 @@ class JobResult:
     crossings: list[dict] = field(default_factory=list)  # gmm runs that switched: seed, start, x
     first: ReproduceResult | None = None  # the first seed's reproduction, for the figures
     sim_runs: list = field(default_factory=list)  # the first seed's robot runs from the unbiased start
+    perturbation: PerturbationResult | None = None  # its rows tagged with scenario and seed
 
 
 @dataclass
@@ -125,6 +136,9 @@ class TableResult:
     fits: list[dict] = field(default_factory=list)
     sim_runs: list = field(default_factory=list)  # the robot runs of Table 1's figure (first seed, unbiased)
     robot_title: str = ""
+    perturbation: list[dict] = field(default_factory=list)  # PERTURBATION_COLUMNS
+    # per scenario that pushed the arm, the first seed's: its pushes' settings and figure runs
+    pushes: dict[str, PerturbationResult] = field(default_factory=dict)
     wall_time_s: float = 0.0
     notes: list[str] = field(default_factory=list)  # scenarios left out, and why
 
@@ -271,6 +285,10 @@ def run_job(sc: Scenario, seed: int, cfg: TableConfig) -> JobResult:
             out.sim_runs = [r for r in runs if r.plan.intended == "any"]
             for r in out.sim_runs:
                 r.wall_time_s = 0.0
+    if cfg.pushes(sc):
+        pushed = run_perturbation(res, scenario_setup(sc), cfg.methods, figure=seed == cfg.seeds[0])
+        pushed.rows = [{**tag, **r} for r in pushed.rows]
+        out.perturbation = pushed
     return out
 
 
@@ -278,7 +296,8 @@ def _cost(sc: Scenario, seed: int, cfg: TableConfig) -> float:
     """Rough relative cost of a job, to start the longest first (better packing on workers)."""
     if seed not in cfg.seeds:
         return 0.5  # the [sweep] line only
-    return 10.0 if sc.experiments.table1 and cfg.sim == "physics" else 1.0
+    return ((10.0 if sc.experiments.table1 and cfg.sim == "physics" else 1.0)
+            + (5.0 * len(cfg.methods) if cfg.pushes(sc) else 0.0))
 
 
 @dataclass(frozen=True)
@@ -372,6 +391,9 @@ def assemble(plan: TablePlan, done: dict[tuple[int, int], JobResult]) -> TableRe
             res.maps[sc.name] = j.map
         if j.first is not None:
             res.first[sc.name] = j.first
+        if j.perturbation is not None:
+            res.perturbation += j.perturbation.rows
+            res.pushes.setdefault(sc.name, j.perturbation)
         if j.sim_runs:
             res.sim_runs = j.sim_runs
             res.robot_title = f"{sc.name}, seed {key[1]}"

@@ -17,6 +17,8 @@ from PIL import Image  # noqa: E402
 
 from ..atomic import atomic_write  # noqa: E402
 from ..core.metrics import type_distances, velocity_jumps  # noqa: E402
+from ..experiments import perturbation as pert  # noqa: E402
+from ..experiments.sim import workspace_map  # noqa: E402
 from ..experiments.stats import wilson  # noqa: E402
 
 # Okabe-Ito (and Tol's indigo for hmmr_eq3, apart from the grey demonstrations): colours that
@@ -442,4 +444,115 @@ def model_figure(model, rollouts: dict, path: str | Path, title: str = "", demos
                    for k, t in enumerate(demos.type_names)] + handles
     fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
     fig.suptitle(title or "reproductions from a saved model", fontsize=10)
+    return save_figure(fig, path)
+
+
+# ------------------------------------------------------------------ perturbation recovery
+_PUSH_LOOP_STYLE = {"closed": "-", "open": ":"}
+
+
+def _push_sizes_mm(displacement: dict[str, float]) -> list[float]:
+    return [1000.0 * displacement[s] for s in pert.PUSH_SIZES]
+
+
+def push_success_figure(scenarios: list[str], summaries: dict[str, list[dict]], displacement: dict[str, dict[str, float]],
+                   methods, path: str | Path) -> Path:
+    """Success against push size: a column per scenario, a row per push time, a line per
+    method (closed loop, Wilson intervals as bars) and a hollow marker for each open-loop
+    condition. The x axis is how far each push moves the free arm (mm, measured)."""
+    times = pert.PUSH_TIMES
+    fig, axs = plt.subplots(len(times), len(scenarios), figsize=(3.4 * len(scenarios) + 1.6, 2.6 * len(times) + 0.6),
+                            layout="constrained", squeeze=False, sharey=True)
+    spread = np.linspace(-0.04, 0.04, len(methods))  # of a decade-free axis: bars side by side
+    for c, name in enumerate(scenarios):
+        mm = _push_sizes_mm(displacement[name])
+        width = (max(mm) - min(mm)) or 1.0
+        for r, when in enumerate(times):
+            ax = axs[r, c]
+            for i, m in enumerate(methods):
+                for loop in ("closed", "open"):
+                    rows = [s for s in summaries[name] if s["method"] == m and s["time"] == when and s["loop"] == loop]
+                    if not rows:
+                        continue
+                    xs = [mm[list(pert.PUSH_SIZES).index(s["size"])] + spread[i] * width for s in rows]
+                    ys = [s["success_rate"] for s in rows]
+                    err = np.array([[y - s["success_ci"][0], s["success_ci"][1] - y] for y, s in zip(ys, rows)]).T
+                    ax.errorbar(xs, ys, yerr=err, color=method_colour(m), ls=_PUSH_LOOP_STYLE[loop] if len(xs) > 1 else "none",
+                                marker="o", ms=4, lw=1.2, elinewidth=0.8, capsize=2,
+                                mfc=method_colour(m) if loop == "closed" else "white")
+            ax.set_ylim(-0.05, 1.05)
+            ax.set_xticks(mm, [f"{v:.0f}" for v in mm])
+            ax.set_title(f"{name}: push {when} the decision", fontsize=9)
+            ax.set_xlabel("push: free-arm displacement (mm)", fontsize=8)
+            if c == 0:
+                ax.set_ylabel("success rate", fontsize=8)
+    handles = [plt.Line2D([], [], color=method_colour(m), marker="o", ms=4, label=m) for m in methods]
+    handles += [plt.Line2D([], [], color="0.3", marker="o", ms=4, ls="-", label="closed loop (95 % Wilson)"),
+                plt.Line2D([], [], color="0.3", marker="o", ms=4, ls="none", mfc="white", label="open loop")]
+    fig.legend(handles=handles, loc="outside right center", fontsize=8, frameon=False)
+    fig.suptitle("Success after one push, over seeds (right type, at rest on its goal)", fontsize=10)
+    return save_figure(fig, path)
+
+
+def _push_plane(sc, runs) -> tuple[int, int]:
+    """The two world axes a scenario's motion is drawn on: its plane's, or (3-D) the two the
+    offline paths spread most along."""
+    wmap = workspace_map(sc)
+    if sc.dim == 2:
+        return tuple(wmap.axes)
+    spread = np.ptp(np.vstack([r.offline for r in runs]), axis=0)
+    a, b = sorted(np.argsort(spread)[-2:])
+    return int(a), int(b)
+
+
+def pushed_runs_figure(sc, runs: list, methods, path: str | Path) -> Path:
+    """One pushed run per method (a panel each): the arm's path before, during (black) and
+    after the push, closed loop and open loop, the push as an arrow where it starts, the offline
+    reproduction and the types' paths behind."""
+    wmap = workspace_map(sc)
+    a, b = _push_plane(sc, runs)
+    cols = min(4, len(methods))
+    rows_n = -(-len(methods) // cols)
+    fig, axs = plt.subplots(rows_n, cols, figsize=(2.7 * cols + 1.8, 2.7 * rows_n + 0.5), layout="constrained",
+                            squeeze=False, sharex=True, sharey=True)
+    types = [wmap.to_world(t.dense(300)) for t in sc.types]
+    arrow = 0.12 * sc.extent * wmap.scale  # m, drawn length of every push
+    for ax, m in zip(axs.flat, methods):
+        for k, t in enumerate(types):
+            ax.plot(t[:, a], t[:, b], color=TYPE_COLOURS[k % len(TYPE_COLOURS)], lw=4, alpha=0.6, zorder=1)
+        mine = [r for r in runs if r.method == m]
+        if mine:
+            ax.plot(mine[0].offline[:, a], mine[0].offline[:, b], color="0.35", ls="--", lw=0.9, zorder=2)
+        for r in mine:
+            first, last = r.ticks
+            x = r.achieved
+            style = _PUSH_LOOP_STYLE[r.condition.loop]
+            ax.plot(x[:first + 1, a], x[:first + 1, b], color=method_colour(m), lw=1.0, ls=style, alpha=0.6, zorder=3)
+            ax.plot(x[first:last + 2, a], x[first:last + 2, b], color="k", lw=2.0, ls=style, zorder=4)
+            ax.plot(x[last + 1:, a], x[last + 1:, b], color=method_colour(m), lw=1.6, ls=style, zorder=3)
+            if r.condition.loop == "closed":
+                f = np.asarray(r.push.force)
+                d = arrow * f / np.linalg.norm(f)
+                ax.annotate("", xy=(x[first, a] + d[a], x[first, b] + d[b]), xytext=(x[first, a], x[first, b]),
+                            arrowprops=dict(arrowstyle="-|>", color="#BB5566", lw=1.6), zorder=5)
+        ax.set_title(m, fontsize=9)
+        ax.set_aspect("equal", adjustable="box")
+    for ax in axs.flat[len(methods):]:
+        ax.set_visible(False)
+    for ax in axs[-1]:
+        ax.set_xlabel(f"{'xyz'[a]} (m)", fontsize=8)
+    for ax in axs[:, 0]:
+        ax.set_ylabel(f"{'xyz'[b]} (m)", fontsize=8)
+    handles = [plt.Line2D([], [], color=TYPE_COLOURS[k % len(TYPE_COLOURS)], lw=4, alpha=0.6, label=f"path: {t.name}")
+               for k, t in enumerate(sc.types)]
+    handles += [plt.Line2D([], [], color="0.35", ls="--", lw=0.9, label="offline reproduction"),
+                plt.Line2D([], [], color="0.3", lw=1.6, label="arm, closed loop"),
+                plt.Line2D([], [], color="0.3", lw=1.6, ls=":", label="arm, open loop"),
+                plt.Line2D([], [], color="k", lw=2.0, label="while pushed"),
+                plt.Line2D([], [], color="#BB5566", lw=1.6, marker=">", label="push (direction)")]
+    fig.legend(handles=handles, loc="outside right center", fontsize=8, frameon=False)
+    r0 = runs[0] if runs else None
+    push = "" if r0 is None else (f": {r0.condition.size} push ({np.linalg.norm(r0.push.force):.0f} N, "
+                                  f"{pert.PUSH_DURATION:g} s) {r0.condition.time} the decision")
+    fig.suptitle(f"{sc.name}{push}, one run per method (colour: the method)", fontsize=10)
     return save_figure(fig, path)

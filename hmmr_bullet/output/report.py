@@ -19,6 +19,8 @@ from ..experiments.stats import (ALPHA, COMPARABLE_RATIO, comparable, comparison
                                  readings, seed_means, success_by_start, sweep_summary, table1_over_seeds,
                                  two_hmm_comparison, wilson)
 from ..experiments.table import TableResult
+from . import perturbation
+from .markdown import md_table, percent
 
 #: the method the others' Table 1 errors are divided by (the paper's baseline, Calinon et al. 2010)
 TABLE1_REFERENCE = "calinon"
@@ -32,18 +34,6 @@ def _pm(mean, std, fmt=".3f") -> str:
 
 def _f(v, fmt=".3f") -> str:
     return "–" if v is None else format(v, fmt)
-
-
-def _pct(v) -> str:
-    return "–" if v is None else f"{100 * v:.0f} %"
-
-
-def md_table(head: list[str], rows: list[list[str]]) -> str:
-    """A Markdown table from a header and rows of cell strings."""
-    align = ["---"] + ["--:"] * (len(head) - 1)
-    lines = ["| " + " | ".join(head) + " |", "| " + " | ".join(align) + " |"]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
-    return "\n".join(lines)
 
 
 def _img(figures: dict[str, Path], key: str, out: Path, alt: str) -> str:
@@ -163,9 +153,9 @@ def verdict_crossing(rows: list[dict], comp: list[dict], scenario: str) -> str:
     hmm = [m for m in by if m != "gmm"]
     if "gmm" not in by or not hmm:
         return f"**Crossing (Fig. 3, {scenario}):** needs gmm and at least one HMM method: **not testable**."
-    others = ", ".join(f"{m} {_pct(by[m]['switch_rate'])}" for m in hmm)
+    others = ", ".join(f"{m} {percent(by[m]['switch_rate'])}" for m in hmm)
     head = (f"**Crossing (Fig. 3, {scenario}):** the paper shows GMM-GMR changing type after the crossing and the "
-            f"HMM methods keeping it. Ours: gmm switches in {_pct(by['gmm']['switch_rate'])} of runs; {others}")
+            f"HMM methods keeping it. Ours: gmm switches in {percent(by['gmm']['switch_rate'])} of runs; {others}")
     if by["gmm"]["switch_rate"] == 0:
         return head + ": gmm never switched, the failure is not reproduced: **differs**."
     g = seed_means(rows, scenario, "gmm", "switched")
@@ -204,7 +194,7 @@ def verdict_m(comp: list[dict], two: list[dict], scenario: str) -> list[str]:
     if {"calinon", "hmmr"} <= by.keys():
         ok = all(by[m]["success_rate"] >= 0.5 for m in ("calinon", "hmmr"))
         out.append(f"**m-shape ({scenario}):** the paper reports both Calinon et al. and HMMR succeeding. Ours: "
-                   f"success calinon {_pct(by['calinon']['success_rate'])}, hmmr {_pct(by['hmmr']['success_rate'])} "
+                   f"success calinon {percent(by['calinon']['success_rate'])}, hmmr {percent(by['hmmr']['success_rate'])} "
                    "(rule: both at least 50 %): " + ("**agrees**." if ok else "**differs**."))
     if two:
         ps = [r["p_holm"] for r in two]
@@ -250,10 +240,10 @@ def verdict_biased_v(rows: list[dict], sc, decision: list[dict] | None = None) -
         else:
             verdict = "not beyond chance, **does not confirm**."
         return (head + f"Ours, from the {n} starts {'xyz'[sw.axis]} = {a:g}..{sw.boundary - sw.margin:g} of the "
-                f"line, each of {len(share['hmmr'])} seeds: hmmr gives the {low} type from {_pct(pooled['hmmr'])} "
-                f"(per seed median {_pct(med['hmmr'][0])}, IQR {_pct(med['hmmr'][1])}–{_pct(med['hmmr'][2])}), "
-                f"calinon from {_pct(pooled['calinon'])} (median {_pct(med['calinon'][0])}, IQR "
-                f"{_pct(med['calinon'][1])}–{_pct(med['calinon'][2])}); hmmr's share larger on {t['n_positive']} "
+                f"line, each of {len(share['hmmr'])} seeds: hmmr gives the {low} type from {percent(pooled['hmmr'])} "
+                f"(per seed median {percent(med['hmmr'][0])}, IQR {percent(med['hmmr'][1])}–{percent(med['hmmr'][2])}), "
+                f"calinon from {percent(pooled['calinon'])} (median {percent(med['calinon'][0])}, IQR "
+                f"{percent(med['calinon'][1])}–{percent(med['calinon'][2])}); hmmr's share larger on {t['n_positive']} "
                 f"of {t['n']} seeds (one-sided {_p(t)}): " + verdict)
     left = [s.name for s in sc.starts if s.expect == "left"]
     rate = lambda m: np.mean([r["followed"] == r["intended"] for r in rows  # noqa: E731
@@ -262,8 +252,8 @@ def verdict_biased_v(rows: list[dict], sc, decision: list[dict] | None = None) -
     h, c = rate("hmmr"), rate("calinon")
     if np.isnan(h) or np.isnan(c):
         return ""
-    return (head + f"Ours, from {', '.join(left)}: hmmr follows the left type in {_pct(h)} of runs, calinon in "
-            f"{_pct(c)}: " + ("**agrees**." if h > c else "**differs** (calinon goes left at least as often)."))
+    return (head + f"Ours, from {', '.join(left)}: hmmr follows the left type in {percent(h)} of runs, calinon in "
+            f"{percent(c)}: " + ("**agrees**." if h > c else "**differs** (calinon goes left at least as often)."))
 
 
 def _first(res: TableResult, flag: str) -> str | None:
@@ -301,7 +291,7 @@ def render_report(res: TableResult, out: Path, figures: dict[str, Path]) -> str:
     img = lambda key, alt: _img(figures, key, out, alt)  # noqa: E731
     sections = [_head(res), _comparison_section(res, comp, img), _table1_section(res, img),
                 _switch_section(res, img), _crossing_section(res, comp, img), _two_hmm_section(res),
-                _readings_section(res), _fits_section(res)]
+                _readings_section(res), _perturbation_section(res, img), _fits_section(res)]
     return "\n".join(line for lines in sections for line in lines)
 
 
@@ -320,8 +310,8 @@ def _head(res: TableResult) -> list[str]:
              + _line_seeds_note(res)
              + "Statistical tests pair methods seed by seed (runs of one seed share their fit). "
              "Every number below is in `runs.csv`, `comparison.csv`, `sweep.csv`, `decision.csv`, "
-             "`decision_summary.csv`, `sim.csv` and `decision_maps.csv` beside this file; versions and git "
-             "revision in `report.json`.\n")
+             "`decision_summary.csv`, `sim.csv`, `perturbation.csv` and `decision_maps.csv` beside this file; "
+             "versions and git revision in `report.json`.\n")
     L += [f"> Note: {n}\n" for n in res.notes]
     L.append(f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
              f"{platform.system()} (wall time in `report.json`: it differs run to run, this file does not).\n")
@@ -377,8 +367,8 @@ def _scenario_comparison(res: TableResult, sc, rows_sc: list[dict]) -> list[str]
              f"{len(res.config.seeds)} seeds); success with its 95 % Wilson interval.\n")
     L.append(md_table(["method", "success [95 % CI]", "switched", "decided", f"M1 ({u})", f"M2 ({u})",
                        f"M3 ({u}/s³)", "decide (steps)", f"end err ({u})"], [
-        [f"`{r['method']}`", _rate_ci(r["success_rate"], r["n_runs"]), _pct(r["switch_rate"]),
-         _pct(r["decided_rate"]), _pm(r["m1_mean"], r["m1_std"]),
+        [f"`{r['method']}`", _rate_ci(r["success_rate"], r["n_runs"]), percent(r["switch_rate"]),
+         percent(r["decided_rate"]), _pm(r["m1_mean"], r["m1_std"]),
          _pm(r["m2_mean"], r["m2_std"]), _pm(r["m3_mean"], r["m3_std"], ".3g"),
          _pm(r["decision_time_mean"], r["decision_time_std"], ".1f"),
          _pm(r["completion_mean"], r["completion_std"])] for r in rows_sc]))
@@ -390,7 +380,7 @@ def _scenario_comparison(res: TableResult, sc, rows_sc: list[dict]) -> list[str]
     L.append("\nSuccess rate by start point:\n")
     sbs = success_by_start(res.rows, sc, methods)
     L.append(md_table(["method"] + [f"{s.name} ({s.expect or 'any'})" for s in sc.starts],
-                      [[f"`{r['method']}`"] + [_pct(r[s.name]) for s in sc.starts] for r in sbs]))
+                      [[f"`{r['method']}`"] + [percent(r[s.name]) for s in sc.starts] for r in sbs]))
     L.append("")
     return L
 
@@ -525,7 +515,7 @@ def _crossing_section(res: TableResult, comp: dict[str, list[dict]], img) -> lis
     L = [f"## 4. Crossing failure ({crossing}, the paper's Fig. 3)\n"]
     L.append(md_table(["method", "runs that switch type", "success"],
                       [[f"`{r['method']}`", f"{round(r['switch_rate'] * r['n_runs'])}/{r['n_runs']}",
-                        _pct(r["success_rate"])] for r in c]))
+                        percent(r["success_rate"])] for r in c]))
     shown = img("crossing_failure", "crossing failure")
     L.append("\n" + (shown or "No `gmm` run switched type, so there is no failure to show.") + "\n")
     L.append(f"## 5. Overcommitting ({crossing}, the paper's Fig. 5)\n")
@@ -551,7 +541,7 @@ def _two_hmm_section(res: TableResult) -> list[str]:
              "compared seed by seed (Wilcoxon signed-rank; Holm-adjusted over the methods).\n")
     L.append(md_table(["method", "success (1 HMM)", "success (2 HMMs)", "M1 (1)", "M1 (2)", "median ΔM1",
                        "p", "p (Holm)"], [
-        [f"`{r['method']}`", _pct(r["success_1"]), _pct(r["success_2"]), _f(r["m1_1"]), _f(r["m1_2"]),
+        [f"`{r['method']}`", percent(r["success_1"]), percent(r["success_2"]), _f(r["m1_1"]), _f(r["m1_2"]),
          f"{r['m1_diff_median']:+.3f}", _f(r["p_wilcoxon"], ".3g"), _f(r["p_holm"], ".3g")] for r in two]))
     L.append("")
     return L
@@ -581,9 +571,20 @@ def _readings_section(res: TableResult) -> list[str]:
     return L
 
 
+def _perturbation_section(res: TableResult, img) -> list[str]:
+    """Section 8: the pushed runs (:func:`hmmr_bullet.output.perturbation.section`)."""
+    if not res.perturbation:
+        return []
+    names = list(res.pushes)
+    return perturbation.section(8, [res.scenario(n) for n in names], res.perturbation,
+                                {n: res.pushes[n].displacement for n in names},
+                                {n: res.pushes[n].forces for n in names},
+                                {n: res.pushes[n].stiffness for n in names}, res.config.methods, img)
+
+
 def _fits_section(res: TableResult) -> list[str]:
-    """Section 8: how the fits went, per scenario."""
-    L = ["## 8. Fits\n"]
+    """The last section: how the fits went, per scenario."""
+    L = [f"## {9 if res.perturbation else 8}. Fits\n"]
     L.append("**stopped**: `converged` (the last EM step changed the log-likelihood by less than `tol`), "
              "`reached n_iter`, or `likelihood decreased`: EM stopped after a step that lowered the "
              "log-likelihood by more than `tol`. With the covariance prior EM maximises the posterior, which "

@@ -17,8 +17,9 @@ from pathlib import Path
 from ..atomic import atomic_write
 from ..errors import OutputError
 from ..experiments.columns import (COMPARISON_COLUMNS, DECISION_COLUMNS, DECISION_SUMMARY_COLUMNS, MAP_COLUMNS,
-                                   RUN_COLUMNS, TABLE_SIM_COLUMNS, TABLE_SWEEP_COLUMNS)
+                                   PERTURBATION_COLUMNS, RUN_COLUMNS, TABLE_SIM_COLUMNS, TABLE_SWEEP_COLUMNS)
 from ..experiments.decision import summarise_decision
+from ..experiments.perturbation import summarise as summarise_pushes
 from ..experiments.stats import comparison
 from ..experiments.table import JobResult, TableResult
 from ..robot.description import describe
@@ -30,7 +31,7 @@ from .report import render_report
 
 #: the entries of an output folder that a table run owns (everything else there is left alone)
 TABLE_FILES = ("REPORT.md", "runs.csv", "comparison.csv", "sweep.csv", "decision.csv", "decision_summary.csv",
-               "sim.csv", "decision_maps.csv", "report.json", "figures")
+               "sim.csv", "perturbation.csv", "decision_maps.csv", "report.json", "figures")
 
 
 class JobFigures:
@@ -131,6 +132,8 @@ def _write_set(res: TableResult, out: Path, pool: FigurePool,
         write_csv(out / "decision_summary.csv", decision_summaries(res), DECISION_SUMMARY_COLUMNS)
     if res.sim:
         write_csv(out / "sim.csv", res.sim, TABLE_SIM_COLUMNS)
+    if res.perturbation:
+        write_csv(out / "perturbation.csv", res.perturbation, PERTURBATION_COLUMNS)
     if res.maps:
         map_rows = [{"scenario": name, "method": m, "x": float(mp.xs[i]), "y": float(mp.ys[j]),
                      "type": res.scenario(name).types[int(t[j, i])].name}
@@ -181,6 +184,13 @@ def make_figures(res: TableResult, fig_dir: Path, pool: FigurePool | None = None
             summary = summarise_decision(res.decision, res.sweep, sc.name, cfg.methods)
             if summary:
                 draw(f"{sc.name}_switch_gap", "switch_gap_figure", sc, summary)
+    if res.pushes:
+        names = list(res.pushes)
+        draw("perturbation_success", "push_success_figure", names,
+             {n: summarise_pushes(res.perturbation, n, cfg.methods) for n in names},
+             {n: res.pushes[n].displacement for n in names}, cfg.methods)
+        for n, pushed in res.pushes.items():
+            draw(f"{n}_pushed_runs", "pushed_runs_figure", res.scenario(n), pushed.runs, cfg.methods)
     if res.sim_runs:
         sc = res.with_experiment("table1")[0]
         draw("table1", "sim_figure", f"Table 1, {res.robot_title}, unbiased start",

@@ -153,6 +153,7 @@ SCHEMA: dict[str, Field] = {
         "two_hmms": Field("bool", default=False),  # a second HMM on [xdot, xddot]: section 4.2
         "decision_map": Field("bool", default=True),  # 2-D only: the type produced over a grid
         "paper_switch_point": Field("bool", default=False),  # compare [sweep] with the paper's values
+        "perturbation": Field("bool", default=False),  # pushed runs on the impedance arm (beyond the paper)
     }),
     "robot": Field("table", default=None, fields={
         "model": Field("str", default="baxter", choices=robot_names()),  # hmmr-bullet robots
@@ -302,6 +303,7 @@ class ExperimentsConfig:
     two_hmms: bool
     decision_map: bool
     paper_switch_point: bool
+    perturbation: bool
 
 
 @dataclass(frozen=True)
