@@ -135,7 +135,7 @@ def verdict_switch(summary: list[dict], sc=None) -> list[str]:
             elif t["p"] < ALPHA:
                 verdict = "hmmr switches right of calinon beyond chance, **agrees**"
             elif (d < 0).sum() > (d > 0).sum():
-                verdict = "calinon switches right of hmmr on most seeds, **differs**"
+                verdict = f"calinon switches right of hmmr on {int((d < 0).sum())} of {len(d)}, **differs**"
             else:
                 verdict = "not beyond chance, **does not confirm**"
             out.append(head + f"seed by seed (the {len(d)} seeds where both split), hmmr − calinon has median "

@@ -54,7 +54,7 @@ def test_switch_verdicts_state_the_spread_over_seeds(scenario_dir):
     hmmr, calinon, order = verdict_switch(sweep_summary(rows, "v", ["hmmr", "calinon"]), sc)
     assert "0 of them inside the window" in hmmr  # every hmmr switch right of 2.5
     assert "lies below our IQR: **differs**" in hmmr and "lies below our IQR: **differs**" in calinon
-    assert "calinon switches right of hmmr on most seeds, **differs**" in order
+    assert "calinon switches right of hmmr on 6 of 8, **differs**" in order
 
 
 def test_the_biased_v_verdict_pairs_the_low_side_by_seed(scenario_dir):
