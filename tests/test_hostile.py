@@ -55,7 +55,7 @@ SCENARIO_CASES = [
     ("tau tiny", _sub("tau = 0.01", "tau = 1e-300"), "tau: expected a number"),
     ("variance huge", _sub("variance = 0.5", "variance = 1e308"), "variance: expected a number"),
     ("seed 2^40", _sub("seed = 0", f"seed = {2**40}"), "seed: expected an integer"),
-    ("sweep range", _sub("from = 1.5\nto = 2.5", "from = -1e308\nto = 1e308"), "[sweep] from"),
+    ("sweep range", _sub("from = 0.5\nto = 3.5", "from = -1e308\nto = 1e308"), "[sweep] from"),
     ("type any", _sub('name = "left"', 'name = "any"'), "'any' is reserved"),
     ("zero-length sine", _sub('path = { kind = "polyline", points = [[2.0, 1.0], [-1.5, 8.0]] }',
                               'path = { kind = "sine", start = [2.0, 1.0], end = [2.0, 1.0], '
