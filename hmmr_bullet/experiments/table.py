@@ -177,7 +177,8 @@ def check_config(cfg: TableConfig) -> None:
         raise DataError(f"sweep step: expected a number > 0, got {cfg.sweep_step}")
     if cfg.sim not in SIM_MODES:
         raise DataError(f"sim: expected physics, kinematic or off, got {cfg.sim!r}")
-    if isinstance(cfg.sweep_seeds, bool) or not isinstance(cfg.sweep_seeds, int) or not 1 <= cfg.sweep_seeds <= MAX_SEEDS:
+    n = cfg.sweep_seeds
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_SEEDS:
         raise DataError(f"sweep seeds: expected an integer from 1 to {MAX_SEEDS}, got {cfg.sweep_seeds!r}")
     if max(cfg.line_seeds) > MAX_SEED:
         raise DataError(f"sweep seeds: {cfg.sweep_seeds} seeds from {min(cfg.line_seeds)} reach "
@@ -232,7 +233,20 @@ def decision_grid(sc: Scenario, n: int) -> tuple[np.ndarray, np.ndarray]:
 def run_line(sc: Scenario, model, methods, tag: dict, out: JobResult) -> None:
     """The scenario's ``[sweep]`` line for one fit: each method's switch point and types
     along it into ``out.sweep``/``out.sweep_types`` and, where the line has a boundary, its
-    decision accuracy into ``out.decision`` (one batched rollout per method serves both)."""
+    decision accuracy into ``out.decision`` (one batched rollout per method serves both).
+
+    Parameters
+    ----------
+    sc : Scenario
+        A scenario with a ``[sweep]`` table.
+    model : TrajectoryModel
+        The seed's fit.
+    methods : sequence of str
+    tag : dict
+        ``scenario`` and ``seed``, put in front of every row.
+    out : JobResult
+        Filled in place.
+    """
     values = sc.sweep_starts()[0]
     for m in methods:
         row, types = switch_point(sc, model, m)

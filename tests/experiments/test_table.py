@@ -32,7 +32,8 @@ def test_report_has_every_section_and_its_figures(tables):
     res, out = tables[1]
     text = (out / "REPORT.md").read_text()
     for heading in ("## Where we agree with the paper", "## 1. Comparison per scenario", "### v_shape",
-                    "### s_shape", "### m_shape", "## 2. Baxter end-effector RMS", "## 3. Switch points and decision accuracy", "### v_shape",
+                    "### s_shape", "### m_shape", "## 2. Baxter end-effector RMS",
+                    "## 3. Switch points and decision accuracy", "### v_shape",
                     "#### Decision accuracy (v_shape)",
                     "## 4. Crossing failure", "## 5. Overcommitting", "## 6. m_shape with two HMMs",
                     "## 7. Readings of Eq. 3", "## 8. Fits"):
