@@ -224,15 +224,22 @@ def test_sim_figure_draws_the_error_it_shows_in_mm(tmp_path, drawn_figures):
         assert max(err.get_ydata().max() for err in errors) > 1.0  # errors of metres would be drawn 1000x
 
 
-@pytest.mark.slow
-def test_table_figures_show_the_table(tables, table_figures):
+def _one_row_table_figure(tables, table_figures, name: str):
+    """The 1-worker table, its methods, its figure ``name`` (checked against the file written)
+    and the figure's panels, which must be one row of one panel per method."""
     res, out = tables[1]
     methods = list(res.config.methods)
-    v = res.scenario("v_shape")
-    fig = table_figures["v_shape_decision_map.png"]
-    check_written(out / "figures" / "v_shape_decision_map.png", fig)
+    fig = table_figures[name]
+    check_written(out / "figures" / name, fig)
     p = panels(fig)
     assert sorted(p) == [(0, c) for c in range(len(methods))]
+    return res, out, methods, fig, p
+
+
+@pytest.mark.slow
+def test_table_figures_show_the_table(tables, table_figures):
+    res, out, methods, fig, p = _one_row_table_figure(tables, table_figures, "v_shape_decision_map.png")
+    v = res.scenario("v_shape")
     assert p[0, 0].get_ylabel() == f"start y ({v.units})"
     assert set(t.name for t in v.types) <= set(legend_entries(fig))
     mp = res.maps["v_shape"]
@@ -268,13 +275,8 @@ def _gap_points(ax, method):
 def test_the_switch_gap_figure_draws_every_seed_and_its_line(tables, table_figures):
     from hmmr_bullet.experiments.decision import summarise_decision
 
-    res, out = tables[1]
-    methods = list(res.config.methods)
+    res, _, methods, fig, p = _one_row_table_figure(tables, table_figures, "v_shape_switch_gap.png")
     sc = res.scenario("v_shape")
-    fig = table_figures["v_shape_switch_gap.png"]
-    check_written(out / "figures" / "v_shape_switch_gap.png", fig)
-    p = panels(fig)
-    assert sorted(p) == [(0, c) for c in range(len(methods))]  # 4 methods: one row
     entries = legend_entries(fig)
     assert {"a seed", "boundary 2", "window the paper swept", "least-squares line"} == set(entries)
     for c, r in enumerate(summarise_decision(res.decision, res.sweep, "v_shape", methods)):
