@@ -32,6 +32,10 @@ def scenario_dir() -> Path:
     return SCENARIOS
 
 
+#: the small table's [sweep] lines run over this many seeds: its 2 seeds and 2 line-only jobs
+LINE_SEEDS = 4
+
+
 @pytest.fixture(scope="session")
 def small_table():
     """The :class:`~hmmr_bullet.experiments.table.TableConfig` every table test shares (the
@@ -40,7 +44,7 @@ def small_table():
     from hmmr_bullet.experiments.table import TableConfig
 
     return TableConfig(scenarios=("v_shape", "s_shape", "m_shape"), methods=("gmm", "calinon", "hmmr", "bcf"),
-                       seeds=(0, 1), grid=7, sweep_step=0.25, sim="kinematic")
+                       seeds=(0, 1), grid=7, sweep_step=0.25, sim="kinematic", sweep_seeds=LINE_SEEDS)
 
 
 @pytest.fixture(scope="session")

@@ -71,12 +71,13 @@ def test_every_value_is_finite_and_in_range(tables, small_table):
     for r in sim:
         assert 0 < float(r["rms_expected_m"]) < 0.5 and float(r["rms_commanded_m"]) < 1e-3
     # the switch point is where the stored types along the line first change; the line runs
-    # over the table's 2 seeds and the 18 after them (sweep_seeds), in seed order
+    # over the table's 2 seeds and the ones after them (sweep_seeds: line-only jobs), in seed order
     values = np.arange(0.5, 3.5 + 1e-9, 0.25)
     sweep = _csv(out / "sweep.csv")
-    assert small_table.line_seeds == tuple(range(20))
-    assert len(sweep) == 20 * M and sorted({int(r["seed"]) for r in sweep}) == list(range(20))
-    assert all(t.shape == (20, len(values)) for t in res.sweep_types["v_shape"].values())
+    n = small_table.sweep_seeds
+    assert n > len(small_table.seeds) and small_table.line_seeds == tuple(range(n))
+    assert len(sweep) == n * M and sorted({int(r["seed"]) for r in sweep}) == list(range(n))
+    assert all(t.shape == (n, len(values)) for t in res.sweep_types["v_shape"].values())
     assert {f["seed"] for f in res.fits} == {0, 1}  # the seeds past the table's report no fit
     for r in sweep:
         types = res.sweep_types["v_shape"][r["method"]][int(r["seed"])]
@@ -109,7 +110,7 @@ def test_decision_accuracy_is_the_counted_starts_that_give_their_side(tables, sm
     low, high = (values >= 1.5) & (values <= 1.9), (values >= 2.1) & (values <= 2.5)  # 1.5, 1.75 | 2.25, 2.5
     assert low.sum() == 2 and high.sum() == 2
     rows = _csv(out / "decision.csv")
-    assert len(rows) == 20 * len(small_table.methods)
+    assert len(rows) == small_table.sweep_seeds * len(small_table.methods)
     left, right = sc.type_index("left"), sc.type_index("right")
     for r in rows:
         types = res.sweep_types["v_shape"][r["method"]][int(r["seed"])]
@@ -124,8 +125,9 @@ def test_decision_accuracy_is_the_counted_starts_that_give_their_side(tables, sm
     for s in _csv(out / "decision_summary.csv"):
         mine = [r for r in rows if r["method"] == s["method"]]
         correct = sum(int(r["low_correct"]) + int(r["high_correct"]) for r in mine)
-        assert (int(s["n_seeds"]), int(s["correct"]), int(s["counted"])) == (20, correct, 80)
-        lo, hi = wilson(correct / 80 * 20, 20)
+        n = small_table.sweep_seeds  # 4 counted starts per seed
+        assert (int(s["n_seeds"]), int(s["correct"]), int(s["counted"])) == (n, correct, 4 * n)
+        lo, hi = wilson(correct / (4 * n) * n, n)
         assert (float(s["ci_low"]), float(s["ci_high"])) == (pytest.approx(lo, rel=1e-5), pytest.approx(hi, rel=1e-5))
         assert s["never_split"].split() == [r["seed"] for r in mine if r["splits"] == "false"]
     # the report's section shows these numbers

@@ -286,7 +286,7 @@ def test_the_switch_gap_figure_draws_every_seed_and_its_line(tables, table_figur
         (dots,), fits = _gap_points(ax, m)
         want = np.array([(g, x) for _, g, x in r["per_seed"] if g is not None and x is not None])
         np.testing.assert_allclose(dots.get_xydata(), want)  # every seed's (gap, switch point)
-        assert len(want) == r["switch_found"] == 20
+        assert len(want) == r["switch_found"] == res.config.sweep_seeds
         (line,) = fits
         g = line.get_xdata()
         np.testing.assert_allclose(g, [want[:, 0].min(), want[:, 0].max()])
