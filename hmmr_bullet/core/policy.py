@@ -16,6 +16,8 @@ engine step for step.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..errors import DataError, ModelError
@@ -68,8 +70,26 @@ class Policy:
         self._compiled = engine == "compiled" and kernel.supports(self._rule, self._acc)
         self._tick = None
         self._xdot = None
-        self.h = None
-        self.fallback_steps = self.bound_steps = 0
+        self._h = None
+        self._counts = None  # the (fallback, bound) step counters of the engine in use
+        self._dt_ok = None  # the last dt that passed the checks
+
+    @property
+    def h(self) -> np.ndarray | None:
+        """The GMR weights of the last step, (K,) (None before the first)."""
+        if self._tick is not None:
+            return self._tick.h.copy() if self._tick.t else None
+        return self._h
+
+    @property
+    def fallback_steps(self) -> int:
+        """Steps since :meth:`reset` whose weights fell back to the ``gmm`` ones."""
+        return 0 if self._counts is None else int(self._counts[0][0])
+
+    @property
+    def bound_steps(self) -> int:
+        """Steps since :meth:`reset` stopped on the demonstrations' bound."""
+        return 0 if self._counts is None else int(self._counts[1][0])
 
     @property
     def tau(self) -> float:
@@ -95,10 +115,12 @@ class Policy:
         self._weights = _RuleState(self._rule, self._fallback)
         self._weights_acc = None if self._acc is None else _RuleState(self._acc[1], self._fallback_acc)
         self._origin = gmr.origin
+        self._h = None
         if self._compiled:
             self._tick = kernel.Tick(rule=self._rule, radius=REGRESSION_RADIUS, **self._step)
-        self.h = None
-        self.fallback_steps = self.bound_steps = 0
+            self._counts = (self._tick.fallback, self._tick.bound)
+        else:
+            self._counts = (self._fallback, self._stopped)
         return self
 
     def step(self, x_measured, dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -128,20 +150,16 @@ class Policy:
             raise DataError(f"measured position: expected {D} numbers, got {x_measured!r}") from None
         if x.shape != (D,):
             raise DataError(f"measured position: expected shape ({D},), got {x.shape}")
-        if not np.all(np.isfinite(x)):
+        # per element in Python: for the few coordinates of a position, cheaper than a ufunc
+        if not all(map(math.isfinite, x.tolist())):
             raise DataError(f"measured position contains NaN or inf: {x.tolist()}")
         tau = self.tau if dt is None else dt
-        if isinstance(tau, bool) or not isinstance(tau, (int, float, np.floating)) or not tau > 0:
-            raise DataError(f"dt must be a positive number of seconds, got {dt!r}")
-        if tau**2 * self._k_top >= STABILITY_LIMIT:
-            raise ModelError(f"dt = {tau} is too long for K^P up to {self._k_top}: tau^2 K^P must stay below "
-                             f"{STABILITY_LIMIT:g}")
+        if tau != self._dt_ok or type(tau) is not type(self._dt_ok):  # checked once per value
+            self._check_dt(tau, dt)
         if self._tick is not None:
             shifted, xdot = self._tick(x - self._origin, float(tau))
-            self.h = self._tick.h.copy()
-            self.fallback_steps, self.bound_steps = int(self._tick.fallback[0]), int(self._tick.bound[0])
             x_next, xdot = shifted + self._origin, xdot.copy()
-            if not np.all(np.isfinite(x_next)) or not np.all(np.isfinite(xdot)):
+            if not all(map(math.isfinite, x_next.tolist() + xdot.tolist())):
                 raise ModelError(f"the policy diverged from {x.tolist()}: the gains are too high for this dt")
             return x_next, xdot
         gmr = self._step["gmr"]
@@ -152,12 +170,20 @@ class Policy:
         with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
             self._xdot, h = _step(x1, self._xdot, self._weights, self._stopped, **{**self._step, "tau": float(tau)},
                                   acc=acc)
-        self.h = h[0]
-        self.fallback_steps, self.bound_steps = int(self._fallback[0]), int(self._stopped[0])
+        self._h = h[0]
         x_next = x1[0, :D] + self._origin
         if not np.all(np.isfinite(x_next)) or not np.all(np.isfinite(self._xdot)):
             raise ModelError(f"the policy diverged from {x.tolist()}: the gains are too high for this dt")
         return x_next, self._xdot[0].copy()
+
+    def _check_dt(self, tau, dt) -> None:
+        """One-line errors for a step ``tau`` (from ``dt``) the system cannot take."""
+        if isinstance(tau, bool) or not isinstance(tau, (int, float, np.floating)) or not tau > 0:
+            raise DataError(f"dt must be a positive number of seconds, got {dt!r}")
+        if tau**2 * self._k_top >= STABILITY_LIMIT:
+            raise ModelError(f"dt = {tau} is too long for K^P up to {self._k_top}: tau^2 K^P must stay below "
+                             f"{STABILITY_LIMIT:g}")
+        self._dt_ok = tau
 
     @property
     def type_(self):
