@@ -441,6 +441,52 @@ def _scratch(D, K, L, w):
                     e2(K), np.empty(w), np.zeros(w, dtype=np.bool_))
 
 
+def _tick_sizes(D: int, K: int, L: int) -> tuple[int, int, int]:
+    """How many floats, ints and bools the one-lane scratch of :func:`_scratch` holds."""
+    return 6 * D + 7 * K + L + 5, 2, 3
+
+
+@njit(**_STAGE)
+def _scratch_in(f, i, b, D, K, L):
+    """The one-lane scratch of :func:`_scratch` as views into three flat buffers (floats,
+    ints, bools; sizes :func:`_tick_sizes`), in its fields' order: a tick's call then unboxes
+    three arrays, not the scratch's two dozen."""
+    o = 0
+    x1 = f[o:o + D + 1].reshape((D + 1, 1))
+    o += D + 1
+    xd = f[o:o + D].reshape((D, 1))
+    o += D
+    ln = f[o:o + K].reshape((K, 1))
+    o += K
+    a = f[o:o + K].reshape((K, 1))
+    o += K
+    h = f[o:o + K].reshape((K, 1))
+    o += K
+    log_h = f[o:o + K].reshape((K, 1))
+    o += K
+    alpha = f[o:o + K].reshape((K, 1))
+    o += K
+    log_alpha = f[o:o + K].reshape((K, 1))
+    o += K
+    M = f[o:o + L].reshape((L, 1))
+    o += L
+    v_hat = f[o:o + D].reshape((D, 1))
+    o += D
+    x_hat = f[o:o + D].reshape((D, 1))
+    o += D
+    d = f[o:o + D].reshape((D, 1))
+    o += D
+    xdd = f[o:o + D].reshape((D, 1))
+    o += D
+    c, m, s = f[o:o + 1], f[o + 1:o + 2], f[o + 2:o + 3]
+    o += 3
+    sat = f[o:o + K].reshape((K, 1))
+    o += K
+    c2 = f[o:o + 1]
+    return _Scratch(x1, xd, ln, a, h, log_h, alpha, log_alpha, M, v_hat, x_hat, d, xdd, c, m, s, i[0:1], i[1:2],
+                    b[0:1], b[1:2], sat, c2, b[2:3])
+
+
 def _make_loop(W: int, dispatch, tag: str):
     """The loop for blocks of ``W`` starts (a compile-time constant: with ``W = 1`` the lane
     loops vanish and a lone start runs as scalar code; with ``W = LANES`` they vectorise),
@@ -594,11 +640,13 @@ def _block_entry(salt: int, tag: str, cache: bool):
 
 
 def _tick_entry(salt: int, tag: str, cache: bool):
-    def run_tick(rule, C, model, scratch, t, x, fallback, bound):
-        _TICK(rule, C, model, scratch, t, x, fallback, bound)
+    def run_tick(rule, C, model, floats, ints, bools, t, x, counts):
+        scratch = _scratch_in(floats, ints, bools, x.shape[0], model.log_norm.shape[0], model.P.shape[1])
+        _TICK(rule, C, model, scratch, t, x, counts[0:1], counts[1:2])
         return salt
 
-    return _named(run_tick, f"run_tick_{tag}", cache=cache)
+    # no reference counting: the scratch is views of the caller's buffers, which outlive the call
+    return _named(run_tick, f"run_tick_{tag}", cache=cache, _nrt=False)
 
 
 def _one_entry(salt: int, tag: str, cache: bool):
@@ -750,6 +798,18 @@ def _arguments(b: _Build, gmr, rule, tau, KP, current, radius, box) -> tuple[Rul
     return spec, C, model
 
 
+def _entry_point(dispatcher, args: tuple):
+    """The machine code ``dispatcher`` runs for ``args``, callable with arguments of the same
+    types: the dispatcher itself first works out the numba type of every argument at each call,
+    which for the tick's named tuples of arrays costs several times the step. None if this
+    numba does not expose it (the dispatcher is then called as before)."""
+    try:
+        sig = tuple(dispatcher.typeof_pyval(a) for a in args)
+        return dispatcher.overloads[sig].entry_point
+    except (AttributeError, KeyError, TypeError):
+        return None
+
+
 class Tick:
     """One start's controller, one step per call, in the compiled loop: what
     :class:`~hmmr_bullet.core.policy.Policy` runs for a rule with compiled twins. The velocity
@@ -766,18 +826,27 @@ class Tick:
                  box: tuple[np.ndarray, np.ndarray] | None):
         self._build = build()
         self._spec, self._C, self._model = _arguments(self._build, gmr, rule, tau, KP, current, radius, box)
-        D, K = len(gmr.origin), len(rule.log_weights)
-        self.scratch = _scratch(D, K, self._model.P.shape[1], 1)
-        self.fallback = np.zeros(1, dtype=np.int64)
-        self.bound = np.zeros(1, dtype=np.int64)
+        D, K, L = len(gmr.origin), len(rule.log_weights), self._model.P.shape[1]
+        nf, ni, nb = _tick_sizes(D, K, L)
+        self._buffers = (np.zeros(nf), np.zeros(ni, dtype=np.int64), np.zeros(nb, dtype=np.bool_))
+        self.scratch = _scratch_in.py_func(*self._buffers, D, K, L)  # the same memory, read here
+        self._counts = np.zeros(2, dtype=np.int64)
+        self.fallback, self.bound = self._counts[0:1], self._counts[1:2]
         self.t = 0
+        self._run = None  # the compiled tick's own entry, once the first call has found it
 
     def __call__(self, x: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
         """Step from the shifted position ``x`` (D,) over ``tau`` s: the next shifted position
         and the velocity, views into the scratch (copy them to keep them)."""
         if tau != self._C.tau:
             self._C = self._C._replace(tau=float(tau))
-        self._build.run_tick(self._spec, self._C, self._model, self.scratch, self.t, x, self.fallback, self.bound)
+        args = (self._spec, self._C, self._model, *self._buffers, self.t, np.ascontiguousarray(x, dtype=float),
+                self._counts)
+        if self._run is not None:
+            self._run(*args)
+        else:  # the first call: compiled or loaded by the dispatcher, which then hands its entry over
+            self._build.run_tick(*args)
+            self._run = _entry_point(self._build.run_tick, args) or self._build.run_tick
         self.t += 1
         D = len(x)
         return self.scratch.x1[:D, 0], self.scratch.xd[:, 0]
