@@ -6,6 +6,8 @@ time: the core and robot tests run without the layers above them.
 
 import contextlib
 import logging
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -99,6 +101,25 @@ def capturing_figures():
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(figures, "save_figure", keep)
         yield drawn
+
+
+@pytest.fixture
+def spawned():
+    """``spawned(code, arg, ready, cwd=None)``: ``python -c code arg`` in another process, returned
+    (a Popen) once it has printed the line ``ready``; killed at the end of the test if still running."""
+    procs = []
+
+    def start(code: str, arg, ready: str, cwd=None) -> subprocess.Popen:
+        p = subprocess.Popen([sys.executable, "-c", code, str(arg)], stdout=subprocess.PIPE, text=True, cwd=cwd)
+        procs.append(p)
+        assert p.stdout.readline() == ready + "\n"
+        return p
+
+    yield start
+    for p in procs:
+        if p.poll() is None:
+            p.kill()
+        p.wait(timeout=10)
 
 
 @pytest.fixture

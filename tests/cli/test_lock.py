@@ -39,22 +39,9 @@ COMMANDS = {
 
 
 @pytest.fixture
-def running(tmp_path):
+def running(tmp_path, spawned):
     """``running(folder)``: a reproduce run in another process, at work in ``folder`` (a Popen)."""
-    procs = []
-
-    def start(folder):
-        p = subprocess.Popen([sys.executable, "-c", RUNNING, str(folder)], stdout=subprocess.PIPE, text=True,
-                             cwd=tmp_path)
-        procs.append(p)
-        assert p.stdout.readline() == "running\n"
-        return p
-
-    yield start
-    for p in procs:
-        if p.poll() is None:
-            p.kill()
-        p.wait(timeout=10)
+    return lambda folder: spawned(RUNNING, folder, "running", cwd=tmp_path)
 
 
 def _not_called(*args, **kwargs):

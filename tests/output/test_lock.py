@@ -6,7 +6,6 @@ import os
 import signal
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
@@ -24,21 +23,9 @@ with OutputLocks() as locks:
 
 
 @pytest.fixture
-def holder():
+def holder(spawned):
     """``holder(folder)``: another process holding ``folder``'s lock (a Popen; killed at the end)."""
-    procs = []
-
-    def start(folder: Path) -> subprocess.Popen:
-        p = subprocess.Popen([sys.executable, "-c", HOLDER, str(folder)], stdout=subprocess.PIPE, text=True)
-        procs.append(p)
-        assert p.stdout.readline() == "locked\n"
-        return p
-
-    yield start
-    for p in procs:
-        if p.poll() is None:
-            p.kill()
-        p.wait(timeout=10)
+    return lambda folder: spawned(HOLDER, folder, "locked")
 
 
 def test_a_second_holder_is_refused_naming_the_folder_and_the_pid(tmp_path, holder):
