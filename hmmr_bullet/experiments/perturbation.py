@@ -182,7 +182,10 @@ def run_perturbation(res: ReproduceResult, setup: RobotSetup, methods, *, figure
         check_reach(arm, setup.wmap)
         stiffness = arm.impedance.stiffness
         forces = push_forces(sc, setup, stiffness)
-        displacement = None
+        # held at the start, pushed along the task's first axis: the same for every method
+        # list (the spring is one stiffness in every direction, so the axis hardly matters)
+        start_w = setup.wmap.to_world(np.asarray(sc.starts[n].point, float))
+        displacement = free_arm(arm, setup, start_w, np.eye(3)[setup.wmap.axes[0]], forces)
         for method in methods:
             roll = res.rollouts[method]
             x = roll.x[n]
@@ -194,9 +197,6 @@ def run_perturbation(res: ReproduceResult, setup: RobotSetup, methods, *, figure
             plan = Plan(sc.starts[n].name, method, rep["intended"], rep["followed"], x, sc.expected(k, T),
                         int(roll.bound_steps[n]), control=CONTROL)
             ticks = {w: push_tick(rep["decision_time"], T, w) for w in PUSH_TIMES}
-            if displacement is None:
-                direction = push_direction(path_w, others, ticks["before"])
-                displacement = free_arm(arm, setup, path_w[0], direction, forces)
             for cond in conditions():
                 tick = ticks[cond.time]
                 direction = push_direction(path_w, others, tick)
@@ -214,7 +214,7 @@ def run_perturbation(res: ReproduceResult, setup: RobotSetup, methods, *, figure
                 if figure and (cond.size, cond.time) in OPEN_LOOP:
                     last = tick + int(np.ceil(PUSH_DURATION / setup.dt)) - 1
                     runs.append(PushedRun(method, cond, run.achieved, path_w, push, (tick, min(last, T - 1))))
-    return PerturbationResult(rows, displacement or {}, forces, stiffness, runs)
+    return PerturbationResult(rows, displacement, forces, stiffness, runs)
 
 
 def summarise(rows: list[dict], scenario: str, methods) -> list[dict]:
