@@ -262,6 +262,9 @@ def _table(sub, methods) -> None:
                         "(optional extra [cluster])")
     t.add_argument("--grid", type=integer(0, MAX_GRID), default=41, help="decision-map starts per axis; 0: no maps (default 41)")
     t.add_argument("--sweep-step", type=number(0.0, 2 * MAX_COORD, strict_low=True), default=None, help="step of the [sweep] lines (default: the scenario's)")
+    t.add_argument("--sweep-seeds", type=integer(1, MAX_SEEDS), default=None,
+                   help="how many seeds the [sweep] lines (switch points, decision accuracy) run over, at least "
+                        "the table's (default: TableConfig.sweep_seeds, 20)")
     t.add_argument("--sim", choices=("physics", "kinematic", "off"), default="physics",
                    help="how the S-shape runs on Baxter for Table 1 (default physics; the perturbation "
                         "section needs physics)")

@@ -17,7 +17,8 @@ def cmd_table(args) -> int:
     then write the set (the figures that need every seed drawn meanwhile) and print the verdicts."""
     cfg = TableConfig(scenarios=tuple(dict.fromkeys(args.scenario or ())), methods=chosen_methods(args),
                       seeds=seed_range(args, 0), grid=args.grid, sweep_step=args.sweep_step, sim=args.sim,
-                      perturbation=not args.no_perturbation)
+                      perturbation=not args.no_perturbation,
+                      **({} if args.sweep_seeds is None else {"sweep_seeds": args.sweep_seeds}))
     workers = args.workers or default_workers()
     out = Path(args.out or "results")
     plan = plan_table(cfg)  # every scenario read and checked before a process is started

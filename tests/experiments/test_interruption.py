@@ -68,7 +68,8 @@ def _start_and_wait_for_workers(out: Path) -> tuple[subprocess.Popen, set[int]]:
 @pytest.fixture(scope="module")
 def first_set(tmp_path_factory):
     out = tmp_path_factory.mktemp("table")
-    done = subprocess.run(TABLE + ["--seeds", "2", "--out", str(out)], capture_output=True, text=True)
+    done = subprocess.run(TABLE + ["--seeds", "2", "--sweep-seeds", "2", "--out", str(out)], capture_output=True,
+                          text=True)
     assert done.returncode == 0, done.stderr
     return out
 

@@ -140,6 +140,7 @@ def test_decision_accuracy_is_the_counted_starts_that_give_their_side(tables, sm
 
 @pytest.mark.parametrize("argv, message", [
     (["table", "--seeds", "0"], "--seeds: expected an integer in [1, 10000], got '0'"),
+    (["table", "--sweep-seeds", "0"], "--sweep-seeds: expected an integer in [1, 10000], got '0'"),
     (["table", "--scenario", "nope"], "nope: no such scenario"),
     (["table", "--sim", "gui"], "invalid choice: 'gui'"),
     (["table", "--sweep-step", "0"], "--sweep-step: expected a number in (0, 2e+06], got '0'"),
