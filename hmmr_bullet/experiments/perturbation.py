@@ -90,8 +90,8 @@ def push_direction(path: np.ndarray, others: list[np.ndarray], tick: int) -> np.
 
 @dataclass(frozen=True)
 class PushedRun:
-    """One method's run under one condition, as the figure draws it: the achieved path (T, 3),
-    m, the expected one, the push and its ticks."""
+    """One method's run under one condition, as the figure draws it: the arm's path (T, 3), m,
+    the offline reproduction it started from (T, 3), m, the push and its ticks."""
 
     method: str
     condition: Condition
