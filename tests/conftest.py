@@ -50,18 +50,38 @@ def small_table():
 
 
 @pytest.fixture(scope="session")
-def fitted():
+def fitted(tmp_path_factory):
     """``fitted(scenario, seed=None)`` -> ``(Scenario, Demonstrations, TrajectoryModel)``, each
-    (scenario, seed) fitted once per session. Tests must not modify what they get (copy it)."""
+    (scenario, seed) fitted once per session. Tests must not modify what they get (copy it).
+
+    Under pytest-xdist the workers share the fits: the first to need one fits it and pickles
+    it into the session's common folder (a pickled model reproduces exactly what it did,
+    tests/core/test_model.py); the others wait on its lock and load it."""
+    import fcntl
+    import os
+    import pickle
+
     from hmmr_bullet import Scenario
     from hmmr_bullet.experiments.reproduce import fit_scenario
 
     cache = {}
+    shared = tmp_path_factory.getbasetemp().parent / "fitted" if os.environ.get("PYTEST_XDIST_WORKER") else None
+
+    def fit_shared(sc, name: str, seed: int | None):
+        shared.mkdir(exist_ok=True)
+        path = shared / f"{name}-{seed}.pkl"
+        with open(shared / f"{name}-{seed}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not path.exists():
+                tmp = path.with_suffix(f".{os.getpid()}.tmp")
+                tmp.write_bytes(pickle.dumps(fit_scenario(sc, seed)))
+                tmp.replace(path)
+            return pickle.loads(path.read_bytes())
 
     def fit(name: str, seed: int | None = None):
         if (name, seed) not in cache:
             sc = Scenario.load(SCENARIOS / f"{name}.toml")
-            cache[name, seed] = (sc, *fit_scenario(sc, seed))
+            cache[name, seed] = (sc, *(fit_scenario(sc, seed) if shared is None else fit_shared(sc, name, seed)))
         return cache[name, seed]
 
     return fit

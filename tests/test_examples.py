@@ -1,6 +1,9 @@
-"""The scripts in examples/ run as a user would run them (so they never rot)."""
+"""The scripts in examples/ run as a user would run them (so they never rot): as ``__main__``,
+from their own folder on ``sys.path``, with their command-line arguments, in a scratch folder.
+They run in the test's process, which has paid the imports already; the CLI tests start fresh
+interpreters."""
 
-import subprocess
+import runpy
 import sys
 from pathlib import Path
 
@@ -17,12 +20,15 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
     ("your_data_check.py", ["check_out"], "paths bounded; type followed"),  # "all N paths bounded" only
     ("control_loop.py", [], "start [2.3, 1.0]: followed right"),
 ])
-def test_example_runs(tmp_path, script, args, expect):
-    done = subprocess.run([sys.executable, str(EXAMPLES / script), *args], cwd=tmp_path, capture_output=True,
-                          text=True, timeout=300)
-    assert done.returncode == 0, done.stderr[-2000:]
-    assert expect in done.stdout
-    assert "Traceback" not in done.stderr
+def test_example_runs(tmp_path, monkeypatch, capsys, script, args, expect):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.syspath_prepend(str(EXAMPLES))
+    monkeypatch.setattr(sys, "argv", [str(EXAMPLES / script), *args])
+    try:
+        runpy.run_path(str(EXAMPLES / script), run_name="__main__")
+    except SystemExit as e:  # an example that exits says how: only 0 is a success
+        assert e.code in (None, 0), e.code
+    assert expect in capsys.readouterr().out
 
 
 def test_every_example_is_tested():

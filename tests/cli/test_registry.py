@@ -39,8 +39,8 @@ def test_a_registered_rule_runs_in_reproduce_compare_and_table(toy_rule, tmp_pat
     assert main(["compare", "v_shape", "--method", toy_rule, "--seeds", "2", "--out", str(tmp_path / "c")]) == 0
     assert _methods(tmp_path / "c" / "compare.csv") == {toy_rule}
     assert main(["table", "--scenario", "v_shape", "--method", toy_rule, "--method", "calinon", "--seeds", "2",
-                 "--workers", "1", "--grid", "3", "--sweep-step", "0.5", "--sweep-seeds", "2", "--no-progress",
-                 "--out", str(tmp_path / "t")]) == 0
+                 "--workers", "1", "--grid", "3", "--sweep-step", "0.5", "--sweep-seeds", "2", "--no-perturbation",
+                 "--no-progress", "--out", str(tmp_path / "t")]) == 0
     assert _methods(tmp_path / "t" / "runs.csv") == {toy_rule, "calinon"}
     with open(tmp_path / "t" / "sweep.csv", newline="") as f:  # --sweep-seeds 2: the table's own seeds only
         assert {r["seed"] for r in csv.DictReader(f)} == {"0", "1"}

@@ -55,7 +55,7 @@ def test_sim_is_deterministic_and_its_worker_processes_change_nothing(s_sim):
 
 def test_sim_kinematic_mode_and_video(tmp_path):
     gif = tmp_path / "run.gif"
-    assert main(["sim", "m_shape", "--method", "hmmr", "--method", "gmm", "--kinematic", "--video", str(gif),
+    assert main(["sim", "s_shape", "--method", "hmmr", "--method", "gmm", "--kinematic", "--video", str(gif),
                  "--out", str(tmp_path / "k")]) == 0
     meta = json.loads((tmp_path / "k" / "sim.json").read_text())
     assert meta["mode"] == "kinematic"

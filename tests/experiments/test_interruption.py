@@ -68,8 +68,9 @@ def _start_and_wait_for_workers(out: Path) -> tuple[subprocess.Popen, set[int]]:
 @pytest.fixture(scope="module")
 def first_set(tmp_path_factory):
     out = tmp_path_factory.mktemp("table")
-    done = subprocess.run(TABLE + ["--seeds", "2", "--sweep-seeds", "2", "--out", str(out)], capture_output=True,
-                          text=True)
+    # any complete set will do: one method keeps it short
+    done = subprocess.run(TABLE + ["--method", "hmmr", "--seeds", "2", "--sweep-seeds", "2", "--out", str(out)],
+                          capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     return out
 
