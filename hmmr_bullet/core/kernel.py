@@ -62,10 +62,11 @@ _INLINE = JIT
 # so they are compiled without numba's reference counting: with it, each call increfs and
 # decrefs every array it passes (an atomic operation each, on every call of every step), which
 # numba's pruning pass does not remove across calls. Only the allocation of the scratch
-# (:func:`_scratch`, called by ``run``) and the entries keep it. The stages are also inlined
-# into the loop: a call passes each array as its seven to nine words, and the one-lane build
-# would make a dozen such calls per step.
-_STAGE = dict(JIT, _nrt=False, inline="always")
+# (:func:`_scratch`, called by ``run``) and the entries keep it. The stages are not inlined by
+# numba (``inline="always"``): that copies a stage's IR into every call site, once per build,
+# and took a third of the compile, for a one-start loop about a fifth faster
+# (docs/performance.md); the small blocks they call (exp, log) still are.
+_STAGE = dict(JIT, _nrt=False)
 
 
 class Control(NamedTuple):
@@ -533,7 +534,7 @@ def _make_loop(W: int, dispatch, tag: str):
                 if stopped[b]:
                     bound[n0 + b] += 1
 
-    step = _named(step, f"step{W}_{tag}", _nrt=False, inline="always")
+    step = _named(step, f"step{W}_{tag}", _nrt=False)
 
     def steps(rule, x0, C, model, out, w, scratch):
         """The loop of ``run``, in the block's arrays ``scratch`` (:func:`_scratch`)."""
