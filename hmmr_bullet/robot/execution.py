@@ -121,16 +121,7 @@ def execute_path(arm, path: np.ndarray, dt: float, *,
     """
     arm.require_open()
     t_start = time.perf_counter()
-    try:
-        path = np.array(path, dtype=float)
-    except (TypeError, ValueError):
-        raise RobotError(f"path: expected a (T, 3) array of numbers, got {type(path).__name__}") from None
-    if path.ndim != 2 or path.shape[1] != 3 or path.shape[0] < 1:
-        raise RobotError(f"path: expected shape (T, 3) with T >= 1, got {path.shape}")
-    bad = ~np.isfinite(path)
-    if bad.any():
-        row = int(np.argwhere(bad)[0][0])
-        raise RobotError(f"path: point {row} is not finite: {path[row].tolist()}")
+    path = _checked_path(path)
     dt = positive(dt, "dt", "s")
     motors = _Motors(arm, mode, pushes, len(path) * dt)
     own_writer = video is not None and not isinstance(video, VideoRecorder)
@@ -139,18 +130,7 @@ def execute_path(arm, path: np.ndarray, dt: float, *,
 
     n_pts = len(path)
     # 1. IK for every point, warm-started along the path
-    q_ik = np.empty((n_pts, arm.dof))
-    res = np.empty(n_pts)
-    q_prev, qd_prev = arm.arm_state()
-    try:
-        q, r = arm.ik_with_restart(path[0], q_prev)
-        q_ik[0], res[0] = q, r
-        for k in range(1, n_pts):
-            q, r = arm.solve(path[k], q_ik[k - 1])
-            q_ik[k], res[k] = q, r
-    except BaseException:
-        arm.set_arm(q_prev, qd_prev)
-        raise
+    q_ik, res = _path_ik(arm, path)
     failures = int(np.sum(res >= arm.ik_tol))
 
     # 2. start on the path
@@ -187,6 +167,38 @@ def execute_path(arm, path: np.ndarray, dt: float, *,
         commanded=path, achieved=achieved, q=q_reached, qd=qd_reached, ik_residual=res,
         ik_failures=failures, wall_time=time.perf_counter() - t_start, control=motors.mode, pushes=motors.pushes,
     )
+
+
+def _checked_path(path) -> np.ndarray:
+    """``path`` as a (T, 3) float array, T >= 1, every number finite; else a one-line RobotError."""
+    try:
+        path = np.array(path, dtype=float)
+    except (TypeError, ValueError):
+        raise RobotError(f"path: expected a (T, 3) array of numbers, got {type(path).__name__}") from None
+    if path.ndim != 2 or path.shape[1] != 3 or path.shape[0] < 1:
+        raise RobotError(f"path: expected shape (T, 3) with T >= 1, got {path.shape}")
+    bad = ~np.isfinite(path)
+    if bad.any():
+        row = int(np.argwhere(bad)[0][0])
+        raise RobotError(f"path: point {row} is not finite: {path[row].tolist()}")
+    return path
+
+
+def _path_ik(arm, path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The joint answers ``(T, dof)`` and their residuals ``(T,)`` for every point of
+    ``path``, each warm-started from the previous one (the first from the arm's state, with
+    one retry from home). On an error the arm is put back as it was."""
+    q_ik = np.empty((len(path), arm.dof))
+    res = np.empty(len(path))
+    q_prev, qd_prev = arm.arm_state()
+    try:
+        q_ik[0], res[0] = arm.ik_with_restart(path[0], q_prev)
+        for k in range(1, len(path)):
+            q_ik[k], res[k] = arm.solve(path[k], q_ik[k - 1])
+    except BaseException:
+        arm.set_arm(q_prev, qd_prev)
+        raise
+    return q_ik, res
 
 
 class _Motors:
