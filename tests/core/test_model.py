@@ -237,7 +237,8 @@ def test_demonstrations_that_end_at_rest_give_a_resting_goal_state(scenario_dir,
 
 def test_a_loaded_or_unpickled_model_reproduces_without_hmmlearn(v_fit, tmp_path):
     """hmm_ is built on first use: loading a saved model, or unpickling one in a worker,
-    does not import hmmlearn and scikit-learn (~1 s); score() then builds the same HMM."""
+    does not import hmmlearn and scikit-learn (most of a worker's start-up, docs/performance.md);
+    score() then builds the same HMM."""
     import pickle
     import subprocess
     import sys
