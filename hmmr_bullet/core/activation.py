@@ -409,7 +409,11 @@ def _delayed(a, log_alpha, star, m, S, dm, w):
 
 class HMMRDelayed(ActivationRule):
     """Delayed commitment (ours, beyond the paper): the forward variable alpha as in
-    ``calinon``; while no type holds :data:`~hmmr_bullet.core.metrics.DECISION_MASS` of it,
+    ``calinon``, but started from ``pi_i N_i(x_1) / N_i(mu_i) = pi_i exp(-d_i(x_1)^2 / 2)``,
+    the start's Mahalanobis term without the density's normalising constant, so that a
+    state does not gain the start for being narrow (a short first state would claim the
+    shared start of a V for its type, whichever side the start is on); while no type holds
+    :data:`~hmmr_bullet.core.metrics.DECISION_MASS` of it,
     the GMR weights give every type in play the same total weight, spread over its states
     as alpha is, ``h_i ~ alpha_i sum_t s_it / m_t`` (``s_it`` state i's share of type t,
     ``m_t = sum_j alpha_j s_jt`` the type's mass), so the motion stays neutral between the
@@ -425,13 +429,29 @@ class HMMRDelayed(ActivationRule):
     state_types : ndarray, shape (K, n_types), optional
         Each state's share per type (the model's ``state_types_``, from labels). Without
         it, the types are the chains of the transitions (:func:`chain_types`).
+    log_norm : ndarray, shape (K,), optional
+        ``log N_i(mu_i)``, each state's log density at its centre
+        (:attr:`~hmmr_bullet.core.gmr.GMR.log_norm`); without it every state's is taken
+        equal, and alpha is ``calinon``'s.
+
+    Notes
+    -----
+    The constant ``1 / N_i(mu_i)`` is folded into the start probabilities the loops start
+    alpha from (``log_startprob``), so both run the recursion unchanged; scaled to at most 1
+    (the widest state's), which alpha's normalisation cancels. Only the start: weighing every
+    step so raised v_shape's decision accuracy further, but sent starts 3 cm beside a narrow
+    arm of a precise recording to the other type (docs/algorithm.md section 3).
     """
 
     name = "hmmr_delayed"
     forward_belief = True
 
-    def __init__(self, log_weights, startprob, transmat, *, state_types: np.ndarray | None = None, **options):
+    def __init__(self, log_weights, startprob, transmat, *, state_types: np.ndarray | None = None,
+                 log_norm: np.ndarray | None = None, **options):
         super().__init__(log_weights, startprob, transmat)
+        if log_norm is not None:
+            log_c = np.min(log_norm) - np.asarray(log_norm, dtype=float)  # <= 0, one scale per state
+            self.log_startprob = self.log_startprob + log_c
         if state_types is None:
             shares = chain_types(transmat)
         else:

@@ -216,9 +216,10 @@ def _check_starts(model, start) -> np.ndarray:
     return x
 
 
-def _make_rule(method: str, model, o: RolloutOptions) -> ActivationRule:
+def _make_rule(method: str, model, o: RolloutOptions, gmr: GMR) -> ActivationRule:
     return RULES[method](np.log(model.weights_), model.startprob_, model.transmat_, bcf_gamma=o.bcf_gamma,
-                         bcf_threshold=o.bcf_threshold, state_types=getattr(model, "state_types_", None))
+                         bcf_threshold=o.bcf_threshold, state_types=getattr(model, "state_types_", None),
+                         log_norm=gmr.log_norm)
 
 
 def controller(model, method: str, acceleration_model=None, **options) -> tuple[RolloutOptions, dict, tuple | None]:
@@ -240,9 +241,10 @@ def controller(model, method: str, acceleration_model=None, **options) -> tuple[
     if acceleration_model is not None:
         if getattr(acceleration_model, "n_dim_", None) != D:
             raise ModelError(f"acceleration_model: expected a fitted {D}-D model on [xdot, xddot]")
-        acc = (acceleration_model.regression(kp_min, kp_max), _make_rule(method, acceleration_model, o))
+        gmr_acc = acceleration_model.regression(kp_min, kp_max)
+        acc = (gmr_acc, _make_rule(method, acceleration_model, o, gmr_acc))
     box = bound(model)
-    step = dict(gmr=gmr, rule=_make_rule(method, model, o), tau=tau,
+    step = dict(gmr=gmr, rule=_make_rule(method, model, o, gmr), tau=tau,
                 KP=None if o.gain == "adaptive" else np.eye(D) * o.kp, current=o.position_given == "current_velocity",
                 box=None if box is None else (box[0] - gmr.origin, box[1] - gmr.origin))
     return o, step, acc

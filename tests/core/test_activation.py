@@ -219,15 +219,47 @@ def _delayed_by_definition(alpha, shares, mass_needed=DECISION_MASS):
 @pytest.mark.parametrize("shared_first", [False, True])
 @pytest.mark.parametrize("seed", range(4))
 def test_hmmr_delayed_equals_its_definition_on_the_brute_force_forward_variable(seed, shared_first):
+    # the forward variable of the definition sums over every path, the first step's evidence
+    # N_i(x_1) / N_i(mu_i): log_n minus the state's log density at its centre
     pi, A, shares = _two_chains(seed, shared_first)
     K, T = len(pi), 5
-    log_n = np.random.default_rng(300 + seed).normal(size=(T, 1, K)) * 1.5
-    for rule in (RULES["hmmr_delayed"](np.zeros(K), pi, A),  # types from the chains of A
-                 RULES["hmmr_delayed"](np.zeros(K), pi, A, state_types=shares)):
+    rng = np.random.default_rng(300 + seed)
+    log_n = rng.normal(size=(T, 1, K)) * 1.5
+    log_norm = rng.normal(size=K) * 3.0
+    first = log_n.copy()
+    first[0] -= log_norm
+    for rule in (RULES["hmmr_delayed"](np.zeros(K), pi, A, log_norm=log_norm),  # types from the chains of A
+                 RULES["hmmr_delayed"](np.zeros(K), pi, A, state_types=shares, log_norm=log_norm)):
         h = _run(rule, log_n)
         for t in range(T):
-            want = _delayed_by_definition(_forward_brute_force(pi, A, log_n, t), shares)
+            want = _delayed_by_definition(_forward_brute_force(pi, A, first, t), shares)
             np.testing.assert_allclose(h[t][0], want, rtol=1e-10, atol=1e-15)
+    # without log_norm every state's constant is the same: alpha is calinon's
+    h = _run(RULES["hmmr_delayed"](np.zeros(K), pi, A), log_n)
+    np.testing.assert_allclose(h[-1][0], _delayed_by_definition(_forward_brute_force(pi, A, log_n, T - 1), shares),
+                               rtol=1e-10, atol=1e-15)
+
+
+def test_hmmr_delayed_does_not_give_a_start_to_the_narrower_state():
+    # the mechanism of issue 22 in one dimension: two types start from state 0 (narrow,
+    # centre 0.1) and state 1 (ten times wider, centre -1); x = 0 is 1 sd from each, so it
+    # is no evidence either way, yet the density favours the narrow one 10:1, past the
+    # decision mass. The delayed rule stays neutral; on densities (no log_norm) it would
+    # commit to the narrow one at once, as calinon's forward variable leans to it
+    from hmmr_bullet.core.gmr import GMR
+
+    means = np.array([[0.1, 0.0], [-1.0, 0.0]])  # [x, v] per state
+    covars = np.array([np.diag([0.1**2, 1.0]), np.diag([1.0, 1.0])])
+    gmr = GMR.from_params(means, covars)
+    log_n = gmr.log_density(np.zeros((1, 1)))[None]  # (T = 1, N = 1, K)
+    np.testing.assert_allclose(log_n[0, 0, 0] - log_n[0, 0, 1], np.log(10.0), rtol=1e-12)
+    pi, A = np.array([0.5, 0.5]), np.eye(2)
+    delayed = _run(RULES["hmmr_delayed"](np.zeros(2), pi, A, log_norm=gmr.log_norm), log_n)[0][0]
+    on_densities = _run(RULES["hmmr_delayed"](np.zeros(2), pi, A), log_n)[0][0]
+    calinon = _run(RULES["calinon"](np.zeros(2), pi, A), log_n)[0][0]
+    np.testing.assert_allclose(delayed, [0.5, 0.5], rtol=1e-12)
+    np.testing.assert_array_equal(on_densities, [1.0, 0.0])
+    np.testing.assert_allclose(calinon, [10 / 11, 1 / 11], rtol=1e-12)
 
 
 def test_hmmr_delayed_is_neutral_then_hmmr():
@@ -314,9 +346,9 @@ def test_hmmr_delayed_twin_equals_its_numpy_weights():
 
 
 def test_hmmr_delayed_splits_a_v_that_hmmr_does_not(fitted):
-    # v_shape seed 2 (issue 22): the right arm's first state reaches far up the left side, so
-    # hmmr's t = 0 argmax is the right type from x = 1.5 on; waiting for the positions reached
-    # sends x = 1.5 left and x = 2.5 right
+    # v_shape seed 2 (issue 22): the right arm's first state is 15 frames shorter than the
+    # left's, so hmmr's t = 0 argmax is the right type from x = 1.5 on; waiting for the
+    # positions reached sends x = 1.5 left and x = 2.5 right
     from hmmr_bullet.core import metrics
     from hmmr_bullet.experiments.reproduce import scenario_rollout
 
