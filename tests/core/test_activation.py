@@ -348,14 +348,16 @@ def test_hmmr_delayed_twin_equals_its_numpy_weights():
 def test_hmmr_delayed_splits_a_v_that_hmmr_does_not(fitted):
     # v_shape seed 2 (issue 22): the right arm's first state is 15 frames shorter than the
     # left's, so hmmr's t = 0 argmax is the right type from x = 1.5 on; waiting for the
-    # positions reached sends x = 1.5 left and x = 2.5 right
+    # positions reached sends x = 1.5 left and x = 2.5 right, and starting from the start's
+    # distance, not its density, x = 1.6 too (the rollout passes the states' constants: from
+    # the density this draw switched between 1.58 and 1.59, from the distance 1.62 and 1.63)
     from hmmr_bullet.core import metrics
     from hmmr_bullet.experiments.reproduce import scenario_rollout
 
     sc, _, model = fitted("v_shape", 2)
-    starts = np.array([[1.5, 1.0], [2.5, 1.0]])
+    starts = np.array([[1.5, 1.0], [1.6, 1.0], [2.5, 1.0]])
     paths = [t.dense() for t in sc.types]
     got = {m: [sc.types[k].name for k in metrics.types_followed(scenario_rollout(sc, model, m, starts=starts,
                                                                                  record_h=False).x, paths)]
            for m in ("hmmr", "hmmr_delayed")}
-    assert got == {"hmmr": ["right", "right"], "hmmr_delayed": ["left", "right"]}
+    assert got == {"hmmr": ["right", "right", "right"], "hmmr_delayed": ["left", "left", "right"]}
