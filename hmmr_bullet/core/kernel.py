@@ -64,8 +64,8 @@ _INLINE = JIT
 # numba's pruning pass does not remove across calls. Only the allocation of the scratch
 # (:func:`_scratch`, called by ``run``) and the entries keep it. The stages are not inlined by
 # numba (``inline="always"``): that copies a stage's IR into every call site, once per build,
-# and took a third of the compile, for a one-start loop about a fifth faster
-# (docs/performance.md); the small blocks they call (exp, log) still are.
+# which lengthened the compile far more than it sped up a step (docs/performance.md has both);
+# the small blocks they call (exp, log) still are.
 _STAGE = dict(JIT, _nrt=False)
 
 
