@@ -1,5 +1,5 @@
 """Process pools: ours (:class:`hmmr_bullet.processes.Pool`, workers set up by its
-``setup_child``: fork for ``sim`` and the figures, spawn for ``table``) against joblib's loky
+``setup_child``: fork for ``sim``, ``table`` and the figures) against joblib's loky
 and multiprocessing backends, on what the tests require of a pool.
 
 1. startup + dispatch: a fresh pool of 2 workers running 200 tiny jobs (with ``--dask``: a
@@ -67,12 +67,11 @@ def fit_libs() -> None:
 
 
 def table_libs() -> None:
-    """What a table job loads before it fits: the fit's libraries and the compiled loop."""
-    from hmmr_bullet.core import kernel
+    """What a table job loads before it fits: the fit's libraries and the compiled loop (what
+    ``table`` loads before it forks its workers)."""
+    from hmmr_bullet.experiments.table import load_job_libraries
 
-    fit_libs()
-
-    getattr(kernel, "warm", lambda: None)()
+    load_job_libraries()
 
 
 _arm = None
@@ -197,7 +196,7 @@ def row(name: str, value: str, ratio: str = "", note: str = "") -> None:
 def bench_times(repeats: int, heavy_repeats: int, dask: bool) -> None:
     from joblib import parallel_config
 
-    table_libs()  # what forked workers inherit: the parent has loaded it (sim's has)
+    table_libs()  # what forked workers inherit: table loads it before it forks (sim has it too)
     sim_arm()
     global _arm
     _arm.close()  # sim closes its arm before it forks
@@ -207,7 +206,7 @@ def bench_times(repeats: int, heavy_repeats: int, dask: bool) -> None:
     sections = [
         (f"1. a fresh pool of {WORKERS} workers, {TINY_JOBS} tiny jobs (ratio: against ours fork)", repeats, {
             "ours fork (sim, figures)": lambda: ours("fork", tiny, range(TINY_JOBS)),
-            "ours spawn (table)": lambda: ours("spawn", tiny, range(TINY_JOBS)),
+            "ours spawn": lambda: ours("spawn", tiny, range(TINY_JOBS)),
             "ProcessPoolExecutor forkserver": lambda: ours("forkserver", tiny, range(TINY_JOBS)),
             "joblib loky, fresh workers": lambda: joblib_run("loky", tiny, range(TINY_JOBS)),
             "joblib loky, reused workers (a second call)":
@@ -219,8 +218,8 @@ def bench_times(repeats: int, heavy_repeats: int, dask: bool) -> None:
         }),
         (f"2a. {WORKERS} workers ready for a table job: fit libraries, compiled loop (ratio: against ours spawn)",
          heavy_repeats, {
-             "ours spawn + setup_child (table)": lambda: ours("spawn", ready, ["table"] * WORKERS, pin=True),
-             "ours fork + setup_child": lambda: ours("fork", ready, ["table"] * WORKERS, pin=True),
+             "ours spawn + setup_child": lambda: ours("spawn", ready, ["table"] * WORKERS, pin=True),
+             "ours fork + setup_child (table)": lambda: ours("fork", ready, ["table"] * WORKERS, pin=True),
              "joblib loky + setup_child": lambda: joblib_run("loky", ready, ["table"] * WORKERS, init),
          }),
         (f"2b. {WORKERS} workers ready for a sim job: a headless Baxter (ratio: against ours fork)", repeats, {

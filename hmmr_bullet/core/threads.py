@@ -37,6 +37,12 @@ def one_blas_thread(user_api: str | None = "blas"):
         yield
 
 
+def load_fit_libraries() -> None:
+    """Load the fit's libraries and inspect their thread pools now (once per process): a
+    process that forks workers calls it first, so that they start with both."""
+    _controller()
+
+
 def pin_process() -> None:
     """One BLAS and OpenMP thread for the rest of this process (a worker of a pool: two
     workers on two cores), for the libraries the fit loads too, which are loaded first."""

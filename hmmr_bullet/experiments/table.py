@@ -21,8 +21,9 @@ from typing import Callable, Iterator
 import numpy as np
 from tqdm import tqdm
 
-from ..core import metrics
+from ..core import kernel, metrics
 from ..core.activation import methods as registered_methods
+from ..core.threads import load_fit_libraries
 from ..errors import DataError, MissingExtraError
 from ..limits import MAX_GRID, MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS
 from ..processes import Pool, default_workers
@@ -381,9 +382,19 @@ def _results(plan: TablePlan, workers: int, scheduler: str | None) -> Iterator[t
         for key, a in zip(plan.jobs, args):
             yield key, run_job(*a)
     else:
-        # spawn: a fresh interpreter per worker (no forked PyBullet or BLAS thread state)
-        with Pool(workers, start="spawn") as pool:
+        # fork, once this process has loaded what every job loads: the workers start with it,
+        # where spawned ones would each import the fit's libraries and load the compiled loop
+        load_job_libraries()
+        with Pool(min(workers, len(args)), start="fork") as pool:
             yield from pool.as_completed(run_job, dict(zip(plan.jobs, args)))
+
+
+def load_job_libraries() -> None:
+    """Load what every table job uses (the fit's libraries and their BLAS controller, both
+    builds of the compiled loop) into this process, so that workers forked from it have them.
+    Opens no PyBullet client and starts no thread: a fork copies nothing a job must not share."""
+    load_fit_libraries()
+    kernel.warm()
 
 
 def assemble(plan: TablePlan, done: dict[tuple[int, int], JobResult]) -> TableResult:
