@@ -14,10 +14,13 @@ import distributed  # noqa: E402  (the [cluster] extra: `make` installs it, so a
 
 
 def test_a_dask_cluster_gives_the_process_pools_numbers(tables, small_table, tmp_path):
+    """The jobs run in a Dask worker process (pickled there and back, its BLAS pinned by our
+    plugin) and give the 2-process pool's files byte for byte. One worker: a second would only
+    finish the jobs in another order, which the pool's test covers (assembly is shared)."""
     _, pool_out = tables[2]
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None,
                                   silence_logs=logging.ERROR) as cluster:
-        res = run_table(small_table, workers=2, progress=False, scheduler=cluster.scheduler_address)
+        res = run_table(small_table, workers=1, progress=False, scheduler=cluster.scheduler_address)
     out = write_table(res, tmp_path, figures=False)[0].parent
     for name in ("runs.csv", "comparison.csv", "sweep.csv", "sim.csv", "decision_maps.csv", "REPORT.md"):
         assert (out / name).read_bytes() == (pool_out / name).read_bytes(), name
