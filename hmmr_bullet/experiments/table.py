@@ -385,7 +385,7 @@ def _results(plan: TablePlan, workers: int, scheduler: str | None) -> Iterator[t
         # fork, once this process has loaded what every job loads: the workers start with it,
         # where spawned ones would each import the fit's libraries and load the compiled loop
         load_job_libraries()
-        with Pool(min(workers, len(args)), start="fork") as pool:
+        with Pool(max(1, min(workers, len(args))), start="fork") as pool:  # no idle workers
             yield from pool.as_completed(run_job, dict(zip(plan.jobs, args)))
 
 

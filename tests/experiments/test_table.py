@@ -207,3 +207,49 @@ def test_a_job_returns_data_and_draws_nothing():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == "False False"
+
+
+def test_workers_are_forked_with_the_fit_libraries_and_the_loop_loaded_and_one_thread_per_pool():
+    """The table loads what every job loads, then forks: this process has the fit's libraries
+    and both builds of the compiled loop (so no worker imports or loads them again), and each
+    worker runs with every thread pool at one thread."""
+    import json
+    import subprocess
+    import sys
+
+    code = ("import json, sys\n"
+            "from threadpoolctl import threadpool_info\n"
+            "from hmmr_bullet.core import kernel\n"
+            "from hmmr_bullet.experiments.table import load_job_libraries\n"
+            "from hmmr_bullet.processes import Pool\n"
+            "def pools(_):\n"
+            "    return sorted({(p['internal_api'], p['num_threads']) for p in threadpool_info()})\n"
+            "before = 'sklearn' in sys.modules\n"
+            "load_job_libraries()\n"
+            "b = kernel.build()\n"
+            "loaded = [len(f.signatures) for f in (b.run_block, b.run_one)]\n"
+            "with Pool(2, start='fork') as pool:\n"
+            "    workers = pool.map(pools, range(2))\n"
+            "print(json.dumps([before, 'hmmlearn.hmm' in sys.modules, loaded, workers]))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    before, fit_loaded, loaded, workers = json.loads(out.stdout)
+    assert not before and fit_loaded and all(n >= 1 for n in loaded)
+    for pools in workers:
+        assert {"openblas", "openmp"} <= {api for api, _ in pools} and all(n == 1 for _, n in pools), pools
+
+
+def test_a_table_starts_no_more_workers_than_it_has_jobs(monkeypatch):
+    from hmmr_bullet.experiments import table
+
+    started = []
+
+    def pool(workers, **options):
+        started.append(workers)
+        return real(workers, **options)
+
+    real = table.Pool
+    monkeypatch.setattr(table, "Pool", pool)
+    cfg = table.TableConfig(scenarios=("s_shape",), methods=("gmm",), seeds=(0, 1), grid=0, sim="off")
+    res = run_table(cfg, workers=5, progress=False)  # s_shape has no [sweep]: its 2 seeds are the jobs
+    assert started == [2] and len(res.fits) == 2
