@@ -52,7 +52,9 @@ def _wait_gone(pids: set[int], timeout: float = 10.0) -> set[int]:
 
 
 def _start_and_wait_for_workers(out: Path) -> tuple[subprocess.Popen, set[int]]:
-    proc = subprocess.Popen(TABLE + ["--seed", "100", "--seeds", "8", "--out", str(out)], stdout=subprocess.PIPE,
+    # more jobs than the workers can finish before the signal, however fast they start (they
+    # are forked ready to work); the run is interrupted, so the rest never costs anything
+    proc = subprocess.Popen(TABLE + ["--seed", "100", "--seeds", "40", "--out", str(out)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     workers: set[int] = set()
     end = time.time() + 60
