@@ -124,6 +124,19 @@ def capturing_figures():
 
 
 @pytest.fixture
+def fresh_python():
+    """``fresh_python(code, timeout=300)``: ``python -c code`` in a fresh interpreter (nothing
+    imported yet); its stdout, once it exited 0 (else the test fails with its stderr)."""
+
+    def run(code: str, timeout: float = 300) -> str:
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout)
+        assert out.returncode == 0, out.stderr
+        return out.stdout
+
+    return run
+
+
+@pytest.fixture
 def spawned():
     """``spawned(code, arg, ready, cwd=None)``: ``python -c code arg`` in another process, returned
     (a Popen) once it has printed the line ``ready``; killed at the end of the test if still running."""

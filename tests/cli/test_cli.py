@@ -144,21 +144,16 @@ def test_a_method_given_twice_runs_once(tmp_path):
     assert [r["method"] for r in rows] == ["hmmr"] * 5 + ["gmm"] * 5  # in the order first given
 
 
-def test_a_command_loads_only_what_it_needs():
+def test_a_command_loads_only_what_it_needs(fresh_python):
     """The CLI imports a command's module when the command runs: listing the arms or a bad
     scenario name loads neither matplotlib nor the report's statistics (scipy.stats)."""
-    import subprocess
-    import sys
-
     code = ("import sys\n"
             "from hmmr_bullet.cli import main\n"
             "assert main(['robots']) == 0\n"
             "assert main(['reproduce', 'no_such_scenario']) == 2\n"
             "heavy = ('matplotlib', 'scipy.stats', 'hmmlearn', 'hmmr_bullet.output.report', 'hmmr_bullet.cli.table')\n"
             "print(sorted(m for m in heavy if m in sys.modules))\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.strip().splitlines()[-1] == "[]"
+    assert fresh_python(code, timeout=120).strip().splitlines()[-1] == "[]"
 
 
 def test_fit_names_a_held_axis_and_the_step_it_integrates_with(tmp_path, capsys):

@@ -186,12 +186,9 @@ def test_a_failing_job_is_reported_as_one_line(tmp_path, scenario_dir, capsys):
     assert not out.exists()
 
 
-def test_a_job_returns_data_and_draws_nothing():
+def test_a_job_returns_data_and_draws_nothing(fresh_python):
     """A table job (what a worker runs) returns numbers and runs, no figures: it loads no
     matplotlib, and its result holds no PNG bytes. The figures are output's, drawn from results."""
-    import subprocess
-    import sys
-
     code = ("import sys, dataclasses\n"
             "from hmmr_bullet import Scenario\n"
             "from hmmr_bullet.experiments.table import TableConfig, run_job\n"
@@ -204,18 +201,14 @@ def test_a_job_returns_data_and_draws_nothing():
             "    if isinstance(v, list): [walk(x) for x in v]\n"
             "for f in dataclasses.fields(job): walk(getattr(job, f.name))\n"
             "print('matplotlib' in sys.modules, any(m.startswith('hmmr_bullet.output') for m in sys.modules))\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.strip().splitlines()[-1] == "False False"
+    assert fresh_python(code).strip().splitlines()[-1] == "False False"
 
 
-def test_workers_are_forked_with_the_fit_libraries_and_the_loop_loaded_and_one_thread_per_pool():
+def test_workers_are_forked_with_the_fit_libraries_and_the_loop_loaded_and_one_thread_per_pool(fresh_python):
     """The table loads what every job loads, then forks: this process has the fit's libraries
     and both builds of the compiled loop (so no worker imports or loads them again), and each
     worker runs with every thread pool at one thread."""
     import json
-    import subprocess
-    import sys
 
     code = ("import json, sys\n"
             "from threadpoolctl import threadpool_info\n"
@@ -231,9 +224,7 @@ def test_workers_are_forked_with_the_fit_libraries_and_the_loop_loaded_and_one_t
             "with Pool(2, start='fork') as pool:\n"
             "    workers = pool.map(pools, range(2))\n"
             "print(json.dumps([before, 'hmmlearn.hmm' in sys.modules, loaded, workers]))\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0, out.stderr
-    before, fit_loaded, loaded, workers = json.loads(out.stdout)
+    before, fit_loaded, loaded, workers = json.loads(fresh_python(code))
     assert not before and fit_loaded and all(n >= 1 for n in loaded)
     for pools in workers:
         assert {"openblas", "openmp"} <= {api for api, _ in pools} and all(n == 1 for _, n in pools), pools
