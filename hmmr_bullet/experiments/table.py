@@ -384,7 +384,10 @@ def _results(plan: TablePlan, workers: int, scheduler: str | None) -> Iterator[t
     else:
         # fork, once this process has loaded what every job loads: the workers start with it,
         # where spawned ones would each import the fit's libraries and load the compiled loop
-        with sigterm_blocked():  # an interruption is acted on once the imports are done
+        # SIGTERM waits for the end of the imports: a KeyboardInterrupt raised in code that exec()
+        # runs from a string marks the interpreter as interrupted even once caught, and the CLI
+        # would then end by SIGINT instead of its exit code 130
+        with sigterm_blocked():
             load_job_libraries()
         with Pool(max(1, min(workers, len(args))), start="fork") as pool:  # no idle workers
             yield from pool.as_completed(run_job, dict(zip(plan.jobs, args)))
