@@ -349,7 +349,9 @@ def run_jobs(plan: TablePlan, workers: int = 1, progress: bool = True, scheduler
     """Run every job of ``plan`` and assemble the result, in job order whatever order they
     finish in.
 
-    ``scheduler``: None runs ``workers`` local processes (1: in this process); ``"local"``
+    ``scheduler``: None runs ``workers`` local processes (1: in this process; more: forked
+    from it once it has loaded the fit's libraries: close this process's own PyBullet clients
+    first, as :class:`~hmmr_bullet.processes.Pool` asks of a fork); ``"local"``
     starts a Dask ``LocalCluster`` of ``workers`` processes; an address such as
     ``tcp://HOST:8786`` sends the jobs to that Dask scheduler's workers (each needs
     hmmr_bullet installed). The numbers are the same in every case. ``on_job(scenario,
