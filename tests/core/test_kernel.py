@@ -199,7 +199,7 @@ def test_the_cache_salt_covers_every_file_the_loop_is_compiled_from(monkeypatch)
     kernel.build()
     files = {Path(f).resolve() for f in seen["files"]}
     core = Path(kernel.__file__).resolve().parent
-    assert {core / "kernel.py", core / "blocks.py", core / "activation.py"} <= files
+    assert {core / "kernel.py", core / "stages.py", core / "blocks.py", core / "activation.py"} <= files
     assert all(r.name in seen["extra"] or r.__qualname__ in seen["extra"] for r in RULES.values())
     monkeypatch.undo()
     kernel._build = None  # the real salt again
