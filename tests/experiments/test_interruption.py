@@ -51,6 +51,19 @@ def _wait_gone(pids: set[int], timeout: float = 10.0) -> set[int]:
     return {p for p in pids if _alive(p)}
 
 
+#: CPU seconds a worker has used when it is surely inside a job (they start forked, ready to work)
+BUSY = 0.3
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User and system CPU time the process ``pid`` has used (0 once it is gone)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime
+
+
 def _start_and_wait_for_workers(out: Path) -> tuple[subprocess.Popen, set[int]]:
     # more jobs than the workers can finish before the signal, however fast they start (they
     # are forked ready to work); the run is interrupted, so the rest never costs anything
@@ -61,9 +74,12 @@ def _start_and_wait_for_workers(out: Path) -> tuple[subprocess.Popen, set[int]]:
     while time.time() < end and len(workers) < 2:
         workers |= _children(proc.pid)
         time.sleep(0.1)
-    time.sleep(1.5)  # the workers are busy with jobs now
     workers |= _children(proc.pid)
+    # the signal must find the workers inside a job: wait until each has done some of its work
+    while time.time() < end and min((_cpu_seconds(w) for w in workers), default=0.0) < BUSY:
+        time.sleep(0.05)
     assert proc.poll() is None, "the table finished before it could be interrupted"
+    assert min(_cpu_seconds(w) for w in workers) >= BUSY, "a worker never started a job"
     return proc, workers
 
 
