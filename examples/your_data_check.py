@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from hmmr_bullet.core.activation import METHODS
-from hmmr_bullet.core.rollout import BOUND_GROWTH
+from hmmr_bullet.core.controller import BOUND_GROWTH
 from hmmr_bullet.data.recordings import OFF, RecordingOptions, layout, recordings
 from hmmr_bullet.experiments.fit import FitRequest, fit_files
 from hmmr_bullet.experiments.reproduce import ModelRequest, run_model

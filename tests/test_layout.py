@@ -91,7 +91,7 @@ def test_the_core_imports_neither_pybullet_nor_matplotlib():
 def test_the_graph_builder_finds_relative_imports():
     """The checks above are not blind: relative imports at every depth are found."""
     graph = import_graph()
-    assert "hmmr_bullet.core.gmr" in graph["hmmr_bullet.core.rollout"]
+    assert "hmmr_bullet.core.gmr" in graph["hmmr_bullet.core.controller"]
     assert "hmmr_bullet.scenario.config" in graph["hmmr_bullet.scenario.scenario"]
     assert "hmmr_bullet.errors" in graph["hmmr_bullet.core.model_file"]  # from ..errors
     assert "hmmr_bullet.cli.common" in graph["hmmr_bullet.cli.sim"]  # from .common import

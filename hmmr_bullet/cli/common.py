@@ -10,7 +10,7 @@ from typing import Iterable
 from tqdm import tqdm
 
 from ..core.activation import methods as registered_methods
-from ..core.rollout import BOUND_GROWTH
+from ..core.controller import BOUND_GROWTH
 from ..errors import DataError, HmmrError
 from ..experiments.reproduce import FAR, ModelRequest, far_runs
 from ..limits import MAX_SEED

@@ -4,7 +4,7 @@ experiment, write its files, print its table."""
 from __future__ import annotations
 
 from ..core.model import HELD_RTOL
-from ..core.rollout import max_time_step
+from ..core.controller import max_time_step
 from ..experiments.fit import FitRequest, fit_files
 from ..experiments.reproduce import ModelRequest, run_compare, run_model, run_reproduce
 from ..experiments.sweep import run_sweep

@@ -46,6 +46,7 @@ from numba import njit
 from . import blocks, stages
 from .activation import GMM, RULES, ActivationRule, compiled_twins
 from .blocks import JIT
+from .controller import Controller
 from .stages import (Control, Model, Out, Rule, control_step, forward_variable, log_density, mix,
                      mix_saturated, new_scratch, normalise, regress, saturation, scratch_views, set_one_hot,
                      tick_sizes)
@@ -296,27 +297,17 @@ def supports(rule, acc=None) -> bool:
     return acc is None and type(rule) in build().codes
 
 
-def integrate(x, n_steps: int, *, gmr, rule, tau: float, KP: np.ndarray | None, current: bool,
-              radius: float, box: tuple[np.ndarray, np.ndarray] | None, record_h: bool = True, threads: int = 1):
+def integrate(x, n_steps: int, ctl: Controller, *, record_h: bool = True, threads: int = 1):
     """The compiled twin of :func:`hmmr_bullet.core.rollout._integrate` (no acceleration model).
 
     Parameters
     ----------
     x : ndarray, shape (N, D)
-        Start points, shifted by ``gmr.origin``.
+        Start points, shifted by ``ctl.gmr.origin``.
     n_steps : int
-    gmr : GMR
-    rule : ActivationRule
-        An instance of a rule the loop runs (:func:`supports`).
-    tau : float
-    KP : ndarray, shape (D, D), or None
-        Constant stiffness; None for the adaptive one.
-    current : bool
-        Condition the desired position on the current velocity (Calinon 2010).
-    radius : float
-        Mahalanobis radius at which each state's regression term saturates.
-    box : (ndarray, ndarray), each shape (D,), or None
-        ``(lo, hi)``, shifted: a step that would leave the box is stopped on it.
+    ctl : Controller
+        Its rule an instance of a rule the loop runs (:func:`supports`); a step that would
+        leave its box is stopped on it.
     record_h : bool
     threads : int
         Run chunks of starts on this many threads (the loop releases the GIL).
@@ -332,11 +323,11 @@ def integrate(x, n_steps: int, *, gmr, rule, tau: float, KP: np.ndarray | None, 
     b = build()
     x = np.ascontiguousarray(x, dtype=float)
     N, D = x.shape
-    K = len(rule.log_weights)
+    K = len(ctl.rule.log_weights)
     out = Out(np.empty((N, n_steps, D)), np.empty((N, n_steps, D)),
               np.empty((N, n_steps, K)) if record_h else np.empty((N, 0, K)), np.zeros(N, dtype=np.int64),
               np.zeros(N, dtype=np.int64))
-    spec, C, model = _arguments(b, gmr, rule, tau, KP, current, radius, box)
+    spec, C, model = _arguments(b, ctl)
 
     def run(entry, lo, hi):
         part = Out(out.X[lo:hi], out.Xd[lo:hi], out.H[lo:hi], out.fallback[lo:hi], out.stopped[lo:hi])
@@ -362,17 +353,18 @@ def integrate(x, n_steps: int, *, gmr, rule, tau: float, KP: np.ndarray | None, 
     return out.X, out.Xd, (out.H if record_h else None), out.fallback, out.stopped
 
 
-def _arguments(b: _Build, gmr, rule, tau, KP, current, radius, box) -> tuple[Rule, Control, Model]:
-    """The loop's arguments for a rollout's settings (:func:`integrate`, :class:`Tick`)."""
+def _arguments(b: _Build, ctl: Controller) -> tuple[Rule, Control, Model]:
+    """The loop's arguments for a rollout's controller (:func:`integrate`, :class:`Tick`)."""
+    gmr, rule, KP, box = ctl.gmr, ctl.rule, ctl.KP, ctl.box
     D = len(gmr.origin)
     first, step = b.codes[type(rule)]
     spec = Rule(first, step, bool(rule.forward_belief), bool(rule.one_hot))
     box_lo, box_hi = (np.zeros(D), np.zeros(D)) if box is None else box
-    C = Control(float(tau), KP is None, bool(current),
+    C = Control(float(ctl.tau), KP is None, bool(ctl.current),
                 np.ascontiguousarray(np.zeros((D, D)) if KP is None else KP, dtype=float), box is not None,
                 np.ascontiguousarray(box_lo, dtype=float), np.ascontiguousarray(box_hi, dtype=float))
     model = Model(gmr.Q_upper, gmr.per_state, rule.kernel_arrays(), np.ascontiguousarray(gmr.log_norm, dtype=float),
-                  np.ascontiguousarray(gmr.mu_v, dtype=float), float(radius))
+                  np.ascontiguousarray(gmr.mu_v, dtype=float), float(ctl.radius))
     return spec, C, model
 
 
@@ -396,15 +388,14 @@ class Tick:
 
     Parameters
     ----------
-    gmr, rule, tau, KP, current, radius, box
-        As for :func:`integrate` (positions shifted by ``gmr.origin``).
+    ctl : Controller
+        As for :func:`integrate` (positions shifted by ``ctl.gmr.origin``).
     """
 
-    def __init__(self, *, gmr, rule, tau: float, KP: np.ndarray | None, current: bool, radius: float,
-                 box: tuple[np.ndarray, np.ndarray] | None):
+    def __init__(self, ctl: Controller):
         self._build = build()
-        self._spec, self._C, self._model = _arguments(self._build, gmr, rule, tau, KP, current, radius, box)
-        D, K, L = len(gmr.origin), len(rule.log_weights), self._model.P.shape[1]
+        self._spec, self._C, self._model = _arguments(self._build, ctl)
+        D, K, L = len(ctl.gmr.origin), len(ctl.rule.log_weights), self._model.P.shape[1]
         nf, ni, nb = tick_sizes(D, K, L)
         self._buffers = (np.zeros(nf), np.zeros(ni, dtype=np.int64), np.zeros(nb, dtype=np.bool_))
         self.scratch = scratch_views.py_func(*self._buffers, D, K, L)  # the same memory, read here
@@ -450,10 +441,9 @@ def warm() -> float:
     transmat = np.full((K, K), 1.0 / K)
     rule = GMM(np.log(np.full(K, 1.0 / K)), np.full(K, 1.0 / K), transmat)
     # a block and one start: both builds of the loop (one compiled signature serves every rule)
-    settings = dict(gmr=gmr, rule=rule, tau=0.01, KP=None, current=False, radius=5.0,
-                    box=(np.full(D, -1.0), np.full(D, 1.0)))
-    integrate(rng.normal(size=(LANES + 1, D)), 3, **settings)
-    Tick(**settings)(np.zeros(D), 0.01)  # and a policy's tick
+    ctl = Controller(gmr, rule, 0.01, None, False, (np.full(D, -1.0), np.full(D, 1.0)))
+    integrate(rng.normal(size=(LANES + 1, D)), 3, ctl)
+    Tick(ctl)(np.zeros(D), 0.01)  # and a policy's tick
     distance_kernel.warm()
     return time.perf_counter() - t0
 

@@ -330,7 +330,7 @@ class TrajectoryModel:
         Median demonstration length, the default reproduction length.
     bounds_ : ndarray, shape (2, D), or None
         The demonstrations' bounding box (lowest and highest position per axis); a
-        reproduction stays in it grown by its size (:func:`hmmr_bullet.core.rollout.bound`).
+        reproduction stays in it grown by its size (:func:`hmmr_bullet.core.controller.bound`).
         None in a model saved before it was recorded.
 
     Positions and velocities are in the user's units. :meth:`save` / :meth:`load` keep a

@@ -22,7 +22,8 @@ import numpy as np
 
 from ..errors import DataError, ModelError
 from . import kernel
-from .rollout import ENGINES, REGRESSION_RADIUS, STABILITY_LIMIT, _check_starts, _RuleState, _step, controller
+from .controller import STABILITY_LIMIT, make_controller
+from .rollout import ENGINES, _check_starts, _RuleState, _step
 
 
 class Policy:
@@ -50,7 +51,7 @@ class Policy:
         The GMR weights of the last step (None before the first).
     fallback_steps, bound_steps : int
         Steps since :meth:`reset` whose weights fell back to the ``gmm`` ones, and steps
-        stopped on the demonstrations' bound (:func:`~hmmr_bullet.core.rollout.bound`).
+        stopped on the demonstrations' bound (:func:`~hmmr_bullet.core.controller.bound`).
     """
 
     def __init__(self, model, method: str = "hmmr", *, acceleration_model=None, engine: str = "compiled",
@@ -63,9 +64,10 @@ class Policy:
             raise ModelError(f"unknown engine '{engine}' (known: {', '.join(ENGINES)})")
         options.setdefault("tau", model.dt_)
         self.model, self.method = model, method
-        self._options, self._step, self._acc = controller(model, method, acceleration_model, n_steps=1, **options)
+        self._options, self._ctl, self._acc = make_controller(model, method, acceleration_model, n_steps=1,
+                                                              **options)
         self._k_top = self._options.kp_max if self._options.gain == "adaptive" else self._options.kp
-        self._rule = self._step.pop("rule")  # a rule state (reset) wraps it; _step takes the rest
+        self._rule = self._ctl.rule  # a rule state (reset) wraps it
         # the compiled loop's tick for a rule with compiled twins (the numpy step for the others)
         self._compiled = engine == "compiled" and kernel.supports(self._rule, self._acc)
         self._tick = None
@@ -107,7 +109,7 @@ class Policy:
         x = _check_starts(self.model, x0)
         if len(x) != 1:
             raise DataError(f"reset: expected one start point ({self.model.n_dim_},), got {np.shape(x0)}")
-        gmr = self._step["gmr"]
+        gmr = self._ctl.gmr
         self._xdot = np.zeros((1, self.model.n_dim_))
         self._fallback = np.zeros(1, dtype=int)
         self._fallback_acc = np.zeros(1, dtype=int)
@@ -117,7 +119,7 @@ class Policy:
         self._origin = gmr.origin
         self._h = None
         if self._compiled:
-            self._tick = kernel.Tick(rule=self._rule, radius=REGRESSION_RADIUS, **self._step)
+            self._tick = kernel.Tick(self._ctl)
             self._counts = (self._tick.fallback, self._tick.bound)
         else:
             self._counts = (self._fallback, self._stopped)
@@ -162,14 +164,13 @@ class Policy:
             if not all(map(math.isfinite, x_next.tolist() + xdot.tolist())):
                 raise ModelError(f"the policy diverged from {x.tolist()}: the gains are too high for this dt")
             return x_next, xdot
-        gmr = self._step["gmr"]
+        gmr = self._ctl.gmr
         x1 = gmr.homogeneous(x[None])
         acc = None if self._acc is None else (self._acc[0], self._weights_acc)
         # (1, D) products run on one thread whatever the BLAS pool: no pin needed, and a pin per
         # tick would cost more than the step
         with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
-            self._xdot, h = _step(x1, self._xdot, self._weights, self._stopped, **{**self._step, "tau": float(tau)},
-                                  acc=acc)
+            self._xdot, h = _step(x1, self._xdot, self._weights, self._stopped, self._ctl, float(tau), acc)
         self._h = h[0]
         x_next = x1[0, :D] + self._origin
         if not np.all(np.isfinite(x_next)) or not np.all(np.isfinite(self._xdot)):

@@ -22,8 +22,7 @@ from ..errors import DataError, ModelError
 from ..limits import MAX_COORD, MAX_STARTS, check_allocation
 from . import kernel
 from .activation import RULES, ActivationRule, Forward, predict
-from .gmr import GMR, KP_MAX_DEFAULT
-from .params import RolloutOptions, check_rollout_options
+from .controller import Controller, make_controller
 from .threads import one_blas_thread
 
 
@@ -33,7 +32,8 @@ class Rollout:
     ``fallback_steps`` (N,) steps where every weight underflowed and ``gmm`` weights were used
     (``h`` is None when the rollout was run with ``record_h=False``); ``fallback_steps_acc``
     the same for the second HMM of an ``acceleration_model`` rollout (else None);
-    ``bound_steps`` (N,) steps that would have left :func:`bound` and were stopped on it."""
+    ``bound_steps`` (N,) steps that would have left
+    :func:`~hmmr_bullet.core.controller.bound` and were stopped on it."""
 
     method: str
     tau: float
@@ -48,30 +48,6 @@ class Rollout:
     def t(self) -> np.ndarray:
         """Time of each step (s), ``(T,)``."""
         return np.arange(self.x.shape[1]) * self.tau
-
-
-STABILITY_LIMIT = 2.0  # semi-implicit Euler needs tau^2 K^P < 2
-#: Mahalanobis radius beyond which a state's regression term saturates (:meth:`GMR.saturation`).
-REGRESSION_RADIUS = 5.0
-#: The path stays in the demonstrations' bounding box grown on every side by this many times
-#: its largest side (:func:`bound`).
-BOUND_GROWTH = 1.0
-
-
-def bound(model) -> tuple[np.ndarray, np.ndarray] | None:
-    """The box ``(lo, hi)`` (each (D,)) a reproduction of ``model`` stays in: the bounding box
-    of its demonstrations' positions (``model.bounds_``) grown on every side by
-    :data:`BOUND_GROWTH` times its largest side; None for a model saved without it."""
-    box = getattr(model, "bounds_", None)
-    if box is None:
-        return None
-    grow = BOUND_GROWTH * float(np.ptp(box, axis=0).max())
-    return box[0] - grow, box[1] + grow
-
-
-def max_time_step(kp_max: float = KP_MAX_DEFAULT) -> float:
-    """The largest time step (s) the controller integrates stably with stiffness up to ``kp_max``."""
-    return (STABILITY_LIMIT / kp_max) ** 0.5
 
 
 _BLOCK = 512
@@ -134,45 +110,44 @@ def _stop_at_bound(xs: np.ndarray, new: np.ndarray, xdot: np.ndarray, lo: np.nda
     return np.where(away[:, None], np.where(inside, kept, xs), new)
 
 
-def _integrate(x, X, Xd, H, fallback, fallback_acc, bound_steps, *, gmr: GMR, rule, tau: float,
-               KP: np.ndarray | None, current: bool, box: tuple | None, acc: tuple | None = None) -> None:
+def _integrate(x, X, Xd, H, fallback, fallback_acc, bound_steps, ctl: Controller, acc: tuple | None = None) -> None:
     """The shared loop: integrate from rest at ``x`` (n, D), writing the (T, n, ...) views
     ``X``, ``Xd``, ``H`` and counting fallback steps in ``fallback`` (n,).
 
-    Each state's regression term saturates at :data:`REGRESSION_RADIUS`; ``box``: ``(lo, hi)``
-    in shifted coordinates (or None), a step that would leave it is stopped on it
-    (:func:`_stop_at_bound`) and counted in ``bound_steps``. ``acc``: ``(GMR, rule)`` of a
-    second HMM on ``[xdot, xddot]`` whose regressed acceleration is added as a feedforward
-    term (the paper's two-HMM variant).
+    A step that would leave the controller's box is stopped on it (:func:`_stop_at_bound`) and
+    counted in ``bound_steps``. ``acc``: ``(GMR, rule)`` of a second HMM on ``[xdot, xddot]``
+    whose regressed acceleration is added as a feedforward term (the paper's two-HMM variant),
+    its fallback steps counted in ``fallback_acc``.
     """
     D = x.shape[1]
-    x1 = gmr.homogeneous(x)  # the state, shifted and homogeneous; x1[:, D] stays 1
+    x1 = ctl.gmr.homogeneous(x)  # the state, shifted and homogeneous; x1[:, D] stays 1
     xs = x1[:, :D]  # a view: updating xs updates x1
     xdot = np.zeros_like(xs)
-    weights = _RuleState(rule, fallback)
+    weights = _RuleState(ctl.rule, fallback)
     weights_acc = _RuleState(acc[1], fallback_acc) if acc is not None else None
     for t in range(len(X)):
         X[t] = xs
         Xd[t] = xdot
-        xdot, h = _step(x1, xdot, weights, bound_steps, gmr=gmr, tau=tau, KP=KP, current=current, box=box,
-                        acc=None if acc is None else (acc[0], weights_acc))
+        xdot, h = _step(x1, xdot, weights, bound_steps, ctl, ctl.tau, None if acc is None else (acc[0], weights_acc))
         if H is not None:
             H[t] = h
 
 
-def _step(x1, xdot, weights: _RuleState, bound_steps, *, gmr: GMR, tau: float, KP: np.ndarray | None,
-          current: bool, box: tuple | None, acc: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """One step of the controller from the homogeneous shifted positions ``x1`` (n, D+1)
-    (updated in place) and velocities ``xdot`` (n, D): returns the new velocities and the GMR
-    weights ``h`` (n, K) the step used. ``acc``: ``(GMR, rule state)`` of the second HMM.
-    Shared by the loop (:func:`_integrate`) and :class:`~hmmr_bullet.core.policy.Policy`."""
+def _step(x1, xdot, weights: _RuleState, bound_steps, ctl: Controller, tau: float,
+          acc: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """One step of the controller ``ctl``, over ``tau`` s, from the homogeneous shifted
+    positions ``x1`` (n, D+1) (updated in place) and velocities ``xdot`` (n, D): returns the new
+    velocities and the GMR weights ``h`` (n, K) the step used. ``acc``: ``(GMR, rule state)`` of
+    the second HMM. Shared by the loop (:func:`_integrate`) and
+    :class:`~hmmr_bullet.core.policy.Policy` (whose ``tau`` may change from tick to tick)."""
     D = xdot.shape[1]
     xs = x1[:, :D]
+    gmr, box = ctl.gmr, ctl.box
     log_n = gmr.log_density_h(x1)
     h = weights(log_n)
-    v_hat = gmr.velocity_h(h, x1, gmr.saturation(log_n, REGRESSION_RADIUS))
-    d = gmr.position(h, xdot if current else v_hat) - xs
-    pull = gmr.stiffness_pull(h, d) if KP is None else d @ KP
+    v_hat = gmr.velocity_h(h, x1, gmr.saturation(log_n, ctl.radius))
+    d = gmr.position(h, xdot if ctl.current else v_hat) - xs
+    pull = gmr.stiffness_pull(h, d) if ctl.KP is None else d @ ctl.KP
     xddot = (v_hat - xdot) * (1.0 / tau) + pull  # K^V = 1 / tau (Eq. 7)
     if acc is not None:
         v1 = acc[0].homogeneous(xdot)
@@ -216,40 +191,6 @@ def _check_starts(model, start) -> np.ndarray:
     return x
 
 
-def _make_rule(method: str, model, o: RolloutOptions, gmr: GMR) -> ActivationRule:
-    return RULES[method](np.log(model.weights_), model.startprob_, model.transmat_, bcf_gamma=o.bcf_gamma,
-                         bcf_threshold=o.bcf_threshold, state_types=getattr(model, "state_types_", None),
-                         log_norm=gmr.log_norm)
-
-
-def controller(model, method: str, acceleration_model=None, **options) -> tuple[RolloutOptions, dict, tuple | None]:
-    """The checked options, the keyword arguments of :func:`_step` / :func:`_integrate` (and
-    of the compiled loop) and the second HMM's ``(GMR, rule)`` (or None) of a rollout: what
-    :func:`rollout` and :class:`~hmmr_bullet.core.policy.Policy` share."""
-    if method not in RULES:
-        raise ModelError(f"unknown method '{method}' (known: {', '.join(RULES)})")
-    o = check_rollout_options(**options)
-    tau, kp_min, kp_max = o.tau, o.kp_min, o.kp_max
-    k_top = kp_max if o.gain == "adaptive" else o.kp
-    if tau**2 * k_top >= STABILITY_LIMIT:
-        # x_{t+1} - x_hat ~ (1 - tau^2 K^P)(x_t - x_hat): semi-implicit Euler diverges past 2
-        raise ModelError(f"unstable gains: tau^2 * K^P = {tau**2 * k_top:.3g} >= {STABILITY_LIMIT:g} "
-                         f"(tau = {tau}, K^P up to {k_top}); lower the gain or the time step")
-    gmr = model.regression(kp_min, kp_max)  # a one-line error for a model not fitted yet
-    D = model.n_dim_
-    acc = None
-    if acceleration_model is not None:
-        if getattr(acceleration_model, "n_dim_", None) != D:
-            raise ModelError(f"acceleration_model: expected a fitted {D}-D model on [xdot, xddot]")
-        gmr_acc = acceleration_model.regression(kp_min, kp_max)
-        acc = (gmr_acc, _make_rule(method, acceleration_model, o, gmr_acc))
-    box = bound(model)
-    step = dict(gmr=gmr, rule=_make_rule(method, model, o, gmr), tau=tau,
-                KP=None if o.gain == "adaptive" else np.eye(D) * o.kp, current=o.position_given == "current_velocity",
-                box=None if box is None else (box[0] - gmr.origin, box[1] - gmr.origin))
-    return o, step, acc
-
-
 def rollout(model, start: np.ndarray, method: str = "hmmr", *, record_h: bool = True, acceleration_model=None,
             engine: str = "compiled", threads: int = 1, **options) -> Rollout:
     """Integrate the dynamical system from rest at ``start`` for ``n_steps``.
@@ -291,14 +232,13 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", *, record_h: bool = 
         raise ModelError(f"unknown engine '{engine}' (known: {', '.join(ENGINES)})")
     if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
         raise ModelError(f"threads must be a positive integer, got {threads!r}")
-    o, step, acc = controller(model, method, acceleration_model, **options)
+    o, ctl, acc = make_controller(model, method, acceleration_model, **options)
     x = _check_starts(model, start)
-    tau, gmr, rule = o.tau, step["gmr"], step["rule"]
+    tau, gmr, rule = o.tau, ctl.gmr, ctl.rule
     N, K, T, D = len(x), len(model.weights_), o.n_steps, model.n_dim_
     check_allocation((T, N, 2 * D + (K if record_h else 0)), "rollout (steps x starts x values)")
     if engine == "compiled" and kernel.supports(rule, acc):
-        X, Xd, H, fallback, stopped = kernel.integrate(x - gmr.origin, T, record_h=record_h, threads=threads,
-                                                       radius=REGRESSION_RADIUS, **step)
+        X, Xd, H, fallback, stopped = kernel.integrate(x - gmr.origin, T, ctl, record_h=record_h, threads=threads)
         _check_finite(X, x)  # compiled code raises no floating-point warnings: divergence shows here
         X += gmr.origin  # in place: a second (N, T, D) array costs its page faults
         return Rollout(method, tau, X, Xd, H, fallback, None, stopped)
@@ -315,7 +255,7 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", *, record_h: bool = 
         for b in range(0, N, _BLOCK):
             sl = slice(b, min(b + _BLOCK, N))
             _integrate(x[sl], X[:, sl], Xd[:, sl], None if H is None else H[:, sl], fallback[sl], fallback_acc[sl],
-                       stopped[sl], acc=acc, **step)
+                       stopped[sl], ctl, acc)
     # recorded time-major (contiguous writes); hand out (N, T, ...) like every other array
     X = np.ascontiguousarray(X.transpose(1, 0, 2))
     _check_finite(X, x)

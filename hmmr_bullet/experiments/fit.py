@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.model import TrajectoryModel
-from ..core.rollout import max_time_step
+from ..core.controller import max_time_step
 from ..data.bags import BagTopic
 from ..data.files import load_demonstrations
 from ..data.synthetic import Demonstrations

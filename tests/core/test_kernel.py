@@ -13,7 +13,8 @@ import pytest
 from hmmr_bullet import METHODS, ModelError
 from hmmr_bullet.core import blocks, kernel, metrics
 from hmmr_bullet.core.activation import RULES, Calinon, compiled_twins, register
-from hmmr_bullet.core.rollout import bound, rollout
+from hmmr_bullet.core.controller import bound
+from hmmr_bullet.core.rollout import rollout
 
 RTOL = 1e-9
 #: a full block and 5 lone starts: the comparisons below run both builds of the loop

@@ -19,7 +19,7 @@ import pytest
 
 from hmmr_bullet.core.activation import METHODS
 from hmmr_bullet.core.model import TrajectoryModel
-from hmmr_bullet.core.rollout import BOUND_GROWTH
+from hmmr_bullet.core.controller import BOUND_GROWTH
 from hmmr_bullet.data.recordings import OFF, RecordingOptions, layout, recordings  # OFF: 3 cm
 
 # every (case, method, engine) of this module shares the module's fits: one xdist worker runs them all

@@ -7,7 +7,7 @@ from scipy.stats import multivariate_normal
 
 from hmmr_bullet import METHODS, DataError, ModelError, Scenario, TrajectoryModel, gaussian_condition
 from hmmr_bullet.core import metrics
-from hmmr_bullet.core.rollout import REGRESSION_RADIUS
+from hmmr_bullet.core.controller import REGRESSION_RADIUS
 
 ENGINES = ("compiled", "numpy")
 #: the engines run the same arithmetic in another order (tests/core/test_kernel.py)
