@@ -3,7 +3,7 @@ experiment, write its files, print its table."""
 
 from __future__ import annotations
 
-from ..core.model import HELD_RTOL
+from ..core.features import HELD_RTOL
 from ..core.controller import max_time_step
 from ..experiments.fit import FitRequest, fit_files
 from ..experiments.reproduce import ModelRequest, run_compare, run_model, run_reproduce

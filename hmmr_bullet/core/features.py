@@ -1,0 +1,181 @@
+"""The features a :class:`~hmmr_bullet.core.model.TrajectoryModel` is fitted on, and the
+scale-aware learning around them (docs/algorithm.md section 2): the demonstrations checked and
+stacked as ``[position, velocity]`` (:func:`prepare`), each feature's standardisation
+(:func:`feature_scale`), the held directions of the positions (:func:`held_directions`) and the
+floors and widening of the states' covariances (:func:`floor_covariances`, :func:`widen_along`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import DataError
+from ..limits import MAX_COORD, MIN_TIME_STEP
+from .velocity import MIN_LENGTH, check_time_step, savgol_velocity
+
+
+@dataclass
+class Features:
+    """The demonstrations as EM sees them (before standardisation), with how their velocities
+    were obtained (``"given"`` or the Savitzky-Golay window)."""
+
+    X: np.ndarray  # (n_samples, 2D)
+    lengths: np.ndarray
+    phase: np.ndarray  # (n_samples,) normalised time in [0, 1] within its demonstration
+    labels: np.ndarray | None  # (n_samples,) type index per sample
+    velocities: str
+
+
+def as_list(X, lengths, what: str) -> list[np.ndarray]:
+    """``X`` as a list of (T, D) arrays: one 2-D array split by ``lengths`` (or whole), a 3-D
+    array by its first axis, or a sequence as given; ``what`` names it in errors."""
+    if isinstance(X, np.ndarray) and X.ndim == 2 and lengths is not None:
+        lengths = np.asarray(lengths, int)
+        if np.any(lengths <= 0):
+            raise DataError(f"{what}: lengths must be positive, got {lengths.tolist()}")
+        if lengths.sum() != len(X):
+            raise DataError(f"{what}: lengths sum to {lengths.sum()}, but there are {len(X)} samples")
+        return np.split(X, np.cumsum(lengths)[:-1])
+    if isinstance(X, np.ndarray) and X.ndim == 2:
+        return [X]
+    if isinstance(X, np.ndarray) and X.ndim == 3:
+        return list(X)
+    return [np.asarray(x) for x in X]
+
+
+def prepare(X, dt, velocities, labels, lengths, window) -> Features:
+    """The arguments of :meth:`TrajectoryModel.fit <hmmr_bullet.core.model.TrajectoryModel.fit>`
+    checked (a one-line :class:`~hmmr_bullet.errors.DataError` naming the demonstration and the
+    value) and stacked as ``[position, velocity]``; velocities by Savitzky-Golay (``window``)
+    unless given."""
+    listed = as_list(X, lengths, "positions")
+    try:
+        pos = [np.asarray(x, dtype=float) for x in listed]
+    except (TypeError, ValueError):
+        raise DataError("positions: expected arrays of numbers, shape (T, D)") from None
+    if not pos:
+        raise DataError("no demonstrations given")
+    check_time_step(dt)
+    D = pos[0].shape[1] if pos[0].ndim == 2 else -1
+    for n, x in enumerate(pos):
+        if x.ndim != 2 or x.shape[1] != D:
+            raise DataError(f"demonstration {n}: expected shape (T, {D}), got {x.shape}")
+        if len(x) < MIN_LENGTH:
+            raise DataError(f"demonstration {n}: {len(x)} samples, at least {MIN_LENGTH} needed")
+        if not np.all(np.isfinite(x)):
+            raise DataError(f"demonstration {n}: positions contain NaN or inf")
+        if np.abs(x).max() > MAX_COORD:
+            raise DataError(f"demonstration {n}: positions up to {np.abs(x).max():.3g}; values are bounded by "
+                            f"{MAX_COORD:g} (rescale your units)")
+    if velocities is None:
+        vel = [savgol_velocity(x, dt, window) for x in pos]
+        how = f"savgol(window={window or 'auto'})"
+    else:
+        listed = as_list(velocities, lengths, "velocities")
+        try:
+            vel = [np.asarray(v, dtype=float) for v in listed]
+        except (TypeError, ValueError):
+            raise DataError("velocities: expected arrays of numbers, shape (T, D)") from None
+        if len(vel) != len(pos):
+            raise DataError(f"{len(vel)} velocity arrays for {len(pos)} demonstrations")
+        for n, (x, v) in enumerate(zip(pos, vel)):
+            if v.shape != x.shape:
+                raise DataError(f"demonstration {n}: velocities have shape {v.shape}, positions {x.shape}")
+            if not np.all(np.isfinite(v)):
+                raise DataError(f"demonstration {n}: velocities contain NaN or inf")
+            if np.abs(v).max() > MAX_COORD / MIN_TIME_STEP:
+                raise DataError(f"demonstration {n}: velocities up to {np.abs(v).max():.3g}; too large")
+        how = "given"
+    lens = np.array([len(x) for x in pos])
+    phase = np.concatenate([np.linspace(0.0, 1.0, n) for n in lens])
+    lab = None
+    if labels is not None:
+        labels = np.asarray(labels)
+        if labels.shape != (len(pos),) or not np.issubdtype(labels.dtype, np.integer) or labels.min() < 0:
+            raise DataError(f"labels: expected one integer >= 0 per demonstration ({len(pos)}), got {labels.tolist()}")
+        lab = np.repeat(labels, lens)
+    X = np.vstack([np.hstack([x, v]) for x, v in zip(pos, vel)]).astype(float)
+    return Features(X, lens, phase, lab, how)
+
+
+# Scale-aware learning (docs/algorithm.md section 2). Positions share units, and so do
+# velocities: a share of the largest std of the block is a length (speed) in the data's own
+# units, so these floors do not depend on the user's choice of metres or millimetres.
+SCALE_FLOOR = 0.1  # an axis is standardised by at least this share of its block's largest std
+COVAR_FLOOR = 0.02  # no state is narrower along an axis than this share of its block's largest std
+# A direction along which the recordings move by at most this share of the largest spread of
+# the motion within them (a height held by a controller, the normal of a planar task in 3-D)
+# is "held": it says nothing of where along its motion a point is, so every state is made at
+# least HELD_SPREAD times that spread wide along it, and the type is decided in the motion's own
+# directions. Across recordings such an axis is often offset by a few mm (where each one was
+# recorded); narrow states would make a start a few cm off the plane pick the type whose
+# recordings happened to lie nearest.
+HELD_RTOL = 0.05
+HELD_SPREAD = 1.0
+
+
+def block_max(spread: np.ndarray, D: int) -> np.ndarray:
+    """The largest std of the position block and of the velocity block, per feature: (2D,)."""
+    return np.repeat([spread[:D].max(), spread[D:].max()], D)
+
+
+def feature_scale(spread: np.ndarray, D: int, held: np.ndarray) -> np.ndarray:
+    """The standardisation of each feature: its std, but at least ``SCALE_FLOOR`` times the
+    largest of its block, and the largest itself for a position axis that is a held direction
+    (``held`` (D, h)). A held axis (a height kept by a controller, a planar task in 3-D) then
+    keeps its small weight in EM instead of being blown up to that of the motion (its offsets
+    between recordings would split the states), and a constant feature gets a scale in the
+    data's units, not 1 in the user's."""
+    top = block_max(spread, D)
+    scale = np.where(top > 0, np.maximum(spread, SCALE_FLOOR * top), 1.0)
+    axes = np.abs(held).max(axis=1) >= 0.999 if held.size else np.zeros(D, dtype=bool)
+    scale[:D][axes] = np.maximum(scale[:D][axes], top[:D][axes])
+    return scale
+
+
+def floor_covariances(covars_z: np.ndarray, floor_z: np.ndarray) -> np.ndarray:
+    """``C + diag(max(0, floor - diag C))`` for each state (K, F, F): a state narrower than the
+    floor along an axis is widened there, one already wide enough keeps its bits."""
+    need = np.maximum(0.0, floor_z[None, :] - np.diagonal(covars_z, axis1=1, axis2=2))
+    if not need.any():
+        return covars_z
+    out = covars_z.copy()
+    i = np.arange(covars_z.shape[1])
+    out[:, i, i] += need
+    return out
+
+
+def held_directions(feats: Features) -> tuple[np.ndarray, float]:
+    """The held directions (D, h), orthonormal, each signed so its largest component is
+    positive, and the largest std of the motion within the recordings: eigen-pairs of the
+    positions' scatter about each recording's own mean, pooled."""
+    D = feats.X.shape[1] // 2
+    parts = np.split(feats.X[:, :D], np.cumsum(feats.lengths)[:-1])
+    within = np.vstack([x - x.mean(0) for x in parts])
+    lam, V = np.linalg.eigh(within.T @ within / len(within))
+    sd = np.sqrt(np.maximum(lam, 0.0))
+    top = float(sd.max())
+    if top == 0.0:
+        raise DataError("the positions do not move within any demonstration: there is no motion to learn")
+    U = V[:, sd <= HELD_RTOL * top]
+    U = U * np.sign(U[np.abs(U).argmax(axis=0), np.arange(U.shape[1])])
+    return U, top
+
+
+def widen_along(covars_z: np.ndarray, U: np.ndarray, spread: float, std: np.ndarray) -> np.ndarray:
+    """Each state (K, F, F), standardised by ``std``, at least ``spread`` (data units) wide
+    along every direction of ``U`` (D, h) in position: ``C += max(0, spread^2 - u^T C u) u u^T``
+    in data units (``U`` orthonormal, so one direction's addition leaves the others' variance)."""
+    if U.shape[1] == 0:
+        return covars_z
+    D = U.shape[0]
+    out = covars_z.copy()
+    s = std[:D]
+    for C in out:
+        Cx = C[:D, :D] * np.outer(s, s)
+        for u in U.T:
+            need = spread**2 - u @ Cx @ u
+            if need > 0:
+                C[:D, :D] += need * np.outer(u / s, u / s)
+    return out
