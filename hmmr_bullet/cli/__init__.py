@@ -54,6 +54,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"hmmr-bullet: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
+        # CPython notes a KeyboardInterrupt that leaves code run by exec() on a string (numba
+        # and dataclasses build functions that way, so a Ctrl-C or SIGTERM can land there) and,
+        # under `python -m`, ends the process by SIGINT at exit instead of with our code. A
+        # string exec that ends normally clears that note.
+        exec("")  # noqa: S102
         print("hmmr-bullet: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # `hmmr-bullet list | head`: the reader left; not an error of ours

@@ -110,6 +110,27 @@ def test_the_console_script_exits_with_main_s_code_and_loses_no_output(tmp_path)
     assert bad.stderr.strip().splitlines() == [bad.stderr.strip()] and "no_such_scenario" in bad.stderr
 
 
+INTERRUPTED_IN_EXEC = """
+import sys
+from hmmr_bullet import cli
+def interrupted(args):  # a Ctrl-C that lands in code numba or dataclasses built with exec()
+    exec("raise KeyboardInterrupt")
+cli.command = lambda args: interrupted
+sys.exit(cli.main(["list"]))
+"""
+
+
+def test_an_interruption_inside_exec_d_code_still_exits_130_under_python_m(tmp_path):
+    """Under `python -m`, CPython would end the process by SIGINT (-2) after such an
+    interruption, whatever code the CLI returned; the CLI clears that and exits 130."""
+    import subprocess
+    import sys
+
+    (tmp_path / "interrupted_in_exec.py").write_text(INTERRUPTED_IN_EXEC)
+    out = subprocess.run([sys.executable, "-m", "interrupted_in_exec"], capture_output=True, text=True, cwd=tmp_path)
+    assert (out.returncode, out.stderr) == (130, "hmmr-bullet: interrupted\n")
+
+
 @pytest.fixture(scope="module")
 def v_model(tmp_path_factory, fitted):
     """A V-shape model saved as `hmmr-bullet fit` saves one."""
