@@ -44,7 +44,7 @@ from .core.threads import pin_process
 tqdm.tqdm.monitor_interval = 0
 
 __all__ = ["Pool", "START_METHODS", "default_workers", "setup_child", "die_with", "watch_parent",
-           "stop_processes", "sigterm_blocked"]
+           "stop_processes", "interrupts_blocked", "INTERRUPT_SIGNALS"]
 
 #: how a pool starts its workers. A forkserver is not among them: its workers are the fork
 #: server's children, so a worker could not tell from ``os.getppid()`` that the pool's owner died.
@@ -72,18 +72,24 @@ def watch_parent(parent: int, period: float = 0.5) -> None:
             os._exit(1)
 
 
+#: The signals the CLI turns into a KeyboardInterrupt: SIGTERM, Ctrl-C, and the alarm by which
+#: it takes one that came during an import (``hmmr_bullet.cli``).
+INTERRUPT_SIGNALS = frozenset({signal.SIGTERM, signal.SIGINT, signal.SIGALRM})
+
+
 @contextmanager
-def sigterm_blocked():
-    """SIGTERM held back in this thread while the block runs; one that arrives meanwhile is
-    delivered at its end. A pool's workers are started inside it, so they start with SIGTERM
-    blocked (the mask survives fork and exec) until :func:`die_with` has set it up.
+def interrupts_blocked():
+    """:data:`INTERRUPT_SIGNALS` held back in this thread while the block runs; one that arrives
+    meanwhile is delivered at its end. A pool's workers are started inside it, so they start
+    with them blocked (the mask survives fork and exec) until :func:`die_with` has set them up.
 
     Why: a forked child inherits the CLI's handler, which turns SIGTERM into a
     KeyboardInterrupt. A SIGTERM that reached a child between ``fork`` and the start of its
     job (a pool stopped at once after an error) would raise in the copy of the parent's stack
-    and run the parent's code on in the child.
+    and run the parent's code on in the child. In the parent, an interruption raised in the
+    callbacks that run at a fork would be printed and dropped (Python ignores their errors).
     """
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, INTERRUPT_SIGNALS)
     try:
         yield
     finally:
@@ -93,10 +99,10 @@ def sigterm_blocked():
 def die_with(parent: int) -> None:
     """Set up a child process of ``parent``: SIGTERM ends it (a forked child inherits the CLI's
     handler, which turns SIGTERM into a KeyboardInterrupt that an import can outlast; and
-    :func:`sigterm_blocked` started it with SIGTERM blocked: one that is pending ends it now),
-    and it exits when ``parent`` is gone."""
+    :func:`interrupts_blocked` started it with the interruptions blocked: a SIGTERM that is
+    pending ends it now), and it exits when ``parent`` is gone."""
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, INTERRUPT_SIGNALS)
     threading.Thread(target=watch_parent, args=(parent,), daemon=True).start()
 
 
@@ -175,8 +181,8 @@ def _worker_main(jobs: Connection, results: Connection, setup: tuple) -> None:
                 return
 
     # taking jobs from the start, while the set-up runs (an init that loads matplotlib): the
-    # thread keeps SIGTERM blocked (started inside sigterm_blocked), so the signal always
-    # reaches the main thread once die_with has unblocked it there
+    # thread keeps the interruptions blocked (started inside interrupts_blocked), so a signal
+    # always reaches the main thread once die_with has unblocked it there
     threading.Thread(target=take, daemon=True).start()
     setup_child(*setup)
     while True:
@@ -343,7 +349,7 @@ class Pool:
         if self._closed or self._stopped:
             raise RuntimeError("cannot submit to a pool that is shut down or stopped")
         if not self._workers:
-            with sigterm_blocked():  # the workers start with SIGTERM blocked, until die_with
+            with interrupts_blocked():  # the workers start with them blocked, until die_with
                 self._workers = [_Worker(self._ctx, self._setup) for _ in range(self.workers)]
             _live.add(self)
         future = _Future(self)

@@ -222,11 +222,11 @@ time.sleep(60)
 def test_a_sigterm_before_a_worker_is_set_up_ends_it_and_runs_none_of_the_parents_code():
     # a forked child inherits the CLI's handler (SIGTERM -> KeyboardInterrupt): a SIGTERM that
     # arrived before its set-up would raise in the copy of the parent's stack, and the parent's
-    # code would go on in the child. Started inside sigterm_blocked, the child holds the
+    # code would go on in the child. Started inside interrupts_blocked, the child holds the
     # signal until die_with, which ends it.
     code = """
 import os, signal, sys
-from hmmr_bullet.processes import die_with, sigterm_blocked
+from hmmr_bullet.processes import die_with, interrupts_blocked
 
 def cli_handler(signum, frame):
     raise KeyboardInterrupt
@@ -243,7 +243,7 @@ def child():  # as a pool's worker: it never returns into the parent's stack
 
 for guarded in (True, False):
     if guarded:
-        with sigterm_blocked():
+        with interrupts_blocked():
             pid = os.fork()
             if pid == 0:
                 child()

@@ -8,6 +8,7 @@ one line on stderr and exit code 2.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import importlib
 import logging
 import os
@@ -18,12 +19,40 @@ from typing import Callable, Sequence
 
 from ..errors import HmmrError
 from ..output.lock import OutputLocks
+from ..processes import INTERRUPT_SIGNALS
 from .parser import EXIT_BAD_INPUT, build_parser
 
 
-def _terminate(signum, frame):
-    """SIGTERM as Ctrl-C: unwind (stop worker processes, remove temporary files), exit 130."""
+def _interrupt(signum, frame):
+    """SIGTERM and Ctrl-C: unwind (stop worker processes, remove temporary files), exit 130.
+
+    Not while a module is being imported: a KeyboardInterrupt raised while a library
+    initialises comes out as that library's ImportError (a traceback and exit 1) or leaves it
+    half set up. The interruption is then taken once the import is done (checked every 20 ms)."""
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib"):
+            signal.setitimer(signal.ITIMER_REAL, 0.02)
+            return
+        frame = frame.f_back
     raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _interruptible():
+    """:func:`_interrupt` handles :data:`~hmmr_bullet.processes.INTERRUPT_SIGNALS` (SIGTERM, Ctrl-C,
+    and SIGALRM for one that came during an import) while the block runs; the previous
+    handlers are back after it (``main`` also runs in notebooks and tests). Signals reach the
+    main thread only: elsewhere nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {s: signal.signal(s, _interrupt) for s in INTERRUPT_SIGNALS}
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        for s, handler in old.items():
+            signal.signal(s, handler)
 
 
 def command(args) -> Callable[..., int]:
@@ -37,8 +66,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``hmmr-bullet`` with ``argv`` (default: ``sys.argv[1:]``); returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, _terminate)
     # The terminal shows our messages, not libraries' chatter: hmmlearn logs tiny numerical
     # likelihood decreases (the fit report states convergence honestly) and numpy/sklearn
     # warnings would print before our one error line. With -v they are shown, as log lines.
@@ -48,7 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name in ("hmmlearn", "py.warnings"):
         logging.getLogger(name).setLevel(logging.INFO if verbose else logging.ERROR)
     try:
-        with OutputLocks() as args.output_locks:  # the output folders the command writes into
+        with _interruptible(), OutputLocks() as args.output_locks:  # the folders the command writes into
             return command(args)(args)
     except HmmrError as e:
         print(f"hmmr-bullet: error: {e}", file=sys.stderr)

@@ -26,7 +26,7 @@ from ..core.activation import methods as registered_methods
 from ..core.threads import load_fit_libraries
 from ..errors import DataError, MissingExtraError
 from ..limits import MAX_GRID, MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS
-from ..processes import Pool, default_workers, sigterm_blocked
+from ..processes import Pool, default_workers
 from ..scenario import Scenario, find_scenario, shipped_scenarios
 from . import paper
 from .cluster import run_on_dask
@@ -386,11 +386,7 @@ def _results(plan: TablePlan, workers: int, scheduler: str | None) -> Iterator[t
     else:
         # fork, once this process has loaded what every job loads: the workers start with it,
         # where spawned ones would each import the fit's libraries and load the compiled loop
-        # SIGTERM waits for the end of the imports: a KeyboardInterrupt raised in code that exec()
-        # runs from a string marks the interpreter as interrupted even once caught, and the CLI
-        # would then end by SIGINT instead of its exit code 130
-        with sigterm_blocked():
-            load_job_libraries()
+        load_job_libraries()
         with Pool(max(1, min(workers, len(args))), start="fork") as pool:  # no idle workers
             yield from pool.as_completed(run_job, dict(zip(plan.jobs, args)))
 

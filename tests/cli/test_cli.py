@@ -131,6 +131,57 @@ def test_an_interruption_inside_exec_d_code_still_exits_130_under_python_m(tmp_p
     assert (out.returncode, out.stderr) == (130, "hmmr-bullet: interrupted\n")
 
 
+SIGNALLED_IN_AN_IMPORT = """
+import os, signal, sys, time
+from hmmr_bullet import cli
+def slow_to_import(args):
+    import a_library  # noqa: F401  (it is signalled while it initialises)
+    time.sleep(30)  # the interruption comes here, once the import is done
+cli.command = lambda args: slow_to_import
+sys.exit(cli.main(["list"]))
+"""
+A_LIBRARY = """
+import os, pathlib, signal, time
+os.kill(os.getpid(), signal.{sig})
+time.sleep(0.3)  # more work after the signal
+pathlib.Path("initialised").touch()
+"""
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+def test_a_signal_during_an_import_is_taken_once_the_import_is_done(tmp_path, sig):
+    """A KeyboardInterrupt raised inside a library's initialisation would come out as that
+    library's ImportError (a traceback) or leave it half set up: the CLI takes it after."""
+    import subprocess
+    import sys
+
+    (tmp_path / "signalled.py").write_text(SIGNALLED_IN_AN_IMPORT)
+    (tmp_path / "a_library.py").write_text(A_LIBRARY.format(sig=sig))
+    out = subprocess.run([sys.executable, "-m", "signalled"], capture_output=True, text=True, cwd=tmp_path,
+                         timeout=20)
+    assert (out.returncode, out.stderr) == (130, "hmmr-bullet: interrupted\n")
+    assert (tmp_path / "initialised").exists()
+
+
+def test_main_gives_the_signal_handlers_back(monkeypatch):
+    import signal
+
+    from hmmr_bullet import cli
+    from hmmr_bullet.processes import INTERRUPT_SIGNALS
+
+    before = {s: signal.getsignal(s) for s in INTERRUPT_SIGNALS}
+    seen = {}
+
+    def peek(args):
+        seen.update({s: signal.getsignal(s) for s in INTERRUPT_SIGNALS})
+        return 0
+
+    monkeypatch.setattr(cli, "command", lambda args: peek)
+    assert cli.main(["list"]) == 0
+    assert set(seen.values()) == {cli._interrupt}
+    assert {s: signal.getsignal(s) for s in INTERRUPT_SIGNALS} == before
+
+
 @pytest.fixture(scope="module")
 def v_model(tmp_path_factory, fitted):
     """A V-shape model saved as `hmmr-bullet fit` saves one."""
