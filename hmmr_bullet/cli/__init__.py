@@ -23,17 +23,25 @@ from ..processes import INTERRUPT_SIGNALS
 from .parser import EXIT_BAD_INPUT, build_parser
 
 
+_deferred = False  # an interruption came during an import and waits for its end
+
+
 def _interrupt(signum, frame):
     """SIGTERM and Ctrl-C: unwind (stop worker processes, remove temporary files), exit 130.
 
     Not while a module is being imported: a KeyboardInterrupt raised while a library
     initialises comes out as that library's ImportError (a traceback and exit 1) or leaves it
-    half set up. The interruption is then taken once the import is done (checked every 20 ms)."""
-    while frame is not None:
-        if frame.f_code.co_filename.startswith("<frozen importlib"):
-            signal.setitimer(signal.ITIMER_REAL, 0.02)
-            return
-        frame = frame.f_back
+    half set up. The interruption is then taken once the import is done (checked every 20 ms),
+    or at a second SIGTERM or Ctrl-C."""
+    global _deferred
+    if not _deferred or signum == signal.SIGALRM:
+        while frame is not None:
+            if frame.f_code.co_filename.startswith("<frozen importlib"):
+                _deferred = True
+                signal.setitimer(signal.ITIMER_REAL, 0.02)
+                return
+            frame = frame.f_back
+    _deferred = False
     raise KeyboardInterrupt
 
 
@@ -43,6 +51,7 @@ def _interruptible():
     and SIGALRM for one that came during an import) while the block runs; the previous
     handlers are back after it (``main`` also runs in notebooks and tests). Signals reach the
     main thread only: elsewhere nothing changes."""
+    global _deferred
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -51,6 +60,7 @@ def _interruptible():
         yield
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
+        _deferred = False
         for s, handler in old.items():
             signal.signal(s, handler)
 

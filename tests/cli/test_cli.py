@@ -142,8 +142,9 @@ sys.exit(cli.main(["list"]))
 """
 A_LIBRARY = """
 import os, pathlib, signal, time
-os.kill(os.getpid(), signal.{sig})
-time.sleep(0.3)  # more work after the signal
+for _ in range({times}):
+    os.kill(os.getpid(), signal.{sig})
+    time.sleep(0.3)  # more work after the signal
 pathlib.Path("initialised").touch()
 """
 
@@ -156,11 +157,24 @@ def test_a_signal_during_an_import_is_taken_once_the_import_is_done(tmp_path, si
     import sys
 
     (tmp_path / "signalled.py").write_text(SIGNALLED_IN_AN_IMPORT)
-    (tmp_path / "a_library.py").write_text(A_LIBRARY.format(sig=sig))
+    (tmp_path / "a_library.py").write_text(A_LIBRARY.format(sig=sig, times=1))
     out = subprocess.run([sys.executable, "-m", "signalled"], capture_output=True, text=True, cwd=tmp_path,
                          timeout=20)
     assert (out.returncode, out.stderr) == (130, "hmmr-bullet: interrupted\n")
     assert (tmp_path / "initialised").exists()
+
+
+def test_a_second_signal_during_an_import_interrupts_at_once(tmp_path):
+    """An import that does not end (a hung file system) can still be interrupted: Ctrl-C twice."""
+    import subprocess
+    import sys
+
+    (tmp_path / "signalled.py").write_text(SIGNALLED_IN_AN_IMPORT)
+    (tmp_path / "a_library.py").write_text(A_LIBRARY.format(sig="SIGINT", times=2))
+    out = subprocess.run([sys.executable, "-m", "signalled"], capture_output=True, text=True, cwd=tmp_path,
+                         timeout=20)
+    assert (out.returncode, out.stderr) == (130, "hmmr-bullet: interrupted\n")
+    assert not (tmp_path / "initialised").exists()
 
 
 def test_main_gives_the_signal_handlers_back(monkeypatch):
