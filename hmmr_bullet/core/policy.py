@@ -67,9 +67,8 @@ class Policy:
         self._options, self._ctl, self._acc = make_controller(model, method, acceleration_model, n_steps=1,
                                                               **options)
         self._k_top = self._options.kp_max if self._options.gain == "adaptive" else self._options.kp
-        self._rule = self._ctl.rule  # a rule state (reset) wraps it
         # the compiled loop's tick for a rule with compiled twins (the numpy step for the others)
-        self._compiled = engine == "compiled" and kernel.supports(self._rule, self._acc)
+        self._compiled = engine == "compiled" and kernel.supports(self._ctl.rule, self._acc)
         self._tick = None
         self._xdot = None
         self._h = None
@@ -114,7 +113,7 @@ class Policy:
         self._fallback = np.zeros(1, dtype=int)
         self._fallback_acc = np.zeros(1, dtype=int)
         self._stopped = np.zeros(1, dtype=int)
-        self._weights = _RuleState(self._rule, self._fallback)
+        self._weights = _RuleState(self._ctl.rule, self._fallback)
         self._weights_acc = None if self._acc is None else _RuleState(self._acc[1], self._fallback_acc)
         self._origin = gmr.origin
         self._h = None
