@@ -46,6 +46,36 @@ def line(name: str, value: str, target: str = "", ok: bool | None = None) -> Non
     print(f"{name:58s} {value:>22s}  {target}{flag}")
 
 
+def bench_registered_rule(model, start: np.ndarray, starts: np.ndarray, T: int, reps: int) -> None:
+    """``calinon`` registered again as a user's rule, with a twin of the same body compiled on its
+    own: the loop calls it by its address instead of a branch of its dispatch."""
+    from hmmr_bullet.core import blocks
+    from hmmr_bullet.core.activation import RULES, Calinon, register
+
+    class CalinonAgain(Calinon):
+        name = "calinon_by_address"
+        step = Calinon.step
+        kernel_step = staticmethod(blocks.compiled(Calinon.kernel_step.py_func))
+
+    print(f"\n# a registered rule (calinon again, its twin called by address), s_shape, {T} steps")
+    register(CalinonAgain)
+    try:
+        t0 = time.perf_counter()
+        model.reproduce(start, method=CalinonAgain.name, n_steps=2)
+        line("first rollout: compiles the twin alone", f"{time.perf_counter() - t0:.2f} s")
+        per = {m: median_time(lambda: model.reproduce(start, method=m, n_steps=T), reps * 4) / T
+               for m in ("calinon", CalinonAgain.name)}
+        line("one start, by address", f"{per[CalinonAgain.name] * 1e6:.2f} us/step",
+             f"shipped calinon {per['calinon'] * 1e6:.2f} us ({per[CalinonAgain.name] / per['calinon']:.2f}x)")
+        rate = {m: len(starts) * T / median_time(lambda: model.reproduce(starts, method=m, n_steps=T,
+                                                                         record_h=False), reps)
+                for m in ("calinon", CalinonAgain.name)}
+        line("batch, 1 thread, by address", f"{rate[CalinonAgain.name] / 1e6:.2f} M start-steps/s",
+             f"shipped calinon {rate['calinon'] / 1e6:.2f} M/s ({rate['calinon'] / rate[CalinonAgain.name]:.2f}x)")
+    finally:
+        del RULES[CalinonAgain.name]
+
+
 def gmr_rollout(gmm, x0: np.ndarray, n_steps: int, tau: float) -> np.ndarray:
     """The baseline: a GMM-GMR rollout that calls gmr's GMM.predict every step."""
     D = x0.shape[1]
@@ -165,6 +195,8 @@ def main() -> None:
                  best >= 5e6)
             line("  compiled, 1 thread / numpy reference (same run)",
                  f"{rate['1 thread'] / 1e6:.2f} / {rate['numpy'] / 1e6:.2f} M/s")
+
+        bench_registered_rule(model, start, starts, T, reps)
 
         from hmmr_bullet.core import metrics
         a, b = rng.normal(size=(100, 3)), rng.normal(size=(100, 3))

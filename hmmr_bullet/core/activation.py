@@ -3,8 +3,9 @@
 Each rule is written once, in one class: its numpy reference (:meth:`ActivationRule.first`,
 :meth:`ActivationRule.step`) and, beside it, its compiled twin (``kernel_first``,
 ``kernel_step``), built from the blocks of :mod:`hmmr_bullet.core.blocks`. The compiled loop
-(:mod:`hmmr_bullet.core.kernel`) derives its dispatch from :data:`RULES`, so a registered rule
-that defines its twins runs compiled; one whose ``step`` is newer than its ``kernel_step`` (a
+(:mod:`hmmr_bullet.core.kernel`) derives its dispatch from the shipped rules (:data:`SHIPPED`)
+and calls the twins of a rule registered later by their address, so any registered rule that
+defines its twins runs compiled; one whose ``step`` is newer than its ``kernel_step`` (a
 subclass that changes ``step`` only) runs the numpy loop.
 
 The numpy methods work on a batch in log space: ``log_n`` is ``(N, K)``, the log density of each
@@ -492,6 +493,10 @@ class HMMRDelayed(ActivationRule):
 #: (CLI choices, scenario checks, tables, figure colours) derives from it.
 RULES: dict[str, type[ActivationRule]] = {r.name: r for r in (GMM, Calinon, HMMR, HMMRFwdStar, HMMREq3,
                                                                 HMMRMaxProduct, BCF, HMMRDelayed)}
+
+#: The rules shipped with the package, whose twins the compiled loop is built with
+#: (:mod:`hmmr_bullet.core.kernel`); a rule registered later runs its twins by address.
+SHIPPED: tuple[type[ActivationRule], ...] = tuple(RULES.values())
 
 
 def register(rule: type[ActivationRule]) -> type[ActivationRule]:

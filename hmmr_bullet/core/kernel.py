@@ -12,8 +12,11 @@ regression and the controller with its semi-implicit Euler step.
 
 **Rules.** The loop calls each rule's compiled twin (``kernel_first``/``kernel_step``, beside
 its numpy reference in :mod:`hmmr_bullet.core.activation`) through a dispatch on an integer
-code, generated from the registry :data:`~hmmr_bullet.core.activation.RULES` when the loop is
-first used and again after a rule is registered.
+code. The shipped rules (:data:`~hmmr_bullet.core.activation.SHIPPED`) are compiled into the
+loop, their codes the branches of a dispatch generated from that list. A rule registered later
+is not: its twins are compiled on their own, for the arguments the loop passes
+(:data:`TWIN_ARGS`), and its codes are their machine-code addresses, which the dispatch calls
+(:func:`_call_at`). So registering a rule compiles two small functions, not the loop.
 
 **Blocks.** Starts run in blocks of :data:`LANES`, one per SIMD lane (:mod:`.blocks`); the
 same loop built for one lane (scalar code) runs a lone start and a batch's last few.
@@ -21,12 +24,12 @@ same loop built for one lane (scalar code) runs a lone start and a batch's last 
 **Cache.** The two builds are cached on disk (``cache=True``: the Makefile compiles them at
 install, ``python -m hmmr_bullet.core.kernel``). numba keys a cached function on its own
 file's time stamp only, but this loop is compiled from several files (this one, :mod:`.stages`,
-:mod:`.blocks` and the module of every compiled rule). So each cached entry is a closure over
-a *salt*, a hash of the content of all of them and of the rules' order
+:mod:`.blocks` and :mod:`.activation`, the shipped rules' module). So each cached entry is a
+closure over a *salt*, a hash of the content of all of them and of the rules' order
 (:func:`source_salt`), and numba's index key includes a closure's values: an edit to any of
-those files, or a newly registered rule, gives a new key, and the loop is compiled again.
-A rule whose source file cannot be read (defined in an interactive session) runs compiled
-without the disk cache.
+those files gives a new key, and the loop is compiled again. A registered rule's twins are
+never cached on disk: they are compiled in each process that runs them, from the source it
+has, so an edit to them (or to a block they call) is always seen.
 """
 
 from __future__ import annotations
@@ -41,11 +44,14 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, typeof, types
+from numba.core import cgutils
+from numba.core.registry import CPUDispatcher
+from numba.extending import intrinsic
 
 from . import blocks, stages
-from .activation import GMM, RULES, ActivationRule, compiled_twins
-from .blocks import JIT
+from .activation import GMM, RULES, SHIPPED, ActivationRule, compiled_twins
+from .blocks import JIT, RuleArrays, compiled
 from .controller import Controller
 from .stages import (Control, Model, Out, Rule, control_step, forward_variable, log_density, mix,
                      mix_saturated, new_scratch, normalise, regress, saturation, scratch_views, set_one_hot,
@@ -179,14 +185,55 @@ def _named(fn, name: str, **options):
     return njit(**{**JIT, **options})(fn)
 
 
+#: The numba types the loop calls a rule's twin with, in the order of the twins' signature:
+#: ``a, ln, h, log_h, log_alpha`` (K, lanes), ``star_prev, star`` (lanes,) int, ``m`` (lanes,),
+#: ``R`` and ``w`` (the lanes in use). A registered rule's twins are compiled for these.
+TWIN_ARGS = (*(types.float64[:, ::1],) * 5, *(types.int64[::1],) * 2, types.float64[::1],
+             typeof(RuleArrays(*(np.zeros(1),) * 2, *(np.zeros((1, 1)),) * 4, 0.0)), types.intp)
+
+
+@intrinsic
+def _call_at(typingctx, address, a, ln, h, log_h, log_alpha, star_prev, star, m, R, w):
+    """Call the twin compiled for :data:`TWIN_ARGS` whose machine code starts at ``address``
+    (:func:`_address`), the way numba calls a compiled function; an error it returns is the
+    caller's."""
+    sig = types.void(types.intp, *TWIN_ARGS)
+
+    def codegen(context, builder, sig, args):
+        fnty = context.call_conv.get_function_type(types.void, sig.args[1:])
+        fn = builder.inttoptr(args[0], fnty.as_pointer())
+        status, _ = context.call_conv.call_function(builder, fn, types.void, sig.args[1:], args[1:])
+        with cgutils.if_unlikely(builder, status.is_error):
+            context.call_conv.return_status_propagate(builder, status)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+def _address(rule: type[ActivationRule], twin) -> tuple[object, int]:
+    """``twin`` of the registered ``rule`` compiled for :data:`TWIN_ARGS`, and the address of its
+    machine code (the dispatcher is kept with it: it owns that code)."""
+    fn = twin if isinstance(twin, CPUDispatcher) else compiled(twin)
+    try:
+        fn.compile(TWIN_ARGS)
+    except Exception as err:  # numba's typing and lowering errors have no common base
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise TypeError(f"rule {rule.name!r}: its compiled twin {getattr(twin, '__name__', twin)!r} does not "
+                        f"compile for the loop's arguments: {first}") from err
+    cres = fn.overloads[TWIN_ARGS]
+    return fn, cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+
+
 def _make_dispatch(twins: list, tag: str):
-    """``dispatch(code, *args)``: calls ``twins[code](*args)``. numba calls a function known at
-    compile time, so the chain of branches is generated from the list."""
+    """``dispatch(code, *args)``: calls ``twins[code](*args)``, or, for a code past the list,
+    the twin whose machine code starts there (:func:`_call_at`). numba calls a function known
+    at compile time, so the chain of branches is generated from the list."""
     args = "a, ln, h, log_h, log_alpha, star_prev, star, m, R, w"
     lines = [f"def dispatch(code, {args}):"]
     for i in range(len(twins)):
         lines += [f"    {'if' if i == 0 else 'elif'} code == {i}:", f"        twin{i}({args})"]
-    namespace = {f"twin{i}": f for i, f in enumerate(twins)}
+    lines += ["    else:" if twins else "    if True:", f"        call_at(code, {args})"]
+    namespace = {f"twin{i}": f for i, f in enumerate(twins)} | {"call_at": _call_at}
     exec("\n".join(lines), namespace)  # noqa: S102 -- source generated above from the registry
     return _named(namespace["dispatch"], f"dispatch_{tag}", _nrt=False)
 
@@ -237,11 +284,13 @@ def _one_entry(salt: int, tag: str, cache: bool):
 
 
 class _Build(NamedTuple):
-    """The loop compiled for one registry: the rule classes it runs and their codes."""
+    """The loop, and the codes of the rules it runs: a shipped rule's are its twins' indices in
+    the dispatch (``twins``), a registered rule's (added when it first runs, :func:`_codes`)
+    their addresses, with in ``owners`` the dispatchers that own that machine code."""
 
-    registry: tuple
-    key: tuple
     codes: dict
+    twins: tuple
+    owners: dict
     run_block: object
     run_one: object
     run_tick: object
@@ -252,21 +301,12 @@ _build: _Build | None = None
 _uncached = itertools.count()
 
 
-def _compiled_rules() -> tuple[type[ActivationRule], ...]:
-    return tuple(r for r in RULES.values() if compiled_twins(r))
-
-
 def build() -> _Build:
-    """The loop for the rules registered now (built again when the registry has changed)."""
+    """The loop, built for the shipped rules when it is first asked for."""
     global _build, _BLOCK_LOOP, _ONE_LOOP, _TICK
-    registry = tuple(RULES.items())  # every rollout asks: the registry unchanged is the common case
-    if _build is not None and _build.registry == registry:
+    if _build is not None:
         return _build
-    rules = _compiled_rules()
-    key = tuple((r.name, r) for r in rules)
-    if _build is not None and _build.key == key:  # a rule without twins came or went
-        _build = _build._replace(registry=registry)
-        return _build
+    rules = tuple(r for r in SHIPPED if compiled_twins(r))
     twins: list = []  # each distinct twin once: rules share the HMM's first step
     code = lambda f: twins.index(f) if f in twins else twins.append(f) or len(twins) - 1  # noqa: E731
     codes = {r: (code(r.kernel_first), code(r.kernel_step)) for r in rules}
@@ -279,9 +319,26 @@ def build() -> _Build:
     dispatch = _make_dispatch(twins, tag)
     # read by the entries when they are compiled (a cache hit does not need them)
     (_BLOCK_LOOP, _), (_ONE_LOOP, _TICK) = _make_loop(LANES, dispatch, tag), _make_loop(1, dispatch, tag)
-    _build = _Build(registry, key, codes, _block_entry(salt, tag, cache), _one_entry(salt, tag, cache),
+    _build = _Build(codes, tuple(twins), {}, _block_entry(salt, tag, cache), _one_entry(salt, tag, cache),
                     _tick_entry(salt, tag, cache), salt if cache else None)
     return _build
+
+
+def _codes(b: _Build, rule: type[ActivationRule]) -> tuple[int, int]:
+    """The codes of ``rule``'s two twins: a shipped twin (a registered rule may inherit one) by
+    its index, another by the address of its machine code, compiled the first time it runs."""
+    if rule not in b.codes:
+        codes, owners = [], []
+        for twin in (rule.kernel_first, rule.kernel_step):
+            if twin in b.twins:
+                codes.append(b.twins.index(twin))
+            else:
+                fn, address = _address(rule, twin)
+                codes.append(address)
+                owners.append(fn)
+        b.owners[rule] = owners
+        b.codes[rule] = tuple(codes)
+    return b.codes[rule]
 
 
 def _source_file(rule: type) -> str | None:
@@ -294,7 +351,7 @@ def _source_file(rule: type) -> str | None:
 def supports(rule, acc=None) -> bool:
     """True if the compiled loop runs ``rule`` (a registered rule with compiled twins of its
     own methods) without an acceleration model; otherwise the rollout runs the numpy loop."""
-    return acc is None and type(rule) in build().codes
+    return acc is None and type(rule) in RULES.values() and compiled_twins(type(rule))
 
 
 def integrate(x, n_steps: int, ctl: Controller, *, record_h: bool = True, threads: int = 1):
@@ -357,7 +414,7 @@ def _arguments(b: _Build, ctl: Controller) -> tuple[Rule, Control, Model]:
     """The loop's arguments for a rollout's controller (:func:`integrate`, :class:`Tick`)."""
     gmr, rule, KP, box = ctl.gmr, ctl.rule, ctl.KP, ctl.box
     D = len(gmr.origin)
-    first, step = b.codes[type(rule)]
+    first, step = _codes(b, type(rule))
     spec = Rule(first, step, bool(rule.forward_belief), bool(rule.one_hot))
     box_lo, box_hi = (np.zeros(D), np.zeros(D)) if box is None else box
     C = Control(float(ctl.tau), KP is None, bool(ctl.current),

@@ -12,7 +12,7 @@ import pytest
 
 from hmmr_bullet import METHODS, ModelError
 from hmmr_bullet.core import blocks, kernel, metrics
-from hmmr_bullet.core.activation import RULES, Calinon, compiled_twins, register
+from hmmr_bullet.core.activation import RULES, SHIPPED, Calinon, compiled_twins, register
 from hmmr_bullet.core.controller import bound
 from hmmr_bullet.core.rollout import rollout
 
@@ -170,22 +170,53 @@ class Sharp(Calinon):
 
 
 def test_a_registered_rule_with_its_twin_runs_compiled(fitted):
-    # the dispatch derives from the registry: registering a rule builds the loop again (a
-    # lone start: the one-lane build only), and unregistering it goes back to the shipped one
+    # the loop is not built again: the new twin is compiled on its own and called by its
+    # address, in a block and for a lone start; the twin it inherits is the shipped one
     sc, _, model = fitted("v_shape", 0)
     shipped = kernel.build()
     register(Sharp)
     try:
-        assert compiled_twins(Sharp) and kernel.build().salt not in (None, shipped.salt)
         rule = Sharp(np.log(model.weights_), model.startprob_, model.transmat_)
-        assert kernel.supports(rule)
-        start = model.means_[int(np.argmax(model.startprob_)), :model.n_dim_] + 0.3
-        ref, got = both(model, start, "sharp_test", n_steps=60, tau=sc.tau)
+        assert compiled_twins(Sharp) and kernel.supports(rule)
+        starts = np.vstack([starts_around(model, kernel.LANES, seed=3),
+                            model.means_[int(np.argmax(model.startprob_)), :model.n_dim_] + 0.3])
+        ref, got = both(model, starts, "sharp_test", n_steps=60, tau=sc.tau)
         assert_same(ref, got, "sharp_test")
-        assert np.abs(got.x - rollout(model, start, "calinon", n_steps=60, tau=sc.tau).x).max() > 1e-6
+        assert np.abs(got.x - rollout(model, starts, "calinon", n_steps=60, tau=sc.tau).x).max() > 1e-6
+        policy = model.policy("sharp_test", tau=sc.tau, engine="compiled")  # and the tick
+        policy.reset(starts[-1])
+        x = starts[-1]
+        for t in range(1, 60):
+            x, _ = policy.step(x)
+            np.testing.assert_allclose(x, ref.x[-1, t], rtol=RTOL, atol=RTOL * np.abs(ref.x).max())
+        first, step = kernel._codes(shipped, Sharp)
+        assert shipped.twins[first] is Calinon.kernel_first and step > len(shipped.twins)
+        assert kernel.build() is shipped and Sharp.kernel_step.signatures == [kernel.TWIN_ARGS]
     finally:
         del RULES["sharp_test"]
-    assert kernel.build().salt == shipped.salt
+    assert not kernel.supports(rule)
+
+
+def test_a_twin_that_does_not_compile_is_named_in_one_line(fitted):
+    sc, _, model = fitted("v_shape", 0)
+
+    @register
+    class Broken(Calinon):
+        name = "broken_test"
+
+        def step(self, h, log_h, log_n, belief=None):
+            return super().step(h, log_h, log_n)
+
+        @staticmethod
+        @blocks.compiled
+        def kernel_step(a, ln, h, log_h, log_alpha, star_prev, star, m, R, w):
+            a[0, 0] = R.no_such_field
+
+    try:
+        with pytest.raises(TypeError, match=r"^rule 'broken_test': its compiled twin 'kernel_step' does not compile"):
+            rollout(model, model.means_[0, :model.n_dim_], "broken_test", n_steps=5, tau=sc.tau)
+    finally:
+        del RULES["broken_test"]
 
 
 def test_the_cache_salt_covers_every_file_the_loop_is_compiled_from(monkeypatch):
@@ -201,7 +232,7 @@ def test_the_cache_salt_covers_every_file_the_loop_is_compiled_from(monkeypatch)
     files = {Path(f).resolve() for f in seen["files"]}
     core = Path(kernel.__file__).resolve().parent
     assert {core / "kernel.py", core / "stages.py", core / "blocks.py", core / "activation.py"} <= files
-    assert all(r.name in seen["extra"] or r.__qualname__ in seen["extra"] for r in RULES.values())
+    assert all(r.__qualname__ in seen["extra"] for r in SHIPPED)
     monkeypatch.undo()
     kernel._build = None  # the real salt again
 
