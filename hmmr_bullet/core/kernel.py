@@ -49,6 +49,7 @@ from numba.core import cgutils
 from numba.core.registry import CPUDispatcher
 from numba.extending import intrinsic
 
+from ..errors import ModelError
 from . import blocks, stages
 from .activation import GMM, RULES, SHIPPED, ActivationRule, compiled_twins
 from .blocks import JIT, RuleArrays, compiled
@@ -217,11 +218,19 @@ def _address(rule: type[ActivationRule], twin) -> tuple[object, int]:
     try:
         fn.compile(TWIN_ARGS)
     except Exception as err:  # numba's typing and lowering errors have no common base
-        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise TypeError(f"rule {rule.name!r}: its compiled twin {getattr(twin, '__name__', twin)!r} does not "
-                        f"compile for the loop's arguments: {first}") from err
+        raise ModelError(f"rule {rule.name!r}: its compiled twin {getattr(twin, '__name__', twin)!r} does not "
+                         f"compile for the loop's arguments: {_compile_error(err)}") from err
     cres = fn.overloads[TWIN_ARGS]
     return fn, cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+
+
+def _compile_error(err: Exception) -> str:
+    """numba's compile error in one line: its reason (the line after its pipeline's name) and
+    where in the twin's source (the last unindented ``File ...`` line)."""
+    lines = str(err).splitlines()
+    reason = next((ln.strip() for ln in lines if ln.strip() and not ln.startswith("Failed in ")), type(err).__name__)
+    where = next((ln.rstrip(":") for ln in reversed(lines) if ln.startswith('File "')), None)
+    return f"{reason} ({where})" if where else reason
 
 
 def _make_dispatch(twins: list, tag: str):

@@ -213,7 +213,7 @@ def test_a_twin_that_does_not_compile_is_named_in_one_line(fitted):
             a[0, 0] = R.no_such_field
 
     try:
-        with pytest.raises(TypeError, match=r"^rule 'broken_test': its compiled twin 'kernel_step' does not compile"):
+        with pytest.raises(ModelError, match=r"^rule 'broken_test': its compiled twin 'kernel_step' does not compile"):
             rollout(model, model.means_[0, :model.n_dim_], "broken_test", n_steps=5, tau=sc.tau)
     finally:
         del RULES["broken_test"]
