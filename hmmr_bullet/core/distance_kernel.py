@@ -2,7 +2,7 @@
 
 The numpy and k-d tree versions in :mod:`hmmr_bullet.core.metrics` are the references the
 tests compare these with. ``cache=True``: compiled at the first call after an install (the
-Makefile's ``python -m hmmr_bullet.core.kernel`` warms this module too), then loaded.
+Makefile's install step, :func:`hmmr_bullet.core.kernel.main`, warms this module too), then loaded.
 """
 
 from __future__ import annotations

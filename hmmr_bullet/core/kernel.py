@@ -22,7 +22,7 @@ is not: its twins are compiled on their own, for the arguments the loop passes
 same loop built for one lane (scalar code) runs a lone start and a batch's last few.
 
 **Cache.** The two builds are cached on disk (``cache=True``: the Makefile compiles them at
-install, ``python -m hmmr_bullet.core.kernel``). numba keys a cached function on its own
+install with :func:`main`). numba keys a cached function on its own
 file's time stamp only, but this loop is compiled from several files (this one, :mod:`.stages`,
 :mod:`.blocks` and :mod:`.activation`, the shipped rules' module). So each cached entry is a
 closure over a *salt*, a hash of the content of all of them and of the rules' order
@@ -517,11 +517,3 @@ def warm() -> float:
 def main() -> None:
     """Fill the cache after an install (the Makefile's install step)."""
     print(f"hmmr_bullet: compiled rollout ready ({warm():.1f} s)", file=sys.stderr)
-
-
-if __name__ == "__main__":  # `python -m hmmr_bullet.core.kernel`
-    # through the package's module: the types of this __main__ copy are other classes, and
-    # machine code compiled for them would be cached under keys no other process looks up
-    from hmmr_bullet.core import kernel as _kernel
-
-    _kernel.main()

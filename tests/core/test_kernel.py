@@ -358,7 +358,7 @@ def test_a_start_runs_the_same_alone_in_any_lane_and_block(fitted):
 
 
 def test_warm_loads_both_builds_of_the_loop():
-    # `python -m hmmr_bullet.core.kernel` (the Makefile's install step) must compile every
+    # `kernel.main()` (the Makefile's install step) must compile every
     # build a rollout can use, or the first large batch after an install compiles it
     code = ("from hmmr_bullet.core import kernel; kernel.warm(); b = kernel.build(); "
             "print(len(b.run_block.signatures), len(b.run_one.signatures), b.salt is not None)")
