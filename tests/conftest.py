@@ -162,6 +162,29 @@ def drawn_figures():
         yield drawn
 
 
+@pytest.fixture
+def uncompilable_rule():
+    """A registered rule (calinon's numpy step) whose compiled twin reads a field the loop
+    does not pass; its name, unregistered after the test."""
+    from hmmr_bullet.core import blocks
+    from hmmr_bullet.core.activation import RULES, Calinon, register
+
+    class Uncompilable(Calinon):
+        name = "uncompilable_test"
+
+        def step(self, h, log_h, log_n, belief=None):
+            return super().step(h, log_h, log_n)
+
+        @staticmethod
+        @blocks.compiled
+        def kernel_step(a, ln, h, log_h, log_alpha, star_prev, star, m, R, w):
+            a[0, 0] = R.no_such_field
+
+    register(Uncompilable)
+    yield Uncompilable.name
+    del RULES[Uncompilable.name]
+
+
 @pytest.fixture(scope="session")
 def _table_runs(tmp_path_factory, small_table):
     from hmmr_bullet.experiments.table import run_table

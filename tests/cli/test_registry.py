@@ -6,8 +6,7 @@ import csv
 import pytest
 
 from hmmr_bullet.cli import main
-from hmmr_bullet.core import blocks
-from hmmr_bullet.core.activation import RULES, ActivationRule, Calinon, register
+from hmmr_bullet.core.activation import RULES, ActivationRule, register
 
 
 class Nearest(ActivationRule):
@@ -48,26 +47,12 @@ def test_a_registered_rule_runs_in_reproduce_compare_and_table(toy_rule, tmp_pat
     assert f"`{toy_rule}`" in (tmp_path / "t" / "REPORT.md").read_text()
 
 
-def test_a_rule_whose_compiled_twin_does_not_compile_is_one_line(tmp_path, capsys):
-    class Broken(Calinon):
-        name = "toy_broken"
-
-        def step(self, h, log_h, log_n, belief=None):
-            return super().step(h, log_h, log_n)
-
-        @staticmethod
-        @blocks.compiled
-        def kernel_step(a, ln, h, log_h, log_alpha, star_prev, star, m, R, w):
-            a[0, 0] = R.no_such_field
-
-    register(Broken)
-    try:
-        assert main(["reproduce", "v_shape", "--method", "toy_broken", "--out", str(tmp_path)]) == 2
-    finally:
-        del RULES["toy_broken"]
+def test_a_rule_whose_compiled_twin_does_not_compile_is_one_line(uncompilable_rule, tmp_path, capsys):
+    assert main(["reproduce", "v_shape", "--method", uncompilable_rule, "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "rule 'toy_broken': its compiled twin 'kernel_step' does not compile" in err
-    assert "Unknown attribute 'no_such_field'" in err and 'test_registry.py", line' in err  # the reason, and where
+    assert err.count("\n") == 1
+    assert f"rule '{uncompilable_rule}': its compiled twin 'kernel_step' does not compile" in err
+    assert "Unknown attribute 'no_such_field'" in err and 'conftest.py", line' in err  # the reason, and where
 
 
 def test_an_unregistered_method_is_refused_in_one_line(capsys):

@@ -197,26 +197,11 @@ def test_a_registered_rule_with_its_twin_runs_compiled(fitted):
     assert not kernel.supports(rule)
 
 
-def test_a_twin_that_does_not_compile_is_named_in_one_line(fitted):
+def test_a_twin_that_does_not_compile_is_named_in_one_line(fitted, uncompilable_rule):
     sc, _, model = fitted("v_shape", 0)
-
-    @register
-    class Broken(Calinon):
-        name = "broken_test"
-
-        def step(self, h, log_h, log_n, belief=None):
-            return super().step(h, log_h, log_n)
-
-        @staticmethod
-        @blocks.compiled
-        def kernel_step(a, ln, h, log_h, log_alpha, star_prev, star, m, R, w):
-            a[0, 0] = R.no_such_field
-
-    try:
-        with pytest.raises(ModelError, match=r"^rule 'broken_test': its compiled twin 'kernel_step' does not compile"):
-            rollout(model, model.means_[0, :model.n_dim_], "broken_test", n_steps=5, tau=sc.tau)
-    finally:
-        del RULES["broken_test"]
+    with pytest.raises(ModelError, match=rf"^rule '{uncompilable_rule}': its compiled twin 'kernel_step' does not "
+                                         r"compile for the loop's arguments: Unknown attribute 'no_such_field'"):
+        rollout(model, model.means_[0, :model.n_dim_], uncompilable_rule, n_steps=5, tau=sc.tau)
 
 
 def test_the_cache_salt_covers_every_file_the_loop_is_compiled_from(monkeypatch):
