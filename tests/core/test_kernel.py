@@ -192,6 +192,7 @@ def test_a_registered_rule_with_its_twin_runs_compiled(fitted):
         first, step = kernel._codes(shipped, Sharp)
         assert shipped.twins[first] is Calinon.kernel_first and step > len(shipped.twins)
         assert kernel.build() is shipped and Sharp.kernel_step.signatures == [kernel.TWIN_ARGS]
+        assert Sharp.kernel_step.stats.cache_path is None  # compiled here, never cached on disk
     finally:
         del RULES["sharp_test"]
     assert not kernel.supports(rule)
