@@ -51,6 +51,9 @@ $(STAMP): pyproject.toml
 	fi
 	@# pip shows its progress where a dependency is compiled; quiet otherwise
 	@q=$$($(call has_wheels,$(PY)) && echo " --quiet"); set -x; $(PY) -m pip install$$q -e '.[dev,lasa,cluster]'
+	@# the package's bytecode, as pip writes it for a regular install but not for an editable one:
+	@# each command's process then reads it instead of compiling every module it imports
+	$(PY) -m compileall -q hmmr_bullet
 	$(PY) -c 'from hmmr_bullet.core.kernel import main; main()'
 	$(PY) -c 'from hmmr_bullet.robot.law import warm; warm()'
 	touch $(STAMP)
