@@ -5,8 +5,10 @@ Each rule is written once, in one class: its numpy reference (:meth:`ActivationR
 ``kernel_step``), built from the blocks of :mod:`hmmr_bullet.core.blocks`. The compiled loop
 (:mod:`hmmr_bullet.core.kernel`) derives its dispatch from the shipped rules (:data:`SHIPPED`)
 and calls the twins of a rule registered later by their address, so any registered rule that
-defines its twins runs compiled; one whose ``step`` is newer than its ``kernel_step`` (a
-subclass that changes ``step`` only) runs the numpy loop.
+defines its twins runs compiled (a twin returns nothing and compiles for the loop's arguments,
+:data:`hmmr_bullet.core.kernel.TWIN_ARGS`, or the rollout says so in one line); one whose
+``step`` is newer than its ``kernel_step`` (a subclass that changes ``step`` only) runs the
+numpy loop.
 
 The numpy methods work on a batch in log space: ``log_n`` is ``(N, K)``, the log density of each
 of N current positions under each state's position block; ``h`` and ``log_h`` are ``(N, K)``,

@@ -28,8 +28,9 @@ file's time stamp only, but this loop is compiled from several files (this one, 
 closure over a *salt*, a hash of the content of all of them and of the rules' order
 (:func:`source_salt`), and numba's index key includes a closure's values: an edit to any of
 those files gives a new key, and the loop is compiled again. A registered rule's twins are
-never cached on disk: they are compiled in each process that runs them, from the source it
-has, so an edit to them (or to a block they call) is always seen.
+never cached on disk (even one decorated with ``cache=True``, :func:`_address`): they are
+compiled in each process that runs them, from the source it has, so an edit to them (or to a
+block they call) is always seen.
 """
 
 from __future__ import annotations
@@ -179,9 +180,9 @@ def _make_loop(W: int, dispatch, tag: str):
 
 def _named(fn, name: str, **options):
     """``fn`` compiled under its own name. Machine code loaded from the cache keeps the names
-    its symbols had in the process that compiled it; two builds of the loop (the registry
-    changed) would otherwise define the same symbol twice in one process, and calls would
-    bind to the first. Each build's own functions carry the build's tag."""
+    its symbols had in the process that compiled it; two builds of the loop in one process
+    (with two salts) would otherwise define the same symbol twice, and calls would bind to the
+    first. Each build's own functions carry the build's tag."""
     fn.__name__ = fn.__qualname__ = name
     return njit(**{**JIT, **options})(fn)
 
@@ -213,14 +214,27 @@ def _call_at(typingctx, address, a, ln, h, log_h, log_alpha, star_prev, star, m,
 
 def _address(rule: type[ActivationRule], twin) -> tuple[object, int]:
     """``twin`` of the registered ``rule`` compiled for :data:`TWIN_ARGS`, and the address of its
-    machine code (the dispatcher is kept with it: it owns that code)."""
-    fn = twin if isinstance(twin, CPUDispatcher) else compiled(twin)
+    machine code (the dispatcher is kept with it: it owns that code).
+
+    The twin is always compiled again from its Python function, with its own options but
+    without a disk cache or a signature of its own: a cache follows only the twin's file (an
+    edit to a block it calls would not be seen), and a dispatcher compiled for other
+    signatures refuses new ones. It must return nothing: the loop keeps no room for a value.
+    """
+    name = f"rule {rule.name!r}: its compiled twin {getattr(twin, '__name__', twin)!r}"
     try:
+        if isinstance(twin, CPUDispatcher):
+            own = {k: v for k, v in twin.targetoptions.items() if k != "nopython"}  # njit's own (it warns)
+            fn = njit(**{**JIT, "_nrt": False, **own})(twin.py_func)  # blocks.compiled's options, then its own
+        else:
+            fn = compiled(twin)
         fn.compile(TWIN_ARGS)
     except Exception as err:  # numba's typing and lowering errors have no common base
-        raise ModelError(f"rule {rule.name!r}: its compiled twin {getattr(twin, '__name__', twin)!r} does not "
-                         f"compile for the loop's arguments: {_compile_error(err)}") from err
+        raise ModelError(f"{name} does not compile for the loop's arguments: {_compile_error(err)}") from err
     cres = fn.overloads[TWIN_ARGS]
+    if cres.signature.return_type != types.none:
+        raise ModelError(f"{name} returns {cres.signature.return_type}; a twin writes its weights into its "
+                         "arguments and returns nothing")
     return fn, cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
 
 
@@ -293,13 +307,14 @@ def _one_entry(salt: int, tag: str, cache: bool):
 
 
 class _Build(NamedTuple):
-    """The loop, and the codes of the rules it runs: a shipped rule's are its twins' indices in
-    the dispatch (``twins``), a registered rule's (added when it first runs, :func:`_codes`)
-    their addresses, with in ``owners`` the dispatchers that own that machine code."""
+    """The loop, and the codes of the rules it runs: a shipped rule's (``codes``) are its twins'
+    indices in the dispatch (``twins``); a registered rule's (in ``registered``, added when it
+    first runs, :func:`_codes`) are their addresses, kept with the dispatchers that own that
+    machine code."""
 
     codes: dict
     twins: tuple
-    owners: dict
+    registered: dict
     run_block: object
     run_one: object
     run_tick: object
@@ -336,7 +351,9 @@ def build() -> _Build:
 def _codes(b: _Build, rule: type[ActivationRule]) -> tuple[int, int]:
     """The codes of ``rule``'s two twins: a shipped twin (a registered rule may inherit one) by
     its index, another by the address of its machine code, compiled the first time it runs."""
-    if rule not in b.codes:
+    if rule in b.codes:
+        return b.codes[rule]
+    if rule not in b.registered:
         codes, owners = [], []
         for twin in (rule.kernel_first, rule.kernel_step):
             if twin in b.twins:
@@ -345,9 +362,9 @@ def _codes(b: _Build, rule: type[ActivationRule]) -> tuple[int, int]:
                 fn, address = _address(rule, twin)
                 codes.append(address)
                 owners.append(fn)
-        b.owners[rule] = owners
-        b.codes[rule] = tuple(codes)
-    return b.codes[rule]
+        # one entry, codes with the code's owners; the first of two threads that compiled it wins
+        b.registered.setdefault(rule, (tuple(codes), tuple(owners)))
+    return b.registered[rule][0]
 
 
 def _source_file(rule: type) -> str | None:
@@ -359,7 +376,9 @@ def _source_file(rule: type) -> str | None:
 
 def supports(rule, acc=None) -> bool:
     """True if the compiled loop runs ``rule`` (a registered rule with compiled twins of its
-    own methods) without an acceleration model; otherwise the rollout runs the numpy loop."""
+    own methods) without an acceleration model; otherwise the rollout runs the numpy loop. A
+    registered rule's twins are compiled when it first runs: one that does not compile for the
+    loop, or returns a value, is a :class:`~hmmr_bullet.errors.ModelError` then."""
     return acc is None and type(rule) in RULES.values() and compiled_twins(type(rule))
 
 

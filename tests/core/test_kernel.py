@@ -191,11 +191,57 @@ def test_a_registered_rule_with_its_twin_runs_compiled(fitted):
             np.testing.assert_allclose(x, ref.x[-1, t], rtol=RTOL, atol=RTOL * np.abs(ref.x).max())
         first, step = kernel._codes(shipped, Sharp)
         assert shipped.twins[first] is Calinon.kernel_first and step > len(shipped.twins)
-        assert kernel.build() is shipped and Sharp.kernel_step.signatures == [kernel.TWIN_ARGS]
-        assert Sharp.kernel_step.stats.cache_path is None  # compiled here, never cached on disk
+        codes, (own,) = shipped.registered[Sharp]
+        assert kernel.build() is shipped and codes == (first, step) and own.signatures == [kernel.TWIN_ARGS]
+        assert own.stats.cache_path is None  # compiled here, never cached on disk
     finally:
         del RULES["sharp_test"]
     assert not kernel.supports(rule)
+
+
+def _densities_twice(a, ln, h, log_h, log_alpha, star_prev, star, m, R, w):
+    """Sharp's twin as a plain function."""
+    blocks.predict(a, ln, h, R.transmat, w)
+    for i in range(a.shape[0]):
+        for b in range(w):
+            a[i, b] += ln[i, b]
+
+
+@pytest.mark.parametrize("form", ["plain function", "eager signature", "cache=True"])
+def test_a_twin_in_any_form_numba_takes_runs_by_address_and_never_from_a_disk_cache(fitted, form):
+    from numba import njit, types
+
+    twin = {"plain function": lambda: _densities_twice,
+            "eager signature": lambda: njit(types.void(*kernel.TWIN_ARGS), **blocks.JIT)(_densities_twice),
+            "cache=True": lambda: njit(cache=True, **blocks.JIT)(_densities_twice)}[form]()
+    rule = type("SharpAgain", (Sharp,), {"name": "sharp_again_test", "step": Sharp.step,
+                                           "kernel_step": staticmethod(twin)})
+    sc, _, model = fitted("v_shape", 0)
+    starts = starts_around(model, kernel.LANES + 1, seed=5)
+    register(rule)
+    try:
+        ref, got = both(model, starts, "sharp_again_test", n_steps=40, tau=sc.tau)
+        assert_same(ref, got, form)  # numpy's is Sharp's rule: the twin ran, in a block and alone
+        codes, owners = kernel.build().registered[rule]
+        assert codes[1] > len(kernel.build().twins) and all(f.stats.cache_path is None for f in owners)
+    finally:
+        del RULES["sharp_again_test"]
+
+
+def test_a_twin_that_returns_a_value_is_refused_in_one_line(fitted):
+    def returns(a, ln, h, log_h, log_alpha, star_prev, star, m, R, w):
+        blocks.predict(a, ln, h, R.transmat, w)
+        return 1.0
+
+    rule = type("Returns", (Calinon,), {"name": "returns_test", "step": Calinon.step,
+                                        "kernel_step": staticmethod(returns)})
+    sc, _, model = fitted("v_shape", 0)
+    register(rule)
+    try:
+        with pytest.raises(ModelError, match=r"^rule 'returns_test': its compiled twin 'returns' returns float64; "):
+            rollout(model, model.means_[0, :model.n_dim_], "returns_test", n_steps=5, tau=sc.tau)
+    finally:
+        del RULES["returns_test"]
 
 
 def test_a_twin_that_does_not_compile_is_named_in_one_line(fitted, uncompilable_rule):
