@@ -47,13 +47,12 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, typeof, types
 from numba.core import cgutils
-from numba.core.registry import CPUDispatcher
 from numba.extending import intrinsic
 
 from ..errors import ModelError
 from . import blocks, stages
 from .activation import GMM, RULES, SHIPPED, ActivationRule, compiled_twins
-from .blocks import JIT, RuleArrays, compiled
+from .blocks import JIT, RuleArrays
 from .controller import Controller
 from .stages import (Control, Model, Out, Rule, control_step, forward_variable, log_density, mix,
                      mix_saturated, new_scratch, normalise, regress, saturation, scratch_views, set_one_hot,
@@ -223,11 +222,9 @@ def _address(rule: type[ActivationRule], twin) -> tuple[object, int]:
     """
     name = f"rule {rule.name!r}: its compiled twin {getattr(twin, '__name__', twin)!r}"
     try:
-        if isinstance(twin, CPUDispatcher):
-            own = {k: v for k, v in twin.targetoptions.items() if k != "nopython"}  # njit's own (it warns)
-            fn = njit(**{**JIT, "_nrt": False, **own})(twin.py_func)  # blocks.compiled's options, then its own
-        else:
-            fn = compiled(twin)
+        # blocks.compiled's options, then a dispatcher's own (but nopython: njit sets it, and warns)
+        own = {k: v for k, v in getattr(twin, "targetoptions", {}).items() if k != "nopython"}
+        fn = njit(**{**JIT, "_nrt": False, **own})(getattr(twin, "py_func", twin))
         fn.compile(TWIN_ARGS)
     except Exception as err:  # numba's typing and lowering errors have no common base
         raise ModelError(f"{name} does not compile for the loop's arguments: {_compile_error(err)}") from err
@@ -252,10 +249,9 @@ def _make_dispatch(twins: list, tag: str):
     the twin whose machine code starts there (:func:`_call_at`). numba calls a function known
     at compile time, so the chain of branches is generated from the list."""
     args = "a, ln, h, log_h, log_alpha, star_prev, star, m, R, w"
-    lines = [f"def dispatch(code, {args}):"]
+    lines = [f"def dispatch(code, {args}):", f"    if code >= {len(twins)}:", f"        call_at(code, {args})"]
     for i in range(len(twins)):
-        lines += [f"    {'if' if i == 0 else 'elif'} code == {i}:", f"        twin{i}({args})"]
-    lines += ["    else:" if twins else "    if True:", f"        call_at(code, {args})"]
+        lines += [f"    elif code == {i}:", f"        twin{i}({args})"]
     namespace = {f"twin{i}": f for i, f in enumerate(twins)} | {"call_at": _call_at}
     exec("\n".join(lines), namespace)  # noqa: S102 -- source generated above from the registry
     return _named(namespace["dispatch"], f"dispatch_{tag}", _nrt=False)
