@@ -3,13 +3,16 @@ and a camera set from the scenario's ``[robot]`` table."""
 
 from __future__ import annotations
 
+import io
 import os
 import pathlib
+import tempfile
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import RobotError
+from ..atomic import atomic_write
+from ..errors import OutputError, RobotError
 from .bullet import p
 
 
@@ -58,7 +61,7 @@ class Camera:
 
 
 class VideoRecorder:
-    """Collect frames and write them as .gif (imageio) or .mp4 (imageio-ffmpeg) on :meth:`close`.
+    """Collect frames and write them as .gif (Pillow) or .mp4 (imageio-ffmpeg) on :meth:`close`.
 
     Pass one to several :func:`~hmmr_bullet.robot.execution.execute_path` calls to record them into one file.
     """
@@ -140,16 +143,55 @@ class VideoRecorder:
             p.resetBasePositionAndOrientation(m, [0.0, 0.0, -50.0], [0, 0, 0, 1], physicsClientId=c)
 
     def close(self) -> None:
-        """Write the collected frames to :attr:`path` (nothing without frames)."""
-        import imageio.v2 as iio2
-        import imageio.v3 as iio3
-
+        """Write the collected frames to :attr:`path` (nothing without frames), through a
+        temporary file: an interrupted write leaves no half clip."""
         if not self.frames:
             return
         try:
             if self.suffix == ".gif":
-                iio3.imwrite(self.path, np.stack(self.frames), duration=1000.0 / self.fps, loop=0)
+                atomic_write(self.path, self._gif())
             else:
-                iio2.mimwrite(self.path, self.frames, fps=self.fps, macro_block_size=1)
+                self._mp4()
+        except OutputError as exc:  # already names the file and the reason
+            raise RobotError(f"video: {exc}") from None
         except OSError as exc:
-            raise RobotError(f"video: {self.path}: cannot write ({exc})") from None
+            raise RobotError(f"video: {self.path}: cannot write ({exc.strerror or exc})") from None
+
+    def _gif(self) -> bytes:
+        from PIL import Image
+
+        # One palette for the whole clip instead of one per frame: the 256 colours seen most
+        # often in frames spread over it. TinyRenderer's flat shading gives a few hundred, so
+        # almost every pixel keeps its colour exactly, and the rest take the nearest one.
+        def rgb(keys):
+            return np.stack([keys >> 16, (keys >> 8) & 255, keys & 255], axis=-1)
+
+        keys = [(f[..., 0].astype(np.int32) << 16) | (f[..., 1].astype(np.int32) << 8) | f[..., 2]
+                for f in self.frames]
+        seen, counts = np.unique(np.concatenate(keys[:: max(1, len(keys) // 16)]), return_counts=True)
+        table = seen[np.argsort(-counts, kind="stable")[:256]]
+        index = np.full(1 << 24, -1, dtype=np.int16)
+        index[table] = np.arange(len(table))
+        palette = np.zeros((256, 3), dtype=np.uint8)
+        palette[: len(table)] = rgb(table)
+        indexed = []
+        for k in keys:
+            others = np.unique(k[index[k] < 0])
+            index[others] = ((rgb(others)[:, None] - rgb(table)[None]) ** 2).sum(-1).argmin(1)
+            indexed.append(Image.fromarray(index[k].astype(np.uint8)))
+            indexed[-1].putpalette(palette.tobytes())  # an "L" image with a palette becomes a "P" one
+        buf = io.BytesIO()
+        indexed[0].save(buf, format="GIF", save_all=True, append_images=indexed[1:],
+                        duration=round(1000.0 / self.fps), loop=0)
+        return buf.getvalue()
+
+    def _mp4(self) -> None:
+        import imageio.v2 as iio2
+
+        fd, tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.stem}.", suffix=".mp4")
+        os.close(fd)
+        try:
+            iio2.mimwrite(tmp, self.frames, fps=self.fps, macro_block_size=1)
+            os.replace(tmp, self.path)
+        finally:
+            pathlib.Path(tmp).unlink(missing_ok=True)
