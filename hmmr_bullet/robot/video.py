@@ -16,6 +16,11 @@ from ..errors import OutputError, RobotError
 from .bullet import p
 
 
+#: a GIF's colours outside its palette are matched to the palette this many at a time, so
+#: that the distance table stays small (this many x 256 x 3)
+NEAREST_BLOCK = 4096
+
+
 @dataclass(frozen=True)
 class Camera:
     """Where the video camera looks: ``target`` (m, base frame), ``distance`` (m), ``yaw`` and
@@ -172,12 +177,14 @@ class VideoRecorder:
         table = seen[np.argsort(-counts, kind="stable")[:256]]
         index = np.full(1 << 24, -1, dtype=np.int16)
         index[table] = np.arange(len(table))
+        colours = rgb(table)
         palette = np.zeros((256, 3), dtype=np.uint8)
-        palette[: len(table)] = rgb(table)
+        palette[: len(table)] = colours
         indexed = []
         for k in keys:
             others = np.unique(k[index[k] < 0])
-            index[others] = ((rgb(others)[:, None] - rgb(table)[None]) ** 2).sum(-1).argmin(1)
+            for part in np.array_split(others, -(-len(others) // NEAREST_BLOCK) or 1):
+                index[part] = ((rgb(part)[:, None] - colours[None]) ** 2).sum(-1).argmin(1)
             indexed.append(Image.fromarray(index[k].astype(np.uint8)))
             indexed[-1].putpalette(palette.tobytes())  # an "L" image with a palette becomes a "P" one
         buf = io.BytesIO()

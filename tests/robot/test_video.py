@@ -7,6 +7,7 @@ import pytest
 from PIL import Image, ImageSequence
 
 from hmmr_bullet.errors import RobotError
+from hmmr_bullet.robot import video
 from hmmr_bullet.robot.video import VideoRecorder
 
 
@@ -42,7 +43,9 @@ def test_a_clip_of_up_to_256_colours_comes_back_exactly(tmp_path):
     assert durations == [40] * len(frames)
 
 
-def test_more_colours_keep_the_commonest_and_take_the_nearest_for_the_rest(tmp_path):
+@pytest.mark.parametrize("block", [video.NEAREST_BLOCK, 7])  # 7: the colours outside the palette in several blocks
+def test_more_colours_keep_the_commonest_and_take_the_nearest_for_the_rest(tmp_path, monkeypatch, block):
+    monkeypatch.setattr(video, "NEAREST_BLOCK", block)
     frames = _frames(300)
     got, _ = _decoded(_write(tmp_path, frames))
     want = np.stack(frames).reshape(-1, 3).astype(int)
