@@ -58,6 +58,43 @@ def bench_chain(repeats: int = 3) -> dict:
             "max_gap_m": float(np.abs(ends[False] - ends[True]).max())}
 
 
+def bench_video(n_frames: int = 150, repeats: int = 3) -> dict:
+    """Writing a GIF clip of ``n_frames`` real frames (Baxter along a path, TinyRenderer,
+    320 x 240, with the path, the trail and a caption drawn): :class:`VideoRecorder`'s writer
+    against imageio's (a palette per frame), interleaved, the median of ``repeats`` each; and
+    how far the decoded clip is from the rendered frames."""
+    import tempfile
+    from pathlib import Path
+
+    import imageio.v3 as iio
+    from hmmr_bullet.robot import Baxter, VideoRecorder
+
+    path = _ellipse_path(n_frames)
+    with tempfile.TemporaryDirectory() as d, Baxter("left", kinematic=True) as robot:
+        video = VideoRecorder(Path(d) / "ours.gif")
+        video.caption = "bench: left arm, figure eight"
+        video.show_path(robot, path, expected=path)
+        q = robot.joint_positions()
+        for target in path:
+            q, _ = robot.ik(target, q0=q)
+            robot.set_arm(q)
+            video.capture(robot, target)
+        frames = np.stack(video.frames)
+        ours, theirs = [], []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            video.close()
+            ours.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            iio.imwrite(Path(d) / "imageio.gif", frames, duration=1000.0 / video.fps, loop=0)
+            theirs.append(time.perf_counter() - t0)
+        decoded = iio.imread(video.path, index=None)[..., :3].astype(int)
+        off = np.abs(decoded - frames).max(axis=-1)
+        return {"ours_s": float(np.median(ours)), "imageio_s": float(np.median(theirs)),
+                "pixels_off": float((off > 0).mean()), "max_off": int(off.max()),
+                "colours": len(np.unique(frames.reshape(-1, 3), axis=0))}
+
+
 def bench_ik(n: int = 200, repeats: int = 5, arm: str = "left") -> dict:
     """Measure IK solves per second for warm-started targets along a path.
 

@@ -231,6 +231,13 @@ def main() -> None:
             line("physics, 21 s_shape runs on Baxter: the arm's chain", f"{r['chain_s']:.2f} s")
             line("  the whole URDF stepped (same run)", f"{r['whole_s']:.2f} s ({r['whole_s'] / r['chain_s']:.1f}x)",
                  f"end effector {r['max_gap_m'] * 1e6:.1f} um apart at most")
+            from bench_robot import bench_video
+
+            r = bench_video(repeats=reps)
+            line("a GIF clip of 150 frames (320 x 240): our writer", f"{r['ours_s']:.2f} s",
+                 f"imageio {r['imageio_s']:.2f} s ({r['imageio_s'] / r['ours_s']:.1f}x)")
+            line("  decoded against the rendered frames", f"{100 * r['pixels_off']:.3f} % off",
+                 f"by {r['max_off']} levels at most; {r['colours']} colours in the clip")
 
     if not args.quick:
         print("\n# make sim SCENARIO=s_shape, all methods, physics (wall, median of runs interleaved by arm)")

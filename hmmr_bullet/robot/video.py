@@ -21,6 +21,23 @@ from .bullet import p
 NEAREST_BLOCK = 4096
 
 
+def palette_of(colours: np.ndarray, counts: np.ndarray, size: int = 256) -> np.ndarray:
+    """Which of ``colours`` (n, 3) to keep in a palette of ``size``: all of them if they fit.
+    Otherwise the ``size // 2`` most frequent, then, one at a time, the colour furthest from
+    those kept. Frequency alone would drop a small object's few shades (the path markers),
+    whose pixels would then take a far colour; the second half bounds how far any goes."""
+    if len(colours) <= size:
+        return np.arange(len(colours))
+    keep = list(np.argsort(-counts, kind="stable")[: size // 2])
+    c = colours.astype(np.int64)
+    gap = ((c[:, None] - c[keep][None]) ** 2).sum(-1).min(1)
+    while len(keep) < size:
+        far = int(gap.argmax())
+        keep.append(far)
+        gap = np.minimum(gap, ((c - c[far]) ** 2).sum(-1))
+    return np.array(keep)
+
+
 @dataclass(frozen=True)
 class Camera:
     """Where the video camera looks: ``target`` (m, base frame), ``distance`` (m), ``yaw`` and
@@ -165,16 +182,15 @@ class VideoRecorder:
     def _gif(self) -> bytes:
         from PIL import Image
 
-        # One palette for the whole clip instead of one per frame: the 256 colours seen most
-        # often in frames spread over it. TinyRenderer's flat shading gives a few hundred, so
-        # almost every pixel keeps its colour exactly, and the rest take the nearest one.
+        # One palette for the whole clip instead of one per frame, from the colours of frames
+        # spread over it (see palette_of); every pixel then maps through one lookup table.
         def rgb(keys):
             return np.stack([keys >> 16, (keys >> 8) & 255, keys & 255], axis=-1)
 
         keys = [(f[..., 0].astype(np.int32) << 16) | (f[..., 1].astype(np.int32) << 8) | f[..., 2]
                 for f in self.frames]
         seen, counts = np.unique(np.concatenate(keys[:: max(1, len(keys) // 16)]), return_counts=True)
-        table = seen[np.argsort(-counts, kind="stable")[:256]]
+        table = seen[palette_of(rgb(seen), counts)]
         index = np.full(1 << 24, -1, dtype=np.int16)
         index[table] = np.arange(len(table))
         colours = rgb(table)

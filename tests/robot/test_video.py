@@ -57,6 +57,34 @@ def test_more_colours_keep_the_commonest_and_take_the_nearest_for_the_rest(tmp_p
     assert (nearest == 0).mean() > 0.8  # the palette is the clip's own colours, not a coarse cube
 
 
+def test_a_small_objects_few_shades_keep_their_colour_beside_many_common_ones(tmp_path):
+    # 400 common grey-blue colours fill the frames; 8 green shades cover 3 pixels each
+    # (path markers): the 256 most common colours alone would give them a grey-blue
+    rng = np.random.default_rng(3)
+    common = rng.choice(64 ** 3, size=400, replace=False)
+    common = np.stack([common >> 12, (common >> 6) & 63, common & 63], axis=1) + 100
+    greens = np.stack([np.full(8, 20), np.linspace(150, 200, 8).astype(int), np.full(8, 40)], axis=1)
+    frames = []
+    for _ in range(12):
+        f = common[rng.integers(0, len(common), size=(48, 64))]
+        f.reshape(-1, 3)[rng.choice(48 * 64, size=24, replace=False)] = np.repeat(greens, 3, axis=0)
+        frames.append(f.astype(np.uint8))
+    got, _ = _decoded(_write(tmp_path, frames))
+    want = np.stack(frames).astype(int)
+    green = want[..., 0] == 20
+    assert green.sum() == 12 * 24
+    np.testing.assert_array_equal(got[green], want[green])
+    assert np.abs(got - want).max() <= 8  # a dropped common colour takes a close one
+
+
+def test_the_palette_keeps_every_colour_that_fits_then_the_commonest_and_the_furthest():
+    colours = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [200, 0, 0]])
+    np.testing.assert_array_equal(video.palette_of(colours, np.ones(4), size=4), np.arange(4))
+    counts = np.array([50, 40, 30, 1])
+    assert sorted(video.palette_of(colours, counts, size=2)) == [0, 3]  # the commonest, then the furthest
+    assert sorted(video.palette_of(colours, counts, size=3)) == [0, 2, 3]  # 2 is further from both than 1
+
+
 def test_a_clip_that_cannot_be_written_is_one_line_and_leaves_nothing(tmp_path):
     (tmp_path / "clip.gif").mkdir()
     with pytest.raises(RobotError, match=r"clip\.gif: cannot write") as info:
