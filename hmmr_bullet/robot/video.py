@@ -19,6 +19,10 @@ from .bullet import p
 #: a GIF's colours outside its palette are matched to the palette this many at a time, so
 #: that the distance table stays small (this many x 256 x 3)
 NEAREST_BLOCK = 4096
+#: a clip whose sampled frames hold more colours than this is not a flat-shaded render (frames
+#: a user adds from a camera, noise): each frame then gets its own palette from Pillow, since
+#: matching so many colours to one palette would take far longer
+FLAT_COLOURS = 4096
 
 
 def palette_of(colours: np.ndarray, counts: np.ndarray, size: int = 256) -> np.ndarray:
@@ -28,13 +32,14 @@ def palette_of(colours: np.ndarray, counts: np.ndarray, size: int = 256) -> np.n
     whose pixels would then take a far colour; the second half bounds how far any goes."""
     if len(colours) <= size:
         return np.arange(len(colours))
-    keep = list(np.argsort(-counts, kind="stable")[: size // 2])
+    order = np.argsort(-counts, kind="stable")
     c = colours.astype(np.int64)
-    gap = ((c[:, None] - c[keep][None]) ** 2).sum(-1).min(1)
+    keep: list[int] = []
+    gap = np.full(len(c), np.iinfo(np.int64).max)  # squared distance to the nearest colour kept
     while len(keep) < size:
-        far = int(gap.argmax())
-        keep.append(far)
-        gap = np.minimum(gap, ((c - c[far]) ** 2).sum(-1))
+        k = int(order[len(keep)]) if len(keep) < size // 2 else int(gap.argmax())
+        keep.append(k)
+        gap = np.minimum(gap, ((c - c[k]) ** 2).sum(-1))  # one colour at a time: memory stays O(n)
     return np.array(keep)
 
 
@@ -190,6 +195,11 @@ class VideoRecorder:
         keys = [(f[..., 0].astype(np.int32) << 16) | (f[..., 1].astype(np.int32) << 8) | f[..., 2]
                 for f in self.frames]
         seen, counts = np.unique(np.concatenate(keys[:: max(1, len(keys) // 16)]), return_counts=True)
+        if len(seen) > FLAT_COLOURS:
+            import imageio.v3 as iio
+
+            return iio.imwrite("<bytes>", np.stack(self.frames), extension=".gif",
+                               duration=round(1000.0 / self.fps), loop=0)
         table = seen[palette_of(rgb(seen), counts)]
         index = np.full(1 << 24, -1, dtype=np.int16)
         index[table] = np.arange(len(table))

@@ -85,6 +85,16 @@ def test_the_palette_keeps_every_colour_that_fits_then_the_commonest_and_the_fur
     assert sorted(video.palette_of(colours, counts, size=3)) == [0, 2, 3]  # 2 is further from both than 1
 
 
+def test_a_clip_of_camera_like_colours_gets_a_palette_per_frame(tmp_path, monkeypatch):
+    monkeypatch.setattr(video, "palette_of", None)  # the one-palette path is not taken
+    rng = np.random.default_rng(4)
+    frames = [rng.integers(0, 256, size=(48, 64, 3), dtype=np.uint8) for _ in range(3)]
+    assert len(np.unique(np.concatenate(frames).reshape(-1, 3), axis=0)) > video.FLAT_COLOURS
+    got, durations = _decoded(_write(tmp_path, frames))
+    assert got.shape == (3, 48, 64, 3) and durations == [50] * 3
+    assert np.abs(got.astype(int) - np.stack(frames)).mean() < 20  # Pillow's own palette, close to each frame
+
+
 def test_a_clip_that_cannot_be_written_is_one_line_and_leaves_nothing(tmp_path):
     (tmp_path / "clip.gif").mkdir()
     with pytest.raises(RobotError, match=r"clip\.gif: cannot write") as info:
