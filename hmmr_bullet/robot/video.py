@@ -194,12 +194,12 @@ class VideoRecorder:
 
         keys = [(f[..., 0].astype(np.int32) << 16) | (f[..., 1].astype(np.int32) << 8) | f[..., 2]
                 for f in self.frames]
+        ms = round(1000.0 / self.fps)  # a frame's duration
         seen, counts = np.unique(np.concatenate(keys[:: max(1, len(keys) // 16)]), return_counts=True)
         if len(seen) > FLAT_COLOURS:
             import imageio.v3 as iio
 
-            return iio.imwrite("<bytes>", np.stack(self.frames), extension=".gif",
-                               duration=round(1000.0 / self.fps), loop=0)
+            return iio.imwrite("<bytes>", np.stack(self.frames), extension=".gif", duration=ms, loop=0)
         table = seen[palette_of(rgb(seen), counts)]
         index = np.full(1 << 24, -1, dtype=np.int16)
         index[table] = np.arange(len(table))
@@ -208,14 +208,17 @@ class VideoRecorder:
         palette[: len(table)] = colours
         indexed = []
         for k in keys:
-            others = np.unique(k[index[k] < 0])
-            for part in np.array_split(others, -(-len(others) // NEAREST_BLOCK) or 1):
-                index[part] = ((rgb(part)[:, None] - colours[None]) ** 2).sum(-1).argmin(1)
-            indexed.append(Image.fromarray(index[k].astype(np.uint8)))
+            at = index[k]
+            if (at < 0).any():  # colours first seen in this frame: their nearest in the palette
+                others = np.unique(k[at < 0])
+                for part in np.array_split(others, -(-len(others) // NEAREST_BLOCK)):
+                    index[part] = ((rgb(part)[:, None] - colours[None]) ** 2).sum(-1).argmin(1)
+                at = index[k]
+            indexed.append(Image.fromarray(at.astype(np.uint8)))
             indexed[-1].putpalette(palette.tobytes())  # an "L" image with a palette becomes a "P" one
         buf = io.BytesIO()
         indexed[0].save(buf, format="GIF", save_all=True, append_images=indexed[1:],
-                        duration=round(1000.0 / self.fps), loop=0)
+                        duration=ms, loop=0)
         return buf.getvalue()
 
     def _mp4(self) -> None:
