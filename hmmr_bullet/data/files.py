@@ -42,7 +42,6 @@ row and column where there is one.
 
 from __future__ import annotations
 
-import csv
 import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -51,7 +50,8 @@ from pathlib import Path
 import numpy as np
 
 from ..core.velocity import MIN_LENGTH, check_time_step, savgol_velocity
-from ..limits import MAX_COORD, MAX_CSV_BYTES, MAX_SAMPLES, MIN_TIME_STEP
+from ..csvfile import read_rows
+from ..limits import MAX_COORD, MAX_SAMPLES, MIN_TIME_STEP
 from ..errors import DataError
 from ..npy import Unreadable, load_arrays
 from .bags import BagTopic, is_bag, read_bag
@@ -243,19 +243,7 @@ def _select(path: Path, names: Sequence[str], cols: tuple[str, ...] | None) -> l
 
 
 def _read_csv(path: Path, cols: tuple[str, ...] | None) -> _Record:
-    try:
-        if path.stat().st_size > MAX_CSV_BYTES:
-            raise DataError(f"{path}: {path.stat().st_size:,} bytes; a demonstration CSV has at most "
-                            f"{MAX_CSV_BYTES:,} (use .npy or .npz for long recordings)")
-        with path.open(newline="", encoding="utf-8-sig") as f:  # -sig: a BOM from spreadsheet exports
-            reader = csv.reader(f)
-            lines = [(reader.line_num, [c.strip() for c in row]) for row in reader if any(c.strip() for c in row)]
-    except UnicodeDecodeError:
-        raise DataError(f"{path}: not a text (UTF-8) CSV file") from None
-    except csv.Error as e:
-        raise DataError(f"{path}: malformed CSV (line {reader.line_num}: {str(e)[:60]})") from None
-    except OSError as e:
-        raise DataError(f"{path}: cannot read ({e.strerror or type(e).__name__})") from None
+    lines = read_rows(path, "a demonstration CSV", " (use .npy or .npz for long recordings)")
     if not lines:
         raise DataError(f"{path}: empty file")
     head_row, header = lines[0]

@@ -37,7 +37,8 @@ import numpy as np
 
 from ..bagio import BagWriter
 from ..errors import DataError, RobotError
-from ..limits import MAX_COORD, MAX_CSV_BYTES, MAX_NAME_LENGTH, MAX_ROBOT_STEPS, MAX_SAMPLES, MAX_SIM_RATE
+from ..csvfile import read_rows
+from ..limits import MAX_COORD, MAX_NAME_LENGTH, MAX_ROBOT_STEPS, MAX_SAMPLES, MAX_SIM_RATE
 from .bullet import p
 from .execution import ImpedanceLaw
 
@@ -94,11 +95,17 @@ class CompliantGains:
 @dataclass(frozen=True)
 class Guide:
     """A Cartesian path a hand follows: ``t`` (T,) s strictly increasing, ``x`` (T, 3) m in the
-    arm's base frame; ``source`` names it in messages."""
+    arm's base frame; ``source`` names it in messages, and ``rows`` gives each sample's line in
+    its file (empty: sample ``k`` is row ``k + 2``, below a header)."""
 
     t: np.ndarray
     x: np.ndarray
     source: str = "guide"
+    rows: tuple[int, ...] = ()
+
+    def row(self, k: int) -> int:
+        """The file line of sample ``k``, for messages."""
+        return self.rows[k] if self.rows else k + 2
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """The guide's point (m) and velocity (m/s) at ``t`` s from its start, linear between its
@@ -144,45 +151,35 @@ def read_guide(path: str | Path) -> Guide:
     sample; ``t`` strictly increasing (s), positions in metres. Every problem: a one-line
     :class:`~hmmr_bullet.errors.DataError` naming the file and the row (the header is row 1)."""
     path = Path(path)
-    try:
-        if not path.is_file():
-            raise DataError(f"{path}: no such guide file")
-        if path.stat().st_size > MAX_CSV_BYTES:
-            raise DataError(f"{path}: larger than {MAX_CSV_BYTES:,} bytes")
-        with open(path, newline="") as fh:
-            rows = [r for r in csv.reader(fh) if any(c.strip() for c in r)]
-    except UnicodeDecodeError:
-        raise DataError(f"{path}: not a text CSV of t,x,y,z") from None
-    except csv.Error as e:
-        raise DataError(f"{path}: not a CSV of t,x,y,z ({e})") from None
-    except OSError as e:
-        raise DataError(f"{path}: cannot read ({e.strerror or e})") from None
-    if not rows:
+    if not path.is_file():
+        raise DataError(f"{path}: no such guide file")
+    lines = read_rows(path, "a guide CSV")
+    if not lines:
         raise DataError(f"{path}: empty; expected a header t,x,y,z and rows of numbers")
-    names = [c.strip() for c in rows[0]]
+    (head_row, names), samples = lines[0], lines[1:]
     if sorted(names) != sorted(GUIDE_COLUMNS):
-        raise DataError(f"{path}: columns {','.join(names)}; a guide has exactly t,x,y,z (s, m)")
-    if len(rows) - 1 > MAX_SAMPLES:
+        raise DataError(f"{path}: row {head_row}: columns {','.join(names)}; a guide has exactly t,x,y,z (s, m)")
+    if len(samples) > MAX_SAMPLES:
         raise DataError(f"{path}: more than {MAX_SAMPLES:,} rows")
     order = [names.index(c) for c in GUIDE_COLUMNS]
-    data = np.empty((len(rows) - 1, 4))
-    for i, r in enumerate(rows[1:]):
-        if len(r) != len(names):
-            raise DataError(f"{path}: row {i + 2} has {len(r)} cells, expected {len(names)}")
+    data = np.empty((len(samples), 4))
+    for i, (row, cells) in enumerate(samples):
+        if len(cells) != len(names):
+            raise DataError(f"{path}: row {row} has {len(cells)} cells, expected {len(names)}")
         try:
-            data[i] = [float(r[j]) for j in order]
+            data[i] = [float(cells[j]) for j in order]
         except ValueError:
-            raise DataError(f"{path}: row {i + 2}: {','.join(c.strip() for c in r)} is not 4 numbers") from None
+            raise DataError(f"{path}: row {row}: {','.join(cells)} is not 4 numbers") from None
         if not (np.all(np.isfinite(data[i])) and np.all(np.abs(data[i]) <= MAX_COORD)):
-            raise DataError(f"{path}: row {i + 2}: {data[i].tolist()} is not finite (or beyond {MAX_COORD:g})")
+            raise DataError(f"{path}: row {row}: {data[i].tolist()} is not finite (or beyond {MAX_COORD:g})")
     if len(data) < 2:
         raise DataError(f"{path}: {len(data)} sample(s); a guide needs at least 2")
     back = np.flatnonzero(np.diff(data[:, 0]) <= 0)
     if back.size:
         i = int(back[0]) + 1
-        raise DataError(f"{path}: row {i + 2}: t = {data[i, 0]:g} s is not after {data[i - 1, 0]:g} s "
+        raise DataError(f"{path}: row {samples[i][0]}: t = {data[i, 0]:g} s is not after {data[i - 1, 0]:g} s "
                         f"(t must increase)")
-    return Guide(data[:, 0].copy(), data[:, 1:].copy(), str(path))
+    return Guide(data[:, 0].copy(), data[:, 1:].copy(), str(path), tuple(row for row, _ in samples))
 
 
 def type_name(name: str, flag: str = "--type") -> str:
@@ -227,8 +224,9 @@ def check_reach(arm, guide: Guide) -> np.ndarray:
                 q, r = arm.solve(guide.x[k], q)
                 answers.append(q)
             if r > REACH_TOL:
-                raise DataError(f"{guide.source}: row {k + 2}: ({', '.join(f'{v:.3f}' for v in guide.x[k])}) m is out "
-                                f"of the {arm.robot.title}'s reach (IK misses it by {r * 1000:.1f} mm)")
+                point = ", ".join(f"{v:.3f}" for v in guide.x[k])
+                raise DataError(f"{guide.source}: row {guide.row(k)}: ({point}) m is out of the "
+                                f"{arm.robot.title}'s reach (IK misses it by {r * 1000:.1f} mm)")
     finally:
         arm.set_arm(q_saved, qd_saved)
     return np.array(answers)

@@ -170,10 +170,25 @@ def test_a_binary_or_empty_guide_is_one_line(tmp_path):
             read_guide(tmp_path / name)
 
 
+def test_a_spreadsheet_s_guide_reads_and_its_rows_are_the_file_s_lines(tmp_path):
+    """A byte-order mark, CRLF line ends, blanks around cells and blank lines: the samples read,
+    and a message names the line an editor shows."""
+    path = tmp_path / "sheet.csv"
+    path.write_bytes("\ufeffx, y ,z,t\r\n\r\n0.5,0,0.3,0\r\n\r\n0.5,0.1,0.3,1\r\n".encode("utf-8"))
+    g = read_guide(path)
+    np.testing.assert_array_equal(g.t, [0.0, 1.0])
+    np.testing.assert_array_equal(g.x, [[0.5, 0.0, 0.3], [0.5, 0.1, 0.3]])
+    assert [g.row(k) for k in range(2)] == [3, 5]
+    path.write_text("t,x,y,z\n0,0.5,0,0.3\n\n\n1,0.5,oops,0.3\n")
+    with pytest.raises(DataError, match=r"sheet.csv: row 5: 1,0.5,oops,0.3 is not 4 numbers"):
+        read_guide(path)
+
+
 def test_a_guide_out_of_reach_names_its_row(panda, tmp_path):
-    path = write_guide(tmp_path / "far.csv", [(0, 0.5, 0, 0.3), (0.5, 0.6, 0, 0.3), (1, 2.0, 0, 0.3)])
+    path = tmp_path / "far.csv"  # the blank line counts: the message names the file's line
+    path.write_text("t,x,y,z\n0,0.5,0,0.3\n\n0.5,0.6,0,0.3\n1,2.0,0,0.3\n")
     q0 = panda.arm_state()[0]
-    with pytest.raises(DataError, match=r"far.csv: row 4: \(2.000, 0.000, 0.300\) m is out of the .*reach"):
+    with pytest.raises(DataError, match=r"far.csv: row 5: \(2.000, 0.000, 0.300\) m is out of the .*reach"):
         check_reach(panda, read_guide(path))
     np.testing.assert_array_equal(panda.arm_state()[0], q0)  # the arm put back
 
