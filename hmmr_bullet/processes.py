@@ -137,15 +137,19 @@ def setup_child(parent: int, log_level: int, pin_blas: bool = True, init: Callab
 PER_WORKER = 2
 
 
+#: seconds a terminated worker has to end before it is killed: it only has to unwind a job
+STOP_GRACE = 2.0
+
+
 def stop_processes(procs: Iterable[multiprocessing.Process]) -> None:
     """Terminate the processes now (an interruption: their jobs are lost anyway), killing
-    those that do not end within 2 s."""
+    those that do not end within :data:`STOP_GRACE`."""
     procs = list(procs)
     for proc in procs:
         if proc.is_alive():
             proc.terminate()
     for proc in procs:
-        proc.join(timeout=2)
+        proc.join(timeout=STOP_GRACE)
         if proc.is_alive():  # SIGTERM arrived before it could act on it (just forked): SIGKILL
             proc.kill()
             proc.join(timeout=5)

@@ -181,12 +181,15 @@ def _deaf_to_sigterm(ready: str):
     pathlib.Path(ready).touch()
 
 
-def test_stop_stops_a_worker_that_ignores_sigterm(tmp_path):
-    """A worker that cannot act on SIGTERM (blocked, or not yet past its start) is killed."""
+def test_stop_stops_a_worker_that_ignores_sigterm(tmp_path, monkeypatch):
+    """A worker that cannot act on SIGTERM (blocked, or not yet past its start) is killed
+    once its grace is over (shortened here: the worker ignores it either way)."""
     import time
 
+    from hmmr_bullet import processes
     from hmmr_bullet.processes import Pool
 
+    monkeypatch.setattr(processes, "STOP_GRACE", 0.2)
     ready = tmp_path / "deaf"
     pool = Pool(1, start="fork", init=_deaf_to_sigterm, initargs=(str(ready),), pin_blas=False)
     pool.submit(time.sleep, 60)
