@@ -47,13 +47,20 @@ def reproduce_model(args, request: ModelRequest) -> int:
     return 0
 
 
-def cmd_compare(args) -> int:
-    """``compare``: reproduce over several seeds and summarise per start and method."""
+def _over_seeds(args, command: str, run):
+    """The scenario, its seeds and ``run(scenario, methods, seeds, progress=...)``'s result,
+    under a progress bar of seeds (``compare`` and ``sweep``)."""
     sc = Scenario.load(args.scenario)
     seeds = seed_range(args, sc.seed)
     out = out_dir(args, sc.name)
-    with progress_bar(args, len(seeds), f"compare {sc.name}", "seed") as bar:
-        res = run_compare(sc, chosen_methods(args), seeds, progress=bar.update)
+    with progress_bar(args, len(seeds), f"{command} {sc.name}", "seed") as bar:
+        res = run(sc, chosen_methods(args), seeds, progress=bar.update)
+    return sc, seeds, out, res
+
+
+def cmd_compare(args) -> int:
+    """``compare``: reproduce over several seeds and summarise per start and method."""
+    sc, seeds, out, res = _over_seeds(args, "compare", run_compare)
     written = write_compare(res, out)
     print(f"{sc.name}: {len(seeds)} seeds ({seeds[0]}..{seeds[-1]}), demonstrations and EM re-drawn per seed")
     print(format_table(res.summary, SUMMARY_TABLE))
@@ -65,11 +72,7 @@ def cmd_compare(args) -> int:
 
 def cmd_sweep(args) -> int:
     """``sweep``: where along the scenario's ``[sweep]`` line does the produced type change?"""
-    sc = Scenario.load(args.scenario)
-    seeds = seed_range(args, sc.seed)
-    out = out_dir(args, sc.name)
-    with progress_bar(args, len(seeds), f"sweep {sc.name}", "seed") as bar:
-        res = run_sweep(sc, chosen_methods(args), seeds, progress=bar.update)
+    sc, seeds, out, res = _over_seeds(args, "sweep", run_sweep)
     written = write_sweep(res, out)
     sw = sc.sweep
     print(f"{sc.name}: start coordinate {'xyz'[sw.axis]} swept {sw.first}..{sw.last} step {sw.step} "
