@@ -31,6 +31,9 @@ MAX_COORD = 1e6  # |coordinate| of any path point, start point or demonstration 
 MAX_WORLD = 10.0  # m: |coordinate| of a workspace box centre, and its size
 MIN_SCALE = 1e-6  # m per scenario unit
 MIN_TIME_STEP, MAX_TIME_STEP = 1e-6, 1.0  # s
+# s: |time stamp| of a demonstration sample. Its time counts from the first sample, so Unix
+# time (1.7e9 s, what recorders stamp) reads; Unix time in nanoseconds (1.7e18) is refused
+MAX_TIME_STAMP = 1e10
 MAX_VARIANCE = 1e6  # demonstration noise (units^2)
 MAX_SIM_RATE = 10_000.0  # Hz, physics steps per second
 MAX_TIME_SCALE = 100.0  # robot time per scenario time

@@ -194,7 +194,7 @@ t40 = np.arange(40) * 0.01
 x40 = np.column_stack([np.linspace(0, 4, 40), np.linspace(1, 3, 40)])
 DEMO_CASES = [  # (case id, {file name: bytes}, extra flags, message)
     ("underscore number", {"a.csv": _csv(GOOD_ROWS.replace("0.100", "1_000", 1))}, [], "'1_000' is not a number"),
-    ("huge values", {"a.csv": _csv(GOOD_ROWS.replace("0.100", "1e300", 1))}, [], "values are bounded by"),
+    ("huge values", {"a.csv": _csv(GOOD_ROWS.replace("0.100", "1e300", 1))}, [], "positions are bounded by"),
     ("tiny time steps", {"a.csv": _csv("t,x,y\n" + "".join(f"{k * 1e-300},{k},{k}\n" for k in range(20)))}, [],
      "a time step of"),
     ("binary csv", {"a.csv": bytes(range(256)) * 4}, [], "not a text (UTF-8) CSV file"),

@@ -92,8 +92,8 @@ def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray]
                     raise DataError(f"{path}: more than {MAX_SAMPLES:,} messages on {source.topic}; at most that many "
                                     f"per demonstration (cut it with --split-gap, or record at a lower rate)")
                 msg = reader.deserialize(raw, conn.msgtype)
-                stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-                stamps.append(stamp if stamp > 0 else received * 1e-9)
+                stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec  # ns, exact
+                stamps.append(stamp if stamp > 0 else received)
                 values.append(_value(path, msg, kind, source, len(values)))
     except DataError:
         raise
@@ -101,12 +101,15 @@ def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray]
         raise DataError(f"{path}: not a readable ROS bag ({type(e).__name__}: {str(e)[:80]})") from None
     if not values:
         raise DataError(f"{path}: no messages on {source.topic}")
-    t = np.asarray(stamps, dtype=float)
-    back = np.flatnonzero(np.diff(t) <= 0)
+    ns = np.asarray(stamps, dtype=np.int64)
+    back = np.flatnonzero(np.diff(ns) <= 0)
     if back.size:  # in the order the bag holds them, as a controller received them
         i = int(back[0]) + 1
-        raise DataError(f"{path}: message {i} on {source.topic}: stamp {t[i]:.9f} s is not after {t[i - 1]:.9f} s "
-                        f"(stamps must increase)")
+        raise DataError(f"{path}: message {i} on {source.topic}: stamp {_seconds(ns[i])} s is not after "
+                        f"{_seconds(ns[i - 1])} s (stamps must increase)")
+    # seconds from the first message, from the exact nanoseconds: Unix time as a float64 keeps
+    # only about 0.2 us
+    t = (ns - ns[0]) * 1e-9
     if kind == JOINT_STATE:
         q = np.asarray(values, dtype=float)
         if not np.all(np.isfinite(q)):
@@ -118,6 +121,11 @@ def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray]
     if source.split_gap is None:
         return [(t, x)]
     return _split(path, t, x, source.split_gap)
+
+
+def _seconds(ns: int) -> str:
+    """A stamp in nanoseconds as seconds with all nine decimals."""
+    return f"{int(ns) // 1_000_000_000}.{int(ns) % 1_000_000_000:09d}"
 
 
 def _value(path: Path, msg, kind: str, source: BagTopic, n: int):

@@ -51,7 +51,7 @@ import numpy as np
 
 from ..core.velocity import MIN_LENGTH, check_time_step, savgol_velocity
 from ..csvfile import read_rows
-from ..limits import MAX_COORD, MAX_SAMPLES, MIN_TIME_STEP
+from ..limits import MAX_COORD, MAX_SAMPLES, MAX_TIME_STAMP, MIN_TIME_STEP
 from ..errors import DataError
 from ..npy import Unreadable, load_arrays
 from .bags import BagTopic, is_bag, read_bag
@@ -176,6 +176,7 @@ def load_demonstrations(path: str | Path, *, dt: float | None = None, columns: S
     records = [r for f, kind in demonstration_entries(path, bags is not None) for r in _typed(_read_any(f, cols, bags), kind)]
     for r in records:
         _check_samples(r)
+        r.t = r.t - r.t[0]  # time from the first sample: recorders stamp Unix time (1.7e9 s)
     _check_consistent(records)
     labels, type_names = _labels(records)
     if resample:
@@ -375,11 +376,16 @@ def _check_samples(r: _Record) -> None:
     if bad.any():
         i, j = np.argwhere(bad)[0]  # row-major: the first bad sample, then its first bad column
         raise DataError(f"{r.path}: {r.loc(i, j - 1)} is {tx[i, j]} (NaN and inf are not allowed)")
-    big = np.abs(tx) > MAX_COORD
+    big = np.abs(r.x) > MAX_COORD
     if big.any():
         i, j = np.argwhere(big)[0]
-        raise DataError(f"{r.path}: {r.loc(i, j - 1)} is {tx[i, j]:.3g}; values are bounded by "
+        raise DataError(f"{r.path}: {r.loc(i, j)} is {r.x[i, j]:.3g}; positions are bounded by "
                         f"{MAX_COORD:g} (rescale your units)")
+    late = np.flatnonzero(np.abs(r.t) > MAX_TIME_STAMP)
+    if late.size:
+        i = late[0]
+        raise DataError(f"{r.path}: {r.loc(i, -1)}: time {r.t[i]:.3g}; time stamps are bounded by "
+                        f"{MAX_TIME_STAMP:g} s (are they in seconds?)")
     if len(r.t) < MIN_LENGTH:
         raise DataError(f"{r.path}: {len(r.t)} samples, at least {MIN_LENGTH} needed")
     back = np.flatnonzero(np.diff(r.t) <= 0)

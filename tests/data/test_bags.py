@@ -38,6 +38,31 @@ def test_poses_from_a_ros1_bag_and_the_frame_check(ros_bags, tmp_path):
         load_demonstrations(bag, bags=FitRequest(str(bag), topic="/ee_pose", frame="base").bag_topic())
 
 
+def _pose_bag(ros_bags, path, t, xyz, epoch=0):
+    """A ROS 2 bag of PoseStamped messages stamped ``epoch + 1 + t`` s (exact nanoseconds)."""
+    st = ros_bags.ros2
+    PS, P, Q, Pt = (st.types[f"geometry_msgs/msg/{k}"] for k in ("PoseStamped", "Pose", "Quaternion", "Point"))
+    msgs = []
+    for tk, (a, b, c) in zip(t, xyz):
+        h = ros_bags.header(st, 1.0 + tk, "world")
+        h.stamp.sec += epoch
+        msgs.append((epoch + 1.0 + tk, PS(header=h, pose=P(position=Pt(x=a, y=b, z=c), orientation=Q(x=0, y=0, z=0, w=1)))))
+    return ros_bags.write(path, "/ee_pose", "geometry_msgs/msg/PoseStamped", msgs)
+
+
+def test_bags_stamped_in_unix_time_read_as_from_zero(ros_bags, tmp_path):
+    """Recorders stamp Unix time (1.7e9 s, beyond the bound of positions): a demonstration's
+    time counts from its first message, taken from the exact nanoseconds."""
+    t = np.arange(40) / ros_bags.RATE
+    xyz = np.stack([0.5 + 0.1 * t, 0.2 * t**2, 0.3 + 0 * t], axis=1)
+    read = [load_demonstrations(bag, bags=FitRequest(str(bag), topic="/ee_pose").bag_topic())
+            for bag in (_pose_bag(ros_bags, tmp_path / "small", t, xyz),
+                        _pose_bag(ros_bags, tmp_path / "unix", t, xyz, epoch=1_700_000_000))]
+    assert read[1].dt == read[0].dt == pytest.approx(1 / ros_bags.RATE, rel=1e-12)
+    np.testing.assert_array_equal(read[1].positions[0], read[0].positions[0])
+    np.testing.assert_allclose(read[1].positions[0], xyz, atol=1e-9)
+
+
 def test_a_long_recording_is_cut_at_its_pauses(ros_bags, tmp_path):
     t1, q1 = ros_bags.joint_path(ros_bags.home, ros_bags.left)
     t2, q2 = ros_bags.joint_path(ros_bags.left, ros_bags.home)

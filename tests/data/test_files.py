@@ -133,6 +133,18 @@ def test_no_resample_keeps_uniform_samples_as_they_are(tmp_path):
         load_demonstrations(tmp_path / "u.csv", resample=False, dt=0.2)
 
 
+def test_time_counts_from_the_first_sample_so_unix_time_reads(tmp_path):
+    """A recorder's Unix time stamps (1.7e9 s, beyond the bound of positions) read as the same
+    demonstration as stamps from 0, to float64's rounding of the stamps (0.2 us)."""
+    t = np.arange(40) * 0.01
+    for name, t0 in (("zero", 0.0), ("unix", 1_700_000_000.0)):
+        (tmp_path / name).mkdir()
+        write_csv(tmp_path / name / "a.csv", t0 + t, position("wave", t))
+    zero, unix = (load_demonstrations(tmp_path / name) for name in ("zero", "unix"))
+    assert abs(unix.dt - zero.dt) <= 2 * np.spacing(1.7e9)  # a step between two rounded stamps
+    np.testing.assert_allclose(unix.positions[0], zero.positions[0], atol=1e-4)
+
+
 def test_npy_and_npz_load_equal_to_csv(tmp_path, raw, demos):
     (tmp_path / "npy").mkdir()
     (tmp_path / "npz").mkdir()
@@ -204,6 +216,9 @@ BAD = {
                    r"b\.csv: 3 position columns \(x, y, z\), but a\.csv has 2 \(x, y\)"),
     "names": ({"a.csv": _good(), "b.csv": _good(names=("x", "z"))}, {},
               r"b\.csv: position columns \(x, z\) differ from \(x, y\) in a\.csv"),
+    "time in nanoseconds": ({"a.csv": "t,x,y\n" + "".join(f"{1.7e18 + k * 1e7:.17g},{k},{k}\n" for k in range(6))},
+                            {}, r"a\.csv: row 2, column 't': time 1\.7e\+18; time stamps are bounded by 1e\+10 s "
+                                r"\(are they in seconds\?\)$"),
     "time not increasing": ({"a.csv": _edit(_good(), 5, 0, "0.2")}, {},
                             r"a\.csv: row 5, column 't': time 0\.2 is not after 0\.2"),
     "time backwards": ({"a.csv": _edit(_good(), 4, 0, "0.05")}, {},
