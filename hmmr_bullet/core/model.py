@@ -141,6 +141,12 @@ def _one_run(Z: np.ndarray, feats: Features, p: dict, seed: int | None, held: np
     return _Run(post, [float(h) for h in hmm.monitor_.history], keep, occupancy, pruned, ll)
 
 
+def _round_up(value: float) -> float:
+    """``value`` > 0 rounded up to two significant digits (a time step to suggest)."""
+    scale = 10.0 ** (np.floor(np.log10(value)) - 1)
+    return float(f"{np.ceil(value / scale * (1 - 1e-12)) * scale:.2g}")
+
+
 def _rank(ll: float) -> float:
     """A run's log-likelihood for choosing the best: -inf if it is not finite."""
     return ll if np.isfinite(ll) else -np.inf
@@ -259,6 +265,12 @@ class TrajectoryModel:
         n = len(feats.X)
         if n < 2 * K:
             raise DataError(f"{n} samples in all for {K} states: give at least {2 * K}")
+        n_steps = int(np.median(feats.lengths))  # the default reproduction length
+        if n_steps > MAX_STEPS:  # a model that no reproduction could run: refused before the EM
+            coarser = _round_up(dt * n_steps / MAX_STEPS)
+            raise DataError(f"the demonstrations' median length is {n_steps:,} samples at dt = {dt:g} s, and a "
+                            f"reproduction has at most {MAX_STEPS:,} steps: resample them to a time step of at "
+                            f"least {coarser:g} s (fit --dt {coarser:g})")
         t0 = time.perf_counter()
         mean = feats.X.mean(0)
         spread = feats.X.std(0)
@@ -285,7 +297,7 @@ class TrajectoryModel:
             raise failure
         self._set_params(run, feats, mean, std)
         self.dt_ = float(dt)
-        self.n_steps_ = int(np.median(feats.lengths))  # the default reproduction length
+        self.n_steps_ = n_steps
         self.bounds_ = np.vstack([feats.X[:, :D].min(0), feats.X[:, :D].max(0)])  # the rollout's bound grows it
         hist = run.history
         # hmmlearn stops when the gain is below tol, a drop included; a drop larger than tol

@@ -186,6 +186,25 @@ def test_reproduce_defaults_to_the_demonstration_length(v_fit):
     assert m.reproduce(np.array([2.0, 1.0])).x.shape[1] == len(demos.positions[0])
 
 
+def test_demonstrations_longer_than_a_reproduction_can_be_are_refused_with_the_step_that_fits(tmp_path):
+    """6 s at 1 kHz: the default reproduction (the median length) would exceed the bound of
+    steps, and no saved model could be loaded; the time step the message names fits."""
+    from hmmr_bullet.limits import MAX_STEPS
+
+    def arcs(dt):
+        t = np.arange(0.0, 6.0 + dt / 2, dt)
+        return [np.column_stack([np.cos(np.pi * t / 6), sign * np.sin(np.pi * t / 6)]) for sign in (1.0, -1.0)]
+
+    with pytest.raises(DataError, match=r"median length is 6,001 samples at dt = 0\.001 s, .* at most 5,000 steps: "
+                                        r"resample them to a time step of at least 0\.0013 s") as e:
+        TrajectoryModel(3, random_state=0).fit(arcs(0.001), dt=0.001)
+    assert "\n" not in str(e.value)
+    m = TrajectoryModel(3, n_iter=10, random_state=0).fit(arcs(0.0013), dt=0.0013)
+    assert m.n_steps_ <= MAX_STEPS
+    m.save(tmp_path / "m.npz")
+    assert TrajectoryModel.load(tmp_path / "m.npz").n_steps_ == m.n_steps_
+
+
 @pytest.mark.parametrize("kwargs, err, match", [
     ({"dt": "0.01"}, DataError, r"dt must be a time step in \[1e-06, 1\] s"),
     ({"dt": 0.01, "labels": [-1] + [0] * 7}, DataError, "labels: expected one integer >= 0"),

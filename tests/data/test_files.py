@@ -336,6 +336,9 @@ def test_cli_fit_then_reproduce(fitted, demos, capsys):
     (["fit", "--demos", "{csv}", "--out", "{dir}"], "cannot write \\(is a directory\\)"),
     (["fit", "--demos", "{csv}", "--out", "{dir}/m3.npz", "--velocity-window", "-3"], r"--velocity-window: expected an integer in \[0, 201\]"),
     (["fit", "--demos", "{csv}", "--out", "{dir}/m4.npz", "--dt", "0.12"], "time step 0.12 s is too coarse"),
+    (["fit", "--demos", "{csv}", "--out", "{dir}/m5.npz", "--dt", "0.0001"],
+     r"median length is 10,001 samples at dt = 0\.0001 s, and a reproduction has at most 5,000 steps: "
+     r"resample them to a time step of at least 0\.00021 s \(fit --dt 0\.00021\)$"),
 ])
 def test_cli_bad_input_is_one_line_and_exit_2(fitted, csv_dir, capsys, args, match):
     _, _, out = fitted
