@@ -17,6 +17,11 @@ import numpy as np
 
 from ..atomic import atomic_write
 
+#: significant digits of every float in a CSV: a coordinate near the bound of 1e6 units keeps
+#: 1e-4 units, so that a motion far from the origin is not rounded away
+DIGITS = 10
+_FLOAT = f"%.{DIGITS}g"
+
 _PACKAGES = ("hmmr-bullet", "numpy", "scipy", "hmmlearn", "scikit-learn", "matplotlib", "pybullet", "yourdfpy")
 
 
@@ -26,12 +31,12 @@ def _cell(v: Any) -> str:
     if isinstance(v, (bool, np.bool_)):
         return "true" if v else "false"
     if isinstance(v, (float, np.floating)):
-        return "nan" if math.isnan(v) else f"{float(v):.6g}"
+        return "nan" if math.isnan(v) else _FLOAT % float(v)
     return str(v)
 
 
 def write_csv(path: str | Path, rows: list[dict[str, Any]], columns: Iterable[str]) -> Path:
-    """Rows as CSV with a fixed column order; floats to 6 significant digits."""
+    """Rows as CSV with a fixed column order; floats to :data:`DIGITS` significant digits."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     cols = list(columns)
@@ -43,11 +48,11 @@ def write_csv(path: str | Path, rows: list[dict[str, Any]], columns: Iterable[st
 
 def write_numeric_csv(path: str | Path, columns: Iterable[str], values: np.ndarray) -> Path:
     """A float array ``values`` (rows, columns) as CSV, formatted as :func:`write_csv` does
-    (6 significant digits, ``nan``), in one numpy call instead of a Python call per cell."""
+    (:data:`DIGITS` significant digits, ``nan``), in one numpy call instead of a Python call per cell."""
     cols = list(columns)
     buf = io.StringIO()
     csv.writer(buf, lineterminator="\n").writerow(cols)
-    np.savetxt(buf, np.asarray(values, dtype=float).reshape(-1, len(cols)), fmt="%.6g", delimiter=",")
+    np.savetxt(buf, np.asarray(values, dtype=float).reshape(-1, len(cols)), fmt=_FLOAT, delimiter=",")
     return atomic_write(path, buf.getvalue())
 
 
