@@ -417,27 +417,55 @@ def overcommit_figure(sc, rollouts: dict, n: int, mean_speed: float, path: str |
     return save_figure(fig, path)
 
 
+def _states_over_time(ax, model) -> None:
+    """Each HMM state of a 1-D model as its position's mean (a line) and 1 and 2 sigma (bands)."""
+    for mean, cov in zip(model.means_, model.covars_):
+        sd = np.sqrt(max(cov[0, 0], 0.0))
+        for k, alpha in ((1, 0.12), (2, 0.06)):
+            ax.axhspan(mean[0] - k * sd, mean[0] + k * sd, color=STATE_COLOUR, alpha=alpha, lw=0, zorder=0)
+        ax.axhline(mean[0], color=STATE_COLOUR, lw=0.6, ls=":", zorder=2)
+
+
 def model_figure(model, rollouts: dict, path: str | Path, title: str = "", demos=None) -> Path:
     """Reproductions of a saved model from one start (``reproduce --model``), one column per
     method: the path with the HMM states as covariance ellipses (and the demonstrations, if
-    given, light by type), and the speed over time."""
+    given, light by type), and the speed over time. A 1-D model's path is drawn over time,
+    its states as bands of 1 and 2 sigma."""
     D = model.n_dim_
     methods = list(rollouts)
     M = len(methods)
-    a, b = _spatial_axes(D)
+    a, b = _spatial_axes(D) if D > 1 else (0, 0)
     fig, axs = plt.subplots(2, M, figsize=(2.7 * M + 0.6, 6.0), layout="constrained", squeeze=False,
                             gridspec_kw={"height_ratios": [1.6, 1.0]})
     for c, m in enumerate(methods):
         top, bottom = axs[0, c], axs[1, c]
-        if demos is not None:
-            _draw_demos(top, bottom, demos, (a, b))
-        _ellipses(top, model, (a, b))
         roll = rollouts[m]
-        top.plot(roll.x[0, :, a], roll.x[0, :, b], color=method_colour(m), lw=1.8, zorder=5)
-        top.plot(roll.x[0, 0, a], roll.x[0, 0, b], "x", color="k", ms=7, mew=2, zorder=6)
+        if D == 1:  # the path over time
+            if demos is not None:
+                for x, v, lab in zip(demos.positions, demos.velocities, demos.labels):
+                    colour = TYPE_COLOURS[lab % len(TYPE_COLOURS)]
+                    t = np.arange(len(x)) * demos.dt
+                    top.plot(t, x[:, 0], color=colour, lw=0.7, zorder=1)
+                    bottom.plot(t, np.abs(v[:, 0]), color=colour, lw=0.6, zorder=1)
+            _states_over_time(top, model)
+            top.plot(roll.t, roll.x[0, :, 0], color=method_colour(m), lw=1.8, zorder=5)
+            top.plot(roll.t[0], roll.x[0, 0, 0], "x", color="k", ms=7, mew=2, zorder=6)
+        else:
+            if demos is not None:
+                _draw_demos(top, bottom, demos, (a, b))
+            _ellipses(top, model, (a, b))
+            top.plot(roll.x[0, :, a], roll.x[0, :, b], color=method_colour(m), lw=1.8, zorder=5)
+            top.plot(roll.x[0, 0, a], roll.x[0, 0, b], "x", color="k", ms=7, mew=2, zorder=6)
         bottom.plot(roll.t, np.linalg.norm(roll.xdot[0], axis=1), color=method_colour(m), lw=1.4)
     _label_columns(axs, methods, (a, b), "units")
-    handles = [Line2D([], [], color=STATE_COLOUR, marker="o", ls="none", ms=4, label="HMM states (1, 2 sigma)"),
+    if D == 1:
+        for c in range(M):
+            axs[0, c].set_aspect("auto")
+            axs[0, c].set_xlabel("t (s)")
+        axs[0, 0].set_ylabel("x (units)")
+    states = "HMM states (mean; 1, 2 sigma bands)" if D == 1 else "HMM states (1, 2 sigma)"
+    handles = [Line2D([], [], color=STATE_COLOUR, marker="o" if D > 1 else None, ls="none" if D > 1 else ":",
+                      ms=4, label=states),
                Line2D([], [], color="k", marker="x", ls="none", ms=7, mew=2, label="start")]
     if demos is not None:
         handles = [Line2D([], [], color=TYPE_COLOURS[k % len(TYPE_COLOURS)], lw=1.5, label=f"demonstrations: {t}")

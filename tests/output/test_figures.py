@@ -133,6 +133,29 @@ def test_model_figure(tmp_path, drawn_figures):
         assert speed.get_xydata()[0, 1] == 0.0
 
 
+def test_a_1d_model_s_figure_draws_its_path_over_time(tmp_path, drawn_figures):
+    """One coordinate: no plane to draw ellipses in; the path over time, the states as bands."""
+    from hmmr_bullet import TrajectoryModel
+
+    t = np.arange(60) * 0.02
+    demos = [sign * np.sin(np.pi * t / 2.4)[:, None] for sign in (1.0, 1.0, -1.0, -1.0)]
+    fitted = TrajectoryModel(6, random_state=0).fit(demos, dt=0.02, labels=[0, 0, 1, 1])
+    model = fitted.save(tmp_path / "m.npz")
+    assert main(["reproduce", "--model", str(model), "--start", "0.5", *TWO, "--out", str(tmp_path / "o")]) == 0
+    fig = drawn_figures["trajectory.png"]
+    check_written(tmp_path / "o" / "trajectory.png", fig)
+    p = panels(fig)
+    assert sorted(p) == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    assert set(legend_entries(fig)) == {"HMM states (mean; 1, 2 sigma bands)", "start"}
+    assert p[0, 0].get_ylabel() == "x (units)"
+    for c, m in enumerate(METHODS):
+        assert p[0, c].get_xlabel() == "t (s)" and p[1, c].get_xlabel() == "t (s)"
+        assert unnamed_lines(fig, p[0, c], "") == own_lines(p[0, c], m)
+        (path,) = own_lines(p[0, c], m)
+        np.testing.assert_array_equal(path.get_xydata()[0], [0.0, 0.5])
+        assert len(p[0, c].patches) == 2 * fitted.n_states_  # a 1- and a 2-sigma band per state
+
+
 def test_compare_figure_shows_the_summary_it_wrote(tmp_path, drawn_figures):
     assert main(["compare", "v_shape", *TWO, "--seeds", "2", "--no-progress", "--out", str(tmp_path)]) == 0
     fig = drawn_figures["compare.png"]
