@@ -138,19 +138,31 @@ def demonstration_entries(path: str | Path, bags: bool = False) -> list[tuple[Pa
         if isinstance(e, DataError):
             raise
         raise DataError(f"{str(path)!r}: not a valid path") from None
-    loose = p.is_dir() and any(not f.name.startswith(".") and f not in subdirs
-                               and (f.suffix.lower() in EXTENSIONS or (bags and is_bag(f))) for f in p.iterdir())
-    if not subdirs or loose:  # demonstrations in the folder itself: its sub-folders are not read
+    loose = [f for f in _demonstrations_in(p, bags) if f not in subdirs] if p.is_dir() else []
+    typed = [d for d in subdirs if _demonstrations_in(d, bags)]
+    if loose and typed:  # which did the user mean? Reading either would drop the other silently
+        raise DataError(f"{p}: holds demonstrations ({loose[0].name}{', ...' if len(loose) > 1 else ''}) beside "
+                        f"type folders ({', '.join(d.name for d in typed)}): put every demonstration in a type "
+                        f"folder, or move the folders out")
+    if not subdirs or loose:  # demonstrations in the folder itself; its other folders hold none
         return [(f, None) for f in _entries(p, bags)]
     return [(f, d.name) for d in subdirs for f in _entries(d, bags)]
+
+
+def _demonstrations_in(p: Path, bags: bool) -> list[Path]:
+    """The entries of folder ``p`` that are demonstrations (files of :data:`EXTENSIONS`, bags)."""
+    try:
+        return sorted(f for f in p.iterdir() if not f.name.startswith(".")
+                      and ((f.is_file() and f.suffix.lower() in EXTENSIONS) or (bags and is_bag(f))))
+    except OSError as e:
+        raise DataError(f"{p}: cannot list the folder ({e.strerror or type(e).__name__})") from None
 
 
 def _entries(p: Path, bags: bool) -> list[Path]:
     """The files (and bags) of one folder, sorted, or the file itself."""
     if not bags or not p.is_dir():
         return demonstration_files(p)
-    found = sorted(f for f in p.iterdir() if not f.name.startswith(".")
-                   and (is_bag(f) or (f.is_file() and f.suffix.lower() in EXTENSIONS)))
+    found = _demonstrations_in(p, True)
     if not found:
         raise DataError(f"{p}: no ROS bags (.bag files, ROS 2 bag folders) or {', '.join('*' + e for e in EXTENSIONS)} "
                         f"files in this folder")

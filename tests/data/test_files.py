@@ -216,6 +216,9 @@ BAD = {
                    r"b\.csv: 3 position columns \(x, y, z\), but a\.csv has 2 \(x, y\)"),
     "names": ({"a.csv": _good(), "b.csv": _good(names=("x", "z"))}, {},
               r"b\.csv: position columns \(x, z\) differ from \(x, y\) in a\.csv"),
+    "files beside type folders": ({"d01.csv": _good(), "a/d00.csv": _good(), "b/d04.csv": _good()}, {},
+                                  r"holds demonstrations \(d01\.csv\) beside type folders \(a, b\): put every "
+                                  r"demonstration in a type folder, or move the folders out$"),
     "time in nanoseconds": ({"a.csv": "t,x,y\n" + "".join(f"{1.7e18 + k * 1e7:.17g},{k},{k}\n" for k in range(6))},
                             {}, r"a\.csv: row 2, column 't': time 1\.7e\+18; time stamps are bounded by 1e\+10 s "
                                 r"\(are they in seconds\?\)$"),
@@ -261,6 +264,7 @@ BAD = {
 @pytest.mark.parametrize("files, kwargs, match", list(BAD.values()), ids=list(BAD))
 def test_bad_input_is_one_line_naming_file_row_and_column(tmp_path, files, kwargs, match):
     for name, content in files.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
         if callable(content):
             content(tmp_path / name)
         else:
@@ -268,6 +272,15 @@ def test_bad_input_is_one_line_naming_file_row_and_column(tmp_path, files, kwarg
     with pytest.raises(DataError, match=match) as e:
         load_demonstrations(tmp_path, **kwargs)
     assert "\n" not in str(e.value)
+
+
+def test_a_folder_of_files_may_hold_folders_without_demonstrations(tmp_path):
+    (tmp_path / "plots").mkdir()
+    (tmp_path / "plots" / "a.png").write_bytes(b"\x89PNG")
+    for name in ("1.csv", "2.csv"):
+        (tmp_path / name).write_text(_good())
+    d = load_demonstrations(tmp_path)
+    assert len(d.positions) == 2 and d.type_names == ("demo",)
 
 
 def test_path_errors(tmp_path):
