@@ -265,4 +265,7 @@ def run_model(request: ModelRequest, methods: Sequence[str], record_h: bool = Tr
     if request.demos is not None:
         columns = getattr(model, "columns_", None)
         demos = load_demonstrations(request.demos, dt=model.dt_, columns=",".join(columns) if columns else None)
+        if demos.positions[0].shape[1] != D:
+            raise DataError(f"--demos {request.demos}: {demos.positions[0].shape[1]}-D demonstrations, but "
+                            f"{request.path} is a {D}-D model")
     return ModelResult(request, model, starts, rollouts, demos)

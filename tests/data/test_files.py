@@ -362,6 +362,21 @@ def test_cli_bad_input_is_one_line_and_exit_2(fitted, csv_dir, capsys, args, mat
     assert re.search(match, err)
 
 
+def test_cli_demonstrations_drawn_beside_a_model_must_have_its_dimension(tmp_path, capsys):
+    """A model fitted from Python on arrays has no column names to pick the demonstrations' by."""
+    t = np.arange(20) * 0.05
+    TrajectoryModel(2, random_state=0).fit([np.column_stack([np.cos(t), np.sin(t)])], dt=0.05).save(tmp_path / "m.npz")
+    (tmp_path / "three").mkdir()
+    np.save(tmp_path / "three" / "a.npy", np.column_stack([t, np.ones((20, 3))]))
+    capsys.readouterr()
+    argv = ["reproduce", "--model", str(tmp_path / "m.npz"), "--start", "0", "0", "--demos", str(tmp_path / "three"),
+            "--out", str(tmp_path / "o")]
+    assert _exit_code(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert re.search(r"--demos .*three: 3-D demonstrations, but .*m\.npz is a 2-D model$", err.strip())
+
+
 def _exit_code(argv) -> int:
     """argparse errors leave through SystemExit; the code is what the shell sees."""
     try:
