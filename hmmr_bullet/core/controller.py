@@ -12,9 +12,8 @@ import numpy as np
 from ..errors import ModelError
 from .activation import RULES, ActivationRule
 from .gmr import GMR, KP_MAX_DEFAULT
-from .params import RolloutOptions, check_rollout_options
+from .params import STABILITY_LIMIT, RolloutOptions, check_rollout_options
 
-STABILITY_LIMIT = 2.0  # semi-implicit Euler needs tau^2 K^P < 2
 #: Mahalanobis radius beyond which a state's regression term saturates (:meth:`GMR.saturation`).
 REGRESSION_RADIUS = 5.0
 #: The path stays in the demonstrations' bounding box grown on every side by this many times
@@ -102,23 +101,17 @@ def make_controller(model, method: str, acceleration_model=None,
     """
     if method not in RULES:
         raise ModelError(f"unknown method '{method}' (known: {', '.join(RULES)})")
-    o = check_rollout_options(**options)
-    tau, kp_min, kp_max = o.tau, o.kp_min, o.kp_max
-    k_top = kp_max if o.gain == "adaptive" else o.kp
-    if tau**2 * k_top >= STABILITY_LIMIT:
-        # x_{t+1} - x_hat ~ (1 - tau^2 K^P)(x_t - x_hat): semi-implicit Euler diverges past 2
-        raise ModelError(f"unstable gains: tau^2 * K^P = {tau**2 * k_top:.3g} >= {STABILITY_LIMIT:g} "
-                         f"(tau = {tau}, K^P up to {k_top}); lower the gain or the time step")
-    gmr = model.regression(kp_min, kp_max)  # a one-line error for a model not fitted yet
+    o = check_rollout_options(**options)  # stable gains included
+    gmr = model.regression(o.kp_min, o.kp_max)  # a one-line error for a model not fitted yet
     D = model.n_dim_
     acc = None
     if acceleration_model is not None:
         if getattr(acceleration_model, "n_dim_", None) != D:
             raise ModelError(f"acceleration_model: expected a fitted {D}-D model on [xdot, xddot]")
-        gmr_acc = acceleration_model.regression(kp_min, kp_max)
+        gmr_acc = acceleration_model.regression(o.kp_min, o.kp_max)
         acc = (gmr_acc, _make_rule(method, acceleration_model, o, gmr_acc))
     box = bound(model)
-    ctl = Controller(gmr, _make_rule(method, model, o, gmr), tau, None if o.gain == "adaptive" else np.eye(D) * o.kp,
+    ctl = Controller(gmr, _make_rule(method, model, o, gmr), o.tau, None if o.gain == "adaptive" else np.eye(D) * o.kp,
                      o.position_given == "current_velocity",
                      None if box is None else (box[0] - gmr.origin, box[1] - gmr.origin))
     return o, ctl, acc

@@ -256,9 +256,15 @@ class RolloutOptions:
 _ROLLOUT_RESOLVED = tuple(replace(p, none_ok=False) for p in ROLLOUT_PARAMS)
 
 
+#: semi-implicit Euler integrates the PD system stably only while tau^2 K^P stays below this:
+#: x_{t+1} - x_hat ~ (1 - tau^2 K^P)(x_t - x_hat)
+STABILITY_LIMIT = 2.0
+
+
 def check_rollout_options(**values: Any) -> RolloutOptions:
     """The options of a rollout, checked: :data:`ROLLOUT_PARAMS` (``n_steps`` and ``tau``
-    required, the others default to the table's) and ``kp_min <= kp_max``.
+    required, the others default to the table's), ``kp_min <= kp_max`` and stable gains
+    (``tau^2 K^P`` below :data:`STABILITY_LIMIT` for the largest ``K^P``).
 
     Raises one line of :class:`~hmmr_bullet.errors.DataError` for ``n_steps``, of
     :class:`~hmmr_bullet.errors.ModelError` for the others and for an unknown option.
@@ -266,6 +272,10 @@ def check_rollout_options(**values: Any) -> RolloutOptions:
     v = check(_ROLLOUT_RESOLVED, values, what="rollout option")
     if v["kp_min"] > v["kp_max"]:
         raise ModelError(f"kp_min = {v['kp_min']} exceeds kp_max = {v['kp_max']}")
+    tau, k_top = v["tau"], v["kp_max"] if v["gain"] == "adaptive" else v["kp"]
+    if tau**2 * k_top >= STABILITY_LIMIT:
+        raise ModelError(f"unstable gains: tau^2 * K^P = {tau**2 * k_top:.3g} >= {STABILITY_LIMIT:g} "
+                         f"(tau = {tau}, K^P up to {k_top}); lower the gain or the time step")
     return RolloutOptions(**v)
 
 

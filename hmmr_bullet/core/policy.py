@@ -22,7 +22,8 @@ import numpy as np
 
 from ..errors import DataError, ModelError
 from . import kernel
-from .controller import STABILITY_LIMIT, make_controller
+from .controller import make_controller
+from .params import STABILITY_LIMIT
 from .rollout import ENGINES, _check_starts, _RuleState, _step
 
 

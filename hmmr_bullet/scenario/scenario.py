@@ -220,7 +220,7 @@ class Scenario:
             if p.is_file() and p.stat().st_size > MAX_SCENARIO_BYTES:
                 raise ScenarioError(f"{p}: {p.stat().st_size:,} bytes; a scenario file has at most "
                                     f"{MAX_SCENARIO_BYTES:,}")
-            text = p.read_text(encoding="utf-8")
+            text = p.read_text(encoding="utf-8-sig")  # -sig: Windows editors start the file with a BOM
         except ScenarioError:
             raise
         except FileNotFoundError:
@@ -279,8 +279,9 @@ class Scenario:
             rep["n_steps"] = sc["n_steps"]
         try:  # what a rollout will check (each key's bounds are the schema's, from the same table)
             check_rollout_options(tau=sc["tau"], **rep)
-        except HmmrError as e:
-            raise ScenarioError(f"{source}: [reproduction] {e}") from None
+        except HmmrError as e:  # the gains' stability also depends on [scenario] tau
+            where = "[scenario] tau, [reproduction]" if str(e).startswith("unstable gains") else "[reproduction]"
+            raise ScenarioError(f"{source}: {where} {e}") from None
         sweep = v["sweep"]
         if sweep is not None:
             if sweep["base"] not in [s.name for s in starts]:

@@ -171,18 +171,28 @@ def test_a_scenario_given_twice_is_refused(tmp_path, scenario_dir, small_table):
         run_table(replace(small_table, scenarios=("v_shape", str(copy))), progress=False)
 
 
-def test_a_failing_job_is_reported_as_one_line(tmp_path, scenario_dir, capsys):
-    """A job that fails in a worker (here: an unstable gain, known only at rollout) stops the
+def test_a_failing_job_is_reported_as_one_line(tmp_path, monkeypatch, capsys):
+    """A job that fails in a worker (here: seed 1's, patched before the workers fork) stops the
     table with one line, and nothing half-written is left behind."""
-    from hmmr_bullet.cli import main
+    import os
 
-    bad = tmp_path / "unstable.toml"
-    bad.write_text((scenario_dir / "v_shape.toml").read_text().replace("kp_max = 200.0", "kp_max = 30000.0"))
+    from hmmr_bullet.cli import main
+    from hmmr_bullet.errors import ModelError
+    from hmmr_bullet.experiments import table
+
+    parent, reproduce = os.getpid(), table.run_reproduce
+
+    def failing(sc, methods, seed):
+        if seed == 1:
+            raise ModelError(f"seed {seed}: failed in {'a worker' if os.getpid() != parent else 'the parent'}")
+        return reproduce(sc, methods, seed)
+
+    monkeypatch.setattr(table, "run_reproduce", failing)
     out = tmp_path / "out"
-    code = main(["table", "--scenario", str(bad), "--seeds", "2", "--workers", "2", "--no-progress",
-                 "--out", str(out), "--grid", "0"])
+    code = main(["table", "--scenario", "v_shape", "--seeds", "2", "--workers", "2", "--no-progress",
+                 "--out", str(out), "--grid", "0", "--sim", "off"])
     err = capsys.readouterr().err
-    assert code == 2 and "unstable gains" in err and err.count("\n") == 1
+    assert code == 2 and err.count("\n") == 1 and "seed 1: failed in a worker" in err, err
     assert not out.exists()
 
 

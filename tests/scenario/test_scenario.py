@@ -115,6 +115,14 @@ def test_bad_scenario_files_give_one_line(tmp_path, scenario_dir, capsys, label,
     assert not (tmp_path / "out").exists()
 
 
+def test_a_file_saved_by_a_windows_editor_loads_as_the_original(scenario_dir, tmp_path):
+    """A byte-order mark and CRLF line ends: the same scenario."""
+    text = (scenario_dir / "v_shape.toml").read_text()
+    (tmp_path / "v_shape.toml").write_bytes(("\ufeff" + text.replace("\n", "\r\n")).encode("utf-8"))
+    a, b = Scenario.load(scenario_dir / "v_shape.toml"), Scenario.load(tmp_path / "v_shape.toml")
+    assert b.raw == a.raw
+
+
 def test_missing_file_and_unknown_method_from_the_real_cli(tmp_path):
     def run(*args):
         return subprocess.run([sys.executable, "-m", "hmmr_bullet", *args], capture_output=True, text=True,
@@ -201,6 +209,8 @@ def _v_shape(scenario_dir, edit) -> dict:
     ('gain = "adaptive"', 'gain = "adaptive"\ntau = 0.01', "unknown key 'tau' in [reproduction]"),
     ("n_states = 10", "n_states = 10\nrandom_state = 3", "unknown key 'random_state' in [model]"),
     ("kp_min = 50.0", "kp_min = 300.0", "broken.toml: [reproduction] kp_min = 300.0 exceeds kp_max = 200.0"),
+    ("kp_max = 200.0", "kp_max = 30000.0", "broken.toml: [scenario] tau, [reproduction] unstable gains: tau^2 * K^P = "
+                                           "3 >= 2 (tau = 0.01, K^P up to 30000.0)"),
 ])
 def test_bad_model_and_reproduction_keys(scenario_dir, old, new, message):
     data = _v_shape(scenario_dir, lambda t: t.replace(old, new))
