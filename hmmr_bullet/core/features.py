@@ -146,6 +146,10 @@ def floor_covariances(covars_z: np.ndarray, floor_z: np.ndarray) -> np.ndarray:
     return out
 
 
+#: a recording moves if its positions spread more than this times their largest magnitude
+STILL_RTOL = 1e-9
+
+
 def held_directions(feats: Features) -> tuple[np.ndarray, float]:
     """The held directions (D, h), orthonormal, each signed so its largest component is
     positive, and the largest std of the motion within the recordings: eigen-pairs of the
@@ -156,7 +160,8 @@ def held_directions(feats: Features) -> tuple[np.ndarray, float]:
     lam, V = np.linalg.eigh(within.T @ within / len(within))
     sd = np.sqrt(np.maximum(lam, 0.0))
     top = float(sd.max())
-    if top == 0.0:
+    # relative to where the recordings are: resampling still data leaves rounding, not motion
+    if top <= STILL_RTOL * float(np.abs(feats.X[:, :D]).max()):
         raise DataError("the positions do not move within any demonstration: there is no motion to learn")
     U = V[:, sd <= HELD_RTOL * top]
     U = U * np.sign(U[np.abs(U).argmax(axis=0), np.arange(U.shape[1])])
