@@ -73,10 +73,11 @@ def _describe(f: Field) -> str:
             }[f.kind]
     if f.choices:
         what = "one of " + ", ".join(repr(c) for c in f.choices)
+    num = (lambda x: f"{int(x)}") if f.kind == "int" else (lambda x: f"{x:g}")  # a seed's bound in full
     if f.low is not None:
-        what += f" {'>' if f.strict_low else '>='} {f.low:g}"
+        what += f" {'>' if f.strict_low else '>='} {num(f.low)}"
     if f.high is not None:
-        what += f" <= {f.high:g}"
+        what += f" <= {num(f.high)}"
     if f.kind in ("vector", "points"):
         n = f"{f.length} numbers" if f.kind == "vector" and f.length is not None else "numbers"
         lo = -MAX_COORD if f.low is None else f.low
@@ -114,17 +115,19 @@ def _check_number(v: Any, f: Field) -> bool:
 def validate(data: Any, fields: dict[str, Field], where: str, src: str) -> dict[str, Any]:
     """Validate ``data`` (a parsed TOML table) against ``fields``; fill defaults.
 
-    ``where`` names the table in messages (``"[model]"``), ``src`` the file.
+    ``where`` names the table in messages (``"[model]"``; a table inside an array's entry ends
+    with a dot, ``"[[types]] #1 timing."``, and its keys are dotted onto it), ``src`` the file.
     """
+    table = where.rstrip(".")
     if not isinstance(data, dict):
-        raise ScenarioError(f"{src}: {where or 'file'}: expected a table")
+        raise ScenarioError(f"{src}: {table or 'file'}: expected a table")
     for key in data:
         if key not in fields:
             known = ", ".join(sorted(fields))
-            raise ScenarioError(f"{src}: unknown key '{key}' in {where or 'the top level'} (known: {known})")
+            raise ScenarioError(f"{src}: unknown key '{key}' in {table or 'the top level'} (known: {known})")
     out: dict[str, Any] = {}
     for key, f in fields.items():
-        label = f"{where} {key}".strip()
+        label = f"{where}{key}" if where.endswith(".") else f"{where} {key}".strip()
         if key not in data:
             if f.required:
                 raise ScenarioError(f"{src}: missing key {label} ({_describe(f)})")
@@ -167,8 +170,8 @@ def _validate_value(v: Any, f: Field, label: str, src: str) -> Any:
         if not ok:
             raise ScenarioError(bad)
         v = [[float(x) for x in p] for p in v]
-    elif f.kind == "table":
-        v = validate(v, f.fields or {}, f"[{label}]", src)
+    elif f.kind == "table":  # [model] at the top; [[types]] #1 timing.end inside an array's entry
+        v = validate(v, f.fields or {}, f"{label}." if " " in label else f"[{label}]", src)
     elif f.kind == "tables":
         if isinstance(v, list) and len(v) > MAX_LIST:
             raise ScenarioError(f"{src}: {label}: expected at most {MAX_LIST} [[{label}]] tables, got {len(v)}")

@@ -169,7 +169,7 @@ def test_end_none_keeps_the_old_constant_speed(scenario_dir):
 
 def test_bad_end_profile_is_one_line(scenario_dir):
     text = (scenario_dir / "v_shape.toml").read_text().replace('end = "ramp"', 'end = "stop"', 1)
-    with pytest.raises(ScenarioError, match=r"\[\[types\]\] #1 timing\] end: expected one of 'none', 'rest', 'ramp'"):
+    with pytest.raises(ScenarioError, match=r"\[\[types\]\] #1 timing\.end: expected one of 'none', 'rest', 'ramp'"):
         Scenario.from_dict(tomllib.loads(text), source="v.toml")
 
 
@@ -208,6 +208,8 @@ def _v_shape(scenario_dir, edit) -> dict:
     ('gain = "adaptive"', 'gain = "adaptive"\nn_steps = 1', "[reproduction] n_steps: expected an integer >= 2 <= 5000"),
     ('gain = "adaptive"', 'gain = "adaptive"\ntau = 0.01', "unknown key 'tau' in [reproduction]"),
     ("n_states = 10", "n_states = 10\nrandom_state = 3", "unknown key 'random_state' in [model]"),
+    ("seed = 0", "seed = 99999999999999999999", "broken.toml: [scenario] seed: expected an integer >= 0 <= 4294967295, "
+                                                "got 99999999999999999999"),
     ("kp_min = 50.0", "kp_min = 300.0", "broken.toml: [reproduction] kp_min = 300.0 exceeds kp_max = 200.0"),
     ("kp_max = 200.0", "kp_max = 30000.0", "broken.toml: [scenario] tau, [reproduction] unstable gains: tau^2 * K^P = "
                                            "3 >= 2 (tau = 0.01, K^P up to 30000.0)"),
