@@ -10,7 +10,7 @@ from typing import Iterable
 from tqdm import tqdm
 
 from ..core.activation import methods as registered_methods
-from ..core.controller import BOUND_GROWTH
+from ..core.controller import BOUND_GROWTH, REGRESSION_RADIUS
 from ..errors import DataError, HmmrError
 from ..experiments.reproduce import FAR, ModelRequest, far_runs
 from ..limits import MAX_SEED
@@ -81,6 +81,17 @@ def note_bound(rows: list[dict], csv: str) -> None:
               f"{BOUND_GROWTH:g}x its size) for {sum(r['bound_steps'] for r in stopped)} steps in all (e.g. "
               f"{r['method']} from {r.get('start', 'the start')}; bound_steps in {csv}): the start is far from the "
               f"demonstrations, or the model extrapolates there")
+
+
+def note_off_states(rows: list[dict]) -> None:
+    """Say so when a saved model's reproduction ended beyond the regression's radius from every
+    state (``off_states``): it came to rest, or ran, where nothing was demonstrated."""
+    off = [r for r in rows if r["off_states"] > REGRESSION_RADIUS]
+    if off:
+        r = max(off, key=lambda r: r["off_states"])
+        print(f"note: {len(off)} run(s) ended more than {REGRESSION_RADIUS:g} standard deviations from every HMM "
+              f"state (e.g. {r['method']}: {r['off_states']:.1f}), where nothing was demonstrated: the start is "
+              f"far from the demonstrations, or the model has a rest point off them")
 
 
 def note_far(rows: list[dict], sc: Scenario) -> None:

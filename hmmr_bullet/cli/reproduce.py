@@ -10,8 +10,8 @@ from ..experiments.reproduce import ModelRequest, run_compare, run_model, run_re
 from ..experiments.sweep import run_sweep
 from ..output.runs import format_point, write_compare, write_model, write_model_run, write_reproduce_set, write_sweep
 from ..scenario import Scenario
-from .common import (chosen_methods, note_bound, note_far, out_dir, progress_bar, scenario_or_model, seed_range,
-                     wrote)
+from .common import (chosen_methods, note_bound, note_far, note_off_states, out_dir, progress_bar, scenario_or_model,
+                     seed_range, wrote)
 from .terminal import MODEL_TABLE, REPRODUCE_TABLE, SUMMARY_TABLE, SWEEP_TABLE, format_table
 
 
@@ -41,8 +41,10 @@ def reproduce_model(args, request: ModelRequest) -> int:
     written = write_model_run(res, out)
     m = res.model
     print(f"{request.path}: {m.n_dim_}-D, {m.n_states_} states, dt {m.dt_:.4g} s; start {format_point(res.starts[0])}")
-    print(format_table([{**r, "final": format_point(r["final"])} for r in res.summary()], MODEL_TABLE))
-    note_bound(res.summary(), "the table above")
+    rows = res.summary()
+    print(format_table([{**r, "final": format_point(r["final"])} for r in rows], MODEL_TABLE))
+    note_off_states(rows)
+    note_bound(rows, "the table above")
     print(f"wrote {wrote(written)}")
     return 0
 

@@ -29,7 +29,8 @@ REPRODUCE_TABLE = (("start", "start", ""), ("method", "method", ""), ("intended"
                    ("fallback_steps", "fallback", "d"), ("bound_steps", "bounded", "d"), ("success", "success", ""))
 
 
-MODEL_TABLE = (("method", "method", ""), ("type", "type produced", ""), ("final", "final point", ""), ("steps", "steps", "d"),
+MODEL_TABLE = (("method", "method", ""), ("type", "type produced", ""), ("final", "final point", ""),
+               ("off_states", "from states (sd)", ".1f"), ("steps", "steps", "d"),
                ("fallback_steps", "fallback", "d"), ("bound_steps", "bounded", "d"))
 
 

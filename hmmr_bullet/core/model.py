@@ -389,6 +389,27 @@ class TrajectoryModel:
         self._check_fitted()
         return len(self.weights_)
 
+    def state_distance(self, X: np.ndarray) -> np.ndarray:
+        """How far each position is from the states: the Mahalanobis distance to the nearest
+        state's position Gaussian (beyond :data:`~hmmr_bullet.core.controller.REGRESSION_RADIUS`
+        the regression extrapolates).
+
+        Parameters
+        ----------
+        X : ndarray of shape (n_samples, n_dim)
+            Positions, in the demonstrations' units.
+
+        Returns
+        -------
+        ndarray of shape (n_samples,)
+        """
+        self._check_fitted()
+        D = self.n_dim_
+        X = np.asarray(X, dtype=float).reshape(-1, D)
+        diff = X[None, :, :] - self.means_[:, None, :D]  # (K, n, D)
+        z = np.linalg.solve(np.linalg.cholesky(self.covars_[:, :D, :D])[:, None], diff[..., None])[..., 0]
+        return np.sqrt(np.min(np.sum(z * z, axis=-1), axis=0))
+
     def regression(self, kp_min: float = KP_MIN_DEFAULT, kp_max: float = KP_MAX_DEFAULT) -> GMR:
         """The regression matrices of the fitted states for these stiffness bounds
         (:class:`~hmmr_bullet.core.gmr.GMR`), built once and cached."""

@@ -234,17 +234,21 @@ class ModelResult:
 
     def summary(self) -> list[dict]:
         """Per method, the run from the first start: the type holding most of the GMR weights
-        along it (None for a model without types), its last point, steps, fallback steps and steps
-        stopped on the bound."""
+        along it (None for a model without types), its last point and how many standard
+        deviations that is from the nearest state (``off_states``), steps, fallback steps and
+        steps stopped on the bound."""
         model, types = self.model, getattr(self.model, "type_names_", None)
+        finals = np.array([roll.x[0, -1] for roll in self.rollouts.values()])
+        off = model.state_distance(finals)
         out = []
-        for method, roll in self.rollouts.items():
+        for (method, roll), final, sigma in zip(self.rollouts.items(), finals, off):
             produced = None
             if model.state_types_ is not None and roll.h is not None:
                 k = int((roll.h[0] @ model.state_types_).mean(axis=0).argmax())
                 produced = types[k] if types is not None else f"type {k}"
-            out.append({"method": method, "type": produced, "final": roll.x[0, -1], "steps": roll.x.shape[1],
-                        "fallback_steps": int(roll.fallback_steps[0]), "bound_steps": int(roll.bound_steps[0])})
+            out.append({"method": method, "type": produced, "final": final, "off_states": float(sigma),
+                        "steps": roll.x.shape[1], "fallback_steps": int(roll.fallback_steps[0]),
+                        "bound_steps": int(roll.bound_steps[0])})
         return out
 
 

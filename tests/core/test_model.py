@@ -183,6 +183,16 @@ def test_stopped_reason_matches_the_flag(v_fit):
     assert r.stopped in ("converged", "reached n_iter", "likelihood decreased")
 
 
+def test_state_distance_is_the_mahalanobis_distance_to_the_nearest_state(v_fit):
+    _, _, m = v_fit
+    D = m.n_dim_
+    mu, S = m.means_[:, :D], m.covars_[:, :D, :D]
+    X = np.vstack([mu, mu[0] + 3.0 * np.random.default_rng(0).normal(size=(20, D))])
+    ref = np.array([min(np.sqrt((x - mu[k]) @ np.linalg.solve(S[k], x - mu[k])) for k in range(len(mu))) for x in X])
+    np.testing.assert_allclose(m.state_distance(X), ref, rtol=1e-10, atol=1e-12)
+    assert np.all(m.state_distance(mu) < 1e-12)  # each centre is its own state's
+
+
 def test_reproduce_defaults_to_the_demonstration_length(v_fit):
     _, demos, m = v_fit
     assert m.reproduce(np.array([2.0, 1.0])).x.shape[1] == len(demos.positions[0])

@@ -326,12 +326,24 @@ def test_cli_fit_then_reproduce(fitted, demos, capsys):
     assert rc == 0
     shown = capsys.readouterr().out
     assert all(m in shown for m in METHODS) and "final point" in shown
+    assert "from states (sd)" in shown and "standard deviations from every HMM state" not in shown
     rows = list(csv.DictReader((out / "r" / "trajectory.csv").open()))
     assert tuple(rows[0]) == ("method", "step", "t", "x", "y", "v_x", "v_y")  # the CSV's own column names
     assert len(rows) == 40 * len(METHODS) and [r["method"] for r in rows[::40]] == list(METHODS)
     values = np.array([[float(r[c]) for c in ("t", "x", "y", "v_x", "v_y")] for r in rows])
     assert np.all(np.isfinite(values))
     assert values[0, 1:3].tolist() == [0.0, -1.0]  # the first step is the start point
+
+
+def test_cli_a_run_that_ends_off_the_states_is_noted(fitted, capsys):
+    """A start beyond the grown box stays where it is: 5 standard deviations from every state
+    and more, which the table shows and a note says."""
+    _, _, out = fitted
+    assert main(["reproduce", "--model", str(out / "model.npz"), "--start", "8", "8", "--method", "hmmr",
+                 "--out", str(out / "far")]) == 0
+    shown = capsys.readouterr().out
+    assert re.search(r"note: 1 run\(s\) ended more than 5 standard deviations from every HMM state "
+                     r"\(e\.g\. hmmr: \d+\.\d\)", shown), shown
 
 
 @pytest.mark.parametrize("args, match", [
