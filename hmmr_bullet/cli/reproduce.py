@@ -92,6 +92,10 @@ def cmd_fit(args) -> int:
                                frame=args.frame, split_gap=args.split_gap))
     path = write_model(res, args.out)
     demos, rep = res.demos, res.model.fit_report_
+    unread = res.unread
+    if unread:
+        print(f"note: {len(unread)} file(s) beside the demonstrations not read (not .csv, .npy, .npz or a bag): "
+              f"{', '.join(f.name for f in unread[:3])}{', ...' if len(unread) > 3 else ''}")
     for name in res.single_types:
         print(f"note: type '{name}' has a single demonstration; the HMM learns a type's variability from "
               f"several (give at least two per type)")

@@ -149,6 +149,19 @@ def demonstration_entries(path: str | Path, bags: bool = False) -> list[tuple[Pa
     return [(f, d.name) for d in subdirs for f in _entries(d, bags)]
 
 
+def unread_files(path: str | Path, bags: bool = False) -> list[Path]:
+    """The files beside the demonstrations that :func:`load_demonstrations` does not read for
+    ``path`` (another extension: a spreadsheet, notes), in the folder or its type folders;
+    hidden files are not listed."""
+    p = Path(path)
+    if not p.is_dir():  # one file (or bag), given by name
+        return []
+    folders = sorted({f.parent for f, _ in demonstration_entries(p, bags)} | {p})
+    known = EXTENSIONS + ((".bag",) if bags else ())
+    return [f for d in folders for f in sorted(d.iterdir())
+            if f.is_file() and not f.name.startswith(".") and f.suffix.lower() not in known]
+
+
 def _demonstrations_in(p: Path, bags: bool) -> list[Path]:
     """The entries of folder ``p`` that are demonstrations (files of :data:`EXTENSIONS`, bags)."""
     try:

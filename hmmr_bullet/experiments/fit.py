@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from ..core.model import TrajectoryModel
 from ..core.controller import max_time_step
 from ..data.bags import BagTopic
-from ..data.files import load_demonstrations
+from ..data.files import load_demonstrations, unread_files
 from ..data.synthetic import Demonstrations
 from ..errors import DataError
 from ..robot import describe
@@ -101,6 +102,11 @@ class FitResult:
         """The types with a single demonstration: the HMM learns a type's variability from several."""
         counts = np.bincount(self.demos.labels, minlength=len(self.demos.type_names))
         return [name for name, n in zip(self.demos.type_names, counts) if n < 2]
+
+    @property
+    def unread(self) -> list[Path]:
+        """Files beside the demonstrations that were not read (another extension)."""
+        return unread_files(self.request.demos, self.request.topic is not None)
 
 
 def fit_files(request: FitRequest) -> FitResult:

@@ -283,6 +283,19 @@ def test_a_folder_of_files_may_hold_folders_without_demonstrations(tmp_path):
     assert len(d.positions) == 2 and d.type_names == ("demo",)
 
 
+def test_the_files_not_read_are_those_of_other_extensions_in_every_folder_read(tmp_path):
+    from hmmr_bullet.data.files import unread_files
+
+    for kind in ("a", "b"):
+        (tmp_path / kind).mkdir()
+        (tmp_path / kind / "1.csv").write_text(_good())
+    (tmp_path / "a" / "sheet.xlsx").write_bytes(b"PK")
+    (tmp_path / "a" / ".hidden").write_text("")
+    (tmp_path / "README.txt").write_text("")
+    assert [f.relative_to(tmp_path).as_posix() for f in unread_files(tmp_path)] == ["README.txt", "a/sheet.xlsx"]
+    assert unread_files(tmp_path / "a" / "1.csv") == []  # a file given by name: nothing beside it is meant
+
+
 def test_path_errors(tmp_path):
     with pytest.raises(DataError, match=r"nowhere: no such file or folder"):
         load_demonstrations(tmp_path / "nowhere")
@@ -318,8 +331,9 @@ def fitted(tmp_path_factory, csv_dir):
 def test_cli_fit_then_reproduce(fitted, demos, capsys):
     rc, printed, out = fitted
     assert rc == 0 and (out / "model.npz").is_file()
-    line = printed.strip()
-    assert "\n" not in line and "4 demonstrations, 2 types (wave, arc)" in line
+    note, line = printed.strip().split("\n")
+    assert note == "note: 1 file(s) beside the demonstrations not read (not .csv, .npy, .npz or a bag): notes.txt"
+    assert "4 demonstrations, 2 types (wave, arc)" in line
     assert f"{sum(len(x) for x in demos.positions)} samples" in line and "states kept" in line and "EM " in line
     rc = main(["reproduce", "--model", str(out / "model.npz"), "--start", "0", "-1", "--steps", "40",
                "--out", str(out / "r")])
