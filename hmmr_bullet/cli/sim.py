@@ -13,7 +13,7 @@ from ..processes import default_workers
 from ..output.figure_pool import FigurePool
 from ..output.bag import write_sim_bag
 from ..output.runs import draw_sim_reproduction, replaced_note, write_sim_set
-from .common import chosen_methods, note_bound, out_dir, progress_bar, scenario_or_model, wrote
+from .common import chosen_methods, note_bound, note_off_states, out_dir, progress_bar, scenario_or_model, wrote
 from .terminal import SIM_TABLE, TABLE1, format_table
 
 
@@ -75,6 +75,8 @@ def print_sim(res: SimResult) -> None:
     n_fail = sum(r["ik_failures"] for r in rows)
     if n_out or n_fail:
         print(f"note: {n_out} commanded points left the workspace box, {n_fail} targets were unreachable (IK)")
+    note_off_states([{"method": f"{pl.method} from {pl.start}", "off_states": d}
+                     for pl, d in zip(plan.plans, plan.off_states)])
     note_bound(rows, "sim.csv")
     if res.videos:
         print(f"wrote videos {wrote(res.videos)} (one per method)")

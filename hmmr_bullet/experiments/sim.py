@@ -411,6 +411,9 @@ class SimPlan:
     plans: list[Plan]
     reproduction: ReproduceResult | None = None
     started: float = field(default_factory=time.perf_counter, compare=False)  # when planning began
+    # a model run's plans' last points: standard deviations from the nearest HMM state
+    # (TrajectoryModel.state_distance), in the order of ``plans``
+    off_states: tuple[float, ...] = ()
 
     @property
     def name(self) -> str:
@@ -466,7 +469,9 @@ def plan_sim(request: SimRequest) -> SimPlan:
         if request.closed_loop or config.loop == "closed":
             plans = closing(plans, model, {"tau": model.dt_})
         plans = motors(plans, request, setup, ())
-        return SimPlan(request, Path(request.model.path).name, setup, plans, started=started)
+        off = model.state_distance(np.array([pl.path[-1] for pl in plans]))
+        return SimPlan(request, Path(request.model.path).name, setup, plans, started=started,
+                       off_states=tuple(float(d) for d in off))
     sc = request.scenario
     setup = robot_setup(request.robot_config(sc.robot), [t.dense(500) for t in sc.types], sc.tau,
                         robot=request.robot, kinematic=kinematic, source=sc.source)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 
 import numpy as np
 import pytest
@@ -41,6 +42,15 @@ def model_run(request, csv_model, tmp_path_factory):
     assert main(["sim", "--model", str(csv_model), "--start", "2", "1", "--start", "1.6", "1", "--method", "calinon",
                  "--robot", request.param, "--no-progress", "--out", str(out)]) == 0
     return request.param, out
+
+
+def test_sim_model_notes_a_run_that_ends_off_the_states(csv_model, tmp_path, capsys):
+    """The start on the demonstrations ends near a state; one far beyond their box stays there."""
+    assert main(["sim", "--model", str(csv_model), "--start", "2", "1", "--start", "40", "40", "--method", "calinon",
+                 "--kinematic", "--no-progress", "--out", str(tmp_path)]) == 0
+    shown = capsys.readouterr().out
+    assert re.search(r"note: 1 run\(s\) ended more than 5 standard deviations from every HMM state "
+                     r"\(e\.g\. calinon from start1: \d+\.\d\)", shown), shown
 
 
 def test_sim_model_writes_every_output(model_run):
