@@ -20,6 +20,28 @@ def stamp(t: float) -> tuple[int, int]:
     return int(sec), int(nsec)
 
 
+#: what a ROS 2 bag folder holds: its metadata and its storage files (mcap or sqlite3)
+_BAG_SUFFIXES = (".yaml", ".mcap", ".db3")
+
+
+def replaces_a_bag(path: str | Path) -> bool:
+    """Whether writing a bag at ``path`` replaces one (False: nothing is there). Anything else
+    at ``path`` (a file, a folder holding other files) is an :class:`OutputError`: only a bag
+    is replaced, as a whole."""
+    p = Path(path)
+    if not (p.exists() or p.is_symlink()):
+        return False
+    try:
+        bag = p.is_dir() and not p.is_symlink() and (p / "metadata.yaml").is_file() and all(
+            f.is_file() and f.suffix in _BAG_SUFFIXES for f in p.iterdir())
+    except OSError as e:
+        raise OutputError(f"{p}: cannot read ({e.strerror or e})") from None
+    if not bag:
+        raise OutputError(f"{p}: exists and is not a ROS 2 bag folder: give a new folder (only a bag there is "
+                          f"replaced)")
+    return True
+
+
 class BagWriter:
     """A ROS 2 bag folder (mcap) at ``path``, written as a context manager.
 
@@ -28,7 +50,8 @@ class BagWriter:
     path : path
         The bag folder.
     replace : bool
-        Replace a bag already at ``path`` (False: that is an :class:`OutputError`).
+        Replace a bag already at ``path`` (False: that is an :class:`OutputError`); anything
+        else there is an :class:`OutputError` either way (:func:`replaces_a_bag`).
 
     Attributes
     ----------
@@ -44,6 +67,7 @@ class BagWriter:
         self.path = Path(path)
         if self.path.exists() and not replace:
             raise OutputError(f"{self.path}: already exists")
+        replaces_a_bag(self.path)
         self._store = get_typestore(Stores.ROS2_HUMBLE)
         self.types = self._store.types
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from hmmr_bullet.bagio import BagWriter, stamp
+from hmmr_bullet.bagio import BagWriter, replaces_a_bag, stamp
 from hmmr_bullet.errors import OutputError
 
 
@@ -28,6 +28,27 @@ def test_a_bag_round_trips_and_is_replaced_only_when_asked(tmp_path):
     _write(tmp_path / "b", [3.0], replace=True)
     assert _read(tmp_path / "b") == [(1_000_000_000, 3.0)]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["b"]  # no temporary folder left
+
+
+@pytest.mark.parametrize("make", ["a file", "a folder of other files", "a bag with a file added"])
+def test_only_a_bag_is_replaced(tmp_path, make):
+    """What a user keeps at the path is never removed: a file, a folder of notes, a bag they
+    put something into; each is one line naming the path, and stays as it was."""
+    target = tmp_path / "b"
+    if make == "a file":
+        target.write_text("precious")
+    else:
+        if make == "a folder of other files":
+            target.mkdir()
+        else:
+            _write(target, [1.0])
+        (target / "notes.txt").write_text("precious")
+    before = sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*"))
+    with pytest.raises(OutputError, match=r"b: exists and is not a ROS 2 bag folder: give a new folder") as e:
+        _write(target, [3.0], replace=True)
+    assert "\n" not in str(e.value)
+    assert sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*")) == before
+    assert replaces_a_bag(tmp_path / "new") is False
 
 
 def test_a_failure_inside_leaves_nothing(tmp_path):

@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+from ..bagio import replaces_a_bag
 from ..errors import HmmrError
 from ..experiments.sim import SimRequest, SimResult, execute_sim, plan_sim
 from ..processes import default_workers
@@ -36,7 +37,8 @@ def cmd_sim(args) -> int:
     t_start = time.perf_counter()
     request = sim_request(args)
     # the folder plan.name names below, locked before the fit so that a second run is refused at once
-    out_dir(args, Path(request.model.path).name if request.model is not None else request.scenario.name)
+    first = out_dir(args, Path(request.model.path).name if request.model is not None else request.scenario.name)
+    bag_replaced = check_bag(args.bag, first) if args.bag else False
     # the figures are drawn in one forked process, started once the flags are read: it loads
     # matplotlib while the model is fitted, then draws while the arm runs and the files are written
     with FigurePool(1 if request.workers > 1 else 0) as figures:
@@ -51,10 +53,22 @@ def cmd_sim(args) -> int:
             written.append(write_sim_bag(res.runs, plan.setup.robot, args.bag, args.rate))
     if note:
         print(f"note: {note}")
+    if bag_replaced:
+        print(f"note: replaced the bag at {args.bag}")
     print_sim(res)
     print(f"wrote {wrote(written)}, and per run trajectories/<method>__<start>.csv and .json "
           f"(JointTrajectory at {args.rate:g} Hz) ({time.perf_counter() - t_start:.1f} s)")
     return 0
+
+
+def check_bag(bag: str, out: Path) -> bool:
+    """Whether ``--bag`` replaces a bag (:func:`~hmmr_bullet.bagio.replaces_a_bag`: anything else
+    there is refused before the run), and a one-line error for a bag folder that would hold
+    the run's own ``out`` folder (replacing the bag would remove it)."""
+    where, folder = Path(bag).resolve(), out.resolve()
+    if where == folder or where in folder.parents:
+        raise HmmrError(f"--bag {bag}: holds the output folder {out}; give the bag a folder of its own")
+    return replaces_a_bag(bag)
 
 
 def print_sim(res: SimResult) -> None:

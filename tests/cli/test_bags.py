@@ -50,3 +50,18 @@ def test_fit_on_bags_then_sim_on_the_same_arm_and_a_bag_out(ros_bags, tmp_path, 
     np.testing.assert_allclose([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in path.poses],
                                tr["achieved"][0], rtol=0, atol=0)
     assert path.header.frame_id == "panda_link0"
+
+
+def test_sim_refuses_a_bag_path_it_would_remove_before_running(tmp_path, capsys):
+    """A --bag folder holding the run's --out folder, or something other than a bag: one line
+    at once (no run), and nothing removed."""
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "n.txt").write_text("precious")
+    for bag, out, message in ((tmp_path / "notes", tmp_path / "o", "notes: exists and is not a ROS 2 bag folder"),
+                              (tmp_path / "up", tmp_path / "up" / "res", "holds the output folder")):
+        code = main(["sim", "v_shape", "--method", "hmmr", "--kinematic", "--no-progress", "--out", str(out),
+                     "--bag", str(bag)])
+        err = capsys.readouterr().err
+        assert code == 2 and err.count("\n") == 1 and message in err, err
+        assert not (out / "sim.csv").exists()
+    assert (tmp_path / "notes" / "n.txt").read_text() == "precious"
