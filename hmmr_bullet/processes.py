@@ -100,8 +100,12 @@ def die_with(parent: int) -> None:
     """Set up a child process of ``parent``: SIGTERM ends it (a forked child inherits the CLI's
     handler, which turns SIGTERM into a KeyboardInterrupt that an import can outlast; and
     :func:`interrupts_blocked` started it with the interruptions blocked: a SIGTERM that is
-    pending ends it now), and it exits when ``parent`` is gone."""
+    pending ends it now), Ctrl-C is left to the parent, and it exits when ``parent`` is gone.
+
+    Ctrl-C at a terminal signals the whole process group: the parent unwinds and stops its
+    workers with SIGTERM, where a worker's own KeyboardInterrupt would print its traceback."""
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, INTERRUPT_SIGNALS)
     threading.Thread(target=watch_parent, args=(parent,), daemon=True).start()
 

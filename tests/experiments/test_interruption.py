@@ -66,9 +66,10 @@ def _cpu_seconds(pid: int) -> float:
 
 def _start_and_wait_for_workers(out: Path) -> tuple[subprocess.Popen, set[int]]:
     # more jobs than the workers can finish before the signal, however fast they start (they
-    # are forked ready to work); the run is interrupted, so the rest never costs anything
+    # are forked ready to work); the run is interrupted, so the rest never costs anything.
+    # A process group of its own, as a shell gives a command: Ctrl-C signals the whole group
     proc = subprocess.Popen(TABLE + ["--seed", "100", "--seeds", "40", "--out", str(out)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
     workers: set[int] = set()
     end = time.time() + 60
     while time.time() < end and len(workers) < 2:
@@ -97,13 +98,19 @@ def _snapshot(out: Path) -> dict[str, bytes]:
     return {p.relative_to(out).as_posix(): p.read_bytes() for p in out.rglob("*") if p.is_file()}
 
 
-def test_sigterm_stops_the_workers_and_keeps_the_last_complete_set(first_set):
+@pytest.mark.parametrize("how", ["SIGTERM to the parent", "Ctrl-C to the process group"])
+def test_an_interruption_stops_the_workers_and_keeps_the_last_complete_set(first_set, how):
+    """Ctrl-C at a terminal reaches the workers too: they leave it to the parent, and the
+    terminal shows one line, not a worker's traceback."""
     before = _snapshot(first_set)
     proc, workers = _start_and_wait_for_workers(first_set)
     assert workers, "no worker process was seen"
-    proc.send_signal(signal.SIGTERM)
+    if how.startswith("SIGTERM"):
+        proc.send_signal(signal.SIGTERM)
+    else:
+        os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=30)
-    assert proc.returncode == 130 and err.strip() == "hmmr-bullet: interrupted"
+    assert proc.returncode == 130 and err == "hmmr-bullet: interrupted\n", err
     assert not _wait_gone(workers), "workers outlived their parent"
     assert _snapshot(first_set) == before  # the old set, whole; nothing of the new run
     assert not [p for p in first_set.iterdir() if p.name.startswith(".table-")]
