@@ -12,6 +12,10 @@ from pathlib import Path
 from .errors import OutputError
 
 
+#: the mode of every result file (a temporary file is made 0600; the result is read by others)
+FILE_MODE = 0o644
+
+
 def atomic_write(path: str | Path, data: str | bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file and ``os.replace``: a crash
     leaves either the old file or the new one, never half of one."""
@@ -26,7 +30,7 @@ def atomic_write(path: str | Path, data: str | bytes) -> Path:
             f.write(data.encode("utf-8") if isinstance(data, str) else data)
             f.flush()
             os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)
+        os.chmod(tmp, FILE_MODE)
         os.replace(tmp, path)
     except BaseException as e:
         if tmp is not None:

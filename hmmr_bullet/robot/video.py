@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..atomic import atomic_write
+from ..atomic import FILE_MODE, atomic_write
 from ..errors import OutputError, RobotError
 from .bullet import p
 
@@ -228,6 +228,7 @@ class VideoRecorder:
         os.close(fd)
         try:
             iio2.mimwrite(tmp, self.frames, fps=self.fps, macro_block_size=1)
+            os.chmod(tmp, FILE_MODE)
             os.replace(tmp, self.path)
         finally:
             pathlib.Path(tmp).unlink(missing_ok=True)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from PIL import Image, ImageSequence
 
+from hmmr_bullet.atomic import FILE_MODE
 from hmmr_bullet.errors import RobotError
 from hmmr_bullet.robot import video
 from hmmr_bullet.robot.video import VideoRecorder
@@ -112,3 +113,4 @@ def test_an_mp4_is_written_in_one_piece(tmp_path):
     video.close()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["clip.mp4"]  # the temporary file is gone
     assert imageio_ffmpeg.count_frames_and_secs(str(video.path)) == (6, 0.6)
+    assert video.path.stat().st_mode & 0o777 == FILE_MODE  # as every result, not the temporary file's 0600
