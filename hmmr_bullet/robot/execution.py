@@ -312,11 +312,12 @@ def rotation_error(target, quat) -> tuple[float, float, float]:
 def _drive(arm, q_from: np.ndarray, q_to: np.ndarray, k: int, steps_per_pt: float, steps_done: int,
            motors: _Motors, x_from: np.ndarray, x_to: np.ndarray) -> int:
     """Move to path point ``k`` (joint angles ``q_to``, tool point ``x_to``) from ``q_from`` /
-    ``x_from``: reset onto it in kinematic mode, else physics steps until the simulated time
-    is the path time of point ``k`` (at least one), the pushes of each step applied. Returns
-    the physics steps done so far."""
+    ``x_from``: reset onto it in kinematic mode, with the joint velocity that reaches it in one
+    path step (what a trajectory controller is given), else physics steps until the simulated
+    time is the path time of point ``k`` (at least one), the pushes of each step applied.
+    Returns the physics steps done so far."""
     if arm.kinematic:
-        arm.set_arm(q_to)
+        arm.set_arm(q_to, (q_to - q_from) * (arm.sim_rate / steps_per_pt))
         return steps_done
     c = arm.client_id
     kp, kd = [arm.position_gain] * arm.dof, [arm.velocity_gain] * arm.dof

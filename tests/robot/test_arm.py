@@ -308,6 +308,11 @@ def test_kinematic_execution_hits_the_ik_answers(left_kin):
     result = left_kin.execute(path, dt=0.01)
     np.testing.assert_allclose(result.error, result.ik_residual, atol=1e-7)
     assert result.error.max() < left_kin.ik_tol
+    # the joint velocity of each point is the one that reached it in one path step, as a
+    # trajectory controller is given it (not the 0 of a joint that is only set)
+    np.testing.assert_array_equal(result.qd[0], 0.0)
+    np.testing.assert_allclose(result.qd[1:], np.diff(result.q, axis=0) / 0.01, rtol=1e-9, atol=1e-12)
+    assert np.abs(result.qd).max() > 0.1
 
 
 def test_right_arm_executes(right_kin):
