@@ -47,7 +47,9 @@ def joint_trajectory(run: Run, joint_names, rate: float) -> dict:
 
 
 def write_trajectories(runs: list[Run], robot, out: Path, rate: float = 100.0) -> list[Path]:
-    """Write ``trajectories.npz`` and, per run, its CSV and JointTrajectory JSON under ``out``."""
+    """Write ``trajectories.npz`` and, per run, its CSV and JointTrajectory JSON under ``out``;
+    an earlier run's files there that this run does not write again are removed, so the folder
+    holds one run's set, as ``sim.csv`` does."""
     names = list(robot.joints)
     xyz = ("x", "y", "z")
     nan = np.full_like(runs[0].commanded, np.nan)
@@ -67,4 +69,8 @@ def write_trajectories(runs: list[Run], robot, out: Path, rate: float = 100.0) -
         written.append(write_numeric_csv(out / "trajectories" / f"{run.name}.csv", cols, values))
         msg = joint_trajectory(run, names, rate)
         written.append(atomic_write(out / "trajectories" / f"{run.name}.json", json.dumps(msg) + "\n"))
+    kept = set(written)
+    for old in (out / "trajectories").glob("*__*.*"):  # <method>__<start>.csv / .json of another run
+        if old.suffix in (".csv", ".json") and old not in kept:
+            old.unlink(missing_ok=True)
     return written

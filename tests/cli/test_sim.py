@@ -53,7 +53,7 @@ def test_sim_is_deterministic_and_its_worker_processes_change_nothing(s_sim):
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
 
 
-def test_sim_kinematic_mode_and_video(tmp_path):
+def test_sim_kinematic_mode_and_video(tmp_path, capsys):
     gif = tmp_path / "run.gif"
     assert main(["sim", "s_shape", "--method", "hmmr", "--method", "gmm", "--kinematic", "--video", str(gif),
                  "--out", str(tmp_path / "k")]) == 0
@@ -70,6 +70,12 @@ def test_sim_kinematic_mode_and_video(tmp_path):
         robot_time = 3 * 120 * meta["dt_s"]  # three starts of 120 points
         assert abs(len(frames) - 10 * robot_time) <= 3 * 2, (len(frames), robot_time)  # +1 last frame per run
     assert not gif.exists()
+    # another run into the folder replaces the set, per-run files included, and says so
+    capsys.readouterr()
+    assert main(["sim", "s_shape", "--method", "calinon", "--kinematic", "--no-progress", "--out", str(tmp_path / "k")]) == 0
+    assert "note: replacing the kinematic run of baxter with 2 method(s)" in capsys.readouterr().out
+    runs = {p.stem for p in (tmp_path / "k" / "trajectories").iterdir()}
+    assert runs == {f"calinon__{s.name}" for s in Scenario.load("s_shape").starts}
 
 
 def test_sim_gui_without_display_is_one_line(tmp_path, monkeypatch, capsys):
