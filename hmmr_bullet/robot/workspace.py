@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ScenarioError
+from ..limits import MIN_SCALE
 
 _PLANES = {"xy": (0, 1), "yz": (1, 2), "xz": (0, 2)}
 
@@ -46,6 +47,10 @@ class WorkspaceMap:
         scale = scale if scale is not None else 0.8 * float(fit)
         if not np.isfinite(scale) or scale <= 0:
             raise ScenarioError(f"{source}: [robot] scale: cannot fit paths of zero extent in the workspace")
+        if scale < MIN_SCALE:  # what the paths and starts span would shrink below what --scale allows
+            raise ScenarioError(f"{source}: [robot] scale: the paths and start points span {float(extent.max()):.3g} "
+                                f"units, which fill the box at {scale:.2g} m per unit, below {MIN_SCALE:g}: give "
+                                f"--scale, or starts nearer the demonstrations")
         return cls(centre, size, origin, float(scale), tuple(axes))
 
     def to_world(self, p: np.ndarray) -> np.ndarray:

@@ -85,6 +85,17 @@ def test_paths_of_zero_extent_cannot_be_fitted():
         WorkspaceMap.fit([np.ones((5, 2))], centre=d.workspace_centre, size=d.workspace_size, source="my.toml")
 
 
+def test_paths_too_wide_for_the_smallest_scale_are_refused():
+    """A start 1e6 units out would shrink a 2-unit motion to about a micrometre on the arm."""
+    d = ROBOTS["baxter"]
+    paths = [np.array([[0.0, 0.0], [2.0, 1.0]]), np.array([[1e6, 1e6]])]
+    with pytest.raises(ScenarioError, match=r"^m\.npz: \[robot\] scale: the paths and start points span 1e\+06 units, "
+                                            r"which fill the box at 4\.\de-07 m per unit, below 1e-06"):
+        WorkspaceMap.fit(paths, centre=d.workspace_centre, size=d.workspace_size, source="m.npz")
+    w = WorkspaceMap.fit(paths, centre=d.workspace_centre, size=d.workspace_size, scale=1e-6, source="m.npz")
+    assert w.scale == 1e-6  # a scale given is the user's
+
+
 @pytest.mark.parametrize("plane", sorted(PLANES))
 def test_to_scenario_inverts_to_world_and_projects_onto_the_plane(plane):
     c, z = np.array([0.6, 0.2, 0.1]), np.array([0.4, 0.4, 0.4])
