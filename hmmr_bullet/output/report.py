@@ -100,11 +100,12 @@ def verdict_switch(summary: list[dict], sc=None) -> list[str]:
     out = []
     for m, paper in PAPER_SWITCH_AT.items():
         r = by.get(m)
+        if r is None:  # not among the table's methods: nothing to say about it
+            continue
         head = f"**V switch point, {m} (paper {paper}):** "
-        if r is None or r["n_split"] < 3:
-            k = 0 if r is None else r["n_split"]
-            out.append(head + f"only {k} seed(s) split the line{where} into two types, too few to compare: "
-                       "**not testable**.")
+        if r["n_split"] < 3:
+            out.append(head + f"only {r['n_split']} seed(s) split the line{where} into two types, too few to "
+                       "compare: **not testable**.")
             continue
         inside = r["q25"] <= paper <= r["q75"]
         found = [v for v in r["per_seed"] if v is not None]

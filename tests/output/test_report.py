@@ -29,6 +29,9 @@ def test_verdicts_follow_the_numbers(run_row):
     assert "on 2 of 3: a single run per method, as in the paper, can give either order" in order
     few = [r for r in sweep if r["seed"] < 2]
     assert " ".join(verdict_switch(sweep_summary(few, "v", ["hmmr", "calinon"]))).count("**not testable**") == 3
+    # a table run without calinon says nothing of calinon's switch point, nor of the order
+    alone = verdict_switch(sweep_summary([r for r in sweep if r["method"] == "hmmr"], "v", ["hmmr"]))
+    assert len(alone) == 1 and alone[0].startswith("**V switch point, hmmr") and "calinon" not in alone[0]
 
 
 def _v_sweep(hmmr_at, calinon_at):
