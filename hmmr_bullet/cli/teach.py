@@ -8,8 +8,8 @@ from pathlib import Path
 
 from ..errors import HmmrError
 from ..robot import Arm, describe
-from ..robot.teach import (check_reach, guide_error, guide_files, guided_recording, next_recording, physics_rate,
-                           read_guide, run_gui, type_name, write_recording)
+from ..robot.teach import (FOLLOW_TOL, check_reach, guide_error, guide_files, guided_recording, next_recording,
+                           physics_rate, read_guide, run_gui, type_name, write_recording)
 from .common import hold
 
 
@@ -43,5 +43,8 @@ def cmd_teach(args) -> int:
             err = guide_error(rec, guide)
             print(f"wrote {path} ({len(rec)} samples at {args.rate:g} Hz, {rec.t[-1]:.2f} s) from {guide.source}: "
                   f"the end effector within {err.max() * 1000:.1f} mm of the guide (RMS {1000 * (err ** 2).mean() ** 0.5:.1f} mm)")
+            if err.max() > FOLLOW_TOL:
+                print(f"note: {path} strays up to {err.max() * 1000:.1f} mm from its guide (the hand's spring keeps "
+                      f"within {FOLLOW_TOL * 1000:g} mm up to about 0.5 m/s): slow the guide down")
     print(f"fit them: hmmr-bullet fit --demos {out} --topic /joint_states --robot {robot.name} --out model.npz")
     return 0

@@ -48,6 +48,8 @@ RATE = 100.0
 MIN_PHYSICS_RATE = 240.0
 #: m: a guide point the arm's IK misses by more than this is out of reach
 REACH_TOL = 1e-3
+#: m: how closely the hand's spring keeps a recording on its guide, up to about 0.5 m/s
+FOLLOW_TOL = 5e-3
 #: s: the first stamp of a recording (0 reads as "unstamped" to a bag reader)
 START = 1.0
 TOPIC = "/joint_states"

@@ -36,7 +36,7 @@ def test_teach_fit_reproduce_gives_each_type_from_its_start(tmp_path, capsys):
     assert main(["teach", "--robot", "panda", "--out", str(demos), "--guide", str(guides)]) == 0
     out = capsys.readouterr().out
     errors = [float(m) for m in re.findall(r"within (\d+\.\d) mm of the guide", out)]
-    assert len(errors) == 4 and max(errors) < 5.0
+    assert len(errors) == 4 and max(errors) < 5.0 and "strays" not in out
     assert sorted(str(p.relative_to(demos)) for p in demos.glob("*/rec*")) == [
         "left/rec1", "left/rec2", "right/rec1", "right/rec2"]
     assert main(["fit", "--demos", str(demos), "--topic", "/joint_states", "--robot", "panda",
@@ -66,6 +66,20 @@ def test_teach_a_guide_file_into_a_named_type_folder(tmp_path, capsys):
     # a second run adds to the folder
     assert main(["teach", "--out", str(out), "--guide", str(guides / "left" / "g0.csv"), "--type", "down"]) == 0
     assert (out / "down" / "rec3" / "ee_path.csv").is_file()
+
+
+def test_a_guide_too_fast_to_follow_is_noted(tmp_path, capsys):
+    """0.28 m in 0.25 s (over 1 m/s): the hand's spring lags more than it keeps to, and says so."""
+    t = np.linspace(0.0, 0.25, 26)
+    s = t / 0.25
+    a, b = np.array([0.5, -0.15, 0.45]), np.array(END)
+    x = a + s[:, None] * (b - a)
+    (tmp_path / "fast.csv").write_text("t,x,y,z\n" + "".join(f"{tk},{p[0]},{p[1]},{p[2]}\n" for tk, p in zip(t, x)))
+    assert main(["teach", "--robot", "panda", "--out", str(tmp_path / "demos"), "--guide", str(tmp_path / "fast.csv")]) == 0
+    out = capsys.readouterr().out
+    strayed = re.search(r"note: .*rec1 strays up to (\d+\.\d) mm from its guide \(the hand's spring keeps within "
+                        r"5 mm up to about 0\.5 m/s\): slow the guide down", out)
+    assert strayed and float(strayed.group(1)) > 5.0, out
 
 
 @pytest.mark.parametrize("rows, match", [

@@ -14,9 +14,9 @@ from rosbags.typesys import Stores, get_typestore
 
 from hmmr_bullet.errors import DataError, HmmrError, OutputError
 from hmmr_bullet.robot import Arm, describe
-from hmmr_bullet.robot.teach import (CSV_NAME, START, CompliantArm, Guide, TeachSession, check_reach, guide_error,
-                                     guide_files, guided_recording, next_recording, physics_rate, read_guide,
-                                     type_name, write_recording)
+from hmmr_bullet.robot.teach import (CSV_NAME, FOLLOW_TOL, START, CompliantArm, Guide, TeachSession, check_reach,
+                                     guide_error, guide_files, guided_recording, next_recording, physics_rate,
+                                     read_guide, type_name, write_recording)
 
 RATE = 100.0
 END = np.array([0.5, 0.0, 0.22])  # m: the V's bottom, in the Panda's box (centre 0.5, 0, 0.3)
@@ -59,7 +59,7 @@ def test_a_guided_recording_follows_its_guide_within_5_mm(panda, y):
     assert len(rec) == 121 and q.shape == (121, 7)
     np.testing.assert_allclose(np.diff(t), 1 / RATE, atol=1e-9)
     err = guide_error(rec, guide)
-    assert err.max() < 5e-3
+    assert err.max() < FOLLOW_TOL == 5e-3
     # it moved the whole way: from the V's top to its bottom
     assert np.linalg.norm(ee[0] - guide.x[0]) < 1e-3 and np.linalg.norm(ee[-1] - END) < 5e-3
     # the recorded joints are the arm's (PyBullet's FK of q is ee)
