@@ -146,8 +146,9 @@ def floor_covariances(covars_z: np.ndarray, floor_z: np.ndarray) -> np.ndarray:
     return out
 
 
-#: a recording moves if its positions spread more than this times their largest magnitude
-STILL_RTOL = 1e-9
+#: a recording moves if its positions spread more than this times their largest magnitude:
+#: float32 recordings round at 6e-8 of it, and an arm held still jitters by tens of nanometres
+STILL_RTOL = 1e-6
 
 
 def held_directions(feats: Features) -> tuple[np.ndarray, float]:

@@ -162,7 +162,8 @@ def test_a_held_direction_is_reported_and_widened_to_the_motion():
     np.testing.assert_allclose(mm.means_[:, :3], 1000 * m.means_[:, :3], rtol=1e-7, atol=1e-9)
 
 
-@pytest.mark.parametrize("rounding", [0.0, 1e-17])  # 1e-17: what a spline through still samples leaves
+# 1e-17: what a spline through still samples leaves; 3e-8: a compliant arm held still, recorded
+@pytest.mark.parametrize("rounding", [0.0, 1e-17, 3e-8])
 def test_positions_that_never_move_are_refused(rounding):
     rng = np.random.default_rng(0)
     still = [np.zeros((20, 2)) + [0.1, 0.2] + k + rounding * rng.standard_normal((20, 2)) for k in range(3)]
