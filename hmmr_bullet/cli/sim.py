@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from ..bagio import replaces_a_bag
-from ..errors import HmmrError
+from ..errors import HmmrError, RobotError
 from ..experiments.sim import SimRequest, SimResult, execute_sim, plan_sim
 from ..processes import default_workers
 from ..output.figure_pool import FigurePool
@@ -58,6 +58,13 @@ def cmd_sim(args) -> int:
     print_sim(res)
     print(f"wrote {wrote(written)}, and per run trajectories/<method>__<start>.csv and .json "
           f"(JointTrajectory at {args.rate:g} Hz) ({time.perf_counter() - t_start:.1f} s)")
+    missed = [r for r in res.rows if r["ik_failures"]]
+    if missed:  # the files show what happened; the exit code says the arm did not follow the paths
+        r = max(missed, key=lambda r: r["ik_failures"])
+        raise RobotError(f"the arm could not reach {sum(m['ik_failures'] for m in missed)} targets in "
+                         f"{len(missed)} of {len(res.rows)} runs (e.g. {r['method']} from {r['start']}: "
+                         f"{r['ik_failures']}): its paths leave the arm's reach; give a smaller --scale or a "
+                         f"workspace box nearer the arm (the results are in {out})")
     return 0
 
 

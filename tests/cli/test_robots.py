@@ -53,6 +53,18 @@ def test_sim_model_notes_a_run_that_ends_off_the_states(csv_model, tmp_path, cap
                      r"\(e\.g\. calinon from start1: \d+\.\d\)", shown), shown
 
 
+def test_sim_whose_targets_are_out_of_reach_writes_its_results_and_exits_2(csv_model, tmp_path, capsys):
+    """At 10 m per unit the paths leave every arm's reach: the files say where, the exit code
+    and one line say that the arm did not follow them."""
+    code = main(["sim", "--model", str(csv_model), "--start", "2", "1", "--method", "calinon", "--scale", "10",
+                 "--robot", "panda", "--kinematic", "--no-progress", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert re.search(r"the arm could not reach \d+ targets in 1 of 1 runs \(e\.g\. calinon from start0: \d+\)", err)
+    rows = list(csv.DictReader((tmp_path / "sim.csv").open()))
+    assert int(rows[0]["ik_failures"]) > 0
+
+
 def test_sim_model_writes_every_output(model_run):
     name, out = model_run
     for f in ("sim.csv", "sim.json", "sim.png", "trajectories.npz", "trajectories/calinon__start0.csv",
