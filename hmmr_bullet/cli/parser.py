@@ -117,7 +117,8 @@ def _reproduce(sub, methods) -> None:
     _scenario_flags(r, methods, scenario_optional=True)
     r.add_argument("--model", default=None, metavar="FILE", help="a model saved by `hmmr-bullet fit` (.npz)")
     r.add_argument("--start", nargs="+", type=number(-MAX_COORD, MAX_COORD), default=None, metavar="X",
-                   help="with --model: the start point, one number per coordinate (X Y [Z])")
+                   help="with --model: the start point, one number per coordinate, in the order of the "
+                        "columns the model was fitted on (X Y [Z])")
     r.add_argument("--demos", default=None, metavar="PATH",
                    help="with --model: demonstrations to draw in trajectory.png (the files the model was fitted on)")
     r.add_argument("--steps", type=integer(1, MAX_STEPS), default=None, metavar="N",
@@ -180,7 +181,8 @@ def _sim(sub, methods) -> None:
                    help=f"the arm: {', '.join(robot_names())} (default: the scenario's [robot] model, else baxter)")
     s.add_argument("--model", default=None, metavar="FILE", help="a model saved by `hmmr-bullet fit` (.npz)")
     s.add_argument("--start", nargs="+", type=number(-MAX_COORD, MAX_COORD), action="append", default=None, metavar="X",
-                   help="with --model: a start point (X Y [Z]), repeatable")
+                   help="with --model: a start point (X Y [Z], in the order of the columns the model was "
+                        "fitted on), repeatable")
     s.add_argument("--steps", type=integer(1, MAX_STEPS), default=None, metavar="N",
                    help="with --model: steps per reproduction (default: the median demonstration length)")
     _box_flags(s)

@@ -40,7 +40,9 @@ def reproduce_model(args, request: ModelRequest) -> int:
     res = run_model(request, chosen_methods(args))
     written = write_model_run(res, out)
     m = res.model
-    print(f"{request.path}: {m.n_dim_}-D, {m.n_states_} states, dt {m.dt_:.4g} s; start {format_point(res.starts[0])}")
+    axes = f" ({', '.join(res.columns)})" if res.columns else ""  # --start follows the files' column order
+    print(f"{request.path}: {m.n_dim_}-D{axes}, {m.n_states_} states, dt {m.dt_:.4g} s; "
+          f"start {format_point(res.starts[0])}")
     rows = res.summary()
     print(format_table([{**r, "final": format_point(r["final"])} for r in rows], MODEL_TABLE))
     note_off_states(rows)

@@ -341,6 +341,7 @@ def test_cli_fit_then_reproduce(fitted, demos, capsys):
     shown = capsys.readouterr().out
     assert all(m in shown for m in METHODS) and "final point" in shown
     assert "from states (sd)" in shown and "standard deviations from every HMM state" not in shown
+    assert "model.npz: 2-D (x, y), " in shown  # the order --start follows
     rows = list(csv.DictReader((out / "r" / "trajectory.csv").open()))
     assert tuple(rows[0]) == ("method", "step", "t", "x", "y", "v_x", "v_y")  # the CSV's own column names
     assert len(rows) == 40 * len(METHODS) and [r["method"] for r in rows[::40]] == list(METHODS)
