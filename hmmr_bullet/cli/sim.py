@@ -58,14 +58,20 @@ def cmd_sim(args) -> int:
     print_sim(res)
     print(f"wrote {wrote(written)}, and per run trajectories/<method>__<start>.csv and .json "
           f"(JointTrajectory at {args.rate:g} Hz) ({time.perf_counter() - t_start:.1f} s)")
-    missed = [r for r in res.rows if r["ik_failures"]]
-    if missed:  # the files show what happened; the exit code says the arm did not follow the paths
-        r = max(missed, key=lambda r: r["ik_failures"])
-        raise RobotError(f"the arm could not reach {sum(m['ik_failures'] for m in missed)} targets in "
-                         f"{len(missed)} of {len(res.rows)} runs (e.g. {r['method']} from {r['start']}: "
-                         f"{r['ik_failures']}): its paths leave the arm's reach; give a smaller --scale or a "
-                         f"workspace box nearer the arm (the results are in {out})")
+    check_reached(res.rows, out)
     return 0
+
+
+def check_reached(rows: list[dict], out: Path) -> None:
+    """A one-line :class:`RobotError` when the arm missed targets (IK failures) in any run: the
+    files, written already, show where; the exit code says the arm did not follow the paths."""
+    missed = [r for r in rows if r["ik_failures"]]
+    if missed:
+        worst = max(missed, key=lambda r: r["ik_failures"])
+        raise RobotError(f"the arm could not reach {sum(r['ik_failures'] for r in missed)} targets in "
+                         f"{len(missed)} of {len(rows)} runs (e.g. {worst['method']} from {worst['start']}: "
+                         f"{worst['ik_failures']}): its paths leave the arm's reach; give a smaller --scale or a "
+                         f"workspace box nearer the arm (the results are in {out})")
 
 
 def check_bag(bag: str, out: Path) -> bool:
