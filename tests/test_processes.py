@@ -284,7 +284,10 @@ with warnings.catch_warnings(record=True) as caught, Pool(1, start="fork", pin_b
     assert first.result() == 2 and out == [1, 3, 5]
 print(seen, threading.active_count(), sum("multi-threaded" in str(w.message) for w in caught))
 """
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    # OpenBLAS's own worker thread is told to stop at a fork, but the kernel may still list it
+    # for a moment while it exits: the test counts our threads, so BLAS runs on the one thread
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=env)
     assert out.returncode == 0, out.stderr
     seen, threads, warned = out.stdout.rsplit(" ", 2)
     assert json.loads(seen) == [1, 1, 1]  # three forks, each from a process of one thread
