@@ -20,8 +20,9 @@ def stamp(t: float) -> tuple[int, int]:
     return int(sec), int(nsec)
 
 
-#: what a ROS 2 bag folder holds: its metadata and its storage files (mcap or sqlite3)
-_BAG_SUFFIXES = (".yaml", ".mcap", ".db3")
+#: what a ROS 2 bag folder holds: its metadata and its storage files (mcap or sqlite3, and
+#: their compressed or write-ahead companions)
+_BAG_SUFFIXES = (".yaml", ".mcap", ".db3", ".db3-shm", ".db3-wal", ".zstd")
 
 
 def replaces_a_bag(path: str | Path) -> bool:
@@ -29,11 +30,11 @@ def replaces_a_bag(path: str | Path) -> bool:
     at ``path`` (a file, a folder holding other files) is an :class:`OutputError`: only a bag
     is replaced, as a whole."""
     p = Path(path)
-    if not (p.exists() or p.is_symlink()):
-        return False
     try:
+        if not (p.exists() or p.is_symlink()):
+            return False
         bag = p.is_dir() and not p.is_symlink() and (p / "metadata.yaml").is_file() and all(
-            f.is_file() and f.suffix in _BAG_SUFFIXES for f in p.iterdir())
+            f.is_file() and f.name.endswith(_BAG_SUFFIXES) for f in p.iterdir())
     except OSError as e:
         raise OutputError(f"{p}: cannot read ({e.strerror or e})") from None
     if not bag:

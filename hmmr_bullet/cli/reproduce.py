@@ -52,8 +52,8 @@ def reproduce_model(args, request: ModelRequest) -> int:
 
 
 def _over_seeds(args, command: str, run):
-    """The scenario, its seeds and ``run(scenario, methods, seeds, progress=...)``'s result,
-    under a progress bar of seeds (``compare`` and ``sweep``)."""
+    """The scenario, its seeds, its output folder (locked) and ``run(scenario, methods, seeds,
+    progress=...)``'s result, under a progress bar of seeds (``compare`` and ``sweep``)."""
     sc = Scenario.load(args.scenario)
     seeds = seed_range(args, sc.seed)
     out = out_dir(args, sc.name)
@@ -96,7 +96,8 @@ def cmd_fit(args) -> int:
     demos, rep = res.demos, res.model.fit_report_
     unread = res.unread
     if unread:
-        print(f"note: {len(unread)} file(s) beside the demonstrations not read (not .csv, .npy, .npz or a bag): "
+        kinds = ".csv, .npy, .npz or a bag" if args.topic else ".csv, .npy or .npz"
+        print(f"note: {len(unread)} file(s) beside the demonstrations not read (not {kinds}): "
               f"{', '.join(f.name for f in unread[:3])}{', ...' if len(unread) > 3 else ''}")
     for name in res.single_types:
         print(f"note: type '{name}' has a single demonstration; the HMM learns a type's variability from "

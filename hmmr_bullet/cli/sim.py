@@ -44,6 +44,8 @@ def cmd_sim(args) -> int:
     with FigurePool(1 if request.workers > 1 else 0) as figures:
         plan = plan_sim(request)
         out = out_dir(args, plan.name)
+        if args.bag and out != first:  # the folder the plan names (model-<arm>, <scenario>-<arm>)
+            check_bag(args.bag, out)
         draw_sim_reproduction(plan, out, figures)
         with progress_bar(args, len(plan.plans), f"sim {plan.setup.robot.name}", "run") as bar:
             res = execute_sim(plan, progress=bar.update)
@@ -78,7 +80,10 @@ def check_bag(bag: str, out: Path) -> bool:
     """Whether ``--bag`` replaces a bag (:func:`~hmmr_bullet.bagio.replaces_a_bag`: anything else
     there is refused before the run), and a one-line error for a bag folder that would hold
     the run's own ``out`` folder (replacing the bag would remove it)."""
-    where, folder = Path(bag).resolve(), out.resolve()
+    try:
+        where, folder = Path(bag).resolve(), out.resolve()
+    except (OSError, RuntimeError) as e:  # a loop of symbolic links
+        raise HmmrError(f"--bag {bag}: not a usable path ({e})") from None
     if where == folder or where in folder.parents:
         raise HmmrError(f"--bag {bag}: holds the output folder {out}; give the bag a folder of its own")
     return replaces_a_bag(bag)

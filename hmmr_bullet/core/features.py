@@ -148,7 +148,8 @@ def floor_covariances(covars_z: np.ndarray, floor_z: np.ndarray) -> np.ndarray:
 
 #: a recording moves if its positions spread more than this times their largest magnitude:
 #: float32 recordings round at 6e-8 of it, and an arm held still jitters by tens of nanometres
-STILL_RTOL = 1e-6
+#: at half a metre (2e-8), while 0.3 units of motion 10^5 units out spread by 9e-7 of it
+STILL_RTOL = 1e-7
 
 
 def held_directions(feats: Features) -> tuple[np.ndarray, float]:

@@ -40,6 +40,7 @@ from ..limits import MAX_STEPS, MAX_TIME_STEP, MIN_TIME_STEP
 from .em import kmeans_init, restart_seeds, run_em, stock_hmm
 from .features import (COVAR_FLOOR, HELD_SPREAD, Features, block_max, feature_scale, floor_covariances,
                        held_directions, prepare, widen_along)
+from .controller import max_time_step
 from .gmr import GMR, KP_MAX_DEFAULT, KP_MIN_DEFAULT
 from .model_file import check_saved_arrays, read_model_file, write_model_file
 from .params import MODEL_PARAMS, check, names, numpydoc
@@ -268,9 +269,10 @@ class TrajectoryModel:
         n_steps = int(np.median(feats.lengths))  # the default reproduction length
         if n_steps > MAX_STEPS:  # a model that no reproduction could run: refused before the EM
             coarser = _round_up(dt * n_steps / MAX_STEPS)
+            fix = (f"resample them to a time step of at least {coarser:g} s" if coarser < max_time_step()
+                   else "cut them into shorter demonstrations")  # a coarser step would not integrate stably
             raise DataError(f"the demonstrations' median length is {n_steps:,} samples at dt = {dt:g} s, and a "
-                            f"reproduction has at most {MAX_STEPS:,} steps: resample them to a time step of at "
-                            f"least {coarser:g} s (fit --dt {coarser:g})")
+                            f"reproduction has at most {MAX_STEPS:,} steps: {fix}")
         t0 = time.perf_counter()
         mean = feats.X.mean(0)
         spread = feats.X.std(0)

@@ -2,14 +2,17 @@
 
 One demonstration per file; ``path`` is a file or a folder (every ``*.csv``, ``*.npy`` and
 ``*.npz`` in it, not recursive, sorted by name; names starting with ``.`` are skipped).
-Time is in seconds, positions in your own units (velocities come out in units/s).
+Time is in seconds, counted from each file's first sample (so a recorder's Unix time reads),
+positions in your own units (velocities come out in units/s). A folder holds demonstration
+files or type folders (one per type, named for it), not both; files of other extensions
+are not read (:func:`unread_files` lists them).
 
 **CSV** (``.csv``): a header row, then one row per sample. Column ``t`` (time stamps,
 strictly increasing); every other column except ``type`` is a position coordinate
 (``columns=`` picks some by name, in the order given). An optional ``type`` column labels
 the demonstration (any text, e.g. ``left`` or ``2``) and must be the same on every row.
-Cells may be padded with spaces; blank lines are skipped. Messages name rows as they are
-counted in the file: the header is row 1, the first sample row 2.
+Cells may be padded with spaces; blank lines and a byte-order mark are skipped. Messages name
+rows as the file's lines: the header is row 1, the first sample row 2.
 
 **NPY** (``.npy``): one ``(T, 1 + D)`` float array, column 0 the time stamps and columns
 1..D the positions. It carries neither column names (they are ``x0 .. x{D-1}`` for
@@ -139,7 +142,7 @@ def demonstration_entries(path: str | Path, bags: bool = False) -> list[tuple[Pa
             raise
         raise DataError(f"{str(path)!r}: not a valid path") from None
     loose = [f for f in _demonstrations_in(p, bags) if f not in subdirs] if p.is_dir() else []
-    typed = [d for d in subdirs if _demonstrations_in(d, bags)]
+    typed = [d for d in subdirs if _holds_demonstrations(d, bags)] if loose else []
     if loose and typed:  # which did the user mean? Reading either would drop the other silently
         raise DataError(f"{p}: holds demonstrations ({loose[0].name}{', ...' if len(loose) > 1 else ''}) beside "
                         f"type folders ({', '.join(d.name for d in typed)}): put every demonstration in a type "
@@ -154,12 +157,21 @@ def unread_files(path: str | Path, bags: bool = False) -> list[Path]:
     ``path`` (another extension: a spreadsheet, notes), in the folder or its type folders;
     hidden files are not listed."""
     p = Path(path)
-    if not p.is_dir():  # one file (or bag), given by name
+    if not p.is_dir() or (bags and is_bag(p)):  # one file (or bag), given by name
         return []
     folders = sorted({f.parent for f, _ in demonstration_entries(p, bags)} | {p})
     known = EXTENSIONS + ((".bag",) if bags else ())
     return [f for d in folders for f in sorted(d.iterdir())
             if f.is_file() and not f.name.startswith(".") and f.suffix.lower() not in known]
+
+
+def _holds_demonstrations(p: Path, bags: bool) -> bool:
+    """Whether folder ``p`` holds demonstrations; one that cannot be listed (``lost+found``)
+    holds none."""
+    try:
+        return bool(_demonstrations_in(p, bags))
+    except DataError:
+        return False
 
 
 def _demonstrations_in(p: Path, bags: bool) -> list[Path]:

@@ -89,7 +89,8 @@ def _line(sc) -> str:
 
 
 def verdict_switch(summary: list[dict], sc=None) -> list[str]:
-    """The V switch points of hmmr and calinon against the paper's, each a finding: the
+    """The V switch points of hmmr and calinon (those of them the table ran) against the
+    paper's, each a finding: the
     paper's value inside our IQR over seeds agrees, outside differs; and their order seed by
     seed (one-sided Wilcoxon of hmmr - calinon > 0: agrees if significant, differs if
     calinon is right of hmmr on most seeds, else does not confirm). ``sc``: the scenario,

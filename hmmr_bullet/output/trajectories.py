@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_write
+from ..errors import OutputError
 from ..experiments.sim import Run
 from .files import write_numeric_csv
 
@@ -71,6 +72,9 @@ def write_trajectories(runs: list[Run], robot, out: Path, rate: float = 100.0) -
         written.append(atomic_write(out / "trajectories" / f"{run.name}.json", json.dumps(msg) + "\n"))
     kept = set(written)
     for old in (out / "trajectories").glob("*__*.*"):  # <method>__<start>.csv / .json of another run
-        if old.suffix in (".csv", ".json") and old not in kept:
-            old.unlink(missing_ok=True)
+        if old.suffix in (".csv", ".json") and old not in kept and old.is_file():
+            try:
+                old.unlink()
+            except OSError as e:
+                raise OutputError(f"{old}: cannot remove an earlier run's file ({e.strerror or e})") from None
     return written

@@ -171,6 +171,14 @@ def test_positions_that_never_move_are_refused(rounding):
         TrajectoryModel(2, random_state=0).fit(still, dt=0.01)
 
 
+def test_a_small_motion_far_from_the_origin_is_motion():
+    """0.3 units 10^5 units out (what the CSVs' digits keep): fitted, not refused as still."""
+    t = np.linspace(0, 1, 30)[:, None]
+    demos = [1e5 + np.hstack([0.3 * t, 0.1 * k + 0.2 * t ** 2]) for k in range(3)]
+    m = TrajectoryModel(2, random_state=0).fit(demos, dt=0.01)
+    assert m.n_states_ >= 1 and np.all(np.abs(m.means_[:, :2] - 1e5) < 1)
+
+
 def test_the_fit_records_the_demonstrations_box(v_fit):
     _, demos, model = v_fit
     pos = np.vstack(demos.positions)
@@ -216,6 +224,11 @@ def test_demonstrations_longer_than_a_reproduction_can_be_are_refused_with_the_s
     assert m.n_steps_ <= MAX_STEPS
     m.save(tmp_path / "m.npz")
     assert TrajectoryModel.load(tmp_path / "m.npz").n_steps_ == m.n_steps_
+    # 600 s at 10 Hz: the step that would fit is too coarse to integrate; shorter demonstrations
+    slow = [np.column_stack([np.cos(t), np.sin(t)]) for t in [np.linspace(0, 3, 6001)] * 2]
+    with pytest.raises(DataError, match=r"median length is 6,001 samples at dt = 0\.1 s, .*: cut them into "
+                                        r"shorter demonstrations$"):
+        TrajectoryModel(3, random_state=0).fit(slow, dt=0.1)
 
 
 @pytest.mark.parametrize("kwargs, err, match", [

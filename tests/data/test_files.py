@@ -142,7 +142,8 @@ def test_time_counts_from_the_first_sample_so_unix_time_reads(tmp_path):
         write_csv(tmp_path / name / "a.csv", t0 + t, position("wave", t))
     zero, unix = (load_demonstrations(tmp_path / name) for name in ("zero", "unix"))
     assert abs(unix.dt - zero.dt) <= 2 * np.spacing(1.7e9)  # a step between two rounded stamps
-    np.testing.assert_allclose(unix.positions[0], zero.positions[0], atol=1e-4)
+    # the stamps' rounding (0.24 us) at up to 3.2 units/s, through the spline: about 1e-6
+    np.testing.assert_allclose(unix.positions[0], zero.positions[0], atol=5e-6)
 
 
 def test_npy_and_npz_load_equal_to_csv(tmp_path, raw, demos):
@@ -332,7 +333,7 @@ def test_cli_fit_then_reproduce(fitted, demos, capsys):
     rc, printed, out = fitted
     assert rc == 0 and (out / "model.npz").is_file()
     note, line = printed.strip().split("\n")
-    assert note == "note: 1 file(s) beside the demonstrations not read (not .csv, .npy, .npz or a bag): notes.txt"
+    assert note == "note: 1 file(s) beside the demonstrations not read (not .csv, .npy or .npz): notes.txt"
     assert "4 demonstrations, 2 types (wave, arc)" in line
     assert f"{sum(len(x) for x in demos.positions)} samples" in line and "states kept" in line and "EM " in line
     rc = main(["reproduce", "--model", str(out / "model.npz"), "--start", "0", "-1", "--steps", "40",
@@ -378,7 +379,7 @@ def test_cli_a_run_that_ends_off_the_states_is_noted(fitted, capsys):
     (["fit", "--demos", "{csv}", "--out", "{dir}/m4.npz", "--dt", "0.12"], "time step 0.12 s is too coarse"),
     (["fit", "--demos", "{csv}", "--out", "{dir}/m5.npz", "--dt", "0.0001"],
      r"median length is 10,001 samples at dt = 0\.0001 s, and a reproduction has at most 5,000 steps: "
-     r"resample them to a time step of at least 0\.00021 s \(fit --dt 0\.00021\)$"),
+     r"resample them to a time step of at least 0\.00021 s$"),
 ])
 def test_cli_bad_input_is_one_line_and_exit_2(fitted, csv_dir, capsys, args, match):
     _, _, out = fitted
