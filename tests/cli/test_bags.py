@@ -65,3 +65,16 @@ def test_sim_refuses_a_bag_path_it_would_remove_before_running(tmp_path, capsys)
         assert code == 2 and err.count("\n") == 1 and message in err, err
         assert not (out / "sim.csv").exists()
     assert (tmp_path / "notes" / "n.txt").read_text() == "precious"
+
+
+def test_sim_model_checks_the_bag_against_the_folder_it_names(tmp_path, monkeypatch, capsys):
+    """Without --out a model run writes results/model-<arm>: a --bag there is refused before
+    the arm moves."""
+    monkeypatch.chdir(tmp_path)
+    t = np.linspace(0, 1, 40)
+    TrajectoryModel(3, random_state=0).fit([np.column_stack([t, t ** 2])], dt=0.025).save(tmp_path / "m.npz")
+    code = main(["sim", "--model", "m.npz", "--start", "0", "0", "--method", "gmm", "--kinematic", "--no-progress",
+                 "--bag", "results/model-baxter"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--bag results/model-baxter: holds the output folder results/model-baxter" in err, err
+    assert not (tmp_path / "results" / "model-baxter" / "sim.csv").exists()

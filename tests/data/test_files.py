@@ -295,6 +295,9 @@ def test_the_files_not_read_are_those_of_other_extensions_in_every_folder_read(t
     (tmp_path / "README.txt").write_text("")
     assert [f.relative_to(tmp_path).as_posix() for f in unread_files(tmp_path)] == ["README.txt", "a/sheet.xlsx"]
     assert unread_files(tmp_path / "a" / "1.csv") == []  # a file given by name: nothing beside it is meant
+    (tmp_path / "bag").mkdir()
+    (tmp_path / "bag" / "metadata.yaml").write_text("")
+    assert unread_files(tmp_path / "bag", bags=True) == []  # a ROS 2 bag given by name: its own files
 
 
 def test_path_errors(tmp_path):
