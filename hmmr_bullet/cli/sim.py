@@ -13,7 +13,7 @@ from ..experiments.sim import SimRequest, SimResult, execute_sim, plan_sim
 from ..processes import default_workers
 from ..output.figure_pool import FigurePool
 from ..output.bag import write_sim_bag
-from ..output.runs import draw_sim_reproduction, replaced_note, write_sim_set
+from ..output.runs import SIM_SET, draw_sim_reproduction, replaced_note, write_sim_set
 from .common import chosen_methods, note_bound, note_off_states, out_dir, progress_bar, scenario_or_model, wrote
 from .terminal import SIM_TABLE, TABLE1, format_table
 
@@ -86,6 +86,8 @@ def check_bag(bag: str, out: Path) -> bool:
         raise HmmrError(f"--bag {bag}: not a usable path ({e})") from None
     if where == folder or where in folder.parents:
         raise HmmrError(f"--bag {bag}: holds the output folder {out}; give the bag a folder of its own")
+    if where in {folder / name for name in SIM_SET}:
+        raise HmmrError(f"--bag {bag}: is one of the run's own files in {out}; give the bag a folder of its own")
     return replaces_a_bag(bag)
 
 

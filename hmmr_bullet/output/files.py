@@ -3,19 +3,24 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
 import math
+import os
+import shutil
 import subprocess
 import sys
+import tempfile
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, Iterator, Sequence
 
 import numpy as np
 
 from ..atomic import atomic_write
+from ..errors import OutputError
 
 #: significant digits of every float in a CSV: a coordinate near the bound of 1e6 units keeps
 #: 1e-4 units, so that a motion far from the origin is not rounded away
@@ -106,3 +111,40 @@ def header(sc, methods, **extra) -> dict[str, Any]:
     """What every results JSON starts with: the scenario (as parsed), its file, the methods,
     ``extra``, and the provenance."""
     return {"scenario": sc.raw, "scenario_file": sc.source, "methods": list(methods), **extra, **provenance()}
+
+
+@contextlib.contextmanager
+def staged(out: str | Path, prefix: str) -> Iterator[Path]:
+    """A fresh temporary folder inside ``out`` (created if needed) to write a result set into,
+    for :func:`swap_in`; removed, with whatever is left in it, when the block ends."""
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{prefix}-", suffix=".tmp", dir=out))
+    except OSError as e:
+        raise OutputError(f"{out}: cannot write ({e.strerror or type(e).__name__})") from None
+    try:
+        yield tmp
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def swap_in(tmp: Path, out: Path, names: Sequence[str], whole: bool = True) -> None:
+    """Replace the entries ``names`` (files or folders) of ``out`` by those written in ``tmp``.
+
+    ``names[0]`` is the set's index (``REPORT.md``, ``sim.csv``): it goes out first and comes
+    in last, so an index in ``out`` always belongs to the entries beside it, and a run
+    interrupted before the swap leaves the old set whole. ``whole``: the entries of ``names``
+    that ``tmp`` does not hold go too (a table replaces its set as a whole); else they stay.
+    """
+    moved = [n for n in names if whole or (tmp / n).exists()]
+    old = Path(tempfile.mkdtemp(prefix=".old-", suffix=".tmp", dir=out))
+    try:
+        for name in moved:  # the index first: from here on it presents no old entry
+            if (out / name).exists():
+                os.replace(out / name, old / name)
+        for name in reversed(moved):  # the index last
+            if (tmp / name).exists():
+                os.replace(tmp / name, out / name)
+    finally:
+        shutil.rmtree(old, ignore_errors=True)

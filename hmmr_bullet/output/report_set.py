@@ -9,13 +9,11 @@ jobs run: pass a :class:`JobFigures`'s :meth:`~JobFigures.add` as the ``on_job``
 
 from __future__ import annotations
 
-import os
 import shutil
 import tempfile
 from pathlib import Path
 
 from ..atomic import atomic_write
-from ..errors import OutputError
 from ..experiments.columns import (COMPARISON_COLUMNS, DECISION_COLUMNS, DECISION_SUMMARY_COLUMNS, MAP_COLUMNS,
                                    PERTURBATION_COLUMNS, RUN_COLUMNS, TABLE_SIM_COLUMNS, TABLE_SWEEP_COLUMNS)
 from ..experiments.decision import summarise_decision
@@ -25,7 +23,7 @@ from ..experiments.table import JobResult, TableResult
 from ..robot.description import describe
 from ..scenario import Scenario
 from .figure_pool import FigurePool
-from .files import provenance, write_csv, write_json
+from .files import provenance, staged, swap_in, write_csv, write_json
 from .report import render_report
 
 
@@ -85,35 +83,15 @@ def write_table(res: TableResult, out: Path, figures: bool = True, pool: FigureP
     if it dies during the swap of a few renames, no REPORT.md), never a mix presented as one.
     """
     out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=".table-", suffix=".tmp", dir=out))
-    except OSError as e:
-        raise OutputError(f"{out}: cannot write ({e.strerror or type(e).__name__})") from None
     pool = pool or FigurePool(0)
-    try:
-        _, made = _write_set(res, tmp, pool, (drawn or {}) if figures else None)
-        _swap_in(tmp, out)
-    except BaseException:
-        pool.abort()  # before the folder goes: a figure still drawing would write into it again
-        raise
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    with staged(out, "table") as tmp:
+        try:
+            _, made = _write_set(res, tmp, pool, (drawn or {}) if figures else None)
+            swap_in(tmp, out, TABLE_FILES)
+        except BaseException:
+            pool.abort()  # before the folder goes: a figure still drawing would write into it again
+            raise
     return out / "REPORT.md", {k: out / v.relative_to(tmp) for k, v in made.items()}
-
-
-def _swap_in(tmp: Path, out: Path) -> None:
-    """Replace the table's entries in ``out`` by those in ``tmp``: REPORT.md out first, in last."""
-    old = Path(tempfile.mkdtemp(prefix=".table-old-", suffix=".tmp", dir=out))
-    try:
-        for name in TABLE_FILES:  # REPORT.md first: from here on no report presents the old files
-            if (out / name).exists():
-                os.replace(out / name, old / name)
-        for name in reversed(TABLE_FILES):  # REPORT.md last
-            if (tmp / name).exists():
-                os.replace(tmp / name, out / name)
-    finally:
-        shutil.rmtree(old, ignore_errors=True)
 
 
 def _write_set(res: TableResult, out: Path, pool: FigurePool,

@@ -15,7 +15,7 @@ from ..experiments.reproduce import CompareResult, ModelResult, ReproduceResult
 from ..experiments.sim import SimPlan, SimResult
 from ..experiments.sweep import SweepResult
 from . import figure_pool
-from .files import header, provenance, write_csv, write_json
+from .files import header, provenance, staged, swap_in, write_csv, write_json
 from .trajectories import write_trajectories
 
 
@@ -116,16 +116,26 @@ def write_sim(res: SimResult, out: Path) -> list[Path]:
     return [write_csv(out / "sim.csv", res.rows, SIM_COLUMNS), write_json(out / "sim.json", meta)]
 
 
+#: the entries of a sim run's set, its index (sim.csv) first (:func:`~hmmr_bullet.output.files.swap_in`)
+SIM_SET = ("sim.csv", "sim.json", "reproduce.csv", "reproduce.json", "trajectories.npz", "trajectories")
+
+
 def write_sim_set(res: SimResult, out: Path, rate: float = 100.0,
                   figures: figure_pool.FigurePool | None = None) -> list[Path]:
     """Every file of a sim run: ``sim.png`` (drawn in ``figures`` while the rest is written;
     default: here), a scenario run's ``reproduce.csv``/``.json``, ``sim.csv``/``.json`` and
     the executed motion (:func:`~hmmr_bullet.output.trajectories.write_trajectories`, joint
     trajectories at ``rate`` Hz). Returns the paths, the figures last (with ``reproduce.png``
-    when :func:`draw_sim_reproduction` drew it in ``figures``), per-run trajectory files left out."""
+    when :func:`draw_sim_reproduction` drew it in ``figures``), per-run trajectory files left out.
+
+    The set is written into a temporary folder and swapped in (:data:`SIM_SET`, ``sim.csv``
+    last): an interrupted run leaves the last complete set, and ``trajectories/`` holds one
+    run's files."""
     plan, figures = res.plan, figures or figure_pool.FigurePool(0)
     figures.draw("sim_figure", plan.title, plan.setup.robot.title, res.runs, out / "sim.png")
-    written = [] if plan.reproduction is None else write_reproduce(plan.reproduction, out)
-    written += write_sim(res, out)
-    written += write_trajectories(res.runs, plan.setup.robot, out, rate)[:1]
-    return written + figures.paths()
+    with staged(out, "sim") as tmp:
+        written = [] if plan.reproduction is None else write_reproduce(plan.reproduction, tmp)
+        written += write_sim(res, tmp)
+        written += write_trajectories(res.runs, plan.setup.robot, tmp, rate)[:1]
+        swap_in(tmp, out, SIM_SET, whole=False)
+    return [out / p.relative_to(tmp) for p in written] + figures.paths()

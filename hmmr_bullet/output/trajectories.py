@@ -21,7 +21,6 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_write
-from ..errors import OutputError
 from ..experiments.sim import Run
 from .files import write_numeric_csv
 
@@ -48,9 +47,7 @@ def joint_trajectory(run: Run, joint_names, rate: float) -> dict:
 
 
 def write_trajectories(runs: list[Run], robot, out: Path, rate: float = 100.0) -> list[Path]:
-    """Write ``trajectories.npz`` and, per run, its CSV and JointTrajectory JSON under ``out``;
-    an earlier run's files there that this run does not write again are removed, so the folder
-    holds one run's set, as ``sim.csv`` does."""
+    """Write ``trajectories.npz`` and, per run, its CSV and JointTrajectory JSON under ``out``."""
     names = list(robot.joints)
     xyz = ("x", "y", "z")
     nan = np.full_like(runs[0].commanded, np.nan)
@@ -70,11 +67,4 @@ def write_trajectories(runs: list[Run], robot, out: Path, rate: float = 100.0) -
         written.append(write_numeric_csv(out / "trajectories" / f"{run.name}.csv", cols, values))
         msg = joint_trajectory(run, names, rate)
         written.append(atomic_write(out / "trajectories" / f"{run.name}.json", json.dumps(msg) + "\n"))
-    kept = set(written)
-    for old in (out / "trajectories").glob("*__*.*"):  # <method>__<start>.csv / .json of another run
-        if old.suffix in (".csv", ".json") and old not in kept and old.is_file():
-            try:
-                old.unlink()
-            except OSError as e:
-                raise OutputError(f"{old}: cannot remove an earlier run's file ({e.strerror or e})") from None
     return written

@@ -1,11 +1,13 @@
-"""The CSV writers (output/files.py): both keep DIGITS significant digits, the same text."""
+"""output/files.py: the CSV writers keep DIGITS significant digits, the same text; a result set
+is staged and swapped in whole."""
 
 import csv
 
 import numpy as np
+import pytest
 
 from hmmr_bullet.limits import MAX_COORD
-from hmmr_bullet.output.files import DIGITS, write_csv, write_numeric_csv
+from hmmr_bullet.output.files import DIGITS, staged, swap_in, write_csv, write_numeric_csv
 
 
 def test_a_motion_far_from_the_origin_is_not_rounded_away(tmp_path):
@@ -25,3 +27,36 @@ def test_cells_of_other_kinds(tmp_path):
     path = write_csv(tmp_path / "c.csv", [{"a": None, "b": True, "c": float("nan"), "d": 1 / 3, "e": "left"}],
                      "abcde")
     assert path.read_text().splitlines() == ["a,b,c,d,e", ",true,nan,0.3333333333,left"]
+
+
+def _tree(root):
+    return {p.relative_to(root).as_posix(): p.read_text() for p in root.rglob("*") if p.is_file()}
+
+
+def _old_set(out):
+    (out / "runs").mkdir(parents=True)
+    (out / "runs" / "a.csv").write_text("old run")
+    (out / "index.csv").write_text("old index")
+    (out / "extra.csv").write_text("old extra")
+
+
+@pytest.mark.parametrize("whole", [True, False])
+def test_a_staged_set_replaces_the_old_one_folders_included(tmp_path, whole):
+    _old_set(tmp_path)
+    with staged(tmp_path, "set") as tmp:
+        (tmp / "runs").mkdir()
+        (tmp / "runs" / "b.csv").write_text("new run")
+        (tmp / "index.csv").write_text("new index")
+        swap_in(tmp, tmp_path, ("index.csv", "extra.csv", "runs"), whole=whole)
+    expected = {"index.csv": "new index", "runs/b.csv": "new run", **({} if whole else {"extra.csv": "old extra"})}
+    assert _tree(tmp_path) == expected  # the old run's files gone with their folder; no temporary folder left
+
+
+def test_a_set_interrupted_before_its_swap_leaves_the_old_one(tmp_path):
+    _old_set(tmp_path)
+    before = _tree(tmp_path)
+    with pytest.raises(KeyboardInterrupt):
+        with staged(tmp_path, "set") as tmp:
+            (tmp / "index.csv").write_text("new index")
+            raise KeyboardInterrupt
+    assert _tree(tmp_path) == before and sorted(p.name for p in tmp_path.iterdir()) == ["extra.csv", "index.csv", "runs"]
