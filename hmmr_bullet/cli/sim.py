@@ -106,9 +106,8 @@ def print_sim(res: SimResult) -> None:
               "figure is the unbiased start, per coordinate):")
         print(format_table(res.summary, TABLE1))
     n_out = sum(r["outside_box"] for r in rows)
-    n_fail = sum(r["ik_failures"] for r in rows)
-    if n_out or n_fail:
-        print(f"note: {n_out} commanded points left the workspace box, {n_fail} targets were unreachable (IK)")
+    if n_out:  # targets the arm missed end the command with one line (check_reached)
+        print(f"note: {n_out} commanded points left the workspace box")
     note_off_states([{"method": f"{pl.method} from {pl.start}", "off_states": d}
                      for pl, d in zip(plan.plans, plan.off_states)])
     note_bound(rows, "sim.csv")

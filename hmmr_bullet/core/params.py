@@ -99,8 +99,13 @@ class Param:
         return text + (" or None" if self.none_ok else "")
 
 
+def bound_text(x: float, kind: str) -> str:
+    """A bound as a message shows it: an integer in full (``4294967295``), a float ``%g``."""
+    return f"{int(x)}" if kind == "int" else f"{x:g}"
+
+
 def _bounds_words(p: Param, pretty: bool = False) -> str:
-    fmt = (lambda x: _pretty(x, p.kind)) if pretty else (lambda x: f"{x}" if p.kind == "int" else f"{x:g}")
+    fmt = (lambda x: _pretty(x, p.kind)) if pretty else (lambda x: bound_text(x, p.kind))
     words = []
     if p.low is not None:
         words.append(f"{'>' if p.strict_low else '>='} {fmt(p.low)}")

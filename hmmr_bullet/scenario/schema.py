@@ -12,7 +12,7 @@ import re
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from ..core.params import Param
+from ..core.params import Param, bound_text
 from ..errors import ScenarioError
 from ..limits import MAX_COORD, MAX_NAME_LENGTH
 
@@ -73,11 +73,10 @@ def _describe(f: Field) -> str:
             }[f.kind]
     if f.choices:
         what = "one of " + ", ".join(repr(c) for c in f.choices)
-    num = (lambda x: f"{int(x)}") if f.kind == "int" else (lambda x: f"{x:g}")  # a seed's bound in full
     if f.low is not None:
-        what += f" {'>' if f.strict_low else '>='} {num(f.low)}"
+        what += f" {'>' if f.strict_low else '>='} {bound_text(f.low, f.kind)}"
     if f.high is not None:
-        what += f" <= {num(f.high)}"
+        what += f" <= {bound_text(f.high, f.kind)}"
     if f.kind in ("vector", "points"):
         n = f"{f.length} numbers" if f.kind == "vector" and f.length is not None else "numbers"
         lo = -MAX_COORD if f.low is None else f.low
