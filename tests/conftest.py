@@ -136,10 +136,11 @@ def fresh_python():
     return run
 
 
-@pytest.fixture
-def spawned():
-    """``spawned(code, arg, ready, cwd=None)``: ``python -c code arg`` in another process, returned
-    (a Popen) once it has printed the line ``ready``; killed at the end of the test if still running."""
+@contextlib.contextmanager
+def spawning():
+    """``with spawning() as start``: ``start(code, arg, ready, cwd=None)`` runs ``python -c code
+    arg`` in another process and returns it (a Popen) once it has printed the line ``ready``;
+    the processes still running are killed when the block ends."""
     procs = []
 
     def start(code: str, arg, ready: str, cwd=None) -> subprocess.Popen:
@@ -148,11 +149,27 @@ def spawned():
         assert p.stdout.readline() == ready + "\n"
         return p
 
-    yield start
-    for p in procs:
-        if p.poll() is None:
-            p.kill()
-        p.wait(timeout=10)
+    try:
+        yield start
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+            p.wait(timeout=10)
+
+
+@pytest.fixture
+def spawned():
+    """:func:`spawning`'s ``start`` for one test: its processes are killed at the test's end."""
+    with spawning() as start:
+        yield start
+
+
+@pytest.fixture(scope="session")
+def spawner():
+    """:func:`spawning` itself, for a fixture of wider scope than a test's to start processes
+    that live as long as it does."""
+    return spawning
 
 
 @pytest.fixture

@@ -48,16 +48,25 @@ def _not_called(*args, **kwargs):
     raise AssertionError("the command started its work in a folder another run holds")
 
 
+@pytest.fixture(scope="module")
+def held(tmp_path_factory, spawner):
+    """``(folder, pid)``: a folder a reproduce run in another process is at work in, for every
+    command below to try (none of them may write there)."""
+    root = tmp_path_factory.mktemp("held")
+    with spawner() as start:
+        first = start(RUNNING, root / "out", "running", cwd=root)
+        yield root / "out", first.pid
+
+
 @pytest.mark.parametrize("name", COMMANDS)
-def test_a_second_run_into_the_folder_exits_2_at_once(tmp_path, capsys, monkeypatch, running, name):
-    out = tmp_path / "out"
-    first = running(out)
+def test_a_second_run_into_the_folder_exits_2_at_once(capsys, monkeypatch, held, name):
+    out, pid = held
     argv, work = COMMANDS[name]
     monkeypatch.setattr(work, _not_called)
     assert main([*argv, "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err
-    assert err.startswith(f"hmmr-bullet: error: {out}: ") and f"pid {first.pid}" in err
+    assert err.startswith(f"hmmr-bullet: error: {out}: ") and f"pid {pid}" in err
     assert os.listdir(out) == [LOCK_NAME]  # nothing written beside the first run's lock
 
 

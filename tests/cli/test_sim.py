@@ -53,29 +53,36 @@ def test_sim_is_deterministic_and_its_worker_processes_change_nothing(s_sim):
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
 
 
-def test_sim_kinematic_mode_and_video(tmp_path, capsys):
+def test_sim_kinematic_mode_and_video(tmp_path, capsys, scenario_dir):
+    # s_shape from its first start only: every frame is rendered on the CPU
+    text = (scenario_dir / "s_shape.toml").read_text()
+    cut = slice(text.index('[[starts]]\nname = "plus_biased"'), text.index("# the report runs this scenario"))
+    (tmp_path / "s_one.toml").write_text(text[:cut.start] + text[cut.stop:])
+    scenario = str(tmp_path / "s_one.toml")
+    starts = [s.name for s in Scenario.load(scenario).starts]
+    assert starts == ["unbiased"]
     gif = tmp_path / "run.gif"
-    assert main(["sim", "s_shape", "--method", "hmmr", "--method", "gmm", "--kinematic", "--video", str(gif),
+    assert main(["sim", scenario, "--method", "hmmr", "--method", "gmm", "--kinematic", "--video", str(gif),
                  "--out", str(tmp_path / "k")]) == 0
     meta = json.loads((tmp_path / "k" / "sim.json").read_text())
     assert meta["mode"] == "kinematic"
     rows = meta["rows"]
-    assert len(rows) == 6 and all(r["rms_commanded_m"] < 1e-4 for r in rows)
+    assert len(rows) == 2 and all(r["rms_commanded_m"] < 1e-4 for r in rows)
     import imageio.v3 as iio
 
     for method in ("hmmr", "gmm"):  # one clip per method, 10 frames per second of robot time
         clip = tmp_path / f"run-{method}.gif"
         assert clip.read_bytes()[:6] in (b"GIF89a", b"GIF87a")
         frames = iio.imread(clip)
-        robot_time = 3 * 120 * meta["dt_s"]  # three starts of 120 points
-        assert abs(len(frames) - 10 * robot_time) <= 3 * 2, (len(frames), robot_time)  # +1 last frame per run
+        robot_time = 120 * meta["dt_s"]  # one start of 120 points
+        assert abs(len(frames) - 10 * robot_time) <= 2, (len(frames), robot_time)  # +1 last frame of the run
     assert not gif.exists()
     # another run into the folder replaces the set, per-run files included, and says so
     capsys.readouterr()
-    assert main(["sim", "s_shape", "--method", "calinon", "--kinematic", "--no-progress", "--out", str(tmp_path / "k")]) == 0
+    assert main(["sim", scenario, "--method", "calinon", "--kinematic", "--no-progress", "--out", str(tmp_path / "k")]) == 0
     assert "note: replacing the kinematic run of baxter with 2 method(s)" in capsys.readouterr().out
     runs = {p.stem for p in (tmp_path / "k" / "trajectories").iterdir()}
-    assert runs == {f"calinon__{s.name}" for s in Scenario.load("s_shape").starts}
+    assert runs == {f"calinon__{s}" for s in starts}
 
 
 def test_sim_gui_without_display_is_one_line(tmp_path, monkeypatch, capsys):

@@ -10,13 +10,14 @@ from hmmr_bullet.experiments.table import run_table
 from hmmr_bullet.output.report_set import write_table
 
 pytestmark = pytest.mark.slow
-import distributed  # noqa: E402  (the [cluster] extra: `make` installs it, so a broken install fails here)
 
 
 def test_a_dask_cluster_gives_the_process_pools_numbers(tables, small_table, tmp_path):
     """The jobs run in a Dask worker process (pickled there and back) and give the 2-process
     pool's files byte for byte. One worker: a second would only finish the jobs in another
     order, which the pool's test covers (the assembly is shared)."""
+    import distributed  # the [cluster] extra: `make` installs it, so a broken install fails here
+
     _, pool_out = tables[2]
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None,
                                   silence_logs=logging.ERROR) as cluster:

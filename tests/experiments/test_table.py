@@ -1,8 +1,11 @@
 """`hmmr-bullet table`: a small version of the whole report (the session's `tables` fixture)."""
 
 import csv
+import json
 import math
 import re
+import subprocess
+import sys
 from dataclasses import replace
 
 import numpy as np
@@ -196,31 +199,12 @@ def test_a_failing_job_is_reported_as_one_line(tmp_path, monkeypatch, capsys):
     assert not out.exists()
 
 
-def test_a_job_returns_data_and_draws_nothing(fresh_python):
-    """A table job (what a worker runs) returns numbers and runs, no figures: it loads no
-    matplotlib, and its result holds no PNG bytes. The figures are output's, drawn from results."""
-    code = ("import sys, dataclasses\n"
-            "from hmmr_bullet import Scenario\n"
-            "from hmmr_bullet.experiments.table import TableConfig, run_job\n"
-            "cfg = TableConfig(scenarios=('v_shape',), methods=('hmmr',), seeds=(0,), grid=3, sim='off')\n"
-            "job = run_job(Scenario.load('v_shape'), 0, cfg)\n"
-            "assert job.first is not None and job.map is not None and job.rows\n"
-            "def walk(v):\n"
-            "    if isinstance(v, (bytes, bytearray)): raise AssertionError('bytes in the result')\n"
-            "    if isinstance(v, dict): [walk(x) for x in v.values()]\n"
-            "    if isinstance(v, list): [walk(x) for x in v]\n"
-            "for f in dataclasses.fields(job): walk(getattr(job, f.name))\n"
-            "print('matplotlib' in sys.modules, any(m.startswith('hmmr_bullet.output') for m in sys.modules))\n")
-    assert fresh_python(code).strip().splitlines()[-1] == "False False"
-
-
-def test_workers_are_forked_with_the_fit_libraries_and_the_loop_loaded_and_one_thread_per_pool(fresh_python):
-    """The table loads what every job loads, then forks: this process has the fit's libraries
-    and both builds of the compiled loop (so no worker imports or loads them again), and each
-    worker runs with every thread pool at one thread."""
-    import json
-
-    code = ("import json, sys\n"
+@pytest.fixture(scope="module")
+def table_process():
+    """What one fresh interpreter saw as a table does its work: first the parent, loading what
+    every job loads and forking two workers; then one table job of its own. Both facts come
+    from a process that had imported nothing, so one process serves both tests below."""
+    code = ("import dataclasses, json, sys\n"
             "from threadpoolctl import threadpool_info\n"
             "from hmmr_bullet.core import kernel\n"
             "from hmmr_bullet.experiments.table import load_job_libraries\n"
@@ -233,8 +217,34 @@ def test_workers_are_forked_with_the_fit_libraries_and_the_loop_loaded_and_one_t
             "loaded = [len(f.signatures) for f in (b.run_block, b.run_one)]\n"
             "with Pool(2, start='fork') as pool:\n"
             "    workers = pool.map(pools, range(2))\n"
-            "print(json.dumps([before, 'hmmlearn.hmm' in sys.modules, loaded, workers]))\n")
-    before, fit_loaded, loaded, workers = json.loads(fresh_python(code))
+            "from hmmr_bullet import Scenario\n"
+            "from hmmr_bullet.experiments.table import TableConfig, run_job\n"
+            "cfg = TableConfig(scenarios=('v_shape',), methods=('hmmr',), seeds=(0,), grid=3, sim='off')\n"
+            "job = run_job(Scenario.load('v_shape'), 0, cfg)\n"
+            "assert job.first is not None and job.map is not None and job.rows\n"
+            "def walk(v):\n"
+            "    if isinstance(v, (bytes, bytearray)): raise AssertionError('bytes in the result')\n"
+            "    if isinstance(v, dict): [walk(x) for x in v.values()]\n"
+            "    if isinstance(v, list): [walk(x) for x in v]\n"
+            "for f in dataclasses.fields(job): walk(getattr(job, f.name))\n"
+            "drew = ['matplotlib' in sys.modules, any(m.startswith('hmmr_bullet.output') for m in sys.modules)]\n"
+            "print(json.dumps({'fork': [before, 'hmmlearn.hmm' in sys.modules, loaded, workers], 'job': drew}))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout)
+
+
+def test_a_job_returns_data_and_draws_nothing(table_process):
+    """A table job (what a worker runs) returns numbers and runs, no figures: it loads no
+    matplotlib, and its result holds no PNG bytes. The figures are output's, drawn from results."""
+    assert table_process["job"] == [False, False]
+
+
+def test_workers_are_forked_with_the_fit_libraries_and_the_loop_loaded_and_one_thread_per_pool(table_process):
+    """The table loads what every job loads, then forks: this process has the fit's libraries
+    and both builds of the compiled loop (so no worker imports or loads them again), and each
+    worker runs with every thread pool at one thread."""
+    before, fit_loaded, loaded, workers = table_process["fork"]
     assert not before and fit_loaded and all(n >= 1 for n in loaded)
     for pools in workers:
         assert {"openblas", "openmp"} <= {api for api, _ in pools} and all(n == 1 for _, n in pools), pools

@@ -346,14 +346,16 @@ def test_the_switch_gap_figure_labels_every_column_and_draws_no_line_without_spr
     assert p[0, 0].get_ylabel() == "switch point x (units)"
 
 
-def _run_on_a_terminal(argv: list[str]) -> str:
-    """Run ``hmmr-bullet argv`` with stderr on a pseudo-terminal; what the terminal showed."""
+def _terminal() -> tuple[int, int]:
+    """A pseudo-terminal of 100 x 30 characters (a fresh pty has 0 columns, and tqdm then
+    draws nothing): ``(master, slave)`` file descriptors."""
     master, slave = pty.openpty()
-    # a terminal of 100 x 30 characters (a fresh pty has 0 columns, and tqdm then draws nothing)
     fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 30, 100, 0, 0))
-    proc = subprocess.Popen([sys.executable, "-m", "hmmr_bullet", *argv], stdout=subprocess.DEVNULL, stderr=slave,
-                            stdin=subprocess.DEVNULL)
-    os.close(slave)
+    return master, slave
+
+
+def _shown(master: int) -> str:
+    """What the terminal ``master`` showed, once every writer has closed its side."""
     shown = b""
     while True:
         ready, _, _ = select.select([master], [], [], 60)
@@ -361,24 +363,40 @@ def _run_on_a_terminal(argv: list[str]) -> str:
             break
         try:
             chunk = os.read(master, 4096)
-        except OSError:  # the child closed the terminal
+        except OSError:  # the writer closed the terminal
             break
         if not chunk:
             break
         shown += chunk
-    proc.wait(timeout=60)
     os.close(master)
-    assert proc.returncode == 0, shown
     return shown.decode(errors="replace")
 
 
-def test_progress_bar_on_a_terminal_and_not_in_a_pipe(tmp_path):
+def test_progress_bar_on_a_terminal_and_not_in_a_pipe(tmp_path, capsys, monkeypatch):
+    """A real process with stderr on a terminal shows the bar; the same command in a pipe (this
+    process's captured stderr, the same check as a child's) writes nothing to stderr, and with
+    ``--no-progress`` on a terminal shows none."""
     argv = ["compare", "v_shape", "--method", "gmm", "--seeds", "2", "--out", str(tmp_path)]
-    shown = _run_on_a_terminal(argv)
+    master, slave = _terminal()
+    proc = subprocess.Popen([sys.executable, "-m", "hmmr_bullet", *argv], stdout=subprocess.DEVNULL, stderr=slave,
+                            stdin=subprocess.DEVNULL)
+    os.close(slave)
+    shown = _shown(master)
+    assert proc.wait(timeout=60) == 0, shown
     # the bar counts seeds; tqdm skips a redraw within 0.1 s of the last one, and the second
     # seed (no imports left to pay) can finish that fast, so 1/2 or 2/2 is what must show
     assert "compare v_shape" in shown and re.search(r"\b[12]/2\b", shown), shown
-    piped = subprocess.run([sys.executable, "-m", "hmmr_bullet", *argv], capture_output=True, text=True)
-    assert piped.returncode == 0 and piped.stderr == ""
-    quiet = _run_on_a_terminal(argv + ["--no-progress"])
-    assert "compare v_shape" not in quiet
+
+    capsys.readouterr()
+    assert main(argv) == 0
+    piped = capsys.readouterr()
+    assert piped.err == "" and "wrote" in piped.out
+
+    master, slave = _terminal()
+    with open(slave, "w", encoding="utf-8") as tty:
+        assert tty.isatty()
+        monkeypatch.setattr(sys, "stderr", tty)
+        code = main(argv + ["--no-progress"])
+        monkeypatch.undo()
+    assert code == 0 and "compare v_shape" not in _shown(master)
+    assert "wrote" in capsys.readouterr().out
