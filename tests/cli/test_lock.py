@@ -22,7 +22,7 @@ from hmmr_bullet.cli import main
 
 def blocked(*args, **kwargs):
     print("running", flush=True)
-    time.sleep(120)
+    time.sleep(600)  # until its fixture kills it
 
 r.run_reproduce = blocked
 main(["reproduce", "v_shape", "--out", sys.argv[1]])
