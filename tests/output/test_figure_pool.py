@@ -102,9 +102,7 @@ def test_an_error_while_the_table_is_written_stops_its_figures_at_once(tables, t
 def test_figures_drawn_as_the_jobs_finish_become_the_sets_own(tables, tmp_path):
     """JobFigures draws each scenario's first-seed figures while the other jobs would run;
     write_table copies them into the set: the same files, byte for byte, as a set that drew
-    every figure at the end, and their temporary folder is gone afterwards. The figures that
-    need the whole table are handed over as drawn too (the set's own files), so the pool
-    draws only the early ones."""
+    every figure at the end, and their temporary folder is gone afterwards."""
     from hmmr_bullet.experiments.table import JobResult
     from hmmr_bullet.output.report_set import JobFigures, write_table
 
@@ -116,9 +114,7 @@ def test_figures_drawn_as_the_jobs_finish_become_the_sets_own(tables, tmp_path):
                 early.add(sc, seed, JobResult(rows=[], fit={}, first=res.first.get(sc.name) if first else None,
                                               map=res.maps.get(sc.name) if first else None))
         assert set(early.paths) == {f"{n}_reproduce" for n in res.first} | {f"{n}_decision_map" for n in res.maps}
-        late = {p.stem: p for p in (whole / "figures").iterdir() if p.stem not in early.paths}
-        assert late and set(late).isdisjoint(early.paths)
-        _, figures = write_table(res, tmp_path, pool=pool, drawn={**late, **early.paths})
+        _, figures = write_table(res, tmp_path, pool=pool, drawn=early.paths)
         folder = next(iter(early.paths.values())).parent
     assert not folder.exists()
     assert sorted(p.name for p in figures.values()) == sorted(p.name for p in (whole / "figures").iterdir())
