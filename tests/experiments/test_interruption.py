@@ -86,11 +86,12 @@ def _start_and_wait_for_workers(out: Path) -> tuple[subprocess.Popen, set[int]]:
 
 @pytest.fixture(scope="module")
 def first_set(tmp_path_factory):
+    from hmmr_bullet.cli import main
+
     out = tmp_path_factory.mktemp("table")
-    # any complete set will do: one method keeps it short
-    done = subprocess.run(TABLE + ["--method", "hmmr", "--seeds", "2", "--sweep-seeds", "2", "--out", str(out)],
-                          capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
+    # any complete set will do: one method keeps it short, and this process has the imports
+    assert main(TABLE[3:] + ["--method", "hmmr", "--seeds", "2", "--sweep-seeds", "2", "--out", str(out)]) == 0
+    assert (out / "REPORT.md").exists()
     return out
 
 
