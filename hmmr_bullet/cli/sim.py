@@ -13,7 +13,7 @@ from ..experiments.sim import SimRequest, SimResult, execute_sim, plan_sim
 from ..processes import default_workers
 from ..output.figure_pool import FigurePool
 from ..output.bag import write_sim_bag
-from ..output.runs import SIM_SET, draw_sim_reproduction, replaced_note, write_sim_set
+from ..output.runs import SIM_SET, SimSet, replaced_note
 from .common import chosen_methods, note_bound, note_off_states, out_dir, progress_bar, scenario_or_model, wrote
 from .terminal import SIM_TABLE, TABLE1, format_table
 
@@ -38,6 +38,8 @@ def cmd_sim(args) -> int:
     request = sim_request(args)
     # the folder plan.name names below, locked before the fit so that a second run is refused at once
     first = out_dir(args, Path(request.model.path).name if request.model is not None else request.scenario.name)
+    if args.bag:  # locked as the folder is: another run writing the same bag is refused at once
+        args.output_locks.hold_entry(args.bag, "--bag")
     bag_replaced = check_bag(args.bag, first) if args.bag else False
     # the figures are drawn in one forked process, started once the flags are read: it loads
     # matplotlib while the model is fitted, then draws while the arm runs and the files are written
@@ -46,11 +48,12 @@ def cmd_sim(args) -> int:
         out = out_dir(args, plan.name)
         if args.bag and out != first:  # the folder the plan names (model-<arm>, <scenario>-<arm>)
             check_bag(args.bag, out)
-        draw_sim_reproduction(plan, out, figures)
-        with progress_bar(args, len(plan.plans), f"sim {plan.setup.robot.name}", "run") as bar:
-            res = execute_sim(plan, progress=bar.update)
-        note = replaced_note(out, res)
-        written = write_sim_set(res, out, args.rate, figures)
+        with SimSet(out, figures) as files:
+            files.draw_reproduction(plan)
+            with progress_bar(args, len(plan.plans), f"sim {plan.setup.robot.name}", "run") as bar:
+                res = execute_sim(plan, progress=bar.update)
+            note = replaced_note(out, res)
+            written = files.write(res, args.rate)
         if args.bag:
             written.append(write_sim_bag(res.runs, plan.setup.robot, args.bag, args.rate))
     if note:

@@ -2,7 +2,8 @@
 
 A run holds ``<folder>/.hmmr-bullet.lock`` with ``fcntl.flock`` while it works; the file holds
 its pid. A second run that asks for the same folder is refused at once with one line naming
-the folder and that pid. The kernel releases a lock when its holder dies, even by SIGKILL, so
+the folder and that pid. An entry replaced as a whole (``sim --bag DIR``, a bag folder that
+holds nothing else) is locked by a file beside it, ``.DIR.hmmr-bullet.lock``. The kernel releases a lock when its holder dies, even by SIGKILL, so
 a killed run never leaves a folder locked; the file it leaves behind is taken over.
 
 Only the process that took a lock holds it: a forked worker closes its copy at once (a
@@ -58,7 +59,7 @@ class OutputLocks:
     """
 
     def __init__(self) -> None:
-        self._fds: dict[Path, int] = {}
+        self._fds: dict[Path, int] = {}  # lock file (resolved) -> its descriptor
         self._created: list[Path] = []
 
     def hold(self, folder: str | Path) -> Path:
@@ -81,12 +82,26 @@ class OutputLocks:
             created or written.
         """
         folder = Path(folder)
-        key = folder.resolve()
-        if key in self._fds:
-            return folder
-        path = folder / LOCK_NAME
+        self._lock(folder, folder / LOCK_NAME, "writing into this folder", "--out")
+        return folder
+
+    def hold_entry(self, path: str | Path, flag: str) -> Path:
+        """Lock the one entry ``path`` that a run replaces as a whole (a bag folder, which
+        must hold nothing but the bag), by a lock file beside it,
+        ``.<name>.hmmr-bullet.lock``; its parent is created if needed. As :meth:`hold`, named
+        ``flag`` in the error (``--bag``)."""
+        path = Path(path)
+        self._lock(path, path.parent / f".{path.name}{LOCK_NAME}", "writing it", flag)
+        return path
+
+    def _lock(self, name: Path, path: Path, doing: str, flag: str) -> None:
+        """Take the lock file ``path`` (its folder created if needed) of the output ``name``,
+        for :meth:`hold` and :meth:`hold_entry`; ``doing`` and ``flag`` word the error."""
         try:
-            self._make(folder)
+            self._make(path.parent)
+            key = path.resolve()
+            if key in self._fds:
+                return
             while True:
                 fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
                 try:
@@ -94,8 +109,8 @@ class OutputLocks:
                 except BlockingIOError:
                     pid = _other_pid(fd)
                     os.close(fd)
-                    raise OutputError(f"{folder}: another hmmr-bullet run (pid {pid}) is writing into this "
-                                      f"folder; wait for it to end, or give another --out") from None
+                    raise OutputError(f"{name}: another hmmr-bullet run (pid {pid}) is {doing}; wait for it to "
+                                      f"end, or give another {flag}") from None
                 except BaseException:
                     os.close(fd)
                     raise
@@ -108,10 +123,9 @@ class OutputLocks:
             os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         except OSError as e:
             self._remove_created()
-            raise OutputError(f"{folder}: cannot write ({e.strerror or type(e).__name__})") from None
+            raise OutputError(f"{name}: cannot write ({e.strerror or type(e).__name__})") from None
         self._fds[key] = fd
         _held_fds.add(fd)
-        return folder
 
     def _make(self, folder: Path) -> None:
         """Create ``folder`` and its missing parents, remembering which were created here."""
@@ -140,8 +154,8 @@ class OutputLocks:
         here that are still empty. Calling it again does nothing."""
         for key, fd in self._fds.items():
             try:
-                if _same_file(fd, key / LOCK_NAME):  # removed while locked: no other run holds it
-                    os.unlink(key / LOCK_NAME)
+                if _same_file(fd, key):  # removed while locked: no other run holds it
+                    os.unlink(key)
             except OSError:
                 pass
             _held_fds.discard(fd)

@@ -78,12 +78,6 @@ def write_model(res: FitResult, path: str | Path) -> Path:
     return res.model.save(path)
 
 
-def draw_sim_reproduction(plan: SimPlan, out: Path, figures: figure_pool.FigurePool) -> None:
-    """Start drawing ``reproduce.png`` of a scenario's sim run (while the arm runs)."""
-    if plan.reproduction is not None:
-        figures.draw("reproduce_figure", plan.reproduction, out / "reproduce.png")
-
-
 def replaced_note(out: Path, res: SimResult) -> str | None:
     """What an existing ``sim.json`` in ``out`` held, when this run differs from it (a
     kinematic or partial run replacing a full physics one must not go unnoticed); read
@@ -117,25 +111,64 @@ def write_sim(res: SimResult, out: Path) -> list[Path]:
 
 
 #: the entries of a sim run's set, its index (sim.csv) first (:func:`~hmmr_bullet.output.files.swap_in`)
-SIM_SET = ("sim.csv", "sim.json", "reproduce.csv", "reproduce.json", "trajectories.npz", "trajectories")
+SIM_SET = ("sim.csv", "sim.json", "sim.png", "reproduce.csv", "reproduce.json", "reproduce.png", "trajectories.npz",
+           "trajectories")
+
+
+class SimSet:
+    """The files of one sim run, written into a temporary folder inside ``out`` and swapped in
+    whole (:data:`SIM_SET`, ``sim.csv`` last) once every one, figures included, is written:
+    an interrupted or failed run leaves the last complete set, never a new figure beside old
+    numbers. Figures are drawn in ``figures`` (default: here, when asked for).
+
+    Use as a context manager around the run: :meth:`draw_reproduction` can start
+    ``reproduce.png`` while the arm runs, :meth:`write` writes the rest and swaps the set in.
+    On an error the pool is stopped before the folder is removed (a figure still drawing
+    would write into it again)."""
+
+    def __init__(self, out: Path, figures: figure_pool.FigurePool | None = None):
+        self.out = Path(out)
+        self.figures = figures or figure_pool.FigurePool(0)
+        self._stage = staged(self.out, "sim")
+        self._tmp: Path | None = None
+        self._reproduction = False
+
+    def __enter__(self) -> "SimSet":
+        self._tmp = self._stage.__enter__()
+        return self
+
+    def __exit__(self, kind, value, tb) -> None:
+        try:
+            if kind is not None:
+                self.figures.abort()
+        finally:
+            self._stage.__exit__(kind, value, tb)
+
+    def draw_reproduction(self, plan: SimPlan) -> None:
+        """Start drawing ``reproduce.png`` of a scenario's run (a model run has none)."""
+        if plan.reproduction is not None and not self._reproduction:
+            self.figures.draw("reproduce_figure", plan.reproduction, self._tmp / "reproduce.png")
+            self._reproduction = True
+
+    def write(self, res: SimResult, rate: float = 100.0) -> list[Path]:
+        """``sim.png`` (drawn while the rest is written), a scenario run's ``reproduce.*``,
+        ``sim.csv``/``.json`` and the executed motion
+        (:func:`~hmmr_bullet.output.trajectories.write_trajectories`, joint trajectories at
+        ``rate`` Hz); then the set is swapped in. Returns the paths in ``out``, the figures
+        last, the per-run trajectory files left out."""
+        plan, tmp = res.plan, self._tmp
+        self.draw_reproduction(plan)
+        self.figures.draw("sim_figure", plan.title, plan.setup.robot.title, res.runs, tmp / "sim.png")
+        written = [] if plan.reproduction is None else write_reproduce(plan.reproduction, tmp)
+        written += write_sim(res, tmp)
+        written += write_trajectories(res.runs, plan.setup.robot, tmp, rate)[:1]
+        written += self.figures.paths()  # every figure written (a figure's error is raised here) before the swap
+        swap_in(tmp, self.out, SIM_SET, whole=False)
+        return [self.out / p.relative_to(tmp) for p in written]
 
 
 def write_sim_set(res: SimResult, out: Path, rate: float = 100.0,
                   figures: figure_pool.FigurePool | None = None) -> list[Path]:
-    """Every file of a sim run: ``sim.png`` (drawn in ``figures`` while the rest is written;
-    default: here), a scenario run's ``reproduce.csv``/``.json``, ``sim.csv``/``.json`` and
-    the executed motion (:func:`~hmmr_bullet.output.trajectories.write_trajectories`, joint
-    trajectories at ``rate`` Hz). Returns the paths, the figures last (with ``reproduce.png``
-    when :func:`draw_sim_reproduction` drew it in ``figures``), per-run trajectory files left out.
-
-    The set is written into a temporary folder and swapped in (:data:`SIM_SET`, ``sim.csv``
-    last): an interrupted run leaves the last complete set, and ``trajectories/`` holds one
-    run's files."""
-    plan, figures = res.plan, figures or figure_pool.FigurePool(0)
-    figures.draw("sim_figure", plan.title, plan.setup.robot.title, res.runs, out / "sim.png")
-    with staged(out, "sim") as tmp:
-        written = [] if plan.reproduction is None else write_reproduce(plan.reproduction, tmp)
-        written += write_sim(res, tmp)
-        written += write_trajectories(res.runs, plan.setup.robot, tmp, rate)[:1]
-        swap_in(tmp, out, SIM_SET, whole=False)
-    return [out / p.relative_to(tmp) for p in written] + figures.paths()
+    """Every file of a sim run, in one call: :meth:`SimSet.write` of a fresh :class:`SimSet`."""
+    with SimSet(out, figures) as files:
+        return files.write(res, rate)

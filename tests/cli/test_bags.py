@@ -2,6 +2,7 @@
 without restating it, write the run as a ROS 2 bag and read every number back."""
 
 import json
+import os
 
 import numpy as np
 from rosbags.highlevel import AnyReader
@@ -23,6 +24,7 @@ def test_fit_on_bags_then_sim_on_the_same_arm_and_a_bag_out(ros_bags, tmp_path, 
             "--workers", "1", "--out", str(out), "--bag", str(bag), "--no-progress"]
     assert main(args) == 0
     assert "panda" in capsys.readouterr().out
+    assert sorted(os.listdir(tmp_path)) == ["m.npz", "run_bag", "sim"]  # the bag's lock file beside it is gone
     assert json.loads((out / "sim.json").read_text())["robot"] == "panda"
     tr = np.load(out / "trajectories.npz")
     # metres in the arm's base frame: the model's path is commanded as it is (no map into a box)

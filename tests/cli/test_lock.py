@@ -12,7 +12,7 @@ import sys
 import pytest
 
 from hmmr_bullet.cli import main
-from hmmr_bullet.output.lock import LOCK_NAME
+from hmmr_bullet.output.lock import LOCK_NAME, OutputLocks
 
 # a real `hmmr-bullet reproduce` whose experiment blocks: it holds its folder's lock as a run does
 RUNNING = """
@@ -102,3 +102,14 @@ def test_refused_input_leaves_no_folder(tmp_path):
     out = tmp_path / "results" / "sweep"
     assert main(["sweep", "s_shape", "--no-progress", "--out", str(out)]) == 2  # s_shape has no [sweep]
     assert not (tmp_path / "results").exists()
+
+
+def test_a_sim_writing_a_bag_another_run_writes_exits_2_at_once(tmp_path, capsys, monkeypatch):
+    bag = tmp_path / "bag"
+    monkeypatch.setattr("hmmr_bullet.cli.sim.plan_sim", _not_called)
+    with OutputLocks() as other:  # another command's lock (a lock file is held per open file)
+        other.hold_entry(bag, "--bag")
+        assert main(["sim", "v_shape", "--no-progress", "--bag", str(bag), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"hmmr-bullet: error: {bag}: ") and f"pid {os.getpid()}" in err
+    assert os.listdir(tmp_path) == []  # neither the bag nor the run's folder was started

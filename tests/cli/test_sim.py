@@ -85,6 +85,27 @@ def test_sim_kinematic_mode_and_video(tmp_path, capsys, scenario_dir):
     assert runs == {f"calinon__{s}" for s in starts}
 
 
+def test_sim_interrupted_while_drawing_keeps_the_last_complete_set(tmp_path, monkeypatch, capsys):
+    # the figures are part of the swapped set: a run stopped while sim.png is drawn (after
+    # every other file of the new set is written) leaves the old set whole, figures included
+    from hmmr_bullet.output import figures
+
+    k = tmp_path / "k"
+    args = ["sim", "v_shape", "--method", "hmmr", "--kinematic", "--no-progress", "--workers", "1", "--out", str(k)]
+    assert main(args) == 0
+    names = sorted(p.relative_to(k) for p in k.rglob("*"))
+    assert {"sim.png", "reproduce.png", "sim.csv", "trajectories.npz"} <= {str(n) for n in names}
+    old = {n: (k / n).read_bytes() for n in names if (k / n).is_file()}
+
+    def interrupted(*args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(figures, "sim_figure", interrupted)
+    assert main(args[:3] + ["gmm"] + args[4:]) == 130  # another method: every file would change
+    assert sorted(p.relative_to(k) for p in k.rglob("*")) == names  # nothing staged is left behind
+    assert {n: (k / n).read_bytes() for n in old} == old
+
+
 def test_sim_gui_without_display_is_one_line(tmp_path, monkeypatch, capsys):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)

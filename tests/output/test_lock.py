@@ -107,3 +107,20 @@ def test_a_folder_that_cannot_be_made_is_one_line(tmp_path, where):
     with OutputLocks() as locks, pytest.raises(OutputError, match="cannot write"):
         locks.hold(folder)
     assert f.read_text() == "x"
+
+
+def test_an_entry_is_locked_by_a_file_beside_it_and_released(tmp_path):
+    bag = tmp_path / "bags" / "run1"
+    beside = tmp_path / "bags" / f".run1{LOCK_NAME}"
+    with OutputLocks() as locks:
+        assert locks.hold_entry(bag, "--bag") == bag
+        assert locks.hold_entry(bag, "--bag") == bag  # held already: nothing more
+        assert beside.read_text() == f"{os.getpid()}\n" and not bag.exists()  # the bag folder stays the run's
+        with OutputLocks() as other, pytest.raises(OutputError) as e:
+            other.hold_entry(bag, "--bag")
+        msg = str(e.value)
+        assert msg.startswith(f"{bag}: ") and f"(pid {os.getpid()})" in msg and msg.endswith("give another --bag")
+        with OutputLocks() as other:  # its folder, and another entry in it, are other outputs
+            other.hold(bag.parent)
+            other.hold_entry(bag.parent / "run2", "--bag")
+    assert not (tmp_path / "bags").exists()  # created by the lock, still empty: removed
