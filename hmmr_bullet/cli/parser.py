@@ -9,8 +9,8 @@ import math
 from .._version import __version__
 from ..core.activation import methods as registered_methods
 from ..core.params import MODEL_PARAMS
-from ..limits import (MAX_COORD, MAX_GRID, MAX_RATE_HZ, MAX_SEED, MAX_SEEDS, MAX_STEPS, MAX_TIME_STEP, MAX_WORKERS,
-                      MAX_WORLD, MIN_SCALE, MIN_TIME_STEP)
+from ..limits import (MAX_COORD, MAX_GRID, MAX_RATE_HZ, MAX_SEED, MAX_SEEDS, MAX_STEPS, MAX_TIME_SCALE, MAX_TIME_STEP,
+                      MAX_WORKERS, MAX_WORLD, MIN_SCALE, MIN_TIME_STEP)
 from ..errors import RobotError
 from ..robot.description import CONTROL_MODES, robot_names
 from ..robot.push import Push
@@ -233,7 +233,10 @@ def _box_flags(s) -> None:
     s.add_argument("--workspace-size", nargs=3, type=number(0.0, MAX_WORLD, strict_low=True), default=None, metavar=("X", "Y", "Z"),
                    help="edge lengths of that box (m) (default: the robot's)")
     s.add_argument("--scale", type=number(MIN_SCALE, MAX_WORLD), default=None, metavar="M",
-                   help="metres per model unit (default: fill 80 %% of the box)")
+                   help="metres per model unit (default: fill 80 %% of the box; a model recorded on an arm: 1)")
+    s.add_argument("--time-scale", type=number(0.0, MAX_TIME_SCALE, strict_low=True), default=None, metavar="F",
+                   help="seconds on the robot per second of the paths (default: the scenario's [robot] time_scale, "
+                        "else 4; a model recorded on an arm: 1, real time)")
     s.add_argument("--plane", choices=("xy", "yz", "xz"), default=None,
                    help="the box's plane a 2-D model is drawn on (default yz)")
     s.add_argument("--rate", type=number(0.0, MAX_RATE_HZ, strict_low=True), default=100.0, metavar="HZ",

@@ -344,7 +344,10 @@ class SimRequest:
     workspace_centre, workspace_size : tuple of float, optional
         The box (m, robot base frame) the paths map into (default: the table's, or the arm's).
     scale : float, optional
-        Metres per scenario unit (default: fill 80 % of the box).
+        Metres per scenario unit (default: fill 80 % of the box; a model recorded on an arm: 1).
+    time_scale : float, optional
+        Seconds on the robot per second of the paths (default: the table's ``time_scale``; a
+        model recorded on an arm: 1, real time).
     plane : str, optional
         The box's plane a 2-D path is drawn on.
     kinematic : bool
@@ -374,6 +377,7 @@ class SimRequest:
     workspace_centre: tuple[float, float, float] | None = None
     workspace_size: tuple[float, float, float] | None = None
     scale: float | None = None
+    time_scale: float | None = None
     plane: str | None = None
     kinematic: bool = False
     gui: bool = False
@@ -387,11 +391,11 @@ class SimRequest:
         object.__setattr__(self, "methods", tuple(dict.fromkeys(self.methods)))
 
     def robot_config(self, base: RobotConfig) -> RobotConfig:
-        """``base`` (a ``[robot]`` table) with this request's box, scale and plane on top (and
-        its arm, for a model run: a scenario run passes the arm to :func:`robot_setup`)."""
+        """``base`` (a ``[robot]`` table) with this request's box, scale, time scale and plane on
+        top (and its arm, for a model run: a scenario run passes the arm to :func:`robot_setup`)."""
         changes = {k: v for k, v in (("workspace_centre", self.workspace_centre),
                                      ("workspace_size", self.workspace_size), ("scale", self.scale),
-                                     ("plane", self.plane)) if v is not None}
+                                     ("time_scale", self.time_scale), ("plane", self.plane)) if v is not None}
         if self.robot is not None and self.scenario is None:
             changes["model"] = self.robot
         for key in ("workspace_centre", "workspace_size"):
@@ -458,12 +462,13 @@ def plan_sim(request: SimRequest) -> SimPlan:
         run = run_model(request.model, request.methods, record_h=False)
         model = run.model
         config = request.robot_config(build(RobotConfig, table_defaults("robot")))
-        # the box holds the state centres and the start points
-        pts = [model.means_[:, :model.n_dim_], run.starts]
-        if getattr(model, "robot_", None) is not None and request.robot in (None, model.robot_):
-            if getattr(model, "bounds_", None) is not None:  # the box holds the demonstrations too
-                pts.append(model.bounds_)
-            config = recorded_on(config, model.robot_, np.vstack(pts))
+        # the box holds the model's own data (the state centres, the demonstrations' box), not the
+        # start points: a run from one start is the same whatever other starts go with it
+        pts = [model.means_[:, :model.n_dim_]]
+        if getattr(model, "bounds_", None) is not None:
+            pts.append(model.bounds_)
+        if getattr(model, "robot_", None) is not None:
+            config = recorded_on(config, model.robot_, np.vstack(pts), request)
         setup = robot_setup(config, pts, model.dt_, kinematic=kinematic, source=str(request.model.path))
         plans = plans_of(run.rollouts, run.start_names)
         if request.closed_loop or config.loop == "closed":
@@ -510,16 +515,23 @@ def motors(plans: list[Plan], request: SimRequest, setup: RobotSetup, pushes: tu
     return out
 
 
-def recorded_on(config: RobotConfig, robot: str, points: np.ndarray) -> RobotConfig:
-    """The ``[robot]`` table of a model learned from an arm's own recordings (metres in its base
-    frame, seconds): that arm, real time (``time_scale`` 1), and the identity map (scale 1, the
-    box centred on the points' own centre, so ``WorkspaceMap.to_world`` changes nothing) unless
-    the request gave a box or a scale."""
-    if config.scale is not None or config.workspace_centre is not None or points.shape[1] != 3:
-        return dataclasses.replace(config, model=robot)
-    lo, hi = points.min(0), points.max(0)
-    return dataclasses.replace(config, model=robot, scale=1.0, workspace_centre=tuple(((lo + hi) / 2).tolist()),
-                               workspace_size=tuple((np.maximum(hi - lo, 0.01) * 1.5).tolist()), time_scale=1.0)
+def recorded_on(config: RobotConfig, robot: str, points: np.ndarray, request: SimRequest) -> RobotConfig:
+    """The ``[robot]`` table of a model learned from an arm's own recordings (``points``: its
+    data, metres in that arm's base frame; seconds). Its units are kept: scale 1 and real time
+    (``time_scale`` 1) unless the request gives them. On its own arm (the request names no
+    other) it runs where it was recorded: the identity map, the box centred on the points
+    (unless the request gives a box or a scale); on another arm, centred in that arm's box."""
+    changes = {"scale": 1.0 if request.scale is None else request.scale,
+               "time_scale": 1.0 if request.time_scale is None else request.time_scale}
+    own = request.robot in (None, robot)
+    if own:
+        changes["model"] = robot
+    if own and request.scale is None and request.workspace_centre is None and points.shape[1] == 3:
+        lo, hi = points.min(0), points.max(0)
+        changes["workspace_centre"] = tuple(((lo + hi) / 2).tolist())
+        if request.workspace_size is None:
+            changes["workspace_size"] = tuple((np.maximum(hi - lo, 0.01) * 1.5).tolist())
+    return dataclasses.replace(config, **changes)
 
 
 def closing(plans: list[Plan], model, options: dict) -> list[Plan]:

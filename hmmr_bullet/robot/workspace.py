@@ -48,9 +48,8 @@ class WorkspaceMap:
         if not np.isfinite(scale) or scale <= 0:
             raise ScenarioError(f"{source}: [robot] scale: cannot fit paths of zero extent in the workspace")
         if scale < MIN_SCALE:  # what the paths and starts span would shrink below what --scale allows
-            raise ScenarioError(f"{source}: [robot] scale: the paths and start points span {float(extent.max()):.3g} "
-                                f"units, which fill the box at {scale:.2g} m per unit, below {MIN_SCALE:g}: give "
-                                f"--scale, or starts nearer the demonstrations")
+            raise ScenarioError(f"{source}: [robot] scale: the paths span {float(extent.max()):.3g} units, which "
+                                f"fill the box at {scale:.2g} m per unit, below {MIN_SCALE:g}: give --scale")
         return cls(centre, size, origin, float(scale), tuple(axes))
 
     def to_world(self, p: np.ndarray) -> np.ndarray:

@@ -10,6 +10,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from hmmr_bullet import TrajectoryModel
 from hmmr_bullet.cli import main
+from hmmr_bullet.robot import ROBOTS
 
 
 def test_fit_on_bags_then_sim_on_the_same_arm_and_a_bag_out(ros_bags, tmp_path, capsys):
@@ -52,6 +53,17 @@ def test_fit_on_bags_then_sim_on_the_same_arm_and_a_bag_out(ros_bags, tmp_path, 
     np.testing.assert_allclose([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in path.poses],
                                tr["achieved"][0], rtol=0, atol=0)
     assert path.header.frame_id == "panda_link0"
+
+    # recorded metres and seconds stay so on another arm, centred in its box; --time-scale slows it
+    assert main([*args[:-5], "--robot", "iiwa", "--time-scale", "2", "--out", str(tmp_path / "iiwa")]) == 0
+    meta = json.loads((tmp_path / "iiwa" / "sim.json").read_text())
+    assert meta["robot"] == "iiwa" and meta["workspace"]["scale_m_per_unit"] == 1.0
+    assert meta["dt_s"] == 2 * model.dt_
+    assert meta["workspace"]["centre_m"] == list(ROBOTS["iiwa"].workspace_centre)
+    shift = np.load(tmp_path / "iiwa" / "trajectories.npz")["commanded"][0] - roll.x[0]
+    np.testing.assert_allclose(shift, np.subtract(meta["workspace"]["centre_m"],
+                                                  meta["workspace"]["scenario_origin"])[None].repeat(len(shift), 0),
+                               atol=1e-12)
 
 
 def test_sim_refuses_a_bag_path_it_would_remove_before_running(tmp_path, capsys):

@@ -45,12 +45,20 @@ def model_run(request, csv_model, tmp_path_factory):
 
 
 def test_sim_model_notes_a_run_that_ends_off_the_states(csv_model, tmp_path, capsys):
-    """The start on the demonstrations ends near a state; one far beyond their box stays there."""
-    assert main(["sim", "--model", str(csv_model), "--start", "2", "1", "--start", "40", "40", "--method", "calinon",
-                 "--kinematic", "--no-progress", "--out", str(tmp_path)]) == 0
+    """The start on the demonstrations ends near a state; one far beyond their box stays there.
+    The map into the arm's box is the model's (its data, not the starts): the run from the
+    first start is the same, to the byte, with the far start beside it and without."""
+    base = ["sim", "--model", str(csv_model), "--start", "2", "1", "--method", "calinon", "--kinematic",
+            "--no-progress", "--scale", "0.005"]
+    assert main([*base, "--start", "40", "40", "--out", str(tmp_path / "both")]) == 0
     shown = capsys.readouterr().out
     assert re.search(r"note: 1 run\(s\) ended more than 5 standard deviations from every HMM state "
                      r"\(e\.g\. calinon from start1: \d+\.\d\)", shown), shown
+    assert main([*base, "--out", str(tmp_path / "one")]) == 0
+    run = "trajectories/calinon__start0.csv"
+    assert (tmp_path / "both" / run).read_bytes() == (tmp_path / "one" / run).read_bytes()
+    maps = [json.loads((tmp_path / f / "sim.json").read_text())["workspace"] for f in ("both", "one")]
+    assert maps[0] == maps[1]
 
 
 def test_sim_whose_targets_are_out_of_reach_writes_its_results_and_exits_2(csv_model, tmp_path, capsys):
@@ -112,6 +120,7 @@ def test_joint_trajectory_json_is_a_valid_trajectory(model_run):
     (["--workspace-centre", "3", "3", "3"], "is out of reach"),
     (["--workspace-size", "0", "1", "1"], "--workspace-size: expected a number in (0, 10], got '0'"),
     (["--rate", "0"], "--rate: expected a number in (0, 10000], got '0'"),
+    (["--time-scale", "0"], "--time-scale: expected a number in (0, 100], got '0'"),
     (["--seed", "3"], "--seed has no effect with --model"),
 ])
 def test_bad_sim_model_input_is_one_line(csv_model, tmp_path, capsys, argv, message):

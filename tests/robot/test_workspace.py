@@ -86,10 +86,10 @@ def test_paths_of_zero_extent_cannot_be_fitted():
 
 
 def test_paths_too_wide_for_the_smallest_scale_are_refused():
-    """A start 1e6 units out would shrink a 2-unit motion to about a micrometre on the arm."""
+    """Paths 1e6 units wide would shrink a 2-unit motion to about a micrometre on the arm."""
     d = ROBOTS["baxter"]
     paths = [np.array([[0.0, 0.0], [2.0, 1.0]]), np.array([[1e6, 1e6]])]
-    with pytest.raises(ScenarioError, match=r"^m\.npz: \[robot\] scale: the paths and start points span 1e\+06 units, "
+    with pytest.raises(ScenarioError, match=r"^m\.npz: \[robot\] scale: the paths span 1e\+06 units, "
                                             r"which fill the box at 4\.\de-07 m per unit, below 1e-06"):
         WorkspaceMap.fit(paths, centre=d.workspace_centre, size=d.workspace_size, source="m.npz")
     w = WorkspaceMap.fit(paths, centre=d.workspace_centre, size=d.workspace_size, scale=1e-6, source="m.npz")
