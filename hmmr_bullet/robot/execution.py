@@ -40,7 +40,7 @@ from .bullet import p
 from .description import CONTROL_MODES, positive
 from . import law
 from .gui import GuiPacer
-from .push import Push, check_pushes
+from .push import Push, check_pushes, run_time
 from .video import VideoRecorder
 _PINV_DAMPING = 1e-6  # of J J^T in the null-space projector (m^2, rad^2): finite at a singular pose
 
@@ -93,7 +93,8 @@ def execute_path(arm, path: np.ndarray, dt: float, *,
         The motors (module docstring); a kinematic arm has none, and ignores it.
     pushes : sequence of Push
         External forces on the end effector, in seconds from the start of the run (point 0
-        starts at 0 s; the run lasts ``T * dt``); physics only.
+        is the start, at 0 s, point k is reached at ``k * dt``: the run lasts ``(T - 1) * dt``);
+        physics only.
 
     Returns
     -------
@@ -104,17 +105,17 @@ def execute_path(arm, path: np.ndarray, dt: float, *,
     onto the first IK answer, so the run starts on the path. With ``kinematic=True`` the
     joints are reset to each IK answer (no dynamics).
 
-    Physics mode (gravity on): the physics runs at ``sim_rate`` Hz; point k gets
-    round(dt * sim_rate) steps on average (at least 1; the per-point count is 2 or 3 for
-    dt = 0.01 s at 240 Hz, chosen so that the simulated time equals the path time). The
+    Physics mode (gravity on): the physics runs at ``sim_rate`` Hz; the segment to point k
+    gets round(dt * sim_rate) steps on average (at least 1; the per-segment count is 2 or 3
+    for dt = 0.01 s at 240 Hz, chosen so that the simulated time at point k is ``k * dt``). The
     commanded joint trajectory is piecewise linear through the IK answers: before every
     physics step the POSITION_CONTROL motors (gains ``position_gain``/``velocity_gain``, force
     limit ``max_force``) get the desired joint position at the start of that step and the
     joint velocity of the current segment as targets. In impedance mode the tool point's
     target moves linearly between path points in the same steps (the posture's target along
     the IK answers), and the torques aim at the targets at the end of each step.
-    ``achieved``/``q`` are measured after the last step of each point. Point 0 is held for
-    its steps (the arm starts at rest).
+    ``achieved``/``q`` of point k are measured after the last step to it, at ``k * dt``; point
+    0's are the start, the arm at rest on it.
 
     An unreachable target is counted in ``ik_failures`` and its best IK answer is used; no
     exception is raised. A bad mode, or a push outside the run: a one-line RobotError.
@@ -123,7 +124,7 @@ def execute_path(arm, path: np.ndarray, dt: float, *,
     t_start = time.perf_counter()
     path = _checked_path(path)
     dt = positive(dt, "dt", "s")
-    motors = _Motors(arm, mode, pushes, len(path) * dt)
+    motors = _Motors(arm, mode, pushes, run_time(len(path), dt))
     own_writer = video is not None and not isinstance(video, VideoRecorder)
     writer = VideoRecorder(video) if own_writer else video
     pacer = GuiPacer(arm) if arm.gui else None
@@ -314,14 +315,17 @@ def _drive(arm, q_from: np.ndarray, q_to: np.ndarray, k: int, steps_per_pt: floa
     """Move to path point ``k`` (joint angles ``q_to``, tool point ``x_to``) from ``q_from`` /
     ``x_from``: reset onto it in kinematic mode, with the joint velocity that reaches it in one
     path step (what a trajectory controller is given), else physics steps until the simulated
-    time is the path time of point ``k`` (at least one), the pushes of each step applied.
-    Returns the physics steps done so far."""
+    time is the path time of point ``k``, ``k * dt`` (at least one step; none for point 0, the
+    start the arm was set on), the pushes of each step applied. Returns the physics steps done
+    so far."""
     if arm.kinematic:
         arm.set_arm(q_to, (q_to - q_from) * (arm.sim_rate / steps_per_pt))
         return steps_done
+    if k == 0:
+        return steps_done
     c = arm.client_id
     kp, kd = [arm.position_gain] * arm.dof, [arm.velocity_gain] * arm.dof
-    n_steps = max(1, int(round((k + 1) * steps_per_pt)) - steps_done)
+    n_steps = max(1, int(round(k * steps_per_pt)) - steps_done)
     # velocity of the piecewise-linear joint trajectory over the n_steps of this point
     qd_target = ((q_to - q_from) * (arm.sim_rate / n_steps)).tolist()
     law = motors.law
@@ -375,7 +379,7 @@ def execute_closed(arm, next_target: Callable[[np.ndarray], np.ndarray], start: 
         The first target (m): the arm starts on it, at rest, as an open-loop run starts on
         its path.
     n_points : int
-        Control ticks, one every ``dt`` seconds (the first holds ``start``).
+        Control ticks, one every ``dt`` seconds (the first, at 0 s, is ``start``, where the arm is set).
     dt : float
         Seconds between ticks.
     video, expected
@@ -384,7 +388,7 @@ def execute_closed(arm, next_target: Callable[[np.ndarray], np.ndarray], start: 
         The motors (module docstring): by default the compliant arm, which a push moves and
         the controller then continues from.
     pushes : sequence of Push
-        As for :func:`execute_path` (the run lasts ``n_points * dt``).
+        As for :func:`execute_path` (the run lasts ``(n_points - 1) * dt``).
 
     Returns
     -------
@@ -403,7 +407,7 @@ def execute_closed(arm, next_target: Callable[[np.ndarray], np.ndarray], start: 
     if isinstance(n_points, bool) or not isinstance(n_points, (int, np.integer)) or n_points < 1:
         raise RobotError(f"n_points: expected an integer >= 1, got {n_points!r}")
     dt = positive(dt, "dt", "s")
-    motors = _Motors(arm, mode, pushes, n_points * dt)
+    motors = _Motors(arm, mode, pushes, run_time(n_points, dt))
     own_writer = video is not None and not isinstance(video, VideoRecorder)
     writer = VideoRecorder(video) if own_writer else video
     pacer = GuiPacer(arm) if arm.gui else None

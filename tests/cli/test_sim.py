@@ -137,8 +137,8 @@ def test_sim_bad_push_is_one_line_and_exit_2(tmp_path, capsys, value, words):
 
 
 def test_sim_push_after_the_run_or_on_a_kinematic_arm_is_one_line(tmp_path, capsys):
-    # v_shape: 120 points of 0.04 s, 4.8 s runs on the robot
-    for flags, words in [(["--push", "4.6,0,40,0,0.3"], "ends at 4.9 s, after the run (4.8 s long)"),
+    # v_shape: 120 points 0.04 s apart, 4.76 s runs on the robot
+    for flags, words in [(["--push", "4.5,0,40,0,0.3"], "ends at 4.8 s, after the run (4.76 s long)"),
                          (["--push", "0.5,0,40,0,0.3", "--kinematic"], "pushes need physics")]:
         assert main(["sim", "v_shape", "--method", "hmmr", *flags, "--out", str(tmp_path / "v")]) == 2
         err = capsys.readouterr().err

@@ -26,7 +26,7 @@ def _hold_here(arm, seconds: float, **kw):
     """The free arm: a path that stays on the home pose's tool point, ``seconds`` long."""
     arm.reset_home()
     x0 = arm.ee_position()
-    return x0, execute_path(arm, np.repeat(x0[None], int(round(seconds / DT)), 0), DT, **kw)
+    return x0, execute_path(arm, np.repeat(x0[None], int(round(seconds / DT)) + 1, 0), DT, **kw)  # point 0 at 0 s
 
 
 def test_the_jacobian_is_the_tool_points(arm):
@@ -71,6 +71,18 @@ def test_a_40_N_push_moves_the_free_arm_by_centimetres_and_it_returns(arm, direc
     # the same push on the rigid default: nothing to see
     _, rigid = _hold_here(arm, 1.5, pushes=[Push(0.2, force, 0.3)])
     assert np.linalg.norm(rigid.achieved - x0, axis=1).max() < 1e-4 and rigid.control == "position"
+
+
+def test_point_k_is_measured_at_k_dt_and_a_push_shows_after_it_starts():
+    """Point 0 is the start, the arm at rest on it; point k is measured at k dt of simulated
+    time: a push that starts at 0.2 s has not moved the arm at the point stamped 0.2 s, and has
+    at the next one (the runs last (T - 1) dt: a push to their last instant is inside)."""
+    with Arm(describe("panda")) as a:
+        x0, res = _hold_here(a, 0.5, mode="impedance", pushes=[Push(0.2, (40.0, 0.0, 0.0), 0.3)])
+    assert len(res.achieved) == 51 and np.array_equal(res.qd[0], np.zeros(a.dof))
+    moved = np.linalg.norm(res.achieved - x0, axis=1)
+    at = int(round(0.2 / DT))
+    assert moved[:at + 1].max() < 1e-6 < 1e-5 < moved[at + 1], moved[at - 1:at + 3]
 
 
 def test_the_stiffness_is_the_gains_at_rest(arm):
