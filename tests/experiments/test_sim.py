@@ -76,7 +76,7 @@ def test_closed_loop_on_physics_stays_within_10_percent_of_open_loop(scenario_di
 
 
 def test_a_pushed_closed_loop_run_of_s_shape_recovers(scenario_dir):
-    """hmmr on Baxter, 40 N across the S for 0.3 s at 1.5 s of 4.8: the compliant arm is
+    """hmmr on Baxter, 40 N across the S for 0.3 s at 1.5 s of 4.76: the compliant arm is
     knocked off its target by a centimetre, and the policy, continuing from where the arm is,
     still brings it to its type's goal (measured: 11-12 mm off, ending 0.30 units from the
     goal, the tolerance 0.59)."""
@@ -90,9 +90,8 @@ def test_a_pushed_closed_loop_run_of_s_shape_recovers(scenario_dir):
     for run in res.runs:
         assert (run.plan.control, run.plan.pushes) == ("impedance", (push,))
         off = np.linalg.norm(run.achieved - run.commanded, axis=1)
-        measured = run.t + res.plan.setup.dt  # point k is measured at the end of its physics
-        window = (measured > push.at) & (measured <= push.end + 0.2)
-        assert off[window].max() > 0.005 and off[window].max() > 3 * off[measured <= push.at].max()
+        window = (run.t > push.at) & (run.t <= push.end + 0.2)  # point k is measured at its time, k dt
+        assert off[window].max() > 0.005 and off[window].max() > 3 * off[run.t <= push.at].max()
         goal = sc.expected(sc.type_index(run.plan.followed if run.plan.intended == "any" else run.plan.intended))[-1]
         assert np.linalg.norm(wmap.to_scenario(run.achieved[-1]) - goal) < sc.scoring.completion_tol
 
