@@ -154,8 +154,7 @@ class Run:
                 "rms_expected_coord_m": None if err is None else metrics.rms_per_coordinate(self.achieved,
                                                                                             self.expected),
                 "rms_commanded_m": metrics.rms(self.achieved, self.commanded),
-                "max_error_m": float((err if err is not None else
-                                      np.linalg.norm(self.achieved - self.commanded, axis=1)).max()),
+                "max_error_m": None if err is None else float(err.max()),
                 "ik_failures": self.ik_failures, "outside_box": self.outside_box, "bound_steps": p.bound_steps,
                 "wall_time_s": self.wall_time_s}
 
@@ -310,15 +309,15 @@ def table1(rows: list[dict]) -> list[dict]:
         unb = [r for r in rs if r["intended"] == "any"]
         biased = [r for r in rs if r["intended"] != "any"]
 
-        def mean(group, key):
+        def over(group, key, of=np.mean):  # the rows that have the value
             vals = [r[key] for r in group if r[key] is not None]
-            return float(np.mean(vals)) if vals else None
+            return float(of(vals)) if vals else None
 
-        out.append({"method": method, "n_unbiased": len(unb), "rms_unbiased_m": mean(unb, "rms_expected_m"),
-                    "rms_unbiased_coord_m": mean(unb, "rms_expected_coord_m"),
-                    "n_biased": len(biased), "rms_biased_m": mean(biased, "rms_expected_m"),
-                    "rms_commanded_m": mean(rs, "rms_commanded_m"),
-                    "max_error_m": float(max(r["max_error_m"] for r in rs)),
+        out.append({"method": method, "n_unbiased": len(unb), "rms_unbiased_m": over(unb, "rms_expected_m"),
+                    "rms_unbiased_coord_m": over(unb, "rms_expected_coord_m"),
+                    "n_biased": len(biased), "rms_biased_m": over(biased, "rms_expected_m"),
+                    "rms_commanded_m": over(rs, "rms_commanded_m"),
+                    "max_error_m": over(rs, "max_error_m", max),
                     "ik_failures": int(sum(r["ik_failures"] for r in rs)),
                     "outside_box": int(sum(r["outside_box"] for r in rs))})
     return out

@@ -4,7 +4,8 @@
   (rad) and velocities (rad/s), ``commanded``/``achieved``/``expected`` (R, T, 3) end-effector
   paths (m, robot base frame; ``expected`` NaN where a run has none), ``method``/``start``
   (R,), ``joint_names`` (dof,), ``robot``, ``dt`` (s per point);
-* ``trajectories/<method>__<start>.csv``: one run, one row per path point;
+* ``trajectories/<method>__<start>.csv``: one run, one row per path point (its ``expected_``
+  columns only where the run has an expected trajectory);
 * ``trajectories/<method>__<start>.json``: one run as a ROS ``trajectory_msgs/JointTrajectory``
   (``joint_names``, ``points[].positions/velocities/time_from_start`` with ``sec``/``nanosec``
   as in ROS 2), resampled at ``rate`` Hz: positions linearly between the executed samples, so
@@ -60,11 +61,13 @@ def write_trajectories(runs: list[Run], robot, out: Path, rate: float = 100.0) -
                                                                                   if len(runs[0].t) > 1 else 0.0))
     written = [atomic_write(out / "trajectories.npz", buf.getvalue())]
     cols = (["t"] + [f"q_{n}" for n in names] + [f"qd_{n}" for n in names] + [f"cmd_{a}" for a in xyz]
-            + [f"ee_{a}" for a in xyz] + [f"expected_{a}" for a in xyz])
+            + [f"ee_{a}" for a in xyz])
     for run in runs:
-        exp = nan if run.expected is None else run.expected
-        values = np.column_stack([run.t, run.q, run.qd, run.commanded, run.achieved, exp])
-        written.append(write_numeric_csv(out / "trajectories" / f"{run.name}.csv", cols, values))
+        # a run without an expected trajectory (a model's) has no columns for it, rather than NaN ones
+        values = [run.t, run.q, run.qd, run.commanded, run.achieved] + ([] if run.expected is None else [run.expected])
+        written.append(write_numeric_csv(out / "trajectories" / f"{run.name}.csv",
+                                         cols + ([] if run.expected is None else [f"expected_{a}" for a in xyz]),
+                                         np.column_stack(values)))
         msg = joint_trajectory(run, names, rate)
         written.append(atomic_write(out / "trajectories" / f"{run.name}.json", json.dumps(msg) + "\n"))
     return written

@@ -82,6 +82,12 @@ def test_sim_model_writes_every_output(model_run):
     assert meta["robot"] == name and meta["mode"] == "physics"
     rows = list(csv.DictReader((out / "sim.csv").open()))
     assert len(rows) == 2 and all(r["ik_failures"] == "0" for r in rows)
+    # a model run has no expected trajectory: the columns measured against one are empty
+    assert {(r["rms_expected_m"], r["rms_expected_coord_m"], r["max_error_m"]) for r in rows} == {("", "", "")}
+    assert all(0 < float(r["rms_commanded_m"]) < 2e-3 for r in rows)
+    with open(out / "trajectories" / "calinon__start0.csv", newline="") as f:
+        header = next(csv.reader(f))
+    assert header[-3:] == ["ee_x", "ee_y", "ee_z"] and not any(c.startswith("expected_") for c in header)
 
 
 def test_exported_joints_give_the_recorded_and_commanded_paths_by_yourdfpy(model_run):

@@ -39,6 +39,9 @@ def test_sim_writes_finite_numbers_for_every_start(s_sim, scenario_dir):
     assert all(r["wall_time_s"] > 0 for r in meta["rows"])
     assert (s_sim / "a" / "sim.png").read_bytes()[:4] == b"\x89PNG"
     assert (s_sim / "a" / "reproduce.csv").exists()
+    with open(s_sim / "a" / "trajectories" / "calinon__unbiased.csv", newline="") as f:
+        header = next(csv.reader(f))
+    assert header[0] == "t" and header[-6:] == ["ee_x", "ee_y", "ee_z", "expected_x", "expected_y", "expected_z"]
 
 
 def test_sim_is_deterministic_and_its_worker_processes_change_nothing(s_sim):
