@@ -79,19 +79,25 @@ def write_model(res: FitResult, path: str | Path) -> Path:
 
 
 def replaced_note(out: Path, res: SimResult) -> str | None:
-    """What an existing ``sim.json`` in ``out`` held, when this run differs from it (a
-    kinematic or partial run replacing a full physics one must not go unnoticed); read
-    before :func:`write_sim` replaces it."""
+    """What an existing set in ``out`` held, when this run differs from it (a kinematic or
+    partial run replacing a full physics one must not go unnoticed), and what of it goes
+    without a successor (a model run has no ``reproduce.*``); read before
+    :meth:`SimSet.write` replaces it."""
     previous, setup, methods = out / "sim.json", res.plan.setup, res.plan.request.methods
+    notes = []
     try:
         old = json.loads(previous.read_text())
     except (OSError, ValueError):
-        return None
-    was = (old.get("mode"), old.get("robot"), tuple(old.get("methods", ())))
-    if was == (setup.mode, setup.robot.name, tuple(methods)):
-        return None
-    return (f"replacing the {was[0]} run of {was[1]} with {len(was[2])} method(s) in {previous.parent} "
-            f"by this {setup.mode} run with {len(methods)}")
+        old = None
+    if old is not None:
+        was = (old.get("mode"), old.get("robot"), tuple(old.get("methods", ())))
+        if was != (setup.mode, setup.robot.name, tuple(methods)):
+            notes.append(f"replacing the {was[0]} run of {was[1]} with {len(was[2])} method(s) in {previous.parent} "
+                         f"by this {setup.mode} run with {len(methods)}")
+    gone = [n for n in SIM_SET if n.startswith("reproduce.") and (out / n).exists()]
+    if res.plan.reproduction is None and gone:
+        notes.append(f"removed {', '.join(gone)} from {out}: they belong to an earlier run (a model run has none)")
+    return "; ".join(notes) or None
 
 
 def write_sim(res: SimResult, out: Path) -> list[Path]:
@@ -154,8 +160,9 @@ class SimSet:
         """``sim.png`` (drawn while the rest is written), a scenario run's ``reproduce.*``,
         ``sim.csv``/``.json`` and the executed motion
         (:func:`~hmmr_bullet.output.trajectories.write_trajectories`, joint trajectories at
-        ``rate`` Hz); then the set is swapped in. Returns the paths in ``out``, the figures
-        last, the per-run trajectory files left out."""
+        ``rate`` Hz); then the set is swapped in, whole (an entry of the old set this run
+        does not write goes too). Returns the paths in ``out``, the figures last, the per-run
+        trajectory files left out."""
         plan, tmp = res.plan, self._tmp
         self.draw_reproduction(plan)
         self.figures.draw("sim_figure", plan.title, plan.setup.robot.title, res.runs, tmp / "sim.png")
@@ -163,7 +170,9 @@ class SimSet:
         written += write_sim(res, tmp)
         written += write_trajectories(res.runs, plan.setup.robot, tmp, rate)[:1]
         written += self.figures.paths()  # every figure written (a figure's error is raised here) before the swap
-        swap_in(tmp, self.out, SIM_SET, whole=False)
+        # replaced whole: a model run (no reproduce.*) must not leave an older scenario run's
+        # reproduce.* beside its sim.csv (replaced_note says so)
+        swap_in(tmp, self.out, SIM_SET)
         return [self.out / p.relative_to(tmp) for p in written]
 
 

@@ -3,6 +3,7 @@
 import csv
 import json
 import math
+import os
 
 import numpy as np
 import pytest
@@ -173,3 +174,21 @@ def test_sim_open_loop_defaults_to_the_rigid_motors(s_sim, capsys):
     a, b = np.load(s_sim / "a" / "trajectories.npz"), np.load(s_sim / "p" / "trajectories.npz")
     for key in a.files:
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+def test_a_model_run_into_a_scenario_runs_folder_replaces_the_whole_set_and_says_so(tmp_path, capsys):
+    from hmmr_bullet import TrajectoryModel
+
+    k = tmp_path / "k"
+    assert main(["sim", "v_shape", "--method", "hmmr", "--kinematic", "--no-progress", "--workers", "1",
+                 "--out", str(k)]) == 0
+    assert {"reproduce.csv", "reproduce.json", "reproduce.png"} <= set(os.listdir(k))
+    t = np.linspace(0, 1, 40)
+    TrajectoryModel(3, random_state=0).fit([np.column_stack([t, t ** 2])], dt=0.025).save(tmp_path / "m.npz")
+    capsys.readouterr()
+    assert main(["sim", "--model", str(tmp_path / "m.npz"), "--start", "0", "0", "--method", "gmm", "--kinematic",
+                 "--no-progress", "--workers", "1", "--out", str(k)]) == 0
+    shown = capsys.readouterr().out
+    assert f"removed reproduce.csv, reproduce.json, reproduce.png from {k}: they belong to an earlier run" in shown
+    assert sorted(os.listdir(k)) == ["sim.csv", "sim.json", "sim.png", "trajectories", "trajectories.npz"]
+    assert sorted(os.listdir(k / "trajectories")) == ["gmm__start0.csv", "gmm__start0.json"]
