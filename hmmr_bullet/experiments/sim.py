@@ -28,7 +28,7 @@ from ..processes import Pool
 from ..robot import Arm, Camera, VideoRecorder, WorkspaceMap, describe
 from ..robot.description import CONTROL_MODES, RobotDescription
 from ..robot.execution import execute_closed
-from ..robot.push import Push, check_pushes, run_time
+from ..robot.push import Push, check_pushes, run_seconds
 from ..scenario import Scenario
 from ..scenario.config import RobotConfig, build, table_defaults
 from .reproduce import ModelRequest, ReproduceResult, run_model, run_reproduce
@@ -498,7 +498,7 @@ def check_motors(request: SimRequest, setup: RobotSetup, pushes: tuple[Push, ...
     pushes = tuple(pushes if request.pushes is None else request.pushes)
     if pushes and setup.kinematic:
         raise RobotError("pushes need physics: drop --kinematic (or [robot] kinematic = true)")
-    return check_pushes(pushes, run_time(n_points, setup.dt), setup.config.sim_rate)
+    return check_pushes(pushes, run_seconds(n_points, setup.dt), setup.config.sim_rate)
 
 
 def motors(plans: list[Plan], request: SimRequest, setup: RobotSetup, pushes: tuple[Push, ...]) -> list[Plan]:

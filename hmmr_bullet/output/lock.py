@@ -3,8 +3,9 @@
 A run holds ``<folder>/.hmmr-bullet.lock`` with ``fcntl.flock`` while it works; the file holds
 its pid. A second run that asks for the same folder is refused at once with one line naming
 the folder and that pid. An entry replaced as a whole (``sim --bag DIR``, a bag folder that
-holds nothing else) is locked by a file beside it, ``.DIR.hmmr-bullet.lock``. The kernel releases a lock when its holder dies, even by SIGKILL, so
-a killed run never leaves a folder locked; the file it leaves behind is taken over.
+holds nothing else) is locked by a file beside it, ``.DIR.hmmr-bullet.lock``. The kernel
+releases a lock when its holder dies, even by SIGKILL, so a killed run never leaves a folder
+locked; the file it leaves behind is taken over.
 
 Only the process that took a lock holds it: a forked worker closes its copy at once (a
 worker outliving a killed parent for a moment must not keep the folder locked).

@@ -88,12 +88,11 @@ def replaced_note(out: Path, res: SimResult) -> str | None:
     try:
         old = json.loads(previous.read_text())
     except (OSError, ValueError):
-        old = None
-    if old is not None:
-        was = (old.get("mode"), old.get("robot"), tuple(old.get("methods", ())))
-        if was != (setup.mode, setup.robot.name, tuple(methods)):
-            notes.append(f"replacing the {was[0]} run of {was[1]} with {len(was[2])} method(s) in {previous.parent} "
-                         f"by this {setup.mode} run with {len(methods)}")
+        old = {}
+    was = (old.get("mode"), old.get("robot"), tuple(old.get("methods", ())))
+    if old and was != (setup.mode, setup.robot.name, tuple(methods)):
+        notes.append(f"replacing the {was[0]} run of {was[1]} with {len(was[2])} method(s) in {previous.parent} "
+                     f"by this {setup.mode} run with {len(methods)}")
     gone = [n for n in SIM_SET if n.startswith("reproduce.") and (out / n).exists()]
     if res.plan.reproduction is None and gone:
         notes.append(f"removed {', '.join(gone)} from {out}: they belong to an earlier run (a model run has none)")

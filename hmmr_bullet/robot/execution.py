@@ -40,7 +40,7 @@ from .bullet import p
 from .description import CONTROL_MODES, positive
 from . import law
 from .gui import GuiPacer
-from .push import Push, check_pushes, run_time
+from .push import Push, check_pushes, run_seconds
 from .video import VideoRecorder
 _PINV_DAMPING = 1e-6  # of J J^T in the null-space projector (m^2, rad^2): finite at a singular pose
 
@@ -124,7 +124,7 @@ def execute_path(arm, path: np.ndarray, dt: float, *,
     t_start = time.perf_counter()
     path = _checked_path(path)
     dt = positive(dt, "dt", "s")
-    motors = _Motors(arm, mode, pushes, run_time(len(path), dt))
+    motors = _Motors(arm, mode, pushes, run_seconds(len(path), dt))
     own_writer = video is not None and not isinstance(video, VideoRecorder)
     writer = VideoRecorder(video) if own_writer else video
     pacer = GuiPacer(arm) if arm.gui else None
@@ -379,7 +379,8 @@ def execute_closed(arm, next_target: Callable[[np.ndarray], np.ndarray], start: 
         The first target (m): the arm starts on it, at rest, as an open-loop run starts on
         its path.
     n_points : int
-        Control ticks, one every ``dt`` seconds (the first, at 0 s, is ``start``, where the arm is set).
+        Control ticks, one every ``dt`` seconds (the first, at 0 s, is ``start``, where the arm
+        is set).
     dt : float
         Seconds between ticks.
     video, expected
@@ -407,7 +408,7 @@ def execute_closed(arm, next_target: Callable[[np.ndarray], np.ndarray], start: 
     if isinstance(n_points, bool) or not isinstance(n_points, (int, np.integer)) or n_points < 1:
         raise RobotError(f"n_points: expected an integer >= 1, got {n_points!r}")
     dt = positive(dt, "dt", "s")
-    motors = _Motors(arm, mode, pushes, run_time(n_points, dt))
+    motors = _Motors(arm, mode, pushes, run_seconds(n_points, dt))
     own_writer = video is not None and not isinstance(video, VideoRecorder)
     writer = VideoRecorder(video) if own_writer else video
     pacer = GuiPacer(arm) if arm.gui else None

@@ -85,7 +85,7 @@ class Push:
         return f"({f}) N at {self.at:g} s for {self.duration:g} s"
 
 
-def run_time(n_points: int, dt: float) -> float:
+def run_seconds(n_points: int, dt: float) -> float:
     """s, the length of a run of ``n_points`` path points ``dt`` apart: point 0 is its start
     (0 s), point k is reached at ``k * dt``."""
     return (n_points - 1) * dt
