@@ -14,6 +14,7 @@ from ..core.controller import BOUND_GROWTH, REGRESSION_RADIUS
 from ..errors import DataError, HmmrError
 from ..experiments.reproduce import FAR, ModelRequest, far_runs
 from ..limits import MAX_SEED
+from ..output.files import clear_stale_stages
 from ..scenario import Scenario
 
 
@@ -39,8 +40,11 @@ def hold(args, folder: Path) -> Path:
     """Take the lock on the output ``folder`` until the command ends (``args.output_locks``, the
     command's :class:`~hmmr_bullet.output.lock.OutputLocks`); returns it. Another run writing
     into it: a one-line :class:`~hmmr_bullet.errors.OutputError` naming its pid. A command
-    takes it before its work, so that a second run is refused at once."""
-    return args.output_locks.hold(folder)
+    takes it before its work, so that a second run is refused at once. Holding it, the
+    command removes what a killed run left staged there (a sim stages its set while the arm runs)."""
+    args.output_locks.hold(folder)
+    clear_stale_stages(folder)
+    return folder
 
 
 def scenario_or_model(args, model_flags: tuple[str, ...]) -> tuple[Scenario | None, ModelRequest | None]:

@@ -90,8 +90,10 @@ def check_bag(bag: str, out: Path) -> bool:
         raise HmmrError(f"--bag {bag}: not a usable path ({e})") from None
     if where == folder or where in folder.parents:
         raise HmmrError(f"--bag {bag}: holds the output folder {out}; give the bag a folder of its own")
-    if where in {folder / name for name in SIM_SET}:
-        raise HmmrError(f"--bag {bag}: is one of the run's own files in {out}; give the bag a folder of its own")
+    entries = {folder / name for name in SIM_SET}
+    if where in entries or entries & set(where.parents):  # the set is swapped in whole: it would go with it
+        raise HmmrError(f"--bag {bag}: is or lies in one of the run's own entries in {out}; give the bag a folder "
+                        f"of its own")
     return replaces_a_bag(bag)
 
 

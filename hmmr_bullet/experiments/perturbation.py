@@ -58,18 +58,18 @@ def conditions() -> tuple[Condition, ...]:
     return tuple(closed) + tuple(Condition(s, t, "open") for s, t in OPEN_LOOP)
 
 
-def push_tick(decision: int | None, n_points: int, when: str) -> int:
+def push_tick(decision: int | None, n_points: int, when: str, lasts: int = 0) -> int:
     """The control tick a push starts at.
 
     ``"before"``: half-way to the decision (``decision`` ticks; None: it never decides, the
     run's first quarter); at tick 1 for a method that decides at once (hmmr commits at t = 0:
     no push can come before its decision). ``"after"``: a quarter of the remaining run past
-    the decision.
+    the decision. Either way no later than the push of ``lasts`` ticks still ends within the
+    run (tick ``n_points - 1`` is its end).
     """
     d = n_points // 4 if decision is None else int(decision)
-    if when == "before":
-        return max(1, d // 2)
-    return min(n_points - 1, d + max(1, (n_points - d) // 4))
+    tick = max(1, d // 2) if when == "before" else d + max(1, (n_points - d) // 4)
+    return max(1, min(n_points - 1 - lasts, tick))
 
 
 def push_direction(path: np.ndarray, others: list[np.ndarray], tick: int) -> np.ndarray:
@@ -155,7 +155,8 @@ def score(sc: Scenario, setup: RobotSetup, run: Run, offline_type: int, tick: in
     return {"followed": sc.types[followed].name, "type_changed": bool(changed), "at_goal": bool(done and at_rest),
             "success": bool(not changed and done and at_rest),
             "recovery_s": None if back >= len(x) else float((back - tick) * setup.dt),
-            "peak_speed_mps": float(step[max(tick - 1, 0):].max() / setup.dt) if step.size else 0.0,
+            # step[k] is the move from point k to k + 1; the push starts at point tick's time
+            "peak_speed_mps": float(step[min(tick, step.size - 1):].max() / setup.dt) if step.size else 0.0,
             "extra_length_m": float(step.sum() - ref_length)}
 
 
@@ -186,6 +187,7 @@ def run_perturbation(res: ReproduceResult, setup: RobotSetup, methods, *, figure
         # list (the spring is one stiffness in every direction, so the axis hardly matters)
         start_w = setup.wmap.to_world(np.asarray(sc.starts[n].point, float))
         displacement = free_arm(arm, setup, start_w, np.eye(3)[setup.wmap.axes[0]], forces)
+        push_ticks = int(np.ceil(PUSH_DURATION / setup.dt - 1e-9))  # the path steps a push lasts
         for method in methods:
             roll = res.rollouts[method]
             x = roll.x[n]
@@ -196,7 +198,7 @@ def run_perturbation(res: ReproduceResult, setup: RobotSetup, methods, *, figure
             others = [setup.wmap.to_world(sc.expected(j, T)) for j in range(len(sc.types)) if j != k]
             plan = Plan(sc.starts[n].name, method, rep["intended"], rep["followed"], x, sc.expected(k, T),
                         int(roll.bound_steps[n]), control=CONTROL)
-            ticks = {w: push_tick(rep["decision_time"], T, w) for w in PUSH_TIMES}
+            ticks = {w: push_tick(rep["decision_time"], T, w, push_ticks) for w in PUSH_TIMES}
             for cond in conditions():
                 tick = ticks[cond.time]
                 direction = push_direction(path_w, others, tick)
@@ -212,7 +214,7 @@ def run_perturbation(res: ReproduceResult, setup: RobotSetup, methods, *, figure
                              else float(rep["decision_time"] * setup.dt),
                              "offline_type": rep["followed"], **score(sc, setup, run, k, tick)})
                 if figure and (cond.size, cond.time) in OPEN_LOOP:
-                    last = tick + int(np.ceil(PUSH_DURATION / setup.dt)) - 1
+                    last = tick + push_ticks - 1
                     runs.append(PushedRun(method, cond, run.achieved, path_w, push, (tick, min(last, T - 1))))
     return PerturbationResult(rows, displacement, forces, stiffness, runs)
 

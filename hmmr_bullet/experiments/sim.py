@@ -518,14 +518,15 @@ def recorded_on(config: RobotConfig, robot: str, points: np.ndarray, request: Si
     """The ``[robot]`` table of a model learned from an arm's own recordings (``points``: its
     data, metres in that arm's base frame; seconds). Its units are kept: scale 1 and real time
     (``time_scale`` 1) unless the request gives them. On its own arm (the request names no
-    other) it runs where it was recorded: the identity map, the box centred on the points
-    (unless the request gives a box or a scale); on another arm, centred in that arm's box."""
+    other) it runs where it was recorded, centred on the points' own centre (at scale 1 the
+    identity map; a ``--scale`` shrinks or grows it in place) unless the request gives a box
+    centre; on another arm, centred in that arm's box."""
     changes = {"scale": 1.0 if request.scale is None else request.scale,
                "time_scale": 1.0 if request.time_scale is None else request.time_scale}
     own = request.robot in (None, robot)
     if own:
         changes["model"] = robot
-    if own and request.scale is None and request.workspace_centre is None and points.shape[1] == 3:
+    if own and request.workspace_centre is None and points.shape[1] == 3:
         lo, hi = points.min(0), points.max(0)
         changes["workspace_centre"] = tuple(((lo + hi) / 2).tolist())
         if request.workspace_size is None:

@@ -113,6 +113,19 @@ def header(sc, methods, **extra) -> dict[str, Any]:
     return {"scenario": sc.raw, "scenario_file": sc.source, "methods": list(methods), **extra, **provenance()}
 
 
+#: the glob of the folders :func:`staged` and :func:`swap_in` make inside an output folder
+STAGE_GLOB = ".*-*.tmp"
+
+
+def clear_stale_stages(out: str | Path) -> list[Path]:
+    """Remove the folders a killed run left staged in ``out`` (:data:`STAGE_GLOB`); returns
+    them. Only for a folder the caller holds locked: then no other run is writing into one."""
+    stale = [p for p in Path(out).glob(STAGE_GLOB) if p.is_dir() and not p.is_symlink()]
+    for p in stale:
+        shutil.rmtree(p, ignore_errors=True)
+    return stale
+
+
 @contextlib.contextmanager
 def staged(out: str | Path, prefix: str) -> Iterator[Path]:
     """A fresh temporary folder inside ``out`` (created if needed) to write a result set into,
@@ -129,21 +142,20 @@ def staged(out: str | Path, prefix: str) -> Iterator[Path]:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def swap_in(tmp: Path, out: Path, names: Sequence[str], whole: bool = True) -> None:
-    """Replace the entries ``names`` (files or folders) of ``out`` by those written in ``tmp``.
+def swap_in(tmp: Path, out: Path, names: Sequence[str]) -> None:
+    """Replace the set of entries ``names`` (files or folders) of ``out`` by those written in
+    ``tmp``, as a whole: an entry of ``names`` that ``tmp`` does not hold goes too.
 
     ``names[0]`` is the set's index (``REPORT.md``, ``sim.csv``): it goes out first and comes
     in last, so an index in ``out`` always belongs to the entries beside it, and a run
-    interrupted before the swap leaves the old set whole. ``whole``: the entries of ``names``
-    that ``tmp`` does not hold go too (a table replaces its set as a whole); else they stay.
+    interrupted before the swap leaves the old set whole.
     """
-    moved = [n for n in names if whole or (tmp / n).exists()]
     old = Path(tempfile.mkdtemp(prefix=".old-", suffix=".tmp", dir=out))
     try:
-        for name in moved:  # the index first: from here on it presents no old entry
+        for name in names:  # the index first: from here on it presents no old entry
             if (out / name).exists():
                 os.replace(out / name, old / name)
-        for name in reversed(moved):  # the index last
+        for name in reversed(names):  # the index last
             if (tmp / name).exists():
                 os.replace(tmp / name, out / name)
     finally:

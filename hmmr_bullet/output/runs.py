@@ -95,7 +95,8 @@ def replaced_note(out: Path, res: SimResult) -> str | None:
                      f"by this {setup.mode} run with {len(methods)}")
     gone = [n for n in SIM_SET if n.startswith("reproduce.") and (out / n).exists()]
     if res.plan.reproduction is None and gone:
-        notes.append(f"removed {', '.join(gone)} from {out}: they belong to an earlier run (a model run has none)")
+        notes.append(f"removed {', '.join(gone)} from {out}: they are not this run's (an earlier sim or reproduce "
+                     f"wrote them; a model run has none)")
     return "; ".join(notes) or None
 
 
@@ -137,6 +138,8 @@ class SimSet:
         self._stage = staged(self.out, "sim")
         self._tmp: Path | None = None
         self._reproduction = False
+        self._figures: list[str] = []  # the names of the figures this set drew
+        self._written = False
 
     def __enter__(self) -> "SimSet":
         self._tmp = self._stage.__enter__()
@@ -144,15 +147,19 @@ class SimSet:
 
     def __exit__(self, kind, value, tb) -> None:
         try:
-            if kind is not None:
-                self.figures.abort()
+            if kind is not None or (self._figures and not self._written):
+                self.figures.abort()  # a figure still drawing would write into the removed folder
         finally:
             self._stage.__exit__(kind, value, tb)
+
+    def _draw(self, figure: str, *args) -> None:
+        self._figures.append(args[-1])
+        self.figures.draw(figure, *args[:-1], self._tmp / args[-1])
 
     def draw_reproduction(self, plan: SimPlan) -> None:
         """Start drawing ``reproduce.png`` of a scenario's run (a model run has none)."""
         if plan.reproduction is not None and not self._reproduction:
-            self.figures.draw("reproduce_figure", plan.reproduction, self._tmp / "reproduce.png")
+            self._draw("reproduce_figure", plan.reproduction, "reproduce.png")
             self._reproduction = True
 
     def write(self, res: SimResult, rate: float = 100.0) -> list[Path]:
@@ -164,15 +171,16 @@ class SimSet:
         trajectory files left out."""
         plan, tmp = res.plan, self._tmp
         self.draw_reproduction(plan)
-        self.figures.draw("sim_figure", plan.title, plan.setup.robot.title, res.runs, tmp / "sim.png")
+        self._draw("sim_figure", plan.title, plan.setup.robot.title, res.runs, "sim.png")
         written = [] if plan.reproduction is None else write_reproduce(plan.reproduction, tmp)
         written += write_sim(res, tmp)
         written += write_trajectories(res.runs, plan.setup.robot, tmp, rate)[:1]
-        written += self.figures.paths()  # every figure written (a figure's error is raised here) before the swap
+        self.figures.paths()  # every figure written (a figure's error is raised here) before the swap
+        self._written = True
         # replaced whole: a model run (no reproduce.*) must not leave an older scenario run's
         # reproduce.* beside its sim.csv (replaced_note says so)
         swap_in(tmp, self.out, SIM_SET)
-        return [self.out / p.relative_to(tmp) for p in written]
+        return [self.out / p.relative_to(tmp) for p in written] + [self.out / name for name in self._figures]
 
 
 def write_sim_set(res: SimResult, out: Path, rate: float = 100.0,

@@ -54,6 +54,10 @@ def test_fit_on_bags_then_sim_on_the_same_arm_and_a_bag_out(ros_bags, tmp_path, 
                                tr["achieved"][0], rtol=0, atol=0)
     assert path.header.frame_id == "panda_link0"
 
+    # --scale 1, the default said out loud, is the same run: the identity map on its own arm
+    assert main([*args[:-5], "--scale", "1", "--out", str(tmp_path / "scale1")]) == 0
+    np.testing.assert_array_equal(np.load(tmp_path / "scale1" / "trajectories.npz")["commanded"], tr["commanded"])
+
     # recorded metres and seconds stay so on another arm, centred in its box; --time-scale slows it
     assert main([*args[:-5], "--robot", "iiwa", "--time-scale", "2", "--out", str(tmp_path / "iiwa")]) == 0
     meta = json.loads((tmp_path / "iiwa" / "sim.json").read_text())
@@ -72,7 +76,9 @@ def test_sim_refuses_a_bag_path_it_would_remove_before_running(tmp_path, capsys)
     (tmp_path / "notes").mkdir()
     (tmp_path / "notes" / "n.txt").write_text("precious")
     for bag, out, message in ((tmp_path / "notes", tmp_path / "o", "notes: exists and is not a ROS 2 bag folder"),
-                              (tmp_path / "up", tmp_path / "up" / "res", "holds the output folder")):
+                              (tmp_path / "up", tmp_path / "up" / "res", "holds the output folder"),
+                              (tmp_path / "o2" / "trajectories" / "bag", tmp_path / "o2",
+                               "lies in one of the run's own entries")):
         code = main(["sim", "v_shape", "--method", "hmmr", "--kinematic", "--no-progress", "--out", str(out),
                      "--bag", str(bag)])
         err = capsys.readouterr().err

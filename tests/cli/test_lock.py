@@ -113,3 +113,13 @@ def test_a_sim_writing_a_bag_another_run_writes_exits_2_at_once(tmp_path, capsys
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith(f"hmmr-bullet: error: {bag}: ") and f"pid {os.getpid()}" in err
     assert os.listdir(tmp_path) == []  # neither the bag nor the run's folder was started
+
+
+def test_a_command_removes_what_a_killed_run_left_staged_in_its_folder(tmp_path):
+    out = tmp_path / "out"
+    for left in (".sim-k1l2.tmp", ".old-x9.tmp"):  # a sim killed while its arm ran, or mid-swap
+        (out / left).mkdir(parents=True)
+        (out / left / "sim.png").write_bytes(b"stale")
+    (out / "notes.tmp").write_text("mine")  # not a staged folder: kept
+    assert main(["reproduce", "v_shape", "--method", "gmm", "--out", str(out)]) == 0
+    assert sorted(os.listdir(out)) == ["notes.tmp", "reproduce.csv", "reproduce.json", "reproduce.png"]

@@ -89,23 +89,36 @@ def test_sim_kinematic_mode_and_video(tmp_path, capsys, scenario_dir):
     assert runs == {f"calinon__{s}" for s in starts}
 
 
-def test_sim_interrupted_while_drawing_keeps_the_last_complete_set(tmp_path, monkeypatch, capsys):
-    # the figures are part of the swapped set: a run stopped while sim.png is drawn (after
-    # every other file of the new set is written) leaves the old set whole, figures included
+def test_sim_figures_are_part_of_the_swapped_set(tmp_path, monkeypatch):
+    """The set is swapped in once its figures are written: a figure still being drawn in the
+    forked figure process is waited for (the new sim.png is in the folder when the command
+    ends); a run interrupted while it draws leaves the old set whole, figures included."""
+    import time
+
     from hmmr_bullet.output import figures
 
     k = tmp_path / "k"
     args = ["sim", "v_shape", "--method", "hmmr", "--kinematic", "--no-progress", "--workers", "1", "--out", str(k)]
     assert main(args) == 0
+    first = (k / "sim.png").read_bytes()
+    real = figures.sim_figure
+
+    def slow(*a):  # in the forked figure process: still drawing when the other files are written
+        time.sleep(0.5)
+        return real(*a)
+
+    monkeypatch.setattr(figures, "sim_figure", slow)
+    assert main(args[:3] + ["gmm"] + args[4:-3] + ["2"] + args[-2:]) == 0  # another method, 2 workers
+    assert (k / "sim.png").read_bytes() not in (b"", first)
+    assert json.loads((k / "sim.json").read_text())["methods"] == ["gmm"]
     names = sorted(p.relative_to(k) for p in k.rglob("*"))
-    assert {"sim.png", "reproduce.png", "sim.csv", "trajectories.npz"} <= {str(n) for n in names}
     old = {n: (k / n).read_bytes() for n in names if (k / n).is_file()}
 
-    def interrupted(*args):
+    def interrupted(*a):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(figures, "sim_figure", interrupted)
-    assert main(args[:3] + ["gmm"] + args[4:]) == 130  # another method: every file would change
+    assert main(args) == 130  # hmmr again, in this process: every file would change
     assert sorted(p.relative_to(k) for p in k.rglob("*")) == names  # nothing staged is left behind
     assert {n: (k / n).read_bytes() for n in old} == old
 
@@ -189,6 +202,6 @@ def test_a_model_run_into_a_scenario_runs_folder_replaces_the_whole_set_and_says
     assert main(["sim", "--model", str(tmp_path / "m.npz"), "--start", "0", "0", "--method", "gmm", "--kinematic",
                  "--no-progress", "--workers", "1", "--out", str(k)]) == 0
     shown = capsys.readouterr().out
-    assert f"removed reproduce.csv, reproduce.json, reproduce.png from {k}: they belong to an earlier run" in shown
+    assert f"removed reproduce.csv, reproduce.json, reproduce.png from {k}: they are not this run's" in shown
     assert sorted(os.listdir(k)) == ["sim.csv", "sim.json", "sim.png", "trajectories", "trajectories.npz"]
     assert sorted(os.listdir(k / "trajectories")) == ["gmm__start0.csv", "gmm__start0.json"]

@@ -25,6 +25,12 @@ def test_a_push_comes_half_way_to_the_decision_and_a_quarter_of_the_rest_after_i
     assert pert.push_tick(decision, 120, "after") == after
 
 
+def test_a_push_after_a_late_decision_still_ends_within_the_run():
+    # 120 points: the last, tick 119, is the run's end; a push of 8 ticks starts by tick 111
+    assert pert.push_tick(115, 120, "after") == 116 and pert.push_tick(115, 120, "after", 8) == 111
+    assert pert.push_tick(118, 120, "before", 8) == 59 and pert.push_tick(1, 3, "before", 8) == 1
+
+
 def test_the_push_is_perpendicular_to_the_motion_towards_the_other_type():
     t = np.linspace(0, 1, 50)[:, None]
     path = np.hstack([t, np.zeros_like(t), np.zeros_like(t)])  # along x
@@ -76,6 +82,20 @@ def test_recovery_is_the_time_from_the_push_until_the_arm_is_back_for_good(v_set
     x[100:] += np.array([off, 0.0])  # away at the end: never back
     row = pert.score(sc, setup, _run(sc, setup, x, expected), k, 38)
     assert row["recovery_s"] is None and not row["success"]
+
+
+def test_the_peak_speed_is_measured_from_the_push_on(v_setup):
+    """Point k is measured at k dt and the push starts at point ``tick``'s time: a fast move
+    into point ``tick`` (before the push) is not the push's; the move out of it is."""
+    sc, setup = v_setup
+    k = sc.type_index("right")
+    expected = sc.expected(k, 120)
+    x = expected.copy()
+    x[38] += np.array([0.5, 0.0])  # a jump into point 38 and back out of it
+    before = pert.score(sc, setup, _run(sc, setup, expected, expected), k, 39)["peak_speed_mps"]
+    assert pert.score(sc, setup, _run(sc, setup, x, expected), k, 39)["peak_speed_mps"] == pytest.approx(before)
+    jump = pert.score(sc, setup, _run(sc, setup, x, expected), k, 38)["peak_speed_mps"]
+    assert jump > 3 * before
 
 
 def test_summaries_count_the_runs_with_wilson_intervals():

@@ -40,16 +40,17 @@ def _old_set(out):
     (out / "extra.csv").write_text("old extra")
 
 
-@pytest.mark.parametrize("whole", [True, False])
-def test_a_staged_set_replaces_the_old_one_folders_included(tmp_path, whole):
+def test_a_staged_set_replaces_the_old_one_folders_included(tmp_path):
     _old_set(tmp_path)
+    (tmp_path / "notes.txt").write_text("not the set's")
     with staged(tmp_path, "set") as tmp:
         (tmp / "runs").mkdir()
         (tmp / "runs" / "b.csv").write_text("new run")
         (tmp / "index.csv").write_text("new index")
-        swap_in(tmp, tmp_path, ("index.csv", "extra.csv", "runs"), whole=whole)
-    expected = {"index.csv": "new index", "runs/b.csv": "new run", **({} if whole else {"extra.csv": "old extra"})}
-    assert _tree(tmp_path) == expected  # the old run's files gone with their folder; no temporary folder left
+        swap_in(tmp, tmp_path, ("index.csv", "extra.csv", "runs"))
+    # the old run's files gone with their folder, extra.csv too (the new set has none); what is
+    # not the set's stays; no temporary folder left
+    assert _tree(tmp_path) == {"index.csv": "new index", "runs/b.csv": "new run", "notes.txt": "not the set's"}
 
 
 def test_a_set_interrupted_before_its_swap_leaves_the_old_one(tmp_path):

@@ -1,0 +1,45 @@
+"""hmmr_bullet.output.runs: the staged set of a sim run (:class:`SimSet`)."""
+
+from __future__ import annotations
+
+import time
+import types
+from pathlib import Path
+
+import pytest
+
+from hmmr_bullet.atomic import atomic_write
+from hmmr_bullet.output import figures
+from hmmr_bullet.output.figure_pool import FigurePool
+from hmmr_bullet.output.runs import SimSet
+
+DRAW_S = 1.0  # how long the stand-in figure takes, in the forked figure process
+
+
+def _slow_figure(marker, path):
+    Path(marker).write_text("")  # the figure process has begun this figure
+    time.sleep(DRAW_S)
+    return atomic_write(path, b"png")  # as every figure writes: it makes the folder if it is gone
+
+
+@pytest.mark.parametrize("ending", ["an error", "no write"])
+def test_a_set_left_before_its_write_stops_the_figures_it_started(tmp_path, monkeypatch, ending):
+    """Leaving a set's block without :meth:`SimSet.write` (an error, or a caller that stops)
+    stops the figure process before the staged folder goes: the figure it was drawing does
+    not bring the folder back (the pool is the caller's, still open)."""
+    monkeypatch.setattr(figures, "reproduce_figure", _slow_figure)  # before the fork: the child has it
+    marker, out = tmp_path / "drawing", tmp_path / "out"
+    with FigurePool(1) as pool:
+        try:
+            with SimSet(out, pool) as files:
+                files.draw_reproduction(types.SimpleNamespace(reproduction=str(marker)))
+                end = time.monotonic() + 60
+                while not marker.exists():
+                    assert time.monotonic() < end, "the figure process never began the figure"
+                    time.sleep(0.01)
+                if ending == "an error":
+                    raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            pass
+        time.sleep(DRAW_S + 0.5)  # past the moment the figure would have been written
+        assert list(out.iterdir()) == []
