@@ -129,15 +129,14 @@ class SimSet:
 
     Use as a context manager around the run: :meth:`draw_reproduction` can start
     ``reproduce.png`` while the arm runs, :meth:`write` writes the rest and swaps the set in.
-    On an error the pool is stopped before the folder is removed (a figure still drawing
-    would write into it again)."""
+    Left on an error, or before :meth:`write`, it stops the pool before the folder is removed
+    (a figure still drawing would write into it again)."""
 
     def __init__(self, out: Path, figures: figure_pool.FigurePool | None = None):
         self.out = Path(out)
         self.figures = figures or figure_pool.FigurePool(0)
         self._stage = staged(self.out, "sim")
         self._tmp: Path | None = None
-        self._reproduction = False
         self._figures: list[str] = []  # the names of the figures this set drew
         self._written = False
 
@@ -158,9 +157,8 @@ class SimSet:
 
     def draw_reproduction(self, plan: SimPlan) -> None:
         """Start drawing ``reproduce.png`` of a scenario's run (a model run has none)."""
-        if plan.reproduction is not None and not self._reproduction:
+        if plan.reproduction is not None and "reproduce.png" not in self._figures:
             self._draw("reproduce_figure", plan.reproduction, "reproduce.png")
-            self._reproduction = True
 
     def write(self, res: SimResult, rate: float = 100.0) -> list[Path]:
         """``sim.png`` (drawn while the rest is written), a scenario run's ``reproduce.*``,
