@@ -30,6 +30,7 @@ def test_a_set_left_before_its_write_stops_the_figures_it_started(tmp_path, monk
     monkeypatch.setattr(figures, "reproduce_figure", _slow_figure)  # before the fork: the child has it
     marker, out = tmp_path / "drawing", tmp_path / "out"
     with FigurePool(1) as pool:
+        procs = pool._pool.processes
         try:
             with SimSet(out, pool) as files:
                 files.draw_reproduction(types.SimpleNamespace(reproduction=str(marker)))
@@ -41,5 +42,6 @@ def test_a_set_left_before_its_write_stops_the_figures_it_started(tmp_path, monk
                     raise KeyboardInterrupt
         except KeyboardInterrupt:
             pass
-        time.sleep(DRAW_S + 0.5)  # past the moment the figure would have been written
+        # stopped (and joined) while the figure still had DRAW_S to go: it can never write
+        assert procs and not any(p.is_alive() for p in procs)
         assert list(out.iterdir()) == []
