@@ -50,6 +50,7 @@ MAX_SCENARIO_BYTES = 1_000_000  # a scenario file is a page of text
 # tables and arrays inside one another in a scenario file (the shipped ones nest 6 deep);
 # deeper would only reach Python's recursion limit in the parser or in copying the file
 MAX_NESTING = 32
+MAX_GAP_STEPS = 10  # a gap in a recording's time stamps, in its median steps, that resampling may bridge
 MAX_CSV_BYTES = 500_000_000  # one demonstration CSV (use .npy/.npz for longer recordings)
 
 
@@ -62,3 +63,26 @@ def check_allocation(shape: tuple[int, ...], what: str, itemsize: int = 8) -> No
         dims = " x ".join(f"{int(s):,}" for s in shape)
         raise DataError(f"{what}: {dims} values need {n * itemsize / 1024**3:.1f} GiB, more than the "
                         f"{MEMORY_BUDGET / 1024**3:g} GiB one run may use; ask for fewer")
+
+
+#: the columns of a model run's ``trajectory.csv`` besides the coordinates, and the prefix of a
+#: coordinate's velocity there (``v_x`` for ``x``): names the coordinates may not take
+TRAJECTORY_COLUMNS = ("method", "step", "t")
+VELOCITY_PREFIX = "v_"
+
+
+def position_names_problem(names) -> str | None:
+    """What is wrong with ``names`` as the coordinates' names (None: nothing): each appears once,
+    and none is a :data:`TRAJECTORY_COLUMNS` name, ``type``, or another's velocity column."""
+    names = list(names)
+    seen = set()
+    for n in names:
+        if n in seen:
+            return f"the name '{n}' appears twice"
+        seen.add(n)
+    for n in names:
+        if n in (*TRAJECTORY_COLUMNS, "type"):
+            return f"'{n}' names a column of the results, not a coordinate"
+        if n.startswith(VELOCITY_PREFIX) and n[len(VELOCITY_PREFIX):] in seen:
+            return f"'{n}' would be the velocity column of '{n[len(VELOCITY_PREFIX):]}'"
+    return None

@@ -20,7 +20,12 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
     ("your_data_check.py", ["check_out"], "paths bounded; type followed"),  # "all N paths bounded" only
     ("control_loop.py", [], "start [2.3, 1.0]: followed right"),
 ])
-def test_example_runs(tmp_path, monkeypatch, capsys, script, args, expect):
+def test_example_runs(tmp_path, monkeypatch, capsys, caplog, script, args, expect):
+    import logging
+
+    # as in a user's interpreter (the suite's conftest quiets hmmlearn): the examples' own fits
+    # must not let its log lines through (tests/core/test_em.py: the quiet convergence monitor)
+    monkeypatch.setattr(logging.getLogger("hmmlearn"), "level", logging.NOTSET)
     monkeypatch.chdir(tmp_path)
     monkeypatch.syspath_prepend(str(EXAMPLES))
     monkeypatch.setattr(sys, "argv", [str(EXAMPLES / script), *args])
@@ -28,7 +33,12 @@ def test_example_runs(tmp_path, monkeypatch, capsys, script, args, expect):
         runpy.run_path(str(EXAMPLES / script), run_name="__main__")
     except SystemExit as e:  # an example that exits says how: only 0 is a success
         assert e.code in (None, 0), e.code
-    assert expect in capsys.readouterr().out
+    shown = capsys.readouterr()
+    assert expect in shown.out
+    # our lines only: no library's warnings, and no log record a terminal would show (pytest
+    # takes the records from the root logger, so they never reach this stderr)
+    assert shown.err == ""
+    assert not [r.getMessage() for r in caplog.records if r.levelno >= logging.WARNING]
 
 
 def test_every_example_is_tested():

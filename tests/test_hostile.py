@@ -220,6 +220,21 @@ DEMO_CASES = [  # (case id, {file name: bytes}, extra flags, message)
     ("n-states 0", {"a.csv": _csv()}, ["--n-states", "0"], "--n-states: expected an integer"),
     ("n-states huge", {"a.csv": _csv()}, ["--n-states", "100000"], "--n-states: expected an integer"),
     ("window huge", {"a.csv": _csv()}, ["--velocity-window", "100000"], "--velocity-window: expected an integer"),
+    ("window 1", {"a.csv": _csv()}, ["--velocity-window", "1"], "velocity window 1: give an odd number"),
+    ("topic on a csv", {"a.csv": _csv()}, ["--topic", "/x"], "a.csv: not a ROS bag, and --topic /x reads bags"),
+    ("window even", {"a.csv": _csv()}, ["--velocity-window", "4"], "velocity window 4: give an odd number"),
+    ("a gap in the time stamps",  # 2 s missing after row 21 (sample 20) of a 100 Hz recording
+     {"a.csv": _csv("t,x,y\n" + "".join(f"{k * 0.01 + 2 * (k >= 20):.2f},{k * 0.1:.3f},{1 + 0.05 * k:.3f}\n"
+                                        for k in range(40)))}, [],
+     "row 22, column 't': 2.01 s since the sample before, 201x the median step (0.01 s), while the arm moves"),
+    # a coordinate named as a column of trajectory.csv would overwrite it there
+    ("a velocity's name", {"a.csv": _csv(GOOD_ROWS.replace("t,x,y", "t,x,v_x", 1))}, [],
+     "(x, v_x): 'v_x' would be the velocity column of 'x'"),
+    ("a results column's name", {"a.csv": _csv(GOOD_ROWS.replace("t,x,y", "t,method,step", 1))}, [],
+     "'method' names a column of the results"),
+    ("npz names repeated", {"a.npz": _npz(t=t40, x=x40, columns=np.array(["a", "a"]))}, [], "'a' appears twice"),
+    ("npz names t", {"a.npz": _npz(t=t40, x=x40, columns=np.array(["t", "y"]))}, [],
+     "'t' names a column of the results"),
     ("seed 2^40", {"a.csv": _csv()}, ["--seed", str(2**40)], "--seed: expected an integer"),
     ("too many samples after resampling", {"a.csv": _csv("t,x,y\n0,0,0\n5,1,1\n10,2,2\n15,3,1\n20,4,0\n")},
      ["--dt", "1e-6"], "samples at dt"),
@@ -364,6 +379,8 @@ FLAG_CASES = [  # (case id, argv (model file as {model}), message)
     ("compare seeds -1", ["compare", "v_shape", "--seeds", "-1"], "--seeds: expected an integer"),
     ("compare seed overflow", ["compare", "v_shape", "--seed", str(2**32 - 1), "--seeds", "2"], "seeds up to"),
     ("reproduce seed -1", ["reproduce", "v_shape", "--seed", "-1"], "--seed: expected an integer in [0,"),
+    ("out empty", ["reproduce", "v_shape", "--out", ""], "--out: expected a path, got ''"),  # not the default
+    ("table out blank", ["table", "--out", "  "], "--out: expected a path, got '  '"),
     ("reproduce seed text", ["reproduce", "v_shape", "--seed", "abc"], "--seed: expected an integer"),
     ("sweep seeds 0", ["sweep", "v_shape", "--seeds", "0"], "--seeds: expected an integer in [1, 10000]"),
     ("steps 1e9", ["reproduce", "--model", "{model}", "--start", "2", "1", "--steps", "1000000000"],

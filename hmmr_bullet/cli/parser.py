@@ -46,6 +46,13 @@ def number(lo: float, hi: float, strict_low: bool = False):
     return parse
 
 
+def path(text: str) -> str:
+    """A path argument: an empty one (``--out ''``) is an error, not the default."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"expected a path, got {text!r}")
+    return text
+
+
 def push(text: str) -> Push:
     """An argparse type: ``AT,FX,FY,FZ,DURATION`` (s, N, N, N, s) as a :class:`Push`, within
     the bounds of :mod:`hmmr_bullet.limits`."""
@@ -98,7 +105,7 @@ def _scenario_flags(sp, methods, scenario_optional: bool = False) -> None:
                     + (" (or --model instead)" if scenario_optional else ""))
     _method_flag(sp, methods)
     sp.add_argument("--seed", type=integer(0, MAX_SEED), default=None, help="seed for demonstrations and EM (default: the scenario's)")
-    sp.add_argument("--out", default=None, help="output directory (default: results/<scenario>)")
+    sp.add_argument("--out", type=path, default=None, help="output directory (default: results/<scenario>)")
 
 
 def _over_seeds(sp, methods) -> None:
@@ -133,7 +140,7 @@ def _fit(sub, methods) -> None:
                                    "and writes the model (.npz).")
     f.add_argument("--demos", required=True, metavar="PATH",
                    help="a demonstration file, a folder of them, or a folder with one sub-folder per type")
-    f.add_argument("--out", required=True, metavar="FILE", help="where to write the model, e.g. model.npz")
+    f.add_argument("--out", type=path, required=True, metavar="FILE", help="where to write the model, e.g. model.npz")
     add_param_flags(f, MODEL_PARAMS, ("n_states", "n_init"))
     f.add_argument("--seed", type=integer(0, MAX_SEED), default=0, help="seed of the k-means initialisation and EM (default 0)")
     f.add_argument("--dt", type=number(MIN_TIME_STEP, MAX_TIME_STEP), default=None,
@@ -187,7 +194,7 @@ def _sim(sub, methods) -> None:
                    help="with --model: steps per reproduction (default: the median demonstration length)")
     _box_flags(s)
     s.add_argument("--gui", action="store_true", help="open the PyBullet window (needs a display)")
-    s.add_argument("--video", default=None, metavar="FILE", help="record the run to FILE.gif or FILE.mp4 (TinyRenderer)")
+    s.add_argument("--video", default=None, metavar="FILE", help="record the runs, one clip per method: FILE.gif -> FILE-<method>.gif (or .mp4; TinyRenderer)")
     s.add_argument("--kinematic", action="store_true", help="reset joints to the IK answer instead of simulating physics")
     s.add_argument("--closed-loop", action="store_true",
                    help="run the learned policy around the arm's measured end effector, one step per tick "
@@ -214,7 +221,7 @@ def _teach(sub, methods) -> None:
                                    "ee_path.csv inside, for `fit --demos OUT --topic /joint_states --robot NAME`.")
     t.add_argument("--robot", default="panda", choices=robot_names(), metavar="NAME",
                    help=f"the arm: {', '.join(robot_names())} (default panda)")
-    t.add_argument("--out", required=True, metavar="DIR", help="the folder of type folders to record into")
+    t.add_argument("--out", type=path, required=True, metavar="DIR", help="the folder of type folders to record into")
     t.add_argument("--guide", action="append", default=None, metavar="PATH",
                    help="headless: a CSV of t,x,y,z (s, m, the arm's base frame) to guide the arm along, "
                         "repeatable, or a folder with one sub-folder of such CSVs per type")
@@ -275,7 +282,7 @@ def _table(sub, methods) -> None:
                         "section needs physics)")
     t.add_argument("--no-perturbation", action="store_true",
                    help="leave out the pushed runs on the impedance arm (REPORT section 8)")
-    t.add_argument("--out", default=None, help="output directory (default: results)")
+    t.add_argument("--out", type=path, default=None, help="output directory (default: results)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(module="table")
 

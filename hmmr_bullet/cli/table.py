@@ -25,7 +25,7 @@ def cmd_table(args) -> int:
     hold(args, out)
     # two drawing processes (with more than one worker): the first seeds' figures while the
     # other jobs run, then the figures that need every seed while the files are written
-    with FigurePool(2 if workers > 1 else 0) as pool, JobFigures(pool) as early:
+    with FigurePool(2 if workers > 1 else 0) as pool, JobFigures(pool, out) as early:
         res = run_jobs(plan, workers=workers, progress=not args.no_progress, scheduler=args.scheduler,
                        on_job=early.add)
         path, figures = write_table(res, out, pool=pool, drawn=early.paths)

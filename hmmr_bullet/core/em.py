@@ -111,6 +111,31 @@ def gaussian_hmm(**kwargs):
     return _hmm_class()(**{"implementation": "scaling", **kwargs})
 
 
+def load_libraries() -> None:
+    """Import what a fit runs on, hmmlearn and scikit-learn (once per process): a fit's timing
+    (M4) is the EM's and its initialisation's, not the import's."""
+    from sklearn.cluster import KMeans  # noqa: F401
+
+    _hmm_class()
+    _quiet_monitor()
+
+
+@functools.lru_cache(maxsize=None)
+def _quiet_monitor():
+    """hmmlearn's ``ConvergenceMonitor`` (the replacement its docs describe, set as the
+    model's ``monitor_``) without its log line for an iteration whose likelihood decreased:
+    :attr:`~hmmr_bullet.core.model.TrajectoryModel.fit_report_` states how each EM run stopped,
+    so the line would only repeat it, outside our messages. The bookkeeping is hmmlearn's."""
+    from hmmlearn.base import ConvergenceMonitor
+
+    class QuietMonitor(ConvergenceMonitor):
+        def report(self, log_prob):
+            self.history.append(log_prob)
+            self.iter += 1
+
+    return QuietMonitor
+
+
 def stock_hmm(start: np.ndarray, trans: np.ndarray, means: np.ndarray, covars: np.ndarray):
     """hmmlearn's own ``GaussianHMM`` (full covariances, "log" form) with these parameters,
     for scoring and decoding."""
@@ -195,6 +220,7 @@ def run_em(Z: np.ndarray, lengths: np.ndarray, init: tuple, *, n_iter: int, tol:
                            # a negligible pull to the initial means keeps a state that EM
                            # empties finite (0/0 otherwise), so it can be pruned
                            means_prior=means, means_weight=1e-6)
+        hmm.monitor_ = _quiet_monitor()(hmm.monitor_.tol, hmm.monitor_.n_iter, hmm.monitor_.verbose)
         hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = start.copy(), trans.copy(), means.copy(), covars.copy()
         hmm.fit(Z, lengths)
         dead = hmm.transmat_.sum(1) == 0  # never left, never visited: make it stay put

@@ -36,8 +36,8 @@ import numpy as np
 
 from .._version import __version__
 from ..errors import DataError, ModelError
-from ..limits import MAX_STEPS, MAX_TIME_STEP, MIN_TIME_STEP
-from .em import kmeans_init, restart_seeds, run_em, stock_hmm
+from ..limits import MAX_STEPS, MAX_TIME_STEP, MIN_TIME_STEP, position_names_problem
+from .em import kmeans_init, load_libraries, restart_seeds, run_em, stock_hmm
 from .features import (COVAR_FLOOR, HELD_SPREAD, Features, block_max, feature_scale, floor_covariances,
                        held_directions, prepare, widen_along)
 from .controller import max_time_step
@@ -273,6 +273,7 @@ class TrajectoryModel:
                    else "cut them into shorter demonstrations")  # a coarser step would not integrate stably
             raise DataError(f"the demonstrations' median length is {n_steps:,} samples at dt = {dt:g} s, and a "
                             f"reproduction has at most {MAX_STEPS:,} steps: {fix}")
+        load_libraries()
         t0 = time.perf_counter()
         mean = feats.X.mean(0)
         spread = feats.X.std(0)
@@ -552,6 +553,9 @@ class TrajectoryModel:
                                                                            for x in v))
             if not ok:
                 raise ModelError(f"metadata '{key}': expected {n} names, got {str(v)[:60]}")
+            problem = position_names_problem(v) if key == "columns" and v is not None else None
+            if problem:
+                raise ModelError(f"metadata 'columns': {problem}")
             setattr(model, f"{key}_", None if v is None else tuple(v))
         for key in ("robot", "frame"):
             v = meta.get(key)

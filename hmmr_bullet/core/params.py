@@ -167,7 +167,7 @@ MODEL_PARAMS: tuple[Param, ...] = (
     Param("prune_threshold", "float", 0.0, 1.0, 1e-3, "states with occupancy below prune_threshold / K are dropped"),
     Param("phase_weight", "float", 0.0, 1e3, 1.0, "weight of the phase feature in the k-means initialisation"),
     Param("velocity_window", "int", 0, MAX_WINDOW, 0,
-          "Savitzky-Golay window (samples) of estimated velocities; 0: about T/10; capped so fit stays linear in T",
+          "Savitzky-Golay window (samples, odd, from 3) of estimated velocities; 0: about T/10; capped so fit stays linear in T",
           metavar="N"),
     Param("random_state", "int", 0, MAX_SEED, None, "seed of k-means and EM; None: not reproducible", none_ok=True,
           metavar="SEED"),

@@ -33,9 +33,11 @@ def savgol_velocity(x: np.ndarray, dt: float, window: int = 0) -> np.ndarray:
     """
     if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or not 0 <= window <= MAX_WINDOW:
         raise DataError(f"velocity window must be an integer in [0, {MAX_WINDOW}] (0: about T/10), got {window!r}")
+    if window and (window < 3 or window % 2 == 0):  # a centred window; one sample differentiates nothing
+        raise DataError(f"velocity window {window}: give an odd number of samples from 3 (or 0: about T/10)")
     from scipy.signal import savgol_filter  # a slow import (scipy.stats behind it): only when needed
 
     T = len(x)
     w = window or min(MAX_WINDOW, max(5, int(round(T / 10)) | 1))
-    w = min(w if w % 2 else w + 1, T if T % 2 else T - 1)
+    w = min(w, T if T % 2 else T - 1)
     return savgol_filter(x, w, polyorder=min(3, w - 1), deriv=1, delta=dt, axis=0, mode="interp")

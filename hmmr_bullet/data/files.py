@@ -34,8 +34,9 @@ share the type ``demo``). Type names are ordered by first appearance in the sort
 Resampling (``resample=True``, the default): each demonstration is interpolated with a
 cubic spline (scipy's ``make_interp_spline``, k = 3, not-a-knot) onto ``t0 + k * dt`` for
 every such time within its own span ``[t0, t_end]``; ``dt`` defaults to the median time step
-over all files. With ``resample=False`` the time stamps must already be uniform (every step
-within 0.1 % of ``dt``, the same in every file). Velocities are then estimated by
+over all files; a gap over ``limits.MAX_GAP_STEPS`` median steps is refused unless the arm is
+still around it (the spline would invent the motion). With ``resample=False`` the time stamps
+must already be uniform (every step within 0.1 % of ``dt``, the same in every file). Velocities are then estimated by
 :func:`hmmr_bullet.core.velocity.savgol_velocity` (Savitzky-Golay cubic, ``velocity_window``
 samples, 0 = about T/10).
 
@@ -54,10 +55,10 @@ import numpy as np
 
 from ..core.velocity import MIN_LENGTH, check_time_step, savgol_velocity
 from ..csvfile import read_rows
-from ..limits import MAX_COORD, MAX_SAMPLES, MAX_TIME_STAMP, MIN_TIME_STEP
+from ..limits import MAX_COORD, MAX_GAP_STEPS, MAX_SAMPLES, MAX_TIME_STAMP, MIN_TIME_STEP, position_names_problem
 from ..errors import DataError
 from ..npy import Unreadable, load_arrays
-from .bags import BagTopic, is_bag, read_bag
+from .bags import STILL_SPEED, BagTopic, is_bag, read_bag
 from .synthetic import Demonstrations
 
 EXTENSIONS = (".csv", ".npy", ".npz")
@@ -218,6 +219,8 @@ def load_demonstrations(path: str | Path, *, dt: float | None = None, columns: S
     labels, type_names = _labels(records)
     if resample:
         step = float(dt) if dt is not None else _median_step(records)
+        for r in records:
+            _check_gaps(r)
         positions = [_resample(r, step) for r in records]
     else:
         step = _uniform_step(records, dt)
@@ -242,8 +245,11 @@ def _parse_columns(columns) -> tuple[str, ...] | None:
 
 def _read_any(path: Path, cols: tuple[str, ...] | None, bags: BagTopic | None) -> list[_Record]:
     """One file's record, or one bag's (a record per piece with ``split_gap``)."""
-    if bags is None or not is_bag(path):
+    if bags is None:
         return [_read(path, cols)]
+    if not is_bag(path):  # the topic would be ignored: say so rather than read the file without it
+        raise DataError(f"{path}: not a ROS bag, and --topic {bags.topic} reads bags (CSV, NPY and NPZ files "
+                        "are read without it)")
     if cols is not None:
         raise DataError(f"{path}: --columns names CSV columns; a bag gives x, y, z")
     pieces = read_bag(path, bags)
@@ -401,7 +407,11 @@ def _npz_type(path: Path, a: np.ndarray | None) -> str | None:
 
 # ---------------------------------------------------------------------------- checks
 def _check_samples(r: _Record) -> None:
-    """Finite values, enough samples, strictly increasing time stamps."""
+    """Position names the results can hold, finite values, enough samples, strictly
+    increasing time stamps."""
+    problem = position_names_problem(r.names) if r.named else None
+    if problem:
+        raise DataError(f"{r.path}: position columns ({', '.join(r.names)}): {problem}")
     if len(r.t) == 0:
         raise DataError(f"{r.path}: no samples (a header or empty arrays only)")
     if r.x.ndim != 2 or r.x.shape[1] == 0:
@@ -435,6 +445,22 @@ def _check_samples(r: _Record) -> None:
         i = short[0] + 1
         raise DataError(f"{r.path}: {r.loc(i, -1)}: a time step of {r.t[i] - r.t[i - 1]:.3g} s; at least "
                         f"{MIN_TIME_STEP:g} s (are the time stamps in seconds?)")
+
+
+def _check_gaps(r: _Record) -> None:
+    """No gap in the time stamps over :data:`~hmmr_bullet.limits.MAX_GAP_STEPS` median steps
+    while the arm moves: the spline would invent the motion across it (a 2 s gap at 50 Hz swung
+    a recording far outside its own range). A gap in a pause (still before, across and after
+    it: a recorder that stops while nothing moves) is bridged."""
+    steps = np.diff(r.t)
+    median = float(np.median(steps))
+    speed = np.linalg.norm(np.diff(r.x, axis=0), axis=1) / steps  # of each step, the gaps' own included
+    still = speed <= STILL_SPEED * speed.max() if speed.max() > 0 else np.ones(len(steps), bool)
+    for i in np.flatnonzero(steps > MAX_GAP_STEPS * median):
+        if not still[max(i - 1, 0):i + 2].all():
+            raise DataError(f"{r.path}: {r.loc(i + 1, -1)}: {steps[i]:.3g} s since the sample before, "
+                            f"{steps[i] / median:.0f}x the median step ({median:.3g} s), while the arm moves; "
+                            "resampling would invent the motion in between: cut the recording there")
 
 
 def _check_consistent(records: list[_Record]) -> None:

@@ -119,7 +119,8 @@ def run_reproduce(sc: Scenario, methods: tuple[str, ...] | list[str] | None = No
     rollouts, rows = {}, []
     model.regression(sc.reproduction.kp_min, sc.reproduction.kp_max)  # precompute, untimed
     if methods:  # load the compiled loop from its disk cache first (once per process): M5 times rollouts only
-        model.reproduce(sc.starts[0].point, method=methods[0], n_steps=1, tau=sc.tau)
+        model.reproduce(sc.starts[0].point, method=methods[0], n_steps=1, tau=sc.tau,
+                        **sc.reproduction.rollout_options())  # the scenario's gains: they are checked too
     for method in methods:
         t0 = time.perf_counter()
         roll = scenario_rollout(sc, model, method)

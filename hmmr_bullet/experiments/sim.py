@@ -13,6 +13,7 @@ Both build their plans with :func:`plans_of` and run them with :func:`execute_pl
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass, field
 from functools import partial
@@ -491,13 +492,20 @@ def plan_sim(request: SimRequest) -> SimPlan:
 
 def check_motors(request: SimRequest, setup: RobotSetup, pushes: tuple[Push, ...], n_points: int) -> tuple[Push, ...]:
     """The pushes of every run (``request.pushes``, else the scenario's ``pushes``), checked
-    for runs of ``n_points`` path points; a one-line :class:`RobotError` for a push outside a
-    run, pushes on a kinematic arm, or an unknown ``request.control``."""
+    for runs of ``n_points`` path points; a one-line :class:`RobotError` for a path step shorter
+    than a physics step, a push outside a run, pushes on a kinematic arm, or an unknown
+    ``request.control``."""
     if request.control is not None and request.control not in CONTROL_MODES:
         raise RobotError(f"control: expected one of {', '.join(CONTROL_MODES)}, got {request.control!r}")
+    rate, scale = setup.config.sim_rate, setup.config.time_scale
+    if not setup.kinematic and setup.dt * rate < 1 - 1e-9:  # a point gets at least one physics step
+        raise RobotError(f"a path step of {setup.dt * 1e3:.3g} ms (time scale {scale:g}) is shorter than a "
+                         f"physics step of {1e3 / rate:.3g} ms, so the run would last longer than its time stamps: "
+                         f"give --time-scale {math.ceil(1e3 * scale / (setup.dt * rate)) / 1e3:g} or more (or a higher "
+                         "[robot] sim_rate)")
     pushes = tuple(pushes if request.pushes is None else request.pushes)
     if pushes and setup.kinematic:
-        raise RobotError("pushes need physics: drop --kinematic (or [robot] kinematic = true)")
+        raise RobotError("pushes need physics: drop --kinematic (or set [robot] kinematic = false)")
     return check_pushes(pushes, run_seconds(n_points, setup.dt), setup.config.sim_rate)
 
 

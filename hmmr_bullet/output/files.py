@@ -126,16 +126,22 @@ def clear_stale_stages(out: str | Path) -> list[Path]:
     return stale
 
 
-@contextlib.contextmanager
-def staged(out: str | Path, prefix: str) -> Iterator[Path]:
-    """A fresh temporary folder inside ``out`` (created if needed) to write a result set into,
-    for :func:`swap_in`; removed, with whatever is left in it, when the block ends."""
+def new_stage(out: str | Path, prefix: str) -> Path:
+    """A fresh hidden folder inside ``out`` (created if needed), named to match
+    :data:`STAGE_GLOB`: one a killed run leaves behind is removed by the next run into ``out``."""
     out = Path(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{prefix}-", suffix=".tmp", dir=out))
+        return Path(tempfile.mkdtemp(prefix=f".{prefix}-", suffix=".tmp", dir=out))
     except OSError as e:
         raise OutputError(f"{out}: cannot write ({e.strerror or type(e).__name__})") from None
+
+
+@contextlib.contextmanager
+def staged(out: str | Path, prefix: str) -> Iterator[Path]:
+    """A fresh temporary folder inside ``out`` (:func:`new_stage`) to write a result set into,
+    for :func:`swap_in`; removed, with whatever is left in it, when the block ends."""
+    tmp = new_stage(out, prefix)
     try:
         yield tmp
     finally:

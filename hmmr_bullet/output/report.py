@@ -285,6 +285,24 @@ def render_verdicts(res: TableResult) -> list[str]:
     return [v for v in verdicts if v]
 
 
+#: the CSV files of a table's set, in the order the report names them
+TABLE_CSVS = ("runs.csv", "comparison.csv", "sweep.csv", "decision.csv", "decision_summary.csv", "sim.csv",
+              "perturbation.csv", "decision_maps.csv")
+
+
+def written_csvs(res: TableResult) -> list[str]:
+    """The files of :data:`TABLE_CSVS` that a table's set holds: those of the experiments it ran."""
+    ran = {"sweep.csv": res.sweep, "decision.csv": res.decision, "decision_summary.csv": res.decision,
+           "sim.csv": res.sim, "perturbation.csv": res.perturbation, "decision_maps.csv": res.maps}
+    return [name for name in TABLE_CSVS if ran.get(name, True)]
+
+
+def _files_list(names: list[str]) -> str:
+    """`a`, `b` and `c`."""
+    quoted = [f"`{n}`" for n in names]
+    return quoted[0] if len(quoted) == 1 else ", ".join(quoted[:-1]) + " and " + quoted[-1]
+
+
 # ------------------------------------------------------------------------- the report
 def render_report(res: TableResult, out: Path, figures: dict[str, Path]) -> str:
     """The text of ``REPORT.md`` (``figures``: name -> path of the figures written beside it):
@@ -310,9 +328,10 @@ def _head(res: TableResult) -> list[str]:
              + (f"Decision maps: a {cfg.grid} x {cfg.grid} grid of starts, first seed. " if cfg.grid
                 else "No decision maps. ")
              + _line_seeds_note(res)
+             + ("" if res.perturbation else "No pushes (section 8 runs with `--sim physics`, on the scenarios "
+                "whose `[experiments]` set `perturbation`). ")
              + "Statistical tests pair methods seed by seed (runs of one seed share their fit). "
-             "Every number below is in `runs.csv`, `comparison.csv`, `sweep.csv`, `decision.csv`, "
-             "`decision_summary.csv`, `sim.csv`, `perturbation.csv` and `decision_maps.csv` beside this file; "
+             f"Every number below is in {_files_list(written_csvs(res))} beside this file; "
              "versions and git revision in `report.json`.\n")
     L += [f"> Note: {n}\n" for n in res.notes]
     L.append(f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
@@ -586,7 +605,7 @@ def _perturbation_section(res: TableResult, img) -> list[str]:
 
 def _fits_section(res: TableResult) -> list[str]:
     """The last section: how the fits went, per scenario."""
-    L = [f"## {9 if res.perturbation else 8}. Fits\n"]
+    L = ["## 9. Fits\n"]  # numbered as every section is, whether or not the ones before it ran
     L.append("**stopped**: `converged` (the last EM step changed the log-likelihood by less than `tol`), "
              "`reached n_iter`, or `likelihood decreased`: EM stopped after a step that lowered the "
              "log-likelihood by more than `tol`. With the covariance prior EM maximises the posterior, which "

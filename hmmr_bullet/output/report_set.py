@@ -10,7 +10,6 @@ jobs run: pass a :class:`JobFigures`'s :meth:`~JobFigures.add` as the ``on_job``
 from __future__ import annotations
 
 import shutil
-import tempfile
 from pathlib import Path
 
 from ..atomic import atomic_write
@@ -23,13 +22,12 @@ from ..experiments.table import JobResult, TableResult
 from ..robot.description import describe
 from ..scenario import Scenario
 from .figure_pool import FigurePool
-from .files import provenance, staged, swap_in, write_csv, write_json
-from .report import render_report
+from .files import new_stage, provenance, staged, swap_in, write_csv, write_json
+from .report import TABLE_CSVS, render_report, written_csvs
 
 
 #: the entries of an output folder that a table run owns (everything else there is left alone)
-TABLE_FILES = ("REPORT.md", "runs.csv", "comparison.csv", "sweep.csv", "decision.csv", "decision_summary.csv",
-               "sim.csv", "perturbation.csv", "decision_maps.csv", "report.json", "figures")
+TABLE_FILES = ("REPORT.md", *TABLE_CSVS, "report.json", "figures")
 
 
 class JobFigures:
@@ -37,12 +35,16 @@ class JobFigures:
     decision map), drawn in ``pool`` as the jobs' results arrive, into a temporary folder of
     their own (:attr:`paths`: name -> path) that :func:`write_table` copies them from. Use as
     a context manager: the folder is removed at the end, and on an error the pool is stopped
-    first (a figure still drawing would write into it again)."""
+    first (a figure still drawing would write into it again).
 
-    def __init__(self, pool: FigurePool):
+    The folder is a hidden stage inside ``out`` (:data:`~hmmr_bullet.output.files.STAGE_GLOB`),
+    not in the system's temporary folder: a run killed with SIGKILL leaves it where the next
+    run into ``out`` removes it (:func:`~hmmr_bullet.output.files.new_stage`)."""
+
+    def __init__(self, pool: FigurePool, out: str | Path):
         self.pool = pool
         self.paths: dict[str, Path] = {}
-        self._dir = Path(tempfile.mkdtemp(prefix="hmmr-bullet-figures-"))
+        self._dir = new_stage(out, "figures")
 
     def add(self, sc: Scenario, seed: int, job: JobResult) -> None:
         """Draw the figures of one job (``on_job`` of :func:`~hmmr_bullet.experiments.table.run_jobs`)."""
@@ -100,24 +102,19 @@ def _write_set(res: TableResult, out: Path, pool: FigurePool,
     cfg, methods = res.config, res.config.methods
     # the pool draws while this process writes the files and the report's statistics
     figs = make_figures(res, out / "figures", pool, drawn) if drawn is not None else {}
-    write_csv(out / "runs.csv", res.rows, RUN_COLUMNS)
     comp = [c for sc in res.scenarios for h in (1, 2) for c in comparison(res.rows, sc.name, methods, h)]
-    write_csv(out / "comparison.csv", comp, COMPARISON_COLUMNS)
-    if res.sweep:
-        write_csv(out / "sweep.csv", res.sweep, TABLE_SWEEP_COLUMNS)
-    if res.decision:
-        write_csv(out / "decision.csv", res.decision, DECISION_COLUMNS)
-        write_csv(out / "decision_summary.csv", decision_summaries(res), DECISION_SUMMARY_COLUMNS)
-    if res.sim:
-        write_csv(out / "sim.csv", res.sim, TABLE_SIM_COLUMNS)
-    if res.perturbation:
-        write_csv(out / "perturbation.csv", res.perturbation, PERTURBATION_COLUMNS)
-    if res.maps:
-        map_rows = [{"scenario": name, "method": m, "x": float(mp.xs[i]), "y": float(mp.ys[j]),
-                     "type": res.scenario(name).types[int(t[j, i])].name}
-                    for name, mp in res.maps.items() for m, t in mp.types.items()
-                    for j in range(len(mp.ys)) for i in range(len(mp.xs))]
-        write_csv(out / "decision_maps.csv", map_rows, MAP_COLUMNS)
+    contents = {  # name -> (rows, columns), for the files of the experiments the table ran
+        "runs.csv": lambda: (res.rows, RUN_COLUMNS),
+        "comparison.csv": lambda: (comp, COMPARISON_COLUMNS),
+        "sweep.csv": lambda: (res.sweep, TABLE_SWEEP_COLUMNS),
+        "decision.csv": lambda: (res.decision, DECISION_COLUMNS),
+        "decision_summary.csv": lambda: (decision_summaries(res), DECISION_SUMMARY_COLUMNS),
+        "sim.csv": lambda: (res.sim, TABLE_SIM_COLUMNS),
+        "perturbation.csv": lambda: (res.perturbation, PERTURBATION_COLUMNS),
+        "decision_maps.csv": lambda: (_map_rows(res), MAP_COLUMNS),
+    }
+    for name in written_csvs(res):
+        write_csv(out / name, *contents[name]())
     write_json(out / "report.json", {"scenarios": [s.source for s in res.scenarios], **provenance(),
                                      "config": {k: list(v) if isinstance(v, tuple) else v
                                                 for k, v in cfg.__dict__.items()},
@@ -129,6 +126,14 @@ def _write_set(res: TableResult, out: Path, pool: FigurePool,
         atomic_write(figs[name], src.read_bytes())
     atomic_write(path, report)
     return path, figs
+
+
+def _map_rows(res: TableResult) -> list[dict]:
+    """``decision_maps.csv``: the type every method gives from every start of every map."""
+    return [{"scenario": name, "method": m, "x": float(mp.xs[i]), "y": float(mp.ys[j]),
+             "type": res.scenario(name).types[int(t[j, i])].name}
+            for name, mp in res.maps.items() for m, t in mp.types.items()
+            for j in range(len(mp.ys)) for i in range(len(mp.xs))]
 
 
 def decision_summaries(res: TableResult) -> list[dict]:

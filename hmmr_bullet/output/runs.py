@@ -13,6 +13,7 @@ from ..experiments.columns import COMPARE_COLUMNS, REPRODUCE_COLUMNS, SIM_COLUMN
 from ..experiments.fit import FitResult
 from ..experiments.reproduce import CompareResult, ModelResult, ReproduceResult
 from ..experiments.sim import SimPlan, SimResult
+from ..limits import TRAJECTORY_COLUMNS, VELOCITY_PREFIX
 from ..experiments.sweep import SweepResult
 from . import figure_pool
 from .files import header, provenance, staged, swap_in, write_csv, write_json
@@ -62,14 +63,14 @@ def write_model_run(res: ModelResult, out: Path) -> list[Path]:
     velocities under the model's own column names) and ``trajectory.png``."""
     D, columns = res.model.n_dim_, res.columns
     xs = columns or [f"x{j}" for j in range(D)]
-    vs = [f"v_{n}" for n in xs] if columns else [f"v{j}" for j in range(D)]
+    vs = [f"{VELOCITY_PREFIX}{n}" for n in xs] if columns else [f"v{j}" for j in range(D)]
     rows = []
     for method, roll in res.rollouts.items():
         x, v = roll.x[0], roll.xdot[0]  # (T, D): the first start point
         for k, t in enumerate(roll.t):
             rows.append({"method": method, "step": k, "t": float(t), **dict(zip(xs, x[k])), **dict(zip(vs, v[k]))})
     title = f"{res.request.path}: reproductions from {format_point(res.starts[0])}"
-    return [write_csv(out / "trajectory.csv", rows, ["method", "step", "t", *xs, *vs]),
+    return [write_csv(out / "trajectory.csv", rows, [*TRAJECTORY_COLUMNS, *xs, *vs]),
             figure_pool.draw("model_figure", res.model, res.rollouts, out / "trajectory.png", title, res.demos)]
 
 

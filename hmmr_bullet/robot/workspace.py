@@ -37,7 +37,10 @@ class WorkspaceMap:
         unit or, if None, to fill 80 % of the box."""
         centre, size = np.asarray(centre, float), np.asarray(size, float)
         dim = paths[0].shape[1]
-        axes = (0, 1, 2) if dim == 3 else _PLANES[plane]
+        if not 1 <= dim <= 3:
+            raise ScenarioError(f"{source}: {dim}-D paths: an arm's workspace has 3 axes, so a run on it takes "
+                                "paths of 1 to 3 coordinates")
+        axes = (0, 1, 2) if dim == 3 else _PLANES[plane][:dim]  # 1-D: along the plane's first axis
         pts = np.vstack(paths)
         lo, hi = pts.min(0), pts.max(0)
         origin = (lo + hi) / 2

@@ -163,3 +163,15 @@ def test_robots_lists_every_arm(capsys):
     out = capsys.readouterr().out
     for name in ARMS:
         assert name in out and ROBOTS[name].ee_link in out
+
+
+def test_sim_model_of_four_coordinates_is_one_line(tmp_path, capsys):
+    from hmmr_bullet import TrajectoryModel
+
+    t = np.linspace(0, 1, 40)
+    x = np.concatenate([np.stack([np.sin(3 * t + k) for k in range(4)], axis=1) for _ in range(3)])
+    TrajectoryModel(4, random_state=0).fit(x, dt=t[1] - t[0], lengths=[40] * 3).save(tmp_path / "m4.npz")
+    code = main(["sim", "--model", str(tmp_path / "m4.npz"), "--start", "0", "0", "0", "0", "--method", "hmmr",
+                 "--kinematic", "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "m4.npz: 4-D paths: an arm's workspace has 3 axes" in err, err

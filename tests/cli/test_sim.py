@@ -205,3 +205,13 @@ def test_a_model_run_into_a_scenario_runs_folder_replaces_the_whole_set_and_says
     assert f"removed reproduce.csv, reproduce.json, reproduce.png from {k}: they are not this run's" in shown
     assert sorted(os.listdir(k)) == ["sim.csv", "sim.json", "sim.png", "trajectories", "trajectories.npz"]
     assert sorted(os.listdir(k / "trajectories")) == ["gmm__start0.csv", "gmm__start0.json"]
+
+
+def test_a_path_step_shorter_than_a_physics_step_is_one_line(tmp_path, capsys):
+    """At time scale 0.01 a V point lasts 0.1 ms, under one 1/240 s physics step: the arm
+    would take longer than the run's own time stamps say, so the run is refused before the fit."""
+    assert main(["sim", "v_shape", "--method", "hmmr", "--time-scale", "0.01", "--no-progress",
+                 "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "path step of 0.1 ms (time scale 0.01) is shorter than a physics step" in err
+    assert "give --time-scale 0.417 or more" in err and not list(tmp_path.iterdir())

@@ -93,6 +93,16 @@ def test_savgol_velocity_beats_finite_differences_on_noisy_positions():
     assert err_sg < 0.5 * err_fd  # measured 0.38 x on this seed
 
 
+@pytest.mark.parametrize("window", [1, 2, 4, 200])
+def test_a_velocity_window_is_odd_and_at_least_3(window):
+    """One sample differentiates nothing (a window of 1 gave zero velocities), and an even
+    window has no centre: each is one line, not a silent change."""
+    x = np.stack([np.linspace(0, 1, 50)] * 2, axis=1)
+    with pytest.raises(DataError, match=rf"^velocity window {window}: give an odd number of samples from 3"):
+        savgol_velocity(x, 0.01, window)
+    np.testing.assert_allclose(savgol_velocity(x, 0.01, 3), 1 / 49 / 0.01, rtol=1e-9)  # a line's slope
+
+
 def test_fit_from_positions_only_estimates_velocities(scenario_dir):
     sc = Scenario.load(scenario_dir / "v_shape.toml")
     demos = sc.demonstrations(seed=0)
@@ -466,3 +476,20 @@ def test_a_model_saved_before_restarts_loads_as_one_run(v_fit, tmp_path):
                                   m.reproduce(demos.positions[0][0], n_steps=20).x)
     loaded = TrajectoryModel.load(tmp_path / "m.npz")  # a new file keeps its runs
     assert loaded.fit_report_.restarts == m.fit_report_.restarts and loaded.n_init == m.n_init
+
+
+def test_the_fit_time_is_the_fits_not_the_import_of_its_libraries(monkeypatch):
+    """M4 times the EM and its initialisation: the libraries a fit runs on (hmmlearn and
+    scikit-learn, over a second to import in a fresh process) load before the clock starts."""
+    import time
+
+    from hmmr_bullet.core import model as model_module
+
+    slow_import = 0.3  # s, a stand-in for the import: it must fall outside fit_time
+    monkeypatch.setattr(model_module, "load_libraries", lambda: time.sleep(slow_import))
+    t = np.linspace(0, 1, 60)
+    x = np.concatenate([np.sin(3 * t) for _ in range(3)])[:, None]
+    t0 = time.perf_counter()
+    m = TrajectoryModel(4, random_state=0).fit(x, dt=t[1] - t[0], lengths=[60] * 3)
+    whole = time.perf_counter() - t0
+    assert m.fit_report_.fit_time <= whole - slow_import

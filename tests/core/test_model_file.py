@@ -142,6 +142,11 @@ CASES = {
                         r"array 'bounds_': its first row \(lowest per axis\) must not exceed its second"),
     "no hyper-parameters": (lambda src, dst: _rewrite(src, dst, meta={"params": {"n_states": 10}}),
                             r"metadata 'params' must hold n_states, n_iter"),
+    # names trajectory.csv could not hold apart: its columns would overwrite one another
+    "repeated names": (lambda src, dst: _rewrite(src, dst, meta={"columns": ["x", "x"]}),
+                       r"metadata 'columns': the name 'x' appears twice"),
+    "a velocity's name": (lambda src, dst: _rewrite(src, dst, meta={"columns": ["x", "v_x"]}),
+                          r"metadata 'columns': 'v_x' would be the velocity column of 'x'"),
 }
 
 

@@ -72,7 +72,7 @@ def test_a_long_recording_is_cut_at_its_pauses(ros_bags, tmp_path):
     cut = load_demonstrations(bag, bags=FitRequest(str(bag), topic="/joint_states", robot="panda",
                                                    split_gap=0.5).bag_topic())
     whole = load_demonstrations(bag, bags=FitRequest(str(bag), topic="/joint_states", robot="panda").bag_topic())
-    assert len(cut.positions) == 2 and len(whole.positions) == 1
+    assert len(cut.positions) == 2 and len(whole.positions) == 1  # the 1 s without messages is a pause: bridged
     np.testing.assert_allclose(cut.positions[0][0], whole.positions[0][0])
 
 

@@ -118,8 +118,19 @@ def test_an_interruption_stops_the_workers_and_keeps_the_last_complete_set(first
 
 
 def test_sigkill_of_the_parent_takes_the_workers_down(tmp_path):
-    proc, workers = _start_and_wait_for_workers(tmp_path / "out")
+    """What a killed run cannot remove it leaves in its output folder, hidden, where the next
+    run into the folder removes it (never in the system's temporary folder, for good)."""
+    from hmmr_bullet.cli import main
+    from hmmr_bullet.output.files import STAGE_GLOB
+
+    out = tmp_path / "out"
+    proc, workers = _start_and_wait_for_workers(out)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(timeout=10)
     assert not _wait_gone(workers), "workers outlived a killed parent"
-    assert not (tmp_path / "out" / "REPORT.md").exists()  # an unfinished run presents nothing
+    assert not (out / "REPORT.md").exists()  # an unfinished run presents nothing
+    left = sorted(p.name for p in out.glob(STAGE_GLOB))
+    assert [n.split("-")[0] for n in left] == [".figures"], left  # the first seeds' figures, staged
+    assert main(TABLE[3:] + ["--method", "hmmr", "--seeds", "1", "--sweep-seeds", "1", "--workers", "1",
+                             "--out", str(out)]) == 0
+    assert not list(out.glob(STAGE_GLOB)) and (out / "REPORT.md").exists()

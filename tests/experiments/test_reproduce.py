@@ -81,3 +81,19 @@ def test_m_the_hmm_methods_come_to_rest_on_the_goal_the_literal_eq3_does_not(m_r
     rate = {m: np.mean([r["success"] for r in _pick(m_rows, method=m)]) for m in ("calinon", "hmmr", "bcf", "hmmr_eq3")}
     assert rate["calinon"] >= 0.7 and rate["hmmr"] >= 0.7 and rate["bcf"] >= 0.7, rate
     assert rate["hmmr_eq3"] <= 0.3, rate
+
+
+def test_a_scenario_with_a_long_step_and_low_gains_runs_with_its_own_gains(scenario_dir):
+    """tau = 0.1 s with K^P = 10 is stable (tau^2 K^P = 0.1): every rollout of the command,
+    the untimed first one that loads the compiled loop included, runs with these gains, not
+    the defaults (200 would be tau^2 K^P = 2, refused)."""
+    import tomllib
+
+    from hmmr_bullet.experiments.reproduce import run_reproduce
+
+    data = tomllib.loads((scenario_dir / "v_shape.toml").read_text())
+    data["scenario"]["tau"] = 0.1
+    data["reproduction"] = {"gain": "constant", "kp": 10.0}
+    sc = Scenario.from_dict(data, source="v_long_step.toml")
+    res = run_reproduce(sc, methods=("hmmr",), seed=0)
+    assert np.isfinite(res.rollouts["hmmr"].x).all() and res.rollouts["hmmr"].x.shape[1] == sc.n_steps

@@ -39,8 +39,12 @@ def test_report_has_every_section_and_its_figures(tables):
                     "## 3. Switch points and decision accuracy", "### v_shape",
                     "#### Decision accuracy (v_shape)",
                     "## 4. Crossing failure", "## 5. Overcommitting", "## 6. m_shape with two HMMs",
-                    "## 7. Readings of Eq. 3", "## 8. Fits"):
+                    "## 7. Readings of Eq. 3", "## 9. Fits"):  # numbered as in a table that pushes the arm
         assert heading in text, heading
+    # a kinematic table pushes nothing: the report says so and names only the files beside it
+    assert "## 8." not in text and "No pushes (section 8 runs with `--sim physics`" in text
+    named = re.search(r"Every number below is in (.*) beside this file", text).group(1)
+    assert sorted(re.findall(r"`([^`]+\.csv)`", named)) == sorted(p.name for p in out.glob("*.csv"))
     # every verdict names its outcome
     verdicts = [line for line in text.splitlines() if line.startswith("- **")]
     assert len(verdicts) >= 5

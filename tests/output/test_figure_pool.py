@@ -107,7 +107,7 @@ def test_figures_drawn_as_the_jobs_finish_become_the_sets_own(tables, tmp_path):
     from hmmr_bullet.output.report_set import JobFigures, write_table
 
     res, whole = tables[1]
-    with figure_pool.FigurePool(1) as pool, JobFigures(pool) as early:
+    with figure_pool.FigurePool(1) as pool, JobFigures(pool, tmp_path / "early") as early:
         for sc in res.scenarios:  # as run_jobs calls it, one job at a time (later seeds draw nothing)
             for seed in res.config.seeds:
                 first = seed == res.config.seeds[0]

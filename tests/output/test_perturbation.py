@@ -33,6 +33,7 @@ def test_the_report_states_the_pushes_in_newtons_and_millimetres_and_counts_succ
         assert f"`{m}` {sum(r['success'] for r in rows)}/{len(rows)}" in section
     assert "open loop only medium after" in section and "figures/perturbation_success.png" in section
     assert "figures/v_shape_pushed_runs.png" in section
+    assert "No pushes" not in text and "`perturbation.csv`" in text and "`sim.csv`" in text
 
 
 def test_success_against_push_size_has_a_panel_per_time_and_bars_per_method(pushed_table):

@@ -110,3 +110,15 @@ def test_to_scenario_inverts_to_world_and_projects_onto_the_plane(plane):
     q[:, normal] += 0.05  # off the plane: projected back onto it
     np.testing.assert_allclose(w2.to_scenario(q), v_paths()[0], rtol=0, atol=1e-12)
     assert off.shape[1] == 3
+
+
+def test_a_1d_path_runs_along_the_planes_first_axis_and_4d_is_one_line():
+    c, z = np.array([0.6, 0.2, 0.1]), np.array([0.4, 0.4, 0.4])
+    line = np.linspace(-1.0, 2.0, 30)[:, None]
+    w = WorkspaceMap.fit([line], centre=c, size=z, plane="yz")
+    world = w.to_world(line)
+    np.testing.assert_allclose(world[:, [0, 2]], np.tile(c[[0, 2]], (30, 1)), rtol=0, atol=0)  # only y moves
+    np.testing.assert_allclose(np.ptp(world[:, 1]), 0.8 * z[1])
+    np.testing.assert_allclose(w.to_scenario(world), line, rtol=0, atol=1e-12)
+    with pytest.raises(ScenarioError, match=r"^m4\.npz: 4-D paths: an arm's workspace has 3 axes"):
+        WorkspaceMap.fit([np.zeros((5, 4)) + np.arange(5)[:, None]], centre=c, size=z, source="m4.npz")
