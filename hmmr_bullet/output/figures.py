@@ -11,6 +11,7 @@ matplotlib.use("Agg")  # headless by default: never open a window
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
+from matplotlib.legend_handler import HandlerTuple  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Ellipse, Patch  # noqa: E402
 from PIL import Image  # noqa: E402
@@ -30,8 +31,10 @@ _COLOURS = {"gmm": "#E69F00", "calinon": "#009E73", "hmmr": "#CC79A7", "hmmr_fwd
 def method_colour(method: str) -> str:
     """The colour of ``method`` in every figure (a registered method without its own is black)."""
     return _COLOURS.get(method, "k")
-#: demonstration colours per type: light, so the methods' colours stay in front
-TYPE_COLOURS = ("#999999", "#88CCEE", "#DDCC77", "#CC6677")
+#: demonstration colours per type (Tol's muted grey, olive lightened 40 % towards white, sand, rose):
+#: light, so the methods' colours stay in front, and apart from each of them (a cyan beside
+#: hmmr_maxproduct's sky blue could not be told from it)
+TYPE_COLOURS = ("#999999", "#C2C285", "#DDCC77", "#CC6677")
 START_STYLES = ("-", "--", ":", "-.", (0, (5, 1)), (0, (1, 1)))
 STATE_COLOUR = "#AA3377"
 
@@ -208,10 +211,14 @@ def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
             bottom.sharey(axs[1, 0])
     axs[0, 0].set_ylabel(names[1])
     axs[1, 0].set_ylabel(f"error against {against} (mm)")
-    handles = [Line2D([], [], color="k", ls="--", lw=0.9, label=against)]
-    handles += [Line2D([], [], color="0.3", ls=START_STYLES[i % len(START_STYLES)], lw=1.6, label=f"start {s}")
-                for i, s in enumerate(starts)]
-    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
+    achieved = tuple(Line2D([], [], color=method_colour(m), lw=1.6) for m in methods)
+    handles = [achieved, Line2D([], [], color="k", ls="--", lw=0.9)]
+    labels = ["achieved (the column's method)", against]
+    for i, s in enumerate(starts):
+        handles.append(Line2D([], [], color="0.3", ls=START_STYLES[i % len(START_STYLES)], lw=1.6))
+        labels.append(f"start {s}")
+    fig.legend(handles, labels, loc="lower center", ncol=len(handles), fontsize=8, frameon=False,
+               handler_map={tuple: HandlerTuple(ndivide=None, pad=0)})
     fig.suptitle(f"{title}: end effector on {robot} in PyBullet (colour: method)", fontsize=10)
     return save_figure(fig, path)
 
@@ -306,7 +313,7 @@ def switch_point_figure(sc, values: np.ndarray, types: dict, seeds: list[int], p
                 ax.legend(fontsize=7, loc="upper right")
         ax.set_yticks(range(len(seeds)), [str(s) for s in seeds], fontsize=6)
         ax.set_ylabel(f"{m}\nseed", fontsize=8)
-    axs[-1, 0].set_xlabel(f"start {axis} (other coordinates of '{sc.sweep.base}')")
+    axs[-1, 0].set_xlabel(f"start {axis} ({sc.units}; the other coordinates those of '{sc.sweep.base}')")
     _type_legend(axs[0, 0], sc, extra=axs[0, 0].get_legend_handles_labels()[0])
     fig.suptitle(f"{sc.name}: type produced against the start point, per seed", fontsize=10)
     return save_figure(fig, path)

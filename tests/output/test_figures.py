@@ -191,7 +191,7 @@ def test_sweep_figure_shows_the_switch_points_it_wrote(tmp_path, drawn_figures, 
     rows = {(int(r["seed"]), r["method"]): r for r in csv.DictReader((tmp_path / "sweep.csv").open())}
     p = panels(fig)
     assert sorted(p) == [(r, 0) for r in range(len(methods))]  # one panel per method
-    assert p[1, 0].get_xlabel() == "start x (other coordinates of 'unbiased')"
+    assert p[1, 0].get_xlabel() == "start x (units; the other coordinates those of 'unbiased')"
     entries = legend_entries(fig)
     assert set(sc.type_names) <= set(entries)
     for r, m in enumerate(methods):
@@ -232,7 +232,10 @@ def test_sim_figure_draws_the_error_it_shows_in_mm(tmp_path, drawn_figures):
     assert sorted(p) == [(0, 0), (0, 1), (1, 0), (1, 1)]
     # v_shape is drawn on the box's y-z plane: the two axes with the widest spread
     assert p[0, 0].get_ylabel() == "z (m)" and p[1, 0].get_ylabel() == "error against expected (mm)"
-    assert set(legend_entries(fig)) == {"expected", *(f"start {s.name}" for s in sc.starts)}
+    entries = legend_entries(fig)
+    assert set(entries) == {"achieved (the column's method)", "expected", *(f"start {s.name}" for s in sc.starts)}
+    # the achieved paths' entry shows every column's colour, side by side (its first artist is the first's)
+    assert to_hex(entries["achieved (the column's method)"].get_color()) == to_hex(method_colour(METHODS[0]))
     for c, m in enumerate(METHODS):
         top, bottom = p[0, c], p[1, c]
         assert top.get_title() == m and top.get_xlabel() == "y (m)" and bottom.get_xlabel() == "t (s)"

@@ -4,6 +4,7 @@ output/figures.py), from the ``pushed_table`` fixture: v_shape, calinon and hmmr
 from __future__ import annotations
 
 import csv
+import re
 
 from matplotlib.patches import FancyArrowPatch
 
@@ -33,7 +34,10 @@ def test_the_report_states_the_pushes_in_newtons_and_millimetres_and_counts_succ
         assert f"`{m}` {sum(r['success'] for r in rows)}/{len(rows)}" in section
     assert "open loop only medium after" in section and "figures/perturbation_success.png" in section
     assert "figures/v_shape_pushed_runs.png" in section
-    assert "No pushes" not in text and "`perturbation.csv`" in text and "`sim.csv`" in text
+    assert "No pushes" not in text
+    named = re.search(r"Every number below is in (.*) beside this file", text).group(1)
+    assert "`perturbation.csv`" in named and "`sim.csv`" not in named  # no Table 1 on v_shape: no sim.csv
+    assert sorted(re.findall(r"`([^`]+\.csv)`", named)) == sorted(p.name for p in out.glob("*.csv"))
 
 
 def test_success_against_push_size_has_a_panel_per_time_and_bars_per_method(pushed_table):
