@@ -288,6 +288,13 @@ def test_table_figures_show_the_table(tables, table_figures):
     check_written(out / "figures" / "s_shape_reproduce.png", fig)
     check_method_columns(fig, methods, s, [st.point for st in s.starts], axes=(1, 2))  # 3-D: drawn on y-z
 
+    fig = table_figures["crossing_failure.png"]  # 3-D: every axis labelled in the scenario's units
+    path_ax, dist_ax = fig.axes
+    assert [path_ax.get_xlabel(), path_ax.get_ylabel(), path_ax.get_zlabel()] == [f"{a} ({s.units})" for a in "xyz"]
+    assert dist_ax.get_ylabel() == f"nearest distance ({s.units})" and dist_ax.get_xlabel() == "t (s)"
+    drawn = {ln.get_label() for ln in path_ax.get_lines()}
+    assert drawn == {t.get_text() for t in path_ax.get_legend().get_texts()} and "its start" in drawn
+
 
 def _gap_points(ax, method):
     """The seeds' markers and the fitted line drawn in ``method``'s colour on ``ax``."""
