@@ -9,7 +9,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from .errors import OutputError
+from .errors import cannot_write
 
 
 #: the mode of every result file (a temporary file is made 0600; the result is read by others)
@@ -36,6 +36,6 @@ def atomic_write(path: str | Path, data: str | bytes) -> Path:
         if tmp is not None:
             Path(tmp).unlink(missing_ok=True)
         if isinstance(e, OSError):  # a directory in the way, no permission, disk full: one line
-            raise OutputError(f"{path}: cannot write ({e.strerror or e})") from None
+            raise cannot_write(path, e) from None
         raise
     return path

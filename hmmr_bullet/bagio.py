@@ -11,7 +11,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from .errors import OutputError
+from .errors import OutputError, cannot_write
 
 
 def stamp(t: float) -> tuple[int, int]:
@@ -79,7 +79,7 @@ class BagWriter:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._tmp = Path(tempfile.mkdtemp(dir=self.path.parent, prefix=f".{self.path.name}."))
         except OSError as e:
-            raise OutputError(f"{self.path}: cannot write ({e.strerror or e})") from None
+            raise cannot_write(self.path, e) from None
         self.folder = self._tmp / self.path.name
         self._writer = Writer(self.folder, version=9, storage_plugin=StoragePlugin.MCAP)
         self._writer.open()
@@ -115,8 +115,8 @@ class BagWriter:
                 self.folder.rename(self.path)
         except OSError as e:
             if kind is None:
-                raise OutputError(f"{self.path}: cannot write ({e.strerror or e})") from None
+                raise cannot_write(self.path, e) from None
         finally:
             shutil.rmtree(self._tmp, ignore_errors=True)
         if isinstance(error, OSError):  # a file written into the bag's folder failed: one line
-            raise OutputError(f"{self.path}: cannot write ({error.strerror or error})") from None
+            raise cannot_write(self.path, error) from None

@@ -1,5 +1,10 @@
 """Exceptions with one-line messages; the CLI prints them without a traceback."""
 
+from __future__ import annotations
+
+from pathlib import Path
+
+
 class HmmrError(ValueError):
     """Base class: bad input, reported to the user as one line."""
 
@@ -26,3 +31,14 @@ class OutputError(HmmrError):
 
 class RobotError(HmmrError):
     """The robot model or a robot command is unusable; the message is one line naming the file/value."""
+
+
+def cannot_write(path: str | Path, e: OSError) -> OutputError:
+    """The one line for an ``OSError`` writing ``path``: its reason, or the file standing
+    where a folder of the path must be (the OS says "File exists" or "Not a directory")."""
+    reason = e.strerror or type(e).__name__
+    if isinstance(e, (FileExistsError, NotADirectoryError)):
+        blocker = next((p for p in Path(path).parents if p.exists() and not p.is_dir()), None)
+        if blocker is not None:
+            reason = f"{blocker} is a file, not a folder"
+    return OutputError(f"{path}: cannot write ({reason})")

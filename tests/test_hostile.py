@@ -57,6 +57,9 @@ SCENARIO_CASES = [
     ("seed 2^40", _sub("seed = 0", f"seed = {2**40}"), "seed: expected an integer"),
     ("sweep range", _sub("from = 0.5\nto = 3.5", "from = -1e308\nto = 1e308"), "[sweep] from"),
     ("type any", _sub('name = "left"', 'name = "any"'), "'any' is reserved"),
+    # within the bound in the file; the noise carries a demonstration past it: the file is named
+    ("noise past the bound", _sub("points = [[2.0, 1.0], [-1.5, 8.0]]", "points = [[2.0, 1.0], [-1.5, 999999.9]]"),
+     "v.toml: demonstration 0: positions up to 1e+06"),
     ("zero-length sine", _sub('path = { kind = "polyline", points = [[2.0, 1.0], [-1.5, 8.0]] }',
                               'path = { kind = "sine", start = [2.0, 1.0], end = [2.0, 1.0], '
                               'amplitude = [0.0, 0.0] }'), "has zero length"),
@@ -484,3 +487,15 @@ def test_hostile_bags(arena, capsys, ros_bags, case):
     flags, message = _bag_case(ros_bags, demos, case)
     _hostile(arena, ["fit", "--demos", str(demos), "--out", str(arena / "out" / "m.npz"), *flags], message, capsys)
     assert not (arena / "out" / "m.npz").exists()
+
+
+def test_a_file_where_the_output_folder_should_be_is_named(arena, capsys):
+    """The OS says "File exists" (or "Not a directory"); the line says which file is in the way."""
+    (arena / "afile").write_text("")
+    demos = arena / "demos"
+    demos.mkdir()
+    (demos / "a.csv").write_bytes(_csv())
+    _hostile(arena, ["fit", "--demos", str(demos), "--out", str(arena / "afile" / "m.npz")],
+             f"cannot write ({arena / 'afile'} is a file, not a folder)", capsys)
+    _hostile(arena, ["reproduce", "v_shape", "--method", "gmm", "--out", str(arena / "afile" / "sub")],
+             f"cannot write ({arena / 'afile'} is a file, not a folder)", capsys)

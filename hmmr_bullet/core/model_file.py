@@ -106,6 +106,9 @@ def check_saved_arrays(a: dict[str, np.ndarray], D: int) -> None:
         c = a[key]
         if not np.allclose(c, c.transpose(0, 2, 1), rtol=1e-9, atol=1e-12 * np.abs(c).max()):
             raise ModelError(f"array '{key}' is not symmetric: a covariance must be")
-    for key, arr in (("startprob_", a["startprob_"]), ("transmat_", a["transmat_"]), ("weights_", a["weights_"])):
+    dists = [("startprob_", a["startprob_"]), ("transmat_", a["transmat_"]), ("weights_", a["weights_"])]
+    if "state_types_" in a:  # each state's share of every type
+        dists.append(("state_types_", a["state_types_"]))
+    for key, arr in dists:
         if np.any(arr < 0) or not np.allclose(arr.sum(-1), 1.0, atol=1e-6):
             raise ModelError(f"array '{key}' is not a probability distribution (rows must sum to 1)")

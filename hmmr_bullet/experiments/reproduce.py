@@ -31,11 +31,16 @@ def build_model(sc: Scenario, seed: int) -> TrajectoryModel:
 
 
 def fit_scenario(sc: Scenario, seed: int | None = None) -> tuple[Demonstrations, TrajectoryModel]:
-    """Synthesise the scenario's demonstrations with ``seed`` and fit a model on ``[x, xdot]``."""
+    """Synthesise the scenario's demonstrations with ``seed`` and fit a model on ``[x, xdot]``.
+    Data the file's settings make unusable (noise that carries a point past the bounds) is a
+    one-line :class:`~hmmr_bullet.errors.DataError` naming the file."""
     seed = sc.seed if seed is None else seed
-    demos = sc.demonstrations(seed)
-    model = build_model(sc, seed).fit(demos.positions, dt=demos.dt, velocities=demos.velocities,
-                                      labels=demos.labels)
+    try:
+        demos = sc.demonstrations(seed)
+        model = build_model(sc, seed).fit(demos.positions, dt=demos.dt, velocities=demos.velocities,
+                                          labels=demos.labels)
+    except DataError as e:
+        raise DataError(f"{sc.source}: {e}") from None
     return demos, model
 
 
@@ -233,24 +238,34 @@ class ModelResult:
         """The position columns of the files the model was fitted on (None: not recorded)."""
         return list(getattr(self.model, "columns_", None) or []) or None
 
+    def produced(self, method: str, n: int = 0) -> str | None:
+        """The type ``method``'s run from start ``n`` produced: the one holding most of the GMR
+        weights along it (None for a model without types)."""
+        return _produced(self.model, self.rollouts[method], n)
+
     def summary(self) -> list[dict]:
         """Per method, the run from the first start: the type holding most of the GMR weights
         along it (None for a model without types), its last point and how many standard
         deviations that is from the nearest state (``off_states``), steps, fallback steps and
         steps stopped on the bound."""
-        model, types = self.model, getattr(self.model, "type_names_", None)
         finals = np.array([roll.x[0, -1] for roll in self.rollouts.values()])
-        off = model.state_distance(finals)
+        off = self.model.state_distance(finals)
         out = []
         for (method, roll), final, sigma in zip(self.rollouts.items(), finals, off):
-            produced = None
-            if model.state_types_ is not None and roll.h is not None:
-                k = int((roll.h[0] @ model.state_types_).mean(axis=0).argmax())
-                produced = types[k] if types is not None else f"type {k}"
-            out.append({"method": method, "type": produced, "final": final, "off_states": float(sigma),
+            out.append({"method": method, "type": self.produced(method), "final": final, "off_states": float(sigma),
                         "steps": roll.x.shape[1], "fallback_steps": int(roll.fallback_steps[0]),
                         "bound_steps": int(roll.bound_steps[0])})
         return out
+
+
+def _produced(model, roll: Rollout, n: int) -> str | None:
+    """The type holding most of the GMR weights along start ``n``'s run (None: a model
+    without types, or a run that kept no weights)."""
+    if model.state_types_ is None or roll.h is None:
+        return None
+    k = int((roll.h[n] @ model.state_types_).mean(axis=0).argmax())
+    types = getattr(model, "type_names_", None)
+    return types[k] if types is not None else f"type {k}"
 
 
 def run_model(request: ModelRequest, methods: Sequence[str], record_h: bool = True) -> ModelResult:

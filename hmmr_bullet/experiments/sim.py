@@ -270,7 +270,7 @@ def plans_of(rollouts: dict[str, Rollout], start_names: Sequence[str], targets=N
     """Every start x method of a reproduction, method by method: each start's path and, where
     ``targets`` gives one, what it is scored against. ``targets(n, method)`` returns the
     ``(intended, followed, expected)`` of start ``n`` (names of types, and the expected
-    trajectory (T, D)); without it (a saved model's run) there is nothing to compare with."""
+    trajectory (T, D), None for a saved model's run, which has nothing to compare with)."""
     plans = []
     for method, roll in rollouts.items():
         for n, name in enumerate(start_names):
@@ -459,7 +459,7 @@ def plan_sim(request: SimRequest) -> SimPlan:
     started = time.perf_counter()
     kinematic = True if request.kinematic else None
     if request.model is not None:
-        run = run_model(request.model, request.methods, record_h=False)
+        run = run_model(request.model, request.methods)  # the weights say which type each run produced
         model = run.model
         config = request.robot_config(build(RobotConfig, table_defaults("robot")))
         # the box holds the model's own data (the state centres, the demonstrations' box), not the
@@ -470,7 +470,7 @@ def plan_sim(request: SimRequest) -> SimPlan:
         if getattr(model, "robot_", None) is not None:
             config = recorded_on(config, model.robot_, np.vstack(pts), request)
         setup = robot_setup(config, pts, model.dt_, kinematic=kinematic, source=str(request.model.path))
-        plans = plans_of(run.rollouts, run.start_names)
+        plans = plans_of(run.rollouts, run.start_names, lambda n, m: ("-", run.produced(m, n) or "-", None))
         if request.closed_loop or config.loop == "closed":
             plans = closing(plans, model, {"tau": model.dt_})
         plans = motors(plans, request, setup, ())

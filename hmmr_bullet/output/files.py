@@ -20,7 +20,7 @@ from typing import Any, Iterable, Iterator, Sequence
 import numpy as np
 
 from ..atomic import atomic_write
-from ..errors import OutputError
+from ..errors import cannot_write
 
 #: significant digits of every float in a CSV: a coordinate near the bound of 1e6 units keeps
 #: 1e-4 units, so that a motion far from the origin is not rounded away
@@ -134,7 +134,7 @@ def new_stage(out: str | Path, prefix: str) -> Path:
         out.mkdir(parents=True, exist_ok=True)
         return Path(tempfile.mkdtemp(prefix=f".{prefix}-", suffix=".tmp", dir=out))
     except OSError as e:
-        raise OutputError(f"{out}: cannot write ({e.strerror or type(e).__name__})") from None
+        raise cannot_write(out, e) from None
 
 
 @contextlib.contextmanager

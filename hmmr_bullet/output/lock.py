@@ -18,7 +18,7 @@ import os
 import time
 from pathlib import Path
 
-from ..errors import OutputError
+from ..errors import OutputError, cannot_write
 
 LOCK_NAME = ".hmmr-bullet.lock"
 
@@ -124,7 +124,7 @@ class OutputLocks:
             os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         except OSError as e:
             self._remove_created()
-            raise OutputError(f"{name}: cannot write ({e.strerror or type(e).__name__})") from None
+            raise cannot_write(name, e) from None
         self._fds[key] = fd
         _held_fds.add(fd)
 

@@ -85,6 +85,8 @@ def test_sim_model_writes_every_output(model_run):
     # a model run has no expected trajectory: the columns measured against one are empty
     assert {(r["rms_expected_m"], r["rms_expected_coord_m"], r["max_error_m"]) for r in rows} == {("", "", "")}
     assert all(0 < float(r["rms_commanded_m"]) < 2e-3 for r in rows)
+    # the type each run produced, by the model's own labelled states (as reproduce --model says)
+    assert {r["intended"] for r in rows} == {"-"} and {r["followed"] for r in rows} <= {"left", "right"}
     with open(out / "trajectories" / "calinon__start0.csv", newline="") as f:
         header = next(csv.reader(f))
     assert header[-3:] == ["ee_x", "ee_y", "ee_z"] and not any(c.startswith("expected_") for c in header)
