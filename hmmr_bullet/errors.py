@@ -38,7 +38,7 @@ def cannot_write(path: str | Path, e: OSError) -> OutputError:
     where a folder of the path must be (the OS says "File exists" or "Not a directory")."""
     reason = e.strerror or type(e).__name__
     if isinstance(e, (FileExistsError, NotADirectoryError)):
-        blocker = next((p for p in Path(path).parents if p.exists() and not p.is_dir()), None)
+        blocker = next((p for p in (Path(path), *Path(path).parents) if p.exists() and not p.is_dir()), None)
         if blocker is not None:
             reason = f"{blocker} is a file, not a folder"
     return OutputError(f"{path}: cannot write ({reason})")

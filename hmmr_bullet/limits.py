@@ -51,6 +51,7 @@ MAX_SCENARIO_BYTES = 1_000_000  # a scenario file is a page of text
 # deeper would only reach Python's recursion limit in the parser or in copying the file
 MAX_NESTING = 32
 MAX_GAP_STEPS = 10  # a gap in a recording's time stamps, in its median steps, that resampling may bridge
+MIN_GAP_S = 0.1  # s: a shorter gap is bridged whatever the rate (a dropout of a few frames at 1 kHz)
 MAX_CSV_BYTES = 500_000_000  # one demonstration CSV (use .npy/.npz for longer recordings)
 
 
@@ -84,5 +85,6 @@ def position_names_problem(names) -> str | None:
         if n in (*TRAJECTORY_COLUMNS, "type"):
             return f"'{n}' names a column of the results, not a coordinate"
         if n.startswith(VELOCITY_PREFIX) and n[len(VELOCITY_PREFIX):] in seen:
-            return f"'{n}' would be the velocity column of '{n[len(VELOCITY_PREFIX):]}'"
+            return (f"'{n}' would be the velocity column of '{n[len(VELOCITY_PREFIX):]}' (velocities are estimated: "
+                    "pick the position columns with --columns)")
     return None

@@ -24,8 +24,9 @@ def test_example_runs(tmp_path, monkeypatch, capsys, caplog, script, args, expec
     import logging
 
     # as in a user's interpreter (the suite's conftest quiets hmmlearn): the examples' own fits
-    # must not let its log lines through (tests/core/test_em.py: the quiet convergence monitor)
-    monkeypatch.setattr(logging.getLogger("hmmlearn"), "level", logging.NOTSET)
+    # must not let its log lines through (core/em.py: the quiet convergence monitor). setLevel,
+    # through caplog, also clears the logger's cache of what it let through before
+    caplog.set_level(logging.WARNING, logger="hmmlearn")
     monkeypatch.chdir(tmp_path)
     monkeypatch.syspath_prepend(str(EXAMPLES))
     monkeypatch.setattr(sys, "argv", [str(EXAMPLES / script), *args])

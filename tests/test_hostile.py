@@ -384,6 +384,8 @@ FLAG_CASES = [  # (case id, argv (model file as {model}), message)
     ("reproduce seed -1", ["reproduce", "v_shape", "--seed", "-1"], "--seed: expected an integer in [0,"),
     ("out empty", ["reproduce", "v_shape", "--out", ""], "--out: expected a path, got ''"),  # not the default
     ("table out blank", ["table", "--out", "  "], "--out: expected a path, got '  '"),
+    ("video empty", ["sim", "v_shape", "--video", ""], "--video: expected a path, got ''"),
+    ("bag empty", ["sim", "v_shape", "--bag", ""], "--bag: expected a path, got ''"),
     ("reproduce seed text", ["reproduce", "v_shape", "--seed", "abc"], "--seed: expected an integer"),
     ("sweep seeds 0", ["sweep", "v_shape", "--seeds", "0"], "--seeds: expected an integer in [1, 10000]"),
     ("steps 1e9", ["reproduce", "--model", "{model}", "--start", "2", "1", "--steps", "1000000000"],
@@ -498,4 +500,10 @@ def test_a_file_where_the_output_folder_should_be_is_named(arena, capsys):
     _hostile(arena, ["fit", "--demos", str(demos), "--out", str(arena / "afile" / "m.npz")],
              f"cannot write ({arena / 'afile'} is a file, not a folder)", capsys)
     _hostile(arena, ["reproduce", "v_shape", "--method", "gmm", "--out", str(arena / "afile" / "sub")],
+             f"cannot write ({arena / 'afile'} is a file, not a folder)", capsys)
+
+
+def test_an_output_path_that_is_a_file_is_named(arena, capsys):
+    (arena / "afile").write_text("")
+    _hostile(arena, ["reproduce", "v_shape", "--method", "gmm", "--out", str(arena / "afile")],
              f"cannot write ({arena / 'afile'} is a file, not a folder)", capsys)

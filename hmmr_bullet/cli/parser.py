@@ -194,7 +194,7 @@ def _sim(sub, methods) -> None:
                    help="with --model: steps per reproduction (default: the median demonstration length)")
     _box_flags(s)
     s.add_argument("--gui", action="store_true", help="open the PyBullet window (needs a display)")
-    s.add_argument("--video", default=None, metavar="FILE", help="record the runs, one clip per method: FILE.gif -> FILE-<method>.gif (or .mp4; TinyRenderer)")
+    s.add_argument("--video", type=path, default=None, metavar="FILE", help="record the runs, one clip per method: FILE.gif -> FILE-<method>.gif (or .mp4; TinyRenderer)")
     s.add_argument("--kinematic", action="store_true", help="reset joints to the IK answer instead of simulating physics")
     s.add_argument("--closed-loop", action="store_true",
                    help="run the learned policy around the arm's measured end effector, one step per tick "
@@ -248,7 +248,7 @@ def _box_flags(s) -> None:
                    help="the box's plane a 2-D model is drawn on (default yz)")
     s.add_argument("--rate", type=number(0.0, MAX_RATE_HZ, strict_low=True), default=100.0, metavar="HZ",
                    help="sample rate of the exported joint trajectories (default 100 Hz)")
-    s.add_argument("--bag", default=None, metavar="DIR",
+    s.add_argument("--bag", type=path, default=None, metavar="DIR",
                    help="also write the runs as a ROS 2 bag (mcap) in DIR: JointTrajectory, joint_states, ee path")
 
 

@@ -149,13 +149,21 @@ def _value(path: Path, msg, kind: str, source: BagTopic, n: int):
     return [float(p.x), float(p.y), float(p.z)]
 
 
+def still_steps(t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Which steps of a recording ``t`` (T,), ``x`` (T, D) are still, (T - 1,) bool: a speed at
+    most :data:`STILL_SPEED` of the recording's top speed (its 99th percentile: one noisy step
+    between two stamps a microsecond apart does not make every other step still)."""
+    speed = np.linalg.norm(np.diff(x, axis=0), axis=1) / np.maximum(np.diff(t), 1e-12)
+    top = np.percentile(speed, 99) if len(speed) else 0.0
+    return speed <= STILL_SPEED * top if top > 0 else np.ones(len(speed), bool)
+
+
 def _split(path: Path, t: np.ndarray, x: np.ndarray, gap: float) -> list[tuple[np.ndarray, np.ndarray]]:
     """Cut at pauses of at least ``gap`` s (still: speed below :data:`STILL_SPEED` of the
     largest), each piece keeping half of the pauses around it; pieces that never move dropped."""
     if len(t) < 3:
         return [(t, x)]
-    speed = np.linalg.norm(np.diff(x, axis=0), axis=1) / np.maximum(np.diff(t), 1e-12)
-    still = np.concatenate([[True], speed <= STILL_SPEED * speed.max()]) if speed.max() > 0 else np.ones(len(t), bool)
+    still = np.concatenate([[True], still_steps(t, x)])
     cuts, i = [], 0
     while i < len(t):
         if not still[i]:

@@ -34,9 +34,10 @@ share the type ``demo``). Type names are ordered by first appearance in the sort
 Resampling (``resample=True``, the default): each demonstration is interpolated with a
 cubic spline (scipy's ``make_interp_spline``, k = 3, not-a-knot) onto ``t0 + k * dt`` for
 every such time within its own span ``[t0, t_end]``; ``dt`` defaults to the median time step
-over all files; a gap over ``limits.MAX_GAP_STEPS`` median steps is refused unless the arm is
-still around it (the spline would invent the motion). With ``resample=False`` the time stamps
-must already be uniform (every step within 0.1 % of ``dt``, the same in every file). Velocities are then estimated by
+over all files; a gap over ``limits.MAX_GAP_STEPS`` steps (and ``limits.MIN_GAP_S``) is
+refused unless the arm is still around it (the spline would invent the motion). With
+``resample=False`` the time stamps must already be uniform (every step within 0.1 % of ``dt``,
+the same in every file). Velocities are then estimated by
 :func:`hmmr_bullet.core.velocity.savgol_velocity` (Savitzky-Golay cubic, ``velocity_window``
 samples, 0 = about T/10).
 
@@ -55,10 +56,11 @@ import numpy as np
 
 from ..core.velocity import MIN_LENGTH, check_time_step, savgol_velocity
 from ..csvfile import read_rows
-from ..limits import MAX_COORD, MAX_GAP_STEPS, MAX_SAMPLES, MAX_TIME_STAMP, MIN_TIME_STEP, position_names_problem
+from ..limits import (MAX_COORD, MAX_GAP_STEPS, MAX_SAMPLES, MAX_TIME_STAMP, MIN_GAP_S, MIN_TIME_STEP,
+                      position_names_problem)
 from ..errors import DataError
 from ..npy import Unreadable, load_arrays
-from .bags import STILL_SPEED, BagTopic, is_bag, read_bag
+from .bags import BagTopic, is_bag, read_bag, still_steps
 from .synthetic import Demonstrations
 
 EXTENSIONS = (".csv", ".npy", ".npz")
@@ -220,7 +222,7 @@ def load_demonstrations(path: str | Path, *, dt: float | None = None, columns: S
     if resample:
         step = float(dt) if dt is not None else _median_step(records)
         for r in records:
-            _check_gaps(r)
+            _check_gaps(r, step)
         positions = [_resample(r, step) for r in records]
     else:
         step = _uniform_step(records, dt)
@@ -447,16 +449,18 @@ def _check_samples(r: _Record) -> None:
                         f"{MIN_TIME_STEP:g} s (are the time stamps in seconds?)")
 
 
-def _check_gaps(r: _Record) -> None:
-    """No gap in the time stamps over :data:`~hmmr_bullet.limits.MAX_GAP_STEPS` median steps
-    while the arm moves: the spline would invent the motion across it (a 2 s gap at 50 Hz swung
-    a recording far outside its own range). A gap in a pause (still before, across and after
-    it: a recorder that stops while nothing moves) is bridged."""
+def _check_gaps(r: _Record, step: float) -> None:
+    """No gap in the time stamps over :data:`~hmmr_bullet.limits.MAX_GAP_STEPS` steps (the
+    median's or the resampling ``step``, whichever is longer) and over
+    :data:`~hmmr_bullet.limits.MIN_GAP_S`, while the arm moves: the spline would invent the
+    motion across it (a 2 s gap at 50 Hz swung a recording far outside its own range). A gap in
+    a pause (still before, across and after it: a recorder that stops while nothing moves) is
+    bridged."""
     steps = np.diff(r.t)
     median = float(np.median(steps))
-    speed = np.linalg.norm(np.diff(r.x, axis=0), axis=1) / steps  # of each step, the gaps' own included
-    still = speed <= STILL_SPEED * speed.max() if speed.max() > 0 else np.ones(len(steps), bool)
-    for i in np.flatnonzero(steps > MAX_GAP_STEPS * median):
+    limit = max(MAX_GAP_STEPS * max(median, step), MIN_GAP_S)
+    still = still_steps(r.t, r.x)
+    for i in np.flatnonzero(steps > limit):
         if not still[max(i - 1, 0):i + 2].all():
             raise DataError(f"{r.path}: {r.loc(i + 1, -1)}: {steps[i]:.3g} s since the sample before, "
                             f"{steps[i] / median:.0f}x the median step ({median:.3g} s), while the arm moves; "

@@ -25,6 +25,7 @@ import numpy as np
 from ..core import metrics
 from ..core.rollout import Rollout
 from ..errors import RobotError, ScenarioError
+from ..limits import MAX_SIM_RATE, MAX_TIME_SCALE
 from ..processes import Pool
 from ..robot import Arm, Camera, VideoRecorder, WorkspaceMap, describe
 from ..robot.description import CONTROL_MODES, RobotDescription
@@ -418,6 +419,7 @@ class SimPlan:
     # a model run's plans' last points: standard deviations from the nearest HMM state
     # (TrajectoryModel.state_distance), in the order of ``plans``
     off_states: tuple[float, ...] = ()
+    notes: tuple[str, ...] = ()  # what the plan chose that the request did not say (a note each)
 
     @property
     def name(self) -> str:
@@ -470,13 +472,22 @@ def plan_sim(request: SimRequest) -> SimPlan:
         if getattr(model, "robot_", None) is not None:
             config = recorded_on(config, model.robot_, np.vstack(pts), request)
         setup = robot_setup(config, pts, model.dt_, kinematic=kinematic, source=str(request.model.path))
+        notes = ()
+        if not setup.kinematic and setup.dt * config.sim_rate < 1 - 1e-9:
+            # a fast recording (1 kHz, or 500 Hz at its own speed): one physics step per point,
+            # so the arm keeps to the run's time stamps, rather than a refusal no flag could mend
+            rate = float(min(MAX_SIM_RATE, math.ceil(1 / setup.dt - 1e-9)))
+            notes = (f"physics at {rate:g} Hz, not {config.sim_rate:g} Hz: one step per path point of "
+                     f"{setup.dt * 1e3:.3g} ms",)
+            config = dataclasses.replace(config, sim_rate=rate)
+            setup = dataclasses.replace(setup, config=config)
         plans = plans_of(run.rollouts, run.start_names, lambda n, m: ("-", run.produced(m, n) or "-", None))
         if request.closed_loop or config.loop == "closed":
             plans = closing(plans, model, {"tau": model.dt_})
         plans = motors(plans, request, setup, ())
         off = model.state_distance(np.array([pl.path[-1] for pl in plans]))
         return SimPlan(request, Path(request.model.path).name, setup, plans, started=started,
-                       off_states=tuple(float(d) for d in off))
+                       off_states=tuple(float(d) for d in off), notes=notes)
     sc = request.scenario
     setup = robot_setup(request.robot_config(sc.robot), [t.dense(500) for t in sc.types], sc.tau,
                         robot=request.robot, kinematic=kinematic, source=sc.source)
@@ -499,10 +510,12 @@ def check_motors(request: SimRequest, setup: RobotSetup, pushes: tuple[Push, ...
         raise RobotError(f"control: expected one of {', '.join(CONTROL_MODES)}, got {request.control!r}")
     rate, scale = setup.config.sim_rate, setup.config.time_scale
     if not setup.kinematic and setup.dt * rate < 1 - 1e-9:  # a point gets at least one physics step
+        least = math.ceil(1e3 * scale / (setup.dt * rate)) / 1e3
+        fix = (f"give --time-scale {least:g} or more, or a higher [robot] sim_rate" if least <= MAX_TIME_SCALE
+               else f"give a [robot] sim_rate of {math.ceil(1 / setup.dt):g} Hz or more")
         raise RobotError(f"a path step of {setup.dt * 1e3:.3g} ms (time scale {scale:g}) is shorter than a "
                          f"physics step of {1e3 / rate:.3g} ms, so the run would last longer than its time stamps: "
-                         f"give --time-scale {math.ceil(1e3 * scale / (setup.dt * rate)) / 1e3:g} or more (or a higher "
-                         "[robot] sim_rate)")
+                         f"{fix}")
     pushes = tuple(pushes if request.pushes is None else request.pushes)
     if pushes and setup.kinematic:
         raise RobotError("pushes need physics: drop --kinematic (or set [robot] kinematic = false)")

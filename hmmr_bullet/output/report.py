@@ -328,8 +328,8 @@ def _head(res: TableResult) -> list[str]:
              + (f"Decision maps: a {cfg.grid} x {cfg.grid} grid of starts, first seed. " if cfg.grid
                 else "No decision maps. ")
              + _line_seeds_note(res)
-             + ("" if res.perturbation else "No pushes (section 8 runs with `--sim physics`, on the scenarios "
-                "whose `[experiments]` set `perturbation`). ")
+             + ("" if res.perturbation else "No pushes (section 8 runs with `--sim physics` and without "
+                "`--no-perturbation`, on the scenarios whose `[experiments]` set `perturbation`). ")
              + "Statistical tests pair methods seed by seed (runs of one seed share their fit). "
              f"Every number below is in {_files_list(written_csvs(res))} beside this file; "
              "versions and git revision in `report.json`.\n")

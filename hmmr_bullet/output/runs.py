@@ -109,6 +109,7 @@ def write_sim(res: SimResult, out: Path) -> list[Path]:
     head = header(sc, methods) if sc is not None else {"model_file": plan.title, "methods": list(methods),
                                                        **provenance()}
     meta = {**head, "seed": plan.seed, "robot": setup.robot.name, "mode": setup.mode, "dt_s": setup.dt,
+            "physics_rate_hz": None if setup.kinematic else setup.config.sim_rate,
             "workspace": {"centre_m": wmap.centre, "size_m": wmap.size, "scale_m_per_unit": wmap.scale,
                           "axes": list(wmap.axes), "scenario_origin": wmap.origin},
             "pushes": [{"at_s": u.at, "force_n": list(u.force), "duration_s": u.duration}

@@ -33,8 +33,9 @@ class WorkspaceMap:
     def fit(cls, paths: list[np.ndarray], *, centre, size, plane: str = "yz", scale: float | None = None,
             source: str = "<scenario>") -> "WorkspaceMap":
         """The map that places ``paths`` (noise-free paths, ``(M, D)`` each, scenario units)
-        in the box ``centre``/``size`` (m): 2-D paths on ``plane``, scaled by ``scale`` m per
-        unit or, if None, to fill 80 % of the box."""
+        in the box ``centre``/``size`` (m): 2-D paths on ``plane``, 1-D along its first axis,
+        scaled by ``scale`` m per unit or, if None, to fill 80 % of the box; 4 or more
+        coordinates are a one-line :class:`~hmmr_bullet.errors.ScenarioError` naming ``source``."""
         centre, size = np.asarray(centre, float), np.asarray(size, float)
         dim = paths[0].shape[1]
         if not 1 <= dim <= 3:

@@ -177,3 +177,22 @@ def test_sim_model_of_four_coordinates_is_one_line(tmp_path, capsys):
                  "--kinematic", "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "m4.npz: 4-D paths: an arm's workspace has 3 axes" in err, err
+
+
+def test_sim_model_of_a_1khz_recording_steps_the_physics_once_per_point(tmp_path, capsys):
+    """1 ms points at time scale 4 last 4 ms, under the 1/240 s physics step: the run raises
+    the physics rate to one step per point, says so, and keeps to its time stamps."""
+    from hmmr_bullet import TrajectoryModel
+
+    t = np.arange(200) * 0.001
+    x = np.concatenate([np.stack([np.sin(8 * t) + k * 0.01, np.cos(8 * t)], axis=1) for k in range(3)])
+    TrajectoryModel(4, random_state=0).fit(x, dt=0.001, lengths=[200] * 3).save(tmp_path / "m1k.npz")
+    out = tmp_path / "out"
+    assert main(["sim", "--model", str(tmp_path / "m1k.npz"), "--start", "0", "1", "--method", "hmmr",
+                 "--no-progress", "--out", str(out)]) == 0
+    assert "note: physics at 250 Hz, not 240 Hz: one step per path point of 4 ms" in capsys.readouterr().out
+    meta = json.loads((out / "sim.json").read_text())
+    assert meta["physics_rate_hz"] == 250 and meta["dt_s"] == pytest.approx(0.004)
+    with open(out / "trajectories" / "hmmr__start0.csv", newline="") as f:
+        times = [float(r["t"]) for r in csv.DictReader(f)]
+    assert times[-1] == pytest.approx(199 * 0.004)

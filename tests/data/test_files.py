@@ -414,3 +414,24 @@ def _exit_code(argv) -> int:
         return main(argv)
     except SystemExit as e:
         return e.code
+
+
+def test_a_short_dropout_at_1khz_is_bridged_and_a_long_one_is_refused(tmp_path):
+    """30 missing samples at 1 kHz (30 ms, under MIN_GAP_S) while moving: the spline bridges
+    them; 300 (0.3 s) is refused, naming the row after the gap."""
+
+    def write(name, missing):
+        t = np.arange(600) * 0.001
+        keep = np.ones(600, bool)
+        keep[200:200 + missing] = False
+        rows = "".join(f"{a:.3f},{np.sin(4 * a):.6f},{a:.6f}\n" for a in t[keep])
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "a.csv").write_text("t,x,y\n" + rows)
+
+    write("short", 30)
+    d = load_demonstrations(tmp_path / "short")
+    # across the 30 ms the cubic spline is within 1.3e-6 of sin(4 t) (measured): bridged, not invented
+    np.testing.assert_allclose(d.positions[0][:, 0], np.sin(4 * np.arange(len(d.positions[0])) * d.dt), atol=1e-5)
+    write("long", 300)
+    with pytest.raises(DataError, match=r"a.csv: row 202, column 't': 0.301 s since the sample before"):
+        load_demonstrations(tmp_path / "long")

@@ -42,7 +42,7 @@ def test_report_has_every_section_and_its_figures(tables):
                     "## 7. Readings of Eq. 3", "## 9. Fits"):  # numbered as in a table that pushes the arm
         assert heading in text, heading
     # a kinematic table pushes nothing: the report says so and names only the files beside it
-    assert "## 8." not in text and "No pushes (section 8 runs with `--sim physics`" in text
+    assert "## 8." not in text and "No pushes (section 8 runs with `--sim physics` and without `--no-perturbation`" in text
     named = re.search(r"Every number below is in (.*) beside this file", text).group(1)
     assert sorted(re.findall(r"`([^`]+\.csv)`", named)) == sorted(p.name for p in out.glob("*.csv"))
     # every verdict names its outcome
