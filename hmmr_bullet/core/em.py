@@ -111,15 +111,6 @@ def gaussian_hmm(**kwargs):
     return _hmm_class()(**{"implementation": "scaling", **kwargs})
 
 
-def load_libraries() -> None:
-    """Import what a fit runs on, hmmlearn and scikit-learn (once per process): a fit's timing
-    (M4) is the EM's and its initialisation's, not the import's."""
-    from sklearn.cluster import KMeans  # noqa: F401
-
-    _hmm_class()
-    _quiet_monitor()
-
-
 @functools.lru_cache(maxsize=None)
 def _quiet_monitor():
     """hmmlearn's ``ConvergenceMonitor`` (the replacement its docs describe, set as the

@@ -37,7 +37,7 @@ import numpy as np
 from .._version import __version__
 from ..errors import DataError, ModelError
 from ..limits import MAX_STEPS, MAX_TIME_STEP, MIN_TIME_STEP, position_names_problem
-from .em import kmeans_init, load_libraries, restart_seeds, run_em, stock_hmm
+from .em import kmeans_init, restart_seeds, run_em, stock_hmm
 from .features import (COVAR_FLOOR, HELD_SPREAD, Features, block_max, feature_scale, floor_covariances,
                        held_directions, prepare, widen_along)
 from .controller import max_time_step
@@ -47,7 +47,7 @@ from .params import MODEL_PARAMS, check, names, numpydoc
 from .params import defaults as _defaults
 from .policy import Policy
 from .rollout import Rollout, rollout
-from .threads import one_blas_thread
+from .threads import load_fit_libraries, one_blas_thread
 
 #: The hyper-parameters, in the signature's order (the rows of :data:`~hmmr_bullet.core.params.MODEL_PARAMS`).
 HYPER_PARAMETERS = names(MODEL_PARAMS)
@@ -273,7 +273,7 @@ class TrajectoryModel:
                    else "cut them into shorter demonstrations")  # a coarser step would not integrate stably
             raise DataError(f"the demonstrations' median length is {n_steps:,} samples at dt = {dt:g} s, and a "
                             f"reproduction has at most {MAX_STEPS:,} steps: {fix}")
-        load_libraries()
+        load_fit_libraries()  # once per process: a fit's time (M4) is its EM's, not the import's
         t0 = time.perf_counter()
         mean = feats.X.mean(0)
         spread = feats.X.std(0)

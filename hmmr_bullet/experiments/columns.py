@@ -3,6 +3,9 @@ CSV files are written in this order, and tests read them from here."""
 
 from __future__ import annotations
 
+#: the CSV files of a table's set, in the order its report names them
+TABLE_CSVS = ("runs.csv", "comparison.csv", "sweep.csv", "decision.csv", "decision_summary.csv", "sim.csv",
+              "perturbation.csv", "decision_maps.csv")
 #: one reproduction (``reproduce.csv``; a row of :func:`hmmr_bullet.experiments.reproduce.evaluate`)
 REPRODUCE_COLUMNS = ("start", "method", "intended", "followed", "switched", "n_switches", "decision_time",
                      "m1", "m2", "m3", "completion", "final_speed", "fallback_steps", "bound_steps", "overcommit",

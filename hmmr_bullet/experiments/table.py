@@ -29,6 +29,7 @@ from ..limits import MAX_GRID, MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS
 from ..processes import Pool, default_workers
 from ..scenario import Scenario, find_scenario, shipped_scenarios
 from . import paper
+from .columns import TABLE_CSVS
 from .cluster import run_on_dask
 from .decision import decision_row
 from .perturbation import PerturbationResult, run_perturbation
@@ -154,6 +155,13 @@ class TableResult:
     def switch_values(self, name: str) -> np.ndarray:
         """The swept coordinate of every start along scenario ``name``'s ``[sweep]`` line, (G,)."""
         return self.scenario(name).sweep_starts()[0]
+
+    def csv_files(self) -> list[str]:
+        """The files of :data:`~hmmr_bullet.experiments.columns.TABLE_CSVS` this table's set
+        holds: those of the experiments it ran."""
+        ran = {"sweep.csv": self.sweep, "decision.csv": self.decision, "decision_summary.csv": self.decision,
+               "sim.csv": self.sim, "perturbation.csv": self.perturbation, "decision_maps.csv": self.maps}
+        return [name for name in TABLE_CSVS if ran.get(name, True)]
 
     def paper_switch_points(self, name: str) -> dict[str, float]:
         """The paper's switch points to compare scenario ``name``'s with (none if it is not the paper's V)."""

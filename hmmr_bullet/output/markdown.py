@@ -8,6 +8,12 @@ def percent(v) -> str:
     return "–" if v is None else f"{100 * v:.0f} %"
 
 
+def code_list(names: list[str]) -> str:
+    """Names in code font, as prose lists them: `a`, `b` and `c`."""
+    quoted = [f"`{n}`" for n in names]
+    return quoted[0] if len(quoted) == 1 else ", ".join(quoted[:-1]) + " and " + quoted[-1]
+
+
 def md_table(head: list[str], rows: list[list[str]]) -> str:
     """A Markdown table from a header and rows of cell strings."""
     align = ["---"] + ["--:"] * (len(head) - 1)

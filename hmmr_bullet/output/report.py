@@ -20,7 +20,7 @@ from ..experiments.stats import (ALPHA, COMPARABLE_RATIO, comparable, comparison
                                  two_hmm_comparison, wilson)
 from ..experiments.table import TableResult
 from . import perturbation
-from .markdown import md_table, percent
+from .markdown import code_list, md_table, percent
 
 #: the method the others' Table 1 errors are divided by (the paper's baseline, Calinon et al. 2010)
 TABLE1_REFERENCE = "calinon"
@@ -285,24 +285,6 @@ def render_verdicts(res: TableResult) -> list[str]:
     return [v for v in verdicts if v]
 
 
-#: the CSV files of a table's set, in the order the report names them
-TABLE_CSVS = ("runs.csv", "comparison.csv", "sweep.csv", "decision.csv", "decision_summary.csv", "sim.csv",
-              "perturbation.csv", "decision_maps.csv")
-
-
-def written_csvs(res: TableResult) -> list[str]:
-    """The files of :data:`TABLE_CSVS` that a table's set holds: those of the experiments it ran."""
-    ran = {"sweep.csv": res.sweep, "decision.csv": res.decision, "decision_summary.csv": res.decision,
-           "sim.csv": res.sim, "perturbation.csv": res.perturbation, "decision_maps.csv": res.maps}
-    return [name for name in TABLE_CSVS if ran.get(name, True)]
-
-
-def _files_list(names: list[str]) -> str:
-    """`a`, `b` and `c`."""
-    quoted = [f"`{n}`" for n in names]
-    return quoted[0] if len(quoted) == 1 else ", ".join(quoted[:-1]) + " and " + quoted[-1]
-
-
 # ------------------------------------------------------------------------- the report
 def render_report(res: TableResult, out: Path, figures: dict[str, Path]) -> str:
     """The text of ``REPORT.md`` (``figures``: name -> path of the figures written beside it):
@@ -331,7 +313,7 @@ def _head(res: TableResult) -> list[str]:
              + ("" if res.perturbation else "No pushes (section 8 runs with `--sim physics` and without "
                 "`--no-perturbation`, on the scenarios whose `[experiments]` set `perturbation`). ")
              + "Statistical tests pair methods seed by seed (runs of one seed share their fit). "
-             f"Every number below is in {_files_list(written_csvs(res))} beside this file; "
+             f"Every number below is in {code_list(res.csv_files())} beside this file; "
              "versions and git revision in `report.json`.\n")
     L += [f"> Note: {n}\n" for n in res.notes]
     L.append(f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
@@ -422,8 +404,7 @@ def _table1_section(res: TableResult, img) -> list[str]:
     L.append(md_table(["technique", "paper (m)", "Euclidean (m)", "per coordinate (m)", "tracking (m)",
                        "max err (m)", "IK failures", "outside"], [
         [f"`{r['method']}`", _f(r["paper_m"], ".5f"), iqr(r, "rms"), iqr(r, "coord"),
-         _f(r["tracking_median"], ".2e"), _f(r["max_error_m"], ".4f"), str(r["ik_failures"]),
-         str(r["outside_box"])]
+         _f(r["tracking_median"], ".2e"), _f(r["max_error_m"], ".4f"), str(r["ik_failures"]), str(r["outside_box"])]
         for r in table1_over_seeds(res.sim, robot, methods)]))
     ratios = _ratios_to_reference(res.sim, robot, methods)
     if ratios:

@@ -14,7 +14,8 @@ from pathlib import Path
 
 from ..atomic import atomic_write
 from ..experiments.columns import (COMPARISON_COLUMNS, DECISION_COLUMNS, DECISION_SUMMARY_COLUMNS, MAP_COLUMNS,
-                                   PERTURBATION_COLUMNS, RUN_COLUMNS, TABLE_SIM_COLUMNS, TABLE_SWEEP_COLUMNS)
+                                   PERTURBATION_COLUMNS, RUN_COLUMNS, TABLE_CSVS, TABLE_SIM_COLUMNS,
+                                   TABLE_SWEEP_COLUMNS)
 from ..experiments.decision import summarise_decision
 from ..experiments.perturbation import summarise as summarise_pushes
 from ..experiments.stats import comparison
@@ -23,7 +24,7 @@ from ..robot.description import describe
 from ..scenario import Scenario
 from .figure_pool import FigurePool
 from .files import new_stage, provenance, staged, swap_in, write_csv, write_json
-from .report import TABLE_CSVS, render_report, written_csvs
+from .report import render_report
 
 
 #: the entries of an output folder that a table run owns (everything else there is left alone)
@@ -113,7 +114,7 @@ def _write_set(res: TableResult, out: Path, pool: FigurePool,
         "perturbation.csv": lambda: (res.perturbation, PERTURBATION_COLUMNS),
         "decision_maps.csv": lambda: (_map_rows(res), MAP_COLUMNS),
     }
-    for name in written_csvs(res):
+    for name in res.csv_files():
         write_csv(out / name, *contents[name]())
     write_json(out / "report.json", {"scenarios": [s.source for s in res.scenarios], **provenance(),
                                      "config": {k: list(v) if isinstance(v, tuple) else v

@@ -486,7 +486,7 @@ def test_the_fit_time_is_the_fits_not_the_import_of_its_libraries(monkeypatch):
     from hmmr_bullet.core import model as model_module
 
     slow_import = 0.3  # s, a stand-in for the import: it must fall outside fit_time
-    monkeypatch.setattr(model_module, "load_libraries", lambda: time.sleep(slow_import))
+    monkeypatch.setattr(model_module, "load_fit_libraries", lambda: time.sleep(slow_import))
     t = np.linspace(0, 1, 60)
     x = np.concatenate([np.sin(3 * t) for _ in range(3)])[:, None]
     t0 = time.perf_counter()
