@@ -35,7 +35,7 @@ JOINT_STATE = "sensor_msgs/msg/JointState"
 POSE = "geometry_msgs/msg/PoseStamped"
 TRANSFORM = "geometry_msgs/msg/TransformStamped"
 MESSAGE_TYPES = (JOINT_STATE, POSE, TRANSFORM)
-#: A sample is "still" below this share of the recording's largest speed (split_gap).
+#: A step is "still" at most this share of the recording's top speed (split_gap, gaps in a pause).
 STILL_SPEED = 0.02
 
 
@@ -159,8 +159,8 @@ def still_steps(t: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 def _split(path: Path, t: np.ndarray, x: np.ndarray, gap: float) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Cut at pauses of at least ``gap`` s (still: speed below :data:`STILL_SPEED` of the
-    largest), each piece keeping half of the pauses around it; pieces that never move dropped."""
+    """Cut at pauses of at least ``gap`` s (still: :func:`still_steps`), each piece keeping
+    half of the pauses around it; pieces that never move dropped."""
     if len(t) < 3:
         return [(t, x)]
     still = np.concatenate([[True], still_steps(t, x)])
