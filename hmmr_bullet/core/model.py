@@ -552,7 +552,8 @@ class TrajectoryModel:
             ok = v is None or (isinstance(v, list) and len(v) == n and all(isinstance(x, str) and len(x) <= 100
                                                                            for x in v))
             if not ok:
-                raise ModelError(f"metadata '{key}': expected {n} names, got {str(v)[:60]}")
+                want = f"{n} names" if n is not None else "none: the file has no state_types_ array"
+                raise ModelError(f"metadata '{key}': expected {want}, got {str(v)[:60]}")
             problem = position_names_problem(v) if key == "columns" and v is not None else None
             if problem:
                 raise ModelError(f"metadata 'columns': {problem}")

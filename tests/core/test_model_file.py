@@ -142,6 +142,9 @@ CASES = {
                         r"array 'bounds_': its first row \(lowest per axis\) must not exceed its second"),
     "no hyper-parameters": (lambda src, dst: _rewrite(src, dst, meta={"params": {"n_states": 10}}),
                             r"metadata 'params' must hold n_states, n_iter"),
+    "type names without types": (lambda src, dst: _rewrite(src, dst, drop=("state_types_",),
+                                                           meta={"type_names": ["a"]}),
+                                 r"metadata 'type_names': expected none: the file has no state_types_ array"),
     "state types not shares": (lambda src, dst: _rewrite(src, dst, state_types_=5 * _contents(src)[0]["state_types_"]),
                                r"array 'state_types_' is not a probability distribution"),
     # names trajectory.csv could not hold apart: its columns would overwrite one another
