@@ -458,9 +458,9 @@ def _check_gaps(r: _Record, step: float) -> None:
     bridged."""
     steps = np.diff(r.t)
     median = float(np.median(steps))
-    limit = max(MAX_GAP_STEPS * max(median, step), MIN_GAP_S)
-    still = still_steps(r.t, r.x)
-    for i in np.flatnonzero(steps > limit):
+    gaps = np.flatnonzero(steps > max(MAX_GAP_STEPS * max(median, step), MIN_GAP_S))
+    still = still_steps(r.t, r.x) if gaps.size else None  # the common case: no gap, nothing more to look at
+    for i in gaps:
         if not still[max(i - 1, 0):i + 2].all():
             raise DataError(f"{r.path}: {r.loc(i + 1, -1)}: {steps[i]:.3g} s since the sample before, "
                             f"{steps[i] / median:.0f}x the median step ({median:.3g} s), while the arm moves; "

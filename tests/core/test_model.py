@@ -1,5 +1,6 @@
 """Fitting: initialisation, pruning, honest reports, a lazily built HMM, bad data."""
 
+import types
 from dataclasses import replace
 
 try:
@@ -480,16 +481,15 @@ def test_a_model_saved_before_restarts_loads_as_one_run(v_fit, tmp_path):
 
 def test_the_fit_time_is_the_fits_not_the_import_of_its_libraries(monkeypatch):
     """M4 times the EM and its initialisation: the libraries a fit runs on (hmmlearn and
-    scikit-learn, over a second to import in a fresh process) load before the clock starts."""
-    import time
-
+    scikit-learn, over a second to import in a fresh process) load before the fit's clock
+    starts. Checked by the order of the two calls, not by a duration."""
     from hmmr_bullet.core import model as model_module
 
-    slow_import = 0.3  # s, a stand-in for the import: it must fall outside fit_time
-    monkeypatch.setattr(model_module, "load_fit_libraries", lambda: time.sleep(slow_import))
+    events, clock = [], model_module.time.perf_counter
+    monkeypatch.setattr(model_module, "load_fit_libraries", lambda: events.append("load"))
+    timed = types.SimpleNamespace(perf_counter=lambda: events.append("clock") or clock())
+    monkeypatch.setattr(model_module, "time", timed)  # the module's clock only
     t = np.linspace(0, 1, 60)
     x = np.concatenate([np.sin(3 * t) for _ in range(3)])[:, None]
-    t0 = time.perf_counter()
-    m = TrajectoryModel(4, random_state=0).fit(x, dt=t[1] - t[0], lengths=[60] * 3)
-    whole = time.perf_counter() - t0
-    assert m.fit_report_.fit_time <= whole - slow_import
+    TrajectoryModel(4, random_state=0).fit(x, dt=t[1] - t[0], lengths=[60] * 3)
+    assert events[:2] == ["load", "clock"] and events.count("load") == 1
