@@ -6,7 +6,9 @@ fit should not pay."""
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import logging
 
 import numpy as np
 
@@ -127,6 +129,26 @@ def _quiet_monitor():
     return QuietMonitor
 
 
+class _DeadStateLine(logging.Filter):
+    """Drops hmmlearn's line on a transition row that sums to 0: :func:`run_em` expects such
+    rows (a state EM emptied) and makes each a self-loop, so the line would warn of what is
+    handled."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not record.getMessage().startswith("Some rows of transmat_ have zero sum")
+
+
+@contextlib.contextmanager
+def _without_dead_state_line():
+    """hmmlearn's fit loop logs through ``hmmlearn.base``; the filter holds only while ours runs."""
+    log, quiet = logging.getLogger("hmmlearn.base"), _DeadStateLine()
+    log.addFilter(quiet)
+    try:
+        yield
+    finally:
+        log.removeFilter(quiet)
+
+
 def stock_hmm(start: np.ndarray, trans: np.ndarray, means: np.ndarray, covars: np.ndarray):
     """hmmlearn's own ``GaussianHMM`` (full covariances, "log" form) with these parameters,
     for scoring and decoding."""
@@ -213,7 +235,8 @@ def run_em(Z: np.ndarray, lengths: np.ndarray, init: tuple, *, n_iter: int, tol:
                            means_prior=means, means_weight=1e-6)
         hmm.monitor_ = _quiet_monitor()(hmm.monitor_.tol, hmm.monitor_.n_iter, hmm.monitor_.verbose)
         hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = start.copy(), trans.copy(), means.copy(), covars.copy()
-        hmm.fit(Z, lengths)
+        with _without_dead_state_line():
+            hmm.fit(Z, lengths)
         dead = hmm.transmat_.sum(1) == 0  # never left, never visited: make it stay put
         if dead.any():
             hmm.transmat_ = np.where(dead[:, None], np.eye(K), hmm.transmat_)

@@ -1,5 +1,7 @@
 """EM (hmmr_bullet.core.em): our E-step around hmmlearn's C code against stock hmmlearn."""
 
+import logging
+
 import numpy as np
 import pytest
 from hmmlearn.hmm import GaussianHMM
@@ -107,3 +109,20 @@ def test_restart_seeds_start_from_random_state_and_are_distinct_and_fixed():
     # the numbers themselves are part of what a seed means: the same on every machine
     assert seeds[1] == int(np.random.SeedSequence([7, 1]).generate_state(1)[0])
     assert em.restart_seeds(None, 3) == [None, None, None]
+
+
+def test_a_state_em_empties_becomes_a_self_loop_without_hmmlearn_s_warning(caplog):
+    """A state no frame comes near is emptied by EM: hmmlearn logs a warning on each
+    iteration that its transition row sums to 0. ``run_em`` makes the row a self-loop, so the
+    warning would only alarm a user of the Python API about what is handled."""
+    caplog.set_level(logging.WARNING, logger="hmmlearn")
+    Z = np.random.default_rng(0).normal(size=(200, 2))
+    means = np.array([[0.0, 0.0], [0.5, 0.5], [50.0, 50.0]])  # the third is far from every frame
+    init = (means, np.stack([np.eye(2)] * 3), np.full(3, 1 / 3), np.full((3, 3), 1 / 3))
+    hmm, post = em.run_em(Z, np.array([200]), init, n_iter=20, tol=1e-4, lam=1e-3, random_state=0)
+    assert np.array_equal(hmm.transmat_[2], [0.0, 0.0, 1.0]) and np.allclose(hmm.transmat_.sum(1), 1.0)
+    assert post[:, 2].max() < 1e-12
+    assert not [r.getMessage() for r in caplog.records if r.name.startswith("hmmlearn")]
+    # hmmlearn's other lines still reach its logger: only the dead-state line is dropped
+    logging.getLogger("hmmlearn.base").warning("another line")
+    assert [r.getMessage() for r in caplog.records] == ["another line"]
