@@ -76,6 +76,22 @@ SCENARIO_CASES = [
     ("cycles huge", _sub('path = { kind = "polyline", points = [[2.0, 1.0], [-1.5, 8.0]] }',
                          'path = { kind = "sine", start = [2.0, 1.0], end = [-1.5, 8.0], amplitude = [1.0, 0.0], '
                          'cycles = 1e308 }'), "cycles: expected a number"),
+    # a key the chosen kind does not read would be silently ignored: each is refused
+    ("start on a polyline", _sub('kind = "polyline", points', 'kind = "polyline", start = [0.0, 0.0], points'),
+     "path.start: used only when [[types]] #1 path.kind is 'segments' or 'sine', here 'polyline'"),
+    ("cycles on a polyline", _sub('kind = "polyline", points', 'kind = "polyline", cycles = 2.0, points'),
+     "path.cycles: used only when"),
+    ("timing amplitude without sine", _sub('end = "ramp" }', 'end = "ramp", amplitude = 0.05 }'),
+     "timing.amplitude: used only when [[types]] #1 timing.kind is 'sine', here 'constant'"),
+    ("ramp_from without a ramp", _sub('end = "ramp" }', 'end = "rest", ramp_from = 0.5 }'),
+     "timing.ramp_from: used only when [[types]] #1 timing.end is 'ramp', here 'rest'"),
+    ("rest without an end", _sub('end = "ramp" }', 'end = "none", rest = 0.2 }'),
+     "timing.rest: used only when [[types]] #1 timing.end is 'rest' or 'ramp', here 'none'"),
+    ("harmonics without smooth noise", _sub("per_type = 4", "per_type = 4\nsmooth_harmonics = 3"),
+     "[demonstrations] smooth_harmonics: used only when [demonstrations] noise is 'smooth', here 'iid_xv'"),
+    ("a line with a sweep", _sub('path = { kind = "polyline", points = [[2.0, 1.0], [-1.5, 8.0]] }',
+                                 'path = { kind = "segments", start = [2.0, 1.0], segments = [{ to = [-1.5, 8.0], '
+                                 'sweep = 90.0 }] }'), "segments #1: give either 'to' (a line) or"),
     ("kp_max huge", _sub("kp_max = 200.0", "kp_max = 1e308"), "kp_max: expected a number"),
     ("zero quaternion", _sub('model = "baxter"', 'model = "baxter"\nee_orientation = [0.0, 0.0, 0.0, 0.0]'),
      "non-zero quaternion"),

@@ -48,23 +48,23 @@ _SEGMENT = {
 }
 _PATH = {
     "kind": Field("str", choices=PATH_KINDS),
-    "points": Field("points", default=None, min_len=2),  # polyline
-    "start": Field("vector", default=None, min_len=2),  # segments, sine
-    "segments": Field("tables", default=None, min_len=1, fields=_SEGMENT),
-    "end": Field("vector", default=None, min_len=2),  # sine
-    "amplitude": Field("vector", default=None, min_len=2),  # sine
-    "cycles": Field("float", default=1.0, low=0.0, high=1000.0),  # sine
+    "points": Field("points", default=None, min_len=2, when=("kind", ("polyline",))),
+    "start": Field("vector", default=None, min_len=2, when=("kind", ("segments", "sine"))),
+    "segments": Field("tables", default=None, min_len=1, fields=_SEGMENT, when=("kind", ("segments",))),
+    "end": Field("vector", default=None, min_len=2, when=("kind", ("sine",))),
+    "amplitude": Field("vector", default=None, min_len=2, when=("kind", ("sine",))),
+    "cycles": Field("float", default=1.0, low=0.0, high=1000.0, when=("kind", ("sine",))),
 }
 TIMING_FIELDS = {
     "kind": Field("str", default="constant", choices=TIMING_KINDS),
     # s = u + amplitude * sin(2 pi u); |amplitude| < 1/(2 pi) keeps s monotonic
-    "amplitude": Field("float", default=0.0, low=-1 / (2 * math.pi), high=1 / (2 * math.pi)),
+    "amplitude": Field("float", default=0.0, low=-1 / (2 * math.pi), high=1 / (2 * math.pi), when=("kind", ("sine",))),
     # "none": moving until the last step (ends at speed); "rest": stop, then rest on the goal
     # for the last `rest` of the time; "ramp": the same, the speed falling linearly to zero
     # over the stroke after `ramp_from` (velocity continuous)
     "end": Field("str", default="none", choices=END_PROFILES),
-    "ramp_from": Field("float", default=0.85, low=0.0, high=0.99),
-    "rest": Field("float", default=1 / 6, low=0.0, high=0.9),
+    "ramp_from": Field("float", default=0.85, low=0.0, high=0.99, when=("end", ("ramp",))),
+    "rest": Field("float", default=1 / 6, low=0.0, high=0.9, when=("end", ("rest", "ramp"))),
 }
 _TYPE = {
     "name": Field("str", check=plain_name),
@@ -108,7 +108,7 @@ SCHEMA: dict[str, Field] = {
         "per_type": Field("int", low=2, high=MAX_DEMOS_PER_TYPE),
         "noise": Field("str", default="iid_xv", choices=NOISE_MODELS),
         "variance": Field("float", low=0.0, high=MAX_VARIANCE),
-        "smooth_harmonics": Field("int", default=4, low=1, high=MAX_HARMONICS),
+        "smooth_harmonics": Field("int", default=4, low=1, high=MAX_HARMONICS, when=("noise", ("smooth",))),
     }),
     "types": Field("tables", min_len=1, fields=_TYPE),
     # TrajectoryModel's hyper-parameters but the seed, which is [scenario] seed; a scenario says

@@ -51,6 +51,9 @@ class Field:
     min_len: int | None = None  # vector length lower bound / number of tables
     fields: dict[str, "Field"] | None = None  # for "table" / "tables"
     check: Callable[[Any], str | None] | None = None  # extra check: returns a message or None
+    # the key is read only when the table's key when[0] is one of when[1]: given otherwise it
+    # would be silently ignored, so it is refused
+    when: tuple[str, tuple[str, ...]] | None = None
 
     @property
     def required(self) -> bool:
@@ -126,14 +129,24 @@ def validate(data: Any, fields: dict[str, Field], where: str, src: str) -> dict[
             raise ScenarioError(f"{src}: unknown key '{key}' in {table or 'the top level'} (known: {known})")
     out: dict[str, Any] = {}
     for key, f in fields.items():
-        label = f"{where}{key}" if where.endswith(".") else f"{where} {key}".strip()
+        label = _label(where, key)
         if key not in data:
             if f.required:
                 raise ScenarioError(f"{src}: missing key {label} ({_describe(f)})")
             out[key] = f.default
             continue
         out[key] = _validate_value(data[key], f, label, src)
+    for key, f in fields.items():
+        if f.when is not None and key in data and out[f.when[0]] not in f.when[1]:
+            sel, values = f.when
+            raise ScenarioError(f"{src}: {_label(where, key)}: used only when {_label(where, sel)} is "
+                                f"{' or '.join(repr(v) for v in values)}, here {out[sel]!r} (remove the key)")
     return out
+
+
+def _label(where: str, key: str) -> str:
+    """How a message names ``key`` of the table ``where`` (see :func:`validate`)."""
+    return f"{where}{key}" if where.endswith(".") else f"{where} {key}".strip()
 
 
 def _validate_value(v: Any, f: Field, label: str, src: str) -> Any:

@@ -26,7 +26,7 @@ def _segments_to_points(start: list[float], segments: list[dict], label: str) ->
     pts = [np.asarray(start, float)]
     for i, seg in enumerate(segments):
         cur = pts[-1]
-        if seg["to"] is not None and seg["centre"] is None:
+        if seg["to"] is not None and seg["centre"] is None and seg["sweep"] is None:
             to = np.asarray(seg["to"], float)
             if to.shape != cur.shape:
                 raise ScenarioError(f"{label} segments #{i + 1} to: expected {cur.size} numbers")
