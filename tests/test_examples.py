@@ -46,3 +46,21 @@ def test_every_example_is_tested():
     tested = {"python_api.py", "compare_methods.py", "decision_map.py", "fit_your_demos.py", "your_data_check.py",
               "control_loop.py"}
     assert {p.name for p in EXAMPLES.glob("*.py")} == tested
+
+
+def test_the_readme_s_first_python_example_reproduces_the_type_each_start_should_give():
+    """The README's first snippet, run as written: from x = 1.5 the V's left arm, from 2.5 its
+    right, each ending near its goal (fitted on positions alone, 1.5 ended 14 units away)."""
+    import re
+
+    import numpy as np
+
+    text = (EXAMPLES.parent / "README.md").read_text()
+    section = text[text.index("## From Python"):]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    scope: dict = {}
+    exec(compile(code, "README.md", "exec"), scope)
+    roll, sc = scope["roll"], scope["sc"]
+    goals = np.array([sc.expected(k)[-1] for k in range(len(sc.types))])  # left, right
+    ends = roll.x[:, -1]
+    assert np.linalg.norm(ends - goals, axis=1).max() < 1.0, ends

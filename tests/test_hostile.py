@@ -239,9 +239,9 @@ DEMO_CASES = [  # (case id, {file name: bytes}, extra flags, message)
     ("n-states 0", {"a.csv": _csv()}, ["--n-states", "0"], "--n-states: expected an integer"),
     ("n-states huge", {"a.csv": _csv()}, ["--n-states", "100000"], "--n-states: expected an integer"),
     ("window huge", {"a.csv": _csv()}, ["--velocity-window", "100000"], "--velocity-window: expected an integer"),
-    ("window 1", {"a.csv": _csv()}, ["--velocity-window", "1"], "velocity window 1: give an odd number"),
+    ("window 1", {"a.csv": _csv()}, ["--velocity-window", "1"], "--velocity-window: 1: give an odd number"),
     ("topic on a csv", {"a.csv": _csv()}, ["--topic", "/x"], "a.csv: not a ROS bag, and --topic /x reads bags"),
-    ("window even", {"a.csv": _csv()}, ["--velocity-window", "4"], "velocity window 4: give an odd number"),
+    ("window even", {"a.csv": _csv()}, ["--velocity-window", "4"], "--velocity-window: 4: give an odd number"),
     ("a gap in the time stamps",  # 2 s missing after row 21 (sample 20) of a 100 Hz recording
      {"a.csv": _csv("t,x,y\n" + "".join(f"{k * 0.01 + 2 * (k >= 20):.2f},{k * 0.1:.3f},{1 + 0.05 * k:.3f}\n"
                                         for k in range(40)))}, [],

@@ -19,7 +19,8 @@ def flag_name(p: Param, flags: Mapping[str, str] | None = None) -> str:
 
 def param_type(p: Param) -> Callable[[str], Any]:
     """An argparse ``type`` for a number parameter: the text as an int or float within the
-    row's range, else an ``ArgumentTypeError`` naming the range (argparse prefixes the flag)."""
+    row's range and by its rule, else an ``ArgumentTypeError`` naming the range or the rule
+    (argparse prefixes the flag)."""
     if p.kind == "str":
         raise ValueError(f"{p.name}: a parameter with choices takes argparse's choices, not a type")
     parse = int if p.kind == "int" else float
@@ -39,6 +40,9 @@ def param_type(p: Param) -> Callable[[str], Any]:
             p.low is None or (v > p.low if p.strict_low else v >= p.low)) and (p.high is None or v <= p.high)
         if not ok:
             raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        problem = p.rule and p.rule(v)
+        if problem:
+            raise argparse.ArgumentTypeError(f"{text}: {problem}")
         return v
 
     check.__name__ = p.kind  # argparse names the type in some messages

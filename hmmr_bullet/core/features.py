@@ -39,9 +39,15 @@ def as_list(X, lengths, what: str) -> list[np.ndarray]:
         return np.split(X, np.cumsum(lengths)[:-1])
     if isinstance(X, np.ndarray) and X.ndim == 2:
         return [X]
-    if isinstance(X, np.ndarray) and X.ndim == 3:
-        return list(X)
-    return [np.asarray(x) for x in X]
+    out = list(X) if isinstance(X, np.ndarray) and X.ndim == 3 else [np.asarray(x) for x in X]
+    if lengths is not None:  # X is split already: lengths may only say what it holds
+        given = np.asarray(lengths).ravel().tolist()
+        held = [len(x) for x in out]
+        if given != held:
+            shown = given if len(given) <= 6 else given[:6] + ["..."]
+            raise DataError(f"{what}: lengths {shown} disagree with the {len(out)} arrays given "
+                            f"(lengths splits one (n_samples, D) array; leave it out for a list)")
+    return out
 
 
 def prepare(X, dt, velocities, labels, lengths, window) -> Features:
@@ -93,7 +99,12 @@ def prepare(X, dt, velocities, labels, lengths, window) -> Features:
     if labels is not None:
         labels = np.asarray(labels)
         if labels.shape != (len(pos),) or not np.issubdtype(labels.dtype, np.integer) or labels.min() < 0:
-            raise DataError(f"labels: expected one integer >= 0 per demonstration ({len(pos)}), got {labels.tolist()}")
+            shown = labels.ravel().tolist()
+            shown = shown if len(shown) <= 12 else shown[:12] + ["..."]
+            raise DataError(f"labels: expected one integer >= 0 per demonstration ({len(pos)}), got {shown}")
+        if labels.max() >= len(pos):  # types are numbered from 0, each with a demonstration at most
+            raise DataError(f"labels: type {labels.max()} among {len(pos)} demonstrations; number the types "
+                            f"0 to {len(pos) - 1} at most")
         lab = np.repeat(labels, lens)
     X = np.vstack([np.hstack([x, v]) for x, v in zip(pos, vel)]).astype(float)
     return Features(X, lens, phase, lab, how)

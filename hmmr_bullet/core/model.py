@@ -254,11 +254,39 @@ class TrajectoryModel:
             labels: Sequence[int] | None = None, lengths: Sequence[int] | None = None) -> "TrajectoryModel":
         """Fit on demonstrations.
 
-        ``X``: a list of ``(T_n, D)`` position arrays (or one ``(sum T_n, D)`` array with
-        ``lengths``, hmmlearn style). ``velocities``: matching ``(T_n, D)`` arrays used as
-        they are; if omitted they are estimated from the positions with a Savitzky-Golay
-        differentiator (:func:`savgol_velocity`). ``labels``: the type index of each
-        demonstration, used only to map states to types for the mode metrics.
+        Parameters
+        ----------
+        X : list of ndarray, shape (T_n, D), or ndarray
+            The demonstrations' positions: a list of arrays, a 3-D array ``(n, T, D)``, or one
+            ``(sum T_n, D)`` array split by ``lengths`` (hmmlearn's style).
+        dt : float
+            Seconds between samples, the same in every demonstration.
+        velocities : list of ndarray, shape (T_n, D), optional
+            Velocities matching ``X``, used as they are. Without them they are estimated from
+            the positions by a Savitzky-Golay differentiator (:func:`savgol_velocity`,
+            ``velocity_window``): right for smooth recordings, but positions with noise on
+            every sample (synthetic ``iid`` noise) give noise-dominated velocities, so pass
+            the velocities such demonstrations come with.
+        labels : sequence of int, optional
+            The type of each demonstration, numbered from 0. They give ``state_types_``
+            (each state's share of every type), which the mode metrics read and the
+            ``hmmr_delayed`` rule commits by; without them that rule finds the types from
+            the chains of the transition matrix.
+        lengths : sequence of int, optional
+            Samples per demonstration when ``X`` is one concatenated array. With a list or
+            a 3-D array it may only repeat their lengths.
+
+        Returns
+        -------
+        TrajectoryModel
+            ``self``, fitted (``fit_report_`` says how EM went).
+
+        Raises
+        ------
+        DataError
+            One line naming the demonstration and value, for a malformed input.
+        ModelError
+            For a bad hyper-parameter, or a fit that failed.
         """
         p = check(MODEL_PARAMS, self.get_params(deep=False))
         K = p["n_states"]

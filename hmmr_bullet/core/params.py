@@ -14,14 +14,14 @@ from __future__ import annotations
 import math
 import textwrap
 from dataclasses import dataclass, replace
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
 from ..errors import DataError, HmmrError, ModelError
 from ..limits import MAX_SEED, MAX_STATES, MAX_STEPS
 from .gmr import KP_DEFAULT, KP_MAX_DEFAULT, KP_MIN_DEFAULT
-from .velocity import MAX_WINDOW
+from .velocity import MAX_WINDOW, window_problem
 
 KINDS = ("int", "float", "str")
 MAX_INIT = 100  # EM runs of one fit (n_init)
@@ -46,6 +46,8 @@ class Param:
     none_ok: bool = False
     error: type[HmmrError] = ModelError
     metavar: str | None = None
+    # a rule beyond the range, on a value already in it: returns what is wrong, or None
+    rule: Callable[[Any], str | None] | None = None
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -80,6 +82,9 @@ class Param:
         if out is None or (self.low is not None and (out < self.low or (self.strict_low and out == self.low))) or (
                 self.high is not None and out > self.high):
             raise error(f"{label} must be {self.describe()}, got {_shown(value)}")
+        problem = self.rule and self.rule(out)
+        if problem:
+            raise error(f"{label} {_shown(value)}: {problem}")
         return out
 
     @property
@@ -168,7 +173,7 @@ MODEL_PARAMS: tuple[Param, ...] = (
     Param("phase_weight", "float", 0.0, 1e3, 1.0, "weight of the phase feature in the k-means initialisation"),
     Param("velocity_window", "int", 0, MAX_WINDOW, 0,
           "Savitzky-Golay window (samples, odd, from 3) of estimated velocities; 0: about T/10; capped so fit stays linear in T",
-          metavar="N"),
+          metavar="N", rule=window_problem),
     Param("random_state", "int", 0, MAX_SEED, None, "seed of k-means and EM; None: not reproducible", none_ok=True,
           metavar="SEED"),
 )

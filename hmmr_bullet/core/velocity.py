@@ -23,18 +23,52 @@ def check_time_step(dt) -> None:
         raise DataError(f"dt must be a time step in [{MIN_TIME_STEP:g}, {MAX_TIME_STEP:g}] s, got {dt!r}")
 
 
+def window_problem(window: int) -> str | None:
+    """What is wrong with a Savitzky-Golay window of ``window`` samples (an integer already in
+    range), or None: it is centred, so odd, and one sample differentiates nothing; 0 means
+    "about T/10"."""
+    if window and (window < 3 or window % 2 == 0):
+        return "give an odd number of samples from 3 (or 0: about T/10)"
+    return None
+
+
 def savgol_velocity(x: np.ndarray, dt: float, window: int = 0) -> np.ndarray:
     """Velocity of a ``(T, D)`` position record by a Savitzky-Golay differentiator.
 
-    A cubic is fitted in a sliding window (default: the odd number nearest T/10, at least 5
-    and at most ``MAX_WINDOW``) and differentiated, so measurement noise is not amplified as
-    raw finite differences do. The cap keeps the cost linear in T: scipy's filter costs
-    O(T w), so an uncapped T/10 window would make a long file quadratic.
+    A cubic is fitted in a sliding window and differentiated, so measurement noise is not
+    amplified as raw finite differences do. The cap keeps the cost linear in T: scipy's
+    filter costs O(T w), so an uncapped T/10 window would make a long file quadratic.
+
+    Parameters
+    ----------
+    x : ndarray, shape (T, D)
+        Positions, one row per sample, at least ``MIN_LENGTH`` rows.
+    dt : float
+        Seconds between samples, in [``MIN_TIME_STEP``, ``MAX_TIME_STEP``].
+    window : int, default=0
+        Samples in the window: odd, from 3 to ``MAX_WINDOW``; 0 picks the odd number nearest
+        T/10, at least 5 and at most ``MAX_WINDOW``. A window longer than the record is
+        shortened to the record (less one sample if T is even).
+
+    Returns
+    -------
+    ndarray, shape (T, D)
+        Velocities, in ``x``'s units per second.
+
+    Raises
+    ------
+    DataError
+        One line, for a bad window, time step or record.
     """
     if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or not 0 <= window <= MAX_WINDOW:
         raise DataError(f"velocity window must be an integer in [0, {MAX_WINDOW}] (0: about T/10), got {window!r}")
-    if window and (window < 3 or window % 2 == 0):  # a centred window; one sample differentiates nothing
-        raise DataError(f"velocity window {window}: give an odd number of samples from 3 (or 0: about T/10)")
+    problem = window_problem(window)
+    if problem:
+        raise DataError(f"velocity window {window}: {problem}")
+    check_time_step(dt)
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 2 or len(x) < MIN_LENGTH:
+        raise DataError(f"positions: expected shape (T, D) with T >= {MIN_LENGTH}, got {x.shape}")
     from scipy.signal import savgol_filter  # a slow import (scipy.stats behind it): only when needed
 
     T = len(x)

@@ -80,6 +80,18 @@ def _fixed_layout(fig, *, left: float, right: float, top: float, bottom: float, 
                         wspace=wgap / aw, hspace=hgap / ah)
 
 
+# a figure of one or two method columns still holds its title and its legend in this width
+MIN_WIDTH = 6.5  # in
+LEGEND_ENTRY = 1.9  # in: the widest legend entry at 8 pt, its handle included
+
+
+def _legend_grid(n_entries: int, width: float) -> tuple[int, int]:
+    """(columns, rows) of a legend of ``n_entries`` below the panels of a figure ``width``
+    inches wide: as many columns as fit, so the legend never runs past the edges."""
+    ncol = min(n_entries, max(1, int((width - 0.5) // LEGEND_ENTRY)))
+    return ncol, -(-n_entries // ncol)
+
+
 def panels_of(path: str | Path) -> int:
     """The number of panels (axes with data) recorded in a figure written by this module."""
     with Image.open(path) as im:
@@ -149,9 +161,12 @@ def reproduce_figure(result, path: str | Path) -> Path:
     methods = list(result.rollouts)
     M = len(methods)
     a, b = _spatial_axes(sc.dim)
-    fig, axs = plt.subplots(2, M, figsize=(2.7 * M + 0.6, 6.4), squeeze=False,
+    handles = _legend_handles(sc.type_names, [s.name for s in sc.starts], ("expected",))
+    width = max(2.7 * M + 0.6, MIN_WIDTH)
+    ncol, rows = _legend_grid(len(handles), width)
+    fig, axs = plt.subplots(2, M, figsize=(width, 6.0 + 0.2 * rows), squeeze=False,
                             gridspec_kw={"height_ratios": [1.6, 1.0]})
-    _fixed_layout(fig, left=0.6, right=0.1, top=0.58, bottom=0.95, wgap=0.42, hgap=0.55)
+    _fixed_layout(fig, left=0.6, right=0.1, top=0.58, bottom=0.55 + 0.2 * rows, wgap=0.42, hgap=0.55)
     expected = [sc.expected(k) for k in range(len(sc.types))]
     for c, m in enumerate(methods):
         top, bottom = axs[0, c], axs[1, c]
@@ -165,9 +180,7 @@ def reproduce_figure(result, path: str | Path) -> Path:
             top.plot(roll.x[n, :, a], roll.x[n, :, b], color=method_colour(m), lw=1.8, ls=ls, zorder=5)
             bottom.plot(roll.t, np.linalg.norm(roll.xdot[n], axis=1), color=method_colour(m), lw=1.4, ls=ls, zorder=5)
     _label_columns(axs, methods, (a, b), sc.units)
-    fig.legend(handles=_legend_handles(sc.type_names, [s.name for s in sc.starts], ("expected",)),
-               loc="lower center", ncol=min(6, 2 + len(sc.types) + len(sc.starts)), fontsize=8,
-               frameon=False)
+    fig.legend(handles=handles, loc="lower center", ncol=ncol, fontsize=8, frameon=False)
     fig.suptitle(f"{sc.name}, seed {result.seed}: reproductions per method (colour), one line style per start",
                  fontsize=10)
     return save_figure(fig, path)
@@ -176,7 +189,8 @@ def reproduce_figure(result, path: str | Path) -> Path:
 def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
     """Small multiples of a robot run, one column per method: the end-effector paths against
     the expected ones (upper row, on the two workspace axes with the widest spread, equal
-    aspect) and the error over time, one line per start (lower row, mm).
+    aspect) and the error over time, one line per start (lower row, mm; µm when every error is
+    below 0.1 mm).
 
     ``runs``: :class:`~hmmr_bullet.experiments.sim.Run` objects. Without an expected
     trajectory (``sim --model``) the error is against the commanded path.
@@ -187,11 +201,17 @@ def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
     ax_ids = sorted(np.argsort(np.ptp(allpts, axis=0))[-2:])
     names = [f"{'xyz'[a]} (m)" for a in ax_ids]
     M = len(methods)
-    fig, axs = plt.subplots(2, M, figsize=(2.9 * M + 0.6, 6.2), squeeze=False)
-    _fixed_layout(fig, left=0.75, right=0.1, top=0.5, bottom=0.8, wgap=0.5, hgap=0.55)
+    width = max(2.9 * M + 0.6, MIN_WIDTH)
+    ncol, legend_rows = _legend_grid(2 + len(starts), width)
+    fig, axs = plt.subplots(2, M, figsize=(width, 6.0 + 0.2 * legend_rows), squeeze=False)
+    _fixed_layout(fig, left=0.85, right=0.1, top=0.5, bottom=0.6 + 0.2 * legend_rows, wgap=0.5, hgap=0.55)
     lo, hi = allpts[:, ax_ids].min(0), allpts[:, ax_ids].max(0)
     pad = 0.05 * (hi - lo).max()
     against = "expected" if all(r.expected is not None for r in runs) else "commanded"
+    errors = {id(r): np.linalg.norm(r.achieved - (r.expected if r.expected is not None else r.commanded), axis=1)
+              for r in runs}
+    # a run that only tracks its commanded path is off by micrometres: mm ticks would read 0.000x
+    unit, per_m = ("mm", 1000.0) if max(e.max() for e in errors.values()) >= 1e-4 else ("µm", 1e6)
     for c, m in enumerate(methods):
         top, bottom = axs[0, c], axs[1, c]
         for r in (r for r in runs if r.plan.method == m):
@@ -199,8 +219,7 @@ def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
             ref = r.expected if r.expected is not None else r.commanded
             top.plot(ref[:, ax_ids[0]], ref[:, ax_ids[1]], color="k", lw=0.9, ls="--", zorder=3)
             top.plot(r.achieved[:, ax_ids[0]], r.achieved[:, ax_ids[1]], color=method_colour(m), lw=1.6, ls=ls)
-            bottom.plot(r.t, np.linalg.norm(r.achieved - ref, axis=1) * 1000.0, color=method_colour(m), lw=1.3,
-                        ls=ls)
+            bottom.plot(r.t, errors[id(r)] * per_m, color=method_colour(m), lw=1.3, ls=ls)
         top.set_title(m, fontsize=10)
         top.set_xlim(lo[0] - pad, hi[0] + pad)
         top.set_ylim(lo[1] - pad, hi[1] + pad)
@@ -210,14 +229,14 @@ def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
         if c:
             bottom.sharey(axs[1, 0])
     axs[0, 0].set_ylabel(names[1])
-    axs[1, 0].set_ylabel(f"error against {against} (mm)")
+    axs[1, 0].set_ylabel(f"error against {against} ({unit})")
     achieved = tuple(Line2D([], [], color=method_colour(m), lw=1.6) for m in methods)
     handles = [achieved, Line2D([], [], color="k", ls="--", lw=0.9)]
     labels = ["achieved (the column's method)", against]
     for i, s in enumerate(starts):
         handles.append(Line2D([], [], color="0.3", ls=START_STYLES[i % len(START_STYLES)], lw=1.6))
         labels.append(f"start {s}")
-    fig.legend(handles, labels, loc="lower center", ncol=len(handles), fontsize=8, frameon=False,
+    fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=8, frameon=False,
                handler_map={tuple: HandlerTuple(ndivide=None, pad=0)})
     fig.suptitle(f"{title}: end effector on {robot} in PyBullet (colour: method)", fontsize=10)
     return save_figure(fig, path)
@@ -444,7 +463,8 @@ def model_figure(model, rollouts: dict, path: str | Path, title: str = "", demos
     methods = list(rollouts)
     M = len(methods)
     a, b = _spatial_axes(D) if D > 1 else (0, 0)
-    fig, axs = plt.subplots(2, M, figsize=(2.7 * M + 0.6, 6.0), layout="constrained", squeeze=False,
+    width = max(2.7 * M + 0.6, MIN_WIDTH)
+    fig, axs = plt.subplots(2, M, figsize=(width, 6.0), layout="constrained", squeeze=False,
                             gridspec_kw={"height_ratios": [1.6, 1.0]})
     for c, m in enumerate(methods):
         top, bottom = axs[0, c], axs[1, c]
@@ -479,7 +499,8 @@ def model_figure(model, rollouts: dict, path: str | Path, title: str = "", demos
     if demos is not None:
         handles = [Line2D([], [], color=TYPE_COLOURS[k % len(TYPE_COLOURS)], lw=1.5, label=f"demonstrations: {t}")
                    for k, t in enumerate(demos.type_names)] + handles
-    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
+    fig.legend(handles=handles, loc="outside lower center", ncol=_legend_grid(len(handles), width)[0], fontsize=8,
+               frameon=False)
     fig.suptitle(title or "reproductions from a saved model", fontsize=10)
     return save_figure(fig, path)
 

@@ -69,7 +69,7 @@ def write_model_run(res: ModelResult, out: Path) -> list[Path]:
         x, v = roll.x[0], roll.xdot[0]  # (T, D): the first start point
         for k, t in enumerate(roll.t):
             rows.append({"method": method, "step": k, "t": float(t), **dict(zip(xs, x[k])), **dict(zip(vs, v[k]))})
-    title = f"{res.request.path}: reproductions from {format_point(res.starts[0])}"
+    title = f"{Path(res.request.path).name}: reproductions from {format_point(res.starts[0])}"
     return [write_csv(out / "trajectory.csv", rows, [*TRAJECTORY_COLUMNS, *xs, *vs]),
             figure_pool.draw("model_figure", res.model, res.rollouts, out / "trajectory.png", title, res.demos)]
 

@@ -65,7 +65,7 @@ def param_field(p: Param, *, required: bool = False, **changes: Any) -> Field:
     """The key of a parameter of :mod:`hmmr_bullet.core.params`: its kind, range, choices and
     default (none if ``required``); ``changes`` narrow it for a scenario, e.g. ``low=2``."""
     f = Field(p.kind, default=_MISSING if required else p.default, low=p.low, high=p.high,
-              strict_low=p.strict_low, choices=p.choices)
+              strict_low=p.strict_low, choices=p.choices, check=p.rule)
     return dataclasses.replace(f, **changes)
 
 

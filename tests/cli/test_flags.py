@@ -42,6 +42,8 @@ def test_defaults_are_the_tables_unless_the_command_says():
     (["--n-states", "0"], "argument --n-states: expected an integer in [1, 500], got '0'"),
     (["--n-states", "2.5"], "argument --n-states: expected an integer in [1, 500], got '2.5'"),
     (["--velocity-window", "-3"], "argument --velocity-window: expected an integer in [0, 201], got '-3'"),
+    (["--velocity-window", "4"],  # the row's rule, beyond its range
+     "argument --velocity-window: 4: give an odd number of samples from 3 (or 0: about T/10)"),
     (["--seed", "4294967296"], "argument --seed: expected an integer in [0, 4294967295], got '4294967296'"),
 ])
 def test_a_bad_value_names_the_flag_and_the_range(argv, message):

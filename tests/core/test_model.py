@@ -104,6 +104,61 @@ def test_a_velocity_window_is_odd_and_at_least_3(window):
     np.testing.assert_allclose(savgol_velocity(x, 0.01, 3), 1 / 49 / 0.01, rtol=1e-9)  # a line's slope
 
 
+@pytest.mark.parametrize("window", [1, 4])
+def test_the_window_rule_holds_wherever_a_window_is_given(scenario_dir, window):
+    """The rule lives in the parameter table: ``fit`` refuses a bad window even when it would
+    not use it (velocities given), as it refuses every other bad hyper-parameter, and a
+    scenario file refuses it on load."""
+    from hmmr_bullet import ModelError, ScenarioError
+
+    d = Scenario.load(scenario_dir / "v_shape.toml").demonstrations(seed=0)
+    with pytest.raises(ModelError, match=rf"^velocity_window {window}: give an odd number of samples from 3"):
+        TrajectoryModel(4, velocity_window=window).fit(d.positions, dt=d.dt, velocities=d.velocities)
+    text = (scenario_dir / "v_shape.toml").read_text().replace("n_states = 10", f"n_states = 10\nvelocity_window = {window}")
+    with pytest.raises(ScenarioError, match=rf"^v\.toml: \[model\] velocity_window: give an odd number"):
+        Scenario.from_dict(tomllib.loads(text), source="v.toml")
+
+
+@pytest.mark.parametrize("x, dt, match", [
+    (np.zeros((2, 2)), 0.01, r"positions: expected shape \(T, D\) with T >= 5, got \(2, 2\)"),
+    (np.zeros(50), 0.01, r"positions: expected shape \(T, D\) with T >= 5, got \(50,\)"),
+    (np.zeros((50, 2)), 0.0, "dt must be a time step"),
+    (np.zeros((50, 2)), -0.01, "dt must be a time step"),
+])
+def test_savgol_velocity_refuses_what_it_cannot_differentiate(x, dt, match):
+    """Two samples gave zero velocities and a negative step flipped their sign, silently."""
+    with pytest.raises(DataError, match=match):
+        savgol_velocity(x, dt)
+
+
+def test_labels_number_the_types_from_0(scenario_dir):
+    """A label is a type index: one past the number of demonstrations names a type no
+    demonstration can have (a dataset's id as a label made fit allocate a matrix of that size)."""
+    d = Scenario.load(scenario_dir / "v_shape.toml").demonstrations(seed=0)
+    n = len(d.positions)
+    labels = np.where(d.labels == 1, 10**6, 0)
+    with pytest.raises(DataError, match=rf"^labels: type 1000000 among {n} demonstrations; number the types 0 to {n - 1}"):
+        TrajectoryModel(4).fit(d.positions, dt=d.dt, labels=labels)
+    m = TrajectoryModel(4, random_state=0).fit(d.positions, dt=d.dt, velocities=d.velocities,
+                                               labels=np.where(d.labels == 1, 2, 0))  # a gap is a type without demos
+    assert m.state_types_.shape == (4, 3) and np.all(m.state_types_[:, 1] == 0)
+
+
+def test_lengths_must_agree_with_demonstrations_given_split(scenario_dir):
+    """lengths splits one concatenated array; beside a list or a 3-D array it may only repeat
+    what they hold (a contradicting one was ignored)."""
+    d = Scenario.load(scenario_dir / "v_shape.toml").demonstrations(seed=0)
+    n, T = len(d.positions), len(d.positions[0])
+    with pytest.raises(DataError, match=rf"^positions: lengths \[60, 60, 60, 60, 60, 60, '...'\] disagree with "
+                                         rf"the {n} arrays given"):
+        TrajectoryModel(4).fit(d.positions, dt=d.dt, lengths=[60] * 2 * n)
+    with pytest.raises(DataError, match=r"^positions: lengths \[7, 7, 7\] disagree"):
+        TrajectoryModel(4).fit(np.stack(d.positions), dt=d.dt, lengths=[7] * 3)
+    a = TrajectoryModel(4, random_state=0).fit(d.positions, dt=d.dt, velocities=d.velocities, lengths=[T] * n)
+    b = TrajectoryModel(4, random_state=0).fit(d.positions, dt=d.dt, velocities=d.velocities)
+    np.testing.assert_array_equal(a.means_, b.means_)
+
+
 def test_fit_from_positions_only_estimates_velocities(scenario_dir):
     sc = Scenario.load(scenario_dir / "v_shape.toml")
     demos = sc.demonstrations(seed=0)

@@ -73,6 +73,30 @@ def check_written(path, fig) -> None:
     pixels = np.array(struct.unpack(">II", data[16:24]), float)  # the IHDR chunk: width, height
     dpi = pixels / fig.get_size_inches()
     assert abs(dpi[0] - dpi[1]) < 1.0 and dpi.min() >= 100, dpi
+    assert clipped_text(fig) == []
+
+
+def clipped_text(fig) -> list[str]:
+    """What reaches past the figure's edges, where the PNG cuts it off: each panel (named by
+    its title or labels) whose drawn extent (ticks, labels, title) does, the figure's legends
+    and its title."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)  # a closed figure has lost its own canvas
+    canvas.draw()  # the layout, as savefig made it
+    renderer = canvas.get_renderer()
+    box = fig.bbox
+    parts = [(ax.get_title() or ax.get_ylabel() or ax.get_xlabel() or "a panel", ax)
+             for ax in fig.axes if ax.get_visible()]
+    parts += [("the legend", leg) for leg in fig.legends]
+    if fig._suptitle is not None:
+        parts.append(("the title", fig._suptitle))
+    out = []
+    for name, artist in parts:
+        e = artist.get_tightbbox(renderer) if hasattr(artist, "get_tightbbox") else artist.get_window_extent(renderer)
+        if e is not None and (e.x0 < box.x0 - 1 or e.y0 < box.y0 - 1 or e.x1 > box.x1 + 1 or e.y1 > box.y1 + 1):
+            out.append(name)
+    return out
 
 
 def check_method_columns(fig, methods, sc, starts: list[np.ndarray], axes=(0, 1)) -> None:
@@ -131,6 +155,27 @@ def test_model_figure(tmp_path, drawn_figures):
         np.testing.assert_array_equal(path.get_xydata()[0], [2.0, 1.0])
         (speed,) = own_lines(p[1, c], m)
         assert speed.get_xydata()[0, 1] == 0.0
+
+
+def test_one_method_s_sim_figure_holds_its_title_and_legend_and_shows_micrometres(tmp_path, drawn_figures):
+    """One column is narrower than its title and legend: the figure keeps a width that holds
+    them. A model run is off its commanded path by micrometres, which the error axis says in
+    um (mm ticks would read 0.000x)."""
+    from hmmr_bullet import TrajectoryModel
+
+    d = Scenario.load("v_shape").demonstrations(0)
+    model = TrajectoryModel(8, random_state=0).fit(d.positions, dt=d.dt, velocities=d.velocities,
+                                                   labels=d.labels).save(tmp_path / "m.npz")
+    assert main(["sim", "--model", str(model), "--start", "1.5", "1", "--start", "2.5", "1", "--method", "hmmr",
+                 "--kinematic", "--workers", "1", "--no-progress", "--out", str(tmp_path / "o")]) == 0
+    fig = drawn_figures["sim.png"]
+    check_written(tmp_path / "o" / "sim.png", fig)  # nothing past the edges
+    p = panels(fig)
+    assert sorted(p) == [(0, 0), (1, 0)] and p[0, 0].get_title() == "hmmr"
+    assert p[1, 0].get_ylabel() == "error against commanded (µm)"
+    errors = own_lines(p[1, 0], "hmmr")
+    assert len(errors) == 2 and 0 < max(e.get_ydata().max() for e in errors) < 100.0
+    assert set(legend_entries(fig)) == {"achieved (the column's method)", "commanded", "start start0", "start start1"}
 
 
 def test_a_1d_model_s_figure_draws_its_path_over_time(tmp_path, drawn_figures):
