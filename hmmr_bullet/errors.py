@@ -21,6 +21,14 @@ class ModelError(HmmrError):
     """The model cannot be fitted or used (degenerate covariance, unfitted, unknown method)."""
 
 
+class NotFittedError(ModelError, AttributeError):
+    """A fitted attribute or method of a model that is not fitted yet; also an
+    ``AttributeError``, as scikit-learn's, so ``hasattr(model, "n_states_")`` is False."""
+
+
+NOT_FITTED = "this TrajectoryModel is not fitted yet; call fit() first"
+
+
 class MissingExtraError(ScenarioError):
     """A scenario needs an optional extra (e.g. ``[lasa]``) that is not installed."""
 

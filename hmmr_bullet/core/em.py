@@ -129,19 +129,23 @@ def _quiet_monitor():
     return QuietMonitor
 
 
-class _DeadStateLine(logging.Filter):
-    """Drops hmmlearn's line on a transition row that sums to 0: :func:`run_em` expects such
-    rows (a state EM emptied) and makes each a self-loop, so the line would warn of what is
-    handled."""
+class _HandledLines(logging.Filter):
+    """Drops two of hmmlearn's lines that warn of what our fit handles: a transition row that
+    sums to 0 (:func:`run_em` expects such rows, a state EM emptied, and makes each a
+    self-loop), and more free parameters than data points, which it calls a degenerate
+    solution (the covariance prior ``lam I`` keeps every covariance well-posed, and ``fit``
+    asks for two samples a state)."""
+
+    HANDLED = ("Some rows of transmat_ have zero sum", "Fitting a model with ")
 
     def filter(self, record: logging.LogRecord) -> bool:
-        return not record.getMessage().startswith("Some rows of transmat_ have zero sum")
+        return not record.getMessage().startswith(self.HANDLED)
 
 
 @contextlib.contextmanager
-def _without_dead_state_line():
-    """hmmlearn's fit loop logs through ``hmmlearn.base``; the filter holds only while ours runs."""
-    log, quiet = logging.getLogger("hmmlearn.base"), _DeadStateLine()
+def _without_handled_lines():
+    """hmmlearn's fit logs through ``hmmlearn.base``; the filter holds only while ours runs."""
+    log, quiet = logging.getLogger("hmmlearn.base"), _HandledLines()
     log.addFilter(quiet)
     try:
         yield
@@ -235,7 +239,7 @@ def run_em(Z: np.ndarray, lengths: np.ndarray, init: tuple, *, n_iter: int, tol:
                            means_prior=means, means_weight=1e-6)
         hmm.monitor_ = _quiet_monitor()(hmm.monitor_.tol, hmm.monitor_.n_iter, hmm.monitor_.verbose)
         hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = start.copy(), trans.copy(), means.copy(), covars.copy()
-        with _without_dead_state_line():
+        with _without_handled_lines():
             hmm.fit(Z, lengths)
         dead = hmm.transmat_.sum(1) == 0  # never left, never visited: make it stay put
         if dead.any():

@@ -27,6 +27,23 @@ class Features:
     velocities: str
 
 
+def check_samples(X, width: int, what: str, *, one_ok: bool = False) -> np.ndarray:
+    """``X`` as a float ``(n_samples, width)`` array, or a one-line :class:`DataError` naming
+    ``what``: numbers, that shape (a ``(width,)`` array is one sample if ``one_ok``), at least
+    one sample, all finite. A transposed or flattened array is refused, not reshaped."""
+    try:
+        x = np.array(X, dtype=float, ndmin=2 if one_ok else 0)
+    except (TypeError, ValueError):
+        shown = repr(X) if len(repr(X)) <= 60 else repr(X)[:57] + "..."
+        raise DataError(f"{what}: expected numbers, got {shown}") from None
+    if x.ndim != 2 or x.shape[1] != width or len(x) == 0:
+        want = f"({width},) or (N, {width})" if one_ok else f"(n_samples, {width})"
+        raise DataError(f"{what}: expected shape {want}, got {np.shape(X)}")
+    if not np.all(np.isfinite(x)):
+        raise DataError(f"{what} contain NaN or inf")
+    return x
+
+
 def as_list(X, lengths, what: str) -> list[np.ndarray]:
     """``X`` as a list of (T, D) arrays: one 2-D array split by ``lengths`` (or whole), a 3-D
     array by its first axis, or a sequence as given; ``what`` names it in errors."""

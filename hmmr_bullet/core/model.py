@@ -35,14 +35,14 @@ from typing import Sequence
 import numpy as np
 
 from .._version import __version__
-from ..errors import DataError, ModelError
+from ..errors import NOT_FITTED, DataError, ModelError, NotFittedError
 from ..limits import MAX_STEPS, MAX_TIME_STEP, MIN_TIME_STEP, position_names_problem
 from .em import kmeans_init, restart_seeds, run_em, stock_hmm
-from .features import (COVAR_FLOOR, HELD_SPREAD, Features, block_max, feature_scale, floor_covariances,
-                       held_directions, prepare, widen_along)
+from .features import (COVAR_FLOOR, HELD_SPREAD, Features, as_list, block_max, check_samples, feature_scale,
+                       floor_covariances, held_directions, prepare, widen_along)
 from .controller import max_time_step
 from .gmr import GMR, KP_MAX_DEFAULT, KP_MIN_DEFAULT
-from .model_file import check_saved_arrays, read_model_file, write_model_file
+from .model_file import check_saved_arrays, read_model_file, saved_metadata, write_model_file
 from .params import MODEL_PARAMS, check, names, numpydoc
 from .params import defaults as _defaults
 from .policy import Policy
@@ -397,22 +397,52 @@ class TrajectoryModel:
     # ------------------------------------------------------------------ use
     def _check_fitted(self) -> None:
         if not hasattr(self, "means_"):
-            raise ModelError("this TrajectoryModel is not fitted yet; call fit() first")
+            raise NotFittedError(NOT_FITTED)
+
+    def _features(self, X, lengths) -> np.ndarray:
+        """``[x, xdot]`` samples checked for :meth:`score` and :meth:`predict`, standardised."""
+        self._check_fitted()
+        x = check_samples(X, 2 * self.n_dim_, "X ([x, xdot] samples)")
+        if lengths is not None:
+            as_list(x, lengths, "X ([x, xdot] samples)")  # positive, summing to n_samples
+        mean, std = self._scaler
+        return (x - mean) / std
 
     def score(self, X: np.ndarray, lengths: Sequence[int] | None = None) -> float:
-        """Log-likelihood of ``[x, xdot]`` samples ``(n_samples, 2D)`` (original units)."""
-        self._check_fitted()
-        mean, std = self._scaler
-        X = np.asarray(X, float)
+        """Log-likelihood of ``[x, xdot]`` samples (original units).
+
+        Parameters
+        ----------
+        X : ndarray, shape (n_samples, 2 n_dim)
+            Positions and velocities side by side, as :attr:`means_` holds them.
+        lengths : sequence of int, optional
+            Samples per sequence, if ``X`` holds several (summing to ``n_samples``).
+
+        Returns
+        -------
+        float
+        """
+        z = self._features(X, lengths)
         with one_blas_thread():
-            return float(self.hmm_.score((X - mean) / std, lengths)) - len(X) * np.log(std).sum()
+            return float(self.hmm_.score(z, lengths)) - len(z) * np.log(self._scaler[1]).sum()
 
     def predict(self, X: np.ndarray, lengths: Sequence[int] | None = None) -> np.ndarray:
-        """Most likely state sequence (Viterbi) of ``[x, xdot]`` samples ``(n_samples, 2D)``."""
-        self._check_fitted()
-        mean, std = self._scaler
+        """Most likely state sequence (Viterbi) of ``[x, xdot]`` samples.
+
+        Parameters
+        ----------
+        X : ndarray, shape (n_samples, 2 n_dim)
+            Positions and velocities side by side.
+        lengths : sequence of int, optional
+            Samples per sequence, if ``X`` holds several.
+
+        Returns
+        -------
+        ndarray of int, shape (n_samples,)
+        """
+        z = self._features(X, lengths)
         with one_blas_thread():
-            return self.hmm_.predict((np.asarray(X, float) - mean) / std, lengths)
+            return self.hmm_.predict(z, lengths)
 
     @property
     def n_states_(self) -> int:
@@ -427,7 +457,7 @@ class TrajectoryModel:
 
         Parameters
         ----------
-        X : ndarray of shape (n_samples, n_dim)
+        X : ndarray of shape (n_samples, n_dim) or (n_dim,)
             Positions, in the demonstrations' units.
 
         Returns
@@ -436,7 +466,7 @@ class TrajectoryModel:
         """
         self._check_fitted()
         D = self.n_dim_
-        X = np.asarray(X, dtype=float).reshape(-1, D)
+        X = check_samples(X, D, "positions", one_ok=True)
         diff = X[None, :, :] - self.means_[:, None, :D]  # (K, n, D)
         z = np.linalg.solve(np.linalg.cholesky(self.covars_[:, :D, :D])[:, None], diff[..., None])[..., 0]
         return np.sqrt(np.min(np.sum(z * z, axis=-1), axis=0))
@@ -525,6 +555,10 @@ class TrajectoryModel:
             value = getattr(self, f"{key}_", None)
             if value is not None:
                 meta[key] = str(value)
+        try:  # a file that load would refuse is not written (an attribute set by hand, e.g. type_names_)
+            type(self)._from_saved(arrays, saved_metadata(meta))
+        except ModelError as e:
+            raise ModelError(f"{path}: not saved, it would not load: {e}") from None
         return write_model_file(path, arrays, meta)
 
     @classmethod

@@ -30,6 +30,11 @@ def write_model_file(path: str | Path, arrays: dict[str, np.ndarray], meta: dict
     return atomic_write(path, buf.getvalue())
 
 
+def saved_metadata(meta: dict) -> dict:
+    """``meta`` as :func:`read_model_file` will read it back from the file (through JSON)."""
+    return json.loads(json.dumps(meta, default=_json_scalar))
+
+
 def _json_scalar(v):
     """numpy scalars among the hyper-parameters (``TrajectoryModel(np.int64(6))``) as Python's."""
     if isinstance(v, np.generic):

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from ..errors import DataError, ModelError
+from ..errors import NOT_FITTED, DataError, ModelError, NotFittedError
 from . import kernel
 from .controller import make_controller
 from .params import STABILITY_LIMIT
@@ -60,7 +60,7 @@ class Policy:
         if "n_steps" in options:
             raise ModelError("a policy runs one step per call: it takes no n_steps")
         if not hasattr(model, "means_"):
-            raise ModelError("this TrajectoryModel is not fitted yet; call fit() first")
+            raise NotFittedError(NOT_FITTED)
         if engine not in ENGINES:
             raise ModelError(f"unknown engine '{engine}' (known: {', '.join(ENGINES)})")
         options.setdefault("tau", model.dt_)

@@ -18,11 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import DataError, ModelError
+from ..errors import NOT_FITTED, DataError, ModelError, NotFittedError
 from ..limits import MAX_COORD, MAX_STARTS, check_allocation
 from . import kernel
 from .activation import RULES, ActivationRule, Forward, predict
 from .controller import Controller, make_controller
+from .features import check_samples
 from .threads import one_blas_thread
 
 
@@ -174,16 +175,8 @@ def _check_finite(X: np.ndarray, x: np.ndarray) -> None:
 def _check_starts(model, start) -> np.ndarray:
     """The start points as an (N, D) float array, or a one-line :class:`DataError`."""
     if not hasattr(model, "means_"):
-        raise ModelError("this TrajectoryModel is not fitted yet; call fit() first")
-    try:
-        x = np.array(start, dtype=float, ndmin=2)
-    except (TypeError, ValueError):
-        raise DataError(f"start points: expected numbers, got {start!r}") from None
-    D = model.n_dim_
-    if x.ndim != 2 or x.shape[1] != D:
-        raise DataError(f"start points: expected shape ({D},) or (N, {D}), got {np.shape(start)}")
-    if not np.all(np.isfinite(x)):
-        raise DataError("start points contain NaN or inf")
+        raise NotFittedError(NOT_FITTED)
+    x = check_samples(start, model.n_dim_, "start points", one_ok=True)
     if np.abs(x).max() > MAX_COORD:
         raise DataError(f"start points: coordinates up to {np.abs(x).max():.3g}; at most {MAX_COORD:g}")
     if len(x) > MAX_STARTS:

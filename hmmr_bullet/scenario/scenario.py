@@ -206,7 +206,9 @@ class Scenario:
         Parameters
         ----------
         path : str or Path
-            A path to a ``.toml`` file, or the name of a shipped scenario (``"v_shape"``).
+            A path to a ``.toml`` file, or the name of a shipped scenario (``"v_shape"`` or
+            ``"v_shape.toml"``; a bare name that is no file here is looked up as
+            :func:`find_scenario` does, so ``Scenario.load(sc.source)`` loads ``sc`` again).
 
         Raises
         ------
@@ -215,7 +217,9 @@ class Scenario:
         """
         try:
             p = Path(path)
-            if p.suffix != ".toml" and not p.exists():  # a shipped scenario's name
+            if "\x00" in str(path):  # exists() says False for it, which would look the name up
+                raise ValueError(path)
+            if not p.exists() and (p.suffix != ".toml" or len(p.parts) == 1):  # a shipped scenario's name
                 p = find_scenario(str(path))
             if p.is_file() and p.stat().st_size > MAX_SCENARIO_BYTES:
                 raise ScenarioError(f"{p}: {p.stat().st_size:,} bytes; a scenario file has at most "

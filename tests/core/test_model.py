@@ -11,7 +11,7 @@ except ModuleNotFoundError:  # Python 3.10
 import numpy as np
 import pytest
 
-from hmmr_bullet import DataError, Scenario, TrajectoryModel, savgol_velocity
+from hmmr_bullet import DataError, ModelError, Scenario, TrajectoryModel, savgol_velocity
 
 
 @pytest.fixture(scope="module")
@@ -109,7 +109,7 @@ def test_the_window_rule_holds_wherever_a_window_is_given(scenario_dir, window):
     """The rule lives in the parameter table: ``fit`` refuses a bad window even when it would
     not use it (velocities given), as it refuses every other bad hyper-parameter, and a
     scenario file refuses it on load."""
-    from hmmr_bullet import ModelError, ScenarioError
+    from hmmr_bullet import ScenarioError
 
     d = Scenario.load(scenario_dir / "v_shape.toml").demonstrations(seed=0)
     with pytest.raises(ModelError, match=rf"^velocity_window {window}: give an odd number of samples from 3"):
@@ -548,3 +548,55 @@ def test_the_fit_time_is_the_fits_not_the_import_of_its_libraries(monkeypatch):
     x = np.concatenate([np.sin(3 * t) for _ in range(3)])[:, None]
     TrajectoryModel(4, random_state=0).fit(x, dt=t[1] - t[0], lengths=[60] * 3)
     assert events[:2] == ["load", "clock"] and events.count("load") == 1
+
+
+def test_an_unfitted_model_has_no_fitted_attributes_as_scikit_learn_s(tmp_path):
+    """Not fitted is a ModelError and an AttributeError: hasattr() is False, as for a
+    scikit-learn estimator, and each method says to fit first."""
+    from hmmr_bullet import NotFittedError
+
+    m = TrajectoryModel()
+    assert not hasattr(m, "n_states_") and not hasattr(m, "means_")
+    for call in (lambda: m.score(np.zeros((3, 4))), lambda: m.reproduce([0.0, 0.0]), lambda: m.policy(),
+                 lambda: m.state_distance([0.0, 0.0]), lambda: m.save(tmp_path / "m.npz")):
+        with pytest.raises(NotFittedError, match="not fitted yet; call fit"):
+            call()
+
+
+def test_score_predict_and_state_distance_refuse_what_they_would_misread(v_fit):
+    """Positions where [x, xdot] is due, a transposed array, NaN, lengths that do not add
+    up: each is one line (a transposed array was read as other points, NaN gave NaN)."""
+    _, d, m = v_fit
+    X = np.vstack([np.hstack([p, v]) for p, v in zip(d.positions, d.velocities)])
+    lengths = [len(p) for p in d.positions]
+    for call in (m.score, m.predict):
+        for bad, match in ((np.vstack(d.positions), r": expected shape \(n_samples, 4\), got \(960, 2\)$"),
+                           (X.T, r": expected shape \(n_samples, 4\), got \(4, 960\)$"),
+                           (X[:0], r": expected shape \(n_samples, 4\), got \(0, 4\)$"),
+                           (np.where(np.arange(len(X))[:, None] == 3, np.nan, X), " contain NaN or inf$")):
+            with pytest.raises(DataError, match=r"^X \(\[x, xdot\] samples\)" + match):
+                call(bad)
+        with pytest.raises(DataError, match="lengths sum to 10, but there are 960 samples"):
+            call(X, [5, 5])
+    assert np.isfinite(m.score(X, lengths)) and m.predict(X, lengths).shape == (len(X),)
+    pts = np.array([[2.0, 1.0], [0.0, 0.0], [5.0, 5.0]])
+    np.testing.assert_array_equal(m.state_distance(pts[0]), m.state_distance(pts)[:1])
+    with pytest.raises(DataError, match=r"^positions: expected shape \(2,\) or \(N, 2\), got \(2, 3\)"):
+        m.state_distance(pts.T)
+    with pytest.raises(DataError, match="^positions contain NaN or inf"):
+        m.state_distance([np.nan, 1.0])
+
+
+def test_save_refuses_a_file_load_would_refuse(v_fit, tmp_path):
+    """A type name set by hand for a model of two types: the file is not written."""
+    import copy
+
+    _, _, m = v_fit
+    m = copy.deepcopy(m)
+    m.type_names_ = ("a",)
+    with pytest.raises(ModelError, match=r"m\.npz: not saved, it would not load: metadata 'type_names': "
+                                         r"expected 2 names"):
+        m.save(tmp_path / "m.npz")
+    assert not (tmp_path / "m.npz").exists()
+    m.type_names_ = ("a", "b")
+    assert TrajectoryModel.load(m.save(tmp_path / "m.npz")).type_names_ == ("a", "b")

@@ -123,6 +123,21 @@ def test_a_file_saved_by_a_windows_editor_loads_as_the_original(scenario_dir, tm
     assert b.raw == a.raw
 
 
+def test_a_shipped_scenario_loads_by_its_file_name_too(tmp_path, monkeypatch):
+    """``v_shape`` and ``v_shape.toml`` name the same shipped file where no such file is in
+    the working folder, so a scenario's ``source`` loads it again; a path is only a path."""
+    monkeypatch.chdir(tmp_path)
+    sc = Scenario.load("v_shape.toml")
+    assert sc.source == "v_shape.toml" and Scenario.load(sc.source).raw == Scenario.load("v_shape").raw
+    with pytest.raises(ScenarioError, match=r"^nope\.toml: no such scenario \(available: .*v_shape"):
+        Scenario.load("nope.toml")
+    with pytest.raises(ScenarioError, match=r"sub/v_shape\.toml: scenario file not found"):
+        Scenario.load("sub/v_shape.toml")
+    (tmp_path / "v_shape.toml").write_text("[scenario]\n")  # a file here is the file meant
+    with pytest.raises(ScenarioError, match=r"^v_shape\.toml: missing key"):
+        Scenario.load("v_shape.toml")
+
+
 def test_missing_file_and_unknown_method_from_the_real_cli(tmp_path):
     def run(*args):
         return subprocess.run([sys.executable, "-m", "hmmr_bullet", *args], capture_output=True, text=True,
