@@ -130,13 +130,11 @@ def _quiet_monitor():
 
 
 class _HandledLines(logging.Filter):
-    """Drops two of hmmlearn's lines that warn of what our fit handles: a transition row that
-    sums to 0 (:func:`run_em` expects such rows, a state EM emptied, and makes each a
-    self-loop), and more free parameters than data points, which it calls a degenerate
-    solution (the covariance prior ``lam I`` keeps every covariance well-posed, and ``fit``
-    asks for two samples a state)."""
+    """Drops hmmlearn's line on a transition row that sums to 0: :func:`run_em` expects such
+    rows (a state EM emptied) and makes each a self-loop, so the line would warn of what is
+    handled. Its other lines (more free parameters than data points among them) pass."""
 
-    HANDLED = ("Some rows of transmat_ have zero sum", "Fitting a model with ")
+    HANDLED = ("Some rows of transmat_ have zero sum",)
 
     def filter(self, record: logging.LogRecord) -> bool:
         return not record.getMessage().startswith(self.HANDLED)

@@ -44,7 +44,7 @@ def savgol_velocity(x: np.ndarray, dt: float, window: int = 0) -> np.ndarray:
     x : ndarray, shape (T, D)
         Positions, one row per sample, at least ``MIN_LENGTH`` rows.
     dt : float
-        Seconds between samples, in [``MIN_TIME_STEP``, ``MAX_TIME_STEP``].
+        Seconds between samples, > 0.
     window : int, default=0
         Samples in the window: odd, from 3 to ``MAX_WINDOW``; 0 picks the odd number nearest
         T/10, at least 5 and at most ``MAX_WINDOW``. A window longer than the record is
@@ -65,7 +65,9 @@ def savgol_velocity(x: np.ndarray, dt: float, window: int = 0) -> np.ndarray:
     problem = window_problem(window)
     if problem:
         raise DataError(f"velocity window {window}: {problem}")
-    check_time_step(dt)
+    # a positive step only: the loaders name the file and suggest a rate for a step out of range
+    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.number)) or not (np.isfinite(dt) and dt > 0):
+        raise DataError(f"dt must be a positive number of seconds, got {dt!r}")
     x = np.asarray(x, dtype=float)
     if x.ndim != 2 or len(x) < MIN_LENGTH:
         raise DataError(f"positions: expected shape (T, D) with T >= {MIN_LENGTH}, got {x.shape}")

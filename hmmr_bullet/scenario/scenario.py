@@ -219,7 +219,7 @@ class Scenario:
             p = Path(path)
             if "\x00" in str(path):  # exists() says False for it, which would look the name up
                 raise ValueError(path)
-            if not p.exists() and (p.suffix != ".toml" or len(p.parts) == 1):  # a shipped scenario's name
+            if not p.exists():  # a shipped scenario's name (find_scenario says so of a missing path)
                 p = find_scenario(str(path))
             if p.is_file() and p.stat().st_size > MAX_SCENARIO_BYTES:
                 raise ScenarioError(f"{p}: {p.stat().st_size:,} bytes; a scenario file has at most "

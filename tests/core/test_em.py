@@ -127,17 +127,3 @@ def test_a_state_em_empties_becomes_a_self_loop_without_hmmlearn_s_warning(caplo
     logging.getLogger("hmmlearn.base").warning("another line")
     assert [r.getMessage() for r in caplog.records] == ["another line"]
 
-
-def test_more_parameters_than_data_points_fit_without_hmmlearn_s_degenerate_solution_line(caplog):
-    """8 full-covariance states on 30 frames of 2 features: hmmlearn counts 103 free
-    parameters for 60 numbers and logs a "degenerate solution"; the covariance prior keeps
-    every covariance well-posed, so the fit is finite and the line stays out of the user's
-    terminal."""
-    caplog.set_level(logging.WARNING, logger="hmmlearn")
-    rng = np.random.default_rng(1)
-    Z = rng.normal(size=(30, 2))
-    K = 8
-    init = (rng.normal(size=(K, 2)), np.stack([np.eye(2)] * K), np.full(K, 1 / K), np.full((K, K), 1 / K))
-    hmm, post = em.run_em(Z, np.array([30]), init, n_iter=10, tol=1e-4, lam=1e-3, random_state=0)
-    assert np.all(np.linalg.eigvalsh(hmm.covars_) > 0) and np.allclose(post.sum(1), 1.0)
-    assert not [r.getMessage() for r in caplog.records if r.name.startswith("hmmlearn")]

@@ -122,8 +122,8 @@ def test_the_window_rule_holds_wherever_a_window_is_given(scenario_dir, window):
 @pytest.mark.parametrize("x, dt, match", [
     (np.zeros((2, 2)), 0.01, r"positions: expected shape \(T, D\) with T >= 5, got \(2, 2\)"),
     (np.zeros(50), 0.01, r"positions: expected shape \(T, D\) with T >= 5, got \(50,\)"),
-    (np.zeros((50, 2)), 0.0, "dt must be a time step"),
-    (np.zeros((50, 2)), -0.01, "dt must be a time step"),
+    (np.zeros((50, 2)), 0.0, "dt must be a positive number of seconds, got 0.0"),
+    (np.zeros((50, 2)), -0.01, "dt must be a positive number of seconds, got -0.01"),
 ])
 def test_savgol_velocity_refuses_what_it_cannot_differentiate(x, dt, match):
     """Two samples gave zero velocities and a negative step flipped their sign, silently."""

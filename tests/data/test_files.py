@@ -393,6 +393,18 @@ def test_cli_bad_input_is_one_line_and_exit_2(fitted, csv_dir, capsys, args, mat
     assert re.search(match, err)
 
 
+def test_recordings_stamped_in_milliseconds_are_named_with_a_rate_to_resample_to(tmp_path, capsys):
+    """Time stamps in ms read as a 10 s step: the loader lets the fit say it is too coarse,
+    naming the folder and a --dt (not a bare "dt" bound from the differentiator)."""
+    for n in range(4):
+        x = np.column_stack([np.linspace(0, 1, 60), np.linspace(0, 2, 60) + 0.01 * n])
+        np.savetxt(tmp_path / f"d{n}.csv", np.column_stack([np.arange(60) * 10.0, x]), delimiter=",",
+                   header="t,x,y", comments="")
+    assert _exit_code(["fit", "--demos", str(tmp_path), "--out", str(tmp_path / "m.npz")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{tmp_path}: time step 10 s is too coarse" in err and "--dt" in err
+
+
 def test_cli_demonstrations_drawn_beside_a_model_must_have_its_dimension(tmp_path, capsys):
     """A model fitted from Python on arrays has no column names to pick the demonstrations' by."""
     t = np.arange(20) * 0.05
