@@ -9,10 +9,14 @@ from __future__ import annotations
 import contextlib
 import functools
 import logging
+import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import ModelError
+from .features import Features, floor_covariances, widen_along
+from .threads import one_blas_thread
 
 
 @functools.lru_cache(maxsize=None)
@@ -257,3 +261,55 @@ def run_em(Z: np.ndarray, lengths: np.ndarray, init: tuple, *, n_iter: int, tol:
     except (ValueError, np.linalg.LinAlgError) as e:
         raise ModelError(f"HMM fit failed ({str(e).splitlines()[0]}); "
                          f"try a larger covars_prior or fewer states") from None
+
+
+@dataclass
+class EMRun:
+    """One EM run of a fit: its posteriors (n, K) and EM history (standardised units), the
+    states kept, their occupancy (K,), the pruned parameters (start, transitions, means and
+    covariances, standardised) and the log-likelihood per sample of that model (original units)."""
+
+    post: np.ndarray
+    history: list[float]
+    keep: np.ndarray
+    occupancy: np.ndarray
+    pruned: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+    ll: float
+
+
+def pruned_parameters(hmm, keep: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The HMM's start, transitions, means and covariances restricted to the states ``keep``,
+    renormalised: (K,), (K, K), (K, F), (K, F, F)."""
+    idx = np.flatnonzero(keep)
+    K = idx.size
+    start = hmm.startprob_[idx]
+    start = start / start.sum() if start.sum() > 0 else np.full(K, 1.0 / K)
+    trans = hmm.transmat_[np.ix_(idx, idx)]
+    rows = trans.sum(1)
+    trans[rows == 0] = np.eye(K)[rows == 0]  # a state that only led to pruned ones stays put
+    trans = trans / trans.sum(1, keepdims=True)
+    return start, trans, hmm.means_[idx], hmm.covars_[idx]
+
+
+def one_run(Z: np.ndarray, feats: Features, p: dict, seed: int | None, held: np.ndarray, held_spread: float,
+             std: np.ndarray, floor_z: np.ndarray, log_jac: float) -> EMRun:
+    """k-means initialisation with ``seed``, EM, the covariances widened along the held
+    directions and floored, pruning, and the log-likelihood of the pruned model: one EM run
+    of :meth:`TrajectoryModel.fit` (``p``: its checked hyper-parameters)."""
+    K, lam, n = p["n_states"], p["covars_prior"], len(Z)
+    with one_blas_thread(user_api=None), warnings.catch_warnings():
+        # KMeans' memory-leak warning on some platforms is about threads we just limited.
+        warnings.simplefilter("ignore", UserWarning)
+        init = kmeans_init(Z, feats.phase, feats.lengths, K, lam, p["phase_weight"], seed)
+        hmm, post = run_em(Z, feats.lengths, init, n_iter=p["n_iter"], tol=p["tol"], lam=lam, random_state=seed)
+    # the prior lam I / (N_k + 2) alone is all a state gets along an axis its recordings
+    # hold constant: micrometres, which make the activation blind to every other axis
+    hmm.covars_ = floor_covariances(widen_along(hmm.covars_, held, held_spread, std), floor_z)
+    occupancy = post.sum(0) / n
+    keep = occupancy >= p["prune_threshold"] / K
+    if not keep.any():
+        raise ModelError("every state has near-zero occupancy; the data may be degenerate")
+    pruned = pruned_parameters(hmm, keep)
+    with one_blas_thread():
+        ll = float(stock_hmm(*pruned).score(Z, feats.lengths)) / n - log_jac
+    return EMRun(post, [float(h) for h in hmm.monitor_.history], keep, occupancy, pruned, ll)

@@ -27,7 +27,6 @@
 from __future__ import annotations
 
 import time
-import warnings
 from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Sequence
@@ -37,9 +36,9 @@ import numpy as np
 from .._version import __version__
 from ..errors import NOT_FITTED, DataError, ModelError, NotFittedError
 from ..limits import MAX_STEPS, MAX_TIME_STEP, MIN_TIME_STEP, position_names_problem
-from .em import kmeans_init, restart_seeds, run_em, stock_hmm
-from .features import (COVAR_FLOOR, HELD_SPREAD, Features, as_list, block_max, check_samples, feature_scale,
-                       floor_covariances, held_directions, prepare, widen_along)
+from .em import EMRun, one_run, restart_seeds, stock_hmm
+from .features import (COVAR_FLOOR, HELD_SPREAD, as_list, block_max, check_samples, feature_scale, held_directions,
+                       prepare)
 from .controller import max_time_step
 from .gmr import GMR, KP_MAX_DEFAULT, KP_MIN_DEFAULT
 from .model_file import check_saved_arrays, read_model_file, saved_metadata, write_model_file
@@ -88,58 +87,6 @@ class FitReport:
             j = int(np.abs(u).argmax())
             out.append(columns[j] if abs(u[j]) >= 0.999 else "(" + ", ".join(f"{round(v, 2) + 0.0:.2f}" for v in u) + ")")
         return out
-
-
-@dataclass
-class _Run:
-    """One EM run of a fit: its posteriors (n, K) and EM history (standardised units), the
-    states kept, their occupancy (K,), the pruned parameters (start, transitions, means and
-    covariances, standardised) and the log-likelihood per sample of that model (original units)."""
-
-    post: np.ndarray
-    history: list[float]
-    keep: np.ndarray
-    occupancy: np.ndarray
-    pruned: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-    ll: float
-
-
-def _pruned(hmm, keep: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The HMM's start, transitions, means and covariances restricted to the states ``keep``,
-    renormalised: (K,), (K, K), (K, F), (K, F, F)."""
-    idx = np.flatnonzero(keep)
-    K = idx.size
-    start = hmm.startprob_[idx]
-    start = start / start.sum() if start.sum() > 0 else np.full(K, 1.0 / K)
-    trans = hmm.transmat_[np.ix_(idx, idx)]
-    rows = trans.sum(1)
-    trans[rows == 0] = np.eye(K)[rows == 0]  # a state that only led to pruned ones stays put
-    trans = trans / trans.sum(1, keepdims=True)
-    return start, trans, hmm.means_[idx], hmm.covars_[idx]
-
-
-def _one_run(Z: np.ndarray, feats: Features, p: dict, seed: int | None, held: np.ndarray, held_spread: float,
-             std: np.ndarray, floor_z: np.ndarray, log_jac: float) -> _Run:
-    """k-means initialisation with ``seed``, EM, the covariances widened along the held
-    directions and floored, pruning, and the log-likelihood of the pruned model: one EM run
-    of :meth:`TrajectoryModel.fit` (``p``: its checked hyper-parameters)."""
-    K, lam, n = p["n_states"], p["covars_prior"], len(Z)
-    with one_blas_thread(user_api=None), warnings.catch_warnings():
-        # KMeans' memory-leak warning on some platforms is about threads we just limited.
-        warnings.simplefilter("ignore", UserWarning)
-        init = kmeans_init(Z, feats.phase, feats.lengths, K, lam, p["phase_weight"], seed)
-        hmm, post = run_em(Z, feats.lengths, init, n_iter=p["n_iter"], tol=p["tol"], lam=lam, random_state=seed)
-    # the prior lam I / (N_k + 2) alone is all a state gets along an axis its recordings
-    # hold constant: micrometres, which make the activation blind to every other axis
-    hmm.covars_ = floor_covariances(widen_along(hmm.covars_, held, held_spread, std), floor_z)
-    occupancy = post.sum(0) / n
-    keep = occupancy >= p["prune_threshold"] / K
-    if not keep.any():
-        raise ModelError("every state has near-zero occupancy; the data may be degenerate")
-    pruned = _pruned(hmm, keep)
-    with one_blas_thread():
-        ll = float(stock_hmm(*pruned).score(Z, feats.lengths)) / n - log_jac
-    return _Run(post, [float(h) for h in hmm.monitor_.history], keep, occupancy, pruned, ll)
 
 
 def _round_up(value: float) -> float:
@@ -315,7 +262,7 @@ class TrajectoryModel:
         run, best, failure = None, 0, None
         for r, seed in enumerate(restart_seeds(p["random_state"], p["n_init"])):
             try:
-                this = _one_run(Z, feats, p, seed, held, HELD_SPREAD * motion, std, floor_z, log_jac)
+                this = one_run(Z, feats, p, seed, held, HELD_SPREAD * motion, std, floor_z, log_jac)
             except ModelError as e:  # this initialisation failed; another may not
                 lls.append(None)
                 failure = failure or e
@@ -345,7 +292,7 @@ class TrajectoryModel:
             restarts=lls, best_restart=best)
         return self
 
-    def _set_params(self, run: "_Run", feats, mean, std) -> None:
+    def _set_params(self, run: EMRun, feats, mean, std) -> None:
         idx = np.flatnonzero(run.keep)
         self._set_hmm(*run.pruned, mean, std)
         w = run.occupancy[idx]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 
 import matplotlib
@@ -14,13 +13,12 @@ from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.legend_handler import HandlerTuple  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Ellipse, Patch  # noqa: E402
-from PIL import Image  # noqa: E402
 
-from ..atomic import atomic_write  # noqa: E402
 from ..core.metrics import type_distances, velocity_jumps  # noqa: E402
 from ..experiments import perturbation as pert  # noqa: E402
 from ..experiments.sim import workspace_map  # noqa: E402
 from ..experiments.stats import wilson  # noqa: E402
+from .figure_layout import MIN_WIDTH, fixed_layout, legend_grid, save_figure  # noqa: E402
 
 # Okabe-Ito (and Tol's indigo for hmmr_eq3, apart from the grey demonstrations): colours that
 # colour-blind readers can tell apart; one colour per method in every figure
@@ -37,65 +35,6 @@ def method_colour(method: str) -> str:
 TYPE_COLOURS = ("#999999", "#C2C285", "#DDCC77", "#CC6677")
 START_STYLES = ("-", "--", ":", "-.", (0, (5, 1)), (0, (1, 1)))
 STATE_COLOUR = "#AA3377"
-
-
-def save_figure(fig, path: str | Path) -> Path:
-    """Write ``fig`` as a PNG file and close it: the one writer every figure of this module
-    goes through.
-
-    The file is written atomically (a reader never sees half a PNG) at a fixed resolution, and
-    the number of panels (visible axes with data) goes into the PNG's text chunk ``panels``
-    (read back by :func:`panels_of`). A caller that wants the drawn figure itself (tests) can
-    wrap this function: the figure's axes, lines and legends stay intact after it is closed.
-
-    Parameters
-    ----------
-    fig : matplotlib.figure.Figure
-        The drawn figure; it is closed once written.
-    path : str or Path
-        The PNG file to write (replaced if it exists).
-
-    Returns
-    -------
-    Path
-        The file written.
-    """
-    buf = io.BytesIO()
-    panels = sum(1 for ax in fig.axes if ax.get_visible() and ax.has_data())
-    fig.savefig(buf, format="png", dpi=110, metadata={"panels": str(panels)})
-    plt.close(fig)
-    return atomic_write(path, buf.getvalue())
-
-
-def _fixed_layout(fig, *, left: float, right: float, top: float, bottom: float, wgap: float, hgap: float) -> None:
-    """Margins and gaps in inches for a grid of panels (``subplots_adjust`` wants fractions).
-    For the figures that ``sim`` and ``reproduce`` draw on every run: constrained layout would
-    lay each figure out by drawing it one extra time."""
-    w, h = fig.get_size_inches()
-    gs = fig.axes[0].get_subplotspec().get_gridspec()
-    rows, cols = gs.get_geometry()
-    aw = (w - left - right - (cols - 1) * wgap) / cols  # one panel's width
-    ah = (h - top - bottom - (rows - 1) * hgap) / rows  # the mean panel height
-    fig.subplots_adjust(left=left / w, right=1 - right / w, top=1 - top / h, bottom=bottom / h,
-                        wspace=wgap / aw, hspace=hgap / ah)
-
-
-# a figure of one or two method columns still holds its title and its legend in this width
-MIN_WIDTH = 6.5  # in
-LEGEND_ENTRY = 1.9  # in: the widest legend entry at 8 pt, its handle included
-
-
-def _legend_grid(n_entries: int, width: float) -> tuple[int, int]:
-    """(columns, rows) of a legend of ``n_entries`` below the panels of a figure ``width``
-    inches wide: as many columns as fit, so the legend never runs past the edges."""
-    ncol = min(n_entries, max(1, int((width - 0.5) // LEGEND_ENTRY)))
-    return ncol, -(-n_entries // ncol)
-
-
-def panels_of(path: str | Path) -> int:
-    """The number of panels (axes with data) recorded in a figure written by this module."""
-    with Image.open(path) as im:
-        return int(im.info["panels"])
 
 
 def _spatial_axes(D: int) -> tuple[int, int]:
@@ -163,10 +102,10 @@ def reproduce_figure(result, path: str | Path) -> Path:
     a, b = _spatial_axes(sc.dim)
     handles = _legend_handles(sc.type_names, [s.name for s in sc.starts], ("expected",))
     width = max(2.7 * M + 0.6, MIN_WIDTH)
-    ncol, rows = _legend_grid(len(handles), width)
+    ncol, rows = legend_grid(len(handles), width)
     fig, axs = plt.subplots(2, M, figsize=(width, 6.0 + 0.2 * rows), squeeze=False,
                             gridspec_kw={"height_ratios": [1.6, 1.0]})
-    _fixed_layout(fig, left=0.6, right=0.1, top=0.58, bottom=0.55 + 0.2 * rows, wgap=0.42, hgap=0.55)
+    fixed_layout(fig, left=0.6, right=0.1, top=0.58, bottom=0.55 + 0.2 * rows, wgap=0.42, hgap=0.55)
     expected = [sc.expected(k) for k in range(len(sc.types))]
     for c, m in enumerate(methods):
         top, bottom = axs[0, c], axs[1, c]
@@ -202,9 +141,9 @@ def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
     names = [f"{'xyz'[a]} (m)" for a in ax_ids]
     M = len(methods)
     width = max(2.9 * M + 0.6, MIN_WIDTH)
-    ncol, legend_rows = _legend_grid(2 + len(starts), width)
+    ncol, legend_rows = legend_grid(2 + len(starts), width)
     fig, axs = plt.subplots(2, M, figsize=(width, 6.0 + 0.2 * legend_rows), squeeze=False)
-    _fixed_layout(fig, left=0.85, right=0.1, top=0.5, bottom=0.6 + 0.2 * legend_rows, wgap=0.5, hgap=0.55)
+    fixed_layout(fig, left=0.85, right=0.1, top=0.5, bottom=0.6 + 0.2 * legend_rows, wgap=0.5, hgap=0.55)
     lo, hi = allpts[:, ax_ids].min(0), allpts[:, ax_ids].max(0)
     pad = 0.05 * (hi - lo).max()
     against = "expected" if all(r.expected is not None for r in runs) else "commanded"
@@ -499,7 +438,7 @@ def model_figure(model, rollouts: dict, path: str | Path, title: str = "", demos
     if demos is not None:
         handles = [Line2D([], [], color=TYPE_COLOURS[k % len(TYPE_COLOURS)], lw=1.5, label=f"demonstrations: {t}")
                    for k, t in enumerate(demos.type_names)] + handles
-    fig.legend(handles=handles, loc="outside lower center", ncol=_legend_grid(len(handles), width)[0], fontsize=8,
+    fig.legend(handles=handles, loc="outside lower center", ncol=legend_grid(len(handles), width)[0], fontsize=8,
                frameon=False)
     fig.suptitle(title or "reproductions from a saved model", fontsize=10)
     return save_figure(fig, path)

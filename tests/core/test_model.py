@@ -496,17 +496,17 @@ def test_restarts_are_reproducible_and_seeded_from_random_state(v_fit):
 def test_a_failed_restart_is_skipped_and_listed_as_none(v_fit, monkeypatch):
     from hmmr_bullet import ModelError
     from hmmr_bullet.core import em
-    from hmmr_bullet.core import model as model_module
 
     _, demos, one = v_fit
     seeds = em.restart_seeds(0, 3)
+    real = em.run_em
 
     def run_em(Z, lengths, init, *, random_state, **kw):
         if random_state != seeds[1]:
             raise ModelError(f"HMM fit failed (seed {random_state})")
-        return em.run_em(Z, lengths, init, random_state=random_state, **kw)
+        return real(Z, lengths, init, random_state=random_state, **kw)
 
-    monkeypatch.setattr(model_module, "run_em", run_em)
+    monkeypatch.setattr(em, "run_em", run_em)  # what one EM run calls
     r = _fit_v(demos, n_init=3).fit_report_
     assert r.restarts[0] is None and r.restarts[2] is None and r.best_restart == 1
     assert r.log_likelihood == r.restarts[1] != one.fit_report_.log_likelihood

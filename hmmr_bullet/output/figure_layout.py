@@ -1,0 +1,74 @@
+"""Writing a figure and laying out its panels: the mechanics every figure of
+:mod:`hmmr_bullet.output.figures` shares (the PNG writer, fixed margins, a legend that fits)."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # headless by default: never open a window
+import matplotlib.pyplot as plt  # noqa: E402
+from PIL import Image  # noqa: E402
+
+from ..atomic import atomic_write  # noqa: E402
+
+
+def save_figure(fig, path: str | Path) -> Path:
+    """Write ``fig`` as a PNG file and close it: the one writer every figure of
+    :mod:`hmmr_bullet.output.figures` goes through.
+
+    The file is written atomically (a reader never sees half a PNG) at a fixed resolution, and
+    the number of panels (visible axes with data) goes into the PNG's text chunk ``panels``
+    (read back by :func:`panels_of`). A caller that wants the drawn figure itself (tests) can
+    wrap this function: the figure's axes, lines and legends stay intact after it is closed.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The drawn figure; it is closed once written.
+    path : str or Path
+        The PNG file to write (replaced if it exists).
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    buf = io.BytesIO()
+    panels = sum(1 for ax in fig.axes if ax.get_visible() and ax.has_data())
+    fig.savefig(buf, format="png", dpi=110, metadata={"panels": str(panels)})
+    plt.close(fig)
+    return atomic_write(path, buf.getvalue())
+
+
+def fixed_layout(fig, *, left: float, right: float, top: float, bottom: float, wgap: float, hgap: float) -> None:
+    """Margins and gaps in inches for a grid of panels (``subplots_adjust`` wants fractions).
+    For the figures that ``sim`` and ``reproduce`` draw on every run: constrained layout would
+    lay each figure out by drawing it one extra time."""
+    w, h = fig.get_size_inches()
+    gs = fig.axes[0].get_subplotspec().get_gridspec()
+    rows, cols = gs.get_geometry()
+    aw = (w - left - right - (cols - 1) * wgap) / cols  # one panel's width
+    ah = (h - top - bottom - (rows - 1) * hgap) / rows  # the mean panel height
+    fig.subplots_adjust(left=left / w, right=1 - right / w, top=1 - top / h, bottom=bottom / h,
+                        wspace=wgap / aw, hspace=hgap / ah)
+
+
+# a figure of one or two method columns still holds its title and its legend in this width
+MIN_WIDTH = 6.5  # in
+LEGEND_ENTRY = 1.9  # in: the widest legend entry at 8 pt, its handle included
+
+
+def legend_grid(n_entries: int, width: float) -> tuple[int, int]:
+    """(columns, rows) of a legend of ``n_entries`` below the panels of a figure ``width``
+    inches wide: as many columns as fit, so the legend never runs past the edges."""
+    ncol = min(n_entries, max(1, int((width - 0.5) // LEGEND_ENTRY)))
+    return ncol, -(-n_entries // ncol)
+
+
+def panels_of(path: str | Path) -> int:
+    """The number of panels (axes with data) recorded in a figure written by :func:`save_figure`."""
+    with Image.open(path) as im:
+        return int(im.info["panels"])
