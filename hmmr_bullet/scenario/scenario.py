@@ -332,9 +332,43 @@ class Scenario:
                    pushes=tuple(pushes))
 
     def replace(self, **changes) -> "Scenario":
-        """A copy with some attributes changed, e.g. ``sc.replace(demonstration=...)``
-        (configs are frozen: ``dataclasses.replace`` them too)."""
-        return dataclasses.replace(self, **changes)
+        """A copy with some attributes changed, validated as a file is, e.g.
+        ``sc.replace(model=dataclasses.replace(sc.model, n_states=8))`` (configs are frozen:
+        ``dataclasses.replace`` them too).
+
+        The changes are written into :attr:`raw`, which results files record, and the
+        scenario is built again from it by :meth:`from_dict`: every rule of a file holds, and
+        a result names the values that ran. ``[scenario]`` keys (``tau``, ``n_steps``, ...),
+        the tables' configs, ``starts`` and ``pushes`` can change; the types are the file's.
+
+        Raises
+        ------
+        ScenarioError
+            One line, for a value a file could not hold or an attribute that cannot change.
+        """
+        raw = copy.deepcopy(self.raw)
+        for key, value in changes.items():
+            if key in _SCENARIO_KEYS:
+                raw.setdefault("scenario", {})[key] = value
+            elif key in _TABLE_OF:
+                table = _TABLE_OF[key]
+                raw.pop(table, None)
+                if value is not None:
+                    raw[table] = _as_table(value, table)
+            elif key == "starts":
+                raw["starts"] = [{"name": s.name, "point": [float(v) for v in s.point], "expect": s.expect or "any"}
+                                 for s in value]
+            elif key == "pushes":
+                raw.pop("push", None)
+                if value:
+                    raw["push"] = [{"at": p.at, "force": list(p.force), "duration": p.duration} for p in value]
+            else:
+                known = ", ".join([*_SCENARIO_KEYS, *_TABLE_OF, "starts", "pushes"])
+                raise ScenarioError(f"replace: '{key}' cannot be changed (can: {known}); edit the scenario file")
+        try:
+            return Scenario.from_dict(raw, source=self.source)
+        except ScenarioError as e:
+            raise ScenarioError(f"replace: {e}") from None
 
     # -- trajectories --------------------------------------------------------
     @property
@@ -412,6 +446,27 @@ def shipped_scenarios() -> list[Path]:
         if base.is_dir():
             return sorted(base.glob("*.toml"))
     return []
+
+
+# what Scenario.replace writes back into the file's tables: [scenario] keys, and each config
+# attribute's table (its fields are the table's keys, the sweep's from/to aside)
+_SCENARIO_KEYS = ("name", "description", "units", "dim", "tau", "n_steps", "seed")
+_TABLE_OF = {"model": "model", "reproduction": "reproduction", "scoring": "metrics", "robot": "robot",
+             "experiments": "experiments", "sweep": "sweep", "demonstration": "demonstrations"}
+
+
+def _as_table(config, table: str) -> dict[str, Any]:
+    """A config as the keys of its table: a value the table's default gives is left out (so
+    no key the file's kind does not read is written), tuples become lists."""
+    keys = SCHEMA[table].fields
+    back = {f: k for k, f in SWEEP_KEYS.items()} if table == "sweep" else {}
+    out = {}
+    for f in dataclasses.fields(config):
+        key, value = back.get(f.name, f.name), getattr(config, f.name)
+        value = list(value) if isinstance(value, tuple) else value
+        if value is not None and value != keys[key].default:
+            out[key] = value
+    return out
 
 
 def find_scenario(name_or_path: str) -> Path:

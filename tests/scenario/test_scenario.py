@@ -247,3 +247,33 @@ def test_a_one_state_scenario_loads_and_defaults_are_the_tables(scenario_dir):
     assert "reproduction" not in bare
     rep = Scenario.from_dict(bare, source="bare.toml").reproduction
     assert rep.rollout_options() == {k: v for k, v in defaults(ROLLOUT_PARAMS).items() if k not in ("n_steps", "tau")}
+
+
+def test_replace_validates_as_a_file_does_and_results_record_what_ran(scenario_dir):
+    """A change goes through the file's rules, and into ``raw``, which results JSON record
+    (before, ``n_steps=1`` gave NaN paths and the JSON named the file's ``n_states``)."""
+    import dataclasses
+
+    from hmmr_bullet.output.files import header
+
+    sc = Scenario.load(scenario_dir / "v_shape.toml")
+    eight = sc.replace(model=dataclasses.replace(sc.model, n_states=8), tau=0.02)
+    assert eight.model.n_states == 8 and eight.tau == 0.02 and eight.source == sc.source
+    assert header(eight, ["hmmr"])["scenario"]["model"]["n_states"] == 8
+    assert header(eight, ["hmmr"])["scenario"]["scenario"]["tau"] == 0.02
+    assert sc.raw["model"]["n_states"] == 10  # the original is untouched
+    # the same values give the same scenario, for every shipped one
+    for path in shipped_scenarios():
+        a = Scenario.load(path)
+        b = a.replace(**{k: getattr(a, k) for k in ("model", "reproduction", "scoring", "robot", "experiments",
+                                                      "sweep", "demonstration", "pushes", "tau")})
+        assert (b.model, b.reproduction, b.scoring, b.robot, b.sweep, b.demonstration, b.pushes) == \
+            (a.model, a.reproduction, a.scoring, a.robot, a.sweep, a.demonstration, a.pushes), path.name
+    for change, message in ((dict(n_steps=1), r"^replace: v_shape\.toml: \[scenario\] n_steps: expected an integer >= 2"),
+                            (dict(tau=-1.0), r"^replace: v_shape\.toml: \[scenario\] tau: expected a number"),
+                            (dict(model=dataclasses.replace(sc.model, n_states=-1)), r"\[model\] n_states"),
+                            (dict(demonstration=dataclasses.replace(sc.demonstration, smooth_harmonics=3)),
+                             "smooth_harmonics: used only when"),
+                            (dict(types=[]), r"^replace: 'types' cannot be changed")):
+        with pytest.raises(ScenarioError, match=message):
+            sc.replace(**change)
