@@ -21,8 +21,8 @@ import numpy as np
 
 from ..core.velocity import savgol_velocity
 from ..data.synthetic import Demonstrations, synthesise
-from ..core.params import check_rollout_options
-from ..errors import HmmrError, RobotError, ScenarioError
+from ..core.params import PARAMS, check_rollout_options
+from ..errors import DataError, HmmrError, RobotError, ScenarioError
 from ..limits import MAX_NESTING, MAX_SCENARIO_BYTES, MAX_SWEEP_POINTS
 from .config import (SCHEMA, SWEEP_KEYS, DemonstrationConfig, ExperimentsConfig, ModelConfig, ReproductionConfig,
                      RobotConfig, ScoringConfig, SweepConfig, build, table_defaults)
@@ -377,7 +377,9 @@ class Scenario:
         return tuple(t.name for t in self.types)
 
     def type_index(self, name: str) -> int:
-        """The index of the type called ``name``."""
+        """The index of the type called ``name`` (a one-line :class:`ScenarioError` if none is)."""
+        if name not in self.type_names:
+            raise ScenarioError(f"{self.source}: no type {name!r} (types: {', '.join(self.type_names)})")
         return self.type_names.index(name)
 
     def expected(self, k: int, n_steps: int | None = None) -> np.ndarray:
@@ -411,8 +413,10 @@ class Scenario:
         Parameters
         ----------
         seed : int, optional
-            Seed of the noise (default: the scenario's ``seed``).
+            Seed of the noise, in [0, 2^32 - 1] as a model's ``random_state`` (default: the
+            scenario's ``seed``).
         """
+        seed = PARAMS["random_state"].check(seed, "seed", error=DataError)
         if isinstance(self.types[0], DemonstratedType):
             return self._recorded()
         d = self.demonstration

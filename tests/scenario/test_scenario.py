@@ -277,3 +277,18 @@ def test_replace_validates_as_a_file_does_and_results_record_what_ran(scenario_d
                             (dict(types=[]), r"^replace: 'types' cannot be changed")):
         with pytest.raises(ScenarioError, match=message):
             sc.replace(**change)
+
+
+def test_a_bad_seed_or_type_name_is_one_line(scenario_dir):
+    """The seed has a model's random_state bounds; a type name that is not one names the types
+    (both were raw numpy and tuple errors)."""
+    from hmmr_bullet import DataError
+
+    sc = Scenario.load(scenario_dir / "v_shape.toml")
+    for seed in (-1, 1.5, "a", True, 2**32):
+        with pytest.raises(DataError, match=r"^seed must be None or an integer in \[0, 4294967295\], got "):
+            sc.demonstrations(seed=seed)
+    with pytest.raises(ScenarioError, match=r"^v_shape\.toml: no type 'up' \(types: left, right\)$"):
+        sc.type_index("up")
+    assert sc.type_index("right") == 1
+    np.testing.assert_array_equal(sc.demonstrations(seed=np.int64(3)).positions[0], sc.demonstrations(3).positions[0])
