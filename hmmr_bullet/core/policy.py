@@ -16,6 +16,7 @@ engine step for step.
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -33,7 +34,8 @@ class Policy:
     Parameters
     ----------
     model : TrajectoryModel
-        A fitted model.
+        A fitted model. The policy keeps it as it is now: a later refit of the model leaves
+        the policy as it was (its ``model`` attribute is a copy).
     method : str
         A rule of :data:`~hmmr_bullet.core.activation.RULES`.
     acceleration_model : TrajectoryModel, optional
@@ -64,7 +66,8 @@ class Policy:
         if engine not in ENGINES:
             raise ModelError(f"unknown engine '{engine}' (known: {', '.join(ENGINES)})")
         options.setdefault("tau", model.dt_)
-        self.model, self.method = model, method
+        # the model as it is now: a refit rebinds its attributes, and the controller below is of these
+        self.model, self.method = copy.copy(model), method
         self._options, self._ctl, self._acc = make_controller(model, method, acceleration_model, n_steps=1,
                                                               **options)
         self._k_top = self._options.kp_max if self._options.gain == "adaptive" else self._options.kp

@@ -95,3 +95,25 @@ def test_a_measurement_far_from_the_data_stays_bounded(fitted):
         x_next, v = p.step(x)
         assert dist(x_next) <= dist(x) + 1e-9  # a step never takes it farther from the data
         x = x_next
+
+
+def test_a_refit_of_its_model_leaves_a_policy_as_it_was(fitted):
+    """The policy's controller is of the model when the policy was made: a refit of that
+    model on other data (here 3-D) must not change what the policy reads (its dimension, its
+    states' types), so its steps are those of the model it was made from."""
+    import copy
+
+    sc, _, fitted_model = fitted("v_shape", 0)
+    model = copy.deepcopy(fitted_model)
+    x0 = sc.starts[1].point
+    before = model.policy("hmmr")
+    before.reset(x0)
+    want = [before.step(before.step(x0)[0])[0]]
+    policy = model.policy("hmmr")
+    _, d3, _ = fitted("s_shape", 0)
+    model.fit(d3.positions, dt=d3.dt, velocities=d3.velocities, labels=d3.labels)
+    assert model.n_dim_ == 3 and policy.model.n_dim_ == 2
+    policy.reset(x0)
+    got = [policy.step(policy.step(x0)[0])[0]]
+    np.testing.assert_array_equal(got, want)
+    assert policy.type_ == before.type_
