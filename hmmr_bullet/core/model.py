@@ -256,7 +256,7 @@ class TrajectoryModel:
         held, motion = held_directions(feats)
         std = feature_scale(spread, D, held)
         Z = (feats.X - mean) / std
-        log_jac = np.log(std).sum()  # per sample, for the likelihood in original units
+        log_jac = float(np.log(std).sum())  # per sample, for the likelihood in original units
         floor_z = (COVAR_FLOOR * block_max(spread, D) / std) ** 2
         lls: list[float | None] = []  # per run; only the best run's arrays are kept
         run, best, failure = None, 0, None

@@ -54,6 +54,8 @@ def test_fit_report_is_honest(v_fit, scenario_dir):
     # EM does not decrease the likelihood (beyond rounding)
     assert r.history[-1] >= r.history[0]
     assert np.isfinite(r.log_likelihood)
+    # plain Python numbers, so the report reads as numbers (numpy 2 shows np.float64(...))
+    assert all(type(v) is float for v in [r.log_likelihood, *r.history, *r.restarts]), repr(r)[:200]
 
 
 def test_score_uses_original_units(v_fit):
