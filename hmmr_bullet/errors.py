@@ -41,6 +41,13 @@ class RobotError(HmmrError):
     """The robot model or a robot command is unusable; the message is one line naming the file/value."""
 
 
+def shown(v) -> str:
+    """``repr(v)``, cut to 60 characters: a message quotes the offending value, not a data set
+    or a file."""
+    r = repr(v)
+    return r if len(r) <= 60 else r[:57] + "..."
+
+
 def cannot_write(path: str | Path, e: OSError) -> OutputError:
     """The one line for an ``OSError`` writing ``path``: its reason, or the file standing
     where a folder of the path must be (the OS says "File exists" or "Not a directory")."""

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import DataError
+from ..errors import DataError, shown
 from ..limits import MAX_COORD, MIN_TIME_STEP
 from .velocity import MIN_LENGTH, check_time_step, savgol_velocity
 
@@ -34,14 +34,18 @@ def check_samples(X, width: int, what: str, *, one_ok: bool = False) -> np.ndarr
     try:
         x = np.array(X, dtype=float, ndmin=2 if one_ok else 0)
     except (TypeError, ValueError):
-        shown = repr(X) if len(repr(X)) <= 60 else repr(X)[:57] + "..."
-        raise DataError(f"{what}: expected numbers, got {shown}") from None
+        raise DataError(f"{what}: expected numbers, got {shown(X)}") from None
     if x.ndim != 2 or x.shape[1] != width or len(x) == 0:
         want = f"({width},) or (N, {width})" if one_ok else f"(n_samples, {width})"
         raise DataError(f"{what}: expected shape {want}, got {np.shape(X)}")
     if not np.all(np.isfinite(x)):
         raise DataError(f"{what} contain NaN or inf")
     return x
+
+
+def _head(values: list, n: int) -> list:
+    """The first ``n`` of ``values``, then ``"..."`` if there are more: a message's list."""
+    return values if len(values) <= n else values[:n] + ["..."]
 
 
 def as_list(X, lengths, what: str) -> list[np.ndarray]:
@@ -61,8 +65,7 @@ def as_list(X, lengths, what: str) -> list[np.ndarray]:
         given = np.asarray(lengths).ravel().tolist()
         held = [len(x) for x in out]
         if given != held:
-            shown = given if len(given) <= 6 else given[:6] + ["..."]
-            raise DataError(f"{what}: lengths {shown} disagree with the {len(out)} arrays given "
+            raise DataError(f"{what}: lengths {_head(given, 6)} disagree with the {len(out)} arrays given "
                             f"(lengths splits one (n_samples, D) array; leave it out for a list)")
     return out
 
@@ -116,9 +119,8 @@ def prepare(X, dt, velocities, labels, lengths, window) -> Features:
     if labels is not None:
         labels = np.asarray(labels)
         if labels.shape != (len(pos),) or not np.issubdtype(labels.dtype, np.integer) or labels.min() < 0:
-            shown = labels.ravel().tolist()
-            shown = shown if len(shown) <= 12 else shown[:12] + ["..."]
-            raise DataError(f"labels: expected one integer >= 0 per demonstration ({len(pos)}), got {shown}")
+            raise DataError(f"labels: expected one integer >= 0 per demonstration ({len(pos)}), "
+                            f"got {_head(labels.ravel().tolist(), 12)}")
         if labels.max() >= len(pos):  # types are numbered from 0, each with a demonstration at most
             raise DataError(f"labels: type {labels.max()} among {len(pos)} demonstrations; number the types "
                             f"0 to {len(pos) - 1} at most")

@@ -18,7 +18,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from ..errors import DataError, HmmrError, ModelError
+from ..errors import DataError, HmmrError, ModelError, shown
 from ..limits import MAX_SEED, MAX_STATES, MAX_STEPS
 from .gmr import KP_DEFAULT, KP_MAX_DEFAULT, KP_MIN_DEFAULT
 from .velocity import MAX_WINDOW, window_problem
@@ -76,15 +76,15 @@ class Param:
         error = error or self.error
         if self.kind == "str":
             if not isinstance(value, str) or value not in self.choices:
-                raise error(f"unknown {label} {_shown(value)} (known: {', '.join(self.choices)})")
+                raise error(f"unknown {label} {shown(value)} (known: {', '.join(self.choices)})")
             return value
         out = _number(value, self.kind)
         if out is None or (self.low is not None and (out < self.low or (self.strict_low and out == self.low))) or (
                 self.high is not None and out > self.high):
-            raise error(f"{label} must be {self.describe()}, got {_shown(value)}")
+            raise error(f"{label} must be {self.describe()}, got {shown(value)}")
         problem = self.rule and self.rule(out)
         if problem:
-            raise error(f"{label} {_shown(value)}: {problem}")
+            raise error(f"{label} {shown(value)}: {problem}")
         return out
 
     @property
@@ -134,11 +134,6 @@ def _number(v: Any, kind: str) -> int | float | None:
         return None
     return f if math.isfinite(f) else None
 
-
-def _shown(v: Any) -> str:
-    """``repr(v)``, cut to 60 characters: a message quotes the value, not a data set."""
-    r = repr(v)
-    return r if len(r) <= 60 else r[:57] + "..."
 
 
 def _pretty(x: float, kind: str = "float") -> str:
@@ -239,7 +234,7 @@ def check(params: Sequence[Param], values: Mapping[str, Any], where: str = "{nam
     table = {p.name: p for p in params}
     for key in values:
         if key not in table:
-            raise (error or ModelError)(f"unknown {what} {_shown(key)} (known: {', '.join(table)})")
+            raise (error or ModelError)(f"unknown {what} {shown(key)} (known: {', '.join(table)})")
     # the label is only formatted for a message: a rollout checks its options every call
     named = None if where == "{name}" else where
     return {p.name: p.check(values.get(p.name, p.default), named and named.format(name=p.name), error)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from ..core.params import Param, bound_text
-from ..errors import ScenarioError
+from ..errors import ScenarioError, shown
 from ..limits import MAX_COORD, MAX_NAME_LENGTH
 
 _MISSING = object()
@@ -26,9 +26,9 @@ def plain_name(v: str) -> str | None:
     """Names that become file names: letters, digits, ``_ . -``, no leading dot, at most
     ``MAX_NAME_LENGTH`` characters (so a name can never leave its output folder)."""
     if len(v) > MAX_NAME_LENGTH or not _PLAIN.fullmatch(v):
-        shown = v if len(v) <= 40 else v[:37] + "..."
+        cut = v if len(v) <= 40 else v[:37] + "..."
         return (f"expected a plain name (letters, digits, '_', '.', '-'; not starting with '.' or '-'; "
-                f"at most {MAX_NAME_LENGTH} characters), got {shown!r}")
+                f"at most {MAX_NAME_LENGTH} characters), got {cut!r}")
     return None
 
 
@@ -90,11 +90,6 @@ def _describe(f: Field) -> str:
     return what
 
 
-def _shown(v: Any) -> str:
-    """``repr(v)``, cut to 60 characters: a message quotes the offending value, not a file."""
-    r = repr(v)
-    return r if len(r) <= 60 else r[:57] + "..."
-
 
 def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
@@ -150,7 +145,7 @@ def _label(where: str, key: str) -> str:
 
 
 def _validate_value(v: Any, f: Field, label: str, src: str) -> Any:
-    bad = f"{src}: {label}: expected {_describe(f)}, got {_shown(v)}"
+    bad = f"{src}: {label}: expected {_describe(f)}, got {shown(v)}"
     if f.kind in ("int", "float"):
         if not _check_number(v, f):
             raise ScenarioError(bad)
