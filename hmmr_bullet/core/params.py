@@ -135,7 +135,6 @@ def _number(v: Any, kind: str) -> int | float | None:
     return f if math.isfinite(f) else None
 
 
-
 def _pretty(x: float, kind: str = "float") -> str:
     """A number for people: ``4,294,967,295``, ``1,000``, ``10^6``, ``10^-12``, ``0.01``."""
     if kind == "int":
@@ -295,8 +294,6 @@ def numpydoc(params: Sequence[Param], indent: int = 4) -> str:
         lines += textwrap.wrap(f"{p.doc[0].upper()}{p.doc[1:]}.{rng}", 96, initial_indent=pad + "    ",
                                subsequent_indent=pad + "    ", break_on_hyphens=False)
     return "\n".join(lines) + "\n"
-
-
 
 
 def markdown_table() -> str:

@@ -434,7 +434,6 @@ class Scenario:
         return Demonstrations(pos, vel, np.asarray(labels), self.type_names, self.tau)
 
 
-
 def _mean_speed(types, n_steps: int, tau: float) -> float:
     """Mean speed (units/s) of the types' expected trajectories: the scale of velocity
     jumps and of the rest check."""

@@ -90,7 +90,6 @@ def _describe(f: Field) -> str:
     return what
 
 
-
 def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
