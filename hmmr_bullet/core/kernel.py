@@ -474,16 +474,40 @@ class Tick:
     """
 
     def __init__(self, ctl: Controller):
-        self._build = build()
-        self._spec, self._C, self._model = _arguments(self._build, ctl)
-        D, K, L = len(ctl.gmr.origin), len(ctl.rule.log_weights), self._model.P.shape[1]
-        nf, ni, nb = tick_sizes(D, K, L)
+        self._ctl = ctl
+        self._bind()
+        D, K = len(ctl.gmr.origin), len(ctl.rule.log_weights)
+        nf, ni, nb = tick_sizes(D, K, self._model.P.shape[1])
         self._buffers = (np.zeros(nf), np.zeros(ni, dtype=np.int64), np.zeros(nb, dtype=np.bool_))
-        self.scratch = scratch_views.py_func(*self._buffers, D, K, L)  # the same memory, read here
         self._counts = np.zeros(2, dtype=np.int64)
-        self.fallback, self.bound = self._counts[0:1], self._counts[1:2]
         self.t = 0
+        self._views()
+
+    def _bind(self) -> None:
+        """The loop's arguments and build of this process (a registered twin's code is the
+        address of its machine code here)."""
+        self._build = build()
+        self._spec, self._C, self._model = _arguments(self._build, self._ctl)
         self._run = None  # the compiled tick's own entry, once the first call has found it
+
+    def _views(self) -> None:
+        """The scratch and the two counters as views into the buffers."""
+        D, K, L = len(self._ctl.gmr.origin), len(self._ctl.rule.log_weights), self._model.P.shape[1]
+        self.scratch = scratch_views.py_func(*self._buffers, D, K, L)  # the same memory, read here
+        self.fallback, self.bound = self._counts[0:1], self._counts[1:2]
+
+    def __getstate__(self) -> dict:
+        # what the tick remembers travels (a policy sent to another process); the views, the
+        # machine code and the registered twins' addresses are of this process and are found
+        # again where it is unpickled
+        return {"ctl": self._ctl, "tau": self._C.tau, "buffers": self._buffers, "counts": self._counts, "t": self.t}
+
+    def __setstate__(self, state: dict) -> None:
+        self._ctl = state["ctl"]
+        self._bind()
+        self._C = self._C._replace(tau=state["tau"])
+        self._buffers, self._counts, self.t = state["buffers"], state["counts"], state["t"]
+        self._views()
 
     def __call__(self, x: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
         """Step from the shifted position ``x`` (D,) over ``tau`` s: the next shifted position

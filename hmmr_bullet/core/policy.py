@@ -76,7 +76,6 @@ class Policy:
         self._tick = None
         self._xdot = None
         self._h = None
-        self._counts = None  # the (fallback, bound) step counters of the engine in use
         self._dt_ok = None  # the last dt that passed the checks
 
     @property
@@ -89,12 +88,21 @@ class Policy:
     @property
     def fallback_steps(self) -> int:
         """Steps since :meth:`reset` whose weights fell back to the ``gmm`` ones."""
-        return 0 if self._counts is None else int(self._counts[0][0])
+        return self._count(0)
 
     @property
     def bound_steps(self) -> int:
         """Steps since :meth:`reset` stopped on the demonstrations' bound."""
-        return 0 if self._counts is None else int(self._counts[1][0])
+        return self._count(1)
+
+    def _count(self, which: int) -> int:
+        """Counter ``which`` (0: fallback, 1: bound) of the engine in use, read where it lives
+        (the tick's own array survives a pickle; a reference to it here would not)."""
+        if self._xdot is None:
+            return 0
+        tick = self._tick
+        counters = (self._fallback, self._stopped) if tick is None else (tick.fallback, tick.bound)
+        return int(counters[which][0])
 
     @property
     def tau(self) -> float:
@@ -123,9 +131,6 @@ class Policy:
         self._h = None
         if self._compiled:
             self._tick = kernel.Tick(self._ctl)
-            self._counts = (self._tick.fallback, self._tick.bound)
-        else:
-            self._counts = (self._fallback, self._stopped)
         return self
 
     def step(self, x_measured, dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:

@@ -117,3 +117,65 @@ def test_a_refit_of_its_model_leaves_a_policy_as_it_was(fitted):
     got = [policy.step(policy.step(x0)[0])[0]]
     np.testing.assert_array_equal(got, want)
     assert policy.type_ == before.type_
+
+
+def _steps(policy, x, n):
+    """``n`` steps fed their own output: the positions, then the counters and the weights."""
+    xs = []
+    for _ in range(n):
+        x, _ = policy.step(x)
+        xs.append(x)
+    return np.array(xs), policy.fallback_steps, policy.bound_steps, policy.h
+
+
+def _mid_run(fitted, engine):
+    """A policy 15 steps into a run whose weights fall back (so that its counters carry
+    something), and where it is."""
+    import copy
+
+    sc, _, fitted_model = fitted("s_shape", 0)
+    model = copy.deepcopy(fitted_model)
+    model.transmat_ = np.zeros_like(model.transmat_)  # no state follows another: the weights fall back
+    x = sc.starts[0].point
+    p = model.policy("calinon", tau=sc.tau, engine=engine).reset(x)
+    for _ in range(15):
+        x, _ = p.step(x)
+    assert p.fallback_steps > 0
+    return p, x
+
+
+@pytest.mark.parametrize("engine", ("compiled", "numpy"))
+def test_a_pickled_or_copied_policy_goes_on_where_it_was(fitted, engine):
+    """A policy pickled or copied mid-run carries its memory: the copy's next steps, counters
+    and weights are the original's, bit for bit."""
+    import copy
+    import pickle
+
+    p, x = _mid_run(fitted, engine)
+    copies = (pickle.loads(pickle.dumps(p)), copy.deepcopy(p))
+    want = _steps(p, x, 25)
+    for q in copies:
+        got = _steps(q, x, 25)
+        np.testing.assert_array_equal(got[0], want[0])
+        assert got[1:3] == want[1:3]
+        np.testing.assert_array_equal(got[3], want[3])
+
+
+def test_a_compiled_policy_unpickled_in_another_process_goes_on(fitted, tmp_path, fresh_python):
+    """Sent to a fresh interpreter, the compiled tick finds its machine code there and takes the
+    steps the original takes."""
+    import pickle
+
+    p, x = _mid_run(fitted, "compiled")
+    (tmp_path / "policy.pkl").write_bytes(pickle.dumps(p))
+    np.save(tmp_path / "x.npy", x)
+    want = _steps(p, x, 25)
+    out = fresh_python(f"""
+import pickle, numpy as np
+p = pickle.loads(open({str(tmp_path / "policy.pkl")!r}, "rb").read())
+x = np.load({str(tmp_path / "x.npy")!r})
+for _ in range(25):
+    x, _ = p.step(x)
+print(repr(x.tolist()), p.fallback_steps, p.bound_steps)
+""")
+    assert out.split() == [*repr(want[0][-1].tolist()).split(), str(want[1]), str(want[2])]
