@@ -10,9 +10,9 @@ matplotlib), ``data``, ``scenario``, ``robot``, ``experiments``, ``output``, ``c
 from ._version import __version__
 from .core import GMR, METHODS, RULES, FitReport, Rollout, TrajectoryModel, gaussian_condition, savgol_velocity
 from .data import Demonstrations, load_demonstrations
-from .errors import DataError, HmmrError, ModelError, NotFittedError, ScenarioError
+from .errors import DataError, FitWarning, HmmrError, ModelError, NotFittedError, ScenarioError
 from .scenario import Scenario
 
 __all__ = ["Scenario", "Demonstrations", "TrajectoryModel", "FitReport", "Rollout", "GMR", "RULES", "METHODS",
            "gaussian_condition", "savgol_velocity", "load_demonstrations", "HmmrError", "ScenarioError", "DataError",
-           "ModelError", "NotFittedError", "__version__"]
+           "ModelError", "NotFittedError", "FitWarning", "__version__"]

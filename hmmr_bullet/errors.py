@@ -29,6 +29,11 @@ class NotFittedError(ModelError, AttributeError):
 NOT_FITTED = "this TrajectoryModel is not fitted yet; call fit() first"
 
 
+class FitWarning(UserWarning):
+    """A fit that ran, on data that do not support it well (a ``UserWarning``: filter it as
+    any other; the CLI prints it as a ``note:`` line)."""
+
+
 class MissingExtraError(ScenarioError):
     """A scenario needs an optional extra (e.g. ``[lasa]``) that is not installed."""
 

@@ -15,9 +15,10 @@ import os
 import signal
 import sys
 import threading
+import warnings
 from typing import Callable, Sequence
 
-from ..errors import HmmrError
+from ..errors import FitWarning, HmmrError
 from ..output.lock import OutputLocks
 from ..processes import INTERRUPT_SIGNALS
 from .parser import EXIT_BAD_INPUT, build_parser
@@ -65,6 +66,24 @@ def _interruptible():
             signal.signal(s, handler)
 
 
+@contextlib.contextmanager
+def _notes():
+    """Our warnings (:class:`~hmmr_bullet.errors.FitWarning`) print as ``note:`` lines, as the
+    command's other notes do, each once; others go where they went (the log, shown with -v)."""
+    with warnings.catch_warnings():
+        elsewhere = warnings.showwarning
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            if issubclass(category, FitWarning):
+                print(f"note: {message}")
+            else:
+                elsewhere(message, category, filename, lineno, file, line)
+
+        warnings.showwarning = show
+        warnings.simplefilter("default", FitWarning)
+        yield
+
+
 def command(args) -> Callable[..., int]:
     """The function that runs ``args.command``, ``cmd_<command>`` of its module (the parser's
     ``module``): imported here, so that a command loads only what it needs."""
@@ -85,7 +104,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name in ("hmmlearn", "py.warnings"):
         logging.getLogger(name).setLevel(logging.INFO if verbose else logging.ERROR)
     try:
-        with _interruptible(), OutputLocks() as args.output_locks:  # the folders the command writes into
+        with _interruptible(), _notes(), OutputLocks() as args.output_locks:  # the folders the command writes into
             return command(args)(args)
     except HmmrError as e:
         print(f"hmmr-bullet: error: {e}", file=sys.stderr)

@@ -136,9 +136,12 @@ def _quiet_monitor():
 class _HandledLines(logging.Filter):
     """Drops hmmlearn's line on a transition row that sums to 0: :func:`run_em` expects such
     rows (a state EM emptied) and makes each a self-loop, so the line would warn of what is
-    handled. Its other lines (more free parameters than data points among them) pass."""
+    handled; and its line on more free parameters than data points, which the fit says once
+    (not once per EM run) as a :class:`~hmmr_bullet.errors.FitWarning`. Its other lines pass."""
 
-    HANDLED = ("Some rows of transmat_ have zero sum",)
+    HANDLED = ("Some rows of transmat_ have zero sum",
+               # said once per fit, with what to change, by TrajectoryModel.fit (free_parameters)
+               "Fitting a model with")
 
     def filter(self, record: logging.LogRecord) -> bool:
         return not record.getMessage().startswith(self.HANDLED)
@@ -153,6 +156,14 @@ def _without_handled_lines():
         yield
     finally:
         log.removeFilter(quiet)
+
+
+def free_parameters(n_states: int, n_features: int) -> int:
+    """The free scalars of a full-covariance Gaussian HMM, as hmmlearn counts them: the start
+    probabilities, the transitions, the means and the covariances of ``n_states`` states on
+    ``n_features`` features."""
+    K, F = n_states, n_features
+    return (K - 1) + K * (K - 1) + K * F + K * F * (F + 1) // 2
 
 
 def stock_hmm(start: np.ndarray, trans: np.ndarray, means: np.ndarray, covars: np.ndarray):

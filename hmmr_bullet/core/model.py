@@ -27,6 +27,7 @@
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Sequence
@@ -34,9 +35,9 @@ from typing import Sequence
 import numpy as np
 
 from .._version import __version__
-from ..errors import NOT_FITTED, DataError, ModelError, NotFittedError
+from ..errors import NOT_FITTED, DataError, FitWarning, ModelError, NotFittedError
 from ..limits import MAX_STEPS, MAX_TIME_STEP, MIN_TIME_STEP, position_names_problem
-from .em import EMRun, one_run, restart_seeds, stock_hmm
+from .em import EMRun, free_parameters, one_run, restart_seeds, stock_hmm
 from .features import (COVAR_FLOOR, HELD_SPREAD, as_list, block_max, check_samples, feature_scale, held_directions,
                        prepare)
 from .controller import max_time_step
@@ -234,6 +235,11 @@ class TrajectoryModel:
             One line naming the demonstration and value, for a malformed input.
         ModelError
             For a bad hyper-parameter, or a fit that failed.
+
+        Warns
+        -----
+        FitWarning
+            When the HMM has more free parameters than the demonstrations hold numbers.
         """
         p = check(MODEL_PARAMS, self.get_params(deep=False))
         K = p["n_states"]
@@ -241,6 +247,13 @@ class TrajectoryModel:
         n = len(feats.X)
         if n < 2 * K:
             raise DataError(f"{n} samples in all for {K} states: give at least {2 * K}")
+        free = free_parameters(K, feats.X.shape[1])
+        if feats.X.size < free:
+            # the covariance prior keeps such a fit finite; it is still fitted to the noise
+            warnings.warn(FitWarning(
+                f"{K} states have {free:,} free parameters, more than the {feats.X.size:,} numbers of the "
+                f"demonstrations ({n:,} samples of [x, xdot]): the states fit their noise; fewer states "
+                f"(n_states) or more demonstrations generalise better"), stacklevel=2)
         n_steps = int(np.median(feats.lengths))  # the default reproduction length
         if n_steps > MAX_STEPS:  # a model that no reproduction could run: refused before the EM
             coarser = _round_up(dt * n_steps / MAX_STEPS)

@@ -76,7 +76,10 @@ def test_dead_states_are_pruned():
     rng = np.random.default_rng(1)
     t = np.linspace(0, 1, 60)[:, None]
     demos = [np.hstack([t, np.zeros_like(t)]) + rng.normal(0, 0.01, (60, 2)) for _ in range(3)]
-    m = TrajectoryModel(40, random_state=0, prune_threshold=0.5).fit(demos, dt=0.01)
+    from hmmr_bullet import FitWarning
+
+    with pytest.warns(FitWarning, match="40 states have"):  # 40 states on 180 samples, on purpose
+        m = TrajectoryModel(40, random_state=0, prune_threshold=0.5).fit(demos, dt=0.01)
     r = m.fit_report_
     assert r.n_states_kept == m.n_states_ == 40 - len(r.pruned)
     assert len(r.pruned) > 0
@@ -168,6 +171,30 @@ def test_fit_from_positions_only_estimates_velocities(scenario_dir):
     assert m.fit_report_.velocities.startswith("savgol")
     roll = m.reproduce(np.array([1.5, 1.0]), method="calinon", n_steps=100)
     assert np.all(np.isfinite(roll.x))
+
+
+def test_more_free_parameters_than_numbers_is_one_fit_warning(caplog):
+    """Two 2-D demonstrations of 20 samples hold 160 numbers of [x, xdot]: 7 full-covariance
+    states have 146 free parameters, 8 have 175. The fit of 8 says so once, as our warning
+    (not hmmlearn's log line once per EM run); the fit of 7 says nothing."""
+    import logging
+    import warnings
+
+    from hmmr_bullet import FitWarning
+
+    rng = np.random.default_rng(0)
+    X = [np.cumsum(rng.normal(size=(20, 2)), 0) for _ in range(2)]
+    V = [rng.normal(size=(20, 2)) for _ in range(2)]
+    caplog.set_level(logging.WARNING, logger="hmmlearn")
+    with pytest.warns(FitWarning) as said:
+        TrajectoryModel(8, n_init=2, random_state=0).fit(X, dt=0.1, velocities=V)
+    assert [str(w.message) for w in said] == [
+        "8 states have 175 free parameters, more than the 160 numbers of the demonstrations (40 samples of "
+        "[x, xdot]): the states fit their noise; fewer states (n_states) or more demonstrations generalise better"]
+    assert not [r for r in caplog.records if "free scalar parameters" in r.getMessage()]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", FitWarning)
+        TrajectoryModel(7, random_state=0).fit(X, dt=0.1, velocities=V)
 
 
 @pytest.mark.parametrize("make, match", [

@@ -354,6 +354,15 @@ def test_cli_fit_then_reproduce(fitted, demos, capsys):
     assert values[0, 1:3].tolist() == [0.0, -1.0]  # the first step is the start point
 
 
+def test_cli_fit_notes_more_free_parameters_than_numbers(csv_dir, tmp_path, capsys):
+    # 4 demonstrations of 51 samples of [x, y, xdot, ydot] are 816 numbers; 23 states have 850
+    # free parameters: hmmlearn's line is not shown (the CLI shows no library's chatter), ours is
+    assert main(["fit", "--demos", str(csv_dir), "--out", str(tmp_path / "m.npz"), "--n-states", "23"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("note: 23 states have 850 free parameters, more than the 816 numbers of the "
+                          "demonstrations (204 samples of [x, xdot])") and out.count("free parameters") == 1
+
+
 def test_cli_a_run_that_ends_off_the_states_is_noted(fitted, capsys):
     """A start beyond the grown box stays where it is: 5 standard deviations from every state
     and more, which the table shows and a note says."""
