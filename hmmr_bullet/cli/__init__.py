@@ -71,16 +71,17 @@ def _notes():
     """Our warnings (:class:`~hmmr_bullet.errors.FitWarning`) print as ``note:`` lines, as the
     command's other notes do, each once; others go where they went (the log, shown with -v)."""
     with warnings.catch_warnings():
-        elsewhere = warnings.showwarning
+        elsewhere, said = warnings.showwarning, set()
 
         def show(message, category, filename, lineno, file=None, line=None):
-            if issubclass(category, FitWarning):
-                print(f"note: {message}")
-            else:
+            if not issubclass(category, FitWarning):
                 elsewhere(message, category, filename, lineno, file, line)
+            elif str(message) not in said:  # once: a warning's own registry forgets what it showed
+                said.add(str(message))  # whenever a filter changes, as each EM run's does
+                print(f"note: {message}")
 
         warnings.showwarning = show
-        warnings.simplefilter("default", FitWarning)
+        warnings.simplefilter("always", FitWarning)
         yield
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
@@ -24,7 +25,7 @@ from tqdm import tqdm
 from ..core import kernel, metrics
 from ..core.activation import methods as registered_methods
 from ..core.threads import load_fit_libraries
-from ..errors import DataError, MissingExtraError
+from ..errors import DataError, FitWarning, MissingExtraError
 from ..limits import MAX_GRID, MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS
 from ..processes import Pool, default_workers
 from ..scenario import Scenario, find_scenario, shipped_scenarios
@@ -119,6 +120,7 @@ class JobResult:
     first: ReproduceResult | None = None  # the first seed's reproduction, for the figures
     sim_runs: list = field(default_factory=list)  # the first seed's robot runs from the unbiased start
     perturbation: PerturbationResult | None = None  # its rows tagged with scenario and seed
+    notes: list[str] = field(default_factory=list)  # its fits' FitWarnings, one line each
 
 
 @dataclass
@@ -142,7 +144,7 @@ class TableResult:
     # per scenario that pushed the arm, the first seed's: its pushes' settings and figure runs
     pushes: dict[str, PerturbationResult] = field(default_factory=dict)
     wall_time_s: float = 0.0
-    notes: list[str] = field(default_factory=list)  # scenarios left out, and why
+    notes: list[str] = field(default_factory=list)  # scenarios left out and why, the fits' warnings
 
     def scenario(self, name: str) -> Scenario:
         """The scenario called ``name``."""
@@ -268,7 +270,21 @@ def run_line(sc: Scenario, model, methods, tag: dict, out: JobResult) -> None:
 def run_job(sc: Scenario, seed: int, cfg: TableConfig) -> JobResult:
     """Everything the report needs from one scenario and seed (runs in a worker process, or
     on a Dask worker: the scenario travels with the job, so no file is needed there). A seed
-    past the table's (:attr:`TableConfig.line_seeds`) fits and runs the ``[sweep]`` line only."""
+    past the table's (:attr:`TableConfig.line_seeds`) fits and runs the ``[sweep]`` line only.
+    The fits' :class:`~hmmr_bullet.errors.FitWarning` travel back as the result's notes, for
+    the table to say once: a worker's own output would say them once per job."""
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always", FitWarning)
+        out = _run_job(sc, seed, cfg)
+    for w in said:
+        if issubclass(w.category, FitWarning):
+            out.notes.append(f"{sc.name}: {w.message}")
+        else:  # where it would have gone
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return out
+
+
+def _run_job(sc: Scenario, seed: int, cfg: TableConfig) -> JobResult:
     tag = {"scenario": sc.name, "seed": seed}
     if seed not in cfg.seeds:
         _, model = fit_scenario(sc, seed)
@@ -409,7 +425,7 @@ def load_job_libraries() -> None:
 
 def assemble(plan: TablePlan, done: dict[tuple[int, int], JobResult]) -> TableResult:
     """The table's result from every job's, in job order."""
-    res = TableResult(plan.config, plan.scenarios, notes=plan.notes)
+    res = TableResult(plan.config, plan.scenarios, notes=list(plan.notes))
     types: dict[str, dict[str, list]] = {}
     for key in sorted(done):  # job order, whatever order they finished in
         j, sc = done[key], plan.scenarios[key[0]]
@@ -420,6 +436,7 @@ def assemble(plan: TablePlan, done: dict[tuple[int, int], JobResult]) -> TableRe
         if not j.line_only:
             res.fits.append(j.fit)
         res.crossings += j.crossings
+        res.notes += [n for n in j.notes if n not in res.notes]
         for m, t in j.sweep_types.items():
             types.setdefault(sc.name, {}).setdefault(m, []).append(t)
         if j.map is not None:

@@ -203,6 +203,27 @@ def test_a_failing_job_is_reported_as_one_line(tmp_path, monkeypatch, capsys):
     assert not out.exists()
 
 
+def test_an_over_parameterised_fit_is_one_note_from_any_number_of_workers(tmp_path, scenario_dir, capsys):
+    """Every job of the table fits 17 states on 4 demonstrations of 30 samples (526 free
+    parameters, 480 numbers): the table, its jobs in two worker processes, says so once on the
+    terminal and once in REPORT.md, not once per job."""
+    from hmmr_bullet.cli import main
+
+    text = (scenario_dir / "v_shape.toml").read_text()
+    for a, b in (("n_steps = 120", "n_steps = 30"), ("per_type = 4", "per_type = 2"), ("n_states = 10", "n_states = 17")):
+        assert a in text
+        text = text.replace(a, b)
+    (tmp_path / "few.toml").write_text(text)
+    code = main(["table", "--scenario", str(tmp_path / "few.toml"), "--seeds", "2", "--sweep-seeds", "3",
+                 "--workers", "2", "--method", "hmmr", "--grid", "0", "--sim", "off", "--no-progress",
+                 "--out", str(tmp_path / "out")])
+    out = capsys.readouterr().out
+    note = ("note: v_shape: 17 states have 526 free parameters, more than the 480 numbers of the demonstrations "
+            "(120 samples of [x, xdot])")
+    assert code == 0 and out.count("free parameters") == 1 and note in out, out
+    assert (tmp_path / "out" / "REPORT.md").read_text().count("17 states have 526 free parameters") == 1
+
+
 @pytest.fixture(scope="module")
 def table_process():
     """What one fresh interpreter saw as a table does its work: first the parent, loading what
