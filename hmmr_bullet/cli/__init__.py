@@ -81,7 +81,8 @@ def _notes():
                 print(f"note: {message}")
 
         warnings.showwarning = show
-        warnings.simplefilter("always", FitWarning)
+        # last: a filter the user set (-W, PYTHONWARNINGS) still decides
+        warnings.simplefilter("always", FitWarning, append=True)
         yield
 
 

@@ -247,13 +247,6 @@ class TrajectoryModel:
         n = len(feats.X)
         if n < 2 * K:
             raise DataError(f"{n} samples in all for {K} states: give at least {2 * K}")
-        free = free_parameters(K, feats.X.shape[1])
-        if feats.X.size < free:
-            # the covariance prior keeps such a fit finite; it is still fitted to the noise
-            warnings.warn(FitWarning(
-                f"{K} states have {free:,} free parameters, more than the {feats.X.size:,} numbers of the "
-                f"demonstrations ({n:,} samples of [x, xdot]): the states fit their noise; fewer states "
-                f"(n_states) or more demonstrations generalise better"), stacklevel=2)
         n_steps = int(np.median(feats.lengths))  # the default reproduction length
         if n_steps > MAX_STEPS:  # a model that no reproduction could run: refused before the EM
             coarser = _round_up(dt * n_steps / MAX_STEPS)
@@ -303,6 +296,13 @@ class TrajectoryModel:
             pruned=[int(i) for i in np.flatnonzero(~run.keep)], fit_time=time.perf_counter() - t0,
             velocities=feats.velocities, held_directions=held.T.tolist(),
             restarts=lls, best_restart=best)
+        free = free_parameters(K, feats.X.shape[1])
+        if feats.X.size < free:  # said once the fit is done: a fit refused says its error alone
+            # the covariance prior keeps such a fit finite; it is still fitted to the noise
+            warnings.warn(FitWarning(
+                f"{K} states have {free:,} free parameters, more than the {feats.X.size:,} numbers of the "
+                f"demonstrations ({n:,} samples of {feats.X.shape[1]}): the states fit their noise; fewer "
+                f"states (n_states) or more demonstrations generalise better"), stacklevel=2)
         return self
 
     def _set_params(self, run: EMRun, feats, mean, std) -> None:

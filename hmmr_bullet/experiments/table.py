@@ -273,14 +273,20 @@ def run_job(sc: Scenario, seed: int, cfg: TableConfig) -> JobResult:
     past the table's (:attr:`TableConfig.line_seeds`) fits and runs the ``[sweep]`` line only.
     The fits' :class:`~hmmr_bullet.errors.FitWarning` travel back as the result's notes, for
     the table to say once: a worker's own output would say them once per job."""
-    with warnings.catch_warnings(record=True) as said:
-        warnings.simplefilter("always", FitWarning)
+    said: list[str] = []
+    with warnings.catch_warnings():
+        elsewhere = warnings.showwarning
+
+        def keep(message, category, filename, lineno, file=None, line=None):
+            if issubclass(category, FitWarning):
+                said.append(f"{sc.name}: {message}")
+            else:  # where it would have gone
+                elsewhere(message, category, filename, lineno, file, line)
+
+        warnings.showwarning = keep
+        warnings.simplefilter("always", FitWarning, append=True)  # last: the user's filters decide
         out = _run_job(sc, seed, cfg)
-    for w in said:
-        if issubclass(w.category, FitWarning):
-            out.notes.append(f"{sc.name}: {w.message}")
-        else:  # where it would have gone
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    out.notes = list(dict.fromkeys(said))
     return out
 
 

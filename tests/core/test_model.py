@@ -173,6 +173,17 @@ def test_fit_from_positions_only_estimates_velocities(scenario_dir):
     assert np.all(np.isfinite(roll.x))
 
 
+@pytest.mark.parametrize("n_states, n_features", [(1, 2), (7, 4), (60, 4), (12, 6)])
+def test_free_parameters_are_hmmlearn_s_count_for_the_hmm_em_fits(n_states, n_features):
+    # hmmlearn's own line on them is dropped (core/em.py): ours must count what it counted
+    from hmmr_bullet.core.em import free_parameters, gaussian_hmm
+
+    hmm = gaussian_hmm(n_components=n_states, covariance_type="full", params="stmc", init_params="")
+    hmm.n_features = n_features
+    per_param = hmm._get_n_fit_scalars_per_param()
+    assert free_parameters(n_states, n_features) == sum(per_param[p] for p in hmm.params)
+
+
 def test_more_free_parameters_than_numbers_is_one_fit_warning(caplog):
     """Two 2-D demonstrations of 20 samples hold 160 numbers of [x, xdot]: 7 full-covariance
     states have 146 free parameters, 8 have 175. The fit of 8 says so once, as our warning
@@ -189,8 +200,8 @@ def test_more_free_parameters_than_numbers_is_one_fit_warning(caplog):
     with pytest.warns(FitWarning) as said:
         TrajectoryModel(8, n_init=2, random_state=0).fit(X, dt=0.1, velocities=V)
     assert [str(w.message) for w in said] == [
-        "8 states have 175 free parameters, more than the 160 numbers of the demonstrations (40 samples of "
-        "[x, xdot]): the states fit their noise; fewer states (n_states) or more demonstrations generalise better"]
+        "8 states have 175 free parameters, more than the 160 numbers of the demonstrations (40 samples of 4): "
+        "the states fit their noise; fewer states (n_states) or more demonstrations generalise better"]
     assert not [r for r in caplog.records if "free scalar parameters" in r.getMessage()]
     with warnings.catch_warnings():
         warnings.simplefilter("error", FitWarning)

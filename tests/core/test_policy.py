@@ -128,34 +128,40 @@ def _steps(policy, x, n):
     return np.array(xs), policy.fallback_steps, policy.bound_steps, policy.h
 
 
-def _mid_run(fitted, engine):
-    """A policy 15 steps into a run whose weights fall back (so that its counters carry
-    something), and where it is."""
+def _mid_run(fitted, engine, case):
+    """A policy mid-run, and where it is. ``"memory"``: hmmr on the fitted model, 45 steps
+    from the unbiased start, at the crossing, where the forward variable decides the branch (from
+    a uniform one the next 40 steps go up to 2.5 units elsewhere); ``"counters"``: a model
+    whose transitions allow no state, so that every step falls back and the counters carry
+    something."""
     import copy
 
-    sc, _, fitted_model = fitted("s_shape", 0)
-    model = copy.deepcopy(fitted_model)
-    model.transmat_ = np.zeros_like(model.transmat_)  # no state follows another: the weights fall back
+    sc, _, model = fitted("s_shape", 0)
+    if case == "counters":
+        model = copy.deepcopy(model)
+        model.transmat_ = np.zeros_like(model.transmat_)
     x = sc.starts[0].point
-    p = model.policy("calinon", tau=sc.tau, engine=engine).reset(x)
-    for _ in range(15):
+    p = model.policy("hmmr", tau=sc.tau, engine=engine).reset(x)
+    for _ in range(45 if case == "memory" else 15):
         x, _ = p.step(x)
-    assert p.fallback_steps > 0
+    assert (p.fallback_steps > 0) == (case == "counters")
     return p, x
 
 
+@pytest.mark.parametrize("case", ("memory", "counters"))
 @pytest.mark.parametrize("engine", ("compiled", "numpy"))
-def test_a_pickled_or_copied_policy_goes_on_where_it_was(fitted, engine):
-    """A policy pickled or copied mid-run carries its memory: the copy's next steps, counters
-    and weights are the original's, bit for bit."""
+def test_a_pickled_or_deep_copied_policy_goes_on_where_it_was(fitted, engine, case):
+    """A policy pickled or deep-copied mid-run carries its memory (the forward variable, the
+    weights, the velocity, the counters): the copy's next steps, counters and weights are the
+    original's, bit for bit."""
     import copy
     import pickle
 
-    p, x = _mid_run(fitted, engine)
+    p, x = _mid_run(fitted, engine, case)
     copies = (pickle.loads(pickle.dumps(p)), copy.deepcopy(p))
-    want = _steps(p, x, 25)
+    want = _steps(p, x, 40)
     for q in copies:
-        got = _steps(q, x, 25)
+        got = _steps(q, x, 40)
         np.testing.assert_array_equal(got[0], want[0])
         assert got[1:3] == want[1:3]
         np.testing.assert_array_equal(got[3], want[3])
@@ -166,16 +172,17 @@ def test_a_compiled_policy_unpickled_in_another_process_goes_on(fitted, tmp_path
     steps the original takes."""
     import pickle
 
-    p, x = _mid_run(fitted, "compiled")
+    p, x = _mid_run(fitted, "compiled", "memory")
     (tmp_path / "policy.pkl").write_bytes(pickle.dumps(p))
     np.save(tmp_path / "x.npy", x)
-    want = _steps(p, x, 25)
+    want = _steps(p, x, 40)
     out = fresh_python(f"""
 import pickle, numpy as np
 p = pickle.loads(open({str(tmp_path / "policy.pkl")!r}, "rb").read())
 x = np.load({str(tmp_path / "x.npy")!r})
-for _ in range(25):
+for _ in range(40):
     x, _ = p.step(x)
-print(repr(x.tolist()), p.fallback_steps, p.bound_steps)
+print(repr(x.tolist()))
+print(repr(p.h.tolist()))
 """)
-    assert out.split() == [*repr(want[0][-1].tolist()).split(), str(want[1]), str(want[2])]
+    assert out.splitlines() == [repr(want[0][-1].tolist()), repr(want[3].tolist())]

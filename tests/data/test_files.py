@@ -4,6 +4,7 @@ import contextlib
 import csv
 import io
 import re
+import warnings
 
 import numpy as np
 import pytest
@@ -354,13 +355,19 @@ def test_cli_fit_then_reproduce(fitted, demos, capsys):
     assert values[0, 1:3].tolist() == [0.0, -1.0]  # the first step is the start point
 
 
+@pytest.mark.filterwarnings(r"always:\d+ states have \S+ free parameters:UserWarning")  # expected here
 def test_cli_fit_notes_more_free_parameters_than_numbers(csv_dir, tmp_path, capsys):
     # 4 demonstrations of 51 samples of [x, y, xdot, ydot] are 816 numbers; 23 states have 850
-    # free parameters: hmmlearn's line is not shown (the CLI shows no library's chatter), ours is
+    # free parameters: a note, once, before the fit's summary
     assert main(["fit", "--demos", str(csv_dir), "--out", str(tmp_path / "m.npz"), "--n-states", "23"]) == 0
     out = capsys.readouterr().out
     assert out.startswith("note: 23 states have 850 free parameters, more than the 816 numbers of the "
-                          "demonstrations (204 samples of [x, xdot])") and out.count("free parameters") == 1
+                          "demonstrations (204 samples of 4)") and out.count("free parameters") == 1
+    # the user's own filter still decides: ignored, it is not said
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        assert main(["fit", "--demos", str(csv_dir), "--out", str(tmp_path / "m2.npz"), "--n-states", "23"]) == 0
+    assert "free parameters" not in capsys.readouterr().out
 
 
 def test_cli_a_run_that_ends_off_the_states_is_noted(fitted, capsys):

@@ -203,6 +203,7 @@ def test_a_failing_job_is_reported_as_one_line(tmp_path, monkeypatch, capsys):
     assert not out.exists()
 
 
+@pytest.mark.filterwarnings(r"always:\d+ states have \S+ free parameters:UserWarning")  # expected here
 def test_an_over_parameterised_fit_is_one_note_from_any_number_of_workers(tmp_path, scenario_dir, capsys):
     """Every job of the table fits 17 states on 4 demonstrations of 30 samples (526 free
     parameters, 480 numbers): the table, its jobs in two worker processes, says so once on the
@@ -219,7 +220,7 @@ def test_an_over_parameterised_fit_is_one_note_from_any_number_of_workers(tmp_pa
                  "--out", str(tmp_path / "out")])
     out = capsys.readouterr().out
     note = ("note: v_shape: 17 states have 526 free parameters, more than the 480 numbers of the demonstrations "
-            "(120 samples of [x, xdot])")
+            "(120 samples of 4)")
     assert code == 0 and out.count("free parameters") == 1 and note in out, out
     assert (tmp_path / "out" / "REPORT.md").read_text().count("17 states have 526 free parameters") == 1
 
