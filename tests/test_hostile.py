@@ -426,8 +426,10 @@ FLAG_CASES = [  # (case id, argv (model file as {model}), message)
     ("sim both", ["sim", "v_shape", "--model", "{model}"], "exactly one of a scenario or --model"),
     ("sim neither", ["sim"], "exactly one of a scenario or --model"),
     ("sim start with scenario", ["sim", "v_shape", "--start", "2", "1"], "--start and --steps go with --model"),
-    ("fit out is a folder", ["fit", "--demos", "{demos}", "--out", "{arena}"], "cannot write"),
-    ("fit out under a file", ["fit", "--demos", "{demos}", "--out", "{demos}/a.csv/m.npz"], "cannot write"),
+    # 3 states: the 40 samples of the demonstrations would not support the default 10 (FitWarning)
+    ("fit out is a folder", ["fit", "--demos", "{demos}", "--n-states", "3", "--out", "{arena}"], "cannot write"),
+    ("fit out under a file", ["fit", "--demos", "{demos}", "--n-states", "3", "--out", "{demos}/a.csv/m.npz"],
+     "cannot write"),
     ("unknown command", ["fly"], "invalid choice: 'fly'"),
 ]
 
@@ -513,7 +515,7 @@ def test_a_file_where_the_output_folder_should_be_is_named(arena, capsys):
     demos = arena / "demos"
     demos.mkdir()
     (demos / "a.csv").write_bytes(_csv())
-    _hostile(arena, ["fit", "--demos", str(demos), "--out", str(arena / "afile" / "m.npz")],
+    _hostile(arena, ["fit", "--demos", str(demos), "--n-states", "3", "--out", str(arena / "afile" / "m.npz")],
              f"cannot write ({arena / 'afile'} is a file, not a folder)", capsys)
     _hostile(arena, ["reproduce", "v_shape", "--method", "gmm", "--out", str(arena / "afile" / "sub")],
              f"cannot write ({arena / 'afile'} is a file, not a folder)", capsys)
