@@ -64,3 +64,37 @@ def test_the_readme_s_first_python_example_reproduces_the_type_each_start_should
     goals = np.array([sc.expected(k)[-1] for k in range(len(sc.types))])  # left, right
     ends = roll.x[:, -1]
     assert np.linalg.norm(ends - goals, axis=1).max() < 1.0, ends
+
+
+def test_every_command_in_the_readme_parses():
+    """Each ``hmmr-bullet`` command the README shows (in its shell blocks and inline) is one the
+    parser takes as written: a renamed or removed flag fails here, not for a reader."""
+    import contextlib
+    import io
+    import re
+    import shlex
+
+    from hmmr_bullet.cli.parser import build_parser
+
+    text = (EXAMPLES.parent / "README.md").read_text()
+    commands, fence = [], None  # fence: the language of the code block a line is in
+    for line in text.replace("\\\n", " ").splitlines():  # a command continued on the next line is one
+        if line.startswith("```"):
+            fence = line[3:].strip() if fence is None else None
+        elif fence in ("sh", "bash", ""):
+            m = re.match(r"\s*(?:\.venv/bin/)?hmmr-bullet (.*)", line)
+            commands += [m.group(1).split(" #")[0]] if m else []
+    in_shell = len(commands)
+    commands += re.findall(r"`(?:\.venv/bin/)?hmmr-bullet ([^`]+)`", text)
+    assert in_shell >= 15 and len(commands) >= 20, commands  # the reader is not blind
+    parser = build_parser()
+    for command in commands:
+        argv = shlex.split(command)
+        if {"-h", "--help"} & set(argv):
+            continue  # prints the help and exits 0: nothing to parse
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err):
+            try:
+                parser.parse_args(argv)
+            except SystemExit:
+                pytest.fail(f"README: hmmr-bullet {command}: {err.getvalue().strip().splitlines()[-1]}")
