@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ModelError
+from ..errors import FitWarning, ModelError
 from .features import Features, floor_covariances, widen_along
 from .threads import one_blas_thread
 
@@ -164,6 +164,18 @@ def free_parameters(n_states: int, n_features: int) -> int:
     ``n_features`` features."""
     K, F = n_states, n_features
     return (K - 1) + K * (K - 1) + K * F + K * F * (F + 1) // 2
+
+
+def warn_if_underdetermined(n_states: int, X: np.ndarray) -> None:
+    """A :class:`~hmmr_bullet.errors.FitWarning` for :meth:`TrajectoryModel.fit`'s caller when
+    ``n_states`` states have more free parameters than the features ``X`` (n, F) hold numbers.
+    The covariance prior keeps such a fit finite; its states are still fitted to the noise."""
+    free, (n, F) = free_parameters(n_states, X.shape[1]), X.shape
+    if X.size < free:
+        warnings.warn(FitWarning(
+            f"{n_states} states have {free:,} free parameters, more than the {X.size:,} numbers of the "
+            f"demonstrations ({n:,} samples of {F}): the states fit their noise; fewer states (n_states) or "
+            f"more demonstrations generalise better"), stacklevel=3)
 
 
 def stock_hmm(start: np.ndarray, trans: np.ndarray, means: np.ndarray, covars: np.ndarray):

@@ -27,7 +27,6 @@
 from __future__ import annotations
 
 import time
-import warnings
 from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Sequence
@@ -35,9 +34,9 @@ from typing import Sequence
 import numpy as np
 
 from .._version import __version__
-from ..errors import NOT_FITTED, DataError, FitWarning, ModelError, NotFittedError
+from ..errors import NOT_FITTED, DataError, ModelError, NotFittedError
 from ..limits import MAX_STEPS, MAX_TIME_STEP, MIN_TIME_STEP, position_names_problem
-from .em import EMRun, free_parameters, one_run, restart_seeds, stock_hmm
+from .em import EMRun, one_run, restart_seeds, stock_hmm, warn_if_underdetermined
 from .features import (COVAR_FLOOR, HELD_SPREAD, as_list, block_max, check_samples, feature_scale, held_directions,
                        prepare)
 from .controller import max_time_step
@@ -296,13 +295,7 @@ class TrajectoryModel:
             pruned=[int(i) for i in np.flatnonzero(~run.keep)], fit_time=time.perf_counter() - t0,
             velocities=feats.velocities, held_directions=held.T.tolist(),
             restarts=lls, best_restart=best)
-        free = free_parameters(K, feats.X.shape[1])
-        if feats.X.size < free:  # said once the fit is done: a fit refused says its error alone
-            # the covariance prior keeps such a fit finite; it is still fitted to the noise
-            warnings.warn(FitWarning(
-                f"{K} states have {free:,} free parameters, more than the {feats.X.size:,} numbers of the "
-                f"demonstrations ({n:,} samples of {feats.X.shape[1]}): the states fit their noise; fewer "
-                f"states (n_states) or more demonstrations generalise better"), stacklevel=2)
+        warn_if_underdetermined(K, feats.X)  # once the fit is done: a fit refused says its error alone
         return self
 
     def _set_params(self, run: EMRun, feats, mean, std) -> None:
