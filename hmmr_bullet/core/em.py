@@ -7,6 +7,7 @@ fit should not pay."""
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import functools
 import logging
 import warnings
@@ -166,16 +167,40 @@ def free_parameters(n_states: int, n_features: int) -> int:
     return (K - 1) + K * (K - 1) + K * F + K * F * (F + 1) // 2
 
 
+#: the list a :func:`fit_notes` block collects the fits' warnings into (None: none is open)
+_NOTES: contextvars.ContextVar[list[str] | None] = contextvars.ContextVar("fit_notes", default=None)
+
+
+@contextlib.contextmanager
+def fit_notes():
+    """``with fit_notes() as notes``: the :class:`~hmmr_bullet.errors.FitWarning` messages of
+    the fits in the block are appended to ``notes`` instead of being warned. For a caller
+    that reports them itself, once (a table job): per context, so per thread too, where
+    ``warnings.catch_warnings`` would change the whole process's filters."""
+    notes: list[str] = []
+    token = _NOTES.set(notes)
+    try:
+        yield notes
+    finally:
+        _NOTES.reset(token)
+
+
 def warn_if_underdetermined(n_states: int, X: np.ndarray) -> None:
     """A :class:`~hmmr_bullet.errors.FitWarning` for :meth:`TrajectoryModel.fit`'s caller when
-    ``n_states`` states have more free parameters than the features ``X`` (n, F) hold numbers.
-    The covariance prior keeps such a fit finite; its states are still fitted to the noise."""
+    ``n_states`` states have more free parameters than the features ``X`` (n, F) hold numbers
+    (a note of :func:`fit_notes` inside one). The covariance prior keeps such a fit finite;
+    its states are still fitted to the noise."""
     free, (n, F) = free_parameters(n_states, X.shape[1]), X.shape
-    if X.size < free:
-        warnings.warn(FitWarning(
-            f"{n_states} states have {free:,} free parameters, more than the {X.size:,} numbers of the "
-            f"demonstrations ({n:,} samples of {F}): the states fit their noise; fewer states (n_states) or "
-            f"more demonstrations generalise better"), stacklevel=3)
+    if X.size >= free:
+        return
+    message = (f"{n_states} states have {free:,} free parameters, more than the {X.size:,} numbers of the "
+               f"demonstrations ({n:,} samples of {F}): the states fit their noise; fewer states (n_states) or "
+               f"more demonstrations generalise better")
+    notes = _NOTES.get()
+    if notes is None:
+        warnings.warn(FitWarning(message), stacklevel=3)
+    elif message not in notes:
+        notes.append(message)
 
 
 def stock_hmm(start: np.ndarray, trans: np.ndarray, means: np.ndarray, covars: np.ndarray):

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import dataclasses
 import time
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
@@ -23,9 +22,10 @@ import numpy as np
 from tqdm import tqdm
 
 from ..core import kernel, metrics
+from ..core.em import fit_notes
 from ..core.activation import methods as registered_methods
 from ..core.threads import load_fit_libraries
-from ..errors import DataError, FitWarning, MissingExtraError
+from ..errors import DataError, MissingExtraError
 from ..limits import MAX_GRID, MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS
 from ..processes import Pool, default_workers
 from ..scenario import Scenario, find_scenario, shipped_scenarios
@@ -272,21 +272,10 @@ def run_job(sc: Scenario, seed: int, cfg: TableConfig) -> JobResult:
     on a Dask worker: the scenario travels with the job, so no file is needed there). A seed
     past the table's (:attr:`TableConfig.line_seeds`) fits and runs the ``[sweep]`` line only.
     The fits' :class:`~hmmr_bullet.errors.FitWarning` travel back as the result's notes, for
-    the table to say once: a worker's own output would say them once per job."""
-    said: list[str] = []
-    with warnings.catch_warnings():
-        elsewhere = warnings.showwarning
-
-        def keep(message, category, filename, lineno, file=None, line=None):
-            if issubclass(category, FitWarning):
-                said.append(f"{sc.name}: {message}")
-            else:  # where it would have gone
-                elsewhere(message, category, filename, lineno, file, line)
-
-        warnings.showwarning = keep
-        warnings.simplefilter("always", FitWarning, append=True)  # last: the user's filters decide
+    the table to say once (a worker's own output would say them once per job)."""
+    with fit_notes() as notes:
         out = _run_job(sc, seed, cfg)
-    out.notes = list(dict.fromkeys(said))
+    out.notes = [f"{sc.name}: {n}" for n in notes]
     return out
 
 

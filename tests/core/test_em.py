@@ -127,3 +127,36 @@ def test_a_state_em_empties_becomes_a_self_loop_without_hmmlearn_s_warning(caplo
     logging.getLogger("hmmlearn.base").warning("another line")
     assert [r.getMessage() for r in caplog.records] == ["another line"]
 
+
+
+def test_fit_notes_collect_a_fit_warning_once_and_only_in_their_own_thread():
+    """Inside ``fit_notes`` a fit's FitWarning is a note (once, however many fits say it),
+    not a warning; a fit in another thread meanwhile warns as usual."""
+    import threading
+
+    from hmmr_bullet import FitWarning, TrajectoryModel
+
+    rng = np.random.default_rng(0)
+    X = [np.cumsum(rng.normal(size=(20, 2)), 0) for _ in range(2)]  # 160 numbers; 8 states: 175 parameters
+    inside, outside = threading.Event(), threading.Event()
+    got = {}
+
+    def job():  # a FitWarning here is an error (the suite's filters): the job ends without notes
+        try:
+            with em.fit_notes() as notes:
+                for seed in (0, 1):
+                    TrajectoryModel(8, random_state=seed).fit(X, dt=0.1)
+                inside.set()
+                outside.wait(60)  # the block stays open while the other thread fits
+            got["notes"] = notes
+        finally:
+            inside.set()
+
+    t = threading.Thread(target=job)
+    t.start()
+    assert inside.wait(60)
+    with pytest.warns(FitWarning, match="8 states have 175 free parameters"):
+        TrajectoryModel(8, random_state=0).fit(X, dt=0.1)
+    outside.set()
+    t.join(60)
+    assert [n[:36] for n in got.get("notes", ["(the job warned)"])] == ["8 states have 175 free parameters, m"]

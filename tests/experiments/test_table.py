@@ -203,11 +203,11 @@ def test_a_failing_job_is_reported_as_one_line(tmp_path, monkeypatch, capsys):
     assert not out.exists()
 
 
-@pytest.mark.filterwarnings(r"always:\d+ states have \S+ free parameters:UserWarning")  # expected here
 def test_an_over_parameterised_fit_is_one_note_from_any_number_of_workers(tmp_path, scenario_dir, capsys):
     """Every job of the table fits 17 states on 4 demonstrations of 30 samples (526 free
     parameters, 480 numbers): the table, its jobs in two worker processes, says so once on the
-    terminal and once in REPORT.md, not once per job."""
+    terminal and once in REPORT.md, not once per job. The jobs warn nothing themselves (the
+    suite makes a FitWarning an error)."""
     from hmmr_bullet.cli import main
 
     text = (scenario_dir / "v_shape.toml").read_text()
