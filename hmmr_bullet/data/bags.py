@@ -37,6 +37,9 @@ TRANSFORM = "geometry_msgs/msg/TransformStamped"
 MESSAGE_TYPES = (JOINT_STATE, POSE, TRANSFORM)
 #: A step is "still" at most this share of the recording's top speed (split_gap, gaps in a pause).
 STILL_SPEED = 0.02
+#: s: the speed that decides is the motion over this long around a step, not the step's own: a
+#: sensor's noise over one step of a 1 kHz recording (1 um in 1 ms) is a speed of its own
+STILL_WINDOW = 0.1
 
 
 @dataclass(frozen=True)
@@ -152,9 +155,17 @@ def _value(path: Path, msg, kind: str, source: BagTopic, n: int):
 def still_steps(t: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Which steps of a recording ``t`` (T,), ``x`` (T, D) are still, (T - 1,) bool: a speed at
     most :data:`STILL_SPEED` of the recording's top speed (its 99th percentile: one noisy step
-    between two stamps a microsecond apart does not make every other step still)."""
-    speed = np.linalg.norm(np.diff(x, axis=0), axis=1) / np.maximum(np.diff(t), 1e-12)
-    top = np.percentile(speed, 99) if len(speed) else 0.0
+    between two stamps a microsecond apart does not make every other step still). A step's speed
+    is the displacement over about :data:`STILL_WINDOW` s around it (at least the step itself),
+    so that the noise of a still sensor, divided by a short step, does not count as motion."""
+    T = len(t)
+    if T < 2:
+        return np.ones(0, bool)
+    half = int(round(STILL_WINDOW / 2 / max(float(np.median(np.diff(t))), 1e-12)))
+    k = np.arange(T - 1)
+    a, b = np.maximum(k - half, 0), np.minimum(k + 1 + half, T - 1)
+    speed = np.linalg.norm(x[b] - x[a], axis=1) / np.maximum(t[b] - t[a], 1e-12)
+    top = np.percentile(speed, 99)
     return speed <= STILL_SPEED * top if top > 0 else np.ones(len(speed), bool)
 
 

@@ -76,6 +76,21 @@ def test_a_long_recording_is_cut_at_its_pauses(ros_bags, tmp_path):
     np.testing.assert_allclose(cut.positions[0][0], whole.positions[0][0])
 
 
+def test_a_noisy_still_sensor_still_pauses(ros_bags, tmp_path):
+    """A 500 Hz pose with 2 um of noise on every sample: over one 2 ms step the noise alone is a
+    speed of about 1 mm/s, beyond 2 % of the motion's top speed, so a pause judged step by step
+    never lasts the gap (one piece, read without a word); judged over 0.1 s it is a pause."""
+    rate, rng = 500.0, np.random.default_rng(0)
+    t = np.arange(int(7 * rate)) / rate
+    s = np.clip(t - 0.5, 0, 2) / 2 - np.clip(t - 4.5, 0, 2) / 2  # still, 2 s out, still 2 s, 2 s back, still
+    s = s * s * (3 - 2 * s)
+    xyz = np.array([0.5, 0.0, 0.35]) + s[:, None] * np.array([0.0, 0.15, -0.1]) + rng.normal(0, 2e-6, (len(t), 3))
+    bag = _pose_bag(ros_bags, tmp_path / "noisy", t, xyz)
+    cut = load_demonstrations(bag, bags=FitRequest(str(bag), topic="/ee_pose", split_gap=1.0).bag_topic())
+    assert len(cut.positions) == 2
+    assert abs(len(cut.positions[0]) / rate - 3.5) < 0.05  # cut in the middle of the pause, 2.5-4.5 s
+
+
 def test_bags_that_cannot_be_read_are_one_line(ros_bags, tmp_path):
     rec = ros_bags.panda_types / "left" / "rec0"
     with pytest.raises(DataError, match=r"rec0: no topic /tf \(topics: /joint_states\)"):
