@@ -53,6 +53,13 @@ HYPER_PARAMETERS = names(MODEL_PARAMS)
 _DEFAULT = _defaults(MODEL_PARAMS)
 
 
+#: What a model fitted on an arm's recordings keeps of them (attributes ``robot_``, ``frame_``,
+#: ``units_``; None where unknown): the arm (a name of :mod:`hmmr_bullet.robot`), the frame of
+#: the positions, and ``"m"`` where they are metres and the time real seconds (ROS bags). A sim
+#: of such a model keeps its metres and seconds, on the same arm where it is known.
+RECORDING_KEYS = ("robot", "frame", "units")
+
+
 @dataclass
 class FitReport:
     """What EM did: iterations, log-likelihood per sample (original units), convergence."""
@@ -307,7 +314,8 @@ class TrajectoryModel:
         self.phase_ = (p * feats.phase[:, None]).sum(0) / p.sum(0)
         self.state_types_ = None
         self.columns_ = self.type_names_ = None  # names of the coordinates and types, if the caller knows them
-        self.robot_ = self.frame_ = None  # the arm and frame of the recordings, if they came from one
+        # the arm, frame and units of the recordings, if they came from one (RECORDING_KEYS)
+        self.robot_ = self.frame_ = self.units_ = None
         if feats.labels is not None:
             onehot = np.eye(feats.labels.max() + 1)[feats.labels]
             st = p.T @ onehot
@@ -504,7 +512,7 @@ class TrajectoryModel:
             value = getattr(self, f"{key}_", None)
             if value is not None:
                 meta[key] = list(value)
-        for key in ("robot", "frame"):  # where the recordings came from: a sim of the model uses the same arm
+        for key in RECORDING_KEYS:  # where the recordings came from: a sim of the model uses the same arm
             value = getattr(self, f"{key}_", None)
             if value is not None:
                 meta[key] = str(value)
@@ -573,7 +581,7 @@ class TrajectoryModel:
             if problem:
                 raise ModelError(f"metadata 'columns': {problem}")
             setattr(model, f"{key}_", None if v is None else tuple(v))
-        for key in ("robot", "frame"):
+        for key in RECORDING_KEYS:
             v = meta.get(key)
             if v is not None and not (isinstance(v, str) and 0 < len(v) <= 100):
                 raise ModelError(f"metadata '{key}': expected a name, got {str(v)[:60]}")

@@ -37,6 +37,9 @@ TRANSFORM = "geometry_msgs/msg/TransformStamped"
 MESSAGE_TYPES = (JOINT_STATE, POSE, TRANSFORM)
 #: A step is "still" at most this share of the recording's top speed (split_gap, gaps in a pause).
 STILL_SPEED = 0.02
+#: m: an arm whose end effector moves less than this in a whole recording of joint states is not
+#: the arm that was recorded (Baxter's left arm read from a bag of its right arm's teaching)
+MIN_ARM_MOTION = 1e-3
 #: s: the speed that decides is the motion over this long around a step, not the step's own: a
 #: sensor's noise over one step of a 1 kHz recording (1 um in 1 ms) is a speed of its own
 STILL_WINDOW = 0.1
@@ -58,6 +61,8 @@ class BagTopic:
         The frame the poses must be in (their header's ``frame_id``), or None: not checked.
     split_gap : float, optional
         Cut a recording at pauses of at least this many seconds (None: one bag, one demonstration).
+    arm : str, optional
+        The arm ``fk`` is of, as messages name it (e.g. "Baxter (left arm), link left_gripper").
     """
 
     topic: str
@@ -65,6 +70,7 @@ class BagTopic:
     fk: Callable[[np.ndarray], np.ndarray] | None = None
     frame: str | None = None
     split_gap: float | None = None
+    arm: str | None = None
 
 
 def is_bag(path: Path) -> bool:
@@ -119,6 +125,11 @@ def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray]
             i = int(np.argwhere(~np.isfinite(q))[0][0])
             raise DataError(f"{path}: message {i} on {source.topic}: a joint position is not finite")
         x = np.asarray(source.fk(q), dtype=float)
+        moved = float(np.ptp(x, axis=0).max())
+        if moved < MIN_ARM_MOTION:
+            raise DataError(f"{path}: on {source.topic} the end effector of {source.arm or 'the arm'} moves "
+                            f"{moved * 1e3:.2g} mm in all: is it the arm that was recorded? (give that one: "
+                            f"--robot, or --urdf and --ee-link)")
     else:
         x = np.asarray(values, dtype=float)
     if source.split_gap is None:

@@ -79,13 +79,15 @@ class FitRequest:
             raise DataError("give --robot, or --urdf and --ee-link, not both")
         if (self.urdf is None) != (self.ee_link is None):
             raise DataError("--urdf and --ee-link go together")
-        joints = fk = None
+        joints = fk = name = None
         if self.robot is not None:
             arm = describe(self.robot)
             joints, fk = arm_kinematics(arm.urdf_file(), arm.ee_link, arm.joints)
+            name = f"{arm.title}, link {arm.ee_link}"
         elif self.urdf is not None:
             joints, fk = arm_kinematics(self.urdf, self.ee_link)
-        return BagTopic(self.topic, joints, fk, self.frame, self.split_gap)
+            name = f"{self.urdf}, link {self.ee_link}"
+        return BagTopic(self.topic, joints, fk, self.frame, self.split_gap, name)
 
 
 @dataclass(frozen=True)
@@ -125,4 +127,6 @@ def fit_files(request: FitRequest) -> FitResult:
                                                                          labels=demos.labels)
     model.columns_, model.type_names_ = demos.columns, demos.type_names
     model.robot_, model.frame_ = request.robot, request.frame  # a sim of the model runs on the same arm
+    if request.topic is not None:  # a bag's positions are metres, its stamps seconds: a sim keeps them
+        model.units_ = "m"
     return FitResult(request, demos, model)

@@ -469,8 +469,9 @@ def plan_sim(request: SimRequest) -> SimPlan:
         pts = [model.means_[:, :model.n_dim_]]
         if getattr(model, "bounds_", None) is not None:
             pts.append(model.bounds_)
-        if getattr(model, "robot_", None) is not None:
-            config = recorded_on(config, model.robot_, np.vstack(pts), request)
+        robot = getattr(model, "robot_", None)
+        if robot is not None or getattr(model, "units_", None) == "m":
+            config = recorded_on(config, robot, np.vstack(pts), request)
         setup = robot_setup(config, pts, model.dt_, kinematic=kinematic, source=str(request.model.path))
         notes = ()
         if not setup.kinematic and setup.dt * config.sim_rate < 1 - 1e-9:
@@ -535,16 +536,17 @@ def motors(plans: list[Plan], request: SimRequest, setup: RobotSetup, pushes: tu
     return out
 
 
-def recorded_on(config: RobotConfig, robot: str, points: np.ndarray, request: SimRequest) -> RobotConfig:
+def recorded_on(config: RobotConfig, robot: str | None, points: np.ndarray, request: SimRequest) -> RobotConfig:
     """The ``[robot]`` table of a model learned from an arm's own recordings (``points``: its
     data, metres in that arm's base frame; seconds). Its units are kept: scale 1 and real time
-    (``time_scale`` 1) unless the request gives them. On its own arm (the request names no
-    other) it runs where it was recorded, centred on the points' own centre (at scale 1 the
-    identity map; a ``--scale`` shrinks or grows it in place) unless the request gives a box
-    centre; on another arm, centred in that arm's box."""
+    (``time_scale`` 1) unless the request gives them. On its own arm (``robot``, when the
+    request names no other) it runs where it was recorded, centred on the points' own centre
+    (at scale 1 the identity map; a ``--scale`` shrinks or grows it in place) unless the request
+    gives a box centre; on another arm, or when the arm is not known (``robot`` None: an arm of
+    the user's own URDF, or poses), centred in the box of the arm it runs on."""
     changes = {"scale": 1.0 if request.scale is None else request.scale,
                "time_scale": 1.0 if request.time_scale is None else request.time_scale}
-    own = request.robot in (None, robot)
+    own = robot is not None and request.robot in (None, robot)
     if own:
         changes["model"] = robot
     if own and request.workspace_centre is None and points.shape[1] == 3:

@@ -98,3 +98,26 @@ def test_sim_model_checks_the_bag_against_the_folder_it_names(tmp_path, monkeypa
     err = capsys.readouterr().err
     assert code == 2 and "--bag results/model-baxter: holds the output folder results/model-baxter" in err, err
     assert not (tmp_path / "results" / "model-baxter" / "sim.csv").exists()
+
+
+def test_a_bag_model_of_an_unnamed_arm_keeps_its_metres_and_seconds(ros_bags, tmp_path, capsys):
+    """Fitted from bags through the arm's own URDF (no --robot: the arm is not one we know) or
+    from poses, a model is still metres and seconds: on the arm it runs on (Baxter by default)
+    its path is moved into that arm's box, not scaled, and keeps its time step (it was scaled by
+    1.47 and slowed 4 times)."""
+    model_file = tmp_path / "m.npz"
+    urdf = ROBOTS["panda"].urdf_file()
+    assert main(["fit", "--demos", str(ros_bags.panda_types), "--topic", "/joint_states", "--urdf", str(urdf),
+                 "--ee-link", ROBOTS["panda"].ee_link, "--n-states", "6", "--out", str(model_file)]) == 0
+    model = TrajectoryModel.load(model_file)
+    assert model.robot_ is None and model.units_ == "m"
+    start = model.means_[int(np.argmin(model.phase_)), :3]
+    out = tmp_path / "sim"
+    assert main(["sim", "--model", str(model_file), "--start", *map(str, start), "--method", "hmmr", "--kinematic",
+                 "--workers", "1", "--out", str(out), "--no-progress"]) == 0
+    capsys.readouterr()
+    meta = json.loads((out / "sim.json").read_text())
+    assert meta["robot"] == "baxter" and meta["workspace"]["scale_m_per_unit"] == 1.0
+    assert meta["dt_s"] == model.dt_
+    shift = np.load(out / "trajectories.npz")["commanded"][0] - model.reproduce(start, method="hmmr").x[0]
+    np.testing.assert_allclose(shift, shift[:1].repeat(len(shift), 0), atol=1e-12)  # moved, not scaled

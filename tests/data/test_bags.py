@@ -91,6 +91,18 @@ def test_a_noisy_still_sensor_still_pauses(ros_bags, tmp_path):
     assert abs(len(cut.positions[0]) / rate - 3.5) < 0.05  # cut in the middle of the pause, 2.5-4.5 s
 
 
+def test_joint_states_of_an_arm_that_does_not_move_are_refused(ros_bags, tmp_path):
+    """Joint states of a still arm (here micro-radians of noise on the Panda's home pose): the
+    arm read is not the one that was taught (Baxter's left arm read from a recording of its
+    right one gave a model of 5 um of noise, with exit 0)."""
+    t = np.arange(60) / ros_bags.RATE
+    q = np.asarray(ros_bags.home)[None] + np.random.default_rng(0).normal(0, 1e-6, (len(t), 7))
+    bag = ros_bags.write(tmp_path / "still", "/joint_states", "sensor_msgs/msg/JointState", ros_bags.joint_states(t, q))
+    with pytest.raises(DataError, match=r"still: on /joint_states the end effector of Franka Panda, link "
+                                        r"panda_grasptarget moves 0.00\d+ mm in all: is it the arm that was recorded"):
+        fit_files(FitRequest(str(bag), topic="/joint_states", robot="panda", n_states=3))
+
+
 def test_bags_that_cannot_be_read_are_one_line(ros_bags, tmp_path):
     rec = ros_bags.panda_types / "left" / "rec0"
     with pytest.raises(DataError, match=r"rec0: no topic /tf \(topics: /joint_states\)"):
