@@ -78,6 +78,17 @@ def is_bag(path: Path) -> bool:
     return (path.is_file() and path.suffix.lower() == ".bag") or (path.is_dir() and (path / "metadata.yaml").is_file())
 
 
+def check_complete(folder: Path) -> None:
+    """A folder holding a ROS 2 bag's storage file (``.db3``, ``.mcap``) but not its
+    ``metadata.yaml`` (a ``ros2 bag record`` that was killed) is one line, not a folder skipped."""
+    if not folder.is_dir() or (folder / "metadata.yaml").is_file():
+        return
+    storage = next((f for f in sorted(folder.iterdir()) if f.suffix.lower() in (".db3", ".mcap")), None)
+    if storage is not None:
+        raise DataError(f"{folder}: holds {storage.name} but no metadata.yaml: not a complete ROS 2 bag "
+                        f"(`ros2 bag reindex {folder}` rebuilds it)")
+
+
 def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray]]:
     """The demonstrations in one bag: ``(t (T,) s, x (T, 3))`` each (one, or one per piece with
     ``split_gap``). Every problem is one :class:`DataError` line naming the bag."""

@@ -60,7 +60,7 @@ from ..limits import (MAX_COORD, MAX_GAP_STEPS, MAX_SAMPLES, MAX_TIME_STAMP, MIN
                       position_names_problem)
 from ..errors import DataError
 from ..npy import Unreadable, load_arrays
-from .bags import BagTopic, is_bag, read_bag, still_steps
+from .bags import BagTopic, check_complete, is_bag, read_bag, still_steps
 from .synthetic import Demonstrations
 
 EXTENSIONS = (".csv", ".npy", ".npz")
@@ -138,6 +138,9 @@ def demonstration_entries(path: str | Path, bags: bool = False) -> list[tuple[Pa
                              and not (bags and is_bag(d)))
         else:
             subdirs = []
+        if bags:  # where a bag may be: the folder, its folders, and theirs (type folders of bags)
+            for d in (p, *subdirs, *(c for s in subdirs for c in s.iterdir() if c.is_dir())):
+                check_complete(d)
     except OSError as e:
         raise DataError(f"{p}: cannot list the folder ({e.strerror or type(e).__name__})") from None
     except ValueError as e:

@@ -103,6 +103,16 @@ def test_joint_states_of_an_arm_that_does_not_move_are_refused(ros_bags, tmp_pat
         fit_files(FitRequest(str(bag), topic="/joint_states", robot="panda", n_states=3))
 
 
+def test_a_ros2_bag_without_its_metadata_is_one_line_not_a_bag_skipped(ros_bags, tmp_path):
+    import shutil
+
+    demos = shutil.copytree(ros_bags.panda_types, tmp_path / "demos")
+    (demos / "left" / "rec1" / "metadata.yaml").unlink()  # a recorder killed before it wrote it
+    with pytest.raises(DataError, match=r"left/rec1: holds rec1\.\w+ but no metadata.yaml: not a complete ROS 2 bag "
+                                        r"\(`ros2 bag reindex .*left/rec1` rebuilds it\)"):
+        fit_files(FitRequest(str(demos), topic="/joint_states", robot="panda", n_states=3))
+
+
 def test_bags_that_cannot_be_read_are_one_line(ros_bags, tmp_path):
     rec = ros_bags.panda_types / "left" / "rec0"
     with pytest.raises(DataError, match=r"rec0: no topic /tf \(topics: /joint_states\)"):
