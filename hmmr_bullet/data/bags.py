@@ -106,21 +106,27 @@ def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray]
                 raise DataError(f"{path}: {source.topic} carries {', '.join(sorted(kinds))}; expected one of "
                                 f"{', '.join(t.replace('/msg/', '/') for t in MESSAGE_TYPES)}")
             kind = next(iter(kinds))
-            stamps, values = [], []
-            for conn, received, raw in reader.messages(connections=conns):
+            stamps, values, others = [], [], 0
+            for n, (conn, received, raw) in enumerate(reader.messages(connections=conns)):
                 if len(values) >= MAX_SAMPLES:
                     raise DataError(f"{path}: more than {MAX_SAMPLES:,} messages on {source.topic}; at most that many "
                                     f"per demonstration (cut it with --split-gap, or record at a lower rate)")
                 msg = reader.deserialize(raw, conn.msgtype)
+                value = _value(path, msg, kind, source, n)
+                if value is None:  # another publisher's joints (a gripper's) on the same topic
+                    others += 1
+                    continue
                 stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec  # ns, exact
                 stamps.append(stamp if stamp > 0 else received)
-                values.append(_value(path, msg, kind, source, len(values)))
+                values.append(value)
     except DataError:
         raise
     except Exception as e:  # rosbags' own errors: a damaged or unknown file
         raise DataError(f"{path}: not a readable ROS bag ({type(e).__name__}: {str(e)[:80]})") from None
     if not values:
-        raise DataError(f"{path}: no messages on {source.topic}")
+        raise DataError(f"{path}: no messages on {source.topic}" if not others else
+                        f"{path}: none of the {others} messages on {source.topic} names a joint of "
+                        f"{source.arm or 'the arm'} ({', '.join(source.joints or ())})")
     ns = np.asarray(stamps, dtype=np.int64)
     back = np.flatnonzero(np.diff(ns) <= 0)
     if back.size:  # in the order the bag holds them, as a controller received them
@@ -154,7 +160,8 @@ def _seconds(ns: int) -> str:
 
 
 def _value(path: Path, msg, kind: str, source: BagTopic, n: int):
-    """One message's joint angles (JointState, in ``source.joints`` order) or position (3,)."""
+    """One message's joint angles (JointState, in ``source.joints`` order) or position (3,);
+    None for joint states that name none of the arm's joints."""
     where = f"{path}: message {n} on {source.topic}"
     if kind == JOINT_STATE:
         if source.joints is None or source.fk is None:
@@ -162,6 +169,8 @@ def _value(path: Path, msg, kind: str, source: BagTopic, n: int):
                             f"--ee-link) so that joint angles become end-effector positions")
         names = list(msg.name)
         missing = [j for j in source.joints if j not in names]
+        if len(missing) == len(source.joints):
+            return None  # none of the arm's joints: skipped (a gripper publishing its own)
         if missing:
             raise DataError(f"{where}: no joint {missing[0]} (joints: {', '.join(names) or 'none'})")
         if len(msg.position) != len(names):

@@ -129,8 +129,30 @@ def test_bags_that_cannot_be_read_are_one_line(ros_bags, tmp_path):
     # another arm's joint states: the Panda's joints are not in them
     bag = ros_bags.write(tmp_path / "other", "/joint_states", "sensor_msgs/msg/JointState",
                          ros_bags.joint_states(np.arange(10) / ros_bags.RATE, np.zeros((10, 2)), names=["a1", "a2"]))
-    with pytest.raises(DataError, match=r"other: message 0 on /joint_states: no joint panda_joint1 \(joints: a\d, a\d\)"):
+    with pytest.raises(DataError, match=r"other: none of the 10 messages on /joint_states names a joint of Franka "
+                                        r"Panda, link panda_grasptarget \(panda_joint1, .*panda_joint7\)"):
         fit_files(FitRequest(str(bag), topic="/joint_states", robot="panda"))
+    # some of the arm's joints but not all: the message is broken, not another publisher's
+    q = np.zeros((10, 2))
+    bag = ros_bags.write(tmp_path / "part", "/joint_states", "sensor_msgs/msg/JointState",
+                         ros_bags.joint_states(np.arange(10) / ros_bags.RATE, q, names=["panda_joint1", "a2"]))
+    with pytest.raises(DataError, match=r"part: message 0 on /joint_states: no joint panda_joint2"):
+        fit_files(FitRequest(str(bag), topic="/joint_states", robot="panda"))
+
+
+def test_a_gripper_s_own_joint_states_on_the_topic_are_skipped(ros_bags, tmp_path):
+    """A gripper publishing its fingers' joint states on /joint_states between the arm's (two
+    broadcasters on one topic): the arm's messages read as they would alone."""
+    t, q = ros_bags.joint_path(ros_bags.home, ros_bags.left)
+    arm = ros_bags.joint_states(t, q)
+    fingers = ros_bags.joint_states(t + 0.5 / ros_bags.RATE, np.full((len(t), 2), 0.04),
+                                    names=["panda_finger_joint1", "panda_finger_joint2"])
+    both = ros_bags.write(tmp_path / "both", "/joint_states", "sensor_msgs/msg/JointState",
+                          sorted(arm + fingers, key=lambda m: m[0]))
+    alone = ros_bags.write(tmp_path / "alone", "/joint_states", "sensor_msgs/msg/JointState", arm)
+    read = [load_demonstrations(b, bags=FitRequest(str(b), topic="/joint_states", robot="panda").bag_topic())
+            for b in (both, alone)]
+    np.testing.assert_array_equal(read[0].positions[0], read[1].positions[0])
 
 
 def test_type_folders_work_for_csv_files_too(tmp_path):
