@@ -477,7 +477,12 @@ def _bag_case(ros_bags, folder: Path, case: str) -> tuple[list[str], str]:
     if case == "joints not in the URDF":
         ros_bags.write(folder / "rec", "/joint_states", states,
                        ros_bags.joint_states(t, np.zeros((len(t), 2)), names=["a1", "a2"]))
-        return flags, "no joint panda_joint1"
+        return flags, f"none of the {len(t)} messages on /joint_states names a joint of Franka Panda"
+    if case == "a joint is NaN":
+        q = q.copy()
+        q[4, 2] = np.nan
+        ros_bags.write(folder / "rec", "/joint_states", states, ros_bags.joint_states(t, q))
+        return flags, "message 4 on /joint_states: joint panda_joint3 is nan"
     if case == "no positions":
         msgs = ros_bags.joint_states(t, q)
         for _, m in msgs:
@@ -491,13 +496,14 @@ def _bag_case(ros_bags, folder: Path, case: str) -> tuple[list[str], str]:
         ros_bags.write(folder / "rec", "/joint_states", states, msgs)
         return flags, "message 6 on /joint_states: stamp"
     if case == "too few samples":
-        ros_bags.write(folder / "rec", "/joint_states", states, ros_bags.joint_states(t[:3], q[:3]))
+        # mid-motion: 3 samples at rest would be an arm that does not move, refused first
+        ros_bags.write(folder / "rec", "/joint_states", states, ros_bags.joint_states(t[30:33], q[30:33]))
         return flags, "rec: 3 samples, at least 5 needed"
     raise AssertionError(case)
 
 
 BAG_CASES = ["truncated", "not a bag folder", "no such topic", "wrong message type", "joints not in the URDF",
-             "no positions", "stamps go backwards", "too few samples"]
+             "a joint is NaN", "no positions", "stamps go backwards", "too few samples"]
 
 
 @pytest.mark.parametrize("case", BAG_CASES)

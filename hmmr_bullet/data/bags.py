@@ -122,7 +122,8 @@ def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray]
     except DataError:
         raise
     except Exception as e:  # rosbags' own errors: a damaged or unknown file
-        raise DataError(f"{path}: not a readable ROS bag ({type(e).__name__}: {str(e)[:80]})") from None
+        reason = " ".join(str(e).split())[:80]  # one line: a YAML parser's message spans several
+        raise DataError(f"{path}: not a readable ROS bag ({type(e).__name__}: {reason})") from None
     if not values:
         raise DataError(f"{path}: no messages on {source.topic}" if not others else
                         f"{path}: none of the {others} messages on {source.topic} names a joint of "
@@ -139,8 +140,8 @@ def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray]
     if kind == JOINT_STATE:
         q = np.asarray(values, dtype=float)
         if not np.all(np.isfinite(q)):
-            i = int(np.argwhere(~np.isfinite(q))[0][0])
-            raise DataError(f"{path}: message {i} on {source.topic}: a joint position is not finite")
+            i, j = (int(k) for k in np.argwhere(~np.isfinite(q))[0])
+            raise DataError(f"{path}: message {i} on {source.topic}: joint {source.joints[j]} is {q[i, j]}")
         x = np.asarray(source.fk(q), dtype=float)
         moved = float(np.ptp(x, axis=0).max())
         if moved < MIN_ARM_MOTION:

@@ -111,6 +111,8 @@ def demonstration_files(path: str | Path) -> list[Path]:
             if not entries:
                 raise DataError(f"{p}: no {', '.join('*' + e for e in EXTENSIONS)} files in this folder")
             return entries
+        if p.suffix.lower() in (".db3", ".mcap"):
+            raise DataError(f"{p}: the storage file of a ROS 2 bag: give the bag's folder ({p.parent}) and --topic")
         if p.suffix.lower() not in EXTENSIONS:
             raise DataError(f"{p}: unknown extension '{p.suffix}' (known: {', '.join(EXTENSIONS)})")
         if not p.is_file():

@@ -14,12 +14,12 @@ from ..errors import RobotError
 from .description import validate_urdf
 
 
-def chain_joints(urdf: "yourdfpy.URDF", ee_link: str) -> tuple[str, ...]:  # noqa: F821
+def chain_joints(urdf: "yourdfpy.URDF", ee_link: str, source: str | None = None) -> tuple[str, ...]:  # noqa: F821
     """The moving joints (revolute, prismatic, continuous) from the URDF's root to ``ee_link``,
-    root first."""
+    root first; ``source``: the URDF's file, for messages (default: the robot's name in it)."""
     links = {lk.name for lk in urdf.robot.links}
     if ee_link not in links:
-        raise RobotError(f"{urdf.robot.name}: no link {ee_link!r} (links: {', '.join(sorted(links))[:200]})")
+        raise RobotError(f"{source or urdf.robot.name}: no link {ee_link!r} (links: {', '.join(sorted(links))[:200]})")
     parent_joint = {j.child: j for j in urdf.robot.joints}
     chain, link = [], ee_link
     while link in parent_joint:
@@ -52,7 +52,7 @@ def arm_kinematics(urdf_file: str | os.PathLike, ee_link: str, joints: tuple[str
     fk : callable
     """
     urdf = validate_urdf(pathlib.Path(urdf_file))
-    names = chain_joints(urdf, ee_link) if joints is None else tuple(joints)
+    names = chain_joints(urdf, ee_link, str(urdf_file)) if joints is None else tuple(joints)
     known = {j.name for j in urdf.robot.joints}
     for name in names:
         if name not in known:

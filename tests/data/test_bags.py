@@ -123,6 +123,9 @@ def test_bags_that_cannot_be_read_are_one_line(ros_bags, tmp_path):
         fit_files(FitRequest(str(rec), robot="panda"))
     with pytest.raises(DataError, match="--urdf and --ee-link go together"):
         fit_files(FitRequest(str(rec), topic="/joint_states", urdf="x.urdf"))
+    storage = next(f for f in rec.iterdir() if f.suffix in (".db3", ".mcap"))
+    with pytest.raises(DataError, match=rf"{storage.name}: the storage file of a ROS 2 bag: give the bag's folder"):
+        fit_files(FitRequest(str(storage), topic="/joint_states", robot="panda"))
     (tmp_path / "junk.bag").write_bytes(b"not a bag at all")
     with pytest.raises(DataError, match=r"junk.bag: not a readable ROS bag"):
         fit_files(FitRequest(str(tmp_path / "junk.bag"), topic="/joint_states", robot="panda"))

@@ -29,3 +29,5 @@ def test_the_chain_and_the_base_of_a_urdf():
     assert base_link(desc.urdf_file()) == "panda_link0"
     with pytest.raises(RobotError, match="no link 'tool0'"):
         chain_joints(urdf, "tool0")
+    with pytest.raises(RobotError, match=r"panda\.urdf: no link 'tool0'"):  # the file, for the user's own URDF
+        arm_kinematics(desc.urdf_file(), "tool0")
