@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..errors import HmmrError
 from ..robot import Arm, describe
-from ..robot.teach import (FOLLOW_TOL, check_reach, guide_error, guide_files, guided_recording, next_recording,
+from ..robot.teach import (FOLLOW_TOL, check_guide, guide_error, guide_files, guided_recording, next_recording,
                            physics_rate, read_guide, run_gui, type_name, write_recording)
 from .common import hold
 
@@ -35,7 +35,7 @@ def cmd_teach(args) -> int:
     guides = [(read_guide(f), kind) for f, kind in guide_files(args.guide, args.type)]
     with Arm(robot, sim_rate=physics_rate(args.rate)) as arm:
         for guide, _ in guides:  # every guide checked before anything is written
-            check_reach(arm, guide)
+            check_guide(arm, guide)
         hold(args, out)
         for guide, kind in guides:
             rec = guided_recording(arm, guide, args.rate)

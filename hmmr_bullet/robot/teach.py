@@ -345,6 +345,15 @@ def physics_rate(rate: float) -> float:
     return rate * max(1, math.ceil(MIN_PHYSICS_RATE / rate - 1e-9))
 
 
+def check_guide(arm, guide: Guide) -> np.ndarray:
+    """:func:`check_reach`, and a run that the arm can simulate (at most ``MAX_ROBOT_STEPS``
+    physics steps): the guide's joint path, or one line naming the guide."""
+    if guide.duration * arm.sim_rate > MAX_ROBOT_STEPS:
+        raise DataError(f"{guide.source}: {guide.duration:g} s at {arm.sim_rate:g} Hz is more than "
+                        f"{MAX_ROBOT_STEPS:,} physics steps")
+    return check_reach(arm, guide)
+
+
 def guided_recording(arm, guide: Guide, rate: float = RATE, hand: HandGains = HandGains(),
                      gains: CompliantGains = CompliantGains()) -> Recording:
     """Move the compliant arm along ``guide`` with a hand's spring-damper force, and record it.
@@ -355,7 +364,7 @@ def guided_recording(arm, guide: Guide, rate: float = RATE, hand: HandGains = Ha
         An open physics arm whose ``sim_rate`` is a whole multiple of ``rate``
         (:func:`physics_rate`).
     guide : Guide
-        The path, in the arm's base frame (:func:`check_reach` is called first).
+        The path, in the arm's base frame (:func:`check_guide` is called first).
     rate : float
         Hz of the recorded samples.
     hand : HandGains
@@ -367,10 +376,7 @@ def guided_recording(arm, guide: Guide, rate: float = RATE, hand: HandGains = Ha
         From the guide's start (the arm put there at rest) to its end, one sample every
         ``1 / rate`` s.
     """
-    q_path = check_reach(arm, guide)
-    if guide.duration * arm.sim_rate > MAX_ROBOT_STEPS:
-        raise DataError(f"{guide.source}: {guide.duration:g} s at {arm.sim_rate:g} Hz is more than "
-                        f"{MAX_ROBOT_STEPS:,} physics steps")
+    q_path = check_guide(arm, guide)
     arm.set_arm(q_path[0])
     n = int(math.floor(guide.duration * rate + 1e-9)) + 1
     recorder = Recorder(arm)

@@ -86,6 +86,7 @@ def test_a_guide_too_fast_to_follow_is_noted(tmp_path, capsys):
     ("t,x,y\n0,1,2\n1,1,2\n", "exactly t,x,y,z"),
     ("t,x,y,z\n0,0.5,0,0.3\n0,0.5,0.1,0.3\n", "not after"),
     ("t,x,y,z\n0,0.5,0,0.3\n1,2.5,0,0.3\n", "out of the .* reach"),
+    ("t,x,y,z\n0,0.5,0,0.35\n20000,0.5,0.1,0.35\n", "more than .* physics steps"),  # refused before the good one runs
 ])
 def test_a_bad_guide_is_one_line_exit_2_and_nothing_written(tmp_path, capsys, rows, match):
     good = v_guides(tmp_path / "guides") / "left" / "g0.csv"
