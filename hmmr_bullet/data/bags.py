@@ -106,6 +106,10 @@ def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray]
                 raise DataError(f"{path}: {source.topic} carries {', '.join(sorted(kinds))}; expected one of "
                                 f"{', '.join(t.replace('/msg/', '/') for t in MESSAGE_TYPES)}")
             kind = next(iter(kinds))
+            if kind == JOINT_STATE and source.frame is not None:
+                raise DataError(f"{path}: --frame checks the frame of poses (PoseStamped, TransformStamped); "
+                                f"{source.topic} carries joint states, whose positions are in the frame of the "
+                                f"arm's URDF root")
             stamps, values, others = [], [], 0
             for n, (conn, received, raw) in enumerate(reader.messages(connections=conns)):
                 if len(values) >= MAX_SAMPLES:

@@ -119,6 +119,8 @@ def test_bags_that_cannot_be_read_are_one_line(ros_bags, tmp_path):
         fit_files(FitRequest(str(rec), topic="/tf", robot="panda"))
     with pytest.raises(DataError, match="is a JointState topic: give the arm"):
         fit_files(FitRequest(str(rec), topic="/joint_states"))
+    with pytest.raises(DataError, match=r"rec0: --frame checks the frame of poses .* /joint_states carries joint states"):
+        fit_files(FitRequest(str(rec), topic="/joint_states", robot="panda", frame="panda_link0"))
     with pytest.raises(DataError, match="read ROS bags: give --topic too"):
         fit_files(FitRequest(str(rec), robot="panda"))
     with pytest.raises(DataError, match="--urdf and --ee-link go together"):
