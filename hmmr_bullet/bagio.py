@@ -81,7 +81,9 @@ class BagWriter:
         except OSError as e:
             raise cannot_write(self.path, e) from None
         self.folder = self._tmp / self.path.name
-        self._writer = Writer(self.folder, version=9, storage_plugin=StoragePlugin.MCAP)
+        # metadata version 8: Humble's rosbag2 fails to parse version 9's QoS profiles (a list
+        # of names where it reads a string), and the distributions after it read version 8
+        self._writer = Writer(self.folder, version=8, storage_plugin=StoragePlugin.MCAP)
         self._writer.open()
         return self
 

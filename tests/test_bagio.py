@@ -30,6 +30,18 @@ def test_a_bag_round_trips_and_is_replaced_only_when_asked(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["b"]  # no temporary folder left
 
 
+def test_the_metadata_is_version_8_which_humble_reads(tmp_path):
+    # version 9 writes each topic's QoS profiles as a YAML list, which Humble's rosbag2 cannot
+    # parse ("yaml-cpp: bad conversion"); version 8 writes them as a string
+    import re
+
+    _write(tmp_path / "b", [1.0])
+    text = (tmp_path / "b" / "metadata.yaml").read_text()
+    assert re.search(r"^  version: 8$", text, re.M) and "storage_identifier: mcap" in text
+    qos = re.findall(r"^ *offered_qos_profiles:(.*)$", text, re.M)
+    assert qos and all(q.strip() for q in qos), text  # a string on the key's own line, never a list below it
+
+
 @pytest.mark.parametrize("make", ["a file", "a folder of other files", "a bag with a file added"])
 def test_only_a_bag_is_replaced(tmp_path, make):
     """What a user keeps at the path is never removed: a file, a folder of notes, a bag they
