@@ -58,6 +58,40 @@ def bench_chain(repeats: int = 3) -> dict:
             "max_gap_m": float(np.abs(ends[False] - ends[True]).max())}
 
 
+def bench_fk(n: int = 30_000, repeats: int = 3) -> dict:
+    """Forward kinematics of ``n`` Panda joint states (a 30 s bag at 1 kHz, what ``fit --topic
+    /joint_states`` reads): the chain's transforms for all samples at once
+    (``robot.kinematics.arm_kinematics``) against yourdfpy's ``update_cfg`` and
+    ``get_transform`` sample by sample (the baseline, on 1,000 samples, scaled to ``n``), and
+    the largest distance between the two."""
+    from hmmr_bullet.robot import describe
+    from hmmr_bullet.robot.description import validate_urdf
+    from hmmr_bullet.robot.kinematics import arm_kinematics
+
+    desc = describe("panda")
+    joints, fk = arm_kinematics(desc.urdf_file(), desc.ee_link, desc.joints)
+    urdf = validate_urdf(desc.urdf_file())
+    q = np.random.default_rng(0).uniform(-2.0, 2.0, (n, len(joints)))
+
+    def one_by_one(rows):
+        out = []
+        for row in rows:
+            urdf.update_cfg(dict(zip(joints, row.tolist())))
+            out.append(urdf.get_transform(desc.ee_link, urdf.base_link)[:3, 3])
+        return np.array(out)
+
+    ours, theirs = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        x = fk(q)
+        ours.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        ref = one_by_one(q[:1000])
+        theirs.append((time.perf_counter() - t0) * n / 1000)
+    return {"n": n, "ours_s": float(np.median(ours)), "yourdfpy_s": float(np.median(theirs)),
+            "max_gap_m": float(np.abs(x[:1000] - ref).max())}
+
+
 def bench_video(n_frames: int = 150, repeats: int = 3) -> dict:
     """Writing a GIF clip of ``n_frames`` real frames (Baxter along a path, TinyRenderer,
     320 x 240, with the path, the trail and a caption drawn): :class:`VideoRecorder`'s writer

@@ -231,6 +231,12 @@ def main() -> None:
             line("physics, 21 s_shape runs on Baxter: the arm's chain", f"{r['chain_s']:.2f} s")
             line("  the whole URDF stepped (same run)", f"{r['whole_s']:.2f} s ({r['whole_s'] / r['chain_s']:.1f}x)",
                  f"end effector {r['max_gap_m'] * 1e6:.1f} um apart at most")
+            from bench_robot import bench_fk
+
+            r = bench_fk(repeats=reps)
+            line(f"forward kinematics of {r['n']:,} Panda joint states (fit --topic)", f"{r['ours_s'] * 1e3:.0f} ms",
+                 f"yourdfpy one by one {r['yourdfpy_s']:.1f} s ({r['yourdfpy_s'] / r['ours_s']:.0f}x), "
+                 f"{r['max_gap_m']:.1g} m apart")
             from bench_robot import bench_video
 
             r = bench_video(repeats=reps)

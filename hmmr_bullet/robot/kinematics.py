@@ -1,6 +1,8 @@
-"""Forward kinematics of an arm from its URDF with yourdfpy (no PyBullet): joint angles in,
-end-effector positions out, in the URDF's root frame (the arm's base frame), metres. Used to
-turn recorded ``/joint_states`` into the Cartesian demonstrations the model learns."""
+"""Forward kinematics of an arm from its URDF as yourdfpy parses it (no PyBullet): joint angles
+in, end-effector positions out, in the URDF's root frame (the arm's base frame), metres. Used
+to turn recorded ``/joint_states`` into the Cartesian demonstrations the model learns: every
+sample at once through the chain's transforms, where yourdfpy's own forward kinematics updates
+its scene one configuration at a time."""
 
 from __future__ import annotations
 
@@ -57,16 +59,59 @@ def arm_kinematics(urdf_file: str | os.PathLike, ee_link: str, joints: tuple[str
     for name in names:
         if name not in known:
             raise RobotError(f"{urdf_file}: no joint {name!r}")
+    chain = _chain(urdf, ee_link, str(urdf_file))
+    column = {n: i for i, n in enumerate(names)}
 
     def fk(q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float).reshape(-1, len(names))
-        out = np.empty((len(q), 3))
-        for k, row in enumerate(q):
-            urdf.update_cfg(dict(zip(names, row.tolist())))
-            out[k] = urdf.get_transform(ee_link, urdf.base_link)[:3, 3]
-        return out
+        M = np.broadcast_to(np.eye(4), (len(q), 4, 4))
+        for joint in chain:  # root first: M = M @ origin @ motion(q), for every sample at once
+            M = M @ (joint.origin if joint.origin is not None else np.eye(4))
+            angle = _joint_value(joint, q, column, urdf)
+            if angle is not None:
+                M = M @ _motion(joint, angle)
+        return np.ascontiguousarray(M[:, :3, 3])
 
     return names, fk
+
+
+def _chain(urdf: "yourdfpy.URDF", ee_link: str, source: str) -> list:  # noqa: F821
+    """Every joint (fixed ones too) from the URDF's root to ``ee_link``, root first."""
+    parent_joint = {j.child: j for j in urdf.robot.joints}
+    chain, link = [], ee_link
+    while link in parent_joint:
+        chain.append(parent_joint[link])
+        link = parent_joint[link].parent
+    if link != urdf.base_link:
+        raise RobotError(f"{source}: {ee_link!r} does not hang from the root link {urdf.base_link!r}")
+    return chain[::-1]
+
+
+def _joint_value(joint, q: np.ndarray, column: dict[str, int], urdf) -> np.ndarray | None:
+    """The joint's value (N,) for the samples ``q`` (a mimic joint follows its leader, a joint
+    ``q`` does not hold stays at 0); None for a joint that does not move."""
+    if joint.type not in ("revolute", "continuous", "prismatic"):
+        return None
+    if joint.mimic is not None:
+        leader = joint.mimic.joint
+        base = q[:, column[leader]] if leader in column else np.zeros(len(q))
+        return joint.mimic.multiplier * base + joint.mimic.offset
+    return q[:, column[joint.name]] if joint.name in column else np.zeros(len(q))
+
+
+def _motion(joint, value: np.ndarray) -> np.ndarray:
+    """(N, 4, 4): the joint's motion by ``value`` (N,) along its axis: a rotation (Rodrigues'
+    formula) for a revolute or continuous joint, a translation for a prismatic one."""
+    axis = np.asarray(joint.axis if joint.axis is not None else (1.0, 0.0, 0.0), dtype=float)
+    axis = axis / np.linalg.norm(axis)
+    T = np.tile(np.eye(4), (len(value), 1, 1))
+    if joint.type == "prismatic":
+        T[:, :3, 3] = value[:, None] * axis
+        return T
+    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    s, c = np.sin(value)[:, None, None], np.cos(value)[:, None, None]
+    T[:, :3, :3] = np.eye(3) + s * K + (1.0 - c) * (K @ K)
+    return T
 
 
 def base_link(urdf_file: str | os.PathLike) -> str:

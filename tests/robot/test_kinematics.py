@@ -22,6 +22,23 @@ def test_joint_states_give_the_positions_pybullet_gives(name):
     assert np.abs(ours - theirs).max() < 1e-4  # 0.1 mm
 
 
+@pytest.mark.parametrize("name, link", [*((n, None) for n in robot_names()), ("panda", "panda_leftfinger")])
+def test_the_batch_forward_kinematics_is_yourdfpy_s_sample_by_sample(name, link):
+    """All samples at once through the chain's transforms, equal to yourdfpy's own forward
+    kinematics (``update_cfg``, ``get_transform``) one sample at a time: each arm's end effector,
+    and a finger (a prismatic joint)."""
+    desc = describe(name)
+    link = link or desc.ee_link
+    urdf = validate_urdf(desc.urdf_file())
+    joints, fk = arm_kinematics(desc.urdf_file(), link, desc.joints if link == desc.ee_link else None)
+    q = np.random.default_rng(1).uniform(-2.0, 2.0, (50, len(joints)))
+    want = []
+    for row in q:
+        urdf.update_cfg(dict(zip(joints, row.tolist())))
+        want.append(urdf.get_transform(link, urdf.base_link)[:3, 3])
+    np.testing.assert_allclose(fk(q), np.array(want), rtol=0, atol=1e-12)
+
+
 def test_the_chain_and_the_base_of_a_urdf():
     desc = describe("panda")
     urdf = validate_urdf(desc.urdf_file())
