@@ -463,3 +463,19 @@ def test_a_short_dropout_at_1khz_is_bridged_and_a_long_one_is_refused(tmp_path):
     write("long", 300)
     with pytest.raises(DataError, match=r"a.csv: row 202, column 't': 0.301 s since the sample before"):
         load_demonstrations(tmp_path / "long")
+
+
+def test_a_dropout_in_a_pause_of_a_noisy_sensor_is_bridged(tmp_path):
+    """A 1 kHz recording at rest for 1 s (2 um of sensor noise), then a move: 0.3 s of missing
+    samples in the middle of the rest is a pause (bridged); judged step by step, the noise over
+    a 1 ms step was motion and the dropout was refused as one "while the arm moves"."""
+    rng = np.random.default_rng(0)
+    t = np.arange(2000) * 0.001
+    s = np.clip(t - 1.0, 0, 1)
+    x = np.stack([0.1 * s * s * (3 - 2 * s), 0.05 * s], axis=1) + rng.normal(0, 2e-6, (len(t), 2))
+    keep = np.ones(len(t), bool)
+    keep[350:650] = False
+    (tmp_path / "a.csv").write_text("t,x,y\n" + "".join(f"{a:.3f},{p:.9f},{q:.9f}\n" for a, (p, q) in
+                                                          zip(t[keep], x[keep])))
+    d = load_demonstrations(tmp_path / "a.csv")
+    assert len(d.positions) == 1 and abs(len(d.positions[0]) * d.dt - 2.0) < 0.01
