@@ -41,7 +41,7 @@ from .features import (COVAR_FLOOR, HELD_SPREAD, as_list, block_max, check_sampl
                        prepare)
 from .controller import max_time_step
 from .gmr import GMR, KP_MAX_DEFAULT, KP_MIN_DEFAULT
-from .model_file import check_saved_arrays, read_model_file, saved_metadata, write_model_file
+from .model_file import RECORDING_KEYS, check_saved_arrays, read_model_file, saved_metadata, write_model_file
 from .params import MODEL_PARAMS, check, names, numpydoc
 from .params import defaults as _defaults
 from .policy import Policy
@@ -51,13 +51,6 @@ from .threads import load_fit_libraries, one_blas_thread
 #: The hyper-parameters, in the signature's order (the rows of :data:`~hmmr_bullet.core.params.MODEL_PARAMS`).
 HYPER_PARAMETERS = names(MODEL_PARAMS)
 _DEFAULT = _defaults(MODEL_PARAMS)
-
-
-#: What a model fitted on an arm's recordings keeps of them (attributes ``robot_``, ``frame_``,
-#: ``units_``; None where unknown): the arm (a name of :mod:`hmmr_bullet.robot`), the frame of
-#: the positions, and ``"m"`` where they are metres and the time real seconds (ROS bags). A sim
-#: of such a model keeps its metres and seconds, on the same arm where it is known.
-RECORDING_KEYS = ("robot", "frame", "units")
 
 
 @dataclass

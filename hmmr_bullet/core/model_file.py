@@ -22,6 +22,13 @@ FORMAT_NAME = "hmmr_bullet.TrajectoryModel"  # the "format" of a saved model's m
 FORMAT_VERSION = 1  # bumped whenever a saved model changes in a way older readers cannot read
 
 
+#: What a model fitted on an arm's recordings keeps of them (attributes ``robot_``, ``frame_``,
+#: ``units_``; None where unknown): the arm (a name of :mod:`hmmr_bullet.robot`), the frame of
+#: the positions, and ``"m"`` where they are metres and the time real seconds (ROS bags). A sim
+#: of such a model keeps its metres and seconds, on the same arm where it is known.
+RECORDING_KEYS = ("robot", "frame", "units")
+
+
 def write_model_file(path: str | Path, arrays: dict[str, np.ndarray], meta: dict) -> Path:
     """Write ``arrays`` and ``meta`` (plus ``format``/``format_version``) atomically to ``path``."""
     meta = {"format": FORMAT_NAME, "format_version": FORMAT_VERSION, **meta}
