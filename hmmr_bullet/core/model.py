@@ -578,6 +578,8 @@ class TrajectoryModel:
             v = meta.get(key)
             if v is not None and not (isinstance(v, str) and 0 < len(v) <= 100):
                 raise ModelError(f"metadata '{key}': expected a name, got {str(v)[:60]}")
+            if key == "units" and v not in (None, "m"):  # the one unit a recording is known in
+                raise ModelError(f"metadata 'units': expected 'm' (metres and seconds) or none, got {str(v)[:60]}")
             setattr(model, f"{key}_", v)
         return model
 

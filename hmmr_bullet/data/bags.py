@@ -81,15 +81,18 @@ def is_bag(path: Path) -> bool:
 def check_complete(folder: Path) -> None:
     """A folder holding a ROS 2 bag's storage file (``.db3``, ``.mcap``) but not its
     ``metadata.yaml`` (a ``ros2 bag record`` that was killed) is one line, not a folder skipped."""
-    if not folder.is_dir() or (folder / "metadata.yaml").is_file():
+    try:
+        if not folder.is_dir() or (folder / "metadata.yaml").is_file():
+            return
+        storage = next((f for f in sorted(folder.iterdir()) if f.suffix.lower() in (".db3", ".mcap")), None)
+    except OSError:  # a folder that cannot be listed (lost+found) holds no bag
         return
-    storage = next((f for f in sorted(folder.iterdir()) if f.suffix.lower() in (".db3", ".mcap")), None)
     if storage is not None:
         raise DataError(f"{folder}: holds {storage.name} but no metadata.yaml: not a complete ROS 2 bag "
                         f"(`ros2 bag reindex {folder}` rebuilds it)")
 
 
-def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray]]:
+def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """The demonstrations in one bag: ``(t (T,) s, x (T, 3))`` each (one, or one per piece with
     ``split_gap``). Every problem is one :class:`DataError` line naming the bag."""
     from rosbags.highlevel import AnyReader  # imported here: only fitting on bags pays for it
@@ -110,7 +113,7 @@ def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray]
                 raise DataError(f"{path}: --frame checks the frame of poses (PoseStamped, TransformStamped); "
                                 f"{source.topic} carries joint states, whose positions are in the frame of the "
                                 f"arm's URDF root")
-            stamps, values, others = [], [], 0
+            stamps, values, numbers, n = [], [], [], -1  # numbers: each kept message's place on the topic
             for n, (conn, received, raw) in enumerate(reader.messages(connections=conns)):
                 if len(values) >= MAX_SAMPLES:
                     raise DataError(f"{path}: more than {MAX_SAMPLES:,} messages on {source.topic}; at most that many "
@@ -118,25 +121,25 @@ def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray]
                 msg = reader.deserialize(raw, conn.msgtype)
                 value = _value(path, msg, kind, source, n)
                 if value is None:  # another publisher's joints (a gripper's) on the same topic
-                    others += 1
                     continue
                 stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec  # ns, exact
                 stamps.append(stamp if stamp > 0 else received)
                 values.append(value)
+                numbers.append(n)
     except DataError:
         raise
     except Exception as e:  # rosbags' own errors: a damaged or unknown file
         reason = " ".join(str(e).split())[:80]  # one line: a YAML parser's message spans several
         raise DataError(f"{path}: not a readable ROS bag ({type(e).__name__}: {reason})") from None
     if not values:
-        raise DataError(f"{path}: no messages on {source.topic}" if not others else
-                        f"{path}: none of the {others} messages on {source.topic} names a joint of "
+        raise DataError(f"{path}: no messages on {source.topic}" if n < 0 else
+                        f"{path}: none of the {n + 1} messages on {source.topic} names a joint of "
                         f"{source.arm or 'the arm'} ({', '.join(source.joints or ())})")
     ns = np.asarray(stamps, dtype=np.int64)
     back = np.flatnonzero(np.diff(ns) <= 0)
     if back.size:  # in the order the bag holds them, as a controller received them
         i = int(back[0]) + 1
-        raise DataError(f"{path}: message {i} on {source.topic}: stamp {_seconds(ns[i])} s is not after "
+        raise DataError(f"{path}: message {numbers[i]} on {source.topic}: stamp {_seconds(ns[i])} s is not after "
                         f"{_seconds(ns[i - 1])} s (stamps must increase)")
     # seconds from the first message, from the exact nanoseconds: Unix time as a float64 keeps
     # only about 0.2 us
@@ -145,7 +148,7 @@ def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray]
         q = np.asarray(values, dtype=float)
         if not np.all(np.isfinite(q)):
             i, j = (int(k) for k in np.argwhere(~np.isfinite(q))[0])
-            raise DataError(f"{path}: message {i} on {source.topic}: joint {source.joints[j]} is {q[i, j]}")
+            raise DataError(f"{path}: message {numbers[i]} on {source.topic}: joint {source.joints[j]} is {q[i, j]}")
         x = np.asarray(source.fk(q), dtype=float)
         moved = float(np.ptp(x, axis=0).max())
         if moved < MIN_ARM_MOTION:
@@ -154,9 +157,10 @@ def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray]
                             f"--robot, or --urdf and --ee-link)")
     else:
         x = np.asarray(values, dtype=float)
+    m = np.asarray(numbers)
     if source.split_gap is None:
-        return [(t, x)]
-    return _split(path, t, x, source.split_gap)
+        return [(t, x, m)]
+    return [(t[a:b + 1], x[a:b + 1], m[a:b + 1]) for a, b in _split(path, t, x, source.split_gap)]
 
 
 def _seconds(ns: int) -> str:
@@ -192,24 +196,34 @@ def still_steps(t: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Which steps of a recording ``t`` (T,), ``x`` (T, D) are still, (T - 1,) bool: a speed at
     most :data:`STILL_SPEED` of the recording's top speed (its 99th percentile: one noisy step
     between two stamps a microsecond apart does not make every other step still). A step's speed
-    is the displacement over about :data:`STILL_WINDOW` s around it (at least the step itself),
-    so that the noise of a still sensor, divided by a short step, does not count as motion."""
+    is the displacement over :data:`STILL_WINDOW` s around it (at least the step itself), so
+    that the noise of a still sensor, divided by a short step, does not count as motion; a
+    window stops at a step longer than itself, which is judged alone."""
     T = len(t)
     if T < 2:
         return np.ones(0, bool)
-    half = int(round(STILL_WINDOW / 2 / max(float(np.median(np.diff(t))), 1e-12)))
-    k = np.arange(T - 1)
-    a, b = np.maximum(k - half, 0), np.minimum(k + 1 + half, T - 1)
+    steps = np.diff(t)
+    # a window never reaches across a step longer than itself (a gap in the stamps): such a
+    # step is judged alone, by its own displacement, and the others within their own stretch
+    long = steps > STILL_WINDOW
+    first = np.flatnonzero(np.concatenate([[True], long]))  # the first sample of each stretch
+    last = np.concatenate([first[1:] - 1, [T - 1]])
+    stretch = np.cumsum(np.concatenate([[False], long]))[:-1]  # the stretch of each step's first sample
+    a = np.maximum(np.searchsorted(t, t[:-1] - STILL_WINDOW / 2), first[stretch])
+    b = np.minimum(np.searchsorted(t, t[1:] + STILL_WINDOW / 2, side="right") - 1, last[stretch])
+    k = np.flatnonzero(long)
+    a[k], b[k] = k, k + 1
     speed = np.linalg.norm(x[b] - x[a], axis=1) / np.maximum(t[b] - t[a], 1e-12)
     top = np.percentile(speed, 99)
     return speed <= STILL_SPEED * top if top > 0 else np.ones(len(speed), bool)
 
 
-def _split(path: Path, t: np.ndarray, x: np.ndarray, gap: float) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Cut at pauses of at least ``gap`` s (still: :func:`still_steps`), each piece keeping
-    half of the pauses around it; pieces that never move dropped."""
+def _split(path: Path, t: np.ndarray, x: np.ndarray, gap: float) -> list[tuple[int, int]]:
+    """The pieces ``(first, last)`` (sample indices) cut at pauses of at least ``gap`` s (still:
+    :func:`still_steps`), each piece keeping half of the pauses around it; pieces that never
+    move dropped."""
     if len(t) < 3:
-        return [(t, x)]
+        return [(0, len(t) - 1)]
     still = np.concatenate([[True], still_steps(t, x)])
     cuts, i = [], 0
     while i < len(t):
@@ -224,7 +238,7 @@ def _split(path: Path, t: np.ndarray, x: np.ndarray, gap: float) -> list[tuple[n
         i = j + 1
     bounds = [0] + cuts + [len(t) - 1]
     # piece a..b moves if one of its steps does (still[k]: the step into sample k)
-    pieces = [(t[a:b + 1], x[a:b + 1]) for a, b in zip(bounds[:-1], bounds[1:]) if not still[a + 1:b + 1].all()]
+    pieces = [(a, b) for a, b in zip(bounds[:-1], bounds[1:]) if not still[a + 1:b + 1].all()]
     if not pieces:
         raise DataError(f"{path}: the arm never moves in this recording")
     return pieces

@@ -141,7 +141,7 @@ def demonstration_entries(path: str | Path, bags: bool = False) -> list[tuple[Pa
         else:
             subdirs = []
         if bags:  # where a bag may be: the folder, its folders, and theirs (type folders of bags)
-            for d in (p, *subdirs, *(c for s in subdirs for c in s.iterdir() if c.is_dir())):
+            for d in (p, *subdirs, *(c for s in subdirs for c in _folders(s))):
                 check_complete(d)
     except OSError as e:
         raise DataError(f"{p}: cannot list the folder ({e.strerror or type(e).__name__})") from None
@@ -158,6 +158,14 @@ def demonstration_entries(path: str | Path, bags: bool = False) -> list[tuple[Pa
     if not subdirs or loose:  # demonstrations in the folder itself; its other folders hold none
         return [(f, None) for f in _entries(p, bags)]
     return [(f, d.name) for d in subdirs for f in _entries(d, bags)]
+
+
+def _folders(p: Path) -> list[Path]:
+    """The folders in ``p``; none if it cannot be listed (``lost+found``)."""
+    try:
+        return [c for c in p.iterdir() if c.is_dir()]
+    except OSError:
+        return []
 
 
 def unread_files(path: str | Path, bags: bool = False) -> list[Path]:
@@ -261,8 +269,8 @@ def _read_any(path: Path, cols: tuple[str, ...] | None, bags: BagTopic | None) -
         raise DataError(f"{path}: --columns names CSV columns; a bag gives x, y, z")
     pieces = read_bag(path, bags)
     return [_Record(path if len(pieces) == 1 else path.with_name(f"{path.name}[{n}]"), t, x, ("x", "y", "z"), True,
-                    None, lambda i, j: f"message {i}" + ("" if j < 0 else f", {'xyz'[j]}"))
-            for n, (t, x) in enumerate(pieces)]
+                    None, lambda i, j, m=m: f"message {m[i]}" + ("" if j < 0 else f", {'xyz'[j]}"))
+            for n, (t, x, m) in enumerate(pieces)]
 
 
 def _typed(records: list[_Record], kind: str | None) -> list[_Record]:

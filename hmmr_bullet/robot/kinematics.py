@@ -15,6 +15,8 @@ import numpy as np
 from ..errors import RobotError
 from .description import validate_urdf
 
+MOVING = ("revolute", "continuous", "prismatic")  # the joint types that move
+
 
 def chain_joints(urdf: "yourdfpy.URDF", ee_link: str, source: str | None = None) -> tuple[str, ...]:  # noqa: F821
     """The moving joints (revolute, prismatic, continuous) from the URDF's root to ``ee_link``,
@@ -26,11 +28,11 @@ def chain_joints(urdf: "yourdfpy.URDF", ee_link: str, source: str | None = None)
     chain, link = [], ee_link
     while link in parent_joint:
         j = parent_joint[link]
-        if j.type in ("revolute", "prismatic", "continuous"):
+        if j.type in MOVING:
             chain.append(j.name)
         link = j.parent
     if not chain:
-        raise RobotError(f"{urdf.robot.name}: no moving joint between the root and {ee_link!r}")
+        raise RobotError(f"{source or urdf.robot.name}: no moving joint between the root and {ee_link!r}")
     return tuple(reversed(chain))
 
 
@@ -60,6 +62,9 @@ def arm_kinematics(urdf_file: str | os.PathLike, ee_link: str, joints: tuple[str
         if name not in known:
             raise RobotError(f"{urdf_file}: no joint {name!r}")
     chain = _chain(urdf, ee_link, str(urdf_file))
+    for joint in chain:
+        if joint.type in MOVING and joint.axis is not None and not np.linalg.norm(joint.axis) > 0:
+            raise RobotError(f"{urdf_file}: joint {joint.name!r} has the axis {np.asarray(joint.axis, dtype=float).tolist()}: it moves along nothing")
     column = {n: i for i, n in enumerate(names)}
 
     def fk(q: np.ndarray) -> np.ndarray:
@@ -90,7 +95,7 @@ def _chain(urdf: "yourdfpy.URDF", ee_link: str, source: str) -> list:  # noqa: F
 def _joint_value(joint, q: np.ndarray, column: dict[str, int], urdf) -> np.ndarray | None:
     """The joint's value (N,) for the samples ``q`` (a mimic joint follows its leader, a joint
     ``q`` does not hold stays at 0); None for a joint that does not move."""
-    if joint.type not in ("revolute", "continuous", "prismatic"):
+    if joint.type not in MOVING:
         return None
     if joint.mimic is not None:
         leader = joint.mimic.joint
@@ -101,13 +106,14 @@ def _joint_value(joint, q: np.ndarray, column: dict[str, int], urdf) -> np.ndarr
 
 def _motion(joint, value: np.ndarray) -> np.ndarray:
     """(N, 4, 4): the joint's motion by ``value`` (N,) along its axis: a rotation (Rodrigues'
-    formula) for a revolute or continuous joint, a translation for a prismatic one."""
+    formula) about the axis's direction for a revolute or continuous joint, a translation by
+    ``value`` times the axis for a prismatic one (yourdfpy's reading of both)."""
     axis = np.asarray(joint.axis if joint.axis is not None else (1.0, 0.0, 0.0), dtype=float)
-    axis = axis / np.linalg.norm(axis)
     T = np.tile(np.eye(4), (len(value), 1, 1))
-    if joint.type == "prismatic":
+    if joint.type == "prismatic":  # along the axis as written, as yourdfpy moves it
         T[:, :3, 3] = value[:, None] * axis
         return T
+    axis = axis / np.linalg.norm(axis)  # a rotation about its direction
     K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
     s, c = np.sin(value)[:, None, None], np.cos(value)[:, None, None]
     T[:, :3, :3] = np.eye(3) + s * K + (1.0 - c) * (K @ K)

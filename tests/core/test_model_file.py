@@ -152,6 +152,9 @@ CASES = {
                        r"metadata 'columns': the name 'x' appears twice"),
     "a velocity's name": (lambda src, dst: _rewrite(src, dst, meta={"columns": ["x", "v_x"]}),
                           r"metadata 'columns': 'v_x' would be the velocity column of 'x'"),
+    # a sim would take the model for one of unknown units and scale it into the arm's box
+    "units not metres": (lambda src, dst: _rewrite(src, dst, meta={"units": "mm"}),
+                         r"metadata 'units': expected 'm' \(metres and seconds\) or none, got mm"),
 }
 
 

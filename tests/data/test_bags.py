@@ -158,6 +158,33 @@ def test_a_gripper_s_own_joint_states_on_the_topic_are_skipped(ros_bags, tmp_pat
     read = [load_demonstrations(b, bags=FitRequest(str(b), topic="/joint_states", robot="panda").bag_topic())
             for b in (both, alone)]
     np.testing.assert_array_equal(read[0].positions[0], read[1].positions[0])
+    # a message named by its place among all the topic's: the arm's 5th is the bag's 9th
+    q = q.copy()
+    q[4, 2] = np.nan
+    bad = ros_bags.write(tmp_path / "bad", "/joint_states", "sensor_msgs/msg/JointState",
+                         sorted(ros_bags.joint_states(t, q) + fingers, key=lambda m: m[0]))
+    with pytest.raises(DataError, match=r"bad: message 8 on /joint_states: joint panda_joint3 is nan"):
+        load_demonstrations(bad, bags=FitRequest(str(bad), topic="/joint_states", robot="panda").bag_topic())
+
+
+def test_a_folder_that_cannot_be_listed_beside_the_bags_holds_none(ros_bags, tmp_path, monkeypatch):
+    """A lost+found beside the bags (a drive's root): no bag in it, not an error naming the
+    folder of the bags."""
+    import pathlib
+    import shutil
+
+    demos = shutil.copytree(ros_bags.panda_types / "left", tmp_path / "demos")
+    (demos / "lost+found").mkdir()
+    listing = pathlib.Path.iterdir
+
+    def iterdir(self):
+        if self.name == "lost+found":
+            raise PermissionError(13, "Permission denied")
+        return listing(self)
+
+    monkeypatch.setattr(pathlib.Path, "iterdir", iterdir)
+    d = load_demonstrations(demos, bags=FitRequest(str(demos), topic="/joint_states", robot="panda").bag_topic())
+    assert len(d.positions) == len([p for p in demos.iterdir() if p.name.startswith("rec")])
 
 
 def test_type_folders_work_for_csv_files_too(tmp_path):

@@ -479,3 +479,19 @@ def test_a_dropout_in_a_pause_of_a_noisy_sensor_is_bridged(tmp_path):
                                                           zip(t[keep], x[keep])))
     d = load_demonstrations(tmp_path / "a.csv")
     assert len(d.positions) == 1 and abs(len(d.positions[0]) * d.dt - 2.0) < 0.01
+
+
+@pytest.mark.parametrize("rate, gap, shape", [
+    (100.0, 5.0, "still, then moving at once"),  # the spline dipped to -0.148 m before the motion
+    (1000.0, 1.0, "out to the gap, back after it"),  # it overshot the recording's top by 5 cm
+])
+def test_a_gap_beside_motion_is_refused_however_still_the_far_side(tmp_path, rate, gap, shape):
+    """A window of the stillness test never reaches across a gap: beside motion the gap is
+    refused, as it was when stillness was judged step by step."""
+    t = np.arange(int(rate)) / rate  # 1 s before the gap, 1 s after it
+    before, after = (np.zeros_like(t), 0.2 * t) if shape.startswith("still") else (0.2 * t, 0.2 * (1 - t))
+    stamps = np.concatenate([t, t[-1] + gap + t])
+    x = np.concatenate([before, after])
+    (tmp_path / "a.csv").write_text("t,x,y\n" + "".join(f"{a:.4f},{p:.9f},0\n" for a, p in zip(stamps, x)))
+    with pytest.raises(DataError, match=rf"a.csv: row {len(t) + 2}, column 't': .* while the arm moves"):
+        load_demonstrations(tmp_path / "a.csv")

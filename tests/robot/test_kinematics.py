@@ -48,3 +48,15 @@ def test_the_chain_and_the_base_of_a_urdf():
         chain_joints(urdf, "tool0")
     with pytest.raises(RobotError, match=r"panda\.urdf: no link 'tool0'"):  # the file, for the user's own URDF
         arm_kinematics(desc.urdf_file(), "tool0")
+
+
+@pytest.mark.filterwarnings("ignore:invalid value encountered in divide:RuntimeWarning")  # yourdfpy's, on loading it
+def test_a_joint_along_no_axis_is_one_line(tmp_path):
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text("""<robot name="arm">
+  <link name="base"/><link name="tip"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="tip"/>
+    <axis xyz="0 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+</robot>""")
+    with pytest.raises(RobotError, match=r"arm\.urdf: joint 'j1' has the axis \[0\.0, 0\.0, 0\.0\]: it moves along nothing"):
+        arm_kinematics(urdf, "tip")
