@@ -463,6 +463,7 @@ def plan_sim(request: SimRequest) -> SimPlan:
     if request.model is not None:
         run = run_model(request.model, request.methods)  # the weights say which type each run produced
         model = run.model
+        _check_plane(request, model.n_dim_, Path(request.model.path).name)
         config = request.robot_config(build(RobotConfig, table_defaults("robot")))
         # the box holds the model's own data (the state centres, the demonstrations' box), not the
         # start points: a run from one start is the same whatever other starts go with it
@@ -490,6 +491,7 @@ def plan_sim(request: SimRequest) -> SimPlan:
         return SimPlan(request, Path(request.model.path).name, setup, plans, started=started,
                        off_states=tuple(float(d) for d in off), notes=notes)
     sc = request.scenario
+    _check_plane(request, sc.dim, sc.source)
     setup = robot_setup(request.robot_config(sc.robot), [t.dense(500) for t in sc.types], sc.tau,
                         robot=request.robot, kinematic=kinematic, source=sc.source)
     # the runs' length is known before the fit: a push outside them is refused at once
@@ -534,6 +536,12 @@ def motors(plans: list[Plan], request: SimRequest, setup: RobotSetup, pushes: tu
             "impedance" if pl.closed_loop is not None or pl_pushes else "position")
         out.append(dataclasses.replace(pl, control=control, pushes=pl_pushes))
     return out
+
+
+def _check_plane(request: SimRequest, dim: int, name: str) -> None:
+    """``--plane`` places a 2-D path in the box: for another dimension it would do nothing."""
+    if request.plane is not None and dim != 2:
+        raise ScenarioError(f"--plane {request.plane} places a 2-D model in the arm's box; {name} is {dim}-D")
 
 
 def recorded_on(config: RobotConfig, robot: str | None, points: np.ndarray, request: SimRequest) -> RobotConfig:
