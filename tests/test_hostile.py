@@ -427,7 +427,7 @@ FLAG_CASES = [  # (case id, argv (model file as {model}), message)
     ("sim neither", ["sim"], "exactly one of a scenario or --model"),
     ("sim start with scenario", ["sim", "v_shape", "--start", "2", "1"], "--start and --steps go with --model"),
     ("sim plane of a 3-D scenario", ["sim", "s_shape", "--plane", "xy"],
-     r"--plane xy places a 2-D model in the arm's box; s_shape.toml is 3-D"),
+     r"--plane xy places a 1-D or 2-D model in the arm's box; s_shape.toml is 3-D"),
     # 3 states: the 40 samples of the demonstrations would not support the default 10 (FitWarning)
     ("fit out is a folder", ["fit", "--demos", "{demos}", "--n-states", "3", "--out", "{arena}"], "cannot write"),
     ("fit out under a file", ["fit", "--demos", "{demos}", "--n-states", "3", "--out", "{demos}/a.csv/m.npz"],

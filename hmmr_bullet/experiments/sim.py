@@ -539,9 +539,10 @@ def motors(plans: list[Plan], request: SimRequest, setup: RobotSetup, pushes: tu
 
 
 def _check_plane(request: SimRequest, dim: int, name: str) -> None:
-    """``--plane`` places a 2-D path in the box: for another dimension it would do nothing."""
-    if request.plane is not None and dim != 2:
-        raise ScenarioError(f"--plane {request.plane} places a 2-D model in the arm's box; {name} is {dim}-D")
+    """``--plane`` places a 2-D path in the box (a 1-D one along its first axis): for a 3-D
+    one it would do nothing."""
+    if request.plane is not None and dim == 3:
+        raise ScenarioError(f"--plane {request.plane} places a 1-D or 2-D model in the arm's box; {name} is 3-D")
 
 
 def recorded_on(config: RobotConfig, robot: str | None, points: np.ndarray, request: SimRequest) -> RobotConfig:
