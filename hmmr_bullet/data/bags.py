@@ -93,8 +93,9 @@ def check_complete(folder: Path) -> None:
 
 
 def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """The demonstrations in one bag: ``(t (T,) s, x (T, 3))`` each (one, or one per piece with
-    ``split_gap``). Every problem is one :class:`DataError` line naming the bag."""
+    """The demonstrations in one bag: ``(t (T,) s, x (T, 3), numbers (T,))`` each (one, or one
+    per piece with ``split_gap``), ``numbers`` each sample's message on the topic, counted from
+    0 among all of them, for messages. Every problem is one :class:`DataError` line naming the bag."""
     from rosbags.highlevel import AnyReader  # imported here: only fitting on bags pays for it
     from rosbags.typesys import Stores, get_typestore
 
