@@ -155,6 +155,8 @@ def _fit(sub, methods) -> None:
                      "geometry_msgs/PoseStamped or TransformStamped")
     bag.add_argument("--robot", choices=robot_names(), default=None,
                      help="the arm of a JointState topic (its URDF gives the end-effector positions)")
+    bag.add_argument("--arm", choices=("left", "right"), default=None,
+                     help="Baxter's side (with --robot baxter; default left)")
     bag.add_argument("--urdf", default=None, metavar="FILE", help="any other arm's URDF (with --ee-link)")
     bag.add_argument("--ee-link", default=None, metavar="LINK", help="the end-effector link of --urdf")
     bag.add_argument("--frame", default=None, help="the frame a pose topic must be in (checked per message)")

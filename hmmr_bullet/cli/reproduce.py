@@ -90,7 +90,7 @@ def cmd_fit(args) -> int:
     """``fit``: fit the HMM on the user's demonstration files and save the model."""
     res = fit_files(FitRequest(args.demos, n_states=args.n_states, n_init=args.n_init, seed=args.seed, dt=args.dt, columns=args.columns,
                                velocity_window=args.velocity_window, resample=not args.no_resample,
-                               topic=args.topic, robot=args.robot, urdf=args.urdf, ee_link=args.ee_link,
+                               topic=args.topic, robot=args.robot, arm=args.arm, urdf=args.urdf, ee_link=args.ee_link,
                                frame=args.frame, split_gap=args.split_gap))
     path = write_model(res, args.out)
     demos, rep = res.demos, res.model.fit_report_

@@ -308,7 +308,8 @@ class TrajectoryModel:
         self.state_types_ = None
         self.columns_ = self.type_names_ = None  # names of the coordinates and types, if the caller knows them
         # the arm, frame and units of the recordings, if they came from one (RECORDING_KEYS)
-        self.robot_ = self.frame_ = self.units_ = None
+        for key in RECORDING_KEYS:
+            setattr(self, f"{key}_", None)
         if feats.labels is not None:
             onehot = np.eye(feats.labels.max() + 1)[feats.labels]
             st = p.T @ onehot
@@ -580,6 +581,8 @@ class TrajectoryModel:
                 raise ModelError(f"metadata '{key}': expected a name, got {str(v)[:60]}")
             if key == "units" and v not in (None, "m"):  # the one unit a recording is known in
                 raise ModelError(f"metadata 'units': expected 'm' (metres and seconds) or none, got {str(v)[:60]}")
+            if key == "arm" and v not in (None, "left", "right"):
+                raise ModelError(f"metadata 'arm': expected 'left' or 'right' (Baxter's side), got {str(v)[:60]}")
             setattr(model, f"{key}_", v)
         return model
 

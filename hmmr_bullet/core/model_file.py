@@ -23,10 +23,11 @@ FORMAT_VERSION = 1  # bumped whenever a saved model changes in a way older reade
 
 
 #: What a model fitted on an arm's recordings keeps of them (attributes ``robot_``, ``frame_``,
-#: ``units_``; None where unknown): the arm (a name of :mod:`hmmr_bullet.robot`), the frame of
-#: the positions, and ``"m"`` where they are metres and the time real seconds (ROS bags). A sim
-#: of such a model keeps its metres and seconds, on the same arm where it is known.
-RECORDING_KEYS = ("robot", "frame", "units")
+#: ``units_``, ``arm_``; None where unknown): the arm (a name of :mod:`hmmr_bullet.robot`), the
+#: frame of the positions, ``"m"`` where they are metres and the time real seconds (ROS bags),
+#: and Baxter's side. A sim of such a model keeps its metres and seconds, on the same arm where
+#: it is known.
+RECORDING_KEYS = ("robot", "frame", "units", "arm")
 
 
 def write_model_file(path: str | Path, arrays: dict[str, np.ndarray], meta: dict) -> Path:

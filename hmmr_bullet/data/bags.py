@@ -155,7 +155,7 @@ def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray,
         if moved < MIN_ARM_MOTION:
             raise DataError(f"{path}: on {source.topic} the end effector of {source.arm or 'the arm'} moves "
                             f"{moved * 1e3:.2g} mm in all: is it the arm that was recorded? (give that one: "
-                            f"--robot, or --urdf and --ee-link)")
+                            f"--robot, with --arm right for Baxter's right arm, or --urdf and --ee-link)")
     else:
         x = np.asarray(values, dtype=float)
     m = np.asarray(numbers)

@@ -51,6 +51,8 @@ class FitRequest:
         The frame pose topics must be in (checked against each message's header).
     split_gap : float, optional
         Cut each recording at pauses of at least this many seconds.
+    arm : {"left", "right"}, optional
+        Baxter's side (with ``robot="baxter"``; default left).
     """
 
     demos: str
@@ -67,21 +69,25 @@ class FitRequest:
     ee_link: str | None = None
     frame: str | None = None
     split_gap: float | None = None
+    arm: str | None = None
 
     def bag_topic(self) -> BagTopic | None:
         """What to read from each bag (None: no bags), the arm's kinematics loaded for a
         JointState topic; flags that cannot go together are one line."""
         if self.topic is None:
-            if any(v is not None for v in (self.robot, self.urdf, self.ee_link, self.frame, self.split_gap)):
-                raise DataError("--robot, --urdf, --ee-link, --frame and --split-gap read ROS bags: give --topic too")
+            if any(v is not None for v in (self.robot, self.arm, self.urdf, self.ee_link, self.frame, self.split_gap)):
+                raise DataError("--robot, --arm, --urdf, --ee-link, --frame and --split-gap read ROS bags: give "
+                                "--topic too")
             return None
+        if self.arm is not None and self.robot != "baxter":
+            raise DataError("--arm picks Baxter's side: give --robot baxter with it")
         if self.robot is not None and (self.urdf is not None or self.ee_link is not None):
             raise DataError("give --robot, or --urdf and --ee-link, not both")
         if (self.urdf is None) != (self.ee_link is None):
             raise DataError("--urdf and --ee-link go together")
         joints = fk = name = None
         if self.robot is not None:
-            arm = describe(self.robot)
+            arm = describe(self.robot, self.arm or "left")
             joints, fk = arm_kinematics(arm.urdf_file(), arm.ee_link, arm.joints)
             name = f"{arm.title}, link {arm.ee_link}"
         elif self.urdf is not None:
@@ -127,6 +133,8 @@ def fit_files(request: FitRequest) -> FitResult:
                                                                          labels=demos.labels)
     model.columns_, model.type_names_ = demos.columns, demos.type_names
     model.robot_, model.frame_ = request.robot, request.frame  # a sim of the model runs on the same arm
+    if request.robot == "baxter":
+        model.arm_ = request.arm or "left"
     if request.topic is not None:  # a bag's positions are metres, its stamps seconds: a sim keeps them
         model.units_ = "m"
     return FitResult(request, demos, model)

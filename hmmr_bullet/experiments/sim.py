@@ -472,7 +472,7 @@ def plan_sim(request: SimRequest) -> SimPlan:
             pts.append(model.bounds_)
         robot = getattr(model, "robot_", None)
         if robot is not None or getattr(model, "units_", None) == "m":
-            config = recorded_on(config, robot, np.vstack(pts), request)
+            config = recorded_on(config, robot, np.vstack(pts), request, getattr(model, "arm_", None))
         setup = robot_setup(config, pts, model.dt_, kinematic=kinematic, source=str(request.model.path))
         notes = ()
         if not setup.kinematic and setup.dt * config.sim_rate < 1 - 1e-9:
@@ -545,19 +545,23 @@ def _check_plane(request: SimRequest, dim: int, name: str) -> None:
         raise ScenarioError(f"--plane {request.plane} places a 1-D or 2-D model in the arm's box; {name} is 3-D")
 
 
-def recorded_on(config: RobotConfig, robot: str | None, points: np.ndarray, request: SimRequest) -> RobotConfig:
+def recorded_on(config: RobotConfig, robot: str | None, points: np.ndarray, request: SimRequest,
+                arm: str | None = None) -> RobotConfig:
     """The ``[robot]`` table of a model learned from an arm's own recordings (``points``: its
     data, metres in that arm's base frame; seconds). Its units are kept: scale 1 and real time
     (``time_scale`` 1) unless the request gives them. On its own arm (``robot``, when the
     request names no other) it runs where it was recorded, centred on the points' own centre
     (at scale 1 the identity map; a ``--scale`` shrinks or grows it in place) unless the request
     gives a box centre; on another arm, or when the arm is not known (``robot`` None: an arm of
-    the user's own URDF, or poses), centred in the box of the arm it runs on."""
+    the user's own URDF, or poses), centred in the box of the arm it runs on. ``arm``: the
+    side of Baxter it was recorded on, where it then runs."""
     changes = {"scale": 1.0 if request.scale is None else request.scale,
                "time_scale": 1.0 if request.time_scale is None else request.time_scale}
     own = robot is not None and request.robot in (None, robot)
     if own:
         changes["model"] = robot
+        if arm is not None:
+            changes["arm"] = arm
     if own and request.workspace_centre is None and points.shape[1] == 3:
         lo, hi = points.min(0), points.max(0)
         changes["workspace_centre"] = tuple(((lo + hi) / 2).tolist())

@@ -121,3 +121,32 @@ def test_a_bag_model_of_an_unnamed_arm_keeps_its_metres_and_seconds(ros_bags, tm
     assert meta["dt_s"] == model.dt_
     shift = np.load(out / "trajectories.npz")["commanded"][0] - model.reproduce(start, method="hmmr").x[0]
     np.testing.assert_allclose(shift, shift[:1].repeat(len(shift), 0), atol=1e-12)  # moved, not scaled
+
+
+def test_baxter_s_right_arm_fits_and_runs_where_it_was_taught(ros_bags, tmp_path, capsys):
+    """Bags of Baxter's right arm (its joints only): `--arm right` reads that arm, the model
+    keeps the side, and `sim --model` runs it there, the recorded metres as they are. Without
+    `--arm`, the left arm's joints are not in the bags: one line."""
+    right = ROBOTS["baxter_right"]
+    q0 = np.asarray(right.home)
+    demos = tmp_path / "demos" / "reach"
+    for k, dq in enumerate((0.3, 0.35)):
+        t, q = ros_bags.joint_path(q0, q0 + np.array([dq, 0.2, 0.0, -0.3, 0.0, 0.2, 0.0]))
+        ros_bags.write(demos / f"rec{k}", "/robot/joint_states", "sensor_msgs/msg/JointState",
+                       ros_bags.joint_states(t, q, names=list(right.joints)))
+    model_file = tmp_path / "m.npz"
+    fit = ["fit", "--demos", str(tmp_path / "demos"), "--topic", "/robot/joint_states", "--robot", "baxter",
+           "--n-states", "4", "--out", str(model_file)]
+    assert main(fit) == 2
+    assert "names a joint of Baxter (left arm), link left_gripper (left_s0," in capsys.readouterr().err
+    assert main([*fit, "--arm", "right"]) == 0
+    model = TrajectoryModel.load(model_file)
+    assert (model.robot_, model.arm_, model.units_) == ("baxter", "right", "m")
+    start = model.means_[int(np.argmin(model.phase_)), :3]
+    out = tmp_path / "sim"
+    capsys.readouterr()
+    assert main(["sim", "--model", str(model_file), "--start", *map(str, start), "--method", "hmmr", "--kinematic",
+                 "--workers", "1", "--out", str(out), "--no-progress"]) == 0
+    assert "Baxter (right arm)" in capsys.readouterr().out
+    commanded = np.load(out / "trajectories.npz")["commanded"][0]
+    np.testing.assert_allclose(commanded, model.reproduce(start, method="hmmr").x[0], atol=1e-12)  # the identity map

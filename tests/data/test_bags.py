@@ -123,6 +123,8 @@ def test_bags_that_cannot_be_read_are_one_line(ros_bags, tmp_path):
         fit_files(FitRequest(str(rec), topic="/joint_states", robot="panda", frame="panda_link0"))
     with pytest.raises(DataError, match="read ROS bags: give --topic too"):
         fit_files(FitRequest(str(rec), robot="panda"))
+    with pytest.raises(DataError, match="--arm picks Baxter's side: give --robot baxter with it"):
+        fit_files(FitRequest(str(rec), topic="/joint_states", robot="panda", arm="right"))
     with pytest.raises(DataError, match="--urdf and --ee-link go together"):
         fit_files(FitRequest(str(rec), topic="/joint_states", urdf="x.urdf"))
     storage = next(f for f in rec.iterdir() if f.suffix in (".db3", ".mcap"))
