@@ -64,20 +64,22 @@ def cmd_sim(args) -> int:
     print_sim(res)
     print(f"wrote {wrote(written)}, and per run trajectories/<method>__<start>.csv and .json "
           f"(JointTrajectory at {args.rate:g} Hz) ({time.perf_counter() - t_start:.1f} s)")
-    check_reached(res.rows, out)
+    check_reached(res, out)
     return 0
 
 
-def check_reached(rows: list[dict], out: Path) -> None:
-    """A one-line :class:`RobotError` when the arm missed targets (IK failures) in any run: the
-    files, written already, show where; the exit code says the arm did not follow the paths."""
-    missed = [r for r in rows if r["ik_failures"]]
+def check_reached(res, out: Path) -> None:
+    """A one-line :class:`RobotError` when the arm missed targets (IK failures) in any run of the
+    sim result ``res``: the files, written already, show where; the exit code says the arm did
+    not follow the paths."""
+    missed = [(r, run) for r, run in zip(res.rows, res.runs) if r["ik_failures"]]
     if missed:
-        worst = max(missed, key=lambda r: r["ik_failures"])
-        raise RobotError(f"the arm could not reach {sum(r['ik_failures'] for r in missed)} targets in "
-                         f"{len(missed)} of {len(rows)} runs (e.g. {worst['method']} from {worst['start']}: "
-                         f"{worst['ik_failures']}): its paths leave the arm's reach; give a smaller --scale or a "
-                         f"workspace box nearer the arm (the results are in {out})")
+        worst, run = max(missed, key=lambda m: m[0]["ik_failures"])
+        at = ", ".join(f"{v:.3g}" for v in run.plan.path[0])
+        raise RobotError(f"the arm could not reach {sum(r['ik_failures'] for r, _ in missed)} targets in "
+                         f"{len(missed)} of {len(res.rows)} runs (e.g. {worst['method']} from {worst['start']} "
+                         f"({at}): {worst['ik_failures']}): its paths leave the arm's reach; move the box nearer "
+                         f"the arm (--workspace-centre) or shrink the paths in it (--scale) (the results are in {out})")
 
 
 def check_bag(bag: str, out: Path) -> bool:
