@@ -68,7 +68,7 @@ def cmd_sim(args) -> int:
     return 0
 
 
-def check_reached(res, out: Path) -> None:
+def check_reached(res: SimResult, out: Path) -> None:
     """A one-line :class:`RobotError` when the arm missed targets (IK failures) in any run of the
     sim result ``res``: the files, written already, show where; the exit code says the arm did
     not follow the paths."""
