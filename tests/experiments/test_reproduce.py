@@ -87,11 +87,11 @@ def test_a_scenario_with_a_long_step_and_low_gains_runs_with_its_own_gains(scena
     """tau = 0.1 s with K^P = 10 is stable (tau^2 K^P = 0.1): every rollout of the command,
     the untimed first one that loads the compiled loop included, runs with these gains, not
     the defaults (200 would be tau^2 K^P = 2, refused)."""
-    import tomllib
+    import copy
 
     from hmmr_bullet.experiments.reproduce import run_reproduce
 
-    data = tomllib.loads((scenario_dir / "v_shape.toml").read_text())
+    data = copy.deepcopy(Scenario.load(scenario_dir / "v_shape.toml").raw)  # the file as parsed (tomli on 3.10)
     data["scenario"]["tau"] = 0.1
     data["reproduction"] = {"gain": "constant", "kp": 10.0}
     sc = Scenario.from_dict(data, source="v_long_step.toml")
