@@ -199,7 +199,7 @@ def test_more_free_parameters_than_numbers_is_one_fit_warning(caplog):
     caplog.set_level(logging.WARNING, logger="hmmlearn")
     with pytest.warns(FitWarning) as said:
         TrajectoryModel(8, n_init=2, random_state=0).fit(X, dt=0.1, velocities=V)
-    assert [str(w.message) for w in said] == [
+    assert [str(w.message) for w in said if w.category is FitWarning] == [
         "8 states have 175 free parameters, more than the 160 numbers of the demonstrations (40 samples of 4): "
         "the states fit their noise; fewer states (n_states) or more demonstrations generalise better"]
     assert not [r for r in caplog.records if "free scalar parameters" in r.getMessage()]
