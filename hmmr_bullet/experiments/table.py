@@ -22,8 +22,8 @@ import numpy as np
 from tqdm import tqdm
 
 from ..core import kernel, metrics
-from ..core.em import fit_notes
 from ..core.activation import methods as registered_methods
+from ..core.em import fit_notes
 from ..core.threads import load_fit_libraries
 from ..errors import DataError, MissingExtraError
 from ..limits import MAX_GRID, MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS
