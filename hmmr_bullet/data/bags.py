@@ -9,7 +9,8 @@ One topic per bag is read (:class:`BagTopic`):
   kinematics the caller gives (``BagTopic.fk``: yourdfpy on the arm's URDF, in the arm's
   base frame, metres; :func:`hmmr_bullet.experiments.fit.arm_kinematics`).
 * ``geometry_msgs/PoseStamped`` or ``geometry_msgs/TransformStamped``: the position is taken
-  as it is; ``BagTopic.frame`` is checked against the header's ``frame_id`` when given.
+  as it is; ``BagTopic.frame`` is checked against the header's ``frame_id`` when given, else
+  ``BagTopic.base`` (the base frame of the arm the poses will run on) when the header names one.
 
 Time is the header's stamp, or the bag's receive time for a message whose stamp is zero
 (published unstamped); stamps must increase in the bag's order, and a bag holds at most
@@ -59,6 +60,9 @@ class BagTopic:
         ``fk(q)``: joint angles ``(T, len(joints))`` (rad) -> end-effector positions ``(T, 3)`` (m).
     frame : str, optional
         The frame the poses must be in (their header's ``frame_id``), or None: not checked.
+    base : str, optional
+        The base frame of the arm the poses will run on (its URDF root), checked when ``frame``
+        is None: a pose in another named frame would be run as if it were in this one.
     split_gap : float, optional
         Cut a recording at pauses of at least this many seconds (None: one bag, one demonstration).
     arm : str, optional
@@ -71,6 +75,7 @@ class BagTopic:
     frame: str | None = None
     split_gap: float | None = None
     arm: str | None = None
+    base: str | None = None
 
 
 def is_bag(path: Path) -> bool:
@@ -189,6 +194,10 @@ def _value(path: Path, msg, kind: str, source: BagTopic, n: int):
     frame = msg.header.frame_id
     if source.frame is not None and frame != source.frame:
         raise DataError(f"{where}: frame '{frame}', expected '{source.frame}' (--frame)")
+    if source.frame is None and source.base is not None and frame and frame != source.base:
+        # an empty frame_id claims nothing; a named other frame would run displaced on the arm
+        raise DataError(f"{where}: frame '{frame}', not the base frame '{source.base}' of the arm the poses will "
+                        f"run on ({source.arm}); give --frame {frame} if the two are the same")
     p = msg.pose.position if kind == POSE else msg.transform.translation
     return [float(p.x), float(p.y), float(p.z)]
 

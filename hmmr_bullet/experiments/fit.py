@@ -14,7 +14,7 @@ from ..data.files import load_demonstrations, unread_files
 from ..data.synthetic import Demonstrations
 from ..errors import DataError
 from ..robot import describe
-from ..robot.kinematics import arm_kinematics
+from ..robot.kinematics import arm_kinematics, base_link
 
 
 @dataclass(frozen=True)
@@ -85,15 +85,15 @@ class FitRequest:
             raise DataError("give --robot, or --urdf and --ee-link, not both")
         if (self.urdf is None) != (self.ee_link is None):
             raise DataError("--urdf and --ee-link go together")
-        joints = fk = name = None
+        joints = fk = name = base = None
         if self.robot is not None:
             arm = describe(self.robot, self.arm or "left")
             joints, fk = arm_kinematics(arm.urdf_file(), arm.ee_link, arm.joints)
-            name = f"{arm.title}, link {arm.ee_link}"
+            name, base = f"{arm.title}, link {arm.ee_link}", base_link(arm.urdf_file())
         elif self.urdf is not None:
             joints, fk = arm_kinematics(self.urdf, self.ee_link)
             name = f"{self.urdf}, link {self.ee_link}"
-        return BagTopic(self.topic, joints, fk, self.frame, self.split_gap, name)
+        return BagTopic(self.topic, joints, fk, self.frame, self.split_gap, name, base)
 
 
 @dataclass(frozen=True)

@@ -23,19 +23,44 @@ def test_joint_states_become_end_effector_positions_by_name(ros_bags):
     assert res.model.robot_ == "panda"
 
 
-def test_poses_from_a_ros1_bag_and_the_frame_check(ros_bags, tmp_path):
+def _ros1_pose_bag(ros_bags, path, frame):
+    """A ROS 1 bag of 40 PoseStamped messages in ``frame``, and their positions."""
     st = ros_bags.ros1
     PS, P, Q, Pt = (st.types[f"geometry_msgs/msg/{k}"] for k in ("PoseStamped", "Pose", "Quaternion", "Point"))
     t = np.arange(40) / ros_bags.RATE
     xyz = np.stack([0.5 + 0.1 * t, 0.2 * t**2, 0.3 + 0 * t], axis=1)
-    msgs = [(1.0 + tk, PS(header=ros_bags.header(st, 1.0 + tk, "world"),
+    msgs = [(1.0 + tk, PS(header=ros_bags.header(st, 1.0 + tk, frame),
                           pose=P(position=Pt(x=a, y=b, z=c), orientation=Q(x=0, y=0, z=0, w=1))))
             for tk, (a, b, c) in zip(t, xyz)]
-    bag = ros_bags.write(tmp_path / "pose.bag", "/ee_pose", "geometry_msgs/msg/PoseStamped", msgs, ros1=True)
+    return ros_bags.write(path, "/ee_pose", "geometry_msgs/msg/PoseStamped", msgs, ros1=True), xyz
+
+
+def test_poses_from_a_ros1_bag_and_the_frame_check(ros_bags, tmp_path):
+    bag, xyz = _ros1_pose_bag(ros_bags, tmp_path / "pose.bag", "world")
     d = load_demonstrations(bag, bags=FitRequest(str(bag), topic="/ee_pose", frame="world").bag_topic())
     np.testing.assert_allclose(d.positions[0], xyz, atol=1e-9)
     with pytest.raises(DataError, match=r"pose.bag: message 0 on /ee_pose: frame 'world', expected 'base' \(--frame\)"):
         load_demonstrations(bag, bags=FitRequest(str(bag), topic="/ee_pose", frame="base").bag_topic())
+
+
+def test_poses_for_an_arm_are_in_its_base_frame_or_named_by_frame(ros_bags, tmp_path):
+    """With --robot the poses run on that arm as positions in its base frame (the URDF root):
+    poses in another named frame are refused unless --frame names it; an empty frame_id
+    claims nothing and is read."""
+    def read(frame, given=None):
+        bag, _ = _ros1_pose_bag(ros_bags, tmp_path / f"{frame or 'none'}-{given}.bag", frame)
+        return load_demonstrations(bag, bags=FitRequest(str(bag), topic="/ee_pose", robot="panda",
+                                                        frame=given).bag_topic())
+
+    with pytest.raises(DataError, match=r"camera-None.bag: message 0 on /ee_pose: frame 'camera', not the base frame "
+                                        r"'panda_link0' of the arm the poses will run on \(Franka Panda, link "
+                                        r"panda_grasptarget\); give --frame camera if the two are the same$"):
+        read("camera")
+    for frame, given in (("camera", "camera"), ("panda_link0", None), ("", None)):
+        assert len(read(frame, given).positions) == 1
+    with pytest.raises(DataError, match=r"frame 'camera', not the base frame 'base' of the arm the poses will run on \(Baxter \(right arm\)"):
+        bag, _ = _ros1_pose_bag(ros_bags, tmp_path / "b.bag", "camera")
+        load_demonstrations(bag, bags=FitRequest(str(bag), topic="/ee_pose", robot="baxter", arm="right").bag_topic())
 
 
 def _pose_bag(ros_bags, path, t, xyz, epoch=0):
