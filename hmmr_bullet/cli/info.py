@@ -18,7 +18,7 @@ def cmd_robots(args) -> int:
                      "box": f"centre ({c[0]:.2f}, {c[1]:.2f}, {c[2]:.2f}) size {z[0]:.2f} x {z[1]:.2f} x {z[2]:.2f}",
                      "urdf": d.urdf})
     print(format_table(rows, ROBOTS_TABLE))
-    print("Baxter's right arm: [robot] arm = \"right\" (its box mirrored in y).")
+    print("Baxter's right arm: [robot] arm = \"right\", or sim --arm right (its box mirrored in y).")
     return 0
 
 

@@ -9,8 +9,8 @@ import math
 from .._version import __version__
 from ..core.activation import methods as registered_methods
 from ..core.params import MODEL_PARAMS
-from ..limits import (MAX_COORD, MAX_GRID, MAX_RATE_HZ, MAX_SEED, MAX_SEEDS, MAX_STEPS, MAX_TIME_SCALE, MAX_TIME_STEP,
-                      MAX_WORKERS, MAX_WORLD, MIN_SCALE, MIN_TIME_STEP)
+from ..limits import (BAXTER_SIDES, MAX_COORD, MAX_GRID, MAX_RATE_HZ, MAX_SEED, MAX_SEEDS, MAX_STEPS, MAX_TIME_SCALE,
+                      MAX_TIME_STEP, MAX_WORKERS, MAX_WORLD, MIN_SCALE, MIN_TIME_STEP)
 from ..errors import RobotError
 from ..robot.description import CONTROL_MODES, robot_names
 from ..robot.push import Push
@@ -155,7 +155,7 @@ def _fit(sub, methods) -> None:
                      "geometry_msgs/PoseStamped or TransformStamped")
     bag.add_argument("--robot", choices=robot_names(), default=None,
                      help="the arm of a JointState topic (its URDF gives the end-effector positions)")
-    bag.add_argument("--arm", choices=("left", "right"), default=None,
+    bag.add_argument("--arm", choices=BAXTER_SIDES, default=None,
                      help="Baxter's side (with --robot baxter; default left)")
     bag.add_argument("--urdf", default=None, metavar="FILE", help="any other arm's URDF (with --ee-link)")
     bag.add_argument("--ee-link", default=None, metavar="LINK", help="the end-effector link of --urdf")
@@ -188,6 +188,8 @@ def _sim(sub, methods) -> None:
     _scenario_flags(s, methods, scenario_optional=True)
     s.add_argument("--robot", default=None, choices=robot_names(), metavar="NAME",
                    help=f"the arm: {', '.join(robot_names())} (default: the scenario's [robot] model, else baxter)")
+    s.add_argument("--arm", choices=BAXTER_SIDES, default=None,
+                   help="Baxter's side (default: the scenario's [robot] arm; a model's recorded side; else left)")
     s.add_argument("--model", default=None, metavar="FILE", help="a model saved by `hmmr-bullet fit` (.npz)")
     s.add_argument("--start", nargs="+", type=number(-MAX_COORD, MAX_COORD), action="append", default=None, metavar="X",
                    help="with --model: a start point (X Y [Z], in the order of the columns the model was "

@@ -28,7 +28,7 @@ def sim_request(args) -> SimRequest:
     return SimRequest(chosen_methods(args), scenario=sc, model=model, seed=args.seed, robot=args.robot,
                       workspace_centre=args.workspace_centre, workspace_size=args.workspace_size, scale=args.scale,
                       time_scale=args.time_scale, plane=args.plane, kinematic=args.kinematic,
-                      closed_loop=args.closed_loop, gui=args.gui,
+                      closed_loop=args.closed_loop, gui=args.gui, arm=args.arm,
                       video=args.video, control=args.control, pushes=None if args.push is None else tuple(args.push),
                       workers=args.workers or default_workers())
 

@@ -35,7 +35,7 @@ import numpy as np
 
 from .._version import __version__
 from ..errors import NOT_FITTED, DataError, ModelError, NotFittedError
-from ..limits import MAX_STEPS, MAX_TIME_STEP, MIN_TIME_STEP, position_names_problem
+from ..limits import BAXTER_SIDES, MAX_STEPS, MAX_TIME_STEP, MIN_TIME_STEP, position_names_problem
 from .em import EMRun, one_run, restart_seeds, stock_hmm, warn_if_underdetermined
 from .features import (COVAR_FLOOR, HELD_SPREAD, as_list, block_max, check_samples, feature_scale, held_directions,
                        prepare)
@@ -581,7 +581,7 @@ class TrajectoryModel:
                 raise ModelError(f"metadata '{key}': expected a name, got {str(v)[:60]}")
             if key == "units" and v not in (None, "m"):  # the one unit a recording is known in
                 raise ModelError(f"metadata 'units': expected 'm' (metres and seconds) or none, got {str(v)[:60]}")
-            if key == "arm" and v not in (None, "left", "right"):
+            if key == "arm" and v not in (None, *BAXTER_SIDES):
                 raise ModelError(f"metadata 'arm': expected 'left' or 'right' (Baxter's side), got {str(v)[:60]}")
             setattr(model, f"{key}_", v)
         return model

@@ -68,19 +68,19 @@ class RobotSetup:
 
 
 def robot_setup(config: RobotConfig, paths: list[np.ndarray], tau: float, *, robot: str | None = None,
-                kinematic: bool | None = None, source: str = "<scenario>") -> RobotSetup:
+                arm: str | None = None, kinematic: bool | None = None, source: str = "<scenario>") -> RobotSetup:
     """The setup for ``paths`` (scenario units) under ``config`` (a ``[robot]`` table).
 
-    ``robot`` overrides ``config.model``; then the table's box and scale, written for its
-    own robot, give way to the chosen robot's default box (scaled to fit), so that
-    ``sim s_shape --robot panda`` stays inside the Panda's reach.
+    ``robot`` overrides ``config.model`` and ``arm`` its ``arm``; then the table's box and
+    scale, written for its own arm, give way to the chosen arm's default box (scaled to fit),
+    so that ``sim s_shape --robot panda`` stays inside the Panda's reach.
     """
-    name = robot or config.model
+    name, side = robot or config.model, arm or config.arm
     try:
-        desc = describe(name, config.arm)
+        desc = describe(name, side)
     except RobotError as e:
         raise ScenarioError(f"{source}: [robot] model: {e}") from None
-    own = name == config.model
+    own = name == config.model and side == config.arm
     centre = config.workspace_centre if own and config.workspace_centre is not None else desc.workspace_centre
     size = config.workspace_size if own and config.workspace_size is not None else desc.workspace_size
     wmap = WorkspaceMap.fit(paths, centre=centre, size=size, plane=config.plane,
@@ -89,9 +89,10 @@ def robot_setup(config: RobotConfig, paths: list[np.ndarray], tau: float, *, rob
                       config.kinematic if kinematic is None else bool(kinematic))
 
 
-def scenario_setup(sc: Scenario, robot: str | None = None, kinematic: bool | None = None) -> RobotSetup:
+def scenario_setup(sc: Scenario, robot: str | None = None, kinematic: bool | None = None,
+                   arm: str | None = None) -> RobotSetup:
     """:func:`robot_setup` for a scenario's noise-free paths and ``[robot]`` table."""
-    return robot_setup(sc.robot, [t.dense(500) for t in sc.types], sc.tau, robot=robot, kinematic=kinematic,
+    return robot_setup(sc.robot, [t.dense(500) for t in sc.types], sc.tau, robot=robot, arm=arm, kinematic=kinematic,
                        source=sc.source)
 
 
@@ -342,6 +343,9 @@ class SimRequest:
     seed : int, optional
     robot : str, optional
         The arm (default: the ``[robot]`` table's; a model run: the defaults').
+    arm : {"left", "right"}, optional
+        Baxter's side (default: the ``[robot]`` table's; a model run: the side it was recorded
+        on, else left). A model recorded on the other side runs as on another arm.
     workspace_centre, workspace_size : tuple of float, optional
         The box (m, robot base frame) the paths map into (default: the table's, or the arm's).
     scale : float, optional
@@ -375,6 +379,7 @@ class SimRequest:
     model: ModelRequest | None = None
     seed: int | None = None
     robot: str | None = None
+    arm: str | None = None
     workspace_centre: tuple[float, float, float] | None = None
     workspace_size: tuple[float, float, float] | None = None
     scale: float | None = None
@@ -393,12 +398,14 @@ class SimRequest:
 
     def robot_config(self, base: RobotConfig) -> RobotConfig:
         """``base`` (a ``[robot]`` table) with this request's box, scale, time scale and plane on
-        top (and its arm, for a model run: a scenario run passes the arm to :func:`robot_setup`)."""
+        top (and its robot and arm, for a model run: a scenario run passes them to :func:`robot_setup`)."""
         changes = {k: v for k, v in (("workspace_centre", self.workspace_centre),
                                      ("workspace_size", self.workspace_size), ("scale", self.scale),
                                      ("time_scale", self.time_scale), ("plane", self.plane)) if v is not None}
         if self.robot is not None and self.scenario is None:
             changes["model"] = self.robot
+        if self.arm is not None and self.scenario is None:
+            changes["arm"] = self.arm
         for key in ("workspace_centre", "workspace_size"):
             if key in changes:
                 changes[key] = tuple(changes[key])
@@ -425,10 +432,11 @@ class SimPlan:
     def name(self) -> str:
         """The run's name (its default folder): the scenario's (with the arm's, when it is not
         the scenario's own arm), or ``model-<arm>``."""
-        robot, own = self.setup.robot.name, self.setup.config.model
+        robot = self.setup.robot.name
         if self.reproduction is None:
             return f"model-{robot}"
-        return self.title if robot in (own, f"{own}_right") else f"{self.title}-{robot}"
+        table = self.request.scenario.robot  # the scenario's own arm, before the request's flags
+        return self.title if robot == describe(table.model, table.arm).name else f"{self.title}-{robot}"
 
     @property
     def seed(self) -> int | None:
@@ -473,6 +481,7 @@ def plan_sim(request: SimRequest) -> SimPlan:
         robot = getattr(model, "robot_", None)
         if robot is not None or getattr(model, "units_", None) == "m":
             config = recorded_on(config, robot, np.vstack(pts), request, getattr(model, "arm_", None))
+        _check_arm(request, config.model)
         setup = robot_setup(config, pts, model.dt_, kinematic=kinematic, source=str(request.model.path))
         notes = ()
         if not setup.kinematic and setup.dt * config.sim_rate < 1 - 1e-9:
@@ -492,8 +501,9 @@ def plan_sim(request: SimRequest) -> SimPlan:
                        off_states=tuple(float(d) for d in off), notes=notes)
     sc = request.scenario
     _check_plane(request, sc.dim, sc.source)
+    _check_arm(request, request.robot or sc.robot.model)
     setup = robot_setup(request.robot_config(sc.robot), [t.dense(500) for t in sc.types], sc.tau,
-                        robot=request.robot, kinematic=kinematic, source=sc.source)
+                        robot=request.robot, arm=request.arm, kinematic=kinematic, source=sc.source)
     # the runs' length is known before the fit: a push outside them is refused at once
     check_motors(request, setup, sc.pushes, sc.reproduction.n_steps)
     res = run_reproduce(sc, request.methods, seed=request.seed)
@@ -545,6 +555,13 @@ def _check_plane(request: SimRequest, dim: int, name: str) -> None:
         raise ScenarioError(f"--plane {request.plane} places a 1-D or 2-D model in the arm's box; {name} is 3-D")
 
 
+def _check_arm(request: SimRequest, robot: str) -> None:
+    """``--arm`` picks one of Baxter's sides: on another robot it would do nothing."""
+    if request.arm is not None and robot != "baxter":
+        raise RobotError(f"--arm {request.arm} picks Baxter's side; this run is on {robot}: give --robot baxter "
+                         f"with it, or leave --arm out")
+
+
 def recorded_on(config: RobotConfig, robot: str | None, points: np.ndarray, request: SimRequest,
                 arm: str | None = None) -> RobotConfig:
     """The ``[robot]`` table of a model learned from an arm's own recordings (``points``: its
@@ -554,10 +571,11 @@ def recorded_on(config: RobotConfig, robot: str | None, points: np.ndarray, requ
     (at scale 1 the identity map; a ``--scale`` shrinks or grows it in place) unless the request
     gives a box centre; on another arm, or when the arm is not known (``robot`` None: an arm of
     the user's own URDF, or poses), centred in the box of the arm it runs on. ``arm``: the
-    side of Baxter it was recorded on, where it then runs."""
+    side of Baxter it was recorded on, where it then runs (the other side, by the request's
+    ``arm``, is another arm)."""
     changes = {"scale": 1.0 if request.scale is None else request.scale,
                "time_scale": 1.0 if request.time_scale is None else request.time_scale}
-    own = robot is not None and request.robot in (None, robot)
+    own = robot is not None and request.robot in (None, robot) and (arm is None or request.arm in (None, arm))
     if own:
         changes["model"] = robot
         if arm is not None:

@@ -23,12 +23,13 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from ..errors import RobotError
+from ..limits import BAXTER_SIDES
 
 _JOINT_SUFFIXES = ("s0", "s1", "e0", "e1", "w0", "w1", "w2")
 
 #: The 7 revolute joints of each arm, shoulder to wrist.
 ARM_JOINTS: dict[str, tuple[str, ...]] = {
-    side: tuple(f"{side}_{s}" for s in _JOINT_SUFFIXES) for side in ("left", "right")
+    side: tuple(f"{side}_{s}" for s in _JOINT_SUFFIXES) for side in BAXTER_SIDES
 }
 
 #: Untucked home pose (rad), close to Rethink's ``tuck_arms.py`` "untuck" pose: the gripper is in

@@ -16,6 +16,7 @@ from ..core.metrics import DECISION_MASS
 from ..core.params import MODEL_PARAMS, ROLLOUT_PARAMS
 from ..data.synthetic import NOISE_MODELS
 from ..limits import (
+    BAXTER_SIDES,
     MAX_COORD,
     MAX_DEMOS_PER_TYPE,
     MAX_HARMONICS,
@@ -157,7 +158,7 @@ SCHEMA: dict[str, Field] = {
     }),
     "robot": Field("table", default=None, fields={
         "model": Field("str", default="baxter", choices=robot_names()),  # hmmr-bullet robots
-        "arm": Field("str", default="left", choices=("left", "right")),  # Baxter's side
+        "arm": Field("str", default="left", choices=BAXTER_SIDES),  # Baxter's side
         # None: the robot's default box (reachable with the gripper down) and gripper-down orientation
         "workspace_centre": Field("vector", default=None, length=3, low=-MAX_WORLD, high=MAX_WORLD),
         "workspace_size": Field("vector", default=None, length=3, low=0.0, strict_low=True, high=MAX_WORLD),

@@ -150,3 +150,15 @@ def test_baxter_s_right_arm_fits_and_runs_where_it_was_taught(ros_bags, tmp_path
     assert "Baxter (right arm)" in capsys.readouterr().out
     commanded = np.load(out / "trajectories.npz")["commanded"][0]
     np.testing.assert_allclose(commanded, model.reproduce(start, method="hmmr").x[0], atol=1e-12)  # the identity map
+    # on the other side (--arm left) it runs as on another arm: moved into that arm's box, not scaled
+    assert main(["sim", "--model", str(model_file), "--start", *map(str, start), "--method", "hmmr", "--kinematic",
+                 "--arm", "left", "--workers", "1", "--out", str(tmp_path / "left"), "--no-progress"]) == 0
+    assert "Baxter (left arm)" in capsys.readouterr().out
+    shift = np.load(tmp_path / "left" / "trajectories.npz")["commanded"][0] - model.reproduce(start, method="hmmr").x[0]
+    np.testing.assert_allclose(shift, shift[:1].repeat(len(shift), 0), atol=1e-12)
+    assert shift[0, 1] > 0.3  # from in front of the right arm to in front of the left
+    assert main(["sim", "--model", str(model_file), "--start", *map(str, start), "--robot", "panda", "--arm", "left",
+                 "--out", str(tmp_path / "panda"), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err == ("hmmr-bullet: error: --arm left picks Baxter's side; this run is on panda: give --robot baxter "
+                   "with it, or leave --arm out\n")

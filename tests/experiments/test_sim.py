@@ -32,6 +32,25 @@ def test_another_robot_ignores_the_scenarios_scale_and_fits_its_own_box(scenario
         assert not setup.wmap.outside(setup.wmap.to_world(t.dense(500))).any(), t.name
 
 
+def test_the_other_side_of_baxter_takes_its_own_box_and_names_the_run(scenario_dir):
+    """``sim s_shape --arm right``: the box s_shape writes for the left arm gives way to the
+    right arm's own (in front of it, y < 0), as for another robot, and the run's folder says
+    so; the scenario's own side keeps its table."""
+    from hmmr_bullet.experiments.sim import SimPlan, SimRequest
+
+    sc = Scenario.load(scenario_dir / "s_shape.toml")
+    assert scenario_setup(sc, arm="left").wmap.scale == pytest.approx(0.12)
+    setup = scenario_setup(sc, arm="right")
+    assert setup.robot.name == "baxter_right" and setup.wmap.scale != pytest.approx(0.12)
+    np.testing.assert_allclose(setup.wmap.centre, setup.robot.workspace_centre)
+    assert setup.wmap.centre[1] < 0 < sc.robot.workspace_centre[1]
+    for t in sc.types:
+        assert not setup.wmap.outside(setup.wmap.to_world(t.dense(500))).any(), t.name
+    names = [SimPlan(SimRequest(("hmmr",), scenario=sc, arm=arm), sc.name, scenario_setup(sc, arm=arm), [],
+                     reproduction=object()).name for arm in ("left", "right")]
+    assert names == ["s_shape", "s_shape-baxter_right"]
+
+
 def _runs(scenario_dir, closed: bool, kinematic: bool, methods=("hmmr", "calinon", "bcf"), **request):
     from hmmr_bullet.experiments.sim import SimRequest, execute_sim, plan_sim
 
