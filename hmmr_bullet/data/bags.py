@@ -208,7 +208,8 @@ def still_steps(t: np.ndarray, x: np.ndarray) -> np.ndarray:
     between two stamps a microsecond apart does not make every other step still). A step's speed
     is the displacement over :data:`STILL_WINDOW` s around it (at least the step itself), so
     that the noise of a still sensor, divided by a short step, does not count as motion; a
-    window stops at a step longer than itself, which is judged alone."""
+    window stops at a step longer than itself, which is judged alone. Every step inside a still
+    window is still: a pause keeps its full length, not its length less the window."""
     T = len(t)
     if T < 2:
         return np.ones(0, bool)
@@ -225,7 +226,15 @@ def still_steps(t: np.ndarray, x: np.ndarray) -> np.ndarray:
     a[k], b[k] = k, k + 1
     speed = np.linalg.norm(x[b] - x[a], axis=1) / np.maximum(t[b] - t[a], 1e-12)
     top = np.percentile(speed, 99)
-    return speed <= STILL_SPEED * top if top > 0 else np.ones(len(speed), bool)
+    if top == 0:
+        return np.ones(len(speed), bool)
+    # the window of a step at a pause's edge reaches into the motion, so only steps half a window
+    # inside the pause are still by their own window; the steps of every still window are still
+    k = np.flatnonzero(speed <= STILL_SPEED * top)
+    cover = np.zeros(T, int)
+    np.add.at(cover, a[k], 1)
+    np.add.at(cover, b[k], -1)
+    return np.cumsum(cover)[:-1] > 0
 
 
 def _split(path: Path, t: np.ndarray, x: np.ndarray, gap: float) -> list[tuple[int, int]]:

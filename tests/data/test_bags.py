@@ -116,6 +116,20 @@ def test_a_noisy_still_sensor_still_pauses(ros_bags, tmp_path):
     assert abs(len(cut.positions[0]) / rate - 3.5) < 0.05  # cut in the middle of the pause, 2.5-4.5 s
 
 
+def test_a_pause_keeps_its_length_when_the_arm_stops_at_speed(ros_bags, tmp_path):
+    """At constant speed into and out of a 1.0 s pause (500 Hz, 5 um of noise), the pause
+    is 1.0 s long, not the 0.9 s left once the 0.1 s windows at its edges, which reach into
+    the motion, are taken off: a --split-gap just under 1 s cuts there, one just over does not."""
+    rate, rng = 500.0, np.random.default_rng(1)
+    t = np.arange(int(6 * rate)) / rate
+    s = np.clip((t - 0.5) / 1.5, 0, 1) - np.clip((t - 3.0) / 1.5, 0, 1)  # out by 2.0 s, still to 3.0 s, back
+    xyz = np.array([0.5, 0.0, 0.35]) + s[:, None] * np.array([0.0, 0.15, -0.1]) + rng.normal(0, 5e-6, (len(t), 3))
+    bag = _pose_bag(ros_bags, tmp_path / "stop", t, xyz)
+    pieces = {gap: len(load_demonstrations(bag, bags=FitRequest(str(bag), topic="/ee_pose", split_gap=gap)
+                                           .bag_topic()).positions) for gap in (0.97, 1.03)}
+    assert pieces == {0.97: 2, 1.03: 1}
+
+
 def test_joint_states_of_an_arm_that_does_not_move_are_refused(ros_bags, tmp_path):
     """Joint states of a still arm (here micro-radians of noise on the Panda's home pose): the
     arm read is not the one that was taught (Baxter's left arm read from a recording of its
