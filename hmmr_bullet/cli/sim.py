@@ -37,18 +37,19 @@ def cmd_sim(args) -> int:
     """``sim``: plan (reproduce, map into the arm's box), execute, write, report."""
     t_start = time.perf_counter()
     request = sim_request(args)
-    # the folder plan.name names below, locked before the fit so that a second run is refused at once
-    first = out_dir(args, Path(request.model.path).name if request.model is not None else request.scenario.name)
+    # the output folder, locked before the fit so that a second run is refused at once (a model
+    # run's default folder names the arm its file names: it is known once planned, which fits nothing)
+    first = out_dir(args, request.name) if args.out or request.name else None
     if args.bag:  # locked as the folder is: another run writing the same bag is refused at once
         args.output_locks.hold_entry(args.bag, "--bag")
-    bag_replaced = check_bag(args.bag, first) if args.bag else False
+    bag_replaced = check_bag(args.bag, first) if args.bag and first else False
     # the figures are drawn in one forked process, started once the flags are read: it loads
     # matplotlib while the model is fitted, then draws while the arm runs and the files are written
     with FigurePool(1 if request.workers > 1 else 0) as figures:
         plan = plan_sim(request)
         out = out_dir(args, plan.name)
-        if args.bag and out != first:  # the folder the plan names (model-<arm>, <scenario>-<arm>)
-            check_bag(args.bag, out)
+        if args.bag and out != first:  # a model run's folder (model-<arm>)
+            bag_replaced = check_bag(args.bag, out)
         with SimSet(out, figures) as files:
             files.draw_reproduction(plan)
             with progress_bar(args, len(plan.plans), f"sim {plan.setup.robot.name}", "run") as bar:

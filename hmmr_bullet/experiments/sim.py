@@ -396,6 +396,17 @@ class SimRequest:
     def __post_init__(self):
         object.__setattr__(self, "methods", tuple(dict.fromkeys(self.methods)))
 
+    @property
+    def name(self) -> str | None:
+        """A scenario run's name (its default folder), known before the fit: the scenario's,
+        with the arm's when it is not the scenario's own (``s_shape-panda``). None for a model
+        run, whose arm its file names (:attr:`SimPlan.name`)."""
+        if self.model is not None or self.scenario is None:
+            return None
+        sc, table = self.scenario, self.scenario.robot
+        robot = describe(self.robot or table.model, self.arm or table.arm).name
+        return sc.name if robot == describe(table.model, table.arm).name else f"{sc.name}-{robot}"
+
     def robot_config(self, base: RobotConfig) -> RobotConfig:
         """``base`` (a ``[robot]`` table) with this request's box, scale, time scale and plane on
         top (and its robot and arm, for a model run: a scenario run passes them to :func:`robot_setup`)."""
@@ -430,13 +441,8 @@ class SimPlan:
 
     @property
     def name(self) -> str:
-        """The run's name (its default folder): the scenario's (with the arm's, when it is not
-        the scenario's own arm), or ``model-<arm>``."""
-        robot = self.setup.robot.name
-        if self.reproduction is None:
-            return f"model-{robot}"
-        table = self.request.scenario.robot  # the scenario's own arm, before the request's flags
-        return self.title if robot == describe(table.model, table.arm).name else f"{self.title}-{robot}"
+        """The run's name (its default folder): :attr:`SimRequest.name`, or ``model-<arm>``."""
+        return f"model-{self.setup.robot.name}" if self.reproduction is None else self.request.name
 
     @property
     def seed(self) -> int | None:

@@ -115,6 +115,21 @@ def test_a_sim_writing_a_bag_another_run_writes_exits_2_at_once(tmp_path, capsys
     assert os.listdir(tmp_path) == []  # neither the bag nor the run's folder was started
 
 
+def test_a_sim_on_another_arm_locks_its_own_folder_before_the_fit(tmp_path, capsys, monkeypatch):
+    """``sim s_shape --robot panda`` writes results/s_shape-panda: a run in results/s_shape
+    does not stop it, one in results/s_shape-panda does, before anything is fitted."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr("hmmr_bullet.cli.sim.plan_sim", _not_called)
+    with OutputLocks() as other:
+        other.hold(tmp_path / "results" / "s_shape")
+        with pytest.raises(AssertionError, match="started its work"):  # not refused: it went on to plan
+            main(["sim", "s_shape", "--robot", "panda", "--no-progress"])
+        other.hold(tmp_path / "results" / "s_shape-panda")
+        assert main(["sim", "s_shape", "--robot", "panda", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"hmmr-bullet: error: results/s_shape-panda: another hmmr-bullet run (pid {os.getpid()})")
+
+
 def test_a_command_removes_what_a_killed_run_left_staged_in_its_folder(tmp_path):
     out = tmp_path / "out"
     for left in (".sim-k1l2.tmp", ".old-x9.tmp"):  # a sim killed while its arm ran, or mid-swap

@@ -39,6 +39,7 @@ def test_the_other_side_of_baxter_takes_its_own_box_and_names_the_run(scenario_d
     from hmmr_bullet.experiments.sim import SimPlan, SimRequest
 
     sc = Scenario.load(scenario_dir / "s_shape.toml")
+    assert SimRequest(("hmmr",), model=object()).name is None  # a model run's arm is in its file
     assert scenario_setup(sc, arm="left").wmap.scale == pytest.approx(0.12)
     setup = scenario_setup(sc, arm="right")
     assert setup.robot.name == "baxter_right" and setup.wmap.scale != pytest.approx(0.12)
@@ -46,9 +47,11 @@ def test_the_other_side_of_baxter_takes_its_own_box_and_names_the_run(scenario_d
     assert setup.wmap.centre[1] < 0 < sc.robot.workspace_centre[1]
     for t in sc.types:
         assert not setup.wmap.outside(setup.wmap.to_world(t.dense(500))).any(), t.name
-    names = [SimPlan(SimRequest(("hmmr",), scenario=sc, arm=arm), sc.name, scenario_setup(sc, arm=arm), [],
-                     reproduction=object()).name for arm in ("left", "right")]
-    assert names == ["s_shape", "s_shape-baxter_right"]
+    names = [SimRequest(("hmmr",), scenario=sc, **kw).name for kw in ({}, {"arm": "left"}, {"arm": "right"},
+                                                                       {"robot": "panda"}, {"robot": "baxter"})]
+    assert names == ["s_shape", "s_shape", "s_shape-baxter_right", "s_shape-panda", "s_shape"]
+    plan = SimPlan(SimRequest(("hmmr",), scenario=sc, arm="right"), sc.name, setup, [], reproduction=object())
+    assert plan.name == "s_shape-baxter_right"
 
 
 def _runs(scenario_dir, closed: bool, kinematic: bool, methods=("hmmr", "calinon", "bcf"), **request):
