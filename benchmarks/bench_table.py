@@ -29,27 +29,39 @@ from hmmr_bullet.experiments.table import TableConfig, default_workers, run_tabl
 
 
 def per_job() -> None:
-    """Seconds per job, one job at a time: a scenario's first seed (its decision map) and a
-    later one. Jobs return data only; their figures are drawn by the parent's figure pool."""
+    """Seconds per job, one job at a time: a scenario's first seed (its decision map), a later
+    one, and for a scenario with a ``[sweep]`` a seed past the table's (its line only). Jobs
+    return data only; their figures are drawn by the parent's figure pool."""
     from hmmr_bullet.core.threads import pin_process
-    from hmmr_bullet.experiments.table import load_scenarios, run_job  # what `table` sends a worker
+    from hmmr_bullet.experiments.table import plan_table, run_job  # what `table` sends a worker
 
     pin_process()
     cfg = TableConfig()
-    _, scenarios, _ = load_scenarios(cfg)
+    plan = plan_table(cfg)
+    scenarios, line = plan.scenarios, cfg.line_seeds[-1]
     run_job(scenarios[0], cfg.seeds[1], cfg)  # imports and the compiled loop, untimed
-    first, later = {}, {}
+    cost = {}  # (scenario name, "first" | "later" | "line") -> s
     print("# cost per job, one at a time (s)")
     for sc in scenarios:
-        for seed, cost in ((cfg.seeds[0], first), (cfg.seeds[1], later)):
+        kinds = [("first", cfg.seeds[0]), ("later", cfg.seeds[1])]
+        if sc.sweep is not None and line not in cfg.seeds:
+            kinds.append(("line", line))
+        for kind, seed in kinds:
             t0 = time.perf_counter()
             run_job(sc, seed, cfg)
-            cost[sc.name] = time.perf_counter() - t0
-        print(f"{sc.name:24s} first seed {first[sc.name]:5.2f}   a later seed {later[sc.name]:5.2f}")
-    table = sum(first.values()) + (len(cfg.seeds) - 1) * sum(later.values())
-    study = sum(first.values()) + 99 * sum(later.values())
-    longest = max(max(first.values()), max(later.values()))
-    print(f"the default table's {len(scenarios) * len(cfg.seeds)} jobs: {table:.0f} CPU-s")
+            cost[sc.name, kind] = time.perf_counter() - t0
+        print(f"{sc.name:24s} " + "   ".join(f"{k} seed {cost[sc.name, k]:5.2f}" for k, _ in kinds))
+
+    def kind(seed: int) -> str:
+        return "first" if seed == cfg.seeds[0] else "later" if seed in cfg.seeds else "line"
+
+    table = sum(cost[scenarios[i].name, kind(seed)] for i, seed in plan.jobs)
+    lines = sum(kind(seed) == "line" for _, seed in plan.jobs)
+    first = [cost[sc.name, "first"] for sc in scenarios]
+    later = [cost[sc.name, "later"] for sc in scenarios]
+    study = sum(first) + 99 * sum(later)  # 100 seeds: the lines run over the table's own seeds
+    longest = max(cost.values())
+    print(f"the default table's {len(plan.jobs)} jobs ({lines} of them a [sweep] line only): {table:.0f} CPU-s")
     print(f"100 seeds x {len(scenarios)} scenarios: {study:.0f} CPU-s; on N workers about "
           + ", ".join(f"{n}: {max(study / n, longest):.0f} s" for n in (2, 16, 64)))
 

@@ -19,7 +19,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from ..errors import DataError, HmmrError, ModelError, shown
-from ..limits import MAX_SEED, MAX_STATES, MAX_STEPS
+from ..limits import MAX_SEED, MAX_STATES, MAX_STEPS, MAX_TIME_STEP, MIN_TIME_STEP
 from .gmr import KP_DEFAULT, KP_MAX_DEFAULT, KP_MIN_DEFAULT
 from .velocity import MAX_WINDOW, window_problem
 
@@ -176,7 +176,7 @@ MODEL_PARAMS: tuple[Param, ...] = (
 ROLLOUT_PARAMS: tuple[Param, ...] = (
     Param("n_steps", "int", 1, MAX_STEPS, None, "steps of a reproduction; None: the median demonstration length",
           none_ok=True, error=DataError, metavar="N"),
-    Param("tau", "float", 0.0, None, None, "time step (s); None: the demonstrations' dt", strict_low=True,
+    Param("tau", "float", MIN_TIME_STEP, MAX_TIME_STEP, None, "time step (s); None: the demonstrations' dt",
           none_ok=True),
     Param("gain", "str", default="adaptive", choices=("adaptive", "constant"),
           doc="stiffness K^P: adaptive (from the state covariances, in [kp_min, kp_max]) or constant (kp)"),

@@ -22,6 +22,7 @@ import math
 import numpy as np
 
 from ..errors import NOT_FITTED, DataError, ModelError, NotFittedError
+from ..limits import MAX_TIME_STEP, MIN_TIME_STEP
 from . import kernel
 from .controller import make_controller
 from .params import STABILITY_LIMIT
@@ -187,8 +188,9 @@ class Policy:
 
     def _check_dt(self, tau, dt) -> None:
         """One-line errors for a step ``tau`` (from ``dt``) the system cannot take."""
-        if isinstance(tau, bool) or not isinstance(tau, (int, float, np.floating)) or not tau > 0:
-            raise DataError(f"dt must be a positive number of seconds, got {dt!r}")
+        if isinstance(tau, bool) or not isinstance(tau, (int, float, np.floating)) or not (
+                MIN_TIME_STEP <= tau <= MAX_TIME_STEP):
+            raise DataError(f"dt must be a time step in [{MIN_TIME_STEP:g}, {MAX_TIME_STEP:g}] s, got {dt!r}")
         if tau**2 * self._k_top >= STABILITY_LIMIT:
             raise ModelError(f"dt = {tau} is too long for K^P up to {self._k_top}: tau^2 K^P must stay below "
                              f"{STABILITY_LIMIT:g}")

@@ -57,7 +57,7 @@ def test_number_and_choice_flags():
     add_param_flags(p, ROLLOUT_PARAMS, ("tau", "kp", "bcf_gamma", "gain"))
     args = p.parse_args(["--tau", "0.02", "--kp", "80", "--gain", "constant"])
     assert (args.tau, args.kp, args.bcf_gamma, args.gain) == (0.02, 80.0, 0.5, "constant")
-    for argv, message in ((["--tau", "0"], "expected a number > 0, got '0'"),
+    for argv, message in ((["--tau", "0"], "expected a number in [1e-06, 1], got '0'"),
                           (["--kp", "nan"], "expected a number in [0, 1e+06], got 'nan'"),
                           (["--bcf-gamma", "0"], "expected a number in (0, 1], got '0'"),
                           (["--gain", "stiff"], "invalid choice: 'stiff'")):

@@ -73,7 +73,7 @@ def test_a_valid_value_comes_back_as_a_python_value(name, value, expected):
     ("n_steps", 0, DataError, "n_steps must be None or an integer in [1, 5000], got 0"),
     ("gain", "stiff", ModelError, "unknown gain 'stiff' (known: adaptive, constant)"),
     ("gain", None, ModelError, "unknown gain None (known: adaptive, constant)"),
-    ("tau", -0.01, ModelError, "tau must be None or a finite number > 0, got -0.01"),
+    ("tau", -0.01, ModelError, "tau must be None or a finite number >= 1e-06 and <= 1, got -0.01"),
 ])
 def test_a_bad_value_is_one_line_of_its_class(name, value, err, message):
     with pytest.raises(err) as e:
@@ -119,9 +119,10 @@ def test_rollout_options_resolve_defaults_from_the_table():
     ({"gain": "stiff"}, ModelError, "unknown gain 'stiff' (known: adaptive, constant)"),
     ({"position_given": "x"}, ModelError,
      "unknown position_given 'x' (known: estimated_velocity, current_velocity)"),
-    ({"tau": 0.0}, ModelError, "tau must be a finite number > 0, got 0.0"),
-    ({"tau": None}, ModelError, "tau must be a finite number > 0, got None"),  # resolved by the caller
-    ({"tau": float("nan")}, ModelError, "tau must be a finite number > 0"),
+    ({"tau": 0.0}, ModelError, "tau must be a finite number >= 1e-06 and <= 1, got 0.0"),
+    ({"tau": None}, ModelError, "tau must be a finite number >= 1e-06 and <= 1, got None"),  # resolved by the caller
+    ({"tau": float("nan")}, ModelError, "tau must be a finite number >= 1e-06 and <= 1"),
+    ({"tau": 1.5}, ModelError, "tau must be a finite number >= 1e-06 and <= 1, got 1.5"),
     ({"kp": -1}, ModelError, "kp must be a finite number >= 0"),
     ({"kp_min": float("inf")}, ModelError, "kp_min must be a finite number >= 0"),
     ({"kp_max": "200"}, ModelError, "kp_max must be a finite number >= 0"),
@@ -145,7 +146,7 @@ def test_bad_rollout_options(change, err, message):
 def test_n_steps_and_tau_are_required_by_a_rollout():
     with pytest.raises(DataError, match="n_steps must be an integer"):
         P.check_rollout_options(tau=0.01)
-    with pytest.raises(ModelError, match="tau must be a finite number > 0"):
+    with pytest.raises(ModelError, match="tau must be a finite number >= 1e-06 and <= 1"):
         P.check_rollout_options(n_steps=10)
 
 
@@ -185,4 +186,4 @@ def test_the_rendered_table_has_one_row_per_parameter():
     assert by_name["tol"][1:5] == ["model", "float", "(0, 10^6]", "0.01"]
     assert by_name["random_state"][3:5] == ["[0, 4,294,967,295] or None", "None"]
     assert by_name["gain"][3:5] == ["`adaptive`, `constant`", "`adaptive`"]
-    assert by_name["tau"][1:4] == ["reproduction", "float", "> 0 or None"]
+    assert by_name["tau"][1:4] == ["reproduction", "float", "[10^-6, 1] or None"]

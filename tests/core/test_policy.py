@@ -72,8 +72,9 @@ def test_bad_measurements_and_calls_are_one_line_errors(fitted):
         p.step(np.zeros(D + 1))
     with pytest.raises(ValueError, match="measured position contains NaN or inf"):
         p.step(np.full(D, np.nan))
-    with pytest.raises(DataError, match="dt must be a positive number of seconds"):
-        p.step(np.zeros(D), dt=0.0)
+    for dt in (0.0, 1e-7, 1.5):  # the bounds of every time step (limits.py)
+        with pytest.raises(DataError, match=rf"dt must be a time step in \[1e-06, 1\] s, got {dt}"):
+            p.step(np.zeros(D), dt=dt)
     with pytest.raises(ModelError, match=r"dt = 0.5 is too long for K\^P up to"):
         p.step(np.zeros(D), dt=0.5)
     with pytest.raises(ModelError, match="a policy runs one step per call: it takes no n_steps"):
