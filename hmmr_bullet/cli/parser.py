@@ -9,6 +9,7 @@ import math
 from .._version import __version__
 from ..core.activation import methods as registered_methods
 from ..core.params import MODEL_PARAMS
+from ..data.bags import MAX_SPLIT_GAP, MIN_SPLIT_GAP
 from ..limits import (BAXTER_SIDES, MAX_COORD, MAX_GRID, MAX_RATE_HZ, MAX_SEED, MAX_SEEDS, MAX_STEPS, MAX_TIME_SCALE,
                       MAX_TIME_STEP, MAX_WORKERS, MAX_WORLD, MIN_SCALE, MIN_TIME_STEP)
 from ..errors import RobotError
@@ -160,8 +161,9 @@ def _fit(sub, methods) -> None:
     bag.add_argument("--urdf", default=None, metavar="FILE", help="any other arm's URDF (with --ee-link)")
     bag.add_argument("--ee-link", default=None, metavar="LINK", help="the end-effector link of --urdf")
     bag.add_argument("--frame", default=None, help="the frame a pose topic must be in (checked per message)")
-    bag.add_argument("--split-gap", type=number(MIN_TIME_STEP, MAX_TIME_STEP * 1000), default=None,
-                     metavar="SECONDS", help="cut each recording at pauses of at least this long")
+    bag.add_argument("--split-gap", type=number(MIN_SPLIT_GAP, MAX_SPLIT_GAP), default=None,
+                     metavar="SECONDS", help=f"cut each recording at pauses of at least this long (from "
+                                             f"{MIN_SPLIT_GAP:g} s: a shorter pause cannot be told from a turn)")
     f.set_defaults(module="reproduce")
 
 

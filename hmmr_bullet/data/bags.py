@@ -44,6 +44,11 @@ MIN_ARM_MOTION = 1e-3
 #: s: the speed that decides is the motion over this long around a step, not the step's own: a
 #: sensor's noise over one step of a 1 kHz recording (1 um in 1 ms) is a speed of its own
 STILL_WINDOW = 0.1
+#: a step inside a still window is still unless it alone moves at this share of the top speed:
+#: across a turn at full speed a window's displacement nets out, but its steps do not
+STILL_STEP_SPEED = 0.5
+#: s: the pauses ``split_gap`` may ask for: one shorter than two windows cannot be told from a turn
+MIN_SPLIT_GAP, MAX_SPLIT_GAP = 2 * STILL_WINDOW, 1000.0
 
 
 @dataclass(frozen=True)
@@ -208,8 +213,9 @@ def still_steps(t: np.ndarray, x: np.ndarray) -> np.ndarray:
     between two stamps a microsecond apart does not make every other step still). A step's speed
     is the displacement over :data:`STILL_WINDOW` s around it (at least the step itself), so
     that the noise of a still sensor, divided by a short step, does not count as motion; a
-    window stops at a step longer than itself, which is judged alone. Every step inside a still
-    window is still: a pause keeps its full length, not its length less the window."""
+    window stops at a step longer than itself, which is judged alone. A step inside a still
+    window is still too, unless it alone moves at :data:`STILL_STEP_SPEED` of the top speed: a
+    pause keeps its full length, not its length less the window, and a turn is no pause."""
     T = len(t)
     if T < 2:
         return np.ones(0, bool)
@@ -229,12 +235,14 @@ def still_steps(t: np.ndarray, x: np.ndarray) -> np.ndarray:
     if top == 0:
         return np.ones(len(speed), bool)
     # the window of a step at a pause's edge reaches into the motion, so only steps half a window
-    # inside the pause are still by their own window; the steps of every still window are still
-    k = np.flatnonzero(speed <= STILL_SPEED * top)
+    # inside the pause are still by their own window; the slow steps of every still window are still
+    still = speed <= STILL_SPEED * top
+    k = np.flatnonzero(still)
     cover = np.zeros(T, int)
     np.add.at(cover, a[k], 1)
     np.add.at(cover, b[k], -1)
-    return np.cumsum(cover)[:-1] > 0
+    own = np.linalg.norm(np.diff(x, axis=0), axis=1) / np.maximum(steps, 1e-12)
+    return still | ((np.cumsum(cover)[:-1] > 0) & (own <= STILL_STEP_SPEED * top))
 
 
 def _split(path: Path, t: np.ndarray, x: np.ndarray, gap: float) -> list[tuple[int, int]]:

@@ -4,6 +4,7 @@ JointState through the arm's forward kinematics, poses as they are, type folders
 import numpy as np
 import pytest
 
+from hmmr_bullet.data.bags import still_steps
 from hmmr_bullet.data.files import load_demonstrations
 from hmmr_bullet.errors import DataError
 from hmmr_bullet.experiments.fit import FitRequest, fit_files
@@ -128,6 +129,18 @@ def test_a_pause_keeps_its_length_when_the_arm_stops_at_speed(ros_bags, tmp_path
     pieces = {gap: len(load_demonstrations(bag, bags=FitRequest(str(bag), topic="/ee_pose", split_gap=gap)
                                            .bag_topic()).positions) for gap in (0.97, 1.03)}
     assert pieces == {0.97: 2, 1.03: 1}
+
+
+def test_a_turn_at_full_speed_is_no_pause_and_a_gap_below_two_windows_is_refused():
+    """Across a V's turn at 0.2 m/s the displacement over 0.1 s nets out, but no step of it is
+    slow: 2 ms of it is still, not the 0.1 s of the windows around it. A pause shorter than
+    two windows cannot be told from such a turn: --split-gap refuses it."""
+    rate = 500.0
+    t = np.arange(0, 2, 1 / rate)
+    x = np.abs(t - 1.0)[:, None] * np.array([[0.2, 0.0, 0.0]])
+    assert still_steps(t, x).sum() / rate <= 0.004
+    with pytest.raises(DataError, match=r"^--split-gap 0.1: give a pause in \[0.2, 1000\] s"):
+        FitRequest("demos", topic="/ee_pose", split_gap=0.1).bag_topic()
 
 
 def test_joint_states_of_an_arm_that_does_not_move_are_refused(ros_bags, tmp_path):
