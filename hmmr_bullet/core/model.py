@@ -582,7 +582,8 @@ class TrajectoryModel:
             if key == "units" and v not in (None, "m"):  # the one unit a recording is known in
                 raise ModelError(f"metadata 'units': expected 'm' (metres and seconds) or none, got {str(v)[:60]}")
             if key == "arm" and v not in (None, *BAXTER_SIDES):
-                raise ModelError(f"metadata 'arm': expected 'left' or 'right' (Baxter's side), got {str(v)[:60]}")
+                raise ModelError(f"metadata 'arm': expected {' or '.join(map(repr, BAXTER_SIDES))} (Baxter's side), "
+                                 f"got {str(v)[:60]}")
             setattr(model, f"{key}_", v)
         return model
 

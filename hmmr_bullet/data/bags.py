@@ -197,9 +197,9 @@ def _value(path: Path, msg, kind: str, source: BagTopic, n: int):
             raise DataError(f"{where}: {len(names)} joint names but {len(msg.position)} positions")
         return [float(msg.position[names.index(j)]) for j in source.joints]
     frame = msg.header.frame_id
-    if source.frame is not None and frame != source.frame:
+    if source.frame is not None and frame.lstrip("/") != source.frame.lstrip("/"):  # ROS 1's tf wrote "/base"
         raise DataError(f"{where}: frame '{frame}', expected '{source.frame}' (--frame)")
-    if source.frame is None and source.base is not None and frame and frame != source.base:
+    if source.frame is None and source.base is not None and frame and frame.lstrip("/") != source.base:
         # an empty frame_id claims nothing; a named other frame would run displaced on the arm
         raise DataError(f"{where}: frame '{frame}', not the base frame '{source.base}' of the arm the poses will "
                         f"run on ({source.arm}); give --frame {frame} if the two are the same")

@@ -14,6 +14,7 @@ from ..data.files import load_demonstrations, unread_files
 from ..data.synthetic import Demonstrations
 from ..errors import DataError
 from ..robot import describe
+from ..robot.description import check_side
 from ..robot.kinematics import arm_kinematics, base_link
 
 
@@ -79,8 +80,7 @@ class FitRequest:
                 raise DataError("--robot, --arm, --urdf, --ee-link, --frame and --split-gap read ROS bags: give "
                                 "--topic too")
             return None
-        if self.arm is not None and self.robot != "baxter":
-            raise DataError("--arm picks Baxter's side: give --robot baxter with it")
+        check_side(self.robot, self.arm)
         if self.robot is not None and (self.urdf is not None or self.ee_link is not None):
             raise DataError("give --robot, or --urdf and --ee-link, not both")
         if (self.urdf is None) != (self.ee_link is None):

@@ -28,7 +28,7 @@ from ..errors import RobotError, ScenarioError
 from ..limits import MAX_SIM_RATE, MAX_TIME_SCALE
 from ..processes import Pool
 from ..robot import Arm, Camera, VideoRecorder, WorkspaceMap, describe
-from ..robot.description import CONTROL_MODES, RobotDescription
+from ..robot.description import CONTROL_MODES, RobotDescription, check_side
 from ..robot.execution import execute_closed
 from ..robot.push import Push, check_pushes, run_seconds
 from ..scenario import Scenario
@@ -80,7 +80,7 @@ def robot_setup(config: RobotConfig, paths: list[np.ndarray], tau: float, *, rob
         desc = describe(name, side)
     except RobotError as e:
         raise ScenarioError(f"{source}: [robot] model: {e}") from None
-    own = name == config.model and side == config.arm
+    own = desc.name == describe(config.model, config.arm).name  # the arm the table was written for
     centre = config.workspace_centre if own and config.workspace_centre is not None else desc.workspace_centre
     size = config.workspace_size if own and config.workspace_size is not None else desc.workspace_size
     wmap = WorkspaceMap.fit(paths, centre=centre, size=size, plane=config.plane,
@@ -395,6 +395,8 @@ class SimRequest:
 
     def __post_init__(self):
         object.__setattr__(self, "methods", tuple(dict.fromkeys(self.methods)))
+        if self.model is None and self.scenario is not None:  # a model run's robot is in its file
+            check_side(self.robot or self.scenario.robot.model, self.arm)
 
     @property
     def name(self) -> str | None:
@@ -487,7 +489,7 @@ def plan_sim(request: SimRequest) -> SimPlan:
         robot = getattr(model, "robot_", None)
         if robot is not None or getattr(model, "units_", None) == "m":
             config = recorded_on(config, robot, np.vstack(pts), request, getattr(model, "arm_", None))
-        _check_arm(request, config.model)
+        check_side(config.model, request.arm)
         setup = robot_setup(config, pts, model.dt_, kinematic=kinematic, source=str(request.model.path))
         notes = ()
         if not setup.kinematic and setup.dt * config.sim_rate < 1 - 1e-9:
@@ -507,7 +509,6 @@ def plan_sim(request: SimRequest) -> SimPlan:
                        off_states=tuple(float(d) for d in off), notes=notes)
     sc = request.scenario
     _check_plane(request, sc.dim, sc.source)
-    _check_arm(request, request.robot or sc.robot.model)
     setup = robot_setup(request.robot_config(sc.robot), [t.dense(500) for t in sc.types], sc.tau,
                         robot=request.robot, arm=request.arm, kinematic=kinematic, source=sc.source)
     # the runs' length is known before the fit: a push outside them is refused at once
@@ -561,13 +562,6 @@ def _check_plane(request: SimRequest, dim: int, name: str) -> None:
         raise ScenarioError(f"--plane {request.plane} places a 1-D or 2-D model in the arm's box; {name} is 3-D")
 
 
-def _check_arm(request: SimRequest, robot: str) -> None:
-    """``--arm`` picks one of Baxter's sides: on another robot it would do nothing."""
-    if request.arm is not None and robot != "baxter":
-        raise RobotError(f"--arm {request.arm} picks Baxter's side; this run is on {robot}: give --robot baxter "
-                         f"with it, or leave --arm out")
-
-
 def recorded_on(config: RobotConfig, robot: str | None, points: np.ndarray, request: SimRequest,
                 arm: str | None = None) -> RobotConfig:
     """The ``[robot]`` table of a model learned from an arm's own recordings (``points``: its
@@ -581,6 +575,8 @@ def recorded_on(config: RobotConfig, robot: str | None, points: np.ndarray, requ
     ``arm``, is another arm)."""
     changes = {"scale": 1.0 if request.scale is None else request.scale,
                "time_scale": 1.0 if request.time_scale is None else request.time_scale}
+    if robot == "baxter" and arm is None:  # a model saved before the side was kept: fit reads the left
+        arm = "left"
     own = robot is not None and request.robot in (None, robot) and (arm is None or request.arm in (None, arm))
     if own:
         changes["model"] = robot

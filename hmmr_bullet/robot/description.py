@@ -207,6 +207,14 @@ def describe(name: str, arm: str = "left") -> RobotDescription:
     return ROBOTS[key]
 
 
+def check_side(robot: str | None, arm: str | None) -> None:
+    """``arm`` picks one of Baxter's sides (``--arm``): a one-line :class:`RobotError` for it
+    on another robot (``robot``; None: none given), where it would do nothing."""
+    if arm is not None and robot != "baxter":
+        here = f", and the arm here is {robot}" if robot is not None else ""
+        raise RobotError(f"--arm {arm} picks Baxter's side{here}: give --robot baxter with it, or leave --arm out")
+
+
 def robot_names() -> tuple[str, ...]:
     """The robot names users choose from (Baxter's sides are one robot: ``[robot] arm``)."""
     return tuple(n for n in ROBOTS if n != "baxter_right")

@@ -160,5 +160,5 @@ def test_baxter_s_right_arm_fits_and_runs_where_it_was_taught(ros_bags, tmp_path
     assert main(["sim", "--model", str(model_file), "--start", *map(str, start), "--robot", "panda", "--arm", "left",
                  "--out", str(tmp_path / "panda"), "--no-progress"]) == 2
     err = capsys.readouterr().err
-    assert err == ("hmmr-bullet: error: --arm left picks Baxter's side; this run is on panda: give --robot baxter "
-                   "with it, or leave --arm out\n")
+    assert err == ("hmmr-bullet: error: --arm left picks Baxter's side, and the arm here is panda: give --robot "
+                   "baxter with it, or leave --arm out\n")

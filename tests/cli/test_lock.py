@@ -126,8 +126,12 @@ def test_a_sim_on_another_arm_locks_its_own_folder_before_the_fit(tmp_path, caps
             main(["sim", "s_shape", "--robot", "panda", "--no-progress"])
         other.hold(tmp_path / "results" / "s_shape-panda")
         assert main(["sim", "s_shape", "--robot", "panda", "--no-progress"]) == 2
-    err = capsys.readouterr().err
-    assert err.startswith(f"hmmr-bullet: error: results/s_shape-panda: another hmmr-bullet run (pid {os.getpid()})")
+        err = capsys.readouterr().err
+        assert err.startswith(f"hmmr-bullet: error: results/s_shape-panda: another hmmr-bullet run (pid {os.getpid()})")
+        # a flag that cannot go with the others is that flag's error, not the lock's
+        assert main(["sim", "s_shape", "--robot", "panda", "--arm", "right", "--no-progress"]) == 2
+        assert capsys.readouterr().err.startswith("hmmr-bullet: error: --arm right picks Baxter's side, and the arm "
+                                                  "here is panda")
 
 
 def test_a_command_removes_what_a_killed_run_left_staged_in_its_folder(tmp_path):

@@ -6,7 +6,7 @@ import pytest
 
 from hmmr_bullet.data.bags import still_steps
 from hmmr_bullet.data.files import load_demonstrations
-from hmmr_bullet.errors import DataError
+from hmmr_bullet.errors import DataError, RobotError
 from hmmr_bullet.experiments.fit import FitRequest, fit_files
 from hmmr_bullet.robot.kinematics import arm_kinematics
 
@@ -57,7 +57,8 @@ def test_poses_for_an_arm_are_in_its_base_frame_or_named_by_frame(ros_bags, tmp_
                                         r"'panda_link0' of the arm the poses will run on \(Franka Panda, link "
                                         r"panda_grasptarget\); give --frame camera if the two are the same$"):
         read("camera")
-    for frame, given in (("camera", "camera"), ("panda_link0", None), ("", None)):
+    for frame, given in (("camera", "camera"), ("panda_link0", None), ("/panda_link0", None), ("", None),
+                         ("/camera", "camera")):  # ROS 1's tf named frames with a leading slash
         assert len(read(frame, given).positions) == 1
     with pytest.raises(DataError, match=r"frame 'camera', not the base frame 'base' of the arm the poses will run on \(Baxter \(right arm\)"):
         bag, _ = _ros1_pose_bag(ros_bags, tmp_path / "b.bag", "camera")
@@ -175,7 +176,7 @@ def test_bags_that_cannot_be_read_are_one_line(ros_bags, tmp_path):
         fit_files(FitRequest(str(rec), topic="/joint_states", robot="panda", frame="panda_link0"))
     with pytest.raises(DataError, match="read ROS bags: give --topic too"):
         fit_files(FitRequest(str(rec), robot="panda"))
-    with pytest.raises(DataError, match="--arm picks Baxter's side: give --robot baxter with it"):
+    with pytest.raises(RobotError, match="^--arm right picks Baxter's side, and the arm here is panda: give --robot baxter with it"):
         fit_files(FitRequest(str(rec), topic="/joint_states", robot="panda", arm="right"))
     with pytest.raises(DataError, match="--urdf and --ee-link go together"):
         fit_files(FitRequest(str(rec), topic="/joint_states", urdf="x.urdf"))

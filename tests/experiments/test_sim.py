@@ -54,6 +54,24 @@ def test_the_other_side_of_baxter_takes_its_own_box_and_names_the_run(scenario_d
     assert plan.name == "s_shape-baxter_right"
 
 
+def test_a_baxter_model_saved_without_its_side_was_the_left_arm():
+    """fit read Baxter's left arm before models kept the side (``arm_`` None): ``--arm right``
+    then runs it as on another arm (the right arm's box), ``--arm left`` where it was recorded."""
+    from hmmr_bullet.experiments.sim import SimRequest, recorded_on
+    from hmmr_bullet.scenario.config import RobotConfig, build, table_defaults
+
+    base = build(RobotConfig, table_defaults("robot"))
+    points = np.array([[0.55, 0.25, 0.0], [0.65, 0.35, 0.1]])  # in front of the left arm (m)
+    for arm, centre in (("left", (0.6, 0.3, 0.05)), ("right", None), (None, (0.6, 0.3, 0.05))):
+        request = SimRequest(("hmmr",), model=object(), arm=arm)
+        config = recorded_on(request.robot_config(base), "baxter", points, request, None)
+        assert config.arm == (arm or "left")
+        if centre is None:
+            assert config.workspace_centre is None  # the right arm's own box
+        else:
+            np.testing.assert_allclose(config.workspace_centre, centre)
+
+
 def _runs(scenario_dir, closed: bool, kinematic: bool, methods=("hmmr", "calinon", "bcf"), **request):
     from hmmr_bullet.experiments.sim import SimRequest, execute_sim, plan_sim
 
