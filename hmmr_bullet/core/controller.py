@@ -9,7 +9,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import ModelError
+from ..errors import ModelError, shown
 from .activation import RULES, ActivationRule
 from .gmr import GMR, KP_MAX_DEFAULT
 from .params import STABILITY_LIMIT, RolloutOptions, check_rollout_options
@@ -99,8 +99,8 @@ def make_controller(model, method: str, acceleration_model=None,
     acc : (GMR, ActivationRule) or None
         The second HMM's regression and rule.
     """
-    if method not in RULES:
-        raise ModelError(f"unknown method '{method}' (known: {', '.join(RULES)})")
+    if not isinstance(method, str) or method not in RULES:
+        raise ModelError(f"unknown method {shown(method)} (known: {', '.join(RULES)})")
     o = check_rollout_options(**options)  # stable gains included
     gmr = model.regression(o.kp_min, o.kp_max)  # a one-line error for a model not fitted yet
     D = model.n_dim_

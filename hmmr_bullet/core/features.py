@@ -12,7 +12,7 @@ import numpy as np
 
 from ..errors import DataError, shown
 from ..limits import MAX_COORD, MIN_TIME_STEP
-from .velocity import MIN_LENGTH, check_time_step, savgol_velocity
+from .velocity import MIN_LENGTH, check_time_step, savgol_velocity, savgol_window
 
 
 @dataclass
@@ -48,21 +48,42 @@ def _head(values: list, n: int) -> list:
     return values if len(values) <= n else values[:n] + ["..."]
 
 
+def check_lengths(lengths, what: str, n_samples: int | None = None) -> np.ndarray:
+    """``lengths`` as an int array, or a one-line :class:`DataError` naming ``what``: a flat
+    sequence of positive whole numbers (120.0 is one; 120.5 is not), summing to ``n_samples``
+    when it is given."""
+    try:
+        values = np.asarray(lengths, dtype=float)
+    except (TypeError, ValueError):
+        values = None
+    if values is None or values.ndim != 1 or not len(values) or not np.all(np.isfinite(values)) \
+            or np.any(values != np.round(values)):
+        raise DataError(f"{what}: lengths must be a list of whole numbers of samples, got {shown(lengths)}")
+    if np.any(values <= 0):
+        raise DataError(f"{what}: lengths must be positive, got {_head(values.astype(int).tolist(), 12)}")
+    out = values.astype(np.int64)
+    if n_samples is not None and out.sum() != n_samples:
+        raise DataError(f"{what}: lengths sum to {out.sum()}, but there are {n_samples} samples")
+    return out
+
+
 def as_list(X, lengths, what: str) -> list[np.ndarray]:
     """``X`` as a list of (T, D) arrays: one 2-D array split by ``lengths`` (or whole), a 3-D
     array by its first axis, or a sequence as given; ``what`` names it in errors."""
     if isinstance(X, np.ndarray) and X.ndim == 2 and lengths is not None:
-        lengths = np.asarray(lengths, int)
-        if np.any(lengths <= 0):
-            raise DataError(f"{what}: lengths must be positive, got {lengths.tolist()}")
-        if lengths.sum() != len(X):
-            raise DataError(f"{what}: lengths sum to {lengths.sum()}, but there are {len(X)} samples")
-        return np.split(X, np.cumsum(lengths)[:-1])
+        return np.split(X, np.cumsum(check_lengths(lengths, what, len(X)))[:-1])
     if isinstance(X, np.ndarray) and X.ndim == 2:
         return [X]
-    out = list(X) if isinstance(X, np.ndarray) and X.ndim == 3 else [np.asarray(x) for x in X]
+    if isinstance(X, np.ndarray) and X.ndim < 2:
+        raise DataError(f"{what}: expected an (n_samples, D) array or a list of (T, D) arrays, got shape "
+                        f"{X.shape} (one coordinate is one column: X.reshape(-1, 1))")
+    try:
+        out = list(X) if isinstance(X, np.ndarray) else [np.asarray(x) for x in X]
+    except TypeError:  # not a sequence at all (None, a number)
+        raise DataError(f"{what}: expected an (n_samples, D) array or a list of (T, D) arrays, got "
+                        f"{shown(X)}") from None
     if lengths is not None:  # X is split already: lengths may only say what it holds
-        given = np.asarray(lengths).ravel().tolist()
+        given = check_lengths(lengths, what).tolist()
         held = [len(x) for x in out]
         if given != held:
             raise DataError(f"{what}: lengths {_head(given, 6)} disagree with the {len(out)} arrays given "
@@ -83,10 +104,11 @@ def prepare(X, dt, velocities, labels, lengths, window) -> Features:
     if not pos:
         raise DataError("no demonstrations given")
     check_time_step(dt)
-    D = pos[0].shape[1] if pos[0].ndim == 2 else -1
+    D = pos[0].shape[1] if pos[0].ndim == 2 else "D"
     for n, x in enumerate(pos):
         if x.ndim != 2 or x.shape[1] != D:
-            raise DataError(f"demonstration {n}: expected shape (T, {D}), got {x.shape}")
+            raise DataError(f"demonstration {n}: expected shape (T, {D}), got {x.shape}"
+                            + (" (one coordinate is one column: x.reshape(-1, 1))" if x.ndim == 1 else ""))
         if len(x) < MIN_LENGTH:
             raise DataError(f"demonstration {n}: {len(x)} samples, at least {MIN_LENGTH} needed")
         if not np.all(np.isfinite(x)):
@@ -96,7 +118,8 @@ def prepare(X, dt, velocities, labels, lengths, window) -> Features:
                             f"{MAX_COORD:g} (rescale your units)")
     if velocities is None:
         vel = [savgol_velocity(x, dt, window) for x in pos]
-        how = f"savgol(window={window or 'auto'})"
+        used = sorted({savgol_window(len(x), window) for x in pos})  # a window is cut to a short demonstration
+        how = f"savgol(window={'auto: ' if not window else ''}{used[0]}{f'-{used[-1]}' if len(used) > 1 else ''})"
     else:
         listed = as_list(velocities, lengths, "velocities")
         try:

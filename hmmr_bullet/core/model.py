@@ -26,6 +26,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
@@ -34,11 +35,11 @@ from typing import Sequence
 import numpy as np
 
 from .._version import __version__
-from ..errors import NOT_FITTED, DataError, ModelError, NotFittedError
+from ..errors import NOT_FITTED, DataError, ModelError, NotFittedError, shown
 from ..limits import BAXTER_SIDES, MAX_STEPS, MAX_TIME_STEP, MIN_TIME_STEP, position_names_problem
 from .em import EMRun, one_run, restart_seeds, stock_hmm, warn_if_underdetermined
-from .features import (COVAR_FLOOR, HELD_SPREAD, as_list, block_max, check_samples, feature_scale, held_directions,
-                       prepare)
+from .features import (COVAR_FLOOR, HELD_SPREAD, block_max, check_lengths, check_samples, feature_scale,
+                       held_directions, prepare)
 from .controller import max_time_step
 from .gmr import GMR, KP_MAX_DEFAULT, KP_MIN_DEFAULT
 from .model_file import RECORDING_KEYS, check_saved_arrays, read_model_file, saved_metadata, write_model_file
@@ -67,7 +68,7 @@ class FitReport:
     n_states_kept: int
     pruned: list[int]
     fit_time: float
-    velocities: str  # "given" or "savgol(window=..)"
+    velocities: str  # "given", or the Savitzky-Golay windows used: "savgol(window=119)", "savgol(window=auto: 11-13)"
     # unit vectors (D,) along which the recordings barely move (HELD_RTOL): learned as held
     held_directions: list[list[float]] = field(default_factory=list)
     # the log-likelihood per sample (original units) of each EM run's model (n_init of them, in
@@ -340,7 +341,7 @@ class TrajectoryModel:
         reproduces without importing hmmlearn and scikit-learn, which are slow to import."""
         if "_hmm" not in self.__dict__:
             if "_hmm_params" not in self.__dict__:
-                raise AttributeError("hmm_: the model is not fitted")
+                raise NotFittedError(NOT_FITTED)
             self._hmm = stock_hmm(*self._hmm_params)
         return self._hmm
 
@@ -354,14 +355,27 @@ class TrajectoryModel:
         if not hasattr(self, "means_"):
             raise NotFittedError(NOT_FITTED)
 
-    def _features(self, X, lengths) -> np.ndarray:
-        """``[x, xdot]`` samples checked for :meth:`score` and :meth:`predict`, standardised."""
+    def __sklearn_is_fitted__(self) -> bool:
+        """For scikit-learn's ``check_is_fitted``."""
+        return hasattr(self, "means_")
+
+    def __sklearn_tags__(self):
+        """For scikit-learn's utilities (``get_tags``, ``check_is_fitted``; scikit-learn >= 1.6):
+        an estimator of 2-D arrays, no target. Imported here: only those utilities ask."""
+        from sklearn.utils import Tags, TargetTags
+
+        return Tags(estimator_type=None, target_tags=TargetTags(required=False))
+
+    def _features(self, X, lengths) -> tuple[np.ndarray, np.ndarray | None]:
+        """``[x, xdot]`` samples checked for :meth:`score` and :meth:`predict`, standardised,
+        and ``lengths`` checked (whole numbers, positive, summing to n_samples)."""
         self._check_fitted()
-        x = check_samples(X, 2 * self.n_dim_, "X ([x, xdot] samples)")
+        what = "X ([x, xdot] samples)"
+        x = check_samples(X, 2 * self.n_dim_, what)
         if lengths is not None:
-            as_list(x, lengths, "X ([x, xdot] samples)")  # positive, summing to n_samples
+            lengths = check_lengths(lengths, what, len(x))
         mean, std = self._scaler
-        return (x - mean) / std
+        return (x - mean) / std, lengths
 
     def score(self, X: np.ndarray, lengths: Sequence[int] | None = None) -> float:
         """Log-likelihood of ``[x, xdot]`` samples (original units).
@@ -377,7 +391,7 @@ class TrajectoryModel:
         -------
         float
         """
-        z = self._features(X, lengths)
+        z, lengths = self._features(X, lengths)
         with one_blas_thread():
             return float(self.hmm_.score(z, lengths)) - len(z) * np.log(self._scaler[1]).sum()
 
@@ -395,7 +409,7 @@ class TrajectoryModel:
         -------
         ndarray of int, shape (n_samples,)
         """
-        z = self._features(X, lengths)
+        z, lengths = self._features(X, lengths)
         with one_blas_thread():
             return self.hmm_.predict(z, lengths)
 
@@ -490,6 +504,7 @@ class TrajectoryModel:
         ``dt``, ``n_steps``, ``n_dim``, ``fit_report``, package version).
         """
         self._check_fitted()
+        path = _file_path(path, "save")
         mean, std = self._scaler
         arrays = {"means_": self.means_, "covars_": self.covars_, "startprob_": self.startprob_,
                   "transmat_": self.transmat_, "weights_": self.weights_, "phase_": self.phase_,
@@ -520,7 +535,7 @@ class TrajectoryModel:
     def load(cls, path: str | Path) -> TrajectoryModel:
         """Read a model written by :meth:`save`; it predicts and reproduces bit for bit as the
         saved one. Every problem with the file is one :class:`ModelError` line naming it."""
-        path = Path(path)
+        path = _file_path(path, "load")
         arrays, meta = read_model_file(path)
         try:
             return cls._from_saved(arrays, meta)
@@ -586,6 +601,13 @@ class TrajectoryModel:
                                  f"got {str(v)[:60]}")
             setattr(model, f"{key}_", v)
         return model
+
+
+def _file_path(path, what: str) -> Path:
+    """``path`` as a Path, or one :class:`ModelError` line: a str or an ``os.PathLike``."""
+    if not isinstance(path, (str, os.PathLike)) or isinstance(path, bytes):
+        raise ModelError(f"{what}: expected a file path (str or pathlib.Path), got {shown(path)}")
+    return Path(path)
 
 
 def _render_parameters(doc: str) -> str:

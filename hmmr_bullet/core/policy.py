@@ -21,12 +21,13 @@ import math
 
 import numpy as np
 
-from ..errors import NOT_FITTED, DataError, ModelError, NotFittedError
-from ..limits import MAX_TIME_STEP, MIN_TIME_STEP
+from ..errors import NOT_FITTED, DataError, ModelError, NotFittedError, shown
+from ..limits import MAX_COORD
 from . import kernel
 from .controller import make_controller
-from .params import STABILITY_LIMIT
+from .params import ROLLOUT_PARAMS, STABILITY_LIMIT, names
 from .rollout import ENGINES, _check_starts, _RuleState, _step
+from .velocity import check_time_step
 
 
 class Policy:
@@ -62,6 +63,10 @@ class Policy:
                  **options):
         if "n_steps" in options:
             raise ModelError("a policy runs one step per call: it takes no n_steps")
+        known = [n for n in names(ROLLOUT_PARAMS) if n != "n_steps"]
+        unknown = next((k for k in options if k not in known), None)
+        if unknown is not None:  # threads and record_h are a batch rollout's: a policy steps one start
+            raise ModelError(f"unknown policy option {shown(unknown)} (known: {', '.join(known)})")
         if not hasattr(model, "means_"):
             raise NotFittedError(NOT_FITTED)
         if engine not in ENGINES:
@@ -162,11 +167,14 @@ class Policy:
         if x.shape != (D,):
             raise DataError(f"measured position: expected shape ({D},), got {x.shape}")
         # per element in Python: for the few coordinates of a position, cheaper than a ufunc
-        if not all(map(math.isfinite, x.tolist())):
-            raise DataError(f"measured position contains NaN or inf: {x.tolist()}")
+        values = x.tolist()
+        if not all(map(math.isfinite, values)):
+            raise DataError(f"measured position contains NaN or inf: {values}")
+        if max(map(abs, values)) > MAX_COORD:  # as reset's start: a reading this far is no position
+            raise DataError(f"measured position: coordinates up to {max(map(abs, values)):.3g}; at most {MAX_COORD:g}")
         tau = self.tau if dt is None else dt
         if tau != self._dt_ok or type(tau) is not type(self._dt_ok):  # checked once per value
-            self._check_dt(tau, dt)
+            self._check_dt(tau)
         if self._tick is not None:
             shifted, xdot = self._tick(x - self._origin, float(tau))
             x_next, xdot = shifted + self._origin, xdot.copy()
@@ -186,11 +194,9 @@ class Policy:
             raise ModelError(f"the policy diverged from {x.tolist()}: the gains are too high for this dt")
         return x_next, self._xdot[0].copy()
 
-    def _check_dt(self, tau, dt) -> None:
-        """One-line errors for a step ``tau`` (from ``dt``) the system cannot take."""
-        if isinstance(tau, bool) or not isinstance(tau, (int, float, np.floating)) or not (
-                MIN_TIME_STEP <= tau <= MAX_TIME_STEP):
-            raise DataError(f"dt must be a time step in [{MIN_TIME_STEP:g}, {MAX_TIME_STEP:g}] s, got {dt!r}")
+    def _check_dt(self, tau) -> None:
+        """One-line errors for a step ``tau`` the system cannot take."""
+        check_time_step(tau)
         if tau**2 * self._k_top >= STABILITY_LIMIT:
             raise ModelError(f"dt = {tau} is too long for K^P up to {self._k_top}: tau^2 K^P must stay below "
                              f"{STABILITY_LIMIT:g}")

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import NOT_FITTED, DataError, ModelError, NotFittedError
+from ..errors import NOT_FITTED, DataError, ModelError, NotFittedError, shown
 from ..limits import MAX_COORD, MAX_STARTS, check_allocation
 from . import kernel
 from .activation import RULES, ActivationRule, Forward, predict
@@ -219,12 +219,12 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", *, record_h: bool = 
     -------
     Rollout
     """
-    if method not in RULES:
-        raise ModelError(f"unknown method '{method}' (known: {', '.join(RULES)})")
     if engine not in ENGINES:
         raise ModelError(f"unknown engine '{engine}' (known: {', '.join(ENGINES)})")
     if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
         raise ModelError(f"threads must be a positive integer, got {threads!r}")
+    if not isinstance(record_h, (bool, np.bool_)):
+        raise ModelError(f"record_h must be True or False, got {shown(record_h)}")
     o, ctl, acc = make_controller(model, method, acceleration_model, **options)
     x = _check_starts(model, start)
     tau, gmr, rule = o.tau, ctl.gmr, ctl.rule

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import DataError
+from ..errors import DataError, shown
 from ..limits import MAX_TIME_STEP, MIN_TIME_STEP
 
 MIN_LENGTH = 5  # samples per demonstration: below this no velocity estimate is meaningful
@@ -17,9 +17,12 @@ MAX_WINDOW = 201  # samples: the largest Savitzky-Golay window (default or given
 
 
 def check_time_step(dt) -> None:
-    """A time step must be a number of seconds in [MIN_TIME_STEP, MAX_TIME_STEP] (one-line DataError)."""
-    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.number)) or not (
-            np.isfinite(dt) and MIN_TIME_STEP <= dt <= MAX_TIME_STEP):
+    """A time step must be a real number of seconds in [MIN_TIME_STEP, MAX_TIME_STEP] (one-line
+    DataError; a value of another type, a 0-d array or a complex number, is named as such)."""
+    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.integer, np.floating)):
+        hint = "; give float(dt)" if isinstance(dt, np.ndarray) and dt.size == 1 else ""
+        raise DataError(f"dt must be a number of seconds, got {shown(dt)} (a {type(dt).__name__}{hint})")
+    if not (np.isfinite(dt) and MIN_TIME_STEP <= dt <= MAX_TIME_STEP):
         raise DataError(f"dt must be a time step in [{MIN_TIME_STEP:g}, {MAX_TIME_STEP:g}] s, got {dt!r}")
 
 
@@ -73,7 +76,12 @@ def savgol_velocity(x: np.ndarray, dt: float, window: int = 0) -> np.ndarray:
         raise DataError(f"positions: expected shape (T, D) with T >= {MIN_LENGTH}, got {x.shape}")
     from scipy.signal import savgol_filter  # a slow import (scipy.stats behind it): only when needed
 
-    T = len(x)
-    w = window or min(MAX_WINDOW, max(5, int(round(T / 10)) | 1))
-    w = min(w, T if T % 2 else T - 1)
+    w = savgol_window(len(x), window)
     return savgol_filter(x, w, polyorder=min(3, w - 1), deriv=1, delta=dt, axis=0, mode="interp")
+
+
+def savgol_window(T: int, window: int = 0) -> int:
+    """The window :func:`savgol_velocity` uses on ``T`` samples: ``window`` (0: the odd number
+    nearest T/10, from 5, at most :data:`MAX_WINDOW`), and at most T (the odd number below it)."""
+    w = window or min(MAX_WINDOW, max(5, int(round(T / 10)) | 1))
+    return min(w, T if T % 2 else T - 1)

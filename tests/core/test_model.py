@@ -338,7 +338,7 @@ def test_demonstrations_longer_than_a_reproduction_can_be_are_refused_with_the_s
 
 
 @pytest.mark.parametrize("kwargs, err, match", [
-    ({"dt": "0.01"}, DataError, r"dt must be a time step in \[1e-06, 1\] s"),
+    ({"dt": "0.01"}, DataError, r"dt must be a number of seconds, got '0.01' \(a str\)"),
     ({"dt": 0.01, "labels": [-1] + [0] * 7}, DataError, "labels: expected one integer >= 0"),
     ({"dt": 0.01, "lengths": [800, 0]}, DataError, "lengths must be positive"),
 ])
@@ -347,6 +347,73 @@ def test_bad_fit_arguments(v_fit, kwargs, err, match):
     X = np.vstack(demos.positions) if "lengths" in kwargs else demos.positions
     with pytest.raises(err, match=match):
         TrajectoryModel(4).fit(X, **kwargs)
+
+
+@pytest.mark.parametrize("call, match", [
+    # lengths: whole numbers or refused, never cut (120.5 fitted as 120, silently)
+    (lambda m, P, X: TrajectoryModel(4).fit(np.vstack(P), 0.01, lengths=[120.5] * 8),
+     r"^positions: lengths must be a list of whole numbers of samples, got \[120.5, "),
+    (lambda m, P, X: TrajectoryModel(4).fit(np.vstack(P), 0.01, lengths=[None, 960]), r"got \[None, 960\]$"),
+    (lambda m, P, X: m.score(X, lengths=[120.7] * 8), r"^X \(\[x, xdot\] samples\): lengths must be a list of whole"),
+    (lambda m, P, X: m.predict(X, lengths="abc"), r"lengths must be a list of whole numbers of samples, got 'abc'$"),
+    # what is not a set of demonstrations
+    (lambda m, P, X: TrajectoryModel(4).fit(None, 0.01),
+     r"^positions: expected an \(n_samples, D\) array or a list of \(T, D\) arrays, got None$"),
+    (lambda m, P, X: TrajectoryModel(4).fit(np.vstack(P)[:, 0], 0.01),
+     r"got shape \(960,\) \(one coordinate is one column: X.reshape\(-1, 1\)\)$"),
+    (lambda m, P, X: TrajectoryModel(4).fit([p[:, 0] for p in P], 0.01),
+     r"^demonstration 0: expected shape \(T, D\), got \(120,\) \(one coordinate is one column"),
+    (lambda m, P, X: TrajectoryModel(4).fit(P, np.complex128(0.01)), r"^dt must be a number of seconds, got"),
+    (lambda m, P, X: TrajectoryModel(4).fit(P, 0.01, velocities=0.0),
+     r"^velocities: expected an \(n_samples, D\) array or a list"),
+    # arguments of another type
+    (lambda m, P, X: m.reproduce(P[0][0], method=["hmmr"]), r"^unknown method \['hmmr'\] \(known: gmm,"),
+    (lambda m, P, X: m.reproduce(P[0][0], record_h="no"), r"^record_h must be True or False, got 'no'$"),
+    (lambda m, P, X: m.save(3), r"^save: expected a file path \(str or pathlib.Path\), got 3$"),
+    (lambda m, P, X: TrajectoryModel.load(None), r"^load: expected a file path \(str or pathlib.Path\), got None$"),
+], ids=["fit-lengths-half", "fit-lengths-none", "score-lengths", "predict-lengths", "fit-none", "fit-1d-array",
+        "fit-1d-demos", "fit-complex-dt", "fit-velocities-number", "method-list", "record_h", "save-int", "load-none"])
+def test_api_arguments_of_the_wrong_kind_are_one_line(v_fit, call, match):
+    """Found by a read of the Python API: each was a raw TypeError from numpy or pathlib, a
+    failure deep in hmmlearn, or silently truncated lengths."""
+    _, demos, m = v_fit
+    X = np.hstack([np.vstack(demos.positions), np.vstack(demos.velocities)])
+    with pytest.raises((DataError, ModelError), match=match) as e:
+        call(m, demos.positions, X)
+    assert "\n" not in str(e.value)
+
+
+def test_whole_lengths_given_as_floats_and_scikit_learns_checks(v_fit):
+    """lengths of 120.0 are 120 samples (score and predict pass them to hmmlearn as integers);
+    scikit-learn's own utilities know whether a model is fitted."""
+    from sklearn.base import clone
+    from sklearn.exceptions import NotFittedError as SklearnNotFitted
+    from sklearn.utils.validation import check_is_fitted
+
+    _, demos, m = v_fit
+    X = np.hstack([np.vstack(demos.positions), np.vstack(demos.velocities)])
+    lengths = [len(p) for p in demos.positions]
+    assert m.score(X, lengths=[float(n) for n in lengths]) == m.score(X, lengths=lengths)
+    np.testing.assert_array_equal(m.predict(X, lengths=np.array(lengths, float)), m.predict(X, lengths=lengths))
+    check_is_fitted(m)
+    with pytest.raises(SklearnNotFitted):
+        check_is_fitted(clone(m))
+    with pytest.raises(ModelError, match="not fitted"):  # and an AttributeError: hasattr says False
+        clone(m).hmm_
+    assert not hasattr(clone(m), "hmm_")
+
+
+def test_the_fit_report_names_the_window_each_demonstration_got(v_fit):
+    """A window longer than a demonstration is cut to it (the odd number below its length):
+    the report says what was used, not what was asked."""
+    _, demos, _ = v_fit
+    P = demos.positions  # 120 samples each
+    report = lambda **kw: TrajectoryModel(4, random_state=0, **kw).fit(P, demos.dt).fit_report_.velocities  # noqa: E731
+    assert report(velocity_window=201) == "savgol(window=119)"
+    assert report(velocity_window=11) == "savgol(window=11)"
+    assert report() == "savgol(window=auto: 13)"
+    short = TrajectoryModel(4, random_state=0).fit([P[0], P[1][:60]], demos.dt)
+    assert short.fit_report_.velocities == "savgol(window=auto: 7-13)"
 
 
 def test_non_integer_number_of_states(v_fit):

@@ -83,6 +83,20 @@ def test_bad_measurements_and_calls_are_one_line_errors(fitted):
         model.policy("nope")
     with pytest.raises(DataError, match="reset: expected one start point"):
         p.reset(np.zeros((2, D)))
+    # a reading beyond every coordinate's bound is refused as reset's start is; it ran on, and
+    # its weights, forgotten nowhere, sent the rest of the run to the other type
+    with pytest.raises(DataError, match=r"^measured position: coordinates up to 1e\+300; at most 1e\+06$"):
+        p.step(np.full(D, 1e300))
+    for dt, message in ((np.array(0.01), r"got array\(0.01\) \(a ndarray; give float\(dt\)\)"),
+                        (np.complex128(0.01), r"got .*\(a complex128\)"), ("0.01", r"got '0.01' \(a str\)")):
+        with pytest.raises(DataError, match=r"^dt must be a number of seconds, " + message):
+            p.step(np.zeros(D), dt=dt)
+    assert np.all(np.isfinite(p.step(np.zeros(D), dt=np.float32(0.01))[0]))  # numpy's numbers are numbers
+    for option in ("threads", "record_h", "foo"):  # a batch's options, or none
+        with pytest.raises(ModelError, match=rf"^unknown policy option '{option}' \(known: tau, gain, kp,"):
+            model.policy("hmmr", **{option: 1})
+    with pytest.raises(ModelError, match=r"^unknown method \['hmmr'\] \(known: gmm,"):
+        model.policy(["hmmr"])
 
 
 def test_a_measurement_far_from_the_data_stays_bounded(fitted):

@@ -49,11 +49,11 @@ def test_poses_for_an_arm_are_in_its_base_frame_or_named_by_frame(ros_bags, tmp_
     poses in another named frame are refused unless --frame names it; an empty frame_id
     claims nothing and is read."""
     def read(frame, given=None):
-        bag, _ = _ros1_pose_bag(ros_bags, tmp_path / f"{frame or 'none'}-{given}.bag", frame)
+        bag, _ = _ros1_pose_bag(ros_bags, tmp_path / f"{frame.strip('/') or 'none'}-{given}-{len(frame)}.bag", frame)
         return load_demonstrations(bag, bags=FitRequest(str(bag), topic="/ee_pose", robot="panda",
                                                         frame=given).bag_topic())
 
-    with pytest.raises(DataError, match=r"camera-None.bag: message 0 on /ee_pose: frame 'camera', not the base frame "
+    with pytest.raises(DataError, match=r"camera-None-6.bag: message 0 on /ee_pose: frame 'camera', not the base frame "
                                         r"'panda_link0' of the arm the poses will run on \(Franka Panda, link "
                                         r"panda_grasptarget\); give --frame camera if the two are the same$"):
         read("camera")
