@@ -26,7 +26,7 @@ def bench_chain(repeats: int = 3) -> dict:
     median of ``repeats`` each; and the largest end-effector distance between the two."""
     from hmmr_bullet import Scenario
     from hmmr_bullet.experiments.reproduce import run_reproduce
-    from hmmr_bullet.experiments.sim import scenario_plans, scenario_setup
+    from hmmr_bullet.experiments.arm_runs import scenario_plans, scenario_setup
     from hmmr_bullet.robot import arm as arm_module
 
     root = __import__("pathlib").Path(__file__).resolve().parent.parent

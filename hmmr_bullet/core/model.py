@@ -26,7 +26,6 @@
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
@@ -35,14 +34,15 @@ from typing import Sequence
 import numpy as np
 
 from .._version import __version__
-from ..errors import NOT_FITTED, DataError, ModelError, NotFittedError, shown
-from ..limits import BAXTER_SIDES, MAX_STEPS, MAX_TIME_STEP, MIN_TIME_STEP, position_names_problem
+from ..errors import NOT_FITTED, DataError, ModelError, NotFittedError
+from ..limits import MAX_STEPS, MAX_TIME_STEP, MIN_TIME_STEP
 from .em import EMRun, one_run, restart_seeds, stock_hmm, warn_if_underdetermined
 from .features import (COVAR_FLOOR, HELD_SPREAD, block_max, check_lengths, check_samples, feature_scale,
                        held_directions, prepare)
 from .controller import max_time_step
 from .gmr import GMR, KP_MAX_DEFAULT, KP_MIN_DEFAULT
-from .model_file import RECORDING_KEYS, check_saved_arrays, read_model_file, saved_metadata, write_model_file
+from .model_file import (RECORDING_KEYS, check_saved_arrays, file_path, read_model_file, saved_metadata, saved_names,
+                         saved_recording, write_model_file)
 from .params import MODEL_PARAMS, check, names, numpydoc
 from .params import defaults as _defaults
 from .policy import Policy
@@ -504,7 +504,7 @@ class TrajectoryModel:
         ``dt``, ``n_steps``, ``n_dim``, ``fit_report``, package version).
         """
         self._check_fitted()
-        path = _file_path(path, "save")
+        path = file_path(path, "save")
         mean, std = self._scaler
         arrays = {"means_": self.means_, "covars_": self.covars_, "startprob_": self.startprob_,
                   "transmat_": self.transmat_, "weights_": self.weights_, "phase_": self.phase_,
@@ -535,7 +535,7 @@ class TrajectoryModel:
     def load(cls, path: str | Path) -> TrajectoryModel:
         """Read a model written by :meth:`save`; it predicts and reproduces bit for bit as the
         saved one. Every problem with the file is one :class:`ModelError` line naming it."""
-        path = _file_path(path, "load")
+        path = file_path(path, "load")
         arrays, meta = read_model_file(path)
         try:
             return cls._from_saved(arrays, meta)
@@ -579,35 +579,9 @@ class TrajectoryModel:
         model.n_dim_, model.dt_, model.n_steps_ = D, float(dt), n_steps
         model.fit_report_ = FitReport(**report)
         n_types = model.state_types_.shape[1] if model.state_types_ is not None else None
-        for key, n in (("columns", D), ("type_names", n_types)):
-            v = meta.get(key)
-            ok = v is None or (isinstance(v, list) and len(v) == n and all(isinstance(x, str) and len(x) <= 100
-                                                                           for x in v))
-            if not ok:
-                want = f"{n} names" if n is not None else "none: the file has no state_types_ array"
-                raise ModelError(f"metadata '{key}': expected {want}, got {str(v)[:60]}")
-            problem = position_names_problem(v) if key == "columns" and v is not None else None
-            if problem:
-                raise ModelError(f"metadata 'columns': {problem}")
-            setattr(model, f"{key}_", None if v is None else tuple(v))
-        for key in RECORDING_KEYS:
-            v = meta.get(key)
-            if v is not None and not (isinstance(v, str) and 0 < len(v) <= 100):
-                raise ModelError(f"metadata '{key}': expected a name, got {str(v)[:60]}")
-            if key == "units" and v not in (None, "m"):  # the one unit a recording is known in
-                raise ModelError(f"metadata 'units': expected 'm' (metres and seconds) or none, got {str(v)[:60]}")
-            if key == "arm" and v not in (None, *BAXTER_SIDES):
-                raise ModelError(f"metadata 'arm': expected {' or '.join(map(repr, BAXTER_SIDES))} (Baxter's side), "
-                                 f"got {str(v)[:60]}")
-            setattr(model, f"{key}_", v)
+        for key, value in {**saved_names(meta, D, n_types), **saved_recording(meta)}.items():
+            setattr(model, f"{key}_", value)
         return model
-
-
-def _file_path(path, what: str) -> Path:
-    """``path`` as a Path, or one :class:`ModelError` line: a str or an ``os.PathLike``."""
-    if not isinstance(path, (str, os.PathLike)) or isinstance(path, bytes):
-        raise ModelError(f"{what}: expected a file path (str or pathlib.Path), got {shown(path)}")
-    return Path(path)
 
 
 def _render_parameters(doc: str) -> str:

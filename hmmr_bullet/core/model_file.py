@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import io
 import json
+import os
 from pathlib import Path
 
 import numpy as np
 
 from ..atomic import atomic_write
-from ..errors import ModelError
+from ..errors import ModelError, shown
+from ..limits import BAXTER_SIDES, position_names_problem
 from ..npy import Unreadable, load_arrays
 
 FORMAT_NAME = "hmmr_bullet.TrajectoryModel"  # the "format" of a saved model's metadata
@@ -125,3 +127,46 @@ def check_saved_arrays(a: dict[str, np.ndarray], D: int) -> None:
     for key, arr in dists:
         if np.any(arr < 0) or not np.allclose(arr.sum(-1), 1.0, atol=1e-6):
             raise ModelError(f"array '{key}' is not a probability distribution (rows must sum to 1)")
+
+
+def saved_names(meta: dict, D: int, n_types: int | None) -> dict[str, tuple[str, ...] | None]:
+    """The optional names of the metadata, checked: ``columns`` (``D`` position names) and
+    ``type_names`` (``n_types``; none without a ``state_types_`` array)."""
+    out = {}
+    for key, n in (("columns", D), ("type_names", n_types)):
+        v = meta.get(key)
+        ok = v is None or (isinstance(v, list) and len(v) == n and all(isinstance(x, str) and len(x) <= 100
+                                                                       for x in v))
+        if not ok:
+            want = f"{n} names" if n is not None else "none: the file has no state_types_ array"
+            raise ModelError(f"metadata '{key}': expected {want}, got {str(v)[:60]}")
+        problem = position_names_problem(v) if key == "columns" and v is not None else None
+        if problem:
+            raise ModelError(f"metadata 'columns': {problem}")
+        out[key] = None if v is None else tuple(v)
+    return out
+
+
+def saved_recording(meta: dict) -> dict[str, str | None]:
+    """The metadata's :data:`RECORDING_KEYS`, checked: names, ``units`` none or ``"m"``,
+    ``arm`` one of Baxter's sides."""
+    out = {}
+    for key in RECORDING_KEYS:
+        v = meta.get(key)
+        if v is not None and not (isinstance(v, str) and 0 < len(v) <= 100):
+            raise ModelError(f"metadata '{key}': expected a name, got {str(v)[:60]}")
+        if key == "units" and v not in (None, "m"):  # the one unit a recording is known in
+            raise ModelError(f"metadata 'units': expected 'm' (metres and seconds) or none, got {str(v)[:60]}")
+        if key == "arm" and v not in (None, *BAXTER_SIDES):
+            raise ModelError(f"metadata 'arm': expected {' or '.join(map(repr, BAXTER_SIDES))} (Baxter's side), "
+                             f"got {str(v)[:60]}")
+        out[key] = v
+    return out
+
+
+def file_path(path, what: str) -> Path:
+    """``path`` as a Path, or one :class:`ModelError` line naming ``what`` (``save``,
+    ``load``): a str or an ``os.PathLike``."""
+    if not isinstance(path, (str, os.PathLike)) or isinstance(path, bytes):
+        raise ModelError(f"{what}: expected a file path (str or pathlib.Path), got {shown(path)}")
+    return Path(path)

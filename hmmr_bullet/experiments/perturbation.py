@@ -26,7 +26,8 @@ from ..robot.push import Push
 from ..scenario import Scenario
 from .reproduce import ReproduceResult
 from .stats import median_iqr, wilson
-from .sim import Plan, RobotSetup, Run, check_reach, closing, execute_one
+from .arm_runs import Plan, RobotSetup, Run, check_reach, execute_one
+from .sim import closing
 
 #: the pushes' sizes: the force that would hold the free arm's tool point this share of the
 #: scenario's extent away from its target (force = stiffness x share x extent, in metres);

@@ -86,7 +86,7 @@ def table1_over_seeds(sim_rows: list[dict], scenario: str, methods, unbiased: bo
     """The paper's Table 1 per method: end-effector RMS against the expected trajectory of
     the type produced, median [IQR] over seeds, from the unbiased start (``unbiased=False``:
     the biased starts, a table of their own), in both norms: Euclidean (``rms_*``) and per
-    coordinate (``coord_*``). :func:`hmmr_bullet.experiments.sim.table1` is one run's."""
+    coordinate (``coord_*``). :func:`hmmr_bullet.experiments.arm_runs.table1` is one run's."""
     out = []
     for m in methods:
         rs = _runs(sim_rows, scenario, m, unbiased)

@@ -36,7 +36,7 @@ from .decision import decision_row
 from .perturbation import PerturbationResult, run_perturbation
 from .reproduce import (ReproduceResult, evaluate, fit_acceleration_model, fit_scenario, run_reproduce,
                         scenario_rollout)
-from .sim import execute_all, scenario_setup
+from .arm_runs import execute_all, scenario_setup
 from .sweep import switch_point
 
 __all__ = ["TableConfig", "TablePlan", "JobResult", "TableResult", "DecisionMap", "plan_table", "run_table",

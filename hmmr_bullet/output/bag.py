@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ..bagio import BagWriter
-from ..experiments.sim import Run
+from ..experiments.arm_runs import Run
 from ..robot.kinematics import base_link
 from .trajectories import resample
 

@@ -16,7 +16,7 @@ from matplotlib.patches import Ellipse, Patch  # noqa: E402
 
 from ..core.metrics import type_distances, velocity_jumps  # noqa: E402
 from ..experiments import perturbation as pert  # noqa: E402
-from ..experiments.sim import workspace_map  # noqa: E402
+from ..experiments.arm_runs import workspace_map  # noqa: E402
 from ..experiments.stats import wilson  # noqa: E402
 from .figure_layout import MIN_WIDTH, fixed_layout, legend_grid, save_figure  # noqa: E402
 
@@ -131,7 +131,7 @@ def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
     aspect) and the error over time, one line per start (lower row, mm; µm when every error is
     below 0.1 mm).
 
-    ``runs``: :class:`~hmmr_bullet.experiments.sim.Run` objects. Without an expected
+    ``runs``: :class:`~hmmr_bullet.experiments.arm_runs.Run` objects. Without an expected
     trajectory (``sim --model``) the error is against the commanded path.
     """
     methods = list(dict.fromkeys(r.plan.method for r in runs))

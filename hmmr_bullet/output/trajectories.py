@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_write
-from ..experiments.sim import Run
+from ..experiments.arm_runs import Run
 from .files import write_numeric_csv
 
 def resample(t: np.ndarray, values: np.ndarray, rate: float) -> tuple[np.ndarray, np.ndarray]:

@@ -8,7 +8,7 @@ import pytest
 
 from hmmr_bullet import Scenario
 from hmmr_bullet.experiments import perturbation as pert
-from hmmr_bullet.experiments.sim import Plan, Run, scenario_setup
+from hmmr_bullet.experiments.arm_runs import Plan, Run, scenario_setup
 
 
 def test_every_closed_loop_condition_and_the_open_loop_subset():

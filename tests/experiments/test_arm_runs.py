@@ -1,0 +1,32 @@
+"""A scenario's robot setup (experiments/arm_runs.py): the ``[robot]`` table's scale and box on its
+own robot, the chosen robot's default box on another."""
+
+import numpy as np
+import pytest
+
+from hmmr_bullet import Scenario
+from hmmr_bullet.experiments.arm_runs import scenario_setup
+
+
+def test_s_shape_on_baxter_is_0_12_m_per_scenario_unit(scenario_dir):
+    sc = Scenario.load(scenario_dir / "s_shape.toml")
+    setup = scenario_setup(sc)
+    assert setup.robot.name == "baxter"
+    assert setup.wmap.scale == pytest.approx(0.12)
+    # one scenario unit along each axis is 0.12 m in the world, in every direction
+    unit = setup.wmap.to_world(np.vstack([np.zeros(3), np.eye(3)]))
+    np.testing.assert_allclose(np.linalg.norm(unit[1:] - unit[0], axis=1), 0.12, rtol=1e-12)
+    for t in sc.types:
+        assert not setup.wmap.outside(setup.wmap.to_world(t.dense(500))).any(), t.name
+
+
+def test_another_robot_ignores_the_scenarios_scale_and_fits_its_own_box(scenario_dir):
+    """``sim s_shape --robot panda``: the scale written for Baxter's box gives way to one that
+    fits the Panda's default box."""
+    sc = Scenario.load(scenario_dir / "s_shape.toml")
+    setup = scenario_setup(sc, robot="panda")
+    assert setup.robot.name == "panda"
+    assert setup.wmap.scale != pytest.approx(0.12)
+    np.testing.assert_allclose(setup.wmap.centre, setup.robot.workspace_centre)
+    for t in sc.types:
+        assert not setup.wmap.outside(setup.wmap.to_world(t.dense(500))).any(), t.name
