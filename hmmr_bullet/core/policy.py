@@ -168,10 +168,12 @@ class Policy:
             raise DataError(f"measured position: expected shape ({D},), got {x.shape}")
         # per element in Python: for the few coordinates of a position, cheaper than a ufunc
         values = x.tolist()
-        if not all(map(math.isfinite, values)):
-            raise DataError(f"measured position contains NaN or inf: {values}")
-        if max(map(abs, values)) > MAX_COORD:  # as reset's start: a reading this far is no position
-            raise DataError(f"measured position: coordinates up to {max(map(abs, values)):.3g}; at most {MAX_COORD:g}")
+        if not math.hypot(*values) <= MAX_COORD:  # one call passes every ordinary reading; NaN fails it
+            if not all(map(math.isfinite, values)):
+                raise DataError(f"measured position contains NaN or inf: {values}")
+            if max(map(abs, values)) > MAX_COORD:  # bounded as reset's start is: a reading this far is no position
+                raise DataError(f"measured position: coordinates up to {max(map(abs, values)):.3g}; "
+                                f"at most {MAX_COORD:g}")
         tau = self.tau if dt is None else dt
         if tau != self._dt_ok or type(tau) is not type(self._dt_ok):  # checked once per value
             self._check_dt(tau)

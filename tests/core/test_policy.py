@@ -87,6 +87,9 @@ def test_bad_measurements_and_calls_are_one_line_errors(fitted):
     # its weights, forgotten nowhere, sent the rest of the run to the other type
     with pytest.raises(DataError, match=r"^measured position: coordinates up to 1e\+300; at most 1e\+06$"):
         p.step(np.full(D, 1e300))
+    with pytest.raises(DataError, match="measured position contains NaN or inf"):
+        p.step(np.array([np.nan] + [1e300] * (D - 1)))
+    p.reset(sc.starts[0].point).step(np.full(D, 9e5))  # each coordinate in its bound, however far the point
     for dt, message in ((np.array(0.01), r"got array\(0.01\) \(a ndarray; give float\(dt\)\)"),
                         (np.complex128(0.01), r"got .*\(a complex128\)"), ("0.01", r"got '0.01' \(a str\)")):
         with pytest.raises(DataError, match=r"^dt must be a number of seconds, " + message):
