@@ -34,11 +34,12 @@ def cmd_teach(args) -> int:
         raise HmmrError("--types names the window's keys 1-9; with --guide give --type, or a folder of type folders")
     guides = [(read_guide(f), kind) for f, kind in guide_files(args.guide, args.type)]
     with Arm(robot, sim_rate=physics_rate(args.rate)) as arm:
-        for guide, _ in guides:  # every guide checked before anything is written
-            check_guide(arm, guide)
+        # every guide checked before anything is written, its IK solved from the same pose: a
+        # recording does not depend on the guides before it
+        q_paths = [check_guide(arm, guide) for guide, _ in guides]
         hold(args, out)
-        for guide, kind in guides:
-            rec = guided_recording(arm, guide, args.rate)
+        for (guide, kind), q_path in zip(guides, q_paths):
+            rec = guided_recording(arm, guide, args.rate, q_path=q_path)
             path = write_recording(rec, next_recording(out, kind))
             err = guide_error(rec, guide)
             print(f"wrote {path} ({len(rec)} samples at {args.rate:g} Hz, {rec.t[-1]:.2f} s) from {guide.source}: "

@@ -355,7 +355,7 @@ def check_guide(arm, guide: Guide) -> np.ndarray:
 
 
 def guided_recording(arm, guide: Guide, rate: float = RATE, hand: HandGains = HandGains(),
-                     gains: CompliantGains = CompliantGains()) -> Recording:
+                     gains: CompliantGains = CompliantGains(), q_path: np.ndarray | None = None) -> Recording:
     """Move the compliant arm along ``guide`` with a hand's spring-damper force, and record it.
 
     Parameters
@@ -364,11 +364,13 @@ def guided_recording(arm, guide: Guide, rate: float = RATE, hand: HandGains = Ha
         An open physics arm whose ``sim_rate`` is a whole multiple of ``rate``
         (:func:`physics_rate`).
     guide : Guide
-        The path, in the arm's base frame (:func:`check_guide` is called first).
+        The path, in the arm's base frame.
     rate : float
         Hz of the recorded samples.
     hand : HandGains
     gains : CompliantGains
+    q_path : ndarray, optional
+        The guide's joint path as :func:`check_guide` gave it (None: checked here).
 
     Returns
     -------
@@ -376,7 +378,7 @@ def guided_recording(arm, guide: Guide, rate: float = RATE, hand: HandGains = Ha
         From the guide's start (the arm put there at rest) to its end, one sample every
         ``1 / rate`` s.
     """
-    q_path = check_guide(arm, guide)
+    q_path = check_guide(arm, guide) if q_path is None else q_path
     arm.set_arm(q_path[0])
     n = int(math.floor(guide.duration * rate + 1e-9)) + 1
     recorder = Recorder(arm)

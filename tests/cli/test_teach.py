@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,8 +18,11 @@ TOPS = {"left": -0.15, "right": 0.15}  # y of each arm's top (z 0.45)
 
 
 def v_guides(root):
-    """Two guides per type (left, right arm of a V; the second 15 mm higher) as type folders."""
-    t = np.linspace(0.0, 1.2, 25)
+    """Two guides per type (left, right arm of a V; the second 15 mm higher) as type folders:
+    still for 0.1 s, 1 s down, then 0.3 s at rest at the bottom, as a demonstrator pauses there.
+    (With 0.1 s of rest the fit of four recordings ended 0.6-10 mm from the bottom, by the
+    joint configuration the recordings started from: too short a rest makes no resting state.)"""
+    t = np.linspace(0.0, 1.4, 29)
     s = np.clip((t - 0.1) / 1.0, 0, 1)
     s = s * s * (3 - 2 * s)
     for kind, y in TOPS.items():
@@ -56,16 +60,23 @@ def test_teach_fit_reproduce_gives_each_type_from_its_start(tmp_path, capsys):
         assert np.linalg.norm(path[-1] - END) < 0.01
 
 
-def test_teach_a_guide_file_into_a_named_type_folder(tmp_path, capsys):
+def test_teach_a_guide_file_into_a_named_type_folder(tmp_path, capsys, monkeypatch):
+    from hmmr_bullet.robot import teach
+
+    solved = []  # each guide's IK once: checked before anything is written, recorded from that answer
+    monkeypatch.setattr(teach, "check_reach", lambda arm, guide, solve=teach.check_reach: solved.append(guide.source)
+                        or solve(arm, guide))
     guides = v_guides(tmp_path / "guides")
     out = tmp_path / "demos"
     assert main(["teach", "--out", str(out), "--guide", str(guides / "left" / "g0.csv"),
                  "--guide", str(guides / "left" / "g1.csv"), "--type", "down", "--rate", "50"]) == 0
+    assert [Path(s).name for s in solved] == ["g0.csv", "g1.csv"]
     assert sorted(p.name for p in (out / "down").iterdir()) == ["rec1", "rec2"]
-    assert "61 samples at 50 Hz" in capsys.readouterr().out
-    # a second run adds to the folder
-    assert main(["teach", "--out", str(out), "--guide", str(guides / "left" / "g0.csv"), "--type", "down"]) == 0
-    assert (out / "down" / "rec3" / "ee_path.csv").is_file()
+    assert "71 samples at 50 Hz" in capsys.readouterr().out
+    # a second run adds to the folder; a recording does not depend on the guides taught before it
+    assert main(["teach", "--out", str(out), "--guide", str(guides / "left" / "g1.csv"), "--type", "down",
+                 "--rate", "50"]) == 0
+    assert (out / "down" / "rec3" / "ee_path.csv").read_bytes() == (out / "down" / "rec2" / "ee_path.csv").read_bytes()
 
 
 def test_a_guide_too_fast_to_follow_is_noted(tmp_path, capsys):
