@@ -215,6 +215,8 @@ class Scenario:
         ScenarioError
             One line naming the file and the key.
         """
+        if not str(path).strip():
+            find_scenario(str(path))  # the one message for an empty name
         try:
             p = Path(path)
             if "\x00" in str(path):  # exists() says False for it, which would look the name up
@@ -476,13 +478,17 @@ def find_scenario(name_or_path: str) -> Path:
     """Resolve ``v_shape``, ``v_shape.toml`` or a path to a scenario file.
 
     Looks at the path as given, then ``scenarios/`` in the working directory, then the
-    scenarios shipped with the package.
+    scenarios shipped with the package. Only a bare name is looked up: a path with a folder
+    (``../v_shape``) that does not exist is not found, not read as the shipped scenario.
     """
+    if not str(name_or_path).strip():
+        raise ScenarioError("scenario: an empty name; give a scenario's name (hmmr-bullet list) or a .toml file")
     p = Path(name_or_path)
-    if p.suffix == ".toml" and (p.exists() or len(p.parts) > 1):
-        if not p.exists():
+    if (p.suffix == ".toml" and p.exists()) or len(p.parts) > 1:
+        named = p if p.suffix == ".toml" or p.exists() else p.with_name(p.name + ".toml")  # dir/exp: dir/exp.toml
+        if not named.exists():
             raise ScenarioError(f"{p}: scenario file not found")
-        return p
+        return named
     stem = p.name if p.suffix == ".toml" else p.name + ".toml"
     local = Path("scenarios") / stem
     if local.exists():

@@ -1,5 +1,6 @@
 """Scenario files: the shipped ones load; bad ones give one line naming file and key."""
 
+import re
 import subprocess
 import sys
 from dataclasses import replace
@@ -133,6 +134,16 @@ def test_a_shipped_scenario_loads_by_its_file_name_too(tmp_path, monkeypatch):
         Scenario.load("nope.toml")
     with pytest.raises(ScenarioError, match=r"sub/v_shape\.toml: scenario file not found"):
         Scenario.load("sub/v_shape.toml")
+    # a folder in the name makes it a path: the shipped v_shape ran for a missing ../v_shape
+    for missing in ("sub/v_shape", "../v_shape", str(tmp_path / "nothere" / "v_shape")):
+        with pytest.raises(ScenarioError, match=rf"^{re.escape(missing)}: scenario file not found$"):
+            Scenario.load(missing)
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "mine.toml").write_text(next(p for p in shipped_scenarios() if p.stem == "v_shape").read_text())
+    assert Scenario.load("sub/mine").raw == Scenario.load("v_shape").raw  # a path without its .toml
+    for empty in ("", "  "):
+        with pytest.raises(ScenarioError, match=r"^scenario: an empty name; give a scenario's name"):
+            Scenario.load(empty)
     (tmp_path / "v_shape.toml").write_text("[scenario]\n")  # a file here is the file meant
     with pytest.raises(ScenarioError, match=r"^v_shape\.toml: missing key"):
         Scenario.load("v_shape.toml")
