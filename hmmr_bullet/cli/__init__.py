@@ -143,7 +143,8 @@ def run() -> int:
     atexit._run_exitfuncs()
     for stream in (sys.stdout, sys.stderr):
         try:
-            stream.flush()
+            if stream is not None:  # None: started with the stream closed (hmmr-bullet list >&-)
+                stream.flush()
         except (BrokenPipeError, ValueError):  # a reader that left, or a stream closed by a test
             pass
     os._exit(0)

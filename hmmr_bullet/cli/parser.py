@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
+import sys
 
 from .._version import __version__
 from ..core.activation import methods as registered_methods
@@ -71,7 +73,27 @@ def push(text: str) -> Push:
 
 
 class _Parser(argparse.ArgumentParser):
-    """Argument errors as one line (not the usage block) and exit code 2."""
+    """Argument errors as one line (not the usage block) and exit code 2; ``-1e-3`` and ``-1.``
+    are numbers, not options (argparse's own pattern knows only ``-1`` and ``-1.5``)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+    def parse_known_args(self, args=None, namespace=None):
+        """As argparse's, and a flag that takes one value given twice is one error line, not the
+        last value kept in silence (a repeatable flag, ``--method``, ``sim --start``, repeats)."""
+        seen = set()
+        for token in (sys.argv[1:] if args is None else args):
+            if token == "--" or (self._subparsers is not None and not token.startswith("-")):
+                break  # the command's own flags are its parser's to check
+            action = self._option_string_actions.get(token.split("=", 1)[0]) if token.startswith("-") else None
+            if action is None or action.nargs == 0 or isinstance(action, argparse._AppendAction):
+                continue  # a switch given twice says the same thing twice
+            if action in seen and action.option_strings:
+                self.error(f"{token.split('=', 1)[0]} given twice: give it once")
+            seen.add(action)
+        return super().parse_known_args(args, namespace)
 
     def error(self, message: str):
         """Print the argparse error as one line and exit with code 2."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..experiments.table import TableConfig, TableResult, plan_table, run_jobs
+from ..errors import HmmrError
 from ..processes import default_workers
 from ..output.figure_pool import FigurePool
 from ..output.report import render_verdicts
@@ -19,9 +20,15 @@ def cmd_table(args) -> int:
                       seeds=seed_range(args, 0), grid=args.grid, sweep_step=args.sweep_step, sim=args.sim,
                       perturbation=not args.no_perturbation,
                       **({} if args.sweep_seeds is None else {"sweep_seeds": args.sweep_seeds}))
+    if args.scheduler not in (None, "local") and args.workers is not None:
+        raise HmmrError(f"--workers sets this machine's processes (or --scheduler local's); the workers of "
+                        f"{args.scheduler} are its own: leave --workers out")
     workers = args.workers or default_workers()
     out = Path(args.out or "results")
     plan = plan_table(cfg)  # every scenario read and checked before a process is started
+    if args.sweep_seeds is not None and args.sweep_seeds < len(cfg.seeds):
+        print(f"note: the [sweep] lines run over the table's {len(cfg.seeds)} seeds (--sweep-seeds "
+              f"{args.sweep_seeds} adds none)")
     hold(args, out)
     # two drawing processes (with more than one worker): the first seeds' figures while the
     # other jobs run, then the figures that need every seed while the files are written

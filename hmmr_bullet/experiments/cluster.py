@@ -63,9 +63,9 @@ def run_on_dask(scheduler: str, workers: int, job, args: list[tuple], keys: list
             client = distributed.Client(cluster)
         else:
             client = distributed.Client(scheduler, timeout=CONNECT_TIMEOUT)
-    except (OSError, TimeoutError) as e:
-        raise OutputError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({str(e).splitlines()[0]})") \
-            from None
+    except (OSError, TimeoutError, ValueError) as e:  # ValueError: not an address ("foo": no port)
+        reason = (str(e).splitlines() or [type(e).__name__])[0]
+        raise OutputError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({reason})") from None
     try:
         client.register_plugin(_pin_blas_plugin(distributed))
         futures = [client.submit(job, *a, key=f"hmmr-job-{i}-{a[1]}-{a[0].name}", pure=False)

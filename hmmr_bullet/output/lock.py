@@ -125,6 +125,9 @@ class OutputLocks:
         except OSError as e:
             self._remove_created()
             raise cannot_write(name, e) from None
+        except RuntimeError:  # Path.resolve on a loop of symbolic links (Python < 3.13)
+            self._remove_created()
+            raise OutputError(f"{name}: a loop of symbolic links; give another {flag}") from None
         self._fds[key] = fd
         _held_fds.add(fd)
 

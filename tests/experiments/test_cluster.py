@@ -27,13 +27,18 @@ def test_a_dask_cluster_gives_the_process_pools_numbers(tables, small_table, tmp
         assert (out / name).read_bytes() == (pool_out / name).read_bytes(), name
 
 
-def test_an_unreachable_scheduler_is_one_line(capsys, monkeypatch):
+@pytest.mark.parametrize("address", ["tcp://127.0.0.1:9", "foo"])  # a port that refuses; no address at all
+def test_an_unreachable_scheduler_is_one_line(capsys, monkeypatch, tmp_path, address):
     from hmmr_bullet.cli import main
     from hmmr_bullet.experiments import cluster
 
     monkeypatch.setattr(cluster, "CONNECT_TIMEOUT", "0.5s")  # the port refuses at once; no need to retry for 5 s
 
-    code = main(["table", "--scenario", "v_shape", "--seeds", "1", "--grid", "0", "--sim", "off",
-                 "--scheduler", "tcp://127.0.0.1:9", "--no-progress"])
+    argv = ["table", "--scenario", "v_shape", "--seeds", "1", "--grid", "0", "--sim", "off", "--scheduler", address,
+            "--no-progress", "--out", str(tmp_path)]
+    code = main(argv)
     err = capsys.readouterr().err
-    assert code == 2 and "cannot reach the Dask scheduler" in err and err.count("\n") == 1
+    assert code == 2 and f"--scheduler {address}: cannot reach the Dask scheduler" in err and err.count("\n") == 1
+    # a remote scheduler's workers are its own: --workers would do nothing
+    assert main([*argv, "--workers", "2"]) == 2
+    assert "--workers sets this machine's processes" in capsys.readouterr().err

@@ -1,0 +1,57 @@
+"""The command line's own rules (hmmr_bullet/cli/parser.py and the console script): a flag that
+takes one value given twice is an error line, not the last value kept; negative numbers in
+any notation are values; and what a command line can point at (a loop of links, a closed
+stdout) is one line or nothing, never a traceback."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from hmmr_bullet.cli import main
+from hmmr_bullet.cli.parser import build_parser
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["reproduce", "v_shape", "--seed", "1", "--seed", "2"], "--seed"),
+    (["reproduce", "v_shape", "--out", "a", "--out=b"], "--out"),
+    (["reproduce", "--model", "m.npz", "--start", "0", "0", "--start", "1", "1"], "--start"),  # one start there
+    (["sim", "v_shape", "--robot", "panda", "--robot", "iiwa"], "--robot"),
+])
+def test_a_flag_given_twice_is_one_line_not_the_last_one_kept(capsys, monkeypatch, tmp_path, argv, flag):
+    monkeypatch.chdir(tmp_path)  # what a run kept going would write
+    with pytest.raises(SystemExit) as e:  # argparse's own errors
+        main(argv)
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"error: {flag} given twice: give it once" in err
+
+
+def test_repeatable_flags_and_switches_repeat():
+    args = build_parser().parse_args(["sim", "--model", "m.npz", "--start", "0", "0", "--start", "1", "1",
+                                      "--method", "hmmr", "--method", "gmm", "--kinematic", "--kinematic"])
+    assert args.start == [[0.0, 0.0], [1.0, 1.0]] and args.method == ["hmmr", "gmm"] and args.kinematic
+
+
+def test_negative_numbers_in_every_notation_are_values():
+    """argparse reads only -1 and -1.5 as numbers: "-1e-3" and "-1." were "unrecognized arguments"."""
+    args = build_parser().parse_args(["sim", "--model", "m.npz", "--start", "0", "-1e-3", "--start", "-1.", "-.5",
+                                      "--workspace-centre", "0.5", "-2E-1", "0.3"])
+    assert args.start == [[0.0, -0.001], [-1.0, -0.5]] and args.workspace_centre == [0.5, -0.2, 0.3]
+
+
+def test_an_output_folder_in_a_loop_of_links_is_one_line(tmp_path, capsys):
+    os.symlink(tmp_path / "b", tmp_path / "a")
+    os.symlink(tmp_path / "a", tmp_path / "b")
+    assert main(["reproduce", "v_shape", "--method", "gmm", "--out", str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err
+    assert err == f"hmmr-bullet: error: {tmp_path / 'a'}: a loop of symbolic links; give another --out\n"
+
+
+def test_the_console_script_with_stdout_closed_ends_quietly(tmp_path):
+    """Started with stdout closed (`hmmr-bullet list >&-`), the command ran and then failed in
+    its last flush with an AttributeError."""
+    done = subprocess.run(f"{sys.executable} -m hmmr_bullet list >&-", shell=True, capture_output=True, text=True,
+                          timeout=120, cwd=tmp_path)
+    assert (done.returncode, done.stderr) == (0, "")
