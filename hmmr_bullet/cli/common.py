@@ -11,7 +11,7 @@ from tqdm import tqdm
 
 from ..core.activation import methods as registered_methods
 from ..core.controller import BOUND_GROWTH, REGRESSION_RADIUS
-from ..errors import DataError, HmmrError
+from ..errors import DataError, HmmrError, OutputError
 from ..experiments.reproduce import FAR, ModelRequest, far_runs
 from ..limits import MAX_SEED
 from ..output.files import clear_stale_stages
@@ -42,6 +42,8 @@ def hold(args, folder: Path) -> Path:
     into it: a one-line :class:`~hmmr_bullet.errors.OutputError` naming its pid. A command
     takes it before its work, so that a second run is refused at once. Holding it, the
     command removes what a killed run left staged there (a sim stages its set while the arm runs)."""
+    if folder.is_dir() and folder.resolve() == Path(folder.resolve().anchor):  # "/": files among the system's
+        raise OutputError(f"--out {folder}: the filesystem's root; give a folder of the run's own")
     args.output_locks.hold(folder)
     clear_stale_stages(folder)
     return folder

@@ -3,8 +3,11 @@ experiment, write its files, print its table."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from ..core.features import HELD_RTOL
 from ..core.controller import max_time_step
+from ..errors import OutputError
 from ..experiments.fit import FitRequest, fit_files
 from ..experiments.reproduce import ModelRequest, run_compare, run_model, run_reproduce
 from ..experiments.sweep import run_sweep
@@ -88,6 +91,10 @@ def cmd_sweep(args) -> int:
 
 def cmd_fit(args) -> int:
     """``fit``: fit the HMM on the user's demonstration files and save the model."""
+    out = Path(args.out)
+    if out.is_dir():  # before the fit, not after it
+        raise OutputError(f"--out {out}: a folder; give the model's file, e.g. {out / 'model.npz'}")
+    replaced = out.exists() or out.is_symlink()
     res = fit_files(FitRequest(args.demos, n_states=args.n_states, n_init=args.n_init, seed=args.seed, dt=args.dt, columns=args.columns,
                                velocity_window=args.velocity_window, resample=not args.no_resample,
                                topic=args.topic, robot=args.robot, arm=args.arm, urdf=args.urdf, ee_link=args.ee_link,
@@ -111,4 +118,6 @@ def cmd_fit(args) -> int:
           f"{f', the best of {len(rep.restarts)} runs' if len(rep.restarts) > 1 else ''}; "
           f"reproductions integrate with that step (stable below {max_time_step():.2g} s at the default gains); "
           f"wrote {path}")
+    if replaced:
+        print(f"note: replaced the file that was at {path}")
     return 0

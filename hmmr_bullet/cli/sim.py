@@ -9,6 +9,7 @@ from pathlib import Path
 
 from ..bagio import replaces_a_bag
 from ..errors import HmmrError, RobotError
+from ..experiments.arm_runs import video_paths
 from ..experiments.sim import SimRequest, SimResult, execute_sim, plan_sim
 from ..processes import default_workers
 from ..output.figure_pool import FigurePool
@@ -43,6 +44,7 @@ def cmd_sim(args) -> int:
     if args.bag:  # locked as the folder is: another run writing the same bag is refused at once
         args.output_locks.hold_entry(args.bag, "--bag")
     bag_replaced = check_bag(args.bag, first) if args.bag and first else False
+    clips = [c for c in video_paths(request.video, request.methods) if c.exists()] if request.video else []
     # the figures are drawn in one forked process, started once the flags are read: it loads
     # matplotlib while the model is fitted, then draws while the arm runs and the files are written
     with FigurePool(1 if request.workers > 1 else 0) as figures:
@@ -60,8 +62,8 @@ def cmd_sim(args) -> int:
             written.append(write_sim_bag(res.runs, plan.setup.robot, args.bag, args.rate))
     if note:
         print(f"note: {note}")
-    if bag_replaced:
-        print(f"note: replaced the bag at {args.bag}")
+    for what in ([f"the bag at {args.bag}"] if bag_replaced else []) + [f"the clip {c}" for c in clips]:
+        print(f"note: replaced {what}")
     print_sim(res)
     print(f"wrote {wrote(written)}, and per run trajectories/<method>__<start>.csv and .json "
           f"(JointTrajectory at {args.rate:g} Hz) ({time.perf_counter() - t_start:.1f} s)")

@@ -22,6 +22,7 @@ from ..limits import MAX_SIM_RATE, MAX_TIME_SCALE
 from ..robot import describe
 from ..robot.description import CONTROL_MODES, check_side
 from ..robot.push import Push, check_pushes, run_seconds
+from ..robot.video import video_problem
 from ..scenario import Scenario
 from ..scenario.config import RobotConfig, build, table_defaults
 from .arm_runs import (Plan, RobotSetup, Run, execute_plans, plans_of, robot_setup, scenario_plans, table1,
@@ -98,6 +99,9 @@ class SimRequest:
         object.__setattr__(self, "methods", tuple(dict.fromkeys(self.methods)))
         if self.model is None and self.scenario is not None:  # a model run's robot is in its file
             check_side(self.robot or self.scenario.robot.model, self.arm)
+        problem = video_problem(self.video) if self.video else None
+        if problem:  # before the fit, not after it
+            raise RobotError(f"--video {self.video}: {problem}")
 
     @property
     def name(self) -> str | None:
@@ -225,8 +229,8 @@ def plan_sim(request: SimRequest) -> SimPlan:
 def check_motors(request: SimRequest, setup: RobotSetup, pushes: tuple[Push, ...], n_points: int) -> tuple[Push, ...]:
     """The pushes of every run (``request.pushes``, else the scenario's ``pushes``), checked
     for runs of ``n_points`` path points; a one-line :class:`RobotError` for a path step shorter
-    than a physics step, a push outside a run, pushes on a kinematic arm, or an unknown
-    ``request.control``."""
+    than a physics step, a push outside a run, pushes or ``request.control`` on a kinematic
+    arm, or an unknown ``request.control``."""
     if request.control is not None and request.control not in CONTROL_MODES:
         raise RobotError(f"control: expected one of {', '.join(CONTROL_MODES)}, got {request.control!r}")
     rate, scale = setup.config.sim_rate, setup.config.time_scale
@@ -240,6 +244,9 @@ def check_motors(request: SimRequest, setup: RobotSetup, pushes: tuple[Push, ...
     pushes = tuple(pushes if request.pushes is None else request.pushes)
     if pushes and setup.kinematic:
         raise RobotError("pushes need physics: drop --kinematic (or set [robot] kinematic = false)")
+    if request.control is not None and setup.kinematic:  # the joints are reset: no motor runs
+        raise RobotError(f"--control {request.control} sets the motors of a physics run: drop --kinematic "
+                         f"(or set [robot] kinematic = false), or --control")
     return check_pushes(pushes, run_seconds(n_points, setup.dt), setup.config.sim_rate)
 
 

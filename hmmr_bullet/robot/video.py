@@ -87,6 +87,23 @@ class Camera:
         return np.c_[(ndc[:, 0] + 1) * 0.5 * self.width, (1 - ndc[:, 1]) * 0.5 * self.height]
 
 
+def video_problem(path: str | os.PathLike) -> str | None:
+    """What keeps a clip from being written at ``path``, or None: a ``.gif`` or an ``.mp4``
+    (with imageio-ffmpeg), in a folder that exists."""
+    path = pathlib.Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        return "expected a .gif or .mp4 file name"
+    if suffix == ".mp4":
+        try:
+            import imageio_ffmpeg  # noqa: F401
+        except ImportError:
+            return "writing .mp4 needs imageio-ffmpeg (pip install imageio-ffmpeg) - or use .gif"
+    if not path.parent.exists():
+        return f"directory {path.parent} does not exist"
+    return None
+
+
 class VideoRecorder:
     """Collect frames and write them as .gif (Pillow) or .mp4 (imageio-ffmpeg) on :meth:`close`.
 
@@ -100,19 +117,10 @@ class VideoRecorder:
         self.camera = camera or Camera()
         self._markers: dict[int, list[int]] = {}  # per PyBullet client: the marker pool
         self.path = pathlib.Path(path)
-        suffix = self.path.suffix.lower()
-        if suffix not in (".gif", ".mp4"):
-            raise RobotError(f"video: {self.path}: expected a .gif or .mp4 file name")
-        if suffix == ".mp4":
-            try:
-                import imageio_ffmpeg  # noqa: F401
-            except ImportError:
-                raise RobotError(
-                    f"video: {self.path}: writing .mp4 needs imageio-ffmpeg (pip install imageio-ffmpeg) - or use .gif"
-                ) from None
-        if not self.path.parent.exists():
-            raise RobotError(f"video: {self.path}: directory {self.path.parent} does not exist")
-        self.suffix = suffix
+        problem = video_problem(self.path)
+        if problem:
+            raise RobotError(f"video: {self.path}: {problem}")
+        self.suffix = self.path.suffix.lower()
         self.frames: list[np.ndarray] = []
         self.caption = ""  # drawn on every frame: scenario / method / start of the run
         self._expected: np.ndarray | None = None  # pixel path of the expected trajectory

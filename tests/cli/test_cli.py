@@ -258,6 +258,13 @@ def test_fit_names_a_held_axis_and_the_step_it_integrates_with(tmp_path, capsys)
     assert "note: the recordings barely move along x (at most 5% of their motion's spread): learned as held" in out
     assert "y along" not in out and "along z" not in out  # the moving axes are not named
     assert f"dt {d.dt:.4g} s" in out and "reproductions integrate with that step (stable below 0.1 s" in out
+    assert "replaced" not in out
+    # a second fit into the file says it replaced it; a folder as --out is refused before the fit
+    assert main(["fit", "--demos", str(folder), "--out", str(tmp_path / "m.npz"), "--n-states", "8"]) == 0
+    assert f"note: replaced the file that was at {tmp_path / 'm.npz'}\n" in capsys.readouterr().out
+    assert main(["fit", "--demos", str(folder), "--out", str(tmp_path), "--n-states", "8"]) == 2
+    assert capsys.readouterr().err == (f"hmmr-bullet: error: --out {tmp_path}: a folder; give the model's file, "
+                                       f"e.g. {tmp_path / 'model.npz'}\n")
 
 
 def test_a_run_stopped_on_the_bound_is_a_note(capsys):

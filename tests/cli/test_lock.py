@@ -98,6 +98,12 @@ def test_runs_one_after_the_other_into_one_folder(tmp_path):
     assert LOCK_NAME not in os.listdir(out)
 
 
+def test_the_filesystem_root_is_no_output_folder(capsys, monkeypatch):
+    monkeypatch.setattr("hmmr_bullet.cli.reproduce.run_reproduce", _not_called)  # nothing is written there
+    assert main(["reproduce", "v_shape", "--method", "gmm", "--out", "/"]) == 2
+    assert capsys.readouterr().err == "hmmr-bullet: error: --out /: the filesystem's root; give a folder of the run's own\n"
+
+
 def test_refused_input_leaves_no_folder(tmp_path):
     out = tmp_path / "results" / "sweep"
     assert main(["sweep", "s_shape", "--no-progress", "--out", str(out)]) == 2  # s_shape has no [sweep]

@@ -66,8 +66,11 @@ def test_sim_kinematic_mode_and_video(tmp_path, capsys, scenario_dir):
     starts = [s.name for s in Scenario.load(scenario).starts]
     assert starts == ["unbiased"]
     gif = tmp_path / "run.gif"
+    (tmp_path / "run-gmm.gif").write_bytes(b"an older clip")
+    capsys.readouterr()
     assert main(["sim", scenario, "--method", "hmmr", "--method", "gmm", "--kinematic", "--video", str(gif),
                  "--out", str(tmp_path / "k")]) == 0
+    assert f"note: replaced the clip {tmp_path / 'run-gmm.gif'}\n" in capsys.readouterr().out  # hmmr's was new
     meta = json.loads((tmp_path / "k" / "sim.json").read_text())
     assert meta["mode"] == "kinematic"
     rows = meta["rows"]
@@ -153,10 +156,22 @@ def test_sim_bad_push_is_one_line_and_exit_2(tmp_path, capsys, value, words):
     assert err.count("\n") == 1 and words in err and "--push" in err
 
 
+@pytest.mark.parametrize("video, words", [("run.avi", "expected a .gif or .mp4 file name"),
+                                          ("nope/run.gif", "directory nope does not exist")])
+def test_a_video_that_cannot_be_written_is_refused_before_the_fit(tmp_path, capsys, monkeypatch, video, words):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr("hmmr_bullet.experiments.sim.run_reproduce", lambda *a, **k: pytest.fail("fitted first"))
+    assert main(["sim", "v_shape", "--method", "hmmr", "--video", video, "--out", "k"]) == 2
+    assert capsys.readouterr().err == f"hmmr-bullet: error: --video {video}: {words}\n"
+
+
 def test_sim_push_after_the_run_or_on_a_kinematic_arm_is_one_line(tmp_path, capsys):
     # v_shape: 120 points 0.04 s apart, 4.76 s runs on the robot
     for flags, words in [(["--push", "4.5,0,40,0,0.3"], "ends at 4.8 s, after the run (4.76 s long)"),
-                         (["--push", "0.5,0,40,0,0.3", "--kinematic"], "pushes need physics")]:
+                         (["--push", "0.5,0,40,0,0.3", "--kinematic"], "pushes need physics"),
+                         # the joints are reset to the IK answer: the motors were ignored, and recorded
+                         (["--control", "impedance", "--kinematic"], "--control impedance sets the motors of a "
+                                                                     "physics run: drop --kinematic")]:
         assert main(["sim", "v_shape", "--method", "hmmr", *flags, "--out", str(tmp_path / "v")]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and words in err, err
