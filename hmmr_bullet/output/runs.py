@@ -79,6 +79,12 @@ def write_model(res: FitResult, path: str | Path) -> Path:
     return res.model.save(path)
 
 
+def _run_words(mode, robot, methods, source, seed) -> str:
+    """``"the kinematic run of v_shape.toml (seed 0) on baxter with 2 method(s)"``."""
+    of = f" of {source}" + (f" (seed {seed})" if seed is not None else "") if source else ""
+    return f"the {mode} run{of} on {robot} with {len(methods)} method(s)"
+
+
 def replaced_note(out: Path, res: SimResult) -> str | None:
     """What an existing set in ``out`` held, when this run differs from it (a kinematic or
     partial run replacing a full physics one must not go unnoticed), and what of it goes
@@ -90,10 +96,12 @@ def replaced_note(out: Path, res: SimResult) -> str | None:
         old = json.loads(previous.read_text())
     except (OSError, ValueError):
         old = {}
-    was = (old.get("mode"), old.get("robot"), tuple(old.get("methods", ())))
-    if old and was != (setup.mode, setup.robot.name, tuple(methods)):
-        notes.append(f"replacing the {was[0]} run of {was[1]} with {len(was[2])} method(s) in {previous.parent} "
-                     f"by this {setup.mode} run with {len(methods)}")
+    sc = None if res.plan.reproduction is None else res.plan.reproduction.scenario
+    was = (old.get("mode"), old.get("robot"), tuple(old.get("methods", ())),
+           old.get("scenario_file") or old.get("model_file"), old.get("seed"))
+    now = (setup.mode, setup.robot.name, tuple(methods), sc.source if sc is not None else res.plan.title, res.plan.seed)
+    if old and was != now:
+        notes.append(f"replacing {_run_words(*was)} in {previous.parent} by this {_run_words(*now)[4:]}")
     gone = [n for n in SIM_SET if n.startswith("reproduce.") and (out / n).exists()]
     if res.plan.reproduction is None and gone:
         notes.append(f"removed {', '.join(gone)} from {out}: they are not this run's (an earlier sim or reproduce "
