@@ -381,7 +381,8 @@ def run_jobs(plan: TablePlan, workers: int = 1, progress: bool = True, scheduler
     done: dict[tuple[int, int], JobResult] = {}
     results = _results(plan, workers, scheduler)
     try:
-        with tqdm(total=len(plan.jobs), desc="table", unit="job", disable=not progress, leave=False) as bar:
+        with tqdm(total=len(plan.jobs), desc="table", unit="job", disable=None if progress else True,
+                  leave=False) as bar:  # None: on a terminal only
             for key, result in results:
                 done[key] = result
                 if on_job is not None:

@@ -216,9 +216,10 @@ def test_an_over_parameterised_fit_is_one_note_from_any_number_of_workers(tmp_pa
         text = text.replace(a, b)
     (tmp_path / "few.toml").write_text(text)
     code = main(["table", "--scenario", str(tmp_path / "few.toml"), "--seeds", "2", "--sweep-seeds", "3",
-                 "--workers", "2", "--method", "hmmr", "--grid", "0", "--sim", "off", "--no-progress",
+                 "--workers", "2", "--method", "hmmr", "--grid", "0", "--sim", "off",
                  "--out", str(tmp_path / "out")])
-    out = capsys.readouterr().out
+    out, err = capsys.readouterr()
+    assert err == ""  # no progress bar in a pipe (it drew one there)
     note = ("note: v_shape: 17 states have 526 free parameters, more than the 480 numbers of the demonstrations "
             "(120 samples of 4)")
     assert code == 0 and out.count("free parameters") == 1 and note in out, out
