@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import sys
 import time
 from pathlib import Path
 
@@ -12,6 +10,7 @@ from ..errors import HmmrError, RobotError
 from ..experiments.arm_runs import video_paths
 from ..experiments.sim import SimRequest, SimResult, execute_sim, plan_sim
 from ..processes import default_workers
+from ..robot.gui import display_problem
 from ..output.figure_pool import FigurePool
 from ..output.bag import write_sim_bag
 from ..output.runs import SIM_SET, SimSet, replaced_note
@@ -22,10 +21,9 @@ from .terminal import SIM_TABLE, TABLE1, format_table
 def sim_request(args) -> SimRequest:
     """The request of ``sim``'s flags (a one-line error for flags that cannot go together)."""
     sc, model = scenario_or_model(args, ("--start", "--steps"))
-    if args.gui and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
-                                                             or os.environ.get("WAYLAND_DISPLAY")):
-        raise HmmrError("--gui needs a display, and DISPLAY is not set: run without --gui (headless), "
-                        "or under xvfb-run")
+    problem = display_problem() if args.gui else None
+    if problem:
+        raise HmmrError(f"--gui opens the PyBullet window: {problem}: run without --gui (headless), or under xvfb-run")
     return SimRequest(chosen_methods(args), scenario=sc, model=model, seed=args.seed, robot=args.robot,
                       workspace_centre=args.workspace_centre, workspace_size=args.workspace_size, scale=args.scale,
                       time_scale=args.time_scale, plane=args.plane, kinematic=args.kinematic,

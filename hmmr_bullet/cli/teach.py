@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import os
-import sys
 from pathlib import Path
 
 from ..errors import HmmrError
 from ..robot import Arm, describe
+from ..robot.gui import display_problem
 from ..robot.teach import (FOLLOW_TOL, check_guide, guide_error, guide_files, guided_recording, next_recording,
                            physics_rate, read_guide, run_gui, type_name, write_recording)
 from .common import hold
@@ -20,8 +19,9 @@ def cmd_teach(args) -> int:
     if args.guide is None:
         if args.type is not None:
             raise HmmrError("--type goes with --guide; in the window, keys 1-9 choose among --types")
-        if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-            raise HmmrError("teach without --guide opens the PyBullet window, and DISPLAY is not set: give --guide "
+        problem = display_problem()
+        if problem:
+            raise HmmrError(f"teach without --guide opens the PyBullet window: {problem}: give --guide "
                             "PATH.csv (headless), or run under a display")
         names = args.types.split(",") if args.types else [f"type{k}" for k in range(1, 10)]
         types = tuple(type_name(n, "--types") for n in names)

@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 import os
 import pathlib
-import sys
 import xml.etree.ElementTree as ET
 from typing import Sequence
 
@@ -29,6 +28,7 @@ from .bullet import p
 from .chain import split_urdf
 from .description import Impedance, RobotDescription, as_vector, check_arm, check_urdf_file, describe, positive
 from .execution import execute_path
+from .gui import display_problem
 
 _IK_INNER_ITERS = 50  # iterations of PyBullet's own DLS loop per calculateInverseKinematics call
 _IK_INNER_THRESHOLD = 1e-12  # its internal residual threshold (the default 1e-4 stops far too early)
@@ -146,10 +146,9 @@ class Arm:
     # ------------------------------------------------------------------ setup / teardown
     def _connect(self) -> None:
         if self.gui:
-            if sys.platform.startswith("linux") and not (
-                os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
-            ):
-                raise RobotError("gui=True needs a display, but DISPLAY is not set; use gui=False (headless)")
+            problem = display_problem()
+            if problem:
+                raise RobotError(f"gui=True opens the PyBullet window: {problem}; use gui=False (headless)")
             cid = p.connect(p.GUI)
             if cid < 0:
                 raise RobotError("gui=True: PyBullet could not open a GUI window; use gui=False (headless)")

@@ -132,7 +132,23 @@ def test_sim_gui_without_display_is_one_line(tmp_path, monkeypatch, capsys):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     assert main(["sim", "v_shape", "--method", "hmmr", "--gui", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "--gui needs a display" in err and "gui=True" not in err
+    assert err.count("\n") == 1 and "gui=True" not in err
+    assert "--gui opens the PyBullet window: it needs a display, and DISPLAY is not set" in err
+
+
+def test_an_x_server_that_does_not_answer_is_one_line_before_any_work(monkeypatch, capsys, tmp_path):
+    """PyBullet itself, failing to reach the X server, ended the process (exit 1) after the fit."""
+    for module in ("sim", "teach"):
+        monkeypatch.setattr(f"hmmr_bullet.cli.{module}.display_problem",
+                            lambda: "it cannot reach the X server of DISPLAY=:7")
+    assert main(["sim", "v_shape", "--gui", "--out", str(tmp_path / "s")]) == 2
+    assert main(["teach", "--out", str(tmp_path / "t")]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err == ["hmmr-bullet: error: --gui opens the PyBullet window: it cannot reach the X server of "
+                   "DISPLAY=:7: run without --gui (headless), or under xvfb-run",
+                   "hmmr-bullet: error: teach without --guide opens the PyBullet window: it cannot reach the X "
+                   "server of DISPLAY=:7: give --guide PATH.csv (headless), or run under a display"]
+    assert not (tmp_path / "s").exists() and not (tmp_path / "t").exists()
 
 
 def test_sim_closed_loop_on_another_arm(tmp_path, capsys):
