@@ -15,7 +15,7 @@ from ..errors import DataError, HmmrError, OutputError
 from ..experiments.reproduce import FAR, ModelRequest, far_runs
 from ..limits import MAX_SEED
 from ..output.files import clear_stale_stages
-from ..scenario import Scenario
+from ..scenario import Scenario, shadowing
 
 
 def chosen_methods(args) -> tuple[str, ...]:
@@ -49,6 +49,15 @@ def hold(args, folder: Path) -> Path:
     return folder
 
 
+def load_scenario(name: str) -> Scenario:
+    """``Scenario.load(name)``, saying so when a file in ``./scenarios`` stands in for the
+    shipped scenario of that name."""
+    local = shadowing(name)
+    if local is not None:
+        print(f"note: read {local} (in this folder), not the shipped {local.stem}")
+    return Scenario.load(name)
+
+
 def scenario_or_model(args, model_flags: tuple[str, ...]) -> tuple[Scenario | None, ModelRequest | None]:
     """A command that runs a scenario or a saved model (``reproduce``, ``sim``): exactly one of
     them; ``model_flags`` (``--start`` ...) only with ``--model``, ``--seed`` only without.
@@ -59,7 +68,7 @@ def scenario_or_model(args, model_flags: tuple[str, ...]) -> tuple[Scenario | No
         if any(getattr(args, f[2:].replace("-", "_")) is not None for f in model_flags):
             raise HmmrError(f"{', '.join(model_flags[:-1])} and {model_flags[-1]} go with --model; "
                             "a scenario brings its own")
-        return Scenario.load(args.scenario), None
+        return load_scenario(args.scenario), None
     if args.seed is not None:
         raise HmmrError("--seed has no effect with --model (the model is already fitted)")
     if not args.start:

@@ -12,9 +12,8 @@ from ..experiments.fit import FitRequest, fit_files
 from ..experiments.reproduce import ModelRequest, run_compare, run_model, run_reproduce
 from ..experiments.sweep import run_sweep
 from ..output.runs import format_point, write_compare, write_model, write_model_run, write_reproduce_set, write_sweep
-from ..scenario import Scenario
-from .common import (chosen_methods, note_bound, note_far, note_off_states, out_dir, progress_bar, scenario_or_model,
-                     seed_range, wrote)
+from .common import (chosen_methods, load_scenario, note_bound, note_far, note_off_states, out_dir, progress_bar,
+                     scenario_or_model, seed_range, wrote)
 from .terminal import MODEL_TABLE, REPRODUCE_TABLE, SUMMARY_TABLE, SWEEP_TABLE, format_table
 
 
@@ -57,7 +56,7 @@ def reproduce_model(args, request: ModelRequest) -> int:
 def _over_seeds(args, command: str, run):
     """The scenario, its seeds, its output folder (locked) and ``run(scenario, methods, seeds,
     progress=...)``'s result, under a progress bar of seeds (``compare`` and ``sweep``)."""
-    sc = Scenario.load(args.scenario)
+    sc = load_scenario(args.scenario)
     seeds = seed_range(args, sc.seed)
     out = out_dir(args, sc.name)
     with progress_bar(args, len(seeds), f"{command} {sc.name}", "seed") as bar:

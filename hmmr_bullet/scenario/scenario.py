@@ -474,6 +474,21 @@ def _as_table(config, table: str) -> dict[str, Any]:
     return out
 
 
+def shadowing(name: str) -> Path | None:
+    """The ``scenarios/<name>.toml`` of the working folder that the bare ``name`` reads, where
+    a shipped scenario of that name is another file (so a command can say which it read), or
+    None."""
+    p = Path(name)
+    if len(p.parts) != 1 or p.exists():
+        return None
+    stem = p.name if p.suffix == ".toml" else p.name + ".toml"
+    local = Path("scenarios") / stem
+    shipped = next((q for q in shipped_scenarios() if q.name == stem), None)
+    if shipped is None or not local.is_file() or local.resolve() == shipped.resolve():
+        return None
+    return local
+
+
 def find_scenario(name_or_path: str) -> Path:
     """Resolve ``v_shape``, ``v_shape.toml`` or a path to a scenario file.
 

@@ -4,6 +4,7 @@ import re
 import subprocess
 import sys
 from dataclasses import replace
+from pathlib import Path
 
 try:
     import tomllib
@@ -122,6 +123,25 @@ def test_a_file_saved_by_a_windows_editor_loads_as_the_original(scenario_dir, tm
     (tmp_path / "v_shape.toml").write_bytes(("\ufeff" + text.replace("\n", "\r\n")).encode("utf-8"))
     a, b = Scenario.load(scenario_dir / "v_shape.toml"), Scenario.load(tmp_path / "v_shape.toml")
     assert b.raw == a.raw
+
+
+def test_a_local_file_read_for_a_shipped_scenario_s_name_is_said(tmp_path, monkeypatch, capsys):
+    """./scenarios/v_shape.toml is read for "v_shape" (the lookup's order): the command says
+    so, since the shipped v_shape was meant as often as not. In the checkout the two are one file."""
+    from hmmr_bullet.scenario import shadowing
+
+    shipped = next(p for p in shipped_scenarios() if p.stem == "v_shape")
+    monkeypatch.chdir(shipped.parent.parent)
+    assert shadowing("v_shape") is None
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "scenarios").mkdir()
+    (tmp_path / "scenarios" / "v_shape.toml").write_text(shipped.read_text().replace("\nseed = 0", "\nseed = 7"))
+    assert shadowing("v_shape") == shadowing("v_shape.toml") == Path("scenarios/v_shape.toml")
+    assert shadowing("m_shape") is None and shadowing("scenarios/v_shape.toml") is None
+    assert main(["reproduce", "v_shape", "--method", "gmm", "--out", str(tmp_path / "out")]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("note: read scenarios/v_shape.toml (in this folder), not the shipped v_shape\n")
+    assert "v_shape: seed 7," in out
 
 
 def test_a_shipped_scenario_loads_by_its_file_name_too(tmp_path, monkeypatch):
