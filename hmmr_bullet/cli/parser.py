@@ -275,7 +275,8 @@ def _box_flags(s) -> None:
     s.add_argument("--plane", choices=("xy", "yz", "xz"), default=None,
                    help="the box's plane a 2-D model is drawn on (default yz)")
     s.add_argument("--rate", type=number(0.0, MAX_RATE_HZ, strict_low=True), default=100.0, metavar="HZ",
-                   help="sample rate of the exported joint trajectories (default 100 Hz)")
+                   help="sample rate of the ROS JointTrajectory exports (the per-run .json and --bag; the "
+                        "per-run .csv keeps every executed point) (default 100 Hz)")
     s.add_argument("--bag", type=path, default=None, metavar="DIR",
                    help="also write the runs as a ROS 2 bag (mcap) in DIR: JointTrajectory, joint_states, ee path")
 
