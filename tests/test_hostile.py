@@ -429,7 +429,8 @@ FLAG_CASES = [  # (case id, argv (model file as {model}), message)
     ("sim plane of a 3-D scenario", ["sim", "s_shape", "--plane", "xy"],
      r"--plane xy places a 1-D or 2-D model in the arm's box; s_shape.toml is 3-D"),
     # 3 states: the 40 samples of the demonstrations would not support the default 10 (FitWarning)
-    ("fit out is a folder", ["fit", "--demos", "{demos}", "--n-states", "3", "--out", "{arena}"], "cannot write"),
+    ("fit out is a folder", ["fit", "--demos", "{demos}", "--n-states", "3", "--out", "{arena}"],
+     "a folder; give the model's file"),
     ("fit out under a file", ["fit", "--demos", "{demos}", "--n-states", "3", "--out", "{demos}/a.csv/m.npz"],
      "cannot write"),
     ("unknown command", ["fly"], "invalid choice: 'fly'"),

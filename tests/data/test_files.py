@@ -393,7 +393,7 @@ def test_cli_a_run_that_ends_off_the_states_is_noted(fitted, capsys):
     (["reproduce", "--model", "{model}", "--start", "0", "nan"], r"--start: expected a number in \[-1e\+06, 1e\+06\], got 'nan'"),
     (["reproduce", "--model", "{model}", "--start", "0", "x"], r"--start: expected a number in .*, got 'x'"),
     (["fit", "--demos", "{csv}", "--out", "{dir}/m2.npz", "--seed", "-1"], r"--seed: expected an integer in \[0, 4294967295\], got '-1'"),
-    (["fit", "--demos", "{csv}", "--out", "{dir}"], "cannot write \\(is a directory\\)"),
+    (["fit", "--demos", "{csv}", "--out", "{dir}"], "a folder; give the model's file"),
     (["fit", "--demos", "{csv}", "--out", "{dir}/m3.npz", "--velocity-window", "-3"], r"--velocity-window: expected an integer in \[0, 201\]"),
     (["fit", "--demos", "{csv}", "--out", "{dir}/m4.npz", "--dt", "0.12"], "time step 0.12 s is too coarse"),
     (["fit", "--demos", "{csv}", "--out", "{dir}/m5.npz", "--dt", "0.0001"],

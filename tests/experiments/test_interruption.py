@@ -131,6 +131,7 @@ def test_sigkill_of_the_parent_takes_the_workers_down(tmp_path):
     assert not (out / "REPORT.md").exists()  # an unfinished run presents nothing
     left = sorted(p.name for p in out.glob(STAGE_GLOB))
     assert [n.split("-")[0] for n in left] == [".figures"], left  # the first seeds' figures, staged
-    assert main(TABLE[3:] + ["--method", "hmmr", "--seeds", "1", "--sweep-seeds", "1", "--workers", "1",
-                             "--out", str(out)]) == 0
+    one = TABLE.index("--workers")  # the flag once, with 1 worker
+    assert main([*TABLE[3:one], *TABLE[one + 2:], "--method", "hmmr", "--seeds", "1", "--sweep-seeds", "1",
+                 "--workers", "1", "--out", str(out)]) == 0
     assert not list(out.glob(STAGE_GLOB)) and (out / "REPORT.md").exists()
