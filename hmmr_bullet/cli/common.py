@@ -15,7 +15,7 @@ from ..errors import DataError, HmmrError, OutputError
 from ..experiments.reproduce import FAR, ModelRequest, far_runs
 from ..limits import MAX_SEED
 from ..output.files import clear_stale_stages
-from ..scenario import Scenario, shadowing
+from ..scenario import Scenario, shadowing_note
 
 
 def chosen_methods(args) -> tuple[str, ...]:
@@ -52,9 +52,9 @@ def hold(args, folder: Path) -> Path:
 def load_scenario(name: str) -> Scenario:
     """``Scenario.load(name)``, saying so when a file in ``./scenarios`` stands in for the
     shipped scenario of that name."""
-    local = shadowing(name)
-    if local is not None:
-        print(f"note: read {local} (in this folder), not the shipped {local.stem}")
+    note = shadowing_note(name)
+    if note:
+        print(f"note: {note}")
     return Scenario.load(name)
 
 

@@ -87,13 +87,23 @@ class _Parser(argparse.ArgumentParser):
         for token in (sys.argv[1:] if args is None else args):
             if token == "--" or (self._subparsers is not None and not token.startswith("-")):
                 break  # the command's own flags are its parser's to check
-            action = self._option_string_actions.get(token.split("=", 1)[0]) if token.startswith("-") else None
+            action = self._flag_action(token.split("=", 1)[0]) if token.startswith("-") else None
             if action is None or action.nargs == 0 or isinstance(action, argparse._AppendAction):
                 continue  # a switch given twice says the same thing twice
             if action in seen and action.option_strings:
-                self.error(f"{token.split('=', 1)[0]} given twice: give it once")
+                self.error(f"{action.option_strings[-1]} given twice: give it once")
             seen.add(action)
         return super().parse_known_args(args, namespace)
+
+    def _flag_action(self, flag: str):
+        """The action of ``flag``, or of the one flag it abbreviates (argparse takes ``--se``
+        for ``--seed``), or None."""
+        if flag in self._option_string_actions:
+            return self._option_string_actions[flag]
+        if not flag.startswith("--") or not self.allow_abbrev:
+            return None
+        matches = {a for name, a in self._option_string_actions.items() if name.startswith(flag)}
+        return matches.pop() if len(matches) == 1 else None
 
     def error(self, message: str):
         """Print the argparse error as one line and exit with code 2."""

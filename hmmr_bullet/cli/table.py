@@ -22,7 +22,7 @@ def cmd_table(args) -> int:
                       **({} if args.sweep_seeds is None else {"sweep_seeds": args.sweep_seeds}))
     if args.scheduler not in (None, "local") and args.workers is not None:
         raise HmmrError(f"--workers sets this machine's processes (or --scheduler local's); the workers of "
-                        f"{args.scheduler} are its own: leave --workers out")
+                        f"{args.scheduler or repr(args.scheduler)} are its own: leave --workers out")
     workers = args.workers or default_workers()
     out = Path(args.out or "results")
     plan = plan_table(cfg)  # every scenario read and checked before a process is started

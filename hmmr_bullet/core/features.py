@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import DataError, shown
-from ..limits import MAX_COORD, MIN_TIME_STEP
+from ..limits import MAX_COORD, MAX_SAMPLES, MIN_TIME_STEP
 from .velocity import MIN_LENGTH, check_time_step, savgol_velocity, savgol_window
 
 
@@ -52,15 +52,15 @@ def check_lengths(lengths, what: str, n_samples: int | None = None) -> np.ndarra
     """``lengths`` as an int array, or a one-line :class:`DataError` naming ``what``: a flat
     sequence of positive whole numbers (120.0 is one; 120.5 is not), summing to ``n_samples``
     when it is given."""
-    try:
-        values = np.asarray(lengths, dtype=float)
-    except (TypeError, ValueError):
-        values = None
+    raw = np.asarray(lengths) if not isinstance(lengths, (str, bytes)) else np.asarray(None)
+    values = raw.astype(float) if raw.dtype.kind in "iuf" else None  # not strings, bools or objects
     if values is None or values.ndim != 1 or not len(values) or not np.all(np.isfinite(values)) \
             or np.any(values != np.round(values)):
         raise DataError(f"{what}: lengths must be a list of whole numbers of samples, got {shown(lengths)}")
     if np.any(values <= 0):
-        raise DataError(f"{what}: lengths must be positive, got {_head(values.astype(int).tolist(), 12)}")
+        raise DataError(f"{what}: lengths must be positive, got {_head(values.tolist(), 12)}")
+    if values.max() > MAX_SAMPLES:  # before the integers, which would wrap
+        raise DataError(f"{what}: lengths up to {values.max():.3g} samples; a demonstration has at most {MAX_SAMPLES:,}")
     out = values.astype(np.int64)
     if n_samples is not None and out.sum() != n_samples:
         raise DataError(f"{what}: lengths sum to {out.sum()}, but there are {n_samples} samples")

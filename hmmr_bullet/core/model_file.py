@@ -167,6 +167,6 @@ def saved_recording(meta: dict) -> dict[str, str | None]:
 def file_path(path, what: str) -> Path:
     """``path`` as a Path, or one :class:`ModelError` line naming ``what`` (``save``,
     ``load``): a str or an ``os.PathLike``."""
-    if not isinstance(path, (str, os.PathLike)) or isinstance(path, bytes):
+    if not isinstance(path, (str, os.PathLike)):  # bytes are neither
         raise ModelError(f"{what}: expected a file path (str or pathlib.Path), got {shown(path)}")
     return Path(path)

@@ -66,7 +66,8 @@ class Policy:
         known = [n for n in names(ROLLOUT_PARAMS) if n != "n_steps"]
         unknown = next((k for k in options if k not in known), None)
         if unknown is not None:  # threads and record_h are a batch rollout's: a policy steps one start
-            raise ModelError(f"unknown policy option {shown(unknown)} (known: {', '.join(known)})")
+            raise ModelError(f"unknown policy option {shown(unknown)} (known: {', '.join(known)}; and engine, "
+                             f"acceleration_model)")
         if not hasattr(model, "means_"):
             raise NotFittedError(NOT_FITTED)
         if engine not in ENGINES:

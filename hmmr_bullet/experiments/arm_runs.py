@@ -168,9 +168,9 @@ def execute_plans(setup: RobotSetup, plans: list[Plan], *, gui: bool = False, vi
     """
     recorders: dict[str, VideoRecorder] = {}
     if video:
-        v = Path(video)
-        recorders = {m: VideoRecorder(v.with_name(f"{v.stem}-{m}{v.suffix}"), fps=10.0, camera=setup.camera())
-                     for m in dict.fromkeys(pl.method for pl in plans)}
+        methods = list(dict.fromkeys(pl.method for pl in plans))
+        recorders = {m: VideoRecorder(clip, fps=10.0, camera=setup.camera())
+                     for m, clip in zip(methods, video_paths(video, methods))}
     runs = []
     with setup.open(gui=gui) as arm:
         check_reach(arm, setup.wmap)

@@ -28,7 +28,7 @@ from ..core.threads import load_fit_libraries
 from ..errors import DataError, MissingExtraError
 from ..limits import MAX_GRID, MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS
 from ..processes import Pool, default_workers
-from ..scenario import Scenario, find_scenario, shadowing, shipped_scenarios
+from ..scenario import Scenario, find_scenario, shadowing_note, shipped_scenarios
 from . import paper
 from .columns import TABLE_CSVS
 from .cluster import run_on_dask
@@ -212,10 +212,7 @@ def load_scenarios(cfg: TableConfig) -> tuple[list[Path], list[Scenario], list[s
     """The table's scenario files, loaded and validated before any work, and notes on the
     shipped ones left out (recorded data whose optional extra is not installed)."""
     notes, paths, scenarios = [], [], []
-    for name in cfg.scenarios:
-        local = shadowing(name)
-        if local is not None:
-            notes.append(f"read {local} (in this folder), not the shipped {local.stem}")
+    notes.extend(n for n in map(shadowing_note, cfg.scenarios) if n)
     for p in [find_scenario(n) for n in cfg.scenarios] if cfg.scenarios else shipped_scenarios():
         try:
             sc = load_for_table(str(p), cfg)

@@ -34,7 +34,7 @@ def display_problem() -> str | None:
         return None
     x11.XOpenDisplay.restype, x11.XOpenDisplay.argtypes = ctypes.c_void_p, [ctypes.c_char_p]
     x11.XCloseDisplay.argtypes = [ctypes.c_void_p]
-    handle = x11.XOpenDisplay(display.encode())
+    handle = x11.XOpenDisplay(os.fsencode(display))
     if not handle:
         return f"it cannot reach the X server of DISPLAY={display}"
     x11.XCloseDisplay(handle)

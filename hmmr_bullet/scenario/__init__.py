@@ -2,9 +2,9 @@
 
 from .config import (DemonstrationConfig, ExperimentsConfig, ModelConfig, ReproductionConfig, RobotConfig,
                      ScoringConfig, SweepConfig)
-from .scenario import Scenario, Start, find_scenario, shadowing, shipped_scenarios
+from .scenario import Scenario, Start, find_scenario, shadowing, shadowing_note, shipped_scenarios
 from .types import DemonstratedType, TrajectoryType
 
-__all__ = ["Scenario", "Start", "find_scenario", "shadowing", "shipped_scenarios", "TrajectoryType", "DemonstratedType",
+__all__ = ["Scenario", "Start", "find_scenario", "shadowing", "shadowing_note", "shipped_scenarios", "TrajectoryType", "DemonstratedType",
            "DemonstrationConfig", "ModelConfig", "ReproductionConfig", "ScoringConfig", "SweepConfig",
            "ExperimentsConfig", "RobotConfig"]

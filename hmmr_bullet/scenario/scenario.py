@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import os
 import re
 import sys
 from dataclasses import dataclass, field
@@ -474,19 +475,32 @@ def _as_table(config, table: str) -> dict[str, Any]:
     return out
 
 
+def _has_folder(name: str) -> bool:
+    """Whether ``name`` is a path with a folder in it (``./v_shape`` is one: pathlib drops its ``./``)."""
+    return any(sep and sep in str(name) for sep in (os.sep, os.altsep))
+
+
 def shadowing(name: str) -> Path | None:
-    """The ``scenarios/<name>.toml`` of the working folder that the bare ``name`` reads, where
-    a shipped scenario of that name is another file (so a command can say which it read), or
-    None."""
-    p = Path(name)
-    if len(p.parts) != 1 or p.exists():
+    """The ``scenarios/<name>.toml`` of the working folder that the bare ``name`` reads
+    (:func:`find_scenario`), where a shipped scenario of that name is another file (so a
+    command can say which it read), or None."""
+    if not str(name).strip() or _has_folder(name) or Path(name).exists():
         return None
-    stem = p.name if p.suffix == ".toml" else p.name + ".toml"
-    local = Path("scenarios") / stem
-    shipped = next((q for q in shipped_scenarios() if q.name == stem), None)
-    if shipped is None or not local.is_file() or local.resolve() == shipped.resolve():
+    try:
+        found = find_scenario(name)
+    except ScenarioError:
         return None
-    return local
+    shipped = next((q for q in shipped_scenarios() if q.name == found.name), None)
+    if found.parent != Path("scenarios") or shipped is None or found.resolve() == shipped.resolve():
+        return None
+    return found
+
+
+def shadowing_note(name: str) -> str | None:
+    """The note a command prints for :func:`shadowing`, or None."""
+    local = shadowing(name)
+    return None if local is None else f"read {local} (in this folder), not the shipped {local.stem}"
+
 
 
 def find_scenario(name_or_path: str) -> Path:
@@ -499,10 +513,10 @@ def find_scenario(name_or_path: str) -> Path:
     if not str(name_or_path).strip():
         raise ScenarioError("scenario: an empty name; give a scenario's name (hmmr-bullet list) or a .toml file")
     p = Path(name_or_path)
-    if (p.suffix == ".toml" and p.exists()) or len(p.parts) > 1:
+    if (p.suffix == ".toml" and p.exists()) or _has_folder(name_or_path):
         named = p if p.suffix == ".toml" or p.exists() else p.with_name(p.name + ".toml")  # dir/exp: dir/exp.toml
         if not named.exists():
-            raise ScenarioError(f"{p}: scenario file not found")
+            raise ScenarioError(f"{name_or_path}: scenario file not found")
         return named
     stem = p.name if p.suffix == ".toml" else p.name + ".toml"
     local = Path("scenarios") / stem

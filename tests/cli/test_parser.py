@@ -18,6 +18,8 @@ from hmmr_bullet.cli.parser import build_parser
     (["reproduce", "v_shape", "--out", "a", "--out=b"], "--out"),
     (["reproduce", "--model", "m.npz", "--start", "0", "0", "--start", "1", "1"], "--start"),  # one start there
     (["sim", "v_shape", "--robot", "panda", "--robot", "iiwa"], "--robot"),
+    (["reproduce", "v_shape", "--see", "1", "--seed", "2"], "--seed"),  # argparse's abbreviations are the flag
+    (["reproduce", "v_shape", "--out=a", "--ou=b"], "--out"),
 ])
 def test_a_flag_given_twice_is_one_line_not_the_last_one_kept(capsys, monkeypatch, tmp_path, argv, flag):
     monkeypatch.chdir(tmp_path)  # what a run kept going would write

@@ -356,6 +356,10 @@ def test_bad_fit_arguments(v_fit, kwargs, err, match):
     (lambda m, P, X: TrajectoryModel(4).fit(np.vstack(P), 0.01, lengths=[None, 960]), r"got \[None, 960\]$"),
     (lambda m, P, X: m.score(X, lengths=[120.7] * 8), r"^X \(\[x, xdot\] samples\): lengths must be a list of whole"),
     (lambda m, P, X: m.predict(X, lengths="abc"), r"lengths must be a list of whole numbers of samples, got 'abc'$"),
+    (lambda m, P, X: m.score(X, lengths=[2**62] * 4 + [960]),  # the int64 sum wrapped to 960: 4 sequences of 0 rows
+     r"lengths up to 4.61e\+18 samples; a demonstration has at most 10,000,000$"),
+    (lambda m, P, X: m.score(X, lengths=["480", "480"]), r"lengths must be a list of whole numbers of samples, got \['480'"),
+    (lambda m, P, X: m.score(X, lengths=[True] * 960), r"lengths must be a list of whole numbers of samples, got \[True"),
     # what is not a set of demonstrations
     (lambda m, P, X: TrajectoryModel(4).fit(None, 0.01),
      r"^positions: expected an \(n_samples, D\) array or a list of \(T, D\) arrays, got None$"),
@@ -371,7 +375,8 @@ def test_bad_fit_arguments(v_fit, kwargs, err, match):
     (lambda m, P, X: m.reproduce(P[0][0], record_h="no"), r"^record_h must be True or False, got 'no'$"),
     (lambda m, P, X: m.save(3), r"^save: expected a file path \(str or pathlib.Path\), got 3$"),
     (lambda m, P, X: TrajectoryModel.load(None), r"^load: expected a file path \(str or pathlib.Path\), got None$"),
-], ids=["fit-lengths-half", "fit-lengths-none", "score-lengths", "predict-lengths", "fit-none", "fit-1d-array",
+], ids=["fit-lengths-half", "fit-lengths-none", "score-lengths", "predict-lengths", "score-lengths-huge",
+        "score-lengths-strings", "score-lengths-bools", "fit-none", "fit-1d-array",
         "fit-1d-demos", "fit-complex-dt", "fit-velocities-number", "method-list", "record_h", "save-int", "load-none"])
 def test_api_arguments_of_the_wrong_kind_are_one_line(v_fit, call, match):
     """Found by a read of the Python API: each was a raw TypeError from numpy or pathlib, a

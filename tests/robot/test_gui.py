@@ -23,6 +23,12 @@ def test_no_display_is_named(linux):
     assert display_problem() is None
 
 
+def test_a_display_name_that_is_not_text_is_named_not_a_traceback(linux):
+    linux.setenv("DISPLAY", "\udcff:0")  # how Python holds a byte of another encoding in the environment
+    x11 = ctypes.util.find_library("X11") is not None
+    assert display_problem() == ("it cannot reach the X server of DISPLAY=\udcff:0" if x11 else None)
+
+
 def test_an_x_server_that_does_not_answer_is_named(linux):
     """A display no server listens on (the number is far above any a session uses). Where
     libX11 is not installed PyBullet's window cannot load either, and says so itself."""

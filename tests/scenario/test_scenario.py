@@ -155,7 +155,7 @@ def test_a_shipped_scenario_loads_by_its_file_name_too(tmp_path, monkeypatch):
     with pytest.raises(ScenarioError, match=r"sub/v_shape\.toml: scenario file not found"):
         Scenario.load("sub/v_shape.toml")
     # a folder in the name makes it a path: the shipped v_shape ran for a missing ../v_shape
-    for missing in ("sub/v_shape", "../v_shape", str(tmp_path / "nothere" / "v_shape")):
+    for missing in ("sub/v_shape", "../v_shape", "./v_shape", "./v_shape.toml", str(tmp_path / "nothere" / "v_shape")):
         with pytest.raises(ScenarioError, match=rf"^{re.escape(missing)}: scenario file not found$"):
             Scenario.load(missing)
     (tmp_path / "sub").mkdir()
