@@ -72,10 +72,13 @@ import os, sys, time
 from hmmr_bullet.output.lock import OutputLocks
 with OutputLocks() as locks:
     locks.hold(sys.argv[1])
+    ready_r, ready_w = os.pipe()
     child = os.fork()
     if child == 0:  # a worker that outlives its killed parent for a while
+        os.write(ready_w, b"1")  # it runs: the fork's hooks have closed its copy of the lock file
         time.sleep(60)
         os._exit(0)
+    os.read(ready_r, 1)  # on a busy machine the parent could be killed before the child ever ran
     print(child, flush=True)
     time.sleep(120)
 """
