@@ -13,6 +13,7 @@ worker outliving a killed parent for a moment must not keep the folder locked).
 
 from __future__ import annotations
 
+import errno
 import fcntl
 import os
 import time
@@ -122,12 +123,11 @@ class OutputLocks:
                 os.close(fd)
             os.ftruncate(fd, 0)
             os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-        except OSError as e:
+        except (OSError, RuntimeError) as e:  # RuntimeError: Path.resolve on a loop of links before 3.13
             self._remove_created()
+            if isinstance(e, RuntimeError) or e.errno == errno.ELOOP:
+                raise OutputError(f"{name}: a loop of symbolic links; give another {flag}") from None
             raise cannot_write(name, e) from None
-        except RuntimeError:  # Path.resolve on a loop of symbolic links (Python < 3.13)
-            self._remove_created()
-            raise OutputError(f"{name}: a loop of symbolic links; give another {flag}") from None
         self._fds[key] = fd
         _held_fds.add(fd)
 
