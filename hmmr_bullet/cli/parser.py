@@ -35,6 +35,14 @@ def integer(lo: int, hi: int):
     return parse
 
 
+def grid_size(text: str) -> int:
+    """An argparse type: decision-map starts per axis, 0 (no maps) or 2 to ``MAX_GRID``."""
+    v = integer(0, MAX_GRID)(text)
+    if v == 1:  # one start per axis is a point, not a map
+        raise argparse.ArgumentTypeError(f"expected 0 (no decision maps) or 2 to {MAX_GRID} starts per axis, got '1'")
+    return v
+
+
 def number(lo: float, hi: float, strict_low: bool = False):
     """An argparse type: a finite number in [lo, hi] (``(lo, hi]`` with ``strict_low``)."""
     def parse(text: str) -> float:
@@ -311,7 +319,7 @@ def _table(sub, methods) -> None:
     t.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run the jobs on Dask: 'local' (a LocalCluster) or a scheduler, e.g. tcp://HOST:8786 "
                         "(optional extra [cluster])")
-    t.add_argument("--grid", type=integer(0, MAX_GRID), default=41, help="decision-map starts per axis; 0: no maps (default 41)")
+    t.add_argument("--grid", type=grid_size, default=41, help="decision-map starts per axis; 0: no maps (default 41)")
     t.add_argument("--sweep-step", type=number(0.0, 2 * MAX_COORD, strict_low=True), default=None, help="step of the [sweep] lines (default: the scenario's)")
     t.add_argument("--sweep-seeds", type=integer(1, MAX_SEEDS), default=None,
                    help="how many seeds the [sweep] lines (switch points, decision accuracy) run over, at least "

@@ -6,7 +6,7 @@ import time
 from pathlib import Path
 
 from ..bagio import replaces_a_bag
-from ..errors import HmmrError, RobotError
+from ..errors import HmmrError, OutputError, RobotError
 from ..experiments.arm_runs import video_paths
 from ..experiments.sim import SimRequest, SimResult, execute_sim, plan_sim
 from ..processes import default_workers
@@ -97,7 +97,10 @@ def check_bag(bag: str, out: Path) -> bool:
     if where in entries or entries & set(where.parents):  # the set is swapped in whole: it would go with it
         raise HmmrError(f"--bag {bag}: is or lies in one of the run's own entries in {out}; give the bag a folder "
                         f"of its own")
-    return replaces_a_bag(bag)
+    try:
+        return replaces_a_bag(bag)
+    except OutputError as e:  # the path's own message, named as the flag's
+        raise OutputError(f"--bag {e}") from None
 
 
 def print_sim(res: SimResult) -> None:

@@ -76,9 +76,10 @@ class FitRequest:
         """What to read from each bag (None: no bags), the arm's kinematics loaded for a
         JointState topic; flags that cannot go together are one line."""
         if self.topic is None:
-            if any(v is not None for v in (self.robot, self.arm, self.urdf, self.ee_link, self.frame, self.split_gap)):
-                raise DataError("--robot, --arm, --urdf, --ee-link, --frame and --split-gap read ROS bags: give "
-                                "--topic too")
+            given = [f"--{k.replace('_', '-')}" for k in ("robot", "arm", "urdf", "ee_link", "frame", "split_gap")
+                     if getattr(self, k) is not None]
+            if given:
+                raise DataError(f"{', '.join(given)} read{'s' if len(given) == 1 else ''} ROS bags: give --topic too")
             return None
         check_side(self.robot, self.arm)
         if self.robot is not None and (self.urdf is not None or self.ee_link is not None):

@@ -75,7 +75,8 @@ def test_sim_refuses_a_bag_path_it_would_remove_before_running(tmp_path, capsys)
     at once (no run), and nothing removed."""
     (tmp_path / "notes").mkdir()
     (tmp_path / "notes" / "n.txt").write_text("precious")
-    for bag, out, message in ((tmp_path / "notes", tmp_path / "o", "notes: exists and is not a ROS 2 bag folder"),
+    for bag, out, message in ((tmp_path / "notes", tmp_path / "o", f"--bag {tmp_path / 'notes'}: exists and is not a "
+                                                                     "ROS 2 bag folder"),
                               (tmp_path / "up", tmp_path / "up" / "res", "holds the output folder"),
                               (tmp_path / "o2" / "trajectories" / "bag", tmp_path / "o2",
                                "lies in one of the run's own entries")):

@@ -174,7 +174,7 @@ def test_bags_that_cannot_be_read_are_one_line(ros_bags, tmp_path):
         fit_files(FitRequest(str(rec), topic="/joint_states"))
     with pytest.raises(DataError, match=r"rec0: --frame checks the frame of poses .* /joint_states carries joint states"):
         fit_files(FitRequest(str(rec), topic="/joint_states", robot="panda", frame="panda_link0"))
-    with pytest.raises(DataError, match="read ROS bags: give --topic too"):
+    with pytest.raises(DataError, match="^--robot reads ROS bags: give --topic too$"):  # the flags given, only
         fit_files(FitRequest(str(rec), robot="panda"))
     with pytest.raises(RobotError, match="^--arm right picks Baxter's side, and the arm here is panda: give --robot baxter with it"):
         fit_files(FitRequest(str(rec), topic="/joint_states", robot="panda", arm="right"))
