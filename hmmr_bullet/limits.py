@@ -56,6 +56,14 @@ MIN_GAP_S = 0.1  # s: a shorter gap is bridged whatever the rate (a dropout of a
 MAX_CSV_BYTES = 500_000_000  # one demonstration CSV (use .npy/.npz for longer recordings)
 
 
+def grid_problem(grid: int) -> str | None:
+    """What is wrong with ``grid`` decision-map starts per axis, or None: 0 (no maps) or 2 to
+    :data:`MAX_GRID` (one start per axis is a point, not a map)."""
+    if grid < 0 or grid == 1 or grid > MAX_GRID:
+        return f"expected 0 (no decision maps) or 2 to {MAX_GRID} starts per axis, got {grid!r}"
+    return None
+
+
 def check_allocation(shape: tuple[int, ...], what: str, itemsize: int = 8) -> None:
     """A one-line :class:`DataError` if an array of ``shape`` would exceed the budget."""
     n = 1

@@ -13,7 +13,7 @@ from ..core.activation import methods as registered_methods
 from ..core.params import MODEL_PARAMS
 from ..data.bags import MAX_SPLIT_GAP, MIN_SPLIT_GAP
 from ..limits import (BAXTER_SIDES, MAX_COORD, MAX_GRID, MAX_RATE_HZ, MAX_SEED, MAX_SEEDS, MAX_STEPS, MAX_TIME_SCALE,
-                      MAX_TIME_STEP, MAX_WORKERS, MAX_WORLD, MIN_SCALE, MIN_TIME_STEP)
+                      MAX_TIME_STEP, MAX_WORKERS, MAX_WORLD, MIN_SCALE, MIN_TIME_STEP, grid_problem)
 from ..errors import RobotError
 from ..robot.description import CONTROL_MODES, robot_names
 from ..robot.push import Push
@@ -36,10 +36,11 @@ def integer(lo: int, hi: int):
 
 
 def grid_size(text: str) -> int:
-    """An argparse type: decision-map starts per axis, 0 (no maps) or 2 to ``MAX_GRID``."""
+    """An argparse type: decision-map starts per axis (:func:`~hmmr_bullet.limits.grid_problem`)."""
     v = integer(0, MAX_GRID)(text)
-    if v == 1:  # one start per axis is a point, not a map
-        raise argparse.ArgumentTypeError(f"expected 0 (no decision maps) or 2 to {MAX_GRID} starts per axis, got '1'")
+    problem = grid_problem(v)
+    if problem:
+        raise argparse.ArgumentTypeError(problem)
     return v
 
 

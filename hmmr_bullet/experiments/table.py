@@ -26,7 +26,7 @@ from ..core.activation import methods as registered_methods
 from ..core.em import fit_notes
 from ..core.threads import load_fit_libraries
 from ..errors import DataError, MissingExtraError
-from ..limits import MAX_GRID, MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS
+from ..limits import MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS, grid_problem
 from ..processes import Pool, default_workers
 from ..scenario import Scenario, find_scenario, shadowing_note, shipped_scenarios
 from . import paper
@@ -179,8 +179,9 @@ def check_config(cfg: TableConfig) -> None:
         raise DataError(f"seeds: repeated seeds {list(cfg.seeds)}")
     if not cfg.methods or any(m not in known for m in cfg.methods) or len(set(cfg.methods)) != len(cfg.methods):
         raise DataError(f"methods: expected distinct methods from {', '.join(known)}, got {list(cfg.methods)}")
-    if cfg.grid < 0 or cfg.grid == 1 or cfg.grid > MAX_GRID:
-        raise DataError(f"grid: expected 0 (no decision maps) or 2 to {MAX_GRID} starts per axis, got {cfg.grid}")
+    problem = grid_problem(cfg.grid)
+    if problem:
+        raise DataError(f"grid: {problem}")
     if max(cfg.seeds) > MAX_SEED:
         raise DataError(f"seeds: at most {MAX_SEED} (numpy and scikit-learn seeds are below 2^32), "
                         f"got {max(cfg.seeds)}")

@@ -153,7 +153,7 @@ def test_decision_accuracy_is_the_counted_starts_that_give_their_side(tables, sm
     (["table", "--sweep-step", "0"], "--sweep-step: expected a number in (0, 2e+06], got '0'"),
     (["table", "--sweep-step", "-0.1"], "--sweep-step: expected a number in (0, 2e+06], got '-0.1'"),
     (["table", "--sweep-step", "1e-9", "--scenario", "v_shape"], "at most 100,000"),
-    (["table", "--grid", "1"], "argument --grid: expected 0 (no decision maps) or 2 to 1000 starts per axis, got '1'"),
+    (["table", "--grid", "1"], "argument --grid: expected 0 (no decision maps) or 2 to 1000 starts per axis, got 1"),
     (["table", "--seed", "-1"], "--seed: expected an integer in [0, 4294967295], got '-1'"),
     (["table", "--workers", "0"], "--workers: expected an integer in [1, 256], got '0'"),
 ])
