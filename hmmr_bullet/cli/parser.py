@@ -126,12 +126,15 @@ def build_parser() -> argparse.ArgumentParser:
         "[position, velocity]) and reproduce the right kind from its start point with "
         "GMM-GMR, Calinon et al. 2010, HMMR (the paper) and variants; execute on a simulated Baxter."))
     p.add_argument("--version", action="version", version=f"hmmr-bullet {__version__}")
-    p.add_argument("-v", "--verbose", action="store_true",
-                   help="also show the libraries' log lines and warnings (hmmlearn convergence, numpy)")
+    verbose = dict(action="store_true", help="also show the libraries' log lines and warnings (hmmlearn "
+                                             "convergence, numpy)")
+    p.add_argument("-v", "--verbose", **verbose)
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
     methods = registered_methods()
     for add in (_reproduce, _fit, _compare, _sweep, _sim, _teach, _robots, _table, _list):
         add(sub, methods)
+    for command in sub.choices.values():  # `hmmr-bullet list -v` as `hmmr-bullet -v list`
+        command.add_argument("-v", "--verbose", **verbose, default=argparse.SUPPRESS)
     return p
 
 

@@ -57,3 +57,25 @@ def test_the_console_script_with_stdout_closed_ends_quietly(tmp_path):
     done = subprocess.run(f"{sys.executable} -m hmmr_bullet list >&-", shell=True, capture_output=True, text=True,
                           timeout=120, cwd=tmp_path)
     assert (done.returncode, done.stderr) == (0, "")
+
+
+@pytest.mark.parametrize("argv", [["-v", "list"], ["list", "-v"], ["list", "--verbose"]])
+def test_verbose_shows_the_libraries_log_lines_before_or_after_the_command(monkeypatch, caplog, argv):
+    """`hmmr-bullet list -v` was "unrecognized arguments: -v": the flag went only before the command."""
+    import logging
+
+    from hmmr_bullet.cli import info
+
+    def chatty(args):
+        logging.getLogger("hmmlearn").info("a library's line")
+        return 0
+
+    monkeypatch.setattr(info, "cmd_list", chatty)
+    try:
+        assert main(["list"]) == 0
+        assert "a library's line" not in caplog.text  # kept off the terminal without -v
+        assert main(argv) == 0
+        assert "a library's line" in caplog.text
+    finally:
+        for name in ("hmmlearn", "py.warnings"):
+            logging.getLogger(name).setLevel(logging.ERROR)
