@@ -16,6 +16,23 @@ from .errors import cannot_write
 FILE_MODE = 0o644
 
 
+def write_problem(path: str | Path) -> str | None:
+    """Why :func:`atomic_write` would fail to write ``path``, or None: a folder at ``path``, a
+    file standing where one of its folders must be, or a folder the process may not write into.
+    Asked before the work whose result it is (a fit, an arm's run), not after it."""
+    path = Path(path)
+    if path.is_dir():
+        return f"{path} is a folder"
+    for folder in path.parents:  # the nearest that exists: atomic_write makes the rest
+        if folder.exists():
+            if not folder.is_dir():
+                return f"{folder} is a file, not a folder"
+            if not os.access(folder, os.W_OK | os.X_OK):
+                return f"no permission to write into {folder}"
+            return None
+    return None
+
+
 def atomic_write(path: str | Path, data: str | bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file and ``os.replace``: a crash
     leaves either the old file or the new one, never half of one."""

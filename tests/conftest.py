@@ -248,6 +248,27 @@ def table_figures(_table_runs):
 
 
 @pytest.fixture
+def deny_writing(monkeypatch):
+    """``deny_writing(folder)``: ``os.access`` says the process may not write into ``folder``,
+    as it says to a user without the permission (the tests may run as root, who may write
+    anywhere)."""
+    import os
+
+    denied, access = set(), os.access
+
+    def deny(folder):
+        denied.add(os.path.realpath(folder))
+
+    def fake(path, mode, *args, **kwargs):
+        if mode & os.W_OK and os.path.realpath(path) in denied:
+            return False
+        return access(path, mode, *args, **kwargs)
+
+    monkeypatch.setattr(os, "access", fake)
+    return deny
+
+
+@pytest.fixture
 def survives_its_parent(tmp_path):
     """``survives_its_parent(code, timeout)``: run ``code`` in a fresh interpreter (it prints the
     pid of the child process it started, then waits), kill it with SIGKILL, and say whether the

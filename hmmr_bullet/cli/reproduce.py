@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..atomic import write_problem
 from ..core.features import HELD_RTOL
 from ..core.controller import max_time_step
 from ..errors import OutputError
@@ -93,6 +94,9 @@ def cmd_fit(args) -> int:
     out = Path(args.out)
     if out.is_dir():  # before the fit, not after it
         raise OutputError(f"--out {out}: a folder; give the model's file, e.g. {out / 'model.npz'}")
+    problem = write_problem(out)
+    if problem:
+        raise OutputError(f"{out}: cannot write ({problem})")
     replaced = out.exists() or out.is_symlink()
     res = fit_files(FitRequest(args.demos, n_states=args.n_states, n_init=args.n_init, seed=args.seed, dt=args.dt, columns=args.columns,
                                velocity_window=args.velocity_window, resample=not args.no_resample,

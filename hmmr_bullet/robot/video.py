@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..atomic import FILE_MODE, atomic_write
+from ..atomic import FILE_MODE, atomic_write, write_problem
 from ..errors import OutputError, RobotError
 from .bullet import p
 
@@ -89,7 +89,8 @@ class Camera:
 
 def video_problem(path: str | os.PathLike) -> str | None:
     """What keeps a clip from being written at ``path``, or None: a ``.gif`` or an ``.mp4``
-    (with imageio-ffmpeg), in a folder that exists."""
+    (with imageio-ffmpeg), in a folder that exists and may be written into (the clip of each
+    method is written beside ``path``)."""
     path = pathlib.Path(path)
     suffix = path.suffix.lower()
     if suffix not in (".gif", ".mp4"):
@@ -101,7 +102,7 @@ def video_problem(path: str | os.PathLike) -> str | None:
             return "writing .mp4 needs imageio-ffmpeg (pip install imageio-ffmpeg) - or use .gif"
     if not path.parent.exists():
         return f"directory {path.parent} does not exist"
-    return None
+    return write_problem(path)
 
 
 class VideoRecorder:

@@ -174,9 +174,16 @@ def test_sim_bad_push_is_one_line_and_exit_2(tmp_path, capsys, value, words):
 
 
 @pytest.mark.parametrize("video, words", [("run.avi", "expected a .gif or .mp4 file name"),
-                                          ("nope/run.gif", "directory nope does not exist")])
-def test_a_video_that_cannot_be_written_is_refused_before_the_fit(tmp_path, capsys, monkeypatch, video, words):
+                                          ("nope/run.gif", "directory nope does not exist"),
+                                          # these two failed after the fit and the arm's runs
+                                          ("afile/run.gif", "afile is a file, not a folder"),
+                                          ("shut/run.gif", "no permission to write into shut")])
+def test_a_video_that_cannot_be_written_is_refused_before_the_fit(tmp_path, capsys, monkeypatch, deny_writing, video,
+                                                                  words):
     monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile").touch()
+    (tmp_path / "shut").mkdir()
+    deny_writing(tmp_path / "shut")
     monkeypatch.setattr("hmmr_bullet.experiments.sim.run_reproduce", lambda *a, **k: pytest.fail("fitted first"))
     assert main(["sim", "v_shape", "--method", "hmmr", "--video", video, "--out", "k"]) == 2
     assert capsys.readouterr().err == f"hmmr-bullet: error: --video {video}: {words}\n"
