@@ -183,7 +183,11 @@ def velocity_jumps(xdot: np.ndarray, mean_speed: float) -> np.ndarray:
     return np.linalg.norm(np.diff(np.asarray(xdot), axis=0), axis=1) / mean_speed
 
 
-def overcommit(xdot: np.ndarray, mean_speed: float, skip: int = 5) -> float:
+#: steps from rest not counted by :func:`overcommit`: every method's velocity jumps there, as it leaves the start
+OVERCOMMIT_SKIP = 5
+
+
+def overcommit(xdot: np.ndarray, mean_speed: float, skip: int = OVERCOMMIT_SKIP) -> float:
     """Peak per-step velocity jump after the first ``skip`` steps, over the mean demo speed."""
     if mean_speed <= 0:
         return 0.0

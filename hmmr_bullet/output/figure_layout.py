@@ -10,6 +10,7 @@ import matplotlib
 
 matplotlib.use("Agg")  # headless by default: never open a window
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402
 
 from ..atomic import atomic_write  # noqa: E402
@@ -66,6 +67,58 @@ def legend_grid(n_entries: int, width: float) -> tuple[int, int]:
     inches wide: as many columns as fit, so the legend never runs past the edges."""
     ncol = min(n_entries, max(1, int((width - 0.5) // LEGEND_ENTRY)))
     return ncol, -(-n_entries // ncol)
+
+
+#: methods side by side in a figure with a column per method; more go into another band of rows
+#: below: eight columns shrink each panel's ticks below reading size at a page's width
+METHODS_PER_ROW = 4
+BAND_GAP = 0.75  # in: between bands, the lower panels' tick labels and the next band's titles
+
+
+def method_grid(n_methods: int, *, column: float, band: float, left: float, right: float, top: float,
+                bottom: float, wgap: float, hgap: float, legend_entries: int, height_ratios=(1.0, 1.0)):
+    """A figure with a column of panels per method, at most :data:`METHODS_PER_ROW` methods
+    side by side; the next ones in bands below. Sizes in inches: ``column`` per method
+    column, ``band`` the panels' heights in one band (the gaps apart), the margins and gaps of
+    :func:`fixed_layout`; ``bottom`` grows by the rows of a legend of ``legend_entries``.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    axs : ndarray of Axes, shape (len(height_ratios), n_methods)
+        ``axs[r, c]``: panel ``r`` of method ``c``; the grid's cells no method takes are hidden.
+    ncol : int
+        The columns of the legend below the panels (:func:`legend_grid`).
+    """
+    cols = min(n_methods, METHODS_PER_ROW)
+    bands, rows = -(-n_methods // cols), len(height_ratios)
+    width = max(column * cols + 0.6, MIN_WIDTH)
+    ncol, legend_rows = legend_grid(legend_entries, width)
+    bottom += 0.2 * legend_rows
+    gap = hgap if bands == 1 else max(hgap, BAND_GAP)
+    fig, grid = plt.subplots(rows * bands, cols, figsize=(width, top + bottom + bands * band + (rows * bands - 1) * gap),
+                             squeeze=False, gridspec_kw={"height_ratios": list(height_ratios) * bands})
+    fixed_layout(fig, left=left, right=right, top=top, bottom=bottom, wgap=wgap, hgap=gap)
+    axs = np.empty((rows, n_methods), dtype=object)
+    for c in range(n_methods):
+        for r in range(rows):
+            axs[r, c] = grid[rows * (c // cols) + r, c % cols]
+    for c in range(n_methods, bands * cols):
+        for r in range(rows):
+            grid[rows * (c // cols) + r, c % cols].set_visible(False)
+    return fig, axs, ncol
+
+
+def title(fig, text: str) -> None:
+    """The figure's title, 0.1 in below its top edge whatever its height (the margins of
+    :func:`fixed_layout` are in inches too)."""
+    fig.suptitle(text, fontsize=10, y=1 - 0.1 / fig.get_figheight(), va="top")
+
+
+def first_in_row(c: int) -> bool:
+    """Whether method column ``c`` of :func:`method_grid` starts a band: its panels carry the
+    y labels."""
+    return c % METHODS_PER_ROW == 0
 
 
 def panels_of(path: str | Path) -> int:

@@ -14,11 +14,12 @@ from matplotlib.legend_handler import HandlerTuple  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Ellipse, Patch  # noqa: E402
 
-from ..core.metrics import type_distances, velocity_jumps  # noqa: E402
+from ..core import metrics  # noqa: E402
+from ..core.metrics import OVERCOMMIT_SKIP, type_distances, velocity_jumps  # noqa: E402
 from ..experiments import perturbation as pert  # noqa: E402
 from ..experiments.arm_runs import workspace_map  # noqa: E402
 from ..experiments.stats import wilson  # noqa: E402
-from .figure_layout import MIN_WIDTH, fixed_layout, legend_grid, save_figure  # noqa: E402
+from .figure_layout import METHODS_PER_ROW, first_in_row, method_grid, save_figure, title  # noqa: E402
 
 # Okabe-Ito (and Tol's indigo for hmmr_eq3, apart from the grey demonstrations): colours that
 # colour-blind readers can tell apart; one colour per method in every figure
@@ -29,12 +30,18 @@ _COLOURS = {"gmm": "#E69F00", "calinon": "#009E73", "hmmr": "#CC79A7", "hmmr_fwd
 def method_colour(method: str) -> str:
     """The colour of ``method`` in every figure (a registered method without its own is black)."""
     return _COLOURS.get(method, "k")
-#: demonstration colours per type (Tol's muted grey, olive lightened 40 % towards white, sand, rose):
-#: light, so the methods' colours stay in front, and apart from each of them (a cyan beside
-#: hmmr_maxproduct's sky blue could not be told from it)
-TYPE_COLOURS = ("#999999", "#C2C285", "#DDCC77", "#CC6677")
-START_STYLES = ("-", "--", ":", "-.", (0, (5, 1)), (0, (1, 1)))
-STATE_COLOUR = "#AA3377"
+
+
+#: demonstration colours per type (Tol's grey, sand, pale blue, rose): light, so the methods'
+#: colours stay in front, and apart from each of them (a saturated cyan beside hmmr_maxproduct's
+#: sky blue could not be told from it); the first three differ in lightness or along blue-yellow,
+#: which every common colour-vision deficiency keeps (two pale yellows, as a decision map's
+#: fills, could not be told apart)
+TYPE_COLOURS = ("#999999", "#DDCC77", "#BBCCEE", "#CC6677")
+#: one per start: no plain dashes, the expected paths' style (black, thin), and no two alike
+START_STYLES = ("-", ":", "-.", (0, (3, 1, 1, 1, 1, 1)), (0, (1, 3)), (0, (6, 1.5, 1, 1.5)))
+STATE_COLOUR = "#555555"  # a grey darker than the demonstrations': no method's colour
+DEMO_ALPHA = 0.6
 
 
 def _spatial_axes(D: int) -> tuple[int, int]:
@@ -54,7 +61,7 @@ def _ellipses(ax, model, axes: tuple[int, int]) -> None:
         for k, alpha in ((1, 0.35), (2, 0.15)):
             w, h = 2 * k * np.sqrt(np.maximum(vals[::-1], 0))
             ax.add_patch(Ellipse((mean[a], mean[b]), w, h, angle=angle, fill=False, lw=0.8, alpha=alpha + 0.3,
-                                 color=STATE_COLOUR, ls="-" if k == 1 else ":", zorder=2))
+                                 color=STATE_COLOUR, zorder=2))
         ax.plot(mean[a], mean[b], "o", color=STATE_COLOUR, ms=2.5, zorder=3)
 
 
@@ -63,13 +70,14 @@ def _draw_demos(top, bottom, demos, axes: tuple[int, int]) -> None:
     a, b = axes
     for x, v, lab in zip(demos.positions, demos.velocities, demos.labels):
         colour = TYPE_COLOURS[lab % len(TYPE_COLOURS)]
-        top.plot(x[:, a], x[:, b], color=colour, lw=0.7, zorder=1)
-        bottom.plot(np.arange(len(v)) * demos.dt, np.linalg.norm(v, axis=1), color=colour, lw=0.6, zorder=1)
+        top.plot(x[:, a], x[:, b], color=colour, lw=0.7, alpha=DEMO_ALPHA, zorder=1)
+        bottom.plot(np.arange(len(v)) * demos.dt, np.linalg.norm(v, axis=1), color=colour, lw=0.6, alpha=DEMO_ALPHA,
+                    zorder=1)
 
 
 def _label_columns(axs, methods, axes: tuple[int, int], units: str) -> None:
     """Titles, labels with units, equal aspect for paths and one speed scale for the
-    one-column-per-method figures."""
+    one-column-per-method figures (:func:`~hmmr_bullet.output.figure_layout.method_grid`)."""
     a, b = axes
     for c, m in enumerate(methods):
         axs[0, c].set_title(m, fontsize=10)
@@ -78,12 +86,13 @@ def _label_columns(axs, methods, axes: tuple[int, int], units: str) -> None:
         axs[1, c].set_xlabel("t (s)")
         if c:
             axs[1, c].sharey(axs[1, 0])
-    axs[0, 0].set_ylabel(f"{'xyz'[b]} ({units})")
-    axs[1, 0].set_ylabel(f"speed ({units}/s)")
+        if first_in_row(c):
+            axs[0, c].set_ylabel(f"{'xyz'[b]} ({units})")
+            axs[1, c].set_ylabel(f"speed ({units}/s)")
 
 
 def _legend_handles(type_names, starts, extra=()):
-    h = [Line2D([], [], color=TYPE_COLOURS[k % len(TYPE_COLOURS)], lw=1.5, label=f"demonstrations: {t}")
+    h = [Line2D([], [], color=TYPE_COLOURS[k % len(TYPE_COLOURS)], lw=1.5, alpha=DEMO_ALPHA, label=f"demonstrations: {t}")
          for k, t in enumerate(type_names)]
     h += [Line2D([], [], color="k", ls="--", lw=1.0, label="expected (noise-free)")] if "expected" in extra else []
     h += [Line2D([], [], color=STATE_COLOUR, marker="o", ls="none", ms=4, label="HMM states (1, 2 sigma)")]
@@ -101,11 +110,8 @@ def reproduce_figure(result, path: str | Path) -> Path:
     M = len(methods)
     a, b = _spatial_axes(sc.dim)
     handles = _legend_handles(sc.type_names, [s.name for s in sc.starts], ("expected",))
-    width = max(2.7 * M + 0.6, MIN_WIDTH)
-    ncol, rows = legend_grid(len(handles), width)
-    fig, axs = plt.subplots(2, M, figsize=(width, 6.0 + 0.2 * rows), squeeze=False,
-                            gridspec_kw={"height_ratios": [1.6, 1.0]})
-    fixed_layout(fig, left=0.6, right=0.1, top=0.58, bottom=0.55 + 0.2 * rows, wgap=0.42, hgap=0.55)
+    fig, axs, ncol = method_grid(M, column=2.7, band=4.32, left=0.6, right=0.1, top=0.58, bottom=0.55, wgap=0.42,
+                                 hgap=0.55, legend_entries=len(handles), height_ratios=(1.6, 1.0))
     expected = [sc.expected(k) for k in range(len(sc.types))]
     for c, m in enumerate(methods):
         top, bottom = axs[0, c], axs[1, c]
@@ -120,16 +126,17 @@ def reproduce_figure(result, path: str | Path) -> Path:
             bottom.plot(roll.t, np.linalg.norm(roll.xdot[n], axis=1), color=method_colour(m), lw=1.4, ls=ls, zorder=5)
     _label_columns(axs, methods, (a, b), sc.units)
     fig.legend(handles=handles, loc="lower center", ncol=ncol, fontsize=8, frameon=False)
-    fig.suptitle(f"{sc.name}, seed {result.seed}: reproductions per method (colour), one line style per start",
-                 fontsize=10)
+    title(fig, f"{sc.name}, seed {result.seed}: reproductions per method (colour), one line style per start")
     return save_figure(fig, path)
 
 
-def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
+def sim_figure(name: str, robot: str, runs: list, path: str | Path) -> Path:
     """Small multiples of a robot run, one column per method: the end-effector paths against
     the expected ones (upper row, on the two workspace axes with the widest spread, equal
     aspect) and the error over time, one line per start (lower row, mm; µm when every error is
-    below 0.1 mm).
+    below 0.1 mm): the distance to the expected point of the same instant, so a path on the
+    expected one but late shows an error too; each lower panel's title gives the RMS per
+    coordinate of each start (the paper's Table 1 measure, ``rms_expected_coord_m`` in sim.csv).
 
     ``runs``: :class:`~hmmr_bullet.experiments.arm_runs.Run` objects. Without an expected
     trajectory (``sim --model``) the error is against the commanded path.
@@ -140,10 +147,8 @@ def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
     ax_ids = sorted(np.argsort(np.ptp(allpts, axis=0))[-2:])
     names = [f"{'xyz'[a]} (m)" for a in ax_ids]
     M = len(methods)
-    width = max(2.9 * M + 0.6, MIN_WIDTH)
-    ncol, legend_rows = legend_grid(2 + len(starts), width)
-    fig, axs = plt.subplots(2, M, figsize=(width, 6.0 + 0.2 * legend_rows), squeeze=False)
-    fixed_layout(fig, left=0.85, right=0.1, top=0.5, bottom=0.6 + 0.2 * legend_rows, wgap=0.5, hgap=0.55)
+    fig, axs, ncol = method_grid(M, column=2.9, band=4.35, left=0.85, right=0.1, top=0.5, bottom=0.6, wgap=0.5,
+                                 hgap=0.85, legend_entries=2 + len(starts))
     lo, hi = allpts[:, ax_ids].min(0), allpts[:, ax_ids].max(0)
     pad = 0.05 * (hi - lo).max()
     against = "expected" if all(r.expected is not None for r in runs) else "commanded"
@@ -159,6 +164,9 @@ def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
             top.plot(ref[:, ax_ids[0]], ref[:, ax_ids[1]], color="k", lw=0.9, ls="--", zorder=3)
             top.plot(r.achieved[:, ax_ids[0]], r.achieved[:, ax_ids[1]], color=method_colour(m), lw=1.6, ls=ls)
             bottom.plot(r.t, errors[id(r)] * per_m, color=method_colour(m), lw=1.3, ls=ls)
+        rms = [metrics.rms_per_coordinate(r.achieved, r.expected if r.expected is not None else r.commanded) * per_m
+               for r in sorted((r for r in runs if r.plan.method == m), key=lambda r: starts.index(r.plan.start))]
+        bottom.set_title(f"RMS per coordinate ({unit})\n{' / '.join(f'{v:.3g}' for v in rms)}", fontsize=8)
         top.set_title(m, fontsize=10)
         top.set_xlim(lo[0] - pad, hi[0] + pad)
         top.set_ylim(lo[1] - pad, hi[1] + pad)
@@ -167,17 +175,18 @@ def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
         bottom.set_xlabel("t (s)")
         if c:
             bottom.sharey(axs[1, 0])
-    axs[0, 0].set_ylabel(names[1])
-    axs[1, 0].set_ylabel(f"error against {against} ({unit})")
+        if first_in_row(c):
+            top.set_ylabel(names[1])
+            bottom.set_ylabel(f"distance to {against} ({unit})")
     achieved = tuple(Line2D([], [], color=method_colour(m), lw=1.6) for m in methods)
     handles = [achieved, Line2D([], [], color="k", ls="--", lw=0.9)]
-    labels = ["achieved (the column's method)", against]
+    labels = ["achieved (the column's method)", f"{against} (the distance: to its point at the same t)"]
     for i, s in enumerate(starts):
         handles.append(Line2D([], [], color="0.3", ls=START_STYLES[i % len(START_STYLES)], lw=1.6))
         labels.append(f"start {s}")
     fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=8, frameon=False,
                handler_map={tuple: HandlerTuple(ndivide=None, pad=0)})
-    fig.suptitle(f"{title}: end effector on {robot} in PyBullet (colour: method)", fontsize=10)
+    title(fig, f"{name}: end effector on {robot} in PyBullet (colour: method)")
     return save_figure(fig, path)
 
 
@@ -197,16 +206,18 @@ def compare_figure(sc, summary: list[dict], path: str | Path) -> Path:
             ax.bar(i, r["success_rate"], color=method_colour(m), width=0.75)
             ax.errorbar(i, r["success_rate"], yerr=[[r["success_rate"] - lo], [hi - r["success_rate"]]], color="k",
                         capsize=2, lw=0.8)
-            ax.plot(i, r["switch_rate"], "x", color="k", ms=5)
+            if r["switch_rate"] > 0:  # a cross at 0 would read as a tick mark
+                ax.plot(i, r["switch_rate"], "x", color="k", ms=5)
         ax.set_xticks(range(len(methods)), methods, rotation=60, ha="right", fontsize=7)
         intended = next(s.expect or "any" for s in sc.starts if s.name == st)
         ax.set_title(f"{st} ({intended})", fontsize=9)
         ax.set_ylim(0, 1.05)
     axs[0, 0].set_ylabel(f"share of {summary[0]['n_seeds']} seeds")
     fig.legend(handles=[Patch(color="0.6", label="success (95 % Wilson interval)"),
-                        Line2D([], [], marker="x", ls="none", color="k", label="switched type")],
+                        Line2D([], [], marker="x", ls="none", color="k", label="switched type (where any did)")],
                loc="outside lower center", ncol=2, fontsize=8, frameon=False)
-    fig.suptitle(f"{sc.name}: success per start point and method", fontsize=10)
+    fig.suptitle(f"{sc.name}: success per start point and method (the intended type, no switch, and at rest "
+                 f"near its goal)", fontsize=10)
     return save_figure(fig, path)
 
 
@@ -224,27 +235,38 @@ def _type_legend(ax, sc, extra=()) -> None:
 
 def decision_map_figure(sc, demos, xs: np.ndarray, ys: np.ndarray, types: dict, path: str | Path) -> Path:
     """Per method, the type reproduced from each start of a grid (``types[m]``: (len(ys), len(xs))
-    type indices), with the demonstrations (black) and the scenario's start points (crosses)."""
+    type indices), with the demonstrations (black) and the scenario's start points (crosses);
+    at most four methods side by side."""
     M = len(types)
-    fig, axs = plt.subplots(1, M, figsize=(3.3 * M, 3.6), layout="constrained", squeeze=False)
+    cols = min(M, METHODS_PER_ROW)
+    bands = -(-M // cols)
+    fig, grid = plt.subplots(bands, cols, figsize=(3.3 * cols, 3.3 * bands + 0.7), layout="constrained",
+                             squeeze=False)
+    for ax in grid.flat[M:]:
+        ax.set_visible(False)
+    start = dict(marker="X", ls="none", color="k", mec="w", mew=0.8, ms=8)
     cmap = _type_cmap(len(sc.types))
     step = (xs[1] - xs[0]) / 2, (ys[1] - ys[0]) / 2
     extent = (xs[0] - step[0], xs[-1] + step[0], ys[0] - step[1], ys[-1] + step[1])
-    for ax, (m, t) in zip(axs[0], types.items()):
+    for c, (ax, (m, t)) in enumerate(zip(grid.flat, types.items())):
         ax.imshow(t, origin="lower", extent=extent, cmap=cmap, vmin=-0.5, vmax=len(sc.types) - 0.5,
                   interpolation="nearest", aspect="auto")
         for x in demos.positions:
-            ax.plot(*x.T, color="k", lw=0.5, alpha=0.6)
-        for s in sc.starts:
-            ax.plot(*s.point, "x", color="red", ms=6, mew=1.5)
+            ax.plot(*x.T, color="k", lw=0.4, alpha=0.5)
+        ax.plot(*np.array([s.point for s in sc.starts]).T, **start)
         ax.set_title(m, fontsize=9)
         ax.set_xlabel(f"start x ({sc.units})")
         ax.set_xlim(extent[:2])
         ax.set_ylim(extent[2:])
-    axs[0][0].set_ylabel(f"start y ({sc.units})")
-    _type_legend(axs[0][-1], sc)
-    fig.suptitle(f"{sc.name}: which type each method reproduces from each start point "
-                 f"({len(xs)} x {len(ys)} grid; demonstrations black, scenario starts red)", fontsize=10)
+        if first_in_row(c):
+            ax.set_ylabel(f"start y ({sc.units})")
+    handles = [*(Patch(color=TYPE_COLOURS[k % len(TYPE_COLOURS)], label=f"type produced: {t.name}")
+                 for k, t in enumerate(sc.types)),
+               Line2D([], [], color="k", lw=0.4, alpha=0.5, label="demonstrations"),
+               Line2D([], [], **start, label="the scenario's start points")]
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
+    fig.suptitle(f"{sc.name}: which type each method reproduces from each start point ({len(xs)} x {len(ys)} grid)",
+                 fontsize=10)
     return save_figure(fig, path)
 
 
@@ -358,28 +380,33 @@ def crossing_figure(sc, x: np.ndarray, label: str, path: str | Path) -> Path:
 
 def overcommit_figure(sc, rollouts: dict, n: int, mean_speed: float, path: str | Path) -> Path:
     """Velocity profiles from start ``n`` per method (hmmr thick), with ``hmmr``'s velocity
-    jumps marked: steps whose jump is at least half of its largest (the paper's Fig. 5)."""
+    jumps marked: steps whose jump is at least half of its largest, after the first steps
+    from rest that the overcommit measure does not count (shaded; the paper's Fig. 5)."""
     D = sc.dim
-    fig, axs = plt.subplots(1, D + 1, figsize=(4.0 * (D + 1), 3.8), layout="constrained")
+    fig, axs = plt.subplots(1, D + 1, figsize=(4.0 * (D + 1) + 1.6, 3.8), layout="constrained")
     for m, roll in rollouts.items():
         lw, alpha = (2.2, 1.0) if m == "hmmr" else (1.0, 0.7)
         for d in range(D):
             axs[d].plot(roll.t, roll.xdot[n, :, d], color=method_colour(m), lw=lw, alpha=alpha, label=m)
         j = velocity_jumps(roll.xdot[n], mean_speed)
         axs[D].plot(roll.t[1:], j, color=method_colour(m), lw=lw, alpha=alpha, label=m)
-    h = rollouts["hmmr"]
+    h, skip = rollouts["hmmr"], OVERCOMMIT_SKIP
     j = velocity_jumps(h.xdot[n], mean_speed)
-    marked = np.flatnonzero(j[5:] >= 0.5 * j[5:].max()) + 5 if j.size > 5 else np.array([], int)
+    marked = np.flatnonzero(j[skip:] >= 0.5 * j[skip:].max()) + skip if j.size > skip else np.array([], int)
+    jump = dict(marker="v", ls="none", color="k", mec="w", mew=0.8, ms=8, zorder=6)
+    for ax in axs:
+        ax.axvspan(h.t[0], h.t[min(skip, len(h.t) - 1)], color="0.88", lw=0, zorder=0,
+                   label=f"first {skip} steps (not counted)")
     for d in range(D):
-        axs[d].plot(h.t[marked + 1], h.xdot[n, marked + 1, d], "v", color="red", ms=7, label="hmmr jump")
+        axs[d].plot(h.t[marked + 1], h.xdot[n, marked + 1, d], **jump, label="hmmr jump (>= half its largest)")
         axs[d].set_title(f"velocity {'xyz'[d]}")
         axs[d].set_xlabel("t (s)")
         axs[d].set_ylabel(f"velocity {'xyz'[d]} ({sc.units}/s)")
-    axs[D].plot(h.t[marked + 1], j[marked], "v", color="red", ms=7)
+    axs[D].plot(h.t[marked + 1], j[marked], **jump)
     axs[D].set_title("velocity jump per step / mean demo speed")
     axs[D].set_xlabel("t (s)")
     axs[D].set_ylabel("jump / mean speed (1)")
-    axs[0].legend(fontsize=7)
+    fig.legend(*axs[0].get_legend_handles_labels(), loc="outside right center", fontsize=8, frameon=False)
     fig.suptitle(f"{sc.name}, start '{sc.starts[n].name}': overcommitting (the paper's Fig. 5)", fontsize=10)
     return save_figure(fig, path)
 
@@ -393,7 +420,7 @@ def _states_over_time(ax, model) -> None:
         ax.axhline(mean[0], color=STATE_COLOUR, lw=0.6, ls=":", zorder=2)
 
 
-def model_figure(model, rollouts: dict, path: str | Path, title: str = "", demos=None) -> Path:
+def model_figure(model, rollouts: dict, path: str | Path, heading: str = "", demos=None) -> Path:
     """Reproductions of a saved model from one start (``reproduce --model``), one column per
     method: the path with the HMM states as covariance ellipses (and the demonstrations, if
     given, light by type), and the speed over time. A 1-D model's path is drawn over time,
@@ -402,9 +429,16 @@ def model_figure(model, rollouts: dict, path: str | Path, title: str = "", demos
     methods = list(rollouts)
     M = len(methods)
     a, b = _spatial_axes(D) if D > 1 else (0, 0)
-    width = max(2.7 * M + 0.6, MIN_WIDTH)
-    fig, axs = plt.subplots(2, M, figsize=(width, 6.0), layout="constrained", squeeze=False,
-                            gridspec_kw={"height_ratios": [1.6, 1.0]})
+    states = "HMM states (mean; 1, 2 sigma bands)" if D == 1 else "HMM states (1, 2 sigma)"
+    handles = [Line2D([], [], color=STATE_COLOUR, marker="o" if D > 1 else None, ls="none" if D > 1 else ":",
+                      ms=4, label=states),
+               Line2D([], [], color="k", marker="x", ls="none", ms=7, mew=2, label="start")]
+    if demos is not None:
+        handles = [Line2D([], [], color=TYPE_COLOURS[k % len(TYPE_COLOURS)], lw=1.5, alpha=DEMO_ALPHA,
+                          label=f"demonstrations: {t}") for k, t in enumerate(demos.type_names)] + handles
+    # a saved model's units are the user's: room for ticks as wide as "-1000"
+    fig, axs, ncol = method_grid(M, column=2.9, band=4.32, left=0.85, right=0.1, top=0.58, bottom=0.55, wgap=0.6,
+                                 hgap=0.55, legend_entries=len(handles), height_ratios=(1.6, 1.0))
     for c, m in enumerate(methods):
         top, bottom = axs[0, c], axs[1, c]
         roll = rollouts[m]
@@ -413,8 +447,8 @@ def model_figure(model, rollouts: dict, path: str | Path, title: str = "", demos
                 for x, v, lab in zip(demos.positions, demos.velocities, demos.labels):
                     colour = TYPE_COLOURS[lab % len(TYPE_COLOURS)]
                     t = np.arange(len(x)) * demos.dt
-                    top.plot(t, x[:, 0], color=colour, lw=0.7, zorder=1)
-                    bottom.plot(t, np.abs(v[:, 0]), color=colour, lw=0.6, zorder=1)
+                    top.plot(t, x[:, 0], color=colour, lw=0.7, alpha=DEMO_ALPHA, zorder=1)
+                    bottom.plot(t, np.abs(v[:, 0]), color=colour, lw=0.6, alpha=DEMO_ALPHA, zorder=1)
             _states_over_time(top, model)
             top.plot(roll.t, roll.x[0, :, 0], color=method_colour(m), lw=1.8, zorder=5)
             top.plot(roll.t[0], roll.x[0, 0, 0], "x", color="k", ms=7, mew=2, zorder=6)
@@ -430,17 +464,10 @@ def model_figure(model, rollouts: dict, path: str | Path, title: str = "", demos
         for c in range(M):
             axs[0, c].set_aspect("auto")
             axs[0, c].set_xlabel("t (s)")
-        axs[0, 0].set_ylabel("x (units)")
-    states = "HMM states (mean; 1, 2 sigma bands)" if D == 1 else "HMM states (1, 2 sigma)"
-    handles = [Line2D([], [], color=STATE_COLOUR, marker="o" if D > 1 else None, ls="none" if D > 1 else ":",
-                      ms=4, label=states),
-               Line2D([], [], color="k", marker="x", ls="none", ms=7, mew=2, label="start")]
-    if demos is not None:
-        handles = [Line2D([], [], color=TYPE_COLOURS[k % len(TYPE_COLOURS)], lw=1.5, label=f"demonstrations: {t}")
-                   for k, t in enumerate(demos.type_names)] + handles
-    fig.legend(handles=handles, loc="outside lower center", ncol=legend_grid(len(handles), width)[0], fontsize=8,
-               frameon=False)
-    fig.suptitle(title or "reproductions from a saved model", fontsize=10)
+            if first_in_row(c):
+                axs[0, c].set_ylabel("x (units)")
+    fig.legend(handles=handles, loc="lower center", ncol=ncol, fontsize=8, frameon=False)
+    title(fig, heading or "reproductions from a saved model")
     return save_figure(fig, path)
 
 
@@ -531,7 +558,7 @@ def pushed_runs_figure(sc, runs: list, methods, path: str | Path) -> Path:
                 f = np.asarray(r.push.force)
                 d = arrow * f / np.linalg.norm(f)
                 ax.annotate("", xy=(x[first, a] + d[a], x[first, b] + d[b]), xytext=(x[first, a], x[first, b]),
-                            arrowprops=dict(arrowstyle="-|>", color="#BB5566", lw=1.6), zorder=5)
+                            arrowprops=dict(arrowstyle="-|>", color="k", lw=1.6), zorder=5)
         ax.set_title(m, fontsize=9)
         ax.set_aspect("equal", adjustable="box")
     for ax in axs.flat[len(methods):]:
@@ -546,7 +573,7 @@ def pushed_runs_figure(sc, runs: list, methods, path: str | Path) -> Path:
                 plt.Line2D([], [], color="0.3", lw=1.6, label="arm, closed loop"),
                 plt.Line2D([], [], color="0.3", lw=1.6, ls=":", label="arm, open loop"),
                 plt.Line2D([], [], color="k", lw=2.0, label="while pushed"),
-                plt.Line2D([], [], color="#BB5566", lw=1.6, marker=">", label="push (direction)")]
+                plt.Line2D([], [], color="k", lw=1.6, marker=">", label="push (direction)")]
     fig.legend(handles=handles, loc="outside right center", fontsize=8, frameon=False)
     r0 = runs[0] if runs else None
     push = "" if r0 is None else (f": {r0.condition.size} push ({np.linalg.norm(r0.push.force):.0f} N, "

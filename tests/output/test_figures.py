@@ -136,6 +136,25 @@ def test_reproduce_figure(tmp_path, drawn_figures):
                                         "HMM states (1, 2 sigma)", *(f"start {s.name}" for s in sc.starts)}
 
 
+def test_eight_methods_go_in_two_bands_of_four(tmp_path, drawn_figures):
+    """Eight columns made the figure 22 in wide: its ticks shrank below reading size at a
+    page's width. Methods 5-8 go in a second band of rows, their y axes labelled again."""
+    from hmmr_bullet.core.activation import METHODS
+
+    assert main(["reproduce", "v_shape", "--out", str(tmp_path)]) == 0
+    fig = drawn_figures["reproduce.png"]
+    check_written(tmp_path / "reproduce.png", fig)
+    assert len(METHODS) == 8 and fig.get_size_inches()[0] <= 12.0
+    p = panels(fig)
+    assert sorted(p) == [(r, c) for r in range(4) for c in range(4)]
+    for k, m in enumerate(METHODS):
+        band, c = divmod(k, 4)
+        top, bottom = p[2 * band, c], p[2 * band + 1, c]
+        assert top.get_title() == m and own_lines(top, m) and own_lines(bottom, m)
+        labelled = ("y (units)", "speed (units/s)") if c == 0 else ("", "")
+        assert (top.get_ylabel(), bottom.get_ylabel()) == labelled
+
+
 def test_model_figure(tmp_path, drawn_figures):
     from hmmr_bullet import TrajectoryModel
 
@@ -172,10 +191,11 @@ def test_one_method_s_sim_figure_holds_its_title_and_legend_and_shows_micrometre
     check_written(tmp_path / "o" / "sim.png", fig)  # nothing past the edges
     p = panels(fig)
     assert sorted(p) == [(0, 0), (1, 0)] and p[0, 0].get_title() == "hmmr"
-    assert p[1, 0].get_ylabel() == "error against commanded (µm)"
+    assert p[1, 0].get_ylabel() == "distance to commanded (µm)"
     errors = own_lines(p[1, 0], "hmmr")
     assert len(errors) == 2 and 0 < max(e.get_ydata().max() for e in errors) < 100.0
-    assert set(legend_entries(fig)) == {"achieved (the column's method)", "commanded", "start start0", "start start1"}
+    assert set(legend_entries(fig)) == {"achieved (the column's method)", "start start0", "start start1",
+                                        "commanded (the distance: to its point at the same t)"}
 
 
 def test_a_1d_model_s_figure_draws_its_path_over_time(tmp_path, drawn_figures):
@@ -210,7 +230,7 @@ def test_compare_figure_shows_the_summary_it_wrote(tmp_path, drawn_figures):
     p = panels(fig)
     assert sorted(p) == [(0, c) for c in range(len(sc.starts))]  # one panel per start
     assert p[0, 0].get_ylabel() == "share of 2 seeds"
-    assert set(legend_entries(fig)) == {"success (95 % Wilson interval)", "switched type"}
+    assert set(legend_entries(fig)) == {"success (95 % Wilson interval)", "switched type (where any did)"}
     for c, s in enumerate(sc.starts):
         ax = p[0, c]
         assert ax.get_title() == f"{s.name} ({s.expect or 'any'})"
@@ -219,9 +239,12 @@ def test_compare_figure_shows_the_summary_it_wrote(tmp_path, drawn_figures):
         assert [to_hex(r.get_facecolor()) for r in bars] == [to_hex(method_colour(m)) for m in METHODS]
         heights = [r.get_height() for r in bars]
         np.testing.assert_allclose(heights, [float(summary[s.name, m]["success_rate"]) for m in METHODS])
-        switched = [ln.get_xydata() for ln in ax.get_lines() if ln.get_marker() == "x"]  # one per method
-        np.testing.assert_allclose(np.vstack(switched), [[i, float(summary[s.name, m]["switch_rate"])]
-                                                         for i, m in enumerate(METHODS)])
+        # a cross per method whose runs switched (a cross at 0 would read as a tick mark)
+        switched = [ln.get_xydata() for ln in ax.get_lines() if ln.get_marker() == "x"]
+        expected = [[i, float(summary[s.name, m]["switch_rate"])] for i, m in enumerate(METHODS)
+                    if float(summary[s.name, m]["switch_rate"]) > 0]
+        np.testing.assert_allclose(np.vstack(switched) if switched else np.empty((0, 2)),
+                                   np.array(expected).reshape(-1, 2))
 
 
 @pytest.mark.parametrize("methods", [METHODS, METHODS[::-1]])  # the paper line on a later panel, on the first
@@ -276,9 +299,12 @@ def test_sim_figure_draws_the_error_it_shows_in_mm(tmp_path, drawn_figures):
     p = panels(fig)
     assert sorted(p) == [(0, 0), (0, 1), (1, 0), (1, 1)]
     # v_shape is drawn on the box's y-z plane: the two axes with the widest spread
-    assert p[0, 0].get_ylabel() == "z (m)" and p[1, 0].get_ylabel() == "error against expected (mm)"
+    assert p[0, 0].get_ylabel() == "z (m)" and p[1, 0].get_ylabel() == "distance to expected (mm)"
     entries = legend_entries(fig)
-    assert set(entries) == {"achieved (the column's method)", "expected", *(f"start {s.name}" for s in sc.starts)}
+    assert set(entries) == {"achieved (the column's method)", "expected (the distance: to its point at the same t)",
+                            *(f"start {s.name}" for s in sc.starts)}
+    with open(tmp_path / "sim.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
     # the achieved paths' entry shows every column's colour, side by side (its first artist is the first's)
     assert to_hex(entries["achieved (the column's method)"].get_color()) == to_hex(method_colour(METHODS[0]))
     for c, m in enumerate(METHODS):
@@ -293,6 +319,10 @@ def test_sim_figure_draws_the_error_it_shows_in_mm(tmp_path, drawn_figures):
             gap = np.linalg.norm(got.get_xydata() - ref.get_xydata(), axis=1) * 1000.0
             np.testing.assert_allclose(err.get_ydata(), gap, rtol=0, atol=0.05)
         assert max(err.get_ydata().max() for err in errors) > 1.0  # errors of metres would be drawn 1000x
+        # the panel's title: the paper's measure of each start, as sim.csv holds it (in mm)
+        rms = [float(r["rms_expected_coord_m"]) * 1000.0 for s in sc.starts for r in rows
+               if r["method"] == m and r["start"] == s.name]
+        assert bottom.get_title() == "RMS per coordinate (mm)\n" + " / ".join(f"{v:.3g}" for v in rms)
 
 
 def _one_row_table_figure(tables, table_figures, name: str):
@@ -312,13 +342,18 @@ def test_table_figures_show_the_table(tables, table_figures):
     res, out, methods, fig, p = _one_row_table_figure(tables, table_figures, "v_shape_decision_map.png")
     v = res.scenario("v_shape")
     assert p[0, 0].get_ylabel() == f"start y ({v.units})"
-    assert set(t.name for t in v.types) <= set(legend_entries(fig))
+    entries = legend_entries(fig)  # everything drawn: the types' fills, the demonstrations, the starts
+    assert set(entries) == {*(f"type produced: {t.name}" for t in v.types), "demonstrations",
+                            "the scenario's start points"}
+    starts = entries["the scenario's start points"]
     mp = res.maps["v_shape"]
     for c, m in enumerate(methods):
         ax = p[0, c]
         assert ax.get_title() == m and ax.get_xlabel() == f"start x ({v.units})"
         (img,) = [im for im in ax.get_children() if isinstance(im, AxesImage)]
         np.testing.assert_array_equal(img.get_array(), mp.types[m])  # the map drawn is the map computed
+        (drawn,) = [ln for ln in ax.get_lines() if style(ln) == style(starts)]
+        np.testing.assert_array_equal(drawn.get_xydata(), [s.point for s in v.starts])
 
     fig = table_figures["v_shape_switch_point.png"]
     p = panels(fig)
