@@ -22,7 +22,7 @@ def write_problem(path: str | Path) -> str | None:
     Asked before the work whose result it is (a fit, an arm's run), not after it."""
     path = Path(path)
     if path.is_dir():
-        return f"{path} is a folder"
+        return "it is a folder"
     for folder in path.parents:  # the nearest that exists: atomic_write makes the rest
         if folder.exists():
             if not folder.is_dir():

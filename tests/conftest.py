@@ -20,13 +20,24 @@ logging.getLogger("hmmlearn").setLevel(logging.ERROR)
 
 
 def pytest_collection_modifyitems(items):
-    # `make test` runs on every core (pytest-xdist, --dist loadgroup): the tests that read the
-    # session's table go to one worker, so that it is built once, not once per worker
+    # `make test` runs on every core (pytest-xdist, --dist loadgroup), which hands out the tests
+    # one by one: the users of a fixture computed once per session or module go to one worker,
+    # so that it is built once, not once per worker (the session's tables; a module's fits,
+    # runs and holder processes)
     for item in items:
-        if {"tables", "table_figures"} & set(getattr(item, "fixturenames", ())):
+        names = set(getattr(item, "fixturenames", ()))
+        if {"tables", "table_figures"} & names:
             item.add_marker(pytest.mark.xdist_group("tables"))
-        elif "pushed_table" in getattr(item, "fixturenames", ()):
+        elif "pushed_table" in names:
             item.add_marker(pytest.mark.xdist_group("pushed_table"))
+        elif item.get_closest_marker("xdist_group") is None and _uses_a_module_fixture(item):
+            item.add_marker(pytest.mark.xdist_group(f"module:{item.module.__name__}"))
+
+
+def _uses_a_module_fixture(item) -> bool:
+    """Whether ``item`` asks for a module-scoped fixture of its own module."""
+    defs = getattr(getattr(item, "_fixtureinfo", None), "name2fixturedefs", {})
+    return any(d[-1].scope == "module" and d[-1].baseid == item.nodeid.split("::")[0] for d in defs.values() if d)
 
 
 @pytest.fixture(scope="session")
@@ -78,9 +89,14 @@ def fitted(tmp_path_factory):
                 tmp.replace(path)
             return pickle.loads(path.read_bytes())
 
+    scenarios = {}
+
     def fit(name: str, seed: int | None = None):
+        if name not in scenarios:
+            scenarios[name] = Scenario.load(SCENARIOS / f"{name}.toml")
+        sc = scenarios[name]
+        seed = sc.seed if seed is None else seed  # as fit_scenario reads None: one fit, not two
         if (name, seed) not in cache:
-            sc = Scenario.load(SCENARIOS / f"{name}.toml")
             cache[name, seed] = (sc, *(fit_scenario(sc, seed) if shared is None else fit_shared(sc, name, seed)))
         return cache[name, seed]
 

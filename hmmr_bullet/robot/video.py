@@ -102,7 +102,8 @@ def video_problem(path: str | os.PathLike) -> str | None:
             return "writing .mp4 needs imageio-ffmpeg (pip install imageio-ffmpeg) - or use .gif"
     if not path.parent.exists():
         return f"directory {path.parent} does not exist"
-    return write_problem(path)
+    problem = write_problem(path)
+    return None if problem is None else f"cannot write ({problem})"
 
 
 class VideoRecorder:

@@ -70,13 +70,13 @@ def test_a_second_run_into_the_folder_exits_2_at_once(capsys, monkeypatch, held,
     assert os.listdir(out) == [LOCK_NAME]  # nothing written beside the first run's lock
 
 
-def test_the_same_from_the_console_script(tmp_path, running):
-    out = tmp_path / "out"
-    first = running(out)
+def test_the_same_from_the_console_script(held):
+    out, pid = held
     second = subprocess.run([sys.executable, "-m", "hmmr_bullet", "reproduce", "v_shape", "--out", str(out)],
                             capture_output=True, text=True, timeout=120)
     assert second.returncode == 2 and second.stderr.count("\n") == 1
-    assert str(out) in second.stderr and f"pid {first.pid}" in second.stderr
+    assert str(out) in second.stderr and f"pid {pid}" in second.stderr
+    assert os.listdir(out) == [LOCK_NAME]
 
 
 def test_after_kill_9_of_the_first_run_the_next_one_writes(tmp_path, capsys, running):

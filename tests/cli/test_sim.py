@@ -4,6 +4,7 @@ import csv
 import json
 import math
 import os
+import shutil
 
 import numpy as np
 import pytest
@@ -93,7 +94,19 @@ def test_sim_kinematic_mode_and_video(tmp_path, capsys, scenario_dir):
     assert runs == {f"calinon__{s}" for s in starts}
 
 
-def test_sim_figures_are_part_of_the_swapped_set(tmp_path, monkeypatch):
+V_HMMR = ["sim", "v_shape", "--method", "hmmr", "--kinematic", "--no-progress", "--workers", "1"]
+
+
+@pytest.fixture(scope="module")
+def v_hmmr_set(tmp_path_factory):
+    """The folder of ``V_HMMR``'s set, written once for the tests below; each works on a copy
+    (a set holds no path of its folder)."""
+    k = tmp_path_factory.mktemp("v_hmmr") / "k"
+    assert main([*V_HMMR, "--out", str(k)]) == 0
+    return k
+
+
+def test_sim_figures_are_part_of_the_swapped_set(tmp_path, monkeypatch, v_hmmr_set):
     """The set is swapped in once its figures are written: a figure still being drawn in the
     forked figure process is waited for (the new sim.png is in the folder when the command
     ends); a run interrupted while it draws leaves the old set whole, figures included."""
@@ -102,8 +115,8 @@ def test_sim_figures_are_part_of_the_swapped_set(tmp_path, monkeypatch):
     from hmmr_bullet.output import figures
 
     k = tmp_path / "k"
-    args = ["sim", "v_shape", "--method", "hmmr", "--kinematic", "--no-progress", "--workers", "1", "--out", str(k)]
-    assert main(args) == 0
+    shutil.copytree(v_hmmr_set, k)
+    args = [*V_HMMR, "--out", str(k)]
     first = (k / "sim.png").read_bytes()
     real = figures.sim_figure
 
@@ -176,8 +189,8 @@ def test_sim_bad_push_is_one_line_and_exit_2(tmp_path, capsys, value, words):
 @pytest.mark.parametrize("video, words", [("run.avi", "expected a .gif or .mp4 file name"),
                                           ("nope/run.gif", "directory nope does not exist"),
                                           # these two failed after the fit and the arm's runs
-                                          ("afile/run.gif", "afile is a file, not a folder"),
-                                          ("shut/run.gif", "no permission to write into shut")])
+                                          ("afile/run.gif", "cannot write (afile is a file, not a folder)"),
+                                          ("shut/run.gif", "cannot write (no permission to write into shut)")])
 def test_a_video_that_cannot_be_written_is_refused_before_the_fit(tmp_path, capsys, monkeypatch, deny_writing, video,
                                                                   words):
     monkeypatch.chdir(tmp_path)
@@ -228,12 +241,11 @@ def test_sim_open_loop_defaults_to_the_rigid_motors(s_sim, capsys):
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
 
 
-def test_a_model_run_into_a_scenario_runs_folder_replaces_the_whole_set_and_says_so(tmp_path, capsys):
+def test_a_model_run_into_a_scenario_runs_folder_replaces_the_whole_set_and_says_so(tmp_path, capsys, v_hmmr_set):
     from hmmr_bullet import TrajectoryModel
 
     k = tmp_path / "k"
-    assert main(["sim", "v_shape", "--method", "hmmr", "--kinematic", "--no-progress", "--workers", "1",
-                 "--out", str(k)]) == 0
+    shutil.copytree(v_hmmr_set, k)
     assert {"reproduce.csv", "reproduce.json", "reproduce.png"} <= set(os.listdir(k))
     t = np.linspace(0, 1, 40)
     TrajectoryModel(3, random_state=0).fit([np.column_stack([t, t ** 2])], dt=0.025).save(tmp_path / "m.npz")

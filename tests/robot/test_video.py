@@ -53,7 +53,8 @@ def test_more_colours_keep_the_commonest_and_take_the_nearest_for_the_rest(tmp_p
     got = got.reshape(-1, 3).astype(int)
     palette = np.unique(got, axis=0)
     assert len(palette) <= 256
-    nearest = ((want[:, None] - palette[None]) ** 2).sum(-1).min(1)
+    colours, inverse = np.unique(want, axis=0, return_inverse=True)  # each pixel's distance is its colour's
+    nearest = ((colours[:, None] - palette[None]) ** 2).sum(-1).min(1)[inverse.reshape(-1)]
     np.testing.assert_array_equal(((got - want) ** 2).sum(-1), nearest)  # no colour is further than it must be
     assert (nearest == 0).mean() > 0.8  # the palette is the clip's own colours, not a coarse cube
 

@@ -1,8 +1,6 @@
 """Scenario files: the shipped ones load; bad ones give one line naming file and key."""
 
 import re
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -169,16 +167,26 @@ def test_a_shipped_scenario_loads_by_its_file_name_too(tmp_path, monkeypatch):
         Scenario.load("v_shape.toml")
 
 
-def test_missing_file_and_unknown_method_from_the_real_cli(tmp_path):
+def test_missing_file_and_unknown_method_from_the_cli(tmp_path, capsys, monkeypatch):
+    """One line and exit 2 for each; the console script passes main's code on
+    (tests/cli/test_cli.py::test_the_console_script_exits_with_main_s_code_and_loses_no_output)."""
+    from hmmr_bullet.cli import main
+
+    monkeypatch.chdir(tmp_path)
+
     def run(*args):
-        return subprocess.run([sys.executable, "-m", "hmmr_bullet", *args], capture_output=True, text=True,
-                              cwd=tmp_path, timeout=120)
-    r = run("reproduce", str(tmp_path / "nope.toml"))
-    assert r.returncode == 2 and "Traceback" not in r.stderr and "scenario file not found" in r.stderr
-    r = run("reproduce", "v_shape", "--method", "viterbi")
-    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "invalid choice: 'viterbi'" in r.stderr
-    r = run("reproduce", "no_such_scenario")
-    assert r.returncode == 2 and "no such scenario" in r.stderr and "v_shape" in r.stderr
+        try:
+            code = main(list(args))
+        except SystemExit as e:  # argparse's own errors
+            code = e.code
+        return code, capsys.readouterr().err
+
+    code, err = run("reproduce", str(tmp_path / "nope.toml"))
+    assert code == 2 and err.count("\n") == 1 and "scenario file not found" in err
+    code, err = run("reproduce", "v_shape", "--method", "viterbi")
+    assert code == 2 and err.count("\n") == 1 and "invalid choice: 'viterbi'" in err
+    code, err = run("reproduce", "no_such_scenario")
+    assert code == 2 and err.count("\n") == 1 and "no such scenario" in err and "v_shape" in err
 
 
 @pytest.mark.parametrize("end", ["ramp", "rest"])
