@@ -264,24 +264,25 @@ def table_figures(_table_runs):
 
 
 @pytest.fixture
-def deny_writing(monkeypatch):
-    """``deny_writing(folder)``: ``os.access`` says the process may not write into ``folder``,
-    as it says to a user without the permission (the tests may run as root, who may write
+def unwritable(tmp_path, monkeypatch):
+    """The test runs in ``tmp_path``, which holds ``afile`` (a file, where a path may want a
+    folder) and ``shut``, a folder the process may not write into: ``os.access`` says so, as
+    it says to a user without the permission (the tests may run as root, who may write
     anywhere)."""
     import os
 
-    denied, access = set(), os.access
-
-    def deny(folder):
-        denied.add(os.path.realpath(folder))
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile").touch()
+    (tmp_path / "shut").mkdir()
+    shut, access = os.path.realpath(tmp_path / "shut"), os.access
 
     def fake(path, mode, *args, **kwargs):
-        if mode & os.W_OK and os.path.realpath(path) in denied:
+        if mode & os.W_OK and os.path.realpath(path) == shut:
             return False
         return access(path, mode, *args, **kwargs)
 
     monkeypatch.setattr(os, "access", fake)
-    return deny
+    return tmp_path
 
 
 @pytest.fixture

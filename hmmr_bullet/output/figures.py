@@ -13,6 +13,7 @@ from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.legend_handler import HandlerTuple  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Ellipse, Patch  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from ..core import metrics  # noqa: E402
 from ..core.metrics import OVERCOMMIT_SKIP, type_distances, velocity_jumps  # noqa: E402
@@ -288,7 +289,7 @@ def switch_point_figure(sc, values: np.ndarray, types: dict, seeds: list[int], p
             for i, edge in enumerate(sc.sweep.window):
                 ax.axvline(edge, color="k", lw=1.0, ls=":", label=_window_label(sc) if i == 0 else None)
         if m in paper:
-            ax.axvline(paper[m], color="red", lw=1.5, ls="--", label=f"paper: {paper[m]}")
+            ax.axvline(paper[m], color="k", lw=1.6, ls="--", label=f"paper: {paper[m]}")
             if ax is not axs[0, 0]:  # the first panel's paper line goes into its type legend
                 ax.legend(fontsize=7, loc="upper right")
         ax.set_yticks(range(len(seeds)), [str(s) for s in seeds], fontsize=6)
@@ -365,11 +366,13 @@ def crossing_figure(sc, x: np.ndarray, label: str, path: str | Path) -> Path:
         ax3.plot(*p.T, color=c, lw=2.5, alpha=0.8, label=f"type {t.name}")
         ax.plot(np.arange(len(x)) * sc.tau, d[:, k], color=c, lw=2.0, label=f"distance to {t.name}")
     ax3.plot(*x.T, color=method_colour("gmm"), lw=1.8, label=label)
-    ax3.plot(*x[0], "o", color="red", label="its start")
+    ax3.plot(*x[0], "o", color="k", mec="w", mew=0.8, ms=7, label="its start")
     ax3.legend(fontsize=7)
     ax3.set_title("reproduction against the types' paths")
     for j, set_label in enumerate((ax3.set_xlabel, ax3.set_ylabel, getattr(ax3, "set_zlabel", None))[:D]):
         set_label(f"{'xyz'[j]} ({sc.units})")
+    for axis in (ax3.xaxis, ax3.yaxis, getattr(ax3, "zaxis", None))[:D]:
+        axis.set_major_locator(MaxNLocator(5))  # a 3-D axis seen at a slant: fewer ticks, none overlapping
     ax.set_xlabel("t (s)")
     ax.set_ylabel(f"nearest distance ({sc.units})")
     ax.set_title("closer to one type, then the other: a switch")
@@ -473,48 +476,50 @@ def model_figure(model, rollouts: dict, path: str | Path, heading: str = "", dem
 
 # ------------------------------------------------------------------ perturbation recovery
 _PUSH_LOOP_STYLE = {"closed": "-", "open": ":"}
-
-
-def _push_sizes_mm(displacement: dict[str, float]) -> list[float]:
-    return [1000.0 * displacement[s] for s in pert.PUSH_SIZES]
+#: a marker per push size in the success figure (its methods' colours stay the methods')
+_SIZE_MARKERS = dict(zip(pert.PUSH_SIZES, ("o", "s", "D")))
 
 
 def push_success_figure(scenarios: list[str], summaries: dict[str, list[dict]], displacement: dict[str, dict[str, float]],
                    methods, path: str | Path) -> Path:
-    """Success against push size: a column per scenario, a row per push time, a line per
-    method (closed loop, Wilson intervals as bars) and a hollow marker for each open-loop
-    condition. The x axis is how far each push moves the free arm (mm, measured)."""
-    times = pert.PUSH_TIMES
-    fig, axs = plt.subplots(len(times), len(scenarios), figsize=(3.4 * len(scenarios) + 1.6, 2.6 * len(times) + 0.6),
-                            layout="constrained", squeeze=False, sharey=True)
-    spread = np.linspace(-0.04, 0.04, len(methods))  # of a decade-free axis: bars side by side
+    """Success after one push, as a dot plot: a column per scenario, a row per push time, in
+    each panel a row per method (its colour) with a filled marker per push size (its shape)
+    at the closed loop's success rate over seeds, its 95 % Wilson interval as a bar, and a
+    hollow marker for each open-loop condition beside it. Each title gives how far each size
+    of push moves the free arm (mm, measured)."""
+    times, sizes = pert.PUSH_TIMES, list(pert.PUSH_SIZES)
+    n = len(methods)
+    fig, axs = plt.subplots(len(times), len(scenarios), layout="constrained", squeeze=False, sharex=True,
+                            sharey=True, figsize=(3.2 * len(scenarios) + 2.4, (0.42 * n + 0.9) * len(times) + 0.6))
+    offset = {size: 0.27 * (j - (len(sizes) - 1) / 2) for j, size in enumerate(sizes)}  # a method's sizes, top down
     for c, name in enumerate(scenarios):
-        mm = _push_sizes_mm(displacement[name])
-        width = (max(mm) - min(mm)) or 1.0
+        mm = " / ".join(f"{1000.0 * displacement[name][s]:.0f}" for s in sizes)
         for r, when in enumerate(times):
             ax = axs[r, c]
             for i, m in enumerate(methods):
-                for loop in ("closed", "open"):
-                    rows = [s for s in summaries[name] if s["method"] == m and s["time"] == when and s["loop"] == loop]
-                    if not rows:
-                        continue
-                    xs = [mm[list(pert.PUSH_SIZES).index(s["size"])] + spread[i] * width for s in rows]
-                    ys = [s["success_rate"] for s in rows]
-                    err = np.array([[y - s["success_ci"][0], s["success_ci"][1] - y] for y, s in zip(ys, rows)]).T
-                    ax.errorbar(xs, ys, yerr=err, color=method_colour(m), ls=_PUSH_LOOP_STYLE[loop] if len(xs) > 1 else "none",
-                                marker="o", ms=4, lw=1.2, elinewidth=0.8, capsize=2,
-                                mfc=method_colour(m) if loop == "closed" else "white")
-            ax.set_ylim(-0.05, 1.05)
-            ax.set_xticks(mm, [f"{v:.0f}" for v in mm])
-            ax.set_title(f"{name}: push {when} the decision", fontsize=9)
-            ax.set_xlabel("push: free-arm displacement (mm)", fontsize=8)
-            if c == 0:
-                ax.set_ylabel("success rate", fontsize=8)
-    handles = [plt.Line2D([], [], color=method_colour(m), marker="o", ms=4, label=m) for m in methods]
-    handles += [plt.Line2D([], [], color="0.3", marker="o", ms=4, ls="-", label="closed loop (95 % Wilson)"),
-                plt.Line2D([], [], color="0.3", marker="o", ms=4, ls="none", mfc="white", label="open loop")]
+                for s in (s for s in summaries[name] if s["method"] == m and s["time"] == when):
+                    closed = s["loop"] == "closed"
+                    y = i + offset[s["size"]] + (0.0 if closed else 0.12)
+                    rate, (lo, hi) = s["success_rate"], s["success_ci"]
+                    ax.errorbar([rate], [y], xerr=[[rate - lo], [hi - rate]], color=method_colour(m), ls="none",
+                                marker=_SIZE_MARKERS[s["size"]], ms=4.5, elinewidth=0.8, capsize=1.5,
+                                mfc=method_colour(m) if closed else "white")
+            ax.set_xlim(-0.03, 1.03)
+            ax.set_ylim(n - 0.5, -0.5)  # the first method on top
+            if c == 0:  # the other columns share these rows
+                ax.set_yticks(range(n), methods, fontsize=8)
+            ax.grid(axis="x", color="0.9", lw=0.6)
+            ax.set_title(f"{name}, push {when} the decision\n(pushes {mm} mm)", fontsize=9)
+            if r == len(times) - 1:
+                ax.set_xlabel("success rate over seeds", fontsize=8)
+    handles = [plt.Line2D([], [], color="0.3", marker=_SIZE_MARKERS[s], ms=4.5, ls="none", label=f"{s} push, closed loop")
+               for s in sizes]
+    handles += [plt.Line2D([], [], color="0.3", marker=_SIZE_MARKERS[size], ms=4.5, ls="none", mfc="white",
+                           label=f"{size} push {when} the decision, open loop") for size, when in pert.OPEN_LOOP]
+    handles += [
+                plt.Line2D([], [], color="0.3", lw=0.8, label="95 % Wilson interval")]
     fig.legend(handles=handles, loc="outside right center", fontsize=8, frameon=False)
-    fig.suptitle("Success after one push, over seeds (right type, at rest on its goal)", fontsize=10)
+    fig.suptitle("Success after one push, over seeds (right type, at rest on its goal); colour: method", fontsize=10)
     return save_figure(fig, path)
 
 

@@ -179,7 +179,8 @@ class SimSet:
         trajectory files left out."""
         plan, tmp = res.plan, self._tmp
         self.draw_reproduction(plan)
-        self._draw("sim_figure", plan.title, plan.setup.robot.title, res.runs, "sim.png")
+        name = plan.title if plan.reproduction is None else f"{plan.title}, seed {plan.reproduction.seed}"
+        self._draw("sim_figure", name, plan.setup.robot.title, res.runs, "sim.png")
         written = [] if plan.reproduction is None else write_reproduce(plan.reproduction, tmp)
         written += write_sim(res, tmp)
         written += write_trajectories(res.runs, plan.setup.robot, tmp, rate)[:1]

@@ -269,13 +269,8 @@ def test_fit_names_a_held_axis_and_the_step_it_integrates_with(tmp_path, capsys)
 
 @pytest.mark.parametrize("out, reason", [("afile/m.npz", "afile is a file, not a folder"),
                                          ("shut/sub/m.npz", "no permission to write into shut")])
-def test_fit_into_a_place_it_cannot_write_is_refused_before_the_fit(tmp_path, capsys, monkeypatch, deny_writing, out,
-                                                                    reason):
+def test_fit_into_a_place_it_cannot_write_is_refused_before_the_fit(unwritable, capsys, monkeypatch, out, reason):
     """Both were refused only after the fit, which may take minutes."""
-    monkeypatch.chdir(tmp_path)
-    (tmp_path / "afile").touch()
-    (tmp_path / "shut").mkdir()
-    deny_writing(tmp_path / "shut")
     monkeypatch.setattr("hmmr_bullet.cli.reproduce.fit_files", lambda *a, **k: pytest.fail("fitted first"))
     assert main(["fit", "--demos", "nowhere", "--out", out]) == 2
     assert capsys.readouterr().err == f"hmmr-bullet: error: {out}: cannot write ({reason})\n"

@@ -191,12 +191,7 @@ def test_sim_bad_push_is_one_line_and_exit_2(tmp_path, capsys, value, words):
                                           # these two failed after the fit and the arm's runs
                                           ("afile/run.gif", "cannot write (afile is a file, not a folder)"),
                                           ("shut/run.gif", "cannot write (no permission to write into shut)")])
-def test_a_video_that_cannot_be_written_is_refused_before_the_fit(tmp_path, capsys, monkeypatch, deny_writing, video,
-                                                                  words):
-    monkeypatch.chdir(tmp_path)
-    (tmp_path / "afile").touch()
-    (tmp_path / "shut").mkdir()
-    deny_writing(tmp_path / "shut")
+def test_a_video_that_cannot_be_written_is_refused_before_the_fit(unwritable, capsys, monkeypatch, video, words):
     monkeypatch.setattr("hmmr_bullet.experiments.sim.run_reproduce", lambda *a, **k: pytest.fail("fitted first"))
     assert main(["sim", "v_shape", "--method", "hmmr", "--video", video, "--out", "k"]) == 2
     assert capsys.readouterr().err == f"hmmr-bullet: error: --video {video}: {words}\n"

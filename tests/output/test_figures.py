@@ -296,6 +296,7 @@ def test_sim_figure_draws_the_error_it_shows_in_mm(tmp_path, drawn_figures):
     fig = drawn_figures["sim.png"]
     check_written(tmp_path / "sim.png", fig)
     sc = Scenario.load("v_shape")
+    assert fig._suptitle.get_text().startswith(f"v_shape, seed {sc.seed}: end effector on Baxter")
     p = panels(fig)
     assert sorted(p) == [(0, 0), (0, 1), (1, 0), (1, 1)]
     # v_shape is drawn on the box's y-z plane: the two axes with the widest spread

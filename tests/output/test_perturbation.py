@@ -40,18 +40,41 @@ def test_the_report_states_the_pushes_in_newtons_and_millimetres_and_counts_succ
     assert sorted(re.findall(r"`([^`]+\.csv)`", named)) == sorted(p.name for p in out.glob("*.csv"))
 
 
-def test_success_against_push_size_has_a_panel_per_time_and_bars_per_method(pushed_table):
+def test_success_after_a_push_is_a_dot_per_method_size_and_loop_with_its_interval(pushed_table):
+    """A row per method in each panel (a panel per push time): a marker per condition at the
+    success rate over seeds, its shape the push's size, hollow for the open loop, with the
+    Wilson interval as its bar; lines joining the methods' sizes piled up with eight methods."""
+    from matplotlib.colors import to_hex
+
+    from hmmr_bullet.output.figures import method_colour
+
     res, _, figs = pushed_table
     fig = figs["perturbation_success.png"]
+    methods = list(res.config.methods)
+    summary = pert.summarise(res.perturbation, "v_shape", methods)
     axes = [ax for ax in fig.axes if ax.get_visible()]
-    assert len(axes) == len(pert.PUSH_TIMES)
-    for ax in axes:
-        assert ax.get_xlabel() == "push: free-arm displacement (mm)" and ax.get_ylabel() in ("success rate", "")
-        assert len(ax.containers) >= 2  # an errorbar per method, closed loop (and open, after)
-    after = next(ax for ax in axes if "after" in ax.get_title())
-    assert len(after.containers) == 2 * 2  # calinon and hmmr, closed and open
+    assert [ax.get_title().splitlines()[0] for ax in axes] == [f"v_shape, push {w} the decision"
+                                                                 for w in pert.PUSH_TIMES]
+    assert axes[-1].get_xlabel() == "success rate over seeds"
+    assert [t.get_text() for t in axes[0].get_yticklabels()] == methods
+    markers = set()  # (size, marker) pairs
+    for ax, when in zip(axes, pert.PUSH_TIMES):
+        rows = [s for s in summary if s["time"] == when]
+        assert len(ax.containers) == len(rows)  # one dot per method and condition
+        drawn = sorted((round(c.lines[0].get_xdata()[0], 9), to_hex(c.lines[0].get_color()),
+                        to_hex(c.lines[0].get_markerfacecolor()) == "#ffffff") for c in ax.containers)
+        want = sorted((round(s["success_rate"], 9), to_hex(method_colour(s["method"])), s["loop"] == "open")
+                      for s in rows)
+        assert drawn == want
+        markers |= {(s["size"], c.lines[0].get_marker()) for s, c in zip(rows, ax.containers)}  # drawn in this order
+        for c in ax.containers:  # the bar is the Wilson interval of its rate
+            (x, y), = c.lines[0].get_xydata()
+            lo, hi = c.lines[2][0].get_segments()[0][:, 0]
+            assert lo <= x <= hi and 0 <= lo and hi <= 1
+    assert len(markers) == len({m for _, m in markers}) == len({s for s, _ in markers}) == len(pert.PUSH_SIZES)
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
-    assert labels[:2] == ["calinon", "hmmr"] and "open loop" in labels
+    assert [f"{s} push, closed loop" for s in pert.PUSH_SIZES] == labels[:3] and "95 % Wilson interval" in labels
+    assert "medium push after the decision, open loop" in labels
 
 
 def test_one_pushed_run_per_method_with_its_push_as_an_arrow(pushed_table):
