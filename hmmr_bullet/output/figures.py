@@ -43,6 +43,9 @@ TYPE_COLOURS = ("#999999", "#DDCC77", "#BBCCEE", "#CC6677")
 START_STYLES = ("-", ":", "-.", (0, (3, 1, 1, 1, 1, 1)), (0, (1, 3)), (0, (6, 1.5, 1, 1.5)))
 STATE_COLOUR = "#555555"  # a grey darker than the demonstrations': no method's colour
 DEMO_ALPHA = 0.6
+# a panel title of the fixed-layout figures: at the panel's top (no panel has ticks there), not
+# placed by matplotlib, which measures every panel's extent for it when the figure is drawn
+PANEL_TITLE = dict(fontsize=10, y=1.0)
 
 
 def _spatial_axes(D: int) -> tuple[int, int]:
@@ -81,7 +84,7 @@ def _label_columns(axs, methods, axes: tuple[int, int], units: str) -> None:
     one-column-per-method figures (:func:`~hmmr_bullet.output.figure_layout.method_grid`)."""
     a, b = axes
     for c, m in enumerate(methods):
-        axs[0, c].set_title(m, fontsize=10)
+        axs[0, c].set_title(m, **PANEL_TITLE)
         axs[0, c].set_aspect("equal", adjustable="datalim")
         axs[0, c].set_xlabel(f"{'xyz'[a]} ({units})")
         axs[1, c].set_xlabel("t (s)")
@@ -167,8 +170,9 @@ def sim_figure(name: str, robot: str, runs: list, path: str | Path) -> Path:
             bottom.plot(r.t, errors[id(r)] * per_m, color=method_colour(m), lw=1.3, ls=ls)
         rms = [metrics.rms_per_coordinate(r.achieved, r.expected if r.expected is not None else r.commanded) * per_m
                for r in sorted((r for r in runs if r.plan.method == m), key=lambda r: starts.index(r.plan.start))]
-        bottom.set_title(f"RMS per coordinate ({unit})\n{' / '.join(f'{v:.3g}' for v in rms)}", fontsize=8)
-        top.set_title(m, fontsize=10)
+        bottom.set_title(f"RMS per coordinate ({unit})\n{' / '.join(f'{v:.3g}' for v in rms)}", **{**PANEL_TITLE,
+                                                                                                "fontsize": 8})
+        top.set_title(m, **PANEL_TITLE)
         top.set_xlim(lo[0] - pad, hi[0] + pad)
         top.set_ylim(lo[1] - pad, hi[1] + pad)
         top.set_aspect("equal", adjustable="box")
