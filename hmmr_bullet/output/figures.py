@@ -392,11 +392,12 @@ def overcommit_figure(sc, rollouts: dict, n: int, mean_speed: float, path: str |
     D = sc.dim
     fig, axs = plt.subplots(1, D + 1, figsize=(4.0 * (D + 1) + 1.6, 3.8), layout="constrained")
     for m, roll in rollouts.items():
-        lw, alpha = (2.2, 1.0) if m == "hmmr" else (1.0, 0.7)
+        # hmmr thick and in front of the methods drawn after it
+        style = dict(lw=2.2, alpha=1.0, zorder=3) if m == "hmmr" else dict(lw=1.0, alpha=0.7, zorder=2)
         for d in range(D):
-            axs[d].plot(roll.t, roll.xdot[n, :, d], color=method_colour(m), lw=lw, alpha=alpha, label=m)
+            axs[d].plot(roll.t, roll.xdot[n, :, d], color=method_colour(m), label=m, **style)
         j = velocity_jumps(roll.xdot[n], mean_speed)
-        axs[D].plot(roll.t[1:], j, color=method_colour(m), lw=lw, alpha=alpha, label=m)
+        axs[D].plot(roll.t[1:], j, color=method_colour(m), label=m, **style)
     h, skip = rollouts["hmmr"], OVERCOMMIT_SKIP
     j = velocity_jumps(h.xdot[n], mean_speed)
     marked = np.flatnonzero(j[skip:] >= 0.5 * j[skip:].max()) + skip if j.size > skip else np.array([], int)

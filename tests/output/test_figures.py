@@ -377,6 +377,37 @@ def test_table_figures_show_the_table(tables, table_figures):
     assert drawn == {t.get_text() for t in path_ax.get_legend().get_texts()} and "its start" in drawn
 
 
+@pytest.mark.slow
+def test_the_overcommit_figure_marks_hmmr_s_jumps_after_the_steps_it_does_not_count(tables, table_figures):
+    """The velocity per axis and the jump per step from s_shape's unbiased start: hmmr thick and
+    in front, its jumps of at least half its largest marked, the first steps from rest (which
+    the overcommit measure skips) shaded, and the legend naming all of it."""
+    from hmmr_bullet.core.metrics import OVERCOMMIT_SKIP
+
+    res, _ = tables[1]
+    methods = list(res.config.methods)
+    fig = table_figures["overcommit.png"]
+    axes = [ax for ax in fig.axes if ax.get_visible()]
+    assert [ax.get_ylabel() for ax in axes] == [*(f"velocity {a} (units/s)" for a in "xyz"), "jump / mean speed (1)"]
+    jump_ax = axes[-1]
+    lines = {ln.get_label(): ln for ln in jump_ax.get_lines() if ln.get_label() in methods}
+    assert sorted(lines) == sorted(methods)
+    hmmr = lines["hmmr"]
+    assert hmmr.get_zorder() > max(ln.get_zorder() for m, ln in lines.items() if m != "hmmr")
+    assert hmmr.get_linewidth() > max(ln.get_linewidth() for m, ln in lines.items() if m != "hmmr")
+    t, j = hmmr.get_xydata().T  # j[k]: the jump into step k + 1, drawn at t of step k + 1
+    skip = OVERCOMMIT_SKIP
+    marked = np.flatnonzero(j[skip:] >= 0.5 * j[skip:].max()) + skip
+    (markers,) = [ln for ln in jump_ax.get_lines() if ln.get_marker() == "v"]
+    np.testing.assert_allclose(markers.get_xydata(), np.column_stack([t[marked], j[marked]]))
+    assert marked.size
+    (span,) = jump_ax.patches
+    x0, x1 = span.get_x(), span.get_x() + span.get_width()
+    assert x0 == pytest.approx(t[0] - (t[1] - t[0])) and x1 == pytest.approx(t[skip - 1])  # steps 0..skip
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels == [*methods, f"first {skip} steps (not counted)", "hmmr jump (>= half its largest)"]
+
+
 def _gap_points(ax, method):
     """The seeds' markers and the fitted line drawn in ``method``'s colour on ``ax``."""
     mine = own_lines(ax, method)
