@@ -23,11 +23,14 @@ def write_problem(path: str | Path) -> str | None:
     path = Path(path)
     if path.is_dir():
         return "it is a folder"
+    effective = os.access in os.supports_effective_ids  # the permissions the process writes with
     for folder in path.parents:  # the nearest that exists: atomic_write makes the rest
+        if folder.is_symlink() and not folder.exists():
+            return f"{folder} is a broken link, not a folder"
         if folder.exists():
             if not folder.is_dir():
                 return f"{folder} is a file, not a folder"
-            if not os.access(folder, os.W_OK | os.X_OK):
+            if not os.access(folder, os.W_OK | os.X_OK, effective_ids=effective):
                 return f"no permission to write into {folder}"
             return None
     return None

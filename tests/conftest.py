@@ -35,9 +35,9 @@ def pytest_collection_modifyitems(items):
 
 
 def _uses_a_module_fixture(item) -> bool:
-    """Whether ``item`` asks for a module-scoped fixture of its own module."""
+    """Whether ``item`` asks for a module-scoped fixture (the definition it gets: the last)."""
     defs = getattr(getattr(item, "_fixtureinfo", None), "name2fixturedefs", {})
-    return any(d[-1].scope == "module" and d[-1].baseid == item.nodeid.split("::")[0] for d in defs.values() if d)
+    return any(d[-1].scope == "module" for d in defs.values() if d)
 
 
 @pytest.fixture(scope="session")
@@ -124,10 +124,10 @@ def capturing_figures():
     ``{file name: matplotlib Figure}``, so a test can read the drawn axes (the writer closes
     the figure, which leaves its axes, lines and legends intact). Figures drawn in another
     process (a forked figure pool) are not seen: run the commands with one worker."""
-    from hmmr_bullet.output import figures
+    from hmmr_bullet.output import figure_layout, figures, push_figures
 
     drawn = {}
-    save = figures.save_figure  # the one function every figure is written through
+    save = figure_layout.save_figure  # the one function every figure is written through
 
     def keep(fig, path):
         written = save(fig, path)
@@ -135,7 +135,8 @@ def capturing_figures():
         return written
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(figures, "save_figure", keep)
+        for drawing in (figures, push_figures):  # the modules of the figure functions
+            mp.setattr(drawing, "save_figure", keep)
         yield drawn
 
 
@@ -266,13 +267,14 @@ def table_figures(_table_runs):
 @pytest.fixture
 def unwritable(tmp_path, monkeypatch):
     """The test runs in ``tmp_path``, which holds ``afile`` (a file, where a path may want a
-    folder) and ``shut``, a folder the process may not write into: ``os.access`` says so, as
-    it says to a user without the permission (the tests may run as root, who may write
-    anywhere)."""
+    folder), ``gone`` (a link to nothing) and ``shut``, a folder the process may not write
+    into: ``os.access`` says so, as it says to a user without the permission (the tests may
+    run as root, who may write anywhere)."""
     import os
 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "afile").touch()
+    (tmp_path / "gone").symlink_to(tmp_path / "nowhere")
     (tmp_path / "shut").mkdir()
     shut, access = os.path.realpath(tmp_path / "shut"), os.access
 

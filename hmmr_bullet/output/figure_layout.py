@@ -75,6 +75,19 @@ METHODS_PER_ROW = 4
 BAND_GAP = 0.75  # in: between bands, the lower panels' tick labels and the next band's titles
 
 
+def method_bands(n_methods: int) -> tuple[int, int]:
+    """(columns, bands) of a figure with a panel (or a column of panels) per method:
+    :data:`METHODS_PER_ROW` side by side at most."""
+    cols = max(1, min(n_methods, METHODS_PER_ROW))
+    return cols, -(-n_methods // cols)
+
+
+def row_major(handles: list, ncol: int) -> list:
+    """``handles`` reordered so that a legend of ``ncol`` columns, which matplotlib fills
+    column by column, reads them row by row (a caption may refer to their order)."""
+    return [handles[k] for c in range(ncol) for k in range(c, len(handles), ncol)]
+
+
 def method_grid(n_methods: int, *, column: float, band: float, left: float, right: float, top: float,
                 bottom: float, wgap: float, hgap: float, legend_entries: int, height_ratios=(1.0, 1.0)):
     """A figure with a column of panels per method, at most :data:`METHODS_PER_ROW` methods
@@ -90,8 +103,7 @@ def method_grid(n_methods: int, *, column: float, band: float, left: float, righ
     ncol : int
         The columns of the legend below the panels (:func:`legend_grid`).
     """
-    cols = min(n_methods, METHODS_PER_ROW)
-    bands, rows = -(-n_methods // cols), len(height_ratios)
+    (cols, bands), rows = method_bands(n_methods), len(height_ratios)
     width = max(column * cols + 0.6, MIN_WIDTH)
     ncol, legend_rows = legend_grid(legend_entries, width)
     bottom += 0.2 * legend_rows
@@ -109,7 +121,7 @@ def method_grid(n_methods: int, *, column: float, band: float, left: float, righ
     return fig, axs, ncol
 
 
-def title(fig, text: str) -> None:
+def figure_title(fig, text: str) -> None:
     """The figure's title, 0.1 in below its top edge whatever its height (the margins of
     :func:`fixed_layout` are in inches too)."""
     fig.suptitle(text, fontsize=10, y=1 - 0.1 / fig.get_figheight(), va="top")

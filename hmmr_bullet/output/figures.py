@@ -17,32 +17,17 @@ from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from ..core import metrics  # noqa: E402
 from ..core.metrics import OVERCOMMIT_SKIP, type_distances, velocity_jumps  # noqa: E402
-from ..experiments import perturbation as pert  # noqa: E402
-from ..experiments.arm_runs import workspace_map  # noqa: E402
 from ..experiments.stats import wilson  # noqa: E402
-from .figure_layout import METHODS_PER_ROW, first_in_row, method_grid, save_figure, title  # noqa: E402
+from .figure_layout import (MIN_WIDTH, figure_title, first_in_row, legend_grid, method_bands, method_grid,  # noqa: E402
+                            row_major, save_figure)
+from .figure_style import TYPE_COLOURS, method_colour  # noqa: E402
+# the pool draws every figure by its name in this module
+from .push_figures import push_success_figure, pushed_runs_figure  # noqa: E402,F401
 
-# Okabe-Ito (and Tol's indigo for hmmr_eq3, apart from the grey demonstrations): colours that
-# colour-blind readers can tell apart; one colour per method in every figure
-_COLOURS = {"gmm": "#E69F00", "calinon": "#009E73", "hmmr": "#CC79A7", "hmmr_fwdstar": "#D55E00",
-            "hmmr_eq3": "#332288", "hmmr_maxproduct": "#56B4E9", "bcf": "#0072B2", "hmmr_delayed": "#882255"}
-
-
-def method_colour(method: str) -> str:
-    """The colour of ``method`` in every figure (a registered method without its own is black)."""
-    return _COLOURS.get(method, "k")
-
-
-#: demonstration colours per type (Tol's grey, sand, pale blue, rose): light, so the methods'
-#: colours stay in front, and apart from each of them (a saturated cyan beside hmmr_maxproduct's
-#: sky blue could not be told from it); the first three differ in lightness or along blue-yellow,
-#: which every common colour-vision deficiency keeps (two pale yellows, as a decision map's
-#: fills, could not be told apart)
-TYPE_COLOURS = ("#999999", "#DDCC77", "#BBCCEE", "#CC6677")
 #: one per start: no plain dashes, the expected paths' style (black, thin), and no two alike
-START_STYLES = ("-", ":", "-.", (0, (3, 1, 1, 1, 1, 1)), (0, (1, 3)), (0, (6, 1.5, 1, 1.5)))
-STATE_COLOUR = "#555555"  # a grey darker than the demonstrations': no method's colour
-DEMO_ALPHA = 0.6
+START_STYLES = ("-", ":", "-.", (0, (3, 1, 1, 1, 1, 1)), (0, (8, 2)), (0, (6, 1.5, 1, 1.5)))
+STATE_COLOUR = "#333333"  # a grey darker than the demonstrations': no method's colour
+DEMO_ALPHA = 0.45
 # a panel title of the fixed-layout figures: at the panel's top (no panel has ticks there), not
 # placed by matplotlib, which measures every panel's extent for it when the figure is drawn
 PANEL_TITLE = dict(fontsize=10, y=1.0)
@@ -62,9 +47,9 @@ def _ellipses(ax, model, axes: tuple[int, int]) -> None:
         c = cov[np.ix_([a, b], [a, b])]
         vals, vecs = np.linalg.eigh(c)
         angle = np.degrees(np.arctan2(vecs[1, 1], vecs[0, 1]))
-        for k, alpha in ((1, 0.35), (2, 0.15)):
+        for k, alpha, lw in ((1, 0.8, 0.8), (2, 0.45, 0.6)):
             w, h = 2 * k * np.sqrt(np.maximum(vals[::-1], 0))
-            ax.add_patch(Ellipse((mean[a], mean[b]), w, h, angle=angle, fill=False, lw=0.8, alpha=alpha + 0.3,
+            ax.add_patch(Ellipse((mean[a], mean[b]), w, h, angle=angle, fill=False, lw=lw, alpha=alpha,
                                  color=STATE_COLOUR, zorder=2))
         ax.plot(mean[a], mean[b], "o", color=STATE_COLOUR, ms=2.5, zorder=3)
 
@@ -95,9 +80,14 @@ def _label_columns(axs, methods, axes: tuple[int, int], units: str) -> None:
             axs[1, c].set_ylabel(f"speed ({units}/s)")
 
 
+def _demo_handles(type_names) -> list:
+    """The legend entries of the demonstrations, one per type."""
+    return [Line2D([], [], color=TYPE_COLOURS[k % len(TYPE_COLOURS)], lw=1.5, alpha=DEMO_ALPHA,
+                   label=f"demonstrations: {t}") for k, t in enumerate(type_names)]
+
+
 def _legend_handles(type_names, starts, extra=()):
-    h = [Line2D([], [], color=TYPE_COLOURS[k % len(TYPE_COLOURS)], lw=1.5, alpha=DEMO_ALPHA, label=f"demonstrations: {t}")
-         for k, t in enumerate(type_names)]
+    h = _demo_handles(type_names)
     h += [Line2D([], [], color="k", ls="--", lw=1.0, label="expected (noise-free)")] if "expected" in extra else []
     h += [Line2D([], [], color=STATE_COLOUR, marker="o", ls="none", ms=4, label="HMM states (1, 2 sigma)")]
     h += [Line2D([], [], color="0.25", ls=START_STYLES[i % len(START_STYLES)], lw=1.8, label=f"start {s}")
@@ -130,11 +120,11 @@ def reproduce_figure(result, path: str | Path) -> Path:
             bottom.plot(roll.t, np.linalg.norm(roll.xdot[n], axis=1), color=method_colour(m), lw=1.4, ls=ls, zorder=5)
     _label_columns(axs, methods, (a, b), sc.units)
     fig.legend(handles=handles, loc="lower center", ncol=ncol, fontsize=8, frameon=False)
-    title(fig, f"{sc.name}, seed {result.seed}: reproductions per method (colour), one line style per start")
+    figure_title(fig, f"{sc.name}, seed {result.seed}: reproductions per method (colour), one line style per start")
     return save_figure(fig, path)
 
 
-def sim_figure(name: str, robot: str, runs: list, path: str | Path) -> Path:
+def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
     """Small multiples of a robot run, one column per method: the end-effector paths against
     the expected ones (upper row, on the two workspace axes with the widest spread, equal
     aspect) and the error over time, one line per start (lower row, mm; µm when every error is
@@ -151,24 +141,24 @@ def sim_figure(name: str, robot: str, runs: list, path: str | Path) -> Path:
     ax_ids = sorted(np.argsort(np.ptp(allpts, axis=0))[-2:])
     names = [f"{'xyz'[a]} (m)" for a in ax_ids]
     M = len(methods)
-    fig, axs, ncol = method_grid(M, column=2.9, band=4.35, left=0.85, right=0.1, top=0.5, bottom=0.6, wgap=0.5,
+    fig, axs, ncol = method_grid(M, column=2.9, band=4.35, left=1.0, right=0.1, top=0.5, bottom=0.6, wgap=0.5,
                                  hgap=0.85, legend_entries=2 + len(starts))
     lo, hi = allpts[:, ax_ids].min(0), allpts[:, ax_ids].max(0)
     pad = 0.05 * (hi - lo).max()
     against = "expected" if all(r.expected is not None for r in runs) else "commanded"
-    errors = {id(r): np.linalg.norm(r.achieved - (r.expected if r.expected is not None else r.commanded), axis=1)
-              for r in runs}
+    refs = {id(r): r.expected if r.expected is not None else r.commanded for r in runs}
+    errors = {id(r): np.linalg.norm(r.achieved - refs[id(r)], axis=1) for r in runs}
     # a run that only tracks its commanded path is off by micrometres: mm ticks would read 0.000x
     unit, per_m = ("mm", 1000.0) if max(e.max() for e in errors.values()) >= 1e-4 else ("µm", 1e6)
     for c, m in enumerate(methods):
         top, bottom = axs[0, c], axs[1, c]
         for r in (r for r in runs if r.plan.method == m):
             ls = START_STYLES[starts.index(r.plan.start) % len(START_STYLES)]
-            ref = r.expected if r.expected is not None else r.commanded
+            ref = refs[id(r)]
             top.plot(ref[:, ax_ids[0]], ref[:, ax_ids[1]], color="k", lw=0.9, ls="--", zorder=3)
             top.plot(r.achieved[:, ax_ids[0]], r.achieved[:, ax_ids[1]], color=method_colour(m), lw=1.6, ls=ls)
             bottom.plot(r.t, errors[id(r)] * per_m, color=method_colour(m), lw=1.3, ls=ls)
-        rms = [metrics.rms_per_coordinate(r.achieved, r.expected if r.expected is not None else r.commanded) * per_m
+        rms = [metrics.rms_per_coordinate(r.achieved, refs[id(r)]) * per_m
                for r in sorted((r for r in runs if r.plan.method == m), key=lambda r: starts.index(r.plan.start))]
         bottom.set_title(f"RMS per coordinate ({unit})\n{' / '.join(f'{v:.3g}' for v in rms)}", **{**PANEL_TITLE,
                                                                                                 "fontsize": 8})
@@ -182,16 +172,17 @@ def sim_figure(name: str, robot: str, runs: list, path: str | Path) -> Path:
             bottom.sharey(axs[1, 0])
         if first_in_row(c):
             top.set_ylabel(names[1])
-            bottom.set_ylabel(f"distance to {against} ({unit})")
+            bottom.set_ylabel(f"distance to {against}\nat the same t ({unit})")
     achieved = tuple(Line2D([], [], color=method_colour(m), lw=1.6) for m in methods)
     handles = [achieved, Line2D([], [], color="k", ls="--", lw=0.9)]
-    labels = ["achieved (the column's method)", f"{against} (the distance: to its point at the same t)"]
+    labels = ["achieved (the column's method)", against]
     for i, s in enumerate(starts):
         handles.append(Line2D([], [], color="0.3", ls=START_STYLES[i % len(START_STYLES)], lw=1.6))
         labels.append(f"start {s}")
-    fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=8, frameon=False,
-               handler_map={tuple: HandlerTuple(ndivide=None, pad=0)})
-    title(fig, f"{name}: end effector on {robot} in PyBullet (colour: method)")
+    # row by row: the starts in the order of the RMS titles
+    fig.legend(row_major(handles, ncol), row_major(labels, ncol), loc="lower center", ncol=ncol, fontsize=8,
+               frameon=False, handler_map={tuple: HandlerTuple(ndivide=None, pad=0)})
+    figure_title(fig, f"{title}: end effector on {robot} in PyBullet (colour: method)")
     return save_figure(fig, path)
 
 
@@ -243,10 +234,9 @@ def decision_map_figure(sc, demos, xs: np.ndarray, ys: np.ndarray, types: dict, 
     type indices), with the demonstrations (black) and the scenario's start points (crosses);
     at most four methods side by side."""
     M = len(types)
-    cols = min(M, METHODS_PER_ROW)
-    bands = -(-M // cols)
-    fig, grid = plt.subplots(bands, cols, figsize=(3.3 * cols, 3.3 * bands + 0.7), layout="constrained",
-                             squeeze=False)
+    cols, bands = method_bands(M)
+    width = max(3.3 * cols, MIN_WIDTH)
+    fig, grid = plt.subplots(bands, cols, figsize=(width, 3.3 * bands + 0.9), layout="constrained", squeeze=False)
     for ax in grid.flat[M:]:
         ax.set_visible(False)
     start = dict(marker="X", ls="none", color="k", mec="w", mew=0.8, ms=8)
@@ -257,7 +247,7 @@ def decision_map_figure(sc, demos, xs: np.ndarray, ys: np.ndarray, types: dict, 
         ax.imshow(t, origin="lower", extent=extent, cmap=cmap, vmin=-0.5, vmax=len(sc.types) - 0.5,
                   interpolation="nearest", aspect="auto")
         for x in demos.positions:
-            ax.plot(*x.T, color="k", lw=0.4, alpha=0.5)
+            ax.plot(*x.T, color="k", lw=0.6, alpha=0.7)
         ax.plot(*np.array([s.point for s in sc.starts]).T, **start)
         ax.set_title(m, fontsize=9)
         ax.set_xlabel(f"start x ({sc.units})")
@@ -267,11 +257,12 @@ def decision_map_figure(sc, demos, xs: np.ndarray, ys: np.ndarray, types: dict, 
             ax.set_ylabel(f"start y ({sc.units})")
     handles = [*(Patch(color=TYPE_COLOURS[k % len(TYPE_COLOURS)], label=f"type produced: {t.name}")
                  for k, t in enumerate(sc.types)),
-               Line2D([], [], color="k", lw=0.4, alpha=0.5, label="demonstrations"),
+               Line2D([], [], color="k", lw=0.6, alpha=0.7, label="demonstrations"),
                Line2D([], [], **start, label="the scenario's start points")]
-    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
-    fig.suptitle(f"{sc.name}: which type each method reproduces from each start point ({len(xs)} x {len(ys)} grid)",
-                 fontsize=10)
+    fig.legend(handles=handles, loc="outside lower center", ncol=legend_grid(len(handles), width)[0], fontsize=8,
+               frameon=False)
+    fig.suptitle(f"{sc.name}: which type each method reproduces from each start point\n({len(xs)} x {len(ys)} grid "
+                 f"of starts)", fontsize=10)
     return save_figure(fig, path)
 
 
@@ -390,7 +381,11 @@ def overcommit_figure(sc, rollouts: dict, n: int, mean_speed: float, path: str |
     jumps marked: steps whose jump is at least half of its largest, after the first steps
     from rest that the overcommit measure does not count (shaded; the paper's Fig. 5)."""
     D = sc.dim
-    fig, axs = plt.subplots(1, D + 1, figsize=(4.0 * (D + 1) + 1.6, 3.8), layout="constrained")
+    cols = 2 if D + 1 == 4 else D + 1  # four panels in two rows: readable at a page's width
+    rows = -(-(D + 1) // cols)
+    fig, grid = plt.subplots(rows, cols, figsize=(4.0 * cols + 1.8, 3.2 * rows + 0.6), layout="constrained",
+                             squeeze=False)
+    axs = list(grid.flat)
     for m, roll in rollouts.items():
         # hmmr thick and in front of the methods drawn after it
         style = dict(lw=2.2, alpha=1.0, zorder=3) if m == "hmmr" else dict(lw=1.0, alpha=0.7, zorder=2)
@@ -428,7 +423,7 @@ def _states_over_time(ax, model) -> None:
         ax.axhline(mean[0], color=STATE_COLOUR, lw=0.6, ls=":", zorder=2)
 
 
-def model_figure(model, rollouts: dict, path: str | Path, heading: str = "", demos=None) -> Path:
+def model_figure(model, rollouts: dict, path: str | Path, title: str = "", demos=None) -> Path:
     """Reproductions of a saved model from one start (``reproduce --model``), one column per
     method: the path with the HMM states as covariance ellipses (and the demonstrations, if
     given, light by type), and the speed over time. A 1-D model's path is drawn over time,
@@ -442,8 +437,7 @@ def model_figure(model, rollouts: dict, path: str | Path, heading: str = "", dem
                       ms=4, label=states),
                Line2D([], [], color="k", marker="x", ls="none", ms=7, mew=2, label="start")]
     if demos is not None:
-        handles = [Line2D([], [], color=TYPE_COLOURS[k % len(TYPE_COLOURS)], lw=1.5, alpha=DEMO_ALPHA,
-                          label=f"demonstrations: {t}") for k, t in enumerate(demos.type_names)] + handles
+        handles = _demo_handles(demos.type_names) + handles
     # a saved model's units are the user's: room for ticks as wide as "-1000"
     fig, axs, ncol = method_grid(M, column=2.9, band=4.32, left=0.85, right=0.1, top=0.58, bottom=0.55, wgap=0.6,
                                  hgap=0.55, legend_entries=len(handles), height_ratios=(1.6, 1.0))
@@ -475,118 +469,5 @@ def model_figure(model, rollouts: dict, path: str | Path, heading: str = "", dem
             if first_in_row(c):
                 axs[0, c].set_ylabel("x (units)")
     fig.legend(handles=handles, loc="lower center", ncol=ncol, fontsize=8, frameon=False)
-    title(fig, heading or "reproductions from a saved model")
-    return save_figure(fig, path)
-
-
-# ------------------------------------------------------------------ perturbation recovery
-_PUSH_LOOP_STYLE = {"closed": "-", "open": ":"}
-#: a marker per push size in the success figure (its methods' colours stay the methods')
-_SIZE_MARKERS = dict(zip(pert.PUSH_SIZES, ("o", "s", "D")))
-
-
-def push_success_figure(scenarios: list[str], summaries: dict[str, list[dict]], displacement: dict[str, dict[str, float]],
-                   methods, path: str | Path) -> Path:
-    """Success after one push, as a dot plot: a column per scenario, a row per push time, in
-    each panel a row per method (its colour) with a filled marker per push size (its shape)
-    at the closed loop's success rate over seeds, its 95 % Wilson interval as a bar, and a
-    hollow marker for each open-loop condition beside it. Each title gives how far each size
-    of push moves the free arm (mm, measured)."""
-    times, sizes = pert.PUSH_TIMES, list(pert.PUSH_SIZES)
-    n = len(methods)
-    fig, axs = plt.subplots(len(times), len(scenarios), layout="constrained", squeeze=False, sharex=True,
-                            sharey=True, figsize=(3.2 * len(scenarios) + 2.4, (0.42 * n + 0.9) * len(times) + 0.6))
-    offset = {size: 0.27 * (j - (len(sizes) - 1) / 2) for j, size in enumerate(sizes)}  # a method's sizes, top down
-    for c, name in enumerate(scenarios):
-        mm = " / ".join(f"{1000.0 * displacement[name][s]:.0f}" for s in sizes)
-        for r, when in enumerate(times):
-            ax = axs[r, c]
-            for i, m in enumerate(methods):
-                for s in (s for s in summaries[name] if s["method"] == m and s["time"] == when):
-                    closed = s["loop"] == "closed"
-                    y = i + offset[s["size"]] + (0.0 if closed else 0.12)
-                    rate, (lo, hi) = s["success_rate"], s["success_ci"]
-                    ax.errorbar([rate], [y], xerr=[[rate - lo], [hi - rate]], color=method_colour(m), ls="none",
-                                marker=_SIZE_MARKERS[s["size"]], ms=4.5, elinewidth=0.8, capsize=1.5,
-                                mfc=method_colour(m) if closed else "white")
-            ax.set_xlim(-0.03, 1.03)
-            ax.set_ylim(n - 0.5, -0.5)  # the first method on top
-            if c == 0:  # the other columns share these rows
-                ax.set_yticks(range(n), methods, fontsize=8)
-            ax.grid(axis="x", color="0.9", lw=0.6)
-            ax.set_title(f"{name}, push {when} the decision\n(pushes {mm} mm)", fontsize=9)
-            if r == len(times) - 1:
-                ax.set_xlabel("success rate over seeds", fontsize=8)
-    handles = [plt.Line2D([], [], color="0.3", marker=_SIZE_MARKERS[s], ms=4.5, ls="none", label=f"{s} push, closed loop")
-               for s in sizes]
-    handles += [plt.Line2D([], [], color="0.3", marker=_SIZE_MARKERS[size], ms=4.5, ls="none", mfc="white",
-                           label=f"{size} push {when} the decision, open loop") for size, when in pert.OPEN_LOOP]
-    handles += [
-                plt.Line2D([], [], color="0.3", lw=0.8, label="95 % Wilson interval")]
-    fig.legend(handles=handles, loc="outside right center", fontsize=8, frameon=False)
-    fig.suptitle("Success after one push, over seeds (right type, at rest on its goal); colour: method", fontsize=10)
-    return save_figure(fig, path)
-
-
-def _push_plane(sc, runs) -> tuple[int, int]:
-    """The two world axes a scenario's motion is drawn on: its plane's, or (3-D) the two the
-    offline paths spread most along."""
-    wmap = workspace_map(sc)
-    if sc.dim == 2:
-        return tuple(wmap.axes)
-    spread = np.ptp(np.vstack([r.offline for r in runs]), axis=0)
-    a, b = sorted(np.argsort(spread)[-2:])
-    return int(a), int(b)
-
-
-def pushed_runs_figure(sc, runs: list, methods, path: str | Path) -> Path:
-    """One pushed run per method (a panel each): the arm's path before, during (black) and
-    after the push, closed loop and open loop, the push as an arrow where it starts, the offline
-    reproduction and the types' paths behind."""
-    wmap = workspace_map(sc)
-    a, b = _push_plane(sc, runs)
-    cols = min(4, len(methods))
-    rows_n = -(-len(methods) // cols)
-    fig, axs = plt.subplots(rows_n, cols, figsize=(2.7 * cols + 1.8, 2.7 * rows_n + 0.5), layout="constrained",
-                            squeeze=False, sharex=True, sharey=True)
-    types = [wmap.to_world(t.dense(300)) for t in sc.types]
-    arrow = 0.12 * sc.extent * wmap.scale  # m, drawn length of every push
-    for ax, m in zip(axs.flat, methods):
-        for k, t in enumerate(types):
-            ax.plot(t[:, a], t[:, b], color=TYPE_COLOURS[k % len(TYPE_COLOURS)], lw=4, alpha=0.6, zorder=1)
-        mine = [r for r in runs if r.method == m]
-        if mine:
-            ax.plot(mine[0].offline[:, a], mine[0].offline[:, b], color="0.35", ls="--", lw=0.9, zorder=2)
-        for r in mine:
-            first, last = r.ticks
-            x = r.achieved
-            style = _PUSH_LOOP_STYLE[r.condition.loop]
-            ax.plot(x[:first + 1, a], x[:first + 1, b], color=method_colour(m), lw=1.0, ls=style, alpha=0.6, zorder=3)
-            ax.plot(x[first:last + 2, a], x[first:last + 2, b], color="k", lw=2.0, ls=style, zorder=4)
-            ax.plot(x[last + 1:, a], x[last + 1:, b], color=method_colour(m), lw=1.6, ls=style, zorder=3)
-            if r.condition.loop == "closed":
-                f = np.asarray(r.push.force)
-                d = arrow * f / np.linalg.norm(f)
-                ax.annotate("", xy=(x[first, a] + d[a], x[first, b] + d[b]), xytext=(x[first, a], x[first, b]),
-                            arrowprops=dict(arrowstyle="-|>", color="k", lw=1.6), zorder=5)
-        ax.set_title(m, fontsize=9)
-        ax.set_aspect("equal", adjustable="box")
-    for ax in axs.flat[len(methods):]:
-        ax.set_visible(False)
-    for ax in axs[-1]:
-        ax.set_xlabel(f"{'xyz'[a]} (m)", fontsize=8)
-    for ax in axs[:, 0]:
-        ax.set_ylabel(f"{'xyz'[b]} (m)", fontsize=8)
-    handles = [plt.Line2D([], [], color=TYPE_COLOURS[k % len(TYPE_COLOURS)], lw=4, alpha=0.6, label=f"path: {t.name}")
-               for k, t in enumerate(sc.types)]
-    handles += [plt.Line2D([], [], color="0.35", ls="--", lw=0.9, label="offline reproduction"),
-                plt.Line2D([], [], color="0.3", lw=1.6, label="arm, closed loop"),
-                plt.Line2D([], [], color="0.3", lw=1.6, ls=":", label="arm, open loop"),
-                plt.Line2D([], [], color="k", lw=2.0, label="while pushed"),
-                plt.Line2D([], [], color="k", lw=1.6, marker=">", label="push (direction)")]
-    fig.legend(handles=handles, loc="outside right center", fontsize=8, frameon=False)
-    r0 = runs[0] if runs else None
-    push = "" if r0 is None else (f": {r0.condition.size} push ({np.linalg.norm(r0.push.force):.0f} N, "
-                                  f"{pert.PUSH_DURATION:g} s) {r0.condition.time} the decision")
-    fig.suptitle(f"{sc.name}{push}, one run per method (colour: the method)", fontsize=10)
+    figure_title(fig, title or "reproductions from a saved model")
     return save_figure(fig, path)

@@ -268,6 +268,7 @@ def test_fit_names_a_held_axis_and_the_step_it_integrates_with(tmp_path, capsys)
 
 
 @pytest.mark.parametrize("out, reason", [("afile/m.npz", "afile is a file, not a folder"),
+                                         ("gone/m.npz", "gone is a broken link, not a folder"),
                                          ("shut/sub/m.npz", "no permission to write into shut")])
 def test_fit_into_a_place_it_cannot_write_is_refused_before_the_fit(unwritable, capsys, monkeypatch, out, reason):
     """Both were refused only after the fit, which may take minutes."""

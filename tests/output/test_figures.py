@@ -155,6 +155,29 @@ def test_eight_methods_go_in_two_bands_of_four(tmp_path, drawn_figures):
         assert (top.get_ylabel(), bottom.get_ylabel()) == labelled
 
 
+@pytest.mark.parametrize("n_methods", [1, 2, 5])
+def test_a_decision_map_of_any_number_of_methods_holds_its_legend_and_title(tmp_path, drawn_figures, n_methods):
+    """Its legend, a row of every type, the demonstrations and the starts, ran past the edges of
+    a figure of one or two methods (and three types); five methods take a second band."""
+    from hmmr_bullet.output.figures import decision_map_figure
+
+    sc = Scenario.load("trident")  # three types
+    demos = sc.demonstrations(0)
+    xs, ys = np.linspace(-3.0, 3.0, 6), np.linspace(0.0, 5.0, 5)
+    rng = np.random.default_rng(0)
+    types = {f"method{k}": rng.integers(0, len(sc.types), (len(ys), len(xs))) for k in range(n_methods)}
+    decision_map_figure(sc, demos, xs, ys, types, tmp_path / "map.png")
+    fig = drawn_figures["map.png"]
+    check_written(tmp_path / "map.png", fig)  # nothing past the edges
+    p = panels(fig)
+    assert sorted(p) == [divmod(k, 4) for k in range(n_methods)]
+    for k, m in enumerate(types):
+        assert p[divmod(k, 4)].get_title() == m
+        assert p[divmod(k, 4)].get_ylabel() == (f"start y ({sc.units})" if k % 4 == 0 else "")
+    assert set(legend_entries(fig)) == {*(f"type produced: {t.name}" for t in sc.types), "demonstrations",
+                                        "the scenario's start points"}
+
+
 def test_model_figure(tmp_path, drawn_figures):
     from hmmr_bullet import TrajectoryModel
 
@@ -191,11 +214,10 @@ def test_one_method_s_sim_figure_holds_its_title_and_legend_and_shows_micrometre
     check_written(tmp_path / "o" / "sim.png", fig)  # nothing past the edges
     p = panels(fig)
     assert sorted(p) == [(0, 0), (1, 0)] and p[0, 0].get_title() == "hmmr"
-    assert p[1, 0].get_ylabel() == "distance to commanded (µm)"
+    assert p[1, 0].get_ylabel() == "distance to commanded\nat the same t (µm)"
     errors = own_lines(p[1, 0], "hmmr")
     assert len(errors) == 2 and 0 < max(e.get_ydata().max() for e in errors) < 100.0
-    assert set(legend_entries(fig)) == {"achieved (the column's method)", "start start0", "start start1",
-                                        "commanded (the distance: to its point at the same t)"}
+    assert set(legend_entries(fig)) == {"achieved (the column's method)", "commanded", "start start0", "start start1"}
 
 
 def test_a_1d_model_s_figure_draws_its_path_over_time(tmp_path, drawn_figures):
@@ -300,10 +322,14 @@ def test_sim_figure_draws_the_error_it_shows_in_mm(tmp_path, drawn_figures):
     p = panels(fig)
     assert sorted(p) == [(0, 0), (0, 1), (1, 0), (1, 1)]
     # v_shape is drawn on the box's y-z plane: the two axes with the widest spread
-    assert p[0, 0].get_ylabel() == "z (m)" and p[1, 0].get_ylabel() == "distance to expected (mm)"
+    assert p[0, 0].get_ylabel() == "z (m)" and p[1, 0].get_ylabel() == "distance to expected\nat the same t (mm)"
     entries = legend_entries(fig)
-    assert set(entries) == {"achieved (the column's method)", "expected (the distance: to its point at the same t)",
-                            *(f"start {s.name}" for s in sc.starts)}
+    assert set(entries) == {"achieved (the column's method)", "expected", *(f"start {s.name}" for s in sc.starts)}
+    # read row by row, the legend gives the starts in the order of the panels' RMS titles
+    (legend,) = fig.legends
+    ncol, texts = legend._ncols, [t for t in legend.get_texts()]
+    shown = sorted(texts, key=lambda t: (-round(t.get_window_extent().y0), t.get_window_extent().x0))
+    assert [t.get_text() for t in shown if t.get_text().startswith("start ")] == [f"start {s.name}" for s in sc.starts]
     with open(tmp_path / "sim.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     # the achieved paths' entry shows every column's colour, side by side (its first artist is the first's)

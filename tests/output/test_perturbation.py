@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import re
 
+import pytest
 from matplotlib.patches import FancyArrowPatch
 
 from hmmr_bullet import Scenario
@@ -43,7 +44,8 @@ def test_the_report_states_the_pushes_in_newtons_and_millimetres_and_counts_succ
 def test_success_after_a_push_is_a_dot_per_method_size_and_loop_with_its_interval(pushed_table):
     """A row per method in each panel (a panel per push time): a marker per condition at the
     success rate over seeds, its shape the push's size, hollow for the open loop, with the
-    Wilson interval as its bar; lines joining the methods' sizes piled up with eight methods."""
+    Wilson interval as its bar, the conditions in the row top down (each size, its open loop
+    after it); lines joining the methods' sizes piled up with eight methods."""
     from matplotlib.colors import to_hex
 
     from hmmr_bullet.output.figures import method_colour
@@ -51,26 +53,31 @@ def test_success_after_a_push_is_a_dot_per_method_size_and_loop_with_its_interva
     res, _, figs = pushed_table
     fig = figs["perturbation_success.png"]
     methods = list(res.config.methods)
+    by_colour = {to_hex(method_colour(m)): m for m in methods}
     summary = pert.summarise(res.perturbation, "v_shape", methods)
     axes = [ax for ax in fig.axes if ax.get_visible()]
     assert [ax.get_title().splitlines()[0] for ax in axes] == [f"v_shape, push {w} the decision"
                                                                  for w in pert.PUSH_TIMES]
-    assert axes[-1].get_xlabel() == "success rate over seeds"
+    assert {ax.get_xlabel() for ax in axes} == {"success rate over seeds"}
     assert [t.get_text() for t in axes[0].get_yticklabels()] == methods
     markers = set()  # (size, marker) pairs
     for ax, when in zip(axes, pert.PUSH_TIMES):
-        rows = [s for s in summary if s["time"] == when]
-        assert len(ax.containers) == len(rows)  # one dot per method and condition
-        drawn = sorted((round(c.lines[0].get_xdata()[0], 9), to_hex(c.lines[0].get_color()),
-                        to_hex(c.lines[0].get_markerfacecolor()) == "#ffffff") for c in ax.containers)
-        want = sorted((round(s["success_rate"], 9), to_hex(method_colour(s["method"])), s["loop"] == "open")
-                      for s in rows)
-        assert drawn == want
-        markers |= {(s["size"], c.lines[0].get_marker()) for s, c in zip(rows, ax.containers)}  # drawn in this order
-        for c in ax.containers:  # the bar is the Wilson interval of its rate
-            (x, y), = c.lines[0].get_xydata()
-            lo, hi = c.lines[2][0].get_segments()[0][:, 0]
-            assert lo <= x <= hi and 0 <= lo and hi <= 1
+        order = [(s, loop) for s in pert.PUSH_SIZES for loop in ("closed", "open")
+                 if loop == "closed" or (s, when) in pert.OPEN_LOOP]
+        assert len(ax.containers) == len(methods) * len(order)  # one dot per method and condition
+        for i, m in enumerate(methods):
+            dots = sorted((c for c in ax.containers if by_colour[to_hex(c.lines[0].get_color())] == m),
+                          key=lambda c: c.lines[0].get_ydata()[0])  # the row, top down
+            assert len(dots) == len(order)
+            for dot, (size, loop) in zip(dots, order):
+                (x, y), = dot.lines[0].get_xydata()
+                row = next(s for s in summary if (s["method"], s["time"], s["size"], s["loop"]) == (m, when, size, loop))
+                assert round(y) == i and x == pytest.approx(row["success_rate"])
+                lo, hi = dot.lines[2][0].get_segments()[0][:, 0]
+                assert (lo, hi) == pytest.approx(row["success_ci"])  # the bar is its Wilson interval
+                hollow = to_hex(dot.lines[0].get_markerfacecolor()) == "#ffffff"
+                assert hollow == (loop == "open")
+                markers.add((size, dot.lines[0].get_marker()))
     assert len(markers) == len({m for _, m in markers}) == len({s for s, _ in markers}) == len(pert.PUSH_SIZES)
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert [f"{s} push, closed loop" for s in pert.PUSH_SIZES] == labels[:3] and "95 % Wilson interval" in labels

@@ -1,0 +1,22 @@
+"""The colours of every figure: one per method, one per demonstrated type (both kinds
+drawn together must stay apart, for colour-blind readers too)."""
+
+from __future__ import annotations
+
+# Okabe-Ito (and Tol's indigo for hmmr_eq3, apart from the grey demonstrations): colours that
+# colour-blind readers can tell apart; one colour per method in every figure
+_COLOURS = {"gmm": "#E69F00", "calinon": "#009E73", "hmmr": "#CC79A7", "hmmr_fwdstar": "#D55E00",
+            "hmmr_eq3": "#332288", "hmmr_maxproduct": "#56B4E9", "bcf": "#0072B2", "hmmr_delayed": "#882255"}
+
+
+def method_colour(method: str) -> str:
+    """The colour of ``method`` in every figure (a registered method without its own is black)."""
+    return _COLOURS.get(method, "k")
+
+
+#: demonstration colours per type (Tol's grey, sand, pale blue, rose): light, so the methods'
+#: colours stay in front, and apart from each of them (a saturated cyan beside hmmr_maxproduct's
+#: sky blue could not be told from it); the first three differ in lightness or along blue-yellow,
+#: which every common colour-vision deficiency keeps (two pale yellows, as a decision map's
+#: fills, could not be told apart)
+TYPE_COLOURS = ("#999999", "#DDCC77", "#BBCCEE", "#CC6677")
