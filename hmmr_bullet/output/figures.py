@@ -25,7 +25,7 @@ from .figure_style import TYPE_COLOURS, method_colour  # noqa: E402
 from .push_figures import push_success_figure, pushed_runs_figure  # noqa: E402,F401
 
 #: one per start: no plain dashes, the expected paths' style (black, thin), and no two alike
-START_STYLES = ("-", ":", "-.", (0, (3, 1, 1, 1, 1, 1)), (0, (8, 2)), (0, (6, 1.5, 1, 1.5)))
+START_STYLES = ("-", ":", "-.", (0, (3, 1, 1, 1, 1, 1)), (0, (4, 1.5)), (0, (6, 1.5, 1, 1.5)))
 STATE_COLOUR = "#333333"  # a grey darker than the demonstrations': no method's colour
 DEMO_ALPHA = 0.45
 # a panel title of the fixed-layout figures: at the panel's top (no panel has ticks there), not
