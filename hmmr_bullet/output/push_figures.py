@@ -57,7 +57,8 @@ def push_success_figure(scenarios: list[str], summaries: dict[str, list[dict]], 
                 ax.set_yticks(range(n), methods, fontsize=8)
             ax.grid(axis="x", color="0.9", lw=0.6)
             ax.set_title(f"{name}, push {when} the decision\n(pushes {mm} mm)", fontsize=9)
-            ax.set_xlabel("success rate over seeds", fontsize=8)
+            if r == len(times) - 1:  # the rows above share its axis
+                ax.set_xlabel("success rate over seeds", fontsize=8)
     handles = [plt.Line2D([], [], color="0.3", marker=_SIZE_MARKERS[s], ms=4.5, ls="none", label=f"{s} push, closed loop")
                for s in sizes]
     handles += [plt.Line2D([], [], color="0.3", marker=_SIZE_MARKERS[size], ms=4.5, ls="none", mfc="white",

@@ -58,7 +58,7 @@ def test_success_after_a_push_is_a_dot_per_method_size_and_loop_with_its_interva
     axes = [ax for ax in fig.axes if ax.get_visible()]
     assert [ax.get_title().splitlines()[0] for ax in axes] == [f"v_shape, push {w} the decision"
                                                                  for w in pert.PUSH_TIMES]
-    assert {ax.get_xlabel() for ax in axes} == {"success rate over seeds"}
+    assert [ax.get_xlabel() for ax in axes] == ["", "success rate over seeds"]  # the bottom row's, shared
     assert [t.get_text() for t in axes[0].get_yticklabels()] == methods
     markers = set()  # (size, marker) pairs
     for ax, when in zip(axes, pert.PUSH_TIMES):
