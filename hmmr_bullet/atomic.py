@@ -22,7 +22,7 @@ def write_problem(path: str | Path) -> str | None:
     Asked before the work whose result it is (a fit, an arm's run), not after it."""
     path = Path(path)
     if path.is_dir():
-        return "it is a folder"
+        return f"{path.name} is a folder"
     effective = os.access in os.supports_effective_ids  # the permissions the process writes with
     for folder in path.parents:  # the nearest that exists: atomic_write makes the rest
         if folder.is_symlink() and not folder.exists():

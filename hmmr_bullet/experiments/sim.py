@@ -99,8 +99,10 @@ class SimRequest:
         object.__setattr__(self, "methods", tuple(dict.fromkeys(self.methods)))
         if self.model is None and self.scenario is not None:  # a model run's robot is in its file
             check_side(self.robot or self.scenario.robot.model, self.arm)
-        problem = video_problem(self.video) if self.video else None
-        if problem:  # before the fit, not after it
+        # before the fit, not after it: each method's clip, which is what is written
+        clips = video_paths(self.video, self.methods) if self.video else []
+        problem = next(filter(None, map(video_problem, clips)), None)
+        if problem:
             raise RobotError(f"--video {self.video}: {problem}")
 
     @property

@@ -190,8 +190,11 @@ def test_sim_bad_push_is_one_line_and_exit_2(tmp_path, capsys, value, words):
                                           ("nope/run.gif", "directory nope does not exist"),
                                           # these two failed after the fit and the arm's runs
                                           ("afile/run.gif", "cannot write (afile is a file, not a folder)"),
-                                          ("shut/run.gif", "cannot write (no permission to write into shut)")])
+                                          ("shut/run.gif", "cannot write (no permission to write into shut)"),
+                                          # the clip written is run-hmmr.gif
+                                          ("run.gif", "cannot write (run-hmmr.gif is a folder)")])
 def test_a_video_that_cannot_be_written_is_refused_before_the_fit(unwritable, capsys, monkeypatch, video, words):
+    (unwritable / "run-hmmr.gif").mkdir()
     monkeypatch.setattr("hmmr_bullet.experiments.sim.run_reproduce", lambda *a, **k: pytest.fail("fitted first"))
     assert main(["sim", "v_shape", "--method", "hmmr", "--video", video, "--out", "k"]) == 2
     assert capsys.readouterr().err == f"hmmr-bullet: error: --video {video}: {words}\n"
