@@ -376,41 +376,51 @@ def crossing_figure(sc, x: np.ndarray, label: str, path: str | Path) -> Path:
     return save_figure(fig, path)
 
 
+#: the velocity's axes in the overcommit figure (the method's colour is the panel's)
+_AXIS_STYLES = ("-", "--", ":")
+#: a jump marked in the overcommit figure: a step's velocity change of at least half the mean
+#: demonstration speed, the same mark for every method (one relative to each method's largest
+#: marked a smooth method's ripples)
+JUMP_MARK = 0.5
+
+
 def overcommit_figure(sc, rollouts: dict, n: int, mean_speed: float, path: str | Path) -> Path:
-    """Velocity profiles from start ``n`` per method (hmmr thick), with ``hmmr``'s velocity
-    jumps marked: steps whose jump is at least half of its largest, after the first steps
-    from rest that the overcommit measure does not count (shaded; the paper's Fig. 5)."""
-    D = sc.dim
-    cols = 2 if D + 1 == 4 else D + 1  # four panels in two rows: readable at a page's width
-    rows = -(-(D + 1) // cols)
-    fig, grid = plt.subplots(rows, cols, figsize=(4.0 * cols + 1.8, 3.2 * rows + 0.6), layout="constrained",
-                             squeeze=False)
-    axs = list(grid.flat)
-    for m, roll in rollouts.items():
-        # hmmr thick and in front of the methods drawn after it
-        style = dict(lw=2.2, alpha=1.0, zorder=3) if m == "hmmr" else dict(lw=1.0, alpha=0.7, zorder=2)
+    """Velocity profiles from start ``n``, a column per method (the paper's Fig. 5): the
+    velocity per axis (upper panel, a line style per axis) and the jump per step over the mean
+    demonstration speed (lower panel, one scale for every method), with its jumps of at least
+    :data:`JUMP_MARK` marked after the first steps from rest, which the overcommit measure does
+    not count (shaded); the lower title gives the method's overcommit."""
+    methods, D, skip = list(rollouts), sc.dim, OVERCOMMIT_SKIP
+    jump = dict(marker="v", ls="none", color="k", mec="w", mew=0.8, ms=7, zorder=6)
+    span = dict(color="0.88", lw=0, zorder=0)
+    handles = [*(Line2D([], [], color="0.3", lw=1.2, ls=_AXIS_STYLES[d], label=f"velocity {'xyz'[d]}")
+                 for d in range(D)),
+               Patch(**span, label=f"first {skip} steps (not counted)"),
+               Line2D([], [], **jump, label=f"a jump of at least {JUMP_MARK:g} x the mean demo speed")]
+    fig, axs, ncol = method_grid(len(methods), column=2.9, band=4.0, left=0.85, right=0.1, top=0.58, bottom=0.55,
+                                 wgap=0.55, hgap=0.8, legend_entries=len(handles))
+    for c, m in enumerate(methods):
+        roll, top, bottom = rollouts[m], axs[0, c], axs[1, c]
         for d in range(D):
-            axs[d].plot(roll.t, roll.xdot[n, :, d], color=method_colour(m), label=m, **style)
-        j = velocity_jumps(roll.xdot[n], mean_speed)
-        axs[D].plot(roll.t[1:], j, color=method_colour(m), label=m, **style)
-    h, skip = rollouts["hmmr"], OVERCOMMIT_SKIP
-    j = velocity_jumps(h.xdot[n], mean_speed)
-    marked = np.flatnonzero(j[skip:] >= 0.5 * j[skip:].max()) + skip if j.size > skip else np.array([], int)
-    jump = dict(marker="v", ls="none", color="k", mec="w", mew=0.8, ms=8, zorder=6)
-    for ax in axs:
-        ax.axvspan(h.t[0], h.t[min(skip, len(h.t) - 1)], color="0.88", lw=0, zorder=0,
-                   label=f"first {skip} steps (not counted)")
-    for d in range(D):
-        axs[d].plot(h.t[marked + 1], h.xdot[n, marked + 1, d], **jump, label="hmmr jump (>= half its largest)")
-        axs[d].set_title(f"velocity {'xyz'[d]}")
-        axs[d].set_xlabel("t (s)")
-        axs[d].set_ylabel(f"velocity {'xyz'[d]} ({sc.units}/s)")
-    axs[D].plot(h.t[marked + 1], j[marked], **jump)
-    axs[D].set_title("velocity jump per step / mean demo speed")
-    axs[D].set_xlabel("t (s)")
-    axs[D].set_ylabel("jump / mean speed (1)")
-    fig.legend(*axs[0].get_legend_handles_labels(), loc="outside right center", fontsize=8, frameon=False)
-    fig.suptitle(f"{sc.name}, start '{sc.starts[n].name}': overcommitting (the paper's Fig. 5)", fontsize=10)
+            top.plot(roll.t, roll.xdot[n, :, d], color=method_colour(m), lw=1.2, ls=_AXIS_STYLES[d])
+        j = velocity_jumps(roll.xdot[n], mean_speed)  # j[k]: from step k to k + 1
+        bottom.plot(roll.t[1:], j, color=method_colour(m), lw=1.2)
+        marked = np.flatnonzero(j[skip:] >= JUMP_MARK) + skip
+        bottom.plot(roll.t[marked + 1], j[marked], **jump)
+        for ax in (top, bottom):
+            ax.axvspan(roll.t[0], roll.t[min(skip, len(roll.t) - 1)], **span)
+            ax.set_xlabel("t (s)")
+        top.set_title(m, **PANEL_TITLE)
+        bottom.set_title(f"overcommit {metrics.overcommit(roll.xdot[n], mean_speed):.2f}", **{**PANEL_TITLE,
+                                                                                            "fontsize": 8})
+        if c:
+            top.sharey(axs[0, 0])
+            bottom.sharey(axs[1, 0])
+        if first_in_row(c):
+            top.set_ylabel(f"velocity ({sc.units}/s)")
+            bottom.set_ylabel("jump / mean demo speed (1)")
+    fig.legend(handles=handles, loc="lower center", ncol=ncol, fontsize=8, frameon=False)
+    figure_title(fig, f"{sc.name}, start '{sc.starts[n].name}': overcommitting, per method (the paper's Fig. 5)")
     return save_figure(fig, path)
 
 

@@ -404,34 +404,45 @@ def test_table_figures_show_the_table(tables, table_figures):
 
 
 @pytest.mark.slow
-def test_the_overcommit_figure_marks_hmmr_s_jumps_after_the_steps_it_does_not_count(tables, table_figures):
-    """The velocity per axis and the jump per step from s_shape's unbiased start: hmmr thick and
-    in front, its jumps of at least half its largest marked, the first steps from rest (which
-    the overcommit measure skips) shaded, and the legend naming all of it."""
-    from hmmr_bullet.core.metrics import OVERCOMMIT_SKIP
+def test_the_overcommit_figure_gives_each_method_its_velocity_and_jumps(tables, table_figures):
+    """A column per method (eight piled up in one panel): the velocity per axis above, the jump
+    per step below on one scale, the jumps of at least JUMP_MARK marked after the first steps
+    from rest (shaded: the overcommit measure skips them), and each method's overcommit in its
+    title, the number runs.csv holds for that run."""
+    from hmmr_bullet.core.metrics import OVERCOMMIT_SKIP as skip
+    from hmmr_bullet.output.figures import JUMP_MARK
 
     res, _ = tables[1]
     methods = list(res.config.methods)
     fig = table_figures["overcommit.png"]
-    axes = [ax for ax in fig.axes if ax.get_visible()]
-    assert [ax.get_ylabel() for ax in axes] == [*(f"velocity {a} (units/s)" for a in "xyz"), "jump / mean speed (1)"]
-    jump_ax = axes[-1]
-    lines = {ln.get_label(): ln for ln in jump_ax.get_lines() if ln.get_label() in methods}
-    assert sorted(lines) == sorted(methods)
-    hmmr = lines["hmmr"]
-    assert hmmr.get_zorder() > max(ln.get_zorder() for m, ln in lines.items() if m != "hmmr")
-    assert hmmr.get_linewidth() > max(ln.get_linewidth() for m, ln in lines.items() if m != "hmmr")
-    t, j = hmmr.get_xydata().T  # j[k]: the jump into step k + 1, drawn at t of step k + 1
-    skip = OVERCOMMIT_SKIP
-    marked = np.flatnonzero(j[skip:] >= 0.5 * j[skip:].max()) + skip
-    (markers,) = [ln for ln in jump_ax.get_lines() if ln.get_marker() == "v"]
-    np.testing.assert_allclose(markers.get_xydata(), np.column_stack([t[marked], j[marked]]))
-    assert marked.size
-    (span,) = jump_ax.patches
-    x0, x1 = span.get_x(), span.get_x() + span.get_width()
-    assert x0 == pytest.approx(t[0] - (t[1] - t[0])) and x1 == pytest.approx(t[skip - 1])  # steps 0..skip
+    s = res.scenario("s_shape")
+    p = panels(fig)
+    assert sorted(p) == [(r, c) for r in (0, 1) for c in range(len(methods))]
+    assert p[0, 0].get_ylabel() == f"velocity ({s.units}/s)" and p[1, 0].get_ylabel() == "jump / mean demo speed (1)"
+    start = fig._suptitle.get_text().split("'")[1]
+    for c, m in enumerate(methods):
+        top, bottom = p[0, c], p[1, c]
+        assert top.get_title() == m and top.get_xlabel() == bottom.get_xlabel() == "t (s)"
+        velocity = own_lines(top, m)
+        assert [ln.get_linestyle() for ln in velocity] == ["-", "--", ":"]  # x, y, z
+        v = np.column_stack([ln.get_ydata() for ln in velocity])
+        (jumps,) = [ln for ln in own_lines(bottom, m) if ln.get_marker() in ("None", "", None)]
+        t, j = jumps.get_xydata().T
+        # the jump drawn is the velocity drawn above, differenced, over the demonstrations' mean speed
+        np.testing.assert_allclose(j, np.linalg.norm(np.diff(v, axis=0), axis=1) / s.mean_speed, rtol=1e-12)
+        (marks,) = [ln for ln in bottom.get_lines() if ln.get_marker() == "v"]
+        marked = np.flatnonzero(j[skip:] >= JUMP_MARK) + skip
+        np.testing.assert_allclose(marks.get_xydata().reshape(-1, 2), np.column_stack([t[marked], j[marked]]))
+        (row,) = [r for r in res.rows if (r["scenario"], r["seed"], r["hmms"], r["start"], r["method"])
+                  == ("s_shape", res.config.seeds[0], 1, start, m)]
+        assert bottom.get_title() == f"overcommit {row['overcommit']:.2f}"
+        for ax in (top, bottom):  # steps 0..skip shaded: the jumps into steps 1..skip
+            (span,) = ax.patches
+            assert (span.get_x(), span.get_x() + span.get_width()) == pytest.approx((t[0] - (t[1] - t[0]), t[skip - 1]))
+    assert p[1, methods.index("hmmr")].get_lines()[1].get_xydata().size  # hmmr overcommits: its jumps marked
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
-    assert labels == [*methods, f"first {skip} steps (not counted)", "hmmr jump (>= half its largest)"]
+    assert labels == ["velocity x", "velocity y", "velocity z", f"first {skip} steps (not counted)",
+                      f"a jump of at least {JUMP_MARK:g} x the mean demo speed"]
 
 
 def _gap_points(ax, method):
