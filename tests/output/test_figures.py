@@ -178,6 +178,29 @@ def test_a_decision_map_of_any_number_of_methods_holds_its_legend_and_title(tmp_
                                         "the scenario's start points"}
 
 
+@pytest.mark.parametrize("dim", [1, 2])
+def test_a_saved_model_s_figure_of_eight_methods_goes_in_two_bands(tmp_path, drawn_figures, dim):
+    from hmmr_bullet import TrajectoryModel
+    from hmmr_bullet.core.activation import METHODS
+
+    t = np.arange(60) * 0.02
+    arc = np.column_stack([t, np.sin(np.pi * t / 2.4)])[:, :dim]
+    demos = [sign * arc for sign in (1.0, 1.0, -1.0, -1.0)]
+    model = TrajectoryModel(6, random_state=0).fit(demos, dt=0.02, labels=[0, 0, 1, 1]).save(tmp_path / "m.npz")
+    assert main(["reproduce", "--model", str(model), "--start", *["0.1"] * dim, "--out", str(tmp_path / "o")]) == 0
+    fig = drawn_figures["trajectory.png"]
+    check_written(tmp_path / "o" / "trajectory.png", fig)  # nothing past the edges
+    p = panels(fig)
+    assert sorted(p) == [(r, c) for r in range(4) for c in range(4)]
+    path_label = "x (units)" if dim == 1 else "y (units)"
+    for k, m in enumerate(METHODS):
+        band, c = divmod(k, 4)
+        top, bottom = p[2 * band, c], p[2 * band + 1, c]
+        assert top.get_title() == m and own_lines(top, m) and own_lines(bottom, m)
+        labelled = (path_label, "speed (units/s)") if c == 0 else ("", "")
+        assert (top.get_ylabel(), bottom.get_ylabel()) == labelled
+
+
 def test_model_figure(tmp_path, drawn_figures):
     from hmmr_bullet import TrajectoryModel
 
