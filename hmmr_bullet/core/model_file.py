@@ -17,7 +17,7 @@ import numpy as np
 
 from ..atomic import atomic_write
 from ..errors import ModelError, shown
-from ..limits import BAXTER_SIDES, position_names_problem
+from ..limits import BAXTER_SIDES, MAX_NAME_LENGTH, position_names_problem
 from ..npy import Unreadable, load_arrays
 
 FORMAT_NAME = "hmmr_bullet.TrajectoryModel"  # the "format" of a saved model's metadata
@@ -135,11 +135,12 @@ def saved_names(meta: dict, D: int, n_types: int | None) -> dict[str, tuple[str,
     out = {}
     for key, n in (("columns", D), ("type_names", n_types)):
         v = meta.get(key)
-        ok = v is None or (isinstance(v, list) and len(v) == n and all(isinstance(x, str) and len(x) <= 100
+        ok = v is None or (isinstance(v, list) and len(v) == n and all(isinstance(x, str) and len(x) <= MAX_NAME_LENGTH
                                                                        for x in v))
         if not ok:
-            want = f"{n} names" if n is not None else "none: the file has no state_types_ array"
-            raise ModelError(f"metadata '{key}': expected {want}, got {str(v)[:60]}")
+            want = (f"{n} names of at most {MAX_NAME_LENGTH} characters" if n is not None
+                    else "none: the file has no state_types_ array")
+            raise ModelError(f"metadata '{key}': expected {want}, got {shown(v)}")
         problem = position_names_problem(v) if key == "columns" and v is not None else None
         if problem:
             raise ModelError(f"metadata 'columns': {problem}")
@@ -153,13 +154,13 @@ def saved_recording(meta: dict) -> dict[str, str | None]:
     out = {}
     for key in RECORDING_KEYS:
         v = meta.get(key)
-        if v is not None and not (isinstance(v, str) and 0 < len(v) <= 100):
-            raise ModelError(f"metadata '{key}': expected a name, got {str(v)[:60]}")
+        if v is not None and not (isinstance(v, str) and 0 < len(v) <= MAX_NAME_LENGTH):
+            raise ModelError(f"metadata '{key}': expected a name of 1-{MAX_NAME_LENGTH} characters, got {shown(v)}")
         if key == "units" and v not in (None, "m"):  # the one unit a recording is known in
-            raise ModelError(f"metadata 'units': expected 'm' (metres and seconds) or none, got {str(v)[:60]}")
+            raise ModelError(f"metadata 'units': expected 'm' (metres and seconds) or none, got {shown(v)}")
         if key == "arm" and v not in (None, *BAXTER_SIDES):
             raise ModelError(f"metadata 'arm': expected {' or '.join(map(repr, BAXTER_SIDES))} (Baxter's side), "
-                             f"got {str(v)[:60]}")
+                             f"got {shown(v)}")
         out[key] = v
     return out
 

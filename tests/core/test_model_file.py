@@ -154,9 +154,12 @@ CASES = {
                           r"metadata 'columns': 'v_x' would be the velocity column of 'x'"),
     # a sim would take the model for one of unknown units and scale it into the arm's box
     "not a side of Baxter": (lambda src, dst: _rewrite(src, dst, meta={"arm": "middle"}),
-                             r"metadata 'arm': expected 'left' or 'right' \(Baxter's side\), got middle"),
+                             r"metadata 'arm': expected 'left' or 'right' \(Baxter's side\), got 'middle'"),
     "units not metres": (lambda src, dst: _rewrite(src, dst, meta={"units": "mm"}),
-                         r"metadata 'units': expected 'm' \(metres and seconds\) or none, got mm"),
+                         r"metadata 'units': expected 'm' \(metres and seconds\) or none, got 'mm'"),
+    # the value quoted as every message quotes one: its repr, cut to 60 characters
+    "a long name": (lambda src, dst: _rewrite(src, dst, meta={"columns": ["x" * 200]}),
+                    r"metadata 'columns': expected 2 names of at most 100 characters, got \['x{55}\.\.\.$"),
 }
 
 
