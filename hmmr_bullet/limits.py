@@ -11,6 +11,7 @@ coordinates, time steps, variances and gains, so that nothing overflows float64 
 from __future__ import annotations
 
 from .errors import DataError
+from .interval import Interval
 
 MEMORY_BUDGET = 2 * 1024**3  # bytes: the largest single allocation one run may ask for
 
@@ -39,6 +40,9 @@ MAX_SIM_RATE = 10_000.0  # Hz, physics steps per second
 MAX_TIME_SCALE = 100.0  # robot time per scenario time
 MAX_ROBOT_STEPS = 5_000_000  # physics steps of one executed path
 MAX_RATE_HZ = 10_000.0  # resampling of exported joint trajectories
+# a sample rate: of the exported joint trajectories (sim --rate), of recorded joint states (teach --rate)
+RATE_HZ = Interval("float", 0.0, MAX_RATE_HZ, strict_low=True)
+EXPORT_RATE_HZ = 100.0  # those rates' default: the rate ROS trajectory controllers commonly run at
 # pushes on the end effector (sim --push, [[push]]): a hand shoving an arm is tens of newtons;
 # 1 kN is beyond every shipped arm's payload; a push's end is bounded by its run's length
 MAX_PUSH_FORCE = 1_000.0  # N, magnitude of one push's force

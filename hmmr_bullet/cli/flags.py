@@ -5,10 +5,10 @@ no bound, default or meaning of its own."""
 from __future__ import annotations
 
 import argparse
-import math
 from typing import Any, Callable, Mapping, Sequence
 
 from ..core.params import Param
+from ..interval import Interval
 
 
 def flag_name(p: Param, flags: Mapping[str, str] | None = None) -> str:
@@ -18,39 +18,32 @@ def flag_name(p: Param, flags: Mapping[str, str] | None = None) -> str:
 
 
 def param_type(p: Param) -> Callable[[str], Any]:
-    """An argparse ``type`` for a number parameter: the text as an int or float within the
-    row's range and by its rule, else an ``ArgumentTypeError`` naming the range or the rule
-    (argparse prefixes the flag)."""
+    """An argparse ``type`` for a number parameter: :func:`number_type` of its range and rule."""
     if p.kind == "str":
         raise ValueError(f"{p.name}: a parameter with choices takes argparse's choices, not a type")
-    parse = int if p.kind == "int" else float
-    if p.low is not None and p.high is not None:
-        want = f"in {'(' if p.strict_low else '['}{_num(p.low, p)}, {_num(p.high, p)}]"
-    else:
-        want = " and ".join(([f"{'>' if p.strict_low else '>='} {_num(p.low, p)}"] if p.low is not None else [])
-                            + ([f"<= {_num(p.high, p)}"] if p.high is not None else []))
-    what = f"{'an integer' if p.kind == 'int' else 'a number'} {want}".strip()
+    return number_type(p.interval, p.rule)
+
+
+def number_type(interval: Interval, rule: Callable[[Any], str | None] | None = None) -> Callable[[str], Any]:
+    """An argparse ``type``: the text as an int or float (``interval.kind``) within
+    ``interval`` and by ``rule`` (a problem or None), else an ``ArgumentTypeError`` naming the
+    range or the rule (argparse prefixes the flag)."""
+    parse = int if interval.kind == "int" else float
 
     def check(text: str):
         try:
             v = parse(text)
         except ValueError:
             v = None
-        ok = v is not None and (p.kind == "int" or math.isfinite(v)) and (
-            p.low is None or (v > p.low if p.strict_low else v >= p.low)) and (p.high is None or v <= p.high)
-        if not ok:
-            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
-        problem = p.rule and p.rule(v)
+        if v is None or not interval.holds(v):
+            raise argparse.ArgumentTypeError(f"expected {interval.describe()}, got {text!r}")
+        problem = rule and rule(v)
         if problem:
             raise argparse.ArgumentTypeError(f"{text}: {problem}")
         return v
 
-    check.__name__ = p.kind  # argparse names the type in some messages
+    check.__name__ = interval.kind  # argparse names the type in some messages
     return check
-
-
-def _num(x: float, p: Param) -> str:
-    return f"{int(x)}" if p.kind == "int" else f"{x:g}"
 
 
 def add_param_flags(parser: argparse.ArgumentParser, params: Sequence[Param], names: Sequence[str] | None = None, *,

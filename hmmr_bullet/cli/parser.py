@@ -4,35 +4,33 @@ module of :mod:`hmmr_bullet.cli` that runs it (``module``), imported only when i
 from __future__ import annotations
 
 import argparse
-import math
 import re
 import sys
 
 from .._version import __version__
 from ..core.activation import methods as registered_methods
-from ..core.params import MODEL_PARAMS
+from ..core.params import MODEL_PARAMS, PARAMS
 from ..data.bags import MAX_SPLIT_GAP, MIN_SPLIT_GAP
-from ..limits import (BAXTER_SIDES, MAX_COORD, MAX_GRID, MAX_RATE_HZ, MAX_SEED, MAX_SEEDS, MAX_STEPS, MAX_TIME_SCALE,
-                      MAX_TIME_STEP, MAX_WORKERS, MAX_WORLD, MIN_SCALE, MIN_TIME_STEP, grid_problem)
+from ..limits import (BAXTER_SIDES, EXPORT_RATE_HZ, MAX_COORD, MAX_GRID, MAX_TIME_STEP, MAX_WORKERS, MIN_TIME_STEP,
+                      RATE_HZ, grid_problem)
 from ..errors import RobotError
+from ..experiments.table_config import SEED_COUNT, SIM_MODES, SWEEP_STEP, TableConfig
+from ..interval import Interval
+from ..scenario.config import SCHEMA
 from ..robot.description import CONTROL_MODES, robot_names
 from ..robot.push import Push
-from .flags import add_param_flags
+from .flags import add_param_flags, number_type, param_type
 
 EXIT_BAD_INPUT = 2
+# the flags of the table's rows that commands name otherwise: their ranges and rules are the rows'
+SEED = param_type(PARAMS["random_state"])
+ROBOT = SCHEMA["robot"].fields  # the [robot] keys sim's flags override
+STEPS = param_type(PARAMS["n_steps"])
 
 
 def integer(lo: int, hi: int):
     """An argparse type: an integer in [lo, hi] (the bounds of :mod:`hmmr_bullet.limits`)."""
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            v = None
-        if v is None or not lo <= v <= hi:
-            raise argparse.ArgumentTypeError(f"expected an integer in [{lo}, {hi}], got {text!r}")
-        return v
-    return parse
+    return number_type(Interval("int", lo, hi))
 
 
 def grid_size(text: str) -> int:
@@ -46,16 +44,7 @@ def grid_size(text: str) -> int:
 
 def number(lo: float, hi: float, strict_low: bool = False):
     """An argparse type: a finite number in [lo, hi] (``(lo, hi]`` with ``strict_low``)."""
-    def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            v = math.nan
-        if not (math.isfinite(v) and (v > lo if strict_low else v >= lo) and v <= hi):
-            raise argparse.ArgumentTypeError(f"expected a number in {'(' if strict_low else '['}{lo:g}, {hi:g}], "
-                                             f"got {text!r}")
-        return v
-    return parse
+    return number_type(Interval("float", lo, hi, strict_low))
 
 
 def path(text: str) -> str:
@@ -149,14 +138,14 @@ def _scenario_flags(sp, methods, scenario_optional: bool = False) -> None:
                     help="scenario name (s_shape, m_shape, v_shape, ...) or path to a .toml file"
                     + (" (or --model instead)" if scenario_optional else ""))
     _method_flag(sp, methods)
-    sp.add_argument("--seed", type=integer(0, MAX_SEED), default=None, help="seed for demonstrations and EM (default: the scenario's)")
+    sp.add_argument("--seed", type=SEED, default=None, help="seed for demonstrations and EM (default: the scenario's)")
     sp.add_argument("--out", type=path, default=None, help="output directory (default: results/<scenario>)")
 
 
 def _over_seeds(sp, methods) -> None:
     """A scenario command that runs several seeds, with a progress bar."""
     _scenario_flags(sp, methods)
-    sp.add_argument("--seeds", type=integer(1, MAX_SEEDS), default=10,
+    sp.add_argument("--seeds", type=number_type(SEED_COUNT), default=10,
                     help="number of seeds, starting at --seed (default 10)")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -173,7 +162,7 @@ def _reproduce(sub, methods) -> None:
                         "columns the model was fitted on (X Y [Z])")
     r.add_argument("--demos", default=None, metavar="PATH",
                    help="with --model: demonstrations to draw in trajectory.png (the files the model was fitted on)")
-    r.add_argument("--steps", type=integer(1, MAX_STEPS), default=None, metavar="N",
+    r.add_argument("--steps", type=STEPS, default=None, metavar="N",
                    help="with --model: number of steps (default: the median demonstration length)")
     r.set_defaults(module="reproduce")
 
@@ -187,7 +176,7 @@ def _fit(sub, methods) -> None:
                    help="a demonstration file, a folder of them, or a folder with one sub-folder per type")
     f.add_argument("--out", type=path, required=True, metavar="FILE", help="where to write the model, e.g. model.npz")
     add_param_flags(f, MODEL_PARAMS, ("n_states", "n_init"))
-    f.add_argument("--seed", type=integer(0, MAX_SEED), default=0, help="seed of the k-means initialisation and EM (default 0)")
+    f.add_argument("--seed", type=SEED, default=0, help="seed of the k-means initialisation and EM (default 0)")
     f.add_argument("--dt", type=number(MIN_TIME_STEP, MAX_TIME_STEP), default=None,
                    help="time step (s) to resample to (default: the median step over all files)")
     f.add_argument("--columns", default=None, metavar="x,y",
@@ -240,7 +229,7 @@ def _sim(sub, methods) -> None:
     s.add_argument("--start", nargs="+", type=number(-MAX_COORD, MAX_COORD), action="append", default=None, metavar="X",
                    help="with --model: a start point (X Y [Z], in the order of the columns the model was "
                         "fitted on), repeatable")
-    s.add_argument("--steps", type=integer(1, MAX_STEPS), default=None, metavar="N",
+    s.add_argument("--steps", type=STEPS, default=None, metavar="N",
                    help="with --model: steps per reproduction (default: the median demonstration length)")
     _box_flags(s)
     s.add_argument("--gui", action="store_true", help="open the PyBullet window (needs a display)")
@@ -278,27 +267,34 @@ def _teach(sub, methods) -> None:
     t.add_argument("--type", default=None, metavar="NAME", help="with --guide FILE: the type folder (default type1)")
     t.add_argument("--types", default=None, metavar="A,B,C",
                    help="the GUI's type folders, keys 1-9 (default type1..type9)")
-    t.add_argument("--rate", type=number(0.0, MAX_RATE_HZ, strict_low=True), default=100.0, metavar="HZ",
-                   help="sample rate of the recorded /joint_states (default 100 Hz)")
+    t.add_argument("--rate", type=number_type(RATE_HZ), default=EXPORT_RATE_HZ, metavar="HZ",
+                   help=f"sample rate of the recorded /joint_states (default {EXPORT_RATE_HZ:g} Hz)")
     t.set_defaults(module="teach")
+
+
+def _robot_type(key: str):
+    """The argparse type of a flag that overrides the ``[robot]`` key ``key`` (of each of its
+    numbers, for a vector): the key's range."""
+    return number_type(ROBOT[key].interval)
 
 
 def _box_flags(s) -> None:
     """``sim``'s workspace box and the rate of its exported trajectories."""
-    s.add_argument("--workspace-centre", nargs=3, type=number(-MAX_WORLD, MAX_WORLD), default=None, metavar=("X", "Y", "Z"),
+    s.add_argument("--workspace-centre", nargs=3, type=_robot_type("workspace_centre"), default=None,
+                   metavar=("X", "Y", "Z"),
                    help="centre of the box (m, robot base frame) the model's units map into (default: the robot's)")
-    s.add_argument("--workspace-size", nargs=3, type=number(0.0, MAX_WORLD, strict_low=True), default=None, metavar=("X", "Y", "Z"),
-                   help="edge lengths of that box (m) (default: the robot's)")
-    s.add_argument("--scale", type=number(MIN_SCALE, MAX_WORLD), default=None, metavar="M",
+    s.add_argument("--workspace-size", nargs=3, type=_robot_type("workspace_size"), default=None,
+                   metavar=("X", "Y", "Z"), help="edge lengths of that box (m) (default: the robot's)")
+    s.add_argument("--scale", type=_robot_type("scale"), default=None, metavar="M",
                    help="metres per model unit (default: fill 80 %% of the box; a model recorded on an arm: 1)")
-    s.add_argument("--time-scale", type=number(0.0, MAX_TIME_SCALE, strict_low=True), default=None, metavar="F",
+    s.add_argument("--time-scale", type=_robot_type("time_scale"), default=None, metavar="F",
                    help="seconds on the robot per second of the paths (default: the scenario's [robot] time_scale, "
-                        "else 4; a model recorded on an arm: 1, real time)")
-    s.add_argument("--plane", choices=("xy", "yz", "xz"), default=None,
-                   help="the box's plane a 2-D model is drawn on (default yz)")
-    s.add_argument("--rate", type=number(0.0, MAX_RATE_HZ, strict_low=True), default=100.0, metavar="HZ",
+                        f"else {ROBOT['time_scale'].default:g}; a model recorded on an arm: 1, real time)")
+    s.add_argument("--plane", choices=ROBOT["plane"].choices, default=None,
+                   help=f"the box's plane a 2-D model is drawn on (default {ROBOT['plane'].default})")
+    s.add_argument("--rate", type=number_type(RATE_HZ), default=EXPORT_RATE_HZ, metavar="HZ",
                    help="sample rate of the ROS JointTrajectory exports (the per-run .json and --bag; the "
-                        "per-run .csv keeps every executed point) (default 100 Hz)")
+                        f"per-run .csv keeps every executed point) (default {EXPORT_RATE_HZ:g} Hz)")
     s.add_argument("--bag", type=path, default=None, metavar="DIR",
                    help="also write the runs as a ROS 2 bag (mcap) in DIR: JointTrajectory, joint_states, ee path")
 
@@ -316,20 +312,24 @@ def _table(sub, methods) -> None:
     t.add_argument("--scenario", action="append", metavar="NAME",
                    help="scenario name or .toml path, repeatable (default: every shipped scenario)")
     _method_flag(t, methods)
-    t.add_argument("--seeds", type=integer(1, MAX_SEEDS), default=10, help="number of seeds (default 10)")
-    t.add_argument("--seed", type=integer(0, MAX_SEED), default=None, help="first seed (default 0)")
+    table = TableConfig()  # its defaults are the flags'
+    t.add_argument("--seeds", type=number_type(SEED_COUNT), default=len(table.seeds),
+                   help=f"number of seeds (default {len(table.seeds)})")
+    t.add_argument("--seed", type=SEED, default=None, help=f"first seed (default {table.seeds[0]})")
     t.add_argument("--workers", type=integer(1, MAX_WORKERS), default=None,
                    help="worker processes (default: one per core; with --scheduler local: the cluster's)")
     t.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run the jobs on Dask: 'local' (a LocalCluster) or a scheduler, e.g. tcp://HOST:8786 "
                         "(optional extra [cluster])")
-    t.add_argument("--grid", type=grid_size, default=41, help="decision-map starts per axis; 0: no maps (default 41)")
-    t.add_argument("--sweep-step", type=number(0.0, 2 * MAX_COORD, strict_low=True), default=None, help="step of the [sweep] lines (default: the scenario's)")
-    t.add_argument("--sweep-seeds", type=integer(1, MAX_SEEDS), default=None,
+    t.add_argument("--grid", type=grid_size, default=table.grid,
+                   help=f"decision-map starts per axis; 0: no maps (default {table.grid})")
+    t.add_argument("--sweep-step", type=number_type(SWEEP_STEP), default=None,
+                   help="step of the [sweep] lines (default: the scenario's)")
+    t.add_argument("--sweep-seeds", type=number_type(SEED_COUNT), default=None,
                    help="how many seeds the [sweep] lines (switch points, decision accuracy) run over, at least "
-                        "the table's (default: TableConfig.sweep_seeds, 20)")
-    t.add_argument("--sim", choices=("physics", "kinematic", "off"), default="physics",
-                   help="how the S-shape runs on Baxter for Table 1 (default physics; the perturbation "
+                        f"the table's (default {table.sweep_seeds})")
+    t.add_argument("--sim", choices=SIM_MODES, default=table.sim,
+                   help=f"how the S-shape runs on Baxter for Table 1 (default {table.sim}; the perturbation "
                         "section needs physics)")
     t.add_argument("--no-perturbation", action="store_true",
                    help="leave out the pushed runs on the impedance arm (REPORT section 8)")

@@ -19,6 +19,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from ..errors import DataError, HmmrError, ModelError, shown
+from ..interval import Interval, pretty
 from ..limits import MAX_SEED, MAX_STATES, MAX_STEPS, MAX_TIME_STEP, MIN_TIME_STEP
 from .gmr import KP_DEFAULT, KP_MAX_DEFAULT, KP_MIN_DEFAULT
 from .velocity import MAX_WINDOW, window_problem
@@ -55,16 +56,18 @@ class Param:
         if (self.kind == "str") != (self.choices is not None):
             raise ValueError(f"Param {self.name}: a 'str' parameter and only it takes choices")
 
+    @property
+    def interval(self) -> Interval:
+        """The range of a number parameter."""
+        return Interval(self.kind, self.low, self.high, self.strict_low)
+
     def describe(self) -> str:
         """What a valid value is, for messages: ``"an integer in [1, 500]"``,
-        ``"a finite number > 0 and <= 1"``, ``"one of 'adaptive', 'constant'"``."""
+        ``"a number in (0, 1]"``, ``"one of 'adaptive', 'constant'"``."""
         if self.kind == "str":
             what = "one of " + ", ".join(repr(c) for c in self.choices)
-        elif self.kind == "int":
-            what = "an integer" + (f" in [{self.low}, {self.high}]" if self.low is not None and self.high is not None
-                                   else _bounds_words(self))
         else:
-            what = "a finite number" + _bounds_words(self)
+            what = self.interval.describe()
         return ("None or " + what) if self.none_ok else what
 
     def check(self, value: Any, label: str | None = None, error: type[HmmrError] | None = None) -> Any:
@@ -79,8 +82,7 @@ class Param:
                 raise error(f"unknown {label} {shown(value)} (known: {', '.join(self.choices)})")
             return value
         out = _number(value, self.kind)
-        if out is None or (self.low is not None and (out < self.low or (self.strict_low and out == self.low))) or (
-                self.high is not None and out > self.high):
+        if out is None or not self.interval.holds(out):
             raise error(f"{label} must be {self.describe()}, got {shown(value)}")
         problem = self.rule and self.rule(out)
         if problem:
@@ -97,26 +99,9 @@ class Param:
         """The range for the README: ``[1, 500]``, ``(0, 10^6]``, ``> 0``, ``adaptive, constant``."""
         if self.kind == "str":
             text = ", ".join(f"`{c}`" for c in self.choices)
-        elif self.low is not None and self.high is not None:
-            text = f"{'(' if self.strict_low else '['}{_pretty(self.low, self.kind)}, {_pretty(self.high, self.kind)}]"
         else:
-            text = _bounds_words(self, pretty=True).strip()
+            text = self.interval.words(pretty).removeprefix("in ")
         return text + (" or None" if self.none_ok else "")
-
-
-def bound_text(x: float, kind: str) -> str:
-    """A bound as a message shows it: an integer in full (``4294967295``), a float ``%g``."""
-    return f"{int(x)}" if kind == "int" else f"{x:g}"
-
-
-def _bounds_words(p: Param, pretty: bool = False) -> str:
-    fmt = (lambda x: _pretty(x, p.kind)) if pretty else (lambda x: bound_text(x, p.kind))
-    words = []
-    if p.low is not None:
-        words.append(f"{'>' if p.strict_low else '>='} {fmt(p.low)}")
-    if p.high is not None:
-        words.append(f"<= {fmt(p.high)}")
-    return (" " + " and ".join(words)) if words else ""
 
 
 def _number(v: Any, kind: str) -> int | float | None:
@@ -133,17 +118,6 @@ def _number(v: Any, kind: str) -> int | float | None:
     except OverflowError:  # an int past float64
         return None
     return f if math.isfinite(f) else None
-
-
-def _pretty(x: float, kind: str = "float") -> str:
-    """A number for people: ``4,294,967,295``, ``1,000``, ``10^6``, ``10^-12``, ``0.01``."""
-    if kind == "int":
-        return f"{int(x):,}"
-    g = f"{x:g}"
-    if "e" in g:
-        mantissa, exp = g.split("e")
-        return f"10^{int(exp)}" if mantissa == "1" else f"{mantissa} x 10^{int(exp)}"
-    return f"{int(x):,}" if float(x).is_integer() else g
 
 
 # The hyper-parameters of TrajectoryModel, in its signature's order.
@@ -307,7 +281,7 @@ def markdown_table() -> str:
             elif p.kind == "str":
                 default = f"`{p.default}`"
             else:
-                default = _pretty(p.default, p.kind)
+                default = pretty(p.default, p.kind)
             kind = "string" if p.kind == "str" else p.kind
             cells = (f"`{p.name}`", where, kind, p.range_text(), default, p.doc.replace("|", "\\|"))
             rows.append("| " + " | ".join(cells) + " |")

@@ -24,10 +24,16 @@ from ..robot.description import CONTROL_MODES, check_side
 from ..robot.push import Push, check_pushes, run_seconds
 from ..robot.video import video_problem
 from ..scenario import Scenario
-from ..scenario.config import RobotConfig, build, table_defaults
+from ..scenario.config import SCHEMA, RobotConfig, build, table_defaults
+from ..scenario.schema import validate_value
 from .arm_runs import (Plan, RobotSetup, Run, execute_plans, plans_of, robot_setup, scenario_plans, table1,
                        video_paths)
 from .reproduce import ModelRequest, ReproduceResult, run_model, run_reproduce
+
+#: the ``[robot]`` keys a request may override (its box, scale, time scale and plane)
+BOX_KEYS = ("workspace_centre", "workspace_size", "scale", "time_scale", "plane")
+ROBOT_KEYS = SCHEMA["robot"].fields
+
 
 @dataclass(frozen=True)
 class SimRequest:
@@ -97,6 +103,12 @@ class SimRequest:
 
     def __post_init__(self):
         object.__setattr__(self, "methods", tuple(dict.fromkeys(self.methods)))
+        for key in BOX_KEYS:  # each checked as the [robot] key it overrides
+            v = getattr(self, key)
+            if v is not None:
+                v = validate_value(list(v) if isinstance(v, (tuple, np.ndarray)) else v, ROBOT_KEYS[key], key,
+                                   "SimRequest")
+                object.__setattr__(self, key, tuple(v) if isinstance(v, list) else v)
         if self.model is None and self.scenario is not None:  # a model run's robot is in its file
             check_side(self.robot or self.scenario.robot.model, self.arm)
         # before the fit, not after it: each method's clip, which is what is written
@@ -119,16 +131,11 @@ class SimRequest:
     def robot_config(self, base: RobotConfig) -> RobotConfig:
         """``base`` (a ``[robot]`` table) with this request's box, scale, time scale and plane on
         top (and its robot and arm, for a model run: a scenario run passes them to :func:`robot_setup`)."""
-        changes = {k: v for k, v in (("workspace_centre", self.workspace_centre),
-                                     ("workspace_size", self.workspace_size), ("scale", self.scale),
-                                     ("time_scale", self.time_scale), ("plane", self.plane)) if v is not None}
+        changes = {k: getattr(self, k) for k in BOX_KEYS if getattr(self, k) is not None}
         if self.robot is not None and self.scenario is None:
             changes["model"] = self.robot
         if self.arm is not None and self.scenario is None:
             changes["arm"] = self.arm
-        for key in ("workspace_centre", "workspace_size"):
-            if key in changes:
-                changes[key] = tuple(changes[key])
         return dataclasses.replace(base, **changes)
 
 

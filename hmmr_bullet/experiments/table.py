@@ -22,11 +22,10 @@ import numpy as np
 from tqdm import tqdm
 
 from ..core import kernel, metrics
-from ..core.activation import methods as registered_methods
 from ..core.em import fit_notes
 from ..core.threads import load_fit_libraries
 from ..errors import DataError, MissingExtraError
-from ..limits import MAX_SEED, MAX_SEEDS, MAX_SWEEP_POINTS, grid_problem
+from ..limits import MAX_SWEEP_POINTS
 from ..processes import Pool, default_workers
 from ..scenario import Scenario, find_scenario, shadowing_note, shipped_scenarios
 from . import paper
@@ -38,61 +37,10 @@ from .reproduce import (ReproduceResult, evaluate, fit_acceleration_model, fit_s
                         scenario_rollout)
 from .arm_runs import execute_all, scenario_setup
 from .sweep import switch_point
+from .table_config import TableConfig, check_config
 
 __all__ = ["TableConfig", "TablePlan", "JobResult", "TableResult", "DecisionMap", "plan_table", "run_table",
            "run_jobs", "run_job", "default_workers"]
-
-SIM_MODES = ("physics", "kinematic", "off")
-
-
-@dataclass(frozen=True)
-class TableConfig:
-    """What ``make table`` runs.
-
-    Attributes
-    ----------
-    scenarios : tuple of str
-        Names or paths (default: every shipped scenario).
-    methods : tuple of str
-        Methods (default: every registered one).
-    seeds : tuple of int
-    grid : int
-        Decision-map starts per axis (0: no maps).
-    sweep_step : float, optional
-        Overrides the scenarios' ``[sweep]`` step.
-    sim : {"physics", "kinematic", "off"}
-        How Table 1 runs on the robot.
-    sweep_seeds : int
-        How many seeds the ``[sweep]`` lines (switch points, decision accuracy) are run over
-        at least: the table's seeds, then the seeds after its last (a fit and one batched
-        rollout per method each, so more seeds than the rest of the table are cheap).
-    perturbation : bool
-        Push the arm (:mod:`~hmmr_bullet.experiments.perturbation`) on the scenarios whose
-        ``[experiments]`` table sets ``perturbation``; with ``sim = "physics"`` only (a
-        kinematic arm cannot be pushed).
-    """
-
-    scenarios: tuple[str, ...] = ()
-    methods: tuple[str, ...] = field(default_factory=registered_methods)
-    seeds: tuple[int, ...] = tuple(range(10))
-    grid: int = 41
-    sweep_step: float | None = None
-    sim: str = "physics"
-    sweep_seeds: int = 20
-    perturbation: bool = True
-
-    def pushes(self, sc: Scenario) -> bool:
-        """True if the table pushes the arm on scenario ``sc``."""
-        return self.perturbation and self.sim == "physics" and sc.experiments.perturbation
-
-    @property
-    def line_seeds(self) -> tuple[int, ...]:
-        """The seeds the ``[sweep]`` lines run over, ascending: :attr:`seeds` and as many
-        seeds after the last as make :attr:`sweep_seeds`."""
-        more = max(0, self.sweep_seeds - len(self.seeds))
-        top = max(self.seeds) if self.seeds else -1
-        return tuple(sorted(self.seeds)) + tuple(range(top + 1, top + 1 + more))
-
 
 @dataclass
 class DecisionMap:
@@ -168,33 +116,6 @@ class TableResult:
     def paper_switch_points(self, name: str) -> dict[str, float]:
         """The paper's switch points to compare scenario ``name``'s with (none if it is not the paper's V)."""
         return paper.switch_points_for(self.scenario(name))
-
-
-def check_config(cfg: TableConfig) -> None:
-    """One-line :class:`DataError` for settings that cannot make a table."""
-    known = registered_methods()
-    if not cfg.seeds or any(isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in cfg.seeds):
-        raise DataError(f"seeds: expected one or more integers >= 0, got {list(cfg.seeds)}")
-    if len(set(cfg.seeds)) != len(cfg.seeds):
-        raise DataError(f"seeds: repeated seeds {list(cfg.seeds)}")
-    if not cfg.methods or any(m not in known for m in cfg.methods) or len(set(cfg.methods)) != len(cfg.methods):
-        raise DataError(f"methods: expected distinct methods from {', '.join(known)}, got {list(cfg.methods)}")
-    problem = grid_problem(cfg.grid)
-    if problem:
-        raise DataError(f"grid: {problem}")
-    if max(cfg.seeds) > MAX_SEED:
-        raise DataError(f"seeds: at most {MAX_SEED} (numpy and scikit-learn seeds are below 2^32), "
-                        f"got {max(cfg.seeds)}")
-    if cfg.sweep_step is not None and not (np.isfinite(cfg.sweep_step) and cfg.sweep_step > 0):
-        raise DataError(f"sweep step: expected a number > 0, got {cfg.sweep_step}")
-    if cfg.sim not in SIM_MODES:
-        raise DataError(f"sim: expected physics, kinematic or off, got {cfg.sim!r}")
-    n = cfg.sweep_seeds
-    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_SEEDS:
-        raise DataError(f"sweep seeds: expected an integer from 1 to {MAX_SEEDS}, got {cfg.sweep_seeds!r}")
-    if max(cfg.line_seeds) > MAX_SEED:
-        raise DataError(f"sweep seeds: {cfg.sweep_seeds} seeds from {min(cfg.line_seeds)} reach "
-                        f"{max(cfg.line_seeds)}, past the largest seed {MAX_SEED}")
 
 
 def load_for_table(path: str, cfg: TableConfig) -> Scenario:

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ..bagio import BagWriter
+from ..limits import EXPORT_RATE_HZ
 from ..experiments.arm_runs import Run
 from ..robot.kinematics import base_link
 from .trajectories import resample
@@ -28,7 +29,7 @@ GAP = 1.0  # s between runs on the bag's clock
 START = 1.0  # s: the first run's stamp (0 would read as "unstamped")
 
 
-def write_sim_bag(runs: list[Run], robot, path: str | Path, rate: float = 100.0) -> Path:
+def write_sim_bag(runs: list[Run], robot, path: str | Path, rate: float = EXPORT_RATE_HZ) -> Path:
     """Write the runs into a ROS 2 bag folder at ``path``, atomically: written beside it under
     a temporary name, then moved into place (a bag already there is replaced as a whole).
 

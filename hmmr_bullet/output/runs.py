@@ -13,7 +13,7 @@ from ..experiments.columns import COMPARE_COLUMNS, REPRODUCE_COLUMNS, SIM_COLUMN
 from ..experiments.fit import FitResult
 from ..experiments.reproduce import CompareResult, ModelResult, ReproduceResult
 from ..experiments.sim import SimPlan, SimResult
-from ..limits import TRAJECTORY_COLUMNS, VELOCITY_PREFIX
+from ..limits import EXPORT_RATE_HZ, TRAJECTORY_COLUMNS, VELOCITY_PREFIX
 from ..experiments.sweep import SweepResult
 from . import figure_pool
 from .files import header, provenance, staged, swap_in, write_csv, write_json
@@ -170,7 +170,7 @@ class SimSet:
         if plan.reproduction is not None and "reproduce.png" not in self._figures:
             self._draw("reproduce_figure", plan.reproduction, "reproduce.png")
 
-    def write(self, res: SimResult, rate: float = 100.0) -> list[Path]:
+    def write(self, res: SimResult, rate: float = EXPORT_RATE_HZ) -> list[Path]:
         """``sim.png`` (drawn while the rest is written), a scenario run's ``reproduce.*``,
         ``sim.csv``/``.json`` and the executed motion
         (:func:`~hmmr_bullet.output.trajectories.write_trajectories`, joint trajectories at
@@ -192,7 +192,7 @@ class SimSet:
         return [self.out / p.relative_to(tmp) for p in written] + [self.out / name for name in self._figures]
 
 
-def write_sim_set(res: SimResult, out: Path, rate: float = 100.0,
+def write_sim_set(res: SimResult, out: Path, rate: float = EXPORT_RATE_HZ,
                   figures: figure_pool.FigurePool | None = None) -> list[Path]:
     """Every file of a sim run, in one call: :meth:`SimSet.write` of a fresh :class:`SimSet`."""
     with SimSet(out, figures) as files:

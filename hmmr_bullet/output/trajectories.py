@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_write
+from ..limits import EXPORT_RATE_HZ
 from ..experiments.arm_runs import Run
 from .files import write_numeric_csv
 
@@ -47,7 +48,7 @@ def joint_trajectory(run: Run, joint_names, rate: float) -> dict:
     return {"header": {"frame_id": ""}, "joint_names": list(joint_names), "points": points}
 
 
-def write_trajectories(runs: list[Run], robot, out: Path, rate: float = 100.0) -> list[Path]:
+def write_trajectories(runs: list[Run], robot, out: Path, rate: float = EXPORT_RATE_HZ) -> list[Path]:
     """Write ``trajectories.npz`` and, per run, its CSV and JointTrajectory JSON under ``out``."""
     names = list(robot.joints)
     xyz = ("x", "y", "z")

@@ -38,12 +38,12 @@ import numpy as np
 from ..bagio import BagWriter
 from ..errors import DataError, RobotError
 from ..csvfile import read_rows
-from ..limits import MAX_COORD, MAX_NAME_LENGTH, MAX_ROBOT_STEPS, MAX_SAMPLES, MAX_SIM_RATE
+from ..limits import EXPORT_RATE_HZ, MAX_COORD, MAX_NAME_LENGTH, MAX_ROBOT_STEPS, MAX_SAMPLES, RATE_HZ
 from .bullet import p
 from .execution import ImpedanceLaw
 
-#: Hz, the rate of the recorded /joint_states
-RATE = 100.0
+#: Hz, the rate of the recorded /joint_states (the rate of the exports, too)
+RATE = EXPORT_RATE_HZ
 #: Hz, the least physics rate (the impedance law's springs are stable at 240 Hz on every arm)
 MIN_PHYSICS_RATE = 240.0
 #: m: a guide point the arm's IK misses by more than this is out of reach
@@ -339,9 +339,9 @@ class Recorder:
 # ---------------------------------------------------------------------------- guided teaching
 def physics_rate(rate: float) -> float:
     """The physics rate for samples at ``rate`` Hz: its least multiple of at least
-    :data:`MIN_PHYSICS_RATE` (bounded by ``limits.MAX_SIM_RATE``)."""
-    if not (math.isfinite(rate) and 0 < rate <= MAX_SIM_RATE):
-        raise RobotError(f"rate: expected a number in (0, {MAX_SIM_RATE:g}] Hz, got {rate!r}")
+    :data:`MIN_PHYSICS_RATE` (``rate`` in ``limits.RATE_HZ``)."""
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not RATE_HZ.holds(float(rate)):
+        raise RobotError(f"rate: expected {RATE_HZ.describe()} Hz, got {rate!r}")
     return rate * max(1, math.ceil(MIN_PHYSICS_RATE / rate - 1e-9))
 
 

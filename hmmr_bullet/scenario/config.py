@@ -13,7 +13,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from ..core.metrics import DECISION_MASS
-from ..core.params import MODEL_PARAMS, ROLLOUT_PARAMS
+from ..core.params import MODEL_PARAMS, PARAMS, ROLLOUT_PARAMS
 from ..data.synthetic import NOISE_MODELS
 from ..limits import (
     BAXTER_SIDES,
@@ -24,15 +24,12 @@ from ..limits import (
     MAX_PUSH_FORCE,
     MAX_PUSH_TIME,
     MAX_PUSHES,
-    MAX_SEED,
     MAX_SIM_RATE,
     MAX_STEPS,
     MAX_TIME_SCALE,
-    MAX_TIME_STEP,
     MAX_VARIANCE,
     MAX_WORLD,
     MIN_SCALE,
-    MIN_TIME_STEP,
 )
 from ..robot.description import CONTROL_MODES, robot_names
 from .schema import Field, nonzero, param_field, plain_name, validate
@@ -96,9 +93,10 @@ SCHEMA: dict[str, Field] = {
         "description": Field("str", default=""),
         "units": Field("str", default="units"),  # of positions (mm for LASA): the report's tables say it
         "dim": Field("int", low=2, high=3),
-        "tau": Field("float", low=MIN_TIME_STEP, high=MAX_TIME_STEP),
-        "n_steps": Field("int", low=2, high=MAX_STEPS),
-        "seed": Field("int", default=0, low=0, high=MAX_SEED),
+        # the rollout's tau and n_steps (at least 2, as [reproduction] n_steps) and the fit's seed
+        "tau": param_field(PARAMS["tau"], required=True),
+        "n_steps": param_field(PARAMS["n_steps"], required=True, low=2),
+        "seed": param_field(PARAMS["random_state"], default=0),
     }),
     # recorded demonstrations instead of synthetic ones: types then list their demos
     "data": Field("table", default=None, fields={

@@ -1,7 +1,7 @@
 """A small declarative validator for scenario files.
 
 Every problem becomes one :class:`ScenarioError` line that names the file and the key,
-e.g. ``v_shape.toml: [model] n_states: expected an integer >= 1 <= 500, got 0``.
+e.g. ``v_shape.toml: [model] n_states: expected an integer in [1, 500], got 0``.
 """
 
 from __future__ import annotations
@@ -12,8 +12,9 @@ import re
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from ..core.params import Param, bound_text
+from ..core.params import Param
 from ..errors import ScenarioError, shown
+from ..interval import Interval
 from ..limits import MAX_COORD, MAX_NAME_LENGTH
 
 _MISSING = object()
@@ -60,6 +61,15 @@ class Field:
         """True if the key has no default."""
         return self.default is _MISSING
 
+    @property
+    def interval(self) -> Interval:
+        """The range of a number, or of each entry of a vector (a coordinate's unless the
+        field bounds it)."""
+        if self.kind in ("int", "float"):
+            return Interval(self.kind, self.low, self.high, self.strict_low)
+        return Interval("float", -MAX_COORD if self.low is None else self.low,
+                        MAX_COORD if self.high is None else self.high, self.strict_low)
+
 
 def param_field(p: Param, *, required: bool = False, **changes: Any) -> Field:
     """The key of a parameter of :mod:`hmmr_bullet.core.params`: its kind, range, choices and
@@ -70,24 +80,16 @@ def param_field(p: Param, *, required: bool = False, **changes: Any) -> Field:
 
 
 def _describe(f: Field) -> str:
-    what = {"int": "an integer", "float": "a number", "str": "a string", "bool": "true or false",
-            "vector": "an array of numbers",
-            "points": "an array of points (arrays of numbers)", "table": "a table", "tables": "an array of tables",
-            }[f.kind]
     if f.choices:
-        what = "one of " + ", ".join(repr(c) for c in f.choices)
-    if f.low is not None:
-        what += f" {'>' if f.strict_low else '>='} {bound_text(f.low, f.kind)}"
-    if f.high is not None:
-        what += f" <= {bound_text(f.high, f.kind)}"
-    if f.kind in ("vector", "points"):
-        n = f"{f.length} numbers" if f.kind == "vector" and f.length is not None else "numbers"
-        lo = -MAX_COORD if f.low is None else f.low
-        hi = MAX_COORD if f.high is None else f.high
-        sign = "(" if f.strict_low else "["
-        what = (f"an array of {n}" if f.kind == "vector" else "an array of points (arrays of numbers)") + \
-            f", each in {sign}{lo:g}, {hi:g}]"
-    return what
+        return "one of " + ", ".join(repr(c) for c in f.choices)
+    if f.kind in ("int", "float"):
+        return f.interval.describe()
+    if f.kind == "vector":
+        n = f"{f.length} numbers" if f.length is not None else "numbers"
+        return f"an array of {n}, each {f.interval.words()}"
+    if f.kind == "points":
+        return f"an array of points (arrays of numbers), each {f.interval.words()}"
+    return {"str": "a string", "bool": "true or false", "table": "a table", "tables": "an array of tables"}[f.kind]
 
 
 def _is_number(v: Any) -> bool:
@@ -101,11 +103,7 @@ def _check_number(v: Any, f: Field) -> bool:
         return False
     if f.kind == "int" and not isinstance(v, int):
         return False
-    if f.low is not None and (v < f.low or (f.strict_low and v == f.low)):
-        return False
-    if f.high is not None and v > f.high:
-        return False
-    return True
+    return f.interval.holds(v)
 
 
 def validate(data: Any, fields: dict[str, Field], where: str, src: str) -> dict[str, Any]:
@@ -129,7 +127,7 @@ def validate(data: Any, fields: dict[str, Field], where: str, src: str) -> dict[
                 raise ScenarioError(f"{src}: missing key {label} ({_describe(f)})")
             out[key] = f.default
             continue
-        out[key] = _validate_value(data[key], f, label, src)
+        out[key] = validate_value(data[key], f, label, src)
     for key, f in fields.items():
         if f.when is not None and key in data and out[f.when[0]] not in f.when[1]:
             sel, values = f.when
@@ -143,7 +141,9 @@ def _label(where: str, key: str) -> str:
     return f"{where}{key}" if where.endswith(".") else f"{where} {key}".strip()
 
 
-def _validate_value(v: Any, f: Field, label: str, src: str) -> Any:
+def validate_value(v: Any, f: Field, label: str, src: str) -> Any:
+    """``v`` (as TOML gives it: a vector is a list) checked against ``f`` and filled in; else one
+    :class:`ScenarioError` line ``"<src>: <label>: expected ..., got ..."``."""
     bad = f"{src}: {label}: expected {_describe(f)}, got {shown(v)}"
     if f.kind in ("int", "float"):
         if not _check_number(v, f):
@@ -160,16 +160,14 @@ def _validate_value(v: Any, f: Field, label: str, src: str) -> Any:
     elif f.kind == "vector":
         # a vector's entries are coordinates unless the field says otherwise: bounded, so
         # nothing downstream overflows float64
-        low = -MAX_COORD if f.low is None else f.low
-        high = MAX_COORD if f.high is None else f.high
-        ok = isinstance(v, list) and len(v) <= MAX_LIST and all(
-            _check_number(x, Field("float", low=low, high=high, strict_low=f.strict_low)) for x in v)
+        entry = Field("float", low=f.interval.low, high=f.interval.high, strict_low=f.strict_low)
+        ok = isinstance(v, list) and len(v) <= MAX_LIST and all(_check_number(x, entry) for x in v)
         ok = ok and (f.length is None or len(v) == f.length) and (f.min_len is None or len(v) >= f.min_len)
         if not ok:
             raise ScenarioError(bad)
         v = [float(x) for x in v]
     elif f.kind == "points":
-        num = Field("float", low=-MAX_COORD, high=MAX_COORD)
+        num = Field("float", low=f.interval.low, high=f.interval.high)
         ok = isinstance(v, list) and len(v) <= MAX_LIST and (f.min_len is None or len(v) >= f.min_len) and all(
             isinstance(p, list) and p and all(_check_number(x, num) for x in p) for p in v)
         ok = ok and len({len(p) for p in v}) <= 1

@@ -79,3 +79,31 @@ def test_verbose_shows_the_libraries_log_lines_before_or_after_the_command(monke
     finally:
         for name in ("hmmlearn", "py.warnings"):
             logging.getLogger(name).setLevel(logging.ERROR)
+
+
+def test_the_flags_defaults_and_ranges_are_those_of_the_things_they_set(capsys):
+    """A flag states no default or bound of its own: the table's are TableConfig's, the box's the
+    [robot] keys', the export rate the writers' own default."""
+    import inspect
+
+    from hmmr_bullet.experiments.table_config import TableConfig
+    from hmmr_bullet.limits import EXPORT_RATE_HZ
+    from hmmr_bullet.output.runs import write_sim_set
+    from hmmr_bullet.robot.teach import guided_recording
+    from hmmr_bullet.scenario.config import table_defaults
+
+    table, parse = TableConfig(), build_parser().parse_args
+    args = parse(["table"])
+    assert (args.seeds, args.grid, args.sim) == (len(table.seeds), table.grid, table.sim)
+    assert parse(["teach", "--out", "x"]).rate == parse(["sim", "v_shape"]).rate == EXPORT_RATE_HZ
+    assert inspect.signature(write_sim_set).parameters["rate"].default == EXPORT_RATE_HZ
+    assert inspect.signature(guided_recording).parameters["rate"].default == EXPORT_RATE_HZ
+    help_text = build_parser()._subparsers._group_actions[0].choices["sim"].format_help()
+    robot = table_defaults("robot")
+    assert f"else {robot['time_scale']:g};" in help_text and f"(default {robot['plane']})" in " ".join(help_text.split())
+    for argv, message in ((["sim", "v_shape", "--workspace-size", "1", "1", "20"], "expected a number in (0, 10]"),
+                          (["sim", "v_shape", "--scale", "0"], "expected a number in [1e-06, 10]"),
+                          (["table", "--sweep-seeds", "0"], "expected an integer in [1, 10000]")):
+        with pytest.raises(SystemExit):
+            parse(argv)
+        assert message in capsys.readouterr().err

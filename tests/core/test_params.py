@@ -62,18 +62,18 @@ def test_a_valid_value_comes_back_as_a_python_value(name, value, expected):
     ("n_init", 101, ModelError, "n_init must be an integer in [1, 100], got 101"),
     ("random_state", -1, ModelError, "random_state must be None or an integer in [0, 4294967295], got -1"),
     ("random_state", 2**32, ModelError, "random_state must be None or an integer"),
-    ("tol", 0.0, ModelError, "tol must be a finite number > 0 and <= 1e+06, got 0.0"),  # strict low
-    ("tol", float("nan"), ModelError, "tol must be a finite number > 0"),
-    ("tol", 10**400, ModelError, "tol must be a finite number > 0"),  # an int past float64
-    ("tol", "small", ModelError, "tol must be a finite number > 0 and <= 1e+06, got 'small'"),
+    ("tol", 0.0, ModelError, "tol must be a number in (0, 1e+06], got 0.0"),  # strict low
+    ("tol", float("nan"), ModelError, "tol must be a number in (0, 1e+06]"),
+    ("tol", 10**400, ModelError, "tol must be a number in (0, 1e+06]"),  # an int past float64
+    ("tol", "small", ModelError, "tol must be a number in (0, 1e+06], got 'small'"),
     ("tol", np.bool_(True), ModelError, "tol must be"),
-    ("kp", -1.0, ModelError, "kp must be a finite number >= 0 and <= 1e+06, got -1.0"),
-    ("kp", float("inf"), ModelError, "kp must be a finite number >= 0"),
-    ("bcf_gamma", 0.0, ModelError, "bcf_gamma must be a finite number > 0 and <= 1, got 0.0"),
+    ("kp", -1.0, ModelError, "kp must be a number in [0, 1e+06], got -1.0"),
+    ("kp", float("inf"), ModelError, "kp must be a number in [0, 1e+06]"),
+    ("bcf_gamma", 0.0, ModelError, "bcf_gamma must be a number in (0, 1], got 0.0"),
     ("n_steps", 0, DataError, "n_steps must be None or an integer in [1, 5000], got 0"),
     ("gain", "stiff", ModelError, "unknown gain 'stiff' (known: adaptive, constant)"),
     ("gain", None, ModelError, "unknown gain None (known: adaptive, constant)"),
-    ("tau", -0.01, ModelError, "tau must be None or a finite number >= 1e-06 and <= 1, got -0.01"),
+    ("tau", -0.01, ModelError, "tau must be None or a number in [1e-06, 1], got -0.01"),
 ])
 def test_a_bad_value_is_one_line_of_its_class(name, value, err, message):
     with pytest.raises(err) as e:
@@ -119,13 +119,13 @@ def test_rollout_options_resolve_defaults_from_the_table():
     ({"gain": "stiff"}, ModelError, "unknown gain 'stiff' (known: adaptive, constant)"),
     ({"position_given": "x"}, ModelError,
      "unknown position_given 'x' (known: estimated_velocity, current_velocity)"),
-    ({"tau": 0.0}, ModelError, "tau must be a finite number >= 1e-06 and <= 1, got 0.0"),
-    ({"tau": None}, ModelError, "tau must be a finite number >= 1e-06 and <= 1, got None"),  # resolved by the caller
-    ({"tau": float("nan")}, ModelError, "tau must be a finite number >= 1e-06 and <= 1"),
-    ({"tau": 1.5}, ModelError, "tau must be a finite number >= 1e-06 and <= 1, got 1.5"),
-    ({"kp": -1}, ModelError, "kp must be a finite number >= 0"),
-    ({"kp_min": float("inf")}, ModelError, "kp_min must be a finite number >= 0"),
-    ({"kp_max": "200"}, ModelError, "kp_max must be a finite number >= 0"),
+    ({"tau": 0.0}, ModelError, "tau must be a number in [1e-06, 1], got 0.0"),
+    ({"tau": None}, ModelError, "tau must be a number in [1e-06, 1], got None"),  # resolved by the caller
+    ({"tau": float("nan")}, ModelError, "tau must be a number in [1e-06, 1]"),
+    ({"tau": 1.5}, ModelError, "tau must be a number in [1e-06, 1], got 1.5"),
+    ({"kp": -1}, ModelError, "kp must be a number in [0, 1e+06]"),
+    ({"kp_min": float("inf")}, ModelError, "kp_min must be a number in [0, 1e+06]"),
+    ({"kp_max": "200"}, ModelError, "kp_max must be a number in [0, 1e+06]"),
     ({"kp_min": 300.0}, ModelError, "kp_min = 300.0 exceeds kp_max = 200.0"),
     ({"kp_min": 10.0, "kp_max": 5}, ModelError, "kp_min = 10.0 exceeds kp_max = 5.0"),
     ({"n_steps": 0}, DataError, "n_steps must be an integer in [1, 5000], got 0"),
@@ -133,8 +133,8 @@ def test_rollout_options_resolve_defaults_from_the_table():
     ({"n_steps": True}, DataError, "n_steps must be an integer in [1, 5000], got True"),
     ({"n_steps": 10.0}, DataError, "n_steps must be an integer in [1, 5000], got 10.0"),
     ({"n_steps": None}, DataError, "n_steps must be an integer in [1, 5000], got None"),
-    ({"bcf_gamma": 0.0}, ModelError, "bcf_gamma must be a finite number > 0 and <= 1"),
-    ({"bcf_threshold": 1.5}, ModelError, "bcf_threshold must be a finite number >= 0 and <= 1"),
+    ({"bcf_gamma": 0.0}, ModelError, "bcf_gamma must be a number in (0, 1]"),
+    ({"bcf_threshold": 1.5}, ModelError, "bcf_threshold must be a number in [0, 1]"),
     ({"gian": "constant"}, ModelError, "unknown rollout option 'gian' (known: n_steps, tau, gain, "),
 ])
 def test_bad_rollout_options(change, err, message):
@@ -146,7 +146,7 @@ def test_bad_rollout_options(change, err, message):
 def test_n_steps_and_tau_are_required_by_a_rollout():
     with pytest.raises(DataError, match="n_steps must be an integer"):
         P.check_rollout_options(tau=0.01)
-    with pytest.raises(ModelError, match="tau must be a finite number >= 1e-06 and <= 1"):
+    with pytest.raises(ModelError, match=r"tau must be a number in \[1e-06, 1\]"):
         P.check_rollout_options(n_steps=10)
 
 

@@ -200,7 +200,7 @@ def test_unstable_gains_and_divergence_are_errors_not_nan(model):
         model.reproduce(np.array([2.0, 1.0]), gain="constant", kp=1e6)
     with pytest.raises(ModelError, match="kp_min = 300.0 exceeds kp_max"):
         model.reproduce(np.array([2.0, 1.0]), kp_min=300.0)
-    with pytest.raises(ModelError, match=r"tau must be a finite number >= 1e-06 and <= 1"):
+    with pytest.raises(ModelError, match=r"tau must be a number in \[1e-06, 1\]"):
         model.reproduce(np.array([2.0, 1.0]), tau=0.0)
     with pytest.raises(DataError, match=r"start points: coordinates up to 1e\+160; at most 1e\+06"):
         model.reproduce(np.array([[2.0, 1.0], [1e160, 1e160]]), method="calinon")

@@ -103,7 +103,7 @@ def test_the_line_runs_over_more_seeds_than_the_table():
     assert TableConfig(seeds=tuple(range(10))).line_seeds == tuple(range(20))
     assert TableConfig(seeds=(5, 3), sweep_seeds=4).line_seeds == (3, 5, 6, 7)
     assert TableConfig(seeds=tuple(range(30))).line_seeds == tuple(range(30))
-    for bad, message in ((0, "sweep seeds: expected an integer from 1 to 10000, got 0"),
+    for bad, message in ((0, "sweep seeds: expected an integer in [1, 10000], got 0"),
                          (True, "sweep seeds: expected an integer"), (2.5, "sweep seeds: expected an integer")):
         with pytest.raises(DataError) as e:
             check_config(TableConfig(seeds=(0,), sweep_seeds=bad))

@@ -159,7 +159,7 @@ def test_a_push_outside_the_runs_is_refused_before_the_fit(scenario_dir, monkeyp
         sim.plan_sim(sim.SimRequest(("hmmr",), scenario=sc, control="torque"))
     text = (scenario_dir / "s_shape.toml").read_text()
     for table, words in [("at = 1.0\nforce = [0, 900, 900]\nduration = 0.3", "N is more than 1000 N"),
-                         ("at = 1.0\nforce = [0, 9, 9]\nduration = 0.0", "duration: expected a number > 0"),
+                         ("at = 1.0\nforce = [0, 9, 9]\nduration = 0.0", "duration: expected a number in \\(0, 60\\], got 0.0$"),
                          ("at = 1.0\nforce = [0, 9]\nduration = 0.3", "force: expected an array of 3 numbers")]:
         with pytest.raises(ScenarioError, match=r"s_shape\.toml: \[\[push\]\] #1 .*" + words):
             (tmp_path / "s_shape.toml").write_text(text + "\n[[push]]\n" + table)
@@ -190,3 +190,22 @@ def test_a_saved_model_runs_closed_loop_with_its_own_step(scenario_dir, tmp_path
     assert [r["loop"] for r in res[1].rows] == ["closed", "closed"]
     for a, b in zip(res[0].runs, res[1].runs):  # perfect tracking: the offline path, at the model's dt
         np.testing.assert_allclose(b.commanded, a.commanded, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"workspace_size": (0.0, 1.0, 1.0)}, r"^SimRequest: workspace_size: expected an array of 3 numbers, each in \(0, 10\]"),
+    ({"workspace_centre": (0.0, 0.0)}, r"^SimRequest: workspace_centre: expected an array of 3 numbers"),
+    ({"scale": float("nan")}, r"^SimRequest: scale: expected a number in \[1e-06, 10\], got nan$"),
+    ({"time_scale": 0.0}, r"^SimRequest: time_scale: expected a number in \(0, 100\], got 0.0$"),
+    ({"plane": "ab"}, r"^SimRequest: plane: expected one of 'xy', 'yz', 'xz', got 'ab'$"),
+])
+def test_a_request_s_box_is_checked_as_the_robot_keys_it_overrides(change, message):
+    """The Python API's requests are checked as the command line's flags and a scenario's
+    [robot] table are: one line, before anything runs."""
+    from hmmr_bullet.errors import ScenarioError
+    from hmmr_bullet.experiments.sim import SimRequest
+
+    with pytest.raises(ScenarioError, match=message):
+        SimRequest(("hmmr",), **change)
+    box = SimRequest(("hmmr",), workspace_size=np.array([0.2, 0.3, 0.4]), workspace_centre=[0.5, 0.0, 0.2])
+    assert box.workspace_size == (0.2, 0.3, 0.4) and box.workspace_centre == (0.5, 0.0, 0.2)

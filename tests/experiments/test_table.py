@@ -291,3 +291,15 @@ def test_a_table_starts_no_more_workers_than_it_has_jobs(monkeypatch):
     cfg = table.TableConfig(scenarios=("s_shape",), methods=("gmm",), seeds=(0, 1), grid=0, sim="off")
     res = run_table(cfg, workers=5, progress=False)  # s_shape has no [sweep]: its 2 seeds are the jobs
     assert started == [2] and len(res.fits) == 2
+
+
+@pytest.mark.parametrize("step", [0.0, -1.0, float("nan"), 3e6, "0.5", True])
+def test_a_bad_sweep_step_is_one_line_with_the_sweep_key_s_range(step):
+    """The table's override of a [sweep] step has that key's range, from the Python API too
+    (a string was a TypeError of numpy's)."""
+    from hmmr_bullet.errors import DataError
+    from hmmr_bullet.experiments.table import TableConfig, check_config
+
+    with pytest.raises(DataError, match=r"^sweep step: expected a number in \(0, 2e\+06\], got ") as e:
+        check_config(TableConfig(seeds=(0,), sweep_step=step))
+    assert "\n" not in str(e.value)

@@ -85,9 +85,9 @@ def test_paths_follow_the_design(scenario_dir):
 BAD = [
     ("missing key", lambda t: t.replace("tau = 0.01", ""), "missing key [scenario] tau"),
     ("wrong type", lambda t: t.replace("n_steps = 120", 'n_steps = "120"'), "[scenario] n_steps: expected an integer"),
-    ("nan", lambda t: t.replace("variance = 0.5", "variance = nan"), "[demonstrations] variance: expected a number >= 0"),
+    ("nan", lambda t: t.replace("variance = 0.5", "variance = nan"), "[demonstrations] variance: expected a number in [0, 1e+06], got nan"),
     ("negative variance", lambda t: t.replace("variance = 0.5", "variance = -0.5"), "[demonstrations] variance"),
-    ("one demonstration", lambda t: t.replace("per_type = 4", "per_type = 1"), "[demonstrations] per_type: expected an integer >= 2"),
+    ("one demonstration", lambda t: t.replace("per_type = 4", "per_type = 1"), "[demonstrations] per_type: expected an integer in [2, 1000], got 1"),
     ("T < states", lambda t: t.replace("n_steps = 120", "n_steps = 8"), "n_steps = 8 is smaller than [model] n_states = 10"),
     ("unknown key", lambda t: t.replace("n_states = 10", "n_states = 10\ncolour = 'red'"), "unknown key 'colour' in [model]"),
     ("bad start", lambda t: t.replace("point = [2.0, 1.0]", "point = [2.0, 1.0, 3.0]"), "point: expected 2 numbers"),
@@ -254,15 +254,15 @@ def _v_shape(scenario_dir, edit) -> dict:
 
 
 @pytest.mark.parametrize("old, new, message", [
-    ("n_states = 10", "n_states = 0", "broken.toml: [model] n_states: expected an integer >= 1 <= 500, got 0"),
-    ("n_states = 10", "", "broken.toml: missing key [model] n_states (an integer >= 1 <= 500)"),
-    ("n_states = 10", "n_states = 10\ntol = 0.0", "[model] tol: expected a number > 0 <= 1e+06, got 0.0"),
+    ("n_states = 10", "n_states = 0", "broken.toml: [model] n_states: expected an integer in [1, 500], got 0"),
+    ("n_states = 10", "", "broken.toml: missing key [model] n_states (an integer in [1, 500])"),
+    ("n_states = 10", "n_states = 10\ntol = 0.0", "[model] tol: expected a number in (0, 1e+06], got 0.0"),
     ('gain = "adaptive"', 'gain = "stiff"', "[reproduction] gain: expected one of 'adaptive', 'constant', got 'stiff'"),
-    ('gain = "adaptive"', 'gain = "adaptive"\nbcf_gamma = 0.0', "[reproduction] bcf_gamma: expected a number > 0 <= 1"),
-    ('gain = "adaptive"', 'gain = "adaptive"\nn_steps = 1', "[reproduction] n_steps: expected an integer >= 2 <= 5000"),
+    ('gain = "adaptive"', 'gain = "adaptive"\nbcf_gamma = 0.0', "[reproduction] bcf_gamma: expected a number in (0, 1]"),
+    ('gain = "adaptive"', 'gain = "adaptive"\nn_steps = 1', "[reproduction] n_steps: expected an integer in [2, 5000]"),
     ('gain = "adaptive"', 'gain = "adaptive"\ntau = 0.01', "unknown key 'tau' in [reproduction]"),
     ("n_states = 10", "n_states = 10\nrandom_state = 3", "unknown key 'random_state' in [model]"),
-    ("seed = 0", "seed = 99999999999999999999", "broken.toml: [scenario] seed: expected an integer >= 0 <= 4294967295, "
+    ("seed = 0", "seed = 99999999999999999999", "broken.toml: [scenario] seed: expected an integer in [0, 4294967295], "
                                                 "got 99999999999999999999"),
     ("kp_min = 50.0", "kp_min = 300.0", "broken.toml: [reproduction] kp_min = 300.0 exceeds kp_max = 200.0"),
     ("kp_max = 200.0", "kp_max = 30000.0", "broken.toml: [scenario] tau, [reproduction] unstable gains: tau^2 * K^P = "
@@ -308,7 +308,7 @@ def test_replace_validates_as_a_file_does_and_results_record_what_ran(scenario_d
                                                       "sweep", "demonstration", "pushes", "tau")})
         assert (b.model, b.reproduction, b.scoring, b.robot, b.sweep, b.demonstration, b.pushes) == \
             (a.model, a.reproduction, a.scoring, a.robot, a.sweep, a.demonstration, a.pushes), path.name
-    for change, message in ((dict(n_steps=1), r"^replace: v_shape\.toml: \[scenario\] n_steps: expected an integer >= 2"),
+    for change, message in ((dict(n_steps=1), r"^replace: v_shape\.toml: \[scenario\] n_steps: expected an integer in \[2, 5000\], got 1$"),
                             (dict(tau=-1.0), r"^replace: v_shape\.toml: \[scenario\] tau: expected a number"),
                             (dict(model=dataclasses.replace(sc.model, n_states=-1)), r"\[model\] n_states"),
                             (dict(demonstration=dataclasses.replace(sc.demonstration, smooth_harmonics=3)),
