@@ -11,7 +11,7 @@ coordinates, time steps, variances and gains, so that nothing overflows float64 
 from __future__ import annotations
 
 from .errors import DataError
-from .interval import Interval
+from .interval import Interval, pretty
 
 MEMORY_BUDGET = 2 * 1024**3  # bytes: the largest single allocation one run may ask for
 
@@ -58,6 +58,44 @@ MAX_NESTING = 32
 MAX_GAP_STEPS = 10  # a gap in a recording's time stamps, in its median steps, that resampling may bridge
 MIN_GAP_S = 0.1  # s: a shorter gap is bridged whatever the rate (a dropout of a few frames at 1 kHz)
 MAX_CSV_BYTES = 500_000_000  # one demonstration CSV (use .npy/.npz for longer recordings)
+
+
+def _mb(n_bytes: float) -> str:
+    return f"{n_bytes / 1e6:,.0f} MB"
+
+
+def bounds_table() -> str:
+    """The README's table of these bounds (Markdown), written from the constants above: the
+    README holds what this returns (a test compares them)."""
+    n, bar = pretty, "&#124;"
+    rows = [
+        (f"steps of a demonstration or a reproduction (`n_steps`, `--steps`)",
+         f"{n(MAX_STEPS, 'int')} (the DTW of M2 holds three T x T matrices: {_mb(3 * MAX_STEPS**2 * 8)})"),
+        ("start points in one rollout",
+         f"{n(MAX_STARTS, 'int')}, and steps x starts x (2D + K) x 8 bytes within the budget"),
+        ("demonstrations per type / `smooth` harmonics", f"{n(MAX_DEMOS_PER_TYPE, 'int')} / {n(MAX_HARMONICS, 'int')}"),
+        ("samples of one demonstration file (also after resampling) / CSV size",
+         f"{n(MAX_SAMPLES, 'int')} / {_mb(MAX_CSV_BYTES)}"),
+        ("`[sweep]` start points / decision-map grid / seeds",
+         f"{n(MAX_SWEEP_POINTS, 'int')} / {n(MAX_GRID, 'int')} per axis / {n(MAX_SEEDS, 'int')} "
+         f"(seed values below 2^{(MAX_SEED + 1).bit_length() - 1})"),
+        ("coordinates (paths, starts, demonstrations) / workspace box",
+         f"{bar}x{bar} <= {n(MAX_COORD)} units / {bar}x{bar} <= {n(MAX_WORLD)} m, scale >= {n(MIN_SCALE)} m per unit"),
+        ("time step (`[scenario] tau`, `fit --dt`, `reproduce(tau=)`, `policy.step(dt=)`)",
+         f"{n(MIN_TIME_STEP)} to {n(MAX_TIME_STEP)} s (and tau^2 K^P < 2: the integration's stability)"),
+        ("time stamps of a demonstration (counted from its first sample, so Unix time reads)",
+         f"{bar}t{bar} <= {n(MAX_TIME_STAMP)} s"),
+        ("variance / physics rate / time scale / exported-trajectory rate",
+         f"{n(MAX_VARIANCE)} / {n(MAX_SIM_RATE)} Hz / {n(MAX_TIME_SCALE)} / {n(MAX_RATE_HZ)} Hz"),
+        ("names that become file names (scenario, types, starts)",
+         f"letters, digits, `_ . -`, no leading dot or dash, {MAX_NAME_LENGTH} characters"),
+        ("scenario file / tables and arrays nested in it", f"{_mb(MAX_SCENARIO_BYTES)} / {MAX_NESTING} deep"),
+        ("pushes of one run / force / duration",
+         f"{MAX_PUSHES} / {n(MAX_PUSH_FORCE)} N / {n(MAX_PUSH_DURATION)} s"),
+        ("physics steps of one executed path or teaching guide / `--workers`",
+         f"{n(MAX_ROBOT_STEPS, 'int')} / {MAX_WORKERS}"),
+    ]
+    return "\n".join(["| what | at most |", "|---|---|", *(f"| {what} | {most} |" for what, most in rows)])
 
 
 def grid_problem(grid: int) -> str | None:
