@@ -1,7 +1,12 @@
-"""The colours of every figure: one per method, one per demonstrated type (both kinds
-drawn together must stay apart, for colour-blind readers too)."""
+"""The style of every figure: its colours, one per method and one per demonstrated type (both
+kinds drawn together must stay apart, for colour-blind readers too), and text drawn as written
+(:func:`literal_text`)."""
 
 from __future__ import annotations
+
+import functools
+
+import matplotlib
 
 # Okabe-Ito (and Tol's indigo for hmmr_eq3, apart from the grey demonstrations): colours that
 # colour-blind readers can tell apart; one colour per method in every figure
@@ -20,3 +25,16 @@ def method_colour(method: str) -> str:
 #: which every common colour-vision deficiency keeps (two pale yellows, as a decision map's
 #: fills, could not be told apart)
 TYPE_COLOURS = ("#999999", "#DDCC77", "#BBCCEE", "#CC6677")
+
+
+def literal_text(draw):
+    """Decorate a function that draws and saves a figure: every text it draws is literal. A
+    ``$`` in what a user named (a type, the units, a model file) is a dollar sign, where
+    matplotlib would read mathtext and fail on it after the CSVs were written."""
+    @functools.wraps(draw)
+    def drawing(*args, **kwargs):
+        with matplotlib.rc_context({"text.parse_math": False}):
+            return draw(*args, **kwargs)
+
+    drawing.literal_text = True
+    return drawing

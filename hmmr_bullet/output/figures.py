@@ -20,7 +20,7 @@ from ..core.metrics import OVERCOMMIT_SKIP, type_distances, velocity_jumps  # no
 from ..experiments.stats import wilson  # noqa: E402
 from .figure_layout import (MIN_WIDTH, figure_title, first_in_row, legend_grid, method_bands, method_grid,  # noqa: E402
                             row_major, save_figure)
-from .figure_style import TYPE_COLOURS, method_colour  # noqa: E402
+from .figure_style import TYPE_COLOURS, literal_text, method_colour  # noqa: E402
 # the pool draws every figure by its name in this module
 from .push_figures import push_success_figure, pushed_runs_figure  # noqa: E402,F401
 
@@ -95,6 +95,7 @@ def _legend_handles(type_names, starts, extra=()):
     return h
 
 
+@literal_text
 def reproduce_figure(result, path: str | Path) -> Path:
     """One column per method: the paths (upper row; demonstrations light by type, expected
     dashed, HMM states as covariance ellipses, reproductions in the method's colour with one
@@ -124,6 +125,7 @@ def reproduce_figure(result, path: str | Path) -> Path:
     return save_figure(fig, path)
 
 
+@literal_text
 def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
     """Small multiples of a robot run, one column per method: the end-effector paths against
     the expected ones (upper row, on the two workspace axes with the widest spread, equal
@@ -186,6 +188,7 @@ def sim_figure(title: str, robot: str, runs: list, path: str | Path) -> Path:
     return save_figure(fig, path)
 
 
+@literal_text
 def compare_figure(sc, summary: list[dict], path: str | Path) -> Path:
     """``compare``: per start point (one panel each), the success rate of every method over
     the seeds with its 95 % Wilson interval, and the share of runs that switched type."""
@@ -229,6 +232,7 @@ def _type_legend(ax, sc, extra=()) -> None:
               fontsize=7, loc="upper right", title="type produced", title_fontsize=7)
 
 
+@literal_text
 def decision_map_figure(sc, demos, xs: np.ndarray, ys: np.ndarray, types: dict, path: str | Path) -> Path:
     """Per method, the type reproduced from each start of a grid (``types[m]``: (len(ys), len(xs))
     type indices), with the demonstrations (black) and the scenario's start points (crosses);
@@ -266,6 +270,7 @@ def decision_map_figure(sc, demos, xs: np.ndarray, ys: np.ndarray, types: dict, 
     return save_figure(fig, path)
 
 
+@literal_text
 def switch_point_figure(sc, values: np.ndarray, types: dict, seeds: list[int], paper: dict,
                         path: str | Path) -> Path:
     """Per method, the type produced (colour) against the swept start coordinate (x axis)
@@ -300,6 +305,7 @@ def _window_label(sc) -> str:
     return "window the paper swept" if sc.experiments.paper_switch_point else "counted window"
 
 
+@literal_text
 def switch_gap_figure(sc, summary: list[dict], path: str | Path) -> Path:
     """Per method (one panel each, in its colour), each seed's switch point along the
     ``[sweep]`` line against ``n_high - n_low``, how many frames longer the first state of
@@ -347,6 +353,7 @@ def switch_gap_figure(sc, summary: list[dict], path: str | Path) -> Path:
     return save_figure(fig, path)
 
 
+@literal_text
 def crossing_figure(sc, x: np.ndarray, label: str, path: str | Path) -> Path:
     """A reproduction that changes type after a crossing: the path against the types'
     paths, and its distance to each type over time (the paper's Fig. 3)."""
@@ -384,6 +391,7 @@ _AXIS_STYLES = ("-", "--", ":")
 JUMP_MARK = 0.5
 
 
+@literal_text
 def overcommit_figure(sc, rollouts: dict, n: int, mean_speed: float, path: str | Path) -> Path:
     """Velocity profiles from start ``n``, a column per method (the paper's Fig. 5): the
     velocity per axis (upper panel, a line style per axis) and the jump per step over the mean
@@ -433,6 +441,7 @@ def _states_over_time(ax, model) -> None:
         ax.axhline(mean[0], color=STATE_COLOUR, lw=0.6, ls=":", zorder=2)
 
 
+@literal_text
 def model_figure(model, rollouts: dict, path: str | Path, title: str = "", demos=None) -> Path:
     """Reproductions of a saved model from one start (``reproduce --model``), one column per
     method: the path with the HMM states as covariance ellipses (and the demonstrations, if

@@ -14,13 +14,14 @@ import numpy as np  # noqa: E402
 from ..experiments import perturbation as pert  # noqa: E402
 from ..experiments.arm_runs import workspace_map  # noqa: E402
 from .figure_layout import method_bands, save_figure  # noqa: E402
-from .figure_style import TYPE_COLOURS, method_colour  # noqa: E402
+from .figure_style import TYPE_COLOURS, literal_text, method_colour  # noqa: E402
 
 _PUSH_LOOP_STYLE = {"closed": "-", "open": ":"}
 #: a marker per push size in the success figure (its methods' colours stay the methods')
 _SIZE_MARKERS = dict(zip(pert.PUSH_SIZES, ("o", "s", "D")))
 
 
+@literal_text
 def push_success_figure(scenarios: list[str], summaries: dict[str, list[dict]], displacement: dict[str, dict[str, float]],
                    methods, path: str | Path) -> Path:
     """Success after one push, as a dot plot: a column per scenario, a row per push time, in
@@ -81,6 +82,7 @@ def _push_plane(sc, runs) -> tuple[int, int]:
     return int(a), int(b)
 
 
+@literal_text
 def pushed_runs_figure(sc, runs: list, methods, path: str | Path) -> Path:
     """One pushed run per method (a panel each): the arm's path before, during (black) and
     after the push, closed loop and open loop, the push as an arrow where it starts, the offline

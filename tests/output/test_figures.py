@@ -582,3 +582,23 @@ def test_progress_bar_on_a_terminal_and_not_in_a_pipe(tmp_path, capsys, monkeypa
         monkeypatch.undo()
     assert code == 0 and "compare v_shape" not in _shown(master)
     assert "wrote" in capsys.readouterr().out
+
+
+def test_a_dollar_in_a_user_s_names_is_drawn_as_written(tmp_path, drawn_figures):
+    """Type names, units and file names are the user's: matplotlib read ``$...$`` in them as
+    mathtext and failed on it after the CSV was written (a half-written result set)."""
+    from hmmr_bullet import TrajectoryModel
+    from hmmr_bullet.output import figures, push_figures
+
+    name = r"$\foo{$"
+    d = Scenario.load("v_shape").demonstrations(0)
+    model = TrajectoryModel(4, random_state=0).fit(d.positions, dt=d.dt).save(tmp_path / f"{name}.npz")
+    out = tmp_path / "o"
+    assert main(["reproduce", "--model", str(model), "--start", "2", "1", "--method", "hmmr", "--out", str(out)]) == 0
+    fig = drawn_figures["trajectory.png"]
+    check_written(out / "trajectory.png", fig)
+    assert fig._suptitle.get_text().startswith(f"{name}.npz") and not fig._suptitle.get_parse_math()
+    # every figure is drawn so, whoever names what is in it
+    drawers = {getattr(m, n) for m in (figures, push_figures) for n in dir(m)
+               if n.endswith("_figure") and n != "save_figure"}
+    assert len(drawers) == 11 and all(getattr(f, "literal_text", False) for f in drawers)
