@@ -9,6 +9,7 @@ import csv
 from pathlib import Path
 
 from .errors import DataError
+from .filekind import not_a_file
 from .limits import MAX_CSV_BYTES
 
 
@@ -36,6 +37,9 @@ def read_rows(path: Path, what: str, too_large: str = "") -> list[tuple[int, lis
         One line naming ``path``: larger than :data:`~hmmr_bullet.limits.MAX_CSV_BYTES`, not
         UTF-8 text, malformed CSV (the line), or unreadable (the reason).
     """
+    kind = not_a_file(path)
+    if kind:  # a pipe or a device would be read forever
+        raise DataError(f"{path}: {kind}, not a CSV file")
     try:
         size = path.stat().st_size
         if size > MAX_CSV_BYTES:

@@ -265,6 +265,39 @@ def table_figures(_table_runs):
 
 
 @pytest.fixture
+def fifo(tmp_path):
+    """``fifo(name)``: a named pipe at ``tmp_path / name``. Reading one waits for a writer, so
+    a thread opens each for writing as soon as a reader does, and closes it: code that reads
+    a pipe it should have refused gets an empty file and fails the test, never hangs it."""
+    import os
+    import threading
+    import time
+
+    made, stop = [], threading.Event()
+
+    def unblock():
+        while not stop.is_set():
+            for path in list(made):
+                try:
+                    os.close(os.open(path, os.O_WRONLY | os.O_NONBLOCK))  # ENXIO until a reader opens it
+                except OSError:
+                    pass
+            time.sleep(0.02)
+
+    threading.Thread(target=unblock, daemon=True).start()
+
+    def make(name: str):
+        path = tmp_path / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        os.mkfifo(path)
+        made.append(path)
+        return path
+
+    yield make
+    stop.set()
+
+
+@pytest.fixture
 def unwritable(tmp_path, monkeypatch):
     """The test runs in ``tmp_path``, which holds ``afile`` (a file, where a path may want a
     folder), ``gone`` (a link to nothing) and ``shut``, a folder the process may not write

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DataError
+from ..filekind import not_a_file
 from ..limits import MAX_SAMPLES
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -102,6 +103,20 @@ def check_complete(folder: Path) -> None:
                         f"(`ros2 bag reindex {folder}` rebuilds it)")
 
 
+def check_files(path: Path) -> None:
+    """One line unless every file of the bag ``path`` (the ``.bag`` file, or a ROS 2 bag
+    folder's metadata and storage files) is a regular file: a pipe would be read forever."""
+    try:
+        files = sorted(f for f in path.iterdir() if f.suffix.lower() in (".yaml", ".db3", ".mcap")) \
+            if path.is_dir() else [path]
+    except OSError as e:
+        raise DataError(f"{path}: cannot list the bag's folder ({e.strerror or type(e).__name__})") from None
+    for f in files:
+        kind = not_a_file(f)
+        if kind:
+            raise DataError(f"{f}: {kind}, not a file of a ROS bag")
+
+
 def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """The demonstrations in one bag: ``(t (T,) s, x (T, 3), numbers (T,))`` each (one, or one
     per piece with ``split_gap``), ``numbers`` each sample's message on the topic, counted from
@@ -109,6 +124,7 @@ def read_bag(path: Path, source: BagTopic) -> list[tuple[np.ndarray, np.ndarray,
     from rosbags.highlevel import AnyReader  # imported here: only fitting on bags pays for it
     from rosbags.typesys import Stores, get_typestore
 
+    check_files(path)
     try:
         with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
             conns = [c for c in reader.connections if c.topic == source.topic]

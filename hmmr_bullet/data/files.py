@@ -59,6 +59,7 @@ from ..csvfile import read_rows
 from ..limits import (MAX_COORD, MAX_GAP_STEPS, MAX_SAMPLES, MAX_TIME_STAMP, MIN_GAP_S, MIN_TIME_STEP,
                       position_names_problem)
 from ..errors import DataError
+from ..filekind import not_a_file
 from ..npy import Unreadable, load_arrays
 from .bags import BagTopic, check_complete, is_bag, read_bag, still_steps
 from .synthetic import Demonstrations
@@ -191,12 +192,26 @@ def _holds_demonstrations(p: Path, bags: bool) -> bool:
 
 
 def _demonstrations_in(p: Path, bags: bool) -> list[Path]:
-    """The entries of folder ``p`` that are demonstrations (files of :data:`EXTENSIONS`, bags)."""
+    """The entries of folder ``p`` that are demonstrations (files of :data:`EXTENSIONS`, bags).
+    With ``bags``, an entry named ``*.bag`` that is neither a file nor a ROS 2 bag folder (a
+    pipe, a link to nothing, a folder without ``metadata.yaml``) is an error naming it, never
+    skipped."""
     try:
-        return sorted(f for f in p.iterdir() if not f.name.startswith(".")
-                      and ((f.is_file() and f.suffix.lower() in EXTENSIONS) or (bags and is_bag(f))))
+        entries = [f for f in p.iterdir() if not f.name.startswith(".")]
     except OSError as e:
         raise DataError(f"{p}: cannot list the folder ({e.strerror or type(e).__name__})") from None
+    found = []
+    for f in sorted(entries):
+        if bags and is_bag(f):
+            found.append(f)
+        elif f.suffix.lower() in EXTENSIONS and f.is_file():
+            found.append(f)
+        elif bags and f.suffix.lower() == ".bag":
+            raise DataError(f"{f}: {not_a_file(f) or 'not a bag'}, not a ROS bag (a .bag file, or a ROS 2 bag's "
+                            f"folder with metadata.yaml); move it out of {p}")
+        elif bags and f.suffix.lower() in EXTENSIONS:
+            raise DataError(f"{f}: {not_a_file(f)}, not a demonstration file; move it out of {p}")
+    return found
 
 
 def _entries(p: Path, bags: bool) -> list[Path]:

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from ..errors import RobotError
+from ..filekind import not_a_file
 from ..limits import BAXTER_SIDES
 
 _JOINT_SUFFIXES = ("s0", "s1", "e0", "e1", "w0", "w1", "w2")
@@ -241,8 +242,9 @@ def urdf_path() -> pathlib.Path:
 
 def check_urdf_file(path: pathlib.Path) -> ET.Element:
     """Existence + well-formed XML with a <robot> root; returns the root element."""
-    if not path.is_file():
-        raise RobotError(f"{path}: URDF file not found")
+    kind = not_a_file(path)
+    if kind:
+        raise RobotError(f"{path}: URDF file not found" if kind == "missing" else f"{path}: {kind}, not a URDF file")
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as exc:
@@ -278,7 +280,21 @@ def validate_urdf(path: str | os.PathLike) -> "yourdfpy.URDF":  # noqa: F821
             raise RobotError(
                 f"{path}: joint {joint.name!r} has limits lower={lim.lower} >= upper={lim.upper} or non-finite"
             )
+    check_tree(urdf, path)
     return urdf
+
+
+def check_tree(urdf: "yourdfpy.URDF", path) -> None:  # noqa: F821
+    """One :class:`RobotError` line if the joints make a loop: walking it from a link towards the
+    root would never end (yourdfpy refuses a link that is the child of two joints)."""
+    parent = {j.child: j for j in urdf.robot.joints}
+    for link in parent:
+        seen = set()
+        while link in parent:
+            if link in seen:
+                raise RobotError(f"{path}: the joints make a loop through link {link!r}; a URDF is a tree")
+            seen.add(link)
+            link = parent[link].parent
 
 
 def fk_independent(urdf: "yourdfpy.URDF", robot: RobotDescription, q: np.ndarray,  # noqa: F821

@@ -200,6 +200,34 @@ def test_bags_that_cannot_be_read_are_one_line(ros_bags, tmp_path):
         fit_files(FitRequest(str(bag), topic="/joint_states", robot="panda"))
 
 
+def test_what_is_named_a_bag_but_is_none_is_one_line_never_skipped(ros_bags, tmp_path, fifo):
+    """A pipe, a link to nothing or a folder without metadata named ``*.bag`` beside the bags,
+    and a pipe for a bag's storage file (read, it would wait forever): each said by name."""
+    import shutil
+
+    def refused(make, message):
+        demos = shutil.copytree(ros_bags.panda_types, tmp_path / "demos")
+        make(demos / "left")
+        with pytest.raises(DataError, match=message) as e:
+            fit_files(FitRequest(str(demos), topic="/joint_states", robot="panda", n_states=3))
+        assert "\n" not in str(e.value)
+        shutil.rmtree(demos)
+
+    refused(lambda d: fifo(str((d / "rec9.bag").relative_to(tmp_path))),
+            r"left/rec9\.bag: a named pipe \(FIFO\), not a ROS bag .*; move it out of .*left$")
+    refused(lambda d: (d / "gone.bag").symlink_to(d / "nowhere"), r"left/gone\.bag: a link to nothing, not a ROS bag")
+    refused(lambda d: (d / "rec7.bag").mkdir(), r"left/rec7\.bag: a folder, not a ROS bag")
+    refused(lambda d: fifo(str((d / "notes.csv").relative_to(tmp_path))),
+            r"left/notes\.csv: a named pipe \(FIFO\), not a demonstration file")
+
+    def storage_pipe(d):
+        storage = next(f for f in (d / "rec0").iterdir() if f.suffix in (".db3", ".mcap"))
+        storage.unlink()
+        fifo(str(storage.relative_to(tmp_path)))
+
+    refused(storage_pipe, r"left/rec0/rec0\.\w+: a named pipe \(FIFO\), not a file of a ROS bag$")
+
+
 def test_a_gripper_s_own_joint_states_on_the_topic_are_skipped(ros_bags, tmp_path):
     """A gripper publishing its fingers' joint states on /joint_states between the arm's (two
     broadcasters on one topic): the arm's messages read as they would alone."""

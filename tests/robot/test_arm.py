@@ -373,6 +373,23 @@ def test_validate_urdf_rejects_bad_limits(tmp_path):
         validate_urdf(nolimit)
 
 
+def _two_joints(tmp_path, name, parents, children):
+    joint = ('<joint name="j{n}" type="revolute"><parent link="{p}"/><child link="{c}"/><axis xyz="0 0 1"/>'
+             '<limit lower="-3" upper="3" effort="10" velocity="1"/></joint>')
+    path = tmp_path / name
+    path.write_text('<robot name="two"><link name="base"/><link name="l1"/><link name="tool"/>'
+                    + "".join(joint.format(n=n, p=p, c=c) for n, (p, c) in enumerate(zip(parents, children)))
+                    + "</robot>")
+    return path
+
+
+def test_validate_urdf_rejects_joints_that_are_not_a_tree(tmp_path):
+    """Walking a loop of joints from the end effector to the root would never end."""
+    with pytest.raises(RobotError, match=r"loop\.urdf: the joints make a loop through link '(l1|tool)'; a URDF is a tree$"):
+        validate_urdf(_two_joints(tmp_path, "loop.urdf", ("tool", "l1"), ("l1", "tool")))
+    assert validate_urdf(_two_joints(tmp_path, "chain.urdf", ("base", "l1"), ("l1", "tool"))).base_link == "base"
+
+
 def test_bad_inputs_raise_robot_error(left_kin):
     with pytest.raises(RobotError, match="path"):
         left_kin.execute(np.zeros((5, 2)), dt=0.01)
