@@ -174,7 +174,7 @@ def test_hostile_scenario_bytes(arena, capsys, case, data, message):
 
 def test_a_folder_named_like_a_scenario(arena, capsys):
     (arena / "v.toml").mkdir()
-    _hostile(arena, ["reproduce", str(arena / "v.toml")], "cannot read scenario file", capsys)
+    _hostile(arena, ["reproduce", str(arena / "v.toml")], "v.toml: a folder, not a scenario file", capsys)
 
 
 def test_a_nul_byte_in_a_path(arena, capsys):

@@ -27,7 +27,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import MISSING, dataclass, field, fields
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Sequence
 
@@ -35,15 +35,15 @@ import numpy as np
 
 from .._version import __version__
 from ..errors import NOT_FITTED, DataError, ModelError, NotFittedError
-from ..limits import MAX_STEPS, MAX_TIME_STEP, MIN_TIME_STEP
+from ..limits import MAX_STEPS
 from .em import EMRun, one_run, restart_seeds, stock_hmm, warn_if_underdetermined
 from .features import (COVAR_FLOOR, HELD_SPREAD, block_max, check_lengths, check_samples, feature_scale,
                        held_directions, prepare)
 from .controller import max_time_step
 from .gmr import GMR, KP_MAX_DEFAULT, KP_MIN_DEFAULT
 from .model_file import (RECORDING_KEYS, check_saved_arrays, file_path, read_model_file, saved_metadata, saved_names,
-                         saved_recording, write_model_file)
-from .params import MODEL_PARAMS, check, names, numpydoc
+                         saved_record, saved_recording, write_model_file)
+from .params import MODEL_PARAMS, PARAMS, check, names, numpydoc
 from .params import defaults as _defaults
 from .policy import Policy
 from .rollout import Rollout, rollout
@@ -551,20 +551,15 @@ class TrajectoryModel:
             raise ModelError(f"metadata 'params' must hold {', '.join(HYPER_PARAMETERS)}")
         # a file is not trusted: its hyper-parameters are checked against the same table as fit's
         params = check(MODEL_PARAMS, params, "metadata params '{name}'", error=ModelError)
-        report = meta.get("fit_report")
-        required = {f.name for f in fields(FitReport) if f.default is MISSING and f.default_factory is MISSING}
-        if not isinstance(report, dict) or not required <= set(report) <= {f.name for f in fields(FitReport)}:
-            raise ModelError("metadata 'fit_report' is missing or incomplete")
+        report = saved_record(meta, "fit_report", FitReport)
         D = meta.get("n_dim")
         if isinstance(D, bool) or not isinstance(D, int) or D < 1:
             raise ModelError(f"metadata 'n_dim' must be an integer >= 1, got {D!r}")
         check_saved_arrays(a, D)
         a = {k: np.asarray(v, dtype=np.float64) for k, v in a.items()}
-        dt, n_steps = meta.get("dt"), meta.get("n_steps")
-        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (MIN_TIME_STEP <= dt <= MAX_TIME_STEP):
-            raise ModelError(f"metadata 'dt' must be a time step in [{MIN_TIME_STEP:g}, {MAX_TIME_STEP:g}] s, got {dt!r}")
-        if isinstance(n_steps, bool) or not isinstance(n_steps, int) or not 1 <= n_steps <= MAX_STEPS:
-            raise ModelError(f"metadata 'n_steps' must be an integer in [1, {MAX_STEPS}], got {n_steps!r}")
+        # the steps a reproduction takes by default: the rollout's own options, set
+        dt, n_steps = (replace(PARAMS[name], none_ok=False).check(meta.get(key), f"metadata '{key}'", ModelError)
+                       for name, key in (("tau", "dt"), ("n_steps", "n_steps")))
         model = cls(**params)
         model._set_hmm(a["startprob_"], a["transmat_"], a["hmm_means"], a["hmm_covars"],
                        a["scaler_mean"], a["scaler_std"], advice="the file is damaged")
@@ -577,7 +572,7 @@ class TrajectoryModel:
         model.state_types_ = a.get("state_types_")
         model.bounds_ = a.get("bounds_")  # None in files written before the bound: no bound
         model.n_dim_, model.dt_, model.n_steps_ = D, float(dt), n_steps
-        model.fit_report_ = FitReport(**report)
+        model.fit_report_ = report
         n_types = model.state_types_.shape[1] if model.state_types_ is not None else None
         for key, value in {**saved_names(meta, D, n_types), **saved_recording(meta)}.items():
             setattr(model, f"{key}_", value)

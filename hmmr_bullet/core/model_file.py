@@ -8,9 +8,12 @@ what :func:`read_model_file` returns.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import os
+import types
+import typing
 from pathlib import Path
 
 import numpy as np
@@ -127,6 +130,46 @@ def check_saved_arrays(a: dict[str, np.ndarray], D: int) -> None:
     for key, arr in dists:
         if np.any(arr < 0) or not np.allclose(arr.sum(-1), 1.0, atol=1e-6):
             raise ModelError(f"array '{key}' is not a probability distribution (rows must sum to 1)")
+
+
+def saved_record(meta: dict, key: str, cls):
+    """The metadata's ``key``, a dict of dataclass ``cls``'s fields (every field without a
+    default, none it does not have), each value of its field's type (``int``, ``float``,
+    ``bool``, ``str``, lists and ``| None`` of them), as ``cls``; else one :class:`ModelError`
+    line naming the field."""
+    record = meta.get(key)
+    hints = typing.get_type_hints(cls)
+    required = {f.name for f in dataclasses.fields(cls)
+                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING}
+    if not isinstance(record, dict) or not required <= set(record) <= set(hints):
+        raise ModelError(f"metadata '{key}' is missing or incomplete")
+    for name, value in record.items():
+        if not _conforms(value, hints[name]):
+            raise ModelError(f"metadata '{key}' '{name}': expected {_type_name(hints[name])}, got {shown(value)}")
+    return cls(**record)
+
+
+def _conforms(v, hint) -> bool:
+    """Whether the JSON value ``v`` is of the type ``hint`` (a float may be written as an int)."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is list:
+        return isinstance(v, list) and all(_conforms(x, args[0]) for x in v)
+    if origin in (typing.Union, types.UnionType):
+        return any(_conforms(v, a) for a in args)
+    if hint is type(None):
+        return v is None
+    if hint is float:
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+    return isinstance(v, hint) and (hint is bool or not isinstance(v, bool))
+
+
+def _type_name(hint) -> str:
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is list:
+        return f"a list of {_type_name(args[0])}"
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(_type_name(a) for a in args)
+    return {int: "int", float: "float", bool: "bool", str: "str", type(None): "None"}.get(hint, str(hint))
 
 
 def saved_names(meta: dict, D: int, n_types: int | None) -> dict[str, tuple[str, ...] | None]:

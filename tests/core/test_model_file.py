@@ -177,3 +177,22 @@ def test_missing_path_or_a_folder(tmp_path):
         TrajectoryModel.load(tmp_path / "nothere.npz")
     with pytest.raises(ModelError, match=f"^{re.escape(str(tmp_path))}: not a file"):
         TrajectoryModel.load(tmp_path)
+
+
+@pytest.mark.parametrize("field, value, words", [
+    ("n_iter", "garbage", "expected int, got 'garbage'"),
+    ("converged", 1, "expected bool, got 1"),
+    ("history", [1.0, "x"], "expected a list of float, got [1.0, 'x']"),
+    ("restarts", [None, True], "expected a list of float or None, got [None, True]"),
+    ("held_directions", [1.0], "expected a list of a list of float, got [1.0]"),
+])
+def test_a_fit_report_of_the_wrong_types_is_one_line(saved, tmp_path, field, value, words):
+    """The report is the file's too: a hand-edited one loaded as garbage (``n_iter='garbage'``)."""
+    meta = _contents(saved[3])[1]
+    dst = tmp_path / "report.npz"
+    _rewrite(saved[3], dst, meta={"fit_report": {**meta["fit_report"], field: value}})
+    with pytest.raises(ModelError, match=f"^{re.escape(str(dst))}: metadata 'fit_report' '{field}': "
+                                         f"{re.escape(words)}$"):
+        TrajectoryModel.load(dst)
+    _rewrite(saved[3], dst, meta={"fit_report": {**meta["fit_report"], "log_likelihood": 3}})  # JSON's 3.0
+    assert TrajectoryModel.load(dst).fit_report_.log_likelihood == 3
