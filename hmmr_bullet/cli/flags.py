@@ -32,7 +32,8 @@ def number_type(interval: Interval, rule: Callable[[Any], str | None] | None = N
 
     def check(text: str):
         try:
-            v = parse(text)
+            # Python reads "1_000" as 1000; a CSV cell, a TOML key or a person may not mean it
+            v = None if "_" in text else parse(text)
         except ValueError:
             v = None
         if v is None or not interval.holds(v):

@@ -48,7 +48,8 @@ def number(lo: float, hi: float, strict_low: bool = False):
 
 
 def path(text: str) -> str:
-    """A path argument: an empty one (``--out ''``) is an error, not the default."""
+    """A path argument: an empty one (``--out ''``, ``--demos ''``) is an error, not the default
+    or the current folder."""
     if not text.strip():
         raise argparse.ArgumentTypeError(f"expected a path, got {text!r}")
     return text
@@ -59,6 +60,8 @@ def push(text: str) -> Push:
     the bounds of :mod:`hmmr_bullet.limits`."""
     form = f"expected AT,FX,FY,FZ,DURATION (s from the start, N in the base frame, s), got {text!r}"
     try:
+        if "_" in text:  # Python reads "1_0" as 10
+            raise ValueError(text)
         values = [float(v) for v in text.split(",")]
     except ValueError:
         raise argparse.ArgumentTypeError(form) from None
@@ -156,11 +159,11 @@ def _reproduce(sub, methods) -> None:
                                    "(from `hmmr-bullet fit`) instead of a scenario: reproduce from --start "
                                    "and write trajectory.csv (default directory results/model).")
     _scenario_flags(r, methods, scenario_optional=True)
-    r.add_argument("--model", default=None, metavar="FILE", help="a model saved by `hmmr-bullet fit` (.npz)")
+    r.add_argument("--model", type=path, default=None, metavar="FILE", help="a model saved by `hmmr-bullet fit` (.npz)")
     r.add_argument("--start", nargs="+", type=number(-MAX_COORD, MAX_COORD), default=None, metavar="X",
                    help="with --model: the start point, one number per coordinate, in the order of the "
                         "columns the model was fitted on (X Y [Z])")
-    r.add_argument("--demos", default=None, metavar="PATH",
+    r.add_argument("--demos", type=path, default=None, metavar="PATH",
                    help="with --model: demonstrations to draw in trajectory.png (the files the model was fitted on)")
     r.add_argument("--steps", type=STEPS, default=None, metavar="N",
                    help="with --model: number of steps (default: the median demonstration length)")
@@ -172,7 +175,7 @@ def _fit(sub, methods) -> None:
                        description="Reads one demonstration per file (a file, a folder of .csv/.npy/.npz, or a "
                                    "folder of type folders; with --topic, ROS 1 and ROS 2 bags too), fits the HMM "
                                    "and writes the model (.npz).")
-    f.add_argument("--demos", required=True, metavar="PATH",
+    f.add_argument("--demos", type=path, required=True, metavar="PATH",
                    help="a demonstration file, a folder of them, or a folder with one sub-folder per type")
     f.add_argument("--out", type=path, required=True, metavar="FILE", help="where to write the model, e.g. model.npz")
     add_param_flags(f, MODEL_PARAMS, ("n_states", "n_init"))
@@ -191,7 +194,7 @@ def _fit(sub, methods) -> None:
                      help="the arm of a JointState topic (its URDF gives the end-effector positions)")
     bag.add_argument("--arm", choices=BAXTER_SIDES, default=None,
                      help="Baxter's side (with --robot baxter; default left)")
-    bag.add_argument("--urdf", default=None, metavar="FILE", help="any other arm's URDF (with --ee-link)")
+    bag.add_argument("--urdf", type=path, default=None, metavar="FILE", help="any other arm's URDF (with --ee-link)")
     bag.add_argument("--ee-link", default=None, metavar="LINK", help="the end-effector link of --urdf")
     bag.add_argument("--frame", default=None, help="the frame a pose topic must be in (checked per message)")
     bag.add_argument("--split-gap", type=number(MIN_SPLIT_GAP, MAX_SPLIT_GAP), default=None,
@@ -225,7 +228,7 @@ def _sim(sub, methods) -> None:
                    help=f"the arm: {', '.join(robot_names())} (default: the scenario's [robot] model, else baxter)")
     s.add_argument("--arm", choices=BAXTER_SIDES, default=None,
                    help="Baxter's side (default: the scenario's [robot] arm; a model's recorded side; else left)")
-    s.add_argument("--model", default=None, metavar="FILE", help="a model saved by `hmmr-bullet fit` (.npz)")
+    s.add_argument("--model", type=path, default=None, metavar="FILE", help="a model saved by `hmmr-bullet fit` (.npz)")
     s.add_argument("--start", nargs="+", type=number(-MAX_COORD, MAX_COORD), action="append", default=None, metavar="X",
                    help="with --model: a start point (X Y [Z], in the order of the columns the model was "
                         "fitted on), repeatable")
@@ -261,7 +264,7 @@ def _teach(sub, methods) -> None:
     t.add_argument("--robot", default="panda", choices=robot_names(), metavar="NAME",
                    help=f"the arm: {', '.join(robot_names())} (default panda)")
     t.add_argument("--out", type=path, required=True, metavar="DIR", help="the folder of type folders to record into")
-    t.add_argument("--guide", action="append", default=None, metavar="PATH",
+    t.add_argument("--guide", type=path, action="append", default=None, metavar="PATH",
                    help="headless: a CSV of t,x,y,z (s, m, the arm's base frame) to guide the arm along, "
                         "repeatable, or a folder with one sub-folder of such CSVs per type")
     t.add_argument("--type", default=None, metavar="NAME", help="with --guide FILE: the type folder (default type1)")

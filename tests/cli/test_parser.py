@@ -107,3 +107,18 @@ def test_the_flags_defaults_and_ranges_are_those_of_the_things_they_set(capsys):
         with pytest.raises(SystemExit):
             parse(argv)
         assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["reproduce", "v_shape", "--seed", "1_0"], "--seed: expected an integer in [0, 4294967295], got '1_0'"),
+    (["reproduce", "--model", "m.npz", "--start", "1_0", "0"], "--start: expected a number in [-1e+06, 1e+06], got '1_0'"),
+    (["sim", "v_shape", "--push", "1_0,0,0,0,1"], "--push: expected AT,FX,FY,FZ,DURATION"),
+    (["fit", "--demos", "", "--out", "m.npz"], "--demos: expected a path, got ''"),
+    (["sim", "--model", "", "--start", "0", "0"], "--model: expected a path, got ''"),
+    (["teach", "--out", "t", "--guide", ""], "--guide: expected a path, got ''"),
+])
+def test_what_python_reads_but_a_person_would_not_mean_is_refused(capsys, argv, message):
+    """``int("1_0")`` is 10 and ``Path("")`` the current folder: neither is what was typed."""
+    with pytest.raises(SystemExit) as e:
+        build_parser().parse_args(argv)
+    assert e.value.code == 2 and message in capsys.readouterr().err
