@@ -39,7 +39,7 @@ def read_rows(path: Path, what: str, too_large: str = "") -> list[tuple[int, lis
     """
     kind = not_a_file(path)
     if kind:  # a pipe or a device would be read forever
-        raise DataError(f"{path}: {kind}, not a CSV file")
+        raise DataError(f"{path}: no such file" if kind == "missing" else f"{path}: {kind}, not a CSV file")
     try:
         size = path.stat().st_size
         if size > MAX_CSV_BYTES:

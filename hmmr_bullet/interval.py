@@ -9,7 +9,14 @@ each hold their range as an :class:`Interval`, so a bound reads the same in ever
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
+
+#: how a number is written, in a CSV cell or on the command line: plain decimals (nan and inf
+#: too, which a range then refuses in its own words), not Python's underscores ('1_000' is 1000
+#: to float()) or its other spellings
+NUMBER = re.compile(r"[+-]?((\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|nan|inf|infinity)", re.IGNORECASE)
+INTEGER = re.compile(r"[+-]?\d+")
 
 
 def bound_text(x: float, kind: str) -> str:

@@ -10,7 +10,9 @@ coordinates, time steps, variances and gains, so that nothing overflows float64 
 
 from __future__ import annotations
 
-from .errors import DataError
+import unicodedata
+
+from .errors import DataError, shown
 from .interval import Interval, pretty
 
 MEMORY_BUDGET = 2 * 1024**3  # bytes: the largest single allocation one run may ask for
@@ -28,6 +30,7 @@ MAX_SEEDS = 10_000
 MAX_SEED = 2**32 - 1  # numpy and scikit-learn take seeds below 2^32
 MAX_WORKERS = 256
 MAX_SAMPLES = 10_000_000  # samples of one demonstration file
+MIN_SAMPLES = 5  # samples per demonstration: below this no velocity estimate is meaningful
 MAX_COORD = 1e6  # |coordinate| of any path point, start point or demonstration sample (user units)
 MAX_WORLD = 10.0  # m: |coordinate| of a workspace box centre, and its size
 MIN_SCALE = 1e-6  # m per scenario unit
@@ -123,10 +126,27 @@ TRAJECTORY_COLUMNS = ("method", "step", "t")
 VELOCITY_PREFIX = "v_"
 
 
+def name_problem(name: str) -> str | None:
+    """What is wrong with ``name`` as a name the results show (a coordinate, a type), to follow
+    it in a message, or None: empty, longer than :data:`MAX_NAME_LENGTH`, or holding a control
+    character (a line break or a terminal's escape would garble the terminal and the CSVs)."""
+    if not name.strip():
+        return "is empty"
+    if len(name) > MAX_NAME_LENGTH:
+        return f"is longer than {MAX_NAME_LENGTH} characters"
+    bad = next((c for c in name if unicodedata.category(c) in ("Cc", "Cs")), None)
+    return f"holds the control character {bad!r}" if bad else None
+
+
 def position_names_problem(names) -> str | None:
-    """What is wrong with ``names`` as the coordinates' names (None: nothing): each appears once,
-    and none is a :data:`TRAJECTORY_COLUMNS` name, ``type``, or another's velocity column."""
+    """What is wrong with ``names`` as the coordinates' names (None: nothing): each a name
+    (:func:`name_problem`) that appears once, and none is a :data:`TRAJECTORY_COLUMNS` name,
+    ``type``, or another's velocity column."""
     names = list(names)
+    for n in names:
+        problem = name_problem(n)
+        if problem:
+            return f"the name {shown(n)} {problem}"
     seen = set()
     for n in names:
         if n in seen:

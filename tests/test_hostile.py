@@ -405,7 +405,7 @@ FLAG_CASES = [  # (case id, argv (model file as {model}), message)
     ("reproduce seed text", ["reproduce", "v_shape", "--seed", "abc"], "--seed: expected an integer"),
     ("sweep seeds 0", ["sweep", "v_shape", "--seeds", "0"], "--seeds: expected an integer in [1, 10000]"),
     ("steps 1e9", ["reproduce", "--model", "{model}", "--start", "2", "1", "--steps", "1000000000"],
-     "--steps: expected an integer in [1, 5000]"),
+     "--steps: expected an integer in [2, 5000]"),
     ("start huge", ["reproduce", "--model", "{model}", "--start", "1e300", "1"], "--start: expected a number"),
     ("start nan", ["reproduce", "--model", "{model}", "--start", "nan", "1"], "--start: expected a number"),
     ("start dims", ["reproduce", "--model", "{model}", "--start", "2", "1", "3"], "3 coordinates"),

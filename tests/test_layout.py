@@ -13,7 +13,7 @@ PACKAGE = Path(hmmr_bullet.__file__).resolve().parent
 TESTS = Path(__file__).resolve().parent
 # a room may import rooms of a lower rank (and its own); robot sits beside core, and a scenario
 # is made of data (synthetic demonstrations, LASA), never the other way round
-RANK = {"errors": 0, "_version": 0, "interval": 0.1, "limits": 0.3, "atomic": 0.5, "bagio": 0.5, "npy": 0.5, "csvfile": 0.5, "processes": 1.5, "core": 1, "robot": 1,
+RANK = {"errors": 0, "_version": 0, "interval": 0.1, "filekind": 0.1, "limits": 0.3, "atomic": 0.5, "bagio": 0.5, "npy": 0.5, "csvfile": 0.5, "processes": 1.5, "core": 1, "robot": 1,
         "data": 2, "scenario": 2.5,
         "experiments": 3, "output": 4, "cli": 5, "__init__": 6, "__main__": 6}
 

@@ -8,7 +8,7 @@ import argparse
 from typing import Any, Callable, Mapping, Sequence
 
 from ..core.params import Param
-from ..interval import Interval
+from ..interval import INTEGER, NUMBER, Interval
 
 
 def flag_name(p: Param, flags: Mapping[str, str] | None = None) -> str:
@@ -28,14 +28,10 @@ def number_type(interval: Interval, rule: Callable[[Any], str | None] | None = N
     """An argparse ``type``: the text as an int or float (``interval.kind``) within
     ``interval`` and by ``rule`` (a problem or None), else an ``ArgumentTypeError`` naming the
     range or the rule (argparse prefixes the flag)."""
-    parse = int if interval.kind == "int" else float
+    parse, spelling = (int, INTEGER) if interval.kind == "int" else (float, NUMBER)
 
     def check(text: str):
-        try:
-            # Python reads "1_000" as 1000; a CSV cell, a TOML key or a person may not mean it
-            v = None if "_" in text else parse(text)
-        except ValueError:
-            v = None
+        v = parse(text) if spelling.fullmatch(text) else None
         if v is None or not interval.holds(v):
             raise argparse.ArgumentTypeError(f"expected {interval.describe()}, got {text!r}")
         problem = rule and rule(v)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import re
 import sys
+from dataclasses import replace
 
 from .._version import __version__
 from ..core.activation import methods as registered_methods
@@ -25,7 +26,7 @@ EXIT_BAD_INPUT = 2
 # the flags of the table's rows that commands name otherwise: their ranges and rules are the rows'
 SEED = param_type(PARAMS["random_state"])
 ROBOT = SCHEMA["robot"].fields  # the [robot] keys sim's flags override
-STEPS = param_type(PARAMS["n_steps"])
+STEPS = param_type(replace(PARAMS["n_steps"], low=2))  # as a scenario's: one step shows no type
 
 
 def integer(lo: int, hi: int):

@@ -11,8 +11,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import DataError, shown
-from ..limits import MAX_COORD, MAX_SAMPLES, MIN_TIME_STEP
-from .velocity import MIN_LENGTH, check_time_step, savgol_velocity, savgol_window
+from ..limits import MAX_COORD, MAX_SAMPLES, MAX_STEPS, MIN_SAMPLES, MIN_TIME_STEP
+from .controller import max_time_step
+from .velocity import check_time_step, savgol_velocity, savgol_window
 
 
 @dataclass
@@ -109,8 +110,8 @@ def prepare(X, dt, velocities, labels, lengths, window) -> Features:
         if x.ndim != 2 or x.shape[1] != D:
             raise DataError(f"demonstration {n}: expected shape (T, {D}), got {x.shape}"
                             + (" (one coordinate is one column: x.reshape(-1, 1))" if x.ndim == 1 else ""))
-        if len(x) < MIN_LENGTH:
-            raise DataError(f"demonstration {n}: {len(x)} samples, at least {MIN_LENGTH} needed")
+        if len(x) < MIN_SAMPLES:
+            raise DataError(f"demonstration {n}: {len(x)} samples, at least {MIN_SAMPLES} needed")
         if not np.all(np.isfinite(x)):
             raise DataError(f"demonstration {n}: positions contain NaN or inf")
         if np.abs(x).max() > MAX_COORD:
@@ -239,3 +240,23 @@ def widen_along(covars_z: np.ndarray, U: np.ndarray, spread: float, std: np.ndar
             if need > 0:
                 C[:D, :D] += need * np.outer(u / s, u / s)
     return out
+
+
+def check_median_length(n_steps: int, dt: float) -> None:
+    """One :class:`DataError` line if demonstrations whose median length is ``n_steps`` samples
+    at ``dt`` s make a model no reproduction could run (more than ``MAX_STEPS`` steps by
+    default), with the remedy: a coarser time step, if one integrates stably, else shorter
+    demonstrations."""
+    if n_steps <= MAX_STEPS:
+        return
+    coarser = _round_up(dt * n_steps / MAX_STEPS)
+    fix = (f"resample them to a time step of at least {coarser:g} s" if coarser < max_time_step()
+           else "cut them into shorter demonstrations")  # a coarser step would not integrate stably
+    raise DataError(f"the demonstrations' median length is {n_steps:,} samples at dt = {dt:g} s, and a "
+                    f"reproduction has at most {MAX_STEPS:,} steps: {fix}")
+
+
+def _round_up(value: float) -> float:
+    """``value`` > 0 rounded up to two significant digits (a time step to suggest)."""
+    scale = 10.0 ** (np.floor(np.log10(value)) - 1)
+    return float(f"{np.ceil(value / scale * (1 - 1e-12)) * scale:.2g}")

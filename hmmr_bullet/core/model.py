@@ -35,11 +35,9 @@ import numpy as np
 
 from .._version import __version__
 from ..errors import NOT_FITTED, DataError, ModelError, NotFittedError
-from ..limits import MAX_STEPS
 from .em import EMRun, one_run, restart_seeds, stock_hmm, warn_if_underdetermined
-from .features import (COVAR_FLOOR, HELD_SPREAD, block_max, check_lengths, check_samples, feature_scale,
-                       held_directions, prepare)
-from .controller import max_time_step
+from .features import (COVAR_FLOOR, HELD_SPREAD, block_max, check_lengths, check_median_length, check_samples,
+                       feature_scale, held_directions, prepare)
 from .gmr import GMR, KP_MAX_DEFAULT, KP_MIN_DEFAULT
 from .model_file import (RECORDING_KEYS, check_saved_arrays, file_path, read_model_file, saved_metadata, saved_names,
                          saved_record, saved_recording, write_model_file)
@@ -88,12 +86,6 @@ class FitReport:
             j = int(np.abs(u).argmax())
             out.append(columns[j] if abs(u[j]) >= 0.999 else "(" + ", ".join(f"{round(v, 2) + 0.0:.2f}" for v in u) + ")")
         return out
-
-
-def _round_up(value: float) -> float:
-    """``value`` > 0 rounded up to two significant digits (a time step to suggest)."""
-    scale = 10.0 ** (np.floor(np.log10(value)) - 1)
-    return float(f"{np.ceil(value / scale * (1 - 1e-12)) * scale:.2g}")
 
 
 def _rank(ll: float) -> float:
@@ -248,12 +240,7 @@ class TrajectoryModel:
         if n < 2 * K:
             raise DataError(f"{n} samples in all for {K} states: give at least {2 * K}")
         n_steps = int(np.median(feats.lengths))  # the default reproduction length
-        if n_steps > MAX_STEPS:  # a model that no reproduction could run: refused before the EM
-            coarser = _round_up(dt * n_steps / MAX_STEPS)
-            fix = (f"resample them to a time step of at least {coarser:g} s" if coarser < max_time_step()
-                   else "cut them into shorter demonstrations")  # a coarser step would not integrate stably
-            raise DataError(f"the demonstrations' median length is {n_steps:,} samples at dt = {dt:g} s, and a "
-                            f"reproduction has at most {MAX_STEPS:,} steps: {fix}")
+        check_median_length(n_steps, dt)  # a model that no reproduction could run: refused before the EM
         load_fit_libraries()  # once per process: a fit's time (M4) is its EM's, not the import's
         t0 = time.perf_counter()
         mean = feats.X.mean(0)

@@ -10,9 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import DataError, shown
-from ..limits import MAX_TIME_STEP, MIN_TIME_STEP
+from ..limits import MAX_TIME_STEP, MIN_SAMPLES, MIN_TIME_STEP
 
-MIN_LENGTH = 5  # samples per demonstration: below this no velocity estimate is meaningful
 MAX_WINDOW = 201  # samples: the largest Savitzky-Golay window (default or given)
 
 
@@ -45,7 +44,7 @@ def savgol_velocity(x: np.ndarray, dt: float, window: int = 0) -> np.ndarray:
     Parameters
     ----------
     x : ndarray, shape (T, D)
-        Positions, one row per sample, at least ``MIN_LENGTH`` rows.
+        Positions, one row per sample, at least ``MIN_SAMPLES`` rows.
     dt : float
         Seconds between samples, > 0.
     window : int, default=0
@@ -72,8 +71,8 @@ def savgol_velocity(x: np.ndarray, dt: float, window: int = 0) -> np.ndarray:
     if isinstance(dt, bool) or not isinstance(dt, (int, float, np.number)) or not (np.isfinite(dt) and dt > 0):
         raise DataError(f"dt must be a positive number of seconds, got {dt!r}")
     x = np.asarray(x, dtype=float)
-    if x.ndim != 2 or len(x) < MIN_LENGTH:
-        raise DataError(f"positions: expected shape (T, D) with T >= {MIN_LENGTH}, got {x.shape}")
+    if x.ndim != 2 or len(x) < MIN_SAMPLES:
+        raise DataError(f"positions: expected shape (T, D) with T >= {MIN_SAMPLES}, got {x.shape}")
     from scipy.signal import savgol_filter  # a slow import (scipy.stats behind it): only when needed
 
     w = savgol_window(len(x), window)

@@ -24,7 +24,7 @@ without it they are ``x0 .. x{D-1}``). Any other array is an error (a typo such 
 ``types`` would otherwise be silently ignored). Messages name array entries, 0-based as in
 numpy: ``x[12, 1]``.
 
-Each file needs at least ``core.velocity.MIN_LENGTH`` (5) samples, before and after
+Each file needs at least ``limits.MIN_SAMPLES`` (5) samples, before and after
 resampling; :meth:`TrajectoryModel.fit` then also needs 2 samples per state in all.
 
 Across files: the same number of position columns, and the same names where both files
@@ -47,27 +47,25 @@ row and column where there is one.
 
 from __future__ import annotations
 
-import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..core.velocity import MIN_LENGTH, check_time_step, savgol_velocity
+from ..core.features import check_median_length
+from ..core.velocity import check_time_step, savgol_velocity
 from ..csvfile import read_rows
-from ..limits import (MAX_COORD, MAX_GAP_STEPS, MAX_SAMPLES, MAX_TIME_STAMP, MIN_GAP_S, MIN_TIME_STEP,
-                      position_names_problem)
-from ..errors import DataError
+from ..limits import (MAX_COORD, MAX_GAP_STEPS, MAX_SAMPLES, MAX_TIME_STAMP, MIN_GAP_S, MIN_SAMPLES, MIN_TIME_STEP,
+                      name_problem, position_names_problem)
+from ..errors import DataError, shown
+from ..interval import NUMBER
 from ..filekind import not_a_file
 from ..npy import Unreadable, load_arrays
 from .bags import BagTopic, check_complete, is_bag, read_bag, still_steps
 from .synthetic import Demonstrations
 
 EXTENSIONS = (".csv", ".npy", ".npz")
-# plain decimal numbers (and nan/inf, refused later with a clearer message); not Python's
-# underscores ('1_000') or other spellings float() also takes
-_NUMBER = re.compile(r"[+-]?((\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|nan|inf|infinity)", re.IGNORECASE)
 DEFAULT_TYPE = "demo"  # the one type of files that carry none
 UNIFORM_TOL = 1e-3  # resample=False: relative step tolerance (CSV time stamps are rounded)
 _NPZ_KEYS = ("t", "x", "type", "columns")
@@ -251,6 +249,8 @@ def load_demonstrations(path: str | Path, *, dt: float | None = None, columns: S
         step = float(dt) if dt is not None else _median_step(records)
         for r in records:
             _check_gaps(r, step)
+        # before resampling: a too fine step would first make millions of samples per file
+        check_median_length(int(np.median([_resampled_length(r, step) for r in records])), step)
         positions = [_resample(r, step) for r in records]
     else:
         step = _uniform_step(records, dt)
@@ -341,13 +341,13 @@ def _read_csv(path: Path, cols: tuple[str, ...] | None) -> _Record:
         for j, c in enumerate(idx):
             cell = cells[c]
             try:
-                if not _NUMBER.fullmatch(cell):  # Python's float() also takes '1_000' and ' inf '
+                if not NUMBER.fullmatch(cell):
                     raise ValueError
                 values[n, j] = float(cell)
             except ValueError:
-                shown = cell if len(cell) <= 30 else cell[:27] + "..."
+                cut = cell if len(cell) <= 30 else cell[:27] + "..."
                 raise DataError(f"{path}: row {row}, column '{header[c][:30]}': "
-                                f"{shown!r} is not a number") from None
+                                f"{cut!r} is not a number") from None
     kind = None
     if "type" in header and data:
         k = header.index("type")
@@ -429,7 +429,10 @@ def _npz_type(path: Path, a: np.ndarray | None) -> str | None:
     if a.shape != () or a.dtype.kind not in "USiu":
         raise DataError(f"{path}: type must be one string or integer (0-d), got {a.dtype} {a.shape}")
     v = a.item()
-    v = v.decode("utf-8", "replace") if isinstance(v, bytes) else str(v)
+    try:
+        v = v.decode("utf-8") if isinstance(v, bytes) else str(v)
+    except UnicodeDecodeError:
+        raise DataError(f"{path}: type {shown(v)} is not UTF-8 text") from None
     if not v.strip():
         raise DataError(f"{path}: type is empty")
     return v.strip()
@@ -440,8 +443,12 @@ def _check_samples(r: _Record) -> None:
     """Position names the results can hold, finite values, enough samples, strictly
     increasing time stamps."""
     problem = position_names_problem(r.names) if r.named else None
+    if problem:  # the names listed unless one of them would garble the line
+        listed = "" if any(map(name_problem, r.names)) else f" ({', '.join(r.names)})"
+        raise DataError(f"{r.path}: position columns{listed}: {problem}")
+    problem = r.type and name_problem(r.type)
     if problem:
-        raise DataError(f"{r.path}: position columns ({', '.join(r.names)}): {problem}")
+        raise DataError(f"{r.path}: type {shown(r.type)} {problem}")
     if len(r.t) == 0:
         raise DataError(f"{r.path}: no samples (a header or empty arrays only)")
     if r.x.ndim != 2 or r.x.shape[1] == 0:
@@ -463,8 +470,8 @@ def _check_samples(r: _Record) -> None:
         i = late[0]
         raise DataError(f"{r.path}: {r.loc(i, -1)}: time {r.t[i]:.3g}; time stamps are bounded by "
                         f"{MAX_TIME_STAMP:g} s (are they in seconds?)")
-    if len(r.t) < MIN_LENGTH:
-        raise DataError(f"{r.path}: {len(r.t)} samples, at least {MIN_LENGTH} needed")
+    if len(r.t) < MIN_SAMPLES:
+        raise DataError(f"{r.path}: {len(r.t)} samples, at least {MIN_SAMPLES} needed")
     back = np.flatnonzero(np.diff(r.t) <= 0)
     if back.size:
         i = back[0] + 1
@@ -526,15 +533,20 @@ def _resample(r: _Record, dt: float) -> np.ndarray:
     from scipy.interpolate import make_interp_spline
 
     span = r.t[-1] - r.t[0]
-    # the small slack keeps t_end itself when span / dt is an integer up to rounding
-    n = int(np.floor(span / dt * (1 + 1e-9))) + 1
-    if n < MIN_LENGTH:
+    n = _resampled_length(r, dt)
+    if n < MIN_SAMPLES:
         raise DataError(f"{r.path}: spans {span:g} s, only {n} samples at dt = {dt:g} s; "
-                        f"at least {MIN_LENGTH} needed (use a smaller dt)")
+                        f"at least {MIN_SAMPLES} needed (use a smaller dt)")
     if n > MAX_SAMPLES:
         raise DataError(f"{r.path}: {n:,} samples at dt = {dt:g} s; at most {MAX_SAMPLES:,} (use a larger --dt)")
     grid = r.t[0] + np.arange(n) * dt
     return make_interp_spline(r.t, r.x, k=3, axis=0)(grid)
+
+
+def _resampled_length(r: _Record, dt: float) -> int:
+    """The samples of ``r`` resampled to step ``dt``: on ``t0 + k dt`` within its span (the small
+    slack keeps the last time itself when the span is a whole number of steps up to rounding)."""
+    return int(np.floor((r.t[-1] - r.t[0]) / dt * (1 + 1e-9))) + 1
 
 
 def _median_step(records: list[_Record]) -> float:

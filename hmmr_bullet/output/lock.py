@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 from ..errors import OutputError, cannot_write
+from ..filekind import not_a_file
 
 LOCK_NAME = ".hmmr-bullet.lock"
 
@@ -99,6 +100,9 @@ class OutputLocks:
     def _lock(self, name: Path, path: Path, doing: str, flag: str) -> None:
         """Take the lock file ``path`` (its folder created if needed) of the output ``name``,
         for :meth:`hold` and :meth:`hold_entry`; ``doing`` and ``flag`` word the error."""
+        kind = not_a_file(path) if os.path.lexists(path) else None
+        if kind:  # a folder, a pipe or a dead link where the lock file goes (a pipe cannot be locked)
+            raise OutputError(f"{path}: {kind}, where hmmr-bullet keeps the lock of {name}; remove it")
         try:
             self._make(path.parent)
             key = path.resolve()

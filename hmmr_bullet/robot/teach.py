@@ -38,7 +38,7 @@ import numpy as np
 from ..bagio import BagWriter
 from ..errors import DataError, RobotError
 from ..csvfile import read_rows
-from ..limits import EXPORT_RATE_HZ, MAX_COORD, MAX_NAME_LENGTH, MAX_ROBOT_STEPS, MAX_SAMPLES, RATE_HZ
+from ..limits import EXPORT_RATE_HZ, MAX_COORD, MAX_NAME_LENGTH, MAX_ROBOT_STEPS, MAX_SAMPLES, MIN_SAMPLES, RATE_HZ
 from .bullet import p
 from .execution import ImpedanceLaw
 
@@ -378,9 +378,12 @@ def guided_recording(arm, guide: Guide, rate: float = RATE, hand: HandGains = Ha
         From the guide's start (the arm put there at rest) to its end, one sample every
         ``1 / rate`` s.
     """
+    n = int(math.floor(guide.duration * rate + 1e-9)) + 1
+    if n < MIN_SAMPLES:  # a recording fit could not read (it would blame the arm for not moving)
+        raise RobotError(f"{guide.source}: {guide.duration:.3g} s at {rate:g} Hz is {n} sample{'s' * (n != 1)}; a "
+                         f"demonstration needs at least {MIN_SAMPLES} (a higher --rate, or a slower guide)")
     q_path = check_guide(arm, guide) if q_path is None else q_path
     arm.set_arm(q_path[0])
-    n = int(math.floor(guide.duration * rate + 1e-9)) + 1
     recorder = Recorder(arm)
 
     def force(t, x, v):

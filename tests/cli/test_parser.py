@@ -116,6 +116,8 @@ def test_the_flags_defaults_and_ranges_are_those_of_the_things_they_set(capsys):
     (["fit", "--demos", "", "--out", "m.npz"], "--demos: expected a path, got ''"),
     (["sim", "--model", "", "--start", "0", "0"], "--model: expected a path, got ''"),
     (["teach", "--out", "t", "--guide", ""], "--guide: expected a path, got ''"),
+    # a one-step reproduction shows no type: the floor of a scenario's n_steps
+    (["reproduce", "--model", "m.npz", "--start", "0", "0", "--steps", "1"], "--steps: expected an integer in [2, 5000]"),
 ])
 def test_what_python_reads_but_a_person_would_not_mean_is_refused(capsys, argv, message):
     """``int("1_0")`` is 10 and ``Path("")`` the current folder: neither is what was typed."""

@@ -257,6 +257,15 @@ BAD = {
     "npz lengths": ({"a.npz": _npz(t=T6[:5], x=X6)}, {}, r"a\.npz: t has 5 samples, x has 6"),
     "npz 2-d type": ({"a.npz": _npz(t=T6, x=X6, type=np.array(["a", "b"]))}, {}, r"a\.npz: type must be one string"),
     "npz truncated": ({"a.npz": _truncated_npz}, {}, r"a\.npz: not a readable \.npz file"),
+    # names the terminal and the CSVs show: a line break or a terminal escape would garble both
+    "line break in a column": ({"a.csv": _good().replace("t,x,y", 't,"x\ny",y')}, {},
+                               r"a\.csv: position columns: the name 'x\\ny' holds the control character '\\n'$"),
+    "escape in a type": ({"a.csv": _good(kind="\x1b[31mup")}, {},
+                         r"a\.csv: type '\\x1b\[31mup' holds the control character '\\x1b'$"),
+    "npz empty column name": ({"a.npz": _npz(t=T6, x=X6, columns=np.array(["", "y"]))}, {},
+                              r"a\.npz: position columns: the name '' is empty$"),
+    "npz type not utf-8": ({"a.npz": _npz(t=T6, x=X6, type=np.array(b"\xff\xfeleft"))}, {},
+                           r"a\.npz: type b'\\xff\\xfeleft' is not UTF-8 text$"),
     "no positions": ({"a.csv": "t,type\n" + "".join(f"{0.1 * k:.1f},up\n" for k in range(6))}, {},
                      r"a\.csv: no position columns"),
     "npz no positions": ({"a.npz": _npz(t=T6, x=np.zeros((6, 0)))}, {}, r"a\.npz: no position columns"),
@@ -495,3 +504,17 @@ def test_a_gap_beside_motion_is_refused_however_still_the_far_side(tmp_path, rat
     (tmp_path / "a.csv").write_text("t,x,y\n" + "".join(f"{a:.4f},{p:.9f},0\n" for a, p in zip(stamps, x)))
     with pytest.raises(DataError, match=rf"a.csv: row {len(t) + 2}, column 't': .* while the arm moves"):
         load_demonstrations(tmp_path / "a.csv")
+
+
+def test_a_time_step_too_fine_for_a_model_is_refused_before_resampling(csv_dir, monkeypatch):
+    """1-s demonstrations at dt = 1e-6 s: a million samples each were made, and their velocities
+    estimated, before the fit found the median length past what a reproduction runs."""
+    from hmmr_bullet.data import files
+
+    made = []
+    monkeypatch.setattr(files, "_resample", lambda r, dt: made.append(dt))
+    with pytest.raises(DataError, match=r"^the demonstrations' median length is 1,000,001 samples at dt = 1e-06 s, "
+                                        r"and a reproduction has at most 5,000 steps: resample them to a time step "
+                                        r"of at least 0\.00021 s$"):
+        load_demonstrations(csv_dir, dt=1e-6)
+    assert made == []

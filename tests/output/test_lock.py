@@ -112,6 +112,20 @@ def test_a_folder_that_cannot_be_made_is_one_line(tmp_path, where):
     assert f.read_text() == "x"
 
 
+def test_what_stands_where_the_lock_file_goes_is_named(tmp_path, fifo):
+    """A folder there was "out: cannot write (Is a directory)", a pipe "(Invalid argument)":
+    neither named the lock file to remove."""
+    (tmp_path / "a" / LOCK_NAME).mkdir(parents=True)
+    fifo(f"b/{LOCK_NAME}")
+    (tmp_path / "c").mkdir()
+    (tmp_path / "c" / LOCK_NAME).symlink_to(tmp_path / "nowhere")
+    for folder, kind in (("a", "a folder"), ("b", r"a named pipe \(FIFO\)"), ("c", "a link to nothing")):
+        with OutputLocks() as locks, pytest.raises(OutputError, match=rf"^{tmp_path / folder / LOCK_NAME}: {kind}, where "
+                                                                      rf"hmmr-bullet keeps the lock of .*{folder}; remove it$"):
+            locks.hold(tmp_path / folder)
+    assert not (tmp_path / "nowhere").exists()
+
+
 def test_an_entry_is_locked_by_a_file_beside_it_and_released(tmp_path):
     bag = tmp_path / "bags" / "run1"
     beside = tmp_path / "bags" / f".run1{LOCK_NAME}"

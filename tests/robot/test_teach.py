@@ -12,7 +12,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from hmmr_bullet.errors import DataError, HmmrError, OutputError
+from hmmr_bullet.errors import DataError, HmmrError, OutputError, RobotError
 from hmmr_bullet.robot import Arm, describe
 from hmmr_bullet.robot.teach import (CSV_NAME, FOLLOW_TOL, START, CompliantArm, Guide, TeachSession, check_reach,
                                      guide_error, guide_files, guided_recording, next_recording, physics_rate,
@@ -212,3 +212,14 @@ def test_the_window_loop_reads_the_keys_and_writes_what_they_record(panda, tmp_p
     wrote = [s for s in said if s.startswith("wrote")]
     assert len(wrote) == 2 and "11 samples" in wrote[0] and "4 samples" in wrote[1]
     assert said[0].startswith("drag the end effector")
+
+
+@pytest.mark.parametrize("rate, samples", [(1e-6, "1 sample;"), (2.0, "3 samples;")])
+def test_a_rate_too_low_for_a_demonstration_is_refused_before_the_arm_moves(rate, samples):
+    """1.2 s at 1e-6 Hz was one sample, written as a recording that fit then refused for the
+    arm not moving."""
+    guide = v_arm(0.1)
+    assert guide.duration == pytest.approx(1.2)
+    with pytest.raises(RobotError, match=rf"^v\+0\.1: 1\.2 s at {rate:g} Hz is {samples} a demonstration needs at "
+                                         rf"least 5 \(a higher --rate, or a slower guide\)$"):
+        guided_recording(None, guide, rate)  # refused before the arm is asked anything
