@@ -9,14 +9,16 @@ from typing import Sequence
 
 
 def format_table(rows: list[dict], columns: Sequence[tuple[str, str, str]]) -> str:
-    """A plain-text table; ``columns`` are (key, header, format) triples."""
+    """A plain-text table; ``columns`` are (key, header, format) triples. Every row holds every
+    key (None prints ``-``): a key no row holds is a ``KeyError``, so a column renamed where
+    the rows are made cannot print as ``-`` in silence."""
     def cell(v, fmt):
         if v is None:
             return "-"
         if isinstance(v, bool):
             return "yes" if v else "no"
         return format(v, fmt) if fmt else str(v)
-    body = [[cell(r.get(k), f) for k, _, f in columns] for r in rows]
+    body = [[cell(r[k], f) for k, _, f in columns] for r in rows]
     heads = [h for _, h, _ in columns]
     widths = [max(len(h), *(len(b[i]) for b in body)) if body else len(h) for i, h in enumerate(heads)]
     line = lambda cells: "  ".join(c.rjust(w) if i > 1 else c.ljust(w) for i, (c, w) in enumerate(zip(cells, widths)))
