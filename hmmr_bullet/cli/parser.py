@@ -11,7 +11,7 @@ from dataclasses import replace
 from .._version import __version__
 from ..core.activation import methods as registered_methods
 from ..core.params import MODEL_PARAMS, PARAMS
-from ..data.bags import MAX_SPLIT_GAP, MIN_SPLIT_GAP
+from ..data.bags import MIN_SPLIT_GAP, SPLIT_GAP
 from ..limits import (BAXTER_SIDES, EXPORT_RATE_HZ, MAX_COORD, MAX_GRID, MAX_TIME_STEP, MAX_WORKERS, MIN_TIME_STEP,
                       RATE_HZ, grid_problem)
 from ..errors import RobotError
@@ -198,7 +198,7 @@ def _fit(sub, methods) -> None:
     bag.add_argument("--urdf", type=path, default=None, metavar="FILE", help="any other arm's URDF (with --ee-link)")
     bag.add_argument("--ee-link", default=None, metavar="LINK", help="the end-effector link of --urdf")
     bag.add_argument("--frame", default=None, help="the frame a pose topic must be in (checked per message)")
-    bag.add_argument("--split-gap", type=number(MIN_SPLIT_GAP, MAX_SPLIT_GAP), default=None,
+    bag.add_argument("--split-gap", type=number_type(SPLIT_GAP), default=None,
                      metavar="SECONDS", help=f"cut each recording at pauses of at least this long (from "
                                              f"{MIN_SPLIT_GAP:g} s: a shorter pause cannot be told from a turn)")
     f.set_defaults(module="reproduce")

@@ -26,7 +26,7 @@ from ..limits import MAX_COORD
 from . import kernel
 from .controller import make_controller
 from .params import ROLLOUT_PARAMS, STABILITY_LIMIT, names
-from .rollout import ENGINES, _check_starts, _RuleState, _step
+from .rollout import _check_starts, _RuleState, _step, check_engine
 from .velocity import check_time_step
 
 
@@ -70,8 +70,7 @@ class Policy:
                              f"acceleration_model)")
         if not hasattr(model, "means_"):
             raise NotFittedError(NOT_FITTED)
-        if engine not in ENGINES:
-            raise ModelError(f"unknown engine '{engine}' (known: {', '.join(ENGINES)})")
+        check_engine(engine)
         options.setdefault("tau", model.dt_)
         # the model as it is now: a refit rebinds its attributes, and the controller below is of these
         self.model, self.method = copy.copy(model), method

@@ -164,6 +164,12 @@ def _step(x1, xdot, weights: _RuleState, bound_steps, ctl: Controller, tau: floa
 ENGINES = ("compiled", "numpy")
 
 
+def check_engine(engine) -> None:
+    """One :class:`ModelError` line unless ``engine`` is one of :data:`ENGINES`."""
+    if engine not in ENGINES:
+        raise ModelError(f"unknown engine {shown(engine)} (known: {', '.join(ENGINES)})")
+
+
 def _check_finite(X: np.ndarray, x: np.ndarray) -> None:
     """A clear error for a rollout that overflowed, naming the first start and step."""
     if not np.isfinite(X).all():
@@ -219,8 +225,7 @@ def rollout(model, start: np.ndarray, method: str = "hmmr", *, record_h: bool = 
     -------
     Rollout
     """
-    if engine not in ENGINES:
-        raise ModelError(f"unknown engine '{engine}' (known: {', '.join(ENGINES)})")
+    check_engine(engine)
     if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
         raise ModelError(f"threads must be a positive integer, got {threads!r}")
     if not isinstance(record_h, (bool, np.bool_)):

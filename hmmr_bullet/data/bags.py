@@ -31,6 +31,7 @@ import numpy as np
 
 from ..errors import DataError
 from ..filekind import not_a_file
+from ..interval import Interval
 from ..limits import MAX_SAMPLES
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -50,6 +51,7 @@ STILL_WINDOW = 0.1
 STILL_STEP_SPEED = 0.5
 #: s: the pauses ``split_gap`` may ask for: one shorter than two windows cannot be told from a turn
 MIN_SPLIT_GAP, MAX_SPLIT_GAP = 2 * STILL_WINDOW, 1000.0
+SPLIT_GAP = Interval("float", MIN_SPLIT_GAP, MAX_SPLIT_GAP)  # s, a pause --split-gap cuts at
 
 
 @dataclass(frozen=True)

@@ -9,10 +9,10 @@ import numpy as np
 
 from ..core.model import TrajectoryModel
 from ..core.controller import max_time_step
-from ..data.bags import MAX_SPLIT_GAP, MIN_SPLIT_GAP, BagTopic
+from ..data.bags import SPLIT_GAP, BagTopic
 from ..data.files import load_demonstrations, unread_files
 from ..data.synthetic import Demonstrations
-from ..errors import DataError
+from ..errors import DataError, shown
 from ..robot import describe
 from ..robot.description import check_side
 from ..robot.kinematics import arm_kinematics, base_link
@@ -86,9 +86,10 @@ class FitRequest:
             raise DataError("give --robot, or --urdf and --ee-link, not both")
         if (self.urdf is None) != (self.ee_link is None):
             raise DataError("--urdf and --ee-link go together")
-        if self.split_gap is not None and not MIN_SPLIT_GAP <= self.split_gap <= MAX_SPLIT_GAP:
-            raise DataError(f"--split-gap {self.split_gap}: give a pause in [{MIN_SPLIT_GAP:g}, {MAX_SPLIT_GAP:g}] s "
-                            f"(a shorter one cannot be told from a turn)")
+        gap = self.split_gap
+        if gap is not None and (isinstance(gap, bool) or not isinstance(gap, (int, float)) or not SPLIT_GAP.holds(gap)):
+            raise DataError(f"--split-gap {shown(gap)}: give a pause {SPLIT_GAP.words()} s (a shorter one cannot be "
+                            f"told from a turn)")
         joints = fk = name = base = None
         if self.robot is not None:
             arm = describe(self.robot, self.arm or "left")
