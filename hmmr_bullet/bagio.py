@@ -63,7 +63,7 @@ class BagWriter:
     """
 
     def __init__(self, path: str | Path, *, replace: bool = False):
-        from rosbags.typesys import Stores, get_typestore
+        from rosbags.typesys import Stores, get_typestore  # imported here: only a run that writes a bag pays for it
 
         self.path = Path(path)
         if self.path.exists() and not replace:
@@ -73,7 +73,7 @@ class BagWriter:
         self.types = self._store.types
 
     def __enter__(self) -> "BagWriter":
-        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.rosbag2 import StoragePlugin, Writer  # as in __init__
 
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)

@@ -54,6 +54,7 @@ from . import blocks, stages
 from .activation import GMM, RULES, SHIPPED, ActivationRule, compiled_twins
 from .blocks import JIT, RuleArrays
 from .controller import Controller
+from .gmr import GMR
 from .stages import (Control, Model, Out, Rule, control_step, forward_variable, log_density, mix,
                      mix_saturated, new_scratch, normalise, regress, saturation, scratch_views, set_one_hot,
                      tick_sizes)
@@ -453,7 +454,7 @@ def _entry_point(dispatcher, args: tuple):
     """The machine code ``dispatcher`` runs for ``args``, callable with arguments of the same
     types: the dispatcher itself first works out the numba type of every argument at each call,
     which for the tick's named tuples of arrays costs several times the step. None if this
-    numba does not expose it (the dispatcher is then called as before)."""
+    numba does not expose it (then the dispatcher itself is called)."""
     try:
         sig = tuple(dispatcher.typeof_pyval(a) for a in args)
         return dispatcher.overloads[sig].entry_point
@@ -534,8 +535,7 @@ class Tick:
 def warm() -> float:
     """Compile (or load from the cache) both builds of the loop and the tick, and the distances of
     :mod:`hmmr_bullet.core.distance_kernel`; returns the seconds taken."""
-    from . import distance_kernel
-    from .gmr import GMR
+    from . import distance_kernel  # its own compiled functions: loaded here to be warmed, not by every import
 
     t0 = time.perf_counter()
     rng = np.random.default_rng(0)

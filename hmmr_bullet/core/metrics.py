@@ -93,7 +93,7 @@ def nearest_distance(x: np.ndarray, path: np.ndarray) -> np.ndarray:
 
 def nearest_distance_reference(x: np.ndarray, path: np.ndarray) -> np.ndarray:
     """:func:`nearest_distance` with a k-d tree (scipy)."""
-    from scipy.spatial import cKDTree
+    from scipy.spatial import cKDTree  # the reference only: the measure itself needs no scipy.spatial
 
     x = np.asarray(x, float)
     tree = cKDTree(np.asarray(path, float))

@@ -488,7 +488,7 @@ def _check_gaps(r: _Record, step: float) -> None:
     """No gap in the time stamps over :data:`~hmmr_bullet.limits.MAX_GAP_STEPS` steps (the
     median's or the resampling ``step``, whichever is longer) and over
     :data:`~hmmr_bullet.limits.MIN_GAP_S`, while the arm moves: the spline would invent the
-    motion across it (a 2 s gap at 50 Hz swung a recording far outside its own range). A gap in
+    motion across it (across a 2 s gap at 50 Hz it can swing far outside the recording's range). A gap in
     a pause (still before, across and after it: a recorder that stops while nothing moves) is
     bridged."""
     steps = np.diff(r.t)
@@ -530,7 +530,7 @@ def _labels(records: list[_Record]) -> tuple[np.ndarray, tuple[str, ...]]:
 # ---------------------------------------------------------------------------- time
 def _resample(r: _Record, dt: float) -> np.ndarray:
     """Positions ``(n, D)`` on ``t0 + k * dt`` within ``[t0, t_end]`` (cubic spline)."""
-    from scipy.interpolate import make_interp_spline
+    from scipy.interpolate import make_interp_spline  # scipy's splines: only resampling reads load them
 
     span = r.t[-1] - r.t[0]
     n = _resampled_length(r, dt)

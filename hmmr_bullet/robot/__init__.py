@@ -8,6 +8,8 @@ PyBullet (:mod:`hmmr_bullet.robot.bullet`), loaded on first use of :class:`Arm`,
 does not load a physics engine.
 """
 
+import importlib
+
 from ..errors import RobotError
 from .description import (ARM_JOINTS, HOME_POSE, ROBOTS, RobotDescription, describe, fk_independent, robot_names,
                           urdf_path, validate_urdf, yourdfpy_fk)
@@ -19,8 +21,6 @@ _LAZY = {"Arm": "arm", "Baxter": "arm", "ExecutionResult": "execution", "execute
 
 def __getattr__(name: str):
     if name in _LAZY:
-        import importlib
-
         return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import os
 import pathlib
+import tempfile
 import xml.etree.ElementTree as ET
 from typing import Sequence
 
@@ -199,8 +200,6 @@ class Arm:
         """Load the URDF file, or the URDF ``text`` (through a temporary file), at the origin."""
         if text is None:
             return self._load_file(self.urdf)
-        import tempfile
-
         with tempfile.TemporaryDirectory(prefix="hmmr_bullet-") as tmp:
             file = pathlib.Path(tmp) / self.urdf.name
             file.write_text(text)

@@ -150,7 +150,7 @@ class RobotDescription:
         where, rel = self.urdf.split(":", 1)
         if where == "asset":
             return urdf_path() if rel == "baxter_urdf/baxter.urdf" else _asset(rel)
-        import pybullet_data
+        import pybullet_data  # pybullet's own asset folder: only its arms' descriptions read it
 
         path = pathlib.Path(pybullet_data.getDataPath()) / rel
         if not path.is_file():

@@ -135,7 +135,7 @@ class VideoRecorder:
     def capture(self, arm, ee: np.ndarray | None = None) -> None:
         """Render the arm's scene with :attr:`camera`, draw the expected path (blue), the end
         effector's trail (red) up to ``ee`` and the caption, and append the frame."""
-        from PIL import Image, ImageDraw
+        from PIL import Image, ImageDraw  # imported here, as imageio below: only a recorded run pays for them
 
         frame = Image.fromarray(self.camera.render(arm.client_id))
         draw = ImageDraw.Draw(frame)

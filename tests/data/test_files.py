@@ -334,7 +334,7 @@ def test_a_model_fits_on_loaded_demonstrations(demos):
 
 # ---------------------------------------------------------------------------- CLI
 @pytest.fixture(scope="module")
-def fitted(tmp_path_factory, csv_dir):
+def cli_fit(tmp_path_factory, csv_dir):
     out = tmp_path_factory.mktemp("cli")
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
@@ -342,8 +342,8 @@ def fitted(tmp_path_factory, csv_dir):
     return rc, buf.getvalue(), out
 
 
-def test_cli_fit_then_reproduce(fitted, demos, capsys):
-    rc, printed, out = fitted
+def test_cli_fit_then_reproduce(cli_fit, demos, capsys):
+    rc, printed, out = cli_fit
     assert rc == 0 and (out / "model.npz").is_file()
     note, line = printed.strip().split("\n")
     assert note == "note: 1 file(s) beside the demonstrations not read (not .csv, .npy or .npz): notes.txt"
@@ -379,10 +379,10 @@ def test_cli_fit_notes_more_free_parameters_than_numbers(csv_dir, tmp_path, caps
     assert "free parameters" not in capsys.readouterr().out
 
 
-def test_cli_a_run_that_ends_off_the_states_is_noted(fitted, capsys):
+def test_cli_a_run_that_ends_off_the_states_is_noted(cli_fit, capsys):
     """A start beyond the grown box stays where it is: 5 standard deviations from every state
     and more, which the table shows and a note says."""
-    _, _, out = fitted
+    _, _, out = cli_fit
     assert main(["reproduce", "--model", str(out / "model.npz"), "--start", "8", "8", "--method", "hmmr",
                  "--out", str(out / "far")]) == 0
     shown = capsys.readouterr().out
@@ -409,8 +409,8 @@ def test_cli_a_run_that_ends_off_the_states_is_noted(fitted, capsys):
      r"median length is 10,001 samples at dt = 0\.0001 s, and a reproduction has at most 5,000 steps: "
      r"resample them to a time step of at least 0\.00021 s$"),
 ])
-def test_cli_bad_input_is_one_line_and_exit_2(fitted, csv_dir, capsys, args, match):
-    _, _, out = fitted
+def test_cli_bad_input_is_one_line_and_exit_2(cli_fit, csv_dir, capsys, args, match):
+    _, _, out = cli_fit
     argv = [a.format(dir=out, csv=csv_dir, model=out / "model.npz") for a in args]
     assert _exit_code(argv) == 2
     err = capsys.readouterr().err
