@@ -206,9 +206,10 @@ def plan_sim(request: SimRequest) -> SimPlan:
         check_side(config.model, request.arm)
         setup = robot_setup(config, pts, model.dt_, kinematic=kinematic, source=str(request.model.path))
         notes = ()
-        if not setup.kinematic and setup.dt * config.sim_rate < 1 - 1e-9:
+        if not steps_fit(setup):
             # a fast recording (1 kHz, or 500 Hz at its own speed): one physics step per point,
             # so the arm keeps to the run's time stamps, rather than a refusal no flag could mend
+            # (a scenario's [robot] sim_rate is the user's to raise: check_motors refuses it)
             rate = float(min(MAX_SIM_RATE, math.ceil(1 / setup.dt - 1e-9)))
             notes = (f"physics at {rate:g} Hz, not {config.sim_rate:g} Hz: one step per path point of "
                      f"{setup.dt * 1e3:.3g} ms",)
@@ -235,6 +236,11 @@ def plan_sim(request: SimRequest) -> SimPlan:
     return SimPlan(request, sc.name, setup, plans, res, started=started)
 
 
+def steps_fit(setup: RobotSetup) -> bool:
+    """Whether each path point gets at least one physics step (a kinematic arm takes none)."""
+    return setup.kinematic or setup.dt * setup.config.sim_rate >= 1 - 1e-9
+
+
 def check_motors(request: SimRequest, setup: RobotSetup, pushes: tuple[Push, ...], n_points: int) -> tuple[Push, ...]:
     """The pushes of every run (``request.pushes``, else the scenario's ``pushes``), checked
     for runs of ``n_points`` path points; a one-line :class:`RobotError` for a path step shorter
@@ -243,7 +249,7 @@ def check_motors(request: SimRequest, setup: RobotSetup, pushes: tuple[Push, ...
     if request.control is not None and request.control not in CONTROL_MODES:
         raise RobotError(f"control: expected one of {', '.join(CONTROL_MODES)}, got {request.control!r}")
     rate, scale = setup.config.sim_rate, setup.config.time_scale
-    if not setup.kinematic and setup.dt * rate < 1 - 1e-9:  # a point gets at least one physics step
+    if not steps_fit(setup):
         least = math.ceil(1e3 * scale / (setup.dt * rate)) / 1e3
         fix = (f"give --time-scale {least:g} or more, or a higher [robot] sim_rate" if least <= MAX_TIME_SCALE
                else f"give a [robot] sim_rate of {math.ceil(1 / setup.dt):g} Hz or more")
