@@ -28,11 +28,12 @@ from ..errors import DataError, MissingExtraError
 from ..limits import MAX_SWEEP_POINTS
 from ..processes import Pool, default_workers
 from ..scenario import Scenario, find_scenario, shadowing_note, shipped_scenarios
-from . import paper
+from . import paper, stats
 from .columns import TABLE_CSVS
 from .cluster import run_on_dask
-from .decision import decision_row
+from .decision import decision_row, summarise_decision
 from .perturbation import PerturbationResult, run_perturbation
+from .perturbation import summarise as summarise_pushes
 from .reproduce import (ReproduceResult, evaluate, fit_acceleration_model, fit_scenario, run_reproduce,
                         scenario_rollout)
 from .arm_runs import execute_all, scenario_setup
@@ -93,6 +94,50 @@ class TableResult:
     pushes: dict[str, PerturbationResult] = field(default_factory=dict)
     wall_time_s: float = 0.0
     notes: list[str] = field(default_factory=list)  # scenarios left out and why, the fits' warnings
+    # the summaries below, each computed once: (which, scenario, hmms) -> rows
+    _summaries: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def _summary(self, key: tuple, compute: Callable[[], list[dict]]) -> list[dict]:
+        if key not in self._summaries:
+            self._summaries[key] = compute()
+        return self._summaries[key]
+
+    def comparison(self, name: str, hmms: int = 1) -> list[dict]:
+        """Scenario ``name``'s rows of ``comparison.csv`` for the runs with ``hmms`` HMMs, per
+        method (:func:`~hmmr_bullet.experiments.stats.comparison`)."""
+        return self._summary(("comparison", name, hmms),
+                             lambda: stats.comparison(self.rows, name, self.config.methods, hmms))
+
+    def comparison_rows(self) -> list[dict]:
+        """Every row of ``comparison.csv``: each scenario's, with one HMM then two."""
+        return [c for sc in self.scenarios for h in (1, 2) for c in self.comparison(sc.name, h)]
+
+    def two_hmm_comparison(self, name: str) -> list[dict]:
+        """Scenario ``name``'s one-HMM against two-HMM runs, per method
+        (:func:`~hmmr_bullet.experiments.stats.two_hmm_comparison`)."""
+        return self._summary(("two_hmms", name, 0),
+                             lambda: stats.two_hmm_comparison(self.rows, name, self.config.methods))
+
+    def sweep_summary(self, name: str) -> list[dict]:
+        """Scenario ``name``'s switch points per method over seeds
+        (:func:`~hmmr_bullet.experiments.stats.sweep_summary`)."""
+        return self._summary(("sweep", name, 0), lambda: stats.sweep_summary(self.sweep, name, self.config.methods))
+
+    def decision_summary(self, name: str) -> list[dict]:
+        """Scenario ``name``'s rows of ``decision_summary.csv``
+        (:func:`~hmmr_bullet.experiments.decision.summarise_decision`; none without a boundary)."""
+        return self._summary(("decision", name, 0),
+                             lambda: summarise_decision(self.decision, self.sweep, name, self.config.methods))
+
+    def decision_summaries(self) -> list[dict]:
+        """Every row of ``decision_summary.csv``."""
+        return [r for sc in self.scenarios for r in self.decision_summary(sc.name)]
+
+    def push_summary(self, name: str) -> list[dict]:
+        """Scenario ``name``'s pushed runs per method, loop and push
+        (:func:`~hmmr_bullet.experiments.perturbation.summarise`)."""
+        return self._summary(("pushes", name, 0),
+                             lambda: summarise_pushes(self.perturbation, name, self.config.methods))
 
     def scenario(self, name: str) -> Scenario:
         """The scenario called ``name``."""

@@ -5,6 +5,7 @@ and :func:`~hmmr_bullet.output.figures.pushed_runs_figure`."""
 from __future__ import annotations
 
 from ..experiments import perturbation as pert
+from ..experiments.table import TableResult
 from .markdown import md_table, percent
 
 def _rate(s: dict) -> str:
@@ -16,14 +17,17 @@ def _sec(v) -> str:
     return "–" if v is None else f"{v:.2f}"
 
 
-def section(number: int, scenarios: list, rows: list[dict], displacement: dict[str, dict[str, float]],
-            forces: dict[str, dict[str, float]], stiffness: dict[str, float], methods, img) -> list[str]:
-    """The report's perturbation section (its number, the table's scenarios that ran it, the
-    rows of every pushed run, per scenario the free arm's displacement (m) and the force (N)
-    of each push size and the arm's stiffness (N/m)); ``img(key, alt)`` links a figure."""
+def section(number: int, res: TableResult, img) -> list[str]:
+    """The report's perturbation section, numbered ``number``, of the table ``res`` (its pushed
+    runs, per scenario the free arm's displacement (m) and the force (N) of each push size and
+    the arm's stiffness (N/m)); ``img(key, alt)`` links a figure."""
+    rows, methods = res.perturbation, res.config.methods
     if not rows:
         return []
-    names = [sc.name for sc in scenarios]
+    names = list(res.pushes)
+    displacement = {n: res.pushes[n].displacement for n in names}
+    forces = {n: res.pushes[n].forces for n in names}
+    stiffness = {n: res.pushes[n].stiffness for n in names}
     seeds = sorted({r["seed"] for r in rows})
     closed = [c for c in pert.conditions() if c.loop == "closed"]
     opened = [c for c in pert.conditions() if c.loop == "open"]
@@ -44,7 +48,7 @@ def section(number: int, scenarios: list, rows: list[dict], displacement: dict[s
                                                         for s in pert.PUSH_SIZES] for n in names]),
          "\nThe free arm's displacement is measured: the arm held still at the start, pushed alone, its peak "
          "distance from where it was held.\n"]
-    summaries = {n: pert.summarise(rows, n, methods) for n in names}
+    summaries = {n: res.push_summary(n) for n in names}
     for n in names:
         by = {(s["method"], s["loop"], s["size"], s["time"]): s for s in summaries[n]}
         L.append(f"### {n}\n")

@@ -12,12 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..experiments.decision import summarise_decision
 from ..experiments.paper import SWITCH_AT as PAPER_SWITCH_AT
 from ..experiments.paper import TABLE1_M as PAPER_TABLE1_M
-from ..experiments.stats import (ALPHA, COMPARABLE_RATIO, comparable, comparison, holm, median_iqr, paired_test,
-                                 readings, seed_means, success_by_start, sweep_summary, table1_over_seeds,
-                                 two_hmm_comparison, wilson)
+from ..experiments.stats import (ALPHA, COMPARABLE_RATIO, comparable, holm, median_iqr, paired_test, readings,
+                                 seed_means, success_by_start, table1_over_seeds, wilson)
 from ..experiments.table import TableResult
 from . import perturbation
 from .markdown import code_list, md_table, percent
@@ -266,22 +264,21 @@ def _first(res: TableResult, flag: str) -> str | None:
 
 def render_verdicts(res: TableResult) -> list[str]:
     """One Markdown sentence per claim of the paper that the run tested."""
-    methods = res.config.methods
-    comp = {sc.name: comparison(res.rows, sc.name, methods) for sc in res.scenarios}
+    comp = {sc.name: res.comparison(sc.name) for sc in res.scenarios}
     robot, paper_v = _first(res, "table1"), _first(res, "paper_switch_point")
     crossing, two_hmms = _first(res, "crossing"), _first(res, "two_hmms")
     verdicts = []
     if res.sim:
         verdicts.append(verdict_table1(res.sim, robot))
     if paper_v in res.sweep_types:
-        verdicts += verdict_switch(sweep_summary(res.sweep, paper_v, methods), res.scenario(paper_v))
+        verdicts += verdict_switch(res.sweep_summary(paper_v), res.scenario(paper_v))
     if paper_v is not None:
         verdicts.append(verdict_biased_v(res.rows, res.scenario(paper_v), res.decision))
     if crossing is not None:
         verdicts.append(verdict_crossing(res.rows, comp[crossing], crossing))
         verdicts.append(verdict_overcommit(comp[crossing], res.rows, crossing))
     if two_hmms is not None:
-        verdicts += verdict_m(comp[two_hmms], two_hmm_comparison(res.rows, two_hmms, methods), two_hmms)
+        verdicts += verdict_m(comp[two_hmms], res.two_hmm_comparison(two_hmms), two_hmms)
     return [v for v in verdicts if v]
 
 
@@ -289,11 +286,11 @@ def render_verdicts(res: TableResult) -> list[str]:
 def render_report(res: TableResult, out: Path, figures: dict[str, Path]) -> str:
     """The text of ``REPORT.md`` (``figures``: name -> path of the figures written beside it):
     the run's settings, the verdicts, then one section per experiment the run made."""
-    comp = {sc.name: comparison(res.rows, sc.name, res.config.methods) for sc in res.scenarios}
+    comp = {sc.name: res.comparison(sc.name) for sc in res.scenarios}
     img = lambda key, alt: _img(figures, key, out, alt)  # noqa: E731
     sections = [_head(res), _comparison_section(res, comp, img), _table1_section(res, img),
                 _switch_section(res, img), _crossing_section(res, comp, img), _two_hmm_section(res),
-                _readings_section(res), _perturbation_section(res, img), _fits_section(res)]
+                _readings_section(res), perturbation.section(8, res, img), _fits_section(res)]
     return "\n".join(line for lines in sections for line in lines)
 
 
@@ -458,7 +455,7 @@ def _switch_section(res: TableResult, img) -> list[str]:
             [f"`{r['method']}`", " ".join("none" if v is None else f"{v:.3f}" for v in r["per_seed"]),
              _f(r["median"]), f"{_f(r['q25'])}–{_f(r['q75'])}", f"{r['clean']}/{r['n_seeds']}",
              _f(r["paper"], ".2f") if sc.experiments.paper_switch_point else "–"]
-            for r in sweep_summary(res.sweep, name, res.config.methods)]))
+            for r in res.sweep_summary(name)]))
         L.append("\n" + img(f"{name}_switch_point", "switch point") + "\n")
         if sw.decides:
             L += _decision_block(res, sc, img)
@@ -469,7 +466,7 @@ def _decision_block(res: TableResult, sc, img) -> list[str]:
     """One scenario's decision accuracy: per method over the line's seeds, with the seeds
     that never split the window and the switch point against the first states' durations."""
     sw, u = sc.sweep, sc.units
-    summary = summarise_decision(res.decision, res.sweep, sc.name, res.config.methods)
+    summary = res.decision_summary(sc.name)
     if not summary:
         return []
     dec = [r for r in res.decision if r["scenario"] == sc.name]
@@ -535,7 +532,7 @@ def _two_hmm_section(res: TableResult) -> list[str]:
     two_hmms = _first(res, "two_hmms")
     if two_hmms is None:
         return []
-    two = two_hmm_comparison(res.rows, two_hmms, res.config.methods)
+    two = res.two_hmm_comparison(two_hmms)
     L = [f"## 6. {two_hmms} with two HMMs (the paper's section 4.2)\n"]
     L.append("The second HMM is fitted on [velocity, acceleration] (accelerations by Savitzky-Golay); its "
              "regressed acceleration, activated by the same rule on the current velocity, is added to the "
@@ -573,15 +570,6 @@ def _readings_section(res: TableResult) -> list[str]:
     return L
 
 
-def _perturbation_section(res: TableResult, img) -> list[str]:
-    """Section 8: the pushed runs (:func:`hmmr_bullet.output.perturbation.section`)."""
-    if not res.perturbation:
-        return []
-    names = list(res.pushes)
-    return perturbation.section(8, [res.scenario(n) for n in names], res.perturbation,
-                                {n: res.pushes[n].displacement for n in names},
-                                {n: res.pushes[n].forces for n in names},
-                                {n: res.pushes[n].stiffness for n in names}, res.config.methods, img)
 
 
 def _fits_section(res: TableResult) -> list[str]:

@@ -16,9 +16,6 @@ from ..atomic import atomic_write
 from ..experiments.columns import (COMPARISON_COLUMNS, DECISION_COLUMNS, DECISION_SUMMARY_COLUMNS, MAP_COLUMNS,
                                    PERTURBATION_COLUMNS, RUN_COLUMNS, TABLE_CSVS, TABLE_SIM_COLUMNS,
                                    TABLE_SWEEP_COLUMNS)
-from ..experiments.decision import summarise_decision
-from ..experiments.perturbation import summarise as summarise_pushes
-from ..experiments.stats import comparison
 from ..experiments.table import JobResult, TableResult
 from ..robot.description import describe
 from ..scenario import Scenario
@@ -103,13 +100,13 @@ def _write_set(res: TableResult, out: Path, pool: FigurePool,
     cfg, methods = res.config, res.config.methods
     # the pool draws while this process writes the files and the report's statistics
     figs = make_figures(res, out / "figures", pool, drawn) if drawn is not None else {}
-    comp = [c for sc in res.scenarios for h in (1, 2) for c in comparison(res.rows, sc.name, methods, h)]
+    comp = res.comparison_rows()
     contents = {  # name -> (rows, columns), for the files of the experiments the table ran
         "runs.csv": lambda: (res.rows, RUN_COLUMNS),
         "comparison.csv": lambda: (comp, COMPARISON_COLUMNS),
         "sweep.csv": lambda: (res.sweep, TABLE_SWEEP_COLUMNS),
         "decision.csv": lambda: (res.decision, DECISION_COLUMNS),
-        "decision_summary.csv": lambda: (decision_summaries(res), DECISION_SUMMARY_COLUMNS),
+        "decision_summary.csv": lambda: (res.decision_summaries(), DECISION_SUMMARY_COLUMNS),
         "sim.csv": lambda: (res.sim, TABLE_SIM_COLUMNS),
         "perturbation.csv": lambda: (res.perturbation, PERTURBATION_COLUMNS),
         "decision_maps.csv": lambda: (_map_rows(res), MAP_COLUMNS),
@@ -137,11 +134,6 @@ def _map_rows(res: TableResult) -> list[dict]:
             for j in range(len(mp.ys)) for i in range(len(mp.xs))]
 
 
-def decision_summaries(res: TableResult) -> list[dict]:
-    """Every scenario's :func:`~hmmr_bullet.experiments.decision.summarise_decision` rows."""
-    return [r for sc in res.scenarios for r in summarise_decision(res.decision, res.sweep, sc.name, res.config.methods)]
-
-
 def make_figures(res: TableResult, fig_dir: Path, pool: FigurePool | None = None,
                  drawn: dict[str, Path] | None = None) -> dict[str, Path]:
     """Every figure of the report, in the paper's style; returns name -> path under
@@ -165,13 +157,13 @@ def make_figures(res: TableResult, fig_dir: Path, pool: FigurePool | None = None
         if sc.name in res.sweep_types:
             draw(f"{sc.name}_switch_point", "switch_point_figure", sc, res.switch_values(sc.name),
                  res.sweep_types[sc.name], list(cfg.line_seeds), res.paper_switch_points(sc.name))
-            summary = summarise_decision(res.decision, res.sweep, sc.name, cfg.methods)
+            summary = res.decision_summary(sc.name)
             if summary:
                 draw(f"{sc.name}_switch_gap", "switch_gap_figure", sc, summary)
     if res.pushes:
         names = list(res.pushes)
         draw("perturbation_success", "push_success_figure", names,
-             {n: summarise_pushes(res.perturbation, n, cfg.methods) for n in names},
+             {n: res.push_summary(n) for n in names},
              {n: res.pushes[n].displacement for n in names}, cfg.methods)
         for n, pushed in res.pushes.items():
             draw(f"{n}_pushed_runs", "pushed_runs_figure", res.scenario(n), pushed.runs, cfg.methods)

@@ -303,3 +303,21 @@ def test_a_bad_sweep_step_is_one_line_with_the_sweep_key_s_range(step):
     with pytest.raises(DataError, match=r"^sweep step: expected a number in \(0, 2e\+06\], got ") as e:
         check_config(TableConfig(seeds=(0,), sweep_step=step))
     assert "\n" not in str(e.value)
+
+
+def test_a_table_s_summaries_are_computed_once_by_experiments(tables):
+    """The set's writer and the report read the summaries from the result: each is made once,
+    and is what experiments.stats and experiments.decision make of the rows."""
+    from hmmr_bullet.experiments import stats
+    from hmmr_bullet.experiments.decision import summarise_decision
+
+    res, _ = tables[1]
+    methods = res.config.methods
+    assert res.comparison("v_shape") is res.comparison("v_shape")
+    assert res.comparison("m_shape", 2) == stats.comparison(res.rows, "m_shape", methods, 2)
+    assert res.comparison_rows() == [c for sc in res.scenarios for h in (1, 2)
+                                     for c in stats.comparison(res.rows, sc.name, methods, h)]
+    assert res.decision_summaries() == [r for sc in res.scenarios
+                                        for r in summarise_decision(res.decision, res.sweep, sc.name, methods)]
+    assert res.sweep_summary("v_shape") == stats.sweep_summary(res.sweep, "v_shape", methods)
+    assert res.decision_summary("v_shape") and res.comparison_rows()
