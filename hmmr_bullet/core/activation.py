@@ -492,7 +492,7 @@ class HMMRDelayed(ActivationRule):
 
 
 #: The method registry: the one place that lists the reproduction methods. Everything else
-#: (CLI choices, scenario checks, tables, figure colours) derives from it.
+#: (CLI choices, scenario checks, tables, the figures' methods) derives from it.
 RULES: dict[str, type[ActivationRule]] = {r.name: r for r in (GMM, Calinon, HMMR, HMMRFwdStar, HMMREq3,
                                                                 HMMRMaxProduct, BCF, HMMRDelayed)}
 
@@ -513,4 +513,4 @@ def methods() -> tuple[str, ...]:
     return tuple(RULES)
 
 
-METHODS = methods()  # the methods shipped with the package
+METHODS = tuple(r.name for r in SHIPPED)  # the methods shipped with the package (all: methods())

@@ -8,15 +8,27 @@ import functools
 
 import matplotlib
 
+from ..core.activation import methods as registered_methods
+
 # Okabe-Ito (and Tol's indigo for hmmr_eq3, apart from the grey demonstrations): colours that
 # colour-blind readers can tell apart; one colour per method in every figure
 _COLOURS = {"gmm": "#E69F00", "calinon": "#009E73", "hmmr": "#CC79A7", "hmmr_fwdstar": "#D55E00",
             "hmmr_eq3": "#332288", "hmmr_maxproduct": "#56B4E9", "bcf": "#0072B2", "hmmr_delayed": "#882255"}
 
 
+# for rules a user registers, in their order (Tol's muted colours apart from the types' and the
+# shipped methods'); black past them
+_SPARE = ("#88CCEE", "#44AA99", "#117733", "#999933", "#AA4499")
+
+
 def method_colour(method: str) -> str:
-    """The colour of ``method`` in every figure (a registered method without its own is black)."""
-    return _COLOURS.get(method, "k")
+    """The colour of ``method`` in every figure: a shipped method's own, a registered one's a
+    spare colour by its place among the registered ones (black past the spares)."""
+    if method in _COLOURS:
+        return _COLOURS[method]
+    added = [m for m in registered_methods() if m not in _COLOURS]
+    k = added.index(method) if method in added else len(_SPARE)
+    return _SPARE[k] if k < len(_SPARE) else "k"
 
 
 #: demonstration colours per type (Tol's grey, sand, pale blue, rose): light, so the methods'

@@ -25,6 +25,7 @@ from matplotlib.patches import Rectangle
 
 from hmmr_bullet import Scenario
 from hmmr_bullet.cli import main
+from hmmr_bullet.output.figure_style import TYPE_COLOURS
 from hmmr_bullet.output.figures import method_colour
 
 METHODS = ["gmm", "hmmr"]
@@ -602,3 +603,19 @@ def test_a_dollar_in_a_user_s_names_is_drawn_as_written(tmp_path, drawn_figures)
     drawers = {getattr(m, n) for m in (figures, push_figures) for n in dir(m)
                if n.endswith("_figure") and n != "save_figure"}
     assert len(drawers) == 11 and all(getattr(f, "literal_text", False) for f in drawers)
+
+
+def test_a_registered_rule_gets_a_colour_of_its_own():
+    """Rules a user registers were all black: two of them could not be told apart."""
+    from hmmr_bullet.core.activation import RULES, SHIPPED, Calinon, register
+
+    shipped = {to_hex(method_colour(r.name)) for r in SHIPPED}
+    added = [register(type(f"Mine{k}", (Calinon,), {"name": f"mine_{k}"})).name for k in range(6)]
+    try:
+        colours = [to_hex(method_colour(m)) for m in added]
+        assert len(shipped) == len(SHIPPED) and len(set(colours[:5])) == 5 and not set(colours[:5]) & shipped
+        assert colours[5] == "#000000"  # past the spare colours
+        assert not set(colours[:5]) & {to_hex(c) for c in TYPE_COLOURS}  # apart from the demonstrations' too
+    finally:
+        for m in added:
+            del RULES[m]
