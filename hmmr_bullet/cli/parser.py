@@ -16,7 +16,7 @@ from ..limits import (BAXTER_SIDES, EXPORT_RATE_HZ, MAX_COORD, MAX_GRID, MAX_TIM
                       RATE_HZ, grid_problem)
 from ..errors import RobotError
 from ..experiments.table_config import SEED_COUNT, SIM_MODES, SWEEP_STEP, TableConfig
-from ..interval import Interval
+from ..interval import NUMBER, Interval
 from ..scenario.config import SCHEMA
 from ..robot.description import CONTROL_MODES, robot_names
 from ..robot.push import Push
@@ -60,12 +60,10 @@ def push(text: str) -> Push:
     """An argparse type: ``AT,FX,FY,FZ,DURATION`` (s, N, N, N, s) as a :class:`Push`, within
     the bounds of :mod:`hmmr_bullet.limits`."""
     form = f"expected AT,FX,FY,FZ,DURATION (s from the start, N in the base frame, s), got {text!r}"
-    try:
-        if "_" in text:  # Python reads "1_0" as 10
-            raise ValueError(text)
-        values = [float(v) for v in text.split(",")]
-    except ValueError:
-        raise argparse.ArgumentTypeError(form) from None
+    parts = [v.strip() for v in text.split(",")]
+    if not all(NUMBER.fullmatch(v) for v in parts):  # spelled as every number is (not Python's "1_0")
+        raise argparse.ArgumentTypeError(form)
+    values = [float(v) for v in parts]
     if len(values) != 5:
         raise argparse.ArgumentTypeError(form)
     try:
