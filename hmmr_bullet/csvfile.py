@@ -9,7 +9,7 @@ import csv
 from pathlib import Path
 
 from .errors import DataError
-from .filekind import not_a_file
+from .filekind import other_kind
 from .limits import MAX_CSV_BYTES
 
 
@@ -37,9 +37,9 @@ def read_rows(path: Path, what: str, too_large: str = "") -> list[tuple[int, lis
         One line naming ``path``: larger than :data:`~hmmr_bullet.limits.MAX_CSV_BYTES`, not
         UTF-8 text, malformed CSV (the line), or unreadable (the reason).
     """
-    kind = not_a_file(path)
+    kind = other_kind(path)
     if kind:  # a pipe or a device would be read forever
-        raise DataError(f"{path}: no such file" if kind == "missing" else f"{path}: {kind}, not a CSV file")
+        raise DataError(f"{path}: {kind}, not a CSV file")
     try:
         size = path.stat().st_size
         if size > MAX_CSV_BYTES:

@@ -1,6 +1,7 @@
-"""What a path a user names is, before it is read: reading a named pipe waits for a writer
-forever, and a device such as ``/dev/zero`` never ends, so every reader of a user's file (a
-scenario, a CSV, a bag, a URDF) asks :func:`not_a_file` first."""
+"""What stands at a path a user names, before it is read: reading a named pipe waits for a
+writer forever, and a device such as ``/dev/zero`` never ends. The readers of a scenario, a
+CSV, a URDF and a bag's files, and the output lock, ask :func:`other_kind` first; the model and
+demonstration readers accept regular files only (``Path.is_file``) and say so in their words."""
 
 from __future__ import annotations
 
@@ -10,16 +11,18 @@ import stat
 from pathlib import Path
 
 
-def not_a_file(path: str | Path) -> str | None:
-    """What ``path`` is if it is not a regular file (or a link to one), for a message:
-    ``"a folder"``, ``"a named pipe (FIFO)"``, ``"a device"``, ``"a socket"``, ``"a link to
-    nothing"``, ``"a loop of links"``, ``"missing"``; None for a regular file."""
+def other_kind(path: str | Path) -> str | None:
+    """What stands at ``path`` if it is there and is not a regular file (or a link to one), for
+    a message: ``"a folder"``, ``"a named pipe (FIFO)"``, ``"a device"``, ``"a socket"``, ``"a
+    link to nothing"``, ``"a loop of links"``. None for a regular file, for nothing there, and
+    for a path that cannot be looked at (a folder of it not a folder, no permission): the
+    reader's own error then says why."""
     try:
         mode = os.stat(path).st_mode
     except FileNotFoundError:
-        return "a link to nothing" if os.path.islink(path) else "missing"
-    except OSError as e:  # ELOOP: a loop of links; EACCES on a folder of the path
-        return "a loop of links" if e.errno == errno.ELOOP else f"unreadable ({e.strerror or type(e).__name__})"
+        return "a link to nothing" if os.path.islink(path) else None
+    except OSError as e:
+        return "a loop of links" if e.errno == errno.ELOOP else None
     if stat.S_ISREG(mode):
         return None
     if stat.S_ISDIR(mode):

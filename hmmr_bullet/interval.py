@@ -9,8 +9,11 @@ each hold their range as an :class:`Interval`, so a bound reads the same in ever
 from __future__ import annotations
 
 import math
+import numbers
 import re
 from dataclasses import dataclass
+
+import numpy as np
 
 #: how a number is written, in a CSV cell or on the command line: plain decimals (nan and inf
 #: too, which a range then refuses in its own words), not Python's underscores ('1_000' is 1000
@@ -47,11 +50,21 @@ class Interval:
 
     def holds(self, v: float) -> bool:
         """Whether the number ``v`` (already an int or a float) is in the interval; a float must
-        be finite."""
-        if self.kind != "int" and not math.isfinite(v):
+        be finite (an int past float64, ``10**400``, is not)."""
+        try:
+            if self.kind != "int" and not math.isfinite(v):
+                return False
+        except OverflowError:
             return False
         return (self.low is None or (v > self.low if self.strict_low else v >= self.low)) and (
             self.high is None or v <= self.high)
+
+    def accepts(self, v) -> bool:
+        """Whether ``v``, any Python or numpy value, is a number in the interval: a real number
+        (an integer for an ``"int"`` interval), not a bool, and :meth:`holds`."""
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
+            return False
+        return (self.kind != "int" or isinstance(v, numbers.Integral)) and self.holds(v)
 
     def words(self, fmt=bound_text) -> str:
         """The range in words: ``"in [1, 500]"``, ``"in (0, 1]"``, ``"> 0"``, ``"<= 5"``; ``""``

@@ -72,7 +72,7 @@ def bounds_table() -> str:
     README holds what this returns (a test compares them)."""
     n, bar = pretty, "&#124;"
     rows = [
-        (f"steps of a demonstration or a reproduction (`n_steps`, `--steps`)",
+        ("steps of a demonstration or a reproduction (`n_steps`, `--steps`)",
          f"{n(MAX_STEPS, 'int')} (the DTW of M2 holds three T x T matrices: {_mb(3 * MAX_STEPS**2 * 8)})"),
         ("start points in one rollout",
          f"{n(MAX_STARTS, 'int')}, and steps x starts x (2D + K) x 8 bytes within the budget"),
@@ -129,12 +129,13 @@ VELOCITY_PREFIX = "v_"
 def name_problem(name: str) -> str | None:
     """What is wrong with ``name`` as a name the results show (a coordinate, a type), to follow
     it in a message, or None: empty, longer than :data:`MAX_NAME_LENGTH`, or holding a control
-    character (a line break or a terminal's escape would garble the terminal and the CSVs)."""
+    character or a line or paragraph separator (a line break or a terminal's escape would
+    garble the terminal and the CSVs)."""
     if not name.strip():
         return "is empty"
     if len(name) > MAX_NAME_LENGTH:
         return f"is longer than {MAX_NAME_LENGTH} characters"
-    bad = next((c for c in name if unicodedata.category(c) in ("Cc", "Cs")), None)
+    bad = next((c for c in name if unicodedata.category(c) in ("Cc", "Cs", "Zl", "Zp")), None)
     return f"holds the control character {bad!r}" if bad else None
 
 

@@ -30,7 +30,7 @@ def test_what_is_not_a_csv_is_one_line_naming_the_file(tmp_path, content, match)
 
 def test_unreadable_or_too_large_is_one_line(tmp_path, monkeypatch):
     (tmp_path / "folder.csv").mkdir()
-    for name, reason in (("folder.csv", "a folder, not a CSV file"), ("gone.csv", "no such file")):
+    for name, reason in (("folder.csv", "a folder, not a CSV file"), ("gone.csv", r"cannot read \(No such file or directory\)")):
         with pytest.raises(DataError, match=rf"{name}: {reason}$"):
             read_rows(tmp_path / name, "a guide CSV")
     path = tmp_path / "a.csv"

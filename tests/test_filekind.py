@@ -6,7 +6,7 @@ import os
 import pytest
 
 from hmmr_bullet.errors import DataError, RobotError, ScenarioError
-from hmmr_bullet.filekind import not_a_file
+from hmmr_bullet.filekind import other_kind
 
 
 def test_each_kind_of_path_is_named(tmp_path, fifo):
@@ -15,12 +15,12 @@ def test_each_kind_of_path_is_named(tmp_path, fifo):
     (tmp_path / "dangling").symlink_to(tmp_path / "nowhere")
     (tmp_path / "a").symlink_to(tmp_path / "b")
     (tmp_path / "b").symlink_to(tmp_path / "a")
-    kinds = {name: not_a_file(tmp_path / name) for name in ("file", "link", "dangling", "a", "nothing")}
+    kinds = {name: other_kind(tmp_path / name) for name in ("file", "link", "dangling", "a", "nothing")}
     assert kinds == {"file": None, "link": None, "dangling": "a link to nothing", "a": "a loop of links",
-                     "nothing": "missing"}
-    assert not_a_file(fifo("p")) == "a named pipe (FIFO)"
-    assert not_a_file(tmp_path) == "a folder" and not_a_file(os.devnull) == "a device"
-    assert not_a_file(tmp_path / "file" / "below").startswith("unreadable (")
+                     "nothing": None}  # nothing there: the reader's own "not found" says so
+    assert other_kind(fifo("p")) == "a named pipe (FIFO)"
+    assert other_kind(tmp_path) == "a folder" and other_kind(os.devnull) == "a device"
+    assert other_kind(tmp_path / "file" / "below") is None  # a file where a folder must be: the reader's error
 
 
 def test_a_scenario_a_csv_or_a_urdf_that_is_a_pipe_or_a_device_is_refused_unread(tmp_path, fifo):

@@ -55,3 +55,14 @@ def test_a_vector_key_s_entries_and_a_flag_s_number_share_the_interval():
         parse("0")
     # an entry without bounds is a coordinate's
     assert Field("vector", length=2).interval.describe() == "a number in [-1e+06, 1e+06]"
+
+
+def test_accepts_any_real_number_of_python_or_numpy_and_nothing_else():
+    import numpy as np
+
+    real = Interval("float", 0.0, 1e6, strict_low=True)
+    assert all(real.accepts(v) for v in (1, 0.5, np.float32(0.5), np.int64(3), 1e6))
+    assert not any(real.accepts(v) for v in (True, np.bool_(True), "0.5", None, 10**400, 0, math.nan, [1.0]))
+    assert not real.holds(10**400)  # an int past float64: not an OverflowError
+    whole = Interval("int", 1, 10)
+    assert whole.accepts(np.int32(3)) and not whole.accepts(2.0) and not whole.accepts(11)

@@ -17,7 +17,7 @@ from ..limits import (BAXTER_SIDES, EXPORT_RATE_HZ, MAX_COORD, MAX_GRID, MAX_TIM
 from ..errors import RobotError
 from ..experiments.table_config import SEED_COUNT, SIM_MODES, SWEEP_STEP, TableConfig
 from ..interval import NUMBER, Interval
-from ..scenario.config import SCHEMA
+from ..scenario.config import ROBOT_FIELDS as ROBOT
 from ..robot.description import CONTROL_MODES, robot_names
 from ..robot.push import Push
 from .flags import add_param_flags, number_type, param_type
@@ -25,7 +25,6 @@ from .flags import add_param_flags, number_type, param_type
 EXIT_BAD_INPUT = 2
 # the flags of the table's rows that commands name otherwise: their ranges and rules are the rows'
 SEED = param_type(PARAMS["random_state"])
-ROBOT = SCHEMA["robot"].fields  # the [robot] keys sim's flags override
 STEPS = param_type(replace(PARAMS["n_steps"], low=2))  # as a scenario's: one step shows no type
 
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..atomic import atomic_write
 from ..errors import ModelError, shown
-from ..limits import BAXTER_SIDES, MAX_NAME_LENGTH, position_names_problem
+from ..limits import BAXTER_SIDES, MAX_NAME_LENGTH, name_problem, position_names_problem
 from ..npy import Unreadable, load_arrays
 
 FORMAT_NAME = "hmmr_bullet.TrajectoryModel"  # the "format" of a saved model's metadata
@@ -187,6 +187,9 @@ def saved_names(meta: dict, D: int, n_types: int | None) -> dict[str, tuple[str,
         problem = position_names_problem(v) if key == "columns" and v is not None else None
         if problem:
             raise ModelError(f"metadata 'columns': {problem}")
+        bad = next(((x, p) for x in v or () for p in [name_problem(x)] if p), None)
+        if bad:  # a type's name: the terminal, the CSVs and the figures show it
+            raise ModelError(f"metadata '{key}': the name {shown(bad[0])} {bad[1]}")
         out[key] = None if v is None else tuple(v)
     return out
 
@@ -199,6 +202,9 @@ def saved_recording(meta: dict) -> dict[str, str | None]:
         v = meta.get(key)
         if v is not None and not (isinstance(v, str) and 0 < len(v) <= MAX_NAME_LENGTH):
             raise ModelError(f"metadata '{key}': expected a name of 1-{MAX_NAME_LENGTH} characters, got {shown(v)}")
+        problem = v is not None and name_problem(v)
+        if problem:
+            raise ModelError(f"metadata '{key}': the name {shown(v)} {problem}")
         if key == "units" and v not in (None, "m"):  # the one unit a recording is known in
             raise ModelError(f"metadata 'units': expected 'm' (metres and seconds) or none, got {shown(v)}")
         if key == "arm" and v not in (None, *BAXTER_SIDES):

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DataError
-from ..filekind import not_a_file
+from ..filekind import other_kind
 from ..interval import Interval
 from ..limits import MAX_SAMPLES
 
@@ -114,7 +114,7 @@ def check_files(path: Path) -> None:
     except OSError as e:
         raise DataError(f"{path}: cannot list the bag's folder ({e.strerror or type(e).__name__})") from None
     for f in files:
-        kind = not_a_file(f)
+        kind = other_kind(f)
         if kind:
             raise DataError(f"{f}: {kind}, not a file of a ROS bag")
 

@@ -60,7 +60,7 @@ from ..limits import (MAX_COORD, MAX_GAP_STEPS, MAX_SAMPLES, MAX_TIME_STAMP, MIN
                       name_problem, position_names_problem)
 from ..errors import DataError, shown
 from ..interval import NUMBER
-from ..filekind import not_a_file
+from ..filekind import other_kind
 from ..npy import Unreadable, load_arrays
 from .bags import BagTopic, check_complete, is_bag, read_bag, still_steps
 from .synthetic import Demonstrations
@@ -205,10 +205,11 @@ def _demonstrations_in(p: Path, bags: bool) -> list[Path]:
         elif f.suffix.lower() in EXTENSIONS and f.is_file():
             found.append(f)
         elif bags and f.suffix.lower() == ".bag":
-            raise DataError(f"{f}: {not_a_file(f) or 'not a bag'}, not a ROS bag (a .bag file, or a ROS 2 bag's "
+            raise DataError(f"{f}: {other_kind(f) or 'not a bag'}, not a ROS bag (a .bag file, or a ROS 2 bag's "
                             f"folder with metadata.yaml); move it out of {p}")
         elif bags and f.suffix.lower() in EXTENSIONS:
-            raise DataError(f"{f}: {not_a_file(f)}, not a demonstration file; move it out of {p}")
+            raise DataError(f"{f}: {other_kind(f) or 'not a regular file'}, not a demonstration file; move it out "
+                            f"of {p}")
     return found
 
 

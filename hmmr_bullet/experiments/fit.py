@@ -87,7 +87,7 @@ class FitRequest:
         if (self.urdf is None) != (self.ee_link is None):
             raise DataError("--urdf and --ee-link go together")
         gap = self.split_gap
-        if gap is not None and (isinstance(gap, bool) or not isinstance(gap, (int, float)) or not SPLIT_GAP.holds(gap)):
+        if gap is not None and not SPLIT_GAP.accepts(gap):
             raise DataError(f"--split-gap {shown(gap)}: give a pause {SPLIT_GAP.words()} s (a shorter one cannot be "
                             f"told from a turn)")
         joints = fk = name = base = None

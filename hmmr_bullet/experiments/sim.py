@@ -17,14 +17,14 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import RobotError, ScenarioError
+from ..errors import DataError, RobotError, ScenarioError
 from ..limits import MAX_SIM_RATE, MAX_TIME_SCALE
 from ..robot import describe
 from ..robot.description import CONTROL_MODES, check_side
 from ..robot.push import Push, check_pushes, run_seconds
 from ..robot.video import video_problem
 from ..scenario import Scenario
-from ..scenario.config import SCHEMA, RobotConfig, build, table_defaults
+from ..scenario.config import ROBOT_FIELDS, RobotConfig, build, table_defaults
 from ..scenario.schema import validate_value
 from .arm_runs import (Plan, RobotSetup, Run, execute_plans, plans_of, robot_setup, scenario_plans, table1,
                        video_paths)
@@ -32,7 +32,6 @@ from .reproduce import ModelRequest, ReproduceResult, run_model, run_reproduce
 
 #: the ``[robot]`` keys a request may override (its box, scale, time scale and plane)
 BOX_KEYS = ("workspace_centre", "workspace_size", "scale", "time_scale", "plane")
-ROBOT_KEYS = SCHEMA["robot"].fields
 
 
 @dataclass(frozen=True)
@@ -103,11 +102,15 @@ class SimRequest:
 
     def __post_init__(self):
         object.__setattr__(self, "methods", tuple(dict.fromkeys(self.methods)))
-        for key in BOX_KEYS:  # each checked as the [robot] key it overrides
+        for key in BOX_KEYS:  # each checked as the [robot] key it overrides, numpy's numbers as Python's
             v = getattr(self, key)
             if v is not None:
-                v = validate_value(list(v) if isinstance(v, (tuple, np.ndarray)) else v, ROBOT_KEYS[key], key,
-                                   "SimRequest")
+                v = v.tolist() if isinstance(v, (np.ndarray, np.generic)) else v
+                v = [x.item() if isinstance(x, np.generic) else x for x in v] if isinstance(v, (tuple, list)) else v
+                try:
+                    v = validate_value(v, ROBOT_FIELDS[key], key, "SimRequest")
+                except ScenarioError as e:
+                    raise DataError(str(e)) from None
                 object.__setattr__(self, key, tuple(v) if isinstance(v, list) else v)
         if self.model is None and self.scenario is not None:  # a model run's robot is in its file
             check_side(self.robot or self.scenario.robot.model, self.arm)

@@ -94,8 +94,9 @@ class TableResult:
     pushes: dict[str, PerturbationResult] = field(default_factory=dict)
     wall_time_s: float = 0.0
     notes: list[str] = field(default_factory=list)  # scenarios left out and why, the fits' warnings
-    # the summaries below, each computed once: (which, scenario, hmms) -> rows
-    _summaries: dict = field(default_factory=dict, repr=False, compare=False)
+    # the summaries below, each computed once from the rows, which are fixed once assembled
+    # (:func:`assemble`): (which, scenario, hmms) -> rows; a copy (dataclasses.replace) starts empty
+    _summaries: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def _summary(self, key: tuple, compute: Callable[[], list[dict]]) -> list[dict]:
         if key not in self._summaries:

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from ..core.activation import methods as registered_methods
+from ..core.params import PARAMS
 from ..errors import DataError, shown
 from ..interval import Interval
 from ..limits import MAX_SEED, MAX_SEEDS, grid_problem
@@ -17,6 +18,7 @@ if TYPE_CHECKING:
 
 SIM_MODES = ("physics", "kinematic", "off")  # how Table 1 runs on the robot
 SEED_COUNT = Interval("int", 1, MAX_SEEDS)  # seeds of a table, of its [sweep] lines
+SEED = PARAMS["random_state"].interval  # a seed's value
 SWEEP_STEP = SCHEMA["sweep"].fields["step"].interval  # a [sweep] step, and the table's override of it
 
 
@@ -72,8 +74,11 @@ class TableConfig:
 def check_config(cfg: TableConfig) -> None:
     """One-line :class:`DataError` for settings that cannot make a table."""
     known = registered_methods()
-    if not cfg.seeds or any(isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in cfg.seeds):
-        raise DataError(f"seeds: expected one or more integers >= 0, got {list(cfg.seeds)}")
+    if not cfg.seeds or not all(SEED.accepts(s) for s in cfg.seeds):
+        raise DataError(f"seeds: expected one or more integers {SEED.words()} (numpy and scikit-learn seeds are "
+                        f"below 2^32), got {shown(list(cfg.seeds))}")
+    if not SEED_COUNT.holds(len(cfg.seeds)):
+        raise DataError(f"seeds: {len(cfg.seeds):,} seeds; at most {SEED_COUNT.high:,}")
     if len(set(cfg.seeds)) != len(cfg.seeds):
         raise DataError(f"seeds: repeated seeds {list(cfg.seeds)}")
     if not cfg.methods or any(m not in known for m in cfg.methods) or len(set(cfg.methods)) != len(cfg.methods):
@@ -81,17 +86,13 @@ def check_config(cfg: TableConfig) -> None:
     problem = grid_problem(cfg.grid)
     if problem:
         raise DataError(f"grid: {problem}")
-    if max(cfg.seeds) > MAX_SEED:
-        raise DataError(f"seeds: at most {MAX_SEED} (numpy and scikit-learn seeds are below 2^32), "
-                        f"got {max(cfg.seeds)}")
     step = cfg.sweep_step
-    if step is not None and (isinstance(step, bool) or not isinstance(step, (int, float))
-                             or not SWEEP_STEP.holds(float(step))):
+    if step is not None and not SWEEP_STEP.accepts(step):
         raise DataError(f"sweep step: expected {SWEEP_STEP.describe()}, got {shown(step)}")
     if cfg.sim not in SIM_MODES:
         raise DataError(f"sim: expected physics, kinematic or off, got {cfg.sim!r}")
     n = cfg.sweep_seeds
-    if isinstance(n, bool) or not isinstance(n, int) or not SEED_COUNT.holds(n):
+    if not SEED_COUNT.accepts(n):
         raise DataError(f"sweep seeds: expected {SEED_COUNT.describe()}, got {shown(n)}")
     if max(cfg.line_seeds) > MAX_SEED:
         raise DataError(f"sweep seeds: {cfg.sweep_seeds} seeds from {min(cfg.line_seeds)} reach "

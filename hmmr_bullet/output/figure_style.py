@@ -16,9 +16,9 @@ _COLOURS = {"gmm": "#E69F00", "calinon": "#009E73", "hmmr": "#CC79A7", "hmmr_fwd
             "hmmr_eq3": "#332288", "hmmr_maxproduct": "#56B4E9", "bcf": "#0072B2", "hmmr_delayed": "#882255"}
 
 
-# for rules a user registers, in their order (Tol's muted colours apart from the types' and the
-# shipped methods'); black past them
-_SPARE = ("#88CCEE", "#44AA99", "#117733", "#999933", "#AA4499")
+# for rules a user registers, in their order: each at least 25 (CIE76 Delta E) from every
+# colour above and from the others (the shipped methods are at least 21 apart); black past them
+_SPARE = ("#117777", "#EE3377", "#997700", "#AA4499", "#663333")
 
 
 def method_colour(method: str) -> str:

@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 from ..errors import OutputError, cannot_write
-from ..filekind import not_a_file
+from ..filekind import other_kind
 
 LOCK_NAME = ".hmmr-bullet.lock"
 
@@ -100,7 +100,8 @@ class OutputLocks:
     def _lock(self, name: Path, path: Path, doing: str, flag: str) -> None:
         """Take the lock file ``path`` (its folder created if needed) of the output ``name``,
         for :meth:`hold` and :meth:`hold_entry`; ``doing`` and ``flag`` word the error."""
-        kind = not_a_file(path) if os.path.lexists(path) else None
+        # the entry itself, not a folder of its path (a loop of links at --out has its own message)
+        kind = other_kind(path) if os.path.lexists(path) else None
         if kind:  # a folder, a pipe or a dead link where the lock file goes (a pipe cannot be locked)
             raise OutputError(f"{path}: {kind}, where hmmr-bullet keeps the lock of {name}; remove it")
         try:

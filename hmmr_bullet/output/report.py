@@ -570,8 +570,6 @@ def _readings_section(res: TableResult) -> list[str]:
     return L
 
 
-
-
 def _fits_section(res: TableResult) -> list[str]:
     """The last section: how the fits went, per scenario."""
     L = ["## 9. Fits\n"]  # numbered as every section is, whether or not the ones before it ran

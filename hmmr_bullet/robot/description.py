@@ -23,7 +23,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from ..errors import RobotError
-from ..filekind import not_a_file
+from ..filekind import other_kind
 from ..limits import BAXTER_SIDES
 
 _JOINT_SUFFIXES = ("s0", "s1", "e0", "e1", "w0", "w1", "w2")
@@ -242,9 +242,11 @@ def urdf_path() -> pathlib.Path:
 
 def check_urdf_file(path: pathlib.Path) -> ET.Element:
     """Existence + well-formed XML with a <robot> root; returns the root element."""
-    kind = not_a_file(path)
-    if kind:
-        raise RobotError(f"{path}: URDF file not found" if kind == "missing" else f"{path}: {kind}, not a URDF file")
+    kind = other_kind(path)
+    if kind:  # a pipe or a device would be read forever
+        raise RobotError(f"{path}: {kind}, not a URDF file")
+    if not path.is_file():
+        raise RobotError(f"{path}: URDF file not found")
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as exc:

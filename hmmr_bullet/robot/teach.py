@@ -340,7 +340,7 @@ class Recorder:
 def physics_rate(rate: float) -> float:
     """The physics rate for samples at ``rate`` Hz: its least multiple of at least
     :data:`MIN_PHYSICS_RATE` (``rate`` in ``limits.RATE_HZ``)."""
-    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not RATE_HZ.holds(float(rate)):
+    if not RATE_HZ.accepts(rate):
         raise RobotError(f"rate: expected {RATE_HZ.describe()} Hz, got {rate!r}")
     return rate * max(1, math.ceil(MIN_PHYSICS_RATE / rate - 1e-9))
 
@@ -481,8 +481,9 @@ class TeachSession:
 
     def _write(self) -> None:
         rec = self.recorder.stop()
-        if rec is None or len(rec) < 2:
-            self.say("recording too short: nothing written")
+        if rec is None or len(rec) < MIN_SAMPLES:  # fit would refuse it
+            self.say(f"recording too short ({0 if rec is None else len(rec)} samples; a demonstration needs at least "
+                     f"{MIN_SAMPLES}): nothing written")
             return
         path = write_recording(rec, next_recording(self.out, self.kind))
         self.written.append(path)

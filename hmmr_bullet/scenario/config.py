@@ -186,6 +186,10 @@ SCHEMA: dict[str, Field] = {
 }
 
 
+#: the keys of ``[robot]``: ``sim``'s flags and requests that override one check it as the key
+ROBOT_FIELDS: dict[str, Field] = SCHEMA["robot"].fields or {}
+
+
 def table_defaults(key: str) -> dict[str, Any]:
     """The defaults of the top-level table ``key``, validated like a file's."""
     return validate({}, SCHEMA[key].fields or {}, f"[{key}]", "<defaults>")

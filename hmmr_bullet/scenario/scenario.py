@@ -24,7 +24,7 @@ from ..core.velocity import savgol_velocity
 from ..data.synthetic import Demonstrations, synthesise
 from ..core.params import PARAMS, check_rollout_options
 from ..errors import DataError, HmmrError, RobotError, ScenarioError
-from ..filekind import not_a_file
+from ..filekind import other_kind
 from ..limits import MAX_NESTING, MAX_SCENARIO_BYTES, MAX_SWEEP_POINTS
 from .config import (SCHEMA, SWEEP_KEYS, DemonstrationConfig, ExperimentsConfig, ModelConfig, ReproductionConfig,
                      RobotConfig, ScoringConfig, SweepConfig, build, table_defaults)
@@ -225,8 +225,8 @@ class Scenario:
                 raise ValueError(path)
             if not p.exists():  # a shipped scenario's name (find_scenario says so of a missing path)
                 p = find_scenario(str(path))
-            kind = not_a_file(p)
-            if kind and kind != "missing":  # a pipe or a device would be read forever
+            kind = other_kind(p)
+            if kind:  # a pipe or a device would be read forever
                 raise ScenarioError(f"{p}: {kind}, not a scenario file")
             if p.is_file() and p.stat().st_size > MAX_SCENARIO_BYTES:
                 raise ScenarioError(f"{p}: {p.stat().st_size:,} bytes; a scenario file has at most "

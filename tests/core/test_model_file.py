@@ -155,6 +155,11 @@ CASES = {
     # a sim would take the model for one of unknown units and scale it into the arm's box
     "not a side of Baxter": (lambda src, dst: _rewrite(src, dst, meta={"arm": "middle"}),
                              r"metadata 'arm': expected 'left' or 'right' \(Baxter's side\), got 'middle'"),
+    # names the terminal, the CSVs and the figures show
+    "escape in a type name": (lambda src, dst: _rewrite(src, dst, meta={"type_names": ["up\x1b[31m", "down"]}),
+                              r"metadata 'type_names': the name 'up\\x1b\[31m' holds the control character '\\x1b'"),
+    "line break in the frame": (lambda src, dst: _rewrite(src, dst, meta={"frame": "base\u2028x"}),
+                                r"metadata 'frame': the name 'base\\u2028x' holds the control character '\\u2028'"),
     "units not metres": (lambda src, dst: _rewrite(src, dst, meta={"units": "mm"}),
                          r"metadata 'units': expected 'm' \(metres and seconds\) or none, got 'mm'"),
     # the value quoted as every message quotes one: its repr, cut to 60 characters

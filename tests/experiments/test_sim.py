@@ -202,10 +202,12 @@ def test_a_saved_model_runs_closed_loop_with_its_own_step(scenario_dir, tmp_path
 def test_a_request_s_box_is_checked_as_the_robot_keys_it_overrides(change, message):
     """The Python API's requests are checked as the command line's flags and a scenario's
     [robot] table are: one line, before anything runs."""
-    from hmmr_bullet.errors import ScenarioError
+    from hmmr_bullet.errors import DataError
     from hmmr_bullet.experiments.sim import SimRequest
 
-    with pytest.raises(ScenarioError, match=message):
+    with pytest.raises(DataError, match=message):
         SimRequest(("hmmr",), **change)
-    box = SimRequest(("hmmr",), workspace_size=np.array([0.2, 0.3, 0.4]), workspace_centre=[0.5, 0.0, 0.2])
-    assert box.workspace_size == (0.2, 0.3, 0.4) and box.workspace_centre == (0.5, 0.0, 0.2)
+    box = SimRequest(("hmmr",), workspace_size=np.array([0.2, 0.3, 0.4]), workspace_centre=[np.float64(0.5), 0, 0.2],
+                     scale=np.float32(0.25))  # numpy's numbers are numbers
+    assert box.workspace_size == (0.2, 0.3, 0.4) and box.workspace_centre == (0.5, 0.0, 0.2) and box.scale == 0.25
+    assert all(type(v) is float for v in (*box.workspace_size, *box.workspace_centre, box.scale))

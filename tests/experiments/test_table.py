@@ -293,7 +293,7 @@ def test_a_table_starts_no_more_workers_than_it_has_jobs(monkeypatch):
     assert started == [2] and len(res.fits) == 2
 
 
-@pytest.mark.parametrize("step", [0.0, -1.0, float("nan"), 3e6, "0.5", True])
+@pytest.mark.parametrize("step", [0.0, -1.0, float("nan"), 3e6, 10**400, "0.5", True])
 def test_a_bad_sweep_step_is_one_line_with_the_sweep_key_s_range(step):
     """The table's override of a [sweep] step has that key's range, from the Python API too
     (a string was a TypeError of numpy's)."""

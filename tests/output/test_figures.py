@@ -18,7 +18,7 @@ import termios
 
 import numpy as np
 import pytest
-from matplotlib.colors import to_hex
+from matplotlib.colors import to_hex, to_rgb
 from matplotlib.image import AxesImage
 from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
@@ -609,13 +609,28 @@ def test_a_registered_rule_gets_a_colour_of_its_own():
     """Rules a user registers were all black: two of them could not be told apart."""
     from hmmr_bullet.core.activation import RULES, SHIPPED, Calinon, register
 
-    shipped = {to_hex(method_colour(r.name)) for r in SHIPPED}
+    shipped = [method_colour(r.name) for r in SHIPPED]
     added = [register(type(f"Mine{k}", (Calinon,), {"name": f"mine_{k}"})).name for k in range(6)]
     try:
-        colours = [to_hex(method_colour(m)) for m in added]
-        assert len(shipped) == len(SHIPPED) and len(set(colours[:5])) == 5 and not set(colours[:5]) & shipped
-        assert colours[5] == "#000000"  # past the spare colours
-        assert not set(colours[:5]) & {to_hex(c) for c in TYPE_COLOURS}  # apart from the demonstrations' too
+        colours = [method_colour(m) for m in added]
+        assert to_hex(colours[5]) == "#000000"  # past the spare colours
+        others = shipped + list(TYPE_COLOURS)
+        # told apart from every method's and type's colour, and from one another, as the shipped
+        # methods are from one another (CIE76 Delta E, at least 21 among them)
+        assert min(_delta_e(a, b) for i, a in enumerate(shipped) for b in shipped[i + 1:]) > 20
+        assert min(_delta_e(c, o) for c in colours[:5] for o in others + [c2 for c2 in colours[:5] if c2 != c]) > 20
     finally:
         for m in added:
             del RULES[m]
+
+
+def _delta_e(a, b) -> float:
+    """CIE76 colour difference of two matplotlib colours (sRGB, D65)."""
+    def lab(c):
+        rgb = np.array(to_rgb(c))
+        lin = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+        xyz = np.array([[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]]) @ lin
+        f = np.cbrt(xyz / [0.95047, 1.0, 1.08883])
+        f = np.where(xyz / [0.95047, 1.0, 1.08883] > 216 / 24389, f, (24389 / 27 * xyz / [0.95047, 1.0, 1.08883] + 16) / 116)
+        return np.array([116 * f[1] - 16, 500 * (f[0] - f[1]), 200 * (f[1] - f[2])])
+    return float(np.linalg.norm(lab(a) - lab(b)))

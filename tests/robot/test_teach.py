@@ -195,7 +195,8 @@ def test_a_guide_out_of_reach_names_its_row(panda, tmp_path):
 
 def test_the_window_loop_reads_the_keys_and_writes_what_they_record(panda, tmp_path, monkeypatch):
     """run_gui on a headless arm, PyBullet's keyboard replaced by a script of key presses (one
-    per tick: type 2, start, 10 ticks, stop, start, 3 ticks, quit)."""
+    per tick: type 2, start, 10 ticks, stop, start, 3 ticks, quit). The second recording, 4
+    samples, is one fit would refuse: not written."""
     from hmmr_bullet.robot import teach
 
     script = iter(["2", " "] + [None] * 10 + [" ", " "] + [None] * 3 + ["q"])
@@ -208,9 +209,10 @@ def test_the_window_loop_reads_the_keys_and_writes_what_they_record(panda, tmp_p
     said = []
     panda.reset_home()
     written = teach.run_gui(panda, tmp_path, ("a", "b"), RATE, said.append)
-    assert written == [tmp_path / "b" / "rec1", tmp_path / "b" / "rec2"]
+    assert written == [tmp_path / "b" / "rec1"] and not (tmp_path / "b" / "rec2").exists()
     wrote = [s for s in said if s.startswith("wrote")]
-    assert len(wrote) == 2 and "11 samples" in wrote[0] and "4 samples" in wrote[1]
+    assert len(wrote) == 1 and "11 samples" in wrote[0]
+    assert "recording too short (4 samples; a demonstration needs at least 5): nothing written" in said
     assert said[0].startswith("drag the end effector")
 
 
