@@ -120,7 +120,7 @@ def print_sim(res: SimResult) -> None:
     n_out = sum(r["outside_box"] for r in rows)
     if n_out:  # targets the arm missed end the command with one line (check_reached)
         print(f"note: {n_out} commanded points left the workspace box")
-    for n in plan.notes:
+    for n in res.notes:
         print(f"note: {n}")
     note_off_states([{"method": f"{pl.method} from {pl.start}", "off_states": d}
                      for pl, d in zip(plan.plans, plan.off_states)])

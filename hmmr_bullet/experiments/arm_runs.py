@@ -244,6 +244,26 @@ def video_paths(video: str, methods) -> list[Path]:
 
 
 REACH_TOL = 1e-4  # m: an IK answer further than this from its target counts as out of reach
+# m: a run further than this (RMS) from its commanded path did not follow it, the motors could
+# not (too weak, too slow a physics rate); the arm tracks to microns, and a push moves a
+# compliant arm a few millimetres
+OFF_COMMAND_M = 0.02
+
+
+def off_command(rows: list[dict], where: str = "") -> list[str]:
+    """One note (or none) on the ``sim.csv`` rows whose arm was more than :data:`OFF_COMMAND_M`
+    (RMS) off its commanded path: their numbers are the motors', not the methods'. ``where``
+    starts the note (``"s_shape, seed 0: "``)."""
+    off = [r for r in rows if r["rms_commanded_m"] > OFF_COMMAND_M]
+    if not off:
+        return []
+    lo, hi = (f"{v * 1e3:.3g}" for v in (min(r["rms_commanded_m"] for r in off), max(r["rms_commanded_m"] for r in off)))
+    size = f"{lo} mm" if lo == hi else f"{lo}-{hi} mm"
+    runs = ", ".join(f"{r['method']} from {r['start']}" for r in off[:3]) + (", ..." if len(off) > 3 else "")
+    why = ("pushes moved it" if all(r["pushes"] for r in off)
+           else "raise [robot] sim_rate, max_force or the gains, or run --kinematic")
+    return [f"{where}on {len(off)} of {len(rows)} runs ({runs}) the arm was {size} (RMS) off its commanded path: the "
+            f"motors did not follow it ({why})"]
 
 
 def check_reach(arm: Arm, wmap: WorkspaceMap) -> None:

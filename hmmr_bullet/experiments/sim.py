@@ -26,8 +26,8 @@ from ..robot.video import video_problem
 from ..scenario import Scenario
 from ..scenario.config import ROBOT_FIELDS, RobotConfig, build, table_defaults
 from ..scenario.schema import validate_value
-from .arm_runs import (Plan, RobotSetup, Run, execute_plans, plans_of, robot_setup, scenario_plans, table1,
-                       video_paths)
+from .arm_runs import (Plan, RobotSetup, Run, execute_plans, off_command, plans_of, robot_setup, scenario_plans,
+                       table1, video_paths)
 from .reproduce import ModelRequest, ReproduceResult, run_model, run_reproduce
 
 #: the ``[robot]`` keys a request may override (its box, scale, time scale and plane)
@@ -180,6 +180,12 @@ class SimResult:
     rows: list[dict]
     summary: list[dict]
     wall_time_s: float
+
+    @property
+    def notes(self) -> list[str]:
+        """What the plan chose that the request did not say, and the runs the arm did not follow
+        (:func:`~hmmr_bullet.experiments.arm_runs.off_command`)."""
+        return [*self.plan.notes, *off_command(self.rows)]
 
     @property
     def videos(self) -> list[Path]:

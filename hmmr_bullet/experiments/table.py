@@ -36,7 +36,7 @@ from .perturbation import PerturbationResult, run_perturbation
 from .perturbation import summarise as summarise_pushes
 from .reproduce import (ReproduceResult, evaluate, fit_acceleration_model, fit_scenario, run_reproduce,
                         scenario_rollout)
-from .arm_runs import execute_all, scenario_setup
+from .arm_runs import execute_all, off_command, scenario_setup
 from .sweep import switch_point
 from .table_config import TableConfig, check_config
 
@@ -398,6 +398,7 @@ def assemble(plan: TablePlan, done: dict[tuple[int, int], JobResult]) -> TableRe
         res.sweep += j.sweep
         res.decision += j.decision
         res.sim += j.sim
+        res.notes += off_command(j.sim, f"{sc.name}, seed {key[1]}: ")
         if not j.line_only:
             res.fits.append(j.fit)
         res.crossings += j.crossings

@@ -30,3 +30,20 @@ def test_another_robot_ignores_the_scenarios_scale_and_fits_its_own_box(scenario
     np.testing.assert_allclose(setup.wmap.centre, setup.robot.workspace_centre)
     for t in sc.types:
         assert not setup.wmap.outside(setup.wmap.to_world(t.dense(500))).any(), t.name
+
+
+def test_runs_the_arm_did_not_follow_are_one_note():
+    """A [robot] table whose motors cannot follow the path (50 Hz physics, 1 N) gave runs a metre
+    off their command with exit 0 and nothing said."""
+    from hmmr_bullet.experiments.arm_runs import OFF_COMMAND_M, off_command
+
+    def row(start, rms, pushes=0):
+        return {"method": "hmmr", "start": start, "rms_commanded_m": rms, "pushes": pushes}
+
+    assert off_command([row("a", 4e-6), row("b", OFF_COMMAND_M)]) == []
+    assert off_command([row("a", 0.777), row("b", 4e-6), row("c", 0.995)], "s_shape, seed 0: ") == [
+        "s_shape, seed 0: on 2 of 3 runs (hmmr from a, hmmr from c) the arm was 777-995 mm (RMS) off its commanded "
+        "path: the motors did not follow it (raise [robot] sim_rate, max_force or the gains, or run --kinematic)"]
+    (note,) = off_command([row(s, 0.05, pushes=1) for s in "abcd"])
+    assert note.startswith("on 4 of 4 runs (hmmr from a, hmmr from b, hmmr from c, ...) the arm was 50 mm (RMS)") \
+        and note.endswith("(pushes moved it)")
