@@ -94,7 +94,10 @@ SCENARIO_CASES = [
                                  'sweep = 90.0 }] }'), "segments #1: give either 'to' (a line) or"),
     ("kp_max huge", _sub("kp_max = 200.0", "kp_max = 1e308"), "kp_max: expected a number"),
     ("zero quaternion", _sub('model = "baxter"', 'model = "baxter"\nee_orientation = [0.0, 0.0, 0.0, 0.0]'),
-     "non-zero quaternion"),
+     "ee_orientation: expected a quaternion of length at least 1e-09, got [0.0, 0.0, 0.0, 0.0]"),
+    # passed the file's check, then failed after the fit without naming the file
+    ("tiny quaternion", _sub('model = "baxter"', 'model = "baxter"\nee_orientation = [1e-300, 0.0, 0.0, 0.0]'),
+     "[robot] ee_orientation: expected a quaternion of length at least 1e-09, got [1e-300, 0.0, 0.0, 0.0]"),
     ("unknown robot", _sub('model = "baxter"', 'model = "ur5"'), "[robot] model: expected one of"),
     ("dim 4", _sub("dim = 2", "dim = 4"), "dim: expected an integer in [2, 3]"),
     ("unknown key", _sub("n_states = 10", "n_states = 10\ncolour = 'red'"), "unknown key 'colour'"),

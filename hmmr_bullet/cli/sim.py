@@ -77,10 +77,15 @@ def check_reached(res: SimResult, out: Path) -> None:
     if missed:
         worst, run = max(missed, key=lambda m: m[0]["ik_failures"])
         at = ", ".join(f"{v:.3g}" for v in run.plan.path[0])
+        causes = ["paths that leave the arm's reach: move the box nearer the arm (--workspace-centre) or shrink the "
+                  "paths in it (--scale)"]
+        if run.plan.pushes:  # the arm is where a push left it, which may be out of reach
+            causes.insert(0, "the pushes (--push, [[push]]): smaller or shorter ones")
+        if run.plan.closed_loop is not None:  # the policy follows the arm wherever the physics leaves it
+            causes.insert(0, "the closed loop following an arm that drifts: a higher [robot] sim_rate")
         raise RobotError(f"the arm could not reach {sum(r['ik_failures'] for r, _ in missed)} targets in "
                          f"{len(missed)} of {len(res.rows)} runs (e.g. {worst['method']} from {worst['start']} "
-                         f"({at}): {worst['ik_failures']}): its paths leave the arm's reach; move the box nearer "
-                         f"the arm (--workspace-centre) or shrink the paths in it (--scale) (the results are in {out})")
+                         f"({at}): {worst['ik_failures']}); look at {'; or '.join(causes)} (the results are in {out})")
 
 
 def check_bag(bag: str, out: Path) -> bool:

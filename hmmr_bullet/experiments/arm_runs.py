@@ -278,7 +278,9 @@ def check_reach(arm: Arm, wmap: WorkspaceMap) -> None:
         c, z = wmap.centre, wmap.size
         raise RobotError(f"{arm.robot.title}: the workspace box centred at ({c[0]:g}, {c[1]:g}, {c[2]:g}) m, "
                          f"size {z[0]:g} x {z[1]:g} x {z[2]:g} m, is out of reach (closest IK answer "
-                         f"{best * 1000:.0f} mm off); give a box inside the arm's reach (see hmmr-bullet robots)")
+                         f"{best * 1000:.0f} mm off, the end effector at orientation "
+                         f"({', '.join(f'{q:.3g}' for q in arm.ee_orientation)})); give a box inside the arm's reach "
+                         f"(see hmmr-bullet robots), or another [robot] ee_orientation")
 
 
 def plans_of(rollouts: dict[str, Rollout], start_names: Sequence[str], targets=None) -> list[Plan]:

@@ -25,6 +25,7 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import RobotError
+from ..limits import MIN_QUATERNION_NORM
 from .bullet import p
 from .chain import split_urdf
 from .description import Impedance, RobotDescription, as_vector, check_arm, check_urdf_file, describe, positive
@@ -107,8 +108,9 @@ class Arm:
         self.sim_rate = positive(sim_rate, "sim_rate", "Hz")
         orn = as_vector(ee_orientation, 4, "ee_orientation")
         norm = float(np.linalg.norm(orn))
-        if norm < 1e-9:
-            raise RobotError(f"ee_orientation: zero quaternion {orn.tolist()}")
+        if norm < MIN_QUATERNION_NORM:
+            raise RobotError(f"ee_orientation: expected a quaternion of length at least {MIN_QUATERNION_NORM:g}, got "
+                             f"{orn.tolist()}")
         self.ee_orientation = tuple(float(v) for v in orn / norm)
         self.ik_tol = positive(ik_tol, "ik_tol", "m")
         if not isinstance(ik_max_iters, (int, np.integer)) or ik_max_iters < 1:

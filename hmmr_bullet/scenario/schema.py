@@ -15,7 +15,7 @@ from typing import Any, Callable
 from ..core.params import Param
 from ..errors import ScenarioError, shown
 from ..interval import Interval
-from ..limits import MAX_COORD, MAX_NAME_LENGTH
+from ..limits import MAX_COORD, MAX_NAME_LENGTH, MIN_QUATERNION_NORM
 
 _MISSING = object()
 MAX_LIST = 10_000  # entries of any array (points of a polyline, segments, types, starts)
@@ -34,8 +34,10 @@ def plain_name(v: str) -> str | None:
 
 
 def nonzero(v: list[float]) -> str | None:
-    """A quaternion (or any vector) that is not all zeros."""
-    return "expected a non-zero quaternion" if not any(v) else None
+    """A quaternion (or any vector) of length at least ``MIN_QUATERNION_NORM``: a shorter one
+    has no direction."""
+    return (f"expected a quaternion of length at least {MIN_QUATERNION_NORM:g}, got {shown(v)}"
+            if math.hypot(*v) < MIN_QUATERNION_NORM else None)
 
 
 @dataclass(frozen=True)

@@ -69,6 +69,7 @@ def test_sim_whose_targets_are_out_of_reach_writes_its_results_and_exits_2(csv_m
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1
     assert re.search(r"the arm could not reach \d+ targets in 1 of 1 runs \(e\.g\. calinon from start0 \(2, 1\): \d+\)", err)
+    assert "look at paths that leave the arm's reach: move the box nearer the arm" in err and "push" not in err
     rows = list(csv.DictReader((tmp_path / "sim.csv").open()))
     assert int(rows[0]["ik_failures"]) > 0
 

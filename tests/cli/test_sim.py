@@ -5,6 +5,7 @@ import json
 import math
 import os
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -264,3 +265,24 @@ def test_a_path_step_shorter_than_a_physics_step_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "path step of 0.1 ms (time scale 0.01) is shorter than a physics step" in err
     assert "give --time-scale 0.417 or more" in err and not list(tmp_path.iterdir())
+
+
+def test_targets_missed_in_pushed_or_closed_loop_runs_name_those_causes_first():
+    """A push, or the closed loop following an arm that drifts, put the arm out of reach: the
+    message blamed the box alone."""
+    from types import SimpleNamespace
+
+    from hmmr_bullet.cli.sim import check_reached
+    from hmmr_bullet.errors import RobotError
+
+    def result(pushes, closed_loop):
+        plan = SimpleNamespace(pushes=pushes, closed_loop=closed_loop, path=np.array([[2.0, 1.0]]))
+        return SimpleNamespace(rows=[{"ik_failures": 3, "method": "hmmr", "start": "a"}], runs=[SimpleNamespace(plan=plan)])
+
+    with pytest.raises(RobotError, match=r"look at the closed loop following an arm that drifts: a higher \[robot\] "
+                                         r"sim_rate; or the pushes \(--push, \[\[push\]\]\): smaller or shorter ones; "
+                                         r"or paths that leave the arm's reach"):
+        check_reached(result(("a push",), ("model", {})), Path("out"))
+    with pytest.raises(RobotError, match=r"\(e\.g\. hmmr from a \(2, 1\): 3\); look at paths that leave"):
+        check_reached(result((), None), Path("out"))
+    check_reached(SimpleNamespace(rows=[{"ik_failures": 0}], runs=[None]), Path("out"))  # nothing missed: no error
