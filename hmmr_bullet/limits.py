@@ -54,6 +54,7 @@ MAX_PUSH_TIME = 1e6  # s from the start of a run (the run's own length is checke
 MAX_PUSHES = 100  # per run
 MAX_NAME_LENGTH = 100
 MIN_QUATERNION_NORM = 1e-9  # an orientation's quaternion shorter than this has no direction
+MIN_CAMERA_DISTANCE = 0.1  # m: the video camera's near plane (it sees nothing nearer)
 BAXTER_SIDES = ("left", "right")  # Baxter's two arms ([robot] arm, --arm)
 MAX_SCENARIO_BYTES = 1_000_000  # a scenario file is a page of text
 # tables and arrays inside one another in a scenario file (the shipped ones nest 6 deep);

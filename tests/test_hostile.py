@@ -95,6 +95,9 @@ SCENARIO_CASES = [
     ("kp_max huge", _sub("kp_max = 200.0", "kp_max = 1e308"), "kp_max: expected a number"),
     ("zero quaternion", _sub('model = "baxter"', 'model = "baxter"\nee_orientation = [0.0, 0.0, 0.0, 0.0]'),
      "ee_orientation: expected a quaternion of length at least 1e-09, got [0.0, 0.0, 0.0, 0.0]"),
+    # keys read only in some settings: refused where they would be ignored
+    ("side of another arm", _sub('model = "baxter"', 'model = "panda"'),
+     "[robot] arm: used only when [robot] model is 'baxter', here 'panda' (remove the key)"),
     # passed the file's check, then failed after the fit without naming the file
     ("tiny quaternion", _sub('model = "baxter"', 'model = "baxter"\nee_orientation = [1e-300, 0.0, 0.0, 0.0]'),
      "[robot] ee_orientation: expected a quaternion of length at least 1e-09, got [1e-300, 0.0, 0.0, 0.0]"),

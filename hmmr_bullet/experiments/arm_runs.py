@@ -55,9 +55,11 @@ class RobotSetup:
     def camera(self) -> Camera:
         """The video camera: the scenario's target, or one that frames the arm and its box."""
         r = self.config
+        given = {k: v for k, v in (("distance", r.camera_distance), ("yaw", r.camera_yaw), ("pitch", r.camera_pitch))
+                 if v is not None}
         if r.camera_target is None:
-            return Camera.framing(self.wmap.centre)
-        return Camera(tuple(r.camera_target), r.camera_distance, r.camera_yaw, r.camera_pitch)
+            return Camera.framing(self.wmap.centre, **given)
+        return Camera(tuple(r.camera_target), **given)
 
 
 def robot_setup(config: RobotConfig, paths: list[np.ndarray], tau: float, *, robot: str | None = None,

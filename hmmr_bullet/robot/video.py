@@ -13,6 +13,7 @@ import numpy as np
 
 from ..atomic import FILE_MODE, atomic_write, write_problem
 from ..errors import OutputError, RobotError
+from ..limits import MIN_CAMERA_DISTANCE
 from .bullet import p
 
 
@@ -43,6 +44,9 @@ def palette_of(colours: np.ndarray, counts: np.ndarray, size: int = 256) -> np.n
     return np.array(keep)
 
 
+SCENE_DEPTH = 5.0  # m past the target the camera still sees: the arm, its box and the floor around them
+
+
 @dataclass(frozen=True)
 class Camera:
     """Where the video camera looks: ``target`` (m, base frame), ``distance`` (m), ``yaw`` and
@@ -66,8 +70,8 @@ class Camera:
             cameraTargetPosition=list(self.target), distance=self.distance, yaw=self.yaw, pitch=self.pitch,
             roll=0.0, upAxisIndex=2, physicsClientId=client_id,
         )
-        proj = p.computeProjectionMatrixFOV(fov=50.0, aspect=self.width / self.height, nearVal=0.05, farVal=6.0,
-                                            physicsClientId=client_id)
+        proj = p.computeProjectionMatrixFOV(fov=50.0, aspect=self.width / self.height, nearVal=MIN_CAMERA_DISTANCE,
+                                            farVal=self.distance + SCENE_DEPTH, physicsClientId=client_id)
         return view, proj
 
     def render(self, client_id: int) -> np.ndarray:

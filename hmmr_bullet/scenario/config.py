@@ -29,6 +29,7 @@ from ..limits import (
     MAX_TIME_SCALE,
     MAX_VARIANCE,
     MAX_WORLD,
+    MIN_CAMERA_DISTANCE,
     MIN_SCALE,
 )
 from ..robot.description import CONTROL_MODES, robot_names
@@ -156,7 +157,7 @@ SCHEMA: dict[str, Field] = {
     }),
     "robot": Field("table", default=None, fields={
         "model": Field("str", default="baxter", choices=robot_names()),  # hmmr-bullet robots
-        "arm": Field("str", default="left", choices=BAXTER_SIDES),  # Baxter's side
+        "arm": Field("str", default="left", choices=BAXTER_SIDES, when=("model", ("baxter",))),  # Baxter's side
         # None: the robot's default box (reachable with the gripper down) and gripper-down orientation
         "workspace_centre": Field("vector", default=None, length=3, low=-MAX_WORLD, high=MAX_WORLD),
         "workspace_size": Field("vector", default=None, length=3, low=0.0, strict_low=True, high=MAX_WORLD),
@@ -176,9 +177,10 @@ SCHEMA: dict[str, Field] = {
         "control": Field("str", default=None, choices=CONTROL_MODES),
         # the video camera (`sim --video`): where it looks (None: the box centre) and from how far
         "camera_target": Field("vector", default=None, length=3, low=-MAX_WORLD, high=MAX_WORLD),
-        "camera_distance": Field("float", default=1.5, low=0.0, strict_low=True, high=MAX_WORLD),
-        "camera_yaw": Field("float", default=150.0, low=-360.0, high=360.0),
-        "camera_pitch": Field("float", default=-20.0, low=-90.0, high=90.0),
+        # None: the camera's own (robot.video.Camera; framing the arm and its box without a target)
+        "camera_distance": Field("float", default=None, low=MIN_CAMERA_DISTANCE, high=MAX_WORLD),
+        "camera_yaw": Field("float", default=None, low=-360.0, high=360.0),
+        "camera_pitch": Field("float", default=None, low=-90.0, high=90.0),
     }),
     # external forces on the end effector during every run on the robot (sim --push)
     "push": Field("tables", default=None, min_len=1, fields=_PUSH,
@@ -279,9 +281,23 @@ class SweepConfig:
     window: tuple[float, float] | None = None
 
     @property
-    def n_points(self) -> float:
-        """How many start points the line holds."""
-        return (self.last - self.first) / self.step + 1
+    def n_points(self) -> int:
+        """How many start points the line holds: from ``first`` by ``step``, never past ``last``."""
+        return math.floor((self.last - self.first) / self.step + 1e-9) + 1
+
+    @property
+    def values(self) -> list[float]:
+        """The swept values, ``first`` first (rounded to 12 decimals: the same on every machine)."""
+        return [round(self.first + self.step * k, 12) for k in range(self.n_points)]
+
+    def problem(self) -> str | None:
+        """What makes the line no line (None: nothing): ``to`` not past ``from``, or a step
+        longer than the line, which would sweep its first start alone."""
+        if self.last <= self.first:
+            return f"to: {self.last} must exceed from = {self.first}"
+        if self.step > self.last - self.first:
+            return f"step: {self.step:g} is longer than the line from {self.first:g} to {self.last:g}"
+        return None
 
     @property
     def decides(self) -> bool:
@@ -330,6 +346,6 @@ class RobotConfig:
     loop: str
     control: str | None
     camera_target: tuple[float, float, float] | None
-    camera_distance: float
-    camera_yaw: float
-    camera_pitch: float
+    camera_distance: float | None
+    camera_yaw: float | None
+    camera_pitch: float | None

@@ -299,9 +299,11 @@ class Scenario:
                 raise ScenarioError(f"{source}: [sweep] base: '{sweep['base']}' is not a start point name")
             if sweep["axis"] >= dim:
                 raise ScenarioError(f"{source}: [sweep] axis: {sweep['axis']} is not below dim = {dim}")
-            if sweep["to"] <= sweep["from"]:
-                raise ScenarioError(f"{source}: [sweep] to: {sweep['to']} must exceed from = {sweep['from']}")
-            n = build(SweepConfig, sweep, SWEEP_KEYS).n_points
+            line = build(SweepConfig, sweep, SWEEP_KEYS)
+            problem = line.problem()
+            if problem:
+                raise ScenarioError(f"{source}: [sweep] {problem}")
+            n = line.n_points
             if n > MAX_SWEEP_POINTS:
                 raise ScenarioError(f"{source}: [sweep] step: {n:.3g} start points on the line; at most "
                                     f"{MAX_SWEEP_POINTS:,}")
@@ -320,6 +322,9 @@ class Scenario:
         mean_speed = _mean_speed(types, sc["n_steps"], sc["tau"])
         if scoring["rest_speed"] is None and all(t.end in ("rest", "ramp") for t in types):
             scoring["rest_speed"] = REST_FRACTION * mean_speed
+        if dim == 3 and "plane" in (raw.get("robot") or {}):  # read for 2-D paths only: refused, not ignored
+            raise ScenarioError(f"{source}: [robot] plane: used only by 2-D scenarios (a 3-D path keeps its three "
+                                f"axes), here dim = 3 (remove the key)")
         pushes = []
         for i, push in enumerate(v["push"] or []):
             try:
@@ -404,7 +409,7 @@ class Scenario:
         if self.sweep is None:
             raise ScenarioError(f"{self.source}: no [sweep] table: add one to sweep start points")
         sw = self.sweep
-        values = np.round(np.arange(sw.first, sw.last + sw.step / 2, sw.step), 12)
+        values = np.array(sw.values)
         base = next(s.point for s in self.starts if s.name == sw.base)
         pts = np.repeat(base[None], len(values), axis=0)
         pts[:, sw.axis] = values

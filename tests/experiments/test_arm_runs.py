@@ -47,3 +47,20 @@ def test_runs_the_arm_did_not_follow_are_one_note():
     (note,) = off_command([row(s, 0.05, pushes=1) for s in "abcd"])
     assert note.startswith("on 4 of 4 runs (hmmr from a, hmmr from b, hmmr from c, ...) the arm was 50 mm (RMS)") \
         and note.endswith("(pushes moved it)")
+
+
+def test_the_camera_keys_apply_with_or_without_a_target():
+    """camera_distance, camera_yaw and camera_pitch were read only beside a camera_target:
+    without one the video was the same whatever they said."""
+    import dataclasses
+
+    from hmmr_bullet.robot.video import Camera
+
+    setup = scenario_setup(Scenario.load("v_shape"))
+    framing = Camera.framing(setup.wmap.centre)
+    assert setup.camera() == framing  # no key: the camera that frames the arm and its box
+    keys = dict(camera_distance=3.0, camera_yaw=10.0, camera_pitch=-60.0)
+    cam = dataclasses.replace(setup, config=dataclasses.replace(setup.config, **keys)).camera()
+    assert (cam.target, cam.distance, cam.yaw, cam.pitch) == (framing.target, 3.0, 10.0, -60.0)
+    aimed = dataclasses.replace(setup, config=dataclasses.replace(setup.config, camera_target=(0.5, 0.0, 0.2))).camera()
+    assert aimed == Camera((0.5, 0.0, 0.2))  # a target alone: the camera's own distance and angles

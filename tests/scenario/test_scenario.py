@@ -331,3 +331,13 @@ def test_a_bad_seed_or_type_name_is_one_line(scenario_dir):
         sc.type_index("up")
     assert sc.type_index("right") == 1
     np.testing.assert_array_equal(sc.demonstrations(seed=np.int64(3)).positions[0], sc.demonstrations(3).positions[0])
+
+
+def test_a_plane_in_a_3d_scenario_is_refused_not_ignored(scenario_dir, tmp_path):
+    text = (scenario_dir / "s_shape.toml").read_text()
+    assert "plane" not in text
+    path = tmp_path / "s.toml"
+    path.write_text(text.replace('model = "baxter"', 'model = "baxter"\nplane = "xy"', 1))
+    with pytest.raises(ScenarioError, match=r"^s\.toml: \[robot\] plane: used only by 2-D scenarios \(a 3-D path "
+                                            r"keeps its three axes\), here dim = 3 \(remove the key\)$"):
+        Scenario.load(path)

@@ -1,6 +1,7 @@
 """The ``[sweep]`` boundary of decision accuracy: read from the shipped files, and bad values
 give one line naming the file and the key."""
 
+import numpy as np
 import pytest
 
 from hmmr_bullet import Scenario, ScenarioError
@@ -67,7 +68,20 @@ BAD = [
     ("window one number", ("window = [1.5, 2.5]", "window = [1.5]"), "[sweep] window: expected an array of 2"),
     ("window huge", ("window = [1.5, 2.5]", "window = [-1e300, 2.5]"), "[sweep] window: expected an array of 2"),
     ("type not a string", ('low_type = "left"', "low_type = 3"), "[sweep] low_type: expected a string"),
+    # one start, not a line: it was swept, and its "switch point" reported
+    ("step longer than the line", ("step = 0.01", "step = 5.0"), "[sweep] step: 5 is longer than the line from 0.5 to 3.5"),
 ]
+
+
+def test_a_line_never_goes_past_its_end(scenario_dir):
+    """from 0.5 to 3.5 by 0.7 swept 4.0 too (numpy's arange past the end by up to half a step)."""
+    import dataclasses
+
+    sc = Scenario.load(scenario_dir / "v_shape.toml")
+    values, pts = sc.replace(sweep=dataclasses.replace(sc.sweep, step=0.7)).sweep_starts()
+    np.testing.assert_array_equal(values, [0.5, 1.2, 1.9, 2.6, 3.3])
+    assert np.array_equal(pts[:, 0], values) and (pts[:, 1] == pts[0, 1]).all()
+    assert len(sc.sweep_starts()[0]) == 301 and sc.sweep_starts()[0][-1] == 3.5  # a whole number of steps: both ends
 
 
 @pytest.mark.parametrize("label, change, message", BAD, ids=[b[0] for b in BAD])
