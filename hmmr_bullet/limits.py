@@ -43,8 +43,9 @@ MAX_SIM_RATE = 10_000.0  # Hz, physics steps per second
 MAX_TIME_SCALE = 100.0  # robot time per scenario time
 MAX_ROBOT_STEPS = 5_000_000  # physics steps of one executed path
 MAX_RATE_HZ = 10_000.0  # resampling of exported joint trajectories
+MIN_RATE_HZ = 1.0  # a slower export would keep the ends of a run and lose its path
 # a sample rate: of the exported joint trajectories (sim --rate), of recorded joint states (teach --rate)
-RATE_HZ = Interval("float", 0.0, MAX_RATE_HZ, strict_low=True)
+RATE_HZ = Interval("float", MIN_RATE_HZ, MAX_RATE_HZ)
 EXPORT_RATE_HZ = 100.0  # those rates' default: the rate ROS trajectory controllers commonly run at
 # pushes on the end effector (sim --push, [[push]]): a hand shoving an arm is tens of newtons;
 # 1 kN is beyond every shipped arm's payload; a push's end is bounded by its run's length

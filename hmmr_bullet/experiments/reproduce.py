@@ -18,7 +18,7 @@ from ..core.rollout import Rollout
 from ..core.velocity import savgol_velocity
 from ..data.files import load_demonstrations
 from ..data.synthetic import Demonstrations
-from ..errors import DataError
+from ..errors import DataError, ModelError
 from ..scenario import Scenario
 
 #: a run that ends this many scenario extents from its goal is not a reproduction
@@ -39,8 +39,8 @@ def fit_scenario(sc: Scenario, seed: int | None = None) -> tuple[Demonstrations,
         demos = sc.demonstrations(seed)
         model = build_model(sc, seed).fit(demos.positions, dt=demos.dt, velocities=demos.velocities,
                                           labels=demos.labels)
-    except DataError as e:
-        raise DataError(f"{sc.source}: {e}") from None
+    except (DataError, ModelError) as e:  # the file's settings made the data or the fit fail: name it
+        raise type(e)(f"{sc.source}: {e}") from None
     return demos, model
 
 

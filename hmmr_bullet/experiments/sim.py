@@ -236,7 +236,10 @@ def plan_sim(request: SimRequest) -> SimPlan:
     setup = robot_setup(request.robot_config(sc.robot), [t.dense(500) for t in sc.types], sc.tau,
                         robot=request.robot, arm=request.arm, kinematic=kinematic, source=sc.source)
     # the runs' length is known before the fit: a push outside them is refused at once
-    check_motors(request, setup, sc.pushes, sc.reproduction.n_steps)
+    try:
+        check_motors(request, setup, sc.pushes, sc.reproduction.n_steps)
+    except RobotError as e:  # the file's pushes and [robot] table: named as the file's
+        raise RobotError(f"{sc.source}: {e}") from None
     res = run_reproduce(sc, request.methods, seed=request.seed)
     plans = scenario_plans(res)
     if request.closed_loop or sc.robot.loop == "closed":
@@ -260,7 +263,8 @@ def check_motors(request: SimRequest, setup: RobotSetup, pushes: tuple[Push, ...
     rate, scale = setup.config.sim_rate, setup.config.time_scale
     if not steps_fit(setup):
         least = math.ceil(1e3 * scale / (setup.dt * rate)) / 1e3
-        fix = (f"give --time-scale {least:g} or more, or a higher [robot] sim_rate" if least <= MAX_TIME_SCALE
+        fix = (f"give --time-scale (or [robot] time_scale) {least:g} or more, or a higher [robot] sim_rate"
+               if least <= MAX_TIME_SCALE
                else f"give a [robot] sim_rate of {math.ceil(1 / setup.dt):g} Hz or more")
         raise RobotError(f"a path step of {setup.dt * 1e3:.3g} ms (time scale {scale:g}) is shorter than a "
                          f"physics step of {1e3 / rate:.3g} ms, so the run would last longer than its time stamps: "

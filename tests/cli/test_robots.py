@@ -128,7 +128,7 @@ def test_joint_trajectory_json_is_a_valid_trajectory(model_run):
     (["--start", "2", "1", "0"], "--start 2 1 0: 3 coordinates, but"),
     (["--workspace-centre", "3", "3", "3"], "is out of reach"),
     (["--workspace-size", "0", "1", "1"], "--workspace-size: expected a number in (0, 10], got '0'"),
-    (["--rate", "0"], "--rate: expected a number in (0, 10000], got '0'"),
+    (["--rate", "0"], "--rate: expected a number in [1, 10000], got '0'"),
     (["--time-scale", "0"], "--time-scale: expected a number in (0, 100], got '0'"),
     (["--seed", "3"], "--seed has no effect with --model"),
 ])

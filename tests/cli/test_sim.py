@@ -264,7 +264,7 @@ def test_a_path_step_shorter_than_a_physics_step_is_one_line(tmp_path, capsys):
                  "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "path step of 0.1 ms (time scale 0.01) is shorter than a physics step" in err
-    assert "give --time-scale 0.417 or more" in err and not list(tmp_path.iterdir())
+    assert "give --time-scale (or [robot] time_scale) 0.417 or more" in err and not list(tmp_path.iterdir())
 
 
 def test_targets_missed_in_pushed_or_closed_loop_runs_name_those_causes_first():

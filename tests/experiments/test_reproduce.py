@@ -97,3 +97,18 @@ def test_a_scenario_with_a_long_step_and_low_gains_runs_with_its_own_gains(scena
     sc = Scenario.from_dict(data, source="v_long_step.toml")
     res = run_reproduce(sc, methods=("hmmr",), seed=0)
     assert np.isfinite(res.rollouts["hmmr"].x).all() and res.rollouts["hmmr"].x.shape[1] == sc.n_steps
+
+
+def test_a_fit_the_file_makes_fail_names_the_file(scenario_dir, monkeypatch):
+    """A LASA scenario of 5,000 steps made EM fail ("startprob_ must sum to 1") in a line that
+    named neither the file nor what to change in it."""
+    from hmmr_bullet.errors import ModelError
+    from hmmr_bullet.experiments import reproduce
+
+    class Failing:
+        def fit(self, *args, **kwargs):
+            raise ModelError("HMM fit failed (startprob_ must sum to 1 (got nan)); try a larger covars_prior")
+
+    monkeypatch.setattr(reproduce, "build_model", lambda sc, seed: Failing())
+    with pytest.raises(ModelError, match=r"^v_shape\.toml: HMM fit failed \(startprob_ must sum to 1"):
+        reproduce.fit_scenario(Scenario.load(scenario_dir / "v_shape.toml"))

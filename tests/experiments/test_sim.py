@@ -151,8 +151,11 @@ def test_a_push_outside_the_runs_is_refused_before_the_fit(scenario_dir, monkeyp
 
     monkeypatch.setattr(sim, "run_reproduce", no_fit)
     sc = Scenario.load(scenario_dir / "s_shape.toml")  # 120 points 0.04 s apart: 4.76 s runs
-    with pytest.raises(RobotError, match=r"push #1 .* ends at 5 s, after the run \(4\.76 s long\)"):
+    with pytest.raises(RobotError, match=r"^s_shape\.toml: push #1 .* ends at 5 s, after the run \(4\.76 s long\)"):
         sim.plan_sim(sim.SimRequest(("hmmr",), scenario=sc, pushes=(Push(4.7, (0, 30, 0), 0.3),)))
+    late = sc.replace(pushes=(Push(100.0, (0, 30, 0), 0.3),))  # the file's own push
+    with pytest.raises(RobotError, match=r"^s_shape\.toml: push #1 .* after the run \(4\.76 s long\)"):
+        sim.plan_sim(sim.SimRequest(("hmmr",), scenario=late))
     with pytest.raises(RobotError, match="pushes need physics"):
         sim.plan_sim(sim.SimRequest(("hmmr",), scenario=sc, kinematic=True, pushes=(Push(1, (0, 30, 0), 0.3),)))
     with pytest.raises(RobotError, match="control: expected one of position, impedance"):
