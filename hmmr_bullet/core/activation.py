@@ -95,7 +95,8 @@ class ActivationRule:
     startprob : ndarray, shape (K,)
     transmat : ndarray, shape (K, K)
     **options
-        Rule options (``bcf_gamma``, ``bcf_threshold``); rules ignore the ones they do not use.
+        Every option of the rollout (:class:`~hmmr_bullet.core.params.RolloutOptions`, by name),
+        the model's ``state_types`` and the states' ``log_norm``; a rule takes the ones it uses.
     """
 
     name = "base"

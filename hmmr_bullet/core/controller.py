@@ -5,6 +5,7 @@ The numpy loop (:mod:`.rollout`), the compiled loop (:mod:`.kernel`) and a close
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
 import numpy as np
@@ -70,9 +71,12 @@ def max_time_step(kp_max: float = KP_MAX_DEFAULT) -> float:
 
 
 def _make_rule(method: str, model, o: RolloutOptions, gmr: GMR) -> ActivationRule:
-    return RULES[method](np.log(model.weights_), model.startprob_, model.transmat_, bcf_gamma=o.bcf_gamma,
-                         bcf_threshold=o.bcf_threshold, state_types=getattr(model, "state_types_", None),
-                         log_norm=gmr.log_norm)
+    """The rule of ``method``, given every option of the rollout by name (a rule takes the
+    ones it uses: an option of a new rule is a row of ``core.params`` and its field of
+    :class:`RolloutOptions`, nothing here), the model's state types and the states' log
+    normalisers."""
+    return RULES[method](np.log(model.weights_), model.startprob_, model.transmat_, **dataclasses.asdict(o),
+                         state_types=getattr(model, "state_types_", None), log_norm=gmr.log_norm)
 
 
 def make_controller(model, method: str, acceleration_model=None,

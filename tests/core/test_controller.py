@@ -51,3 +51,31 @@ def test_max_time_step_is_the_edge_of_stability(fitted):
         rollout(model, start, "hmmr", n_steps=3, tau=1.001 * edge, gain="adaptive", kp_min=kp / 4, kp_max=kp)
     with pytest.raises(ModelError, match="unstable gains"):
         make_controller(model, "gmm", n_steps=3, tau=1.001 * edge, gain="constant", kp=kp)
+
+
+def test_a_rule_is_given_every_option_of_the_rollout(fitted):
+    """A rule of one's own may read any rollout option by name (bcf's two were the only ones
+    passed): a new option is a row of core/params.py and its RolloutOptions field."""
+    import dataclasses
+
+    from hmmr_bullet.core.activation import RULES, Calinon, register
+    from hmmr_bullet.core.params import RolloutOptions
+
+    seen = {}
+
+    class Recording(Calinon):
+        name = "recording_test"
+
+        def __init__(self, *args, **options):
+            seen.update(options)
+            super().__init__(*args, **options)
+
+    register(Recording)
+    try:
+        sc, _, model = fitted("v_shape")
+        rollout(model, model.means_[0, :model.n_dim_], "recording_test", n_steps=4, tau=sc.tau, kp_max=150.0,
+                engine="numpy")
+    finally:
+        del RULES["recording_test"]
+    assert {f.name for f in dataclasses.fields(RolloutOptions)} | {"state_types", "log_norm"} == set(seen)
+    assert (seen["kp_max"], seen["n_steps"], seen["tau"]) == (150.0, 4, sc.tau)
