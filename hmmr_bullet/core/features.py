@@ -28,10 +28,11 @@ class Features:
     velocities: str
 
 
-def check_samples(X, width: int, what: str, *, one_ok: bool = False) -> np.ndarray:
+def check_samples(X, width: int, what: str, *, one_ok: bool = False, bound=MAX_COORD) -> np.ndarray:
     """``X`` as a float ``(n_samples, width)`` array, or a one-line :class:`DataError` naming
     ``what``: numbers, that shape (a ``(width,)`` array is one sample if ``one_ok``), at least
-    one sample, all finite. A transposed or flattened array is refused, not reshaped."""
+    one sample, all finite and within ``bound`` (a number, or one per column). A transposed or
+    flattened array is refused, not reshaped."""
     try:
         x = np.array(X, dtype=float, ndmin=2 if one_ok else 0)
     except (TypeError, ValueError):
@@ -41,7 +42,18 @@ def check_samples(X, width: int, what: str, *, one_ok: bool = False) -> np.ndarr
         raise DataError(f"{what}: expected shape {want}, got {np.shape(X)}")
     if not np.all(np.isfinite(x)):
         raise DataError(f"{what} contain NaN or inf")
+    over = np.abs(x) > bound
+    if over.any():  # past the bounds the densities overflow: -inf scores, states picked by rounding
+        i, j = np.argwhere(over)[0]
+        raise DataError(f"{what}: {x[i, j]:.3g} in sample {i}, column {j}; at most {np.broadcast_to(bound, (width,))[j]:g} "
+                        f"(rescale your units)")
     return x
+
+
+def sample_bounds(D: int) -> np.ndarray:
+    """The bound of each column of ``[x, xdot]`` samples: coordinates, then velocities (the
+    largest a bounded coordinate and time step give)."""
+    return np.r_[np.full(D, MAX_COORD), np.full(D, MAX_COORD / MIN_TIME_STEP)]
 
 
 def _head(values: list, n: int) -> list:
@@ -106,6 +118,8 @@ def prepare(X, dt, velocities, labels, lengths, window) -> Features:
         raise DataError("no demonstrations given")
     check_time_step(dt)
     D = pos[0].shape[1] if pos[0].ndim == 2 else "D"
+    if D == 0:
+        raise DataError("demonstrations: no coordinates (shape (T, 0)): give at least one column")
     for n, x in enumerate(pos):
         if x.ndim != 2 or x.shape[1] != D:
             raise DataError(f"demonstration {n}: expected shape (T, {D}), got {x.shape}"
@@ -134,7 +148,7 @@ def prepare(X, dt, velocities, labels, lengths, window) -> Features:
                 raise DataError(f"demonstration {n}: velocities have shape {v.shape}, positions {x.shape}")
             if not np.all(np.isfinite(v)):
                 raise DataError(f"demonstration {n}: velocities contain NaN or inf")
-            if np.abs(v).max() > MAX_COORD / MIN_TIME_STEP:
+            if np.abs(v).max() > sample_bounds(1)[1]:
                 raise DataError(f"demonstration {n}: velocities up to {np.abs(v).max():.3g}; too large")
         how = "given"
     lens = np.array([len(x) for x in pos])

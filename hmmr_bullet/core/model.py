@@ -37,11 +37,11 @@ from .._version import __version__
 from ..errors import NOT_FITTED, DataError, ModelError, NotFittedError
 from .em import EMRun, one_run, restart_seeds, stock_hmm, warn_if_underdetermined
 from .features import (COVAR_FLOOR, HELD_SPREAD, block_max, check_lengths, check_median_length, check_samples,
-                       feature_scale, held_directions, prepare)
+                       feature_scale, held_directions, prepare, sample_bounds)
 from .gmr import GMR, KP_MAX_DEFAULT, KP_MIN_DEFAULT
 from .model_file import (RECORDING_KEYS, check_saved_arrays, file_path, read_model_file, saved_metadata, saved_names,
                          saved_record, saved_recording, write_model_file)
-from .params import MODEL_PARAMS, PARAMS, check, names, numpydoc
+from .params import MODEL_PARAMS, PARAMS, check, check_stiffness_bounds, names, numpydoc
 from .params import defaults as _defaults
 from .policy import Policy
 from .rollout import Rollout, rollout
@@ -283,6 +283,7 @@ class TrajectoryModel:
             pruned=[int(i) for i in np.flatnonzero(~run.keep)], fit_time=time.perf_counter() - t0,
             velocities=feats.velocities, held_directions=held.T.tolist(),
             restarts=lls, best_restart=best)
+        self._fitted_params = p  # what save records: set_params after the fit does not change the fit
         warn_if_underdetermined(K, feats.X)  # once the fit is done: a fit refused says its error alone
         return self
 
@@ -358,7 +359,7 @@ class TrajectoryModel:
         and ``lengths`` checked (whole numbers, positive, summing to n_samples)."""
         self._check_fitted()
         what = "X ([x, xdot] samples)"
-        x = check_samples(X, 2 * self.n_dim_, what)
+        x = check_samples(X, 2 * self.n_dim_, what, bound=sample_bounds(self.n_dim_))
         if lengths is not None:
             lengths = check_lengths(lengths, what, len(x))
         mean, std = self._scaler
@@ -431,7 +432,7 @@ class TrajectoryModel:
         """The regression matrices of the fitted states for these stiffness bounds
         (:class:`~hmmr_bullet.core.gmr.GMR`), built once and cached."""
         self._check_fitted()
-        key = (kp_min, kp_max)
+        key = check_stiffness_bounds(kp_min, kp_max)
         if self._regression is None or self._regression[0] != key:
             self._regression = (key, GMR.from_params(self.means_, self.covars_, kp_min, kp_max))
         return self._regression[1]
@@ -481,6 +482,11 @@ class TrajectoryModel:
         return Policy(self, method, **options)
 
     # ------------------------------------------------------------------ persistence
+    def _fitted_with(self) -> dict:
+        """The hyper-parameters the model was fitted with (its own for a model pickled before
+        they were kept)."""
+        return dict(getattr(self, "_fitted_params", None) or {k: getattr(self, k) for k in HYPER_PARAMETERS})
+
     def save(self, path: str | Path) -> Path:
         """Write the fitted model to ``path`` (an ``.npz``, atomically; no suffix is added).
 
@@ -502,7 +508,7 @@ class TrajectoryModel:
         if getattr(self, "bounds_", None) is not None:
             arrays["bounds_"] = self.bounds_
         meta = {"package_version": __version__,
-                "params": {k: getattr(self, k) for k in HYPER_PARAMETERS}, "dt": self.dt_,
+                "params": self._fitted_with(), "dt": self.dt_,
                 "n_steps": self.n_steps_, "n_dim": self.n_dim_, "fit_report": self.fit_report_.as_dict()}
         for key in ("columns", "type_names"):  # optional names, for readers of the results
             value = getattr(self, f"{key}_", None)
@@ -560,6 +566,7 @@ class TrajectoryModel:
         model.bounds_ = a.get("bounds_")  # None in files written before the bound: no bound
         model.n_dim_, model.dt_, model.n_steps_ = D, float(dt), n_steps
         model.fit_report_ = report
+        model._fitted_params = params
         n_types = model.state_types_.shape[1] if model.state_types_ is not None else None
         for key, value in {**saved_names(meta, D, n_types), **saved_recording(meta)}.items():
             setattr(model, f"{key}_", value)

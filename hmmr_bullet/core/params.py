@@ -239,6 +239,15 @@ _ROLLOUT_RESOLVED = tuple(replace(p, none_ok=False) for p in ROLLOUT_PARAMS)
 STABILITY_LIMIT = 2.0
 
 
+def check_stiffness_bounds(kp_min, kp_max) -> tuple[float, float]:
+    """The adaptive stiffness's bounds, checked as a rollout's (their rows, ``kp_min <=
+    kp_max``): one :class:`~hmmr_bullet.errors.ModelError` line otherwise."""
+    kp_min, kp_max = PARAMS["kp_min"].check(kp_min), PARAMS["kp_max"].check(kp_max)
+    if kp_min > kp_max:
+        raise ModelError(f"kp_min = {kp_min} exceeds kp_max = {kp_max}")
+    return kp_min, kp_max
+
+
 def check_rollout_options(**values: Any) -> RolloutOptions:
     """The options of a rollout, checked: :data:`ROLLOUT_PARAMS` (``n_steps`` and ``tau``
     required, the others default to the table's), ``kp_min <= kp_max`` and stable gains
@@ -248,8 +257,7 @@ def check_rollout_options(**values: Any) -> RolloutOptions:
     :class:`~hmmr_bullet.errors.ModelError` for the others and for an unknown option.
     """
     v = check(_ROLLOUT_RESOLVED, values, what="rollout option")
-    if v["kp_min"] > v["kp_max"]:
-        raise ModelError(f"kp_min = {v['kp_min']} exceeds kp_max = {v['kp_max']}")
+    check_stiffness_bounds(v["kp_min"], v["kp_max"])
     tau, k_top = v["tau"], v["kp_max"] if v["gain"] == "adaptive" else v["kp"]
     if tau**2 * k_top >= STABILITY_LIMIT:
         raise ModelError(f"unstable gains: tau^2 * K^P = {tau**2 * k_top:.3g} >= {STABILITY_LIMIT:g} "

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import NOT_FITTED, DataError, ModelError, NotFittedError, shown
-from ..limits import MAX_COORD, MAX_STARTS, check_allocation
+from ..limits import MAX_STARTS, check_allocation
 from . import kernel
 from .activation import RULES, ActivationRule, Forward, predict
 from .controller import Controller, make_controller
@@ -183,8 +183,6 @@ def _check_starts(model, start) -> np.ndarray:
     if not hasattr(model, "means_"):
         raise NotFittedError(NOT_FITTED)
     x = check_samples(start, model.n_dim_, "start points", one_ok=True)
-    if np.abs(x).max() > MAX_COORD:
-        raise DataError(f"start points: coordinates up to {np.abs(x).max():.3g}; at most {MAX_COORD:g}")
     if len(x) > MAX_STARTS:
         raise DataError(f"start points: {len(x):,}; at most {MAX_STARTS:,} in one rollout")
     return x

@@ -23,7 +23,7 @@ import numpy as np
 from ..core.velocity import savgol_velocity
 from ..data.synthetic import Demonstrations, synthesise
 from ..core.params import PARAMS, check_rollout_options
-from ..errors import DataError, HmmrError, RobotError, ScenarioError
+from ..errors import DataError, HmmrError, RobotError, ScenarioError, shown
 from ..filekind import other_kind
 from ..limits import MAX_NESTING, MAX_SCENARIO_BYTES, MAX_SWEEP_POINTS
 from .config import (SCHEMA, SWEEP_KEYS, DemonstrationConfig, ExperimentsConfig, ModelConfig, ReproductionConfig,
@@ -79,8 +79,8 @@ def _check_nesting(data: Any, source: str) -> None:
         else:
             continue
         if depth > MAX_NESTING:
-            shown = ".".join(keys[:4]) + (f"... ({len(keys)} keys deep)" if len(keys) > 4 else "")
-            raise ScenarioError(f"{source}: {shown or 'file'}: nested too deeply ({_NESTING_RULE})")
+            where = ".".join(keys[:4]) + (f"... ({len(keys)} keys deep)" if len(keys) > 4 else "")
+            raise ScenarioError(f"{source}: {where or 'file'}: nested too deeply ({_NESTING_RULE})")
         stack.extend((v, depth + 1, k) for v, k in children)
 
 
@@ -217,6 +217,8 @@ class Scenario:
         ScenarioError
             One line naming the file and the key.
         """
+        if not isinstance(path, (str, os.PathLike)):
+            raise ScenarioError(f"Scenario.load: expected a path or a scenario's name, got {shown(path)}")
         if not str(path).strip():
             find_scenario(str(path))  # the one message for an empty name
         try:
@@ -360,8 +362,14 @@ class Scenario:
         """
         raw = copy.deepcopy(self.raw)
         for key, value in changes.items():
-            if key in _SCENARIO_KEYS:
-                raw.setdefault("scenario", {})[key] = value
+            kind = _CONFIG_OF.get(key) or {"starts": Start, "pushes": Push}.get(key)
+            items = [value] if key in _CONFIG_OF else value if key in ("starts", "pushes") else []
+            if kind is not None and not (value is None and key in _CONFIG_OF) and not (
+                    isinstance(items, (list, tuple)) and all(isinstance(v, kind) for v in items)):
+                what = f"a {kind.__name__}" if key in _CONFIG_OF else f"a list of {kind.__name__}"
+                raise ScenarioError(f"replace: {key}: expected {what}, got {shown(value)}")
+            if key in _SCENARIO_KEYS:  # numpy's numbers as the file's
+                raw.setdefault("scenario", {})[key] = value.item() if isinstance(value, np.generic) else value
             elif key in _TABLE_OF:
                 table = _TABLE_OF[key]
                 raw.pop(table, None)
@@ -397,9 +405,13 @@ class Scenario:
     def expected(self, k: int, n_steps: int | None = None) -> np.ndarray:
         """Noise-free trajectory of type ``k`` at steps ``t = i * tau``: ``(n_steps, D)``.
 
-        Past the demonstration length the trajectory rests at its goal.
+        Past the demonstration length the trajectory rests at its goal. ``k`` is one of
+        ``range(len(self.types))`` and ``n_steps`` one of a rollout's (one line otherwise).
         """
-        n = self.n_steps if n_steps is None else n_steps
+        if isinstance(k, (bool, np.bool_)) or not isinstance(k, (int, np.integer)) or not 0 <= k < len(self.types):
+            raise ScenarioError(f"{self.source}: no type {shown(k)} (types 0-{len(self.types) - 1}: "
+                                f"{', '.join(self.type_names)})")
+        n = self.n_steps if n_steps is None else PARAMS["n_steps"].check(n_steps, f"{self.source}: n_steps", ScenarioError)
         u = np.arange(n) / (self.n_steps - 1)
         t = self.types[k]
         return t.at(t.timing(u))
@@ -468,6 +480,9 @@ def shipped_scenarios() -> list[Path]:
 _SCENARIO_KEYS = ("name", "description", "units", "dim", "tau", "n_steps", "seed")
 _TABLE_OF = {"model": "model", "reproduction": "reproduction", "scoring": "metrics", "robot": "robot",
              "experiments": "experiments", "sweep": "sweep", "demonstration": "demonstrations"}
+_CONFIG_OF = {"model": ModelConfig, "reproduction": ReproductionConfig, "scoring": ScoringConfig,
+              "robot": RobotConfig, "experiments": ExperimentsConfig, "sweep": SweepConfig,
+              "demonstration": DemonstrationConfig}
 
 
 def _as_table(config, table: str) -> dict[str, Any]:

@@ -712,3 +712,42 @@ def test_save_refuses_a_file_load_would_refuse(v_fit, tmp_path):
     assert not (tmp_path / "m.npz").exists()
     m.type_names_ = ("a", "b")
     assert TrajectoryModel.load(m.save(tmp_path / "m.npz")).type_names_ == ("a", "b")
+
+
+def test_what_the_fitted_model_is_asked_is_bounded_and_checked(fitted):
+    """score, predict and state_distance took 1e300 (hmmlearn overflowed to -inf, the states were
+    picked by rounding); regression() took NaN and kp_min > kp_max; a fit on no coordinates was
+    numpy's error from inside."""
+    sc, d, model = fitted("v_shape")
+    X = np.hstack([d.positions[0], d.velocities[0]])
+    for call in (lambda: model.score(X + 1e300), lambda: model.predict(X * 1e200)):
+        with pytest.raises(DataError, match=r"^X \(\[x, xdot\] samples\): .* in sample 0, column 0; at most 1e\+06 "):
+            call()
+    with pytest.raises(DataError, match=r"^positions: 1e\+300 in sample 0, column 0; at most 1e\+06"):
+        model.state_distance(np.array([1e300, 0.0]))
+    fast = X.copy()
+    fast[0, 2] = 2e12  # a velocity past what a bounded coordinate and time step give
+    with pytest.raises(DataError, match=r"column 2; at most 1e\+12"):
+        model.score(fast)
+    assert np.isfinite(model.score(X))
+    for bounds, words in (((float("nan"), 1.0), "kp_min must be a number in"), ((100.0, 1.0), "kp_min = 100.0 exceeds"),
+                          ((-5.0, -1.0), "kp_min must be a number in")):
+        with pytest.raises(ModelError, match=words):
+            model.regression(*bounds)
+    with pytest.raises(DataError, match=r"^demonstrations: no coordinates \(shape \(T, 0\)\)"):
+        TrajectoryModel(n_states=4).fit([np.zeros((120, 0))] * 2, dt=0.01)
+
+
+def test_a_saved_model_records_the_hyper_parameters_it_was_fitted_with(fitted, tmp_path):
+    """set_params after the fit changed what save wrote (the file misdescribed the fit), and a
+    bad one made the fitted model unsavable."""
+    import copy
+
+    _, _, fitted_model = fitted("v_shape")
+    model = copy.deepcopy(fitted_model)
+    fitted_with = model.get_params()
+    model.set_params(n_states=3, velocity_window=51)
+    loaded = TrajectoryModel.load(model.save(tmp_path / "m.npz"))
+    assert loaded.get_params() == fitted_with
+    model.set_params(n_states=-1)
+    assert TrajectoryModel.load(model.save(tmp_path / "m2.npz")).get_params() == fitted_with

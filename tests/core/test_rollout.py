@@ -202,7 +202,7 @@ def test_unstable_gains_and_divergence_are_errors_not_nan(model):
         model.reproduce(np.array([2.0, 1.0]), kp_min=300.0)
     with pytest.raises(ModelError, match=r"tau must be a number in \[1e-06, 1\]"):
         model.reproduce(np.array([2.0, 1.0]), tau=0.0)
-    with pytest.raises(DataError, match=r"start points: coordinates up to 1e\+160; at most 1e\+06"):
+    with pytest.raises(DataError, match=r"^start points: 1e\+160 in sample 1, column 0; at most 1e\+06 \(rescale your units\)$"):
         model.reproduce(np.array([[2.0, 1.0], [1e160, 1e160]]), method="calinon")
     with pytest.raises(DataError, match="start points: expected numbers"):
         model.reproduce(np.array(["a", "b"]))

@@ -341,3 +341,24 @@ def test_a_plane_in_a_3d_scenario_is_refused_not_ignored(scenario_dir, tmp_path)
     with pytest.raises(ScenarioError, match=r"^s\.toml: \[robot\] plane: used only by 2-D scenarios \(a 3-D path "
                                             r"keeps its three axes\), here dim = 3 \(remove the key\)$"):
         Scenario.load(path)
+
+
+def test_the_scenario_api_refuses_what_is_not_its_own_in_one_line(scenario_dir):
+    """replace() with a dict for a config, ints for starts or pushes, load(None), expected(99):
+    raw TypeErrors, AttributeErrors and IndexErrors; expected(-1) gave the last type."""
+    sc = Scenario.load(scenario_dir / "v_shape.toml")
+    for change, words in (({"model": {"n_states": 3}}, r"model: expected a ModelConfig, got \{'n_states': 3\}"),
+                          ({"starts": [1, 2]}, r"starts: expected a list of Start, got \[1, 2\]"),
+                          ({"pushes": [1]}, r"pushes: expected a list of Push, got \[1\]")):
+        with pytest.raises(ScenarioError, match=rf"^replace: {words}$"):
+            sc.replace(**change)
+    assert sc.replace(n_steps=np.int64(100)).n_steps == 100  # numpy's integers are integers
+    for path in (None, 3):
+        with pytest.raises(ScenarioError, match=r"^Scenario\.load: expected a path or a scenario's name, got "):
+            Scenario.load(path)
+    for k in (99, -1, True, 0.5):
+        with pytest.raises(ScenarioError, match=r"^v_shape\.toml: no type .* \(types 0-1: left, right\)$"):
+            sc.expected(k)
+    with pytest.raises(ScenarioError, match=r"^v_shape\.toml: n_steps must be None or an integer in \[1, 5000\], got -3$"):
+        sc.expected(0, -3)
+    assert sc.expected(np.int64(1), 5).shape == (5, 2)
