@@ -9,7 +9,6 @@ each hold their range as an :class:`Interval`, so a bound reads the same in ever
 from __future__ import annotations
 
 import math
-import numbers
 import re
 from dataclasses import dataclass
 
@@ -20,6 +19,23 @@ import numpy as np
 #: to float()) or its other spellings
 NUMBER = re.compile(r"[+-]?((\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|nan|inf|infinity)", re.IGNORECASE)
 INTEGER = re.compile(r"[+-]?\d+")
+
+
+def as_number(v, kind: str) -> int | float | None:
+    """``v`` as an int (kind ``"int"``: Python or numpy integers, no bools) or a finite float
+    (kind ``"float"``: Python or numpy integers and floats, an int past float64 not); None if
+    it is not one."""
+    if isinstance(v, (bool, np.bool_)):
+        return None
+    if kind == "int":
+        return int(v) if isinstance(v, (int, np.integer)) else None
+    if not isinstance(v, (int, float, np.integer, np.floating)):
+        return None
+    try:
+        f = float(v)
+    except OverflowError:  # an int past float64
+        return None
+    return f if math.isfinite(f) else None
 
 
 def bound_text(x: float, kind: str) -> str:
@@ -60,11 +76,10 @@ class Interval:
             self.high is None or v <= self.high)
 
     def accepts(self, v) -> bool:
-        """Whether ``v``, any Python or numpy value, is a number in the interval: a real number
-        (an integer for an ``"int"`` interval), not a bool, and :meth:`holds`."""
-        if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
-            return False
-        return (self.kind != "int" or isinstance(v, numbers.Integral)) and self.holds(v)
+        """Whether ``v``, any Python or numpy value, is a number of this kind
+        (:func:`as_number`) in the interval."""
+        x = as_number(v, self.kind)
+        return x is not None and self.holds(x)
 
     def words(self, fmt=bound_text) -> str:
         """The range in words: ``"in [1, 500]"``, ``"in (0, 1]"``, ``"> 0"``, ``"<= 5"``; ``""``

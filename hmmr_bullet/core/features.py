@@ -50,10 +50,13 @@ def check_samples(X, width: int, what: str, *, one_ok: bool = False, bound=MAX_C
     return x
 
 
+#: the largest |velocity| a bounded coordinate and time step give (units/s)
+MAX_SPEED = MAX_COORD / MIN_TIME_STEP
+
+
 def sample_bounds(D: int) -> np.ndarray:
-    """The bound of each column of ``[x, xdot]`` samples: coordinates, then velocities (the
-    largest a bounded coordinate and time step give)."""
-    return np.r_[np.full(D, MAX_COORD), np.full(D, MAX_COORD / MIN_TIME_STEP)]
+    """The bound of each column of ``[x, xdot]`` samples: coordinates, then velocities."""
+    return np.r_[np.full(D, MAX_COORD), np.full(D, MAX_SPEED)]
 
 
 def _head(values: list, n: int) -> list:
@@ -148,7 +151,7 @@ def prepare(X, dt, velocities, labels, lengths, window) -> Features:
                 raise DataError(f"demonstration {n}: velocities have shape {v.shape}, positions {x.shape}")
             if not np.all(np.isfinite(v)):
                 raise DataError(f"demonstration {n}: velocities contain NaN or inf")
-            if np.abs(v).max() > sample_bounds(1)[1]:
+            if np.abs(v).max() > MAX_SPEED:
                 raise DataError(f"demonstration {n}: velocities up to {np.abs(v).max():.3g}; too large")
         how = "given"
     lens = np.array([len(x) for x in pos])

@@ -11,15 +11,12 @@ Size bounds are those of :mod:`hmmr_bullet.limits`; the stiffness defaults are
 
 from __future__ import annotations
 
-import math
 import textwrap
 from dataclasses import dataclass, replace
 from typing import Any, Callable, Mapping, Sequence
 
-import numpy as np
-
 from ..errors import DataError, HmmrError, ModelError, shown
-from ..interval import Interval, pretty
+from ..interval import Interval, as_number, pretty
 from ..limits import MAX_SEED, MAX_STATES, MAX_STEPS, MAX_TIME_STEP, MIN_TIME_STEP
 from .gmr import KP_DEFAULT, KP_MAX_DEFAULT, KP_MIN_DEFAULT
 from .velocity import MAX_WINDOW, window_problem
@@ -81,7 +78,7 @@ class Param:
             if not isinstance(value, str) or value not in self.choices:
                 raise error(f"unknown {label} {shown(value)} (known: {', '.join(self.choices)})")
             return value
-        out = _number(value, self.kind)
+        out = as_number(value, self.kind)
         if out is None or not self.interval.holds(out):
             raise error(f"{label} must be {self.describe()}, got {shown(value)}")
         problem = self.rule and self.rule(out)
@@ -102,22 +99,6 @@ class Param:
         else:
             text = self.interval.words(pretty).removeprefix("in ")
         return text + (" or None" if self.none_ok else "")
-
-
-def _number(v: Any, kind: str) -> int | float | None:
-    """``v`` as an int (kind ``"int"``: Python or numpy integers, no bools) or a finite float
-    (kind ``"float"``: any real number); None if it is not one."""
-    if isinstance(v, (bool, np.bool_)):
-        return None
-    if kind == "int":
-        return int(v) if isinstance(v, (int, np.integer)) else None
-    if not isinstance(v, (int, float, np.integer, np.floating)):
-        return None
-    try:
-        f = float(v)
-    except OverflowError:  # an int past float64
-        return None
-    return f if math.isfinite(f) else None
 
 
 # The hyper-parameters of TrajectoryModel, in its signature's order.

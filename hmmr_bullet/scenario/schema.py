@@ -14,7 +14,7 @@ from typing import Any, Callable
 
 from ..core.params import Param
 from ..errors import ScenarioError, shown
-from ..interval import Interval
+from ..interval import Interval, as_number
 from ..limits import MAX_COORD, MAX_NAME_LENGTH, MIN_QUATERNION_NORM
 
 _MISSING = object()
@@ -94,18 +94,10 @@ def _describe(f: Field) -> str:
     return {"str": "a string", "bool": "true or false", "table": "a table", "tables": "an array of tables"}[f.kind]
 
 
-def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
 def _check_number(v: Any, f: Field) -> bool:
-    if not _is_number(v) or not math.isfinite(v):
-        return False
-    if abs(v) > 2**62:  # past this an int is not a number of anything we count, and floats overflow
-        return False
-    if f.kind == "int" and not isinstance(v, int):
-        return False
-    return f.interval.holds(v)
+    x = as_number(v, f.kind)
+    # past 2^62 an int is not a number of anything we count, and floats overflow
+    return x is not None and abs(x) <= 2**62 and f.interval.holds(x)
 
 
 def validate(data: Any, fields: dict[str, Field], where: str, src: str) -> dict[str, Any]:
