@@ -26,8 +26,10 @@ def pytest_collection_modifyitems(items):
     # runs and holder processes)
     for item in items:
         names = set(getattr(item, "fixturenames", ()))
-        if {"tables", "table_figures"} & names:
-            item.add_marker(pytest.mark.xdist_group("tables"))
+        if {"small_run", "table_figures"} & names:
+            item.add_marker(pytest.mark.xdist_group("small_run"))
+        elif "worker_tables" in names:
+            item.add_marker(pytest.mark.xdist_group("worker_tables"))
         elif "pushed_table" in names:
             item.add_marker(pytest.mark.xdist_group("pushed_table"))
         elif item.get_closest_marker("xdist_group") is None and _uses_a_module_fixture(item):
@@ -52,7 +54,7 @@ LINE_SEEDS = 4
 @pytest.fixture(scope="session")
 def small_table():
     """The :class:`~hmmr_bullet.experiments.table.TableConfig` every table test shares (the
-    ``tables`` fixture): the paper's three scenarios, four methods (gmm for the crossing,
+    ``small_run`` fixture): the paper's three scenarios, four methods (gmm for the crossing,
     calinon and hmmr for the verdicts)."""
     from hmmr_bullet.experiments.table import TableConfig
 
@@ -220,25 +222,72 @@ def uncompilable_rule():
 
 
 @pytest.fixture(scope="session")
-def _table_runs(tmp_path_factory, small_table):
+def _table_run(tmp_path_factory, small_table):
     from hmmr_bullet.experiments.table import run_table
     from hmmr_bullet.output.report_set import write_table
 
-    out, drawn = {}, {}
-    for workers in (1, 2):
-        d = tmp_path_factory.mktemp(f"table{workers}")
-        res = run_table(small_table, workers=workers, progress=False)
-        with capturing_figures() if workers == 1 else contextlib.nullcontext({}) as figs:
-            out[workers] = (res, write_table(res, d, figures=workers == 1)[0].parent)
-        drawn.update(figs)
-    return out, drawn
+    res = run_table(small_table, workers=1, progress=False)
+    with capturing_figures() as figs:
+        out = write_table(res, tmp_path_factory.mktemp("table"))[0].parent
+    return (res, out), figs
 
 
 @pytest.fixture(scope="session")
-def tables(_table_runs):
-    """The small table with 1 worker (with figures) and with 2 worker processes (without),
-    computed once per session: ``{workers: (TableResult, output folder)}``."""
-    return _table_runs[0]
+def small_run(_table_run):
+    """The small table (``small_table``) run in this process and written with its figures,
+    computed once per session: ``(TableResult, output folder)``."""
+    return _table_run[0]
+
+
+@pytest.fixture(scope="session")
+def table_figures(_table_run):
+    """The figures of ``small_run``, ``{file name: Figure}``."""
+    return _table_run[1]
+
+
+@pytest.fixture(scope="session")
+def worker_table():
+    """A table of every kind of job in three (a line-only job, a decision map, a crossing,
+    kinematic runs on the arm), for the tests that run the same jobs in other processes."""
+    from hmmr_bullet.experiments.table import TableConfig
+
+    return TableConfig(scenarios=("v_shape", "s_shape"), methods=("gmm", "hmmr"), seeds=(0,), grid=3,
+                       sweep_step=0.25, sim="kinematic", sweep_seeds=2)
+
+
+@pytest.fixture(scope="session")
+def worker_tables(tmp_path_factory, worker_table):
+    """``worker_table`` run in this process and in a pool of 2 worker processes, written
+    without figures, computed once per session: ``{workers: (TableResult, output folder)}``."""
+    from hmmr_bullet.experiments.table import run_table
+    from hmmr_bullet.output.report_set import write_table
+
+    out = {}
+    for workers in (1, 2):
+        res = run_table(worker_table, workers=workers, progress=False)
+        out[workers] = (res, write_table(res, tmp_path_factory.mktemp(f"table{workers}"), figures=False)[0].parent)
+    return out
+
+
+@pytest.fixture(scope="session")
+def same_table_files():
+    """``same(one, two)``: asserts that two written tables hold the same files, byte for byte,
+    and the same report.json but for its wall times."""
+    import json
+
+    def same(one: Path, two: Path) -> None:
+        names = sorted(p.name for p in one.iterdir())
+        assert names == sorted(p.name for p in two.iterdir())
+        for name in set(names) - {"report.json"}:
+            assert (one / name).read_bytes() == (two / name).read_bytes(), name
+        reports = [json.loads((d / "report.json").read_text()) for d in (one, two)]
+        for r in reports:
+            del r["wall_time_s"]
+            for f in r["fits"]:
+                del f["fit_time"]
+        assert reports[0] == reports[1] and reports[0]["fits"]
+
+    return same
 
 
 @pytest.fixture(scope="session")
@@ -256,12 +305,6 @@ def pushed_table(tmp_path_factory):
     with capturing_figures() as figs:
         write_table(res, out)
     return res, out, figs
-
-
-@pytest.fixture(scope="session")
-def table_figures(_table_runs):
-    """The figures of the 1-worker table of ``tables``, ``{file name: Figure}``."""
-    return _table_runs[1]
 
 
 @pytest.fixture

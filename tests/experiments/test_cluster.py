@@ -12,19 +12,17 @@ from hmmr_bullet.output.report_set import write_table
 pytestmark = pytest.mark.slow
 
 
-def test_a_dask_cluster_gives_the_process_pools_numbers(tables, small_table, tmp_path):
+def test_a_dask_cluster_gives_the_process_pools_numbers(worker_tables, worker_table, same_table_files, tmp_path):
     """The jobs run in a Dask worker process (pickled there and back) and give the 2-process
     pool's files byte for byte. One worker: a second would only finish the jobs in another
     order, which the pool's test covers (the assembly is shared)."""
     import distributed  # the [cluster] extra: `make` installs it, so a broken install fails here
 
-    _, pool_out = tables[2]
+    _, pool_out = worker_tables[2]
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None,
                                   silence_logs=logging.ERROR) as cluster:
-        res = run_table(small_table, workers=1, progress=False, scheduler=cluster.scheduler_address)
-    out = write_table(res, tmp_path, figures=False)[0].parent
-    for name in ("runs.csv", "comparison.csv", "sweep.csv", "sim.csv", "decision_maps.csv", "REPORT.md"):
-        assert (out / name).read_bytes() == (pool_out / name).read_bytes(), name
+        res = run_table(worker_table, workers=1, progress=False, scheduler=cluster.scheduler_address)
+    same_table_files(write_table(res, tmp_path, figures=False)[0].parent, pool_out)
 
 
 @pytest.mark.parametrize("address", ["tcp://127.0.0.1:9", "foo"])  # a port that refuses; no address at all

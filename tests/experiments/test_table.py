@@ -1,4 +1,4 @@
-"""`hmmr-bullet table`: a small version of the whole report (the session's `tables` fixture)."""
+"""`hmmr-bullet table`: a small version of the whole report (the session's `small_run` fixture)."""
 
 import csv
 import json
@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 from hmmr_bullet.experiments.table import run_table
-from hmmr_bullet.output.report import render_report
 
 pytestmark = pytest.mark.slow
 
@@ -22,17 +21,17 @@ def _csv(path):
         return list(csv.DictReader(f))
 
 
-def test_results_do_not_depend_on_the_number_of_workers(tables):
-    (res1, one), (_, two) = tables[1], tables[2]
-    for name in ("runs.csv", "comparison.csv", "sweep.csv", "decision.csv", "decision_summary.csv", "sim.csv",
-                 "decision_maps.csv"):
-        assert (one / name).read_bytes() == (two / name).read_bytes(), name
-    # the report's text too, once the figure links (made by one run only) are left out
-    assert render_report(res1, one, {}) == (two / "REPORT.md").read_text()
+def test_results_do_not_depend_on_the_number_of_workers(worker_tables, same_table_files):
+    (res, one), (_, two) = worker_tables[1], worker_tables[2]
+    same_table_files(one, two)
+    assert {"runs.csv", "comparison.csv", "sweep.csv", "decision.csv", "decision_summary.csv", "sim.csv",
+            "decision_maps.csv", "REPORT.md", "report.json"} <= {p.name for p in one.iterdir()}
+    # every kind of job was there to compare: a line-only one, a decision map, a crossing, the arm
+    assert res.maps and res.crossings and res.sim and len(res.sweep) > len(res.fits)
 
 
-def test_report_has_every_section_and_its_figures(tables):
-    res, out = tables[1]
+def test_report_has_every_section_and_its_figures(small_run):
+    res, out = small_run
     text = (out / "REPORT.md").read_text()
     for heading in ("## Where we agree with the paper", "## 1. Comparison per scenario", "### v_shape",
                     "### s_shape", "### m_shape", "## 2. Baxter end-effector RMS",
@@ -58,8 +57,8 @@ def test_report_has_every_section_and_its_figures(tables):
     assert "nan" not in text.lower() and "inf " not in text
 
 
-def test_every_value_is_finite_and_in_range(tables, small_table):
-    res, out = tables[1]
+def test_every_value_is_finite_and_in_range(small_run, small_table):
+    res, out = small_run
     runs = _csv(out / "runs.csv")
     # 3 scenarios x 2 seeds x every method x their starts, plus m_shape again with two HMMs
     M = len(small_table.methods)
@@ -107,11 +106,11 @@ def test_every_value_is_finite_and_in_range(tables, small_table):
     assert [sc.types[k].name for k in got] == [r["type"] for r in cells]
 
 
-def test_decision_accuracy_is_the_counted_starts_that_give_their_side(tables, small_table):
+def test_decision_accuracy_is_the_counted_starts_that_give_their_side(small_run, small_table):
     from hmmr_bullet.experiments.decision import first_state_gap
     from hmmr_bullet.experiments.stats import wilson
 
-    res, out = tables[1]
+    res, out = small_run
     sc = res.scenario("v_shape")
     values = res.switch_values("v_shape")
     low, high = (values >= 1.5) & (values <= 1.9), (values >= 2.1) & (values <= 2.5)  # 1.5, 1.75 | 2.25, 2.5
@@ -305,13 +304,13 @@ def test_a_bad_sweep_step_is_one_line_with_the_sweep_key_s_range(step):
     assert "\n" not in str(e.value)
 
 
-def test_a_table_s_summaries_are_computed_once_by_experiments(tables):
+def test_a_table_s_summaries_are_computed_once_by_experiments(small_run):
     """The set's writer and the report read the summaries from the result: each is made once,
     and is what experiments.stats and experiments.decision make of the rows."""
     from hmmr_bullet.experiments import stats
     from hmmr_bullet.experiments.decision import summarise_decision
 
-    res, _ = tables[1]
+    res, _ = small_run
     methods = res.config.methods
     assert res.comparison("v_shape") is res.comparison("v_shape")
     assert res.comparison("m_shape", 2) == stats.comparison(res.rows, "m_shape", methods, 2)

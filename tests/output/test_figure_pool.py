@@ -76,12 +76,12 @@ def _never_done(name: str, args: tuple) -> Path:
     return Path(args[-1])
 
 
-def test_an_error_while_the_table_is_written_stops_its_figures_at_once(tables, tmp_path, monkeypatch):
+def test_an_error_while_the_table_is_written_stops_its_figures_at_once(small_run, tmp_path, monkeypatch):
     # write_table removes its temporary folder on an error: the figures still being drawn into
     # it must be stopped first, or one could write the folder back
     from hmmr_bullet.output import report_set
 
-    res, _ = tables[1]
+    res, _ = small_run
     monkeypatch.setattr(figure_pool, "_draw", _never_done)  # before the pool forks
 
     def broken(*args):
@@ -99,14 +99,14 @@ def test_an_error_while_the_table_is_written_stops_its_figures_at_once(tables, t
         pool.abort()  # a second stop does nothing
 
 
-def test_figures_drawn_as_the_jobs_finish_become_the_sets_own(tables, tmp_path):
+def test_figures_drawn_as_the_jobs_finish_become_the_sets_own(small_run, tmp_path):
     """JobFigures draws each scenario's first-seed figures while the other jobs would run;
     write_table copies them into the set: the same files, byte for byte, as a set that drew
     every figure at the end, and their temporary folder is gone afterwards."""
     from hmmr_bullet.experiments.table import JobResult
     from hmmr_bullet.output.report_set import JobFigures, write_table
 
-    res, whole = tables[1]
+    res, whole = small_run
     with figure_pool.FigurePool(1) as pool, JobFigures(pool, tmp_path / "early") as early:
         for sc in res.scenarios:  # as run_jobs calls it, one job at a time (later seeds draw nothing)
             for seed in res.config.seeds:

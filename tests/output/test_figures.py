@@ -376,10 +376,10 @@ def test_sim_figure_draws_the_error_it_shows_in_mm(tmp_path, drawn_figures):
         assert bottom.get_title() == "RMS per coordinate (mm)\n" + " / ".join(f"{v:.3g}" for v in rms)
 
 
-def _one_row_table_figure(tables, table_figures, name: str):
+def _one_row_table_figure(small_run, table_figures, name: str):
     """The 1-worker table, its methods, its figure ``name`` (checked against the file written)
     and the figure's panels, which must be one row of one panel per method."""
-    res, out = tables[1]
+    res, out = small_run
     methods = list(res.config.methods)
     fig = table_figures[name]
     check_written(out / "figures" / name, fig)
@@ -389,8 +389,8 @@ def _one_row_table_figure(tables, table_figures, name: str):
 
 
 @pytest.mark.slow
-def test_table_figures_show_the_table(tables, table_figures):
-    res, out, methods, fig, p = _one_row_table_figure(tables, table_figures, "v_shape_decision_map.png")
+def test_table_figures_show_the_table(small_run, table_figures):
+    res, out, methods, fig, p = _one_row_table_figure(small_run, table_figures, "v_shape_decision_map.png")
     v = res.scenario("v_shape")
     assert p[0, 0].get_ylabel() == f"start y ({v.units})"
     entries = legend_entries(fig)  # everything drawn: the types' fills, the demonstrations, the starts
@@ -428,7 +428,7 @@ def test_table_figures_show_the_table(tables, table_figures):
 
 
 @pytest.mark.slow
-def test_the_overcommit_figure_gives_each_method_its_velocity_and_jumps(tables, table_figures):
+def test_the_overcommit_figure_gives_each_method_its_velocity_and_jumps(small_run, table_figures):
     """A column per method (eight piled up in one panel): the velocity per axis above, the jump
     per step below on one scale, the jumps of at least JUMP_MARK marked after the first steps
     from rest (shaded: the overcommit measure skips them), and each method's overcommit in its
@@ -436,7 +436,7 @@ def test_the_overcommit_figure_gives_each_method_its_velocity_and_jumps(tables, 
     from hmmr_bullet.core.metrics import OVERCOMMIT_SKIP as skip
     from hmmr_bullet.output.figures import JUMP_MARK
 
-    res, _ = tables[1]
+    res, _ = small_run
     methods = list(res.config.methods)
     fig = table_figures["overcommit.png"]
     s = res.scenario("s_shape")
@@ -478,10 +478,10 @@ def _gap_points(ax, method):
 
 
 @pytest.mark.slow
-def test_the_switch_gap_figure_draws_every_seed_and_its_line(tables, table_figures):
+def test_the_switch_gap_figure_draws_every_seed_and_its_line(small_run, table_figures):
     from hmmr_bullet.experiments.decision import summarise_decision
 
-    res, _, methods, fig, p = _one_row_table_figure(tables, table_figures, "v_shape_switch_gap.png")
+    res, _, methods, fig, p = _one_row_table_figure(small_run, table_figures, "v_shape_switch_gap.png")
     sc = res.scenario("v_shape")
     entries = legend_entries(fig)
     assert {"a seed", "boundary 2", "window the paper swept", "least-squares line"} == set(entries)
