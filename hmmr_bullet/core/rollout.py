@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import NOT_FITTED, DataError, ModelError, NotFittedError, shown
 from ..limits import MAX_STARTS, check_allocation
 from . import kernel
-from .activation import RULES, ActivationRule, Forward, predict
+from .activation import ActivationRule, Forward, predict
 from .controller import Controller, make_controller
 from .features import check_samples
 from .threads import one_blas_thread

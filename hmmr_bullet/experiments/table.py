@@ -148,6 +148,11 @@ class TableResult:
         """The scenarios whose ``[experiments]`` table sets ``flag``."""
         return [s for s in self.scenarios if getattr(s.experiments, flag)]
 
+    def first_with(self, flag: str) -> str | None:
+        """The name of the first scenario whose ``[experiments]`` table sets ``flag`` (None: none does)."""
+        found = self.with_experiment(flag)
+        return found[0].name if found else None
+
     def switch_values(self, name: str) -> np.ndarray:
         """The swept coordinate of every start along scenario ``name``'s ``[sweep]`` line, (G,)."""
         return self.scenario(name).sweep_starts()[0]

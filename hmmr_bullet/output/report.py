@@ -6,22 +6,23 @@ results says other things; nothing here is written by hand for one outcome.
 
 from __future__ import annotations
 
+import functools
 import os
 import platform
 from pathlib import Path
 
 import numpy as np
 
-from ..experiments.paper import SWITCH_AT as PAPER_SWITCH_AT
 from ..experiments.paper import TABLE1_M as PAPER_TABLE1_M
-from ..experiments.stats import (ALPHA, COMPARABLE_RATIO, comparable, holm, median_iqr, paired_test, readings,
-                                 seed_means, success_by_start, table1_over_seeds, wilson)
+from ..experiments.stats import ALPHA, COMPARABLE_RATIO, readings, success_by_start, table1_over_seeds, wilson
 from ..experiments.table import TableResult
+from ..experiments.verdicts import (AGREES, DIFFERS, M_SUCCESS_RATE, NOT_CONFIRMED, NOT_TESTABLE, TABLE1_REFERENCE,
+                                    BiasedVVerdict, CrossingVerdict, MShapeVerdict, OvercommitVerdict,
+                                    SwitchOrderVerdict, SwitchPointVerdict, Table1Verdict, TwoHmmVerdict, Verdict,
+                                    reference_ratios, table_verdicts)
+from ..scenario.config import SweepConfig
 from . import perturbation
 from .markdown import code_list, md_table, percent
-
-#: the method the others' Table 1 errors are divided by (the paper's baseline, Calinon et al. 2010)
-TABLE1_REFERENCE = "calinon"
 
 
 def _pm(mean, std, fmt=".3f") -> str:
@@ -50,236 +51,149 @@ def _p(t: dict) -> str:
     return f"Wilcoxon p = {t['p']:.3g}, {t['n']} seeds" if t["p"] is not None else f"{t['n']} seeds: too few to test"
 
 
-def verdict_table1(sim_rows: list[dict], scenario: str) -> str:
-    """Table 1: calinon and hmmr end-effector RMS from the unbiased start, paired by seed,
-    by the rule of :func:`~hmmr_bullet.experiments.stats.comparable`; and which norm the
-    paper's figure for calinon fits."""
-    unb = [r for r in sim_rows if r["intended"] == "any"]
-    c = seed_means(unb, scenario, "calinon", "rms_expected_m")
-    h = seed_means(unb, scenario, "hmmr", "rms_expected_m")
-    if not c or not h:
-        return "**Table 1 (Baxter):** not run (needs the calinon and hmmr methods and the robot): **not testable**."
-    t = comparable(c, h)
-    lo, hi = COMPARABLE_RATIO
-    rule = (f"rule: comparable if the paired test is not significant at {ALPHA:g} and the median ratio "
-            f"lies in [{lo:g}, {hi:g}]")
-    if t["comparable"] is None:
-        outcome = f"{_p(t)} ({rule}): **not testable**."
-    else:
-        outcome = (f"median ratio hmmr / calinon {t['ratio']:.2f}, hmmr larger on {t['n_positive']} of {t['n']} "
-                   f"seeds ({_p(t)}; {rule}): " + ("comparable, **agrees**." if t["comparable"] else "**differs**."))
-    fits = []
-    for key, norm in (("rms_expected_m", "Euclidean"), ("rms_expected_coord_m", "per-coordinate")):
-        med, q25, q75 = median_iqr(seed_means(unb, scenario, "calinon", key).values())
-        inside = q25 <= PAPER_TABLE1_M["calinon"] <= q75
-        fits.append(f"{norm} {med:.4f} m [IQR {q25:.4f}–{q75:.4f}]" + (" (contains it)" if inside else ""))
-    cm, hm = np.median(list(c.values())), np.median(list(h.values()))
-    return (f"**Table 1 (Baxter, {scenario}, unbiased start):** the paper has Calinon et al. and HMMR comparable "
-            f"({PAPER_TABLE1_M['calinon']:.5f} vs {PAPER_TABLE1_M['hmmr']:.5f} m). Ours, median over seeds "
-            f"(Euclidean RMS): calinon {cm:.4f} m, hmmr {hm:.4f} m; {outcome} The paper's "
-            f"{PAPER_TABLE1_M['calinon']:.4f} m against calinon's: {'; '.join(fits)}.")
-
-
-def _line(sc) -> str:
-    """Where a scenario's ``[sweep]`` line runs, e.g. ``x = 0.5..3.5``."""
-    sw = sc.sweep
+def _line(sw: SweepConfig) -> str:
+    """Where a ``[sweep]`` line runs, e.g. ``x = 0.5..3.5``."""
     return f"{'xyz'[sw.axis]} = {sw.first:g}..{sw.last:g}"
 
 
-def verdict_switch(summary: list[dict], sc=None) -> list[str]:
-    """The V switch points of hmmr and calinon (those of them the table ran) against the
-    paper's, each a finding: the
-    paper's value inside our IQR over seeds agrees, outside differs; and their order seed by
-    seed (one-sided Wilcoxon of hmmr - calinon > 0: agrees if significant, differs if
-    calinon is right of hmmr on most seeds, else does not confirm). ``sc``: the scenario,
-    to name its line and the paper's window."""
-    by = {r["method"]: r for r in summary}
-    sw = None if sc is None else sc.sweep
-    where = "" if sw is None else f" on {_line(sc)}"
-    out = []
-    for m, paper in PAPER_SWITCH_AT.items():
-        r = by.get(m)
-        if r is None:  # not among the table's methods: nothing to say about it
-            continue
-        head = f"**V switch point, {m} (paper {paper}):** "
-        if r["n_split"] < 3:
-            out.append(head + f"only {r['n_split']} seed(s) split the line{where} into two types, too few to "
-                       "compare: **not testable**.")
-            continue
-        inside = r["q25"] <= paper <= r["q75"]
-        found = [v for v in r["per_seed"] if v is not None]
-        within = ""
-        if sw is not None and sw.window is not None:
-            a, z = sw.window
-            within = (f"; {sum(a <= v <= z for v in found)} of them inside the window {a:g}..{z:g}"
-                      + (" the paper swept" if sc.experiments.paper_switch_point else ""))
-        side = "inside" if inside else ("below" if paper < r["q25"] else "above")
-        out.append(head + f"median {r['median']:.3f}, IQR {r['q25']:.3f}–{r['q75']:.3f}, range {min(found):.3f}–"
-                   f"{max(found):.3f} over the {r['n_split']} of {r['n_seeds']} seeds whose line{where} changes type"
-                   f"{within}. The paper's {paper} lies {side} our IQR: "
-                   + ("**agrees**." if inside else "**differs**."))
-    if "hmmr" in by and "calinon" in by:
-        seeds = list(range(len(by["hmmr"]["per_seed"])))
-        h = {s: v for s, v in zip(seeds, by["hmmr"]["per_seed"]) if v is not None}
-        c = {s: v for s, v in zip(seeds, by["calinon"]["per_seed"]) if v is not None}
-        paper_gap = PAPER_SWITCH_AT["hmmr"] - PAPER_SWITCH_AT["calinon"]
-        both = sorted(h.keys() & c.keys())
-        head = (f"**V switch point, order (paper: hmmr {paper_gap:+.2f} right of calinon):** ")
-        if both:
-            d = np.array([h[s] - c[s] for s in both])
-            t = paired_test(c, h, alternative="greater")
-            rule = ("a single run per method, as in the paper, can give either order"
-                    if d.min() < 0 < d.max() else "the same order on every seed")
-            if t["p"] is None:
-                verdict = "**not testable**"
-            elif t["p"] < ALPHA:
-                verdict = "hmmr switches right of calinon beyond chance, **agrees**"
-            elif (d < 0).sum() > (d > 0).sum():
-                verdict = f"calinon switches right of hmmr on {int((d < 0).sum())} of {len(d)}, **differs**"
-            else:
-                verdict = "not beyond chance, **does not confirm**"
-            out.append(head + f"seed by seed (the {len(d)} seeds where both split), hmmr − calinon has median "
-                       f"{np.median(d):+.3f} (range {d.min():+.3f} to {d.max():+.3f}); hmmr switches right of "
-                       f"calinon, the paper's order, on {int((d > 0).sum())} of {len(d)}: {rule} (one-sided "
-                       f"{_p(t)}): {verdict}.")
-        else:
-            out.append(head + "no seed where both split: **not testable**.")
-    return out
+@functools.singledispatch
+def sentence(v: Verdict) -> str:
+    """One Markdown sentence of a verdict: the paper's claim, our numbers, the rule and its
+    outcome in bold."""
+    raise TypeError(f"no wording for {type(v).__name__}")
 
 
-def verdict_crossing(rows: list[dict], comp: list[dict], scenario: str) -> str:
-    """Fig. 3: gmm switches type after the crossing more often than every HMM method."""
-    by = {r["method"]: r for r in comp}
-    hmm = [m for m in by if m != "gmm"]
-    if "gmm" not in by or not hmm:
-        return f"**Crossing (Fig. 3, {scenario}):** needs gmm and at least one HMM method: **not testable**."
-    others = ", ".join(f"{m} {percent(by[m]['switch_rate'])}" for m in hmm)
-    head = (f"**Crossing (Fig. 3, {scenario}):** the paper shows GMM-GMR changing type after the crossing and the "
-            f"HMM methods keeping it. Ours: gmm switches in {percent(by['gmm']['switch_rate'])} of runs; {others}")
-    if by["gmm"]["switch_rate"] == 0:
+@sentence.register
+def _(v: Table1Verdict) -> str:
+    if v.test is None:
+        return "**Table 1 (Baxter):** not run (needs the calinon and hmmr methods and the robot): **not testable**."
+    t = v.test
+    lo, hi = COMPARABLE_RATIO
+    rule = (f"rule: comparable if the paired test is not significant at {ALPHA:g} and the median ratio "
+            f"lies in [{lo:g}, {hi:g}]")
+    if v.outcome == NOT_TESTABLE:
+        outcome = f"{_p(t)} ({rule}): **not testable**."
+    else:
+        outcome = (f"median ratio hmmr / calinon {t['ratio']:.2f}, hmmr larger on {t['n_positive']} of {t['n']} "
+                   f"seeds ({_p(t)}; {rule}): "
+                   + ("comparable, **agrees**." if v.outcome == AGREES else "**differs**."))
+    fits = [f"{f.norm} {f.median:.4f} m [IQR {f.q25:.4f}–{f.q75:.4f}]" + (" (contains it)" if f.contains else "")
+            for f in v.fits]
+    return (f"**Table 1 (Baxter, {v.scenario}, unbiased start):** the paper has Calinon et al. and HMMR comparable "
+            f"({PAPER_TABLE1_M['calinon']:.5f} vs {PAPER_TABLE1_M['hmmr']:.5f} m). Ours, median over seeds "
+            f"(Euclidean RMS): calinon {v.calinon_m:.4f} m, hmmr {v.hmmr_m:.4f} m; {outcome} The paper's "
+            f"{PAPER_TABLE1_M['calinon']:.4f} m against calinon's: {'; '.join(fits)}.")
+
+
+@sentence.register
+def _(v: SwitchPointVerdict) -> str:
+    head = f"**V switch point, {v.method} (paper {v.paper}):** "
+    where = "" if v.sweep is None else f" on {_line(v.sweep)}"
+    if v.outcome == NOT_TESTABLE:
+        return (head + f"only {v.n_split} seed(s) split the line{where} into two types, too few to compare: "
+                "**not testable**.")
+    within = ""
+    if v.in_window is not None:
+        a, z = v.sweep.window
+        within = (f"; {v.in_window} of them inside the window {a:g}..{z:g}"
+                  + (" the paper swept" if v.paper_window else ""))
+    return (head + f"median {v.median:.3f}, IQR {v.q25:.3f}–{v.q75:.3f}, range {v.low:.3f}–{v.high:.3f} over the "
+            f"{v.n_split} of {v.n_seeds} seeds whose line{where} changes type{within}. The paper's {v.paper} lies "
+            f"{v.side} our IQR: " + ("**agrees**." if v.outcome == AGREES else "**differs**."))
+
+
+@sentence.register
+def _(v: SwitchOrderVerdict) -> str:
+    head = f"**V switch point, order (paper: hmmr {v.paper_gap:+.2f} right of calinon):** "
+    if v.n == 0:
+        return head + "no seed where both split: **not testable**."
+    rule = ("a single run per method, as in the paper, can give either order" if v.low < 0 < v.high
+            else "the same order on every seed")
+    verdict = {NOT_TESTABLE: "**not testable**", AGREES: "hmmr switches right of calinon beyond chance, **agrees**",
+               DIFFERS: f"calinon switches right of hmmr on {v.n_left} of {v.n}, **differs**",
+               NOT_CONFIRMED: "not beyond chance, **does not confirm**"}[v.outcome]
+    return (head + f"seed by seed (the {v.n} seeds where both split), hmmr − calinon has median {v.median:+.3f} "
+            f"(range {v.low:+.3f} to {v.high:+.3f}); hmmr switches right of calinon, the paper's order, on "
+            f"{v.n_right} of {v.n}: {rule} (one-sided {_p(v.test)}): {verdict}.")
+
+
+_LEFT_DIFFERS = "**differs** (calinon goes left at least as often)."
+
+
+@sentence.register
+def _(v: BiasedVVerdict) -> str:
+    head = "**V, left-biased starts (Fig. 10):** the paper shows HMMR going left where Calinon et al. goes right. "
+    if v.shares is None:
+        return (head + f"Ours, from {', '.join(v.left)}: hmmr follows the left type in {percent(v.rates['hmmr'])} of "
+                f"runs, calinon in {percent(v.rates['calinon'])}: "
+                + ("**agrees**." if v.outcome == AGREES else _LEFT_DIFFERS))
+    sw, h, c = v.sweep, v.shares["hmmr"], v.shares["calinon"]
+    verdict = {NOT_TESTABLE: "**not testable**.", AGREES: "hmmr goes left more often, **agrees**.",
+               DIFFERS: _LEFT_DIFFERS, NOT_CONFIRMED: "not beyond chance, **does not confirm**."}[v.outcome]
+    return (head + f"Ours, from the {v.n_starts} starts {'xyz'[sw.axis]} = {sw.counted[0]:g}.."
+            f"{sw.boundary - sw.margin:g} of the line, each of {v.n_seeds} seeds: hmmr gives the {sw.low_type} type from {percent(h.pooled)} "
+            f"(per seed median {percent(h.median)}, IQR {percent(h.q25)}–{percent(h.q75)}), calinon from "
+            f"{percent(c.pooled)} (median {percent(c.median)}, IQR {percent(c.q25)}–{percent(c.q75)}); hmmr's share "
+            f"larger on {v.test['n_positive']} of {v.test['n']} seeds (one-sided {_p(v.test)}): " + verdict)
+
+
+@sentence.register
+def _(v: CrossingVerdict) -> str:
+    head = f"**Crossing (Fig. 3, {v.scenario}):** "
+    if v.switch_rates is None:
+        return head + "needs gmm and at least one HMM method: **not testable**."
+    rates = v.switch_rates
+    others = ", ".join(f"{m} {percent(r)}" for m, r in rates.items() if m != "gmm")
+    head += ("the paper shows GMM-GMR changing type after the crossing and the HMM methods keeping it. Ours: gmm "
+             f"switches in {percent(rates['gmm'])} of runs; {others}")
+    if rates["gmm"] == 0:
         return head + ": gmm never switched, the failure is not reproduced: **differs**."
-    g = seed_means(rows, scenario, "gmm", "switched")
-    tests = [paired_test(seed_means(rows, scenario, m, "switched"), g, alternative="greater") for m in hmm]
-    adj = holm([t["p"] for t in tests])
-    if any(p is None for p in adj):
-        return head + f" ({tests[0]['n']} seeds: too few to test): **not testable**."
-    worst = max(adj)
+    if v.worst is None:
+        return head + f" ({v.n_seeds} seeds: too few to test): **not testable**."
     return head + (f"; gmm switches more than each of them (per-seed rates, one-sided Wilcoxon, Holm-adjusted "
-                   f"p ≤ {worst:.3g}): **agrees**." if worst < 0.05 else
-                   f"; not more than every HMM method beyond chance (Holm-adjusted p up to {worst:.3g}): "
+                   f"p ≤ {v.worst:.3g}): **agrees**." if v.outcome == AGREES else
+                   f"; not more than every HMM method beyond chance (Holm-adjusted p up to {v.worst:.3g}): "
                    "**does not confirm**.")
 
 
-def verdict_overcommit(comp: list[dict], rows: list[dict], scenario: str) -> str:
-    """Fig. 5: hmmr's velocity jumps against calinon's, paired by seed."""
-    by = {r["method"]: r for r in comp}
-    if not {"calinon", "hmmr"} <= by.keys():
-        return f"**Overcommitting (Fig. 5, {scenario}):** needs calinon and hmmr: **not testable**."
-    h, c = by["hmmr"], by["calinon"]
-    t = paired_test(seed_means(rows, scenario, "calinon", "overcommit"), seed_means(rows, scenario, "hmmr", "overcommit"),
-                    alternative="greater")
-    return (f"**Overcommitting (Fig. 5, {scenario}):** the paper reports sudden velocity jumps for HMMR. Ours: peak "
+@sentence.register
+def _(v: OvercommitVerdict) -> str:
+    head = f"**Overcommitting (Fig. 5, {v.scenario}):** "
+    if v.test is None:
+        return head + "needs calinon and hmmr: **not testable**."
+    h, c, t = v.hmmr, v.calinon, v.test
+    return (head + "the paper reports sudden velocity jumps for HMMR. Ours: peak "
             f"velocity jump / mean demo speed hmmr {_pm(h['overcommit_mean'], h['overcommit_std'], '.2f')}, calinon "
             f"{_pm(c['overcommit_mean'], c['overcommit_std'], '.2f')}, hmmr's larger on {t['n_positive']} of "
             f"{t['n']} seeds (one-sided {_p(t)}); M3 (jerk) hmmr {_pm(h['m3_mean'], h['m3_std'], '.3g')}, calinon "
             f"{_pm(c['m3_mean'], c['m3_std'], '.3g')}: "
-            + ("**not testable**." if t["p"] is None else "hmmr jumps more: **agrees**." if t["p"] < 0.05
-               else "not significantly larger: **does not confirm**."))
+            + {NOT_TESTABLE: "**not testable**.", AGREES: "hmmr jumps more: **agrees**.",
+               NOT_CONFIRMED: "not significantly larger: **does not confirm**."}[v.outcome])
 
 
-def verdict_m(comp: list[dict], two: list[dict], scenario: str) -> list[str]:
-    """The m shape: success of calinon and hmmr, and the effect of a second HMM."""
-    by = {r["method"]: r for r in comp}
-    out = []
-    if {"calinon", "hmmr"} <= by.keys():
-        ok = all(by[m]["success_rate"] >= 0.5 for m in ("calinon", "hmmr"))
-        out.append(f"**m-shape ({scenario}):** the paper reports both Calinon et al. and HMMR succeeding. Ours: "
-                   f"success calinon {percent(by['calinon']['success_rate'])}, hmmr {percent(by['hmmr']['success_rate'])} "
-                   "(rule: both at least 50 %): " + ("**agrees**." if ok else "**differs**."))
-    if two:
-        ps = [r["p_holm"] for r in two]
-        sig = [r["method"] for r in two if r["p_holm"] is not None and r["p_holm"] < 0.05]
-        lead = (f"**Two HMMs ({scenario}):** the paper saw no significant effect of a second HMM on "
-                "velocity/acceleration. Ours (M1 per seed, Wilcoxon, Holm-adjusted over methods): ")
-        if any(p is None for p in ps):
-            out.append(lead + "too few seeds to test: **not testable**.")
-        elif sig:
-            gain = ", ".join(f"{r['method']} {r['m1_diff_median']:+.3f}" for r in two if r["method"] in sig)
-            out.append(lead + f"M1 changes significantly for {', '.join(sig)} (median change {gain}): **differs**.")
-        else:
-            out.append(lead + "no significant effect detected for any method: **agrees**.")
-    return out
+@sentence.register
+def _(v: MShapeVerdict) -> str:
+    r = v.success_rates
+    return (f"**m-shape ({v.scenario}):** the paper reports both Calinon et al. and HMMR succeeding. Ours: success "
+            f"calinon {percent(r['calinon'])}, hmmr {percent(r['hmmr'])} (rule: both at least "
+            f"{M_SUCCESS_RATE * 100:.0f} %): " + ("**agrees**." if v.outcome == AGREES else "**differs**."))
 
 
-def verdict_biased_v(rows: list[dict], sc, decision: list[dict] | None = None) -> str:
-    """Fig. 10: from left-biased V starts, how often hmmr and calinon give the left type.
-
-    With ``decision`` rows (a ``[sweep]`` boundary), from every counted start of the low
-    side of the line over its seeds, paired by seed (one-sided Wilcoxon of hmmr's share
-    greater than calinon's: agrees if significant, differs if hmmr's share is not larger,
-    else does not confirm); without, from the scenario's left-biased starts in ``rows``."""
-    dec = [r for r in decision or [] if r["scenario"] == sc.name]
-    head = ("**V, left-biased starts (Fig. 10):** the paper shows HMMR going left where Calinon et al. goes "
-            "right. ")
-    if dec and {"hmmr", "calinon"} <= {r["method"] for r in dec}:
-        share = {m: {r["seed"]: r["low_correct"] / r["low_starts"] for r in dec if r["method"] == m}
-                 for m in ("hmmr", "calinon")}
-        pooled = {m: sum(r["low_correct"] for r in dec if r["method"] == m)
-                  / sum(r["low_starts"] for r in dec if r["method"] == m) for m in share}
-        t = paired_test(share["calinon"], share["hmmr"], alternative="greater")
-        sw, low = sc.sweep, sc.sweep.low_type
-        a = sw.counted[0]
-        n = next(r["low_starts"] for r in dec)
-        med = {m: median_iqr(v.values()) for m, v in share.items()}
-        if t["p"] is None:
-            verdict = "**not testable**."
-        elif t["p"] < ALPHA:
-            verdict = "hmmr goes left more often, **agrees**."
-        elif pooled["hmmr"] <= pooled["calinon"]:
-            verdict = "**differs** (calinon goes left at least as often)."
-        else:
-            verdict = "not beyond chance, **does not confirm**."
-        return (head + f"Ours, from the {n} starts {'xyz'[sw.axis]} = {a:g}..{sw.boundary - sw.margin:g} of the "
-                f"line, each of {len(share['hmmr'])} seeds: hmmr gives the {low} type from {percent(pooled['hmmr'])} "
-                f"(per seed median {percent(med['hmmr'][0])}, IQR {percent(med['hmmr'][1])}–{percent(med['hmmr'][2])}), "
-                f"calinon from {percent(pooled['calinon'])} (median {percent(med['calinon'][0])}, IQR "
-                f"{percent(med['calinon'][1])}–{percent(med['calinon'][2])}); hmmr's share larger on {t['n_positive']} "
-                f"of {t['n']} seeds (one-sided {_p(t)}): " + verdict)
-    left = [s.name for s in sc.starts if s.expect == "left"]
-    rate = lambda m: np.mean([r["followed"] == r["intended"] for r in rows  # noqa: E731
-                              if r["scenario"] == sc.name and r["method"] == m and r["start"] in left
-                              and r["hmms"] == 1] or [np.nan])
-    h, c = rate("hmmr"), rate("calinon")
-    if np.isnan(h) or np.isnan(c):
-        return ""
-    return (head + f"Ours, from {', '.join(left)}: hmmr follows the left type in {percent(h)} of runs, calinon in "
-            f"{percent(c)}: " + ("**agrees**." if h > c else "**differs** (calinon goes left at least as often)."))
-
-
-def _first(res: TableResult, flag: str) -> str | None:
-    """The first scenario whose ``[experiments]`` sets ``flag`` (None: no such scenario)."""
-    found = res.with_experiment(flag)
-    return found[0].name if found else None
+@sentence.register
+def _(v: TwoHmmVerdict) -> str:
+    lead = (f"**Two HMMs ({v.scenario}):** the paper saw no significant effect of a second HMM on "
+            "velocity/acceleration. Ours (M1 per seed, Wilcoxon, Holm-adjusted over methods): ")
+    if v.changed is None:
+        return lead + "too few seeds to test: **not testable**."
+    if v.changed:
+        gain = ", ".join(f"{m} {d:+.3f}" for m, d in v.changed.items())
+        return lead + f"M1 changes significantly for {', '.join(v.changed)} (median change {gain}): **differs**."
+    return lead + "no significant effect detected for any method: **agrees**."
 
 
 def render_verdicts(res: TableResult) -> list[str]:
     """One Markdown sentence per claim of the paper that the run tested."""
-    comp = {sc.name: res.comparison(sc.name) for sc in res.scenarios}
-    robot, paper_v = _first(res, "table1"), _first(res, "paper_switch_point")
-    crossing, two_hmms = _first(res, "crossing"), _first(res, "two_hmms")
-    verdicts = []
-    if res.sim:
-        verdicts.append(verdict_table1(res.sim, robot))
-    if paper_v in res.sweep_types:
-        verdicts += verdict_switch(res.sweep_summary(paper_v), res.scenario(paper_v))
-    if paper_v is not None:
-        verdicts.append(verdict_biased_v(res.rows, res.scenario(paper_v), res.decision))
-    if crossing is not None:
-        verdicts.append(verdict_crossing(res.rows, comp[crossing], crossing))
-        verdicts.append(verdict_overcommit(comp[crossing], res.rows, crossing))
-    if two_hmms is not None:
-        verdicts += verdict_m(comp[two_hmms], res.two_hmm_comparison(two_hmms), two_hmms)
-    return [v for v in verdicts if v]
+    return [sentence(v) for v in table_verdicts(res)]
 
 
 # ------------------------------------------------------------------------- the report
@@ -296,7 +210,7 @@ def render_report(res: TableResult, out: Path, figures: dict[str, Path]) -> str:
 
 def _head(res: TableResult) -> list[str]:
     """The title, what was run, the machine, the settings per scenario and the verdicts."""
-    cfg, seeds, robot = res.config, list(res.config.seeds), _first(res, "table1")
+    cfg, seeds, robot = res.config, list(res.config.seeds), res.first_with("table1")
     L = ["# hmmr_bullet: the paper's experiments, reproduced\n"]
     L.append(f"Made by `hmmr-bullet table` over **{len(seeds)} seeds** ({seeds[0]}..{seeds[-1]}); a seed re-draws "
              "the demonstration noise and the HMM initialisation (recorded LASA data: the initialisation only). "
@@ -389,7 +303,7 @@ def _table1_section(res: TableResult, img) -> list[str]:
     """Section 2: the robot's end-effector RMS per method (the paper's Table 1)."""
     if not res.sim:
         return []
-    cfg, methods, robot = res.config, res.config.methods, _first(res, "table1")
+    cfg, methods, robot = res.config, res.config.methods, res.first_with("table1")
     L = ["## 2. Baxter end-effector RMS (the paper's Table 1)\n"]
     L.append(f"`{robot}` executed on the simulated Baxter ({cfg.sim}, every seed). As the paper measured it: "
              "from the **unbiased** start, against the expected trajectory of the type produced, same time "
@@ -420,16 +334,7 @@ def _table1_section(res: TableResult, img) -> list[str]:
 
 def _ratios_to_reference(sim: list[dict], robot: str, methods) -> list[str]:
     """Each method's median RMS ratio to :data:`TABLE1_REFERENCE` from the unbiased start, with its test."""
-    unbiased = [r for r in sim if r["intended"] == "any"]
-    ref = seed_means(unbiased, robot, TABLE1_REFERENCE, "rms_expected_m")
-    ratios = []
-    for m in methods:
-        if m == TABLE1_REFERENCE or not ref:
-            continue
-        t = comparable(ref, seed_means(unbiased, robot, m, "rms_expected_m"))
-        if t["ratio"] is not None:
-            ratios.append(f"`{m}` {t['ratio']:.2f} ({_p(t)})")
-    return ratios
+    return [f"`{m}` {t['ratio']:.2f} ({_p(t)})" for m, t in reference_ratios(sim, robot, methods).items()]
 
 
 def _switch_section(res: TableResult, img) -> list[str]:
@@ -480,7 +385,7 @@ def _decision_block(res: TableResult, sc, img) -> list[str]:
              f"expected type, pooled over {summary[0]['n_seeds']} seeds, with its 95 % Wilson interval counting the "
              "seeds as the units (the starts of one seed share its fit). **never split**: the seeds whose "
              f"window {a:g}..{z:g} gives one type only. **switch point**: median [IQR] over the seeds whose "
-             f"whole line ({_line(sc)}) changes type. **x\\* vs n_high − n_low**: the switch point against how "
+             f"whole line ({_line(sc.sweep)}) changes type. **x\\* vs n_high − n_low**: the switch point against how "
              f"many frames longer the state `{sw.high_type}` starts in lasts than `{sw.low_type}`'s (expected "
              "durations 1 / (1 − a_ii) of the states maximising pi_i s_ik), fitted over the seeds: "
              "x\\* = intercept + slope (n_high − n_low), Pearson r. `hmmr` takes its type at t = 0 from "
@@ -507,7 +412,7 @@ def _side(dec: list[dict], method: str, side: str) -> str:
 
 def _crossing_section(res: TableResult, comp: dict[str, list[dict]], img) -> list[str]:
     """Sections 4 and 5: the crossing failure and overcommitting, on the crossing scenario."""
-    crossing = _first(res, "crossing")
+    crossing = res.first_with("crossing")
     if crossing is None:
         return []
     c = comp[crossing]
@@ -529,7 +434,7 @@ def _crossing_section(res: TableResult, comp: dict[str, list[dict]], img) -> lis
 
 def _two_hmm_section(res: TableResult) -> list[str]:
     """Section 6: the scenario run with a second HMM on [velocity, acceleration]."""
-    two_hmms = _first(res, "two_hmms")
+    two_hmms = res.first_with("two_hmms")
     if two_hmms is None:
         return []
     two = res.two_hmm_comparison(two_hmms)

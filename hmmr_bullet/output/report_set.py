@@ -17,6 +17,7 @@ from ..experiments.columns import (COMPARISON_COLUMNS, DECISION_COLUMNS, DECISIO
                                    PERTURBATION_COLUMNS, RUN_COLUMNS, TABLE_CSVS, TABLE_SIM_COLUMNS,
                                    TABLE_SWEEP_COLUMNS)
 from ..experiments.table import JobResult, TableResult
+from ..experiments.verdicts import table_verdicts
 from ..robot.description import describe
 from ..scenario import Scenario
 from .figure_pool import FigurePool
@@ -97,7 +98,7 @@ def write_table(res: TableResult, out: Path, figures: bool = True, pool: FigureP
 def _write_set(res: TableResult, out: Path, pool: FigurePool,
                drawn: dict[str, Path] | None) -> tuple[Path, dict[str, Path]]:
     """The set under ``out``; ``drawn``: the figures drawn already (None: no figures)."""
-    cfg, methods = res.config, res.config.methods
+    cfg = res.config
     # the pool draws while this process writes the files and the report's statistics
     figs = make_figures(res, out / "figures", pool, drawn) if drawn is not None else {}
     comp = res.comparison_rows()
@@ -116,7 +117,9 @@ def _write_set(res: TableResult, out: Path, pool: FigurePool,
     write_json(out / "report.json", {"scenarios": [s.source for s in res.scenarios], **provenance(),
                                      "config": {k: list(v) if isinstance(v, tuple) else v
                                                 for k, v in cfg.__dict__.items()},
-                                     "fits": res.fits, "comparison": comp, "wall_time_s": res.wall_time_s})
+                                     "fits": res.fits, "comparison": comp,
+                                     "verdicts": [v.summary() for v in table_verdicts(res)],
+                                     "wall_time_s": res.wall_time_s})
     path = out / "REPORT.md"
     report = render_report(res, out, figs)
     pool.paths()  # every figure written (a figure's error is raised here) before the report

@@ -120,7 +120,7 @@ def test_the_window_rule_holds_wherever_a_window_is_given(scenario_dir, window):
     with pytest.raises(ModelError, match=rf"^velocity_window {window}: give an odd number of samples from 3"):
         TrajectoryModel(4, velocity_window=window).fit(d.positions, dt=d.dt, velocities=d.velocities)
     text = (scenario_dir / "v_shape.toml").read_text().replace("n_states = 10", f"n_states = 10\nvelocity_window = {window}")
-    with pytest.raises(ScenarioError, match=rf"^v\.toml: \[model\] velocity_window: give an odd number"):
+    with pytest.raises(ScenarioError, match=r"^v\.toml: \[model\] velocity_window: give an odd number"):
         Scenario.from_dict(tomllib.loads(text), source="v.toml")
 
 

@@ -351,7 +351,7 @@ def test_sim_figure_draws_the_error_it_shows_in_mm(tmp_path, drawn_figures):
     assert set(entries) == {"achieved (the column's method)", "expected", *(f"start {s.name}" for s in sc.starts)}
     # read row by row, the legend gives the starts in the order of the panels' RMS titles
     (legend,) = fig.legends
-    ncol, texts = legend._ncols, [t for t in legend.get_texts()]
+    texts = list(legend.get_texts())
     shown = sorted(texts, key=lambda t: (-round(t.get_window_extent().y0), t.get_window_extent().x0))
     assert [t.get_text() for t in shown if t.get_text().startswith("start ")] == [f"start {s.name}" for s in sc.starts]
     with open(tmp_path / "sim.csv", newline="") as f:
