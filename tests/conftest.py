@@ -247,8 +247,10 @@ def table_figures(_table_run):
 
 @pytest.fixture(scope="session")
 def worker_table():
-    """A table of every kind of job in three (a line-only job, a decision map, a crossing,
-    kinematic runs on the arm), for the tests that run the same jobs in other processes."""
+    """A table of three jobs whose results hold every kind of thing a job sends back but the
+    second HMM's rows (runs, a line-only job, a decision map, a crossing, kinematic runs on
+    the arm, the first seed's rollouts), for the tests that run the same jobs in other
+    processes: the two HMMs give rows as the others do, at the cost of m_shape's fits."""
     from hmmr_bullet.experiments.table import TableConfig
 
     return TableConfig(scenarios=("v_shape", "s_shape"), methods=("gmm", "hmmr"), seeds=(0,), grid=3,
@@ -271,13 +273,13 @@ def worker_tables(tmp_path_factory, worker_table):
 
 @pytest.fixture(scope="session")
 def same_table_files():
-    """``same(one, two)``: asserts that two written tables hold the same files, byte for byte,
-    and the same report.json but for its wall times."""
+    """``same(one, two)``: asserts that two written tables hold the same files (figures
+    included), byte for byte, and the same report.json but for its wall times."""
     import json
 
     def same(one: Path, two: Path) -> None:
-        names = sorted(p.name for p in one.iterdir())
-        assert names == sorted(p.name for p in two.iterdir())
+        names = sorted(str(p.relative_to(one)) for p in one.rglob("*") if p.is_file())
+        assert names == sorted(str(p.relative_to(two)) for p in two.rglob("*") if p.is_file())
         for name in set(names) - {"report.json"}:
             assert (one / name).read_bytes() == (two / name).read_bytes(), name
         reports = [json.loads((d / "report.json").read_text()) for d in (one, two)]

@@ -98,7 +98,9 @@ class TableResult:
     # (:func:`assemble`): (which, scenario, hmms) -> rows; a copy (dataclasses.replace) starts empty
     _summaries: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
-    def _summary(self, key: tuple, compute: Callable[[], list[dict]]) -> list[dict]:
+    def once(self, key: tuple, compute: Callable[[], list]) -> list:
+        """``compute()``, the first time ``key`` is asked for; what it gave after that (a
+        summary of the assembled rows, e.g. :func:`~hmmr_bullet.experiments.verdicts.table_verdicts`)."""
         if key not in self._summaries:
             self._summaries[key] = compute()
         return self._summaries[key]
@@ -106,7 +108,7 @@ class TableResult:
     def comparison(self, name: str, hmms: int = 1) -> list[dict]:
         """Scenario ``name``'s rows of ``comparison.csv`` for the runs with ``hmms`` HMMs, per
         method (:func:`~hmmr_bullet.experiments.stats.comparison`)."""
-        return self._summary(("comparison", name, hmms),
+        return self.once(("comparison", name, hmms),
                              lambda: stats.comparison(self.rows, name, self.config.methods, hmms))
 
     def comparison_rows(self) -> list[dict]:
@@ -116,18 +118,18 @@ class TableResult:
     def two_hmm_comparison(self, name: str) -> list[dict]:
         """Scenario ``name``'s one-HMM against two-HMM runs, per method
         (:func:`~hmmr_bullet.experiments.stats.two_hmm_comparison`)."""
-        return self._summary(("two_hmms", name, 0),
+        return self.once(("two_hmms", name, 0),
                              lambda: stats.two_hmm_comparison(self.rows, name, self.config.methods))
 
     def sweep_summary(self, name: str) -> list[dict]:
         """Scenario ``name``'s switch points per method over seeds
         (:func:`~hmmr_bullet.experiments.stats.sweep_summary`)."""
-        return self._summary(("sweep", name, 0), lambda: stats.sweep_summary(self.sweep, name, self.config.methods))
+        return self.once(("sweep", name, 0), lambda: stats.sweep_summary(self.sweep, name, self.config.methods))
 
     def decision_summary(self, name: str) -> list[dict]:
         """Scenario ``name``'s rows of ``decision_summary.csv``
         (:func:`~hmmr_bullet.experiments.decision.summarise_decision`; none without a boundary)."""
-        return self._summary(("decision", name, 0),
+        return self.once(("decision", name, 0),
                              lambda: summarise_decision(self.decision, self.sweep, name, self.config.methods))
 
     def decision_summaries(self) -> list[dict]:
@@ -137,7 +139,7 @@ class TableResult:
     def push_summary(self, name: str) -> list[dict]:
         """Scenario ``name``'s pushed runs per method, loop and push
         (:func:`~hmmr_bullet.experiments.perturbation.summarise`)."""
-        return self._summary(("pushes", name, 0),
+        return self.once(("pushes", name, 0),
                              lambda: summarise_pushes(self.perturbation, name, self.config.methods))
 
     def scenario(self, name: str) -> Scenario:

@@ -43,6 +43,17 @@ class Verdict:
         return {"claim": self.claim, "scenario": self.scenario, "outcome": self.outcome}
 
 
+def _one_sided(t: dict, against: bool) -> str:
+    """The outcome of a one-sided paired test of the paper's direction: agrees if
+    significant at :data:`ALPHA`, differs if the numbers point the other way (``against``),
+    else does not confirm; not testable without a p-value."""
+    if t["p"] is None:
+        return NOT_TESTABLE
+    if t["p"] < ALPHA:
+        return AGREES
+    return DIFFERS if against else NOT_CONFIRMED
+
+
 @dataclass(frozen=True)
 class NormFit:
     """calinon's Table 1 error in one norm: median and IQR over seeds, and whether the IQR
@@ -110,10 +121,10 @@ class SwitchPointVerdict(Verdict):
     and no numbers. ``sweep``: the scenario's line (None: not known)."""
 
     claim: ClassVar[str] = "switch_point"
-    method: str = ""
-    paper: float = 0.0
-    n_split: int = 0
-    n_seeds: int = 0
+    method: str
+    paper: float
+    n_split: int
+    n_seeds: int
     median: float | None = None
     q25: float | None = None
     q75: float | None = None
@@ -124,6 +135,10 @@ class SwitchPointVerdict(Verdict):
     sweep: SweepConfig | None = None
     paper_window: bool = False  # the window is the paper's
 
+    def summary(self) -> dict:
+        """:meth:`Verdict.summary` with the method: one switch point per method."""
+        return {**super().summary(), "method": self.method}
+
 
 @dataclass(frozen=True)
 class SwitchOrderVerdict(Verdict):
@@ -133,7 +148,7 @@ class SwitchOrderVerdict(Verdict):
     where both split."""
 
     claim: ClassVar[str] = "switch_order"
-    paper_gap: float = 0.0
+    paper_gap: float
     n: int = 0
     median: float | None = None
     low: float | None = None
@@ -185,16 +200,9 @@ def _switch_order(name: str, hmmr: list, calinon: list) -> SwitchOrderVerdict:
     d = np.array([h[s] - c[s] for s in both])
     t = paired_test(c, h, alternative="greater")
     n_right, n_left = int((d > 0).sum()), int((d < 0).sum())
-    if t["p"] is None:
-        outcome = NOT_TESTABLE
-    elif t["p"] < ALPHA:
-        outcome = AGREES
-    elif n_left > n_right:
-        outcome = DIFFERS
-    else:
-        outcome = NOT_CONFIRMED
-    return SwitchOrderVerdict(name, outcome, paper_gap=gap, n=len(d), median=float(np.median(d)),
-                              low=float(d.min()), high=float(d.max()), n_right=n_right, n_left=n_left, test=t)
+    return SwitchOrderVerdict(name, _one_sided(t, against=n_left > n_right), paper_gap=gap, n=len(d),
+                              median=float(np.median(d)), low=float(d.min()), high=float(d.max()), n_right=n_right,
+                              n_left=n_left, test=t)
 
 
 @dataclass(frozen=True)
@@ -212,11 +220,11 @@ class Share:
 class BiasedVVerdict(Verdict):
     """Fig. 10: from left-biased V starts, hmmr gives the left type more often than calinon.
 
-    With decision rows (``shares`` not empty: the ``[sweep]`` line's low side, every counted
-    start of each seed), paired by seed (one-sided Wilcoxon of hmmr's share greater than
-    calinon's: agrees if significant, differs if hmmr's pooled share is not larger, else
-    does not confirm); without, from the scenario's left-biased starts (``left``, ``rates``
-    over runs: agrees if hmmr's is larger, else differs)."""
+    With decision rows (``shares`` set: the ``[sweep]`` line's low side, every counted start
+    of each of ``n_seeds`` seeds), paired by seed (one-sided Wilcoxon of hmmr's share greater
+    than calinon's: agrees if significant, differs if hmmr's pooled share is not larger, else
+    does not confirm); without (``shares`` None), from the scenario's left-biased starts
+    (``left``, ``rates`` over runs: agrees if hmmr's is larger, else differs)."""
 
     claim: ClassVar[str] = "biased_v"
     shares: dict[str, Share] | None = None  # hmmr and calinon, from the line
@@ -238,15 +246,8 @@ def biased_v_verdict(rows: list[dict], sc: Scenario, decision: list[dict] | None
         pooled = {m: sum(r["low_correct"] for r in dec if r["method"] == m)
                   / sum(r["low_starts"] for r in dec if r["method"] == m) for m in share}
         t = paired_test(share["calinon"], share["hmmr"], alternative="greater")
-        if t["p"] is None:
-            outcome = NOT_TESTABLE
-        elif t["p"] < ALPHA:
-            outcome = AGREES
-        elif pooled["hmmr"] <= pooled["calinon"]:
-            outcome = DIFFERS
-        else:
-            outcome = NOT_CONFIRMED
         shares = {m: Share(pooled[m], *median_iqr(v.values())) for m, v in share.items()}
+        outcome = _one_sided(t, against=pooled["hmmr"] <= pooled["calinon"])
         return BiasedVVerdict(sc.name, outcome, shares=shares, n_starts=dec[0]["low_starts"],
                               n_seeds=len(share["hmmr"]), test=t, sweep=sc.sweep)
     left = tuple(s.name for s in sc.starts if s.expect == "left")
@@ -263,8 +264,9 @@ def biased_v_verdict(rows: list[dict], sc: Scenario, decision: list[dict] | None
 class CrossingVerdict(Verdict):
     """Fig. 3: gmm switches type after the crossing more often than every HMM method
     (per-seed switch rates, one-sided Wilcoxon, Holm-adjusted over the HMM methods;
-    ``worst``: the largest adjusted p). ``switch_rates`` over runs, per method; empty when
-    gmm or every HMM method is missing."""
+    ``worst``: the largest adjusted p, None where no test ran). ``switch_rates`` over runs,
+    per method; None when gmm or every HMM method is missing. A gmm that never switches
+    differs whatever the number of seeds: the failure the claim is about did not happen."""
 
     claim: ClassVar[str] = "crossing"
     switch_rates: dict[str, float] | None = None
@@ -326,7 +328,7 @@ class MShapeVerdict(Verdict):
 class TwoHmmVerdict(Verdict):
     """Section 4.2: a second HMM has no significant effect on M1 (Wilcoxon per seed,
     Holm-adjusted over methods). ``changed``: the median M1 change of each method it
-    changes significantly (agrees when there is none)."""
+    changes significantly (empty: agrees; None: too few seeds, not testable)."""
 
     claim: ClassVar[str] = "two_hmms"
     changed: dict[str, float] | None = None
@@ -351,7 +353,12 @@ def m_verdicts(comp: list[dict], two: list[dict], scenario: str) -> list[Verdict
 
 
 def table_verdicts(res: TableResult) -> list[Verdict]:
-    """Every claim of the paper the table tested, in the report's order."""
+    """Every claim of the paper the table tested, in the report's order (computed once per
+    result, as its other summaries are)."""
+    return res.once(("verdicts",), lambda: _verdicts(res))
+
+
+def _verdicts(res: TableResult) -> list[Verdict]:
     robot, paper_v = res.first_with("table1"), res.first_with("paper_switch_point")
     crossing, two_hmms = res.first_with("crossing"), res.first_with("two_hmms")
     out: list[Verdict] = []

@@ -28,6 +28,16 @@ def test_results_do_not_depend_on_the_number_of_workers(worker_tables, same_tabl
             "decision_maps.csv", "REPORT.md", "report.json"} <= {p.name for p in one.iterdir()}
     # every kind of job was there to compare: a line-only one, a decision map, a crossing, the arm
     assert res.maps and res.crossings and res.sim and len(res.sweep) > len(res.fits)
+    # and what only the figures read, which the files above leave out
+    other = worker_tables[2][0]
+    assert res.first.keys() == other.first.keys() and res.sweep_types.keys() == other.sweep_types.keys()
+    for name, first in res.first.items():
+        for m, r in first.rollouts.items():
+            assert np.array_equal(r.x, other.first[name].rollouts[m].x), (name, m)
+    for name, types in res.sweep_types.items():
+        assert all(np.array_equal(t, other.sweep_types[name][m]) for m, t in types.items()), name
+    assert all(np.array_equal(a["x"], b["x"]) for a, b in zip(res.crossings, other.crossings, strict=True))
+    assert [r.row() for r in res.sim_runs] == [r.row() for r in other.sim_runs] and res.sim_runs
 
 
 def test_report_has_every_section_and_its_figures(small_run):

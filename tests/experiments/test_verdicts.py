@@ -161,9 +161,11 @@ def test_a_table_s_verdicts_each_say_their_outcome(small_run):
     verdicts = table_verdicts(res)
     assert json.loads((out / "report.json").read_text())["verdicts"] == [v.summary() for v in verdicts]
     report = (out / "REPORT.md").read_text()
-    assert len({(v.claim, getattr(v, "method", "")) for v in verdicts}) == len(verdicts) >= 8
+    assert len({tuple(v.summary().items()) for v in verdicts}) == len(verdicts) >= 8  # each its own entry
     for v in verdicts:
         assert isinstance(v, Verdict) and v.outcome in OUTCOMES
         said = re.findall(r"\*\*(agrees|differs|does not confirm|not testable)\*\*", sentence(v))
         assert said[-1] == v.outcome and f"- {sentence(v)}\n" in report, (v, said)
-        assert v.summary() == {"claim": v.claim, "scenario": v.scenario, "outcome": v.outcome}
+        assert v.summary() == {"claim": v.claim, "scenario": v.scenario, "outcome": v.outcome,
+                               **({"method": v.method} if v.claim == "switch_point" else {})}
+    assert table_verdicts(res) is verdicts  # computed once per result
