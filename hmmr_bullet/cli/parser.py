@@ -4,6 +4,7 @@ module of :mod:`hmmr_bullet.cli` that runs it (``module``), imported only when i
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import sys
 from dataclasses import replace
@@ -48,11 +49,12 @@ def number(lo: float, hi: float, strict_low: bool = False):
 
 
 def path(text: str) -> str:
-    """A path argument: an empty one (``--out ''``, ``--demos ''``) is an error, not the default
-    or the current folder."""
+    """A path argument, a leading ``~`` read as the home folder (the shell leaves the one of
+    ``--out=~/runs`` as written): an empty one (``--out ''``, ``--demos ''``) is an error,
+    not the default or the current folder."""
     if not text.strip():
         raise argparse.ArgumentTypeError(f"expected a path, got {text!r}")
-    return text
+    return os.path.expanduser(text)
 
 
 def push(text: str) -> Push:

@@ -215,8 +215,8 @@ def saved_recording(meta: dict) -> dict[str, str | None]:
 
 
 def file_path(path, what: str) -> Path:
-    """``path`` as a Path, or one :class:`ModelError` line naming ``what`` (``save``,
-    ``load``): a str or an ``os.PathLike``."""
+    """``path`` as a Path, a leading ``~`` read as the home folder, or one :class:`ModelError`
+    line naming ``what`` (``save``, ``load``): a str or an ``os.PathLike``."""
     if not isinstance(path, (str, os.PathLike)):  # bytes are neither
         raise ModelError(f"{what}: expected a file path (str or pathlib.Path), got {shown(path)}")
-    return Path(path)
+    return Path(os.path.expanduser(path))

@@ -124,3 +124,13 @@ def test_what_python_reads_but_a_person_would_not_mean_is_refused(capsys, argv, 
     with pytest.raises(SystemExit) as e:
         build_parser().parse_args(argv)
     assert e.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_a_path_flag_reads_a_leading_tilde_as_the_home_folder(monkeypatch, tmp_path):
+    """The shell expands ``--out ~/r`` but leaves ``--out=~/r`` as written; both are the same folder."""
+    monkeypatch.setenv("HOME", str(tmp_path))
+    parse = build_parser().parse_args
+    assert parse(["reproduce", "v_shape", "--out=~/r"]).out == str(tmp_path / "r")
+    args = parse(["fit", "--demos=~/d", "--out=~/m.npz"])
+    assert (args.demos, args.out) == (str(tmp_path / "d"), str(tmp_path / "m.npz"))
+    assert parse(["reproduce", "v_shape", "--out=a~/r"]).out == "a~/r"  # only a leading one

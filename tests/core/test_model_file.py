@@ -35,6 +35,16 @@ def test_round_trip_reproduces_bit_for_bit(saved, method):
         np.testing.assert_array_equal(a.fallback_steps, b.fallback_steps)
 
 
+def test_a_path_from_the_home_folder_is_read_as_a_shell_reads_it(saved, tmp_path, monkeypatch):
+    _, _, model, _, _ = saved
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    (tmp_path / "home").mkdir()
+    monkeypatch.chdir(tmp_path)  # where a literal "~" folder would go
+    assert model.save("~/m.npz") == tmp_path / "home" / "m.npz" and (tmp_path / "home" / "m.npz").is_file()
+    assert not (tmp_path / "~").exists()
+    np.testing.assert_array_equal(TrajectoryModel.load("~/m.npz").means_, model.means_)
+
+
 def test_round_trip_predict_score_and_attributes(saved):
     _, demos, model, _, loaded = saved
     X = np.vstack(demos.features)
