@@ -47,6 +47,8 @@ row and column where there is one.
 
 from __future__ import annotations
 
+import os
+
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -127,8 +129,9 @@ def demonstration_entries(path: str | Path, bags: bool = False) -> list[tuple[Pa
     """The demonstrations :func:`load_demonstrations` reads for ``path``, each with the type its
     folder names: ``path`` a file (or a bag), a folder of them, or a folder of **type folders**
     (one sub-folder per type, named for it, each holding that type's files). ``bags``: ROS
-    bags count too (``.bag`` files, ROS 2 bag folders), else only :data:`EXTENSIONS`."""
-    p = Path(path)
+    bags count too (``.bag`` files, ROS 2 bag folders), else only :data:`EXTENSIONS`. A
+    leading ``~`` is the home folder."""
+    p = Path(os.path.expanduser(path))
     try:
         if not p.exists():
             raise DataError(f"{p}: no such file or folder")

@@ -208,9 +208,10 @@ class Scenario:
         Parameters
         ----------
         path : str or Path
-            A path to a ``.toml`` file, or the name of a shipped scenario (``"v_shape"`` or
-            ``"v_shape.toml"``; a bare name that is no file here is looked up as
-            :func:`find_scenario` does, so ``Scenario.load(sc.source)`` loads ``sc`` again).
+            A path to a ``.toml`` file (a leading ``~`` is the home folder), or the name of a
+            shipped scenario (``"v_shape"`` or ``"v_shape.toml"``; a bare name that is no file
+            here is looked up as :func:`find_scenario` does, so ``Scenario.load(sc.source)``
+            loads ``sc`` again).
 
         Raises
         ------
@@ -222,7 +223,7 @@ class Scenario:
         if not str(path).strip():
             find_scenario(str(path))  # the one message for an empty name
         try:
-            p = Path(path)
+            p = Path(os.path.expanduser(path))
             if "\x00" in str(path):  # exists() says False for it, which would look the name up
                 raise ValueError(path)
             if not p.exists():  # a shipped scenario's name (find_scenario says so of a missing path)

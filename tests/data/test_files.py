@@ -81,6 +81,13 @@ def test_folder_loads_with_shapes_labels_types_and_median_dt(demos, raw):
         assert x.shape == v.shape == (n, 2)
 
 
+def test_a_folder_from_the_home_folder_loads(csv_dir, demos, monkeypatch):
+    monkeypatch.setenv("HOME", str(csv_dir.parent))
+    again = load_demonstrations(f"~/{csv_dir.name}")
+    assert again.type_names == demos.type_names and all(np.array_equal(a, b) for a, b in
+                                                          zip(again.positions, demos.positions, strict=True))
+
+
 def test_resampled_positions_match_the_true_curves(demos, raw):
     # Cubic spline interpolation error <= 5/384 h^4 max|f''''| (Hall & Meyer 1976, for the
     # clamped spline); scipy's not-a-knot ends are of the same order with a larger

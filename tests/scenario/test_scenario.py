@@ -362,3 +362,10 @@ def test_the_scenario_api_refuses_what_is_not_its_own_in_one_line(scenario_dir):
     with pytest.raises(ScenarioError, match=r"^v_shape\.toml: n_steps must be None or an integer in \[1, 5000\], got -3$"):
         sc.expected(0, -3)
     assert sc.expected(np.int64(1), 5).shape == (5, 2)
+
+
+def test_a_scenario_file_from_the_home_folder_loads(scenario_dir, tmp_path, monkeypatch):
+    (tmp_path / "mine.toml").write_text((scenario_dir / "v_shape.toml").read_text())
+    monkeypatch.setenv("HOME", str(tmp_path))
+    monkeypatch.chdir(tmp_path.parent)
+    assert Scenario.load("~/mine.toml").source == "mine.toml"
