@@ -16,20 +16,11 @@ from ..core.model import TrajectoryModel
 from ..scenario import Scenario
 from .stats import median_iqr, wilson
 
-#: values of the swept coordinate closer than this count as equal (the line's values are
-#: rounded to 12 digits; ``2.0 - 0.1`` is not exactly 1.9 in binary)
-_TOL = 1e-9
-
-
 def counted_sides(sc: Scenario, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Which starts of the line ``values`` (G,) decision accuracy counts: masks (G,) of the
-    low side (within the window, at most ``margin`` below the boundary) and the high side."""
-    sw = sc.sweep
-    a, z = sw.counted
-    inside = (values >= a - _TOL) & (values <= z + _TOL)
-    low = inside & (values <= sw.boundary - sw.margin + _TOL)
-    high = inside & (values >= sw.boundary + sw.margin - _TOL)
-    return low, high
+    low side (within the window, at most ``margin`` below the boundary) and the high side
+    (:meth:`~hmmr_bullet.scenario.config.SweepConfig.sides`)."""
+    return sc.sweep.sides(values)[1:]
 
 
 def first_state_gap(model: TrajectoryModel, low: int, high: int) -> float | None:
@@ -87,9 +78,7 @@ def decision_row(sc: Scenario, method: str, values: np.ndarray, types: np.ndarra
     """
     sw = sc.sweep
     lo_k, hi_k = sc.type_index(sw.low_type), sc.type_index(sw.high_type)
-    low, high = counted_sides(sc, values)
-    a, z = sw.counted
-    window = (values >= a - _TOL) & (values <= z + _TOL)
+    window, low, high = sw.sides(values)
     lc, hc = int((types[low] == lo_k).sum()), int((types[high] == hi_k).sum())
     n = int(low.sum() + high.sum())
     return {"method": method, "low_correct": lc, "low_starts": int(low.sum()), "high_correct": hc,

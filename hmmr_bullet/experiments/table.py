@@ -175,11 +175,13 @@ def load_for_table(path: str, cfg: TableConfig) -> Scenario:
     """A scenario as the table runs it: with ``cfg.sweep_step`` applied to its ``[sweep]``."""
     sc = Scenario.load(path)
     if cfg.sweep_step is not None and sc.sweep is not None:
-        sc = sc.replace(sweep=dataclasses.replace(sc.sweep, step=cfg.sweep_step))
-        n = sc.sweep.n_points
-        if n > MAX_SWEEP_POINTS:
-            raise DataError(f"sweep step {cfg.sweep_step}: {n:.3g} start points on the [sweep] line of "
-                            f"{sc.source}; at most {MAX_SWEEP_POINTS:,}")
+        line = dataclasses.replace(sc.sweep, step=cfg.sweep_step)
+        n = line.n_points
+        problem = (f"{n:.3g} start points on the line; at most {MAX_SWEEP_POINTS:,}" if n > MAX_SWEEP_POINTS
+                   else line.problem() or line.sides_problem())
+        if problem:  # checked here, for a message that names the table's step rather than the file's
+            raise DataError(f"sweep step {cfg.sweep_step}: {sc.source} [sweep] {problem}")
+        sc = sc.replace(sweep=line)
     return sc
 
 

@@ -12,6 +12,8 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any
 
+import numpy as np
+
 from ..core.metrics import DECISION_MASS
 from ..core.params import MODEL_PARAMS, PARAMS, ROLLOUT_PARAMS
 from ..data.synthetic import NOISE_MODELS
@@ -262,6 +264,11 @@ class ScoringConfig:
     rest_speed: float | None  # None: the types do not end at rest, so the final speed is not checked
 
 
+#: values of the swept coordinate closer than this count as equal (the line's values are
+#: rounded to 12 digits; ``2.0 - 0.1`` is not exactly 1.9 in binary)
+SWEEP_TOL = 1e-9
+
+
 @dataclass(frozen=True)
 class SweepConfig:
     """``[sweep]``: start points along a line (``from``/``to`` in the file) and, if
@@ -308,6 +315,33 @@ class SweepConfig:
     def counted(self) -> tuple[float, float]:
         """The swept values decision accuracy counts the starts of: ``window``, else the line."""
         return (self.first, self.last) if self.window is None else self.window
+
+    def sides(self, values) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Which of the swept ``values`` (G,) decision accuracy counts: boolean masks (G,) of
+        the counted window (:attr:`counted`), its low side (at most ``margin`` below the
+        boundary) and its high side (at least ``margin`` above it). Values within
+        :data:`SWEEP_TOL` of a limit count as on it."""
+        v = np.asarray(values, float)
+        a, z = self.counted
+        window = (v >= a - SWEEP_TOL) & (v <= z + SWEEP_TOL)
+        return (window, window & (v <= self.boundary - self.margin + SWEEP_TOL),
+                window & (v >= self.boundary + self.margin - SWEEP_TOL))
+
+    def sides_problem(self) -> str | None:
+        """What leaves a side of the boundary without a counted start of the line (None:
+        nothing, or no boundary): a step that jumps over it, so that decision accuracy would
+        count nothing there."""
+        if not self.decides:
+            return None
+        _, low, high = self.sides(self.values)
+        a, z = self.counted
+        ax = "xyz"[self.axis]
+        for side, mask, limit in (("low", low, f"<= {self.boundary - self.margin:g}"),
+                                  ("high", high, f">= {self.boundary + self.margin:g}")):
+            if not mask.any():
+                return (f"step: {self.step:g} puts no start of the line at {ax} {limit} (the {side} side of the "
+                        f"boundary {self.boundary:g}, counted within {a:g}..{z:g}); give a smaller step")
+        return None
 
 
 SWEEP_KEYS = {"from": "first", "to": "last"}

@@ -311,6 +311,9 @@ class Scenario:
                 raise ScenarioError(f"{source}: [sweep] step: {n:.3g} start points on the line; at most "
                                     f"{MAX_SWEEP_POINTS:,}")
             _check_boundary(sweep, names, source)
+            problem = line.sides_problem()
+            if problem:
+                raise ScenarioError(f"{source}: [sweep] {problem}")
         for i, t in enumerate(types):
             d = t.dense(200)
             if not np.linalg.norm(np.diff(d, axis=0), axis=1).sum() > 0:

@@ -70,6 +70,10 @@ BAD = [
     ("type not a string", ('low_type = "left"', "low_type = 3"), "[sweep] low_type: expected a string"),
     # one start, not a line: it was swept, and its "switch point" reported
     ("step longer than the line", ("step = 0.01", "step = 5.0"), "[sweep] step: 5 is longer than the line from 0.5 to 3.5"),
+    # 0.5, 1.3, 2.1, 2.9: no start on the left of the window; decision accuracy divided by 0
+    ("step over a side", ("step = 0.01", "step = 0.8"), "[sweep] step: 0.8 puts no start of the line at x <= 1.9 "
+                                                        "(the low side of the boundary 2, counted within 1.5..2.5)"),
+    ("step over the window", ("step = 0.01", "step = 2.9"), "[sweep] step: 2.9 puts no start of the line at x <= 1.9"),
 ]
 
 
@@ -78,7 +82,9 @@ def test_a_line_never_goes_past_its_end(scenario_dir):
     import dataclasses
 
     sc = Scenario.load(scenario_dir / "v_shape.toml")
-    values, pts = sc.replace(sweep=dataclasses.replace(sc.sweep, step=0.7)).sweep_starts()
+    plain = dataclasses.replace(sc.sweep, step=0.7, boundary=None, margin=None, low_type=None, high_type=None,
+                                window=None)  # by 0.7 the window's right side gets no start
+    values, pts = sc.replace(sweep=plain).sweep_starts()
     np.testing.assert_array_equal(values, [0.5, 1.2, 1.9, 2.6, 3.3])
     assert np.array_equal(pts[:, 0], values) and (pts[:, 1] == pts[0, 1]).all()
     assert len(sc.sweep_starts()[0]) == 301 and sc.sweep_starts()[0][-1] == 3.5  # a whole number of steps: both ends
