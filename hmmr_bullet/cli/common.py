@@ -5,7 +5,7 @@ they print."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Iterable
+from typing import Callable, Iterable, Sequence
 
 from tqdm import tqdm
 
@@ -14,7 +14,7 @@ from ..core.controller import BOUND_GROWTH, REGRESSION_RADIUS
 from ..errors import DataError, HmmrError, OutputError
 from ..experiments.reproduce import FAR, ModelRequest, far_runs
 from ..limits import MAX_SEED
-from ..output.files import clear_stale_stages
+from ..output.files import clear_stale_stages, earlier_run, replaced_note
 from ..scenario import Scenario, shadowing_note
 
 
@@ -75,6 +75,20 @@ def scenario_or_model(args, model_flags: tuple[str, ...]) -> tuple[Scenario | No
         raise HmmrError("--model needs --start X Y [Z], a start point")
     starts = args.start if isinstance(args.start[0], list) else [args.start]  # sim's --start repeats
     return None, ModelRequest(args.model, tuple(tuple(s) for s in starts), args.steps, getattr(args, "demos", None))
+
+
+def replacing(index: Path, entries: Sequence[str]) -> Callable[[], None]:
+    """Read, before a command writes its set ``entries`` beside ``index`` (the set's results
+    JSON), which run they hold; the function returned prints, once the set is written, a note
+    if it replaced another run's (nothing is replaced silently)."""
+    before = earlier_run(index, entries)
+
+    def say() -> None:
+        note = replaced_note(before, index)
+        if note:
+            print(f"note: {note}")
+
+    return say
 
 
 def progress_bar(args, total: int, desc: str, unit: str) -> tqdm:

@@ -12,9 +12,10 @@ from ..errors import OutputError
 from ..experiments.fit import FitRequest, fit_files
 from ..experiments.reproduce import ModelRequest, run_compare, run_model, run_reproduce
 from ..experiments.sweep import run_sweep
-from ..output.runs import format_point, write_compare, write_model, write_model_run, write_reproduce_set, write_sweep
+from ..output.runs import (COMPARE_FILES, REPRODUCE_FILES, SWEEP_FILES, format_point, write_compare, write_model,
+                           write_model_run, write_reproduce_set, write_sweep)
 from .common import (chosen_methods, load_scenario, note_bound, note_far, note_off_states, out_dir, progress_bar,
-                     scenario_or_model, seed_range, wrote)
+                     replacing, scenario_or_model, seed_range, wrote)
 from .terminal import MODEL_TABLE, REPRODUCE_TABLE, SUMMARY_TABLE, SWEEP_TABLE, format_table
 
 
@@ -25,6 +26,7 @@ def cmd_reproduce(args) -> int:
         return reproduce_model(args, model)
     out = out_dir(args, sc.name)
     res = run_reproduce(sc, chosen_methods(args), seed=args.seed)
+    replaced = replacing(out / REPRODUCE_FILES[0], REPRODUCE_FILES)
     written = write_reproduce_set(res, out)
     rep = res.model.fit_report_
     print(f"{sc.name}: seed {res.seed}, {len(res.demos.positions)} demonstrations, "
@@ -33,6 +35,7 @@ def cmd_reproduce(args) -> int:
     print(format_table(res.rows, REPRODUCE_TABLE))
     note_far(res.rows, sc)
     note_bound(res.rows, "reproduce.csv")
+    replaced()
     print(f"wrote {wrote(written)}")
     return 0
 
@@ -68,11 +71,13 @@ def _over_seeds(args, command: str, run):
 def cmd_compare(args) -> int:
     """``compare``: reproduce over several seeds and summarise per start and method."""
     sc, seeds, out, res = _over_seeds(args, "compare", run_compare)
+    replaced = replacing(out / COMPARE_FILES[0], COMPARE_FILES)
     written = write_compare(res, out)
     print(f"{sc.name}: {len(seeds)} seeds ({seeds[0]}..{seeds[-1]}), demonstrations and EM re-drawn per seed")
     print(format_table(res.summary, SUMMARY_TABLE))
     note_far(res.rows, sc)
     note_bound(res.rows, "compare.csv")
+    replaced()
     print(f"wrote {wrote(written)}")
     return 0
 
@@ -80,11 +85,13 @@ def cmd_compare(args) -> int:
 def cmd_sweep(args) -> int:
     """``sweep``: where along the scenario's ``[sweep]`` line does the produced type change?"""
     sc, seeds, out, res = _over_seeds(args, "sweep", run_sweep)
+    replaced = replacing(out / SWEEP_FILES[0], SWEEP_FILES)
     written = write_sweep(res, out)
     sw = sc.sweep
     print(f"{sc.name}: start coordinate {'xyz'[sw.axis]} swept {sw.first}..{sw.last} step {sw.step} "
           f"from '{sw.base}', {len(seeds)} seeds")
     print(format_table(res.summary, SWEEP_TABLE))
+    replaced()
     print(f"wrote {wrote(written)}")
     return 0
 

@@ -9,8 +9,8 @@ from ..errors import HmmrError
 from ..processes import default_workers
 from ..output.figure_pool import FigurePool
 from ..output.report import render_verdicts
-from ..output.report_set import JobFigures, write_table
-from .common import chosen_methods, hold, seed_range
+from ..output.report_set import TABLE_FILES, JobFigures, write_table
+from .common import chosen_methods, hold, replacing, seed_range
 
 
 def cmd_table(args) -> int:
@@ -35,8 +35,10 @@ def cmd_table(args) -> int:
     with FigurePool(2 if workers > 1 else 0) as pool, JobFigures(pool, out) as early:
         res = run_jobs(plan, workers=workers, progress=not args.no_progress, scheduler=args.scheduler,
                        on_job=early.add)
+        replaced = replacing(out / "report.json", TABLE_FILES)
         path, figures = write_table(res, out, pool=pool, drawn=early.paths)
     print_table(res, args.scheduler, workers)
+    replaced()
     print(f"wrote {path}, CSVs and report.json beside it, {len(figures)} figures in {out / 'figures'}")
     return 0
 

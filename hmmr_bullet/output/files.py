@@ -113,6 +113,42 @@ def header(sc, methods, **extra) -> dict[str, Any]:
     return {"scenario": sc.raw, "scenario_file": sc.source, "methods": list(methods), **extra, **provenance()}
 
 
+#: what names a run in its results JSON (:func:`header`, a table's ``report.json``): two runs
+#: that differ in one of these are different runs
+RUN_KEYS = ("scenario_file", "model_file", "scenarios", "methods", "seed", "seeds", "sweep", "config")
+
+
+def earlier_run(index: Path, entries: Sequence[str]) -> dict | str | None:
+    """What the set ``entries`` of ``index``'s folder was, read before a run replaces it:
+    ``index`` (the set's results JSON)'s :data:`RUN_KEYS`; ``"foreign"`` when an entry is
+    there but ``index`` is not one of ours to read; None when none of ``entries`` is there."""
+    if not any((index.parent / e).exists() or (index.parent / e).is_symlink() for e in entries):
+        return None
+    try:
+        old = json.loads(index.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return "foreign"
+    return {k: old.get(k) for k in RUN_KEYS} if isinstance(old, dict) else "foreign"
+
+
+def replaced_note(before: dict | str | None, index: Path) -> str | None:
+    """A note when the set just written under ``index`` replaced another run's (``before``:
+    :func:`earlier_run`, read before the run wrote): what that was. None when nothing was
+    there or the same run was made again."""
+    if before is None or before == earlier_run(index, (index.name,)):
+        return None
+    if before == "foreign":
+        return (f"replaced the files in {index.parent} that this command writes; they were no run's of this "
+                f"version (no readable {index.name} beside them)")
+    what = before["scenario_file"] or before["model_file"] or ", ".join(before["scenarios"] or ())
+    seeds = before["seeds"] or ([before["seed"]] if before["seed"] is not None else [])
+    if before["config"]:  # a table's
+        seeds = before["config"].get("seeds") or []
+    shown = f"seed {seeds[0]}" if seeds and len(seeds) == 1 else f"seeds {seeds[0]}..{seeds[-1]}" if seeds else ""
+    methods = before["methods"] or (before["config"] or {}).get("methods") or ()
+    return (f"replaced the run of {what} ({', '.join(methods)}{'; ' + shown if shown else ''}) in {index.parent}")
+
+
 #: the glob of the folders :func:`staged` and :func:`swap_in` make inside an output folder
 STAGE_GLOB = ".*-*.tmp"
 

@@ -25,6 +25,12 @@ def format_point(x) -> str:
     return "(" + ", ".join(f"{c:.3f}" for c in x) + ")"
 
 
+#: the files of each command's set, its results JSON first (the run it describes)
+REPRODUCE_FILES = ("reproduce.json", "reproduce.csv", "reproduce.png")
+COMPARE_FILES = ("compare.json", "compare.csv", "compare_summary.csv", "compare.png")
+SWEEP_FILES = ("sweep.json", "sweep.csv", "sweep.png")
+
+
 def write_reproduce(res: ReproduceResult, out: Path) -> list[Path]:
     """``reproduce.csv`` and ``reproduce.json`` of one fit's reproductions."""
     return [write_csv(out / "reproduce.csv", res.rows, REPRODUCE_COLUMNS),

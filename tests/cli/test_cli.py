@@ -68,6 +68,35 @@ def test_compare_summarises_over_seeds(tmp_path):
         assert float(s["success_rate"]) == want
 
 
+def test_another_run_into_a_folder_says_what_it_replaced(tmp_path, capsys):
+    """The same run again replaces its files without a word; another run, or files no run of
+    ours wrote, are named (a table's set swaps figures/ whole: a user's file there goes)."""
+    compare = ["compare", "s_shape", "--method", "gmm", "--no-progress", "--out", str(tmp_path / "c")]
+    for argv, said in ((compare + ["--seeds", "1"], None), (compare + ["--seeds", "1"], None),
+                       (compare + ["--seeds", "2"], f"note: replaced the run of s_shape.toml (gmm; seed 0) in "
+                                                    f"{tmp_path / 'c'}\n")):
+        capsys.readouterr()
+        assert main(argv) == 0
+        out = capsys.readouterr().out
+        assert (said in out) if said else "replaced" not in out, out
+    mine = tmp_path / "t"
+    (mine / "figures").mkdir(parents=True)
+    (mine / "REPORT.md").write_text("# my notes\n")
+    (mine / "figures" / "fig1_mine.png").write_bytes(b"mine")
+    table = ["table", "--scenario", "s_shape", "--method", "gmm", "--seeds", "1", "--grid", "0", "--sim", "off",
+             "--workers", "1", "--no-progress", "--out", str(mine)]
+    capsys.readouterr()
+    assert main(table) == 0
+    assert (f"note: replaced the files in {mine} that this command writes; they were no run's of this version "
+            "(no readable report.json beside them)") in capsys.readouterr().out
+    assert main(table) == 0 and "replaced" not in capsys.readouterr().out
+    (mine / "report.json").write_text("not json")
+    assert main(table) == 0 and "they were no run's of this version" in capsys.readouterr().out
+    table[table.index("--seeds") + 1] = "2"
+    assert main(table) == 0
+    assert f"note: replaced the run of s_shape.toml (gmm; seed 0) in {mine}\n" in capsys.readouterr().out
+
+
 def test_sweep_finds_where_the_type_changes(tmp_path, scenario_dir):
     text = (scenario_dir / "v_shape.toml").read_text().replace("step = 0.01", "step = 0.05")
     path = tmp_path / "v_coarse.toml"
