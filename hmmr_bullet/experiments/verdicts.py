@@ -220,15 +220,16 @@ class Share:
 class BiasedVVerdict(Verdict):
     """Fig. 10: from left-biased V starts, hmmr gives the left type more often than calinon.
 
-    With decision rows (``shares`` set: the ``[sweep]`` line's low side, every counted start
-    of each of ``n_seeds`` seeds), paired by seed (one-sided Wilcoxon of hmmr's share greater
-    than calinon's: agrees if significant, differs if hmmr's pooled share is not larger, else
-    does not confirm); without (``shares`` None), from the scenario's left-biased starts
-    (``left``, ``rates`` over runs: agrees if hmmr's is larger, else differs)."""
+    With decision rows (``shares`` set: the side of the ``[sweep]`` boundary whose type is
+    ``left``, ``side``, every counted start of each of ``n_seeds`` seeds), else from the
+    scenario's left-biased starts (``left``; ``rates`` over runs); either way paired by seed
+    (``test``: one-sided Wilcoxon of hmmr's per-seed share greater than calinon's): agrees if
+    significant, differs if hmmr's share over every run is not larger, else does not confirm."""
 
     claim: ClassVar[str] = "biased_v"
     shares: dict[str, Share] | None = None  # hmmr and calinon, from the line
-    n_starts: int = 0  # counted low-side starts per seed
+    side: str | None = None  # "low" or "high": the side of the boundary whose type is "left"
+    n_starts: int = 0  # counted starts of that side per seed
     n_seeds: int = 0
     test: dict | None = None
     sweep: SweepConfig | None = None
@@ -240,24 +241,28 @@ def biased_v_verdict(rows: list[dict], sc: Scenario, decision: list[dict] | None
     """:class:`BiasedVVerdict` of ``sc`` from its decision rows, else from its run ``rows``
     (None: neither has hmmr and calinon)."""
     dec = [r for r in decision or [] if r["scenario"] == sc.name]
-    if dec and {"hmmr", "calinon"} <= {r["method"] for r in dec}:
-        share = {m: {r["seed"]: r["low_correct"] / r["low_starts"] for r in dec if r["method"] == m}
-                 for m in ("hmmr", "calinon")}
-        pooled = {m: sum(r["low_correct"] for r in dec if r["method"] == m)
-                  / sum(r["low_starts"] for r in dec if r["method"] == m) for m in share}
+    sw = sc.sweep
+    side = None if sw is None else "low" if sw.low_type == "left" else "high" if sw.high_type == "left" else None
+    if dec and side and {"hmmr", "calinon"} <= {r["method"] for r in dec}:
+        right, n = f"{side}_correct", f"{side}_starts"
+        share = {m: {r["seed"]: r[right] / r[n] for r in dec if r["method"] == m} for m in ("hmmr", "calinon")}
+        pooled = {m: sum(r[right] for r in dec if r["method"] == m) / sum(r[n] for r in dec if r["method"] == m)
+                  for m in share}
         t = paired_test(share["calinon"], share["hmmr"], alternative="greater")
         shares = {m: Share(pooled[m], *median_iqr(v.values())) for m, v in share.items()}
         outcome = _one_sided(t, against=pooled["hmmr"] <= pooled["calinon"])
-        return BiasedVVerdict(sc.name, outcome, shares=shares, n_starts=dec[0]["low_starts"],
-                              n_seeds=len(share["hmmr"]), test=t, sweep=sc.sweep)
+        return BiasedVVerdict(sc.name, outcome, shares=shares, side=side, n_starts=dec[0][n],
+                              n_seeds=len(share["hmmr"]), test=t, sweep=sw)
     left = tuple(s.name for s in sc.starts if s.expect == "left")
-    rate = {m: np.mean([r["followed"] == r["intended"] for r in rows
-                        if r["scenario"] == sc.name and r["method"] == m and r["start"] in left
-                        and r["hmms"] == 1] or [np.nan]) for m in ("hmmr", "calinon")}
-    if np.isnan(rate["hmmr"]) or np.isnan(rate["calinon"]):
+    runs = [r for r in rows if r["scenario"] == sc.name and r["start"] in left and r["hmms"] == 1]
+    went = [dict(r, went_left=float(r["followed"] == r["intended"])) for r in runs]
+    per_seed = {m: seed_means(went, sc.name, m, "went_left") for m in ("hmmr", "calinon")}
+    if not per_seed["hmmr"] or not per_seed["calinon"]:
         return None
-    return BiasedVVerdict(sc.name, AGREES if rate["hmmr"] > rate["calinon"] else DIFFERS, left=left,
-                          rates={m: float(v) for m, v in rate.items()})
+    rate = {m: float(np.mean([r["went_left"] for r in went if r["method"] == m])) for m in per_seed}
+    t = paired_test(per_seed["calinon"], per_seed["hmmr"], alternative="greater")
+    return BiasedVVerdict(sc.name, _one_sided(t, against=rate["hmmr"] <= rate["calinon"]), n_seeds=t["n"], test=t,
+                          left=left, rates=rate)
 
 
 @dataclass(frozen=True)

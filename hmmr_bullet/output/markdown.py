@@ -8,6 +8,11 @@ def percent(v) -> str:
     return "–" if v is None else f"{100 * v:.0f} %"
 
 
+def count(n: int, noun: str) -> str:
+    """``n`` and the noun, plural unless one: ``1 seed``, ``2 seeds``."""
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
 def code_list(names: list[str]) -> str:
     """Names in code font, as prose lists them: `a`, `b` and `c`."""
     quoted = [f"`{n}`" for n in names]

@@ -22,7 +22,7 @@ from ..experiments.verdicts import (AGREES, DIFFERS, M_SUCCESS_RATE, NOT_CONFIRM
                                     reference_ratios, table_verdicts)
 from ..scenario.config import SweepConfig
 from . import perturbation
-from .markdown import code_list, md_table, percent
+from .markdown import code_list, count, md_table, percent
 
 
 def _pm(mean, std, fmt=".3f") -> str:
@@ -48,7 +48,8 @@ def _rate_ci(rate: float, n: int) -> str:
 
 
 def _p(t: dict) -> str:
-    return f"Wilcoxon p = {t['p']:.3g}, {t['n']} seeds" if t["p"] is not None else f"{t['n']} seeds: too few to test"
+    return (f"Wilcoxon p = {t['p']:.3g}, {count(t['n'], 'seed')}" if t["p"] is not None
+            else f"{count(t['n'], 'seed')}: too few to test")
 
 
 def _line(sw: SweepConfig) -> str:
@@ -66,7 +67,8 @@ def sentence(v: Verdict) -> str:
 @sentence.register
 def _(v: Table1Verdict) -> str:
     if v.test is None:
-        return "**Table 1 (Baxter):** not run (needs the calinon and hmmr methods and the robot): **not testable**."
+        return (f"**Table 1 (Baxter, {v.scenario}):** needs calinon and hmmr run on the robot from the unbiased "
+                "start: **not testable**.")
     t = v.test
     lo, hi = COMPARABLE_RATIO
     rule = (f"rule: comparable if the paired test is not significant at {ALPHA:g} and the median ratio "
@@ -107,8 +109,18 @@ def _(v: SwitchOrderVerdict) -> str:
     head = f"**V switch point, order (paper: hmmr {v.paper_gap:+.2f} right of calinon):** "
     if v.n == 0:
         return head + "no seed where both split: **not testable**."
-    rule = ("a single run per method, as in the paper, can give either order" if v.low < 0 < v.high
-            else "the same order on every seed")
+    if v.n_right and v.n_left:
+        rule = "a single run per method, as in the paper, can give either order"
+    elif v.n_right == v.n:
+        rule = "the paper's order on every seed"
+    elif v.n_left == v.n:
+        rule = "the opposite order on every seed"
+    else:  # ties, with one order or the other on the rest
+        ties = v.n - v.n_right - v.n_left
+        order = (f"the paper's order on {count(v.n_right, 'seed')}, " if v.n_right
+                 else f"the opposite order on {count(v.n_left, 'seed')}, " if v.n_left else "")
+        rule = order + (f"the same switch point on {count(ties, 'seed')}" if order
+                        else "the same switch point on every seed")
     verdict = {NOT_TESTABLE: "**not testable**", AGREES: "hmmr switches right of calinon beyond chance, **agrees**",
                DIFFERS: f"calinon switches right of hmmr on {v.n_left} of {v.n}, **differs**",
                NOT_CONFIRMED: "not beyond chance, **does not confirm**"}[v.outcome]
@@ -123,18 +135,21 @@ _LEFT_DIFFERS = "**differs** (calinon goes left at least as often)."
 @sentence.register
 def _(v: BiasedVVerdict) -> str:
     head = "**V, left-biased starts (Fig. 10):** the paper shows HMMR going left where Calinon et al. goes right. "
-    if v.shares is None:
-        return (head + f"Ours, from {', '.join(v.left)}: hmmr follows the left type in {percent(v.rates['hmmr'])} of "
-                f"runs, calinon in {percent(v.rates['calinon'])}: "
-                + ("**agrees**." if v.outcome == AGREES else _LEFT_DIFFERS))
-    sw, h, c = v.sweep, v.shares["hmmr"], v.shares["calinon"]
     verdict = {NOT_TESTABLE: "**not testable**.", AGREES: "hmmr goes left more often, **agrees**.",
                DIFFERS: _LEFT_DIFFERS, NOT_CONFIRMED: "not beyond chance, **does not confirm**."}[v.outcome]
-    return (head + f"Ours, from the {v.n_starts} starts {'xyz'[sw.axis]} = {sw.counted[0]:g}.."
-            f"{sw.boundary - sw.margin:g} of the line, each of {v.n_seeds} seeds: hmmr gives the {sw.low_type} type from {percent(h.pooled)} "
+    t = v.test
+    if v.shares is None:
+        return (head + f"Ours, from {', '.join(v.left)}: hmmr follows the left type in {percent(v.rates['hmmr'])} of "
+                f"runs, calinon in {percent(v.rates['calinon'])}, hmmr's share larger on {t['n_positive']} of "
+                f"{t['n']} seeds (one-sided {_p(t)}): " + verdict)
+    sw, h, c = v.sweep, v.shares["hmmr"], v.shares["calinon"]
+    a, z = sw.counted
+    lo, hi = (a, sw.boundary - sw.margin) if v.side == "low" else (sw.boundary + sw.margin, z)
+    return (head + f"Ours, from the {v.n_starts} starts {'xyz'[sw.axis]} = {lo:g}..{hi:g} of the line, each of "
+            f"{count(v.n_seeds, 'seed')}: hmmr gives the left type from {percent(h.pooled)} "
             f"(per seed median {percent(h.median)}, IQR {percent(h.q25)}–{percent(h.q75)}), calinon from "
             f"{percent(c.pooled)} (median {percent(c.median)}, IQR {percent(c.q25)}–{percent(c.q75)}); hmmr's share "
-            f"larger on {v.test['n_positive']} of {v.test['n']} seeds (one-sided {_p(v.test)}): " + verdict)
+            f"larger on {t['n_positive']} of {t['n']} seeds (one-sided {_p(t)}): " + verdict)
 
 
 @sentence.register
@@ -149,7 +164,7 @@ def _(v: CrossingVerdict) -> str:
     if rates["gmm"] == 0:
         return head + ": gmm never switched, the failure is not reproduced: **differs**."
     if v.worst is None:
-        return head + f" ({v.n_seeds} seeds: too few to test): **not testable**."
+        return head + f" ({count(v.n_seeds, 'seed')}: too few to test): **not testable**."
     return head + (f"; gmm switches more than each of them (per-seed rates, one-sided Wilcoxon, Holm-adjusted "
                    f"p ≤ {v.worst:.3g}): **agrees**." if v.outcome == AGREES else
                    f"; not more than every HMM method beyond chance (Holm-adjusted p up to {v.worst:.3g}): "
@@ -212,7 +227,8 @@ def _head(res: TableResult) -> list[str]:
     """The title, what was run, the machine, the settings per scenario and the verdicts."""
     cfg, seeds, robot = res.config, list(res.config.seeds), res.first_with("table1")
     L = ["# hmmr_bullet: the paper's experiments, reproduced\n"]
-    L.append(f"Made by `hmmr-bullet table` over **{len(seeds)} seeds** ({seeds[0]}..{seeds[-1]}); a seed re-draws "
+    L.append(f"Made by `hmmr-bullet table` over **{count(len(seeds), 'seed')}** ({seeds[0]}..{seeds[-1]}); "
+             "a seed re-draws "
              "the demonstration noise and the HMM initialisation (recorded LASA data: the initialisation only). "
              f"Methods: {', '.join(f'`{m}`' for m in cfg.methods)}. Scenarios: "
              f"{', '.join(f'`{s.name}`' for s in res.scenarios)}. "
@@ -240,7 +256,9 @@ def _head(res: TableResult) -> list[str]:
          sc.units] for sc in res.scenarios]))
     L.append("")
     L.append("## Where we agree with the paper, and where we do not\n")
-    L += [f"- {v}" for v in render_verdicts(res)]
+    L += [f"- {v}" for v in render_verdicts(res)] or [
+        "No claim of the paper was tested: they need the paper's scenarios (`v_shape`, `s_shape`, `m_shape`) "
+        "run with `calinon` and `hmmr` (and `gmm` for the crossing)."]
     L.append("")
     return L
 
@@ -250,7 +268,7 @@ def _line_seeds_note(res: TableResult) -> str:
     seeds = res.config.line_seeds
     if not res.sweep_types or len(seeds) == len(res.config.seeds):
         return ""
-    return (f"The `[sweep]` lines (switch points, decision accuracy) run over **{len(seeds)} seeds** "
+    return (f"The `[sweep]` lines (switch points, decision accuracy) run over **{count(len(seeds), 'seed')}** "
             f"({seeds[0]}..{seeds[-1]}). ")
 
 
@@ -317,9 +335,10 @@ def _table1_section(res: TableResult, img) -> list[str]:
         [f"`{r['method']}`", _f(r["paper_m"], ".5f"), iqr(r, "rms"), iqr(r, "coord"),
          _f(r["tracking_median"], ".2e"), _f(r["max_error_m"], ".4f"), str(r["ik_failures"]), str(r["outside_box"])]
         for r in table1_over_seeds(res.sim, robot, methods)]))
+    L.append("")  # a table ends at a blank line: what follows is no row of it
     ratios = _ratios_to_reference(res.sim, robot, methods)
     if ratios:
-        L.append(f"\nMedian ratio to `{TABLE1_REFERENCE}` over seeds (the same in both norms): "
+        L.append(f"Median ratio to `{TABLE1_REFERENCE}` over seeds (the same in both norms): "
                  + ", ".join(ratios) + ".\n")
     shown = img("table1", "Table 1: end-effector paths and error, unbiased start")
     if shown:

@@ -39,7 +39,8 @@ def test_verdicts_follow_the_numbers(run_row):
              for m, at in (("hmmr", h), ("calinon", c))]
     outcomes, (hmmr, calinon, order) = _switch(sweep)
     assert outcomes == ["agrees", "agrees", "not testable"]  # 3 seeds: too few for the paired test
-    assert "**agrees**" in hmmr and "**agrees**" in calinon and "the paper's order, on 3 of 3: the same order" in order
+    assert "**agrees**" in hmmr and "**agrees**" in calinon
+    assert "the paper's order, on 3 of 3: the paper's order on every seed" in order
     assert "**not testable**" in order
     flipped = [dict(r, switch_at=r["switch_at"] + (0.5 if r["seed"] == 0 and r["method"] == "calinon" else 0.0))
                for r in sweep]
@@ -103,6 +104,54 @@ def test_the_biased_v_verdict_pairs_the_low_side_by_seed(scenario_dir):
     assert outcome == "differs" and text.endswith("**differs** (calinon goes left at least as often).")
     outcome, text = verdict_biased_v([], sc, rows([41, 30] * 4, [35] * 8))  # larger on half the seeds only
     assert outcome == "does not confirm" and text.endswith("not beyond chance, **does not confirm**.")
+
+
+def test_the_biased_v_verdict_reads_the_side_of_the_left_type(scenario_dir, tmp_path):
+    """A scenario whose [sweep] names the types the other way round: the left type's side is
+    the high one, and its counts are the claim's."""
+    from hmmr_bullet import Scenario
+
+    text = (scenario_dir / "v_shape.toml").read_text()
+    text = text.replace('low_type = "left"\nhigh_type = "right"', 'low_type = "right"\nhigh_type = "left"')
+    (tmp_path / "swapped.toml").write_text(text)
+    sc = Scenario.load(tmp_path / "swapped.toml")
+    rows = [{"scenario": sc.name, "seed": s, "method": m, "low_correct": 0, "low_starts": 41,
+             "high_correct": k, "high_starts": 41} for s in range(8) for m, k in (("hmmr", 41), ("calinon", 20))]
+    v = biased_v_verdict([], sc, rows)
+    assert (v.outcome, v.side, v.shares["hmmr"].pooled, v.shares["calinon"].pooled) == ("agrees", "high", 1.0, 20 / 41)
+    assert "from the 41 starts x = 2.1..2.5 of the line, each of 8 seeds: hmmr gives the left type" in sentence(v)
+
+
+def test_without_a_boundary_the_biased_v_verdict_pairs_the_left_starts_by_seed(scenario_dir, run_row):
+    """One seed where both went left was a "differs" (calinon at least as often), with no test."""
+    from hmmr_bullet import Scenario
+
+    sc = Scenario.load(scenario_dir / "v_shape.toml")
+    left = [s.name for s in sc.starts if s.expect == "left"]
+
+    def runs(seeds, hmmr_left, calinon_left):
+        return [run_row(seed, st, method=m, scenario="v_shape", intended="left",
+                        followed="left" if went(seed) else "right")
+                for seed in range(seeds) for st in left for m, went in (("hmmr", hmmr_left), ("calinon", calinon_left))]
+
+    one = biased_v_verdict(runs(1, lambda s: True, lambda s: True), sc)
+    assert one.outcome == "not testable" and one.shares is None and "1 seed: too few to test" in sentence(one)
+    v = biased_v_verdict(runs(8, lambda s: True, lambda s: s == 0), sc)
+    assert (v.outcome, v.rates) == ("agrees", {"hmmr": 1.0, "calinon": 1 / 8}) and v.n_seeds == 8
+    assert biased_v_verdict(runs(8, lambda s: s < 2, lambda s: True), sc).outcome == "differs"
+
+
+def test_the_switch_order_says_which_order_the_seeds_give(run_row):
+    def order(pairs):
+        rows = [{"scenario": "v", "seed": s, "method": m, "switch_at": at, "n_changes": 1}
+                for s, (h, c) in enumerate(pairs) for m, at in (("hmmr", h), ("calinon", c))]
+        return sentence(switch_verdicts(sweep_summary(rows, "v", ["hmmr", "calinon"]))[-1])
+
+    assert "on 0 of 3: the opposite order on every seed" in order([(1.5, 1.9), (1.6, 1.8), (1.5, 1.7)])
+    assert "on 3 of 3: the paper's order on every seed" in order([(1.9, 1.5), (1.8, 1.6), (1.7, 1.5)])
+    assert "on 0 of 3: the same switch point on every seed" in order([(1.9, 1.9)] * 3)
+    assert "on 1 of 3: the paper's order on 1 seed, the same switch point on 2 seeds" in order(
+        [(1.9, 1.5), (1.8, 1.8), (1.7, 1.7)])
 
 
 def _sim(seed, method, rms, intended="any"):

@@ -1,5 +1,43 @@
 """REPORT.md's sections say the numbers of the run they describe."""
 
+import dataclasses
+
+from hmmr_bullet.output.report import render_report
+
+
+def _only(res, methods, scenarios=None):
+    """``res`` as if the table had run ``methods`` (and ``scenarios``) only."""
+    names = scenarios or [sc.name for sc in res.scenarios]
+    def keep(rows):
+        return [r for r in rows if r["method"] in methods and r.get("scenario", names[0]) in names]
+
+    return dataclasses.replace(res, config=dataclasses.replace(res.config, methods=tuple(methods)),
+                               scenarios=[sc for sc in res.scenarios if sc.name in names], rows=keep(res.rows),
+                               sweep=keep(res.sweep), decision=keep(res.decision), sim=keep(res.sim),
+                               sweep_types={k: {m: v for m, v in d.items() if m in methods}
+                                            for k, d in res.sweep_types.items() if k in names},
+                               fits=[f for f in res.fits if f["scenario"] in names], maps={}, first={},
+                               crossings=[], sim_runs=[], perturbation=[], pushes={})
+
+
+def test_every_table_of_the_report_ends_at_a_blank_line(small_run, tmp_path):
+    """Without a method to divide by calinon's, the Table 1 figure and the biased starts' line
+    followed the table at once: GitHub's Markdown read them as rows of it."""
+    res, _ = small_run
+    for methods in (("gmm", "calinon", "hmmr", "bcf"), ("hmmr",), ("calinon",)):
+        lines = render_report(_only(res, methods), tmp_path, {}).splitlines()
+        for a, b in zip(lines, lines[1:]):
+            assert not (a.startswith("|") and b.strip() and not b.startswith("|")), (methods, a, b)
+    text = render_report(_only(res, ("hmmr",)), tmp_path, {})
+    assert "- **Table 1 (Baxter, s_shape):** needs calinon and hmmr run on the robot" in text
+
+
+def test_a_report_that_tests_no_claim_says_so(small_run, tmp_path):
+    res, _ = small_run
+    text = render_report(_only(res, ("bcf",), ["v_shape"]), tmp_path, {})
+    section = text.split("## Where we agree with the paper, and where we do not\n")[1].split("\n## ")[0]
+    assert section.strip().startswith("No claim of the paper was tested: they need the paper's scenarios")
+
 
 def test_a_small_table_reports_decision_accuracy_with_its_numbers(tmp_path):
     """2 seeds of v_shape: the section, its table and the verdicts come from the run's rows."""
