@@ -54,9 +54,13 @@ def shown(v) -> str:
 
 
 def cannot_write(path: str | Path, e: OSError) -> OutputError:
-    """The one line for an ``OSError`` writing ``path``: its reason, or the file standing
-    where a folder of the path must be (the OS says "File exists" or "Not a directory")."""
+    """The one line for an ``OSError`` writing ``path``: its reason, or the file (or the link
+    to nothing) standing where a folder of the path must be (the OS says "File exists", "Not a
+    directory" or "No such file or directory")."""
     reason = e.strerror or type(e).__name__
+    broken = next((p for p in (Path(path), *Path(path).parents) if p.is_symlink() and not p.exists()), None)
+    if broken is not None:  # the OS says "No such file or directory" of a folder it cannot make there
+        return OutputError(f"{path}: cannot write ({broken} is a broken link, not a folder)")
     if isinstance(e, (FileExistsError, NotADirectoryError)):
         blocker = next((p for p in (Path(path), *Path(path).parents) if p.exists() and not p.is_dir()), None)
         if blocker is not None:

@@ -402,7 +402,8 @@ def test_files_that_are_not_models(arena, capsys, case, data, message):
 FLAG_CASES = [  # (case id, argv (model file as {model}), message)
     ("compare seeds 0", ["compare", "v_shape", "--seeds", "0"], "--seeds: expected an integer in [1, 10000]"),
     ("compare seeds -1", ["compare", "v_shape", "--seeds", "-1"], "--seeds: expected an integer"),
-    ("compare seed overflow", ["compare", "v_shape", "--seed", str(2**32 - 1), "--seeds", "2"], "seeds up to"),
+    ("compare seed overflow", ["compare", "v_shape", "--seed", str(2**32 - 1), "--seeds", "2"],
+     "the last seed would be 4294967296; seeds go up to 4294967295"),
     ("reproduce seed -1", ["reproduce", "v_shape", "--seed", "-1"], "--seed: expected an integer in [0,"),
     ("out empty", ["reproduce", "v_shape", "--out", ""], "--out: expected a path, got ''"),  # not the default
     ("table out blank", ["table", "--out", "  "], "--out: expected a path, got '  '"),
@@ -419,7 +420,7 @@ FLAG_CASES = [  # (case id, argv (model file as {model}), message)
     ("unknown scenario", ["reproduce", "no_such"], "no such scenario"),
     ("table grid huge", ["table", "--grid", "100000"], "--grid: expected an integer in [0, 1000]"),
     ("table workers huge", ["table", "--workers", "100000"], "--workers: expected an integer in [1, 256]"),
-    ("table seed overflow", ["table", "--seed", str(2**32 - 1), "--seeds", "2"], "seeds up to"),
+    ("table seed overflow", ["table", "--seed", str(2**32 - 1), "--seeds", "2"], "the last seed would be 4294967296"),
     ("table sweep step tiny", ["table", "--scenario", "v_shape", "--sweep-step", "1e-12"],
      "sweep step 1e-12: v_shape.toml [sweep] 3e+12 start points on the line; at most 100,000"),
     ("table sweep step over a side", ["table", "--scenario", "v_shape", "--sweep-step", "0.8"],
@@ -537,6 +538,13 @@ def test_a_file_where_the_output_folder_should_be_is_named(arena, capsys):
              f"cannot write ({arena / 'afile'} is a file, not a folder)", capsys)
     _hostile(arena, ["reproduce", "v_shape", "--method", "gmm", "--out", str(arena / "afile" / "sub")],
              f"cannot write ({arena / 'afile'} is a file, not a folder)", capsys)
+
+
+def test_an_output_folder_that_is_a_link_to_nothing_is_named(arena, capsys):
+    (arena / "gone").symlink_to(arena / "nothing here")
+    for out in (arena / "gone", arena / "gone" / "sub"):
+        _hostile(arena, ["reproduce", "v_shape", "--method", "gmm", "--out", str(out)],
+                 f"{out}: cannot write ({arena / 'gone'} is a broken link, not a folder)", capsys)
 
 
 def test_an_output_path_that_is_a_file_is_named(arena, capsys):

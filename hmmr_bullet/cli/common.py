@@ -27,7 +27,8 @@ def seed_range(args, first: int) -> tuple[int, ...]:
     """``--seeds`` seeds from ``--seed`` (default ``first``); past :data:`MAX_SEED` a one-line error."""
     first = first if args.seed is None else args.seed
     if first + args.seeds - 1 > MAX_SEED:
-        raise DataError(f"--seed {first} with --seeds {args.seeds}: seeds up to {MAX_SEED} (below 2^32)")
+        raise DataError(f"--seed {first} with --seeds {args.seeds}: the last seed would be {first + args.seeds - 1}; "
+                        f"seeds go up to {MAX_SEED} (below 2^32)")
     return tuple(range(first, first + args.seeds))
 
 

@@ -201,10 +201,13 @@ def load_scenarios(cfg: TableConfig) -> tuple[list[Path], list[Scenario], list[s
         paths.append(p)
         scenarios.append(sc)
     names = [sc.name for sc in scenarios]
-    repeated = sorted({n for n in names if names.count(n) > 1})
-    if repeated:
-        raise DataError(f"scenarios: each scenario once, but {', '.join(repeated)} is given more than once "
-                        f"(check [scenario] name in {', '.join(str(p) for p in paths)})")
+    for name in sorted({n for n in names if names.count(n) > 1}):
+        files = [p for p, n in zip(paths, names) if n == name]
+        if len({p.resolve() for p in files}) == 1:
+            raise DataError(f"scenarios: {files[0].resolve()} is given {len(files)} times (by name and by path?): "
+                            "give it once")
+        raise DataError(f"scenarios: each scenario once, but {name} is the [scenario] name of "
+                        f"{', '.join(str(p) for p in files)}")
     if not scenarios:
         raise DataError("no scenarios to run")
     return paths, scenarios, notes

@@ -183,8 +183,12 @@ def test_a_scenario_given_twice_is_refused(tmp_path, scenario_dir, small_table):
 
     copy = tmp_path / "v_again.toml"
     copy.write_text((scenario_dir / "v_shape.toml").read_text())
-    with pytest.raises(DataError, match="v_shape is given more than once"):
+    with pytest.raises(DataError, match=rf"^scenarios: each scenario once, but v_shape is the \[scenario\] name of "
+                                        rf".*v_shape\.toml, {copy}$"):
         run_table(replace(small_table, scenarios=("v_shape", str(copy))), progress=False)
+    # one file by name and by path: it, once, not its path twice
+    with pytest.raises(DataError, match=rf"^scenarios: {scenario_dir / 'v_shape.toml'} is given 2 times"):
+        run_table(replace(small_table, scenarios=("v_shape", str(scenario_dir / "v_shape.toml"))), progress=False)
 
 
 def test_a_failing_job_is_reported_as_one_line(tmp_path, monkeypatch, capsys):
