@@ -414,13 +414,20 @@ def _decision_block(res: TableResult, sc, img) -> list[str]:
                        "never split", f"switch point ({u})", "x\\* vs n_high − n_low"], [
         [f"`{r['method']}`", f"{r['accuracy']:.3f} [{r['ci_low']:.3f}–{r['ci_high']:.3f}]",
          _side(dec, r["method"], "low"), _side(dec, r["method"], "high"),
-         (f"{len(r['never_split'].split())}: {r['never_split']}" if r["never_split"] else "0"),
+         _never_split(r["never_split"]),
          f"{_f(r['switch_median'])} [{_f(r['switch_q25'])}–{_f(r['switch_q75'])}] "
          f"({r['switch_found']}/{r['n_seeds']})",
          ("–" if r["slope"] is None else f"{r['intercept']:.3f} {r['slope']:+.4f}/frame, r = {r['r']:.2f}")]
         for r in summary]))
     L.append("\n" + img(f"{sc.name}_switch_gap", "switch point against the first states' durations") + "\n")
     return L
+
+
+def _never_split(seeds: str) -> str:
+    """The ``never_split`` cell (seed numbers, space-separated) as read: ``0``, ``1 (seed 0)``,
+    ``2 (seeds 3, 7)``."""
+    ids = seeds.split()
+    return f"{len(ids)} ({'seed' if len(ids) == 1 else 'seeds'} {', '.join(ids)})" if ids else "0"
 
 
 def _side(dec: list[dict], method: str, side: str) -> str:

@@ -59,10 +59,18 @@ def test_a_small_table_reports_decision_accuracy_with_its_numbers(tmp_path):
         assert cells[1] == f"{r['accuracy']:.3f} [{r['ci_low']:.3f}–{r['ci_high']:.3f}]"
         low = sum(d["low_correct"] for d in res.decision if d["method"] == r["method"])
         assert cells[2] == f"{low}/18"
-        assert cells[4] == ("0" if not r["never_split"] else f"{len(r['never_split'].split())}: {r['never_split']}")
+        ids = r["never_split"].split()
+        assert cells[4] == ("0" if not ids else f"{len(ids)} (seed{'s' if len(ids) > 1 else ''} {', '.join(ids)})")
         assert cells[5].startswith(f"{r['switch_median']:.3f} [")
         assert 0.0 <= r["accuracy"] <= 1.0 and "nan" not in line
     verdicts = render_verdicts(res)
     assert any(v.startswith("**V switch point, hmmr (paper 1.94):**") and v.endswith("**not testable**.")
                for v in verdicts)  # 2 seeds: too few to compare
     assert any(v.startswith("**V, left-biased starts (Fig. 10):**") and "each of 2 seeds" in v for v in verdicts)
+
+
+def test_the_seeds_that_never_split_read_as_seeds_not_as_a_count():
+    """``0`` in never_split is seed 0: the cell said ``1: 0``, which reads as a count of none."""
+    from hmmr_bullet.output.report import _never_split
+
+    assert (_never_split(""), _never_split("0"), _never_split("3 7")) == ("0", "1 (seed 0)", "2 (seeds 3, 7)")
