@@ -1,7 +1,8 @@
 """What stands at a path a user names, before it is read: reading a named pipe waits for a
 writer forever, and a device such as ``/dev/zero`` never ends. The readers of a scenario, a
 CSV, a URDF and a bag's files, and the output lock, ask :func:`other_kind` first; the model and
-demonstration readers accept regular files only (``Path.is_file``) and say so in their words."""
+demonstration readers accept regular files only (``Path.is_file``) and say so in their words.
+Every path a user names reads a leading ``~`` as the home folder (:func:`home`)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,14 @@ import errno
 import os
 import stat
 from pathlib import Path
+
+
+def home(path: str | os.PathLike) -> str:
+    """``path`` with a leading ``~`` (or ``~user``) read as that home folder, as a shell reads
+    it; a path holding a NUL character is left as it is, for its reader's one-line refusal. A
+    file or folder literally named ``~`` is ``./~``."""
+    text = os.fspath(path)
+    return text if "\x00" in str(text) else os.path.expanduser(text)
 
 
 def other_kind(path: str | Path) -> str | None:

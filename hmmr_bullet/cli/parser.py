@@ -4,7 +4,6 @@ module of :mod:`hmmr_bullet.cli` that runs it (``module``), imported only when i
 from __future__ import annotations
 
 import argparse
-import os
 import re
 import sys
 from dataclasses import replace
@@ -13,6 +12,7 @@ from .._version import __version__
 from ..core.activation import methods as registered_methods
 from ..core.params import MODEL_PARAMS, PARAMS
 from ..data.bags import MIN_SPLIT_GAP, SPLIT_GAP
+from ..filekind import home
 from ..limits import (BAXTER_SIDES, EXPORT_RATE_HZ, MAX_COORD, MAX_GRID, MAX_TIME_STEP, MAX_WORKERS, MIN_TIME_STEP,
                       RATE_HZ, grid_problem)
 from ..errors import RobotError
@@ -54,7 +54,7 @@ def path(text: str) -> str:
     not the default or the current folder."""
     if not text.strip():
         raise argparse.ArgumentTypeError(f"expected a path, got {text!r}")
-    return os.path.expanduser(text)
+    return home(text)
 
 
 def push(text: str) -> Push:

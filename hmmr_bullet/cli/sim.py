@@ -13,8 +13,9 @@ from ..processes import default_workers
 from ..robot.gui import display_problem
 from ..output.figure_pool import FigurePool
 from ..output.bag import write_sim_bag
-from ..output.runs import SIM_SET, SimSet, replaced_note
-from .common import chosen_methods, note_bound, note_off_states, out_dir, progress_bar, scenario_or_model, wrote
+from ..output.runs import REPRODUCE_FILES, SIM_SET, SimSet, sim_replaced_note
+from .common import (chosen_methods, note_bound, note_off_states, out_dir, progress_bar, replacing, scenario_or_model,
+                     wrote)
 from .terminal import SIM_TABLE, TABLE1, format_table
 
 
@@ -54,12 +55,16 @@ def cmd_sim(args) -> int:
             files.draw_reproduction(plan)
             with progress_bar(args, len(plan.plans), f"sim {plan.setup.robot.name}", "run") as bar:
                 res = execute_sim(plan, progress=bar.update)
-            note = replaced_note(out, res)
+            note = sim_replaced_note(out, res)
+            # without an earlier sim there, the reproduce.* of this run replace a reproduce's
+            replaced = (replacing(out / REPRODUCE_FILES[0], REPRODUCE_FILES)
+                        if plan.reproduction is not None and not (out / "sim.json").exists() else lambda: None)
             written = files.write(res, args.rate)
         if args.bag:
             written.append(write_sim_bag(res.runs, plan.setup.robot, args.bag, args.rate))
     if note:
         print(f"note: {note}")
+    replaced()
     for what in ([f"the bag at {args.bag}"] if bag_replaced else []) + [f"the clip {c}" for c in clips]:
         print(f"note: replaced {what}")
     print_sim(res)

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..filekind import home
 from ..atomic import atomic_write
 from ..errors import ModelError, shown
 from ..limits import BAXTER_SIDES, MAX_NAME_LENGTH, name_problem, position_names_problem
@@ -219,4 +220,4 @@ def file_path(path, what: str) -> Path:
     line naming ``what`` (``save``, ``load``): a str or an ``os.PathLike``."""
     if not isinstance(path, (str, os.PathLike)):  # bytes are neither
         raise ModelError(f"{what}: expected a file path (str or pathlib.Path), got {shown(path)}")
-    return Path(os.path.expanduser(path))
+    return Path(home(path))

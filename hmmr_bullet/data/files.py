@@ -47,8 +47,6 @@ row and column where there is one.
 
 from __future__ import annotations
 
-import os
-
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -62,7 +60,7 @@ from ..limits import (MAX_COORD, MAX_GAP_STEPS, MAX_SAMPLES, MAX_TIME_STAMP, MIN
                       name_problem, position_names_problem)
 from ..errors import DataError, shown
 from ..interval import NUMBER
-from ..filekind import other_kind
+from ..filekind import home, other_kind
 from ..npy import Unreadable, load_arrays
 from .bags import BagTopic, check_complete, is_bag, read_bag, still_steps
 from .synthetic import Demonstrations
@@ -131,7 +129,7 @@ def demonstration_entries(path: str | Path, bags: bool = False) -> list[tuple[Pa
     (one sub-folder per type, named for it, each holding that type's files). ``bags``: ROS
     bags count too (``.bag`` files, ROS 2 bag folders), else only :data:`EXTENSIONS`. A
     leading ``~`` is the home folder."""
-    p = Path(os.path.expanduser(path))
+    p = Path(home(path))
     try:
         if not p.exists():
             raise DataError(f"{p}: no such file or folder")

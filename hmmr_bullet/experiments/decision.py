@@ -16,13 +16,6 @@ from ..core.model import TrajectoryModel
 from ..scenario import Scenario
 from .stats import median_iqr, wilson
 
-def counted_sides(sc: Scenario, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Which starts of the line ``values`` (G,) decision accuracy counts: masks (G,) of the
-    low side (within the window, at most ``margin`` below the boundary) and the high side
-    (:meth:`~hmmr_bullet.scenario.config.SweepConfig.sides`)."""
-    return sc.sweep.sides(values)[1:]
-
-
 def first_state_gap(model: TrajectoryModel, low: int, high: int) -> float | None:
     """``n_high - n_low``: how many frames longer the state the high type starts in lasts
     than the low type's, each the expected duration ``1 / (1 - a_ii)`` of the state ``i``

@@ -113,40 +113,61 @@ def header(sc, methods, **extra) -> dict[str, Any]:
     return {"scenario": sc.raw, "scenario_file": sc.source, "methods": list(methods), **extra, **provenance()}
 
 
-#: what names a run in its results JSON (:func:`header`, a table's ``report.json``): two runs
-#: that differ in one of these are different runs
-RUN_KEYS = ("scenario_file", "model_file", "scenarios", "methods", "seed", "seeds", "sweep", "config")
+#: what names a run in its results JSON (:func:`header`, a table's ``report.json``), with
+#: the type each holds: two runs that differ in one of these are different runs
+RUN_KEYS = {"scenario": dict, "scenario_file": str, "model_file": str, "scenarios": list, "methods": list,
+            "seed": int, "seeds": list, "sweep": dict, "config": dict}
+#: a results JSON larger than this is no index of ours (the largest, a table's, holds its fits)
+MAX_INDEX_BYTES = 64 * 2**20
 
 
 def earlier_run(index: Path, entries: Sequence[str]) -> dict | str | None:
     """What the set ``entries`` of ``index``'s folder was, read before a run replaces it:
-    ``index`` (the set's results JSON)'s :data:`RUN_KEYS`; ``"foreign"`` when an entry is
-    there but ``index`` is not one of ours to read; None when none of ``entries`` is there."""
+    ``index`` (the set's results JSON)'s :data:`RUN_KEYS` (a table's ``config`` without the
+    scenarios as typed: ``scenarios`` names their files); ``"foreign"`` when an entry is there
+    but ``index`` is no results JSON of ours (not a regular file, too large, not JSON, no
+    provenance, a key of another type); None when none of ``entries`` is there."""
     if not any((index.parent / e).exists() or (index.parent / e).is_symlink() for e in entries):
         return None
-    try:
+    try:  # a pipe would be read forever, a device without end
+        if not index.is_file() or index.stat().st_size > MAX_INDEX_BYTES:
+            return "foreign"
         old = json.loads(index.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return "foreign"
-    return {k: old.get(k) for k in RUN_KEYS} if isinstance(old, dict) else "foreign"
+    if not isinstance(old, dict) or "versions" not in old:
+        return "foreign"
+    run = {k: old.get(k) for k in RUN_KEYS}
+    if any(v is not None and not isinstance(v, RUN_KEYS[k]) for k, v in run.items()):
+        return "foreign"
+    if run["config"] is not None:
+        run["config"] = {k: v for k, v in run["config"].items() if k != "scenarios"}
+    return run
+
+
+def _words(run: dict) -> str:
+    """``the run of v_shape.toml (gmm, hmmr; seeds 0..1)``, from :func:`earlier_run`'s dict."""
+    config = run["config"] or {}
+    what = run["scenario_file"] or run["model_file"] or ", ".join(map(str, run["scenarios"] or ()))
+    seeds = run["seeds"] or config.get("seeds") or ([run["seed"]] if run["seed"] is not None else [])
+    seeds = seeds if isinstance(seeds, list) else []
+    shown = (f"seed {seeds[0]}" if len(seeds) == 1 else f"seeds {seeds[0]}..{seeds[-1]}" if seeds else "")
+    methods = run["methods"] or config.get("methods") or []
+    listed = ", ".join(map(str, methods)) if isinstance(methods, list) else ""
+    inside = "; ".join(part for part in (listed, shown) if part)
+    return f"the run of {what or 'an unnamed scenario'}" + (f" ({inside})" if inside else "")
 
 
 def replaced_note(before: dict | str | None, index: Path) -> str | None:
     """A note when the set just written under ``index`` replaced another run's (``before``:
     :func:`earlier_run`, read before the run wrote): what that was. None when nothing was
     there or the same run was made again."""
-    if before is None or before == earlier_run(index, (index.name,)):
+    if before is None or (isinstance(before, dict) and before == earlier_run(index, (index.name,))):
         return None
     if before == "foreign":
         return (f"replaced the files in {index.parent} that this command writes; they were no run's of this "
                 f"version (no readable {index.name} beside them)")
-    what = before["scenario_file"] or before["model_file"] or ", ".join(before["scenarios"] or ())
-    seeds = before["seeds"] or ([before["seed"]] if before["seed"] is not None else [])
-    if before["config"]:  # a table's
-        seeds = before["config"].get("seeds") or []
-    shown = f"seed {seeds[0]}" if seeds and len(seeds) == 1 else f"seeds {seeds[0]}..{seeds[-1]}" if seeds else ""
-    methods = before["methods"] or (before["config"] or {}).get("methods") or ()
-    return (f"replaced the run of {what} ({', '.join(methods)}{'; ' + shown if shown else ''}) in {index.parent}")
+    return f"replaced {_words(before)} in {index.parent}"
 
 
 #: the glob of the folders :func:`staged` and :func:`swap_in` make inside an output folder

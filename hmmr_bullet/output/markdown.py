@@ -8,9 +8,14 @@ def percent(v) -> str:
     return "–" if v is None else f"{100 * v:.0f} %"
 
 
+def plural(n: int, noun: str) -> str:
+    """The noun for ``n`` of it: ``seed`` for one, ``seeds`` for any other number."""
+    return noun if n == 1 else f"{noun}s"
+
+
 def count(n: int, noun: str) -> str:
     """``n`` and the noun, plural unless one: ``1 seed``, ``2 seeds``."""
-    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+    return f"{n} {plural(n, noun)}"
 
 
 def code_list(names: list[str]) -> str:

@@ -22,7 +22,7 @@ from ..experiments.verdicts import (AGREES, DIFFERS, M_SUCCESS_RATE, NOT_CONFIRM
                                     reference_ratios, table_verdicts)
 from ..scenario.config import SweepConfig
 from . import perturbation
-from .markdown import code_list, count, md_table, percent
+from .markdown import code_list, count, md_table, percent, plural
 
 
 def _pm(mean, std, fmt=".3f") -> str:
@@ -124,7 +124,7 @@ def _(v: SwitchOrderVerdict) -> str:
     verdict = {NOT_TESTABLE: "**not testable**", AGREES: "hmmr switches right of calinon beyond chance, **agrees**",
                DIFFERS: f"calinon switches right of hmmr on {v.n_left} of {v.n}, **differs**",
                NOT_CONFIRMED: "not beyond chance, **does not confirm**"}[v.outcome]
-    return (head + f"seed by seed (the {v.n} seeds where both split), hmmr − calinon has median {v.median:+.3f} "
+    return (head + f"seed by seed (the {count(v.n, 'seed')} where both split), hmmr − calinon has median {v.median:+.3f} "
             f"(range {v.low:+.3f} to {v.high:+.3f}); hmmr switches right of calinon, the paper's order, on "
             f"{v.n_right} of {v.n}: {rule} (one-sided {_p(v.test)}): {verdict}.")
 
@@ -372,7 +372,7 @@ def _switch_section(res: TableResult, img) -> list[str]:
             marked = (f" The dotted lines mark the window {sw.window[0]:g}..{sw.window[1]:g}"
                       + (" the paper swept." if sc.experiments.paper_switch_point else "."))
         L.append(f"Start {'xyz'[sw.axis]} swept from {sw.first:g} to {sw.last:g} in steps of {sw.step:g} (other "
-                 f"coordinates of `{sw.base}`), {len(seeds)} seeds ({seeds[0]}..{seeds[-1]}); the switch point is "
+                 f"coordinates of `{sw.base}`), {count(len(seeds), 'seed')} ({seeds[0]}..{seeds[-1]}); the switch point is "
                  "where the produced type first changes along the line. `none`: one type along the whole line."
                  f"{marked}\n")
         L.append(md_table(["method", "per seed", "median", "IQR", "clean splits", "paper"], [
@@ -401,7 +401,7 @@ def _decision_block(res: TableResult, sc, img) -> list[str]:
              f"{ax} >= {sw.boundary + sw.margin:g} `{sw.high_type}` ({u}; the boundary {sw.boundary:g}, "
              f"{sw.margin:g} either side not counted). **accuracy**: the share of the counted starts of "
              f"{ax} = {a:g}..{z:g} ({dec[0]['low_starts']} + {dec[0]['high_starts']} per seed) that give the "
-             f"expected type, pooled over {summary[0]['n_seeds']} seeds, with its 95 % Wilson interval counting the "
+             f"expected type, pooled over {count(summary[0]['n_seeds'], 'seed')}, with its 95 % Wilson interval counting the "
              "seeds as the units (the starts of one seed share its fit). **never split**: the seeds whose "
              f"window {a:g}..{z:g} gives one type only. **switch point**: median [IQR] over the seeds whose "
              f"whole line ({_line(sc.sweep)}) changes type. **x\\* vs n_high − n_low**: the switch point against how "
@@ -427,7 +427,7 @@ def _never_split(seeds: str) -> str:
     """The ``never_split`` cell (seed numbers, space-separated) as read: ``0``, ``1 (seed 0)``,
     ``2 (seeds 3, 7)``."""
     ids = seeds.split()
-    return f"{len(ids)} ({'seed' if len(ids) == 1 else 'seeds'} {', '.join(ids)})" if ids else "0"
+    return f"{len(ids)} ({plural(len(ids), 'seed')} {', '.join(ids)})" if ids else "0"
 
 
 def _side(dec: list[dict], method: str, side: str) -> str:

@@ -91,7 +91,7 @@ def _run_words(mode, robot, methods, source, seed) -> str:
     return f"the {mode} run{of} on {robot} with {len(methods)} method(s)"
 
 
-def replaced_note(out: Path, res: SimResult) -> str | None:
+def sim_replaced_note(out: Path, res: SimResult) -> str | None:
     """What an existing set in ``out`` held, when this run differs from it (a kinematic or
     partial run replacing a full physics one must not go unnoticed), and what of it goes
     without a successor (a model run has no ``reproduce.*``); read before
@@ -193,7 +193,7 @@ class SimSet:
         self.figures.paths()  # every figure written (a figure's error is raised here) before the swap
         self._written = True
         # replaced whole: a model run (no reproduce.*) must not leave an older scenario run's
-        # reproduce.* beside its sim.csv (replaced_note says so)
+        # reproduce.* beside its sim.csv (sim_replaced_note says so)
         swap_in(tmp, self.out, SIM_SET)
         return [self.out / p.relative_to(tmp) for p in written] + [self.out / name for name in self._figures]
 

@@ -24,10 +24,10 @@ from ..core.velocity import savgol_velocity
 from ..data.synthetic import Demonstrations, synthesise
 from ..core.params import PARAMS, check_rollout_options
 from ..errors import DataError, HmmrError, RobotError, ScenarioError, shown
-from ..filekind import other_kind
+from ..filekind import home, other_kind
 from ..limits import MAX_NESTING, MAX_SCENARIO_BYTES, MAX_SWEEP_POINTS
-from .config import (SCHEMA, SWEEP_KEYS, DemonstrationConfig, ExperimentsConfig, ModelConfig, ReproductionConfig,
-                     RobotConfig, ScoringConfig, SweepConfig, build, table_defaults)
+from .config import (SCHEMA, SWEEP_KEYS, SWEEP_TOL, DemonstrationConfig, ExperimentsConfig, ModelConfig,
+                     ReproductionConfig, RobotConfig, ScoringConfig, SweepConfig, build, table_defaults)
 from ..robot.push import Push
 from .schema import validate
 from .types import DemonstratedType, build_types
@@ -126,7 +126,7 @@ def _check_boundary(sweep: dict[str, Any], types: list[str], source: str) -> Non
                             f"got [{w[0]:g}, {w[1]:g}]")
     a, z = (lo, hi) if w is None else w
     m = sweep["margin"]
-    if not (a <= b - m and b + m <= z):
+    if not (a <= b - m + SWEEP_TOL and b + m - SWEEP_TOL <= z):  # as SweepConfig.sides counts
         raise ScenarioError(f"{where} margin: {m:g} leaves no counted start on one side of the boundary {b:g} "
                             f"(counted: {a:g} to {z:g})")
 
@@ -223,7 +223,7 @@ class Scenario:
         if not str(path).strip():
             find_scenario(str(path))  # the one message for an empty name
         try:
-            p = Path(os.path.expanduser(path))
+            p = Path(home(path))
             if "\x00" in str(path):  # exists() says False for it, which would look the name up
                 raise ValueError(path)
             if not p.exists():  # a shipped scenario's name (find_scenario says so of a missing path)
@@ -512,6 +512,7 @@ def shadowing(name: str) -> Path | None:
     """The ``scenarios/<name>.toml`` of the working folder that the bare ``name`` reads
     (:func:`find_scenario`), where a shipped scenario of that name is another file (so a
     command can say which it read), or None."""
+    name = home(name)
     if not str(name).strip() or _has_folder(name) or Path(name).exists():
         return None
     try:
@@ -540,6 +541,7 @@ def find_scenario(name_or_path: str) -> Path:
     """
     if not str(name_or_path).strip():
         raise ScenarioError("scenario: an empty name; give a scenario's name (hmmr-bullet list) or a .toml file")
+    name_or_path = home(name_or_path)
     p = Path(name_or_path)
     if (p.suffix == ".toml" and p.exists()) or _has_folder(name_or_path):
         named = p if p.suffix == ".toml" or p.exists() else p.with_name(p.name + ".toml")  # dir/exp: dir/exp.toml

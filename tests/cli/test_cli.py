@@ -89,9 +89,8 @@ def test_another_run_into_a_folder_says_what_it_replaced(tmp_path, capsys):
     assert main(table) == 0
     assert (f"note: replaced the files in {mine} that this command writes; they were no run's of this version "
             "(no readable report.json beside them)") in capsys.readouterr().out
+    assert not (mine / "figures" / "fig1_mine.png").exists()  # figures/ is the table's, and said so
     assert main(table) == 0 and "replaced" not in capsys.readouterr().out
-    (mine / "report.json").write_text("not json")
-    assert main(table) == 0 and "they were no run's of this version" in capsys.readouterr().out
     table[table.index("--seeds") + 1] = "2"
     assert main(table) == 0
     assert f"note: replaced the run of s_shape.toml (gmm; seed 0) in {mine}\n" in capsys.readouterr().out

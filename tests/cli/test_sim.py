@@ -69,10 +69,14 @@ def test_sim_kinematic_mode_and_video(tmp_path, capsys, scenario_dir):
     assert starts == ["unbiased"]
     gif = tmp_path / "run.gif"
     (tmp_path / "run-gmm.gif").write_bytes(b"an older clip")
+    # another seed's reproduce in the folder: the sim's reproduce.* replace it, and say so
+    assert main(["reproduce", scenario, "--method", "gmm", "--seed", "3", "--out", str(tmp_path / "k")]) == 0
     capsys.readouterr()
     assert main(["sim", scenario, "--method", "hmmr", "--method", "gmm", "--kinematic", "--video", str(gif),
                  "--out", str(tmp_path / "k")]) == 0
-    assert f"note: replaced the clip {tmp_path / 'run-gmm.gif'}\n" in capsys.readouterr().out  # hmmr's was new
+    said = capsys.readouterr().out
+    assert f"note: replaced the clip {tmp_path / 'run-gmm.gif'}\n" in said  # hmmr's was new
+    assert f"note: replaced the run of s_one.toml (gmm; seed 3) in {tmp_path / 'k'}\n" in said
     meta = json.loads((tmp_path / "k" / "sim.json").read_text())
     assert meta["mode"] == "kinematic"
     rows = meta["rows"]

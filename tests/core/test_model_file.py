@@ -43,6 +43,9 @@ def test_a_path_from_the_home_folder_is_read_as_a_shell_reads_it(saved, tmp_path
     assert model.save("~/m.npz") == tmp_path / "home" / "m.npz" and (tmp_path / "home" / "m.npz").is_file()
     assert not (tmp_path / "~").exists()
     np.testing.assert_array_equal(TrajectoryModel.load("~/m.npz").means_, model.means_)
+    with pytest.raises(ModelError) as e:  # not ValueError("embedded null byte") from the home lookup
+        TrajectoryModel.load("~\x00")
+    assert "\n" not in str(e.value)
 
 
 def test_round_trip_predict_score_and_attributes(saved):

@@ -86,6 +86,8 @@ def test_a_folder_from_the_home_folder_loads(csv_dir, demos, monkeypatch):
     again = load_demonstrations(f"~/{csv_dir.name}")
     assert again.type_names == demos.type_names and all(np.array_equal(a, b) for a, b in
                                                           zip(again.positions, demos.positions, strict=True))
+    with pytest.raises(DataError):
+        load_demonstrations("~\x00")
 
 
 def test_resampled_positions_match_the_true_curves(demos, raw):

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hmmr_bullet import Scenario
-from hmmr_bullet.experiments.decision import (counted_sides, decision_row, first_state_gap, line_fit,
+from hmmr_bullet.experiments.decision import (decision_row, first_state_gap, line_fit,
                                               summarise_decision)
 from hmmr_bullet.experiments.stats import wilson
 from hmmr_bullet.experiments.sweep import switch_point
@@ -34,7 +34,7 @@ def test_the_gap_is_the_first_states_expected_durations():
 def test_a_row_counts_each_side_of_the_window(scenario_dir):
     sc = Scenario.load(scenario_dir / "v_shape.toml")  # boundary 2, margin 0.1, window 1.5..2.5
     values = np.round(np.arange(0.5, 3.5 + 1e-9, 0.1), 12)
-    low, high = counted_sides(sc, values)
+    _, low, high = sc.sweep.sides(values)
     np.testing.assert_allclose(values[low], [1.5, 1.6, 1.7, 1.8, 1.9])  # 2 - 0.1 itself counts
     np.testing.assert_allclose(values[high], [2.1, 2.2, 2.3, 2.4, 2.5])
     left, right = sc.type_index("left"), sc.type_index("right")

@@ -115,15 +115,17 @@ def test_the_biased_v_verdict_reads_the_side_of_the_left_type(scenario_dir, tmp_
     text = text.replace('low_type = "left"\nhigh_type = "right"', 'low_type = "right"\nhigh_type = "left"')
     (tmp_path / "swapped.toml").write_text(text)
     sc = Scenario.load(tmp_path / "swapped.toml")
-    rows = [{"scenario": sc.name, "seed": s, "method": m, "low_correct": 0, "low_starts": 41,
+    rows = [{"scenario": sc.name, "seed": s, "method": m, "low_correct": 0, "low_starts": 30,
              "high_correct": k, "high_starts": 41} for s in range(8) for m, k in (("hmmr", 41), ("calinon", 20))]
     v = biased_v_verdict([], sc, rows)
-    assert (v.outcome, v.side, v.shares["hmmr"].pooled, v.shares["calinon"].pooled) == ("agrees", "high", 1.0, 20 / 41)
+    assert (v.outcome, v.side, v.n_starts) == ("agrees", "high", 41)
+    assert (v.shares["hmmr"].pooled, v.shares["calinon"].pooled) == (1.0, 20 / 41)
     assert "from the 41 starts x = 2.1..2.5 of the line, each of 8 seeds: hmmr gives the left type" in sentence(v)
 
 
-def test_without_a_boundary_the_biased_v_verdict_pairs_the_left_starts_by_seed(scenario_dir, run_row):
-    """One seed where both went left was a "differs" (calinon at least as often), with no test."""
+def test_without_decision_rows_the_biased_v_verdict_pairs_the_left_starts_by_seed(scenario_dir, run_row):
+    """From the run rows (no [sweep] boundary was run): one seed where both went left was a
+    "differs" (calinon at least as often), with no test."""
     from hmmr_bullet import Scenario
 
     sc = Scenario.load(scenario_dir / "v_shape.toml")

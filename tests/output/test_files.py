@@ -61,3 +61,35 @@ def test_a_set_interrupted_before_its_swap_leaves_the_old_one(tmp_path):
             (tmp / "index.csv").write_text("new index")
             raise KeyboardInterrupt
     assert _tree(tmp_path) == before and sorted(p.name for p in tmp_path.iterdir()) == ["extra.csv", "index.csv", "runs"]
+
+
+def test_the_run_a_folder_held_is_read_without_trusting_the_folder(tmp_path, fifo):
+    """What an earlier run's results JSON says it was (the note a replacing run prints) is read
+    from a regular file of ours only: a pipe would wait forever, and any JSON of other keys or
+    types is no run of ours, never a crash after the new set was written."""
+    import json
+
+    from hmmr_bullet.output.files import earlier_run, provenance, replaced_note
+
+    index = tmp_path / "compare.json"
+    assert earlier_run(index, ("compare.json", "compare.csv")) is None  # nothing there
+    (tmp_path / "compare.csv").write_text("a,b\n")
+    assert earlier_run(index, ("compare.json", "compare.csv")) == "foreign"  # a CSV without its JSON
+    ours = {"scenario_file": "v.toml", "methods": ["gmm", "hmmr"], "seeds": [0, 1], **provenance()}
+    for bad in ({}, {"seeds": 5, **provenance()}, {"methods": 5, **provenance()}, {"config": "abc", **provenance()},
+                [1, 2], {"scenario_file": "v.toml", "methods": ["gmm"]}):  # the last: no provenance
+        index.write_text(json.dumps(bad))
+        assert earlier_run(index, ("compare.json",)) == "foreign", bad
+    index.unlink()
+    fifo("compare.json")
+    assert earlier_run(index, ("compare.json",)) == "foreign"
+    index.unlink()
+    index.mkdir()
+    assert earlier_run(index, ("compare.json",)) == "foreign"
+    index.rmdir()
+    index.write_text(json.dumps(ours))
+    before = earlier_run(index, ("compare.json",))
+    assert replaced_note(before, index) is None  # the same run again
+    index.write_text(json.dumps({**ours, "seeds": [4]}))
+    assert replaced_note(before, index) == f"replaced the run of v.toml (gmm, hmmr; seeds 0..1) in {tmp_path}"
+    assert replaced_note("foreign", index).startswith(f"replaced the files in {tmp_path} that this command writes")

@@ -369,3 +369,7 @@ def test_a_scenario_file_from_the_home_folder_loads(scenario_dir, tmp_path, monk
     monkeypatch.setenv("HOME", str(tmp_path))
     monkeypatch.chdir(tmp_path.parent)
     assert Scenario.load("~/mine.toml").source == "mine.toml"
+    assert Scenario.load("~/mine").source == "mine.toml"  # a path's .toml may be left out, as without ~
+    from hmmr_bullet.experiments.table import TableConfig, load_scenarios
+
+    assert [sc.source for sc in load_scenarios(TableConfig(scenarios=("~/mine.toml",)))[1]] == ["mine.toml"]
