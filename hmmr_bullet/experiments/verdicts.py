@@ -55,6 +55,27 @@ def _one_sided(t: dict, against: bool) -> str:
 
 
 @dataclass(frozen=True)
+class Untested(Verdict):
+    """A claim the table could not test because the methods it compares did not run:
+    ``of`` is the claim (another verdict's ``claim``), ``needs`` the methods it needs, in
+    words; ``method``: the method a per-method claim is of (a switch point's)."""
+
+    claim: ClassVar[str] = "untested"
+    of: str
+    needs: str
+    method: str | None = None
+
+    def summary(self) -> dict:
+        """The claim it stands for, with the method where there is one."""
+        out = {"claim": self.of, "scenario": self.scenario, "outcome": self.outcome}
+        return out if self.method is None else {**out, "method": self.method}
+
+
+def _untested(scenario: str, of: str, needs: str, method: str | None = None) -> Untested:
+    return Untested(scenario, NOT_TESTABLE, of=of, needs=needs, method=method)
+
+
+@dataclass(frozen=True)
 class NormFit:
     """calinon's Table 1 error in one norm: median and IQR over seeds, and whether the IQR
     holds the paper's figure."""
@@ -69,24 +90,23 @@ class NormFit:
 @dataclass(frozen=True)
 class Table1Verdict(Verdict):
     """Table 1: calinon and hmmr end-effector RMS from the unbiased start, paired by seed, by
-    the rule of :func:`~hmmr_bullet.experiments.stats.comparable` (``test``; None: the two
-    methods did not both run on the robot). ``fits``: calinon's error in both norms against
-    the paper's figure."""
+    the rule of :func:`~hmmr_bullet.experiments.stats.comparable` (``test``). ``fits``:
+    calinon's error in both norms against the paper's figure."""
 
     claim: ClassVar[str] = "table1"
-    test: dict | None = None
-    calinon_m: float | None = None
-    hmmr_m: float | None = None
-    fits: tuple[NormFit, ...] = ()
+    test: dict
+    calinon_m: float
+    hmmr_m: float
+    fits: tuple[NormFit, ...]
 
 
-def table1_verdict(sim_rows: list[dict], scenario: str) -> Table1Verdict:
+def table1_verdict(sim_rows: list[dict], scenario: str) -> Table1Verdict | Untested:
     """:class:`Table1Verdict` of the robot rows ``sim_rows`` of ``scenario``."""
     unb = [r for r in sim_rows if r["intended"] == "any"]
     c = seed_means(unb, scenario, "calinon", "rms_expected_m")
     h = seed_means(unb, scenario, "hmmr", "rms_expected_m")
     if not c or not h:
-        return Table1Verdict(scenario, NOT_TESTABLE)
+        return _untested(scenario, "table1", "calinon and hmmr run on the robot from the unbiased start")
     t = comparable(c, h)
     outcome = NOT_TESTABLE if t["comparable"] is None else AGREES if t["comparable"] else DIFFERS
     fits = []
@@ -168,7 +188,8 @@ def switch_verdicts(summary: list[dict], sc: Scenario | None = None) -> list[Ver
     out: list[Verdict] = []
     for m, paper in PAPER_SWITCH_AT.items():
         r = by.get(m)
-        if r is None:  # not among the table's methods: nothing to say about it
+        if r is None:
+            out.append(_untested(name, "switch_point", m, method=m))
             continue
         common = dict(method=m, paper=paper, n_split=r["n_split"], n_seeds=r["n_seeds"], sweep=sw,
                       paper_window=sc is not None and sc.experiments.paper_switch_point)
@@ -187,6 +208,8 @@ def switch_verdicts(summary: list[dict], sc: Scenario | None = None) -> list[Ver
                                       side=side, **common))
     if "hmmr" in by and "calinon" in by:
         out.append(_switch_order(name, by["hmmr"]["per_seed"], by["calinon"]["per_seed"]))
+    else:
+        out.append(_untested(name, "switch_order", "hmmr and calinon"))
     return out
 
 
@@ -237,9 +260,8 @@ class BiasedVVerdict(Verdict):
     rates: dict[str, float] | None = None
 
 
-def biased_v_verdict(rows: list[dict], sc: Scenario, decision: list[dict] | None = None) -> BiasedVVerdict | None:
-    """:class:`BiasedVVerdict` of ``sc`` from its decision rows, else from its run ``rows``
-    (None: neither has hmmr and calinon)."""
+def biased_v_verdict(rows: list[dict], sc: Scenario, decision: list[dict] | None = None) -> BiasedVVerdict | Untested:
+    """:class:`BiasedVVerdict` of ``sc`` from its decision rows, else from its run ``rows``."""
     dec = [r for r in decision or [] if r["scenario"] == sc.name]
     sw = sc.sweep
     side = None if sw is None else "low" if sw.low_type == "left" else "high" if sw.high_type == "left" else None
@@ -258,7 +280,7 @@ def biased_v_verdict(rows: list[dict], sc: Scenario, decision: list[dict] | None
     went = [dict(r, went_left=float(r["followed"] == r["intended"])) for r in runs]
     per_seed = {m: seed_means(went, sc.name, m, "went_left") for m in ("hmmr", "calinon")}
     if not per_seed["hmmr"] or not per_seed["calinon"]:
-        return None
+        return _untested(sc.name, "biased_v", "hmmr and calinon")
     rate = {m: float(np.mean([r["went_left"] for r in went if r["method"] == m])) for m in per_seed}
     t = paired_test(per_seed["calinon"], per_seed["hmmr"], alternative="greater")
     return BiasedVVerdict(sc.name, _one_sided(t, against=rate["hmmr"] <= rate["calinon"]), n_seeds=t["n"], test=t,
@@ -270,21 +292,21 @@ class CrossingVerdict(Verdict):
     """Fig. 3: gmm switches type after the crossing more often than every HMM method
     (per-seed switch rates, one-sided Wilcoxon, Holm-adjusted over the HMM methods;
     ``worst``: the largest adjusted p, None where no test ran). ``switch_rates`` over runs,
-    per method; None when gmm or every HMM method is missing. A gmm that never switches
-    differs whatever the number of seeds: the failure the claim is about did not happen."""
+    per method. A gmm that never switches differs whatever the number of seeds: the failure
+    the claim is about did not happen."""
 
     claim: ClassVar[str] = "crossing"
-    switch_rates: dict[str, float] | None = None
+    switch_rates: dict[str, float]
     n_seeds: int = 0
     worst: float | None = None
 
 
-def crossing_verdict(rows: list[dict], comp: list[dict], scenario: str) -> CrossingVerdict:
+def crossing_verdict(rows: list[dict], comp: list[dict], scenario: str) -> CrossingVerdict | Untested:
     """:class:`CrossingVerdict` of ``scenario`` from its runs and their comparison ``comp``."""
     by = {r["method"]: r for r in comp}
     hmm = [m for m in by if m != "gmm"]
     if "gmm" not in by or not hmm:
-        return CrossingVerdict(scenario, NOT_TESTABLE)
+        return _untested(scenario, "crossing", "gmm and at least one HMM method")
     rates = {m: by[m]["switch_rate"] for m in by}
     if by["gmm"]["switch_rate"] == 0:
         return CrossingVerdict(scenario, DIFFERS, rates)
@@ -300,20 +322,19 @@ def crossing_verdict(rows: list[dict], comp: list[dict], scenario: str) -> Cross
 @dataclass(frozen=True)
 class OvercommitVerdict(Verdict):
     """Fig. 5: hmmr's peak velocity jumps are larger than calinon's, paired by seed
-    (one-sided Wilcoxon). ``hmmr`` and ``calinon``: their comparison rows (None: a method
-    did not run)."""
+    (one-sided Wilcoxon). ``hmmr`` and ``calinon``: their comparison rows."""
 
     claim: ClassVar[str] = "overcommit"
-    hmmr: dict | None = None
-    calinon: dict | None = None
-    test: dict | None = None
+    hmmr: dict
+    calinon: dict
+    test: dict
 
 
-def overcommit_verdict(comp: list[dict], rows: list[dict], scenario: str) -> OvercommitVerdict:
+def overcommit_verdict(comp: list[dict], rows: list[dict], scenario: str) -> OvercommitVerdict | Untested:
     """:class:`OvercommitVerdict` of ``scenario`` from its comparison ``comp`` and runs."""
     by = {r["method"]: r for r in comp}
     if not {"calinon", "hmmr"} <= by.keys():
-        return OvercommitVerdict(scenario, NOT_TESTABLE)
+        return _untested(scenario, "overcommit", "calinon and hmmr")
     jumps = {m: seed_means(rows, scenario, m, "overcommit") for m in ("calinon", "hmmr")}
     t = paired_test(jumps["calinon"], jumps["hmmr"], alternative="greater")
     outcome = NOT_TESTABLE if t["p"] is None else AGREES if t["p"] < ALPHA else NOT_CONFIRMED
@@ -348,6 +369,8 @@ def m_verdicts(comp: list[dict], two: list[dict], scenario: str) -> list[Verdict
         rates = {m: by[m]["success_rate"] for m in ("calinon", "hmmr")}
         ok = all(v >= M_SUCCESS_RATE for v in rates.values())
         out.append(MShapeVerdict(scenario, AGREES if ok else DIFFERS, rates))
+    else:
+        out.append(_untested(scenario, "m_success", "calinon and hmmr"))
     if two:
         if any(r["p_holm"] is None for r in two):
             out.append(TwoHmmVerdict(scenario, NOT_TESTABLE))
@@ -372,9 +395,7 @@ def _verdicts(res: TableResult) -> list[Verdict]:
     if paper_v in res.sweep_types:
         out += switch_verdicts(res.sweep_summary(paper_v), res.scenario(paper_v))
     if paper_v is not None:
-        v = biased_v_verdict(res.rows, res.scenario(paper_v), res.decision)
-        if v is not None:
-            out.append(v)
+        out.append(biased_v_verdict(res.rows, res.scenario(paper_v), res.decision))
     if crossing is not None:
         comp = res.comparison(crossing)
         out += [crossing_verdict(res.rows, comp, crossing), overcommit_verdict(comp, res.rows, crossing)]

@@ -13,13 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
+from ..experiments.paper import SWITCH_AT as PAPER_SWITCH_AT
 from ..experiments.paper import TABLE1_M as PAPER_TABLE1_M
 from ..experiments.stats import ALPHA, COMPARABLE_RATIO, readings, success_by_start, table1_over_seeds, wilson
 from ..experiments.table import TableResult
 from ..experiments.verdicts import (AGREES, DIFFERS, M_SUCCESS_RATE, NOT_CONFIRMED, NOT_TESTABLE, TABLE1_REFERENCE,
                                     BiasedVVerdict, CrossingVerdict, MShapeVerdict, OvercommitVerdict,
-                                    SwitchOrderVerdict, SwitchPointVerdict, Table1Verdict, TwoHmmVerdict, Verdict,
-                                    reference_ratios, table_verdicts)
+                                    SwitchOrderVerdict, SwitchPointVerdict, Table1Verdict, TwoHmmVerdict, Untested,
+                                    Verdict, reference_ratios, table_verdicts)
 from ..scenario.config import SweepConfig
 from . import perturbation
 from .markdown import code_list, count, md_table, percent, plural
@@ -57,6 +58,20 @@ def _line(sw: SweepConfig) -> str:
     return f"{'xyz'[sw.axis]} = {sw.first:g}..{sw.last:g}"
 
 
+def _lead(claim: str, scenario: str, method: str | None = None) -> str:
+    """The bold lead of a claim's sentence, e.g. ``**Crossing (Fig. 3, s_shape):** ``."""
+    gap = PAPER_SWITCH_AT["hmmr"] - PAPER_SWITCH_AT["calinon"]
+    title = {"table1": f"Table 1 (Baxter, {scenario}, unbiased start)",
+             "switch_point": f"V switch point, {method} (paper {PAPER_SWITCH_AT.get(method)})",
+             "switch_order": f"V switch point, order (paper: hmmr {gap:+.2f} right of calinon)",
+             "biased_v": "V, left-biased starts (Fig. 10)",
+             "crossing": f"Crossing (Fig. 3, {scenario})",
+             "overcommit": f"Overcommitting (Fig. 5, {scenario})",
+             "m_success": f"m-shape ({scenario})",
+             "two_hmms": f"Two HMMs ({scenario})"}[claim]
+    return f"**{title}:** "
+
+
 @functools.singledispatch
 def sentence(v: Verdict) -> str:
     """One Markdown sentence of a verdict: the paper's claim, our numbers, the rule and its
@@ -65,10 +80,12 @@ def sentence(v: Verdict) -> str:
 
 
 @sentence.register
+def _(v: Untested) -> str:
+    return _lead(v.of, v.scenario, v.method) + f"needs {v.needs}, which this table did not run: **not testable**."
+
+
+@sentence.register
 def _(v: Table1Verdict) -> str:
-    if v.test is None:
-        return (f"**Table 1 (Baxter, {v.scenario}):** needs calinon and hmmr run on the robot from the unbiased "
-                "start: **not testable**.")
     t = v.test
     lo, hi = COMPARABLE_RATIO
     rule = (f"rule: comparable if the paired test is not significant at {ALPHA:g} and the median ratio "
@@ -81,7 +98,7 @@ def _(v: Table1Verdict) -> str:
                    + ("comparable, **agrees**." if v.outcome == AGREES else "**differs**."))
     fits = [f"{f.norm} {f.median:.4f} m [IQR {f.q25:.4f}–{f.q75:.4f}]" + (" (contains it)" if f.contains else "")
             for f in v.fits]
-    return (f"**Table 1 (Baxter, {v.scenario}, unbiased start):** the paper has Calinon et al. and HMMR comparable "
+    return (_lead(v.claim, v.scenario) + "the paper has Calinon et al. and HMMR comparable "
             f"({PAPER_TABLE1_M['calinon']:.5f} vs {PAPER_TABLE1_M['hmmr']:.5f} m). Ours, median over seeds "
             f"(Euclidean RMS): calinon {v.calinon_m:.4f} m, hmmr {v.hmmr_m:.4f} m; {outcome} The paper's "
             f"{PAPER_TABLE1_M['calinon']:.4f} m against calinon's: {'; '.join(fits)}.")
@@ -89,7 +106,7 @@ def _(v: Table1Verdict) -> str:
 
 @sentence.register
 def _(v: SwitchPointVerdict) -> str:
-    head = f"**V switch point, {v.method} (paper {v.paper}):** "
+    head = _lead(v.claim, v.scenario, v.method)
     where = "" if v.sweep is None else f" on {_line(v.sweep)}"
     if v.outcome == NOT_TESTABLE:
         return (head + f"only {v.n_split} seed(s) split the line{where} into two types, too few to compare: "
@@ -106,7 +123,7 @@ def _(v: SwitchPointVerdict) -> str:
 
 @sentence.register
 def _(v: SwitchOrderVerdict) -> str:
-    head = f"**V switch point, order (paper: hmmr {v.paper_gap:+.2f} right of calinon):** "
+    head = _lead(v.claim, v.scenario)
     if v.n == 0:
         return head + "no seed where both split: **not testable**."
     if v.n_right and v.n_left:
@@ -134,7 +151,7 @@ _LEFT_DIFFERS = "**differs** (calinon goes left at least as often)."
 
 @sentence.register
 def _(v: BiasedVVerdict) -> str:
-    head = "**V, left-biased starts (Fig. 10):** the paper shows HMMR going left where Calinon et al. goes right. "
+    head = _lead(v.claim, v.scenario) + "the paper shows HMMR going left where Calinon et al. goes right. "
     verdict = {NOT_TESTABLE: "**not testable**.", AGREES: "hmmr goes left more often, **agrees**.",
                DIFFERS: _LEFT_DIFFERS, NOT_CONFIRMED: "not beyond chance, **does not confirm**."}[v.outcome]
     t = v.test
@@ -154,10 +171,7 @@ def _(v: BiasedVVerdict) -> str:
 
 @sentence.register
 def _(v: CrossingVerdict) -> str:
-    head = f"**Crossing (Fig. 3, {v.scenario}):** "
-    if v.switch_rates is None:
-        return head + "needs gmm and at least one HMM method: **not testable**."
-    rates = v.switch_rates
+    head, rates = _lead(v.claim, v.scenario), v.switch_rates
     others = ", ".join(f"{m} {percent(r)}" for m, r in rates.items() if m != "gmm")
     head += ("the paper shows GMM-GMR changing type after the crossing and the HMM methods keeping it. Ours: gmm "
              f"switches in {percent(rates['gmm'])} of runs; {others}")
@@ -173,10 +187,7 @@ def _(v: CrossingVerdict) -> str:
 
 @sentence.register
 def _(v: OvercommitVerdict) -> str:
-    head = f"**Overcommitting (Fig. 5, {v.scenario}):** "
-    if v.test is None:
-        return head + "needs calinon and hmmr: **not testable**."
-    h, c, t = v.hmmr, v.calinon, v.test
+    head, h, c, t = _lead(v.claim, v.scenario), v.hmmr, v.calinon, v.test
     return (head + "the paper reports sudden velocity jumps for HMMR. Ours: peak "
             f"velocity jump / mean demo speed hmmr {_pm(h['overcommit_mean'], h['overcommit_std'], '.2f')}, calinon "
             f"{_pm(c['overcommit_mean'], c['overcommit_std'], '.2f')}, hmmr's larger on {t['n_positive']} of "
@@ -189,14 +200,14 @@ def _(v: OvercommitVerdict) -> str:
 @sentence.register
 def _(v: MShapeVerdict) -> str:
     r = v.success_rates
-    return (f"**m-shape ({v.scenario}):** the paper reports both Calinon et al. and HMMR succeeding. Ours: success "
+    return (_lead(v.claim, v.scenario) + "the paper reports both Calinon et al. and HMMR succeeding. Ours: success "
             f"calinon {percent(r['calinon'])}, hmmr {percent(r['hmmr'])} (rule: both at least "
             f"{M_SUCCESS_RATE * 100:.0f} %): " + ("**agrees**." if v.outcome == AGREES else "**differs**."))
 
 
 @sentence.register
 def _(v: TwoHmmVerdict) -> str:
-    lead = (f"**Two HMMs ({v.scenario}):** the paper saw no significant effect of a second HMM on "
+    lead = (_lead(v.claim, v.scenario) + "the paper saw no significant effect of a second HMM on "
             "velocity/acceleration. Ours (M1 per seed, Wilcoxon, Holm-adjusted over methods): ")
     if v.changed is None:
         return lead + "too few seeds to test: **not testable**."

@@ -49,9 +49,12 @@ def test_verdicts_follow_the_numbers(run_row):
     few = [r for r in sweep if r["seed"] < 2]
     outcomes, texts = _switch(few)
     assert outcomes == ["not testable"] * 3 and " ".join(texts).count("**not testable**") == 3
-    # a table run without calinon says nothing of calinon's switch point, nor of the order
+    # a table run without calinon tests neither calinon's switch point nor the order, and says so
     outcomes, alone = _switch([r for r in sweep if r["method"] == "hmmr"], ("hmmr",))
-    assert len(alone) == 1 and alone[0].startswith("**V switch point, hmmr") and "calinon" not in alone[0]
+    assert outcomes == ["agrees", "not testable", "not testable"] and "calinon" not in alone[0]
+    assert alone[1] == ("**V switch point, calinon (paper 1.62):** needs calinon, which this table did not run: "
+                        "**not testable**.")
+    assert alone[2].startswith("**V switch point, order") and "needs hmmr and calinon, which" in alone[2]
 
 
 def _v_sweep(hmmr_at, calinon_at):
@@ -202,7 +205,8 @@ def test_the_m_shape_verdicts_follow_their_rules():
     m, second = m_verdicts([dict(comp[0], success_rate=0.4), comp[1]], [dict(r, p_holm=0.3) for r in two], "m")
     assert (m.outcome, second.outcome) == ("differs", "agrees")
     assert m_verdicts(comp, [dict(two[0], p_holm=None), two[1]], "m")[1].outcome == "not testable"
-    assert [v.claim for v in m_verdicts(comp[:1], [], "m")] == []  # neither claim without its methods
+    untested = m_verdicts(comp[:1], [], "m")  # without hmmr: the m shape's success untested, and no two HMMs
+    assert [v.summary() for v in untested] == [{"claim": "m_success", "scenario": "m", "outcome": "not testable"}]
 
 
 def test_a_table_s_verdicts_each_say_their_outcome(small_run):

@@ -29,12 +29,24 @@ def test_every_table_of_the_report_ends_at_a_blank_line(small_run, tmp_path):
         for a, b in zip(lines, lines[1:]):
             assert not (a.startswith("|") and b.strip() and not b.startswith("|")), (methods, a, b)
     text = render_report(_only(res, ("hmmr",)), tmp_path, {})
-    assert "- **Table 1 (Baxter, s_shape):** needs calinon and hmmr run on the robot" in text
+    assert ("- **Table 1 (Baxter, s_shape, unbiased start):** needs calinon and hmmr run on the robot from the "
+            "unbiased start, which this table did not run: **not testable**.") in text
+    # every claim whose scenario ran says so when its methods did not, the crossing as the switch points
+    for lead in ("**V switch point, calinon (paper 1.62):** needs calinon", "**V switch point, order",
+                 "**V, left-biased starts (Fig. 10):** needs hmmr and calinon",
+                 "**Overcommitting (Fig. 5, s_shape):** needs calinon and hmmr", "**m-shape (m_shape):** needs"):
+        assert f"- {lead}" in text, lead
 
 
 def test_a_report_that_tests_no_claim_says_so(small_run, tmp_path):
+    """Without the paper's experiments (here: v_shape with its [experiments] all off) the
+    section held its heading alone."""
     res, _ = small_run
-    text = render_report(_only(res, ("bcf",), ["v_shape"]), tmp_path, {})
+    res = _only(res, ("bcf",), ["v_shape"])
+    off = {f.name: False for f in dataclasses.fields(res.scenarios[0].experiments)}
+    res = dataclasses.replace(res, scenarios=[dataclasses.replace(sc, experiments=dataclasses.replace(
+        sc.experiments, **off)) for sc in res.scenarios])
+    text = render_report(res, tmp_path, {})
     section = text.split("## Where we agree with the paper, and where we do not\n")[1].split("\n## ")[0]
     assert section.strip().startswith("No claim of the paper was tested: they need the paper's scenarios")
 
