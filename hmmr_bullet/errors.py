@@ -49,7 +49,11 @@ class RobotError(HmmrError):
 def shown(v) -> str:
     """``repr(v)``, cut to 60 characters: a message quotes the offending value, not a data set
     or a file."""
-    r = repr(v)
+    return shown_text(repr(v))
+
+
+def shown_text(r: str) -> str:
+    """``r`` cut to 60 characters, as :func:`shown` cuts a value's repr."""
     return r if len(r) <= 60 else r[:57] + "..."
 
 

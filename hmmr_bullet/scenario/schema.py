@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from ..core.params import Param
-from ..errors import ScenarioError, shown
+from ..errors import ScenarioError, shown, shown_text
 from ..interval import Interval, as_number
 from ..limits import MAX_COORD, MAX_NAME_LENGTH, MIN_QUATERNION_NORM
 
@@ -135,10 +135,22 @@ def _label(where: str, key: str) -> str:
     return f"{where}{key}" if where.endswith(".") else f"{where} {key}".strip()
 
 
+def _as_written(v: Any) -> str:
+    """``v`` as a message quotes it from a TOML file: its booleans as TOML spells them
+    (``true``, not Python's ``True``), the rest as :func:`~hmmr_bullet.errors.shown` does."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (list, tuple)):
+        return shown_text("[" + ", ".join(_as_written(x) for x in v) + "]")
+    if isinstance(v, dict):
+        return shown_text("{" + ", ".join(f"{k} = {_as_written(x)}" for k, x in v.items()) + "}")
+    return shown(v)
+
+
 def validate_value(v: Any, f: Field, label: str, src: str) -> Any:
     """``v`` (as TOML gives it: a vector is a list) checked against ``f`` and filled in; else one
     :class:`ScenarioError` line ``"<src>: <label>: expected ..., got ..."``."""
-    bad = f"{src}: {label}: expected {_describe(f)}, got {shown(v)}"
+    bad = f"{src}: {label}: expected {_describe(f)}, got {_as_written(v)}"
     if f.kind in ("int", "float"):
         if not _check_number(v, f):
             raise ScenarioError(bad)

@@ -255,6 +255,9 @@ def _v_shape(scenario_dir, edit) -> dict:
 
 @pytest.mark.parametrize("old, new, message", [
     ("n_states = 10", "n_states = 0", "broken.toml: [model] n_states: expected an integer in [1, 500], got 0"),
+    # quoted as the file spells it, not as Python prints it
+    ("n_states = 10", "n_states = true", "broken.toml: [model] n_states: expected an integer in [1, 500], got true"),
+    ("n_states = 10", "n_states = [false, 2]", "[model] n_states: expected an integer in [1, 500], got [false, 2]"),
     ("n_states = 10", "", "broken.toml: missing key [model] n_states (an integer in [1, 500])"),
     ("n_states = 10", "n_states = 10\ntol = 0.0", "[model] tol: expected a number in (0, 1e+06], got 0.0"),
     ('gain = "adaptive"', 'gain = "stiff"', "[reproduction] gain: expected one of 'adaptive', 'constant', got 'stiff'"),
