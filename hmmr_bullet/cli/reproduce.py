@@ -12,8 +12,8 @@ from ..errors import OutputError
 from ..experiments.fit import FitRequest, fit_files
 from ..experiments.reproduce import ModelRequest, run_compare, run_model, run_reproduce
 from ..experiments.sweep import run_sweep
-from ..output.runs import (COMPARE_FILES, REPRODUCE_FILES, SWEEP_FILES, format_point, write_compare, write_model,
-                           write_model_run, write_reproduce_set, write_sweep)
+from ..output.runs import (COMPARE_FILES, MODEL_RUN_FILES, REPRODUCE_FILES, SWEEP_FILES, format_point, write_compare,
+                           write_model, write_model_run, write_reproduce_set, write_sweep)
 from .common import (chosen_methods, load_scenario, note_bound, note_far, note_off_states, out_dir, progress_bar,
                      replacing, scenario_or_model, seed_range, wrote)
 from .terminal import MODEL_TABLE, REPRODUCE_TABLE, SUMMARY_TABLE, SWEEP_TABLE, format_table
@@ -44,6 +44,7 @@ def reproduce_model(args, request: ModelRequest) -> int:
     """``reproduce --model``: roll a saved model out from one start point with each method."""
     out = out_dir(args, "model")
     res = run_model(request, chosen_methods(args))
+    replaced = replacing(out / MODEL_RUN_FILES[0], MODEL_RUN_FILES)
     written = write_model_run(res, out)
     m = res.model
     axes = f" ({', '.join(res.columns)})" if res.columns else ""  # --start follows the files' column order
@@ -53,6 +54,7 @@ def reproduce_model(args, request: ModelRequest) -> int:
     print(format_table([{**r, "final": format_point(r["final"])} for r in rows], MODEL_TABLE))
     note_off_states(rows)
     note_bound(rows, "the table above")
+    replaced()
     print(f"wrote {wrote(written)}")
     return 0
 

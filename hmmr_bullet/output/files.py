@@ -116,7 +116,7 @@ def header(sc, methods, **extra) -> dict[str, Any]:
 #: what names a run in its results JSON (:func:`header`, a table's ``report.json``), with
 #: the type each holds: two runs that differ in one of these are different runs
 RUN_KEYS = {"scenario": dict, "scenario_file": str, "model_file": str, "scenarios": list, "methods": list,
-            "seed": int, "seeds": list, "sweep": dict, "config": dict}
+            "seed": int, "seeds": list, "sweep": dict, "config": dict, "starts": list, "n_steps": int}
 #: a results JSON larger than this is no index of ours (the largest, a table's, holds its fits)
 MAX_INDEX_BYTES = 64 * 2**20
 

@@ -29,6 +29,7 @@ def format_point(x) -> str:
 REPRODUCE_FILES = ("reproduce.json", "reproduce.csv", "reproduce.png")
 COMPARE_FILES = ("compare.json", "compare.csv", "compare_summary.csv", "compare.png")
 SWEEP_FILES = ("sweep.json", "sweep.csv", "sweep.png")
+MODEL_RUN_FILES = ("trajectory.json", "trajectory.csv", "trajectory.png")
 
 
 def write_reproduce(res: ReproduceResult, out: Path) -> list[Path]:
@@ -66,7 +67,8 @@ def write_sweep(res: SweepResult, out: Path) -> list[Path]:
 
 def write_model_run(res: ModelResult, out: Path) -> list[Path]:
     """``trajectory.csv`` (every step of every method's run from the first start, positions and
-    velocities under the model's own column names) and ``trajectory.png``."""
+    velocities under the model's own column names), ``trajectory.json`` (the model file, the
+    methods, the start and the steps) and ``trajectory.png``."""
     D, columns = res.model.n_dim_, res.columns
     xs = columns or [f"x{j}" for j in range(D)]
     vs = [f"{VELOCITY_PREFIX}{n}" for n in xs] if columns else [f"v{j}" for j in range(D)]
@@ -76,7 +78,11 @@ def write_model_run(res: ModelResult, out: Path) -> list[Path]:
         for k, t in enumerate(roll.t):
             rows.append({"method": method, "step": k, "t": float(t), **dict(zip(xs, x[k])), **dict(zip(vs, v[k]))})
     title = f"{Path(res.request.path).name}: reproductions from {format_point(res.starts[0])}"
+    steps = next(iter(res.rollouts.values())).x.shape[1]
+    meta = {"model_file": str(res.request.path), "methods": list(res.rollouts), "starts": res.starts.tolist(),
+            "n_steps": steps, **provenance()}
     return [write_csv(out / "trajectory.csv", rows, [*TRAJECTORY_COLUMNS, *xs, *vs]),
+            write_json(out / "trajectory.json", meta),
             figure_pool.draw("model_figure", res.model, res.rollouts, out / "trajectory.png", title, res.demos)]
 
 

@@ -3,6 +3,7 @@
 import contextlib
 import csv
 import io
+import json
 import re
 import warnings
 
@@ -371,6 +372,13 @@ def test_cli_fit_then_reproduce(cli_fit, demos, capsys):
     values = np.array([[float(r[c]) for c in ("t", "x", "y", "v_x", "v_y")] for r in rows])
     assert np.all(np.isfinite(values))
     assert values[0, 1:3].tolist() == [0.0, -1.0]  # the first step is the start point
+    meta = json.loads((out / "r" / "trajectory.json").read_text())
+    assert (meta["methods"], meta["starts"], meta["n_steps"]) == (list(METHODS), [[0.0, -1.0]], 40)
+    # a run from another start into the folder replaces this one, and says so; the same again does not
+    again = ["reproduce", "--model", str(out / "model.npz"), "--method", "gmm", "--steps", "40", "--out", str(out / "r")]
+    for start, said in ((["0", "-1"], True), (["0", "-1"], False)):
+        assert main([*again, "--start", *start]) == 0
+        assert (f"note: replaced the run of {out / 'model.npz'}" in capsys.readouterr().out) == said
 
 
 @pytest.mark.filterwarnings(r"always:\d+ states have \S+ free parameters:UserWarning")  # expected here
