@@ -375,7 +375,8 @@ def test_cli_fit_then_reproduce(cli_fit, demos, capsys):
     meta = json.loads((out / "r" / "trajectory.json").read_text())
     assert (meta["methods"], meta["starts"], meta["n_steps"]) == (list(METHODS), [[0.0, -1.0]], 40)
     # a run from another start into the folder replaces this one, and says so; the same again does not
-    again = ["reproduce", "--model", str(out / "model.npz"), "--method", "gmm", "--steps", "40", "--out", str(out / "r")]
+    again = ["reproduce", "--model", str(out / "model.npz"), "--method", "gmm", "--steps", "40",
+             "--out", str(out / "r")]
     for start, said in ((["0", "-1"], True), (["0", "-1"], False)):
         assert main([*again, "--start", *start]) == 0
         assert (f"note: replaced the run of {out / 'model.npz'}" in capsys.readouterr().out) == said
