@@ -121,6 +121,19 @@ RUN_KEYS = {"scenario": dict, "scenario_file": str, "model_file": str, "scenario
 MAX_INDEX_BYTES = 64 * 2**20
 
 
+def read_index(index: Path) -> dict | None:
+    """A results JSON of ours at ``index`` (a dict with the provenance), or None: nothing
+    there, not a regular file (a pipe would be read forever, a device without end), larger
+    than :data:`MAX_INDEX_BYTES`, not JSON, or no results JSON of ours."""
+    try:
+        if not index.is_file() or index.stat().st_size > MAX_INDEX_BYTES:
+            return None
+        old = json.loads(index.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return old if isinstance(old, dict) and "versions" in old else None
+
+
 def earlier_run(index: Path, entries: Sequence[str]) -> dict | str | None:
     """What the set ``entries`` of ``index``'s folder was, read before a run replaces it:
     ``index`` (the set's results JSON)'s :data:`RUN_KEYS` (a table's ``config`` without the
@@ -129,13 +142,8 @@ def earlier_run(index: Path, entries: Sequence[str]) -> dict | str | None:
     provenance, a key of another type); None when none of ``entries`` is there."""
     if not any((index.parent / e).exists() or (index.parent / e).is_symlink() for e in entries):
         return None
-    try:  # a pipe would be read forever, a device without end
-        if not index.is_file() or index.stat().st_size > MAX_INDEX_BYTES:
-            return "foreign"
-        old = json.loads(index.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return "foreign"
-    if not isinstance(old, dict) or "versions" not in old:
+    old = read_index(index)
+    if old is None:
         return "foreign"
     run = {k: old.get(k) for k in RUN_KEYS}
     if any(v is not None and not isinstance(v, RUN_KEYS[k]) for k, v in run.items()):

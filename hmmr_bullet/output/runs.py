@@ -6,7 +6,6 @@ the figure, each written atomically. Figures are drawn in ``figures`` (a
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from ..experiments.columns import COMPARE_COLUMNS, REPRODUCE_COLUMNS, SIM_COLUMNS, SUMMARY_COLUMNS, SWEEP_COLUMNS
@@ -16,7 +15,7 @@ from ..experiments.sim import SimPlan, SimResult
 from ..limits import EXPORT_RATE_HZ, TRAJECTORY_COLUMNS, VELOCITY_PREFIX
 from ..experiments.sweep import SweepResult
 from . import figure_pool
-from .files import header, provenance, staged, swap_in, write_csv, write_json
+from .files import header, provenance, read_index, staged, swap_in, write_csv, write_json
 from .trajectories import write_trajectories
 
 
@@ -92,9 +91,9 @@ def write_model(res: FitResult, path: str | Path) -> Path:
 
 
 def _run_words(mode, robot, methods, source, seed) -> str:
-    """``"the kinematic run of v_shape.toml (seed 0) on baxter with 2 method(s)"``."""
+    """``"the kinematic run of v_shape.toml (seed 0) on baxter with gmm, hmmr"``."""
     of = f" of {source}" + (f" (seed {seed})" if seed is not None else "") if source else ""
-    return f"the {mode} run{of} on {robot} with {len(methods)} method(s)"
+    return f"the {mode} run{of} on {robot} with {', '.join(map(str, methods))}"
 
 
 def sim_replaced_note(out: Path, res: SimResult) -> str | None:
@@ -104,16 +103,18 @@ def sim_replaced_note(out: Path, res: SimResult) -> str | None:
     :meth:`SimSet.write` replaces it."""
     previous, setup, methods = out / "sim.json", res.plan.setup, res.plan.request.methods
     notes = []
-    try:
-        old = json.loads(previous.read_text())
-    except (OSError, ValueError):
-        old = {}
+    old = read_index(previous)
     sc = None if res.plan.reproduction is None else res.plan.reproduction.scenario
-    was = (old.get("mode"), old.get("robot"), tuple(old.get("methods", ())),
-           old.get("scenario_file") or old.get("model_file"), old.get("seed"))
     now = (setup.mode, setup.robot.name, tuple(methods), sc.source if sc is not None else res.plan.title, res.plan.seed)
-    if old and was != now:
-        notes.append(f"replacing {_run_words(*was)} in {previous.parent} by this {_run_words(*now)[4:]}")
+    if old is not None:
+        listed = old.get("methods")
+        was = (old.get("mode"), old.get("robot"), tuple(listed) if isinstance(listed, list) else (),
+               old.get("scenario_file") or old.get("model_file"), old.get("seed"))
+        if was != now:
+            notes.append(f"replacing {_run_words(*was)} in {previous.parent} by this {_run_words(*now)[4:]}")
+    elif any((out / n).exists() or (out / n).is_symlink() for n in SIM_SET if not n.startswith("reproduce.")):
+        notes.append(f"replaced the files in {out} that sim writes; they were no run's of this version (no "
+                     f"readable {previous.name} beside them)")
     gone = [n for n in SIM_SET if n.startswith("reproduce.") and (out / n).exists()]
     if res.plan.reproduction is None and gone:
         notes.append(f"removed {', '.join(gone)} from {out}: they are not this run's (an earlier sim or reproduce "

@@ -93,8 +93,8 @@ def test_sim_kinematic_mode_and_video(tmp_path, capsys, scenario_dir):
     # another run into the folder replaces the set, per-run files included, and says so
     capsys.readouterr()
     assert main(["sim", scenario, "--method", "calinon", "--kinematic", "--no-progress", "--out", str(tmp_path / "k")]) == 0
-    assert (f"note: replacing the kinematic run of s_one.toml (seed 0) on baxter with 2 method(s) in {tmp_path / 'k'} "
-            f"by this kinematic run of s_one.toml (seed 0) on baxter with 1 method(s)") in capsys.readouterr().out
+    assert (f"note: replacing the kinematic run of s_one.toml (seed 0) on baxter with hmmr, gmm in {tmp_path / 'k'} "
+            f"by this kinematic run of s_one.toml (seed 0) on baxter with calinon") in capsys.readouterr().out
     runs = {p.stem for p in (tmp_path / "k" / "trajectories").iterdir()}
     assert runs == {f"calinon__{s}" for s in starts}
 

@@ -45,3 +45,35 @@ def test_a_set_left_before_its_write_stops_the_figures_it_started(tmp_path, monk
         # stopped (and joined) while the figure still had DRAW_S to go: it can never write
         assert procs and not any(p.is_alive() for p in procs)
         assert list(out.iterdir()) == []
+
+
+def test_the_sim_a_folder_held_is_read_without_trusting_the_folder(tmp_path, fifo):
+    """sim's note on the set it replaces: a sim.json that is a list crashed the finished run
+    (its files never written), a pipe hung it, and files without a sim.json went in silence."""
+    import json
+
+    from hmmr_bullet.output.files import provenance
+    from hmmr_bullet.output.runs import sim_replaced_note
+
+    setup = types.SimpleNamespace(mode="kinematic", robot=types.SimpleNamespace(name="baxter"))
+    plan = types.SimpleNamespace(setup=setup, request=types.SimpleNamespace(methods=("hmmr",)), title="m.npz",
+                                 reproduction=None, seed=None)
+    res = types.SimpleNamespace(plan=plan)
+    assert sim_replaced_note(tmp_path, res) is None  # nothing there
+    (tmp_path / "sim.csv").write_text("a,b\n")
+    foreign = f"replaced the files in {tmp_path} that sim writes; they were no run's of this version"
+    assert sim_replaced_note(tmp_path, res).startswith(foreign)
+    for text in ("[1, 2]", '{"a": 1}', "not json"):
+        (tmp_path / "sim.json").write_text(text)
+        assert sim_replaced_note(tmp_path, res).startswith(foreign), text
+    (tmp_path / "sim.json").unlink()
+    fifo("sim.json")
+    assert sim_replaced_note(tmp_path, res).startswith(foreign)
+    (tmp_path / "sim.json").unlink()
+    ours = {"mode": "kinematic", "robot": "baxter", "methods": ["hmmr"], "model_file": "m.npz", "seed": None,
+            **provenance()}
+    (tmp_path / "sim.json").write_text(json.dumps(ours))
+    assert sim_replaced_note(tmp_path, res) is None  # the same run again
+    (tmp_path / "sim.json").write_text(json.dumps({**ours, "methods": ["gmm", "calinon"]}))
+    assert sim_replaced_note(tmp_path, res) == (f"replacing the kinematic run of m.npz on baxter with gmm, calinon in "
+                                                f"{tmp_path} by this kinematic run of m.npz on baxter with hmmr")
