@@ -547,6 +547,16 @@ def test_an_output_folder_that_is_a_link_to_nothing_is_named(arena, capsys):
                  f"{out}: cannot write ({arena / 'gone'} is a broken link, not a folder)", capsys)
 
 
+def test_an_output_name_too_long_for_the_filesystem_is_one_line(arena, capsys):
+    """A traceback (OSError: File name too long) from the output folder's lock; and a file name
+    of 249 characters, legal, was refused: the temporary file's name beside it was too long."""
+    long = arena / ("a" * 300)
+    _hostile(arena, ["reproduce", "v_shape", "--method", "gmm", "--out", str(long)], "File name too long", capsys)
+    from hmmr_bullet.atomic import atomic_write
+
+    assert atomic_write(arena / ("b" * 249), "ok").read_text() == "ok"
+
+
 def test_an_output_path_that_is_a_file_is_named(arena, capsys):
     (arena / "afile").write_text("")
     _hostile(arena, ["reproduce", "v_shape", "--method", "gmm", "--out", str(arena / "afile")],

@@ -122,6 +122,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # `hmmr-bullet list | head`: the reader left; not an error of ours
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except OSError as e:  # a path the checks did not foresee (a name too long): the path and why, one line
+        if e.filename is None:
+            raise
+        print(f"hmmr-bullet: error: {e.filename}: {e.strerror or type(e).__name__}", file=sys.stderr)
+        return EXIT_BAD_INPUT
 
 
 def run() -> int:

@@ -98,6 +98,15 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def _inside(out: Path, demos: Path) -> bool:
+    """Whether ``out`` is the recording ``demos`` or lies in the folder ``demos``."""
+    try:
+        target, source = out.resolve(), demos.resolve()
+    except (OSError, RuntimeError):  # a loop of links: the reader says so
+        return False
+    return target == source or (source.is_dir() and source in target.parents)
+
+
 def cmd_fit(args) -> int:
     """``fit``: fit the HMM on the user's demonstration files and save the model."""
     out = Path(args.out)
@@ -106,6 +115,9 @@ def cmd_fit(args) -> int:
     problem = write_problem(out)
     if problem:
         raise OutputError(f"{out}: cannot write ({problem})")
+    if _inside(out, Path(args.demos)):
+        raise OutputError(f"--out {out}: inside --demos {args.demos}: the model would be written over a recording "
+                          "or read as one by the next fit; write it elsewhere")
     replaced = out.exists() or out.is_symlink()
     res = fit_files(FitRequest(args.demos, n_states=args.n_states, n_init=args.n_init, seed=args.seed, dt=args.dt, columns=args.columns,
                                velocity_window=args.velocity_window, resample=not args.no_resample,

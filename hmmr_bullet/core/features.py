@@ -95,6 +95,9 @@ def as_list(X, lengths, what: str) -> list[np.ndarray]:
                         f"{X.shape} (one coordinate is one column: X.reshape(-1, 1))")
     try:
         out = list(X) if isinstance(X, np.ndarray) else [np.asarray(x) for x in X]
+    except ValueError:  # numpy's "inhomogeneous shape": rows of different lengths within one array
+        raise DataError(f"{what}: a demonstration's rows differ in length: each is a (T, D) array, "
+                        "D coordinates on every row") from None
     except TypeError:  # not a sequence at all (None, a number)
         raise DataError(f"{what}: expected an (n_samples, D) array or a list of (T, D) arrays, got "
                         f"{shown(X)}") from None

@@ -47,6 +47,7 @@ row and column where there is one.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -238,6 +239,12 @@ def load_demonstrations(path: str | Path, *, dt: float | None = None, columns: S
     Returns ``positions``/``velocities`` as lists of ``(T_n, D)`` arrays on a uniform grid
     of step ``dt``, ``labels`` (n,) int indices into ``type_names``.
     """
+    if isinstance(path, bytes) or not isinstance(path, (str, os.PathLike)):
+        raise DataError(f"load_demonstrations: expected a path (str or pathlib.Path), got {shown(path)}")
+    if bags is not None and not isinstance(bags, BagTopic):
+        raise DataError(f"load_demonstrations: bags: expected a BagTopic (hmmr_bullet.data.bags), got {shown(bags)}")
+    if not isinstance(resample, (bool, np.bool_)):
+        raise DataError(f"load_demonstrations: resample: expected True or False, got {shown(resample)}")
     cols = _parse_columns(columns)
     if dt is not None:
         check_time_step(dt)
@@ -265,7 +272,10 @@ def load_demonstrations(path: str | Path, *, dt: float | None = None, columns: S
 def _parse_columns(columns) -> tuple[str, ...] | None:
     if columns is None:
         return None
-    names = [c.strip() for c in columns.split(",")] if isinstance(columns, str) else [str(c).strip() for c in columns]
+    if not isinstance(columns, str) and not (isinstance(columns, (list, tuple))
+                                             and all(isinstance(c, str) for c in columns)):
+        raise DataError(f"columns: expected position column names, e.g. 'x,y' or ['x', 'y'], got {shown(columns)}")
+    names = [c.strip() for c in columns.split(",")] if isinstance(columns, str) else [c.strip() for c in columns]
     if not names or "" in names:
         raise DataError(f"columns: expected position column names, e.g. 'x,y', got {columns!r}")
     if len(set(names)) != len(names):

@@ -536,3 +536,30 @@ def test_a_time_step_too_fine_for_a_model_is_refused_before_resampling(csv_dir, 
                                         r"of at least 0\.00021 s$"):
         load_demonstrations(csv_dir, dt=1e-6)
     assert made == []
+
+
+@pytest.mark.parametrize("call", [
+    lambda d: load_demonstrations(None), lambda d: load_demonstrations(3), lambda d: load_demonstrations(b"x"),
+    lambda d: load_demonstrations([d]), lambda d: load_demonstrations(d, columns=3),
+    lambda d: load_demonstrations(d, bags="joint_states"), lambda d: load_demonstrations(d, resample="no"),
+    lambda d: TrajectoryModel(3).fit([[[0.0, 1.0], [1.0]]], dt=0.02),
+], ids=["None", "int", "bytes", "a list", "columns int", "bags str", "resample str", "ragged rows"])
+def test_the_api_refuses_what_is_not_its_input_in_one_line(csv_dir, call):
+    """These were a TypeError, an AttributeError or numpy's ValueError from inside, or (resample="no")
+    taken as True."""
+    with pytest.raises(DataError) as e:
+        call(csv_dir)
+    assert "\n" not in str(e.value)
+
+
+def test_fit_will_not_write_its_model_over_a_recording_or_among_them(csv_dir, tmp_path, capsys):
+    """``--out`` a recording of ``--demos`` replaced it with the model, and a model inside the
+    folder would be read as a recording by the next fit."""
+    before = {p.name: p.read_bytes() for p in csv_dir.iterdir()}
+    for out in (csv_dir / "1.csv", csv_dir / "model.npz"):
+        assert main(["fit", "--demos", str(csv_dir), "--n-states", "3", "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert f"--out {out}: inside --demos {csv_dir}" in err and err.count("\n") == 1
+    one = csv_dir / "1.csv"
+    assert main(["fit", "--demos", str(one), "--n-states", "3", "--out", str(one)]) == 2
+    assert {p.name: p.read_bytes() for p in csv_dir.iterdir()} == before
