@@ -9,7 +9,7 @@ from ..atomic import write_problem
 from ..core.features import HELD_RTOL
 from ..core.controller import max_time_step
 from ..errors import OutputError
-from ..experiments.fit import FitRequest, fit_files
+from ..experiments.fit import FitRequest, fit_files, reads
 from ..experiments.reproduce import ModelRequest, run_compare, run_model, run_reproduce
 from ..experiments.sweep import run_sweep
 from ..output.runs import (COMPARE_FILES, MODEL_RUN_FILES, REPRODUCE_FILES, SWEEP_FILES, format_point, write_compare,
@@ -98,15 +98,6 @@ def cmd_sweep(args) -> int:
     return 0
 
 
-def _inside(out: Path, demos: Path) -> bool:
-    """Whether ``out`` is the recording ``demos`` or lies in the folder ``demos``."""
-    try:
-        target, source = out.resolve(), demos.resolve()
-    except (OSError, RuntimeError):  # a loop of links: the reader says so
-        return False
-    return target == source or (source.is_dir() and source in target.parents)
-
-
 def cmd_fit(args) -> int:
     """``fit``: fit the HMM on the user's demonstration files and save the model."""
     out = Path(args.out)
@@ -115,14 +106,15 @@ def cmd_fit(args) -> int:
     problem = write_problem(out)
     if problem:
         raise OutputError(f"{out}: cannot write ({problem})")
-    if _inside(out, Path(args.demos)):
-        raise OutputError(f"--out {out}: inside --demos {args.demos}: the model would be written over a recording "
-                          "or read as one by the next fit; write it elsewhere")
+    request = FitRequest(args.demos, n_states=args.n_states, n_init=args.n_init, seed=args.seed, dt=args.dt,
+                         columns=args.columns, velocity_window=args.velocity_window, resample=not args.no_resample,
+                         topic=args.topic, robot=args.robot, arm=args.arm, urdf=args.urdf, ee_link=args.ee_link,
+                         frame=args.frame, split_gap=args.split_gap)
+    if reads(request, out):
+        raise OutputError(f"--out {out}: a recording of --demos {args.demos}; the model would be written over it: "
+                          "write it elsewhere")
     replaced = out.exists() or out.is_symlink()
-    res = fit_files(FitRequest(args.demos, n_states=args.n_states, n_init=args.n_init, seed=args.seed, dt=args.dt, columns=args.columns,
-                               velocity_window=args.velocity_window, resample=not args.no_resample,
-                               topic=args.topic, robot=args.robot, arm=args.arm, urdf=args.urdf, ee_link=args.ee_link,
-                               frame=args.frame, split_gap=args.split_gap))
+    res = fit_files(request)
     path = write_model(res, args.out)
     demos, rep = res.demos, res.model.fit_report_
     unread = res.unread

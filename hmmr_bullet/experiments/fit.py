@@ -10,7 +10,7 @@ import numpy as np
 from ..core.model import TrajectoryModel
 from ..core.controller import max_time_step
 from ..data.bags import SPLIT_GAP, BagTopic
-from ..data.files import load_demonstrations, unread_files
+from ..data.files import demonstration_entries, load_demonstrations, unread_files
 from ..data.synthetic import Demonstrations
 from ..errors import DataError, shown
 from ..robot import describe
@@ -120,6 +120,18 @@ class FitResult:
     def unread(self) -> list[Path]:
         """Files beside the demonstrations that were not read (another extension)."""
         return unread_files(self.request.demos, self.request.topic is not None)
+
+
+def reads(request: FitRequest, path: str | Path) -> bool:
+    """Whether :func:`fit_files` reads ``path``: one of its recordings, or inside a bag it reads
+    (a model saved there would replace a recording; the demonstrations are listed as the fit
+    lists them, so a missing one is its one-line error here already)."""
+    try:
+        target = Path(path).resolve()
+        entries = [e.resolve() for e, _ in demonstration_entries(request.demos, request.topic is not None)]
+    except (OSError, RuntimeError):  # a loop of links: the reader says so
+        return False
+    return any(target == e or (e.is_dir() and e in target.parents) for e in entries)
 
 
 def fit_files(request: FitRequest) -> FitResult:

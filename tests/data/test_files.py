@@ -552,14 +552,14 @@ def test_the_api_refuses_what_is_not_its_input_in_one_line(csv_dir, call):
     assert "\n" not in str(e.value)
 
 
-def test_fit_will_not_write_its_model_over_a_recording_or_among_them(csv_dir, tmp_path, capsys):
-    """``--out`` a recording of ``--demos`` replaced it with the model, and a model inside the
-    folder would be read as a recording by the next fit."""
+def test_fit_will_not_write_its_model_over_a_recording(csv_dir, tmp_path, capsys):
+    """``--out`` a recording of ``--demos`` replaced it with the model (a new file beside them
+    is the user's choice; the next fit names it if it is no recording)."""
     before = {p.name: p.read_bytes() for p in csv_dir.iterdir()}
-    for out in (csv_dir / "1.csv", csv_dir / "model.npz"):
-        assert main(["fit", "--demos", str(csv_dir), "--n-states", "3", "--out", str(out)]) == 2
-        err = capsys.readouterr().err
-        assert f"--out {out}: inside --demos {csv_dir}" in err and err.count("\n") == 1
     one = csv_dir / "1.csv"
-    assert main(["fit", "--demos", str(one), "--n-states", "3", "--out", str(one)]) == 2
+    for demos in (csv_dir, one):
+        assert main(["fit", "--demos", str(demos), "--n-states", "3", "--out", str(one)]) == 2
+        err = capsys.readouterr().err
+        assert err == (f"hmmr-bullet: error: --out {one}: a recording of --demos {demos}; the model would be written "
+                       "over it: write it elsewhere\n")
     assert {p.name: p.read_bytes() for p in csv_dir.iterdir()} == before
