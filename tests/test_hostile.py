@@ -557,6 +557,13 @@ def test_an_output_name_too_long_for_the_filesystem_is_one_line(arena, capsys):
     assert atomic_write(arena / ("b" * 249), "ok").read_text() == "ok"
 
 
+def test_a_path_with_a_newline_or_an_escape_is_one_line_that_shows_it(arena, capsys):
+    """The path went into the error line as it was: a newline made two lines, and an ESC
+    sequence in a file name coloured the terminal."""
+    for name, shown in (("no\nsuch", "no\\nsuch"), ("d\x1b[31mred", "d\\x1b[31mred")):
+        _hostile(arena, ["fit", "--demos", str(arena / name), "--out", str(arena / "m.npz")], shown, capsys)
+
+
 def test_an_output_path_that_is_a_file_is_named(arena, capsys):
     (arena / "afile").write_text("")
     _hostile(arena, ["reproduce", "v_shape", "--method", "gmm", "--out", str(arena / "afile")],

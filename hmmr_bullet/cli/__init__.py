@@ -93,6 +93,12 @@ def command(args) -> Callable[..., int]:
     return getattr(module, f"cmd_{args.command}")
 
 
+def _printable(text: str) -> str:
+    """``text`` with its control characters (a newline or an ESC in a file name) written as
+    escapes: the error stays one line, and the terminal shows a name instead of obeying it."""
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``hmmr-bullet`` with ``argv`` (default: ``sys.argv[1:]``); returns the exit code."""
     parser = build_parser()
@@ -109,7 +115,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         with _interruptible(), _notes(), OutputLocks() as args.output_locks:  # the folders the command writes into
             return command(args)(args)
     except HmmrError as e:
-        print(f"hmmr-bullet: error: {e}", file=sys.stderr)
+        print(f"hmmr-bullet: error: {_printable(str(e))}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         # CPython notes a KeyboardInterrupt that leaves code run by exec() on a string (numba
@@ -125,7 +131,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as e:  # a path the checks did not foresee (a name too long): the path and why, one line
         if e.filename is None:
             raise
-        print(f"hmmr-bullet: error: {e.filename}: {e.strerror or type(e).__name__}", file=sys.stderr)
+        print(f"hmmr-bullet: error: {_printable(f'{e.filename}: {e.strerror or type(e).__name__}')}", file=sys.stderr)
         return EXIT_BAD_INPUT
 
 
