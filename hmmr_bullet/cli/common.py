@@ -78,10 +78,12 @@ def scenario_or_model(args, model_flags: tuple[str, ...]) -> tuple[Scenario | No
     return None, ModelRequest(args.model, tuple(tuple(s) for s in starts), args.steps, getattr(args, "demos", None))
 
 
-def replacing(index: Path, entries: Sequence[str]) -> Callable[[], None]:
-    """Read, before a command writes its set ``entries`` beside ``index`` (the set's results
-    JSON), which run they hold; the function returned prints, once the set is written, a note
-    if it replaced another run's (nothing is replaced silently)."""
+def replacing(out: Path, entries: Sequence[str], index: str | None = None) -> Callable[[], None]:
+    """Read, before a command writes its set ``entries`` into ``out``, which run they hold (as
+    the set's results JSON ``index`` says: default, the first entry); the function returned
+    prints, once the set is written, a note if it replaced another run's (nothing is replaced
+    silently)."""
+    index = out / (index or entries[0])
     before = earlier_run(index, entries)
 
     def say() -> None:

@@ -26,7 +26,7 @@ def cmd_reproduce(args) -> int:
         return reproduce_model(args, model)
     out = out_dir(args, sc.name)
     res = run_reproduce(sc, chosen_methods(args), seed=args.seed)
-    replaced = replacing(out / REPRODUCE_FILES[0], REPRODUCE_FILES)
+    replaced = replacing(out, REPRODUCE_FILES)
     written = write_reproduce_set(res, out)
     rep = res.model.fit_report_
     print(f"{sc.name}: seed {res.seed}, {len(res.demos.positions)} demonstrations, "
@@ -44,7 +44,7 @@ def reproduce_model(args, request: ModelRequest) -> int:
     """``reproduce --model``: roll a saved model out from one start point with each method."""
     out = out_dir(args, "model")
     res = run_model(request, chosen_methods(args))
-    replaced = replacing(out / MODEL_RUN_FILES[0], MODEL_RUN_FILES)
+    replaced = replacing(out, MODEL_RUN_FILES)
     written = write_model_run(res, out)
     m = res.model
     axes = f" ({', '.join(res.columns)})" if res.columns else ""  # --start follows the files' column order
@@ -73,7 +73,7 @@ def _over_seeds(args, command: str, run):
 def cmd_compare(args) -> int:
     """``compare``: reproduce over several seeds and summarise per start and method."""
     sc, seeds, out, res = _over_seeds(args, "compare", run_compare)
-    replaced = replacing(out / COMPARE_FILES[0], COMPARE_FILES)
+    replaced = replacing(out, COMPARE_FILES)
     written = write_compare(res, out)
     print(f"{sc.name}: {len(seeds)} seeds ({seeds[0]}..{seeds[-1]}), demonstrations and EM re-drawn per seed")
     print(format_table(res.summary, SUMMARY_TABLE))
@@ -87,7 +87,7 @@ def cmd_compare(args) -> int:
 def cmd_sweep(args) -> int:
     """``sweep``: where along the scenario's ``[sweep]`` line does the produced type change?"""
     sc, seeds, out, res = _over_seeds(args, "sweep", run_sweep)
-    replaced = replacing(out / SWEEP_FILES[0], SWEEP_FILES)
+    replaced = replacing(out, SWEEP_FILES)
     written = write_sweep(res, out)
     sw = sc.sweep
     print(f"{sc.name}: start coordinate {'xyz'[sw.axis]} swept {sw.first}..{sw.last} step {sw.step} "

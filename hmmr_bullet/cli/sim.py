@@ -57,7 +57,7 @@ def cmd_sim(args) -> int:
                 res = execute_sim(plan, progress=bar.update)
             note = sim_replaced_note(out, res)
             # without an earlier sim there, the reproduce.* of this run replace a reproduce's
-            replaced = (replacing(out / REPRODUCE_FILES[0], REPRODUCE_FILES)
+            replaced = (replacing(out, REPRODUCE_FILES)
                         if plan.reproduction is not None and not (out / "sim.json").exists() else lambda: None)
             written = files.write(res, args.rate)
         if args.bag:

@@ -35,7 +35,7 @@ def cmd_table(args) -> int:
     with FigurePool(2 if workers > 1 else 0) as pool, JobFigures(pool, out) as early:
         res = run_jobs(plan, workers=workers, progress=not args.no_progress, scheduler=args.scheduler,
                        on_job=early.add)
-        replaced = replacing(out / "report.json", TABLE_FILES)
+        replaced = replacing(out, TABLE_FILES, index="report.json")
         path, figures = write_table(res, out, pool=pool, drawn=early.paths)
     print_table(res, args.scheduler, workers)
     replaced()

@@ -39,8 +39,11 @@ class Verdict:
     outcome: str
 
     def summary(self) -> dict:
-        """The claim, the scenario and the outcome, for ``report.json``."""
-        return {"claim": self.claim, "scenario": self.scenario, "outcome": self.outcome}
+        """The claim, the scenario and the outcome, for ``report.json``; with the method, for a
+        claim made per method (a switch point's)."""
+        out = {"claim": self.claim, "scenario": self.scenario, "outcome": self.outcome}
+        method = getattr(self, "method", None)
+        return out if method is None else {**out, "method": method}
 
 
 def _one_sided(t: dict, against: bool) -> str:
@@ -60,15 +63,14 @@ class Untested(Verdict):
     ``of`` is the claim (another verdict's ``claim``), ``needs`` the methods it needs, in
     words; ``method``: the method a per-method claim is of (a switch point's)."""
 
-    claim: ClassVar[str] = "untested"
     of: str
     needs: str
     method: str | None = None
 
-    def summary(self) -> dict:
-        """The claim it stands for, with the method where there is one."""
-        out = {"claim": self.of, "scenario": self.scenario, "outcome": self.outcome}
-        return out if self.method is None else {**out, "method": self.method}
+    @property
+    def claim(self) -> str:
+        """The claim it stands for."""
+        return self.of
 
 
 def _untested(scenario: str, of: str, needs: str, method: str | None = None) -> Untested:
@@ -154,10 +156,6 @@ class SwitchPointVerdict(Verdict):
     side: str | None = None  # "inside", "below" or "above" our IQR
     sweep: SweepConfig | None = None
     paper_window: bool = False  # the window is the paper's
-
-    def summary(self) -> dict:
-        """:meth:`Verdict.summary` with the method: one switch point per method."""
-        return {**super().summary(), "method": self.method}
 
 
 @dataclass(frozen=True)

@@ -81,7 +81,7 @@ def sentence(v: Verdict) -> str:
 
 @sentence.register
 def _(v: Untested) -> str:
-    return _lead(v.of, v.scenario, v.method) + f"needs {v.needs}, which this table did not run: **not testable**."
+    return _lead(v.claim, v.scenario, v.method) + f"needs {v.needs}, which this table did not run: **not testable**."
 
 
 @sentence.register

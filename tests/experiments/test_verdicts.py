@@ -146,7 +146,7 @@ def test_without_decision_rows_the_biased_v_verdict_pairs_the_left_starts_by_see
     assert biased_v_verdict(runs(8, lambda s: s < 2, lambda s: True), sc).outcome == "differs"
 
 
-def test_the_switch_order_says_which_order_the_seeds_give(run_row):
+def test_the_switch_order_says_which_order_the_seeds_give():
     def order(pairs):
         rows = [{"scenario": "v", "seed": s, "method": m, "switch_at": at, "n_changes": 1}
                 for s, (h, c) in enumerate(pairs) for m, at in (("hmmr", h), ("calinon", c))]
